@@ -1,0 +1,61 @@
+"""Material points per second for stress + consistent tangent, one core.
+
+    python -m benchmarks.material [--points N] [--repeats R]
+
+Goal (issue 2): >= 1e6 points/s with the compiled kernel. Prints the median
+over R repeats for each backend, measured in one run, and their ratio.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+from contractile.kernels import Kernel
+from contractile.law import solid_point_function
+from contractile.params import Material
+
+
+def random_points(n: int, seed: int = 0) -> tuple:
+    rng = np.random.default_rng(seed)
+    F = np.eye(3).ravel() + 0.2 * rng.standard_normal((n, 9))
+    a0 = rng.standard_normal((n, 3))
+    a0 /= np.linalg.norm(a0, axis=1, keepdims=True)
+    q = 0.05 * rng.standard_normal(n)
+    p = Material().law_vector("true")
+    return (F, a0, [0.0, 0.0, 1.0], q, 0.04, 1e7, 1.2e7, p)
+
+
+def points_per_second(kernel: Kernel, args: tuple, repeats: int) -> float:
+    n = args[0].shape[0]
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        kernel(*args)
+        times.append(time.perf_counter() - start)
+    return n / statistics.median(times)
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--points", type=int, default=200_000)
+    parser.add_argument("--repeats", type=int, default=7)
+    opts = parser.parse_args(argv)
+    function = solid_point_function()
+    args = random_points(opts.points)
+    print(f"solid point kernel: {function.n_instructions()} instructions, P (9) + dP/dF (81) + Ψ per point")
+    compiled = Kernel(function, backend="c")
+    rate_c = points_per_second(compiled, args, opts.repeats)
+    small = tuple(a[: opts.points // 20] if isinstance(a, np.ndarray) and a.shape[0] == opts.points else a for a in args)
+    rate_casadi = points_per_second(Kernel(function, backend="casadi"), small, max(3, opts.repeats // 2))
+    print(f"{'backend':<10}{'points/s (median)':>20}")
+    print(f"{'c':<10}{rate_c:>20.3e}")
+    print(f"{'casadi':<10}{rate_casadi:>20.3e}")
+    print(f"compiled / casadi map: {rate_c / rate_casadi:.1f}x; goal >= 1e6 points/s: {'met' if rate_c >= 1e6 else 'NOT met'}")
+
+
+if __name__ == "__main__":
+    main()

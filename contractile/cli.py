@@ -1,0 +1,117 @@
+"""The `contractile` command. It dispatches; it never computes.
+
+Exit status: 0 success, 1 a failed self-check, 2 bad input or a model that is
+not available, 3 a limit point met before the requested load (MODEL.md §8).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+import os
+import sys
+from pathlib import Path
+
+from contractile import results
+from contractile.params import ParameterError
+from contractile.scene import SceneError, catalog_names, load_scene
+
+MODELS = ("fullfield", "reduced")
+EXIT_CHECK_FAILED, EXIT_BAD_INPUT = 1, 2
+
+
+class ModelNotAvailable(RuntimeError):
+    """The requested model is not built in this version."""
+
+
+def _scenes(args) -> int:
+    if args.action == "list":
+        width = max(map(len, catalog_names()))
+        for name in catalog_names():
+            print(f"{name:<{width}}  {load_scene(name).description}")
+    else:
+        sys.stdout.write(load_scene(args.name, args.set).to_toml())
+    return 0
+
+
+def _selfcheck(args) -> int:
+    from contractile.kernels import Kernel
+    from contractile.law import solid_point_function
+    from contractile.verification import all_checks
+
+    print("material law self-check (closed-form homogeneous states, MODEL.md §2-§4)")
+    failed = 0
+    for check in all_checks():
+        failed += not check.passed
+        status = "ok  " if check.passed else "FAIL"
+        print(f"  {status} {check.name}: {check.value:.6g} (expected {check.expected:.6g}, error {check.error:.1e} < {check.tolerance:.0e})")
+    print(f"material kernel backend: {Kernel(solid_point_function()).backend}")
+    print(f"{'all checks passed' if not failed else f'{failed} check(s) FAILED'}")
+    return EXIT_CHECK_FAILED if failed else 0
+
+
+def run_model(model: str, scene, out_dir: Path, options: dict) -> dict:
+    """Run `model` on `scene`; the model package provides `<model>.run.run_scene`."""
+    if importlib.util.find_spec(f"{model}.run") is None:
+        raise ModelNotAvailable(f"the {model} model is not built yet in contractile; no result was written")
+    return importlib.import_module(f"{model}.run").run_scene(scene, out_dir, **options)
+
+
+def _run(args) -> int:
+    scene = load_scene(args.scene, args.set)
+    out_dir = Path(args.out or Path("runs") / f"{scene.name}-{args.model}")
+    options = {k: v for k, v in (("mesh", args.mesh), ("rung", args.rung), ("nodes", args.nodes)) if v is not None}
+    try:
+        result = run_model(args.model, scene, out_dir, options)
+    except results.LimitPointReached as limit:
+        results.write_limit(out_dir, scene.name, args.model, limit)
+        print(limit.line())
+        print(f"wrote {out_dir / results.LIMIT_FILE}")
+        return results.LIMIT_EXIT_STATUS
+    path = results.write_result(out_dir, result)
+    print(f"peak deflection {result['peak_deflection_m'] * 1e3:.4f} mm; wrote {path}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="contractile", description="Soft electrically contractile membranes: scenes, models, results.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    check = sub.add_parser("selfcheck", help="check the material law against closed-form homogeneous solutions")
+    check.set_defaults(handler=_selfcheck)
+
+    scenes = sub.add_parser("scenes", help="the scene catalog")
+    scene_sub = scenes.add_subparsers(dest="action", required=True)
+    scene_sub.add_parser("list", help="list the catalog scenes")
+    show = scene_sub.add_parser("show", help="print a scene as TOML, defaults filled in")
+    show.add_argument("name", help="catalog name or scene file")
+    show.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a dotted key")
+    scenes.set_defaults(handler=_scenes)
+
+    run = sub.add_parser("run", help="run a model on a scene and write result.json")
+    run.add_argument("scene", help="catalog name or scene file")
+    run.add_argument("--model", choices=MODELS, required=True)
+    run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a dotted key, e.g. load.pressure_Pa=50")
+    run.add_argument("--out", help="output folder (default runs/SCENE-MODEL)")
+    run.add_argument("--mesh", help="full field: mesh level (coarse, medium, fine, paper)")
+    run.add_argument("--rung", help="reduced: cap, membrane or shell")
+    run.add_argument("--nodes", type=int, help="reduced: number of nodes")
+    run.set_defaults(handler=_run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.handler(args)
+    except (SceneError, ParameterError, results.ResultError, ModelNotAvailable) as err:
+        print(f"contractile: error: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except BrokenPipeError:  # output piped into `head`: not an error of ours
+        sys.stdout = open(os.devnull, "w")
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,172 @@
+"""Vectorised evaluation of a one-point CasADi Function over many points.
+
+The full-field solver calls the material law at every quadrature point of
+every Newton iteration, so the one-point Function is generated as C by
+CasADi, compiled once with the system C compiler (cached by the hash of the
+generated source) and driven by a small C loop over the points. Without a C
+compiler the same Function runs through CasADi's own `map` (slower, same
+numbers); `Kernel.backend` says which one is in use.
+
+Arrays are numpy, one row per point: input i has shape (n, size_in(i)) or a
+single row (size_in(i),) that is broadcast to every point.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+_LOOP_C = r"""
+#include <stdlib.h>
+/* Evaluate the generated one-point function at n points. Input i of point k
+   starts at in[i] + k*in_stride[i] (stride 0: broadcast), likewise outputs. */
+int contractile_eval_many(long n, const double** in, const long* in_stride,
+                          double** out, const long* out_stride) {
+  casadi_int sz_arg, sz_res, sz_iw, sz_w;
+  if (FNAME_work(&sz_arg, &sz_res, &sz_iw, &sz_w)) return 1;
+  const casadi_real** arg = malloc(sizeof(casadi_real*) * (sz_arg > N_IN ? sz_arg : N_IN));
+  casadi_real** res = malloc(sizeof(casadi_real*) * (sz_res > N_OUT ? sz_res : N_OUT));
+  casadi_int* iw = malloc(sizeof(casadi_int) * (sz_iw > 0 ? sz_iw : 1));
+  casadi_real* w = malloc(sizeof(casadi_real) * (sz_w > 0 ? sz_w : 1));
+  int status = (arg && res && iw && w) ? 0 : 2;
+  for (long k = 0; k < n && status == 0; ++k) {
+    for (int i = 0; i < N_IN; ++i) arg[i] = in[i] + k * in_stride[i];
+    for (int i = 0; i < N_OUT; ++i) res[i] = out[i] + k * out_stride[i];
+    if (FNAME(arg, res, iw, w, 0)) status = 3;
+  }
+  free(arg); free(res); free(iw); free(w);
+  return status;
+}
+"""
+
+
+def cache_dir() -> Path:
+    """Where compiled kernels live: $CONTRACTILE_CACHE or ~/.cache/contractile."""
+    root = os.environ.get("CONTRACTILE_CACHE") or Path.home() / ".cache" / "contractile"
+    path = Path(root) / "kernels"
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def c_compiler() -> str | None:
+    for name in (os.environ.get("CC"), "cc", "gcc", "clang"):
+        if name and shutil.which(name):
+            return name
+    return None
+
+
+def _generate_source(function: ca.Function) -> str:
+    with tempfile.TemporaryDirectory() as tmp:
+        name = function.name()
+        cwd = os.getcwd()
+        os.chdir(tmp)
+        try:
+            function.generate(f"{name}.c", {"with_header": False, "casadi_real": "double", "casadi_int": "long long int"})
+        finally:
+            os.chdir(cwd)
+        source = Path(tmp, f"{name}.c").read_text()
+    loop = (
+        _LOOP_C.replace("FNAME", name)
+        .replace("N_IN", str(function.n_in()))
+        .replace("N_OUT", str(function.n_out()))
+    )
+    return source + loop
+
+
+def _compile(function: ca.Function) -> Path:
+    """Compile `function` with its loop; return the cached shared library."""
+    source = _generate_source(function)
+    digest = hashlib.sha256(source.encode()).hexdigest()[:16]
+    library = cache_dir() / f"{function.name()}_{digest}.so"
+    if library.exists():
+        return library
+    compiler = c_compiler()
+    if compiler is None:
+        raise RuntimeError("no C compiler found (set CC)")
+    with tempfile.TemporaryDirectory(dir=cache_dir()) as tmp:
+        c_file = Path(tmp, "kernel.c")
+        c_file.write_text(source)
+        built = Path(tmp, "kernel.so")
+        cmd = [compiler, "-O3", "-fPIC", "-shared", str(c_file), "-o", str(built), "-lm"]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise RuntimeError(f"compiling {function.name()} failed:\n{proc.stderr[-2000:]}")
+        os.replace(built, library)  # atomic: concurrent builders never see half a file
+    return library
+
+
+class Kernel:
+    """Evaluate a one-point CasADi Function over n points at once."""
+
+    def __init__(self, function: ca.Function, backend: str = "auto"):
+        for i in range(function.n_in()):
+            if not function.sparsity_in(i).is_dense() or function.size2_in(i) != 1:
+                raise ValueError(f"input {function.name_in(i)} of {function.name()} must be a dense column")
+        for i in range(function.n_out()):
+            if not function.sparsity_out(i).is_dense() or function.size2_out(i) != 1:
+                raise ValueError(f"output {function.name_out(i)} of {function.name()} must be a dense column")
+        self.function = function
+        self.sizes_in = [function.size1_in(i) for i in range(function.n_in())]
+        self.sizes_out = [function.size1_out(i) for i in range(function.n_out())]
+        self._eval_many = None
+        if backend not in ("auto", "c", "casadi"):
+            raise ValueError(f"backend must be 'auto', 'c' or 'casadi', got {backend!r}")
+        if backend in ("auto", "c"):
+            try:
+                library = ctypes.CDLL(str(_compile(function)))
+                self._eval_many = library.contractile_eval_many
+                self._eval_many.restype = ctypes.c_int
+                self._library = library
+            except (RuntimeError, OSError):
+                if backend == "c":
+                    raise
+        self.backend = "c" if self._eval_many is not None else "casadi"
+
+    def _inputs(self, args) -> tuple[int, list[np.ndarray]]:
+        if len(args) != len(self.sizes_in):
+            raise ValueError(f"{self.function.name()} takes {len(self.sizes_in)} inputs, got {len(args)}")
+        arrays, n = [], None
+        for i, (arg, size) in enumerate(zip(args, self.sizes_in)):
+            a = np.ascontiguousarray(np.asarray(arg, dtype=float))
+            if a.ndim == 0:
+                a = a.reshape(1)
+            if a.ndim == 1 and size == 1 and a.shape[0] != 1:
+                a = a.reshape(-1, 1)
+            if a.ndim == 1:
+                if a.shape[0] != size:
+                    raise ValueError(f"input {self.function.name_in(i)} needs {size} values per point, got {a.shape}")
+            elif a.ndim == 2 and a.shape[1] == size:
+                if n is not None and a.shape[0] != n:
+                    raise ValueError(f"input {self.function.name_in(i)} has {a.shape[0]} points, others {n}")
+                n = a.shape[0]
+            else:
+                raise ValueError(f"input {self.function.name_in(i)} needs shape (n, {size}), got {a.shape}")
+            arrays.append(a)
+        return (1 if n is None else n), arrays
+
+    def __call__(self, *args) -> list[np.ndarray]:
+        """Outputs as arrays of shape (n, size_out(i))."""
+        n, arrays = self._inputs(args)
+        outputs = [np.empty((n, size)) for size in self.sizes_out]
+        if self._eval_many is not None:
+            in_ptr = (ctypes.c_void_p * len(arrays))(*[a.ctypes.data for a in arrays])
+            in_stride = (ctypes.c_long * len(arrays))(*[a.shape[1] if a.ndim == 2 else 0 for a in arrays])
+            out_ptr = (ctypes.c_void_p * len(outputs))(*[o.ctypes.data for o in outputs])
+            out_stride = (ctypes.c_long * len(outputs))(*self.sizes_out)
+            status = self._eval_many(ctypes.c_long(n), in_ptr, in_stride, out_ptr, out_stride)
+            if status != 0:
+                raise RuntimeError(f"{self.function.name()} kernel failed with status {status}")
+        else:
+            mapped = self.function.map(n, "serial")
+            cols = [a.T if a.ndim == 2 else a.reshape(-1, 1) for a in arrays]
+            for o, value in zip(outputs, mapped(*cols)):
+                o[:] = np.asarray(value).reshape(o.shape[1], n).T
+        return outputs

@@ -1,0 +1,187 @@
+"""result.json and limit.json (MODEL.md §8), the one format both models write.
+
+Files are written atomically (a temporary file in the same folder, then
+os.replace), so a failed or interrupted run leaves no half-written result.
+Values are SI; every key carries its unit in its name. NaN and Inf are
+refused at writing time: a result is finite or absent (null, e.g. t63_s of a
+steady run), never silently NaN.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import tempfile
+from pathlib import Path
+
+RESULT_FILE = "result.json"
+LIMIT_FILE = "limit.json"
+LIMIT_EXIT_STATUS = 3
+
+# key -> (kind, may be null). Kinds: "number", "string", "dict", "int".
+RESULT_SCHEMA = {
+    "scene": ("string", False),
+    "model": ("string", False),
+    "peak_deflection_m": ("number", False),
+    "volume_m3": ("number", False),
+    "twist_center_deg": ("number", False),
+    "min_principal_stress_Pa": ("number", False),
+    "centerline": ("dict", False),  # x_m, w_m (+ slope, curvature_per_m, twist_deg where known)
+    "time": ("dict", True),  # t_s, peak_deflection_m when transient
+    "t63_s": ("number", True),
+    "t90_s": ("number", True),
+    "instant_fraction": ("number", True),
+    "wall_s": ("number", False),
+    "size": ("dict", False),  # {"count": int, "unit": "dofs" | "states"}
+    "versions": ("dict", False),
+}
+LIMIT_KINDS = {"snap-through": ("Pa", 1.0), "pull-in": ("MV/m", 1e-6)}  # display unit, factor from SI
+
+
+class ResultError(ValueError):
+    """A result that does not follow the format; names the key."""
+
+
+class LimitPointReached(Exception):
+    """The load path met a limit point before the requested load (MODEL.md §8).
+
+    kind: "snap-through" (pressure maximum) or "pull-in" (voltage maximum);
+    critical_load: the critical pressure [Pa] or nominal field [V/m];
+    last_state: the quantities of the last converged state (result keys).
+    """
+
+    def __init__(self, kind: str, critical_load: float, last_state: dict, detail: str = ""):
+        if kind not in LIMIT_KINDS:
+            raise ValueError(f"limit point kind must be one of {tuple(LIMIT_KINDS)}, got {kind!r}")
+        self.kind, self.critical_load, self.last_state, self.detail = kind, float(critical_load), last_state, detail
+        super().__init__(self.line())
+
+    @property
+    def critical_unit_si(self) -> str:
+        return "Pa" if self.kind == "snap-through" else "V/m"
+
+    def line(self) -> str:
+        unit, factor = LIMIT_KINDS[self.kind]
+        return f"limit point: {self.kind} at {self.critical_load * factor:.6g} {unit}"
+
+
+def versions() -> dict:
+    """Versions of what produced a result, for reproducibility."""
+    import casadi
+    import numpy
+    import scipy
+
+    from contractile import __version__
+
+    out = {"contractile": __version__, "python": platform.python_version(), "numpy": numpy.__version__,
+           "scipy": scipy.__version__, "casadi": casadi.__version__}
+    try:
+        import skfem
+
+        out["scikit-fem"] = skfem.__version__
+    except ImportError:  # the reduced model needs no scikit-fem
+        pass
+    return out
+
+
+def _check_finite(value: object, where: str) -> None:
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ResultError(f"{where} is {value}: a result must be finite")
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _check_finite(v, f"{where}.{k}")
+    if isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            _check_finite(v, f"{where}[{i}]")
+
+
+def validate_result(result: dict) -> None:
+    """Raise ResultError naming the first key that breaks RESULT_SCHEMA."""
+    for key, (kind, nullable) in RESULT_SCHEMA.items():
+        if key not in result:
+            raise ResultError(f"result key {key} is missing")
+        value = result[key]
+        if value is None:
+            if not nullable:
+                raise ResultError(f"result key {key} must not be null")
+            continue
+        ok = {
+            "number": isinstance(value, (int, float)) and not isinstance(value, bool),
+            "string": isinstance(value, str),
+            "dict": isinstance(value, dict),
+        }[kind]
+        if not ok:
+            raise ResultError(f"result key {key} must be a {kind}, got {value!r:.80}")
+        _check_finite(value, key)
+    for key in ("x_m", "w_m"):
+        if key not in result["centerline"]:
+            raise ResultError(f"result key centerline.{key} is missing")
+    if result["time"] is not None:
+        for key in ("t_s", "peak_deflection_m"):
+            if key not in result["time"]:
+                raise ResultError(f"result key time.{key} is missing")
+    size = result["size"]
+    if not isinstance(size.get("count"), int) or size.get("unit") not in ("dofs", "states"):
+        raise ResultError(f"result key size must be {{'count': int, 'unit': 'dofs'|'states'}}, got {size!r}")
+
+
+def _to_json(value: object) -> object:
+    """numpy arrays and scalars to plain lists and floats."""
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    if isinstance(value, dict):
+        return {k: _to_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_to_json(v) for v in value]
+    return value
+
+
+def write_json_atomic(path: Path, data: dict) -> Path:
+    """Write JSON to `path` via a temporary file and os.replace (all or nothing)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    text = json.dumps(data, indent=2, allow_nan=False)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as handle:
+            handle.write(text + "\n")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def write_result(out_dir: Path, result: dict) -> Path:
+    result = _to_json(result)
+    validate_result(result)
+    return write_json_atomic(Path(out_dir) / RESULT_FILE, result)
+
+
+def read_result(path: Path) -> dict:
+    """Read and check a result.json (a file or the folder holding one)."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / RESULT_FILE
+    result = json.loads(path.read_text())
+    validate_result(result)
+    return result
+
+
+def write_limit(out_dir: Path, scene: str, model: str, limit: LimitPointReached) -> Path:
+    unit, factor = LIMIT_KINDS[limit.kind]
+    data = {
+        "scene": scene,
+        "model": model,
+        "kind": limit.kind,
+        "critical_load": limit.critical_load,
+        "critical_load_unit": limit.critical_unit_si,
+        "critical_load_display": f"{limit.critical_load * factor:.6g} {unit}",
+        "detail": limit.detail,
+        "last_state": _to_json(limit.last_state),
+        "versions": versions(),
+    }
+    _check_finite(data, "limit")
+    return write_json_atomic(Path(out_dir) / LIMIT_FILE, data)

@@ -1,0 +1,44 @@
+"""The command line, run as a user would (subprocesses)."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+
+def contractile(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "contractile.cli", *args], capture_output=True, text=True, cwd=cwd)
+
+
+def test_selfcheck_passes():
+    proc = contractile("selfcheck")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "all checks passed" in proc.stdout
+    assert "FAIL" not in proc.stdout
+
+
+def test_scenes_list_and_show():
+    listing = contractile("scenes", "list")
+    assert listing.returncode == 0
+    assert "circle-spiral45-fiber12" in listing.stdout
+    show = contractile("scenes", "show", "circle-zones-a", "--set", "load.pressure_Pa=80")
+    assert show.returncode == 0
+    assert "pressure_Pa = 80.0" in show.stdout and "[[zones]]" in show.stdout
+
+
+@pytest.mark.parametrize("model", ["fullfield", "reduced"])
+def test_run_of_a_model_not_built_says_so_and_writes_nothing(model, tmp_path):
+    proc = contractile("run", "circle-passive", "--model", model, "--out", str(tmp_path / "out"))
+    if proc.returncode == 0:  # the model exists now: it must have written a valid result
+        assert json.loads((tmp_path / "out" / "result.json").read_text())["model"] == model
+        return
+    assert proc.returncode == 2
+    assert f"the {model} model is not built yet" in proc.stderr
+    assert not (tmp_path / "out" / "result.json").exists()
+
+
+def test_bad_scene_key_is_one_clear_line():
+    proc = contractile("scenes", "show", "circle-passive", "--set", "geometry.radius_mm=-3")
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == "contractile: error: geometry.radius_mm must be > 0, got -3.0"
