@@ -1,0 +1,104 @@
+"""Trilinear hexahedron with mean-dilatation F-bar (Q1/P0 family): no locking
+for the nearly incompressible thin sheet.
+
+Each element has J̄ = v_e/V_e = (1/V_e) ∫ J dV, and every quadrature point
+uses F̄ = (J̄/J)^(1/3) F in the law. The element energy is
+W_e = Σ_q w_q Ψ(F̄(F_q, J̄)), so with F_q linear in the nodal displacements
+(F = I + Σ_a u_a ⊗ ∇N_a, the matrix B_q) the chain rule gives
+
+    R_e = Σ_q w_q B_qᵀ P_q + s j̄,         s = Σ_q w_q ∂Ψ/∂J̄,  j̄ = Σ_q (w_q/V_e) B_qᵀ ∂J/∂F
+    K_e = Σ_q B_qᵀ (w_q A_q + s w_q/V_e ∂²J/∂F²) B_q
+          + (Σ_q w_q B_qᵀ m_q^J) j̄ᵀ + j̄ (Σ_q w_q B_qᵀ m_q^F)ᵀ + (Σ_q w_q c_q) j̄ j̄ᵀ
+
+with P = ∂Ψ/∂F|J̄, A = dP/dF, m^J = dP/dJ̄, m^F = d(∂Ψ/∂J̄)/dF, c = d(∂Ψ/∂J̄)/dJ̄.
+All point derivatives come from one CasADi kernel by AD of the law, and are
+consistent with the backward-Euler viscous update (q depends on F̄).
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from contractile import law
+from contractile.kernels import Kernel
+
+POINT_OUTPUTS = ("P", "pJ", "A", "mJ", "mF", "c", "dJ", "d2J", "psi")
+
+
+@lru_cache(maxsize=None)
+def fbar_point_function() -> ca.Function:
+    """Point kernel of the F-bar element: inputs F (9, row-major), J̄, a0, N, q, h, Em, Ef, p."""
+    f = ca.SX.sym("F", 9)
+    Jbar = ca.SX.sym("Jbar")
+    a0 = ca.SX.sym("a0", 3)
+    N = ca.SX.sym("N", 3)
+    q = ca.SX.sym("q")
+    h = ca.SX.sym("h")
+    Em = ca.SX.sym("Em")
+    Ef = ca.SX.sym("Ef")
+    p = ca.SX.sym("p", len(law.PARAMETER_NAMES))
+    F = ca.reshape(f, 3, 3).T
+    J = ca.det(F)
+    Fb = (Jbar / J) ** (1.0 / 3.0) * F
+    psi = law.solid_energy(Fb, a0, N, q, Em, Ef, p)
+    P = ca.gradient(psi, f)
+    pJ = ca.gradient(psi, Jbar)
+    r = q - h * law.viscous_rate(ca.dot(a0, (Fb.T @ Fb) @ a0), q)  # backward-Euler residual up to q_n
+    dr_dq = ca.jacobian(r, q)
+    dq_dF = -ca.jacobian(r, f) / dr_dq
+    dq_dJ = -ca.jacobian(r, Jbar) / dr_dq
+    A = ca.jacobian(P, f) + ca.jacobian(P, q) @ dq_dF
+    mJ = ca.jacobian(P, Jbar) + ca.jacobian(P, q) * dq_dJ
+    mF = ca.jacobian(pJ, f) + ca.jacobian(pJ, q) @ dq_dF
+    c = ca.jacobian(pJ, Jbar) + ca.jacobian(pJ, q) * dq_dJ
+    dJ = ca.gradient(J, f)
+    d2J = ca.jacobian(dJ, f)
+    outs = [P, pJ, ca.reshape(A.T, 81, 1), mJ, mF.T, c, dJ, ca.reshape(d2J.T, 81, 1), psi]
+    return ca.Function(
+        "contractile_fbar_point",
+        [f, Jbar, a0, N, q, h, Em, Ef, p],
+        [ca.densify(o) for o in outs],
+        ["F", "Jbar", "a0", "N", "q", "h", "Em", "Ef", "p"],
+        list(POINT_OUTPUTS),
+    )
+
+
+@lru_cache(maxsize=None)
+def fbar_kernel() -> Kernel:
+    return Kernel(fbar_point_function())
+
+
+def deformation_gradients(G: np.ndarray, u_e: np.ndarray) -> np.ndarray:
+    """F (n_el, n_qp, 3, 3) from shape-function gradients G (n_el, n_qp, 8, 3)
+    and element displacements u_e (n_el, 8, 3): F = I + Σ_a u_a ⊗ ∇N_a."""
+    return np.eye(3) + np.einsum("eai,eqaI->eqiI", u_e, G)
+
+
+def element_residual_and_stiffness(G, w, out, need_stiffness=True):
+    """R_e (n_el, 24) and K_e (n_el, 24, 24) from the point kernel outputs `out`
+    (dict of arrays shaped (n_el, n_qp, ...)); formulas in the module docstring."""
+    n_el, n_qp = w.shape
+    V = w.sum(axis=1)
+    P = out["P"].reshape(n_el, n_qp, 3, 3)
+    s = np.einsum("eq,eq->e", w, out["pJ"][..., 0])
+    jbar = np.einsum("eq,eqiI,eqaI->eai", w / V[:, None], out["dJ"].reshape(n_el, n_qp, 3, 3), G)
+    R = np.einsum("eq,eqiI,eqaI->eai", w, P, G) + s[:, None, None] * jbar
+    if not need_stiffness:
+        return R.reshape(n_el, 24), None
+    A = w[..., None] * out["A"] + (s[:, None] * w / V[:, None])[..., None] * out["d2J"]
+    A = A.reshape(n_el, n_qp, 3, 3, 3, 3)  # [i, I, k, K]
+    # B_qᵀ A_q B_q: K[a,i,b,k] = Σ_q Σ_IK G[a,I] A[i,I,k,K] G[b,K]
+    Y = np.matmul(G, A.transpose(0, 1, 3, 2, 4, 5).reshape(n_el, n_qp, 3, 27))  # (e,q,a,(i,k,K))
+    Y = Y.reshape(n_el, n_qp, 8 * 3 * 3, 3)
+    K = np.matmul(Y, G.transpose(0, 1, 3, 2)).sum(axis=1)  # (e, (a,i,k), b)
+    K = K.reshape(n_el, 8, 3, 3, 8).transpose(0, 1, 2, 4, 3)  # (e, a, i, b, k)
+    bJ = np.einsum("eq,eqiI,eqaI->eai", w, out["mJ"].reshape(n_el, n_qp, 3, 3), G).reshape(n_el, 24)
+    bF = np.einsum("eq,eqiI,eqaI->eai", w, out["mF"].reshape(n_el, n_qp, 3, 3), G).reshape(n_el, 24)
+    C = np.einsum("eq,eq->e", w, out["c"][..., 0])
+    j = jbar.reshape(n_el, 24)
+    K = K.reshape(n_el, 24, 24) + bJ[:, :, None] * j[:, None, :] + j[:, :, None] * bF[:, None, :]
+    K += C[:, None, None] * j[:, :, None] * j[:, None, :]
+    return R.reshape(n_el, 24), K

@@ -1,0 +1,142 @@
+"""The discrete sheet: quadrature data, loads per point, residual and tangent.
+
+Unknowns are the nodal displacements; the pinned nodes are removed. The
+viscous variables q = ln λv live at the quadrature points and are updated by
+backward Euler inside every residual evaluation (so the tangent is consistent).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from skfem import Basis, ElementHex1
+
+from contractile.fibers import scene_fiber_directions
+from contractile.regions import region_mask
+from contractile.viscous import update_log_viscous_stretch
+from fullfield.element import POINT_OUTPUTS, deformation_gradients, element_residual_and_stiffness, fbar_kernel
+from fullfield.mesh import SheetMesh
+from fullfield.pressure import face_loads
+
+NORMAL = np.array([0.0, 0.0, 1.0])
+
+
+class SparseAssembler:
+    """Sums element blocks into a CSR matrix over the free dofs, with the
+    sparsity pattern and the entry-to-slot map computed once."""
+
+    def __init__(self, blocks: list[np.ndarray], free: np.ndarray):
+        n_dof = free.size
+        index = np.full(n_dof, -1)
+        index[free] = np.arange(free.sum())
+        self.n = int(free.sum())
+        self.index = index
+        keys, self.keep = [], []
+        for dofs in blocks:
+            fi = index[dofs]
+            rows = np.repeat(fi[:, :, None], dofs.shape[1], axis=2).ravel()
+            cols = np.repeat(fi[:, None, :], dofs.shape[1], axis=1).ravel()
+            keep = (rows >= 0) & (cols >= 0)
+            self.keep.append(keep)
+            keys.append(rows[keep].astype(np.int64) * self.n + cols[keep])
+        unique, self.slot = np.unique(np.concatenate(keys), return_inverse=True)
+        self.rows, self.cols = unique // self.n, unique % self.n
+        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(self.rows, minlength=self.n))])
+        self.vector_dofs = [index[dofs] for dofs in blocks]
+
+    def matrix(self, values: list[np.ndarray]) -> sp.csr_matrix:
+        data = np.concatenate([v.reshape(-1)[keep] for v, keep in zip(values, self.keep)])
+        summed = np.bincount(self.slot, weights=data, minlength=self.rows.size)
+        return sp.csr_matrix((summed, self.cols, self.indptr), shape=(self.n, self.n))
+
+    def vector(self, values: list[np.ndarray]) -> np.ndarray:
+        out = np.zeros(self.n)
+        for v, fi in zip(values, self.vector_dofs):
+            keep = fi >= 0
+            np.add.at(out, fi[keep], v[keep])
+        return out
+
+
+class SolidSheet:
+    """Residual R(u) = R_int(u) − p f_p(u) and its exact tangent, on the free dofs."""
+
+    def __init__(self, scene, sheet: SheetMesh, relaxed: bool):
+        self.scene, self.sheet = scene, sheet
+        mesh = sheet.mesh
+        basis = Basis(mesh, ElementHex1(), intorder=3)
+        self.G = np.stack([basis.basis[a][0].grad for a in range(8)], axis=0).transpose(2, 3, 0, 1)  # (e, q, a, I)
+        self.w = np.asarray(basis.dx)
+        self.n_el, self.n_qp = self.w.shape
+        xq = basis.mapping.F(basis.quadrature[0])  # (3, e, q) reference quadrature points
+        self.a0 = scene_fiber_directions(scene, xq[0], xq[1])
+        g = scene.geometry
+        self.matrix_field = np.zeros((self.n_el, self.n_qp))
+        self.fiber_field = np.zeros((self.n_el, self.n_qp))
+        for zone in scene.zones:
+            inside = region_mask(zone.region, xq[0], xq[1], g.half_length_m, g.half_width_m)
+            self.matrix_field[inside] = zone.matrix_field_V_per_m
+            self.fiber_field[inside] = zone.fiber_field_V_per_m
+        self.material = scene.material
+        self.params = self.material.law_vector(scene.load.field_mode, relaxed=relaxed)
+        self.viscous = self.material.has_viscous_branch and not relaxed
+        self.n_nodes = mesh.p.shape[1]
+        self.X = mesh.p.T.copy()
+        self.element_dofs = (3 * mesh.t.T[:, :, None] + np.arange(3)).reshape(self.n_el, 24)
+        self.faces = sheet.bottom_faces
+        self.face_dofs = (3 * self.faces[:, :, None] + np.arange(3)).reshape(-1, 12)
+        free = np.ones(3 * self.n_nodes, dtype=bool)
+        free[(3 * sheet.pinned_nodes[:, None] + np.arange(3)).ravel()] = False
+        self.free = free
+        self.assembler = SparseAssembler([self.element_dofs, self.face_dofs], free)
+
+    @property
+    def n_free(self) -> int:
+        return self.assembler.n
+
+    def full(self, u_free: np.ndarray, u_pinned: np.ndarray | None = None) -> np.ndarray:
+        """All nodal displacements; the pinned dofs take u_pinned (default 0)."""
+        u = np.zeros(3 * self.n_nodes) if u_pinned is None else np.array(u_pinned, dtype=float)
+        u[self.free] = u_free
+        return u
+
+    def kinematics(self, u: np.ndarray):
+        """F, J and J̄ per quadrature point / element."""
+        F = deformation_gradients(self.G, u[self.element_dofs].reshape(self.n_el, 8, 3))
+        J = np.linalg.det(F)
+        Jbar = np.einsum("eq,eq->e", self.w, J) / self.w.sum(axis=1)
+        return F, J, Jbar
+
+    def update_viscous(self, F, J, Jbar, q_n, h):
+        """q after a backward-Euler step h = Δt/η̄ at the current F̄."""
+        if not self.viscous or h == 0.0:
+            return q_n
+        Fb = (Jbar[:, None] / J)[..., None, None] ** (1 / 3) * F
+        a = np.einsum("eqiI,eqI->eqi", Fb, self.a0)
+        return update_log_viscous_stretch(np.einsum("eqi,eqi->eq", a, a), q_n, h)
+
+    def evaluate(self, u_free, q_n, h, pressure, field_scale, need_tangent=True, u_pinned=None):
+        """(R, K, q): residual and tangent on the free dofs at loads (pressure [Pa],
+        field_scale × the scene's zone fields), and the updated viscous variables."""
+        u = self.full(u_free, u_pinned)
+        F, J, Jbar = self.kinematics(u)
+        if np.any(J <= 0) or np.any(Jbar <= 0):
+            raise FloatingPointError("an element turned inside out (J <= 0)")
+        q = self.update_viscous(F, J, Jbar, q_n, h)
+        n = self.n_el * self.n_qp
+        raw = fbar_kernel()(
+            F.reshape(n, 9), np.repeat(Jbar, self.n_qp), self.a0.reshape(n, 3), NORMAL, q.reshape(n),
+            h if self.viscous else 0.0, (field_scale * self.matrix_field).reshape(n),
+            (field_scale * self.fiber_field).reshape(n), self.params,
+        )
+        out = {name: value.reshape(self.n_el, self.n_qp, -1) for name, value in zip(POINT_OUTPUTS, raw)}
+        R_e, K_e = element_residual_and_stiffness(self.G, self.w, out, need_tangent)
+        x_faces = (self.X + u.reshape(-1, 3))[self.faces]
+        f, df = face_loads(x_faces)
+        R = self.assembler.vector([R_e, -pressure * f])
+        K = self.assembler.matrix([K_e, -pressure * df]) if need_tangent else None
+        return R, K, q
+
+    def pressure_load_norm(self, pressure: float) -> float:
+        """|p f_p| at the reference configuration: the force scale of the residual."""
+        f, _ = face_loads(self.X[self.faces])
+        return float(np.abs(self.assembler.vector([np.zeros((self.n_el, 24)), pressure * f])).max())

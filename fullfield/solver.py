@@ -1,0 +1,100 @@
+"""Newton's method with the exact tangent and a step-length safeguard, inside
+an adaptive continuation in a load parameter τ ∈ [0, 1].
+
+Each step starts from a secant predictor (the last two converged states
+extrapolated to the new τ); a step whose Newton iteration fails is halved and
+retried, a step that converged quickly lets the next one grow. A step that
+falls below `min_step` stops the run with the last converged state, so a
+limit point is never an endless loop.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse.linalg as spla
+
+
+class NewtonFailure(RuntimeError):
+    """Newton's method did not converge at one load step."""
+
+
+@dataclass
+class NewtonStats:
+    iterations: list[int] = field(default_factory=list)  # per converged step
+    residuals: list[list[float]] = field(default_factory=list)
+    cuts: int = 0
+
+
+def linear_solve(K, b):
+    """Sparse LU (SuperLU, COLAMD ordering) of the nonsymmetric tangent."""
+    return spla.splu(K.tocsc(), permc_spec="COLAMD").solve(b)
+
+
+def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, max_backtracks=6, diverged=1e4):
+    """Solve R(u) = 0 from u0. residual_tangent(u, need_tangent) -> (R, K, extra).
+
+    Full Newton steps, shortened to `max_move` (largest nodal component): from
+    a flat sheet the first step is the bending solution, tens of times the real
+    deflection. A step is halved only when it inverts an element; a residual
+    test (Armijo on |R|) is deliberately not used: a linearised rotation θ
+    changes J by θ², and the near-incompressible penalty turns that into a
+    residual far above the load that the next iteration removes at once
+    (measured: the Armijo test stalls Newton for 10+ iterations per step).
+    Converged when |R|_inf <= rtol * force_scale; diverged when |R| grows
+    `diverged` times over its start. Returns (u, extra, residual history).
+    """
+    u = u0.copy()
+    R, K, extra = residual_tangent(u, True)
+    history = [float(np.abs(R).max())]
+    for _ in range(max_iter):
+        if history[-1] <= rtol * force_scale:
+            return u, extra, history
+        du = -linear_solve(K, R)
+        if not np.all(np.isfinite(du)):
+            raise NewtonFailure("the tangent is singular")
+        du *= min(1.0, max_move / np.abs(du).max())
+        for _ in range(max_backtracks):
+            try:
+                R, K, extra = residual_tangent(u + du, True)
+                break
+            except FloatingPointError:
+                du *= 0.5
+        else:
+            raise NewtonFailure("every shortened step inverts an element")
+        u = u + du
+        history.append(float(np.abs(R).max()))
+        if not np.isfinite(history[-1]) or history[-1] > diverged * history[0]:
+            raise NewtonFailure(f"diverged (|R| = {history[-1]:.3e})")
+    if history[-1] <= rtol * force_scale:
+        return u, extra, history
+    raise NewtonFailure(f"no convergence in {max_iter} iterations (|R| = {history[-1]:.3e})")
+
+
+def continuation(solve_at, u0, first_step=0.25, min_step=1e-4, max_step=0.5, on_step=None):
+    """Follow τ from 0 to 1. solve_at(tau, u_guess) -> (u, extra, history) or raises
+    NewtonFailure. Returns (u, extra, stats, tau_reached)."""
+    stats = NewtonStats()
+    tau, step = 0.0, first_step
+    u_prev, tau_prev = None, None
+    u, extra = u0, None
+    while tau < 1.0:
+        target = min(1.0, tau + step)
+        guess = u if u_prev is None else u + (u - u_prev) * (target - tau) / (tau - tau_prev)
+        try:
+            u_new, extra_new, history = solve_at(target, guess)
+        except (NewtonFailure, FloatingPointError):
+            stats.cuts += 1
+            step /= 2
+            if step < min_step:
+                return u, extra, stats, tau
+            continue
+        u_prev, tau_prev, u, extra, tau = u, tau, u_new, extra_new, target
+        stats.iterations.append(len(history) - 1)
+        stats.residuals.append(history)
+        if on_step is not None:
+            on_step(tau, history)
+        if len(history) - 1 <= 4:
+            step = min(max_step, step * 1.5)
+    return u, extra, stats, tau
