@@ -42,7 +42,7 @@ class SparseAssembler:
         unique, self.slot = np.unique(np.concatenate(keys), return_inverse=True)
         self.rows, self.cols = unique // self.n, unique % self.n
         self.indptr = np.concatenate([[0], np.cumsum(np.bincount(self.rows, minlength=self.n))])
-        self.vector_dofs = [index[dofs] for dofs in blocks]
+        self.vector_slots = [index[dofs].ravel() for dofs in blocks]
 
     def matrix(self, values: list[np.ndarray]) -> sp.csr_matrix:
         data = np.concatenate([v.reshape(-1)[keep] for v, keep in zip(values, self.keep)])
@@ -51,9 +51,9 @@ class SparseAssembler:
 
     def vector(self, values: list[np.ndarray]) -> np.ndarray:
         out = np.zeros(self.n)
-        for v, fi in zip(values, self.vector_dofs):
-            keep = fi >= 0
-            np.add.at(out, fi[keep], v[keep])
+        for v, slots in zip(values, self.vector_slots):
+            keep = slots >= 0
+            out += np.bincount(slots[keep], weights=v.ravel()[keep], minlength=self.n)
         return out
 
 

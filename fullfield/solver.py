@@ -95,6 +95,6 @@ def continuation(solve_at, u0, first_step=0.25, min_step=1e-4, max_step=0.5, on_
         stats.residuals.append(history)
         if on_step is not None:
             on_step(tau, history)
-        if len(history) - 1 <= 4:
+        if len(history) - 1 <= 5:
             step = min(max_step, step * 1.5)
     return u, extra, stats, tau
