@@ -98,6 +98,19 @@ def _from_row_major(v, n):
     return ca.reshape(v, n, n).T
 
 
+def point_symbols() -> dict:
+    """The per-point symbolic inputs every solid kernel shares: a0, N, q, h, Em, Ef, p."""
+    return {
+        "a0": ca.SX.sym("a0", 3),
+        "N": ca.SX.sym("N", 3),
+        "q": ca.SX.sym("q"),
+        "h": ca.SX.sym("h"),
+        "Em": ca.SX.sym("Em"),
+        "Ef": ca.SX.sym("Ef"),
+        "p": ca.SX.sym("p", len(PARAMETER_NAMES)),
+    }
+
+
 @lru_cache(maxsize=None)
 def solid_point_function() -> ca.Function:
     """Material-point kernel of the 3D solid (one point; map or compile for many).
@@ -111,13 +124,7 @@ def solid_point_function() -> ca.Function:
     tangent accounts for its dependence on F through the backward-Euler update.
     """
     f = ca.SX.sym("F", 9)
-    a0 = ca.SX.sym("a0", 3)
-    N = ca.SX.sym("N", 3)
-    q = ca.SX.sym("q")
-    h = ca.SX.sym("h")
-    Em = ca.SX.sym("Em")
-    Ef = ca.SX.sym("Ef")
-    p = ca.SX.sym("p", len(PARAMETER_NAMES))
+    a0, N, q, h, Em, Ef, p = point_symbols().values()
     F = _from_row_major(f, 3)
     psi = solid_energy(F, a0, N, q, Em, Ef, p)
     P = ca.gradient(psi, f)  # ∂Ψ/∂F_ij in row-major order
@@ -138,12 +145,7 @@ def solid_point_function() -> ca.Function:
 def solid_stress_function() -> ca.Function:
     """S, P, σ (each 9, row-major) [Pa] and Ψ of the 3D solid at a point."""
     f = ca.SX.sym("F", 9)
-    a0 = ca.SX.sym("a0", 3)
-    N = ca.SX.sym("N", 3)
-    q = ca.SX.sym("q")
-    Em = ca.SX.sym("Em")
-    Ef = ca.SX.sym("Ef")
-    p = ca.SX.sym("p", len(PARAMETER_NAMES))
+    a0, N, q, _, Em, Ef, p = point_symbols().values()
     F = _from_row_major(f, 3)
     psi = solid_energy(F, a0, N, q, Em, Ef, p)
     P = _from_row_major(ca.gradient(psi, f), 3)

@@ -33,13 +33,7 @@ def fbar_point_function() -> ca.Function:
     """Point kernel of the F-bar element: inputs F (9, row-major), J̄, a0, N, q, h, Em, Ef, p."""
     f = ca.SX.sym("F", 9)
     Jbar = ca.SX.sym("Jbar")
-    a0 = ca.SX.sym("a0", 3)
-    N = ca.SX.sym("N", 3)
-    q = ca.SX.sym("q")
-    h = ca.SX.sym("h")
-    Em = ca.SX.sym("Em")
-    Ef = ca.SX.sym("Ef")
-    p = ca.SX.sym("p", len(law.PARAMETER_NAMES))
+    a0, N, q, h, Em, Ef, p = law.point_symbols().values()
     F = ca.reshape(f, 3, 3).T
     J = ca.det(F)
     Fb = (Jbar / J) ** (1.0 / 3.0) * F
