@@ -13,7 +13,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.sparse.linalg as spla
+
+from fullfield.linsolve import solve as linear_solve
 
 
 class NewtonFailure(RuntimeError):
@@ -25,11 +26,6 @@ class NewtonStats:
     iterations: list[int] = field(default_factory=list)  # per converged step
     residuals: list[list[float]] = field(default_factory=list)
     cuts: int = 0
-
-
-def linear_solve(K, b):
-    """Sparse LU (SuperLU, COLAMD ordering) of the nonsymmetric tangent."""
-    return spla.splu(K.tocsc(), permc_spec="COLAMD").solve(b)
 
 
 def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, max_backtracks=6, diverged=1e4):
