@@ -105,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.handler(args)
-    except (SceneError, ParameterError, results.ResultError, ModelNotAvailable) as err:
+    except (SceneError, ParameterError, results.ResultError, results.SceneNotModelled, results.RunFailed, ModelNotAvailable) as err:
         print(f"contractile: error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except BrokenPipeError:  # output piped into `head`: not an error of ours

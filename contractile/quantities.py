@@ -49,6 +49,25 @@ def axisymmetric_volume(r, z) -> float:
     return float(-np.sum(np.pi * 0.5 * (r2[1:] + r2[:-1]) * np.diff(z)))
 
 
+def volume_under_quads(x, quads) -> float:
+    """Volume between a deformed surface of bilinear quads and the plane z = 0 [m³]:
+    V = ∫ z n_z da = Σ ∫ z (x,ξ × x,η)_z dξ dη (2 × 2 Gauss), quads counter-clockwise
+    seen from +z. x: current node positions (n, 3)."""
+    x = np.asarray(x, dtype=float)
+    corners = x[np.asarray(quads)]  # (n_quads, 4, 3)
+    g = 1 / np.sqrt(3)
+    volume = 0.0
+    for a in (-g, g):
+        for b in (-g, g):
+            N = np.array([(1 - a) * (1 - b), (1 + a) * (1 - b), (1 + a) * (1 + b), (1 - a) * (1 + b)]) / 4
+            dNa = np.array([-(1 - b), (1 - b), (1 + b), -(1 + b)]) / 4
+            dNb = np.array([-(1 - a), -(1 + a), (1 + a), (1 - a)]) / 4
+            z = corners[:, :, 2] @ N
+            xa, xb = corners.transpose(0, 2, 1) @ dNa, corners.transpose(0, 2, 1) @ dNb
+            volume += float(np.sum(z * (xa[:, 0] * xb[:, 1] - xa[:, 1] * xb[:, 0])))
+    return volume
+
+
 def min_in_plane_principal(s11, s22, s12) -> np.ndarray:
     """Smaller eigenvalue of the in-plane stress [[s11, s12], [s12, s22]] [Pa]."""
     s11, s22, s12 = (np.asarray(a, dtype=float) for a in (s11, s22, s12))

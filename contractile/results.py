@@ -44,6 +44,14 @@ class ResultError(ValueError):
     """A result that does not follow the format; names the key."""
 
 
+class SceneNotModelled(ValueError):
+    """A model cannot represent what the scene asks for (it says what and why)."""
+
+
+class RunFailed(RuntimeError):
+    """A model run stopped without a result and without a limit point."""
+
+
 class LimitPointReached(Exception):
     """The load path met a limit point before the requested load (MODEL.md §8).
 

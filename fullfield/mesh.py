@@ -18,8 +18,8 @@ from skfem import MeshHex
 
 # level -> (n: cells across the disc's core, n_r: ring cells radially, nz)
 DISC_LEVELS = {"coarse": (4, 3, 2), "medium": (10, 8, 3), "fine": (20, 16, 3), "paper": (52, 52, 3)}
-# level -> (cells along 40 mm, cells along 30 mm, nz) for the rectangle
-RECT_LEVELS = {"coarse": (12, 9, 2), "medium": (24, 18, 3), "fine": (48, 36, 3), "paper": (200, 68, 3)}
+# level -> (cells along 40 mm, cells along 30 mm, nz) for the rectangle; even counts put nodes on y = 0
+RECT_LEVELS = {"coarse": (12, 10, 2), "medium": (24, 18, 3), "fine": (48, 36, 3), "paper": (200, 68, 3)}
 CORE_FRACTION = 0.45  # half side of the core square / radius
 RIM_GRADING = 1.5  # ring cell ratio: the outermost radial cell is this much thinner than even spacing
 

@@ -21,6 +21,17 @@ from fullfield.pressure import face_loads
 NORMAL = np.array([0.0, 0.0, 1.0])
 
 
+def point_loads(scene, x, y):
+    """Fiber direction a0 (..., 3), matrix and fiber fields [V/m] (...) at reference points."""
+    g = scene.geometry
+    matrix_field, fiber_field = np.zeros(np.shape(x)), np.zeros(np.shape(x))
+    for zone in scene.zones:
+        inside = region_mask(zone.region, x, y, g.half_length_m, g.half_width_m)
+        matrix_field[inside] = zone.matrix_field_V_per_m
+        fiber_field[inside] = zone.fiber_field_V_per_m
+    return scene_fiber_directions(scene, x, y), matrix_field, fiber_field
+
+
 class SparseAssembler:
     """Sums element blocks into a CSR matrix over the free dofs, with the
     sparsity pattern and the entry-to-slot map computed once."""
@@ -68,14 +79,7 @@ class SolidSheet:
         self.w = np.asarray(basis.dx)
         self.n_el, self.n_qp = self.w.shape
         xq = basis.mapping.F(basis.quadrature[0])  # (3, e, q) reference quadrature points
-        self.a0 = scene_fiber_directions(scene, xq[0], xq[1])
-        g = scene.geometry
-        self.matrix_field = np.zeros((self.n_el, self.n_qp))
-        self.fiber_field = np.zeros((self.n_el, self.n_qp))
-        for zone in scene.zones:
-            inside = region_mask(zone.region, xq[0], xq[1], g.half_length_m, g.half_width_m)
-            self.matrix_field[inside] = zone.matrix_field_V_per_m
-            self.fiber_field[inside] = zone.fiber_field_V_per_m
+        self.a0, self.matrix_field, self.fiber_field = point_loads(scene, xq[0], xq[1])
         self.material = scene.material
         self.params = self.material.law_vector(scene.load.field_mode, relaxed=relaxed)
         self.viscous = self.material.has_viscous_branch and not relaxed

@@ -21,10 +21,11 @@ MAX_MOVE_FRACTION = 0.05  # Newton step cap, fraction of the half size (fullfiel
 
 
 class LoadNotReached(RuntimeError):
-    """The continuation stopped before the full load (a limit point or a failure)."""
+    """The continuation stopped before the full load (a limit point or a failure);
+    `state` is the last converged state, `field_scale` its fraction of the fields."""
 
-    def __init__(self, stage: str, tau: float):
-        self.stage, self.tau = stage, tau
+    def __init__(self, stage: str, tau: float, state: "SteadyState", field_scale: float):
+        self.stage, self.tau, self.state, self.field_scale = stage, tau, state, field_scale
         super().__init__(f"the {stage} stage stopped at {tau:.4f} of its load")
 
 
@@ -40,7 +41,8 @@ class SteadyState:
         return (1 - weight) * self.u[lo] + weight * self.u[hi]
 
 
-def solve_steady(scene, level: str = "coarse", sheet: SheetMesh | None = None) -> SteadyState:
+def solve_steady(scene, level: str = "coarse", sheet: SheetMesh | None = None, progress=None) -> SteadyState:
+    """progress(stage, tau, residual_history) is called after every converged load step."""
     sheet = sheet or sheet_mesh(scene, level)
     model = SolidSheet(scene, sheet, relaxed=True)
     q = np.zeros((model.n_el, model.n_qp))
@@ -54,13 +56,16 @@ def solve_steady(scene, level: str = "coarse", sheet: SheetMesh | None = None) -
     def field_stage(tau, guess):
         return newton(lambda u, nt: model.evaluate(u, q, 0.0, pressure, np.sqrt(tau), nt), guess, force_scale, cap)
 
-    u, _, stats_p, tau = continuation(pressure_stage, np.zeros(model.n_free))
+    def report(stage):
+        return None if progress is None else (lambda tau, history: progress(stage, tau, history))
+
+    u, _, stats_p, tau = continuation(pressure_stage, np.zeros(model.n_free), on_step=report("pressure"))
     if tau < 1.0:
-        raise LoadNotReached("pressure", tau)
+        raise LoadNotReached("pressure", tau, SteadyState(model, model.full(u).reshape(-1, 3), [stats_p]), 0.0)
     stats = [stats_p]
     if scene.is_active:
-        u, _, stats_f, tau = continuation(field_stage, u)
+        u, _, stats_f, tau = continuation(field_stage, u, on_step=report("field"))
         stats.append(stats_f)
         if tau < 1.0:
-            raise LoadNotReached("field", tau)
+            raise LoadNotReached("field", tau, SteadyState(model, model.full(u).reshape(-1, 3), stats), np.sqrt(tau))
     return SteadyState(model, model.full(u).reshape(-1, 3), stats)

@@ -58,3 +58,14 @@ def test_smallest_in_plane_principal_stress():
 
 def test_peak_keeps_its_sign():
     assert quantities.peak_deflection([0.0, 1e-3, -3e-3]) == -3e-3
+
+
+def test_volume_under_a_paraboloid_of_quads():
+    R, h, n = 0.01, 0.002, 200
+    s = np.linspace(-R, R, n + 1)
+    X, Y = np.meshgrid(s, s, indexing="ij")
+    Z = np.clip(h * (1 - (X**2 + Y**2) / R**2), 0, None)
+    idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    quads = np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], axis=-1).reshape(-1, 4)
+    x = np.column_stack([X.ravel(), Y.ravel(), Z.ravel()])
+    assert quantities.volume_under_quads(x, quads) == pytest.approx(math.pi * R**2 * h / 2, rel=1e-3)

@@ -1,0 +1,101 @@
+"""Quantities of MODEL.md §7 from a full-field state, through contractile.quantities.
+
+The mid-surface is z = H/2 of the reference sheet; its displacement is
+interpolated on the node columns (exact for the trilinear field). Stresses on
+it are sampled at the mid-plane of the element layer that contains it, with
+the elements' F̄ (so the bending part of the stress cancels out).
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+from skfem import Basis, ElementHex1
+
+from contractile import quantities
+from contractile.kernels import Kernel
+from contractile.law import solid_stress_function
+from fullfield.model import NORMAL, SolidSheet, point_loads
+from fullfield.mesh import mid_surface_columns
+
+
+@lru_cache(maxsize=None)
+def stress_kernel() -> Kernel:
+    return Kernel(solid_stress_function())
+
+
+def mid_plane_sampling(model: SolidSheet):
+    """Shape-function gradients (e, 4, 8, 3) and reference points (3, e, 4) at 2 × 2
+    in-plane Gauss points of the mid-plane of the element layer holding z = H/2,
+    and the indices of that layer's elements. (scikit-fem's third reference
+    coordinate runs from the top, ζ = 1 − s, of the element.)"""
+    sheet = model.sheet
+    k = int(np.ceil(sheet.layers / 2)) - 1
+    s = sheet.layers / 2 - k  # height of the mid-plane inside layer k, from its bottom
+    g = (1 - 1 / np.sqrt(3)) / 2, (1 + 1 / np.sqrt(3)) / 2
+    X = np.array([[a, b, 1 - s] for b in g for a in g]).T
+    basis = Basis(sheet.mesh, ElementHex1(), quadrature=(X, np.full(4, 0.25)))
+    n_quads = sheet.bottom_faces.shape[0]
+    layer = np.arange(k * n_quads, (k + 1) * n_quads)
+    G = np.stack([basis.basis[a][0].grad for a in range(8)], axis=0).transpose(2, 3, 0, 1)[layer]
+    return G, basis.mapping.F(X)[:, layer], layer
+
+
+def mid_plane_state(model: SolidSheet, u: np.ndarray, q: np.ndarray, field_scale: float = 1.0) -> dict:
+    """On the mid-plane samples: reference points x (n, 3), F̄ (n, 3, 3),
+    σ (n, 3, 3) [Pa] and the deformed unit normal (n, 3)."""
+    G, xm, layer = mid_plane_sampling(model)
+    u_e = u.reshape(-1)[model.element_dofs[layer]].reshape(-1, 8, 3)
+    F = np.eye(3) + np.einsum("eai,eqaI->eqiI", u_e, G)
+    _, _, Jbar = model.kinematics(u.reshape(-1))
+    Fb = (Jbar[layer, None] / np.linalg.det(F))[..., None, None] ** (1 / 3) * F
+    a0, Em, Ef = point_loads(model.scene, xm[0], xm[1])
+    q_mid = np.repeat(q[layer].mean(axis=1, keepdims=True), 4, axis=1)
+    n = Fb.shape[0] * 4
+    sigma = stress_kernel()(Fb.reshape(n, 9), a0.reshape(n, 3), NORMAL, q_mid.reshape(n),
+                            field_scale * Em.reshape(n), field_scale * Ef.reshape(n), model.params)[2]
+    Fb = Fb.reshape(n, 3, 3)
+    normal = np.linalg.solve(Fb.transpose(0, 2, 1), np.broadcast_to(NORMAL, (n, 3))[..., None])[..., 0]
+    return {"x": xm.reshape(3, n).T, "F": Fb, "sigma": sigma.reshape(n, 3, 3),
+            "normal": normal / np.linalg.norm(normal, axis=1, keepdims=True)}
+
+
+def min_in_plane_stress(sigma: np.ndarray, normal: np.ndarray) -> float:
+    """Smallest principal Cauchy stress in the deformed tangent plane [Pa]."""
+    t1 = np.array([1.0, 0.0, 0.0]) - normal[:, :1] * normal
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    t2 = np.cross(normal, t1)
+    s11 = np.einsum("ni,nij,nj->n", t1, sigma, t1)
+    s22 = np.einsum("ni,nij,nj->n", t2, sigma, t2)
+    s12 = np.einsum("ni,nij,nj->n", t1, sigma, t2)
+    return float(quantities.min_in_plane_principal(s11, s22, s12).min())
+
+
+def state_quantities(model: SolidSheet, u: np.ndarray, q: np.ndarray, field_scale: float = 1.0) -> dict:
+    """The result keys of one state (SI units). u: nodal displacements (n_nodes, 3)."""
+    scene, sheet = model.scene, model.sheet
+    lo, hi, weight = mid_surface_columns(sheet)
+    X_mid = (1 - weight) * model.X[lo] + weight * model.X[hi]
+    u_mid = (1 - weight) * u[lo] + weight * u[hi]
+    half = scene.geometry.half_length_m
+    on_line = np.nonzero(np.abs(X_mid[:, 1]) < 1e-9 * half)[0]
+    on_line = on_line[np.argsort(X_mid[on_line, 0])]
+    x_line, w_line = X_mid[on_line, 0], u_mid[on_line, 2]
+    slope, curvature = quantities.slope_and_curvature(x_line, w_line)
+    positive = x_line > 1e-9 * half
+    ref, cur = X_mid[on_line[positive], :2], (X_mid + u_mid)[on_line[positive], :2]
+    twist = np.degrees(np.arctan2(ref[:, 0] * cur[:, 1] - ref[:, 1] * cur[:, 0], np.sum(ref * cur, axis=1)))
+    mid = mid_plane_state(model, u, q, field_scale)
+    # at ρ = 0 the twist is the local in-plane rotation of the mid-surface (finite for a solid)
+    F0 = mid["F"][np.argmin(np.hypot(mid["x"][:, 0], mid["x"][:, 1]))]
+    rho = np.concatenate([[0.0], ref[:, 0]])
+    twist = np.concatenate([[np.degrees(np.arctan2(F0[1, 0] - F0[0, 1], F0[0, 0] + F0[1, 1]))], twist])
+    return {
+        "peak_deflection_m": quantities.peak_deflection(u_mid[:, 2]),
+        "volume_m3": quantities.volume_under_quads(X_mid + u_mid, sheet.bottom_faces),
+        "twist_center_deg": quantities.twist_at(rho, twist, half),
+        "min_principal_stress_Pa": min_in_plane_stress(mid["sigma"], mid["normal"]),
+        "centerline": {"x_m": x_line, "w_m": w_line, "slope": slope, "curvature_per_m": curvature},
+        "twist_profile": {"rho_m": rho, "twist_deg": twist},
+    }

@@ -1,0 +1,70 @@
+"""`contractile run SCENE --model fullfield [--mesh LEVEL]`: the steady state of a scene.
+
+Writes fields.vtu (ParaView) into the output folder and returns the result
+dict that the CLI writes as result.json. Refuses clearly what it does not
+model yet: the transient protocol and inertia.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from contractile.results import LimitPointReached, RunFailed, SceneNotModelled, versions
+from fullfield.linsolve import available_solver
+from fullfield.output import write_vtu
+from fullfield.post import state_quantities
+from fullfield.steady import LoadNotReached, solve_steady
+
+
+def run_scene(scene, out_dir: Path, mesh: str = "coarse") -> dict:
+    if scene.protocol.inertia:
+        raise SceneNotModelled("protocol.inertia = true: the full-field solver is quasi-static")
+    if not scene.protocol.steady:
+        raise SceneNotModelled("protocol.steady = false: the full-field transient protocol is not built yet (use --set protocol.steady=true)")
+    start = time.perf_counter()
+    bar = tqdm(total=200, desc=f"{scene.name} [{mesh}]", unit="%", leave=False, disable=None, bar_format="{desc}: {bar} {postfix}")
+
+    def progress(stage, tau, history):
+        done = 100 * tau + (100 if stage == "field" else 0)
+        bar.update(done - bar.n)
+        bar.set_postfix_str(f"{stage} {tau:.3f}, Newton {len(history) - 1}, |R| {history[-1]:.1e} N")
+
+    try:
+        state = solve_steady(scene, mesh, progress=progress)
+    except LoadNotReached as stop:
+        raise _limit_or_failure(scene, stop) from None
+    finally:
+        bar.close()
+    model, q = state.model, np.zeros((state.model.n_el, state.model.n_qp))
+    result = {"scene": scene.name, "model": "fullfield", **state_quantities(model, state.u, q)}
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_vtu(out_dir / "fields.vtu", model, state.u, q)
+    iterations = [n for stats in state.stats for n in stats.iterations]
+    result.update({
+        "time": None, "t63_s": None, "t90_s": None, "instant_fraction": None,
+        "wall_s": time.perf_counter() - start,
+        "size": {"count": model.n_free, "unit": "dofs"},
+        "versions": versions(),
+        "solver": {"mesh": mesh, "elements": model.n_el, "layers": model.sheet.layers, "linear_solver": available_solver(),
+                   "load_steps": len(iterations), "newton_iterations": int(sum(iterations)),
+                   "step_cuts": int(sum(stats.cuts for stats in state.stats))},
+    })
+    return result
+
+
+def _limit_or_failure(scene, stop: LoadNotReached) -> Exception:
+    """A stalled field stage in nominal mode is the voltage pull-in (the field's
+    equilibrium path has a maximum, MODEL.md §4); anything else is a failure."""
+    if stop.stage == "field" and scene.load.field_mode == "nominal":
+        model = stop.state.model
+        last = state_quantities(model, stop.state.u, np.zeros((model.n_el, model.n_qp)), stop.field_scale)
+        last["field_fraction"] = stop.field_scale
+        critical = stop.field_scale * max(z.matrix_field_V_per_m for z in scene.zones)
+        return LimitPointReached("pull-in", critical, last, "the field continuation cannot pass this load: its step fell "
+                                 "below 1e-4 of the load (the equilibrium path turns back)")
+    return RunFailed(f"full field: {stop}")
