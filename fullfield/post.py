@@ -25,40 +25,50 @@ def stress_kernel() -> Kernel:
     return Kernel(solid_stress_function())
 
 
-def mid_plane_sampling(model: SolidSheet):
-    """Shape-function gradients (e, 4, 8, 3) and reference points (3, e, 4) at 2 × 2
-    in-plane Gauss points of the mid-plane of the element layer holding z = H/2,
-    and the indices of that layer's elements. (scikit-fem's third reference
-    coordinate runs from the top, ζ = 1 − s, of the element.)"""
+def mid_plane_sampling(model: SolidSheet, layer: int):
+    """Shape-function gradients (e, 4, 8, 3) and reference points (3, e, 4) at the
+    2 × 2 in-plane Gauss points of the mid-plane of element layer `layer`, and
+    that layer's element indices. (scikit-fem's third reference coordinate runs
+    from the element's top: ζ = 1/2 is its mid-plane either way.)"""
     sheet = model.sheet
-    k = int(np.ceil(sheet.layers / 2)) - 1
-    s = sheet.layers / 2 - k  # height of the mid-plane inside layer k, from its bottom
     g = (1 - 1 / np.sqrt(3)) / 2, (1 + 1 / np.sqrt(3)) / 2
-    X = np.array([[a, b, 1 - s] for b in g for a in g]).T
+    X = np.array([[a, b, 0.5] for b in g for a in g]).T
     basis = Basis(sheet.mesh, ElementHex1(), quadrature=(X, np.full(4, 0.25)))
     n_quads = sheet.bottom_faces.shape[0]
-    layer = np.arange(k * n_quads, (k + 1) * n_quads)
-    G = np.stack([basis.basis[a][0].grad for a in range(8)], axis=0).transpose(2, 3, 0, 1)[layer]
-    return G, basis.mapping.F(X)[:, layer], layer
+    elements = np.arange(layer * n_quads, (layer + 1) * n_quads)
+    G = np.stack([basis.basis[a][0].grad for a in range(8)], axis=0).transpose(2, 3, 0, 1)[elements]
+    return G, basis.mapping.F(X)[:, elements], elements
 
 
-def mid_plane_state(model: SolidSheet, u: np.ndarray, q: np.ndarray, field_scale: float = 1.0) -> dict:
-    """On the mid-plane samples: reference points x (n, 3), F̄ (n, 3, 3),
-    σ (n, 3, 3) [Pa] and the deformed unit normal (n, 3)."""
-    G, xm, layer = mid_plane_sampling(model)
-    u_e = u.reshape(-1)[model.element_dofs[layer]].reshape(-1, 8, 3)
+def _layer_mid_state(model: SolidSheet, u: np.ndarray, q: np.ndarray, field_scale: float, layer: int) -> dict:
+    G, xm, elements = mid_plane_sampling(model, layer)
+    u_e = u.reshape(-1)[model.element_dofs[elements]].reshape(-1, 8, 3)
     F = np.eye(3) + np.einsum("eai,eqaI->eqiI", u_e, G)
     _, _, Jbar = model.kinematics(u.reshape(-1))
-    Fb = (Jbar[layer, None] / np.linalg.det(F))[..., None, None] ** (1 / 3) * F
+    Fb = (Jbar[elements, None] / np.linalg.det(F))[..., None, None] ** (1 / 3) * F
     a0, Em, Ef = point_loads(model.scene, xm[0], xm[1])
-    q_mid = np.repeat(q[layer].mean(axis=1, keepdims=True), 4, axis=1)
+    q_mid = np.repeat(q[elements].mean(axis=1, keepdims=True), 4, axis=1)
     n = Fb.shape[0] * 4
     sigma = stress_kernel()(Fb.reshape(n, 9), a0.reshape(n, 3), NORMAL, q_mid.reshape(n),
                             field_scale * Em.reshape(n), field_scale * Ef.reshape(n), model.params)[2]
     Fb = Fb.reshape(n, 3, 3)
     normal = np.linalg.solve(Fb.transpose(0, 2, 1), np.broadcast_to(NORMAL, (n, 3))[..., None])[..., 0]
-    return {"x": xm.reshape(3, n).T, "F": Fb, "sigma": sigma.reshape(n, 3, 3),
-            "normal": normal / np.linalg.norm(normal, axis=1, keepdims=True)}
+    return {"x": xm.reshape(3, n).T, "F": Fb, "sigma": sigma.reshape(n, 3, 3), "normal": normal}
+
+
+def mid_plane_state(model: SolidSheet, u: np.ndarray, q: np.ndarray, field_scale: float = 1.0) -> dict:
+    """On samples of the mid-surface z = H/2: reference points x (n, 3), F̄ (n, 3, 3),
+    σ (n, 3, 3) [Pa] and the deformed unit normal (n, 3). With an odd number of
+    layers the samples are the middle layer's mid-plane; with an even number the
+    mid-surface is a layer interface, where gradients are least accurate, and the
+    mid-planes of the two layers beside it are averaged (same in-plane points)."""
+    nz = model.sheet.layers
+    layers = [nz // 2] if nz % 2 else [nz // 2 - 1, nz // 2]
+    states = [_layer_mid_state(model, u, q, field_scale, k) for k in layers]
+    mid = {key: sum(s[key] for s in states) / len(states) for key in ("F", "sigma", "normal")}
+    mid["x"] = states[0]["x"] * [1, 1, 0] + [0, 0, model.sheet.thickness_m / 2]
+    mid["normal"] /= np.linalg.norm(mid["normal"], axis=1, keepdims=True)
+    return mid
 
 
 def min_in_plane_stress(sigma: np.ndarray, normal: np.ndarray) -> float:
