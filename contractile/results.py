@@ -146,20 +146,30 @@ def _to_json(value: object) -> object:
     return value
 
 
-def write_json_atomic(path: Path, data: dict) -> Path:
-    """Write JSON to `path` via a temporary file and os.replace (all or nothing)."""
+def write_file_atomic(path: Path, write) -> Path:
+    """Call write(tmp_path) on a temporary file beside `path`, then os.replace it
+    into place: readers see the old file or the whole new one, never a part.
+    The file gets the usual permissions (0666 less the umask)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    text = json.dumps(data, indent=2, allow_nan=False)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
+    os.close(fd)
     try:
-        with os.fdopen(fd, "w") as handle:
-            handle.write(text + "\n")
+        write(tmp)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def write_json_atomic(path: Path, data: dict) -> Path:
+    """Write JSON to `path` atomically; NaN and Inf are refused."""
+    text = json.dumps(data, indent=2, allow_nan=False) + "\n"
+    return write_file_atomic(path, lambda tmp: Path(tmp).write_text(text))
 
 
 def write_result(out_dir: Path, result: dict) -> Path:

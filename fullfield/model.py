@@ -81,8 +81,8 @@ class SolidSheet:
         xq = basis.mapping.F(basis.quadrature[0])  # (3, e, q) reference quadrature points
         self.a0, self.matrix_field, self.fiber_field = point_loads(scene, xq[0], xq[1])
         self.material = scene.material
-        self.params = self.material.law_vector(scene.load.field_mode, relaxed=relaxed)
-        self.viscous = self.material.has_viscous_branch and not relaxed
+        self.relaxed = relaxed
+        self._params = {flag: self.material.law_vector(scene.load.field_mode, relaxed=flag) for flag in (False, True)}
         self.n_nodes = mesh.p.shape[1]
         self.X = mesh.p.T.copy()
         self.element_dofs = (3 * mesh.t.T[:, :, None] + np.arange(3)).reshape(self.n_el, 24)
@@ -110,27 +110,45 @@ class SolidSheet:
         Jbar = np.einsum("eq,eq->e", self.w, J) / self.w.sum(axis=1)
         return F, J, Jbar
 
-    def update_viscous(self, F, J, Jbar, q_n, h):
+    @property
+    def params(self) -> np.ndarray:
+        """The law's parameter vector in this model's default (relaxed or viscous) state."""
+        return self._params[self.relaxed]
+
+    def viscous(self, relaxed: bool) -> bool:
+        return self.material.has_viscous_branch and not relaxed
+
+    def relaxed_log_stretch(self, u: np.ndarray) -> np.ndarray:
+        """q = ln λv of the fully relaxed branch at displacement u: λv² = I4(F̄)."""
+        F, J, Jbar = self.kinematics(u.reshape(-1))
+        Fb = (Jbar[:, None] / J)[..., None, None] ** (1 / 3) * F
+        a = np.einsum("eqiI,eqI->eqi", Fb, self.a0)
+        I4 = np.einsum("eqi,eqi->eq", a, a)
+        return np.where(I4 > 0, 0.5 * np.log(np.where(I4 > 0, I4, 1.0)), 0.0)
+
+    def update_viscous(self, F, J, Jbar, q_n, h, relaxed: bool):
         """q after a backward-Euler step h = Δt/η̄ at the current F̄."""
-        if not self.viscous or h == 0.0:
+        if not self.viscous(relaxed) or h == 0.0:
             return q_n
         Fb = (Jbar[:, None] / J)[..., None, None] ** (1 / 3) * F
         a = np.einsum("eqiI,eqI->eqi", Fb, self.a0)
         return update_log_viscous_stretch(np.einsum("eqi,eqi->eq", a, a), q_n, h)
 
-    def evaluate(self, u_free, q_n, h, pressure, field_scale, need_tangent=True, u_pinned=None):
+    def evaluate(self, u_free, q_n, h, pressure, field_scale, need_tangent=True, u_pinned=None, relaxed=None):
         """(R, K, q): residual and tangent on the free dofs at loads (pressure [Pa],
-        field_scale × the scene's zone fields), and the updated viscous variables."""
+        field_scale × the scene's zone fields), and the updated viscous variables.
+        relaxed (default: the model's) drops the viscous branch (the steady state)."""
+        relaxed = self.relaxed if relaxed is None else relaxed
         u = self.full(u_free, u_pinned)
         F, J, Jbar = self.kinematics(u)
         if np.any(J <= 0) or np.any(Jbar <= 0):
             raise FloatingPointError("an element turned inside out (J <= 0)")
-        q = self.update_viscous(F, J, Jbar, q_n, h)
+        q = self.update_viscous(F, J, Jbar, q_n, h, relaxed)
         n = self.n_el * self.n_qp
         raw = fbar_kernel()(
             F.reshape(n, 9), np.repeat(Jbar, self.n_qp), self.a0.reshape(n, 3), NORMAL, q.reshape(n),
-            h if self.viscous else 0.0, (field_scale * self.matrix_field).reshape(n),
-            (field_scale * self.fiber_field).reshape(n), self.params,
+            h if self.viscous(relaxed) else 0.0, (field_scale * self.matrix_field).reshape(n),
+            (field_scale * self.fiber_field).reshape(n), self._params[relaxed],
         )
         out = {name: value.reshape(self.n_el, self.n_qp, -1) for name, value in zip(POINT_OUTPUTS, raw)}
         R_e, K_e = element_residual_and_stiffness(self.G, self.w, out, need_tangent)

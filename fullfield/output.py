@@ -7,13 +7,12 @@ current fiber direction (unit), fiber stretch |F̄ a0| and thickness stretch.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import meshio
 import numpy as np
 
+from contractile.results import write_file_atomic
 from fullfield.model import NORMAL, SolidSheet
 from fullfield.post import stress_kernel
 
@@ -41,18 +40,24 @@ def cell_fields(model: SolidSheet, u: np.ndarray, q: np.ndarray, field_scale: fl
 
 
 def write_vtu(path: Path, model: SolidSheet, u: np.ndarray, q: np.ndarray, field_scale: float = 1.0) -> Path:
-    path = Path(path)
+    """One state (a steady run)."""
     cells = model.sheet.mesh.t.T[:, SKFEM_TO_VTK_HEX]
     mesh = meshio.Mesh(
         model.X, [("hexahedron", cells)], point_data={"displacement_m": u.reshape(-1, 3)},
         cell_data={k: [v] for k, v in cell_fields(model, u, q, field_scale).items()},
     )
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".vtu")
-    os.close(fd)
-    try:
-        mesh.write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return write_file_atomic(path, mesh.write)
+
+
+def write_xdmf_series(path: Path, model: SolidSheet, snapshots) -> Path:
+    """A time series (a transient run): snapshots of (t [s], u nodal, q), XML data inline."""
+    cells = [("hexahedron", model.sheet.mesh.t.T[:, SKFEM_TO_VTK_HEX])]
+
+    def write(tmp):
+        with meshio.xdmf.TimeSeriesWriter(tmp, data_format="XML") as writer:
+            writer.write_points_cells(model.X, cells)
+            for t, u, q in snapshots:
+                writer.write_data(t, point_data={"displacement_m": u.reshape(-1, 3)},
+                                  cell_data={k: [v] for k, v in cell_fields(model, u, q).items()})
+
+    return write_file_atomic(path, write)

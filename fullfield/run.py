@@ -1,8 +1,10 @@
-"""`contractile run SCENE --model fullfield [--mesh LEVEL]`: the steady state of a scene.
+"""`contractile run SCENE --model fullfield [--mesh LEVEL]`: steady state or time protocol.
 
-Writes fields.vtu (ParaView) into the output folder and returns the result
-dict that the CLI writes as result.json. Refuses clearly what it does not
-model yet: the transient protocol and inertia.
+Writes fields.vtu (steady) or fields.xdmf (transient time series) for
+ParaView into the output folder and returns the result dict that the CLI
+writes as result.json. A transient result's scalar quantities are those of
+the state at end_s; `final_relaxed_peak_deflection_m` is the fully relaxed
+value t63/t90 refer to. Refuses clearly what it does not model: inertia.
 """
 
 from __future__ import annotations
@@ -15,17 +17,18 @@ from tqdm import tqdm
 
 from contractile.results import LimitPointReached, RunFailed, SceneNotModelled, versions
 from fullfield.linsolve import available_solver
-from fullfield.output import write_vtu
+from fullfield.output import write_vtu, write_xdmf_series
 from fullfield.post import state_quantities
 from fullfield.steady import LoadNotReached, solve_steady
+from fullfield.transient import TimeStepFailure, solve_transient
 
 
 def run_scene(scene, out_dir: Path, mesh: str = "coarse") -> dict:
     if scene.protocol.inertia:
         raise SceneNotModelled("protocol.inertia = true: the full-field solver is quasi-static")
-    if not scene.protocol.steady:
-        raise SceneNotModelled("protocol.steady = false: the full-field transient protocol is not built yet (use --set protocol.steady=true)")
     start = time.perf_counter()
+    if not scene.protocol.steady:
+        return _run_transient(scene, Path(out_dir), mesh, start)
     bar = tqdm(total=200, desc=f"{scene.name} [{mesh}]", unit="%", leave=False, disable=None, bar_format="{desc}: {bar} {postfix}")
 
     def progress(stage, tau, history):
@@ -45,15 +48,36 @@ def run_scene(scene, out_dir: Path, mesh: str = "coarse") -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
     write_vtu(out_dir / "fields.vtu", model, state.u, q)
     iterations = [n for stats in state.stats for n in stats.iterations]
-    result.update({
-        "time": None, "t63_s": None, "t90_s": None, "instant_fraction": None,
+    result.update({"time": None, "t63_s": None, "t90_s": None, "instant_fraction": None})
+    result.update(_run_metadata(model, mesh, start, load_steps=len(iterations), newton_iterations=int(sum(iterations)),
+                                step_cuts=int(sum(stats.cuts for stats in state.stats))))
+    return result
+
+
+def _run_metadata(model, mesh: str, start: float, **solver) -> dict:
+    return {
         "wall_s": time.perf_counter() - start,
         "size": {"count": model.n_free, "unit": "dofs"},
         "versions": versions(),
-        "solver": {"mesh": mesh, "elements": model.n_el, "layers": model.sheet.layers, "linear_solver": available_solver(),
-                   "load_steps": len(iterations), "newton_iterations": int(sum(iterations)),
-                   "step_cuts": int(sum(stats.cuts for stats in state.stats))},
-    })
+        "solver": {"mesh": mesh, "elements": model.n_el, "layers": model.sheet.layers,
+                   "linear_solver": available_solver(), **solver},
+    }
+
+
+def _run_transient(scene, out_dir: Path, mesh: str, start: float) -> dict:
+    protocol = scene.protocol
+    with tqdm(total=protocol.end_s, desc=f"{scene.name} [{mesh}]", unit="s", leave=False, disable=None) as bar:
+        try:
+            run = solve_transient(scene, mesh, progress=lambda t: bar.update(t - bar.n))
+        except (LoadNotReached, TimeStepFailure) as stop:
+            raise RunFailed(f"full field, time protocol: {stop}") from None
+    model = run.model
+    result = {"scene": scene.name, "model": "fullfield", **state_quantities(model, run.u_final, run.q_final)}
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_xdmf_series(out_dir / "fields.xdmf", model, run.snapshots)
+    result["time"] = {"t_s": run.t_s, "peak_deflection_m": run.peak_m}
+    result.update(run.metrics)
+    result.update(_run_metadata(model, mesh, start, time_steps=len(run.t_s) - 3, newton_iterations=run.newton_iterations))
     return result
 
 

@@ -1,10 +1,10 @@
-"""The relaxed steady state of a scene: the pressure stage, then the field stage.
+"""Load paths of the full field, and the relaxed steady state of a scene.
 
-As the protocol of MODEL.md §6 does, the sheet is first inflated to the bias
-pressure with no field, then the zone fields are switched on at full
-pressure. The field stage follows τ with fields √τ·E, so the field stresses
-(∝ E²) grow linearly in τ. The viscous branch is fully relaxed (μ_fneq
-passed as 0, docs/model.md).
+As the protocol of MODEL.md §6 does, the steady state is reached by first
+inflating the sheet to the bias pressure with no field, then switching the
+zone fields on at full pressure. A field stage follows τ with fields √τ·E,
+so the field stresses (∝ E²) grow linearly in τ. In the steady state the
+viscous branch is fully relaxed (μ_fneq passed as 0, docs/model.md).
 """
 
 from __future__ import annotations
@@ -20,15 +20,6 @@ from fullfield.solver import NewtonStats, continuation, newton
 MAX_MOVE_FRACTION = 0.05  # Newton step cap, fraction of the half size (fullfield/solver.py)
 
 
-class LoadNotReached(RuntimeError):
-    """The continuation stopped before the full load (a limit point or a failure);
-    `state` is the last converged state, `field_scale` its fraction of the fields."""
-
-    def __init__(self, stage: str, tau: float, state: "SteadyState", field_scale: float):
-        self.stage, self.tau, self.state, self.field_scale = stage, tau, state, field_scale
-        super().__init__(f"the {stage} stage stopped at {tau:.4f} of its load")
-
-
 @dataclass
 class SteadyState:
     model: SolidSheet
@@ -41,31 +32,54 @@ class SteadyState:
         return (1 - weight) * self.u[lo] + weight * self.u[hi]
 
 
-def solve_steady(scene, level: str = "coarse", sheet: SheetMesh | None = None, progress=None) -> SteadyState:
-    """progress(stage, tau, residual_history) is called after every converged load step."""
-    sheet = sheet or sheet_mesh(scene, level)
-    model = SolidSheet(scene, sheet, relaxed=True)
-    q = np.zeros((model.n_el, model.n_qp))
-    pressure = scene.load.pressure_Pa
-    force_scale = model.pressure_load_norm(pressure)
-    cap = MAX_MOVE_FRACTION * scene.geometry.half_width_m
+class LoadNotReached(RuntimeError):
+    """The continuation stopped before the full load (a limit point or a failure);
+    `state` is the last converged state, `field_scale` its fraction of the fields."""
 
-    def pressure_stage(tau, guess):
-        return newton(lambda u, nt: model.evaluate(u, q, 0.0, tau * pressure, 0.0, nt), guess, force_scale, cap)
+    def __init__(self, stage: str, tau: float, state: SteadyState, field_scale: float):
+        self.stage, self.tau, self.state, self.field_scale = stage, tau, state, field_scale
+        super().__init__(f"the {stage} stage stopped at {tau:.4f} of its load")
 
-    def field_stage(tau, guess):
-        return newton(lambda u, nt: model.evaluate(u, q, 0.0, pressure, np.sqrt(tau), nt), guess, force_scale, cap)
 
-    def report(stage):
-        return None if progress is None else (lambda tau, history: progress(stage, tau, history))
+def newton_options(model: SolidSheet) -> dict:
+    """Force scale of the residual test and the Newton step cap of a model."""
+    scene = model.scene
+    return {"force_scale": model.pressure_load_norm(scene.load.pressure_Pa),
+            "max_move": MAX_MOVE_FRACTION * scene.geometry.half_width_m}
 
-    u, _, stats_p, tau = continuation(pressure_stage, np.zeros(model.n_free), on_step=report("pressure"))
+
+def follow(model: SolidSheet, u0: np.ndarray, q: np.ndarray, h: float, stage: str, relaxed: bool,
+           progress=None, stats: list | None = None) -> tuple[np.ndarray, NewtonStats]:
+    """Continuation from u0 (free dofs) along one stage: `pressure` (τ p, no field)
+    or `field` (full p, √τ E). q and h = Δt/η̄ are held (h = 0: the instant)."""
+    pressure = model.scene.load.pressure_Pa
+    options = newton_options(model)
+
+    def loads(tau):
+        return (tau * pressure, 0.0) if stage == "pressure" else (pressure, np.sqrt(tau))
+
+    def solve_at(tau, guess):
+        p, scale = loads(tau)
+        return newton(lambda u, nt: model.evaluate(u, q, h, p, scale, nt, relaxed=relaxed), guess, **options)
+
+    report = None if progress is None else (lambda tau, history: progress(stage, tau, history))
+    u, _, st, tau = continuation(solve_at, u0, on_step=report)
     if tau < 1.0:
-        raise LoadNotReached("pressure", tau, SteadyState(model, model.full(u).reshape(-1, 3), [stats_p]), 0.0)
-    stats = [stats_p]
-    if scene.is_active:
-        u, _, stats_f, tau = continuation(field_stage, u, on_step=report("field"))
-        stats.append(stats_f)
-        if tau < 1.0:
-            raise LoadNotReached("field", tau, SteadyState(model, model.full(u).reshape(-1, 3), stats), np.sqrt(tau))
+        done = (stats or []) + [st]
+        raise LoadNotReached(stage, tau, SteadyState(model, model.full(u).reshape(-1, 3), done), loads(tau)[1])
+    return u, st
+
+
+def solve_steady(scene, level: str = "coarse", sheet: SheetMesh | None = None, progress=None,
+                 include_fields: bool = True) -> SteadyState:
+    """The relaxed state under the scene's loads (include_fields=False: the passive
+    state under the bias pressure). progress(stage, tau, history) is called after
+    every converged load step."""
+    model = SolidSheet(scene, sheet or sheet_mesh(scene, level), relaxed=True)
+    q = np.zeros((model.n_el, model.n_qp))
+    u, st = follow(model, np.zeros(model.n_free), q, 0.0, "pressure", True, progress)
+    stats = [st]
+    if include_fields and scene.is_active:
+        u, st = follow(model, u, q, 0.0, "field", True, progress, stats)
+        stats.append(st)
     return SteadyState(model, model.full(u).reshape(-1, 3), stats)

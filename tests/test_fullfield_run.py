@@ -67,9 +67,10 @@ def test_voltage_scene_meets_pull_in_and_reports_it(tmp_path, capsys):
     assert not (tmp_path / "result.json").exists()
 
 
-@pytest.mark.parametrize("override, message", [("protocol.steady=false", "transient protocol is not built"),
-                                               ("protocol.inertia=true", "quasi-static")])
+@pytest.mark.parametrize("override, message", [("protocol.inertia=true", "quasi-static"),
+                                               ("protocol.pressure_ramp_s=0.2", "relaxed passive state only")])
 def test_what_is_not_modelled_is_refused(override, message, tmp_path, capsys):
-    assert cli.main(["run", "circle-passive", "--model", "fullfield", "--set", override, "--out", str(tmp_path)]) == 2
+    args = ["run", "circle-fiber12", "--model", "fullfield", "--set", override, "--set", "protocol.steady=false"]
+    assert cli.main(args + ["--out", str(tmp_path)]) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "result.json").exists()

@@ -1,0 +1,110 @@
+"""The default time protocol of MODEL.md §6 on the full field.
+
+1. The relaxed passive state under the bias pressure (λv² = I4 everywhere).
+2. At `activation_on_s` the fields step on: the instantaneous response is the
+   equilibrium with the viscous variables held (h = 0), reached by a field
+   continuation.
+3. Backward-Euler time steps to `end_s`, the viscous update inside every
+   residual (consistent tangent). Steps start at η̄/100 and grow by 10 % up to
+   η̄/4; a step whose Newton iteration fails is halved and retried.
+4. The fully relaxed state under the new loads (a Newton solve from the last
+   state with the branch relaxed) is the reference value of t63 and t90.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from contractile import quantities
+from contractile.results import SceneNotModelled
+from fullfield.mesh import SheetMesh, sheet_mesh
+from fullfield.model import SolidSheet
+from fullfield.solver import NewtonFailure, newton
+from fullfield.steady import follow, newton_options
+
+FIRST_STEP, GROWTH, LARGEST_STEP, SMALLEST_STEP = 1e-2, 1.1, 0.25, 1e-6  # in units of η̄
+
+
+class TimeStepFailure(RuntimeError):
+    """The time step fell below SMALLEST_STEP η̄ without convergence."""
+
+
+@dataclass
+class Transient:
+    model: SolidSheet
+    t_s: list[float] = field(default_factory=list)
+    peak_m: list[float] = field(default_factory=list)
+    snapshots: list[tuple[float, np.ndarray, np.ndarray]] = field(default_factory=list)  # (t, u nodal, q)
+    u_final: np.ndarray | None = None  # nodal displacement at end_s
+    q_final: np.ndarray | None = None
+    u_relaxed: np.ndarray | None = None  # the fully relaxed state under the new loads
+    metrics: dict = field(default_factory=dict)
+    newton_iterations: int = 0
+
+
+def _peak(model: SolidSheet, u_free: np.ndarray) -> float:
+    from fullfield.mesh import mid_surface_columns
+
+    u = model.full(u_free).reshape(-1, 3)
+    lo, hi, weight = mid_surface_columns(model.sheet)
+    return quantities.peak_deflection((1 - weight) * u[lo, 2] + weight * u[hi, 2])
+
+
+def solve_transient(scene, level: str = "coarse", sheet: SheetMesh | None = None, progress=None,
+                    snapshot_every: int = 10, first_step: float = FIRST_STEP, largest_step: float = LARGEST_STEP) -> Transient:
+    """progress(t) is called after every time step; steps in units of η̄."""
+    protocol = scene.protocol
+    if protocol.pressure_ramp_s > 0:
+        raise SceneNotModelled("protocol.pressure_ramp_s > 0: the full field starts from the relaxed passive state only")
+    model = SolidSheet(scene, sheet or sheet_mesh(scene, level), relaxed=False)
+    eta = scene.material.eta_bar_s
+    zero = np.zeros((model.n_el, model.n_qp))
+    u, _ = follow(model, np.zeros(model.n_free), zero, 0.0, "pressure", True)
+    q = model.relaxed_log_stretch(model.full(u))
+    out = Transient(model)
+    w_before = _peak(model, u)
+    out.t_s += [0.0, protocol.activation_on_s]
+    out.peak_m += [w_before, w_before]
+    out.snapshots.append((protocol.activation_on_s, model.full(u).reshape(-1, 3), q))
+    if scene.is_active:
+        u, _ = follow(model, u, q, 0.0, "field", False)  # the instant: viscous variables held
+    t, dt_eta = protocol.activation_on_s, first_step
+    out.t_s.append(t)
+    out.peak_m.append(_peak(model, u))
+    options = newton_options(model)
+    pressure, steps = scene.load.pressure_Pa, 0
+    u_prev, dt_prev = None, None
+    while t < protocol.end_s - 1e-12 * protocol.end_s:
+        dt = min(dt_eta * eta, protocol.end_s - t)
+        guess = u if u_prev is None else u + (u - u_prev) * dt / dt_prev
+        try:
+            u_new, q_new, history = newton(lambda x, nt: model.evaluate(x, q, dt / eta, pressure, 1.0, nt), guess, **options)
+        except (NewtonFailure, FloatingPointError):
+            dt_eta /= 2
+            if dt_eta < SMALLEST_STEP:
+                raise TimeStepFailure(f"time step below {SMALLEST_STEP} η̄ at t = {t:.6g} s") from None
+            continue
+        u_prev, dt_prev, u, q, t = u, dt, u_new, q_new, t + dt
+        out.newton_iterations += len(history) - 1
+        steps += 1
+        out.t_s.append(t)
+        out.peak_m.append(_peak(model, u))
+        if steps % snapshot_every == 0:
+            out.snapshots.append((t, model.full(u).reshape(-1, 3), q))
+        if progress is not None:
+            progress(t)
+        dt_eta = min(dt_eta * GROWTH, largest_step)
+    out.u_final, out.q_final = model.full(u).reshape(-1, 3), q
+    out.snapshots.append((t, out.u_final, q))
+    u_rel, _, _ = newton(lambda x, nt: model.evaluate(x, q, 0.0, pressure, 1.0, nt, relaxed=True), u, **options)
+    out.u_relaxed = model.full(u_rel).reshape(-1, 3)
+    w_final = _peak(model, u_rel)
+    if scene.is_active and w_final != w_before:
+        i_on = 2  # the sample just after the step
+        out.metrics = quantities.step_response(out.t_s[i_on:], out.peak_m[i_on:], protocol.activation_on_s, w_before, w_final)
+    else:
+        out.metrics = {"t63_s": None, "t90_s": None, "instant_fraction": None}
+    out.metrics["final_relaxed_peak_deflection_m"] = w_final
+    return out
