@@ -71,11 +71,11 @@ def follow(model: SolidSheet, u0: np.ndarray, q: np.ndarray, h: float, stage: st
 
 
 def solve_steady(scene, level: str = "coarse", sheet: SheetMesh | None = None, progress=None,
-                 include_fields: bool = True) -> SteadyState:
+                 include_fields: bool = True, model: SolidSheet | None = None) -> SteadyState:
     """The relaxed state under the scene's loads (include_fields=False: the passive
     state under the bias pressure). progress(stage, tau, history) is called after
-    every converged load step."""
-    model = SolidSheet(scene, sheet or sheet_mesh(scene, level), relaxed=True)
+    every converged load step. A prebuilt relaxed `model` may be passed (benchmarks)."""
+    model = model or SolidSheet(scene, sheet or sheet_mesh(scene, level), relaxed=True)
     q = np.zeros((model.n_el, model.n_qp))
     u, st = follow(model, np.zeros(model.n_free), q, 0.0, "pressure", True, progress)
     stats = [st]
