@@ -64,7 +64,7 @@ def measure(level: str) -> dict:
         "assembly_s_per_call": timers["assembly"] / max(timers["assemblies"], 1),
         "solve_s_per_call": timers["solve"] / max(timers["solves"], 1),
         "setup_s": setup, "wall_s": wall, "peak_MiB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-        "peak_deflection_mm": 1e3 * state.mid_surface_displacement()[:, 2].max(),
+        "peak_deflection_mm": 1e3 * state.peak_deflection_m,
     }
 
 

@@ -16,8 +16,11 @@ from skfem import Basis, ElementHex1
 from contractile import quantities
 from contractile.kernels import Kernel
 from contractile.law import solid_stress_function
-from fullfield.model import NORMAL, SolidSheet, point_loads
+from fullfield.axisym import AxisymmetricSheet, mid_plane_kernel
 from fullfield.mesh import mid_surface_columns
+from fullfield.model import NORMAL, SolidSheet, point_loads
+
+DEFLECTION_COMPONENT = {SolidSheet: 2, AxisymmetricSheet: 1}  # u_z among the nodal unknowns
 
 
 @lru_cache(maxsize=None)
@@ -82,12 +85,23 @@ def min_in_plane_stress(sigma: np.ndarray, normal: np.ndarray) -> float:
     return float(quantities.min_in_plane_principal(s11, s22, s12).min())
 
 
-def state_quantities(model: SolidSheet, u: np.ndarray, q: np.ndarray, field_scale: float = 1.0) -> dict:
-    """The result keys of one state (SI units). u: nodal displacements (n_nodes, 3)."""
+def mid_surface(model, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Reference points and nodal unknowns interpolated on the mid-surface z = H/2."""
+    lo, hi, weight = mid_surface_columns(model.sheet)
+    return (1 - weight) * model.X[lo] + weight * model.X[hi], (1 - weight) * u[lo] + weight * u[hi]
+
+
+def peak_deflection(model, u: np.ndarray) -> float:
+    """Peak mid-surface deflection [m] of a state u (n_nodes, 3)."""
+    return quantities.peak_deflection(mid_surface(model, u)[1][:, DEFLECTION_COMPONENT[type(model)]])
+
+
+def state_quantities(model, u: np.ndarray, q: np.ndarray, field_scale: float = 1.0) -> dict:
+    """The result keys of one state (SI units). u: nodal unknowns (n_nodes, 3)."""
+    if isinstance(model, AxisymmetricSheet):
+        return axisymmetric_quantities(model, u, q, field_scale)
     scene, sheet = model.scene, model.sheet
-    lo, hi, weight = mid_surface_columns(sheet)
-    X_mid = (1 - weight) * model.X[lo] + weight * model.X[hi]
-    u_mid = (1 - weight) * u[lo] + weight * u[hi]
+    X_mid, u_mid = mid_surface(model, u)
     half = scene.geometry.half_length_m
     on_line = np.nonzero(np.abs(X_mid[:, 1]) < 1e-9 * half)[0]
     on_line = on_line[np.argsort(X_mid[on_line, 0])]
@@ -103,9 +117,50 @@ def state_quantities(model: SolidSheet, u: np.ndarray, q: np.ndarray, field_scal
     twist = np.concatenate([[np.degrees(np.arctan2(F0[1, 0] - F0[0, 1], F0[0, 0] + F0[1, 1]))], twist])
     return {
         "peak_deflection_m": quantities.peak_deflection(u_mid[:, 2]),
-        "volume_m3": quantities.volume_under_quads(X_mid + u_mid, sheet.bottom_faces),
+        # between the deformed mid-surface and its reference plane z = H/2
+        "volume_m3": quantities.volume_under_quads(np.column_stack([(X_mid + u_mid)[:, :2], u_mid[:, 2]]), sheet.bottom_faces),
         "twist_center_deg": quantities.twist_at(rho, twist, half),
         "min_principal_stress_Pa": min_in_plane_stress(mid["sigma"], mid["normal"]),
         "centerline": {"x_m": x_line, "w_m": w_line, "slope": slope, "curvature_per_m": curvature},
         "twist_profile": {"rho_m": rho, "twist_deg": twist},
     }
+
+
+def axisymmetric_quantities(model: AxisymmetricSheet, u: np.ndarray, q: np.ndarray, field_scale: float = 1.0) -> dict:
+    """Result keys of an axisymmetric state; u holds (u_r, u_z, φ) per node. The
+    centerline y = 0 is the meridian mirrored about the axis."""
+    X_mid, u_mid = mid_surface(model, u)
+    R = X_mid[:, 0]
+    x_line = np.concatenate([-R[::-1], R[1:]])
+    w_line = np.concatenate([u_mid[::-1, 1], u_mid[1:, 1]])
+    slope, curvature = quantities.slope_and_curvature(x_line, w_line)
+    twist = np.degrees(u_mid[:, 2])
+    sigma, normal = _axisymmetric_mid_stress(model, u, q, field_scale)
+    return {
+        "peak_deflection_m": quantities.peak_deflection(u_mid[:, 1]),
+        "volume_m3": quantities.axisymmetric_volume(R + u_mid[:, 0], u_mid[:, 1]),
+        "twist_center_deg": quantities.twist_at(R, twist, model.scene.geometry.radius_m),
+        "min_principal_stress_Pa": min_in_plane_stress(sigma, normal),
+        "centerline": {"x_m": x_line, "w_m": w_line, "slope": slope, "curvature_per_m": curvature},
+        "twist_profile": {"rho_m": R, "twist_deg": twist},
+    }
+
+
+def _axisymmetric_mid_stress(model: AxisymmetricSheet, u, q, field_scale):
+    """σ and the deformed normal (cylindrical components) on the mid-surface, from
+    the element mid-planes of the layer(s) beside it (as mid_plane_state does in 3D)."""
+    nz, n_r = model.sheet.layers, model.n_el // model.sheet.layers
+    layers = [nz // 2] if nz % 2 else [nz // 2 - 1, nz // 2]
+    sigmas, normals = [], []
+    for k in layers:
+        elements = np.arange(k * n_r, (k + 1) * n_r)
+        Fb = mid_plane_kernel()(model.X_e[elements], u.reshape(-1)[model.element_dofs[elements]])[0].reshape(-1, 9)
+        n = Fb.shape[0]
+        q_mid = np.repeat(q[elements].mean(axis=1), 2)
+        sigma = stress_kernel()(Fb, model.a0, NORMAL, q_mid, field_scale * model.matrix_field,
+                                field_scale * model.fiber_field, model.params)[2].reshape(n, 3, 3)
+        F = Fb.reshape(n, 3, 3)
+        normals.append(np.linalg.solve(F.transpose(0, 2, 1), np.broadcast_to(NORMAL, (n, 3))[..., None])[..., 0])
+        sigmas.append(sigma)
+    normal = sum(normals) / len(normals)
+    return sum(sigmas) / len(sigmas), normal / np.linalg.norm(normal, axis=1, keepdims=True)

@@ -13,8 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fullfield.mesh import SheetMesh, mid_surface_columns, sheet_mesh
+from fullfield.build import make_model
 from fullfield.model import SolidSheet
+from fullfield.post import peak_deflection
 from fullfield.solver import NewtonStats, continuation, newton
 
 MAX_MOVE_FRACTION = 0.05  # Newton step cap, fraction of the half size (fullfield/solver.py)
@@ -26,10 +27,9 @@ class SteadyState:
     u: np.ndarray  # all nodal displacements (n_nodes, 3) [m]
     stats: list[NewtonStats]
 
-    def mid_surface_displacement(self) -> np.ndarray:
-        """Displacement of the mid-surface (z = H/2) above each in-plane node (n, 3) [m]."""
-        lo, hi, weight = mid_surface_columns(self.model.sheet)
-        return (1 - weight) * self.u[lo] + weight * self.u[hi]
+    @property
+    def peak_deflection_m(self) -> float:
+        return peak_deflection(self.model, self.u)
 
 
 class LoadNotReached(RuntimeError):
@@ -70,12 +70,11 @@ def follow(model: SolidSheet, u0: np.ndarray, q: np.ndarray, h: float, stage: st
     return u, st
 
 
-def solve_steady(scene, level: str = "coarse", sheet: SheetMesh | None = None, progress=None,
-                 include_fields: bool = True, model: SolidSheet | None = None) -> SteadyState:
+def solve_steady(scene, level: str = "coarse", progress=None, include_fields: bool = True, model=None) -> SteadyState:
     """The relaxed state under the scene's loads (include_fields=False: the passive
     state under the bias pressure). progress(stage, tau, history) is called after
     every converged load step. A prebuilt relaxed `model` may be passed (benchmarks)."""
-    model = model or SolidSheet(scene, sheet or sheet_mesh(scene, level), relaxed=True)
+    model = model or make_model(scene, level, relaxed=True)
     q = np.zeros((model.n_el, model.n_qp))
     u, st = follow(model, np.zeros(model.n_free), q, 0.0, "pressure", True, progress)
     stats = [st]

@@ -19,8 +19,8 @@ import numpy as np
 
 from contractile import quantities
 from contractile.results import SceneNotModelled
-from fullfield.mesh import SheetMesh, sheet_mesh
-from fullfield.model import SolidSheet
+from fullfield.build import make_model
+from fullfield.post import peak_deflection
 from fullfield.solver import NewtonFailure, newton
 from fullfield.steady import follow, newton_options
 
@@ -33,7 +33,7 @@ class TimeStepFailure(RuntimeError):
 
 @dataclass
 class Transient:
-    model: SolidSheet
+    model: object  # SolidSheet or AxisymmetricSheet
     t_s: list[float] = field(default_factory=list)
     peak_m: list[float] = field(default_factory=list)
     snapshots: list[tuple[float, np.ndarray, np.ndarray]] = field(default_factory=list)  # (t, u nodal, q)
@@ -44,21 +44,17 @@ class Transient:
     newton_iterations: int = 0
 
 
-def _peak(model: SolidSheet, u_free: np.ndarray) -> float:
-    from fullfield.mesh import mid_surface_columns
-
-    u = model.full(u_free).reshape(-1, 3)
-    lo, hi, weight = mid_surface_columns(model.sheet)
-    return quantities.peak_deflection((1 - weight) * u[lo, 2] + weight * u[hi, 2])
+def _peak(model, u_free: np.ndarray) -> float:
+    return peak_deflection(model, model.full(u_free).reshape(-1, 3))
 
 
-def solve_transient(scene, level: str = "coarse", sheet: SheetMesh | None = None, progress=None,
+def solve_transient(scene, level: str = "coarse", progress=None,
                     snapshot_every: int = 10, first_step: float = FIRST_STEP, largest_step: float = LARGEST_STEP) -> Transient:
     """progress(t) is called after every time step; steps in units of η̄."""
     protocol = scene.protocol
     if protocol.pressure_ramp_s > 0:
         raise SceneNotModelled("protocol.pressure_ramp_s > 0: the full field starts from the relaxed passive state only")
-    model = SolidSheet(scene, sheet or sheet_mesh(scene, level), relaxed=False)
+    model = make_model(scene, level, relaxed=False)
     eta = scene.material.eta_bar_s
     zero = np.zeros((model.n_el, model.n_qp))
     u, _ = follow(model, np.zeros(model.n_free), zero, 0.0, "pressure", True)

@@ -9,7 +9,7 @@ from fullfield.steady import solve_steady
 @pytest.fixture(scope="module")
 def peaks():
     names = ("circle-passive", "circle-fiber12", "circle-matrix10", "circle-isotropic-passive")
-    return {name: solve_steady(load_scene(name), "coarse").mid_surface_displacement()[:, 2].max() for name in names}
+    return {name: solve_steady(load_scene(name), "coarse").peak_deflection_m for name in names}
 
 
 def test_matrix_activation_raises_and_fiber_activation_lowers_the_peak(peaks):

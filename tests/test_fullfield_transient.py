@@ -16,7 +16,7 @@ def matrix_step():
 
 
 def test_step_response_relaxes_to_the_steady_state(matrix_step):
-    steady = solve_steady(load_scene("circle-matrix10"), "coarse").mid_surface_displacement()[:, 2].max()
+    steady = solve_steady(load_scene("circle-matrix10"), "coarse").peak_deflection_m
     assert matrix_step.metrics["final_relaxed_peak_deflection_m"] == pytest.approx(steady, rel=1e-8)
     # 12 η̄ after the step the response has relaxed to within e^-12 of the change
     change = steady - matrix_step.peak_m[0]

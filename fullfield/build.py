@@ -1,0 +1,21 @@
+"""The discretisation named by a mesh level: `coarse` … `paper` are 3D hexahedra,
+`axi-coarse` … `axi-paper` the axisymmetric solid (axisymmetric scenes only)."""
+
+from __future__ import annotations
+
+from fullfield.axisym import AXI_LEVELS, AxisymmetricSheet, axisymmetric_mesh
+from fullfield.mesh import DISC_LEVELS, RECT_LEVELS, sheet_mesh
+from fullfield.model import SolidSheet
+
+
+def mesh_levels(scene) -> tuple[str, ...]:
+    levels = tuple(DISC_LEVELS if scene.geometry.shape == "circle" else RECT_LEVELS)
+    return levels + (tuple(AXI_LEVELS) if scene.is_axisymmetric else ())
+
+
+def make_model(scene, level: str, relaxed: bool):
+    if level not in mesh_levels(scene):
+        raise ValueError(f"--mesh {level!r} does not serve scene {scene.name!r}; choose one of {', '.join(mesh_levels(scene))}")
+    if level in AXI_LEVELS:
+        return AxisymmetricSheet(scene, axisymmetric_mesh(scene, level), relaxed)
+    return SolidSheet(scene, sheet_mesh(scene, level), relaxed)
