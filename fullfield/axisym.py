@@ -213,7 +213,8 @@ class AxisymmetricSheet:
         relaxed = self.relaxed if relaxed is None else relaxed
         u = self.full(u_free, u_pinned)
         F, _ = self.fbar(u)
-        J = np.linalg.det(F)
+        with np.errstate(invalid="ignore"):  # an inverted trial state gives NaN: caught just below
+            J = np.linalg.det(F)
         if not np.all(np.isfinite(J)) or np.any(J <= 0):
             raise FloatingPointError("an element turned inside out (J <= 0)")
         q = q_n

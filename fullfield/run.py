@@ -16,6 +16,7 @@ import numpy as np
 from tqdm import tqdm
 
 from contractile.results import LimitPointReached, RunFailed, SceneNotModelled, versions
+from fullfield.build import mesh_levels
 from fullfield.linsolve import available_solver
 from fullfield.output import write_vtu, write_xdmf_series
 from fullfield.post import state_quantities
@@ -24,6 +25,8 @@ from fullfield.transient import TimeStepFailure, solve_transient
 
 
 def run_scene(scene, out_dir: Path, mesh: str = "coarse") -> dict:
+    if mesh not in mesh_levels(scene):
+        raise SceneNotModelled(f"--mesh {mesh!r} does not serve scene {scene.name!r}; choose one of {', '.join(mesh_levels(scene))}")
     if scene.protocol.inertia:
         raise SceneNotModelled("protocol.inertia = true: the full-field solver is quasi-static")
     start = time.perf_counter()
@@ -60,6 +63,7 @@ def _run_metadata(model, mesh: str, start: float, **solver) -> dict:
         "size": {"count": model.n_free, "unit": "dofs"},
         "versions": versions(),
         "solver": {"mesh": mesh, "elements": model.n_el, "layers": model.sheet.layers,
+                   "geometry": "axisymmetric" if mesh.startswith("axi-") else "3d",
                    "linear_solver": available_solver(), **solver},
     }
 
