@@ -31,7 +31,7 @@ from contractile.viscous import update_log_viscous_stretch
 from fullfield.mesh import SheetMesh
 from fullfield.model import NORMAL, SparseAssembler
 
-AXI_LEVELS = {"axi-coarse": (40, 4), "axi-medium": (80, 6), "axi-fine": (160, 8), "axi-paper": (320, 12)}
+AXI_LEVELS = {"axi-coarse": (40, 4), "axi-medium": (80, 8), "axi-fine": (160, 16), "axi-paper": (320, 32)}  # ratio 2 in R and Z
 RIM_GRADING = 4.0  # radial cells shrink geometrically toward the pinned rim, 4x smaller there
 _G = 1 / np.sqrt(3)
 GAUSS = [((1 - a) / 2, (1 - b) / 2) for b in (-_G, _G) for a in (-_G, _G)]  # on [0, 1]²

@@ -28,7 +28,8 @@ class NewtonStats:
     cuts: int = 0
 
 
-def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, max_backtracks=6, diverged=1e4):
+def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, max_backtracks=6, diverged=1e4,
+           utol=1e-10, floor_rtol=1e-6):
     """Solve R(u) = 0 from u0. residual_tangent(u, need_tangent) -> (R, K, extra).
 
     Full Newton steps, shortened to `max_move` (largest nodal component): from
@@ -38,8 +39,14 @@ def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, 
     changes J by θ², and the near-incompressible penalty turns that into a
     residual far above the load that the next iteration removes at once
     (measured: the Armijo test stalls Newton for 10+ iterations per step).
-    Converged when |R|_inf <= rtol * force_scale; diverged when |R| grows
-    `diverged` times over its start. Returns (u, extra, residual history).
+    Converged when |R|_inf <= rtol * force_scale; diverged when |R| exceeds
+    `diverged` times the larger of its start and force_scale (from a flat
+    sheet the first step raises |R| by 1e3-1e5 over a small load step's start
+    and is still the right step). Also converged, at the round-off floor, when
+    the Newton correction is below utol * max_move while |R| <= floor_rtol *
+    force_scale: on fine meshes the floor set by the stiff volumetric forces
+    (measured 2.5e-13 N on axi-fine) lies above rtol * force_scale (2e-13 N).
+    Returns (u, extra, residual history).
     """
     u = u0.copy()
     R, K, extra = residual_tangent(u, True)
@@ -50,6 +57,8 @@ def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, 
         du = -linear_solve(K, R)
         if not np.all(np.isfinite(du)):
             raise NewtonFailure("the tangent is singular")
+        if np.abs(du).max() <= utol * max_move and history[-1] <= floor_rtol * force_scale:
+            return u, extra, history
         du *= min(1.0, max_move / np.abs(du).max())
         for _ in range(max_backtracks):
             try:
@@ -61,23 +70,27 @@ def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, 
             raise NewtonFailure("every shortened step inverts an element")
         u = u + du
         history.append(float(np.abs(R).max()))
-        if not np.isfinite(history[-1]) or history[-1] > diverged * history[0]:
+        if not np.isfinite(history[-1]) or history[-1] > diverged * max(history[0], force_scale):
             raise NewtonFailure(f"diverged (|R| = {history[-1]:.3e})")
     if history[-1] <= rtol * force_scale:
         return u, extra, history
     raise NewtonFailure(f"no convergence in {max_iter} iterations (|R| = {history[-1]:.3e})")
 
 
-def continuation(solve_at, u0, first_step=0.25, min_step=1e-4, max_step=0.5, on_step=None):
+def continuation(solve_at, u0, first_step=0.25, min_step=1e-4, max_step=0.5, on_step=None, first_guess=None):
     """Follow τ from 0 to 1. solve_at(tau, u_guess) -> (u, extra, history) or raises
-    NewtonFailure. Returns (u, extra, stats, tau_reached)."""
+    NewtonFailure. first_guess(tau), if given, predicts the first step (no secant
+    yet). Returns (u, extra, stats, tau_reached)."""
     stats = NewtonStats()
     tau, step = 0.0, first_step
     u_prev, tau_prev = None, None
     u, extra = u0, None
     while tau < 1.0:
         target = min(1.0, tau + step)
-        guess = u if u_prev is None else u + (u - u_prev) * (target - tau) / (tau - tau_prev)
+        if u_prev is not None:
+            guess = u + (u - u_prev) * (target - tau) / (tau - tau_prev)
+        else:
+            guess = u if first_guess is None else first_guess(target)
         try:
             u_new, extra_new, history = solve_at(target, guess)
         except (NewtonFailure, FloatingPointError):

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fullfield.axisym import AxisymmetricSheet
 from fullfield.build import make_model
 from fullfield.model import SolidSheet
 from fullfield.post import peak_deflection
@@ -48,6 +49,27 @@ def newton_options(model: SolidSheet) -> dict:
             "max_move": MAX_MOVE_FRACTION * scene.geometry.half_width_m}
 
 
+HENCKY = 0.662  # w0 = HENCKY a (p a / (E H))^(1/3): Hencky's clamped circular membrane
+
+
+def membrane_guess(model, pressure: float) -> np.ndarray:
+    """A first guess from a flat sheet: the paraboloid w = w0 (1 − ρ²/a²) with
+    Hencky's membrane amplitude (E = 3μ). Without it, Newton's first step from
+    flat is the bending solution, which no step cap brings into the basin of
+    the membrane state on fine through-thickness meshes."""
+    g, material = model.scene.geometry, model.material
+    a = g.half_length_m
+    X = model.X
+    if isinstance(model, AxisymmetricSheet):
+        rho, component = X[:, 0], 1
+    else:
+        rho, component = (np.hypot(X[:, 0], X[:, 1]) if g.shape == "circle" else np.abs(X[:, 0])), 2
+    w0 = HENCKY * a * (max(pressure, 0.0) * a / (3 * material.mu_Pa * g.thickness_m)) ** (1 / 3)
+    u = np.zeros((model.n_nodes, 3))
+    u[:, component] = w0 * np.clip(1 - (rho / a) ** 2, 0.0, None)
+    return u.ravel()[model.free]
+
+
 def follow(model: SolidSheet, u0: np.ndarray, q: np.ndarray, h: float, stage: str, relaxed: bool,
            progress=None, stats: list | None = None) -> tuple[np.ndarray, NewtonStats]:
     """Continuation from u0 (free dofs) along one stage: `pressure` (τ p, no field)
@@ -63,7 +85,9 @@ def follow(model: SolidSheet, u0: np.ndarray, q: np.ndarray, h: float, stage: st
         return newton(lambda u, nt: model.evaluate(u, q, h, p, scale, nt, relaxed=relaxed), guess, **options)
 
     report = None if progress is None else (lambda tau, history: progress(stage, tau, history))
-    u, _, st, tau = continuation(solve_at, u0, on_step=report)
+    from_flat = stage == "pressure" and not np.any(u0)
+    first_guess = (lambda tau: membrane_guess(model, loads(tau)[0])) if from_flat else None
+    u, _, st, tau = continuation(solve_at, u0, on_step=report, first_guess=first_guess)
     if tau < 1.0:
         done = (stats or []) + [st]
         raise LoadNotReached(stage, tau, SteadyState(model, model.full(u).reshape(-1, 3), done), loads(tau)[1])
