@@ -74,6 +74,15 @@ def _run(args) -> int:
     return 0
 
 
+def _reference(args) -> int:
+    """Dispatch to the full-field reference builder (fullfield/reference.py)."""
+    from fullfield.reference import REFERENCE_DIR, build
+
+    path = build(args.scenes or None, Path(args.out) if args.out else REFERENCE_DIR)
+    print(f"wrote {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="contractile", description="Soft electrically contractile membranes: scenes, models, results.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -98,6 +107,13 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--rung", help="reduced: cap, membrane or shell")
     run.add_argument("--nodes", type=int, help="reduced: number of nodes")
     run.set_defaults(handler=_run)
+
+    reference = sub.add_parser("reference", help="the full-field reference dataset")
+    ref_sub = reference.add_subparsers(dest="action", required=True)
+    ref_build = ref_sub.add_parser("build", help="solve catalog scenes on three levels and write the dataset")
+    ref_build.add_argument("--scenes", nargs="+", help="catalog scenes (default: all)")
+    ref_build.add_argument("--out", help="output folder (default: reference/fullfield in the repository)")
+    reference.set_defaults(handler=_reference)
     return parser
 
 

@@ -135,14 +135,14 @@ def validate_result(result: dict) -> None:
         raise ResultError(f"result key size must be {{'count': int, 'unit': 'dofs'|'states'}}, got {size!r}")
 
 
-def _to_json(value: object) -> object:
+def to_json(value: object) -> object:
     """numpy arrays and scalars to plain lists and floats."""
     if hasattr(value, "tolist"):
         return value.tolist()
     if isinstance(value, dict):
-        return {k: _to_json(v) for k, v in value.items()}
+        return {k: to_json(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_to_json(v) for v in value]
+        return [to_json(v) for v in value]
     return value
 
 
@@ -173,7 +173,7 @@ def write_json_atomic(path: Path, data: dict) -> Path:
 
 
 def write_result(out_dir: Path, result: dict) -> Path:
-    result = _to_json(result)
+    result = to_json(result)
     validate_result(result)
     return write_json_atomic(Path(out_dir) / RESULT_FILE, result)
 
@@ -198,7 +198,7 @@ def write_limit(out_dir: Path, scene: str, model: str, limit: LimitPointReached)
         "critical_load_unit": limit.critical_unit_si,
         "critical_load_display": f"{limit.critical_load * factor:.6g} {unit}",
         "detail": limit.detail,
-        "last_state": _to_json(limit.last_state),
+        "last_state": to_json(limit.last_state),
         "versions": versions(),
     }
     _check_finite(data, "limit")

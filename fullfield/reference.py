@@ -1,0 +1,121 @@
+"""`contractile reference build`: the committed full-field reference dataset.
+
+Every scene is solved on three mesh levels that refine by 2 (axisymmetric
+scenes: axi-coarse, axi-medium, axi-fine; the others: coarse, medium, fine
+in 3D). The finest is the reference; the three give the observed order p and
+a Richardson value, f_ext = f2 + (f2 − f1)/(2^p − 1), whose distance to f2 is
+the estimated discretisation error (MODEL.md asks ≤ 0.3 % on peak deflection;
+the file says whether it holds). The transient scenes also get the default
+time protocol at the reference level; `-voltage` scenes record their limit
+point at each level. Files: one JSON per scene and protocol, and
+manifest.json with levels, tolerances, versions and wall times.
+"""
+
+from __future__ import annotations
+
+import math
+import json
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+from contractile.results import LimitPointReached, versions, write_json_atomic, to_json
+from contractile.scene import catalog_names, load_scene
+
+REFERENCE_DIR = Path(__file__).resolve().parents[1] / "reference" / "fullfield"
+TRANSIENT_SCENES = ("circle-fiber12", "circle-matrix10", "circle-circumferential-fiber12", "circle-spiral45-fiber12")
+AXI_STUDY = ("axi-coarse", "axi-medium", "axi-fine")
+SOLID_STUDY = ("coarse", "medium", "fine")
+TOLERANCE = 3e-3  # relative discretisation error allowed on the peak deflection
+
+
+def richardson(values: list[float], ratio: float = 2.0) -> dict:
+    """Observed order and extrapolation of three values on meshes refined by `ratio`.
+    Non-monotone convergence gives no order; the error is then |f2 − f1|/|f2|."""
+    f0, f1, f2 = values
+    d1, d2 = f1 - f0, f2 - f1
+    if d1 == 0 or d2 == 0 or d1 * d2 < 0 or abs(d2) >= abs(d1):
+        return {"observed_order": None, "extrapolated": None, "estimated_error": abs(d2) / abs(f2)}
+    p = math.log(abs(d1) / abs(d2)) / math.log(ratio)
+    extrapolated = f2 + d2 / (ratio**p - 1)
+    return {"observed_order": p, "extrapolated": extrapolated, "estimated_error": abs(f2 - extrapolated) / abs(extrapolated)}
+
+
+def _run(scene, level: str) -> tuple[str, dict, float]:
+    """('result', result) or ('limit', limit data), wall seconds."""
+    from fullfield.run import run_scene
+
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        try:
+            out = ("result", run_scene(scene, Path(tmp), mesh=level))
+        except LimitPointReached as limit:
+            out = ("limit", {"kind": limit.kind, "critical_load": limit.critical_load,
+                             "critical_load_unit": limit.critical_unit_si, "line": limit.line(), "last_state": limit.last_state})
+    return out[0], out[1], time.perf_counter() - start
+
+
+def build_scene(name: str, out_dir: Path, log=print) -> list[dict]:
+    """Reference files of one catalog scene; returns their manifest entries."""
+    scene = load_scene(name)
+    levels = AXI_STUDY if scene.is_axisymmetric else SOLID_STUDY
+    runs = []
+    for level in levels:
+        kind, data, wall = _run(scene, level)
+        runs.append((level, kind, data, wall))
+        log(f"  {name} [{level}] {kind} in {wall:.1f} s")
+    kind = runs[-1][1]
+    key = "peak_deflection_m" if kind == "result" else "critical_load"
+    study = {"levels": list(levels), key: [r[2][key] for r in runs], "wall_s": [r[3] for r in runs],
+             **richardson([r[2][key] for r in runs])}
+    study["meets_tolerance"] = study["estimated_error"] <= TOLERANCE
+    entries = [_write(out_dir, name, "steady", kind, levels[-1], runs[-1][2], study, sum(study["wall_s"]))]
+    if name in TRANSIENT_SCENES:
+        transient = load_scene(name, ["protocol.steady=false"])
+        kind_t, data_t, wall_t = _run(transient, levels[-1])
+        log(f"  {name} [{levels[-1]}] transient in {wall_t:.1f} s")
+        entries.append(_write(out_dir, name, "transient", kind_t, levels[-1], data_t, None, wall_t))
+    return entries
+
+
+def _write(out_dir: Path, name: str, protocol: str, kind: str, level: str, data: dict, study, wall: float) -> dict:
+    file = f"{name}.json" if protocol == "steady" else f"{name}-{protocol}.json"
+    write_json_atomic(out_dir / file, to_json({"scene": name, "protocol": protocol, "kind": kind, "level": level,
+                                                "data": data, "study": study}))
+    entry = {"scene": name, "protocol": protocol, "kind": kind, "level": level, "file": file, "wall_s": wall}
+    if study is not None:
+        entry.update(estimated_error=study["estimated_error"], meets_tolerance=study["meets_tolerance"])
+    return entry
+
+
+def build(names: list[str] | None = None, out_dir: Path = REFERENCE_DIR, log=print) -> Path:
+    """Build the reference for `names` (default: the whole catalog); the manifest
+    keeps the entries of scenes built earlier and not rebuilt now."""
+    from fullfield.solver import newton
+
+    names = names or catalog_names()
+    unknown = sorted(set(names) - set(catalog_names()))
+    if unknown:
+        raise ValueError(f"not catalog scenes: {', '.join(unknown)}")
+    out_dir = Path(out_dir)
+    manifest_path = out_dir / "manifest.json"
+    old = []
+    if manifest_path.exists():
+        old = [e for e in json.loads(manifest_path.read_text())["entries"] if e["scene"] not in names]
+    entries = []
+    for name in names:
+        log(f"{name}:")
+        entries += build_scene(name, out_dir, log)
+    defaults = newton.__defaults__
+    manifest = {
+        "command": "contractile reference build --scenes " + " ".join(sorted({e["scene"] for e in old + entries})),
+        "tolerance_peak_deflection": TOLERANCE,
+        "newton": {"rtol": defaults[0], "max_iter": defaults[1]},
+        "studies": {"axisymmetric": list(AXI_STUDY), "solid": list(SOLID_STUDY)},
+        "machine": {"python": platform.python_version(), "platform": platform.platform(), "processor": platform.machine()},
+        "versions": versions(),
+        "entries": sorted(old + entries, key=lambda e: (e["scene"], e["protocol"])),
+    }
+    write_json_atomic(manifest_path, manifest)
+    return manifest_path

@@ -1,0 +1,87 @@
+"""The committed full-field reference dataset (reference/fullfield): complete,
+converged where it claims to be, and physically consistent. Tests read it;
+they never rebuild it (that is `contractile reference build`)."""
+
+import json
+import math
+
+import pytest
+
+from contractile.results import validate_result
+from contractile.scene import load_scene
+from fullfield.reference import REFERENCE_DIR, TOLERANCE, TRANSIENT_SCENES, richardson
+
+MANIFEST = REFERENCE_DIR / "manifest.json"
+
+
+def test_richardson_recovers_order_and_limit_of_a_known_sequence():
+    h = [0.4, 0.2, 0.1]
+    values = [1.0 + 0.3 * x**2 for x in h]
+    study = richardson(values)
+    assert study["observed_order"] == pytest.approx(2.0)
+    assert study["extrapolated"] == pytest.approx(1.0)
+    assert study["estimated_error"] == pytest.approx(0.3 * 0.01, rel=1e-6)
+    assert richardson([1.0, 1.1, 1.05])["observed_order"] is None  # oscillating: no order claimed
+
+
+def entries():
+    return json.loads(MANIFEST.read_text())["entries"]
+
+
+def load(name, protocol="steady"):
+    return json.loads((REFERENCE_DIR / (f"{name}.json" if protocol == "steady" else f"{name}-{protocol}.json")).read_text())
+
+
+def test_manifest_lists_files_that_exist_with_versions():
+    manifest = json.loads(MANIFEST.read_text())
+    assert manifest["versions"]["contractile"]
+    for entry in manifest["entries"]:
+        assert (REFERENCE_DIR / entry["file"]).is_file(), entry
+        assert entry["wall_s"] > 0
+
+
+def test_every_axisymmetric_scene_is_in_the_reference_and_converged():
+    built = {e["scene"]: e for e in entries() if e["protocol"] == "steady"}
+    from contractile.scene import catalog_names
+
+    for name in catalog_names():
+        if load_scene(name).is_axisymmetric:
+            assert name in built, name
+            assert built[name]["meets_tolerance"] and built[name]["estimated_error"] <= TOLERANCE, built[name]
+
+
+def test_reference_results_follow_the_result_format():
+    for entry in entries():
+        data = load(entry["scene"], entry["protocol"])
+        if data["kind"] == "result":
+            validate_result(data["data"])
+
+
+def peak(name):
+    return load(name)["data"]["peak_deflection_m"]
+
+
+def test_reference_physics_fiber_orientation():
+    assert peak("circle-radial-fiber12") < peak("circle-radial-passive")
+    assert peak("circle-circumferential-fiber12") > peak("circle-circumferential-passive")
+    for angle in (15, 30, 45, 60, 75):
+        active = load(f"circle-spiral{angle}-fiber12")["data"]["twist_center_deg"]
+        passive = load(f"circle-spiral{angle}-passive")["data"]["twist_center_deg"]
+        assert active > passive > 0, angle
+
+
+def test_reference_voltage_scene_pulls_in_below_its_field():
+    data = load("circle-isotropic-matrix10-voltage")
+    assert data["kind"] == "limit" and data["data"]["kind"] == "pull-in"
+    assert 5e6 < data["data"]["critical_load"] < 10e6
+
+
+def test_reference_transients_are_step_responses():
+    for entry in entries():
+        if entry["protocol"] != "transient":
+            continue
+        assert entry["scene"] in TRANSIENT_SCENES
+        d = load(entry["scene"], "transient")["data"]
+        assert 0 < d["instant_fraction"] <= 1
+        assert d["t90_s"] >= d["t63_s"] >= 0
+        assert math.isclose(d["time"]["peak_deflection_m"][-1], d["final_relaxed_peak_deflection_m"], rel_tol=1e-4)
