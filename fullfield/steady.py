@@ -49,7 +49,7 @@ def newton_options(model: SolidSheet) -> dict:
             "max_move": MAX_MOVE_FRACTION * scene.geometry.half_width_m}
 
 
-HENCKY = 0.662  # w0 = HENCKY a (p a / (E H))^(1/3): Hencky's clamped circular membrane
+HENCKY = 0.595  # w0 = HENCKY a (p a / (E H))^(1/3): Hencky's clamped membrane at ν = 1/2
 
 
 def membrane_guess(model, pressure: float) -> np.ndarray:

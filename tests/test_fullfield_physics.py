@@ -22,9 +22,9 @@ def test_fibers_stiffen_the_passive_sheet(peaks):
 
 
 def test_passive_peak_is_of_the_membrane_order(peaks):
-    """Hencky's membrane estimate w0 = 0.662 R (pR/(E H))^(1/3), E = 3μ (ν = 1/2), sets
+    """Hencky's membrane estimate w0 = 0.595 R (pR/(E H))^(1/3), E = 3μ (ν = 1/2), sets
     the scale; a solid sheet is a little stiffer and the fibers stiffen it further."""
     scene = load_scene("circle-isotropic-passive")
     R, H, p = scene.geometry.radius_m, scene.geometry.thickness_m, scene.load.pressure_Pa
-    hencky = 0.662 * R * (p * R / (3 * scene.material.mu_Pa * H)) ** (1 / 3)
+    hencky = 0.595 * R * (p * R / (3 * scene.material.mu_Pa * H)) ** (1 / 3)
     assert 0.6 * hencky < peaks["circle-isotropic-passive"] < 1.1 * hencky

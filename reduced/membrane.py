@@ -1,0 +1,118 @@
+"""The membrane rung: an axisymmetric, incompressible membrane of the `circle` scene.
+
+A reference material circle of radius ρ ∈ [0, R] goes to x = r(ρ) e_r(Θ + ψ(ρ))
++ z(ρ) e_z (ψ: the twist, kept only for spiral fibers). In the reference
+basis (E_ρ, E_Θ) the in-plane metric is
+
+    C_ρρ = r'² + r² ψ'² + z'²,   C_θθ = (r/ρ)²,   C_ρθ = r² ψ'/ρ,
+
+and the energy is Π = 2π H ∫ W(C2) ρ dρ − p V, with W the law's membrane
+energy (contractile.law.membrane_energy, J = 1) and V = −∫ π r² z' dρ the
+volume under the membrane (a follower pressure on a membrane with a fixed
+rim has this potential). Nodes ρ_0 = 0 … ρ_N = R, linear elements, one
+quadrature point per element (its midpoint); V is integrated exactly.
+Equilibrium is ∇Π = 0; its Jacobian is the Hessian, both by CasADi AD.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from contractile import law
+from contractile.fibers import polar_angle_deg
+
+
+@dataclass(frozen=True)
+class MembraneLayout:
+    """Which nodal unknowns are free: z_0…z_{N−1}, r_1…r_{N−1}, ψ_0…ψ_{N−1} (twist only)."""
+
+    nodes: int  # N elements, N + 1 nodes
+    twist: bool
+    grading: float = 1.0  # ρ_i = R (i/N)^grading; > 1 refines toward the centre
+
+    def reference_radii(self, radius: float) -> np.ndarray:
+        return radius * (np.arange(self.nodes + 1) / self.nodes) ** self.grading
+
+    @property
+    def size(self) -> int:
+        return 2 * self.nodes - 1 + (self.nodes if self.twist else 0)
+
+    def split(self, x):
+        """Symbolic (r inside, z with z_N = 0, ψ with ψ_N = 0) from the unknowns x."""
+        N = self.nodes
+        z = ca.vertcat(x[:N], 0)
+        psi = ca.vertcat(x[2 * N - 1:3 * N - 1], 0) if self.twist else None
+        return x[N:2 * N - 1], z, psi
+
+
+class MembraneRung:
+    """Residual and tangent of the membrane rung for one scene layout."""
+
+    def __init__(self, layout: MembraneLayout):
+        self.layout = layout
+
+    @cached_property
+    def functions(self) -> dict:
+        """CasADi Functions of (x, radius, thickness, pressure, a0 (2), Em, Ef, q (N), p (7)):
+        energy Π, residual ∇Π, Jacobian ∇²Π, and per-element (C2, S2)."""
+        L = self.layout
+        N = L.nodes
+        x = ca.SX.sym("x", L.size)
+        radius, thickness, pressure = ca.SX.sym("R"), ca.SX.sym("H"), ca.SX.sym("pressure")
+        a0, Em, Ef, q, p = ca.SX.sym("a0", 2), ca.SX.sym("Em"), ca.SX.sym("Ef"), ca.SX.sym("q", N), ca.SX.sym("p", 7)
+        rho = radius * ca.DM((np.arange(N + 1) / N) ** L.grading)
+        r_inner, z, psi = L.split(x)
+        r = ca.vertcat(0.0, r_inner, radius)
+        energy, volume, metrics, stresses = 0, 0, [], []
+        S2_of = law.membrane_point_function()
+        for e in range(N):
+            d_rho = rho[e + 1] - rho[e]
+            rho_m, r_m = (rho[e] + rho[e + 1]) / 2, (r[e] + r[e + 1]) / 2
+            dr, dz = (r[e + 1] - r[e]) / d_rho, (z[e + 1] - z[e]) / d_rho
+            dpsi = (psi[e + 1] - psi[e]) / d_rho if L.twist else 0
+            C = [dr**2 + r_m**2 * dpsi**2 + dz**2, (r_m / rho_m) ** 2, r_m**2 * dpsi / rho_m]  # C_ρρ, C_θθ, C_ρθ
+            C2 = ca.vertcat(ca.horzcat(C[0], C[2]), ca.horzcat(C[2], C[1]))
+            energy += 2 * np.pi * thickness * rho_m * d_rho * law.membrane_energy(C2, a0, q[e], Em, Ef, p)
+            volume += -np.pi * (r[e] ** 2 + r[e] * r[e + 1] + r[e + 1] ** 2) / 3 * (z[e + 1] - z[e])
+            metrics.append(ca.vertcat(*C))
+            stresses.append(S2_of(ca.vertcat(*C), a0, q[e], Em, Ef, p)[1])
+        total = energy - pressure * volume
+        inputs = [x, radius, thickness, pressure, a0, Em, Ef, q, p]
+        names = ["x", "R", "H", "pressure", "a0", "Em", "Ef", "q", "p"]
+        grad = ca.gradient(total, x)
+        return {
+            "energy": ca.Function("membrane_energy", inputs, [total], names, ["energy"]),
+            "residual": ca.Function("membrane_residual", inputs, [grad], names, ["residual"]),
+            "jacobian": ca.Function("membrane_jacobian", inputs, [ca.jacobian(grad, x)], names, ["jacobian"]),
+            "volume": ca.Function("membrane_volume", [x, radius], [volume], ["x", "R"], ["volume"]),
+            "metric": ca.Function("membrane_metric", inputs, [ca.horzcat(*metrics).T, ca.horzcat(*stresses).T], names,
+                                  ["C2", "S2"]),
+        }
+
+
+@dataclass
+class MembraneScene:
+    """The numbers a membrane solve needs from a scene (SI)."""
+
+    radius: float
+    thickness: float
+    pressure: float
+    a0: np.ndarray
+    matrix_field: float
+    fiber_field: float
+    params: np.ndarray
+    twist: bool
+
+    @classmethod
+    def from_scene(cls, scene, relaxed: bool = True) -> "MembraneScene":
+        arch = scene.fibers.architecture
+        alpha = np.radians(polar_angle_deg(arch, scene.fibers.angle_deg))
+        a0 = np.zeros(2) if arch == "isotropic" else np.array([np.cos(alpha), np.sin(alpha)])
+        zone = scene.zones[0] if scene.zones else None
+        return cls(scene.geometry.radius_m, scene.geometry.thickness_m, scene.load.pressure_Pa, a0,
+                   zone.matrix_field_V_per_m if zone else 0.0, zone.fiber_field_V_per_m if zone else 0.0,
+                   scene.material.law_vector(scene.load.field_mode, relaxed=relaxed), arch == "spiral")

@@ -1,0 +1,131 @@
+"""Steady states of the membrane rung: Newton on ∇Π = 0 along a load path.
+
+A flat membrane has no stiffness against deflection (no bending, no
+prestress), so the path starts from Hencky's membrane paraboloid at a small
+pressure, then follows the pressure to the scene's value in steps that grow
+when Newton converges fast and are halved when it fails; the fields follow
+at full pressure (√τ E, so field stresses grow linearly in τ).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from reduced.membrane import MembraneLayout, MembraneRung, MembraneScene
+
+HENCKY = 0.595  # w0 = HENCKY R (p R / (E H))^(1/3), ν = 1/2 (0.662 is ν = 0.3); tests/test_reduced_membrane.py solves it
+
+
+class NoConvergence(RuntimeError):
+    pass
+
+
+@dataclass
+class MembraneState:
+    layout: MembraneLayout
+    data: MembraneScene
+    x: np.ndarray
+    newton_iterations: int
+
+    def profile(self) -> dict:
+        """Reference radius ρ, current r, z, twist ψ [rad] at the nodes."""
+        L, N = self.layout, self.layout.nodes
+        rho = L.reference_radii(self.data.radius)
+        r = np.concatenate([[0.0], self.x[N:2 * N - 1], [self.data.radius]])
+        z = np.concatenate([self.x[:N], [0.0]])
+        psi = np.concatenate([self.x[2 * N - 1:], [0.0]]) if L.twist else np.zeros(N + 1)
+        return {"rho": rho, "r": r, "z": z, "psi": psi}
+
+
+def _arguments(data: MembraneScene, x, pressure, field_scale, q):
+    return (x, data.radius, data.thickness, pressure, data.a0, field_scale * data.matrix_field,
+            field_scale * data.fiber_field, q, data.params)
+
+
+def hencky_guess(layout: MembraneLayout, data: MembraneScene, pressure: float) -> np.ndarray:
+    """r = ρ, z = w0 (1 − ρ²/R²), ψ = 0, with Hencky's amplitude (E = 3μ)."""
+    N, R = layout.nodes, data.radius
+    rho = layout.reference_radii(R)
+    w0 = HENCKY * R * (pressure * R / (3 * data.params[0] * data.thickness)) ** (1 / 3)
+    x = np.zeros(layout.size)
+    x[:N] = w0 * (1 - (rho[:N] / R) ** 2)
+    x[N:2 * N - 1] = rho[1:N]
+    return x
+
+
+def newton(rung: MembraneRung, data: MembraneScene, x0, pressure, field_scale, q, tol=1e-10, max_iter=50, xtol=1e-12):
+    """Solve ∇Π = 0 from x0. Converged when |∇Π| <= tol p R H, or (the round-off
+    floor at small pressures) when the Newton step is below xtol R."""
+    f = rung.functions
+    scale = max(abs(pressure), 1e-3) * data.radius * data.thickness
+    x = np.array(x0, dtype=float)
+    for it in range(max_iter):
+        g = np.array(f["residual"](*_arguments(data, x, pressure, field_scale, q))).ravel()
+        if not np.all(np.isfinite(g)):
+            raise NoConvergence("the residual is not finite")
+        if np.abs(g).max() <= tol * scale:
+            return x, it
+        K = np.array(f["jacobian"](*_arguments(data, x, pressure, field_scale, q)))
+        dx = np.linalg.solve(K, -g)
+        if np.abs(dx).max() <= xtol * data.radius:
+            return x + dx, it + 1
+        step = 1.0
+        while step > 1e-3:  # back off if r or the metric would leave the physical range
+            trial = x + step * dx
+            if np.all(np.isfinite(np.array(f["energy"](*_arguments(data, trial, pressure, field_scale, q))))):
+                break
+            step /= 2
+        x = x + step * dx
+    raise NoConvergence(f"no convergence in {max_iter} Newton iterations")
+
+
+def is_stable(rung: MembraneRung, data: MembraneScene, x, pressure, field_scale, q) -> bool:
+    """∇²Π positive definite: a (locally) stable equilibrium, not a saddle."""
+    K = np.array(rung.functions["jacobian"](*_arguments(data, x, pressure, field_scale, q)))
+    try:
+        np.linalg.cholesky(0.5 * (K + K.T))
+        return True
+    except np.linalg.LinAlgError:
+        return False
+
+
+def follow(rung, data, x0, stage: str, q, first=0.01, smallest=1e-5):
+    """Continuation in τ ∈ (0, 1] of `pressure` (τ p, from a Hencky guess) or `field` (√τ E).
+
+    Starts at 1 % of the pressure, where Hencky's guess is within 0.3 % (a
+    start at 10 % let Newton wander through indefinite Hessians to a saddle:
+    measured at N = 40). A converged state that is not a stable minimum is
+    rejected like a failed step."""
+    tau, step, x, iterations = 0.0, first, x0, 0
+    while tau < 1.0:
+        target = min(1.0, tau + step)
+        p, scale = (target * data.pressure, 0.0) if stage == "pressure" else (data.pressure, np.sqrt(target))
+        guess = hencky_guess(rung.layout, data, p) if (stage == "pressure" and tau == 0.0) else x
+        try:
+            x_new, its = newton(rung, data, guess, p, scale, q)
+            if not is_stable(rung, data, x_new, p, scale, q):
+                raise NoConvergence("converged to an unstable equilibrium")
+        except (NoConvergence, np.linalg.LinAlgError):
+            step /= 2
+            if step < smallest:
+                raise NoConvergence(f"the {stage} stage stopped at {tau:.4f} of its load")
+            continue
+        x, tau, iterations = x_new, target, iterations + its
+        if its <= 5:
+            step = min(2 * step, 0.5)
+    return x, iterations
+
+
+def solve_steady(scene, nodes: int = 80, grading: float = 1.0) -> MembraneState:
+    """The relaxed steady state of an axisymmetric scene on the membrane rung."""
+    data = MembraneScene.from_scene(scene, relaxed=True)
+    layout = MembraneLayout(nodes, data.twist, grading)
+    rung = MembraneRung(layout)
+    q = np.zeros(nodes)
+    x, its = follow(rung, data, None, "pressure", q)
+    if scene.is_active:
+        x, its_f = follow(rung, data, x, "field", q)
+        its += its_f
+    return MembraneState(layout, data, x, its)
