@@ -15,7 +15,7 @@ import numpy as np
 
 from reduced.membrane import MembraneLayout, MembraneRung, MembraneScene
 
-HENCKY = 0.595  # w0 = HENCKY R (p R / (E H))^(1/3), ν = 1/2 (0.662 is ν = 0.3); tests/test_reduced_membrane.py solves it
+HENCKY = 0.595  # w0 = HENCKY R (p R / (E H))^(1/3), ν = 1/2 (0.653 at ν = 0.3); tests/test_reduced_membrane.py solves it
 
 
 class NoConvergence(RuntimeError):

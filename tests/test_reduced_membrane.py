@@ -59,10 +59,11 @@ def test_small_pressure_limit_is_hencky(pressure):
 
 
 def test_hencky_coefficient_for_an_incompressible_membrane():
-    """w0 = c a (p a/(E h))^(1/3): c = 0.662 at ν = 0.3 (Hencky); at ν = 1/2 the BVP gives 0.595."""
+    """w0 = c a (p a/(E h))^(1/3). At ν = 0.3 the corrected Hencky value is c = 0.653
+    (Hencky's original truncated series gave 0.662); at ν = 1/2 the BVP gives 0.595."""
     P = 1e-3  # p a/(E h)
     assert foppl_hencky_centre_deflection(P, 1.0, 1.0, 1.0) / P ** (1 / 3) == pytest.approx(0.5949, abs=2e-4)
-    assert foppl_hencky_centre_deflection(P, 1.0, 1.0, 1.0, nu=0.3) / P ** (1 / 3) == pytest.approx(0.662, abs=2e-3)
+    assert foppl_hencky_centre_deflection(P, 1.0, 1.0, 1.0, nu=0.3) / P ** (1 / 3) == pytest.approx(0.653, abs=1e-3)
 
 
 def test_spiral_membrane_twists_and_activation_twists_more():
