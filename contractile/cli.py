@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import importlib.util
 import os
 import sys
 from pathlib import Path
@@ -21,8 +20,8 @@ MODELS = ("fullfield", "reduced")
 EXIT_CHECK_FAILED, EXIT_BAD_INPUT = 1, 2
 
 
-class ModelNotAvailable(RuntimeError):
-    """The requested model is not built in this version."""
+class OptionError(ValueError):
+    """A command-line option that does not apply to the chosen model."""
 
 
 def _scenes(args) -> int:
@@ -52,16 +51,19 @@ def _selfcheck(args) -> int:
 
 
 def run_model(model: str, scene, out_dir: Path, options: dict) -> dict:
-    """Run `model` on `scene`; the model package provides `<model>.run.run_scene`."""
-    if importlib.util.find_spec(f"{model}.run") is None:
-        raise ModelNotAvailable(f"the {model} model is not built yet in contractile; no result was written")
+    """Run `model` on `scene`; each model package provides `<model>.run.run_scene`."""
     return importlib.import_module(f"{model}.run").run_scene(scene, out_dir, **options)
 
 
 def _run(args) -> int:
     scene = load_scene(args.scene, args.set)
     out_dir = Path(args.out or Path("runs") / f"{scene.name}-{args.model}")
-    options = {k: v for k, v in (("mesh", args.mesh), ("rung", args.rung), ("nodes", args.nodes)) if v is not None}
+    given = {"mesh": args.mesh, "rung": args.rung, "nodes": args.nodes}
+    allowed = {"fullfield": ("mesh",), "reduced": ("rung", "nodes")}[args.model]
+    for key, value in given.items():
+        if value is not None and key not in allowed:
+            raise OptionError(f"--{key} is not an option of the {args.model} model (it takes {', '.join('--' + a for a in allowed)})")
+    options = {k: v for k, v in given.items() if v is not None}
     try:
         result = run_model(args.model, scene, out_dir, options)
     except results.LimitPointReached as limit:
@@ -121,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.handler(args)
-    except (SceneError, ParameterError, results.ResultError, results.SceneNotModelled, results.RunFailed, ModelNotAvailable) as err:
+    except (SceneError, ParameterError, results.ResultError, results.SceneNotModelled, results.RunFailed, OptionError) as err:
         print(f"contractile: error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except BrokenPipeError:  # output piped into `head`: not an error of ours

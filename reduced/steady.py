@@ -19,7 +19,9 @@ HENCKY = 0.595  # w0 = HENCKY R (p R / (E H))^(1/3), ν = 1/2 (0.653 at ν = 0.3
 
 
 class NoConvergence(RuntimeError):
-    pass
+    """Newton or a load path failed; `last` = (x, τ) of the last stable state on a path."""
+
+    last = None
 
 
 @dataclass
@@ -110,7 +112,9 @@ def follow(rung, data, x0, stage: str, q, first=0.01, smallest=1e-5):
         except (NoConvergence, np.linalg.LinAlgError):
             step /= 2
             if step < smallest:
-                raise NoConvergence(f"the {stage} stage stopped at {tau:.4f} of its load")
+                stop = NoConvergence(f"the {stage} stage stopped at {tau:.4f} of its load")
+                stop.last = (x, tau) if x is not None else None
+                raise stop
             continue
         x, tau, iterations = x_new, target, iterations + its
         if its <= 5:

@@ -27,15 +27,11 @@ def test_scenes_list_and_show():
     assert "pressure_Pa = 80.0" in show.stdout and "[[zones]]" in show.stdout
 
 
-@pytest.mark.parametrize("model", ["fullfield", "reduced"])
-def test_run_of_a_model_not_built_says_so_and_writes_nothing(model, tmp_path):
-    proc = contractile("run", "circle-passive", "--model", model, "--out", str(tmp_path / "out"))
-    if proc.returncode == 0:  # the model exists now: it must have written a valid result
-        assert json.loads((tmp_path / "out" / "result.json").read_text())["model"] == model
-        return
+def test_an_option_of_the_other_model_is_refused(tmp_path):
+    proc = contractile("run", "circle-isotropic-passive", "--model", "reduced", "--mesh", "fine", "--out", str(tmp_path))
     assert proc.returncode == 2
-    assert f"the {model} model is not built yet" in proc.stderr
-    assert not (tmp_path / "out" / "result.json").exists()
+    assert "--mesh is not an option of the reduced model" in proc.stderr
+    assert not (tmp_path / "result.json").exists()
 
 
 def test_bad_scene_key_is_one_clear_line():

@@ -1,0 +1,110 @@
+"""`contractile run SCENE --model reduced [--rung membrane] [--nodes N]`.
+
+Today the membrane rung's steady state. The quantities follow MODEL.md §7:
+the centerline is the meridian mirrored about the axis, the smallest
+in-plane principal Cauchy stress is the smaller eigenvalue of S2·C2 (similar
+to σ = F S Fᵀ at J = 1); where it is negative the result says that the
+membrane is outside its validity. A stalled pressure path is the
+snap-through (pressure maximum) and a stalled field path in nominal mode the
+pull-in, both reported as limit points with the last stable state.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from contractile import quantities
+from contractile.results import LimitPointReached, SceneNotModelled, versions
+from reduced.membrane import MembraneRung
+from reduced.steady import NoConvergence, MembraneState, _arguments, follow
+from reduced.steady import MembraneLayout, MembraneScene
+
+RUNGS = ("cap", "membrane", "shell")
+BUILT_RUNGS = ("membrane",)
+
+
+def state_quantities(state: MembraneState, field_scale: float = 1.0) -> dict:
+    prof = state.profile()
+    rho, r, z = prof["rho"], prof["r"], prof["z"]
+    twist = np.degrees(prof["psi"])
+    rung = MembraneRung(state.layout)
+    q = np.zeros(state.layout.nodes)
+    C, S = (np.array(a) for a in rung.functions["metric"](*_arguments(state.data, state.x, state.data.pressure, field_scale, q)))
+    SC = np.stack([[S[:, 0] * C[:, 0] + S[:, 2] * C[:, 2], S[:, 0] * C[:, 2] + S[:, 2] * C[:, 1]],
+                   [S[:, 2] * C[:, 0] + S[:, 1] * C[:, 2], S[:, 2] * C[:, 2] + S[:, 1] * C[:, 1]]]).transpose(2, 0, 1)
+    principal = np.linalg.eigvals(SC).real.min(axis=1)
+    x_line = np.concatenate([-rho[::-1], rho[1:]])
+    w_line = np.concatenate([z[::-1], z[1:]])
+    slope, curvature = quantities.slope_and_curvature(x_line, w_line)
+    return {
+        "peak_deflection_m": quantities.peak_deflection(z),
+        "volume_m3": quantities.axisymmetric_volume(r, z),
+        "twist_center_deg": quantities.twist_at(rho, twist, state.data.radius),
+        "min_principal_stress_Pa": float(principal.min()),
+        "centerline": {"x_m": x_line, "w_m": w_line, "slope": slope, "curvature_per_m": curvature},
+        "twist_profile": {"rho_m": rho, "twist_deg": twist},
+    }
+
+
+def run_scene(scene, out_dir, rung: str = "membrane", nodes: int = 80) -> dict:
+    if rung not in RUNGS:
+        raise SceneNotModelled(f"--rung must be one of {', '.join(RUNGS)}, got {rung!r}")
+    if rung not in BUILT_RUNGS:
+        raise SceneNotModelled(f"the {rung} rung is not built yet; use --rung membrane")
+    if not scene.is_axisymmetric:
+        raise SceneNotModelled(
+            f"the reduced model is axisymmetric; scene {scene.name!r} is not (geometry {scene.geometry.shape!r}, "
+            f"fibers {scene.fibers.architecture!r}, zones {[z.region for z in scene.zones]})")
+    if not scene.protocol.steady:
+        raise SceneNotModelled("protocol.steady = false: the reduced time response is not built yet")
+    if not isinstance(nodes, int) or nodes < 4:
+        raise SceneNotModelled(f"--nodes must be an integer >= 4, got {nodes!r}")
+    start = time.perf_counter()
+    data = MembraneScene.from_scene(scene, relaxed=True)
+    layout = MembraneLayout(nodes, data.twist)
+    membrane = MembraneRung(layout)
+    q = np.zeros(nodes)
+    stage, x, iterations = "pressure", None, 0
+    try:
+        x, its = follow(membrane, data, None, "pressure", q)
+        iterations += its
+        if scene.is_active:
+            stage = "field"
+            x, its = follow(membrane, data, x, "field", q)
+            iterations += its
+    except NoConvergence as stop:
+        raise _limit(scene, data, layout, stage, stop) from None
+    result = {"scene": scene.name, "model": "reduced", **state_quantities(MembraneState(layout, data, x, iterations))}
+    result["warnings"] = []
+    if result["min_principal_stress_Pa"] < 0:
+        result["warnings"].append(
+            f"min in-plane principal stress {result['min_principal_stress_Pa']:.4g} Pa < 0: the membrane is in compression "
+            "somewhere, where a real sheet wrinkles or bends; the membrane rung is outside its validity there")
+    result.update({
+        "time": None, "t63_s": None, "t90_s": None, "instant_fraction": None,
+        "wall_s": time.perf_counter() - start,
+        "size": {"count": layout.size, "unit": "states"},
+        "versions": versions(),
+        "solver": {"rung": rung, "nodes": nodes, "newton_iterations": iterations},
+    })
+    return result
+
+
+def _limit(scene, data, layout, stage, stop: NoConvergence) -> Exception:
+    last = getattr(stop, "last", None)
+    if last is None:
+        return stop
+    x, tau = last
+    state = MembraneState(layout, data, x, 0)
+    if stage == "pressure":
+        pressure = tau * data.pressure
+        data_at = MembraneScene(**{**data.__dict__, "pressure": pressure})
+        return LimitPointReached("snap-through", pressure, state_quantities(MembraneState(layout, data_at, x, 0), 0.0),
+                                 "the pressure path has no stable state beyond this load (pressure maximum)")
+    if scene.load.field_mode == "nominal":
+        return LimitPointReached("pull-in", np.sqrt(tau) * max(data.matrix_field, data.fiber_field),
+                                 state_quantities(state, np.sqrt(tau)),
+                                 "the field path has no stable state beyond this field (voltage pull-in)")
+    return stop
