@@ -67,7 +67,7 @@ class MembraneRung:
         rho = radius * ca.DM((np.arange(N + 1) / N) ** L.grading)
         r_inner, z, psi = L.split(x)
         r = ca.vertcat(0.0, r_inner, radius)
-        energy, volume, metrics, stresses = 0, 0, [], []
+        energy, volume, metrics, stresses, fiber = 0, 0, [], [], []
         S2_of = law.membrane_point_function()
         for e in range(N):
             d_rho = rho[e + 1] - rho[e]
@@ -79,12 +79,24 @@ class MembraneRung:
             energy += 2 * np.pi * thickness * rho_m * d_rho * law.membrane_energy(C2, a0, q[e], Em, Ef, p)
             volume += -np.pi * (r[e] ** 2 + r[e] * r[e + 1] + r[e + 1] ** 2) / 3 * (z[e + 1] - z[e])
             metrics.append(ca.vertcat(*C))
+            fiber.append(ca.dot(a0, C2 @ a0))
             stresses.append(S2_of(ca.vertcat(*C), a0, q[e], Em, Ef, p)[1])
         total = energy - pressure * volume
         inputs = [x, radius, thickness, pressure, a0, Em, Ef, q, p]
         names = ["x", "R", "H", "pressure", "a0", "Em", "Ef", "q", "p"]
         grad = ca.gradient(total, x)
+        # one backward-Euler step of the viscous branch, solved jointly with equilibrium:
+        # unknowns w = (x, q), residual (∇Π(x, q), q − q_n − h/2 (x_e − 1) x_e), x_e = I4 e^(−2q)
+        q_n, h = ca.SX.sym("q_n", N), ca.SX.sym("h")
+        I4 = ca.vertcat(*fiber)
+        step = ca.vertcat(grad, q - q_n - h * law.viscous_rate(I4, q))
+        w = ca.vertcat(x, q)
+        step_inputs = [w, q_n, h, radius, thickness, pressure, a0, Em, Ef, p]
+        step_names = ["w", "q_n", "h", "R", "H", "pressure", "a0", "Em", "Ef", "p"]
         return {
+            "step_residual": ca.Function("membrane_step_residual", step_inputs, [step], step_names, ["residual"]),
+            "step_jacobian": ca.Function("membrane_step_jacobian", step_inputs, [ca.jacobian(step, w)], step_names, ["jacobian"]),
+            "fiber_invariant": ca.Function("membrane_fiber_invariant", [x, radius, a0], [I4], ["x", "R", "a0"], ["I4"]),
             "energy": ca.Function("membrane_energy", inputs, [total], names, ["energy"]),
             "residual": ca.Function("membrane_residual", inputs, [grad], names, ["residual"]),
             "jacobian": ca.Function("membrane_jacobian", inputs, [ca.jacobian(grad, x)], names, ["jacobian"]),

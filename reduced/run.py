@@ -1,6 +1,6 @@
 """`contractile run SCENE --model reduced [--rung membrane] [--nodes N]`.
 
-Today the membrane rung's steady state. The quantities follow MODEL.md §7:
+The membrane rung: steady state, or the time protocol. The quantities follow MODEL.md §7:
 the centerline is the meridian mirrored about the axis, the smallest
 in-plane principal Cauchy stress is the smaller eigenvalue of S2·C2 (similar
 to σ = F S Fᵀ at J = 1); where it is negative the result says that the
@@ -16,10 +16,11 @@ import time
 import numpy as np
 
 from contractile import quantities
-from contractile.results import LimitPointReached, SceneNotModelled, versions
+from contractile.results import LimitPointReached, RunFailed, SceneNotModelled, versions
 from reduced.membrane import MembraneRung
 from reduced.steady import NoConvergence, MembraneState, _arguments, follow
 from reduced.steady import MembraneLayout, MembraneScene
+from reduced.transient import solve_transient
 
 RUNGS = ("cap", "membrane", "shell")
 BUILT_RUNGS = ("membrane",)
@@ -57,11 +58,15 @@ def run_scene(scene, out_dir, rung: str = "membrane", nodes: int = 80) -> dict:
         raise SceneNotModelled(
             f"the reduced model is axisymmetric; scene {scene.name!r} is not (geometry {scene.geometry.shape!r}, "
             f"fibers {scene.fibers.architecture!r}, zones {[z.region for z in scene.zones]})")
-    if not scene.protocol.steady:
-        raise SceneNotModelled("protocol.steady = false: the reduced time response is not built yet")
+    if scene.protocol.inertia:
+        raise SceneNotModelled("protocol.inertia = true: the membrane rung is quasi-static (inertia is not built yet)")
+    if scene.protocol.pressure_ramp_s > 0:
+        raise SceneNotModelled("protocol.pressure_ramp_s > 0: the reduced time protocol starts from the relaxed passive state only")
     if not isinstance(nodes, int) or nodes < 4:
         raise SceneNotModelled(f"--nodes must be an integer >= 4, got {nodes!r}")
     start = time.perf_counter()
+    if not scene.protocol.steady:
+        return _run_transient(scene, rung, nodes, start)
     data = MembraneScene.from_scene(scene, relaxed=True)
     layout = MembraneLayout(nodes, data.twist)
     membrane = MembraneRung(layout)
@@ -88,6 +93,24 @@ def run_scene(scene, out_dir, rung: str = "membrane", nodes: int = 80) -> dict:
         "size": {"count": layout.size, "unit": "states"},
         "versions": versions(),
         "solver": {"rung": rung, "nodes": nodes, "newton_iterations": iterations},
+    })
+    return result
+
+
+def _run_transient(scene, rung: str, nodes: int, start: float) -> dict:
+    try:
+        run = solve_transient(scene, nodes)
+    except NoConvergence as stop:
+        raise RunFailed(f"reduced, time protocol: {stop}") from None
+    result = {"scene": scene.name, "model": "reduced", **state_quantities(run["state"])}
+    result.update(run["metrics"])
+    result.update({
+        "time": {"t_s": run["t_s"], "peak_deflection_m": run["peak_m"]},
+        "warnings": [],
+        "wall_s": time.perf_counter() - start,
+        "size": {"count": run["state"].layout.size + nodes, "unit": "states"},
+        "versions": versions(),
+        "solver": {"rung": rung, "nodes": nodes, "time_steps": len(run["t_s"]) - 3},
     })
     return result
 

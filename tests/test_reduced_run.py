@@ -39,9 +39,18 @@ def test_voltage_scene_pulls_in_below_10_MV_per_m(tmp_path, capsys):
     ("circle-fiber12", [], "the reduced model is axisymmetric"),
     ("rect-a", [], "the reduced model is axisymmetric"),
     ("circle-spiral45-fiber12", ["--rung", "shell"], "the shell rung is not built yet"),
-    ("circle-spiral45-fiber12", ["--set", "protocol.steady=false"], "time response is not built yet"),
+    ("circle-spiral45-fiber12", ["--set", "protocol.inertia=true"], "quasi-static"),
 ])
 def test_what_the_reduced_model_cannot_do_is_refused(scene, override, message, tmp_path, capsys):
     assert cli.main(["run", scene, "--model", "reduced", *override, "--out", str(tmp_path)]) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "result.json").exists()
+
+
+def test_time_protocol_gives_a_step_response(tmp_path):
+    assert cli.main(["run", "circle-spiral45-fiber12", "--model", "reduced", "--nodes", "40",
+                     "--set", "protocol.steady=false", "--out", str(tmp_path)]) == 0
+    result = read_result(tmp_path)
+    assert 0.5 < result["instant_fraction"] < 1 and result["t90_s"] > 0
+    assert result["time"]["peak_deflection_m"][-1] == pytest.approx(result["final_relaxed_peak_deflection_m"], rel=1e-4)
+    assert result["size"]["count"] == (3 * 40 - 1) + 40  # membrane unknowns + one viscous state per element
