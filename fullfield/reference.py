@@ -89,6 +89,19 @@ def _write(out_dir: Path, name: str, protocol: str, kind: str, level: str, data:
     return entry
 
 
+def _source_commit() -> str:
+    """The git commit of the code that built the data ('+dirty' if the tree had changes)."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[1]
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True, check=True)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root, capture_output=True, text=True)
+        return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
 def build(names: list[str] | None = None, out_dir: Path = REFERENCE_DIR, log=print) -> Path:
     """Build the reference for `names` (default: the whole catalog); the manifest
     keeps the entries of scenes built earlier and not rebuilt now."""
@@ -109,6 +122,7 @@ def build(names: list[str] | None = None, out_dir: Path = REFERENCE_DIR, log=pri
         entries += build_scene(name, out_dir, log)
     defaults = newton.__defaults__
     manifest = {
+        "source_commit": _source_commit(),
         "command": "contractile reference build --scenes " + " ".join(sorted({e["scene"] for e in old + entries})),
         "tolerance_peak_deflection": TOLERANCE,
         "newton": {"rtol": defaults[0], "max_iter": defaults[1]},
