@@ -63,7 +63,16 @@ def c_compiler() -> str | None:
     return None
 
 
-def _generate_source(function: ca.Function) -> str:
+def compiled(function: ca.Function) -> ca.Function:
+    """The same Function as CasADi-generated C, compiled and loaded with
+    casadi.external (same inputs, outputs and numbers); `function` itself if no
+    C compiler is found."""
+    if c_compiler() is None:
+        return function
+    return ca.external(function.name(), str(_shared_library(function.name(), _casadi_source(function))))
+
+
+def _casadi_source(function: ca.Function) -> str:
     with tempfile.TemporaryDirectory() as tmp:
         name = function.name()
         cwd = os.getcwd()
@@ -72,20 +81,28 @@ def _generate_source(function: ca.Function) -> str:
             function.generate(f"{name}.c", {"with_header": False, "casadi_real": "double", "casadi_int": "long long int"})
         finally:
             os.chdir(cwd)
-        source = Path(tmp, f"{name}.c").read_text()
+        return Path(tmp, f"{name}.c").read_text()
+
+
+def _generate_source(function: ca.Function) -> str:
+    """CasADi's C for the one-point function, followed by the many-point loop."""
     loop = (
-        _LOOP_C.replace("FNAME", name)
+        _LOOP_C.replace("FNAME", function.name())
         .replace("N_IN", str(function.n_in()))
         .replace("N_OUT", str(function.n_out()))
     )
-    return source + loop
+    return _casadi_source(function) + loop
 
 
 def _compile(function: ca.Function) -> Path:
     """Compile `function` with its loop; return the cached shared library."""
-    source = _generate_source(function)
+    return _shared_library(function.name(), _generate_source(function))
+
+
+def _shared_library(name: str, source: str) -> Path:
+    """Compile C source once into the cache, keyed by its hash; return the library."""
     digest = hashlib.sha256(source.encode()).hexdigest()[:16]
-    library = cache_dir() / f"{function.name()}_{digest}.so"
+    library = cache_dir() / f"{name}_{digest}.so"
     if library.exists():
         return library
     compiler = c_compiler()
@@ -98,7 +115,7 @@ def _compile(function: ca.Function) -> Path:
         cmd = [compiler, "-O3", "-fPIC", "-shared", str(c_file), "-o", str(built), "-lm"]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
-            raise RuntimeError(f"compiling {function.name()} failed:\n{proc.stderr[-2000:]}")
+            raise RuntimeError(f"compiling {name} failed:\n{proc.stderr[-2000:]}")
         os.replace(built, library)  # atomic: concurrent builders never see half a file
     return library
 

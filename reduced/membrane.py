@@ -17,13 +17,14 @@ Equilibrium is ∇Π = 0; its Jacobian is the Hessian, both by CasADi AD.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import casadi as ca
 import numpy as np
 
 from contractile import law
 from contractile.fibers import polar_angle_deg
+from contractile.kernels import compiled
 
 
 @dataclass(frozen=True)
@@ -50,15 +51,22 @@ class MembraneLayout:
 
 
 class MembraneRung:
-    """Residual and tangent of the membrane rung for one scene layout."""
+    """Residual and tangent of the membrane rung for one scene layout
+    (build it with MembraneRung.of(layout): the compiled functions are shared)."""
 
     def __init__(self, layout: MembraneLayout):
         self.layout = layout
 
+    @staticmethod
+    @lru_cache(maxsize=64)
+    def of(layout: MembraneLayout) -> "MembraneRung":
+        return MembraneRung(layout)
+
     @cached_property
     def functions(self) -> dict:
         """CasADi Functions of (x, radius, thickness, pressure, a0 (2), Em, Ef, q (N), p (7)):
-        energy Π, residual ∇Π, Jacobian ∇²Π, and per-element (C2, S2)."""
+        energy Π, residual ∇Π, Jacobian ∇²Π, per-element (C2, S2), and the joint
+        backward-Euler step; compiled to C (contractile.kernels.compiled)."""
         L = self.layout
         N = L.nodes
         x = ca.SX.sym("x", L.size)
@@ -93,7 +101,7 @@ class MembraneRung:
         w = ca.vertcat(x, q)
         step_inputs = [w, q_n, h, radius, thickness, pressure, a0, Em, Ef, p]
         step_names = ["w", "q_n", "h", "R", "H", "pressure", "a0", "Em", "Ef", "p"]
-        return {
+        return {name: compiled(f) for name, f in {
             "step_residual": ca.Function("membrane_step_residual", step_inputs, [step], step_names, ["residual"]),
             "step_jacobian": ca.Function("membrane_step_jacobian", step_inputs, [ca.jacobian(step, w)], step_names, ["jacobian"]),
             "fiber_invariant": ca.Function("membrane_fiber_invariant", [x, radius, a0], [I4], ["x", "R", "a0"], ["I4"]),
@@ -103,7 +111,7 @@ class MembraneRung:
             "volume": ca.Function("membrane_volume", [x, radius], [volume], ["x", "R"], ["volume"]),
             "metric": ca.Function("membrane_metric", inputs, [ca.horzcat(*metrics).T, ca.horzcat(*stresses).T], names,
                                   ["C2", "S2"]),
-        }
+        }.items()}
 
 
 @dataclass

@@ -30,7 +30,7 @@ def state_quantities(state: MembraneState, field_scale: float = 1.0) -> dict:
     prof = state.profile()
     rho, r, z = prof["rho"], prof["r"], prof["z"]
     twist = np.degrees(prof["psi"])
-    rung = MembraneRung(state.layout)
+    rung = MembraneRung.of(state.layout)
     q = np.zeros(state.layout.nodes)
     C, S = (np.array(a) for a in rung.functions["metric"](*_arguments(state.data, state.x, state.data.pressure, field_scale, q)))
     SC = np.stack([[S[:, 0] * C[:, 0] + S[:, 2] * C[:, 2], S[:, 0] * C[:, 2] + S[:, 2] * C[:, 1]],
@@ -69,7 +69,7 @@ def run_scene(scene, out_dir, rung: str = "membrane", nodes: int = 80) -> dict:
         return _run_transient(scene, rung, nodes, start)
     data = MembraneScene.from_scene(scene, relaxed=True)
     layout = MembraneLayout(nodes, data.twist)
-    membrane = MembraneRung(layout)
+    membrane = MembraneRung.of(layout)
     q = np.zeros(nodes)
     stage, x, iterations = "pressure", None, 0
     try:

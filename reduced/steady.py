@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse.linalg import splu
 
 from reduced.membrane import MembraneLayout, MembraneRung, MembraneScene
 
@@ -57,40 +58,54 @@ def hencky_guess(layout: MembraneLayout, data: MembraneScene, pressure: float) -
     return x
 
 
-def newton(rung: MembraneRung, data: MembraneScene, x0, pressure, field_scale, q, tol=1e-10, max_iter=50, xtol=1e-12):
-    """Solve ∇Π = 0 from x0. Converged when |∇Π| <= tol p R H, or (the round-off
-    floor at small pressures) when the Newton step is below xtol R."""
-    f = rung.functions
-    scale = max(abs(pressure), 1e-3) * data.radius * data.thickness
+def factorize(K):
+    """Sparse LU of a (banded) Jacobian without pivoting: for the symmetric Hessian
+    the diagonal of U holds the LDLᵀ pivots, all > 0 exactly when it is positive
+    definite (a stable equilibrium). Single-threaded, no fill outside the band."""
+    return splu(K.tocsc(), permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+
+
+def newton_loop(residual, jacobian, x0, tol: float, xtol: float, acceptable=None, max_iter: int = 50):
+    """Newton on residual(x) = 0 with sparse LU steps. Converged when |residual| <= tol,
+    or when the step is below xtol (the round-off floor, which on fine meshes lies
+    above tol). acceptable(x) may veto a trial point: the step is then halved."""
     x = np.array(x0, dtype=float)
     for it in range(max_iter):
-        g = np.array(f["residual"](*_arguments(data, x, pressure, field_scale, q))).ravel()
+        g = residual(x)
         if not np.all(np.isfinite(g)):
             raise NoConvergence("the residual is not finite")
-        if np.abs(g).max() <= tol * scale:
+        if np.abs(g).max() <= tol:
             return x, it
-        K = np.array(f["jacobian"](*_arguments(data, x, pressure, field_scale, q)))
-        dx = np.linalg.solve(K, -g)
-        if np.abs(dx).max() <= xtol * data.radius:
+        J = jacobian(x)
+        dx = (factorize(J) if abs(J - J.T).max() == 0 else splu(J.tocsc())).solve(-g)
+        if np.abs(dx).max() <= xtol:
             return x + dx, it + 1
         step = 1.0
-        while step > 1e-3:  # back off if r or the metric would leave the physical range
-            trial = x + step * dx
-            if np.all(np.isfinite(np.array(f["energy"](*_arguments(data, trial, pressure, field_scale, q))))):
-                break
+        while acceptable is not None and step > 1e-3 and not acceptable(x + step * dx):
             step /= 2
         x = x + step * dx
     raise NoConvergence(f"no convergence in {max_iter} Newton iterations")
 
 
+def newton(rung: MembraneRung, data: MembraneScene, x0, pressure, field_scale, q, tol=1e-10, xtol=1e-12):
+    """Solve ∇Π = 0 from x0: |∇Π| <= tol p R H, or a step below xtol R."""
+    f = rung.functions
+
+    def args(x):
+        return _arguments(data, x, pressure, field_scale, q)
+
+    return newton_loop(lambda x: np.array(f["residual"](*args(x))).ravel(), lambda x: f["jacobian"](*args(x)).sparse(),
+                       x0, tol * max(abs(pressure), 1e-3) * data.radius * data.thickness, xtol * data.radius,
+                       acceptable=lambda x: bool(np.isfinite(float(f["energy"](*args(x))))))
+
+
 def is_stable(rung: MembraneRung, data: MembraneScene, x, pressure, field_scale, q) -> bool:
     """∇²Π positive definite: a (locally) stable equilibrium, not a saddle."""
-    K = np.array(rung.functions["jacobian"](*_arguments(data, x, pressure, field_scale, q)))
     try:
-        np.linalg.cholesky(0.5 * (K + K.T))
-        return True
-    except np.linalg.LinAlgError:
+        lu = factorize(rung.functions["jacobian"](*_arguments(data, x, pressure, field_scale, q)).sparse())
+    except RuntimeError:  # exactly singular
         return False
+    return bool(np.all(lu.U.diagonal() > 0))
 
 
 def follow(rung, data, x0, stage: str, q, first=0.01, smallest=1e-5):
@@ -109,7 +124,7 @@ def follow(rung, data, x0, stage: str, q, first=0.01, smallest=1e-5):
             x_new, its = newton(rung, data, guess, p, scale, q)
             if not is_stable(rung, data, x_new, p, scale, q):
                 raise NoConvergence("converged to an unstable equilibrium")
-        except (NoConvergence, np.linalg.LinAlgError):
+        except (NoConvergence, RuntimeError):
             step /= 2
             if step < smallest:
                 stop = NoConvergence(f"the {stage} stage stopped at {tau:.4f} of its load")
@@ -126,7 +141,7 @@ def solve_steady(scene, nodes: int = 80, grading: float = 1.0) -> MembraneState:
     """The relaxed steady state of an axisymmetric scene on the membrane rung."""
     data = MembraneScene.from_scene(scene, relaxed=True)
     layout = MembraneLayout(nodes, data.twist, grading)
-    rung = MembraneRung(layout)
+    rung = MembraneRung.of(layout)
     q = np.zeros(nodes)
     x, its = follow(rung, data, None, "pressure", q)
     if scene.is_active:

@@ -15,23 +15,22 @@ import numpy as np
 
 from contractile import quantities
 from reduced.membrane import MembraneLayout, MembraneRung, MembraneScene
-from reduced.steady import MembraneState, NoConvergence, follow, newton
+from reduced.steady import MembraneState, NoConvergence, follow, newton, newton_loop
 
 FIRST_STEP, GROWTH, LARGEST_STEP = 1e-2, 1.1, 0.25  # in units of η̄
 
 
-def _step(rung, data, w, q_n, h, tol=1e-10, max_iter=30):
+def _step(rung, data, w, q_n, h, tol=1e-10, xtol=1e-12):
+    """One backward-Euler step of the joint system (x, q)."""
     f = rung.functions
-    N = rung.layout.nodes
-    args = lambda w: (w, q_n, h, data.radius, data.thickness, data.pressure, data.a0, data.matrix_field,
-                      data.fiber_field, data.params)
-    scale = data.pressure * data.radius * data.thickness
-    for _ in range(max_iter):
-        g = np.array(f["step_residual"](*args(w))).ravel()
-        if np.abs(g[:-N]).max() <= tol * scale and np.abs(g[-N:]).max() <= 1e-13:
-            return w
-        w = w + np.linalg.solve(np.array(f["step_jacobian"](*args(w))), -g)
-    raise NoConvergence("a time step did not converge")
+
+    def args(w):
+        return (w, q_n, h, data.radius, data.thickness, data.pressure, data.a0, data.matrix_field, data.fiber_field,
+                data.params)
+
+    w_new, _ = newton_loop(lambda w: np.array(f["step_residual"](*args(w))).ravel(), lambda w: f["step_jacobian"](*args(w)).sparse(),
+                           w, tol * data.pressure * data.radius * data.thickness, xtol * data.radius)
+    return w_new
 
 
 def solve_transient(scene, nodes: int = 80, first_step: float = FIRST_STEP, largest_step: float = LARGEST_STEP) -> dict:
@@ -39,7 +38,7 @@ def solve_transient(scene, nodes: int = 80, first_step: float = FIRST_STEP, larg
     relaxed = MembraneScene.from_scene(scene, relaxed=True)
     viscous = MembraneScene.from_scene(scene, relaxed=False)
     layout = MembraneLayout(nodes, relaxed.twist)
-    rung = MembraneRung(layout)
+    rung = MembraneRung.of(layout)
     protocol, eta = scene.protocol, scene.material.eta_bar_s
     x, _ = follow(rung, relaxed, None, "pressure", np.zeros(nodes))
     I4 = np.array(rung.functions["fiber_invariant"](x, relaxed.radius, relaxed.a0)).ravel()
