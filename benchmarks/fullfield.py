@@ -36,25 +36,20 @@ def measure(level: str) -> dict:
     model = SolidSheet(scene, sheet_mesh(scene, level), relaxed=True)
     setup = time.perf_counter() - start
     timers = {"assembly": 0.0, "solve": 0.0, "assemblies": 0, "solves": 0}
-    evaluate, linear_solve = model.evaluate, solver.linear_solve
 
-    def timed_evaluate(*args, **kwargs):
-        t = time.perf_counter()
-        try:
-            return evaluate(*args, **kwargs)
-        finally:
-            timers["assembly"] += time.perf_counter() - t
-            timers["assemblies"] += 1
+    def timed(fn, key: str, count: str):
+        def wrapper(*args, **kwargs):
+            t = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                timers[key] += time.perf_counter() - t
+                timers[count] += 1
 
-    def timed_solve(*args, **kwargs):
-        t = time.perf_counter()
-        try:
-            return linear_solve(*args, **kwargs)
-        finally:
-            timers["solve"] += time.perf_counter() - t
-            timers["solves"] += 1
+        return wrapper
 
-    model.evaluate, solver.linear_solve = timed_evaluate, timed_solve
+    model.evaluate = timed(model.evaluate, "assembly", "assemblies")
+    solver.linear_solve = timed(solver.linear_solve, "solve", "solves")
     state = solve_steady(scene, model=model)
     wall = time.perf_counter() - start
     steps = [n for s in state.stats for n in s.iterations]

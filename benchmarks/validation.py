@@ -49,7 +49,7 @@ def compare(nodes: int) -> list[dict]:
 
 
 def markdown(rows: list[dict], nodes: int) -> str:
-    lines = [f"| scene | protocol | peak error [%] | twist diff [deg] | t90 error [%] | min principal stress [Pa] | wall [s] |",
+    lines = ["| scene | protocol | peak error [%] | twist diff [deg] | t90 error [%] | min principal stress [Pa] | wall [s] |",
              "|---|---|---|---|---|---|---|"]
     for r in rows:
         if "failed" in r:

@@ -15,6 +15,7 @@ measured. CONTRACTILE_SOLVER=superlu|pardiso forces one.
 
 from __future__ import annotations
 
+import importlib.util
 import os
 
 import scipy.sparse.linalg as spla
@@ -26,15 +27,10 @@ def available_solver() -> str:
     wanted = os.environ.get("CONTRACTILE_SOLVER")
     if wanted is not None and wanted not in SOLVERS:
         raise ValueError(f"CONTRACTILE_SOLVER must be one of {SOLVERS}, got {wanted!r}")
-    if wanted in (None, "pardiso"):
-        try:
-            import pypardiso  # noqa: F401
-
-            return "pardiso"
-        except ImportError:
-            if wanted == "pardiso":
-                raise
-    return "superlu"
+    has_pardiso = importlib.util.find_spec("pypardiso") is not None
+    if wanted == "pardiso" and not has_pardiso:
+        raise ValueError("CONTRACTILE_SOLVER=pardiso, but pypardiso is not installed")
+    return "pardiso" if has_pardiso and wanted != "superlu" else "superlu"
 
 
 def solve(K, b, solver: str | None = None):

@@ -18,8 +18,8 @@ import numpy as np
 from contractile import quantities
 from contractile.results import LimitPointReached, RunFailed, SceneNotModelled, versions
 from reduced.membrane import MembraneRung
-from reduced.steady import NoConvergence, MembraneState, _arguments, follow
-from reduced.steady import MembraneLayout, MembraneScene
+from reduced.membrane import MembraneLayout, MembraneScene
+from reduced.steady import MembraneState, NoConvergence, _arguments, follow
 from reduced.transient import solve_transient
 
 RUNGS = ("cap", "membrane", "shell")

@@ -15,7 +15,7 @@ import numpy as np
 
 from contractile import quantities
 from reduced.membrane import MembraneLayout, MembraneRung, MembraneScene
-from reduced.steady import MembraneState, NoConvergence, follow, newton, newton_loop
+from reduced.steady import MembraneState, follow, newton, newton_loop
 
 FIRST_STEP, GROWTH, LARGEST_STEP = 1e-2, 1.1, 0.25  # in units of η̄
 
