@@ -3,7 +3,7 @@
     python -m benchmarks.reduced [--scene circle-spiral45-fiber12] [--nodes 20 40 80] [--repeats 5]
 
 Prints the median wall time of one steady solve and of the default transient
-protocol, and the speed-up against the full-field axisymmetric reference level
+protocol (build of the DAE, instant solve and IDAS, as `contractile run` does), and the speed-up against the full-field axisymmetric reference level
 (axi-fine) on the same scene, measured here. Goals (issue 4): steady < 5 ms
 for the membrane rung at the N converged to 0.1 %, transient < 50 ms.
 """
@@ -16,7 +16,7 @@ import time
 
 from contractile.scene import load_scene
 from reduced.steady import solve_steady
-from reduced.transient import solve_transient
+from reduced.dae import step_response
 
 
 def median_time(fn, repeats: int) -> tuple[float, object]:
@@ -43,7 +43,7 @@ def main(argv=None) -> None:
     print(f"{'rung':<10}{'N':>5}{'steady ms':>11}{'transient ms':>14}{'peak mm':>10}{'speed-up':>10}")
     for n in opts.nodes:
         steady_s, state = median_time(lambda: solve_steady(scene, n), opts.repeats)
-        transient_s, _ = median_time(lambda: solve_transient(transient, n), max(1, opts.repeats // 2))
+        transient_s, _ = median_time(lambda: step_response(transient, n), max(1, opts.repeats // 2))
         print(f"{'membrane':<10}{n:>5}{1e3 * steady_s:>11.1f}{1e3 * transient_s:>14.1f}"
               f"{state.profile()['z'][0] * 1e3:>10.4f}{ff_steady / steady_s:>10.0f}x", flush=True)
     print("goals: steady < 5 ms, transient < 50 ms (membrane rung); the rungs cap and shell are not built yet")

@@ -42,14 +42,14 @@ def richardson(values: list[float], ratio: float = 2.0) -> dict:
     return {"observed_order": p, "extrapolated": extrapolated, "estimated_error": abs(f2 - extrapolated) / abs(extrapolated)}
 
 
-def _run(scene, level: str) -> tuple[str, dict, float]:
+def _run(scene, level: str, refined_time: bool = False) -> tuple[str, dict, float]:
     """('result', result) or ('limit', limit data), wall seconds."""
     from fullfield.run import run_scene
 
     start = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         try:
-            out = ("result", run_scene(scene, Path(tmp), mesh=level))
+            out = ("result", run_scene(scene, Path(tmp), mesh=level, refined_time=refined_time))
         except LimitPointReached as limit:
             out = ("limit", {"kind": limit.kind, "critical_load": limit.critical_load,
                              "critical_load_unit": limit.critical_unit_si, "line": limit.line(), "last_state": limit.last_state})
@@ -72,11 +72,27 @@ def build_scene(name: str, out_dir: Path, log=print) -> list[dict]:
     study["meets_tolerance"] = study["estimated_error"] <= TOLERANCE
     entries = [_write(out_dir, name, "steady", kind, levels[-1], runs[-1][2], study, sum(study["wall_s"]))]
     if name in TRANSIENT_SCENES:
-        transient = load_scene(name, ["protocol.steady=false"])
-        kind_t, data_t, wall_t = _run(transient, levels[-1])
-        log(f"  {name} [{levels[-1]}] transient in {wall_t:.1f} s")
-        entries.append(_write(out_dir, name, "transient", kind_t, levels[-1], data_t, None, wall_t))
+        entries.append(build_transient(name, levels[-1], out_dir, log))
     return entries
+
+
+def build_transient(name: str, level: str, out_dir: Path, log=print) -> dict:
+    """The time protocol at the default schedule and at half its steps; backward
+    Euler is first order, so t_ext = 2 t(h/2) − t(h) for t63, t90, instant_fraction."""
+    transient = load_scene(name, ["protocol.steady=false"])
+    kind, coarse, wall_coarse = _run(transient, level)
+    _, fine, wall_fine = _run(transient, level, refined_time=True)
+    log(f"  {name} [{level}] transient in {wall_coarse:.1f} s + {wall_fine:.1f} s (steps halved)")
+    time_study = {}
+    for key in ("t63_s", "t90_s", "instant_fraction"):
+        a, b = coarse[key], fine[key]
+        extrapolated = None if a is None or b is None else 2 * b - a
+        error = None if extrapolated in (None, 0) else abs(b - extrapolated) / abs(extrapolated)
+        time_study[key] = {"steps": a, "steps_halved": b, "extrapolated": extrapolated, "estimated_error": error}
+        if extrapolated is not None:
+            fine[key] = extrapolated
+    fine["time_study"] = time_study
+    return _write(out_dir, name, "transient", kind, level, fine, None, wall_coarse + wall_fine)
 
 
 def _write(out_dir: Path, name: str, protocol: str, kind: str, level: str, data: dict, study, wall: float) -> dict:

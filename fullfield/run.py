@@ -24,14 +24,14 @@ from fullfield.steady import LoadNotReached, solve_steady
 from fullfield.transient import TimeStepFailure, solve_transient
 
 
-def run_scene(scene, out_dir: Path, mesh: str = "coarse") -> dict:
+def run_scene(scene, out_dir: Path, mesh: str = "coarse", refined_time: bool = False) -> dict:
     if mesh not in mesh_levels(scene):
         raise SceneNotModelled(f"--mesh {mesh!r} does not serve scene {scene.name!r}; choose one of {', '.join(mesh_levels(scene))}")
     if scene.protocol.inertia:
         raise SceneNotModelled("protocol.inertia = true: the full-field solver is quasi-static")
     start = time.perf_counter()
     if not scene.protocol.steady:
-        return _run_transient(scene, Path(out_dir), mesh, start)
+        return _run_transient(scene, Path(out_dir), mesh, start, refined_time)
     bar = tqdm(total=200, desc=f"{scene.name} [{mesh}]", unit="%", leave=False, disable=None, bar_format="{desc}: {bar} {postfix}")
 
     def progress(stage, tau, history):
@@ -68,11 +68,11 @@ def _run_metadata(model, mesh: str, start: float, **solver) -> dict:
     }
 
 
-def _run_transient(scene, out_dir: Path, mesh: str, start: float) -> dict:
+def _run_transient(scene, out_dir: Path, mesh: str, start: float, refined: bool = False) -> dict:
     protocol = scene.protocol
     with tqdm(total=protocol.end_s, desc=f"{scene.name} [{mesh}]", unit="s", leave=False, disable=None) as bar:
         try:
-            run = solve_transient(scene, mesh, progress=lambda t: bar.update(t - bar.n))
+            run = solve_transient(scene, mesh, progress=lambda t: bar.update(t - bar.n), refined=refined)
         except (LoadNotReached, TimeStepFailure) as stop:
             raise RunFailed(f"full field, time protocol: {stop}") from None
     model = run.model

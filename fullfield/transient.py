@@ -5,8 +5,12 @@
    equilibrium with the viscous variables held (h = 0), reached by a field
    continuation.
 3. Backward-Euler time steps to `end_s`, the viscous update inside every
-   residual (consistent tangent). Steps start at η̄/100 and grow by 10 % up to
-   η̄/4; a step whose Newton iteration fails is halved and retried.
+   residual (consistent tangent). Steps start at η̄/100 and grow by 5 % up to
+   η̄/10; a step whose Newton iteration fails is halved and retried. Backward
+   Euler is first order: `refined=True` halves every step (η̄/200, growth
+   sqrt(1.05), η̄/20) so that the reference build can extrapolate t63 and t90
+   (with the old schedule, 10 % growth to η̄/4, t90 of a spiral sheet was 2.6 %
+   off the IDAS value: measured on the membrane rung).
 4. The fully relaxed state under the new loads (a Newton solve from the last
    state with the branch relaxed) is the reference value of t63 and t90.
 """
@@ -24,7 +28,7 @@ from fullfield.post import peak_deflection
 from fullfield.solver import NewtonFailure, newton
 from fullfield.steady import follow, newton_options
 
-FIRST_STEP, GROWTH, LARGEST_STEP, SMALLEST_STEP = 1e-2, 1.1, 0.25, 1e-6  # in units of η̄
+FIRST_STEP, GROWTH, LARGEST_STEP, SMALLEST_STEP = 1e-2, 1.05, 0.1, 1e-6  # in units of η̄
 
 
 class TimeStepFailure(RuntimeError):
@@ -48,9 +52,12 @@ def _peak(model, u_free: np.ndarray) -> float:
     return peak_deflection(model, model.full(u_free).reshape(-1, 3))
 
 
-def solve_transient(scene, level: str = "coarse", progress=None,
-                    snapshot_every: int = 10, first_step: float = FIRST_STEP, largest_step: float = LARGEST_STEP) -> Transient:
-    """progress(t) is called after every time step; steps in units of η̄."""
+def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every: int = 10, first_step: float = FIRST_STEP,
+                    largest_step: float = LARGEST_STEP, growth: float = GROWTH, refined: bool = False) -> Transient:
+    """progress(t) is called after every time step; steps in units of η̄.
+    refined=True halves the whole schedule (for Richardson extrapolation in time)."""
+    if refined:
+        first_step, largest_step, growth = first_step / 2, largest_step / 2, growth**0.5
     protocol = scene.protocol
     if protocol.pressure_ramp_s > 0:
         raise SceneNotModelled("protocol.pressure_ramp_s > 0: the full field starts from the relaxed passive state only")
@@ -91,7 +98,7 @@ def solve_transient(scene, level: str = "coarse", progress=None,
             out.snapshots.append((t, model.full(u).reshape(-1, 3), q))
         if progress is not None:
             progress(t)
-        dt_eta = min(dt_eta * GROWTH, largest_step)
+        dt_eta = min(dt_eta * growth, largest_step)
     out.u_final, out.q_final = model.full(u).reshape(-1, 3), q
     out.snapshots.append((t, out.u_final, q))
     u_rel, _, _ = newton(lambda x, nt: model.evaluate(x, q, 0.0, pressure, 1.0, nt, relaxed=True), u, **options)

@@ -63,54 +63,63 @@ class MembraneRung:
         return MembraneRung(layout)
 
     @cached_property
+    def expressions(self) -> dict:
+        """The rung's CasADi SX expressions: symbols x (unknowns), R, H, pressure,
+        a0, Em, Ef, q (N), p (7); Π, ∇Π, V, and per element C2 (C_ρρ, C_θθ, C_ρθ),
+        S2 and I4."""
+        L = self.layout
+        N = L.nodes
+        e = {"x": ca.SX.sym("x", L.size), "R": ca.SX.sym("R"), "H": ca.SX.sym("H"), "pressure": ca.SX.sym("pressure"),
+             "a0": ca.SX.sym("a0", 2), "Em": ca.SX.sym("Em"), "Ef": ca.SX.sym("Ef"), "q": ca.SX.sym("q", N),
+             "p": ca.SX.sym("p", 7)}
+        a0, q, p = e["a0"], e["q"], e["p"]
+        rho = e["R"] * ca.DM((np.arange(N + 1) / N) ** L.grading)
+        r_inner, z, psi = L.split(e["x"])
+        r = ca.vertcat(0.0, r_inner, e["R"])
+        energy, volume, metrics, stresses, fiber = 0, 0, [], [], []
+        S2_of = law.membrane_point_function()
+        for k in range(N):
+            d_rho = rho[k + 1] - rho[k]
+            rho_m, r_m = (rho[k] + rho[k + 1]) / 2, (r[k] + r[k + 1]) / 2
+            dr, dz = (r[k + 1] - r[k]) / d_rho, (z[k + 1] - z[k]) / d_rho
+            dpsi = (psi[k + 1] - psi[k]) / d_rho if L.twist else 0
+            C = [dr**2 + r_m**2 * dpsi**2 + dz**2, (r_m / rho_m) ** 2, r_m**2 * dpsi / rho_m]  # C_ρρ, C_θθ, C_ρθ
+            C2 = ca.vertcat(ca.horzcat(C[0], C[2]), ca.horzcat(C[2], C[1]))
+            energy += 2 * np.pi * e["H"] * rho_m * d_rho * law.membrane_energy(C2, a0, q[k], e["Em"], e["Ef"], p)
+            volume += -np.pi * (r[k] ** 2 + r[k] * r[k + 1] + r[k + 1] ** 2) / 3 * (z[k + 1] - z[k])
+            metrics.append(ca.vertcat(*C))
+            stresses.append(S2_of(ca.vertcat(*C), a0, q[k], e["Em"], e["Ef"], p)[1])
+            fiber.append(ca.dot(a0, C2 @ a0))
+        e.update(total=energy - e["pressure"] * volume, volume=volume, C2=ca.horzcat(*metrics).T,
+                 S2=ca.horzcat(*stresses).T, I4=ca.vertcat(*fiber), z=z, psi=psi, rho=rho)
+        e["grad"] = ca.gradient(e["total"], e["x"])
+        return e
+
+    @cached_property
     def functions(self) -> dict:
         """CasADi Functions of (x, radius, thickness, pressure, a0 (2), Em, Ef, q (N), p (7)):
         energy Π, residual ∇Π, Jacobian ∇²Π, per-element (C2, S2), and the joint
         backward-Euler step; compiled to C (contractile.kernels.compiled)."""
-        L = self.layout
-        N = L.nodes
-        x = ca.SX.sym("x", L.size)
-        radius, thickness, pressure = ca.SX.sym("R"), ca.SX.sym("H"), ca.SX.sym("pressure")
-        a0, Em, Ef, q, p = ca.SX.sym("a0", 2), ca.SX.sym("Em"), ca.SX.sym("Ef"), ca.SX.sym("q", N), ca.SX.sym("p", 7)
-        rho = radius * ca.DM((np.arange(N + 1) / N) ** L.grading)
-        r_inner, z, psi = L.split(x)
-        r = ca.vertcat(0.0, r_inner, radius)
-        energy, volume, metrics, stresses, fiber = 0, 0, [], [], []
-        S2_of = law.membrane_point_function()
-        for e in range(N):
-            d_rho = rho[e + 1] - rho[e]
-            rho_m, r_m = (rho[e] + rho[e + 1]) / 2, (r[e] + r[e + 1]) / 2
-            dr, dz = (r[e + 1] - r[e]) / d_rho, (z[e + 1] - z[e]) / d_rho
-            dpsi = (psi[e + 1] - psi[e]) / d_rho if L.twist else 0
-            C = [dr**2 + r_m**2 * dpsi**2 + dz**2, (r_m / rho_m) ** 2, r_m**2 * dpsi / rho_m]  # C_ρρ, C_θθ, C_ρθ
-            C2 = ca.vertcat(ca.horzcat(C[0], C[2]), ca.horzcat(C[2], C[1]))
-            energy += 2 * np.pi * thickness * rho_m * d_rho * law.membrane_energy(C2, a0, q[e], Em, Ef, p)
-            volume += -np.pi * (r[e] ** 2 + r[e] * r[e + 1] + r[e + 1] ** 2) / 3 * (z[e + 1] - z[e])
-            metrics.append(ca.vertcat(*C))
-            fiber.append(ca.dot(a0, C2 @ a0))
-            stresses.append(S2_of(ca.vertcat(*C), a0, q[e], Em, Ef, p)[1])
-        total = energy - pressure * volume
-        inputs = [x, radius, thickness, pressure, a0, Em, Ef, q, p]
+        e = self.expressions
+        x, q, grad = e["x"], e["q"], e["grad"]
+        inputs = [x, e["R"], e["H"], e["pressure"], e["a0"], e["Em"], e["Ef"], q, e["p"]]
         names = ["x", "R", "H", "pressure", "a0", "Em", "Ef", "q", "p"]
-        grad = ca.gradient(total, x)
         # one backward-Euler step of the viscous branch, solved jointly with equilibrium:
         # unknowns w = (x, q), residual (∇Π(x, q), q − q_n − h/2 (x_e − 1) x_e), x_e = I4 e^(−2q)
-        q_n, h = ca.SX.sym("q_n", N), ca.SX.sym("h")
-        I4 = ca.vertcat(*fiber)
-        step = ca.vertcat(grad, q - q_n - h * law.viscous_rate(I4, q))
+        q_n, h = ca.SX.sym("q_n", self.layout.nodes), ca.SX.sym("h")
+        step = ca.vertcat(grad, q - q_n - h * law.viscous_rate(e["I4"], q))
         w = ca.vertcat(x, q)
-        step_inputs = [w, q_n, h, radius, thickness, pressure, a0, Em, Ef, p]
+        step_inputs = [w, q_n, h, e["R"], e["H"], e["pressure"], e["a0"], e["Em"], e["Ef"], e["p"]]
         step_names = ["w", "q_n", "h", "R", "H", "pressure", "a0", "Em", "Ef", "p"]
         return {name: compiled(f) for name, f in {
             "step_residual": ca.Function("membrane_step_residual", step_inputs, [step], step_names, ["residual"]),
             "step_jacobian": ca.Function("membrane_step_jacobian", step_inputs, [ca.jacobian(step, w)], step_names, ["jacobian"]),
-            "fiber_invariant": ca.Function("membrane_fiber_invariant", [x, radius, a0], [I4], ["x", "R", "a0"], ["I4"]),
-            "energy": ca.Function("membrane_energy", inputs, [total], names, ["energy"]),
+            "fiber_invariant": ca.Function("membrane_fiber_invariant", [x, e["R"], e["a0"]], [e["I4"]], ["x", "R", "a0"], ["I4"]),
+            "energy": ca.Function("membrane_energy", inputs, [e["total"]], names, ["energy"]),
             "residual": ca.Function("membrane_residual", inputs, [grad], names, ["residual"]),
             "jacobian": ca.Function("membrane_jacobian", inputs, [ca.jacobian(grad, x)], names, ["jacobian"]),
-            "volume": ca.Function("membrane_volume", [x, radius], [volume], ["x", "R"], ["volume"]),
-            "metric": ca.Function("membrane_metric", inputs, [ca.horzcat(*metrics).T, ca.horzcat(*stresses).T], names,
-                                  ["C2", "S2"]),
+            "volume": ca.Function("membrane_volume", [x, e["R"]], [e["volume"]], ["x", "R"], ["volume"]),
+            "metric": ca.Function("membrane_metric", inputs, [e["C2"], e["S2"]], names, ["C2", "S2"]),
         }.items()}
 
 

@@ -1,6 +1,7 @@
 """`contractile run SCENE --model reduced [--rung membrane] [--nodes N]`.
 
-The membrane rung: steady state, or the time protocol. The quantities follow MODEL.md §7:
+The membrane rung: steady state, or the time protocol (the DAE through
+IDAS, reduced/dae.py). The quantities follow MODEL.md §7:
 the centerline is the meridian mirrored about the axis, the smallest
 in-plane principal Cauchy stress is the smaller eigenvalue of S2·C2 (similar
 to σ = F S Fᵀ at J = 1); where it is negative the result says that the
@@ -20,18 +21,18 @@ from contractile.results import LimitPointReached, RunFailed, SceneNotModelled, 
 from reduced.membrane import MembraneRung
 from reduced.membrane import MembraneLayout, MembraneScene
 from reduced.steady import MembraneState, NoConvergence, _arguments, follow
-from reduced.transient import solve_transient
+from reduced.dae import step_response
 
 RUNGS = ("cap", "membrane", "shell")
 BUILT_RUNGS = ("membrane",)
 
 
-def state_quantities(state: MembraneState, field_scale: float = 1.0) -> dict:
+def state_quantities(state: MembraneState, field_scale: float = 1.0, q=None) -> dict:
     prof = state.profile()
     rho, r, z = prof["rho"], prof["r"], prof["z"]
     twist = np.degrees(prof["psi"])
     rung = MembraneRung.of(state.layout)
-    q = np.zeros(state.layout.nodes)
+    q = np.zeros(state.layout.nodes) if q is None else q
     C, S = (np.array(a) for a in rung.functions["metric"](*_arguments(state.data, state.x, state.data.pressure, field_scale, q)))
     SC = np.stack([[S[:, 0] * C[:, 0] + S[:, 2] * C[:, 2], S[:, 0] * C[:, 2] + S[:, 2] * C[:, 1]],
                    [S[:, 2] * C[:, 0] + S[:, 1] * C[:, 2], S[:, 2] * C[:, 2] + S[:, 1] * C[:, 1]]]).transpose(2, 0, 1)
@@ -98,19 +99,22 @@ def run_scene(scene, out_dir, rung: str = "membrane", nodes: int = 80) -> dict:
 
 
 def _run_transient(scene, rung: str, nodes: int, start: float) -> dict:
+    """The time protocol through the DAE and IDAS (reduced/dae.py)."""
     try:
-        run = solve_transient(scene, nodes)
-    except NoConvergence as stop:
+        run = step_response(scene, nodes)
+    except (NoConvergence, RuntimeError) as stop:
         raise RunFailed(f"reduced, time protocol: {stop}") from None
-    result = {"scene": scene.name, "model": "reduced", **state_quantities(run["state"])}
+    data = MembraneScene.from_scene(scene, relaxed=False)
+    final = MembraneState(MembraneLayout(nodes, data.twist), data, run["z"], 0)
+    result = {"scene": scene.name, "model": "reduced", **state_quantities(final, q=run["x"])}
     result.update(run["metrics"])
     result.update({
         "time": {"t_s": run["t_s"], "peak_deflection_m": run["peak_m"]},
         "warnings": [],
         "wall_s": time.perf_counter() - start,
-        "size": {"count": run["state"].layout.size + nodes, "unit": "states"},
+        "size": {"count": run["model"].n_z + run["model"].n_x, "unit": "states"},
         "versions": versions(),
-        "solver": {"rung": rung, "nodes": nodes, "time_steps": len(run["t_s"]) - 3},
+        "solver": {"rung": rung, "nodes": nodes, "integrator": "idas", "samples": len(run["t_s"]) - 3},
     })
     return result
 

@@ -1,11 +1,12 @@
-"""The time protocol of MODEL.md §6 on the membrane rung (the same scheme as the
-full field, so that t63 and t90 compare like with like).
+"""The time protocol of MODEL.md §6 on the membrane rung with fixed-schedule
+backward Euler: the implicit step the FMU carries (one Newton solve of the
+joint system per step), checked against IDAS (reduced/dae.py) in the tests.
 
 1. The relaxed passive state under the bias pressure; λv² = I4 per element.
 2. The instantaneous response to the field step: equilibrium with q held.
 3. Backward-Euler steps to end_s, each one Newton solve of the joint system
    (∇Π(x, q) = 0, q − q_n − (h/2)(x_e − 1)x_e = 0), Jacobian by AD; steps
-   start at η̄/100 and grow 10 % per step up to η̄/4.
+   start at η̄/100 and grow 5 % per step up to η̄/10 (the full field's schedule).
 4. The fully relaxed state under the new loads as the t63/t90 reference.
 """
 
@@ -17,7 +18,7 @@ from contractile import quantities
 from reduced.membrane import MembraneLayout, MembraneRung, MembraneScene
 from reduced.steady import MembraneState, follow, newton, newton_loop
 
-FIRST_STEP, GROWTH, LARGEST_STEP = 1e-2, 1.1, 0.25  # in units of η̄
+FIRST_STEP, GROWTH, LARGEST_STEP = 1e-2, 1.05, 0.1  # in units of η̄
 
 
 def _step(rung, data, w, q_n, h, tol=1e-10, xtol=1e-12):
@@ -33,7 +34,8 @@ def _step(rung, data, w, q_n, h, tol=1e-10, xtol=1e-12):
     return w_new
 
 
-def solve_transient(scene, nodes: int = 80, first_step: float = FIRST_STEP, largest_step: float = LARGEST_STEP) -> dict:
+def solve_transient(scene, nodes: int = 80, first_step: float = FIRST_STEP, largest_step: float = LARGEST_STEP,
+                    growth: float = GROWTH) -> dict:
     """Time series of the peak deflection and the step-response metrics."""
     relaxed = MembraneScene.from_scene(scene, relaxed=True)
     viscous = MembraneScene.from_scene(scene, relaxed=False)
@@ -57,7 +59,7 @@ def solve_transient(scene, nodes: int = 80, first_step: float = FIRST_STEP, larg
         t += dt
         t_s.append(t)
         peak.append(w[0])
-        dt_eta = min(dt_eta * GROWTH, largest_step)
+        dt_eta = min(dt_eta * growth, largest_step)
     x_final = w[:-nodes]
     x_relaxed, _ = newton(rung, relaxed, x_final, relaxed.pressure, 1.0, np.zeros(nodes))
     w_final = x_relaxed[0]

@@ -1,0 +1,165 @@
+"""The reduced model as CasADi objects for control and system engineers.
+
+    model = build(load_scene("circle-spiral45-fiber12"), nodes=40)
+    print(model.describe())               # what was built, and its size
+    F = model.integrator([0.0, 0.1, 0.2]) # casadi IDAS integrator over a grid
+    out = F(x0=model.x0, z0=model.z0, p=model.u0)
+    model.outputs(out["zf"][:, -1], out["xf"][:, -1], model.u0)
+
+A semi-explicit index-1 DAE with the scene's geometry and material baked in:
+
+    dx/dt = ode(x, z, u)      x: viscous log stretches q = ln λv, one per element
+    0     = alg(x, z, u)      z: membrane unknowns (z_i, r_i, ψ_i), ∇Π = 0 scaled by 1/(p R H)
+    y     = outputs(x, z, u)  peak deflection [m], volume [m³], twist at ρ = R/10 [rad],
+                              min thickness stretch [-], min in-plane principal stress [Pa]
+
+Inputs u = (pressure [Pa], matrix field [V/m], fiber field [V/m]), fewer when
+the scene needs fewer: only what the scene requires is built (no ψ unless the
+fibers are spiral, no x when the branch is absent (μ_fneq = 0) or the scene is
+steady, no field inputs when it is passive). x0, z0, u0 are the relaxed
+passive state under the scene's pressure and the scene's loads. The margin
+to pull-in is not an output yet (docs/reduced.md).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from contractile import law
+from contractile.quantities import TWIST_RADIUS_FRACTION
+from reduced.membrane import MembraneLayout, MembraneRung, MembraneScene
+from reduced.steady import follow
+
+OUTPUT_NAMES = ("peak_deflection_m", "volume_m3", "twist_center_rad", "min_thickness_stretch", "min_principal_stress_Pa")
+
+
+@dataclass
+class ReducedModel:
+    layout: MembraneLayout
+    input_names: tuple[str, ...]
+    alg: ca.Function
+    ode: ca.Function | None
+    outputs: ca.Function
+    x0: np.ndarray
+    z0: np.ndarray
+    u0: np.ndarray
+    dae: dict
+
+    @property
+    def n_x(self) -> int:
+        return 0 if self.ode is None else self.layout.nodes
+
+    @property
+    def n_z(self) -> int:
+        return self.layout.size
+
+    def describe(self) -> str:
+        parts = [f"membrane rung, {self.layout.nodes} elements", f"{self.n_z} algebraic states (z, r"
+                 + (", twist ψ)" if self.layout.twist else ")"), f"{self.n_x} differential (viscous) states",
+                 f"inputs {', '.join(self.input_names)}", f"outputs {', '.join(OUTPUT_NAMES)}"]
+        return "; ".join(parts)
+
+    def integrator(self, grid, options: dict | None = None) -> ca.Function:
+        """IDAS over the time grid [s] (first entry: the initial time); inputs held constant."""
+        if self.ode is None:
+            raise ValueError("this model has no differential states (steady or no viscous branch): "
+                             "solve alg = 0 with casadi.rootfinder instead")
+        return ca.integrator("reduced", "idas", self.dae, grid[0], list(grid[1:]), {"abstol": 1e-10, "reltol": 1e-8,
+                                                                                   **(options or {})})
+
+
+def build(scene, nodes: int = 40, steady: bool | None = None) -> ReducedModel:
+    """The membrane rung of an axisymmetric scene as CasADi DAE Functions."""
+    if not scene.is_axisymmetric:
+        raise ValueError(f"the reduced model is axisymmetric; scene {scene.name!r} is not")
+    steady = scene.protocol.steady if steady is None else steady
+    viscous_data = MembraneScene.from_scene(scene, relaxed=False)
+    relaxed = MembraneScene.from_scene(scene, relaxed=True)
+    layout = MembraneLayout(nodes, relaxed.twist)
+    rung = MembraneRung.of(layout)
+    e = rung.expressions
+    with_fields = scene.is_active
+    viscous = scene.material.has_viscous_branch and not steady and scene.fibers.architecture != "isotropic"
+    u = ca.SX.sym("u", 3 if with_fields else 1)
+    names = ("pressure", "matrix_field", "fiber_field")[: u.numel()]
+    data = viscous_data if viscous else relaxed
+    fields = (u[1], u[2]) if with_fields else (0.0, 0.0)
+    baked = ca.vertcat(e["R"], e["H"], e["a0"], e["p"])
+    values = ca.vertcat(data.radius, data.thickness, ca.DM(data.a0), ca.DM(data.params))
+
+    def subst(expr):
+        """The scene's geometry and material, baked in."""
+        return ca.substitute(expr, baked, values)
+
+    x = e["q"] if viscous else ca.SX.sym("x", 0)
+    z = e["x"]
+    load = ca.vertcat(e["pressure"], e["Em"], e["Ef"])
+    u_full = ca.vertcat(u[0], *fields)
+    scale = abs(scene.load.pressure_Pa) * data.radius * data.thickness
+    def close(expr):
+        """Inputs for the load symbols; q = 0 when there are no viscous states (μ_fneq passed as 0)."""
+        expr = ca.substitute(subst(expr), load, u_full)
+        return expr if viscous else ca.substitute(expr, e["q"], ca.DM.zeros(nodes))
+
+    alg_expr = close(e["grad"]) / scale
+    outputs_expr = close(_outputs(e, layout))
+    alg = ca.Function("reduced_alg", [x, z, u], [alg_expr], ["x", "z", "u"], ["alg"])
+    outputs = ca.Function("reduced_outputs", [x, z, u], [outputs_expr], ["x", "z", "u"], ["y"])
+    ode, dae = None, {}
+    if viscous:
+        rate = subst(law.viscous_rate(e["I4"], e["q"])) / scene.material.eta_bar_s
+        ode = ca.Function("reduced_ode", [x, z, u], [rate], ["x", "z", "u"], ["ode"])
+        dae = {"x": x, "z": z, "p": u, "ode": rate, "alg": alg_expr}
+    z0, _ = follow(rung, relaxed, None, "pressure", np.zeros(nodes))
+    I4 = np.array(rung.functions["fiber_invariant"](z0, relaxed.radius, relaxed.a0)).ravel()
+    x0 = np.where(I4 > 0, 0.5 * np.log(np.where(I4 > 0, I4, 1.0)), 0.0) if viscous else np.zeros(0)
+    u0 = np.array([scene.load.pressure_Pa, data.matrix_field, data.fiber_field][: u.numel()])
+    return ReducedModel(layout, names, alg, ode, outputs, x0, z0, u0, dae)
+
+
+def _outputs(e: dict, layout: MembraneLayout):
+    """Peak, volume, twist at ρ = R/10 (linear between the bracketing nodes), the
+    smallest thickness stretch 1/sqrt(det C2), the smallest eigenvalue of S2·C2."""
+    C, S = e["C2"], e["S2"]
+    nodes = layout.reference_radii(1.0)
+    k = int(np.searchsorted(nodes, TWIST_RADIUS_FRACTION)) - 1
+    w = (TWIST_RADIUS_FRACTION - nodes[k]) / (nodes[k + 1] - nodes[k])
+    twist = (1 - w) * e["psi"][k] + w * e["psi"][k + 1] if layout.twist else ca.SX(0)
+    det = C[:, 0] * C[:, 1] - C[:, 2] ** 2
+    SC = [S[:, 0] * C[:, 0] + S[:, 2] * C[:, 2], S[:, 0] * C[:, 2] + S[:, 2] * C[:, 1],
+          S[:, 2] * C[:, 0] + S[:, 1] * C[:, 2], S[:, 2] * C[:, 2] + S[:, 1] * C[:, 1]]
+    trace, determinant = SC[0] + SC[3], SC[0] * SC[3] - SC[1] * SC[2]
+    smallest = trace / 2 - ca.sqrt(ca.fmax(trace**2 / 4 - determinant, 0))
+    return ca.vertcat(e["z"][0], e["volume"], twist, ca.mmin(1 / ca.sqrt(det)), ca.mmin(smallest))
+
+
+def step_response(scene, nodes: int = 40, samples: int = 1200) -> dict:
+    """MODEL.md §6 time protocol with IDAS: the relaxed passive state, the instant
+    (alg = 0 at the new fields with x held, by casadi.rootfinder), then IDAS on a
+    grid of `samples` points to end_s; the relaxed reference value from the steady
+    relaxed solve. Same keys as reduced.transient.solve_transient."""
+    from contractile import quantities
+    from reduced.steady import solve_steady
+
+    model = build(scene, nodes, steady=False)
+    protocol = scene.protocol
+    z_before = model.z0
+    w_before = float(model.outputs(model.x0, z_before, model.u0)[0]) if model.ode is not None else z_before[0]
+    if model.ode is None:
+        raise ValueError("the scene has no viscous branch: its response is instantaneous (use the steady solve)")
+    solve_alg = ca.rootfinder("instant", "newton", ca.Function("g", [model.dae["z"], model.dae["x"], model.dae["p"]],
+                                                                [model.dae["alg"]]), {"abstol": 1e-12})
+    z_instant = np.array(solve_alg(z_before, model.x0, model.u0)).ravel()
+    times = protocol.activation_on_s + np.linspace(0.0, protocol.end_s - protocol.activation_on_s, samples + 1)
+    out = model.integrator(times)(x0=model.x0, z0=z_instant, p=model.u0)
+    xs, zs = np.array(out["xf"]), np.array(out["zf"])
+    peaks = [float(model.outputs(model.x0, z_instant, model.u0)[0])]
+    peaks += [float(model.outputs(xs[:, i], zs[:, i], model.u0)[0]) for i in range(samples)]
+    w_final = solve_steady(scene, nodes).profile()["z"][0]
+    metrics = quantities.step_response(times, peaks, protocol.activation_on_s, w_before, w_final)
+    return {"t_s": [0.0, protocol.activation_on_s, *times], "peak_m": [w_before, w_before, *peaks],
+            "metrics": {**metrics, "final_relaxed_peak_deflection_m": w_final},
+            "x": xs[:, -1], "z": zs[:, -1], "model": model}
