@@ -106,13 +106,15 @@ def _write(out_dir: Path, name: str, protocol: str, kind: str, level: str, data:
 
 
 def _source_commit() -> str:
-    """The git commit of the code that built the data ('+dirty' if the tree had changes)."""
+    """The git commit of the code that builds the data ('+dirty' if files other than
+    the reference data itself had uncommitted changes)."""
     import subprocess
 
     root = Path(__file__).resolve().parents[1]
     try:
         head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True, check=True)
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root, capture_output=True, text=True)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)reference"],
+                               cwd=root, capture_output=True, text=True)
         return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
@@ -132,13 +134,12 @@ def build(names: list[str] | None = None, out_dir: Path = REFERENCE_DIR, log=pri
     old = []
     if manifest_path.exists():
         old = [e for e in json.loads(manifest_path.read_text())["entries"] if e["scene"] not in names]
-    entries = []
+    entries, commit = [], _source_commit()
     for name in names:
         log(f"{name}:")
-        entries += build_scene(name, out_dir, log)
+        entries += [{**entry, "source_commit": commit} for entry in build_scene(name, out_dir, log)]
     defaults = newton.__defaults__
     manifest = {
-        "source_commit": _source_commit(),
         "command": "contractile reference build --scenes " + " ".join(sorted({e["scene"] for e in old + entries})),
         "tolerance_peak_deflection": TOLERANCE,
         "newton": {"rtol": defaults[0], "max_iter": defaults[1]},
