@@ -164,3 +164,37 @@ def _axisymmetric_mid_stress(model: AxisymmetricSheet, u, q, field_scale):
         sigmas.append(sigma)
     normal = sum(normals) / len(normals)
     return sum(sigmas) / len(sigmas), normal / np.linalg.norm(normal, axis=1, keepdims=True)
+
+
+STABILITY_MAX_DOFS = 12_000  # beyond this the factorisation below costs more than the run
+
+
+def negative_eigenvalue_count(Ks) -> int:
+    """Negative eigenvalues of a sparse symmetric matrix: negative pivots of its LDLᵀ
+    (SuperLU without pivoting, symmetric ordering, SymmetricMode)."""
+    from scipy.sparse.linalg import splu
+
+    lu = splu(Ks.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+    return int(np.sum(lu.U.diagonal() < 0))
+
+
+def stability(model, u: np.ndarray, q: np.ndarray, field_scale: float = 1.0, relaxed: bool | None = None) -> dict:
+    """Inertia of the symmetric part of the tangent at a converged state.
+
+    An LU of P Ks Pᵀ without pivoting (symmetric ordering, SuperLU's SymmetricMode)
+    is an LDLᵀ: by Sylvester's law the number of negative pivots is the number of
+    negative eigenvalues. Zero negative pivots: the state is stable against every
+    mode the mesh can represent (a positive-definite symmetric part is sufficient
+    under the follower pressure). The axisymmetric model cannot represent
+    non-axisymmetric modes (wrinkles), so its answer is about axisymmetric modes only.
+    """
+    if model.n_free > STABILITY_MAX_DOFS:
+        return {"computed": False, "reason": f"{model.n_free} dofs > {STABILITY_MAX_DOFS}"}
+    pressure = model.scene.load.pressure_Pa
+    _, K, _ = model.evaluate(u.reshape(-1)[model.free], q, 0.0, pressure, field_scale, True, relaxed=relaxed)
+    try:
+        negative = negative_eigenvalue_count(0.5 * (K + K.T))
+    except RuntimeError as err:  # an exactly zero pivot: singular, i.e. at a limit or bifurcation point
+        return {"computed": True, "negative_pivots": None, "stable": False, "reason": f"singular tangent ({err})"}
+    return {"computed": True, "negative_pivots": negative, "stable": negative == 0,
+            "modes": "axisymmetric only" if isinstance(model, AxisymmetricSheet) else "all the mesh represents"}

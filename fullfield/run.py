@@ -19,7 +19,7 @@ from contractile.results import LimitPointReached, RunFailed, SceneNotModelled, 
 from fullfield.build import mesh_levels
 from fullfield.linsolve import available_solver
 from fullfield.output import write_vtu, write_xdmf_series
-from fullfield.post import state_quantities
+from fullfield.post import stability, state_quantities
 from fullfield.steady import LoadNotReached, solve_steady
 from fullfield.transient import TimeStepFailure, solve_transient
 
@@ -47,6 +47,7 @@ def run_scene(scene, out_dir: Path, mesh: str = "coarse", refined_time: bool = F
         bar.close()
     model, q = state.model, np.zeros((state.model.n_el, state.model.n_qp))
     result = {"scene": scene.name, "model": "fullfield", **state_quantities(model, state.u, q)}
+    result["stability"] = stability(model, state.u, q)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     write_vtu(out_dir / "fields.vtu", model, state.u, q)

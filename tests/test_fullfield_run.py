@@ -74,3 +74,22 @@ def test_what_is_not_modelled_is_refused(override, message, tmp_path, capsys):
     assert cli.main(args + ["--out", str(tmp_path)]) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "result.json").exists()
+
+
+def test_negative_pivots_count_negative_eigenvalues():
+    """Sylvester's law of inertia on random sparse symmetric indefinite matrices."""
+    import scipy.sparse as sp
+
+    from fullfield.post import negative_eigenvalue_count
+
+    rng = np.random.default_rng(4)
+    for shift in (0.0, 0.5, 1.5):
+        A = sp.random(120, 120, density=0.05, random_state=rng, format="csr")
+        A = A + A.T + sp.diags(rng.standard_normal(120) - shift)
+        exact = int(np.sum(np.linalg.eigvalsh(A.toarray()) < 0))
+        assert negative_eigenvalue_count(A) == exact
+
+
+def test_converged_states_report_their_stability(spiral_run):
+    stability = read_result(spiral_run)["stability"]
+    assert stability["computed"] and stability["stable"] and stability["negative_pivots"] == 0
