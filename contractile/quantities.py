@@ -9,6 +9,14 @@ from __future__ import annotations
 import numpy as np
 
 TWIST_RADIUS_FRACTION = 0.1  # twist_center_deg is read at ρ = R/10 (MODEL.md §7)
+HENCKY_COEFFICIENT = 0.595  # ν = 1/2 (0.653 at ν = 0.3); tests/test_reduced_membrane.py solves the BVP for it
+
+
+def hencky_centre_deflection(pressure_Pa: float, radius_m: float, thickness_m: float, mu_Pa: float) -> float:
+    """Hencky's small-strain estimate of a clamped membrane's centre deflection [m]:
+    w0 = c a (p a / (E H))^(1/3) with E = 3μ (incompressible). Both models start
+    their load paths from it."""
+    return HENCKY_COEFFICIENT * radius_m * (max(pressure_Pa, 0.0) * radius_m / (3 * mu_Pa * thickness_m)) ** (1 / 3)
 
 
 def peak_deflection(w) -> float:

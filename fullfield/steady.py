@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from contractile.quantities import hencky_centre_deflection
 from fullfield.axisym import AxisymmetricSheet
 from fullfield.build import make_model
 from fullfield.model import SolidSheet
@@ -49,9 +50,6 @@ def newton_options(model: SolidSheet) -> dict:
             "max_move": MAX_MOVE_FRACTION * scene.geometry.half_width_m}
 
 
-HENCKY = 0.595  # w0 = HENCKY a (p a / (E H))^(1/3): Hencky's clamped membrane at ν = 1/2
-
-
 def membrane_guess(model, pressure: float) -> np.ndarray:
     """A first guess from a flat sheet: the paraboloid w = w0 (1 − ρ²/a²) with
     Hencky's membrane amplitude (E = 3μ). Without it, Newton's first step from
@@ -64,7 +62,7 @@ def membrane_guess(model, pressure: float) -> np.ndarray:
         rho, component = X[:, 0], 1
     else:
         rho, component = (np.hypot(X[:, 0], X[:, 1]) if g.shape == "circle" else np.abs(X[:, 0])), 2
-    w0 = HENCKY * a * (max(pressure, 0.0) * a / (3 * material.mu_Pa * g.thickness_m)) ** (1 / 3)
+    w0 = hencky_centre_deflection(pressure, a, g.thickness_m, material.mu_Pa)
     u = np.zeros((model.n_nodes, 3))
     u[:, component] = w0 * np.clip(1 - (rho / a) ** 2, 0.0, None)
     return u.ravel()[model.free]

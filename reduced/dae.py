@@ -145,14 +145,13 @@ def step_response(scene, nodes: int = 40, samples: int = 1200) -> dict:
     from reduced.steady import solve_steady
 
     model = build(scene, nodes, steady=False)
-    protocol = scene.protocol
-    z_before = model.z0
-    w_before = float(model.outputs(model.x0, z_before, model.u0)[0]) if model.ode is not None else z_before[0]
     if model.ode is None:
         raise ValueError("the scene has no viscous branch: its response is instantaneous (use the steady solve)")
+    protocol = scene.protocol
+    w_before = model.z0[0]  # the apex height of the relaxed passive state
     solve_alg = ca.rootfinder("instant", "newton", ca.Function("g", [model.dae["z"], model.dae["x"], model.dae["p"]],
                                                                 [model.dae["alg"]]), {"abstol": 1e-12})
-    z_instant = np.array(solve_alg(z_before, model.x0, model.u0)).ravel()
+    z_instant = np.array(solve_alg(model.z0, model.x0, model.u0)).ravel()
     times = protocol.activation_on_s + np.linspace(0.0, protocol.end_s - protocol.activation_on_s, samples + 1)
     out = model.integrator(times)(x0=model.x0, z0=z_instant, p=model.u0)
     xs, zs = np.array(out["xf"]), np.array(out["zf"])

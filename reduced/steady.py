@@ -14,9 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse.linalg import splu
 
+from contractile.quantities import hencky_centre_deflection
 from reduced.membrane import MembraneLayout, MembraneRung, MembraneScene
 
-HENCKY = 0.595  # w0 = HENCKY R (p R / (E H))^(1/3), ν = 1/2 (0.653 at ν = 0.3); tests/test_reduced_membrane.py solves it
 
 
 class NoConvergence(RuntimeError):
@@ -51,7 +51,7 @@ def hencky_guess(layout: MembraneLayout, data: MembraneScene, pressure: float) -
     """r = ρ, z = w0 (1 − ρ²/R²), ψ = 0, with Hencky's amplitude (E = 3μ)."""
     N, R = layout.nodes, data.radius
     rho = layout.reference_radii(R)
-    w0 = HENCKY * R * (pressure * R / (3 * data.params[0] * data.thickness)) ** (1 / 3)
+    w0 = hencky_centre_deflection(pressure, R, data.thickness, data.params[0])
     x = np.zeros(layout.size)
     x[:N] = w0 * (1 - (rho[:N] / R) ** 2)
     x[N:2 * N - 1] = rho[1:N]

@@ -2,6 +2,7 @@
 
 import pytest
 
+from contractile.quantities import hencky_centre_deflection
 from contractile.scene import load_scene
 from fullfield.steady import solve_steady
 
@@ -26,5 +27,5 @@ def test_passive_peak_is_of_the_membrane_order(peaks):
     the scale; a solid sheet is a little stiffer and the fibers stiffen it further."""
     scene = load_scene("circle-isotropic-passive")
     R, H, p = scene.geometry.radius_m, scene.geometry.thickness_m, scene.load.pressure_Pa
-    hencky = 0.595 * R * (p * R / (3 * scene.material.mu_Pa * H)) ** (1 / 3)
+    hencky = hencky_centre_deflection(p, R, H, scene.material.mu_Pa)
     assert 0.6 * hencky < peaks["circle-isotropic-passive"] < 1.1 * hencky

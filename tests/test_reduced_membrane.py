@@ -62,7 +62,11 @@ def test_hencky_coefficient_for_an_incompressible_membrane():
     """w0 = c a (p a/(E h))^(1/3). At ν = 0.3 the corrected Hencky value is c = 0.653
     (Hencky's original truncated series gave 0.662); at ν = 1/2 the BVP gives 0.595."""
     P = 1e-3  # p a/(E h)
-    assert foppl_hencky_centre_deflection(P, 1.0, 1.0, 1.0) / P ** (1 / 3) == pytest.approx(0.5949, abs=2e-4)
+    from contractile.quantities import HENCKY_COEFFICIENT
+
+    c = foppl_hencky_centre_deflection(P, 1.0, 1.0, 1.0) / P ** (1 / 3)
+    assert c == pytest.approx(0.5949, abs=2e-4)
+    assert HENCKY_COEFFICIENT == pytest.approx(c, abs=1e-3)  # the models' first guess uses this constant
     assert foppl_hencky_centre_deflection(P, 1.0, 1.0, 1.0, nu=0.3) / P ** (1 / 3) == pytest.approx(0.653, abs=1e-3)
 
 
