@@ -29,14 +29,15 @@ def random_points(n: int, seed: int = 0) -> tuple:
     return (F, a0, [0.0, 0.0, 1.0], q, 0.04, 1e7, 1.2e7, p)
 
 
-def points_per_second(kernel: Kernel, args: tuple, repeats: int) -> float:
+def points_per_second(kernel: Kernel, args: tuple, repeats: int) -> tuple[float, float, float]:
+    """Median, slowest and fastest rate over the repeats [points/s]."""
     n = args[0].shape[0]
     times = []
     for _ in range(repeats):
         start = time.perf_counter()
         kernel(*args)
         times.append(time.perf_counter() - start)
-    return n / statistics.median(times)
+    return n / statistics.median(times), n / max(times), n / min(times)
 
 
 def main(argv=None) -> None:
@@ -51,10 +52,11 @@ def main(argv=None) -> None:
     rate_c = points_per_second(compiled, args, opts.repeats)
     small = tuple(a[: opts.points // 20] if isinstance(a, np.ndarray) and a.shape[0] == opts.points else a for a in args)
     rate_casadi = points_per_second(Kernel(function, backend="casadi"), small, max(3, opts.repeats // 2))
-    print(f"{'backend':<10}{'points/s (median)':>20}")
-    print(f"{'c':<10}{rate_c:>20.3e}")
-    print(f"{'casadi':<10}{rate_casadi:>20.3e}")
-    print(f"compiled / casadi map: {rate_c / rate_casadi:.1f}x; goal >= 1e6 points/s: {'met' if rate_c >= 1e6 else 'NOT met'}")
+    print(f"{'backend':<10}{'points/s (median)':>20}{'slowest':>12}{'fastest':>12}")
+    for name, (median, slow, fast) in (("c", rate_c), ("casadi", rate_casadi)):
+        print(f"{name:<10}{median:>20.3e}{slow:>12.3e}{fast:>12.3e}")
+    print(f"compiled / casadi map: {rate_c[0] / rate_casadi[0]:.1f}x; goal >= 1e6 points/s: "
+          f"{'met' if rate_c[0] >= 1e6 else 'NOT met'} (median; a shared host's load moves single runs by up to 2x)")
 
 
 if __name__ == "__main__":
