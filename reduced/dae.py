@@ -105,7 +105,7 @@ def build(scene, nodes: int = 40, steady: bool | None = None) -> ReducedModel:
         return expr if viscous else ca.substitute(expr, e["q"], ca.DM.zeros(nodes))
 
     alg_expr = close(e["grad"]) / scale
-    outputs_expr = close(_outputs(e, layout))
+    outputs_expr = close(output_expressions(e, layout))
     alg = ca.Function("reduced_alg", [x, z, u], [alg_expr], ["x", "z", "u"], ["alg"])
     outputs = ca.Function("reduced_outputs", [x, z, u], [outputs_expr], ["x", "z", "u"], ["y"])
     ode, dae = None, {}
@@ -120,7 +120,7 @@ def build(scene, nodes: int = 40, steady: bool | None = None) -> ReducedModel:
     return ReducedModel(layout, names, alg, ode, outputs, x0, z0, u0, dae)
 
 
-def _outputs(e: dict, layout: MembraneLayout):
+def output_expressions(e: dict, layout: MembraneLayout):
     """Peak, volume, twist at ρ = R/10 (linear between the bracketing nodes), the
     smallest thickness stretch 1/sqrt(det C2), the smallest eigenvalue of S2·C2."""
     C, S = e["C2"], e["S2"]
@@ -136,9 +136,22 @@ def _outputs(e: dict, layout: MembraneLayout):
     return ca.vertcat(e["z"][0], e["volume"], twist, ca.mmin(1 / ca.sqrt(det)), ca.mmin(smallest))
 
 
+def instant_state(scene, model: ReducedModel) -> np.ndarray:
+    """z right after the field step, q held: followed from the passive state by
+    continuation in the field with the stability check (reduced.steady.follow).
+    A bare Newton solve from the passive state can land on an unstable
+    equilibrium: it does for circle-circumferential-fiber12 (peak 3.0016 mm,
+    indefinite Hessian, against the stable 3.1785 mm)."""
+    if not scene.is_active:
+        return model.z0
+    data = MembraneScene.from_scene(scene, relaxed=False)
+    z, _ = follow(MembraneRung.of(model.layout), data, model.z0, "field", model.x0)
+    return z
+
+
 def step_response(scene, nodes: int = 40, samples: int = 1200) -> dict:
     """MODEL.md §6 time protocol with IDAS: the relaxed passive state, the instant
-    (alg = 0 at the new fields with x held, by casadi.rootfinder), then IDAS on a
+    (alg = 0 at the new fields with x held, followed by continuation), then IDAS on a
     grid of `samples` points to end_s; the relaxed reference value from the steady
     relaxed solve. Same keys as reduced.transient.solve_transient."""
     from contractile import quantities
@@ -149,9 +162,7 @@ def step_response(scene, nodes: int = 40, samples: int = 1200) -> dict:
         raise ValueError("the scene has no viscous branch: its response is instantaneous (use the steady solve)")
     protocol = scene.protocol
     w_before = model.z0[0]  # the apex height of the relaxed passive state
-    solve_alg = ca.rootfinder("instant", "newton", ca.Function("g", [model.dae["z"], model.dae["x"], model.dae["p"]],
-                                                                [model.dae["alg"]]), {"abstol": 1e-12})
-    z_instant = np.array(solve_alg(model.z0, model.x0, model.u0)).ravel()
+    z_instant = instant_state(scene, model)
     times = protocol.activation_on_s + np.linspace(0.0, protocol.end_s - protocol.activation_on_s, samples + 1)
     out = model.integrator(times)(x0=model.x0, z0=z_instant, p=model.u0)
     xs, zs = np.array(out["xf"]), np.array(out["zf"])

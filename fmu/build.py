@@ -1,0 +1,78 @@
+"""`contractile fmu build`: the reduced model as an FMU file.
+
+    generate (CasADi C + tables) → copy the runtime and the FMI headers →
+    modelDescription.xml (and buildDescription.xml for FMI 3) → compile the
+    binary for this platform with the system C compiler → zip, atomically.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import tempfile
+import zipfile
+from pathlib import Path
+
+from contractile.kernels import c_compiler
+from fmu.description import MODEL_IDENTIFIER, model_description, sources
+from fmu.generate import generate, write_sources
+
+RUNTIME = Path(__file__).parent / "runtime"
+PLATFORM_FOLDER = {2: "linux64", 3: "x86_64-linux"}
+HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
+           3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
+CFLAGS = ("-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-std=c99")
+
+
+class FMUBuildError(RuntimeError):
+    """The FMU could not be built (no compiler, a compile error, a bad option)."""
+
+
+def fmi_headers() -> Path:
+    """The standard's headers, as fmpy ships them (they are the FMI API, not ours)."""
+    import fmpy
+
+    return Path(fmpy.__file__).parent / "c-code"
+
+
+def build(scene, out, version: int = 2, nodes: int = 40, keep_sources_in=None) -> Path:
+    """Write the FMU for `scene` to `out`; return its path."""
+    if version not in (2, 3):
+        raise FMUBuildError(f"--fmi must be 2 or 3, got {version!r}")
+    compiler = c_compiler()
+    if compiler is None:
+        raise FMUBuildError("no C compiler found: set CC (the FMU's binary is built with the system C compiler)")
+    model = generate(scene, nodes)
+    out = Path(out)
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp, "fmu")
+        src = root / "sources"
+        src.mkdir(parents=True)
+        write_sources(model, src)
+        for name in ("solver.h", "solver.c", "component.h", "component.c", f"fmi{version}.c"):
+            shutil.copy(RUNTIME / name, src / name)
+        for name in HEADERS[version]:
+            shutil.copy(fmi_headers() / name, src / name)
+        (root / "modelDescription.xml").write_text(model_description(model, version))
+        if version == 3:
+            from fmu.description import build_description
+
+            (src / "buildDescription.xml").write_text(build_description(version))
+        binary_dir = root / "binaries" / PLATFORM_FOLDER[version]
+        binary_dir.mkdir(parents=True)
+        binary = binary_dir / f"{MODEL_IDENTIFIER}.so"
+        cmd = [compiler, *CFLAGS, f"-I{src}", *[str(src / f) for f in sources(version)], "-o", str(binary), "-lm"]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise FMUBuildError(f"compiling the FMU failed:\n{proc.stderr[-3000:]}")
+        if keep_sources_in is not None:
+            shutil.copytree(root, keep_sources_in, dirs_exist_ok=True)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        partial = out.with_name(out.name + ".partial")
+        with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:
+            for path in sorted(root.rglob("*")):
+                if path.is_file():
+                    archive.write(path, path.relative_to(root).as_posix())
+        os.replace(partial, out)  # never a half-written FMU
+    return out

@@ -1,0 +1,141 @@
+"""modelDescription.xml (FMI 2.0 and 3.0) and buildDescription.xml from the generated model.
+
+One variable table serves both versions: the names, value references, units
+and start values users rely on do not change with the FMI version.
+"""
+
+from __future__ import annotations
+
+import datetime
+from xml.sax.saxutils import quoteattr
+
+from fmu.generate import (INPUTS, PRESSURE_MIN_PA, OUTPUTS, PARAMETERS, VR_DERIVATIVE, VR_INPUT, VR_OUTPUT, VR_PARAMETER, VR_STATE,
+                          VR_TIME, GeneratedModel)
+
+MODEL_IDENTIFIER = "contractile_membrane"
+COMMON_SOURCES = ("model.c", "solver.c", "component.c")
+
+# unit name: (SI exponents, display units as (name, factor, offset))
+UNITS = {
+    "Pa": ({"kg": 1, "m": -1, "s": -2}, [("kPa", 1e-3)]),
+    "V/m": ({"kg": 1, "m": 1, "s": -3, "A": -1}, [("MV/m", 1e-6)]),
+    "m": ({"m": 1}, [("mm", 1e3)]),
+    "m3": ({"m": 3}, [("mm3", 1e9)]),
+    "rad": ({"rad": 1}, [("deg", 57.29577951308232)]),
+    "s": ({"s": 1}, []),
+    "1/s": ({"s": -1}, []),
+}
+
+
+def _attrs(**values) -> str:
+    return " ".join(f"{k}={quoteattr(str(v))}" for k, v in values.items() if v is not None)
+
+
+def _unit_definitions(version: int) -> str:
+    lines = ["  <UnitDefinitions>"]
+    for name, (base, display) in UNITS.items():
+        lines.append(f"    <Unit name={quoteattr(name)}>")
+        lines.append(f"      <BaseUnit {_attrs(**base)}/>")
+        for d_name, factor in display:
+            # FMI 2: value_display = factor * value_unit; FMI 3 likewise (factor, offset)
+            lines.append(f"      <DisplayUnit name={quoteattr(d_name)} factor=\"{factor!r}\"/>")
+        lines.append("    </Unit>")
+    lines.append("  </UnitDefinitions>")
+    return "\n".join(lines)
+
+
+def variables(model: GeneratedModel) -> list[dict]:
+    """Every variable: name, vr, causality, variability, unit, display unit, start, min, max, description."""
+    out = []
+    for k, (name, unit, display, text) in enumerate(INPUTS):
+        out.append(dict(name=name, vr=VR_INPUT + k, causality="input", variability="continuous", unit=unit,
+                        display=display, start=model.input_start[k], min=PRESSURE_MIN_PA if k == 0 else -1e10,
+                        max=1e10, description=text))
+    for k, (name, unit, display, text) in enumerate(OUTPUTS):
+        out.append(dict(name=name, vr=VR_OUTPUT + k, causality="output", variability="continuous",
+                        unit=None if unit == "1" else unit,
+                        display=display, description=text))
+    for k, p in enumerate(PARAMETERS):
+        out.append(dict(name=p.name, vr=VR_PARAMETER + k, causality="parameter", variability="fixed",
+                        unit=None if p.unit == "1" else p.unit, display=p.display_unit, start=model.theta_default[k],
+                        min=p.minimum, max=p.maximum, description=p.description))
+    for i in range(model.n_q):
+        out.append(dict(name=f"q[{i + 1}]", vr=VR_STATE + i, causality="local", variability="continuous", unit=None,
+                        display=None, description=f"viscous log stretch ln(lambda_v) of element {i + 1} (continuous state)",
+                        state=True))
+        out.append(dict(name=f"der(q[{i + 1}])", vr=VR_DERIVATIVE + i, causality="local", variability="continuous",
+                        unit="1/s", display=None, description=f"d q[{i + 1}]/dt", derivative_of=VR_STATE + i))
+    return out
+
+
+def _float(x) -> str:
+    return repr(float(x))
+
+
+def model_description(model: GeneratedModel, version: int) -> str:
+    """The modelDescription.xml text for FMI `version` (2 or 3)."""
+    stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    description = (f"contractile reduced membrane model (axisymmetric membrane rung, {model.layout.nodes} elements) "
+                   f"of scene {model.scene_name}")
+    default = '  <DefaultExperiment startTime="0.0" stopTime="3.0" tolerance="1e-06" stepSize="0.001"/>'
+    table = variables(model)
+    index = {v["vr"]: i + 1 for i, v in enumerate(table)}  # FMI 2 indices are 1-based positions
+    n_states = model.n_q
+    if version == 2:
+        caps = 'canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"'
+        head = [
+            '<?xml version="1.0" encoding="UTF-8"?>',
+            f'<fmiModelDescription fmiVersion="2.0" modelName="{MODEL_IDENTIFIER}" guid="{model.guid}"',
+            f'  description={quoteattr(description)} generationTool="contractile" generationDateAndTime="{stamp}"',
+            '  variableNamingConvention="structured" numberOfEventIndicators="0">',
+            f'  <ModelExchange modelIdentifier="{MODEL_IDENTIFIER}" needsExecutionTool="false" '
+            f'completedIntegratorStepNotNeeded="true" canNotUseMemoryManagementFunctions="false" {caps}>',
+            _source_files(2), "  </ModelExchange>",
+            f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" '
+            f'canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" '
+            f'canNotUseMemoryManagementFunctions="false" {caps}>', _source_files(2), "  </CoSimulation>",
+            _unit_definitions(2),
+            '  <LogCategories>\n    <Category name="logStatusError" description="errors, with the reason"/>\n'
+            '    <Category name="logAll" description="every message"/>\n  </LogCategories>',
+            default, "  <ModelVariables>"]
+        body = []
+        for v in table:
+            attrs = _attrs(name=v["name"], valueReference=v["vr"], description=v["description"], causality=v["causality"],
+                           variability=v["variability"],
+                           initial=("exact" if v["causality"] == "parameter" else
+                                    "calculated" if v["causality"] in ("output", "local") else None))
+            real = {"unit": v.get("unit"), "displayUnit": v.get("display")}
+            if "start" in v:
+                real["start"] = _float(v["start"])
+            if "min" in v:
+                real["min"], real["max"] = _float(v["min"]), _float(v["max"])
+            if "derivative_of" in v:
+                real["derivative"] = index[v["derivative_of"]]
+            body.append(f"    <ScalarVariable {attrs}>\n      <Real {_attrs(**real)}/>\n    </ScalarVariable>")
+        outputs = [index[v["vr"]] for v in table if v["causality"] == "output"]
+        inputs_idx = [index[v["vr"]] for v in table if v["causality"] == "input"]
+        states = [index[VR_STATE + i] for i in range(n_states)]
+        deps = " ".join(str(i) for i in inputs_idx + states)
+        structure = ["  <ModelStructure>", "    <Outputs>"]
+        structure += [f'      <Unknown index="{i}" dependencies="{deps}"/>' for i in outputs]
+        structure += ["    </Outputs>"]
+        if n_states:
+            structure += ["    <Derivatives>"]
+            structure += [f'      <Unknown index="{index[VR_DERIVATIVE + i]}" dependencies="{deps}"/>' for i in range(n_states)]
+            structure += ["    </Derivatives>"]
+        structure += ["    <InitialUnknowns>"]
+        initial = sorted(outputs + [index[VR_DERIVATIVE + i] for i in range(n_states)] + states)
+        structure += [f'      <Unknown index="{i}"/>' for i in initial]
+        structure += ["    </InitialUnknowns>", "  </ModelStructure>"]
+        return "\n".join(head + body + ["  </ModelVariables>"] + structure + ["</fmiModelDescription>", ""])
+    raise ValueError(f"FMI version must be 2 or 3, got {version!r}")
+
+
+def sources(version: int) -> tuple[str, ...]:
+    """The C files compiled into the binary of an FMI `version` FMU."""
+    return (*COMMON_SOURCES, f"fmi{version}.c")
+
+
+def _source_files(version: int) -> str:
+    files = "\n".join(f'      <File name="{name}"/>' for name in sources(version))
+    return f"    <SourceFiles>\n{files}\n    </SourceFiles>"

@@ -1,0 +1,238 @@
+/* contractile FMU runtime: value references, range checks, phases, and the
+ * lazy equilibrium (outputs depend on the inputs at once: quasi-static). */
+#include "component.h"
+
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <string.h>
+
+static const char* const INPUT_NAMES[CX_NU] = {"pressure", "matrix_field", "fiber_field"};
+static const char* const PARAMETER_NAMES[CX_NP] = CX_PARAMETER_NAMES;
+#define MAX_FIELD 1e10 /* V/m: far beyond any dielectric breakdown */
+
+int cx_refuse(cx_component* c, const char* format, ...) {
+    va_list args;
+    va_start(args, format);
+    vsnprintf(c->message, sizeof c->message, format, args);
+    va_end(args);
+    return -1;
+}
+
+static int fail(cx_component* c, const char* what) {
+    snprintf(c->message, sizeof c->message, "%s: %s", what, c->core.message);
+    c->phase = CX_FAILED;
+    return -1;
+}
+
+void cx_component_reset(cx_component* c, int model_exchange) {
+    memset(c, 0, sizeof *c);
+    c->magic = CX_SNAPSHOT_MAGIC;
+    snprintf(c->guid, sizeof c->guid, "%s", CX_GUID);
+    memcpy(c->theta, CX_THETA_DEFAULT, sizeof c->theta);
+    memcpy(c->u_set, CX_INPUT_START, sizeof c->u_set);
+    c->rtol = 1e-6;
+    c->phase = CX_INSTANTIATED;
+    c->model_exchange = model_exchange;
+}
+
+int cx_setup(cx_component* c, int tolerance_defined, double tolerance, double t_start, int stop_defined,
+             double t_stop) {
+    if (c->phase != CX_INSTANTIATED) return cx_refuse(c, "setup of the experiment is only allowed after instantiation");
+    if (!isfinite(t_start)) return cx_refuse(c, "startTime must be finite, got %g", t_start);
+    if (stop_defined && !(isfinite(t_stop) && t_stop >= t_start))
+        return cx_refuse(c, "stopTime must be finite and >= startTime = %g, got %g", t_start, t_stop);
+    if (tolerance_defined) {
+        if (!(isfinite(tolerance) && tolerance >= 1e-12 && tolerance <= 1e-1))
+            return cx_refuse(c, "tolerance must lie in [1e-12, 0.1], got %g", tolerance);
+        c->rtol = tolerance;
+    }
+    c->t_start = t_start;
+    c->t_stop = t_stop;
+    c->t_stop_defined = stop_defined;
+    return 0;
+}
+
+int cx_enter_initialization(cx_component* c) {
+    if (c->phase != CX_INSTANTIATED) return cx_refuse(c, "initialization mode can only be entered after instantiation");
+    c->phase = CX_INITIALIZATION;
+    return 0;
+}
+
+static int initialize(cx_component* c) {
+    if (cx_initialize(&c->core, c->theta, c->u_set, c->t_start, c->rtol)) return -1;
+    c->q_pending = 0;
+    c->y_valid = c->margin_valid = 0;
+    return 0;
+}
+
+int cx_exit_initialization(cx_component* c) {
+    if (c->phase != CX_INITIALIZATION) return cx_refuse(c, "initialization mode was not entered");
+    if (initialize(c)) return fail(c, "initialization failed");
+    c->phase = CX_RUNNING;
+    return 0;
+}
+
+/* The consistent state for the inputs and states as set. */
+static int update(cx_component* c) {
+    if (c->phase == CX_INITIALIZATION) {
+        if (initialize(c)) return cx_refuse(c, "no initial state at these parameters and start values: %s", c->core.message);
+        return 0;
+    }
+    if (c->phase != CX_RUNNING && c->phase != CX_TERMINATED)
+        return cx_refuse(c, "no state yet: values are available from initialization mode on");
+    if (c->q_pending) {
+        if (cx_set_q(&c->core, c->q_set)) return fail(c, "the continuous states cannot be set");
+        c->q_pending = 0;
+        c->y_valid = c->margin_valid = 0;
+    }
+    if (memcmp(c->u_set, c->core.u, sizeof c->u_set) != 0) {
+        if (cx_equilibrate(&c->core, c->u_set)) return fail(c, "the inputs cannot be applied");
+        c->y_valid = c->margin_valid = 0;
+    }
+    return 0;
+}
+
+int cx_get_value(cx_component* c, unsigned vr, double* value) {
+    if (vr >= CX_VR_INPUT && vr < CX_VR_INPUT + CX_NU) {
+        *value = c->u_set[vr - CX_VR_INPUT];
+        return 0;
+    }
+    if (vr >= CX_VR_PARAMETER && vr < CX_VR_PARAMETER + CX_NP) {
+        *value = c->theta[vr - CX_VR_PARAMETER];
+        return 0;
+    }
+    int output = vr >= CX_VR_OUTPUT && vr < CX_VR_OUTPUT + CX_NY + 1;
+    int state = vr >= CX_VR_STATE && vr < CX_VR_STATE + CX_NQ;
+    int derivative = vr >= CX_VR_DERIVATIVE && vr < CX_VR_DERIVATIVE + CX_NQ;
+    if (!output && !state && !derivative) return cx_refuse(c, "unknown value reference %u", vr);
+    if (update(c)) return -1;
+    if (state) {
+        *value = c->core.w[CX_Q_INDEX[vr - CX_VR_STATE]];
+        return 0;
+    }
+    if (derivative) {
+        double rate[CX_NQ1];
+        if (cx_rate(&c->core, rate)) return cx_refuse(c, "the viscous rates are not finite");
+        *value = rate[vr - CX_VR_DERIVATIVE];
+        return 0;
+    }
+    unsigned k = vr - CX_VR_OUTPUT;
+    if (k == CX_NY) {
+        if (!c->margin_valid) {
+            if (cx_margin(&c->core, &c->y[CX_NY])) return cx_refuse(c, "%s", c->core.message);
+            c->margin_valid = 1;
+        }
+    } else if (!c->y_valid) {
+        if (cx_outputs(&c->core, c->y)) return fail(c, "the outputs cannot be evaluated");
+        c->y_valid = 1;
+    }
+    *value = c->y[k];
+    return 0;
+}
+
+static int check_input(cx_component* c, unsigned k, double value) {
+    if (!isfinite(value)) return cx_refuse(c, "input %s must be finite, got %g", INPUT_NAMES[k], value);
+    if (k == 0 && !(value >= CX_PRESSURE_MIN))
+        return cx_refuse(c, "input pressure must be >= %g Pa, got %g: a membrane without bending stiffness has no "
+                            "stiffness when flat", CX_PRESSURE_MIN, value);
+    if (k > 0 && fabs(value) > MAX_FIELD)
+        return cx_refuse(c, "input %s = %g V/m exceeds %g V/m", INPUT_NAMES[k], value, MAX_FIELD);
+    return 0;
+}
+
+int cx_set_value(cx_component* c, unsigned vr, double value) {
+    if (vr >= CX_VR_INPUT && vr < CX_VR_INPUT + CX_NU) {
+        unsigned k = vr - CX_VR_INPUT;
+        if (c->phase == CX_TERMINATED || c->phase == CX_FAILED)
+            return cx_refuse(c, "input %s cannot be set after termination or an error", INPUT_NAMES[k]);
+        if (check_input(c, k, value)) return -1;
+        c->u_set[k] = value;
+        return 0;
+    }
+    if (vr >= CX_VR_PARAMETER && vr < CX_VR_PARAMETER + CX_NP) {
+        unsigned k = vr - CX_VR_PARAMETER;
+        if (c->phase != CX_INSTANTIATED && c->phase != CX_INITIALIZATION)
+            return cx_refuse(c, "parameter %s is fixed: it can be set before the end of initialization only",
+                             PARAMETER_NAMES[k]);
+        if (!(isfinite(value) && value >= CX_THETA_MIN[k] && value <= CX_THETA_MAX[k]))
+            return cx_refuse(c, "parameter %s must lie in [%g, %g], got %g", PARAMETER_NAMES[k], CX_THETA_MIN[k],
+                             CX_THETA_MAX[k], value);
+        c->theta[k] = value;
+        return 0;
+    }
+    if ((vr >= CX_VR_OUTPUT && vr < CX_VR_OUTPUT + CX_NY + 1) ||
+        (vr >= CX_VR_DERIVATIVE && vr < CX_VR_DERIVATIVE + CX_NQ))
+        return cx_refuse(c, "value reference %u is an output or a derivative: it cannot be set", vr);
+    if (vr >= CX_VR_STATE && vr < CX_VR_STATE + CX_NQ)
+        return cx_refuse(c, "value reference %u is a continuous state: set it with SetContinuousStates", vr);
+    return cx_refuse(c, "unknown value reference %u", vr);
+}
+
+int cx_do_step(cx_component* c, double t, double h) {
+    if (c->phase != CX_RUNNING) return cx_refuse(c, "doStep is allowed after initialization only (and not after an error)");
+    if (c->model_exchange) return cx_refuse(c, "doStep needs a Co-Simulation instance");
+    if (!(isfinite(h) && h > 0.0)) return cx_refuse(c, "communicationStepSize must be > 0 and finite, got %g", h);
+    if (!isfinite(t) || fabs(t - c->core.t) > 1e-9 * fmax(1.0, fabs(t)))
+        return cx_refuse(c, "currentCommunicationPoint = %.17g differs from the FMU's time %.17g", t, c->core.t);
+    if (c->t_stop_defined && t + h > c->t_stop * (1.0 + 1e-12) + 1e-12)
+        return cx_refuse(c, "the step to %.17g goes beyond stopTime = %.17g", t + h, c->t_stop);
+    if (update(c)) return -1;
+    c->y_valid = c->margin_valid = 0;
+    if (cx_advance(&c->core, t + h)) return fail(c, "doStep failed");
+    return 0;
+}
+
+int cx_set_time(cx_component* c, double t) {
+    if (!c->model_exchange) return cx_refuse(c, "setTime needs a Model Exchange instance");
+    if (!isfinite(t)) return cx_refuse(c, "time must be finite, got %g", t);
+    if (c->phase != CX_RUNNING) return cx_refuse(c, "setTime is allowed after initialization only");
+    c->core.t = t;
+    return 0;
+}
+
+int cx_set_states(cx_component* c, const double* q, size_t n) {
+    if (!c->model_exchange) return cx_refuse(c, "continuous states can be set in a Model Exchange instance only");
+    if (c->phase != CX_RUNNING) return cx_refuse(c, "continuous states can be set after initialization only");
+    if (n != CX_NQ) return cx_refuse(c, "the model has %d continuous states, got %zu", CX_NQ, n);
+    for (size_t i = 0; i < n; ++i)
+        if (!isfinite(q[i])) return cx_refuse(c, "continuous state %zu is not finite (%g)", i, q[i]);
+    memcpy(c->q_set, q, n * sizeof *q);
+    c->q_pending = 1;
+    return 0;
+}
+
+int cx_get_states(cx_component* c, double* q, size_t n) {
+    if (n != CX_NQ) return cx_refuse(c, "the model has %d continuous states, got %zu", CX_NQ, n);
+    if (c->phase == CX_INSTANTIATED) return cx_refuse(c, "no state before initialization");
+    if (c->q_pending) memcpy(q, c->q_set, n * sizeof *q);
+    else if (c->phase == CX_INITIALIZATION) {
+        if (update(c)) return -1;
+        cx_get_q(&c->core, q);
+    } else cx_get_q(&c->core, q);
+    return 0;
+}
+
+int cx_get_derivatives(cx_component* c, double* dq, size_t n) {
+    double rate[CX_NQ1];
+    if (n != CX_NQ) return cx_refuse(c, "the model has %d continuous states, got %zu", CX_NQ, n);
+    if (update(c)) return -1;
+    if (cx_rate(&c->core, rate)) return cx_refuse(c, "the viscous rates are not finite");
+    memcpy(dq, rate, n * sizeof *dq);
+    return 0;
+}
+
+int cx_terminate(cx_component* c) {
+    if (c->phase != CX_RUNNING && c->phase != CX_INITIALIZATION)
+        return cx_refuse(c, "terminate is allowed after initialization only");
+    c->phase = CX_TERMINATED;
+    return 0;
+}
+
+int cx_check_snapshot(const cx_component* snapshot, char* message, size_t size) {
+    if (snapshot == NULL || snapshot->magic != CX_SNAPSHOT_MAGIC || strcmp(snapshot->guid, CX_GUID) != 0) {
+        snprintf(message, size, "not an FMU state of this model (" CX_SCENE ", " CX_GUID ")");
+        return -1;
+    }
+    return 0;
+}

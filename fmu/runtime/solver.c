@@ -1,0 +1,336 @@
+/* contractile FMU runtime: simplified Newton on a banded Jacobian, continuation
+ * in the loads, and TR-BDF2 with error control for the viscous states.
+ *
+ * Stage residual (fmu/generate.py): G(w; b, c, u, theta) =
+ *   [ grad Pi / (mu H R) ; q - b - c rate(w) ].
+ * TR-BDF2 (gamma = 2 - sqrt 2), both stages with c = (gamma/2) h:
+ *   q_g   = q_n + (gamma h / 2)(f_n + f_g)                    (trapezoid)
+ *   q_n+1 = (q_g - (1-gamma)^2 q_n)/(gamma (2-gamma)) + c f_n+1 (BDF2)
+ * local error ~ 2 k h [f_n/gamma - f_g/(gamma(1-gamma)) + f_n+1/(1-gamma)],
+ * k = (-3 gamma^2 + 4 gamma - 2)/(12 (2 - gamma))  (Hosea & Shampine 1996).
+ */
+#include "solver.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "model.h"
+
+#define GAMMA (2.0 - 1.4142135623730951)
+#define MAX_NEWTON 12
+#define SMALLEST_HOMOTOPY_STEP 1e-7
+
+#define A(a, i, j) (a)[(i) * CX_LDAB + ((j) - (i) + CX_KL)]
+
+static int imin(int a, int b) { return a < b ? a : b; }
+
+static double newton_tolerance(const cx_core* s) {
+    double tol = 1e-3 * s->rtol;
+    return tol < 1e-13 ? 1e-13 : (tol > 1e-8 ? 1e-8 : tol);
+}
+
+static int all_finite(const double* v, int n) {
+    for (int i = 0; i < n; ++i)
+        if (!isfinite(v[i])) return 0;
+    return 1;
+}
+
+static int eval_residual(cx_core* s, const double* w, const double* b, double c, const double* u,
+                         const double* theta, double* g) {
+    const double* arg[CX_SZ_ARG + 1] = {w, b, &c, u, theta};
+    double* res[CX_SZ_RES + 1] = {g};
+    s->residuals++;
+    if (gen_residual(arg, res, s->iw, s->work, 0)) return -1;
+    return all_finite(g, CX_NW) ? 0 : -1;
+}
+
+/* LU with partial pivoting inside the band; row i holds columns i-KL .. i+KL+KU. */
+static int band_factor(double* a, int* pivot) {
+    for (int k = 0; k < CX_NW; ++k) {
+        int last = imin(k + CX_KL, CX_NW - 1), jmax = imin(k + CX_KL + CX_KU, CX_NW - 1), p = k;
+        double best = fabs(A(a, k, k));
+        for (int i = k + 1; i <= last; ++i)
+            if (fabs(A(a, i, k)) > best) best = fabs(A(a, i, k)), p = i;
+        pivot[k] = p;
+        if (!(best > 0.0) || !isfinite(best)) return -1;
+        if (p != k)
+            for (int j = k; j <= jmax; ++j) {
+                double tmp = A(a, k, j);
+                A(a, k, j) = A(a, p, j);
+                A(a, p, j) = tmp;
+            }
+        for (int i = k + 1; i <= last; ++i) {
+            double l = A(a, i, k) / A(a, k, k);
+            A(a, i, k) = l;
+            if (l != 0.0)
+                for (int j = k + 1; j <= jmax; ++j) A(a, i, j) -= l * A(a, k, j);
+        }
+    }
+    return 0;
+}
+
+static void band_solve(const double* a, const int* pivot, double* x) {
+    for (int k = 0; k < CX_NW; ++k) {
+        int p = pivot[k], last = imin(k + CX_KL, CX_NW - 1);
+        if (p != k) {
+            double tmp = x[k];
+            x[k] = x[p];
+            x[p] = tmp;
+        }
+        for (int i = k + 1; i <= last; ++i) x[i] -= A(a, i, k) * x[k];
+    }
+    for (int k = CX_NW - 1; k >= 0; --k) {
+        int jmax = imin(k + CX_KL + CX_KU, CX_NW - 1);
+        double sum = x[k];
+        for (int j = k + 1; j <= jmax; ++j) sum -= A(a, k, j) * x[j];
+        x[k] = sum / A(a, k, k);
+    }
+}
+
+static int factor(cx_core* s, const double* w, const double* b, double c, const double* u, const double* theta) {
+    double nonzeros[CX_NNZ];
+    const double* arg[CX_SZ_ARG + 1] = {w, b, &c, u, theta};
+    double* res[CX_SZ_RES + 1] = {nonzeros};
+    s->lu_valid = 0;
+    s->factorizations++;
+    if (gen_jacobian(arg, res, s->iw, s->work, 0) || !all_finite(nonzeros, CX_NNZ)) return -1;
+    memset(s->lu, 0, sizeof s->lu);
+    for (int k = 0; k < CX_NNZ; ++k) A(s->lu, CX_JAC_ROW[k], CX_JAC_COL[k]) = nonzeros[k];
+    if (band_factor(s->lu, s->pivot)) return -1;
+    s->lu_c = c;
+    s->lu_valid = 1;
+    return 0;
+}
+
+/* Simplified Newton on G(w; b, c, u, theta) = 0 from w (overwritten). The
+ * factorization is kept across calls and refreshed when c moved or the
+ * contraction is slow. Converged when the max-norm correction <= tolerance. */
+static int newton(cx_core* s, double* w, const double* b, double c, const double* u, const double* theta) {
+    double g[CX_NW], previous = INFINITY, tol = newton_tolerance(s);
+    int fresh = 0;
+    if (!s->lu_valid || fabs(c - s->lu_c) > 0.3 * fmax(c, s->lu_c)) {
+        if (factor(s, w, b, c, u, theta)) return -1;
+        fresh = 1;
+    }
+    for (int it = 0; it < MAX_NEWTON; ++it) {
+        if (eval_residual(s, w, b, c, u, theta, g)) return -1;
+        band_solve(s->lu, s->pivot, g);
+        double norm = 0.0;
+        for (int i = 0; i < CX_NW; ++i) {
+            w[i] -= g[i];
+            norm = fmax(norm, fabs(g[i]));
+        }
+        if (!isfinite(norm)) return -1;
+        if (norm <= tol) return 0;
+        if (norm > 0.5 * previous) { /* slow or diverging: a new Jacobian, or give up */
+            if (fresh) return -1;
+            if (factor(s, w, b, c, u, theta)) return -1;
+            fresh = 1;
+            previous = INFINITY;
+            continue;
+        }
+        previous = norm;
+    }
+    return -1;
+}
+
+static void q_of(const double* w, double* q) {
+    for (int i = 0; i < CX_NQ; ++i) q[i] = w[CX_Q_INDEX[i]];
+}
+
+/* Continuation of the equilibrium (c = 0) in tau from (q, u, theta) of the
+ * consistent state to the targets; the state changes only on success. */
+static int move_to(cx_core* s, const double* q_new, const double* u_new, const double* theta_new) {
+    double q0[CX_NQ1], u0[CX_NU], th0[CX_NP], w[CX_NW], trial[CX_NW];
+    double qt[CX_NQ1], ut[CX_NU], tht[CX_NP], tau = 0.0, step = 1.0;
+    q_of(s->w, q0);
+    memcpy(u0, s->u, sizeof u0);
+    memcpy(th0, s->theta, sizeof th0);
+    memcpy(w, s->w, sizeof w);
+    while (tau < 1.0) {
+        double target = fmin(1.0, tau + step);
+        for (int i = 0; i < CX_NQ; ++i) qt[i] = q0[i] + target * (q_new[i] - q0[i]);
+        for (int i = 0; i < CX_NU; ++i) ut[i] = u0[i] + target * (u_new[i] - u0[i]);
+        for (int i = 0; i < CX_NP; ++i) tht[i] = th0[i] + target * (theta_new[i] - th0[i]);
+        memcpy(trial, w, sizeof w);
+        for (int i = 0; i < CX_NQ; ++i) trial[CX_Q_INDEX[i]] = qt[i];
+        if (newton(s, trial, qt, 0.0, ut, tht) == 0) {
+            memcpy(w, trial, sizeof w);
+            tau = target;
+            step = fmin(1.0, 2.0 * step);
+        } else {
+            s->lu_valid = 0;
+            step /= 4.0;
+            if (step < SMALLEST_HOMOTOPY_STEP) {
+                snprintf(s->message, sizeof s->message,
+                         "no equilibrium of the membrane found on the way from pressure = %g Pa, matrix_field = %g V/m, "
+                         "fiber_field = %g V/m to pressure = %g Pa, matrix_field = %g V/m, fiber_field = %g V/m "
+                         "(stopped at %.4g of the way): a limit point lies there (voltage pull-in in nominal mode, or "
+                         "the pressure maximum of the inflated membrane); the state is left as it was",
+                         u0[0], u0[1], u0[2], u_new[0], u_new[1], u_new[2], tau);
+                return -1;
+            }
+        }
+    }
+    memcpy(s->w, w, sizeof w);
+    memcpy(s->u, u_new, sizeof s->u);
+    memcpy(s->theta, theta_new, sizeof s->theta);
+    memcpy(s->w_previous, w, sizeof w);
+    s->h_previous = 0.0;
+    return 0;
+}
+
+int cx_equilibrate(cx_core* s, const double* u_new) {
+    double q[CX_NQ1];
+    q_of(s->w, q);
+    return move_to(s, q, u_new, s->theta);
+}
+
+int cx_set_q(cx_core* s, const double* q) { return move_to(s, q, s->u, s->theta); }
+
+void cx_get_q(const cx_core* s, double* q) { q_of(s->w, q); }
+
+/* Relaxed passive state under the start pressure (the scene's default state
+ * continued to these parameters), then the instant response to u_start. */
+int cx_initialize(cx_core* s, const double* theta, const double* u_start, double t_start, double rtol) {
+    double relaxed[CX_NP], passive[CX_NU] = {u_start[0], 0.0, 0.0}, q[CX_NQ1];
+    memset(s, 0, sizeof *s);
+    s->t = t_start;
+    s->rtol = rtol;
+    s->h = 1e-3 * theta[CX_THETA_ETA];
+    memcpy(s->w, CX_W_DEFAULT, sizeof s->w);
+    memcpy(s->theta, CX_THETA_DEFAULT, sizeof s->theta);
+    s->theta[CX_THETA_FNEQ] = 0.0;
+    s->u[0] = CX_INPUT_START[0];
+    for (int i = 0; i < CX_NW; ++i) s->eigenvector[i] = CX_WEIGHT[i] > 0.0 ? 1.0 : 0.0;
+    memcpy(relaxed, theta, sizeof relaxed);
+    relaxed[CX_THETA_FNEQ] = 0.0; /* fully relaxed: the viscous branch carries no stress */
+    q_of(s->w, q);
+    if (move_to(s, q, passive, relaxed)) return -1;
+    if (CX_NQ > 0) {
+        const double* arg[CX_SZ_ARG + 1] = {s->w, s->theta};
+        double* res[CX_SZ_RES + 1] = {q};
+        if (gen_relaxed_q(arg, res, s->iw, s->work, 0) || !all_finite(q, CX_NQ)) {
+            snprintf(s->message, sizeof s->message, "the relaxed viscous stretches are not finite");
+            return -1;
+        }
+        for (int i = 0; i < CX_NQ; ++i) s->w[CX_Q_INDEX[i]] = q[i];
+    }
+    memcpy(s->theta, theta, sizeof s->theta);
+    s->lu_valid = 0;
+    return cx_equilibrate(s, u_start);
+}
+
+static int eval_rate(cx_core* s, const double* w, double* f) {
+    const double* arg[CX_SZ_ARG + 1] = {w, s->u, s->theta};
+    double* res[CX_SZ_RES + 1] = {f};
+    if (gen_rate(arg, res, s->iw, s->work, 0)) return -1;
+    return all_finite(f, CX_NQ) ? 0 : -1;
+}
+
+int cx_rate(cx_core* s, double* rate) { return eval_rate(s, s->w, rate); }
+
+/* One TR-BDF2 step of size h from the consistent state; the result in w_new,
+ * the scaled local error estimate in *error. */
+static int tr_bdf2(cx_core* s, double h, double* w_new, double* error) {
+    const double c = 0.5 * GAMMA * h, k = (-3.0 * GAMMA * GAMMA + 4.0 * GAMMA - 2.0) / (12.0 * (2.0 - GAMMA));
+    double f0[CX_NQ1], fg[CX_NQ1], f1[CX_NQ1], b[CX_NQ1], wg[CX_NW];
+    if (eval_rate(s, s->w, f0)) return -1;
+    double ratio = s->h_previous > 0.0 ? GAMMA * h / s->h_previous : 0.0;
+    for (int i = 0; i < CX_NW; ++i) wg[i] = s->w[i] + ratio * (s->w[i] - s->w_previous[i]);
+    for (int i = 0; i < CX_NQ; ++i) b[i] = s->w[CX_Q_INDEX[i]] + c * f0[i];
+    if (newton(s, wg, b, c, s->u, s->theta)) return -1;
+    for (int i = 0; i < CX_NW; ++i) w_new[i] = s->w[i] + (wg[i] - s->w[i]) / GAMMA;
+    for (int i = 0; i < CX_NQ; ++i) {
+        double qn = s->w[CX_Q_INDEX[i]], qg = wg[CX_Q_INDEX[i]];
+        b[i] = (qg - (1.0 - GAMMA) * (1.0 - GAMMA) * qn) / (GAMMA * (2.0 - GAMMA));
+    }
+    if (newton(s, w_new, b, c, s->u, s->theta)) return -1;
+    if (eval_rate(s, wg, fg) || eval_rate(s, w_new, f1)) return -1;
+    *error = 0.0;
+    for (int i = 0; i < CX_NQ; ++i) {
+        double lte = 2.0 * k * h * (f0[i] / GAMMA - fg[i] / (GAMMA * (1.0 - GAMMA)) + f1[i] / (1.0 - GAMMA));
+        *error = fmax(*error, fabs(lte) / (s->rtol * (1.0 + fabs(w_new[CX_Q_INDEX[i]]))));
+    }
+    return 0;
+}
+
+int cx_advance(cx_core* s, double t_end) {
+    double w_new[CX_NW];
+    if (CX_NQ == 0) { /* quasi-static without viscous states: the state follows the inputs only */
+        s->t = t_end;
+        return 0;
+    }
+    const double smallest = 1e-12 * fmax(1.0, fabs(t_end)) + 1e-10 * s->theta[CX_THETA_ETA];
+    while (s->t < t_end) {
+        double remaining = t_end - s->t, h = s->h, error;
+        if (h >= remaining * (1.0 - 1e-9) || remaining - h < 1e-3 * h) h = remaining;
+        if (tr_bdf2(s, h, w_new, &error)) {
+            s->rejected++;
+            s->lu_valid = 0;
+            s->h = 0.25 * h;
+            if (s->h < smallest) {
+                snprintf(s->message, sizeof s->message,
+                         "the time step fell below %g s at t = %.9g s: the viscous relaxation cannot be followed "
+                         "at pressure = %g Pa, matrix_field = %g V/m, fiber_field = %g V/m",
+                         smallest, s->t, s->u[0], s->u[1], s->u[2]);
+                return -1;
+            }
+            continue;
+        }
+        double factor = error > 0.0 ? 0.9 * pow(error, -1.0 / 3.0) : 5.0;
+        factor = fmin(5.0, fmax(0.2, factor));
+        if (error > 1.0) {
+            s->rejected++;
+            s->h = h * factor;
+            continue;
+        }
+        memcpy(s->w_previous, s->w, sizeof s->w);
+        memcpy(s->w, w_new, sizeof s->w);
+        s->h_previous = h;
+        s->t = (h == remaining) ? t_end : s->t + h;
+        s->steps++;
+        if (!(h == remaining && h < s->h)) s->h = fmax(h * factor, smallest); /* a short last step keeps the plan */
+    }
+    return 0;
+}
+
+int cx_outputs(cx_core* s, double* y) {
+    const double* arg[CX_SZ_ARG + 1] = {s->w, s->u, s->theta};
+    double* res[CX_SZ_RES + 1] = {y};
+    if (gen_outputs(arg, res, s->iw, s->work, 0) || !all_finite(y, CX_NY)) {
+        snprintf(s->message, sizeof s->message, "the outputs are not finite at t = %.9g s", s->t);
+        return -1;
+    }
+    return 0;
+}
+
+/* Smallest eigenvalue of K v = lambda M v (K: the scaled stiffness at q held,
+ * M: nodal area fractions) by inverse iteration with the Rayleigh quotient,
+ * warm-started from the last eigenvector. */
+int cx_margin(cx_core* s, double* margin) {
+    double q[CX_NQ1], y[CX_NW], lambda = 0.0, previous = INFINITY;
+    q_of(s->w, q);
+    if (factor(s, s->w, q, 0.0, s->u, s->theta)) {
+        snprintf(s->message, sizeof s->message, "the stiffness is singular at t = %.9g s: a limit point", s->t);
+        *margin = 0.0;
+        return -1;
+    }
+    for (int it = 0; it < 200; ++it) {
+        double my = 0.0, yy = 0.0;
+        for (int i = 0; i < CX_NW; ++i) y[i] = CX_WEIGHT[i] * s->eigenvector[i];
+        band_solve(s->lu, s->pivot, y);
+        for (int i = 0; i < CX_NW; ++i) {
+            my += y[i] * CX_WEIGHT[i] * s->eigenvector[i];
+            yy += y[i] * CX_WEIGHT[i] * y[i];
+        }
+        if (!(yy > 0.0) || !isfinite(yy)) break;
+        lambda = my / yy;
+        for (int i = 0; i < CX_NW; ++i) s->eigenvector[i] = CX_WEIGHT[i] > 0.0 ? y[i] / sqrt(yy) : 0.0;
+        if (fabs(lambda - previous) <= 1e-12 * fabs(lambda)) break;
+        previous = lambda;
+    }
+    *margin = lambda;
+    return 0;
+}

@@ -1,0 +1,50 @@
+/* contractile FMU runtime: the implicit integration of the generated model.
+ *
+ * Generic over the model: sizes and tables come from the generated
+ * model_data.h, the residual, Jacobian, rate and outputs from CasADi's
+ * generated model.c (see fmu/generate.py). A cx_core holds no pointers, so
+ * an FMU state is a plain copy of it. No global mutable state.
+ */
+#ifndef CONTRACTILE_SOLVER_H
+#define CONTRACTILE_SOLVER_H
+
+#include "model_data.h"
+
+#define CX_LDAB (2 * CX_KL + CX_KU + 1)
+#define CX_NQ1 (CX_NQ + 1) /* arrays of q sized >= 1 */
+
+typedef struct {
+    /* consistent state: w solves G(w; q, 0, u, theta) = 0 */
+    double t;
+    double w[CX_NW];
+    double u[CX_NU];
+    double theta[CX_NP];
+    double w_previous[CX_NW]; /* state one accepted sub-step earlier, for the predictor */
+    double h_previous;
+    double h; /* next sub-step [s] */
+    double rtol;
+    /* factorization of the stage Jacobian, reused while Newton converges fast */
+    double lu[CX_NW * CX_LDAB];
+    int pivot[CX_NW];
+    double lu_c;
+    int lu_valid;
+    double eigenvector[CX_NW];
+    /* counters */
+    long steps, rejected, factorizations, residuals;
+    /* CasADi workspace */
+    long long iw[CX_SZ_IW + 1];
+    double work[CX_SZ_W + 1];
+    char message[512];
+} cx_core;
+
+/* All return 0 on success; otherwise message holds the reason. */
+int cx_initialize(cx_core* s, const double* theta, const double* u_start, double t_start, double rtol);
+int cx_equilibrate(cx_core* s, const double* u_new);
+int cx_advance(cx_core* s, double t_end);
+int cx_outputs(cx_core* s, double* y); /* CX_NY values */
+int cx_margin(cx_core* s, double* margin);
+int cx_rate(cx_core* s, double* rate); /* dq/dt [1/s] at the consistent state */
+int cx_set_q(cx_core* s, const double* q); /* Model Exchange: states from the integrator, then re-equilibrate */
+void cx_get_q(const cx_core* s, double* q);
+
+#endif
