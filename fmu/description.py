@@ -128,7 +128,57 @@ def model_description(model: GeneratedModel, version: int) -> str:
         structure += [f'      <Unknown index="{i}"/>' for i in initial]
         structure += ["    </InitialUnknowns>", "  </ModelStructure>"]
         return "\n".join(head + body + ["  </ModelVariables>"] + structure + ["</fmiModelDescription>", ""])
+    if version == 3:
+        caps = 'canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivatives="false"'
+        head = [
+            '<?xml version="1.0" encoding="UTF-8"?>',
+            f'<fmiModelDescription fmiVersion="3.0" modelName="{MODEL_IDENTIFIER}" instantiationToken="{model.guid}"',
+            f'  description={quoteattr(description)} generationTool="contractile" generationDateAndTime="{stamp}"',
+            '  variableNamingConvention="structured">',
+            f'  <ModelExchange modelIdentifier="{MODEL_IDENTIFIER}" needsCompletedIntegratorStep="false" {caps}/>',
+            f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="true" '
+            f'hasEventMode="false" maxOutputDerivativeOrder="0" providesIntermediateUpdate="false" {caps}/>',
+            _unit_definitions(3),
+            '  <LogCategories>\n    <Category name="logStatusError" description="errors, with the reason"/>\n'
+            '    <Category name="logAll" description="every message"/>\n  </LogCategories>',
+            default, "  <ModelVariables>",
+            f'    <Float64 name="time" valueReference="{VR_TIME}" causality="independent" variability="continuous" '
+            'description="simulation time"/>']
+        body = []
+        for v in table:
+            attrs = {"name": v["name"], "valueReference": v["vr"], "description": v["description"],
+                     "causality": v["causality"], "variability": v["variability"],
+                     "initial": ("exact" if v["causality"] == "parameter" else
+                                 "calculated" if v["causality"] in ("output", "local") else None),
+                     "unit": v.get("unit"), "displayUnit": v.get("display")}
+            if "start" in v:
+                attrs["start"] = _float(v["start"])
+            if "min" in v:
+                attrs["min"], attrs["max"] = _float(v["min"]), _float(v["max"])
+            if "derivative_of" in v:
+                attrs["derivative"] = v["derivative_of"]
+            body.append(f"    <Float64 {_attrs(**attrs)}/>")
+        outputs = [v["vr"] for v in table if v["causality"] == "output"]
+        deps = " ".join(str(v["vr"]) for v in table if v["causality"] == "input")
+        deps = " ".join([deps] + [str(VR_STATE + i) for i in range(n_states)])
+        structure = ["  <ModelStructure>"]
+        structure += [f'    <Output valueReference="{vr}" dependencies="{deps}"/>' for vr in outputs]
+        structure += [f'    <ContinuousStateDerivative valueReference="{VR_DERIVATIVE + i}" dependencies="{deps}"/>'
+                      for i in range(n_states)]
+        initial = outputs + [VR_STATE + i for i in range(n_states)] + [VR_DERIVATIVE + i for i in range(n_states)]
+        structure += [f'    <InitialUnknown valueReference="{vr}"/>' for vr in initial]
+        structure += ["  </ModelStructure>"]
+        return "\n".join(head + body + ["  </ModelVariables>"] + structure + ["</fmiModelDescription>", ""])
     raise ValueError(f"FMI version must be 2 or 3, got {version!r}")
+
+
+def build_description(version: int = 3) -> str:
+    """sources/buildDescription.xml (FMI 3): what an importer compiles to rebuild the binary."""
+    files = "\n".join(f'      <SourceFile name="{name}"/>' for name in sources(version))
+    return ('<?xml version="1.0" encoding="UTF-8"?>\n<fmiBuildDescription fmiVersion="3.0">\n'
+            f'  <BuildConfiguration modelIdentifier="{MODEL_IDENTIFIER}" description="C99; link with the math library (-lm)">\n'
+            f'    <SourceFileSet language="C99">\n{files}\n    </SourceFileSet>\n'
+            '  </BuildConfiguration>\n</fmiBuildDescription>\n')
 
 
 def sources(version: int) -> tuple[str, ...]:
