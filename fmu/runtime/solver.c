@@ -163,12 +163,13 @@ static int move_to(cx_core* s, const double* q_new, const double* u_new, const d
             s->lu_valid = 0;
             step /= 4.0;
             if (step < SMALLEST_HOMOTOPY_STEP) {
+                for (int i = 0; i < CX_NU; ++i) ut[i] = u0[i] + tau * (u_new[i] - u0[i]);
                 snprintf(s->message, sizeof s->message,
-                         "no equilibrium of the membrane found on the way from pressure = %g Pa, matrix_field = %g V/m, "
-                         "fiber_field = %g V/m to pressure = %g Pa, matrix_field = %g V/m, fiber_field = %g V/m "
-                         "(stopped at %.4g of the way): a limit point lies there (voltage pull-in in nominal mode, or "
-                         "the pressure maximum of the inflated membrane); the state is left as it was",
-                         u0[0], u0[1], u0[2], u_new[0], u_new[1], u_new[2], tau);
+                         "no equilibrium of the membrane beyond pressure = %.6g Pa, matrix_field = %.6g V/m, "
+                         "fiber_field = %.6g V/m on the way to pressure = %g Pa, matrix_field = %g V/m, "
+                         "fiber_field = %g V/m: a limit point lies there (voltage pull-in in nominal mode, or the "
+                         "pressure maximum of the inflated membrane); the state is left as it was",
+                         ut[0], ut[1], ut[2], u_new[0], u_new[1], u_new[2]);
                 return -1;
             }
         }

@@ -1,0 +1,292 @@
+"""The FMU against fmpy's validation, against the CasADi reduced model, and under misuse.
+
+The FMUs are built once per session (about 5 s each). The CasADi reference is
+the same membrane rung (reduced.dae) integrated by IDAS at reltol 1e-11, with
+the field step followed by continuation (reduced.dae.instant_state). The FMU
+runs at tolerance 1e-10: its error falls like tolerance^0.65, and the smallest
+principal stress (about 40 Pa against mu = 10 kPa) is the output that
+magnifies it most (1.3e-6 relative at 1e-9, 2.9e-7 at 1e-10; docs/fmu.md).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import casadi as ca
+import fmpy
+import numpy as np
+import pytest
+from fmpy.validation import validate_fmu
+
+from contractile.scene import DEFAULT_SCENE, load_scene
+from fmu.build import build
+from reduced.dae import build as build_reduced
+from reduced.dae import instant_state
+
+OUTPUTS = ["peak_deflection", "volume", "min_thickness_stretch", "min_principal_stress"]  # twist is 0 here
+MISUSE = Path(__file__).with_name("fmu_misuse.py")
+
+
+@pytest.fixture(scope="session")
+def fmus(tmp_path_factory):
+    root = tmp_path_factory.mktemp("fmu")
+    default, voltage = load_scene(DEFAULT_SCENE), load_scene("circle-isotropic-matrix10-voltage")
+    return {(kind, v): build(scene, root / f"{kind}{v}.fmu", v) for v in (2, 3)
+            for kind, scene in (("default", default), ("voltage", voltage))}
+
+
+@pytest.fixture(scope="session")
+def reduced_model():
+    return build_reduced(load_scene(DEFAULT_SCENE), nodes=40, steady=False)
+
+
+def _reference(model, times):
+    """CasADi reduced model on the default protocol: outputs at `times` (times[0] = 0, the instant)."""
+    z0 = instant_state(load_scene(DEFAULT_SCENE), model)
+    out = model.integrator(times, {"abstol": 1e-12, "reltol": 1e-11})(x0=model.x0, z0=z0, p=model.u0)
+    xs, zs = np.array(out["xf"]), np.array(out["zf"])
+    rows = [model.outputs(model.x0, z0, model.u0)] + [model.outputs(xs[:, i], zs[:, i], model.u0)
+                                                       for i in range(len(times) - 1)]
+    return np.array([np.array(r).ravel() for r in rows])
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_fmpy_validation_passes(fmus, version):
+    for kind in ("default", "voltage"):
+        assert validate_fmu(str(fmus[(kind, version)])) == []
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_fmu_carries_sources_and_the_binary_where_the_standard_says(fmus, version):
+    import zipfile
+
+    names = zipfile.ZipFile(fmus[("default", version)]).namelist()
+    folder = "binaries/linux64" if version == 2 else "binaries/x86_64-linux"
+    assert f"{folder}/contractile_membrane.so" in names
+    assert {"sources/model.c", "sources/solver.c", "sources/component.c", f"sources/fmi{version}.c"} <= set(names)
+    assert ("sources/buildDescription.xml" in names) == (version == 3)
+
+
+@pytest.mark.parametrize("version,interface", [(2, "CoSimulation"), (2, "ModelExchange"), (3, "CoSimulation"),
+                                               (3, "ModelExchange")])
+def test_outputs_match_the_casadi_model_on_the_default_protocol(fmus, reduced_model, version, interface):
+    times = np.linspace(0.0, 3.0, 31)
+    expected = _reference(reduced_model, times)
+    result = fmpy.simulate_fmu(str(fmus[("default", version)]), fmi_type=interface, output=OUTPUTS, stop_time=3.0,
+                               output_interval=0.1, relative_tolerance=1e-10)
+    assert np.allclose(result["time"], times)
+    columns = {"peak_deflection": 0, "volume": 1, "min_thickness_stretch": 3, "min_principal_stress": 4}
+    for name, k in columns.items():
+        relative = np.abs(result[name] - expected[:, k]) / np.abs(expected[:, k])
+        assert relative.max() < 1e-6, (name, relative.max())
+    # the response is a real transient: the viscous branch moves the peak by > 4 %
+    assert result["peak_deflection"][-1] / result["peak_deflection"][0] > 1.04
+
+
+def test_random_input_sequence_matches_the_casadi_model(fmus, reduced_model):
+    """Piecewise-constant random inputs and random communication steps: FMU (FMI 2 CS)
+    against the CasADi model (each input jump followed by continuation, then IDAS)."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    rng = np.random.default_rng(7)
+    segments = [(rng.uniform(70, 130), rng.uniform(0, 4e6), rng.uniform(6e6, 12e6)) for _ in range(8)]
+    path = str(fmus[("default", 2)])
+    md = read_model_description(path)
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier=md.coSimulation.modelIdentifier,
+                    instanceName="random")
+    fmu.instantiate()
+    fmu.setupExperiment(tolerance=1e-10, startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    model = reduced_model
+    alg = ca.Function("g", [model.dae["z"], model.dae["x"], model.dae["p"]], [model.dae["alg"]])
+    solve = ca.rootfinder("jump", "newton", alg, {"abstol": 1e-13})
+    x, z, u = model.x0, instant_state(load_scene(DEFAULT_SCENE), model), model.u0
+    t, worst = 0.0, 0.0
+    for p, em, ef in segments:
+        u_new = np.array([p, em, ef])
+        for tau in np.linspace(0.1, 1.0, 10):  # continuation across the jump, q held
+            z = np.array(solve(z, x, u + tau * (u_new - u))).ravel()
+        u = u_new
+        fmu.setReal([1, 2, 3], list(u))
+        steps = rng.uniform(0.005, 0.05, size=4)
+        end = t + steps.sum()
+        while t < end - 1e-12:
+            h = min(steps[0], end - t)
+            steps = np.roll(steps, -1)
+            fmu.doStep(t, h)
+            t += h
+        out = model.integrator([end - steps.sum(), end], {"abstol": 1e-12, "reltol": 1e-11})(x0=x, z0=z, p=u)
+        x, z = np.array(out["xf"]).ravel(), np.array(out["zf"]).ravel()
+        expected = np.array(model.outputs(x, z, u)).ravel()
+        got = fmu.getReal([11, 12, 14, 15])
+        for g, e in zip(got, expected[[0, 1, 3, 4]]):
+            worst = max(worst, abs(g - e) / abs(e))
+    fmu.terminate()
+    fmu.freeInstance()
+    assert worst < 1e-6, worst
+
+
+def _slave(path):
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    md = read_model_description(str(path))
+    return FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier=md.coSimulation.modelIdentifier,
+                     instanceName="x")
+
+
+def _start(fmu, pressure=None):
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    if pressure is not None:
+        fmu.setReal([1], [pressure])
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+
+
+def test_fmu_state_rolls_back_exactly_and_serializes(fmus):
+    fmu = _slave(fmus[("default", 2)])
+    _start(fmu)
+    for k in range(100):
+        fmu.doStep(k * 1e-3, 1e-3)
+    state = fmu.getFMUstate()
+    blob = fmu.serializeFMUstate(state)
+    for k in range(100, 300):
+        fmu.doStep(k * 1e-3, 1e-3)
+    ahead = fmu.getReal([11, 12, 16])
+    fmu.setFMUstate(state)
+    assert fmu.getRealStatus(2) == pytest.approx(0.1)  # fmi2LastSuccessfulTime
+    for k in range(100, 300):
+        fmu.doStep(k * 1e-3, 1e-3)
+    assert fmu.getReal([11, 12, 16]) == ahead  # bitwise: the state is the whole solver state
+    restored = fmu.deSerializeFMUstate(blob)
+    fmu.setFMUstate(restored)
+    for k in range(100, 300):
+        fmu.doStep(k * 1e-3, 1e-3)
+    assert fmu.getReal([11, 12, 16]) == ahead
+    fmu.freeFMUstate(state)
+    fmu.freeFMUstate(restored)
+    fmu.terminate()
+    fmu.freeInstance()
+
+
+def test_instances_in_one_process_are_independent_and_reset_starts_over(fmus):
+    alone = _slave(fmus[("default", 2)])
+    _start(alone, pressure=80.0)
+    for k in range(50):
+        alone.doStep(k * 1e-2, 1e-2)
+    expected = alone.getReal([11, 12])
+    alone.terminate()
+    alone.freeInstance()
+
+    a, b = _slave(fmus[("default", 2)]), _slave(fmus[("default", 2)])
+    _start(a, pressure=80.0)
+    _start(b, pressure=120.0)
+    for k in range(50):
+        a.doStep(k * 1e-2, 1e-2)
+        b.doStep(k * 1e-2, 1e-2)
+    assert a.getReal([11, 12]) == expected
+    assert b.getReal([11])[0] > expected[0]  # more pressure, more deflection
+    b.reset()
+    b.setupExperiment(startTime=0.0)
+    b.setReal([1], [80.0])
+    b.enterInitializationMode()
+    b.exitInitializationMode()
+    for k in range(50):
+        b.doStep(k * 1e-2, 1e-2)
+    assert b.getReal([11, 12]) == expected
+    for fmu in (a, b):
+        fmu.terminate()
+        fmu.freeInstance()
+
+
+def test_pullin_margin_is_the_smallest_stiffness_eigenvalue_and_vanishes_at_pullin(fmus):
+    """The FMU's inverse iteration against a dense generalized eigensolve of the same
+    stiffness (generated Jacobian at c = 0), and its collapse at pull-in in nominal mode."""
+    import scipy.linalg
+
+    from fmu.generate import generate
+
+    fmu = _slave(fmus[("voltage", 2)])
+    fmu.instantiate()
+    margins = []
+    fields = (0.0, 5e6, 8e6, 9e6, 9.5e6, 9.7e6, 9.716e6)
+    for field in fields:
+        fmu.reset()
+        fmu.setupExperiment(startTime=0.0)
+        fmu.setReal([2], [field])
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        margins.append(fmu.getReal([16])[0])
+    # matrix activation first stiffens the sheet (it bulges and its tension grows: 9.07 -> 9.45),
+    # then the stiffness collapses toward the pull-in field of 9.717 MV/m
+    assert margins[1] > margins[0]
+    assert all(a > b for a, b in zip(margins[1:], margins[2:])) and margins[-1] > 0
+    assert margins[-1] < 0.1 * margins[0]
+
+    model = generate(load_scene("circle-isotropic-matrix10-voltage"))
+    jac = {f.name(): f for f in model.functions}["gen_jacobian"]
+    fmu.reset()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.setReal([2], [5e6])
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    from reduced.membrane import MembraneRung, MembraneScene
+    from reduced.steady import follow
+
+    scene = load_scene("circle-isotropic-matrix10-voltage", ["zones.0.matrix_field_MV_per_m=5"])
+    data = MembraneScene.from_scene(scene)
+    rung = MembraneRung.of(model.layout)
+    x, _ = follow(rung, data, None, "pressure", np.zeros(model.layout.nodes))
+    x, _ = follow(rung, data, x, "field", np.zeros(model.layout.nodes))
+    w0 = np.array([x[j] / (scene.geometry.radius_m if j < 2 * model.layout.nodes - 1 else 1.0)
+                   for j in model.order])
+    K = np.array(jac(w0, [], 0.0, [100.0, 5e6, 0.0], model.theta_default).full())
+    eigenvalues = scipy.linalg.eigh(K, np.diag(model.weights), eigvals_only=True)
+    assert fmu.getReal([16])[0] == pytest.approx(eigenvalues.min(), rel=1e-8)
+    fmu.terminate()
+    fmu.freeInstance()
+
+
+MISUSE_CASES = {
+    "wrong_guid": "does not match",
+    "unknown_vr": "unknown value reference 999",
+    "nan_input": "input pressure must be finite",
+    "inf_field": "input fiber_field must be finite",
+    "zero_pressure": "input pressure must be >=",
+    "negative_step": "communicationStepSize must be > 0",
+    "zero_step": "communicationStepSize must be > 0",
+    "step_before_init": "doStep is allowed after initialization only",
+    "wrong_time": "differs from the FMU's time",
+    "parameter_range": "parameter mu must lie in",
+    "parameter_after_init": "parameter thickness is fixed",
+    "bad_tolerance": "tolerance must lie in",
+    "set_output": "cannot be set",
+    "garbage_state": "not an FMU state of this model",
+}
+
+
+@pytest.mark.parametrize("version", [2, 3])
+@pytest.mark.parametrize("case", sorted(MISUSE_CASES))
+def test_misuse_is_refused_with_a_message_and_the_host_survives(fmus, version, case):
+    proc = subprocess.run([sys.executable, str(MISUSE), str(fmus[("default", version)]), str(version), case],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "SURVIVED" in proc.stdout and "REFUSED" in proc.stdout, proc.stdout
+    assert MISUSE_CASES[case] in proc.stdout, proc.stdout
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_beyond_pullin_is_an_error_that_names_the_limit_and_the_last_field(fmus, version):
+    for case in ("pullin_at_start", "pullin_while_running"):
+        proc = subprocess.run([sys.executable, str(MISUSE), str(fmus[("voltage", version)]), str(version), case],
+                              capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        assert "SURVIVED" in proc.stdout and "REFUSED" in proc.stdout and "pull-in" in proc.stdout, proc.stdout
+        last = float(proc.stdout.split("no equilibrium of the membrane beyond pressure = 100 Pa, matrix_field = ")[1]
+                     .split(" V/m")[0])
+        assert last == pytest.approx(9.717e6, rel=2e-3)  # the membrane rung's pull-in (docs/reduced.md)
