@@ -14,7 +14,7 @@ from pathlib import Path
 
 from contractile import results
 from contractile.params import ParameterError
-from contractile.scene import SceneError, catalog_names, load_scene
+from contractile.scene import DEFAULT_SCENE, SceneError, catalog_names, load_scene
 
 MODELS = ("fullfield", "reduced")
 EXIT_CHECK_FAILED, EXIT_BAD_INPUT = 1, 2
@@ -85,6 +85,25 @@ def _reference(args) -> int:
     return 0
 
 
+def _fmu(args) -> int:
+    """Generate the FMU from the reduced model (fmu/build.py)."""
+    from fmu.build import FMUBuildError, build
+
+    if args.rung not in (None, "membrane"):
+        raise OptionError(f"--rung {args.rung}: only the membrane rung is built (cap and shell are not yet)")
+    if args.nodes < 4:
+        raise OptionError(f"--nodes must be >= 4, got {args.nodes}")
+    scene = load_scene(args.scene, args.set)
+    if not scene.is_axisymmetric:
+        raise OptionError(f"scene {scene.name!r} is not axisymmetric: the FMU carries the axisymmetric reduced model")
+    try:
+        path = build(scene, args.out, args.fmi, args.nodes)
+    except FMUBuildError as err:
+        raise OptionError(str(err)) from None
+    print(f"wrote {path} (FMI {args.fmi}.0, ME + CS, membrane rung, {args.nodes} elements, scene {scene.name})")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="contractile", description="Soft electrically contractile membranes: scenes, models, results.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -116,6 +135,17 @@ def build_parser() -> argparse.ArgumentParser:
     ref_build.add_argument("--scenes", nargs="+", help="catalog scenes (default: all)")
     ref_build.add_argument("--out", help="output folder (default: reference/fullfield in the repository)")
     reference.set_defaults(handler=_reference)
+
+    fmu = sub.add_parser("fmu", help="the reduced model as an FMU")
+    fmu_sub = fmu.add_subparsers(dest="action", required=True)
+    fmu_build = fmu_sub.add_parser("build", help="generate an FMU (FMI 2.0 or 3.0, Model Exchange and Co-Simulation)")
+    fmu_build.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version (default 2)")
+    fmu_build.add_argument("--scene", default=DEFAULT_SCENE, help=f"scene whose loads are the inputs' start values (default {DEFAULT_SCENE})")
+    fmu_build.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a dotted key of the scene")
+    fmu_build.add_argument("--rung", help="reduced-model rung (default: membrane, the only one built)")
+    fmu_build.add_argument("--nodes", type=int, default=40, help="membrane elements (default 40)")
+    fmu_build.add_argument("--out", required=True, help="the .fmu file to write")
+    fmu.set_defaults(handler=_fmu)
     return parser
 
 

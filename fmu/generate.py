@@ -101,6 +101,20 @@ class GeneratedModel:
     true_mode: bool
 
     @property
+    def z_of(self) -> np.ndarray:
+        """Index of each stage unknown in the stiffness block K (membrane unknowns only), −1 for q."""
+        out = -np.ones(self.n_w, dtype=int)
+        out[self.z_rows] = np.arange(len(self.z_rows))
+        return out
+
+    @property
+    def stiffness_band(self) -> int:
+        """Half-bandwidth of K = ∂(equilibrium)/∂(membrane unknowns) in node order."""
+        z = self.z_of
+        inside = (z[self.jac_row] >= 0) & (z[self.jac_col] >= 0)
+        return int(np.abs(z[self.jac_row[inside]] - z[self.jac_col[inside]]).max())
+
+    @property
     def guid(self) -> str:
         """A digest of everything that defines the model: the FMU's GUID / instantiation token."""
         import hashlib
@@ -270,6 +284,8 @@ def write_sources(model: GeneratedModel, directory) -> list[str]:
         *(f"#define CX_{k.upper()} {v}" for k, v in sizes.items()),
         _c_array("int", "CX_JAC_ROW", model.jac_row), _c_array("int", "CX_JAC_COL", model.jac_col),
         _c_array("int", "CX_Q_INDEX", model.q_index), _c_array("double", "CX_WEIGHT", model.weights),
+        f"#define CX_NZ {len(model.z_rows)}", f"#define CX_KB {model.stiffness_band}",
+        _c_array("int", "CX_Z_OF", model.z_of),
         _c_array("double", "CX_THETA_DEFAULT", model.theta_default),
         _c_array("double", "CX_THETA_MIN", [p.minimum for p in PARAMETERS]),
         _c_array("double", "CX_THETA_MAX", [p.maximum for p in PARAMETERS]),

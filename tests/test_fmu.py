@@ -287,6 +287,49 @@ def test_beyond_pullin_is_an_error_that_names_the_limit_and_the_last_field(fmus,
                               capture_output=True, text=True, timeout=120)
         assert proc.returncode == 0, proc.stderr[-2000:]
         assert "SURVIVED" in proc.stdout and "REFUSED" in proc.stdout and "pull-in" in proc.stdout, proc.stdout
-        last = float(proc.stdout.split("no equilibrium of the membrane beyond pressure = 100 Pa, matrix_field = ")[1]
+        last = float(proc.stdout.split("beyond pressure = 100 Pa, matrix_field = ")[1]
                      .split(" V/m")[0])
         assert last == pytest.approx(9.717e6, rel=2e-3)  # the membrane rung's pull-in (docs/reduced.md)
+
+
+def _driver(fmu_path, tmp_path, debug=False):
+    """benchmarks/fmu_driver.c built against the FMU's own headers; (driver, binary, guid)."""
+    import shutil
+    import zipfile
+
+    from fmpy import read_model_description
+
+    if shutil.which("cc") is None and shutil.which("gcc") is None:
+        pytest.skip("no C compiler")
+    tree = tmp_path / "fmu"
+    zipfile.ZipFile(fmu_path).extractall(tree)
+    driver = tmp_path / "driver"
+    source = Path(__file__).parents[1] / "benchmarks" / "fmu_driver.c"
+    flags = ["-O1", "-g"] if debug else ["-O2"]
+    subprocess.run([shutil.which("cc") or "gcc", *flags, f"-I{tree / 'sources'}", str(source), "-o", str(driver),
+                    "-ldl", "-lm"], check=True)
+    return driver, tree / "binaries" / "linux64" / "contractile_membrane.so", read_model_description(str(fmu_path)).guid
+
+
+def test_a_long_random_call_sequence_is_refused_or_served_correctly(fmus, tmp_path):
+    """Valid and invalid calls, rollbacks through serialized states, a second instance,
+    resets: every valid call succeeds (or the physics refuses a limit point), every
+    invalid one is refused."""
+    driver, binary, guid = _driver(fmus[("default", 2)], tmp_path)
+    for seed in (1, 2, 3):
+        proc = subprocess.run([str(driver), str(binary), guid, "random", "3000", str(seed)], capture_output=True,
+                              text=True, timeout=300)
+        assert proc.returncode == 0 and "failures=0" in proc.stdout, proc.stdout + proc.stderr[-2000:]
+
+
+def test_no_memory_error_or_leak_under_valgrind(fmus, tmp_path):
+    import shutil
+
+    if shutil.which("valgrind") is None:
+        pytest.skip("valgrind is not installed")
+    driver, binary, guid = _driver(fmus[("default", 2)], tmp_path, debug=True)
+    proc = subprocess.run(["valgrind", "--leak-check=full", "--errors-for-leak-kinds=definite,indirect,possible",
+                           "--error-exitcode=9", str(driver), str(binary), guid, "random", "2000", "4"],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "ERROR SUMMARY: 0 errors" in proc.stderr and "All heap blocks were freed" in proc.stderr

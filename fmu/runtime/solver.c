@@ -18,7 +18,7 @@
 #include "model.h"
 
 #define GAMMA (2.0 - 1.4142135623730951)
-#define MAX_NEWTON 12
+#define MAX_NEWTON 20
 #define SMALLEST_HOMOTOPY_STEP 1e-7
 
 #define A(a, i, j) (a)[(i) * CX_LDAB + ((j) - (i) + CX_KL)]
@@ -103,15 +103,48 @@ static int factor(cx_core* s, const double* w, const double* b, double c, const 
     return 0;
 }
 
+/* Is the equilibrium w stable? The stiffness K = d(equilibrium)/d(membrane
+ * unknowns) is symmetric (a Hessian of Pi, scaled alike on both sides); its
+ * unpivoted banded LDL^T has only positive pivots exactly when K is positive
+ * definite (Sylvester). A zero or negative pivot: a saddle or a limit point. */
+static int is_stable(cx_core* s, const double* w, const double* u, const double* theta) {
+    double nonzeros[CX_NNZ], k[CX_NZ * (CX_KB + 1)], q[CX_NQ1];
+    const double zero = 0.0;
+    for (int i = 0; i < CX_NQ; ++i) q[i] = w[CX_Q_INDEX[i]];
+    const double* arg[CX_SZ_ARG + 1] = {w, q, &zero, u, theta};
+    double* res[CX_SZ_RES + 1] = {nonzeros};
+    if (gen_jacobian(arg, res, s->iw, s->work, 0) || !all_finite(nonzeros, CX_NNZ)) return 0;
+    memset(k, 0, sizeof k); /* lower band: K(i, j), 0 <= i - j <= KB, at k[i*(KB+1) + i - j] */
+    for (int n = 0; n < CX_NNZ; ++n) {
+        int i = CX_Z_OF[CX_JAC_ROW[n]], j = CX_Z_OF[CX_JAC_COL[n]];
+        if (i >= 0 && j >= 0 && i >= j) k[i * (CX_KB + 1) + i - j] = nonzeros[n];
+    }
+    for (int j = 0; j < CX_NZ; ++j) { /* k(j, m) := L(j, m) for m < j, k(j, j) := D(j) */
+        for (int m = j - CX_KB < 0 ? 0 : j - CX_KB; m < j; ++m) {
+            double sum = k[j * (CX_KB + 1) + j - m];
+            for (int p = (j > m ? j : m) - CX_KB < 0 ? 0 : (j > m ? j : m) - CX_KB; p < m; ++p)
+                sum -= k[j * (CX_KB + 1) + j - p] * k[m * (CX_KB + 1) + m - p] * k[p * (CX_KB + 1)];
+            k[j * (CX_KB + 1) + j - m] = sum / k[m * (CX_KB + 1)];
+        }
+        double d = k[j * (CX_KB + 1)];
+        for (int p = j - CX_KB < 0 ? 0 : j - CX_KB; p < j; ++p) d -= k[j * (CX_KB + 1) + j - p] * k[j * (CX_KB + 1) + j - p] * k[p * (CX_KB + 1)];
+        if (!(d > 0.0)) return 0;
+        k[j * (CX_KB + 1)] = d;
+    }
+    return 1;
+}
+
 /* Simplified Newton on G(w; b, c, u, theta) = 0 from w (overwritten). The
- * factorization is kept across calls and refreshed when c moved or the
- * contraction is slow. Converged when the max-norm correction <= tolerance. */
+ * factorization is kept across calls; it is refreshed at the current iterate
+ * when c moved or the contraction is slower than 1/2, and the solve fails only
+ * when a step with a Jacobian of its own iterate diverges, or after
+ * MAX_NEWTON corrections. Converged when the max-norm correction <= tolerance. */
 static int newton(cx_core* s, double* w, const double* b, double c, const double* u, const double* theta) {
     double g[CX_NW], previous = INFINITY, tol = newton_tolerance(s);
-    int fresh = 0;
+    int exact = 0; /* the factorization belongs to the current iterate */
     if (!s->lu_valid || fabs(c - s->lu_c) > 0.3 * fmax(c, s->lu_c)) {
         if (factor(s, w, b, c, u, theta)) return -1;
-        fresh = 1;
+        exact = 1;
     }
     for (int it = 0; it < MAX_NEWTON; ++it) {
         if (eval_residual(s, w, b, c, u, theta, g)) return -1;
@@ -123,12 +156,12 @@ static int newton(cx_core* s, double* w, const double* b, double c, const double
         }
         if (!isfinite(norm)) return -1;
         if (norm <= tol) return 0;
-        if (norm > 0.5 * previous) { /* slow or diverging: a new Jacobian, or give up */
-            if (fresh) return -1;
+        int used_exact = exact;
+        exact = 0;
+        if (norm > 0.5 * previous) {
+            if (used_exact && norm > previous) return -1; /* diverges even with its own Jacobian */
             if (factor(s, w, b, c, u, theta)) return -1;
-            fresh = 1;
-            previous = INFINITY;
-            continue;
+            exact = 1;
         }
         previous = norm;
     }
@@ -144,6 +177,7 @@ static void q_of(const double* w, double* q) {
 static int move_to(cx_core* s, const double* q_new, const double* u_new, const double* theta_new) {
     double q0[CX_NQ1], u0[CX_NU], th0[CX_NP], w[CX_NW], trial[CX_NW];
     double qt[CX_NQ1], ut[CX_NU], tht[CX_NP], tau = 0.0, step = 1.0;
+    int unstable = 0;
     q_of(s->w, q0);
     memcpy(u0, s->u, sizeof u0);
     memcpy(th0, s->theta, sizeof th0);
@@ -155,21 +189,30 @@ static int move_to(cx_core* s, const double* q_new, const double* u_new, const d
         for (int i = 0; i < CX_NP; ++i) tht[i] = th0[i] + target * (theta_new[i] - th0[i]);
         memcpy(trial, w, sizeof w);
         for (int i = 0; i < CX_NQ; ++i) trial[CX_Q_INDEX[i]] = qt[i];
-        if (newton(s, trial, qt, 0.0, ut, tht) == 0) {
+        int converged = newton(s, trial, qt, 0.0, ut, tht) == 0, stable = converged && is_stable(s, trial, ut, tht);
+        if (stable) {
             memcpy(w, trial, sizeof w);
             tau = target;
             step = fmin(1.0, 2.0 * step);
         } else {
             s->lu_valid = 0;
             step /= 4.0;
+            unstable = converged;
             if (step < SMALLEST_HOMOTOPY_STEP) {
+                double y[CX_NY];
                 for (int i = 0; i < CX_NU; ++i) ut[i] = u0[i] + tau * (u_new[i] - u0[i]);
+                for (int i = 0; i < CX_NP; ++i) tht[i] = th0[i] + tau * (theta_new[i] - th0[i]);
+                const double* arg[CX_SZ_ARG + 1] = {w, ut, tht};
+                double* res[CX_SZ_RES + 1] = {y};
+                if (gen_outputs(arg, res, s->iw, s->work, 0)) y[4] = NAN;
                 snprintf(s->message, sizeof s->message,
-                         "no equilibrium of the membrane beyond pressure = %.6g Pa, matrix_field = %.6g V/m, "
-                         "fiber_field = %.6g V/m on the way to pressure = %g Pa, matrix_field = %g V/m, "
-                         "fiber_field = %g V/m: a limit point lies there (voltage pull-in in nominal mode, or the "
-                         "pressure maximum of the inflated membrane); the state is left as it was",
-                         ut[0], ut[1], ut[2], u_new[0], u_new[1], u_new[2]);
+                         "%s beyond pressure = %.6g Pa, matrix_field = %.6g V/m, fiber_field = %.6g V/m on the way "
+                         "to pressure = %g Pa, matrix_field = %g V/m, fiber_field = %g V/m (smallest principal "
+                         "stress there %.4g Pa): a limit point (voltage pull-in in nominal mode, the pressure "
+                         "maximum of the inflated membrane) or compression the membrane cannot carry; the state is "
+                         "left as it was",
+                         unstable ? "the equilibrium of the membrane becomes unstable" : "no equilibrium of the membrane",
+                         ut[0], ut[1], ut[2], u_new[0], u_new[1], u_new[2], y[4]);
                 return -1;
             }
         }
@@ -287,6 +330,14 @@ int cx_advance(cx_core* s, double t_end) {
             s->h = h * factor;
             continue;
         }
+        if (!is_stable(s, w_new, s->u, s->theta)) {
+            snprintf(s->message, sizeof s->message,
+                     "the equilibrium of the membrane becomes unstable between t = %.9g s and %.9g s at pressure = "
+                     "%g Pa, matrix_field = %g V/m, fiber_field = %g V/m (the viscous relaxation carries it to a "
+                     "limit point or into compression the membrane cannot carry); the state stays at t = %.9g s",
+                     s->t, s->t + h, s->u[0], s->u[1], s->u[2], s->t);
+            return -1;
+        }
         memcpy(s->w_previous, s->w, sizeof s->w);
         memcpy(s->w, w_new, sizeof s->w);
         s->h_previous = h;
@@ -308,8 +359,8 @@ int cx_outputs(cx_core* s, double* y) {
 }
 
 /* Smallest eigenvalue of K v = lambda M v (K: the scaled stiffness at q held,
- * M: nodal area fractions) by inverse iteration with the Rayleigh quotient,
- * warm-started from the last eigenvector. */
+ * M: nodal area fractions) by inverse iteration with the Rayleigh quotient.
+ * K is positive definite here (every accepted state passed is_stable). */
 int cx_margin(cx_core* s, double* margin) {
     double q[CX_NQ1], y[CX_NW], lambda = 0.0, previous = INFINITY;
     q_of(s->w, q);
@@ -318,7 +369,11 @@ int cx_margin(cx_core* s, double* margin) {
         *margin = 0.0;
         return -1;
     }
-    for (int it = 0; it < 200; ++it) {
+    /* the last eigenvector plus a fixed vector with a component in every mode, so
+       that a new eigenvalue diving below the old one is found, not missed */
+    for (int i = 0; i < CX_NW; ++i)
+        s->eigenvector[i] = CX_WEIGHT[i] > 0.0 ? s->eigenvector[i] + 1.0 + 0.5 * sin(7.3 * i) : 0.0;
+    for (int it = 0; it < 500; ++it) {
         double my = 0.0, yy = 0.0;
         for (int i = 0; i < CX_NW; ++i) y[i] = CX_WEIGHT[i] * s->eigenvector[i];
         band_solve(s->lu, s->pivot, y);

@@ -1,0 +1,216 @@
+/* A minimal FMI 2.0 Co-Simulation host for the FMU's binary: no importer overhead.
+ *
+ *   fmu_driver BINARY GUID time STEPS H REPEATS   median wall time of one doStep [s]
+ *   fmu_driver BINARY GUID random CALLS SEED      a long random call sequence (valid and
+ *                                                 invalid calls), for valgrind
+ *
+ * Prints one line of key=value pairs; exit status 0 when every valid call
+ * succeeded and every invalid call was refused.
+ */
+#include <dlfcn.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "fmi2Functions.h"
+
+#define LOAD(name)                                                            \
+    name##TYPE* name = (name##TYPE*)dlsym(lib, #name);                        \
+    if (name == NULL) {                                                       \
+        fprintf(stderr, "missing symbol %s\n", #name);                        \
+        return 2;                                                             \
+    }
+
+static long logged = 0, refusals = 0;
+static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
+                   fmi2String message, ...) {
+    (void)env, (void)name, (void)category;
+    logged++;
+    if (getenv("FMU_DRIVER_VERBOSE") && status >= fmi2Error) {
+        va_list args;
+        va_start(args, message);
+        fprintf(stderr, "[%s] ", name);
+        vfprintf(stderr, message, args);
+        fputc('\n', stderr);
+        va_end(args);
+    }
+}
+
+static int failures = 0;
+/* Count a failed expectation and say which one (line) on stderr. */
+#define EXPECT(ok) expect((ok), __LINE__)
+static void expect(int ok, int line) {
+    if (!ok) {
+        failures++;
+        fprintf(stderr, "expectation failed at line %d\n", line);
+    }
+}
+
+static double now(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
+static int compare(const void* a, const void* b) {
+    double x = *(const double*)a, y = *(const double*)b;
+    return (x > y) - (x < y);
+}
+
+static unsigned long long rng_state = 88172645463325252ULL;
+static double uniform(void) { /* xorshift64 */
+    rng_state ^= rng_state << 13;
+    rng_state ^= rng_state >> 7;
+    rng_state ^= rng_state << 17;
+    return (rng_state >> 11) * (1.0 / 9007199254740992.0);
+}
+
+int main(int argc, char** argv) {
+    if (argc < 5) {
+        fprintf(stderr, "usage: %s BINARY GUID time STEPS H REPEATS | random CALLS SEED\n", argv[0]);
+        return 2;
+    }
+    void* lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
+    if (lib == NULL) {
+        fprintf(stderr, "%s\n", dlerror());
+        return 2;
+    }
+    LOAD(fmi2Instantiate) LOAD(fmi2FreeInstance) LOAD(fmi2SetupExperiment) LOAD(fmi2EnterInitializationMode)
+    LOAD(fmi2ExitInitializationMode) LOAD(fmi2DoStep) LOAD(fmi2GetReal) LOAD(fmi2SetReal) LOAD(fmi2Reset)
+    LOAD(fmi2Terminate) LOAD(fmi2GetFMUstate) LOAD(fmi2SetFMUstate) LOAD(fmi2FreeFMUstate)
+    LOAD(fmi2SerializedFMUstateSize) LOAD(fmi2SerializeFMUstate) LOAD(fmi2DeSerializeFMUstate)
+    LOAD(fmi2GetRealStatus)
+    fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
+    const fmi2ValueReference outputs[6] = {11, 12, 13, 14, 15, 16}, inputs[3] = {1, 2, 3};
+    double y[6];
+
+    if (strcmp(argv[3], "time") == 0 && argc == 7) {
+        long steps = atol(argv[4]), repeats = atol(argv[6]);
+        double h = atof(argv[5]), *per_step = malloc(sizeof(double) * repeats);
+        for (long r = 0; r < repeats; ++r) {
+            fmi2Component c = fmi2Instantiate("time", fmi2CoSimulation, argv[2], "", &callbacks, fmi2False, fmi2False);
+            if (c == NULL) return 2;
+            fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0);
+            fmi2EnterInitializationMode(c);
+            if (fmi2ExitInitializationMode(c) != fmi2OK) return 3;
+            double t = 0.0, start = now();
+            for (long k = 0; k < steps; ++k, t = k * h)
+                if (fmi2DoStep(c, t, h, fmi2True) != fmi2OK) return 3;
+            per_step[r] = (now() - start) / steps;
+            fmi2GetReal(c, outputs, 5, y);
+            fmi2FreeInstance(c);
+        }
+        qsort(per_step, repeats, sizeof(double), compare);
+        printf("per_step_s=%.6g fastest_s=%.6g slowest_s=%.6g peak_deflection_m=%.9g\n", per_step[repeats / 2],
+               per_step[0], per_step[repeats - 1], y[0]);
+        free(per_step);
+        return 0;
+    }
+    if (strcmp(argv[3], "random") == 0 && argc == 6) {
+        long calls = atol(argv[4]);
+        rng_state += (unsigned long long)atol(argv[5]);
+        fmi2Component c = fmi2Instantiate("random", fmi2CoSimulation, argv[2], "", &callbacks, fmi2False, fmi2True);
+        fmi2Component other = fmi2Instantiate("other", fmi2CoSimulation, argv[2], "", &callbacks, fmi2False, fmi2False);
+        if (c == NULL || other == NULL) return 2;
+        fmi2FMUstate saved = NULL;
+        double t = 0.0, t_other = 0.0;
+        int running = 0;
+        for (long k = 0; k < calls; ++k) {
+            double u = uniform();
+            if (!running) {
+                fmi2SetupExperiment(c, fmi2True, 1e-6, 0.0, fmi2False, 0.0);
+                fmi2EnterInitializationMode(c);
+                EXPECT(fmi2ExitInitializationMode(c) == fmi2OK);
+                running = 1;
+                t = 0.0;
+            } else if (u < 0.30) {
+                int valid = uniform() < 0.9;
+                double h = valid ? 1e-4 + 0.02 * uniform() : -0.01;
+                fmi2FMUstate before = NULL;
+                static int dumped = 0;
+                const char* dump = dumped ? NULL : getenv("FMU_DRIVER_DUMP");
+                if (dump) fmi2GetFMUstate(c, &before);
+                fmi2Status s = fmi2DoStep(c, t, h, fmi2False);
+                if (dump && valid && s != fmi2OK) { /* keep the state that failed, to replay it */
+                    size_t size;
+                    fmi2SerializedFMUstateSize(c, before, &size);
+                    char* bytes = malloc(size);
+                    fmi2SerializeFMUstate(c, before, bytes, size);
+                    FILE* f = fopen(dump, "wb");
+                    fwrite(bytes, 1, size, f);
+                    fclose(f);
+                    free(bytes);
+                    fprintf(stderr, "dumped the state before the failed step (t = %.17g, h = %.17g) to %s\n", t, h, dump);
+                    dumped = 1;
+                }
+                if (before) fmi2FreeFMUstate(c, &before);
+                if (valid && s != fmi2OK) { /* the physics refused (a limit point): start over */
+                    refusals++;
+                    EXPECT(fmi2Reset(c) == fmi2OK);
+                    running = 0;
+                    continue;
+                }
+                EXPECT(valid == (s == fmi2OK));
+                if (valid) t += h;
+            } else if (u < 0.50) {
+                double value[3] = {60.0 + 80.0 * uniform(), 4e6 * uniform(), 12e6 * uniform()};
+                if (uniform() < 0.1) value[(int)(3 * uniform()) % 3] = uniform() < 0.5 ? NAN : -1.0 / 0.0;
+                fmi2Status s = fmi2SetReal(c, inputs, 3, value);
+                EXPECT((isfinite(value[0]) && isfinite(value[1]) && isfinite(value[2])) == (s == fmi2OK));
+            } else if (u < 0.65) {
+                int invalid = uniform() < 0.1;
+                fmi2ValueReference vr[2] = {outputs[(int)(6 * uniform()) % 6], invalid ? 4242 : 11};
+                fmi2Status s = fmi2GetReal(c, vr, 2, y);
+                if (!invalid && s != fmi2OK) { /* applying the new inputs met a limit point: start over */
+                    refusals++;
+                    EXPECT(fmi2Reset(c) == fmi2OK);
+                    running = 0;
+                    continue;
+                }
+                EXPECT(invalid != (s == fmi2OK));
+            } else if (u < 0.75) {
+                EXPECT(fmi2GetFMUstate(c, &saved) == fmi2OK);
+            } else if (u < 0.80 && saved != NULL) { /* roll back, through a serialized copy */
+                size_t size;
+                EXPECT(fmi2SerializedFMUstateSize(c, saved, &size) == fmi2OK);
+                char* bytes = malloc(size);
+                EXPECT(fmi2SerializeFMUstate(c, saved, bytes, size) == fmi2OK);
+                fmi2FMUstate copy = NULL, bad = NULL;
+                EXPECT(fmi2DeSerializeFMUstate(c, bytes, size, &copy) == fmi2OK);
+                EXPECT(fmi2SetFMUstate(c, copy) == fmi2OK);
+                EXPECT(fmi2GetRealStatus(c, fmi2LastSuccessfulTime, &t) == fmi2OK);
+                bytes[0] ^= 0x5a; /* a corrupted state must be refused */
+                EXPECT(fmi2DeSerializeFMUstate(c, bytes, size, &bad) != fmi2OK);
+                fmi2FreeFMUstate(c, &copy);
+                if (bad != NULL) fmi2FreeFMUstate(c, &bad);
+                free(bytes);
+            } else if (u < 0.90) {
+                if (t_other == 0.0) {
+                    fmi2SetupExperiment(other, fmi2False, 0.0, 0.0, fmi2False, 0.0);
+                    fmi2EnterInitializationMode(other);
+                    EXPECT(fmi2ExitInitializationMode(other) == fmi2OK);
+                }
+                EXPECT(fmi2DoStep(other, t_other, 1e-3, fmi2True) == fmi2OK);
+                t_other += 1e-3;
+            } else if (u < 0.95) {
+                EXPECT(fmi2Terminate(c) == fmi2OK);
+                EXPECT(fmi2Reset(c) == fmi2OK);
+                running = 0;
+            } else {
+                /* wrong time: must be refused */
+                EXPECT(fmi2DoStep(c, t + 1.0, 1e-3, fmi2False) != fmi2OK);
+            }
+        }
+        if (saved != NULL) fmi2FreeFMUstate(c, &saved);
+        fmi2FreeInstance(c);
+        fmi2FreeInstance(other);
+        dlclose(lib);
+        printf("calls=%ld failures=%d physical_refusals=%ld logged=%ld\n", calls, failures, refusals, logged);
+        return failures == 0 ? 0 : 1;
+    }
+    fprintf(stderr, "unknown mode %s\n", argv[3]);
+    return 2;
+}
