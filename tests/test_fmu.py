@@ -293,22 +293,12 @@ def test_beyond_pullin_is_an_error_that_names_the_limit_and_the_last_field(fmus,
 
 
 def _driver(fmu_path, tmp_path, debug=False):
-    """benchmarks/fmu_driver.c built against the FMU's own headers; (driver, binary, guid)."""
-    import shutil
-    import zipfile
+    from benchmarks.fmu_driver import compile_driver
 
-    from fmpy import read_model_description
-
-    if shutil.which("cc") is None and shutil.which("gcc") is None:
-        pytest.skip("no C compiler")
-    tree = tmp_path / "fmu"
-    zipfile.ZipFile(fmu_path).extractall(tree)
-    driver = tmp_path / "driver"
-    source = Path(__file__).parents[1] / "benchmarks" / "fmu_driver.c"
-    flags = ["-O1", "-g"] if debug else ["-O2"]
-    subprocess.run([shutil.which("cc") or "gcc", *flags, f"-I{tree / 'sources'}", str(source), "-o", str(driver),
-                    "-ldl", "-lm"], check=True)
-    return driver, tree / "binaries" / "linux64" / "contractile_membrane.so", read_model_description(str(fmu_path)).guid
+    try:
+        return compile_driver(fmu_path, tmp_path, debug)
+    except RuntimeError as missing:
+        pytest.skip(str(missing))
 
 
 def test_a_long_random_call_sequence_is_refused_or_served_correctly(fmus, tmp_path):
@@ -333,3 +323,18 @@ def test_no_memory_error_or_leak_under_valgrind(fmus, tmp_path):
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "ERROR SUMMARY: 0 errors" in proc.stderr and "All heap blocks were freed" in proc.stderr
+
+
+def test_the_fmpy_example_runs_and_its_interfaces_agree(tmp_path):
+    """examples/fmu_in_fmpy.py, the guide's runnable example (docs/fmu.md)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("fmu_in_fmpy", Path(__file__).parents[1] / "examples" / "fmu_in_fmpy.py")
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    summary = example.main(["--out", str(tmp_path)])
+    cs, me, thin = summary["CS, H = 0.5 mm"], summary["ME, H = 0.5 mm"], summary["CS, H = 0.4 mm"]
+    assert cs["peak_final_mm"] == pytest.approx(me["peak_final_mm"], rel=1e-5)
+    assert cs["t90_s"] == pytest.approx(me["t90_s"], abs=2e-3)
+    assert thin["peak_before_mm"] > cs["peak_before_mm"]  # a thinner sheet bulges more
+    assert cs["peak_final_mm"] > cs["peak_before_mm"]  # circumferential fibers: activation raises the peak

@@ -1,0 +1,34 @@
+"""Build and run benchmarks/fmu_driver.c (a minimal FMI 2.0 host in C) against an FMU's binary."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import zipfile
+from pathlib import Path
+
+SOURCE = Path(__file__).with_name("fmu_driver.c")
+
+
+def compile_driver(fmu_path, workdir, debug: bool = False) -> tuple[Path, Path, str]:
+    """Unzip the FMU into workdir, compile the driver against its headers: (driver, binary, guid)."""
+    from fmpy import read_model_description
+
+    compiler = shutil.which("cc") or shutil.which("gcc")
+    if compiler is None:
+        raise RuntimeError("no C compiler (cc or gcc) on PATH")
+    workdir = Path(workdir)
+    tree = workdir / "fmu"
+    zipfile.ZipFile(fmu_path).extractall(tree)
+    driver = workdir / "driver"
+    flags = ["-O1", "-g"] if debug else ["-O2"]
+    subprocess.run([compiler, *flags, f"-I{tree / 'sources'}", str(SOURCE), "-o", str(driver), "-ldl", "-lm"],
+                   check=True)
+    return driver, tree / "binaries" / "linux64" / "contractile_membrane.so", read_model_description(str(fmu_path)).guid
+
+
+def time_steps(driver, binary, guid, steps: int, step: float, repeats: int) -> dict:
+    """Median wall time of one doStep over `repeats` runs of `steps` steps of size `step`."""
+    proc = subprocess.run([str(driver), str(binary), guid, "time", str(steps), repr(step), str(repeats)],
+                          capture_output=True, text=True, check=True)
+    return {k: float(v) for k, v in (item.split("=") for item in proc.stdout.split())}
