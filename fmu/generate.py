@@ -285,7 +285,7 @@ def write_sources(model: GeneratedModel, directory) -> list[str]:
         _c_array("int", "CX_JAC_ROW", model.jac_row), _c_array("int", "CX_JAC_COL", model.jac_col),
         _c_array("int", "CX_Q_INDEX", model.q_index), _c_array("double", "CX_WEIGHT", model.weights),
         f"#define CX_NZ {len(model.z_rows)}", f"#define CX_KB {model.stiffness_band}",
-        _c_array("int", "CX_Z_OF", model.z_of),
+        _c_array("int", "CX_Z_OF", model.z_of), _c_array("int", "CX_Z_ROWS", model.z_rows),
         _c_array("double", "CX_THETA_DEFAULT", model.theta_default),
         _c_array("double", "CX_THETA_MIN", [p.minimum for p in PARAMETERS]),
         _c_array("double", "CX_THETA_MAX", [p.maximum for p in PARAMETERS]),

@@ -338,3 +338,48 @@ def test_the_fmpy_example_runs_and_its_interfaces_agree(tmp_path):
     assert cs["t90_s"] == pytest.approx(me["t90_s"], abs=2e-3)
     assert thin["peak_before_mm"] > cs["peak_before_mm"]  # a thinner sheet bulges more
     assert cs["peak_final_mm"] > cs["peak_before_mm"]  # circumferential fibers: activation raises the peak
+
+
+def test_reading_the_margin_does_not_change_the_trajectory(fmus):
+    """An output read must be free of side effects (found by the container check:
+    the margin used to refactorize the integrator's Jacobian)."""
+    reader, plain = _slave(fmus[("default", 2)]), _slave(fmus[("default", 2)])
+    _start(reader)
+    _start(plain)
+    for k in range(200):
+        reader.doStep(k * 1e-3, 1e-3)
+        plain.doStep(k * 1e-3, 1e-3)
+        reader.getReal([16])
+    assert reader.getReal([11, 12, 14, 15]) == plain.getReal([11, 12, 14, 15])
+    for fmu in (reader, plain):
+        fmu.terminate()
+        fmu.freeInstance()
+
+
+def test_an_independent_importer_gives_the_same_numbers(fmus, tmp_path):
+    """fmu-manipulation-toolbox's FMU container: its compiled runtime (not fmpy) loads
+    our binary and makes every FMI call; fmpy only drives the container. Both run the
+    FMU at 1 ms steps and tolerance 1e-6. The container rounds the communication
+    points differently in the last bit, so the error control may take other
+    sub-steps: the runs agree to round-off (median) and within the tolerance (max)."""
+    import shutil
+
+    tool = shutil.which("fmucontainer")
+    if tool is None:
+        pytest.skip("fmu-manipulation-toolbox is not installed (pip install '.[test]')")
+    work = tmp_path / "container"
+    work.mkdir()
+    shutil.copy(fmus[("default", 2)], work / "membrane.fmu")
+    names = ["peak_deflection", "volume", "min_principal_stress"]
+    rows = ["rule;from_fmu;from_port;to_fmu;to_port", "FMU;membrane.fmu;;;"]
+    rows += [f"INPUT;;{n};membrane.fmu;{n}" for n in ("pressure", "matrix_field", "fiber_field")]
+    rows += [f"OUTPUT;membrane.fmu;{n};;{n}" for n in names]
+    (work / "wrapped.csv").write_text("\n".join(rows) + "\n")
+    subprocess.run([tool, "-fmu-directory", str(work), "-container", "wrapped.csv:0.001", "-no-auto-input",
+                    "-no-auto-output", "-no-auto-link"], check=True, capture_output=True, timeout=300)
+    wrapped = fmpy.simulate_fmu(str(work / "wrapped.fmu"), stop_time=1.0, output_interval=0.01, output=names)
+    direct = fmpy.simulate_fmu(str(fmus[("default", 2)]), stop_time=1.0, output_interval=0.001, output=names)
+    at = np.searchsorted(direct["time"], wrapped["time"] - 1e-9)
+    for n in names:
+        relative = np.abs(wrapped[n] - direct[n][at]) / np.abs(direct[n][at])
+        assert np.median(relative) < 1e-10 and relative.max() < 1e-5, (n, np.median(relative), relative.max())

@@ -103,35 +103,52 @@ static int factor(cx_core* s, const double* w, const double* b, double c, const 
     return 0;
 }
 
-/* Is the equilibrium w stable? The stiffness K = d(equilibrium)/d(membrane
- * unknowns) is symmetric (a Hessian of Pi, scaled alike on both sides); its
- * unpivoted banded LDL^T has only positive pivots exactly when K is positive
- * definite (Sylvester). A zero or negative pivot: a saddle or a limit point. */
-static int is_stable(cx_core* s, const double* w, const double* u, const double* theta) {
-    double nonzeros[CX_NNZ], k[CX_NZ * (CX_KB + 1)], q[CX_NQ1];
+#define KW (CX_KB + 1)
+#define KL_(k, i, j) (k)[(i) * KW + (i) - (j)] /* L(i, j), j < i; D(i) at KL_(k, i, i) */
+
+/* The stiffness K = d(equilibrium)/d(membrane unknowns) at w, q held: symmetric
+ * (a Hessian of Pi, scaled alike on both sides), banded. Its unpivoted LDL^T goes
+ * into k; returns 1 when every pivot is positive, i.e. K is positive definite
+ * (Sylvester) and w a stable equilibrium; 0 at a saddle or a limit point. */
+static int stiffness_ldl(cx_core* s, const double* w, const double* u, const double* theta, double* k) {
+    double nonzeros[CX_NNZ], q[CX_NQ1];
     const double zero = 0.0;
     for (int i = 0; i < CX_NQ; ++i) q[i] = w[CX_Q_INDEX[i]];
     const double* arg[CX_SZ_ARG + 1] = {w, q, &zero, u, theta};
     double* res[CX_SZ_RES + 1] = {nonzeros};
     if (gen_jacobian(arg, res, s->iw, s->work, 0) || !all_finite(nonzeros, CX_NNZ)) return 0;
-    memset(k, 0, sizeof k); /* lower band: K(i, j), 0 <= i - j <= KB, at k[i*(KB+1) + i - j] */
+    memset(k, 0, sizeof(double) * CX_NZ * KW);
     for (int n = 0; n < CX_NNZ; ++n) {
         int i = CX_Z_OF[CX_JAC_ROW[n]], j = CX_Z_OF[CX_JAC_COL[n]];
-        if (i >= 0 && j >= 0 && i >= j) k[i * (CX_KB + 1) + i - j] = nonzeros[n];
+        if (i >= 0 && j >= 0 && i >= j) KL_(k, i, j) = nonzeros[n];
     }
-    for (int j = 0; j < CX_NZ; ++j) { /* k(j, m) := L(j, m) for m < j, k(j, j) := D(j) */
-        for (int m = j - CX_KB < 0 ? 0 : j - CX_KB; m < j; ++m) {
-            double sum = k[j * (CX_KB + 1) + j - m];
-            for (int p = (j > m ? j : m) - CX_KB < 0 ? 0 : (j > m ? j : m) - CX_KB; p < m; ++p)
-                sum -= k[j * (CX_KB + 1) + j - p] * k[m * (CX_KB + 1) + m - p] * k[p * (CX_KB + 1)];
-            k[j * (CX_KB + 1) + j - m] = sum / k[m * (CX_KB + 1)];
+    for (int i = 0; i < CX_NZ; ++i) {
+        int first = i - CX_KB < 0 ? 0 : i - CX_KB;
+        for (int j = first; j < i; ++j) { /* L(i, j) = (K(i, j) - sum_p L(i, p) L(j, p) D(p)) / D(j) */
+            double sum = KL_(k, i, j);
+            for (int p = first; p < j; ++p) sum -= KL_(k, i, p) * KL_(k, j, p) * KL_(k, p, p);
+            KL_(k, i, j) = sum / KL_(k, j, j);
         }
-        double d = k[j * (CX_KB + 1)];
-        for (int p = j - CX_KB < 0 ? 0 : j - CX_KB; p < j; ++p) d -= k[j * (CX_KB + 1) + j - p] * k[j * (CX_KB + 1) + j - p] * k[p * (CX_KB + 1)];
+        double d = KL_(k, i, i);
+        for (int p = first; p < i; ++p) d -= KL_(k, i, p) * KL_(k, i, p) * KL_(k, p, p);
         if (!(d > 0.0)) return 0;
-        k[j * (CX_KB + 1)] = d;
+        KL_(k, i, i) = d;
     }
     return 1;
+}
+
+static int is_stable(cx_core* s, const double* w, const double* u, const double* theta) {
+    double k[CX_NZ * KW];
+    return stiffness_ldl(s, w, u, theta, k);
+}
+
+/* x := K^-1 x with K = L D L^T from stiffness_ldl. */
+static void ldl_solve(const double* k, double* x) {
+    for (int i = 0; i < CX_NZ; ++i)
+        for (int j = i - CX_KB < 0 ? 0 : i - CX_KB; j < i; ++j) x[i] -= KL_(k, i, j) * x[j];
+    for (int i = 0; i < CX_NZ; ++i) x[i] /= KL_(k, i, i);
+    for (int i = CX_NZ - 1; i >= 0; --i)
+        for (int j = i + 1; j <= (i + CX_KB < CX_NZ - 1 ? i + CX_KB : CX_NZ - 1); ++j) x[i] -= KL_(k, j, i) * x[j];
 }
 
 /* Simplified Newton on G(w; b, c, u, theta) = 0 from w (overwritten). The
@@ -247,7 +264,6 @@ int cx_initialize(cx_core* s, const double* theta, const double* u_start, double
     memcpy(s->theta, CX_THETA_DEFAULT, sizeof s->theta);
     s->theta[CX_THETA_FNEQ] = 0.0;
     s->u[0] = CX_INPUT_START[0];
-    for (int i = 0; i < CX_NW; ++i) s->eigenvector[i] = CX_WEIGHT[i] > 0.0 ? 1.0 : 0.0;
     memcpy(relaxed, theta, sizeof relaxed);
     relaxed[CX_THETA_FNEQ] = 0.0; /* fully relaxed: the viscous branch carries no stress */
     q_of(s->w, q);
@@ -359,34 +375,34 @@ int cx_outputs(cx_core* s, double* y) {
 }
 
 /* Smallest eigenvalue of K v = lambda M v (K: the scaled stiffness at q held,
- * M: nodal area fractions) by inverse iteration with the Rayleigh quotient.
- * K is positive definite here (every accepted state passed is_stable). */
+ * M: nodal area fractions) by inverse iteration with the Rayleigh quotient on
+ * K's own LDL^T: the integrator's factorization is left alone, so reading the
+ * margin never changes the trajectory. */
 int cx_margin(cx_core* s, double* margin) {
-    double q[CX_NQ1], y[CX_NW], lambda = 0.0, previous = INFINITY;
-    q_of(s->w, q);
-    if (factor(s, s->w, q, 0.0, s->u, s->theta)) {
-        snprintf(s->message, sizeof s->message, "the stiffness is singular at t = %.9g s: a limit point", s->t);
+    double k[CX_NZ * KW], y[CX_NZ], v[CX_NZ], lambda = 0.0, previous = INFINITY;
+    if (!stiffness_ldl(s, s->w, s->u, s->theta, k)) {
+        snprintf(s->message, sizeof s->message, "the stiffness is not positive definite at t = %.9g s: a limit point", s->t);
         *margin = 0.0;
         return -1;
     }
     /* the last eigenvector plus a fixed vector with a component in every mode, so
        that a new eigenvalue diving below the old one is found, not missed */
-    for (int i = 0; i < CX_NW; ++i)
-        s->eigenvector[i] = CX_WEIGHT[i] > 0.0 ? s->eigenvector[i] + 1.0 + 0.5 * sin(7.3 * i) : 0.0;
+    for (int i = 0; i < CX_NZ; ++i) v[i] = s->eigenvector[i] + 1.0 + 0.5 * sin(7.3 * i);
     for (int it = 0; it < 500; ++it) {
         double my = 0.0, yy = 0.0;
-        for (int i = 0; i < CX_NW; ++i) y[i] = CX_WEIGHT[i] * s->eigenvector[i];
-        band_solve(s->lu, s->pivot, y);
-        for (int i = 0; i < CX_NW; ++i) {
-            my += y[i] * CX_WEIGHT[i] * s->eigenvector[i];
-            yy += y[i] * CX_WEIGHT[i] * y[i];
+        for (int i = 0; i < CX_NZ; ++i) y[i] = CX_WEIGHT[CX_Z_ROWS[i]] * v[i];
+        ldl_solve(k, y);
+        for (int i = 0; i < CX_NZ; ++i) {
+            my += y[i] * CX_WEIGHT[CX_Z_ROWS[i]] * v[i];
+            yy += y[i] * CX_WEIGHT[CX_Z_ROWS[i]] * y[i];
         }
         if (!(yy > 0.0) || !isfinite(yy)) break;
         lambda = my / yy;
-        for (int i = 0; i < CX_NW; ++i) s->eigenvector[i] = CX_WEIGHT[i] > 0.0 ? y[i] / sqrt(yy) : 0.0;
+        for (int i = 0; i < CX_NZ; ++i) v[i] = y[i] / sqrt(yy);
         if (fabs(lambda - previous) <= 1e-12 * fabs(lambda)) break;
         previous = lambda;
     }
+    memcpy(s->eigenvector, v, sizeof v);
     *margin = lambda;
     return 0;
 }

@@ -28,7 +28,7 @@ typedef struct {
     int pivot[CX_NW];
     double lu_c;
     int lu_valid;
-    double eigenvector[CX_NW];
+    double eigenvector[CX_NZ]; /* of the margin's last inverse iteration */
     /* counters */
     long steps, rejected, factorizations, residuals;
     /* CasADi workspace */
