@@ -36,11 +36,11 @@ def main(argv=None) -> None:
     scene = load_scene(DEFAULT_SCENE)
     reference = json.loads((REFERENCE_DIR / f"{DEFAULT_SCENE}.json").read_text())["data"]["peak_deflection_m"]
     print(f"scene {DEFAULT_SCENE}; full-field steady peak {reference * 1e3:.4f} mm (reference/fullfield, axi-fine)")
-    print(f"{'rung':<10}{'N':>5}{'doStep 1 ms':>13}{'real time':>11}{'doStep 10 ms':>14}{'fmpy 3 s':>10}"
+    print(f"{'rung':<10}{'N':>5}{'doStep 1 ms':>14}{'real time':>11}{'doStep 10 ms':>14}{'fmpy 3 s':>10}"
           f"{'peak at 3 s':>13}{'vs full field':>15}")
-    for n in opts.nodes:
+    for rung, n in [("cap", 1)] + [("membrane", n) for n in opts.nodes]:
         with tempfile.TemporaryDirectory() as tmp:
-            path = build(scene, Path(tmp, "m.fmu"), 2, n)
+            path = build(scene, Path(tmp, "m.fmu"), 2, n, rung)
             driver, binary, guid = compile_driver(path, tmp)
             fine = time_steps(driver, binary, guid, 3000, 1e-3, opts.repeats)
             coarse = time_steps(driver, binary, guid, 300, 1e-2, opts.repeats)
@@ -50,10 +50,11 @@ def main(argv=None) -> None:
                 fmpy.simulate_fmu(str(path), stop_time=3.0, step_size=1e-3, output_interval=1e-3)
                 walls.append(time.perf_counter() - start)
         peak = fine["peak_deflection_m"]
-        print(f"{'membrane':<10}{n:>5}{fine['per_step_s'] * 1e6:>10.1f} µs{1e-3 / fine['per_step_s']:>10.0f}x"
+        print(f"{rung:<10}{n if rung == 'membrane' else '':>5}{fine['per_step_s'] * 1e6:>10.2f} µs"
+              f"{1e-3 / fine['per_step_s']:>10.0f}x"
               f"{coarse['per_step_s'] * 1e6:>11.1f} µs{statistics.median(walls):>9.2f}s{peak * 1e3:>10.4f} mm"
               f"{100 * (peak / reference - 1):>+14.2f}%", flush=True)
-    print("cap and shell rungs: not built yet (issue 4). The membrane rung misses the 1 % accuracy on this scene "
+    print("shell rung: not built yet (issue 4). No built rung meets the 1 % accuracy on this scene "
           "(docs/validation.md), so the 20 µs goal is not yet measured on the rung it names.")
 
 

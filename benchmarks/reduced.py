@@ -46,7 +46,7 @@ def main(argv=None) -> None:
         transient_s, _ = median_time(lambda: step_response(transient, n), max(1, opts.repeats // 2))
         print(f"{'membrane':<10}{n:>5}{1e3 * steady_s:>11.1f}{1e3 * transient_s:>14.1f}"
               f"{state.profile()['z'][0] * 1e3:>10.4f}{ff_steady / steady_s:>10.0f}x", flush=True)
-    print("goals: steady < 5 ms, transient < 50 ms (membrane rung); the rungs cap and shell are not built yet")
+    print("goals: steady < 5 ms, transient < 50 ms (membrane rung); the shell rung is not built yet")
 
 
 if __name__ == "__main__":

@@ -24,7 +24,7 @@ def reference_entries() -> list[dict]:
     return json.loads((REFERENCE_DIR / "manifest.json").read_text())["entries"]
 
 
-def compare(nodes: int) -> list[dict]:
+def compare(nodes: int, rung: str = "membrane") -> list[dict]:
     rows = []
     for entry in reference_entries():
         scene = load_scene(entry["scene"], [] if entry["protocol"] == "steady" else ["protocol.steady=false"])
@@ -33,7 +33,7 @@ def compare(nodes: int) -> list[dict]:
         ref = json.loads((REFERENCE_DIR / entry["file"]).read_text())["data"]
         start = time.perf_counter()
         try:
-            ours = run_scene(scene, None, rung="membrane", nodes=nodes)
+            ours = run_scene(scene, None, rung=rung, nodes=nodes)
         except Exception as err:  # a rung that fails on a scene is a row of the table, not a crash
             rows.append({"scene": entry["scene"], "protocol": entry["protocol"], "failed": str(err)})
             continue
@@ -48,7 +48,7 @@ def compare(nodes: int) -> list[dict]:
     return rows
 
 
-def markdown(rows: list[dict], nodes: int) -> str:
+def markdown(rows: list[dict], title: str) -> str:
     lines = ["| scene | protocol | peak error [%] | twist diff [deg] | t90 error [%] | min principal stress [Pa] | wall [s] |",
              "|---|---|---|---|---|---|---|"]
     for r in rows:
@@ -58,7 +58,7 @@ def markdown(rows: list[dict], nodes: int) -> str:
         t90 = "" if "t90_error_pct" not in r else ("not reached" if r["t90_error_pct"] is None else f"{r['t90_error_pct']:+.1f}")
         lines.append(f"| {r['scene']} | {r['protocol']} | {r['peak_error_pct']:+.2f} | {r['twist_diff_deg']:+.2f} | {t90} | "
                      f"{r['min_stress_Pa']:.3g} | {r['wall_s']:.2f} |")
-    return f"Membrane rung, N = {nodes}, against `reference/fullfield` (axisymmetric solid, axi-fine):\n\n" + "\n".join(lines) + "\n"
+    return f"{title}, against `reference/fullfield` (axisymmetric solid, axi-fine):\n\n" + "\n".join(lines) + "\n"
 
 
 def main(argv=None) -> None:
@@ -66,7 +66,8 @@ def main(argv=None) -> None:
     parser.add_argument("--nodes", type=int, default=80)
     parser.add_argument("--markdown", help="write the table to this markdown file")
     opts = parser.parse_args(argv)
-    table = markdown(compare(opts.nodes), opts.nodes)
+    table = (markdown(compare(opts.nodes), f"Membrane rung, N = {opts.nodes}") + "\n"
+             + markdown(compare(opts.nodes, "cap"), "Cap rung (one unknown; no twist)"))
     print(table)
     if opts.markdown:
         write_table(Path(opts.markdown), table)

@@ -89,18 +89,24 @@ def _fmu(args) -> int:
     """Generate the FMU from the reduced model (fmu/build.py)."""
     from fmu.build import FMUBuildError, build
 
-    if args.rung not in (None, "membrane"):
-        raise OptionError(f"--rung {args.rung}: only the membrane rung is built (cap and shell are not yet)")
+    from reduced.ladder import RungNotBuilt, rung_for
+
+    rung = args.rung or "membrane"
+    try:
+        rung_for(rung, 4, False)
+    except RungNotBuilt as err:
+        raise OptionError(str(err)) from None
     if args.nodes < 4:
         raise OptionError(f"--nodes must be >= 4, got {args.nodes}")
     scene = load_scene(args.scene, args.set)
     if not scene.is_axisymmetric:
         raise OptionError(f"scene {scene.name!r} is not axisymmetric: the FMU carries the axisymmetric reduced model")
     try:
-        path = build(scene, args.out, args.fmi, args.nodes)
+        path = build(scene, args.out, args.fmi, args.nodes, rung)
     except FMUBuildError as err:
         raise OptionError(str(err)) from None
-    print(f"wrote {path} (FMI {args.fmi}.0, ME + CS, membrane rung, {args.nodes} elements, scene {scene.name})")
+    shape = f"membrane rung, {args.nodes} elements" if rung == "membrane" else "cap rung"
+    print(f"wrote {path} (FMI {args.fmi}.0, ME + CS, {shape}, scene {scene.name})")
     return 0
 
 
@@ -142,7 +148,7 @@ def build_parser() -> argparse.ArgumentParser:
     fmu_build.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version (default 2)")
     fmu_build.add_argument("--scene", default=DEFAULT_SCENE, help=f"scene whose loads are the inputs' start values (default {DEFAULT_SCENE})")
     fmu_build.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a dotted key of the scene")
-    fmu_build.add_argument("--rung", help="reduced-model rung (default: membrane, the only one built)")
+    fmu_build.add_argument("--rung", help="reduced-model rung: membrane (default, the most accurate built) or cap")
     fmu_build.add_argument("--nodes", type=int, default=40, help="membrane elements (default 40)")
     fmu_build.add_argument("--out", required=True, help="the .fmu file to write")
     fmu.set_defaults(handler=_fmu)

@@ -36,14 +36,14 @@ def fmi_headers() -> Path:
     return Path(fmpy.__file__).parent / "c-code"
 
 
-def build(scene, out, version: int = 2, nodes: int = 40, keep_sources_in=None) -> Path:
+def build(scene, out, version: int = 2, nodes: int = 40, rung: str = "membrane", keep_sources_in=None) -> Path:
     """Write the FMU for `scene` to `out`; return its path."""
     if version not in (2, 3):
         raise FMUBuildError(f"--fmi must be 2 or 3, got {version!r}")
     compiler = c_compiler()
     if compiler is None:
         raise FMUBuildError("no C compiler found: set CC (the FMU's binary is built with the system C compiler)")
-    model = generate(scene, nodes)
+    model = generate(scene, nodes, rung)
     out = Path(out)
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp, "fmu")

@@ -75,8 +75,8 @@ def _float(x) -> str:
 def model_description(model: GeneratedModel, version: int) -> str:
     """The modelDescription.xml text for FMI `version` (2 or 3)."""
     stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
-    description = (f"contractile reduced membrane model (axisymmetric membrane rung, {model.layout.nodes} elements) "
-                   f"of scene {model.scene_name}")
+    shape = f"membrane rung, {model.layout.nodes} elements" if model.rung == "membrane" else "cap rung"
+    description = f"contractile reduced model ({shape}) of scene {model.scene_name}"
     default = '  <DefaultExperiment startTime="0.0" stopTime="3.0" tolerance="1e-06" stepSize="0.001"/>'
     table = variables(model)
     index = {v["vr"]: i + 1 for i, v in enumerate(table)}  # FMI 2 indices are 1-based positions

@@ -7,11 +7,13 @@ mode, which states exist); geometry and material stay parameters θ:
 
     θ = (μ [Pa], μ̄_feq, μ̄_fneq, η̄ [s], ε_mr, ε_fr, R [m], H [m])
 
-Unknowns of one implicit stage, scaled and in node order so that the
-Jacobian is banded:
+Unknowns of one implicit stage, lengths scaled by R, in the rung's stage
+order (reduced.ladder; for the membrane node by node, so that the Jacobian
+is banded):
 
-    w = per node i: z_i/R (i < N), r_i/R (0 < i < N), ψ_i (i < N, spiral
-        fibers only), q_i (element i, viscous branch only)
+    membrane: per node i: z_i/R (i < N), r_i/R (0 < i < N), ψ_i (i < N,
+              spiral fibers only), q_i (element i, viscous branch only)
+    cap:      h/R, q
 
 Stage residual (both TR-BDF2 stages and the instantaneous solve share it):
 
@@ -31,8 +33,8 @@ import numpy as np
 
 from contractile import law
 from contractile.params import VACUUM_PERMITTIVITY_F_PER_M
-from reduced.dae import output_expressions
-from reduced.membrane import MembraneLayout, MembraneRung, MembraneScene
+from reduced.ladder import rung_for
+from reduced.membrane import MembraneScene
 from reduced.steady import follow
 
 
@@ -82,7 +84,8 @@ class GeneratedModel:
     """What the C runtime needs: the CasADi Functions and the tables of the header."""
 
     scene_name: str
-    layout: MembraneLayout
+    rung: str
+    layout: object  # reduced.ladder: MembraneLayout or CapLayout
     viscous: bool
     functions: list[ca.Function]
     order: np.ndarray  # stage unknown k is unknown order[k] of reduced.membrane's (x, q)
@@ -134,30 +137,16 @@ def theta_of(scene) -> np.ndarray:
                      g.thickness_m])
 
 
-def _node_order(layout: MembraneLayout, viscous: bool) -> np.ndarray:
-    """(x, q) indices in node order: z_i, r_i, ψ_i, q_i for i = 0 … N−1."""
-    N, order = layout.nodes, []
-    for i in range(N):
-        order.append(i)  # z_i
-        if i > 0:
-            order.append(N + i - 1)  # r_i
-        if layout.twist:
-            order.append(2 * N - 1 + i)  # ψ_i
-        if viscous:
-            order.append(layout.size + i)  # q_i
-    return np.array(order)
-
-
-def generate(scene, nodes: int = 40) -> GeneratedModel:
-    """The membrane rung of an axisymmetric scene as the FMU's CasADi Functions."""
+def generate(scene, nodes: int = 40, rung: str = "membrane") -> GeneratedModel:
+    """A rung (reduced.ladder) of an axisymmetric scene as the FMU's CasADi Functions."""
     if not scene.is_axisymmetric:
         raise ValueError(f"the FMU carries the axisymmetric reduced model; scene {scene.name!r} is not axisymmetric")
     data = MembraneScene.from_scene(scene, relaxed=True)
-    layout = MembraneLayout(nodes, data.twist)
-    rung = MembraneRung.of(layout)
+    rung_name, rung = rung, rung_for(rung, nodes, data.twist)
+    layout = rung.layout
     e = rung.expressions
     viscous = scene.material.has_viscous_branch and scene.fibers.architecture != "isotropic"
-    N = nodes
+    N = layout.nodes  # viscous states
 
     theta = ca.SX.sym("theta", len(PARAMETERS))
     mu, feq, fneq, eta, eps_mr, eps_fr, R, H = (theta[i] for i in range(len(PARAMETERS)))
@@ -166,11 +155,9 @@ def generate(scene, nodes: int = 40) -> GeneratedModel:
                        VACUUM_PERMITTIVITY_F_PER_M * eps_fr, true_mode)
     u = ca.SX.sym("u", 3)
     w = ca.SX.sym("w", layout.size + (N if viscous else 0))
-    order = _node_order(layout, viscous)
-    natural = ca.SX.zeros(w.numel())  # (x [m, rad], q) from the scaled, node-ordered w
-    position = np.ones(layout.size)
-    position[2 * N - 1:] = 0.0  # ψ is an angle, not scaled by R
-    scale_of = np.concatenate([position, np.zeros(N if viscous else 0)])
+    order = layout.stage_order(viscous)
+    natural = ca.SX.zeros(w.numel())  # (x [m, rad], q) from the scaled, ordered w
+    scale_of = np.concatenate([layout.is_position, np.zeros(N if viscous else 0, dtype=bool)])  # lengths / R
     for k, j in enumerate(order):
         natural[int(j)] = w[k] * R if scale_of[j] else w[k]
     x_natural = natural[:layout.size]
@@ -194,7 +181,7 @@ def generate(scene, nodes: int = 40) -> GeneratedModel:
             residual.append(q[i] - b[i] - c * rate[i])
     G = ca.vertcat(*residual)
     J = ca.jacobian(G, w)
-    outputs = close(output_expressions(e, layout))
+    outputs = close(rung.output_expressions(e))
     I4 = close(e["I4"])
     relaxed_q = 0.5 * ca.log(ca.fmax(I4, 1e-300))
 
@@ -212,20 +199,8 @@ def generate(scene, nodes: int = 40) -> GeneratedModel:
 
     q_index = np.array([k for k, j in enumerate(order) if j >= layout.size], dtype=int)
     z_rows = np.array([k for k, j in enumerate(order) if j < layout.size], dtype=int)
-    rho = layout.reference_radii(1.0)
-    node_weight = np.zeros(N + 1)  # ∫ N_i 2πρ dρ / (πR²) for linear hat functions
-    for k in range(N):
-        a, bb = rho[k], rho[k + 1]
-        node_weight[k] += (bb - a) * (2 * a + bb) / 3
-        node_weight[k + 1] += (bb - a) * (a + 2 * bb) / 3
-    weights = np.zeros(w.numel())
-    for k, j in enumerate(order):
-        if j < N:
-            weights[k] = node_weight[j]
-        elif j < 2 * N - 1:
-            weights[k] = node_weight[j - N + 1]
-        elif j < layout.size:
-            weights[k] = node_weight[j - (2 * N - 1)]
+    area = layout.area_weights()
+    weights = np.array([area[j] if j < layout.size else 0.0 for j in order])
 
     theta_default = theta_of(scene)
     zone = scene.zones[0] if scene.zones else None
@@ -236,7 +211,7 @@ def generate(scene, nodes: int = 40) -> GeneratedModel:
     w_default = np.array([natural0[j] / (scene.geometry.radius_m if scale_of[j] else 1.0) for j in order])
     if viscous:
         w_default[q_index] = np.array(functions[4](w_default, theta_default)).ravel()
-    return GeneratedModel(scene.name, layout, viscous, functions, order, w.numel(), len(q_index), q_index, z_rows,
+    return GeneratedModel(scene.name, rung_name, layout, viscous, functions, order, w.numel(), len(q_index), q_index, z_rows,
                           jac_row, jac_col, lower, upper, weights, theta_default, input_start, w_default,
                           bool(true_mode))
 

@@ -29,8 +29,8 @@ import casadi as ca
 import numpy as np
 
 from contractile import law
-from contractile.quantities import TWIST_RADIUS_FRACTION
-from reduced.membrane import MembraneLayout, MembraneRung, MembraneScene
+from reduced.ladder import rung_for
+from reduced.membrane import MembraneScene
 from reduced.steady import follow
 
 OUTPUT_NAMES = ("peak_deflection_m", "volume_m3", "twist_center_rad", "min_thickness_stretch", "min_principal_stress_Pa")
@@ -38,7 +38,8 @@ OUTPUT_NAMES = ("peak_deflection_m", "volume_m3", "twist_center_rad", "min_thick
 
 @dataclass
 class ReducedModel:
-    layout: MembraneLayout
+    rung_name: str
+    rung: object  # reduced.ladder: CapRung or MembraneRung
     input_names: tuple[str, ...]
     alg: ca.Function
     ode: ca.Function | None
@@ -49,6 +50,10 @@ class ReducedModel:
     dae: dict
 
     @property
+    def layout(self):
+        return self.rung.layout
+
+    @property
     def n_x(self) -> int:
         return 0 if self.ode is None else self.layout.nodes
 
@@ -57,8 +62,10 @@ class ReducedModel:
         return self.layout.size
 
     def describe(self) -> str:
-        parts = [f"membrane rung, {self.layout.nodes} elements", f"{self.n_z} algebraic states (z, r"
-                 + (", twist ψ)" if self.layout.twist else ")"), f"{self.n_x} differential (viscous) states",
+        shape = (f"membrane rung, {self.layout.nodes} elements" if self.rung_name == "membrane"
+                 else "cap rung (spherical cap, uniform stretch)")
+        unknowns = ("z, r" + (", twist ψ" if self.layout.twist else "")) if self.rung_name == "membrane" else "apex height"
+        parts = [shape, f"{self.n_z} algebraic states ({unknowns})", f"{self.n_x} differential (viscous) states",
                  f"inputs {', '.join(self.input_names)}", f"outputs {', '.join(OUTPUT_NAMES)}"]
         return "; ".join(parts)
 
@@ -71,15 +78,15 @@ class ReducedModel:
                                                                                    **(options or {})})
 
 
-def build(scene, nodes: int = 40, steady: bool | None = None) -> ReducedModel:
-    """The membrane rung of an axisymmetric scene as CasADi DAE Functions."""
+def build(scene, nodes: int = 40, steady: bool | None = None, rung: str = "membrane") -> ReducedModel:
+    """A rung (reduced.ladder) of an axisymmetric scene as CasADi DAE Functions."""
     if not scene.is_axisymmetric:
         raise ValueError(f"the reduced model is axisymmetric; scene {scene.name!r} is not")
     steady = scene.protocol.steady if steady is None else steady
     viscous_data = MembraneScene.from_scene(scene, relaxed=False)
     relaxed = MembraneScene.from_scene(scene, relaxed=True)
-    layout = MembraneLayout(nodes, relaxed.twist)
-    rung = MembraneRung.of(layout)
+    rung_name, rung = rung, rung_for(rung, nodes, relaxed.twist)
+    nodes = rung.layout.nodes  # viscous states: one per element (the cap: one)
     e = rung.expressions
     with_fields = scene.is_active
     viscous = scene.material.has_viscous_branch and not steady and scene.fibers.architecture != "isotropic"
@@ -105,7 +112,7 @@ def build(scene, nodes: int = 40, steady: bool | None = None) -> ReducedModel:
         return expr if viscous else ca.substitute(expr, e["q"], ca.DM.zeros(nodes))
 
     alg_expr = close(e["grad"]) / scale
-    outputs_expr = close(output_expressions(e, layout))
+    outputs_expr = close(rung.output_expressions(e))
     alg = ca.Function("reduced_alg", [x, z, u], [alg_expr], ["x", "z", "u"], ["alg"])
     outputs = ca.Function("reduced_outputs", [x, z, u], [outputs_expr], ["x", "z", "u"], ["y"])
     ode, dae = None, {}
@@ -117,23 +124,7 @@ def build(scene, nodes: int = 40, steady: bool | None = None) -> ReducedModel:
     I4 = np.array(rung.functions["fiber_invariant"](z0, relaxed.radius, relaxed.a0)).ravel()
     x0 = np.where(I4 > 0, 0.5 * np.log(np.where(I4 > 0, I4, 1.0)), 0.0) if viscous else np.zeros(0)
     u0 = np.array([scene.load.pressure_Pa, data.matrix_field, data.fiber_field][: u.numel()])
-    return ReducedModel(layout, names, alg, ode, outputs, x0, z0, u0, dae)
-
-
-def output_expressions(e: dict, layout: MembraneLayout):
-    """Peak, volume, twist at ρ = R/10 (linear between the bracketing nodes), the
-    smallest thickness stretch 1/sqrt(det C2), the smallest eigenvalue of S2·C2."""
-    C, S = e["C2"], e["S2"]
-    nodes = layout.reference_radii(1.0)
-    k = int(np.searchsorted(nodes, TWIST_RADIUS_FRACTION)) - 1
-    w = (TWIST_RADIUS_FRACTION - nodes[k]) / (nodes[k + 1] - nodes[k])
-    twist = (1 - w) * e["psi"][k] + w * e["psi"][k + 1] if layout.twist else ca.SX(0)
-    det = C[:, 0] * C[:, 1] - C[:, 2] ** 2
-    SC = [S[:, 0] * C[:, 0] + S[:, 2] * C[:, 2], S[:, 0] * C[:, 2] + S[:, 2] * C[:, 1],
-          S[:, 2] * C[:, 0] + S[:, 1] * C[:, 2], S[:, 2] * C[:, 2] + S[:, 1] * C[:, 1]]
-    trace, determinant = SC[0] + SC[3], SC[0] * SC[3] - SC[1] * SC[2]
-    smallest = trace / 2 - ca.sqrt(ca.fmax(trace**2 / 4 - determinant, 0))
-    return ca.vertcat(e["z"][0], e["volume"], twist, ca.mmin(1 / ca.sqrt(det)), ca.mmin(smallest))
+    return ReducedModel(rung_name, rung, names, alg, ode, outputs, x0, z0, u0, dae)
 
 
 def instant_state(scene, model: ReducedModel) -> np.ndarray:
@@ -145,11 +136,11 @@ def instant_state(scene, model: ReducedModel) -> np.ndarray:
     if not scene.is_active:
         return model.z0
     data = MembraneScene.from_scene(scene, relaxed=False)
-    z, _ = follow(MembraneRung.of(model.layout), data, model.z0, "field", model.x0)
+    z, _ = follow(model.rung, data, model.z0, "field", model.x0)
     return z
 
 
-def step_response(scene, nodes: int = 40, samples: int = 1200) -> dict:
+def step_response(scene, nodes: int = 40, samples: int = 1200, rung: str = "membrane") -> dict:
     """MODEL.md §6 time protocol with IDAS: the relaxed passive state, the instant
     (alg = 0 at the new fields with x held, followed by continuation), then IDAS on a
     grid of `samples` points to end_s; the relaxed reference value from the steady
@@ -157,7 +148,7 @@ def step_response(scene, nodes: int = 40, samples: int = 1200) -> dict:
     from contractile import quantities
     from reduced.steady import solve_steady
 
-    model = build(scene, nodes, steady=False)
+    model = build(scene, nodes, steady=False, rung=rung)
     if model.ode is None:
         raise ValueError("the scene has no viscous branch: its response is instantaneous (use the steady solve)")
     protocol = scene.protocol
@@ -168,7 +159,7 @@ def step_response(scene, nodes: int = 40, samples: int = 1200) -> dict:
     xs, zs = np.array(out["xf"]), np.array(out["zf"])
     peaks = [float(model.outputs(model.x0, z_instant, model.u0)[0])]
     peaks += [float(model.outputs(xs[:, i], zs[:, i], model.u0)[0]) for i in range(samples)]
-    w_final = solve_steady(scene, nodes).profile()["z"][0]
+    w_final = solve_steady(scene, nodes, rung=rung).profile()["z"][0]
     metrics = quantities.step_response(times, peaks, protocol.activation_on_s, w_before, w_final)
     return {"t_s": [0.0, protocol.activation_on_s, *times], "peak_m": [w_before, w_before, *peaks],
             "metrics": {**metrics, "final_relaxed_peak_deflection_m": w_final},

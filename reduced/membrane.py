@@ -25,6 +25,7 @@ import numpy as np
 from contractile import law
 from contractile.fibers import polar_angle_deg
 from contractile.kernels import compiled
+from contractile.quantities import TWIST_RADIUS_FRACTION, hencky_centre_deflection
 
 
 @dataclass(frozen=True)
@@ -41,6 +42,47 @@ class MembraneLayout:
     @property
     def size(self) -> int:
         return 2 * self.nodes - 1 + (self.nodes if self.twist else 0)
+
+    def initial_guess(self, data, pressure: float) -> np.ndarray:
+        """Hencky's paraboloid: r = ρ, z = w0 (1 − ρ²/R²), ψ = 0, with Hencky's amplitude (E = 3μ)."""
+        N, R = self.nodes, data.radius
+        rho = self.reference_radii(R)
+        w0 = hencky_centre_deflection(pressure, R, data.thickness, data.params[0])
+        x = np.zeros(self.size)
+        x[:N] = w0 * (1 - (rho[:N] / R) ** 2)
+        x[N:2 * N - 1] = rho[1:N]
+        return x
+
+    def stage_order(self, viscous: bool) -> np.ndarray:
+        """(x, q) indices in node order, z_i, r_i, ψ_i, q_i for i = 0 … N−1: a banded Jacobian."""
+        N, order = self.nodes, []
+        for i in range(N):
+            order.append(i)  # z_i
+            if i > 0:
+                order.append(N + i - 1)  # r_i
+            if self.twist:
+                order.append(2 * N - 1 + i)  # ψ_i
+            if viscous:
+                order.append(self.size + i)  # q_i
+        return np.array(order)
+
+    @property
+    def is_position(self) -> np.ndarray:
+        """True for z and r (lengths), False for ψ (an angle)."""
+        mask = np.ones(self.size, dtype=bool)
+        mask[2 * self.nodes - 1:] = False
+        return mask
+
+    def area_weights(self) -> np.ndarray:
+        """Per unknown, the area fraction of its node, ∫ N_i 2πρ dρ / (πR²) (linear hat functions)."""
+        rho, N = self.reference_radii(1.0), self.nodes
+        node = np.zeros(N + 1)
+        for k in range(N):
+            a, b = rho[k], rho[k + 1]
+            node[k] += (b - a) * (2 * a + b) / 3
+            node[k + 1] += (b - a) * (a + 2 * b) / 3
+        weights = np.concatenate([node[:N], node[1:N]])
+        return np.concatenate([weights, node[:N]]) if self.twist else weights
 
     def split(self, x):
         """Symbolic (r inside, z with z_N = 0, ψ with ψ_N = 0) from the unknowns x."""
@@ -95,6 +137,22 @@ class MembraneRung:
         e["grad"] = ca.gradient(e["total"], e["x"])
         return e
 
+    def output_expressions(self, e: dict | None = None):
+        """Peak, volume, twist at ρ = R/10 (linear between the bracketing nodes), the
+        smallest thickness stretch 1/sqrt(det C2), the smallest eigenvalue of S2·C2."""
+        e = self.expressions if e is None else e
+        C, S = e["C2"], e["S2"]
+        nodes = self.layout.reference_radii(1.0)
+        k = int(np.searchsorted(nodes, TWIST_RADIUS_FRACTION)) - 1
+        w = (TWIST_RADIUS_FRACTION - nodes[k]) / (nodes[k + 1] - nodes[k])
+        twist = (1 - w) * e["psi"][k] + w * e["psi"][k + 1] if self.layout.twist else ca.SX(0)
+        det = C[:, 0] * C[:, 1] - C[:, 2] ** 2
+        SC = [S[:, 0] * C[:, 0] + S[:, 2] * C[:, 2], S[:, 0] * C[:, 2] + S[:, 2] * C[:, 1],
+              S[:, 2] * C[:, 0] + S[:, 1] * C[:, 2], S[:, 2] * C[:, 2] + S[:, 1] * C[:, 1]]
+        trace, determinant = SC[0] + SC[3], SC[0] * SC[3] - SC[1] * SC[2]
+        smallest = trace / 2 - ca.sqrt(ca.fmax(trace**2 / 4 - determinant, 0))
+        return ca.vertcat(e["z"][0], e["volume"], twist, ca.mmin(1 / ca.sqrt(det)), ca.mmin(smallest))
+
     @cached_property
     def functions(self) -> dict:
         """CasADi Functions of (x, radius, thickness, pressure, a0 (2), Em, Ef, q (N), p (7)):
@@ -120,6 +178,7 @@ class MembraneRung:
             "jacobian": ca.Function("membrane_jacobian", inputs, [ca.jacobian(grad, x)], names, ["jacobian"]),
             "volume": ca.Function("membrane_volume", [x, e["R"]], [e["volume"]], ["x", "R"], ["volume"]),
             "metric": ca.Function("membrane_metric", inputs, [e["C2"], e["S2"]], names, ["C2", "S2"]),
+            "outputs": ca.Function("membrane_outputs", inputs, [self.output_expressions(e)], names, ["y"]),
         }.items()}
 
 

@@ -1,7 +1,7 @@
-"""`contractile run SCENE --model reduced [--rung membrane] [--nodes N]`.
+"""`contractile run SCENE --model reduced [--rung cap|membrane] [--nodes N]`.
 
-The membrane rung: steady state, or the time protocol (the DAE through
-IDAS, reduced/dae.py). The quantities follow MODEL.md §7:
+A rung of reduced.ladder (default: membrane, the most accurate one built):
+steady state, or the time protocol (the DAE through IDAS, reduced/dae.py). The quantities follow MODEL.md §7:
 the centerline is the meridian mirrored about the axis, the smallest
 in-plane principal Cauchy stress is the smaller eigenvalue of S2·C2 (similar
 to σ = F S Fᵀ at J = 1); where it is negative the result says that the
@@ -18,49 +18,45 @@ import numpy as np
 
 from contractile import quantities
 from contractile.results import LimitPointReached, RunFailed, SceneNotModelled, versions
-from reduced.membrane import MembraneRung
-from reduced.membrane import MembraneLayout, MembraneScene
+from reduced.ladder import RungNotBuilt, rung_for
+from reduced.membrane import MembraneScene
 from reduced.steady import MembraneState, NoConvergence, _arguments, follow
 from reduced.dae import step_response
 
-RUNGS = ("cap", "membrane", "shell")
-BUILT_RUNGS = ("membrane",)
 
 
-def state_quantities(state: MembraneState, field_scale: float = 1.0, q=None) -> dict:
+def state_quantities(state: MembraneState, rung, field_scale: float = 1.0, q=None) -> dict:
+    """MODEL.md §7 from a rung's state: peak, volume and smallest principal stress from
+    the rung's outputs Function; centerline and twist from its profile."""
     prof = state.profile()
-    rho, r, z = prof["rho"], prof["r"], prof["z"]
+    rho, z = prof["rho"], prof["z"]
     twist = np.degrees(prof["psi"])
-    rung = MembraneRung.of(state.layout)
     q = np.zeros(state.layout.nodes) if q is None else q
-    C, S = (np.array(a) for a in rung.functions["metric"](*_arguments(state.data, state.x, state.data.pressure, field_scale, q)))
-    SC = np.stack([[S[:, 0] * C[:, 0] + S[:, 2] * C[:, 2], S[:, 0] * C[:, 2] + S[:, 2] * C[:, 1]],
-                   [S[:, 2] * C[:, 0] + S[:, 1] * C[:, 2], S[:, 2] * C[:, 2] + S[:, 1] * C[:, 1]]]).transpose(2, 0, 1)
-    principal = np.linalg.eigvals(SC).real.min(axis=1)
+    y = np.array(rung.functions["outputs"](*_arguments(state.data, state.x, state.data.pressure, field_scale, q))).ravel()
     x_line = np.concatenate([-rho[::-1], rho[1:]])
     w_line = np.concatenate([z[::-1], z[1:]])
     slope, curvature = quantities.slope_and_curvature(x_line, w_line)
     return {
-        "peak_deflection_m": quantities.peak_deflection(z),
-        "volume_m3": quantities.axisymmetric_volume(r, z),
+        "peak_deflection_m": float(y[0]),
+        "volume_m3": float(y[1]),
         "twist_center_deg": quantities.twist_at(rho, twist, state.data.radius),
-        "min_principal_stress_Pa": float(principal.min()),
+        "min_principal_stress_Pa": float(y[4]),
         "centerline": {"x_m": x_line, "w_m": w_line, "slope": slope, "curvature_per_m": curvature},
         "twist_profile": {"rho_m": rho, "twist_deg": twist},
     }
 
 
 def run_scene(scene, out_dir, rung: str = "membrane", nodes: int = 80) -> dict:
-    if rung not in RUNGS:
-        raise SceneNotModelled(f"--rung must be one of {', '.join(RUNGS)}, got {rung!r}")
-    if rung not in BUILT_RUNGS:
-        raise SceneNotModelled(f"the {rung} rung is not built yet; use --rung membrane")
+    try:
+        rung_for(rung, 4, False)
+    except RungNotBuilt as err:
+        raise SceneNotModelled(str(err)) from None
     if not scene.is_axisymmetric:
         raise SceneNotModelled(
             f"the reduced model is axisymmetric; scene {scene.name!r} is not (geometry {scene.geometry.shape!r}, "
             f"fibers {scene.fibers.architecture!r}, zones {[z.region for z in scene.zones]})")
     if scene.protocol.inertia:
-        raise SceneNotModelled("protocol.inertia = true: the membrane rung is quasi-static (inertia is not built yet)")
+        raise SceneNotModelled("protocol.inertia = true: the reduced rungs are quasi-static (inertia is not built yet)")
     if scene.protocol.pressure_ramp_s > 0:
         raise SceneNotModelled("protocol.pressure_ramp_s > 0: the reduced time protocol starts from the relaxed passive state only")
     if not isinstance(nodes, int) or nodes < 4:
@@ -69,69 +65,78 @@ def run_scene(scene, out_dir, rung: str = "membrane", nodes: int = 80) -> dict:
     if not scene.protocol.steady:
         return _run_transient(scene, rung, nodes, start)
     data = MembraneScene.from_scene(scene, relaxed=True)
-    layout = MembraneLayout(nodes, data.twist)
-    membrane = MembraneRung.of(layout)
-    q = np.zeros(nodes)
+    model = rung_for(rung, nodes, data.twist)
+    layout = model.layout
+    q = np.zeros(layout.nodes)
     stage, x, iterations = "pressure", None, 0
     try:
-        x, its = follow(membrane, data, None, "pressure", q)
+        x, its = follow(model, data, None, "pressure", q)
         iterations += its
         if scene.is_active:
             stage = "field"
-            x, its = follow(membrane, data, x, "field", q)
+            x, its = follow(model, data, x, "field", q)
             iterations += its
     except NoConvergence as stop:
-        raise _limit(scene, data, layout, stage, stop) from None
-    result = {"scene": scene.name, "model": "reduced", **state_quantities(MembraneState(layout, data, x, iterations))}
-    result["warnings"] = []
-    if result["min_principal_stress_Pa"] < 0:
-        result["warnings"].append(
-            f"min in-plane principal stress {result['min_principal_stress_Pa']:.4g} Pa < 0: the membrane is in compression "
-            "somewhere, where a real sheet wrinkles or bends; the membrane rung is outside its validity there")
+        raise _limit(scene, data, model, stage, stop) from None
+    result = {"scene": scene.name, "model": "reduced", **state_quantities(MembraneState(layout, data, x, iterations), model)}
+    result["warnings"] = _warnings(scene, rung, result)
     result.update({
         "time": None, "t63_s": None, "t90_s": None, "instant_fraction": None,
         "wall_s": time.perf_counter() - start,
         "size": {"count": layout.size, "unit": "states"},
         "versions": versions(),
-        "solver": {"rung": rung, "nodes": nodes, "newton_iterations": iterations},
+        "solver": {"rung": rung, "nodes": layout.nodes if rung == "membrane" else None, "newton_iterations": iterations},
     })
     return result
+
+
+def _warnings(scene, rung: str, result: dict) -> list[str]:
+    out = []
+    if result["min_principal_stress_Pa"] < 0:
+        out.append(f"min in-plane principal stress {result['min_principal_stress_Pa']:.4g} Pa < 0: the membrane is in "
+                   f"compression somewhere, where a real sheet wrinkles or bends; the {rung} rung is outside its validity there")
+    if rung == "cap" and scene.fibers.architecture == "spiral":
+        out.append("the cap rung has no twist: twist_center_deg is 0 (use --rung membrane)")
+    return out
 
 
 def _run_transient(scene, rung: str, nodes: int, start: float) -> dict:
     """The time protocol through the DAE and IDAS (reduced/dae.py)."""
     try:
-        run = step_response(scene, nodes)
+        run = step_response(scene, nodes, rung=rung)
     except (NoConvergence, RuntimeError) as stop:
         raise RunFailed(f"reduced, time protocol: {stop}") from None
     data = MembraneScene.from_scene(scene, relaxed=False)
-    final = MembraneState(MembraneLayout(nodes, data.twist), data, run["z"], 0)
-    result = {"scene": scene.name, "model": "reduced", **state_quantities(final, q=run["x"])}
+    model = run["model"]
+    final = MembraneState(model.layout, data, run["z"], 0)
+    result = {"scene": scene.name, "model": "reduced", **state_quantities(final, model.rung, q=run["x"])}
     result.update(run["metrics"])
     result.update({
         "time": {"t_s": run["t_s"], "peak_deflection_m": run["peak_m"]},
-        "warnings": [],
+        "warnings": _warnings(scene, rung, result),
         "wall_s": time.perf_counter() - start,
-        "size": {"count": run["model"].n_z + run["model"].n_x, "unit": "states"},
+        "size": {"count": model.n_z + model.n_x, "unit": "states"},
         "versions": versions(),
-        "solver": {"rung": rung, "nodes": nodes, "integrator": "idas", "samples": len(run["t_s"]) - 3},
+        "solver": {"rung": rung, "nodes": model.layout.nodes if rung == "membrane" else None, "integrator": "idas",
+                   "samples": len(run["t_s"]) - 3},
     })
     return result
 
 
-def _limit(scene, data, layout, stage, stop: NoConvergence) -> Exception:
+def _limit(scene, data, rung, stage, stop: NoConvergence) -> Exception:
     last = getattr(stop, "last", None)
     if last is None:
         return stop
     x, tau = last
-    state = MembraneState(layout, data, x, 0)
+    state = MembraneState(rung.layout, data, x, 0)
     if stage == "pressure":
         pressure = tau * data.pressure
         data_at = MembraneScene(**{**data.__dict__, "pressure": pressure})
-        return LimitPointReached("snap-through", pressure, state_quantities(MembraneState(layout, data_at, x, 0), 0.0),
+        return LimitPointReached("snap-through", pressure,
+                                 state_quantities(MembraneState(rung.layout, data_at, x, 0), rung, 0.0),
                                  "the pressure path has no stable state beyond this load (pressure maximum)")
     if scene.load.field_mode == "nominal":
         return LimitPointReached("pull-in", np.sqrt(tau) * max(data.matrix_field, data.fiber_field),
-                                 state_quantities(state, np.sqrt(tau)),
+                                 state_quantities(state, rung, np.sqrt(tau)),
                                  "the field path has no stable state beyond this field (voltage pull-in)")
     return stop

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse.linalg import splu
 
-from contractile.quantities import hencky_centre_deflection
+from reduced.cap import CapLayout, cap_profile
 from reduced.membrane import MembraneLayout, MembraneRung, MembraneScene
 
 
@@ -33,8 +33,13 @@ class MembraneState:
     newton_iterations: int
 
     def profile(self) -> dict:
-        """Reference radius ρ, current r, z, twist ψ [rad] at the nodes."""
+        """Reference radius ρ, current r, z, twist ψ [rad] at the nodes (the cap: its
+        spherical shape over 41 reference radii, points moved vertically)."""
         L, N = self.layout, self.layout.nodes
+        if isinstance(L, CapLayout):
+            x, w = cap_profile(self.x[0], self.data.radius)
+            rho = x[x >= 0]
+            return {"rho": rho, "r": rho, "z": w[x >= 0], "psi": np.zeros_like(rho)}
         rho = L.reference_radii(self.data.radius)
         r = np.concatenate([[0.0], self.x[N:2 * N - 1], [self.data.radius]])
         z = np.concatenate([self.x[:N], [0.0]])
@@ -45,17 +50,6 @@ class MembraneState:
 def _arguments(data: MembraneScene, x, pressure, field_scale, q):
     return (x, data.radius, data.thickness, pressure, data.a0, field_scale * data.matrix_field,
             field_scale * data.fiber_field, q, data.params)
-
-
-def hencky_guess(layout: MembraneLayout, data: MembraneScene, pressure: float) -> np.ndarray:
-    """r = ρ, z = w0 (1 − ρ²/R²), ψ = 0, with Hencky's amplitude (E = 3μ)."""
-    N, R = layout.nodes, data.radius
-    rho = layout.reference_radii(R)
-    w0 = hencky_centre_deflection(pressure, R, data.thickness, data.params[0])
-    x = np.zeros(layout.size)
-    x[:N] = w0 * (1 - (rho[:N] / R) ** 2)
-    x[N:2 * N - 1] = rho[1:N]
-    return x
 
 
 def factorize(K):
@@ -109,17 +103,18 @@ def is_stable(rung: MembraneRung, data: MembraneScene, x, pressure, field_scale,
 
 
 def follow(rung, data, x0, stage: str, q, first=0.01, smallest=1e-5):
-    """Continuation in τ ∈ (0, 1] of `pressure` (τ p, from a Hencky guess) or `field` (√τ E).
+    """Continuation in τ ∈ (0, 1] of `pressure` (τ p, from the rung's small-pressure
+    guess) or `field` (√τ E).
 
-    Starts at 1 % of the pressure, where Hencky's guess is within 0.3 % (a
-    start at 10 % let Newton wander through indefinite Hessians to a saddle:
-    measured at N = 40). A converged state that is not a stable minimum is
-    rejected like a failed step."""
+    Starts at 1 % of the pressure, where the membrane's guess (Hencky's
+    paraboloid) is within 0.3 % (a start at 10 % let Newton wander through
+    indefinite Hessians to a saddle: measured at N = 40). A converged state
+    that is not a stable minimum is rejected like a failed step."""
     tau, step, x, iterations = 0.0, first, x0, 0
     while tau < 1.0:
         target = min(1.0, tau + step)
         p, scale = (target * data.pressure, 0.0) if stage == "pressure" else (data.pressure, np.sqrt(target))
-        guess = hencky_guess(rung.layout, data, p) if (stage == "pressure" and tau == 0.0) else x
+        guess = rung.layout.initial_guess(data, p) if (stage == "pressure" and tau == 0.0) else x
         try:
             x_new, its = newton(rung, data, guess, p, scale, q)
             if not is_stable(rung, data, x_new, p, scale, q):
@@ -137,12 +132,14 @@ def follow(rung, data, x0, stage: str, q, first=0.01, smallest=1e-5):
     return x, iterations
 
 
-def solve_steady(scene, nodes: int = 80, grading: float = 1.0) -> MembraneState:
-    """The relaxed steady state of an axisymmetric scene on the membrane rung."""
+def solve_steady(scene, nodes: int = 80, grading: float = 1.0, rung: str = "membrane") -> MembraneState:
+    """The relaxed steady state of an axisymmetric scene on a rung (reduced.ladder)."""
+    from reduced.ladder import rung_for
+
     data = MembraneScene.from_scene(scene, relaxed=True)
-    layout = MembraneLayout(nodes, data.twist, grading)
-    rung = MembraneRung.of(layout)
-    q = np.zeros(nodes)
+    rung = rung_for(rung, nodes, data.twist, grading)
+    layout = rung.layout
+    q = np.zeros(layout.nodes)
     x, its = follow(rung, data, None, "pressure", q)
     if scene.is_active:
         x, its_f = follow(rung, data, x, "field", q)

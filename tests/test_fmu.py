@@ -33,8 +33,10 @@ MISUSE = Path(__file__).with_name("fmu_misuse.py")
 def fmus(tmp_path_factory):
     root = tmp_path_factory.mktemp("fmu")
     default, voltage = load_scene(DEFAULT_SCENE), load_scene("circle-isotropic-matrix10-voltage")
-    return {(kind, v): build(scene, root / f"{kind}{v}.fmu", v) for v in (2, 3)
-            for kind, scene in (("default", default), ("voltage", voltage))}
+    built = {(kind, v): build(scene, root / f"{kind}{v}.fmu", v) for v in (2, 3)
+             for kind, scene in (("default", default), ("voltage", voltage))}
+    built.update({("cap", v): build(default, root / f"cap{v}.fmu", v, rung="cap") for v in (2, 3)})
+    return built
 
 
 @pytest.fixture(scope="session")
@@ -43,7 +45,7 @@ def reduced_model():
 
 
 def _reference(model, times):
-    """CasADi reduced model on the default protocol: outputs at `times` (times[0] = 0, the instant)."""
+    """A CasADi reduced model on the default protocol: outputs at `times` (times[0] = 0, the instant)."""
     z0 = instant_state(load_scene(DEFAULT_SCENE), model)
     out = model.integrator(times, {"abstol": 1e-12, "reltol": 1e-11})(x0=model.x0, z0=z0, p=model.u0)
     xs, zs = np.array(out["xf"]), np.array(out["zf"])
@@ -54,7 +56,7 @@ def _reference(model, times):
 
 @pytest.mark.parametrize("version", [2, 3])
 def test_fmpy_validation_passes(fmus, version):
-    for kind in ("default", "voltage"):
+    for kind in ("default", "voltage", "cap"):
         assert validate_fmu(str(fmus[(kind, version)])) == []
 
 
@@ -83,6 +85,18 @@ def test_outputs_match_the_casadi_model_on_the_default_protocol(fmus, reduced_mo
         assert relative.max() < 1e-6, (name, relative.max())
     # the response is a real transient: the viscous branch moves the peak by > 4 %
     assert result["peak_deflection"][-1] / result["peak_deflection"][0] > 1.04
+
+
+@pytest.mark.parametrize("interface", ["CoSimulation", "ModelExchange"])
+def test_the_cap_rung_fmu_matches_its_casadi_model(fmus, interface):
+    model = build_reduced(load_scene(DEFAULT_SCENE), steady=False, rung="cap")
+    times = np.linspace(0.0, 3.0, 31)
+    expected = _reference(model, times)
+    result = fmpy.simulate_fmu(str(fmus[("cap", 2)]), fmi_type=interface, output=OUTPUTS, stop_time=3.0,
+                               output_interval=0.1, relative_tolerance=1e-10)
+    for name, k in {"peak_deflection": 0, "volume": 1, "min_thickness_stretch": 3, "min_principal_stress": 4}.items():
+        relative = np.abs(result[name] - expected[:, k]) / np.abs(expected[:, k])
+        assert relative.max() < 1e-6, (name, relative.max())
 
 
 def test_random_input_sequence_matches_the_casadi_model(fmus, reduced_model):
