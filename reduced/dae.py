@@ -12,13 +12,13 @@ A semi-explicit index-1 DAE with the scene's geometry and material baked in:
     0     = alg(x, z, u)      z: membrane unknowns (z_i, r_i, ψ_i), ∇Π = 0 scaled by 1/(p R H)
     y     = outputs(x, z, u)  peak deflection [m], volume [m³], twist at ρ = R/10 [rad],
                               min thickness stretch [-], min in-plane principal stress [Pa]
+    model.pullin_margin(x, z, u)  the stability margin (numpy; the FMU's output of that name)
 
 Inputs u = (pressure [Pa], matrix field [V/m], fiber field [V/m]), fewer when
 the scene needs fewer: only what the scene requires is built (no ψ unless the
 fibers are spiral, no x when the branch is absent (μ_fneq = 0) or the scene is
 steady, no field inputs when it is passive). x0, z0, u0 are the relaxed
-passive state under the scene's pressure and the scene's loads. The margin
-to pull-in is not an output yet (docs/reduced.md).
+passive state under the scene's pressure and the scene's loads.
 """
 
 from __future__ import annotations
@@ -48,6 +48,10 @@ class ReducedModel:
     z0: np.ndarray
     u0: np.ndarray
     dae: dict
+    stiffness: ca.Function  # ∂²Π/∂z² [N/m, N, N·m], the Hessian of the energy at x held
+    radius: float
+    thickness: float
+    mu: float
 
     @property
     def layout(self):
@@ -68,6 +72,19 @@ class ReducedModel:
         parts = [shape, f"{self.n_z} algebraic states ({unknowns})", f"{self.n_x} differential (viscous) states",
                  f"inputs {', '.join(self.input_names)}", f"outputs {', '.join(OUTPUT_NAMES)}"]
         return "; ".join(parts)
+
+    def pullin_margin(self, x, z, u) -> float:
+        """The smallest eigenvalue λ of K v = λ M v: K the stiffness ∂²Π/∂z² at x held,
+        lengths scaled by R and energy by μ H R² (dimensionless), M the unknowns'
+        area fractions. Positive on stable states, 0 at pull-in or snap-through; the
+        FMU's `pullin_margin` is the same number (docs/fmu.md). Not a CasADi output:
+        an eigenvalue is computed here with numpy, at a given state."""
+        import scipy.linalg
+
+        K = np.array(self.stiffness(x, z, u).full())
+        D = np.diag(np.where(self.layout.is_position, self.radius, 1.0))
+        K = D @ K @ D / (self.mu * self.thickness * self.radius**2)
+        return float(scipy.linalg.eigh(K, np.diag(self.layout.area_weights()), eigvals_only=True)[0])
 
     def integrator(self, grid, options: dict | None = None) -> ca.Function:
         """IDAS over the time grid [s] (first entry: the initial time); inputs held constant."""
@@ -114,6 +131,7 @@ def build(scene, nodes: int = 40, steady: bool | None = None, rung: str = "membr
     alg_expr = close(e["grad"]) / scale
     outputs_expr = close(rung.output_expressions(e))
     alg = ca.Function("reduced_alg", [x, z, u], [alg_expr], ["x", "z", "u"], ["alg"])
+    stiffness = ca.Function("reduced_stiffness", [x, z, u], [ca.jacobian(alg_expr, z) * scale], ["x", "z", "u"], ["K"])
     outputs = ca.Function("reduced_outputs", [x, z, u], [outputs_expr], ["x", "z", "u"], ["y"])
     ode, dae = None, {}
     if viscous:
@@ -124,7 +142,8 @@ def build(scene, nodes: int = 40, steady: bool | None = None, rung: str = "membr
     I4 = np.array(rung.functions["fiber_invariant"](z0, relaxed.radius, relaxed.a0)).ravel()
     x0 = np.where(I4 > 0, 0.5 * np.log(np.where(I4 > 0, I4, 1.0)), 0.0) if viscous else np.zeros(0)
     u0 = np.array([scene.load.pressure_Pa, data.matrix_field, data.fiber_field][: u.numel()])
-    return ReducedModel(rung_name, rung, names, alg, ode, outputs, x0, z0, u0, dae)
+    return ReducedModel(rung_name, rung, names, alg, ode, outputs, x0, z0, u0, dae, stiffness, data.radius,
+                        data.thickness, data.params[0])
 
 
 def instant_state(scene, model: ReducedModel) -> np.ndarray:

@@ -262,6 +262,8 @@ def test_pullin_margin_is_the_smallest_stiffness_eigenvalue_and_vanishes_at_pull
     K = np.array(jac(w0, [], 0.0, [100.0, 5e6, 0.0], model.theta_default).full())
     eigenvalues = scipy.linalg.eigh(K, np.diag(model.weights), eigvals_only=True)
     assert fmu.getReal([16])[0] == pytest.approx(eigenvalues.min(), rel=1e-8)
+    casadi_model = build_reduced(scene, nodes=40)  # the CasADi model's margin is the same number
+    assert casadi_model.pullin_margin([], x, [100.0, 5e6, 0.0]) == pytest.approx(eigenvalues.min(), rel=1e-8)
     fmu.terminate()
     fmu.freeInstance()
 
