@@ -28,6 +28,7 @@ import numpy as np
 
 from contractile import law
 from contractile.kernels import compiled
+from reduced.membrane import smallest_principal
 
 
 @dataclass(frozen=True)
@@ -54,6 +55,12 @@ class CapLayout:
 
     def area_weights(self) -> np.ndarray:
         return np.array([1.0])  # h moves the whole sheet
+
+    def profile(self, x, radius: float) -> dict:
+        """The spherical cap over 41 reference radii (points moved vertically)."""
+        xs, w = cap_profile(x[0], radius)
+        rho = xs[xs >= 0]
+        return {"rho": rho, "r": rho, "z": w[xs >= 0], "psi": np.zeros_like(rho)}
 
 
 def small_pressure_height(pressure: float, radius: float, thickness: float, mu: float) -> float:
@@ -95,10 +102,7 @@ class CapRung:
         """Peak h, volume, twist (none: 0), thickness stretch 1/λ², smallest eigenvalue of S2·C2."""
         e = self.expressions if e is None else e
         C, S = e["C2"], e["S2"]
-        SC = [S[0] * C[0] + S[2] * C[2], S[0] * C[2] + S[2] * C[1], S[2] * C[0] + S[1] * C[2], S[2] * C[2] + S[1] * C[1]]
-        trace, determinant = SC[0] + SC[3], SC[0] * SC[3] - SC[1] * SC[2]
-        smallest = trace / 2 - ca.sqrt(ca.fmax(trace**2 / 4 - determinant, 0))
-        return ca.vertcat(e["z"][0], e["volume"], ca.SX(0), 1 / C[0], smallest)
+        return ca.vertcat(e["z"][0], e["volume"], ca.SX(0), 1 / C[0], smallest_principal(C, S))
 
     @cached_property
     def functions(self) -> dict:
@@ -112,7 +116,6 @@ class CapRung:
             "energy": ca.Function("cap_energy", inputs, [e["total"]], names, ["energy"]),
             "residual": ca.Function("cap_residual", inputs, [grad], names, ["residual"]),
             "jacobian": ca.Function("cap_jacobian", inputs, [ca.jacobian(grad, x)], names, ["jacobian"]),
-            "volume": ca.Function("cap_volume", [x, e["R"]], [e["volume"]], ["x", "R"], ["volume"]),
             "outputs": ca.Function("cap_outputs", inputs, [self.output_expressions(e)], names, ["y"]),
         }.items()}
 

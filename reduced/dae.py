@@ -107,26 +107,22 @@ def build(scene, nodes: int = 40, steady: bool | None = None, rung: str = "membr
     e = rung.expressions
     with_fields = scene.is_active
     viscous = scene.material.has_viscous_branch and not steady and scene.fibers.architecture != "isotropic"
-    u = ca.SX.sym("u", 3 if with_fields else 1)
+    Sym = ca.MX if isinstance(e["x"], ca.MX) else ca.SX  # the shell's expressions are MX (reduced/shell.py)
+    u = Sym.sym("u", 3 if with_fields else 1)
     names = ("pressure", "matrix_field", "fiber_field")[: u.numel()]
     data = viscous_data if viscous else relaxed
     fields = (u[1], u[2]) if with_fields else (0.0, 0.0)
-    baked = ca.vertcat(e["R"], e["H"], e["a0"], e["p"])
-    values = ca.vertcat(data.radius, data.thickness, ca.DM(data.a0), ca.DM(data.params))
-
-    def subst(expr):
-        """The scene's geometry and material, baked in."""
-        return ca.substitute(expr, baked, values)
-
-    x = e["q"] if viscous else ca.SX.sym("x", 0)
+    x = e["q"] if viscous else Sym.sym("x", 0)
     z = e["x"]
-    load = ca.vertcat(e["pressure"], e["Em"], e["Ef"])
-    u_full = ca.vertcat(u[0], *fields)
     scale = abs(scene.load.pressure_Pa) * data.radius * data.thickness
+    symbols = [e["R"], e["H"], e["a0"], e["p"], e["pressure"], e["Em"], e["Ef"]]
+    values = [ca.DM(data.radius), ca.DM(data.thickness), ca.DM(data.a0), ca.DM(data.params), u[0], *fields]
+    if not viscous:  # q = 0 when there are no viscous states (μ_fneq passed as 0)
+        symbols, values = symbols + [e["q"]], values + [ca.DM.zeros(nodes)]
+
     def close(expr):
-        """Inputs for the load symbols; q = 0 when there are no viscous states (μ_fneq passed as 0)."""
-        expr = ca.substitute(subst(expr), load, u_full)
-        return expr if viscous else ca.substitute(expr, e["q"], ca.DM.zeros(nodes))
+        """The scene's geometry and material baked in, the inputs for the load symbols."""
+        return ca.substitute([expr], symbols, values)[0]
 
     alg_expr = close(e["grad"]) / scale
     outputs_expr = close(rung.output_expressions(e))
@@ -135,7 +131,7 @@ def build(scene, nodes: int = 40, steady: bool | None = None, rung: str = "membr
     outputs = ca.Function("reduced_outputs", [x, z, u], [outputs_expr], ["x", "z", "u"], ["y"])
     ode, dae = None, {}
     if viscous:
-        rate = subst(law.viscous_rate(e["I4"], e["q"])) / scene.material.eta_bar_s
+        rate = close(law.viscous_rate(e["I4"], e["q"])) / scene.material.eta_bar_s
         ode = ca.Function("reduced_ode", [x, z, u], [rate], ["x", "z", "u"], ["ode"])
         dae = {"x": x, "z": z, "p": u, "ode": rate, "alg": alg_expr}
     z0, _ = follow(rung, relaxed, None, "pressure", np.zeros(nodes))

@@ -2,7 +2,7 @@
 
     cap       one unknown (the apex height of a spherical cap), reduced/cap.py
     membrane  N linear elements along the reference radius, reduced/membrane.py
-    shell     the membrane plus bending and a tension field (not built yet)
+    shell     the membrane plus bending with finite rotations, reduced/shell.py
 
 A rung has `layout` (sizes, initial guess, node order, which unknowns are
 lengths, area weights), `expressions` (CasADi symbols under shared names),
@@ -15,9 +15,10 @@ from __future__ import annotations
 
 from reduced.cap import CapLayout, CapRung
 from reduced.membrane import MembraneLayout, MembraneRung
+from reduced.shell import ShellLayout, ShellRung
 
 RUNGS = ("cap", "membrane", "shell")
-BUILT_RUNGS = ("cap", "membrane")
+BUILT_RUNGS = ("cap", "membrane", "shell")
 
 
 class RungNotBuilt(ValueError):
@@ -30,6 +31,8 @@ def rung_for(name: str, nodes: int, twist: bool, grading: float = 1.0):
         return MembraneRung.of(MembraneLayout(nodes, twist, grading))
     if name == "cap":
         return CapRung.of(CapLayout())
+    if name == "shell":
+        return ShellRung.of(ShellLayout(nodes, twist, grading))
     if name in RUNGS:
         raise RungNotBuilt(f"the {name} rung is not built yet; use --rung {' or '.join(BUILT_RUNGS)}")
     raise RungNotBuilt(f"--rung must be one of {', '.join(RUNGS)}, got {name!r}")

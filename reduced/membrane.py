@@ -28,6 +28,15 @@ from contractile.kernels import compiled
 from contractile.quantities import TWIST_RADIUS_FRACTION, hencky_centre_deflection
 
 
+def smallest_principal(C, S):
+    """Per row, the smaller eigenvalue of S2·C2 (rows C = (C11, C22, C12), S alike): the
+    smaller in-plane principal Cauchy stress at J = 1 (S2·C2 is similar to F S Fᵀ)."""
+    SC = [S[:, 0] * C[:, 0] + S[:, 2] * C[:, 2], S[:, 0] * C[:, 2] + S[:, 2] * C[:, 1],
+          S[:, 2] * C[:, 0] + S[:, 1] * C[:, 2], S[:, 2] * C[:, 2] + S[:, 1] * C[:, 1]]
+    trace, determinant = SC[0] + SC[3], SC[0] * SC[3] - SC[1] * SC[2]
+    return trace / 2 - ca.sqrt(ca.fmax(trace**2 / 4 - determinant, 0))
+
+
 @dataclass(frozen=True)
 class MembraneLayout:
     """Which nodal unknowns are free: z_0…z_{N−1}, r_1…r_{N−1}, ψ_0…ψ_{N−1} (twist only)."""
@@ -83,6 +92,14 @@ class MembraneLayout:
             node[k + 1] += (b - a) * (a + 2 * b) / 3
         weights = np.concatenate([node[:N], node[1:N]])
         return np.concatenate([weights, node[:N]]) if self.twist else weights
+
+    def profile(self, x, radius: float) -> dict:
+        """Reference radius ρ, current r, z, twist ψ [rad] at the nodes."""
+        N = self.nodes
+        r = np.concatenate([[0.0], x[N:2 * N - 1], [radius]])
+        z = np.concatenate([x[:N], [0.0]])
+        psi = np.concatenate([x[2 * N - 1:], [0.0]]) if self.twist else np.zeros(N + 1)
+        return {"rho": self.reference_radii(radius), "r": r, "z": z, "psi": psi}
 
     def split(self, x):
         """Symbolic (r inside, z with z_N = 0, ψ with ψ_N = 0) from the unknowns x."""
@@ -147,16 +164,12 @@ class MembraneRung:
         w = (TWIST_RADIUS_FRACTION - nodes[k]) / (nodes[k + 1] - nodes[k])
         twist = (1 - w) * e["psi"][k] + w * e["psi"][k + 1] if self.layout.twist else ca.SX(0)
         det = C[:, 0] * C[:, 1] - C[:, 2] ** 2
-        SC = [S[:, 0] * C[:, 0] + S[:, 2] * C[:, 2], S[:, 0] * C[:, 2] + S[:, 2] * C[:, 1],
-              S[:, 2] * C[:, 0] + S[:, 1] * C[:, 2], S[:, 2] * C[:, 2] + S[:, 1] * C[:, 1]]
-        trace, determinant = SC[0] + SC[3], SC[0] * SC[3] - SC[1] * SC[2]
-        smallest = trace / 2 - ca.sqrt(ca.fmax(trace**2 / 4 - determinant, 0))
-        return ca.vertcat(e["z"][0], e["volume"], twist, ca.mmin(1 / ca.sqrt(det)), ca.mmin(smallest))
+        return ca.vertcat(e["z"][0], e["volume"], twist, ca.mmin(1 / ca.sqrt(det)), ca.mmin(smallest_principal(C, S)))
 
     @cached_property
     def functions(self) -> dict:
         """CasADi Functions of (x, radius, thickness, pressure, a0 (2), Em, Ef, q (N), p (7)):
-        energy Π, residual ∇Π, Jacobian ∇²Π, per-element (C2, S2), and the joint
+        energy Π, residual ∇Π, Jacobian ∇²Π, the outputs, and the joint
         backward-Euler step; compiled to C (contractile.kernels.compiled)."""
         e = self.expressions
         x, q, grad = e["x"], e["q"], e["grad"]
@@ -176,8 +189,6 @@ class MembraneRung:
             "energy": ca.Function("membrane_energy", inputs, [e["total"]], names, ["energy"]),
             "residual": ca.Function("membrane_residual", inputs, [grad], names, ["residual"]),
             "jacobian": ca.Function("membrane_jacobian", inputs, [ca.jacobian(grad, x)], names, ["jacobian"]),
-            "volume": ca.Function("membrane_volume", [x, e["R"]], [e["volume"]], ["x", "R"], ["volume"]),
-            "metric": ca.Function("membrane_metric", inputs, [e["C2"], e["S2"]], names, ["C2", "S2"]),
             "outputs": ca.Function("membrane_outputs", inputs, [self.output_expressions(e)], names, ["y"]),
         }.items()}
 

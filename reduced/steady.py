@@ -14,7 +14,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse.linalg import splu
 
-from reduced.cap import CapLayout, cap_profile
 from reduced.membrane import MembraneLayout, MembraneRung, MembraneScene
 
 
@@ -33,18 +32,8 @@ class MembraneState:
     newton_iterations: int
 
     def profile(self) -> dict:
-        """Reference radius ρ, current r, z, twist ψ [rad] at the nodes (the cap: its
-        spherical shape over 41 reference radii, points moved vertically)."""
-        L, N = self.layout, self.layout.nodes
-        if isinstance(L, CapLayout):
-            x, w = cap_profile(self.x[0], self.data.radius)
-            rho = x[x >= 0]
-            return {"rho": rho, "r": rho, "z": w[x >= 0], "psi": np.zeros_like(rho)}
-        rho = L.reference_radii(self.data.radius)
-        r = np.concatenate([[0.0], self.x[N:2 * N - 1], [self.data.radius]])
-        z = np.concatenate([self.x[:N], [0.0]])
-        psi = np.concatenate([self.x[2 * N - 1:], [0.0]]) if L.twist else np.zeros(N + 1)
-        return {"rho": rho, "r": r, "z": z, "psi": psi}
+        """Reference radius ρ, current r, z, twist ψ [rad] along the radius (the rung's layout says how)."""
+        return self.layout.profile(self.x, self.data.radius)
 
 
 def _arguments(data: MembraneScene, x, pressure, field_scale, q):
