@@ -1,27 +1,26 @@
-"""The shell rung: the membrane plus bending, with finite rotations (Kirchhoff–Love).
+"""The shell rung: the membrane plus bending and transverse shear (Reissner–Mindlin), finite rotations.
 
 The mid-surface is x(ρ, Θ) = r(ρ) e_r(Θ + ψ(ρ)) + z(ρ) e_z as in the membrane
-rung, and the material line normal to it stays normal, stretched by λ3 = 1/sqrt(det a).
-The layer at reference height ζ ∈ [−H/2, H/2] then has the in-plane metric
+rung. A director d = (−sin β) e_r + (cos β) e_z, with its own angle β(ρ),
+carries the material line across the thickness: the layer at reference height
+ζ ∈ [−H/2, H/2] sits at x + ζ λ3 d, with λ3 the mid-surface's thickness
+stretch. Each layer is a 3D material point with the deformation gradient
 
-    C(ζ) = a − 2 ζ' b + ζ'² b a⁻¹ b,   ζ' = λ3 ζ,
+    F = [g_ρ, g_θ, λ3(ζ) d],   g_ρ = ∂x(ζ)/∂ρ,   g_θ = r(ζ)/ρ e_θ,   det F = 1,
 
-with a the mid-surface metric (C_ρρ = r'² + r²ψ'² + z'², C_θθ = (r/ρ)²,
-C_ρθ = r²ψ'/ρ) and b its second fundamental form, exact for any rotation
-(n = (−z' e_r + r' e_z)/L, L = sqrt(r'² + z'²)):
+so the law's solid energy (contractile.law.solid_energy, J = 1 exactly, the
+volumetric term zero) gives stretching, bending (β') and transverse shear
+(g_ρ · d ≠ 0) in one formula, with 3 Gauss points through the thickness.
+Linear elements, one point along ρ (the membrane rung's rule; it does not
+lock in shear). The pressure does work on the volume under the bottom face
+(λ3 H/2 below the mid-surface along d); the volume output is the mid-surface's.
 
-    b_ρρ = (r' z'' − z' (r'' − r ψ'²)) / L,  b_ρθ = r z' ψ' / (L ρ),  b_θθ = r z' / (L ρ²).
+Supports: r = 0 and β = 0 at the centre; at the rim r = R, z = 0 and β = 0.
+MODEL.md §6 fixes the whole lateral face, which keeps the director vertical,
+but the mid-surface may still slope there through transverse shear. A
+Kirchhoff shell (normal = director) brackets the solid instead: −1.3 %
+clamped, +1.2 % pinned, at `circle-isotropic-passive` (docs/reduced.md).
 
-The energy per reference area is ∫ W(C(ζ)) dζ over the thickness (3 Gauss
-points), with W the law's incompressible membrane energy in every layer, so
-the bending stiffness comes from the law (μH³/3 at small strain, since the
-plane-stress incompressible modulus is 4μ). r and z are Hermite cubics
-(nodal values and slopes: curvature needs C¹), ψ is linear; 4 Gauss points
-per element. Rim: r = R, z = 0 and, by default, z' = 0: MODEL.md §6 fixes the
-whole lateral face of the sheet, which then cannot rotate (clamped; a pinned
-rim, rotation free, is a layout option). Centre: r = 0, z' = 0. The
-pressure does work on the volume under the bottom face (λ3 H/2 below the
-mid-surface along the normal), the volume output is the mid-surface's.
 One viscous state q per element, driven by the mid-surface I4 at the element
 midpoint and acting in every layer: the bending part of the fiber strain
 relaxes with the membrane part (a decision: docs/reduced.md).
@@ -40,34 +39,7 @@ from contractile.kernels import compiled
 from contractile.quantities import TWIST_RADIUS_FRACTION, hencky_centre_deflection
 from reduced.membrane import smallest_principal
 
-ALONG = np.polynomial.legendre.leggauss(4)  # on [−1, 1]
-THROUGH = np.polynomial.legendre.leggauss(3)
-
-
-def _hermite(s, h):
-    """Cubic Hermite shape functions on [0, 1] (values, ρ-derivatives, second ρ-derivatives)
-    for (f_k, f'_k, f_{k+1}, f'_{k+1}) on an element of length h."""
-    N = [1 - 3 * s**2 + 2 * s**3, h * (s - 2 * s**2 + s**3), 3 * s**2 - 2 * s**3, h * (-s**2 + s**3)]
-    dN = [(-6 * s + 6 * s**2) / h, 1 - 4 * s + 3 * s**2, (6 * s - 6 * s**2) / h, -2 * s + 3 * s**2]
-    d2N = [(-6 + 12 * s) / h**2, (-4 + 6 * s) / h, (6 - 12 * s) / h**2, (-2 + 6 * s) / h]
-    return N, dN, d2N
-
-
-_S = ca.SX.sym("s")  # the element coordinate, symbolic where a ρ-derivative of a derived field is needed
-
-
-def _bottom_face(z, dz, r, dr, dpsi, ends, H):
-    """r_b and dz_b/dρ of the bottom face x_b = x − (λ3 H/2) n, as SX in _S: the pressure
-    does work on the volume under it, V_b = −∫ π r_b² z_b' dρ (MODEL.md §6: the
-    pressure acts on the bottom face), a few per cent less than under the
-    mid-surface on a dome as curved as the paper's (H κ ≈ 0.05)."""
-    h = ends[1] - ends[0]
-    Nf, dN, _ = _hermite(_S, h)
-    rr, r1, z0, z1 = (_interpolate(f, df, 0, B) for f, df, B in ((r, dr, Nf), (r, dr, dN), (z, dz, Nf), (z, dz, dN)))
-    a = _metric(rr, r1, z1, dpsi, ends[0] + _S * h)
-    half = H / (2 * ca.sqrt(ca.det(a))) / ca.sqrt(r1**2 + z1**2)  # λ3 H/2 over |x_ρ| (n = (−z', r')/L)
-    r_b, z_b = rr + half * z1, z0 - half * r1
-    return r_b, ca.jacobian(z_b, _S) / h
+THROUGH = np.polynomial.legendre.leggauss(3)  # through the thickness, on [−1, 1]
 
 
 def _metric(r, dr, dz, dpsi, rho):
@@ -76,35 +48,27 @@ def _metric(r, dr, dz, dpsi, rho):
                       ca.horzcat(r**2 * dpsi / rho, (r / rho) ** 2))
 
 
-def _interpolate(f, df, k, B):
-    """Σ of the Hermite functions B times (f_k, f'_k, f_{k+1}, f'_{k+1})."""
-    return B[0] * f[k] + B[1] * df[k] + B[2] * f[k + 1] + B[3] * df[k + 1]
-
 
 @dataclass(frozen=True)
 class ShellLayout:
-    """Unknowns x = (z_0…z_{N−1}, z'_1…z'_M, r_1…r_{N−1}, r'_0…r'_N, ψ_0…ψ_{N−1} (twist only)),
-    M = N − 1 with a clamped rim (z'(R) = 0), N with a pinned one."""
+    """Reissner–Mindlin unknowns x = (z_0…z_{N−1}, r_1…r_{N−1}, β_1…β_{N−1}, ψ_0…ψ_{N−1} (twist only)):
+    the mid-surface and the director angle β, linear elements. β = 0 at the centre
+    (symmetry) and at the rim, where MODEL.md's fixed lateral face keeps the
+    director vertical while the mid-surface may still slope (transverse shear)."""
 
-    nodes: int  # N elements, N + 1 nodes
+    nodes: int
     twist: bool
     grading: float = 1.0
-    clamped: bool = True  # MODEL.md §6 fixes the whole lateral face r = R: it cannot rotate
-
-    @property
-    def slopes(self) -> int:
-        """How many z' are free (z'_0 = 0 at the centre; z'_N = 0 when clamped)."""
-        return self.nodes - 1 if self.clamped else self.nodes
 
     def reference_radii(self, radius: float) -> np.ndarray:
         return radius * (np.arange(self.nodes + 1) / self.nodes) ** self.grading
 
     @property
     def size(self) -> int:
-        return 3 * self.nodes + self.slopes + (self.nodes if self.twist else 0)
+        return 3 * self.nodes - 2 + (self.nodes if self.twist else 0)
 
     def fields(self, x, radius):
-        """Nodal (z, z', r, r', ψ), each N + 1 long, with the supports filled in."""
+        """Nodal (z, r, β, ψ), each N + 1 long, with the supports filled in."""
         N = self.nodes
         symbolic = isinstance(x, (ca.SX, ca.MX))
         zero = ca.DM.zeros(1) if symbolic else np.zeros(1)
@@ -112,69 +76,56 @@ class ShellLayout:
         def cat(parts):
             return ca.vertcat(*parts) if symbolic else np.concatenate(parts)
 
-        M = N + self.slopes
         z = cat([x[:N], zero])
-        dz = cat([zero, x[N:M]] + ([zero] if self.clamped else []))
-        r = cat([zero, x[M:M + N - 1], zero + radius])
-        dr = x[M + N - 1:M + 2 * N]
-        psi = cat([x[M + 2 * N:M + 3 * N], zero]) if self.twist else None
-        return z, dz, r, dr, psi
+        r = cat([zero, x[N:2 * N - 1], zero + radius])
+        beta = cat([zero, x[2 * N - 1:3 * N - 2], zero])
+        psi = cat([x[3 * N - 2:4 * N - 2], zero]) if self.twist else None
+        return z, r, beta, psi
 
     def initial_guess(self, data, pressure: float) -> np.ndarray:
-        """Hencky's paraboloid with its slopes, r = ρ, ψ = 0."""
+        """Hencky's paraboloid, the director normal to it, r = ρ, ψ = 0."""
         N, R = self.nodes, data.radius
         rho = self.reference_radii(R)
         w0 = hencky_centre_deflection(pressure, R, data.thickness, data.params[0])
-        M = N + self.slopes
         x = np.zeros(self.size)
         x[:N] = w0 * (1 - (rho[:N] / R) ** 2)
-        x[N:M] = -2 * w0 * rho[1:self.slopes + 1] / R**2
-        x[M:M + N - 1] = rho[1:N]
-        x[M + N - 1:M + 2 * N] = 1.0
+        x[N:2 * N - 1] = rho[1:N]
+        x[2 * N - 1:3 * N - 2] = -np.arctan(2 * w0 * rho[1:N] / R**2)
         return x
 
     def stage_order(self, viscous: bool) -> np.ndarray:
-        """(x, q) indices node by node: z_i, z'_i, r_i, r'_i, ψ_i, q_i (a banded Jacobian)."""
-        N, M, order = self.nodes, self.nodes + self.slopes, []
-        for i in range(N + 1):
-            if i < N:
-                order.append(i)
-            if 0 < i <= self.slopes:
-                order.append(N + i - 1)
-            if 0 < i < N:
-                order.append(M + i - 1)
-            order.append(M + N - 1 + i)
-            if self.twist and i < N:
-                order.append(M + 2 * N + i)
-            if viscous and i < N:
+        N, order = self.nodes, []
+        for i in range(N):
+            order.append(i)
+            if i > 0:
+                order += [N + i - 1, 2 * N - 2 + i]
+            if self.twist:
+                order.append(3 * N - 2 + i)
+            if viscous:
                 order.append(self.size + i)
         return np.array(order)
 
     @property
     def is_position(self) -> np.ndarray:
-        """z and r are lengths; the slopes and ψ are not."""
-        N, M, mask = self.nodes, self.nodes + self.slopes, np.zeros(self.size, dtype=bool)
-        mask[:N] = True
-        mask[M:M + N - 1] = True
+        mask = np.zeros(self.size, dtype=bool)
+        mask[:2 * self.nodes - 1] = True
         return mask
 
     def area_weights(self) -> np.ndarray:
-        """Nodal area fractions for values; for slopes, the same times (h/R)²/10 (a lumped
-        Hermite mass: a slope moves the surface by about h/√10 over its element)."""
+        """Nodal area fractions; β weighs like a slope: times (h/R)²/10, h the element length
+        (a rotation moves the surface by about h/√10 over its element)."""
         rho, N = self.reference_radii(1.0), self.nodes
-        node, span = np.zeros(N + 1), np.zeros(N + 1)
+        node = np.zeros(N + 1)
         for k in range(N):
             a, b = rho[k], rho[k + 1]
             node[k] += (b - a) * (2 * a + b) / 3
             node[k + 1] += (b - a) * (a + 2 * b) / 3
-            span[k] = max(span[k], b - a)
-            span[k + 1] = max(span[k + 1], b - a)
-        slope = node * span**2 / 10
-        parts = [node[:N], slope[1:self.slopes + 1], node[1:N], slope]
+        h = 1.0 / N
+        parts = [node[:N], node[1:N], node[1:N] * h**2 / 10]
         return np.concatenate(parts + ([node[:N]] if self.twist else []))
 
     def profile(self, x, radius: float) -> dict:
-        z, _, r, _, psi = self.fields(np.asarray(x, dtype=float), radius)
+        z, r, _, psi = self.fields(np.asarray(x, dtype=float), radius)
         return {"rho": self.reference_radii(radius), "r": r, "z": z,
                 "psi": psi if psi is not None else np.zeros(self.nodes + 1)}
 
@@ -193,82 +144,85 @@ class ShellRung:
     @staticmethod
     @lru_cache(maxsize=1)
     def element() -> ca.Function:
-        """One element's energy without the pressure term [J], its volume term [m³], the
-        mid-surface C2 and S2 at its 4 Gauss points (12 each) and the midpoint I4, from
-        its local unknowns (z, z', r, r', ψ at both nodes), ρ at both ends, H, a0, Em,
-        Ef, q and p. An SX Function, mapped over the elements (MX), so that the
-        generated code holds one element, not N copies."""
-        loc, ends = ca.SX.sym("loc", 10), ca.SX.sym("ends", 2)
+        """One element at its midpoint, from its local unknowns (z, r, β, ψ at both nodes), ρ at
+        both ends, H, a0, Em, Ef, q and p: F = [g_ρ, g_θ, λ3 d] per layer with λ3 from
+        det F = 1, the energy by the law's solid form, the volumes under the mid-surface and
+        the bottom face, the mid-surface C2 and S2. An SX Function, mapped over the
+        elements (MX), so that the generated code holds one element, not N copies."""
+        loc, ends = ca.SX.sym("loc", 8), ca.SX.sym("ends", 2)
         H, a0, Em, Ef, qk, p = (ca.SX.sym("H"), ca.SX.sym("a0", 2), ca.SX.sym("Em"), ca.SX.sym("Ef"), ca.SX.sym("q"),
                                 ca.SX.sym("p", 7))
-        z, dz, r, dr, psi = ([loc[i], loc[5 + i]] for i in range(5))
+        z, r, beta, psi = ([loc[i], loc[4 + i]] for i in range(4))
         h = ends[1] - ends[0]
-        dpsi = (psi[1] - psi[0]) / h
-        S2_of = law.membrane_point_function()
-        bottom_r, bottom_dz = _bottom_face(z, dz, r, dr, dpsi, ends, H)
-        energy, volume, loaded, metrics, stresses = 0, 0, 0, [], []
-        for s_hat, w_g in zip(*ALONG):
-            s = (s_hat + 1) / 2
-            Nf, dN, d2N = _hermite(s, h)
-            rr, r1, r2 = (_interpolate(r, dr, 0, B) for B in (Nf, dN, d2N))
-            z1, z2 = (_interpolate(z, dz, 0, B) for B in (dN, d2N))
-            rg = ends[0] + s * h
-            a = _metric(rr, r1, z1, dpsi, rg)
-            length = ca.sqrt(r1**2 + z1**2)
-            b = ca.vertcat(ca.horzcat((r1 * z2 - z1 * (r2 - rr * dpsi**2)) / length, rr * z1 * dpsi / (length * rg)),
-                           ca.horzcat(rr * z1 * dpsi / (length * rg), rr * z1 / (length * rg**2)))
-            stretch3 = 1 / ca.sqrt(ca.det(a))
-            bab = b @ ca.solve(a, b)
-            layers = 0
-            for t_hat, w_t in zip(*THROUGH):
-                zeta = stretch3 * H * t_hat / 2
-                layers += w_t / 2 * law.membrane_energy(a - 2 * zeta * b + zeta**2 * bab, a0, qk, Em, Ef, p)
-            energy += w_g * h / 2 * 2 * np.pi * rg * H * layers
-            volume += w_g * h / 2 * (-np.pi * rr**2 * z1)
-            loaded += w_g * h / 2 * (-np.pi * ca.substitute(bottom_r**2 * bottom_dz, _S, s))
-            C = ca.vertcat(a[0, 0], a[1, 1], a[0, 1])
-            metrics.append(C)
-            stresses.append(S2_of(C, a0, qk, Em, Ef, p)[1])
-        return ca.Function("shell_element", [loc, ends, H, a0, Em, Ef, qk, p],
-                           [energy, volume, loaded, ca.vertcat(*metrics), ca.vertcat(*stresses)],
-                           ["loc", "ends", "H", "a0", "Em", "Ef", "q", "p"],
-                           ["energy", "volume", "loaded_volume", "C2", "S2"])
+        rho = (ends[0] + ends[1]) / 2
+        rm, bm = (r[0] + r[1]) / 2, (beta[0] + beta[1]) / 2
+        dr, dz, db, dpsi = ((f[1] - f[0]) / h for f in (r, z, beta, psi))
+        director = ca.vertcat(-ca.sin(bm), 0, ca.cos(bm))  # in (e_r, e_θ, e_z)
 
-    @staticmethod
-    @lru_cache(maxsize=1)
-    def midpoint_fiber() -> ca.Function:
-        """I4 of the mid-surface at the element midpoint: the viscous branch's stretch."""
-        loc, ends, a0 = ca.SX.sym("loc", 10), ca.SX.sym("ends", 2), ca.SX.sym("a0", 2)
-        z, dz, r, dr, psi = ([loc[i], loc[5 + i]] for i in range(5))
-        h = ends[1] - ends[0]
-        Nf, dN, _ = _hermite(0.5, h)
-        a = _metric(_interpolate(r, dr, 0, Nf), _interpolate(r, dr, 0, dN), _interpolate(z, dz, 0, dN),
-                    (psi[1] - psi[0]) / h, ends[0] + h / 2)
-        return ca.Function("shell_midpoint_fiber", [loc, ends, a0], [ca.dot(a0, a @ a0)], ["loc", "ends", "a0"], ["I4"])
+        def columns(zeta_current):
+            """g_ρ and g_θ of the layer at current distance ζ' along the director."""
+            rc = rm - zeta_current * ca.sin(bm)
+            g_rho = ca.vertcat(dr - zeta_current * ca.cos(bm) * db, rc * dpsi, dz - zeta_current * ca.sin(bm) * db)
+            return g_rho, ca.vertcat(0, rc / rho, 0)
+
+        g_rho0, g_theta0 = columns(0)
+        stretch3 = 1 / ca.det(ca.horzcat(g_rho0, g_theta0, director))  # the mid-surface's thickness stretch
+        a0_3d, normal = ca.vertcat(a0, 0), ca.DM([0, 0, 1])
+        layers = 0
+        for t_hat, w_t in zip(*THROUGH):
+            g_rho, g_theta = columns(stretch3 * H * t_hat / 2)
+            local3 = 1 / ca.det(ca.horzcat(g_rho, g_theta, director))
+            F = ca.horzcat(g_rho, g_theta, local3 * director)
+            layers += w_t / 2 * law.solid_energy(F, a0_3d, normal, qk, Em, Ef, p)
+        energy = 2 * np.pi * rho * h * H * layers
+        volume = -np.pi * (r[0] ** 2 + r[0] * r[1] + r[1] ** 2) / 3 * (z[1] - z[0])
+        half = stretch3 * H / 2
+        rb = [r[i] + half * ca.sin(beta[i]) for i in range(2)]
+        zb = [z[i] - half * ca.cos(beta[i]) for i in range(2)]
+        loaded = -np.pi * (rb[0] ** 2 + rb[0] * rb[1] + rb[1] ** 2) / 3 * (zb[1] - zb[0])
+        C = ca.vertcat(ca.dot(g_rho0, g_rho0), ca.dot(g_theta0, g_theta0), ca.dot(g_rho0, g_theta0))
+        S = law.membrane_point_function()(C, a0, qk, Em, Ef, p)[1]
+        return ca.Function("shell_element", [loc, ends, H, a0, Em, Ef, qk, p], [energy, volume, loaded, C, S],
+                           ["loc", "ends", "H", "a0", "Em", "Ef", "q", "p"], ["energy", "volume", "loaded_volume", "C2", "S2"])
 
     @cached_property
     def expressions(self) -> dict:
         """The membrane rung's names (as MX): x, R, H, pressure, a0, Em, Ef, q (N), p (7);
-        Π, ∇Π, V, per Gauss point the mid-surface C2 and S2, per element the midpoint I4."""
+        Π, ∇Π, V, per element the mid-surface C2 and S2 and the midpoint I4."""
         L = self.layout
         N = L.nodes
         e = {"x": ca.MX.sym("x", L.size), "R": ca.MX.sym("R"), "H": ca.MX.sym("H"), "pressure": ca.MX.sym("pressure"),
              "a0": ca.MX.sym("a0", 2), "Em": ca.MX.sym("Em"), "Ef": ca.MX.sym("Ef"), "q": ca.MX.sym("q", N),
              "p": ca.MX.sym("p", 7)}
         rho = e["R"] * ca.DM((np.arange(N + 1) / N) ** L.grading)
-        z, dz, r, dr, psi = L.fields(e["x"], e["R"])
+        z, r, beta, psi = L.fields(e["x"], e["R"])
         psi = psi if L.twist else ca.MX.zeros(N + 1)
-        local = ca.horzcat(*[ca.vertcat(z[k], dz[k], r[k], dr[k], psi[k], z[k + 1], dz[k + 1], r[k + 1], dr[k + 1],
-                                        psi[k + 1]) for k in range(N)])
+        local = ca.horzcat(*[ca.vertcat(z[k], r[k], beta[k], psi[k], z[k + 1], r[k + 1], beta[k + 1], psi[k + 1])
+                             for k in range(N)])
         ends = ca.horzcat(*[ca.vertcat(rho[k], rho[k + 1]) for k in range(N)])
-        energy, volume, loaded, C2, S2 = self.element().map(N)(local, ends, e["H"], e["a0"], e["Em"], e["Ef"], e["q"].T,
-                                                               e["p"])
-        I4 = self.midpoint_fiber().map(N)(local, ends, e["a0"])
+        energy, volume, loaded, C2, S2 = self.element().map(N)(local, ends, e["H"], e["a0"], e["Em"], e["Ef"],
+                                                                  e["q"].T, e["p"])
         total = ca.sum2(energy) - e["pressure"] * ca.sum2(loaded)  # the pressure acts on the bottom face
-        e.update(total=total, volume=ca.sum2(volume), C2=ca.reshape(C2, 3, 4 * N).T, S2=ca.reshape(S2, 3, 4 * N).T,
-                 I4=I4.T, z=z, psi=psi if L.twist else None, rho=rho)
+        e.update(total=total, volume=ca.sum2(volume), C2=C2.T, S2=S2.T, I4=self.fiber_function()(e["x"], e["R"], e["a0"]),
+                 z=z, psi=psi if L.twist else None, rho=rho)
         e["grad"] = ca.gradient(total, e["x"])
         return e
+
+    @lru_cache(maxsize=1)
+    def fiber_function(self) -> ca.Function:
+        """Midpoint I4 per element from (x, R, a0) only (its own graph: MX outputs of a mapped
+        call depend on every input of the call)."""
+        L, N = self.layout, self.layout.nodes
+        x, R, a0 = ca.SX.sym("x", L.size), ca.SX.sym("R"), ca.SX.sym("a0", 2)
+        rho = R * ca.DM((np.arange(N + 1) / N) ** L.grading)
+        z, r, _, psi = L.fields(x, R)
+        out = []
+        for k in range(N):
+            h = rho[k + 1] - rho[k]
+            dpsi = (psi[k + 1] - psi[k]) / h if L.twist else 0
+            a = _metric((r[k] + r[k + 1]) / 2, (r[k + 1] - r[k]) / h, (z[k + 1] - z[k]) / h, dpsi, (rho[k] + rho[k + 1]) / 2)
+            out.append(ca.dot(a0, a @ a0))
+        return ca.Function("shell_fiber", [x, R, a0], [ca.vertcat(*out)])
 
     def output_expressions(self, e: dict | None = None):
         """Peak, volume, twist at ρ = R/10, smallest thickness stretch and smallest principal
@@ -282,6 +236,7 @@ class ShellRung:
         det = C[:, 0] * C[:, 1] - C[:, 2] ** 2
         return ca.vertcat(e["z"][0], e["volume"], twist, ca.mmin(1 / ca.sqrt(det)), ca.mmin(smallest_principal(C, S)))
 
+
     @cached_property
     def functions(self) -> dict:
         """The same Functions, names and inputs as MembraneRung.functions (without the BE step)."""
@@ -290,7 +245,8 @@ class ShellRung:
         inputs = [x, e["R"], e["H"], e["pressure"], e["a0"], e["Em"], e["Ef"], q, e["p"]]
         names = ["x", "R", "H", "pressure", "a0", "Em", "Ef", "q", "p"]
         return {name: compiled(f) for name, f in {
-            "fiber_invariant": ca.Function("shell_fiber_invariant", [x, e["R"], e["a0"]], [e["I4"]], ["x", "R", "a0"], ["I4"]),
+            "fiber_invariant": ca.Function("shell_fiber_invariant", [x, e["R"], e["a0"]], [e["I4"]],
+                                           ["x", "R", "a0"], ["I4"]),
             "energy": ca.Function("shell_energy", inputs, [e["total"]], names, ["energy"]),
             "residual": ca.Function("shell_residual", inputs, [grad], names, ["residual"]),
             "jacobian": ca.Function("shell_jacobian", inputs, [ca.jacobian(grad, x)], names, ["jacobian"]),

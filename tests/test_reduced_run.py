@@ -38,7 +38,7 @@ def test_voltage_scene_pulls_in_below_10_MV_per_m(tmp_path, capsys):
 @pytest.mark.parametrize("scene, override, message", [
     ("circle-fiber12", [], "the reduced model is axisymmetric"),
     ("rect-a", [], "the reduced model is axisymmetric"),
-    ("circle-spiral45-fiber12", ["--rung", "shell"], "the shell rung is not built yet"),
+    ("circle-spiral45-fiber12", ["--rung", "plate"], "--rung must be one of cap, membrane, shell"),
     ("circle-spiral45-fiber12", ["--set", "protocol.inertia=true"], "quasi-static"),
 ])
 def test_what_the_reduced_model_cannot_do_is_refused(scene, override, message, tmp_path, capsys):

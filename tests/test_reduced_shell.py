@@ -1,8 +1,9 @@
 """The shell rung (reduced/shell.py) against closed forms and its own limits.
 
-- Linear plate theory: a simply supported disc under p deflects
-  w0 = (5 + ν)/(1 + ν) p R⁴ / (64 D), and a clamped one p R⁴ / (64 D), with
-  D = μH³/3 and ν = 1/2 for the incompressible plane-stress law.
+- Mindlin's clamped plate: the small-deflection centre deflection of a disc
+  whose director is held at the rim is w0 = p R⁴ / (64 D) (1 + (16/3)(H/R)²),
+  with D = μH³/3 (the plane-stress incompressible modulus is 4μ) and the shear
+  stiffness μH (the director stays straight, so no shear correction factor).
 - As H → 0 at fixed p/H the bending and the thickness of the loaded face vanish
   and the shell becomes the membrane.
 """
@@ -20,37 +21,35 @@ from reduced.steady import follow, solve_steady
 MU, H, R = 1e4, 0.5e-3, 0.01
 
 
-def _peak(scene, layout) -> float:
+def _peak(scene, nodes: int) -> float:
     data = MembraneScene.from_scene(scene, relaxed=True)
-    x, _ = follow(ShellRung.of(layout), data, None, "pressure", np.zeros(layout.nodes))
+    x, _ = follow(ShellRung.of(ShellLayout(nodes, False)), data, None, "pressure", np.zeros(nodes))
     return x[0]
 
 
-@pytest.mark.parametrize("clamped,coefficient", [(False, 5.5 / 1.5), (True, 1.0)])
-def test_small_deflection_is_linear_plate_theory(clamped, coefficient):
-    p = 1e-4  # w/H ~ 3e-4: linear
-    peak = _peak(load_scene("circle-isotropic-passive", [f"load.pressure_Pa={p}"]), ShellLayout(10, False, clamped=clamped))
-    assert peak == pytest.approx(coefficient * p * R**4 / (64 * MU * H**3 / 3), rel=1e-4)
+def test_small_deflection_is_mindlins_clamped_plate():
+    p = 1e-4  # w/H ~ 1e-4: linear
+    peaks = [_peak(load_scene("circle-isotropic-passive", [f"load.pressure_Pa={p}"]), n) for n in (40, 80)]
+    exact = p * R**4 / (64 * MU * H**3 / 3) * (1 + 16 / 3 * (H / R) ** 2)
+    errors = [abs(w / exact - 1) for w in peaks]
+    assert errors[1] < 3e-4 and errors[0] / errors[1] > 3.5  # second order in the element size
 
 
 def test_a_thin_shell_becomes_the_membrane():
     """At fixed p/H (the membrane state of 0.5 mm at 100 Pa) the bending (∝ H³) vanishes,
     and the bottom-face load differs from the mid-surface's by O(H κ): the difference
-    from the membrane (Richardson-extrapolated in N) shrinks in proportion to H."""
+    from the membrane (both Richardson-extrapolated in N) shrinks in proportion to H."""
     differences = []
-    for thickness_mm in (0.05, 0.025):
+    for thickness_mm in (0.025, 0.0125):
         scene = load_scene("circle-isotropic-passive", [f"geometry.thickness_mm={thickness_mm}",
                                                          f"load.pressure_Pa={200 * thickness_mm}"])
         coarse, fine = (solve_steady(scene, n, rung="membrane").x[0] for n in (80, 160))
-        membrane = fine + (fine - coarse) / 3
-        differences.append(_peak(scene, ShellLayout(10, False, clamped=False)) / membrane - 1)
-    assert abs(differences[1]) < 2e-4
-    assert differences[0] / differences[1] == pytest.approx(2.0, rel=0.25)
+        shell_coarse, shell_fine = (_peak(scene, n) for n in (80, 160))
+        differences.append((shell_fine + (shell_fine - shell_coarse) / 3) / (fine + (fine - coarse) / 3) - 1)
+    assert abs(differences[1]) < 5e-4  # measured −6.7e-4 at 25 µm, −3.3e-4 at 12.5 µm
+    assert differences[0] / differences[1] == pytest.approx(2.0, rel=0.1)
 
 
-def test_bending_stiffens_the_sheet_and_the_clamp_more():
-    """At 100 Pa the clamped rim (MODEL.md's fixed lateral face) is stiffer than the pinned one."""
+def test_bending_and_the_bottom_face_load_make_the_sheet_stiffer_than_the_membrane():
     scene = load_scene("circle-isotropic-passive")
-    clamped = _peak(scene, ShellLayout(10, False))
-    pinned = _peak(scene, ShellLayout(10, False, clamped=False))
-    assert clamped < pinned
+    assert _peak(scene, 40) < solve_steady(scene, 80, rung="membrane").x[0]
