@@ -4,8 +4,8 @@
 
 For every axisymmetric scene in reference/fullfield: the steady peak
 deflection error [%], the twist difference at ρ = R/10 [deg], and for the
-transient scenes the t90 error [%]; with the membrane rung's wall time. The
-markdown table is the figure docs/validation.md shows.
+transient scenes the t90 error [%], per rung (shell, membrane, cap) with its
+wall time. The markdown tables are the figures docs/validation.md shows.
 """
 
 from __future__ import annotations
@@ -66,7 +66,8 @@ def main(argv=None) -> None:
     parser.add_argument("--nodes", type=int, default=80)
     parser.add_argument("--markdown", help="write the table to this markdown file")
     opts = parser.parse_args(argv)
-    table = (markdown(compare(opts.nodes), f"Membrane rung, N = {opts.nodes}") + "\n"
+    table = (markdown(compare(opts.nodes, "shell"), f"Shell rung, N = {opts.nodes}") + "\n"
+             + markdown(compare(opts.nodes), f"Membrane rung, N = {opts.nodes}") + "\n"
              + markdown(compare(opts.nodes, "cap"), "Cap rung (one unknown; no twist)"))
     print(table)
     if opts.markdown:

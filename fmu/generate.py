@@ -146,32 +146,32 @@ def generate(scene, nodes: int = 40, rung: str = "membrane") -> GeneratedModel:
     layout = rung.layout
     e = rung.expressions
     viscous = scene.material.has_viscous_branch and scene.fibers.architecture != "isotropic"
-    N = layout.nodes  # viscous states
+    N = layout.viscous_states
 
-    theta = ca.SX.sym("theta", len(PARAMETERS))
+    Sym = ca.MX if isinstance(e["x"], ca.MX) else ca.SX  # the shell's expressions are MX (reduced/shell.py)
+    theta = Sym.sym("theta", len(PARAMETERS))
     mu, feq, fneq, eta, eps_mr, eps_fr, R, H = (theta[i] for i in range(len(PARAMETERS)))
     true_mode = data.params[6]
     p_law = ca.vertcat(mu, feq * mu, fneq * mu, 1e3 * mu, VACUUM_PERMITTIVITY_F_PER_M * eps_mr,
                        VACUUM_PERMITTIVITY_F_PER_M * eps_fr, true_mode)
-    u = ca.SX.sym("u", 3)
-    w = ca.SX.sym("w", layout.size + (N if viscous else 0))
+    u = Sym.sym("u", 3)
+    w = Sym.sym("w", layout.size + (N if viscous else 0))
     order = layout.stage_order(viscous)
-    natural = ca.SX.zeros(w.numel())  # (x [m, rad], q) from the scaled, ordered w
     scale_of = np.concatenate([layout.is_position, np.zeros(N if viscous else 0, dtype=bool)])  # lengths / R
-    for k, j in enumerate(order):
-        natural[int(j)] = w[k] * R if scale_of[j] else w[k]
-    x_natural = natural[:layout.size]
-    q = natural[layout.size:] if viscous else ca.DM.zeros(N)
+    where = np.argsort(order)  # natural unknown j is stage unknown where[j]
+    natural = [w[int(where[j])] * R if scale_of[j] else w[int(where[j])] for j in range(w.numel())]
+    x_natural = ca.vertcat(*natural[:layout.size])
+    q = ca.vertcat(*natural[layout.size:]) if viscous else ca.DM.zeros(N)
 
-    symbols = ca.vertcat(e["x"], e["q"], e["R"], e["H"], e["pressure"], e["a0"], e["Em"], e["Ef"], e["p"])
-    values = ca.vertcat(x_natural, q, R, H, u[0], ca.DM(data.a0), u[1], u[2], p_law)
+    symbols = [e["x"], e["q"], e["R"], e["H"], e["pressure"], e["a0"], e["Em"], e["Ef"], e["p"]]
+    values = [x_natural, q, R, H, u[0], ca.DM(data.a0), u[1], u[2], p_law]
 
     def close(expr):
-        return ca.substitute(expr, symbols, values)
+        return ca.substitute([expr], symbols, values)[0]
 
     equilibrium = close(e["grad"])
-    b, c = ca.SX.sym("b", N if viscous else 0), ca.SX.sym("c")
-    rate = close(law.viscous_rate(e["I4"], e["q"])) / eta if viscous else ca.SX(0, 1)
+    b, c = Sym.sym("b", N if viscous else 0), Sym.sym("c")
+    rate = close(law.viscous_rate(e["I4"], e["q"])) / eta if viscous else Sym(0, 1)
     residual = []
     for j in order:  # position rows: ∂Π/∂(x/R) = R ∂Π/∂x, over μ H R²
         if j < layout.size:

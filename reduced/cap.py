@@ -42,6 +42,10 @@ class CapLayout:
     def size(self) -> int:
         return 1
 
+    @property
+    def viscous_states(self) -> int:
+        return 1
+
     def initial_guess(self, data, pressure: float) -> np.ndarray:
         """The cap's own small-pressure solution h = (p R⁴ / (12 μ H))^(1/3)."""
         return np.array([small_pressure_height(pressure, data.radius, data.thickness, data.params[0])])
@@ -112,7 +116,8 @@ class CapRung:
         inputs = [x, e["R"], e["H"], e["pressure"], e["a0"], e["Em"], e["Ef"], q, e["p"]]
         names = ["x", "R", "H", "pressure", "a0", "Em", "Ef", "q", "p"]
         return {name: compiled(f) for name, f in {
-            "fiber_invariant": ca.Function("cap_fiber_invariant", [x, e["R"], e["a0"]], [e["I4"]], ["x", "R", "a0"], ["I4"]),
+            "fiber_invariant": ca.Function("cap_fiber_invariant", [x, e["R"], e["H"], e["a0"]], [e["I4"]],
+                                           ["x", "R", "H", "a0"], ["I4"]),
             "energy": ca.Function("cap_energy", inputs, [e["total"]], names, ["energy"]),
             "residual": ca.Function("cap_residual", inputs, [grad], names, ["residual"]),
             "jacobian": ca.Function("cap_jacobian", inputs, [ca.jacobian(grad, x)], names, ["jacobian"]),

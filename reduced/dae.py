@@ -59,7 +59,7 @@ class ReducedModel:
 
     @property
     def n_x(self) -> int:
-        return 0 if self.ode is None else self.layout.nodes
+        return 0 if self.ode is None else self.layout.viscous_states
 
     @property
     def n_z(self) -> int:
@@ -103,7 +103,7 @@ def build(scene, nodes: int = 40, steady: bool | None = None, rung: str = "membr
     viscous_data = MembraneScene.from_scene(scene, relaxed=False)
     relaxed = MembraneScene.from_scene(scene, relaxed=True)
     rung_name, rung = rung, rung_for(rung, nodes, relaxed.twist)
-    nodes = rung.layout.nodes  # viscous states: one per element (the cap: one)
+    nodes = rung.layout.viscous_states  # one per element (the shell: per layer; the cap: one)
     e = rung.expressions
     with_fields = scene.is_active
     viscous = scene.material.has_viscous_branch and not steady and scene.fibers.architecture != "isotropic"
@@ -135,7 +135,7 @@ def build(scene, nodes: int = 40, steady: bool | None = None, rung: str = "membr
         ode = ca.Function("reduced_ode", [x, z, u], [rate], ["x", "z", "u"], ["ode"])
         dae = {"x": x, "z": z, "p": u, "ode": rate, "alg": alg_expr}
     z0, _ = follow(rung, relaxed, None, "pressure", np.zeros(nodes))
-    I4 = np.array(rung.functions["fiber_invariant"](z0, relaxed.radius, relaxed.a0)).ravel()
+    I4 = np.array(rung.functions["fiber_invariant"](z0, relaxed.radius, relaxed.thickness, relaxed.a0)).ravel()
     x0 = np.where(I4 > 0, 0.5 * np.log(np.where(I4 > 0, I4, 1.0)), 0.0) if viscous else np.zeros(0)
     u0 = np.array([scene.load.pressure_Pa, data.matrix_field, data.fiber_field][: u.numel()])
     return ReducedModel(rung_name, rung, names, alg, ode, outputs, x0, z0, u0, dae, stiffness, data.radius,

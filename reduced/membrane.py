@@ -52,6 +52,11 @@ class MembraneLayout:
     def size(self) -> int:
         return 2 * self.nodes - 1 + (self.nodes if self.twist else 0)
 
+    @property
+    def viscous_states(self) -> int:
+        """One viscous log stretch q per element."""
+        return self.nodes
+
     def initial_guess(self, data, pressure: float) -> np.ndarray:
         """Hencky's paraboloid: r = ρ, z = w0 (1 − ρ²/R²), ψ = 0, with Hencky's amplitude (E = 3μ)."""
         N, R = self.nodes, data.radius
@@ -185,7 +190,8 @@ class MembraneRung:
         return {name: compiled(f) for name, f in {
             "step_residual": ca.Function("membrane_step_residual", step_inputs, [step], step_names, ["residual"]),
             "step_jacobian": ca.Function("membrane_step_jacobian", step_inputs, [ca.jacobian(step, w)], step_names, ["jacobian"]),
-            "fiber_invariant": ca.Function("membrane_fiber_invariant", [x, e["R"], e["a0"]], [e["I4"]], ["x", "R", "a0"], ["I4"]),
+            "fiber_invariant": ca.Function("membrane_fiber_invariant", [x, e["R"], e["H"], e["a0"]], [e["I4"]],
+                                           ["x", "R", "H", "a0"], ["I4"]),
             "energy": ca.Function("membrane_energy", inputs, [e["total"]], names, ["energy"]),
             "residual": ca.Function("membrane_residual", inputs, [grad], names, ["residual"]),
             "jacobian": ca.Function("membrane_jacobian", inputs, [ca.jacobian(grad, x)], names, ["jacobian"]),

@@ -31,7 +31,7 @@ def state_quantities(state: MembraneState, rung, field_scale: float = 1.0, q=Non
     prof = state.profile()
     rho, z = prof["rho"], prof["z"]
     twist = np.degrees(prof["psi"])
-    q = np.zeros(state.layout.nodes) if q is None else q
+    q = np.zeros(state.layout.viscous_states) if q is None else q
     y = np.array(rung.functions["outputs"](*_arguments(state.data, state.x, state.data.pressure, field_scale, q))).ravel()
     x_line = np.concatenate([-rho[::-1], rho[1:]])
     w_line = np.concatenate([z[::-1], z[1:]])
@@ -67,7 +67,7 @@ def run_scene(scene, out_dir, rung: str = "membrane", nodes: int = 80) -> dict:
     data = MembraneScene.from_scene(scene, relaxed=True)
     model = rung_for(rung, nodes, data.twist)
     layout = model.layout
-    q = np.zeros(layout.nodes)
+    q = np.zeros(layout.viscous_states)
     stage, x, iterations = "pressure", None, 0
     try:
         x, its = follow(model, data, None, "pressure", q)
@@ -85,7 +85,7 @@ def run_scene(scene, out_dir, rung: str = "membrane", nodes: int = 80) -> dict:
         "wall_s": time.perf_counter() - start,
         "size": {"count": layout.size, "unit": "states"},
         "versions": versions(),
-        "solver": {"rung": rung, "nodes": layout.nodes if rung == "membrane" else None, "newton_iterations": iterations},
+        "solver": {"rung": rung, "nodes": None if rung == "cap" else layout.nodes, "newton_iterations": iterations},
     })
     return result
 
@@ -117,7 +117,7 @@ def _run_transient(scene, rung: str, nodes: int, start: float) -> dict:
         "wall_s": time.perf_counter() - start,
         "size": {"count": model.n_z + model.n_x, "unit": "states"},
         "versions": versions(),
-        "solver": {"rung": rung, "nodes": model.layout.nodes if rung == "membrane" else None, "integrator": "idas",
+        "solver": {"rung": rung, "nodes": None if rung == "cap" else model.layout.nodes, "integrator": "idas",
                    "samples": len(run["t_s"]) - 3},
     })
     return result

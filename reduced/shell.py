@@ -21,9 +21,11 @@ but the mid-surface may still slope there through transverse shear. A
 Kirchhoff shell (normal = director) brackets the solid instead: −1.3 %
 clamped, +1.2 % pinned, at `circle-isotropic-passive` (docs/reduced.md).
 
-One viscous state q per element, driven by the mid-surface I4 at the element
-midpoint and acting in every layer: the bending part of the fiber strain
-relaxes with the membrane part (a decision: docs/reduced.md).
+Three viscous states q per element, one per layer through the thickness,
+each driven by its own layer's I4: the bending part of the fiber strain
+relaxes too. (One q per element from the mid-surface left the layers'
+I4 e^(−2q) ≠ 1 for ever: the transient then ended 2 % below the relaxed state
+and t90 was 11 % off; docs/reduced.md.)
 """
 
 from __future__ import annotations
@@ -40,6 +42,32 @@ from contractile.quantities import TWIST_RADIUS_FRACTION, hencky_centre_deflecti
 from reduced.membrane import smallest_principal
 
 THROUGH = np.polynomial.legendre.leggauss(3)  # through the thickness, on [−1, 1]
+
+
+def _kinematics(loc, ends, H) -> dict:
+    """An element's midpoint: the nodal r, z, β; ρ, h; the mid-surface thickness stretch; and per
+    layer (3 Gauss points through the thickness) the deformation gradient F = [g_ρ, g_θ, λ3 d]
+    in (e_r, e_θ, e_z), λ3 from det F = 1."""
+    z, r, beta, psi = ([loc[i], loc[4 + i]] for i in range(4))
+    h = ends[1] - ends[0]
+    rho = (ends[0] + ends[1]) / 2
+    rm, bm = (r[0] + r[1]) / 2, (beta[0] + beta[1]) / 2
+    dr, dz, db, dpsi = ((f[1] - f[0]) / h for f in (r, z, beta, psi))
+    director = ca.vertcat(-ca.sin(bm), 0, ca.cos(bm))
+
+    def columns(zeta_current):
+        """g_ρ and g_θ of the layer at current distance ζ' along the director."""
+        rc = rm - zeta_current * ca.sin(bm)
+        g_rho = ca.vertcat(dr - zeta_current * ca.cos(bm) * db, rc * dpsi, dz - zeta_current * ca.sin(bm) * db)
+        return g_rho, ca.vertcat(0, rc / rho, 0)
+
+    mid = columns(0)
+    stretch3 = 1 / ca.det(ca.horzcat(*mid, director))  # the mid-surface's thickness stretch
+    F = []
+    for t_hat in THROUGH[0]:
+        g_rho, g_theta = columns(stretch3 * H * t_hat / 2)
+        F.append(ca.horzcat(g_rho, g_theta, director / ca.det(ca.horzcat(g_rho, g_theta, director))))
+    return {"r": r, "z": z, "beta": beta, "rho": rho, "h": h, "mid": mid, "stretch3": stretch3, "F": F}
 
 
 def _metric(r, dr, dz, dpsi, rho):
@@ -93,7 +121,13 @@ class ShellLayout:
         x[2 * N - 1:3 * N - 2] = -np.arctan(2 * w0 * rho[1:N] / R**2)
         return x
 
+    @property
+    def viscous_states(self) -> int:
+        """Three per element, one per layer through the thickness (q index 3k + layer)."""
+        return 3 * self.nodes
+
     def stage_order(self, viscous: bool) -> np.ndarray:
+        """(x, q) indices node by node: z_i, r_i, β_i, ψ_i and element i's three q (a banded Jacobian)."""
         N, order = self.nodes, []
         for i in range(N):
             order.append(i)
@@ -102,7 +136,7 @@ class ShellLayout:
             if self.twist:
                 order.append(3 * N - 2 + i)
             if viscous:
-                order.append(self.size + i)
+                order += [self.size + 3 * i + t for t in range(3)]
         return np.array(order)
 
     @property
@@ -145,54 +179,48 @@ class ShellRung:
     @lru_cache(maxsize=1)
     def element() -> ca.Function:
         """One element at its midpoint, from its local unknowns (z, r, β, ψ at both nodes), ρ at
-        both ends, H, a0, Em, Ef, q and p: F = [g_ρ, g_θ, λ3 d] per layer with λ3 from
-        det F = 1, the energy by the law's solid form, the volumes under the mid-surface and
-        the bottom face, the mid-surface C2 and S2. An SX Function, mapped over the
-        elements (MX), so that the generated code holds one element, not N copies."""
+        both ends, H, a0, Em, Ef, the viscous q of its 3 layers and p: F = [g_ρ, g_θ, λ3 d]
+        per layer with λ3 from det F = 1, the energy by the law's solid form, the volumes
+        under the mid-surface and the bottom face, the mid-surface C2 and S2. An SX
+        Function, mapped over the elements (MX), so that the generated code holds one
+        element, not N copies."""
         loc, ends = ca.SX.sym("loc", 8), ca.SX.sym("ends", 2)
-        H, a0, Em, Ef, qk, p = (ca.SX.sym("H"), ca.SX.sym("a0", 2), ca.SX.sym("Em"), ca.SX.sym("Ef"), ca.SX.sym("q"),
+        H, a0, Em, Ef, qk, p = (ca.SX.sym("H"), ca.SX.sym("a0", 2), ca.SX.sym("Em"), ca.SX.sym("Ef"), ca.SX.sym("q", 3),
                                 ca.SX.sym("p", 7))
-        z, r, beta, psi = ([loc[i], loc[4 + i]] for i in range(4))
-        h = ends[1] - ends[0]
-        rho = (ends[0] + ends[1]) / 2
-        rm, bm = (r[0] + r[1]) / 2, (beta[0] + beta[1]) / 2
-        dr, dz, db, dpsi = ((f[1] - f[0]) / h for f in (r, z, beta, psi))
-        director = ca.vertcat(-ca.sin(bm), 0, ca.cos(bm))  # in (e_r, e_θ, e_z)
-
-        def columns(zeta_current):
-            """g_ρ and g_θ of the layer at current distance ζ' along the director."""
-            rc = rm - zeta_current * ca.sin(bm)
-            g_rho = ca.vertcat(dr - zeta_current * ca.cos(bm) * db, rc * dpsi, dz - zeta_current * ca.sin(bm) * db)
-            return g_rho, ca.vertcat(0, rc / rho, 0)
-
-        g_rho0, g_theta0 = columns(0)
-        stretch3 = 1 / ca.det(ca.horzcat(g_rho0, g_theta0, director))  # the mid-surface's thickness stretch
+        k = _kinematics(loc, ends, H)
         a0_3d, normal = ca.vertcat(a0, 0), ca.DM([0, 0, 1])
-        layers = 0
-        for t_hat, w_t in zip(*THROUGH):
-            g_rho, g_theta = columns(stretch3 * H * t_hat / 2)
-            local3 = 1 / ca.det(ca.horzcat(g_rho, g_theta, director))
-            F = ca.horzcat(g_rho, g_theta, local3 * director)
-            layers += w_t / 2 * law.solid_energy(F, a0_3d, normal, qk, Em, Ef, p)
-        energy = 2 * np.pi * rho * h * H * layers
+        layers = sum(w_t / 2 * law.solid_energy(F, a0_3d, normal, qk[t], Em, Ef, p)
+                     for t, (F, w_t) in enumerate(zip(k["F"], THROUGH[1])))
+        energy = 2 * np.pi * k["rho"] * k["h"] * H * layers
+        r, z, beta = k["r"], k["z"], k["beta"]
         volume = -np.pi * (r[0] ** 2 + r[0] * r[1] + r[1] ** 2) / 3 * (z[1] - z[0])
-        half = stretch3 * H / 2
+        half = k["stretch3"] * H / 2
         rb = [r[i] + half * ca.sin(beta[i]) for i in range(2)]
         zb = [z[i] - half * ca.cos(beta[i]) for i in range(2)]
         loaded = -np.pi * (rb[0] ** 2 + rb[0] * rb[1] + rb[1] ** 2) / 3 * (zb[1] - zb[0])
-        C = ca.vertcat(ca.dot(g_rho0, g_rho0), ca.dot(g_theta0, g_theta0), ca.dot(g_rho0, g_theta0))
-        S = law.membrane_point_function()(C, a0, qk, Em, Ef, p)[1]
+        g_rho, g_theta = k["mid"]
+        C = ca.vertcat(ca.dot(g_rho, g_rho), ca.dot(g_theta, g_theta), ca.dot(g_rho, g_theta))
+        S = law.membrane_point_function()(C, a0, qk[1], Em, Ef, p)[1]  # qk[1]: the mid-surface layer
         return ca.Function("shell_element", [loc, ends, H, a0, Em, Ef, qk, p], [energy, volume, loaded, C, S],
                            ["loc", "ends", "H", "a0", "Em", "Ef", "q", "p"], ["energy", "volume", "loaded_volume", "C2", "S2"])
 
+    @staticmethod
+    @lru_cache(maxsize=1)
+    def layer_fiber() -> ca.Function:
+        """I4 = a0·C a0 of the element's 3 layers: what drives their viscous states."""
+        loc, ends, H, a0 = ca.SX.sym("loc", 8), ca.SX.sym("ends", 2), ca.SX.sym("H"), ca.SX.sym("a0", 2)
+        a0_3d = ca.vertcat(a0, 0)
+        I4 = [ca.dot(a0_3d, F.T @ F @ a0_3d) for F in _kinematics(loc, ends, H)["F"]]
+        return ca.Function("shell_layer_fiber", [loc, ends, H, a0], [ca.vertcat(*I4)], ["loc", "ends", "H", "a0"], ["I4"])
+
     @cached_property
     def expressions(self) -> dict:
-        """The membrane rung's names (as MX): x, R, H, pressure, a0, Em, Ef, q (N), p (7);
-        Π, ∇Π, V, per element the mid-surface C2 and S2 and the midpoint I4."""
+        """The membrane rung's names (as MX): x, R, H, pressure, a0, Em, Ef, q (3 per element,
+        layer by layer), p (7); Π, ∇Π, V, per element the mid-surface C2 and S2, per layer I4."""
         L = self.layout
         N = L.nodes
         e = {"x": ca.MX.sym("x", L.size), "R": ca.MX.sym("R"), "H": ca.MX.sym("H"), "pressure": ca.MX.sym("pressure"),
-             "a0": ca.MX.sym("a0", 2), "Em": ca.MX.sym("Em"), "Ef": ca.MX.sym("Ef"), "q": ca.MX.sym("q", N),
+             "a0": ca.MX.sym("a0", 2), "Em": ca.MX.sym("Em"), "Ef": ca.MX.sym("Ef"), "q": ca.MX.sym("q", 3 * N),
              "p": ca.MX.sym("p", 7)}
         rho = e["R"] * ca.DM((np.arange(N + 1) / N) ** L.grading)
         z, r, beta, psi = L.fields(e["x"], e["R"])
@@ -201,28 +229,12 @@ class ShellRung:
                              for k in range(N)])
         ends = ca.horzcat(*[ca.vertcat(rho[k], rho[k + 1]) for k in range(N)])
         energy, volume, loaded, C2, S2 = self.element().map(N)(local, ends, e["H"], e["a0"], e["Em"], e["Ef"],
-                                                                  e["q"].T, e["p"])
+                                                               ca.reshape(e["q"], 3, N), e["p"])
         total = ca.sum2(energy) - e["pressure"] * ca.sum2(loaded)  # the pressure acts on the bottom face
-        e.update(total=total, volume=ca.sum2(volume), C2=C2.T, S2=S2.T, I4=self.fiber_function()(e["x"], e["R"], e["a0"]),
-                 z=z, psi=psi if L.twist else None, rho=rho)
+        I4 = ca.reshape(self.layer_fiber().map(N)(local, ends, e["H"], e["a0"]), 3 * N, 1)
+        e.update(total=total, volume=ca.sum2(volume), C2=C2.T, S2=S2.T, I4=I4, z=z, psi=psi if L.twist else None, rho=rho)
         e["grad"] = ca.gradient(total, e["x"])
         return e
-
-    @lru_cache(maxsize=1)
-    def fiber_function(self) -> ca.Function:
-        """Midpoint I4 per element from (x, R, a0) only (its own graph: MX outputs of a mapped
-        call depend on every input of the call)."""
-        L, N = self.layout, self.layout.nodes
-        x, R, a0 = ca.SX.sym("x", L.size), ca.SX.sym("R"), ca.SX.sym("a0", 2)
-        rho = R * ca.DM((np.arange(N + 1) / N) ** L.grading)
-        z, r, _, psi = L.fields(x, R)
-        out = []
-        for k in range(N):
-            h = rho[k + 1] - rho[k]
-            dpsi = (psi[k + 1] - psi[k]) / h if L.twist else 0
-            a = _metric((r[k] + r[k + 1]) / 2, (r[k + 1] - r[k]) / h, (z[k + 1] - z[k]) / h, dpsi, (rho[k] + rho[k + 1]) / 2)
-            out.append(ca.dot(a0, a @ a0))
-        return ca.Function("shell_fiber", [x, R, a0], [ca.vertcat(*out)])
 
     def output_expressions(self, e: dict | None = None):
         """Peak, volume, twist at ρ = R/10, smallest thickness stretch and smallest principal
@@ -245,8 +257,8 @@ class ShellRung:
         inputs = [x, e["R"], e["H"], e["pressure"], e["a0"], e["Em"], e["Ef"], q, e["p"]]
         names = ["x", "R", "H", "pressure", "a0", "Em", "Ef", "q", "p"]
         return {name: compiled(f) for name, f in {
-            "fiber_invariant": ca.Function("shell_fiber_invariant", [x, e["R"], e["a0"]], [e["I4"]],
-                                           ["x", "R", "a0"], ["I4"]),
+            "fiber_invariant": ca.Function("shell_fiber_invariant", [x, e["R"], e["H"], e["a0"]], [e["I4"]],
+                                           ["x", "R", "H", "a0"], ["I4"]),
             "energy": ca.Function("shell_energy", inputs, [e["total"]], names, ["energy"]),
             "residual": ca.Function("shell_residual", inputs, [grad], names, ["residual"]),
             "jacobian": ca.Function("shell_jacobian", inputs, [ca.jacobian(grad, x)], names, ["jacobian"]),

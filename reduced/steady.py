@@ -128,7 +128,7 @@ def solve_steady(scene, nodes: int = 80, grading: float = 1.0, rung: str = "memb
     data = MembraneScene.from_scene(scene, relaxed=True)
     rung = rung_for(rung, nodes, data.twist, grading)
     layout = rung.layout
-    q = np.zeros(layout.nodes)
+    q = np.zeros(layout.viscous_states)
     x, its = follow(rung, data, None, "pressure", q)
     if scene.is_active:
         x, its_f = follow(rung, data, x, "field", q)

@@ -43,7 +43,7 @@ def solve_transient(scene, nodes: int = 80, first_step: float = FIRST_STEP, larg
     rung = MembraneRung.of(layout)
     protocol, eta = scene.protocol, scene.material.eta_bar_s
     x, _ = follow(rung, relaxed, None, "pressure", np.zeros(nodes))
-    I4 = np.array(rung.functions["fiber_invariant"](x, relaxed.radius, relaxed.a0)).ravel()
+    I4 = np.array(rung.functions["fiber_invariant"](x, relaxed.radius, relaxed.thickness, relaxed.a0)).ravel()
     q = np.where(I4 > 0, 0.5 * np.log(np.where(I4 > 0, I4, 1.0)), 0.0)
     w_before = x[0]
     t_s, peak = [0.0, protocol.activation_on_s], [w_before, w_before]

@@ -23,7 +23,8 @@ MU, H, R = 1e4, 0.5e-3, 0.01
 
 def _peak(scene, nodes: int) -> float:
     data = MembraneScene.from_scene(scene, relaxed=True)
-    x, _ = follow(ShellRung.of(ShellLayout(nodes, False)), data, None, "pressure", np.zeros(nodes))
+    layout = ShellLayout(nodes, False)
+    x, _ = follow(ShellRung.of(layout), data, None, "pressure", np.zeros(layout.viscous_states))
     return x[0]
 
 
