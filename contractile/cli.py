@@ -89,9 +89,9 @@ def _fmu(args) -> int:
     """Generate the FMU from the reduced model (fmu/build.py)."""
     from fmu.build import FMUBuildError, build
 
-    from reduced.ladder import RungNotBuilt, rung_for
+    from reduced.ladder import DEFAULT_RUNG, RungNotBuilt, rung_for
 
-    rung = args.rung or "membrane"
+    rung = args.rung or DEFAULT_RUNG
     try:
         rung_for(rung, 4, False)
     except RungNotBuilt as err:
@@ -105,7 +105,7 @@ def _fmu(args) -> int:
         path = build(scene, args.out, args.fmi, args.nodes, rung)
     except FMUBuildError as err:
         raise OptionError(str(err)) from None
-    shape = f"membrane rung, {args.nodes} elements" if rung == "membrane" else "cap rung"
+    shape = "cap rung" if rung == "cap" else f"{rung} rung, {args.nodes} elements"
     print(f"wrote {path} (FMI {args.fmi}.0, ME + CS, {shape}, scene {scene.name})")
     return 0
 
@@ -131,7 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a dotted key, e.g. load.pressure_Pa=50")
     run.add_argument("--out", help="output folder (default runs/SCENE-MODEL)")
     run.add_argument("--mesh", help="full field: mesh level (coarse, medium, fine, paper)")
-    run.add_argument("--rung", help="reduced: cap, membrane or shell")
+    run.add_argument("--rung", help="reduced: shell (default, the most accurate), membrane or cap")
     run.add_argument("--nodes", type=int, help="reduced: number of nodes")
     run.set_defaults(handler=_run)
 
@@ -148,7 +148,7 @@ def build_parser() -> argparse.ArgumentParser:
     fmu_build.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version (default 2)")
     fmu_build.add_argument("--scene", default=DEFAULT_SCENE, help=f"scene whose loads are the inputs' start values (default {DEFAULT_SCENE})")
     fmu_build.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a dotted key of the scene")
-    fmu_build.add_argument("--rung", help="reduced-model rung: membrane (default, the most accurate built) or cap")
+    fmu_build.add_argument("--rung", help="reduced-model rung: shell (default, the most accurate), membrane or cap")
     fmu_build.add_argument("--nodes", type=int, default=40, help="membrane elements (default 40)")
     fmu_build.add_argument("--out", required=True, help="the .fmu file to write")
     fmu.set_defaults(handler=_fmu)

@@ -37,7 +37,8 @@ def fmi_headers() -> Path:
 
 
 def build(scene, out, version: int = 2, nodes: int = 40, rung: str = "membrane", keep_sources_in=None) -> Path:
-    """Write the FMU for `scene` to `out`; return its path."""
+    """Write the FMU of `rung` (reduced.ladder) for `scene` to `out`; return its path.
+    (`contractile fmu build` defaults to the most accurate rung, the shell.)"""
     if version not in (2, 3):
         raise FMUBuildError(f"--fmi must be 2 or 3, got {version!r}")
     compiler = c_compiler()

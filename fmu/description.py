@@ -75,7 +75,7 @@ def _float(x) -> str:
 def model_description(model: GeneratedModel, version: int) -> str:
     """The modelDescription.xml text for FMI `version` (2 or 3)."""
     stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
-    shape = f"membrane rung, {model.layout.nodes} elements" if model.rung == "membrane" else "cap rung"
+    shape = "cap rung" if model.rung == "cap" else f"{model.rung} rung, {model.layout.nodes} elements"
     description = f"contractile reduced model ({shape}) of scene {model.scene_name}"
     default = '  <DefaultExperiment startTime="0.0" stopTime="3.0" tolerance="1e-06" stepSize="0.001"/>'
     table = variables(model)

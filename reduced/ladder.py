@@ -19,6 +19,7 @@ from reduced.shell import ShellLayout, ShellRung
 
 RUNGS = ("cap", "membrane", "shell")
 BUILT_RUNGS = ("cap", "membrane", "shell")
+DEFAULT_RUNG = "shell"  # the most accurate: within 1 % of the full field (docs/validation.md)
 
 
 class RungNotBuilt(ValueError):

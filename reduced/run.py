@@ -1,6 +1,6 @@
 """`contractile run SCENE --model reduced [--rung cap|membrane] [--nodes N]`.
 
-A rung of reduced.ladder (default: membrane, the most accurate one built):
+A rung of reduced.ladder (default: shell, the most accurate one):
 steady state, or the time protocol (the DAE through IDAS, reduced/dae.py). The quantities follow MODEL.md §7:
 the centerline is the meridian mirrored about the axis, the smallest
 in-plane principal Cauchy stress is the smaller eigenvalue of S2·C2 (similar
@@ -18,7 +18,7 @@ import numpy as np
 
 from contractile import quantities
 from contractile.results import LimitPointReached, RunFailed, SceneNotModelled, versions
-from reduced.ladder import RungNotBuilt, rung_for
+from reduced.ladder import DEFAULT_RUNG, RungNotBuilt, rung_for
 from reduced.membrane import MembraneScene
 from reduced.steady import MembraneState, NoConvergence, _arguments, follow
 from reduced.dae import step_response
@@ -46,7 +46,7 @@ def state_quantities(state: MembraneState, rung, field_scale: float = 1.0, q=Non
     }
 
 
-def run_scene(scene, out_dir, rung: str = "membrane", nodes: int = 80) -> dict:
+def run_scene(scene, out_dir, rung: str = DEFAULT_RUNG, nodes: int = 80) -> dict:
     try:
         rung_for(rung, 4, False)
     except RungNotBuilt as err:
@@ -92,9 +92,14 @@ def run_scene(scene, out_dir, rung: str = "membrane", nodes: int = 80) -> dict:
 
 def _warnings(scene, rung: str, result: dict) -> list[str]:
     out = []
-    if result["min_principal_stress_Pa"] < 0:
-        out.append(f"min in-plane principal stress {result['min_principal_stress_Pa']:.4g} Pa < 0: the membrane is in "
-                   f"compression somewhere, where a real sheet wrinkles or bends; the {rung} rung is outside its validity there")
+    stress = result["min_principal_stress_Pa"]
+    if stress < 0 and rung == "shell":
+        out.append(f"min in-plane principal stress {stress:.4g} Pa < 0 on the mid-surface: the sheet is in compression "
+                   "somewhere; the shell rung carries it by bending, axisymmetrically, but a real sheet may wrinkle "
+                   "there (non-axisymmetric), which no reduced rung models")
+    elif stress < 0:
+        out.append(f"min in-plane principal stress {stress:.4g} Pa < 0: the membrane is in compression somewhere, where a "
+                   f"real sheet wrinkles or bends; the {rung} rung is outside its validity there (use --rung shell)")
     if rung == "cap" and scene.fibers.architecture == "spiral":
         out.append("the cap rung has no twist: twist_center_deg is 0 (use --rung membrane)")
     return out

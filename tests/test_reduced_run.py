@@ -9,7 +9,7 @@ from contractile.results import read_result
 
 
 def test_spiral_scene_gives_a_valid_result(tmp_path):
-    assert cli.main(["run", "circle-spiral30-fiber12", "--model", "reduced", "--nodes", "40", "--out", str(tmp_path)]) == 0
+    assert cli.main(["run", "circle-spiral30-fiber12", "--model", "reduced", "--rung", "membrane", "--nodes", "40", "--out", str(tmp_path)]) == 0
     result = read_result(tmp_path)
     assert result["model"] == "reduced" and result["size"] == {"count": 3 * 40 - 1, "unit": "states"}
     assert result["twist_center_deg"] > 1.0
@@ -19,15 +19,15 @@ def test_spiral_scene_gives_a_valid_result(tmp_path):
 
 def test_circumferential_activation_leaves_almost_no_hoop_stress(tmp_path):
     """The membrane becomes a cone whose smallest principal (hoop) stress is ~0 (issue 4's known fact)."""
-    assert cli.main(["run", "circle-circumferential-fiber12", "--model", "reduced", "--nodes", "40", "--out", str(tmp_path)]) == 0
+    assert cli.main(["run", "circle-circumferential-fiber12", "--model", "reduced", "--rung", "membrane", "--nodes", "40", "--out", str(tmp_path)]) == 0
     passive_dir = tmp_path / "passive"
-    assert cli.main(["run", "circle-circumferential-passive", "--model", "reduced", "--nodes", "40", "--out", str(passive_dir)]) == 0
+    assert cli.main(["run", "circle-circumferential-passive", "--model", "reduced", "--rung", "membrane", "--nodes", "40", "--out", str(passive_dir)]) == 0
     active, passive = read_result(tmp_path), read_result(passive_dir)
     assert abs(active["min_principal_stress_Pa"]) < 0.05 * passive["min_principal_stress_Pa"]
 
 
 def test_voltage_scene_pulls_in_below_10_MV_per_m(tmp_path, capsys):
-    status = cli.main(["run", "circle-isotropic-matrix10-voltage", "--model", "reduced", "--nodes", "40", "--out", str(tmp_path)])
+    status = cli.main(["run", "circle-isotropic-matrix10-voltage", "--model", "reduced", "--rung", "membrane", "--nodes", "40", "--out", str(tmp_path)])
     assert status == 3
     assert any(line.startswith("limit point: pull-in at ") for line in capsys.readouterr().out.splitlines())
     limit = json.loads((tmp_path / "limit.json").read_text())
@@ -48,7 +48,7 @@ def test_what_the_reduced_model_cannot_do_is_refused(scene, override, message, t
 
 
 def test_time_protocol_gives_a_step_response(tmp_path):
-    assert cli.main(["run", "circle-spiral45-fiber12", "--model", "reduced", "--nodes", "40",
+    assert cli.main(["run", "circle-spiral45-fiber12", "--model", "reduced", "--rung", "membrane", "--nodes", "40",
                      "--set", "protocol.steady=false", "--out", str(tmp_path)]) == 0
     result = read_result(tmp_path)
     assert 0.5 < result["instant_fraction"] < 1 and result["t90_s"] > 0

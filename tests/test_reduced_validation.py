@@ -1,5 +1,9 @@
-"""The membrane rung against the committed full-field reference: what it meets
-(twist, the spiral time response) and the overestimate it must show (docs/validation.md)."""
+"""The reduced rungs against the committed full-field reference (docs/validation.md).
+
+The shell rung, the default, meets the issue's goals on every axisymmetric
+catalog scene: steady peak within 1 %, twist within 1°, t90 of the time
+responses within 3 %. The membrane rung meets the twist and the spiral time
+response and shows the overestimate a sheet without bending stiffness must."""
 
 import json
 
@@ -8,6 +12,11 @@ import pytest
 from contractile.scene import load_scene
 from fullfield.reference import REFERENCE_DIR
 from reduced.run import run_scene
+
+MANIFEST = json.loads((REFERENCE_DIR / "manifest.json").read_text())["entries"]
+STEADY = sorted(e["scene"] for e in MANIFEST if e["protocol"] == "steady" and e["kind"] == "result"
+                and load_scene(e["scene"]).is_axisymmetric)
+TRANSIENT = sorted(e["scene"] for e in MANIFEST if e["protocol"] == "transient")
 
 
 def reference(name, protocol="steady"):
@@ -18,13 +27,13 @@ def reference(name, protocol="steady"):
 def test_membrane_twist_is_within_1_degree_of_the_full_field(angle):
     for kind in ("passive", "fiber12"):
         name = f"circle-spiral{angle}-{kind}"
-        ours = run_scene(load_scene(name), None, nodes=80)["twist_center_deg"]
+        ours = run_scene(load_scene(name), None, rung="membrane", nodes=80)["twist_center_deg"]
         assert ours == pytest.approx(reference(name)["twist_center_deg"], abs=1.0), name
 
 
 def test_membrane_spiral_time_response_is_within_3_percent():
     name = "circle-spiral45-fiber12"
-    ours = run_scene(load_scene(name, ["protocol.steady=false"]), None, nodes=80)
+    ours = run_scene(load_scene(name, ["protocol.steady=false"]), None, rung="membrane", nodes=80)
     ref = reference(name, "transient")
     assert ours["t90_s"] == pytest.approx(ref["t90_s"], rel=0.03)
     assert ours["instant_fraction"] == pytest.approx(ref["instant_fraction"], abs=0.01)
@@ -32,7 +41,24 @@ def test_membrane_spiral_time_response_is_within_3_percent():
 
 def test_a_membrane_overestimates_the_peak_because_it_has_no_bending_stiffness():
     for name in ("circle-isotropic-passive", "circle-radial-fiber12", "circle-circumferential-fiber12"):
-        ours = run_scene(load_scene(name), None, nodes=80)["peak_deflection_m"]
+        ours = run_scene(load_scene(name), None, rung="membrane", nodes=80)["peak_deflection_m"]
         assert ours > reference(name)["peak_deflection_m"], name
-    isotropic = run_scene(load_scene("circle-isotropic-passive"), None, nodes=80)["peak_deflection_m"]
+    isotropic = run_scene(load_scene("circle-isotropic-passive"), None, rung="membrane", nodes=80)["peak_deflection_m"]
     assert isotropic == pytest.approx(reference("circle-isotropic-passive")["peak_deflection_m"], rel=0.02)
+
+
+def test_shell_peak_and_twist_meet_the_full_field_on_every_axisymmetric_scene():
+    assert len(STEADY) == 15
+    for name in STEADY:
+        ours, ref = run_scene(load_scene(name), None, rung="shell", nodes=80), reference(name)
+        assert ours["peak_deflection_m"] == pytest.approx(ref["peak_deflection_m"], rel=0.01), name
+        assert ours["twist_center_deg"] == pytest.approx(ref["twist_center_deg"], abs=1.0), name
+
+
+@pytest.mark.parametrize("name", TRANSIENT)
+def test_shell_time_responses_meet_the_full_field(name):
+    ours = run_scene(load_scene(name, ["protocol.steady=false"]), None, rung="shell", nodes=80)
+    ref = reference(name, "transient")
+    assert ours["t90_s"] == pytest.approx(ref["t90_s"], rel=0.03)
+    assert ours["instant_fraction"] == pytest.approx(ref["instant_fraction"], abs=0.01)
+    assert ours["peak_deflection_m"] == pytest.approx(ref["peak_deflection_m"], rel=0.01)
