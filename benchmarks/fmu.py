@@ -30,7 +30,8 @@ from fullfield.reference import REFERENCE_DIR
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--nodes", type=int, nargs="+", default=[20, 40, 80])
+    parser.add_argument("--nodes", type=int, nargs="+", default=[20, 40, 80], help="membrane elements")
+    parser.add_argument("--shell-nodes", type=int, nargs="+", default=[20, 40], help="shell elements")
     parser.add_argument("--repeats", type=int, default=7)
     opts = parser.parse_args(argv)
     scene = load_scene(DEFAULT_SCENE)
@@ -38,7 +39,7 @@ def main(argv=None) -> None:
     print(f"scene {DEFAULT_SCENE}; full-field steady peak {reference * 1e3:.4f} mm (reference/fullfield, axi-fine)")
     print(f"{'rung':<10}{'N':>5}{'doStep 1 ms':>14}{'real time':>11}{'doStep 10 ms':>14}{'fmpy 3 s':>10}"
           f"{'peak at 3 s':>13}{'vs full field':>15}")
-    for rung, n in [("cap", 1)] + [("membrane", n) for n in opts.nodes]:
+    for rung, n in [("cap", 1)] + [("membrane", n) for n in opts.nodes] + [("shell", n) for n in opts.shell_nodes]:
         with tempfile.TemporaryDirectory() as tmp:
             path = build(scene, Path(tmp, "m.fmu"), 2, n, rung)
             driver, binary, guid = compile_driver(path, tmp)
@@ -50,12 +51,11 @@ def main(argv=None) -> None:
                 fmpy.simulate_fmu(str(path), stop_time=3.0, step_size=1e-3, output_interval=1e-3)
                 walls.append(time.perf_counter() - start)
         peak = fine["peak_deflection_m"]
-        print(f"{rung:<10}{n if rung == 'membrane' else '':>5}{fine['per_step_s'] * 1e6:>10.2f} µs"
+        print(f"{rung:<10}{n if rung != 'cap' else '':>5}{fine['per_step_s'] * 1e6:>10.2f} µs"
               f"{1e-3 / fine['per_step_s']:>10.0f}x"
               f"{coarse['per_step_s'] * 1e6:>11.1f} µs{statistics.median(walls):>9.2f}s{peak * 1e3:>10.4f} mm"
               f"{100 * (peak / reference - 1):>+14.2f}%", flush=True)
-    print("shell rung: not built yet (issue 4). No built rung meets the 1 % accuracy on this scene "
-          "(docs/validation.md), so the 20 µs goal is not yet measured on the rung it names.")
+    print("goals: <= 20 µs per doStep for the rung and N that meet 1 % (the shell), <= 1 µs for the cap")
 
 
 if __name__ == "__main__":

@@ -20,6 +20,11 @@
 #define GAMMA (2.0 - 1.4142135623730951)
 #define MAX_NEWTON 20
 #define SMALLEST_HOMOTOPY_STEP 1e-7
+/* The viscous relaxation moves the state slowly: the stability of the stiffness
+ * (a Jacobian evaluation and an LDL^T) is verified again once the scaled state
+ * has moved this much (max norm) since the last verified one. Input jumps and
+ * initialization verify every continuation step. */
+#define STABILITY_DRIFT 1e-3
 
 #define A(a, i, j) (a)[(i) * CX_LDAB + ((j) - (i) + CX_KL)]
 
@@ -238,6 +243,8 @@ static int move_to(cx_core* s, const double* q_new, const double* u_new, const d
     memcpy(s->u, u_new, sizeof s->u);
     memcpy(s->theta, theta_new, sizeof s->theta);
     memcpy(s->w_previous, w, sizeof w);
+    memcpy(s->w_checked, w, sizeof w);
+    s->t_checked = s->t;
     s->h_previous = 0.0;
     return 0;
 }
@@ -346,13 +353,24 @@ int cx_advance(cx_core* s, double t_end) {
             s->h = h * factor;
             continue;
         }
-        if (!is_stable(s, w_new, s->u, s->theta)) {
-            snprintf(s->message, sizeof s->message,
-                     "the equilibrium of the membrane becomes unstable between t = %.9g s and %.9g s at pressure = "
-                     "%g Pa, matrix_field = %g V/m, fiber_field = %g V/m (the viscous relaxation carries it to a "
-                     "limit point or into compression the membrane cannot carry); the state stays at t = %.9g s",
-                     s->t, s->t + h, s->u[0], s->u[1], s->u[2], s->t);
-            return -1;
+        double drift = 0.0;
+        for (int i = 0; i < CX_NW; ++i) drift = fmax(drift, fabs(w_new[i] - s->w_checked[i]));
+        if (drift > STABILITY_DRIFT) {
+            if (!is_stable(s, w_new, s->u, s->theta)) {
+                snprintf(s->message, sizeof s->message,
+                         "the equilibrium of the membrane becomes unstable between t = %.9g s and %.9g s at pressure = "
+                         "%g Pa, matrix_field = %g V/m, fiber_field = %g V/m (the viscous relaxation carries it to a "
+                         "limit point or into compression the membrane cannot carry); the state returns to "
+                         "t = %.9g s, the last one verified stable",
+                         s->t_checked, s->t + h, s->u[0], s->u[1], s->u[2], s->t_checked);
+                memcpy(s->w, s->w_checked, sizeof s->w);
+                s->t = s->t_checked;
+                s->h_previous = 0.0;
+                s->lu_valid = 0;
+                return -1;
+            }
+            memcpy(s->w_checked, w_new, sizeof s->w);
+            s->t_checked = s->t + h;
         }
         memcpy(s->w_previous, s->w, sizeof s->w);
         memcpy(s->w, w_new, sizeof s->w);

@@ -20,6 +20,8 @@ typedef struct {
     double u[CX_NU];
     double theta[CX_NP];
     double w_previous[CX_NW]; /* state one accepted sub-step earlier, for the predictor */
+    double w_checked[CX_NW];  /* the last state whose stability was verified, and its time */
+    double t_checked;
     double h_previous;
     double h; /* next sub-step [s] */
     double rtol;
