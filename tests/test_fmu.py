@@ -36,6 +36,7 @@ def fmus(tmp_path_factory):
     built = {(kind, v): build(scene, root / f"{kind}{v}.fmu", v) for v in (2, 3)
              for kind, scene in (("default", default), ("voltage", voltage))}
     built.update({("cap", v): build(default, root / f"cap{v}.fmu", v, rung="cap") for v in (2, 3)})
+    built[("shell", 2)] = build(default, root / "shell2.fmu", 2, nodes=10, rung="shell")
     return built
 
 
@@ -87,12 +88,12 @@ def test_outputs_match_the_casadi_model_on_the_default_protocol(fmus, reduced_mo
     assert result["peak_deflection"][-1] / result["peak_deflection"][0] > 1.04
 
 
-@pytest.mark.parametrize("interface", ["CoSimulation", "ModelExchange"])
-def test_the_cap_rung_fmu_matches_its_casadi_model(fmus, interface):
-    model = build_reduced(load_scene(DEFAULT_SCENE), steady=False, rung="cap")
+@pytest.mark.parametrize("rung,interface", [("cap", "CoSimulation"), ("cap", "ModelExchange"), ("shell", "CoSimulation")])
+def test_the_other_rungs_fmus_match_their_casadi_models(fmus, rung, interface):
+    model = build_reduced(load_scene(DEFAULT_SCENE), nodes=10, steady=False, rung=rung)
     times = np.linspace(0.0, 3.0, 31)
     expected = _reference(model, times)
-    result = fmpy.simulate_fmu(str(fmus[("cap", 2)]), fmi_type=interface, output=OUTPUTS, stop_time=3.0,
+    result = fmpy.simulate_fmu(str(fmus[(rung, 2)]), fmi_type=interface, output=OUTPUTS, stop_time=3.0,
                                output_interval=0.1, relative_tolerance=1e-10)
     for name, k in {"peak_deflection": 0, "volume": 1, "min_thickness_stretch": 3, "min_principal_stress": 4}.items():
         relative = np.abs(result[name] - expected[:, k]) / np.abs(expected[:, k])
