@@ -27,8 +27,7 @@ import casadi as ca
 import numpy as np
 
 from contractile import law
-from contractile.kernels import compiled
-from reduced.membrane import smallest_principal
+from reduced.membrane import compiled_functions, smallest_principal
 
 
 @dataclass(frozen=True)
@@ -112,17 +111,7 @@ class CapRung:
     def functions(self) -> dict:
         """The same Functions, names and inputs as MembraneRung.functions."""
         e = self.expressions
-        x, q, grad = e["x"], e["q"], e["grad"]
-        inputs = [x, e["R"], e["H"], e["pressure"], e["a0"], e["Em"], e["Ef"], q, e["p"]]
-        names = ["x", "R", "H", "pressure", "a0", "Em", "Ef", "q", "p"]
-        return {name: compiled(f) for name, f in {
-            "fiber_invariant": ca.Function("cap_fiber_invariant", [x, e["R"], e["H"], e["a0"]], [e["I4"]],
-                                           ["x", "R", "H", "a0"], ["I4"]),
-            "energy": ca.Function("cap_energy", inputs, [e["total"]], names, ["energy"]),
-            "residual": ca.Function("cap_residual", inputs, [grad], names, ["residual"]),
-            "jacobian": ca.Function("cap_jacobian", inputs, [ca.jacobian(grad, x)], names, ["jacobian"]),
-            "outputs": ca.Function("cap_outputs", inputs, [self.output_expressions(e)], names, ["y"]),
-        }.items()}
+        return compiled_functions("cap", e, self.output_expressions(e))
 
 
 def cap_profile(height: float, radius: float, samples: int = 81) -> tuple[np.ndarray, np.ndarray]:

@@ -37,6 +37,47 @@ def smallest_principal(C, S):
     return trace / 2 - ca.sqrt(ca.fmax(trace**2 / 4 - determinant, 0))
 
 
+def nodal_outputs(layout, e: dict):
+    """Peak z_0, volume, twist at ρ = R/10 (linear between the bracketing nodes), the smallest
+    thickness stretch 1/sqrt(det C2) and the smallest eigenvalue of S2·C2 over the rows of
+    C2, S2: the outputs of the rungs with nodes along the radius."""
+    C, S = e["C2"], e["S2"]
+    nodes = layout.reference_radii(1.0)
+    k = int(np.searchsorted(nodes, TWIST_RADIUS_FRACTION)) - 1
+    w = (TWIST_RADIUS_FRACTION - nodes[k]) / (nodes[k + 1] - nodes[k])
+    twist = (1 - w) * e["psi"][k] + w * e["psi"][k + 1] if layout.twist else type(e["x"])(0)
+    det = C[:, 0] * C[:, 1] - C[:, 2] ** 2
+    return ca.vertcat(e["z"][0], e["volume"], twist, ca.mmin(1 / ca.sqrt(det)), ca.mmin(smallest_principal(C, S)))
+
+
+def nodal_area_fractions(rho) -> np.ndarray:
+    """∫ N_i 2πρ dρ / (πR²) of the linear hat functions on the nodes rho/R (ρ from 0 to 1)."""
+    node = np.zeros(len(rho))
+    for k in range(len(rho) - 1):
+        a, b = rho[k], rho[k + 1]
+        node[k] += (b - a) * (2 * a + b) / 3
+        node[k + 1] += (b - a) * (a + 2 * b) / 3
+    return node
+
+
+def compiled_functions(prefix: str, e: dict, outputs, extra: dict | None = None) -> dict:
+    """Every rung's compiled CasADi Functions of (x, R, H, pressure, a0, Em, Ef, q, p): energy Π,
+    residual ∇Π, Jacobian ∇²Π, outputs; and the fiber invariant of (x, R, H, a0)."""
+    x, q, grad = e["x"], e["q"], e["grad"]
+    inputs = [x, e["R"], e["H"], e["pressure"], e["a0"], e["Em"], e["Ef"], q, e["p"]]
+    names = ["x", "R", "H", "pressure", "a0", "Em", "Ef", "q", "p"]
+    functions = {
+        "fiber_invariant": ca.Function(f"{prefix}_fiber_invariant", [x, e["R"], e["H"], e["a0"]], [e["I4"]],
+                                       ["x", "R", "H", "a0"], ["I4"]),
+        "energy": ca.Function(f"{prefix}_energy", inputs, [e["total"]], names, ["energy"]),
+        "residual": ca.Function(f"{prefix}_residual", inputs, [grad], names, ["residual"]),
+        "jacobian": ca.Function(f"{prefix}_jacobian", inputs, [ca.jacobian(grad, x)], names, ["jacobian"]),
+        "outputs": ca.Function(f"{prefix}_outputs", inputs, [outputs], names, ["y"]),
+        **(extra or {}),
+    }
+    return {name: compiled(f) for name, f in functions.items()}
+
+
 @dataclass(frozen=True)
 class MembraneLayout:
     """Which nodal unknowns are free: z_0…z_{N−1}, r_1…r_{N−1}, ψ_0…ψ_{N−1} (twist only)."""
@@ -88,13 +129,8 @@ class MembraneLayout:
         return mask
 
     def area_weights(self) -> np.ndarray:
-        """Per unknown, the area fraction of its node, ∫ N_i 2πρ dρ / (πR²) (linear hat functions)."""
-        rho, N = self.reference_radii(1.0), self.nodes
-        node = np.zeros(N + 1)
-        for k in range(N):
-            a, b = rho[k], rho[k + 1]
-            node[k] += (b - a) * (2 * a + b) / 3
-            node[k + 1] += (b - a) * (a + 2 * b) / 3
+        """Per unknown, the area fraction of its node (nodal_area_fractions)."""
+        node, N = nodal_area_fractions(self.reference_radii(1.0)), self.nodes
         weights = np.concatenate([node[:N], node[1:N]])
         return np.concatenate([weights, node[:N]]) if self.twist else weights
 
@@ -162,14 +198,7 @@ class MembraneRung:
     def output_expressions(self, e: dict | None = None):
         """Peak, volume, twist at ρ = R/10 (linear between the bracketing nodes), the
         smallest thickness stretch 1/sqrt(det C2), the smallest eigenvalue of S2·C2."""
-        e = self.expressions if e is None else e
-        C, S = e["C2"], e["S2"]
-        nodes = self.layout.reference_radii(1.0)
-        k = int(np.searchsorted(nodes, TWIST_RADIUS_FRACTION)) - 1
-        w = (TWIST_RADIUS_FRACTION - nodes[k]) / (nodes[k + 1] - nodes[k])
-        twist = (1 - w) * e["psi"][k] + w * e["psi"][k + 1] if self.layout.twist else ca.SX(0)
-        det = C[:, 0] * C[:, 1] - C[:, 2] ** 2
-        return ca.vertcat(e["z"][0], e["volume"], twist, ca.mmin(1 / ca.sqrt(det)), ca.mmin(smallest_principal(C, S)))
+        return nodal_outputs(self.layout, self.expressions if e is None else e)
 
     @cached_property
     def functions(self) -> dict:
@@ -178,8 +207,6 @@ class MembraneRung:
         backward-Euler step; compiled to C (contractile.kernels.compiled)."""
         e = self.expressions
         x, q, grad = e["x"], e["q"], e["grad"]
-        inputs = [x, e["R"], e["H"], e["pressure"], e["a0"], e["Em"], e["Ef"], q, e["p"]]
-        names = ["x", "R", "H", "pressure", "a0", "Em", "Ef", "q", "p"]
         # one backward-Euler step of the viscous branch, solved jointly with equilibrium:
         # unknowns w = (x, q), residual (∇Π(x, q), q − q_n − h/2 (x_e − 1) x_e), x_e = I4 e^(−2q)
         q_n, h = ca.SX.sym("q_n", self.layout.nodes), ca.SX.sym("h")
@@ -187,16 +214,10 @@ class MembraneRung:
         w = ca.vertcat(x, q)
         step_inputs = [w, q_n, h, e["R"], e["H"], e["pressure"], e["a0"], e["Em"], e["Ef"], e["p"]]
         step_names = ["w", "q_n", "h", "R", "H", "pressure", "a0", "Em", "Ef", "p"]
-        return {name: compiled(f) for name, f in {
+        return compiled_functions("membrane", e, self.output_expressions(e), {
             "step_residual": ca.Function("membrane_step_residual", step_inputs, [step], step_names, ["residual"]),
-            "step_jacobian": ca.Function("membrane_step_jacobian", step_inputs, [ca.jacobian(step, w)], step_names, ["jacobian"]),
-            "fiber_invariant": ca.Function("membrane_fiber_invariant", [x, e["R"], e["H"], e["a0"]], [e["I4"]],
-                                           ["x", "R", "H", "a0"], ["I4"]),
-            "energy": ca.Function("membrane_energy", inputs, [e["total"]], names, ["energy"]),
-            "residual": ca.Function("membrane_residual", inputs, [grad], names, ["residual"]),
-            "jacobian": ca.Function("membrane_jacobian", inputs, [ca.jacobian(grad, x)], names, ["jacobian"]),
-            "outputs": ca.Function("membrane_outputs", inputs, [self.output_expressions(e)], names, ["y"]),
-        }.items()}
+            "step_jacobian": ca.Function("membrane_step_jacobian", step_inputs, [ca.jacobian(step, w)], step_names,
+                                         ["jacobian"])})
 
 
 @dataclass

@@ -37,9 +37,7 @@ import casadi as ca
 import numpy as np
 
 from contractile import law
-from contractile.kernels import compiled
-from contractile.quantities import TWIST_RADIUS_FRACTION, hencky_centre_deflection
-from reduced.membrane import smallest_principal
+from reduced.membrane import MembraneLayout, compiled_functions, nodal_area_fractions, nodal_outputs
 
 THROUGH = np.polynomial.legendre.leggauss(3)  # through the thickness, on [−1, 1]
 
@@ -111,14 +109,12 @@ class ShellLayout:
         return z, r, beta, psi
 
     def initial_guess(self, data, pressure: float) -> np.ndarray:
-        """Hencky's paraboloid, the director normal to it, r = ρ, ψ = 0."""
+        """The membrane's guess (Hencky's paraboloid, r = ρ, ψ = 0) with the director normal to it."""
         N, R = self.nodes, data.radius
-        rho = self.reference_radii(R)
-        w0 = hencky_centre_deflection(pressure, R, data.thickness, data.params[0])
         x = np.zeros(self.size)
-        x[:N] = w0 * (1 - (rho[:N] / R) ** 2)
-        x[N:2 * N - 1] = rho[1:N]
-        x[2 * N - 1:3 * N - 2] = -np.arctan(2 * w0 * rho[1:N] / R**2)
+        x[:2 * N - 1] = MembraneLayout(N, False, self.grading).initial_guess(data, pressure)
+        slope = (x[1:N] - x[:N - 1]) / np.diff(self.reference_radii(R)[:N])  # dz/dρ, backward at node i
+        x[2 * N - 1:3 * N - 2] = np.arctan(slope)  # d = (−sin β, cos β) normal to the surface
         return x
 
     @property
@@ -148,12 +144,7 @@ class ShellLayout:
     def area_weights(self) -> np.ndarray:
         """Nodal area fractions; β weighs like a slope: times (h/R)²/10, h the element length
         (a rotation moves the surface by about h/√10 over its element)."""
-        rho, N = self.reference_radii(1.0), self.nodes
-        node = np.zeros(N + 1)
-        for k in range(N):
-            a, b = rho[k], rho[k + 1]
-            node[k] += (b - a) * (2 * a + b) / 3
-            node[k + 1] += (b - a) * (a + 2 * b) / 3
+        node, N = nodal_area_fractions(self.reference_radii(1.0)), self.nodes
         h = 1.0 / N
         parts = [node[:N], node[1:N], node[1:N] * h**2 / 10]
         return np.concatenate(parts + ([node[:N]] if self.twist else []))
@@ -239,28 +230,10 @@ class ShellRung:
     def output_expressions(self, e: dict | None = None):
         """Peak, volume, twist at ρ = R/10, smallest thickness stretch and smallest principal
         stress of the mid-surface over the Gauss points."""
-        e = self.expressions if e is None else e
-        C, S = e["C2"], e["S2"]
-        nodes = self.layout.reference_radii(1.0)
-        k = int(np.searchsorted(nodes, TWIST_RADIUS_FRACTION)) - 1
-        w = (TWIST_RADIUS_FRACTION - nodes[k]) / (nodes[k + 1] - nodes[k])
-        twist = (1 - w) * e["psi"][k] + w * e["psi"][k + 1] if self.layout.twist else ca.MX(0)
-        det = C[:, 0] * C[:, 1] - C[:, 2] ** 2
-        return ca.vertcat(e["z"][0], e["volume"], twist, ca.mmin(1 / ca.sqrt(det)), ca.mmin(smallest_principal(C, S)))
-
+        return nodal_outputs(self.layout, self.expressions if e is None else e)
 
     @cached_property
     def functions(self) -> dict:
         """The same Functions, names and inputs as MembraneRung.functions (without the BE step)."""
         e = self.expressions
-        x, q, grad = e["x"], e["q"], e["grad"]
-        inputs = [x, e["R"], e["H"], e["pressure"], e["a0"], e["Em"], e["Ef"], q, e["p"]]
-        names = ["x", "R", "H", "pressure", "a0", "Em", "Ef", "q", "p"]
-        return {name: compiled(f) for name, f in {
-            "fiber_invariant": ca.Function("shell_fiber_invariant", [x, e["R"], e["H"], e["a0"]], [e["I4"]],
-                                           ["x", "R", "H", "a0"], ["I4"]),
-            "energy": ca.Function("shell_energy", inputs, [e["total"]], names, ["energy"]),
-            "residual": ca.Function("shell_residual", inputs, [grad], names, ["residual"]),
-            "jacobian": ca.Function("shell_jacobian", inputs, [ca.jacobian(grad, x)], names, ["jacobian"]),
-            "outputs": ca.Function("shell_outputs", inputs, [self.output_expressions(e)], names, ["y"]),
-        }.items()}
+        return compiled_functions("shell", e, self.output_expressions(e))
