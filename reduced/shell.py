@@ -10,7 +10,7 @@ stretch. Each layer is a 3D material point with the deformation gradient
 
 so the law's solid energy (contractile.law.solid_energy, J = 1 exactly, the
 volumetric term zero) gives stretching, bending (β') and transverse shear
-(g_ρ · d ≠ 0) in one formula, with 3 Gauss points through the thickness.
+(g_ρ · d ≠ 0) in one formula, with 2 Gauss points through the thickness.
 Linear elements, one point along ρ (the membrane rung's rule; it does not
 lock in shear). The pressure does work on the volume under the bottom face
 (λ3 H/2 below the mid-surface along d); the volume output is the mid-surface's.
@@ -21,7 +21,7 @@ but the mid-surface may still slope there through transverse shear. A
 Kirchhoff shell (normal = director) brackets the solid instead: −1.3 %
 clamped, +1.2 % pinned, at `circle-isotropic-passive` (docs/reduced.md).
 
-Three viscous states q per element, one per layer through the thickness,
+One viscous state q per layer (2 per element) through the thickness,
 each driven by its own layer's I4: the bending part of the fiber strain
 relaxes too. (One q per element from the mid-surface left the layers'
 I4 e^(−2q) ≠ 1 for ever: the transient then ended 2 % below the relaxed state
@@ -39,12 +39,14 @@ import numpy as np
 from contractile import law
 from reduced.membrane import MembraneLayout, compiled_functions, nodal_area_fractions, nodal_outputs
 
-THROUGH = np.polynomial.legendre.leggauss(3)  # through the thickness, on [−1, 1]
+THROUGH = np.polynomial.legendre.leggauss(2)  # through the thickness, on [−1, 1]: exact for cubics;
+# 3 points changed the peaks by at most 0.03 % (N = 20, five scenes)
+LAYERS = len(THROUGH[0])  # one viscous state per layer
 
 
 def _kinematics(loc, ends, H) -> dict:
     """An element's midpoint: the nodal r, z, β; ρ, h; the mid-surface thickness stretch; and per
-    layer (3 Gauss points through the thickness) the deformation gradient F = [g_ρ, g_θ, λ3 d]
+    layer (Gauss points through the thickness) the deformation gradient F = [g_ρ, g_θ, λ3 d]
     in (e_r, e_θ, e_z), λ3 from det F = 1."""
     z, r, beta, psi = ([loc[i], loc[4 + i]] for i in range(4))
     h = ends[1] - ends[0]
@@ -119,11 +121,11 @@ class ShellLayout:
 
     @property
     def viscous_states(self) -> int:
-        """Three per element, one per layer through the thickness (q index 3k + layer)."""
-        return 3 * self.nodes
+        """One per layer through the thickness and element (q index LAYERS·k + layer)."""
+        return LAYERS * self.nodes
 
     def stage_order(self, viscous: bool) -> np.ndarray:
-        """(x, q) indices node by node: z_i, r_i, β_i, ψ_i and element i's three q (a banded Jacobian)."""
+        """(x, q) indices node by node: z_i, r_i, β_i, ψ_i and element i's q, one per layer (a banded Jacobian)."""
         N, order = self.nodes, []
         for i in range(N):
             order.append(i)
@@ -132,7 +134,7 @@ class ShellLayout:
             if self.twist:
                 order.append(3 * N - 2 + i)
             if viscous:
-                order += [self.size + 3 * i + t for t in range(3)]
+                order += [self.size + LAYERS * i + t for t in range(LAYERS)]
         return np.array(order)
 
     @property
@@ -170,13 +172,13 @@ class ShellRung:
     @lru_cache(maxsize=1)
     def element() -> ca.Function:
         """One element at its midpoint, from its local unknowns (z, r, β, ψ at both nodes), ρ at
-        both ends, H, a0, Em, Ef, the viscous q of its 3 layers and p: F = [g_ρ, g_θ, λ3 d]
+        both ends, H, a0, Em, Ef, the viscous q of its layers and p: F = [g_ρ, g_θ, λ3 d]
         per layer with λ3 from det F = 1, the energy by the law's solid form, the volumes
         under the mid-surface and the bottom face, the mid-surface C2 and S2. An SX
         Function, mapped over the elements (MX), so that the generated code holds one
         element, not N copies."""
         loc, ends = ca.SX.sym("loc", 8), ca.SX.sym("ends", 2)
-        H, a0, Em, Ef, qk, p = (ca.SX.sym("H"), ca.SX.sym("a0", 2), ca.SX.sym("Em"), ca.SX.sym("Ef"), ca.SX.sym("q", 3),
+        H, a0, Em, Ef, qk, p = (ca.SX.sym("H"), ca.SX.sym("a0", 2), ca.SX.sym("Em"), ca.SX.sym("Ef"), ca.SX.sym("q", LAYERS),
                                 ca.SX.sym("p", 7))
         k = _kinematics(loc, ends, H)
         a0_3d, normal = ca.vertcat(a0, 0), ca.DM([0, 0, 1])
@@ -191,14 +193,14 @@ class ShellRung:
         loaded = -np.pi * (rb[0] ** 2 + rb[0] * rb[1] + rb[1] ** 2) / 3 * (zb[1] - zb[0])
         g_rho, g_theta = k["mid"]
         C = ca.vertcat(ca.dot(g_rho, g_rho), ca.dot(g_theta, g_theta), ca.dot(g_rho, g_theta))
-        S = law.membrane_point_function()(C, a0, qk[1], Em, Ef, p)[1]  # qk[1]: the mid-surface layer
+        S = law.membrane_point_function()(C, a0, ca.sum1(qk) / LAYERS, Em, Ef, p)[1]  # q: the layers' mean
         return ca.Function("shell_element", [loc, ends, H, a0, Em, Ef, qk, p], [energy, volume, loaded, C, S],
                            ["loc", "ends", "H", "a0", "Em", "Ef", "q", "p"], ["energy", "volume", "loaded_volume", "C2", "S2"])
 
     @staticmethod
     @lru_cache(maxsize=1)
     def layer_fiber() -> ca.Function:
-        """I4 = a0·C a0 of the element's 3 layers: what drives their viscous states."""
+        """I4 = a0·C a0 of the element's layers: what drives their viscous states."""
         loc, ends, H, a0 = ca.SX.sym("loc", 8), ca.SX.sym("ends", 2), ca.SX.sym("H"), ca.SX.sym("a0", 2)
         a0_3d = ca.vertcat(a0, 0)
         I4 = [ca.dot(a0_3d, F.T @ F @ a0_3d) for F in _kinematics(loc, ends, H)["F"]]
@@ -206,12 +208,12 @@ class ShellRung:
 
     @cached_property
     def expressions(self) -> dict:
-        """The membrane rung's names (as MX): x, R, H, pressure, a0, Em, Ef, q (3 per element,
+        """The membrane rung's names (as MX): x, R, H, pressure, a0, Em, Ef, q (LAYERS per element,
         layer by layer), p (7); Π, ∇Π, V, per element the mid-surface C2 and S2, per layer I4."""
         L = self.layout
         N = L.nodes
         e = {"x": ca.MX.sym("x", L.size), "R": ca.MX.sym("R"), "H": ca.MX.sym("H"), "pressure": ca.MX.sym("pressure"),
-             "a0": ca.MX.sym("a0", 2), "Em": ca.MX.sym("Em"), "Ef": ca.MX.sym("Ef"), "q": ca.MX.sym("q", 3 * N),
+             "a0": ca.MX.sym("a0", 2), "Em": ca.MX.sym("Em"), "Ef": ca.MX.sym("Ef"), "q": ca.MX.sym("q", LAYERS * N),
              "p": ca.MX.sym("p", 7)}
         rho = e["R"] * ca.DM((np.arange(N + 1) / N) ** L.grading)
         z, r, beta, psi = L.fields(e["x"], e["R"])
@@ -220,9 +222,9 @@ class ShellRung:
                              for k in range(N)])
         ends = ca.horzcat(*[ca.vertcat(rho[k], rho[k + 1]) for k in range(N)])
         energy, volume, loaded, C2, S2 = self.element().map(N)(local, ends, e["H"], e["a0"], e["Em"], e["Ef"],
-                                                               ca.reshape(e["q"], 3, N), e["p"])
+                                                               ca.reshape(e["q"], LAYERS, N), e["p"])
         total = ca.sum2(energy) - e["pressure"] * ca.sum2(loaded)  # the pressure acts on the bottom face
-        I4 = ca.reshape(self.layer_fiber().map(N)(local, ends, e["H"], e["a0"]), 3 * N, 1)
+        I4 = ca.reshape(self.layer_fiber().map(N)(local, ends, e["H"], e["a0"]), LAYERS * N, 1)
         e.update(total=total, volume=ca.sum2(volume), C2=C2.T, S2=S2.T, I4=I4, z=z, psi=psi if L.twist else None, rho=rho)
         e["grad"] = ca.gradient(total, e["x"])
         return e
