@@ -1,0 +1,75 @@
+"""The membrane rung's pressure–height curve against the classical balloon analysis.
+
+An independent solution of the inflated neo-Hookean disc (Adkins & Rivlin's
+problem, in Yang & Feng's form): along the reference radius ρ, with the
+principal stretches λ1 (meridional), λ2 = r/ρ and the meridian angle φ,
+
+    d(ρ W1)/dρ = W2 cos φ,   dφ/dρ = p λ1 λ2 / (H W1) − W2 sin φ / (ρ W1),
+    dλ2/dρ = (λ1 cos φ − λ2) / ρ,   dh/dρ = λ1 sin φ,
+
+W = μ/2 (λ1² + λ2² + λ1⁻²λ2⁻² − 3), shot from the pole (λ1 = λ2 = λ0, φ = 0) with
+the pressure that brings r(R) = R; the curve p(λ0) has its maximum where the
+inflation snaps through. Nothing here comes from contractile.law.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq, minimize_scalar
+
+from contractile.results import LimitPointReached
+from contractile.scene import load_scene
+from reduced.run import run_scene
+from reduced.steady import solve_steady
+
+MU, H, R = 1e4, 0.5e-3, 0.01
+
+
+def _derivatives(l1, l2):
+    """W1, W2, W11, W12 of the incompressible neo-Hookean membrane."""
+    return (MU * (l1 - l1**-3 * l2**-2), MU * (l2 - l1**-2 * l2**-3), MU * (1 + 3 * l1**-4 * l2**-2),
+            2 * MU * l1**-3 * l2**-3)
+
+
+def _rhs(rho, y, p):
+    l1, l2, phi, _ = y
+    W1, W2, W11, W12 = _derivatives(l1, l2)
+    dl2 = (l1 * np.cos(phi) - l2) / rho
+    dl1 = (W2 * np.cos(phi) - W1 - rho * W12 * dl2) / (rho * W11)
+    return [dl1, dl2, p * l1 * l2 / (H * W1) - W2 * np.sin(phi) / (rho * W1), l1 * np.sin(phi)]
+
+
+def _shoot(l0, p):
+    """(λ1, λ2, φ, h) at the rim; near the pole φ ≈ (p λ0² / (2 H W1)) ρ."""
+    start = 1e-7 * R
+    y0 = [l0, l0, p * l0**2 / (2 * H * _derivatives(l0, l0)[0]) * start, 0.0]
+    return solve_ivp(_rhs, (start, R), y0, args=(p,), rtol=1e-11, atol=1e-13, method="DOP853").y[:, -1]
+
+
+def _pressure(l0):
+    return brentq(lambda p: _shoot(l0, p)[1] - 1.0, 1e-3, 5e3, xtol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def classical():
+    best = minimize_scalar(lambda l0: -_pressure(l0), bounds=(1.5, 5.0), method="bounded", options={"xatol": 1e-7})
+    at_100 = brentq(lambda l0: _pressure(l0) - 100.0, 1.0001, 1.5, xtol=1e-13)
+    return {"p_max": -best.fun, "h_at_max": _shoot(best.x, -best.fun)[3], "h_at_100": _shoot(at_100, 100.0)[3]}
+
+
+def test_the_shooting_solution_and_the_rung_agree_at_the_bias_pressure(classical):
+    scene = load_scene("circle-isotropic-passive")
+    coarse, fine = (solve_steady(scene, n, rung="membrane").x[0] for n in (80, 160))
+    assert fine + (fine - coarse) / 3 == pytest.approx(classical["h_at_100"], rel=2e-5)
+
+
+def test_the_rung_snaps_through_at_the_classical_pressure_maximum(classical, tmp_path):
+    """939.59 Pa (p R/(μ H) = 1.879) at a pole stretch of 2.2: the rung at N = 80 stops
+    within 1e-4 of it, at the height of the maximum within 1 % (dp/dh = 0 there)."""
+    with pytest.raises(LimitPointReached) as limit:
+        run_scene(load_scene("circle-isotropic-passive", ["load.pressure_Pa=1200"]), tmp_path, rung="membrane", nodes=80)
+    assert limit.value.kind == "snap-through"
+    assert limit.value.critical_load == pytest.approx(classical["p_max"], rel=1e-4)
+    assert limit.value.last_state["peak_deflection_m"] == pytest.approx(classical["h_at_max"], rel=0.01)
