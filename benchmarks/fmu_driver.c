@@ -82,7 +82,7 @@ int main(int argc, char** argv) {
     LOAD(fmi2ExitInitializationMode) LOAD(fmi2DoStep) LOAD(fmi2GetReal) LOAD(fmi2SetReal) LOAD(fmi2Reset)
     LOAD(fmi2Terminate) LOAD(fmi2GetFMUstate) LOAD(fmi2SetFMUstate) LOAD(fmi2FreeFMUstate)
     LOAD(fmi2SerializedFMUstateSize) LOAD(fmi2SerializeFMUstate) LOAD(fmi2DeSerializeFMUstate)
-    LOAD(fmi2GetRealStatus)
+    LOAD(fmi2GetRealStatus) LOAD(fmi2GetDirectionalDerivative)
     fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
     const fmi2ValueReference outputs[6] = {11, 12, 13, 14, 15, 16}, inputs[3] = {1, 2, 3};
     double y[6];
@@ -165,6 +165,18 @@ int main(int argc, char** argv) {
                 fmi2ValueReference vr[2] = {outputs[(int)(6 * uniform()) % 6], invalid ? 4242 : 11};
                 fmi2Status s = fmi2GetReal(c, vr, 2, y);
                 if (!invalid && s != fmi2OK) { /* applying the new inputs met a limit point: start over */
+                    refusals++;
+                    EXPECT(fmi2Reset(c) == fmi2OK);
+                    running = 0;
+                    continue;
+                }
+                EXPECT(invalid != (s == fmi2OK));
+            } else if (u < 0.70) { /* d(outputs)/d(inputs); the margin has no derivative */
+                int invalid = uniform() < 0.2;
+                fmi2ValueReference unknown[2] = {11, invalid ? 16 : 14}, known[1] = {1 + (int)(3 * uniform()) % 3};
+                double seed[1] = {1.0}, sensitivity[2];
+                fmi2Status s = fmi2GetDirectionalDerivative(c, unknown, 2, known, 1, seed, sensitivity);
+                if (!invalid && s != fmi2OK) { /* applying new inputs met a limit point: start over */
                     refusals++;
                     EXPECT(fmi2Reset(c) == fmi2OK);
                     running = 0;

@@ -82,7 +82,7 @@ def model_description(model: GeneratedModel, version: int) -> str:
     index = {v["vr"]: i + 1 for i, v in enumerate(table)}  # FMI 2 indices are 1-based positions
     n_states = model.n_q
     if version == 2:
-        caps = 'canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"'
+        caps = 'canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="true"'
         head = [
             '<?xml version="1.0" encoding="UTF-8"?>',
             f'<fmiModelDescription fmiVersion="2.0" modelName="{MODEL_IDENTIFIER}" guid="{model.guid}"',
@@ -129,7 +129,7 @@ def model_description(model: GeneratedModel, version: int) -> str:
         structure += ["    </InitialUnknowns>", "  </ModelStructure>"]
         return "\n".join(head + body + ["  </ModelVariables>"] + structure + ["</fmiModelDescription>", ""])
     if version == 3:
-        caps = 'canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivatives="false"'
+        caps = 'canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivatives="true"'
         head = [
             '<?xml version="1.0" encoding="UTF-8"?>',
             f'<fmiModelDescription fmiVersion="3.0" modelName="{MODEL_IDENTIFIER}" instantiationToken="{model.guid}"',

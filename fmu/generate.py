@@ -186,12 +186,23 @@ def generate(scene, nodes: int = 40, rung: str = "membrane") -> GeneratedModel:
     relaxed_q = 0.5 * ca.log(ca.fmax(I4, 1e-300))
 
     args, names = [w, b, c, u, theta], ["w", "b", "c", "u", "theta"]
+    dw, db, du = Sym.sym("dw", w.numel()), Sym.sym("db", b.numel()), Sym.sym("du", 3)
+    # forward products for the directional derivatives (implicit function theorem, docs/fmu.md)
+    directional = [
+        ca.Function("gen_residual_fwd", args + [db, du], [ca.jtimes(G, ca.vertcat(b, u), ca.vertcat(db, du))],
+                    names + ["db", "du"], ["dg"]),
+        ca.Function("gen_outputs_fwd", [w, u, theta, dw, du], [ca.jtimes(outputs, ca.vertcat(w, u), ca.vertcat(dw, du))],
+                    ["w", "u", "theta", "dw", "du"], ["dy"]),
+        ca.Function("gen_rate_fwd", [w, u, theta, dw, du], [ca.jtimes(rate, ca.vertcat(w, u), ca.vertcat(dw, du))],
+                    ["w", "u", "theta", "dw", "du"], ["drate"]),
+    ]
     functions = [
         ca.Function("gen_residual", args, [G], names, ["g"]),
         ca.Function("gen_jacobian", args, [J], names, ["J"]),
         ca.Function("gen_rate", [w, u, theta], [rate], ["w", "u", "theta"], ["rate"]),
         ca.Function("gen_outputs", [w, u, theta], [outputs], ["w", "u", "theta"], ["y"]),
         ca.Function("gen_relaxed_q", [w, theta], [relaxed_q], ["w", "theta"], ["q"]),
+        *directional,
     ]
     sp = J.sparsity()
     jac_row, jac_col = np.array(sp.get_triplet()[0]), np.array(sp.get_triplet()[1])

@@ -400,3 +400,75 @@ def test_an_independent_importer_gives_the_same_numbers(fmus, tmp_path):
     for n in names:
         relative = np.abs(wrapped[n] - direct[n][at]) / np.abs(direct[n][at])
         assert np.median(relative) < 1e-10 and relative.max() < 1e-5, (n, np.median(relative), relative.max())
+
+
+def test_directional_derivatives_are_the_finite_differences_of_the_equilibrium(fmus):
+    """CS: d(outputs)/d(inputs) at a state (the quasi-static equilibrium, q held) against
+    central differences of set-input-then-read; reading them leaves the trajectory alone."""
+    fmu, plain = _slave(fmus[("default", 2)]), _slave(fmus[("default", 2)])
+    _start(fmu)
+    _start(plain)
+    for k in range(100):
+        fmu.doStep(k * 1e-3, 1e-3)
+        plain.doStep(k * 1e-3, 1e-3)
+        fmu.getDirectionalDerivative([11], [1], [1.0])
+    assert fmu.getReal([11, 12, 14, 15]) == plain.getReal([11, 12, 14, 15])
+    outputs = [11, 12, 14, 15]
+    for vr, delta in [(1, 1e-3), (3, 10.0)]:  # pressure [Pa], fiber field [V/m]
+        derivative = np.array(fmu.getDirectionalDerivative(outputs, [vr], [1.0]))
+        state, start = fmu.getFMUstate(), fmu.getReal([vr])[0]
+        values = []
+        for sign in (1, -1):
+            fmu.setReal([vr], [start + sign * delta])
+            values.append(np.array(fmu.getReal(outputs)))
+            fmu.setFMUstate(state)
+        central = (values[0] - values[1]) / (2 * delta)
+        assert np.allclose(derivative, central, rtol=1e-5, atol=0), (vr, derivative, central)
+        fmu.freeFMUstate(state)
+    with pytest.raises(Exception):
+        fmu.getDirectionalDerivative([16], [1], [1.0])  # the margin (an eigenvalue) has none
+    for f in (fmu, plain):
+        f.terminate()
+        f.freeInstance()
+
+
+def test_model_exchange_jacobian_of_the_rates_is_the_finite_difference():
+    """ME: d(der q)/dq along a seed, against central differences of SetContinuousStates
+    (tolerance 1e-10: each difference solves the equilibrium to 1e-13, so the quotient over
+    a 1e-5 step is good to 1e-8)."""
+    import tempfile
+
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Model
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = build(load_scene(DEFAULT_SCENE), Path(tmp, "me.fmu"), 2, nodes=20)
+        md = read_model_description(str(path))
+        fmu = FMU2Model(guid=md.guid, unzipDirectory=extract(str(path)),
+                        modelIdentifier=md.modelExchange.modelIdentifier, instanceName="me")
+        fmu.instantiate()
+        fmu.setupExperiment(tolerance=1e-10, startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        fmu.enterContinuousTimeMode()
+        from ctypes import POINTER, c_double
+
+        def pointer(a):
+            return a.ctypes.data_as(POINTER(c_double))
+
+        n = 20
+        q, rate = np.zeros(n), np.zeros(n)
+        fmu.getContinuousStates(pointer(q), n)
+        seed = np.sin(np.arange(n) + 1.0) * 1e-2
+        derivative = np.array(fmu.getDirectionalDerivative(list(range(2000, 2000 + n)), list(range(1000, 1000 + n)),
+                                                           list(seed)))
+        rates = []
+        for sign in (1, -1):
+            moved = np.ascontiguousarray(q + sign * 1e-3 * seed)
+            fmu.setContinuousStates(pointer(moved), n)
+            fmu.getDerivatives(pointer(rate), n)
+            rates.append(rate.copy())
+        central = (rates[0] - rates[1]) / 2e-3
+        assert np.allclose(derivative, central, rtol=1e-6, atol=1e-8 * np.abs(central).max())
+        fmu.terminate()
+        fmu.freeInstance()

@@ -236,3 +236,27 @@ int cx_check_snapshot(const cx_component* snapshot, char* message, size_t size) 
     }
     return 0;
 }
+
+int cx_get_directional(cx_component* c, const unsigned* unknowns, size_t n_unknowns, const unsigned* knowns,
+                       size_t n_knowns, const double* seed, double* sensitivity) {
+    double dq[CX_NQ1] = {0}, du[CX_NU] = {0}, dy[CX_NY], drate[CX_NQ1];
+    for (size_t i = 0; i < n_knowns; ++i) {
+        unsigned vr = knowns[i];
+        if (!isfinite(seed[i])) return cx_refuse(c, "directional derivative: seed %zu is not finite", i);
+        if (vr >= CX_VR_INPUT && vr < CX_VR_INPUT + CX_NU) du[vr - CX_VR_INPUT] += seed[i];
+        else if (vr >= CX_VR_STATE && vr < CX_VR_STATE + CX_NQ) dq[vr - CX_VR_STATE] += seed[i];
+        else return cx_refuse(c, "directional derivative: value reference %u is not an input or a continuous state", vr);
+    }
+    if (update(c)) return -1;
+    if (cx_directional(&c->core, dq, du, dy, drate)) return cx_refuse(c, "%s", c->core.message);
+    for (size_t i = 0; i < n_unknowns; ++i) {
+        unsigned vr = unknowns[i];
+        if (vr >= CX_VR_OUTPUT && vr < CX_VR_OUTPUT + CX_NY) sensitivity[i] = dy[vr - CX_VR_OUTPUT];
+        else if (vr >= CX_VR_DERIVATIVE && vr < CX_VR_DERIVATIVE + CX_NQ) sensitivity[i] = drate[vr - CX_VR_DERIVATIVE];
+        else if (vr >= CX_VR_STATE && vr < CX_VR_STATE + CX_NQ) sensitivity[i] = dq[vr - CX_VR_STATE];
+        else if (vr == CX_VR_OUTPUT + CX_NY)
+            return cx_refuse(c, "directional derivative: pullin_margin (an eigenvalue) has none here");
+        else return cx_refuse(c, "directional derivative: value reference %u is not an output, state or derivative", vr);
+    }
+    return 0;
+}

@@ -47,5 +47,8 @@ int cx_get_derivatives(cx_component* c, double* dq, size_t n);
 int cx_terminate(cx_component* c);
 int cx_check_snapshot(const cx_component* snapshot, char* message, size_t size);
 int cx_refuse(cx_component* c, const char* format, ...);
+/* d(unknowns) along the seed on the knowns (inputs, continuous states), at the consistent state */
+int cx_get_directional(cx_component* c, const unsigned* unknowns, size_t n_unknowns, const unsigned* knowns,
+                       size_t n_knowns, const double* seed, double* sensitivity);
 
 #endif

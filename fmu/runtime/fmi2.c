@@ -239,9 +239,11 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component component, const fmi2Byte bytes
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component component, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,
                                         const fmi2ValueReference vKnown_ref[], size_t nKnown, const fmi2Real dvKnown[],
                                         fmi2Real dvUnknown[]) {
-    (void)vUnknown_ref, (void)nUnknown, (void)vKnown_ref, (void)nKnown, (void)dvKnown, (void)dvUnknown;
     CHECK(component);
-    return refuse(component, "fmi2GetDirectionalDerivative: not provided (providesDirectionalDerivative = false)");
+    instance* inst = (instance*)component;
+    if ((nUnknown > 0 && (vUnknown_ref == NULL || dvUnknown == NULL)) || (nKnown > 0 && (vKnown_ref == NULL || dvKnown == NULL)))
+        return refuse(component, "fmi2GetDirectionalDerivative: NULL argument");
+    return status_of(inst, cx_get_directional(&inst->c, vUnknown_ref, nUnknown, vKnown_ref, nKnown, dvKnown, dvUnknown));
 }
 
 /* --- Model Exchange ---------------------------------------------------------- */

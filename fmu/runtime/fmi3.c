@@ -312,10 +312,14 @@ fmi3Status fmi3DeserializeFMUState(fmi3Instance handle, const fmi3Byte bytes[], 
 fmi3Status fmi3GetDirectionalDerivative(fmi3Instance handle, const fmi3ValueReference unknowns[], size_t nUnknowns,
                                         const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
                                         size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
-    (void)unknowns, (void)nUnknowns, (void)knowns, (void)nKnowns, (void)seed, (void)nSeed, (void)sensitivity;
-    (void)nSensitivity;
     CHECK(handle);
-    return refuse(handle, "fmi3GetDirectionalDerivative: not provided (providesDirectionalDerivatives = false)");
+    instance* inst = (instance*)handle;
+    if (nSeed != nKnowns || nSensitivity != nUnknowns)
+        return refuse(handle, "fmi3GetDirectionalDerivative: all variables are scalars, so nSeed must be nKnowns and "
+                              "nSensitivity nUnknowns");
+    if ((nUnknowns > 0 && (unknowns == NULL || sensitivity == NULL)) || (nKnowns > 0 && (knowns == NULL || seed == NULL)))
+        return refuse(handle, "fmi3GetDirectionalDerivative: NULL argument");
+    return status_of(inst, cx_get_directional(&inst->c, unknowns, nUnknowns, knowns, nKnowns, seed, sensitivity));
 }
 
 fmi3Status fmi3GetAdjointDerivative(fmi3Instance handle, const fmi3ValueReference unknowns[], size_t nUnknowns,

@@ -93,16 +93,23 @@ static void band_solve(const double* a, const int* pivot, double* x) {
     }
 }
 
-static int factor(cx_core* s, const double* w, const double* b, double c, const double* u, const double* theta) {
+/* The stage Jacobian at w, LU-factored into lu / pivot. */
+static int factor_into(cx_core* s, double* lu, int* pivot, const double* w, const double* b, double c, const double* u,
+                       const double* theta) {
     double nonzeros[CX_NNZ];
     const double* arg[CX_SZ_ARG + 1] = {w, b, &c, u, theta};
     double* res[CX_SZ_RES + 1] = {nonzeros};
-    s->lu_valid = 0;
     s->factorizations++;
     if (gen_jacobian(arg, res, s->iw, s->work, 0) || !all_finite(nonzeros, CX_NNZ)) return -1;
-    memset(s->lu, 0, sizeof s->lu);
-    for (int k = 0; k < CX_NNZ; ++k) A(s->lu, CX_JAC_ROW[k], CX_JAC_COL[k]) = nonzeros[k];
-    if (band_factor(s->lu, s->pivot)) return -1;
+    memset(lu, 0, sizeof(double) * CX_NW * CX_LDAB);
+    for (int k = 0; k < CX_NNZ; ++k) A(lu, CX_JAC_ROW[k], CX_JAC_COL[k]) = nonzeros[k];
+    return band_factor(lu, pivot);
+}
+
+/* The integrator's factorization, kept across Newton calls. */
+static int factor(cx_core* s, const double* w, const double* b, double c, const double* u, const double* theta) {
+    s->lu_valid = 0;
+    if (factor_into(s, s->lu, s->pivot, w, b, c, u, theta)) return -1;
     s->lu_c = c;
     s->lu_valid = 1;
     return 0;
@@ -422,5 +429,37 @@ int cx_margin(cx_core* s, double* margin) {
     }
     memcpy(s->eigenvector, v, sizeof v);
     *margin = lambda;
+    return 0;
+}
+
+/* Directional derivatives of the outputs (CX_NY) and of the viscous rates (CX_NQ) along
+ * (dq, du) at the consistent state. The equilibrium G(w; q, 0, u) = 0 defines w(q, u):
+ * J0 dw = −(G_b dq + G_u du) (implicit function theorem; the q rows give dw_q = dq), then
+ * dy = y_w dw + y_u du and d(rate) = rate_w dw + rate_u du. J0 is factored into a buffer of
+ * its own, so the integrator's factorization, and with it the trajectory, is untouched. */
+int cx_directional(cx_core* s, const double* dq, const double* du, double* dy, double* drate) {
+    static const double zero = 0.0;
+    double lu[CX_NW * CX_LDAB], dw[CX_NW], q[CX_NQ1];
+    int pivot[CX_NW];
+    q_of(s->w, q);
+    if (factor_into(s, lu, pivot, s->w, q, 0.0, s->u, s->theta)) {
+        snprintf(s->message, sizeof s->message, "the stiffness is singular at t = %.9g s: no derivative", s->t);
+        return -1;
+    }
+    {
+        const double* arg[CX_SZ_ARG + 1] = {s->w, q, &zero, s->u, s->theta, dq, du};
+        double* res[CX_SZ_RES + 1] = {dw};
+        if (gen_residual_fwd(arg, res, s->iw, s->work, 0)) return -1;
+    }
+    for (int i = 0; i < CX_NW; ++i) dw[i] = -dw[i];
+    band_solve(lu, pivot, dw);
+    const double* arg[CX_SZ_ARG + 1] = {s->w, s->u, s->theta, dw, du};
+    double* out_y[CX_SZ_RES + 1] = {dy};
+    double* out_rate[CX_SZ_RES + 1] = {drate};
+    if (gen_outputs_fwd(arg, out_y, s->iw, s->work, 0) || gen_rate_fwd(arg, out_rate, s->iw, s->work, 0)) return -1;
+    if (!all_finite(dy, CX_NY) || !all_finite(drate, CX_NQ)) {
+        snprintf(s->message, sizeof s->message, "the directional derivative is not finite at t = %.9g s", s->t);
+        return -1;
+    }
     return 0;
 }

@@ -48,5 +48,6 @@ int cx_margin(cx_core* s, double* margin);
 int cx_rate(cx_core* s, double* rate); /* dq/dt [1/s] at the consistent state */
 int cx_set_q(cx_core* s, const double* q); /* Model Exchange: states from the integrator, then re-equilibrate */
 void cx_get_q(const cx_core* s, double* q);
+int cx_directional(cx_core* s, const double* dq, const double* du, double* dy, double* drate); /* dy: CX_NY */
 
 #endif
