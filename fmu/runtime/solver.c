@@ -253,6 +253,7 @@ static int move_to(cx_core* s, const double* q_new, const double* u_new, const d
     memcpy(s->w_checked, w, sizeof w);
     s->t_checked = s->t;
     s->h_previous = 0.0;
+    s->rate_valid = 0;
     return 0;
 }
 
@@ -310,7 +311,8 @@ int cx_rate(cx_core* s, double* rate) { return eval_rate(s, s->w, rate); }
 static int tr_bdf2(cx_core* s, double h, double* w_new, double* error) {
     const double c = 0.5 * GAMMA * h, k = (-3.0 * GAMMA * GAMMA + 4.0 * GAMMA - 2.0) / (12.0 * (2.0 - GAMMA));
     double f0[CX_NQ1], fg[CX_NQ1], f1[CX_NQ1], b[CX_NQ1], wg[CX_NW];
-    if (eval_rate(s, s->w, f0)) return -1;
+    if (s->rate_valid) memcpy(f0, s->rate, sizeof f0);
+    else if (eval_rate(s, s->w, f0)) return -1;
     double ratio = s->h_previous > 0.0 ? GAMMA * h / s->h_previous : 0.0;
     for (int i = 0; i < CX_NW; ++i) wg[i] = s->w[i] + ratio * (s->w[i] - s->w_previous[i]);
     for (int i = 0; i < CX_NQ; ++i) b[i] = s->w[CX_Q_INDEX[i]] + c * f0[i];
@@ -322,6 +324,7 @@ static int tr_bdf2(cx_core* s, double h, double* w_new, double* error) {
     }
     if (newton(s, w_new, b, c, s->u, s->theta)) return -1;
     if (eval_rate(s, wg, fg) || eval_rate(s, w_new, f1)) return -1;
+    memcpy(s->rate, f1, sizeof f1); /* f0 of the next step, if this one is accepted */
     *error = 0.0;
     for (int i = 0; i < CX_NQ; ++i) {
         double lte = 2.0 * k * h * (f0[i] / GAMMA - fg[i] / (GAMMA * (1.0 - GAMMA)) + f1[i] / (1.0 - GAMMA));
@@ -340,7 +343,11 @@ int cx_advance(cx_core* s, double t_end) {
     while (s->t < t_end) {
         double remaining = t_end - s->t, h = s->h, error;
         if (h >= remaining * (1.0 - 1e-9) || remaining - h < 1e-3 * h) h = remaining;
+        int valid_before = s->rate_valid;
+        double rate_before[CX_NQ1];
+        memcpy(rate_before, s->rate, sizeof rate_before);
         if (tr_bdf2(s, h, w_new, &error)) {
+            s->rate_valid = 0;
             s->rejected++;
             s->lu_valid = 0;
             s->h = 0.25 * h;
@@ -356,6 +363,8 @@ int cx_advance(cx_core* s, double t_end) {
         double factor = error > 0.0 ? 0.9 * pow(error, -1.0 / 3.0) : 5.0;
         factor = fmin(5.0, fmax(0.2, factor));
         if (error > 1.0) {
+            s->rate_valid = valid_before; /* the state did not move: its rate is the one before */
+            memcpy(s->rate, rate_before, sizeof rate_before);
             s->rejected++;
             s->h = h * factor;
             continue;
@@ -374,6 +383,7 @@ int cx_advance(cx_core* s, double t_end) {
                 s->t = s->t_checked;
                 s->h_previous = 0.0;
                 s->lu_valid = 0;
+                s->rate_valid = 0;
                 return -1;
             }
             memcpy(s->w_checked, w_new, sizeof s->w);
@@ -381,6 +391,7 @@ int cx_advance(cx_core* s, double t_end) {
         }
         memcpy(s->w_previous, s->w, sizeof s->w);
         memcpy(s->w, w_new, sizeof s->w);
+        s->rate_valid = 1;
         s->h_previous = h;
         s->t = (h == remaining) ? t_end : s->t + h;
         s->steps++;

@@ -22,6 +22,8 @@ typedef struct {
     double w_previous[CX_NW]; /* state one accepted sub-step earlier, for the predictor */
     double w_checked[CX_NW];  /* the last state whose stability was verified, and its time */
     double t_checked;
+    double rate[CX_NQ1]; /* dq/dt at w, when rate_valid: the last TR-BDF2 step's end point */
+    int rate_valid;
     double h_previous;
     double h; /* next sub-step [s] */
     double rtol;
