@@ -13,6 +13,8 @@ is banded):
 
     membrane: per node i: z_i/R (i < N), r_i/R (0 < i < N), ψ_i (i < N,
               spiral fibers only), q_i (element i, viscous branch only)
+    shell:    per node i: z_i/R, r_i/R, β_i (the director angle), ψ_i, and
+              element i's q, one per layer
     cap:      h/R, q
 
 Stage residual (both TR-BDF2 stages and the instantaneous solve share it):
@@ -27,6 +29,7 @@ algebraic solve of Model Exchange.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import casadi as ca
 import numpy as np
@@ -117,7 +120,7 @@ class GeneratedModel:
         inside = (z[self.jac_row] >= 0) & (z[self.jac_col] >= 0)
         return int(np.abs(z[self.jac_row[inside]] - z[self.jac_col[inside]]).max())
 
-    @property
+    @cached_property
     def guid(self) -> str:
         """A digest of everything that defines the model: the FMU's GUID / instantiation token."""
         import hashlib
