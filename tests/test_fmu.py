@@ -357,18 +357,24 @@ def test_the_fmpy_example_runs_and_its_interfaces_agree(tmp_path):
     assert cs["peak_final_mm"] > cs["peak_before_mm"]  # circumferential fibers: activation raises the peak
 
 
-def test_reading_the_margin_does_not_change_the_trajectory(fmus):
-    """An output read must be free of side effects (found by the container check:
-    the margin used to refactorize the integrator's Jacobian)."""
+def _side_by_side(fmus, steps: int, query):
+    """Two instances stepped alike, `query` called on the first after every step: their
+    outputs must stay bitwise equal (a read has no side effect). Returns both."""
     reader, plain = _slave(fmus[("default", 2)]), _slave(fmus[("default", 2)])
     _start(reader)
     _start(plain)
-    for k in range(200):
+    for k in range(steps):
         reader.doStep(k * 1e-3, 1e-3)
         plain.doStep(k * 1e-3, 1e-3)
-        reader.getReal([16])
+        query(reader)
     assert reader.getReal([11, 12, 14, 15]) == plain.getReal([11, 12, 14, 15])
-    for fmu in (reader, plain):
+    return reader, plain
+
+
+def test_reading_the_margin_does_not_change_the_trajectory(fmus):
+    """An output read must be free of side effects (found by the container check:
+    the margin used to refactorize the integrator's Jacobian)."""
+    for fmu in _side_by_side(fmus, 200, lambda fmu: fmu.getReal([16])):
         fmu.terminate()
         fmu.freeInstance()
 
@@ -405,14 +411,7 @@ def test_an_independent_importer_gives_the_same_numbers(fmus, tmp_path):
 def test_directional_derivatives_are_the_finite_differences_of_the_equilibrium(fmus):
     """CS: d(outputs)/d(inputs) at a state (the quasi-static equilibrium, q held) against
     central differences of set-input-then-read; reading them leaves the trajectory alone."""
-    fmu, plain = _slave(fmus[("default", 2)]), _slave(fmus[("default", 2)])
-    _start(fmu)
-    _start(plain)
-    for k in range(100):
-        fmu.doStep(k * 1e-3, 1e-3)
-        plain.doStep(k * 1e-3, 1e-3)
-        fmu.getDirectionalDerivative([11], [1], [1.0])
-    assert fmu.getReal([11, 12, 14, 15]) == plain.getReal([11, 12, 14, 15])
+    fmu, plain = _side_by_side(fmus, 100, lambda fmu: fmu.getDirectionalDerivative([11], [1], [1.0]))
     outputs = [11, 12, 14, 15]
     for vr, delta in [(1, 1e-3), (3, 10.0)]:  # pressure [Pa], fiber field [V/m]
         derivative = np.array(fmu.getDirectionalDerivative(outputs, [vr], [1.0]))
