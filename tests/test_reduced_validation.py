@@ -60,5 +60,6 @@ def test_shell_time_responses_meet_the_full_field(name):
     ours = run_scene(load_scene(name, ["protocol.steady=false"]), None, rung="shell", nodes=80)
     ref = reference(name, "transient")
     assert ours["t90_s"] == pytest.approx(ref["t90_s"], rel=0.03)
+    assert ours["t63_s"] == pytest.approx(ref["t63_s"], rel=0.03, abs=1e-3)  # 0 in both: over 63 % at the instant
     assert ours["instant_fraction"] == pytest.approx(ref["instant_fraction"], abs=0.01)
     assert ours["peak_deflection_m"] == pytest.approx(ref["peak_deflection_m"], rel=0.01)
