@@ -471,3 +471,31 @@ def test_model_exchange_jacobian_of_the_rates_is_the_finite_difference():
         assert np.allclose(derivative, central, rtol=1e-6, atol=1e-8 * np.abs(central).max())
         fmu.terminate()
         fmu.freeInstance()
+
+
+def test_fmi3_directional_derivatives_equal_fmi2s(fmus):
+    """The same model behind both layers: the FMI 3 call gives the FMI 2 numbers."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi3 import FMU3Slave
+
+    path = str(fmus[("default", 3)])
+    md = read_model_description(path)
+    fmu3 = FMU3Slave(guid=md.instantiationToken, unzipDirectory=extract(path),
+                     modelIdentifier=md.coSimulation.modelIdentifier, instanceName="three")
+    fmu3.instantiate()
+    fmu3.enterInitializationMode(startTime=0.0)
+    fmu3.exitInitializationMode()
+    fmu2 = _slave(fmus[("default", 2)])
+    _start(fmu2)
+    for k in range(50):
+        fmu3.doStep(k * 1e-3, 1e-3)
+        fmu2.doStep(k * 1e-3, 1e-3)
+    outputs = [11, 12, 14, 15]
+    three = np.array(fmu3.getDirectionalDerivative(outputs, [1, 3], [1.0, 1e5]))
+    two = np.array(fmu2.getDirectionalDerivative(outputs, [1, 3], [1.0, 1e5]))
+    assert np.all(np.isfinite(three)) and np.abs(three).max() > 0
+    assert np.allclose(three, two, rtol=1e-12, atol=0)
+    fmu3.terminate()
+    fmu3.freeInstance()
+    fmu2.terminate()
+    fmu2.freeInstance()
