@@ -54,3 +54,33 @@ def test_a_thin_shell_becomes_the_membrane():
 def test_bending_and_the_bottom_face_load_make_the_sheet_stiffer_than_the_membrane():
     scene = load_scene("circle-isotropic-passive")
     assert _peak(scene, 40) < solve_steady(scene, 80, rung="membrane").x[0]
+
+
+def test_a_homogeneous_free_sheet_of_shell_elements_pulls_in_where_the_law_says():
+    """The shell's element Function fed a freely, equibiaxially stretched flat state
+    (r = λρ, z = 0, β = 0) in nominal mode: its energy is A(λ) + Ẽ² B(λ), so free
+    equilibrium is Ẽ² = −A'(λ)/B'(λ), whose maximum is the pull-in. The law's own
+    value (contractile.verification, issue 2): Ẽ sqrt(ε0 ε_mr/μ) = sqrt(3/4 · 4^(−1/3))
+    at λ = 4^(1/6). The pinned rungs cannot stretch freely; the element can."""
+    import casadi as ca
+    from scipy.optimize import minimize_scalar
+
+    from contractile.params import Material
+
+    material = Material(mu_feq_ratio=0.0, mu_fneq_ratio=0.0)
+    params = material.law_vector("nominal")
+    stretch, field = ca.SX.sym("stretch"), ca.SX.sym("field")
+    ends = ca.DM([0.004, 0.005])
+    local = ca.vertcat(0, stretch * ends[0], 0, 0, 0, stretch * ends[1], 0, 0)
+    energy = ShellRung.element()(local, ends, H, ca.DM.zeros(2), field, 0, ca.DM.zeros(2), params)[0]
+    slope = ca.Function("slope", [stretch, field], [ca.gradient(energy, stretch)])
+    scale = material.field_scale_V_per_m()  # a seed field of the problem's size: B' by difference
+
+    def field_of(lam):
+        a_prime = float(slope(lam, 0.0))
+        b_prime = (float(slope(lam, scale)) - a_prime) / scale**2
+        return np.sqrt(-a_prime / b_prime)
+
+    best = minimize_scalar(lambda lam: -field_of(lam), bounds=(1.01, 2.0), method="bounded", options={"xatol": 1e-10})
+    assert best.x == pytest.approx(4 ** (1 / 6), rel=1e-5)
+    assert field_of(best.x) / scale == pytest.approx(np.sqrt(0.75 * 4 ** (-1 / 3)), rel=1e-6)
