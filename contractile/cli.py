@@ -89,12 +89,12 @@ def _fmu(args) -> int:
     """Generate the FMU from the reduced model (fmu/build.py)."""
     from fmu.build import FMUBuildError, build
 
-    from reduced.ladder import DEFAULT_RUNG, RungNotBuilt, rung_for
+    from reduced.ladder import DEFAULT_RUNG, UnknownRung, check_rung
 
     rung = args.rung or DEFAULT_RUNG
     try:
-        rung_for(rung, 4, False)
-    except RungNotBuilt as err:
+        check_rung(rung)
+    except UnknownRung as err:
         raise OptionError(str(err)) from None
     if args.nodes < 4:
         raise OptionError(f"--nodes must be >= 4, got {args.nodes}")

@@ -15,7 +15,7 @@ import zipfile
 from pathlib import Path
 
 from contractile.kernels import c_compiler
-from fmu.description import MODEL_IDENTIFIER, model_description, sources
+from fmu.description import MODEL_IDENTIFIER, build_description, model_description, sources
 from fmu.generate import generate, write_sources
 
 RUNTIME = Path(__file__).parent / "runtime"
@@ -36,7 +36,7 @@ def fmi_headers() -> Path:
     return Path(fmpy.__file__).parent / "c-code"
 
 
-def build(scene, out, version: int = 2, nodes: int = 40, rung: str = "membrane", keep_sources_in=None) -> Path:
+def build(scene, out, version: int = 2, nodes: int = 40, rung: str = "membrane") -> Path:
     """Write the FMU of `rung` (reduced.ladder) for `scene` to `out`; return its path.
     (`contractile fmu build` defaults to the most accurate rung, the shell.)"""
     if version not in (2, 3):
@@ -57,8 +57,6 @@ def build(scene, out, version: int = 2, nodes: int = 40, rung: str = "membrane",
             shutil.copy(fmi_headers() / name, src / name)
         (root / "modelDescription.xml").write_text(model_description(model, version))
         if version == 3:
-            from fmu.description import build_description
-
             (src / "buildDescription.xml").write_text(build_description(version))
         binary_dir = root / "binaries" / PLATFORM_FOLDER[version]
         binary_dir.mkdir(parents=True)
@@ -67,8 +65,6 @@ def build(scene, out, version: int = 2, nodes: int = 40, rung: str = "membrane",
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
             raise FMUBuildError(f"compiling the FMU failed:\n{proc.stderr[-3000:]}")
-        if keep_sources_in is not None:
-            shutil.copytree(root, keep_sources_in, dirs_exist_ok=True)
         out.parent.mkdir(parents=True, exist_ok=True)
         partial = out.with_name(out.name + ".partial")
         with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:

@@ -28,8 +28,11 @@ algebraic solve of Model Exchange.
 
 from __future__ import annotations
 
+import hashlib
+import os
 from dataclasses import dataclass
 from functools import cached_property
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -123,8 +126,6 @@ class GeneratedModel:
     @cached_property
     def guid(self) -> str:
         """A digest of everything that defines the model: the FMU's GUID / instantiation token."""
-        import hashlib
-
         digest = hashlib.sha256()
         for f in self.functions:
             digest.update(f.serialize().encode())
@@ -176,7 +177,7 @@ def generate(scene, nodes: int = 40, rung: str = "membrane") -> GeneratedModel:
     b, c = Sym.sym("b", N if viscous else 0), Sym.sym("c")
     rate = close(law.viscous_rate(e["I4"], e["q"])) / eta if viscous else Sym(0, 1)
     residual = []
-    for j in order:  # position rows: ∂Π/∂(x/R) = R ∂Π/∂x, over μ H R²
+    for j in order:  # ∂Π/∂(x/R) = R ∂Π/∂x for lengths, ∂Π/∂x for angles; over μ H R²
         if j < layout.size:
             residual.append(equilibrium[int(j)] * (R if scale_of[j] else 1.0) / (mu * H * R * R))
         else:
@@ -199,12 +200,13 @@ def generate(scene, nodes: int = 40, rung: str = "membrane") -> GeneratedModel:
         ca.Function("gen_rate_fwd", [w, u, theta, dw, du], [ca.jtimes(rate, ca.vertcat(w, u), ca.vertcat(dw, du))],
                     ["w", "u", "theta", "dw", "du"], ["drate"]),
     ]
+    relaxed_q_function = ca.Function("gen_relaxed_q", [w, theta], [relaxed_q], ["w", "theta"], ["q"])
     functions = [
         ca.Function("gen_residual", args, [G], names, ["g"]),
         ca.Function("gen_jacobian", args, [J], names, ["J"]),
         ca.Function("gen_rate", [w, u, theta], [rate], ["w", "u", "theta"], ["rate"]),
         ca.Function("gen_outputs", [w, u, theta], [outputs], ["w", "u", "theta"], ["y"]),
-        ca.Function("gen_relaxed_q", [w, theta], [relaxed_q], ["w", "theta"], ["q"]),
+        relaxed_q_function,
         *directional,
     ]
     sp = J.sparsity()
@@ -224,7 +226,7 @@ def generate(scene, nodes: int = 40, rung: str = "membrane") -> GeneratedModel:
     natural0 = np.concatenate([x0, np.zeros(N if viscous else 0)])
     w_default = np.array([natural0[j] / (scene.geometry.radius_m if scale_of[j] else 1.0) for j in order])
     if viscous:
-        w_default[q_index] = np.array(functions[4](w_default, theta_default)).ravel()
+        w_default[q_index] = np.array(relaxed_q_function(w_default, theta_default)).ravel()
     return GeneratedModel(scene.name, rung_name, layout, viscous, functions, order, w.numel(), len(q_index), q_index, z_rows,
                           jac_row, jac_col, lower, upper, weights, theta_default, input_start, w_default,
                           bool(true_mode))
@@ -239,20 +241,12 @@ def _c_array(ctype: str, name: str, values) -> str:
 def write_sources(model: GeneratedModel, directory) -> list[str]:
     """model.c / model.h (CasADi's C for the Functions) and model_data.h (sizes,
     tables, defaults) into `directory`; returns the file names."""
-    import os
-    from pathlib import Path
-
     directory = Path(directory)
-    cwd = os.getcwd()
-    os.chdir(directory)
-    try:
-        gen = ca.CodeGenerator("model.c", {"with_header": True, "with_export": False, "casadi_real": "double",
-                                           "casadi_int": "long long int"})
-        for f in model.functions:
-            gen.add(f)
-        gen.generate()
-    finally:
-        os.chdir(cwd)
+    gen = ca.CodeGenerator("model.c", {"with_header": True, "with_export": False, "casadi_real": "double",
+                                       "casadi_int": "long long int"})
+    for f in model.functions:
+        gen.add(f)
+    gen.generate(f"{directory}{os.sep}")
     sizes = {k: max(getattr(f, k)() for f in model.functions) for k in ("sz_arg", "sz_res", "sz_iw", "sz_w")}
     names = [p.name for p in PARAMETERS]
     header = [

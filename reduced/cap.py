@@ -34,7 +34,7 @@ from reduced.membrane import compiled_functions, smallest_principal
 class CapLayout:
     """One unknown (h) and one viscous state; the interface of reduced.membrane.MembraneLayout."""
 
-    nodes: int = 1  # viscous states: one for the whole sheet
+    nodes: int = 1  # one "element": the whole sheet
     twist: bool = False
 
     @property

@@ -18,7 +18,7 @@ import numpy as np
 
 from contractile import quantities
 from contractile.results import LimitPointReached, RunFailed, SceneNotModelled, versions
-from reduced.ladder import DEFAULT_RUNG, RungNotBuilt, rung_for
+from reduced.ladder import DEFAULT_RUNG, UnknownRung, check_rung, rung_for
 from reduced.membrane import MembraneScene
 from reduced.steady import MembraneState, NoConvergence, _arguments, follow
 from reduced.dae import step_response
@@ -48,8 +48,8 @@ def state_quantities(state: MembraneState, rung, field_scale: float = 1.0, q=Non
 
 def run_scene(scene, out_dir, rung: str = DEFAULT_RUNG, nodes: int = 80) -> dict:
     try:
-        rung_for(rung, 4, False)
-    except RungNotBuilt as err:
+        check_rung(rung)
+    except UnknownRung as err:
         raise SceneNotModelled(str(err)) from None
     if not scene.is_axisymmetric:
         raise SceneNotModelled(

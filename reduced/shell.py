@@ -70,13 +70,6 @@ def _kinematics(loc, ends, H) -> dict:
     return {"r": r, "z": z, "beta": beta, "rho": rho, "h": h, "mid": mid, "stretch3": stretch3, "F": F}
 
 
-def _metric(r, dr, dz, dpsi, rho):
-    """The mid-surface metric a in the reference basis (E_ρ, E_Θ)."""
-    return ca.vertcat(ca.horzcat(dr**2 + r**2 * dpsi**2 + dz**2, r**2 * dpsi / rho),
-                      ca.horzcat(r**2 * dpsi / rho, (r / rho) ** 2))
-
-
-
 @dataclass(frozen=True)
 class ShellLayout:
     """Reissner–Mindlin unknowns x = (z_0…z_{N−1}, r_1…r_{N−1}, β_1…β_{N−1}, ψ_0…ψ_{N−1} (twist only)):
@@ -144,11 +137,12 @@ class ShellLayout:
         return mask
 
     def area_weights(self) -> np.ndarray:
-        """Nodal area fractions; β weighs like a slope: times (h/R)²/10, h the element length
-        (a rotation moves the surface by about h/√10 over its element)."""
-        node, N = nodal_area_fractions(self.reference_radii(1.0)), self.nodes
-        h = 1.0 / N
-        parts = [node[:N], node[1:N], node[1:N] * h**2 / 10]
+        """Nodal area fractions; β weighs like a slope: times (h/R)²/10, h the longer element at
+        the node (a rotation moves the surface by about h/√10 over its element)."""
+        rho, N = self.reference_radii(1.0), self.nodes
+        node, lengths = nodal_area_fractions(rho), np.diff(rho)
+        span = np.maximum(lengths[:-1], lengths[1:])  # at the inner nodes 1 … N−1
+        parts = [node[:N], node[1:N], node[1:N] * span**2 / 10]
         return np.concatenate(parts + ([node[:N]] if self.twist else []))
 
     def profile(self, x, radius: float) -> dict:
@@ -215,7 +209,7 @@ class ShellRung:
         e = {"x": ca.MX.sym("x", L.size), "R": ca.MX.sym("R"), "H": ca.MX.sym("H"), "pressure": ca.MX.sym("pressure"),
              "a0": ca.MX.sym("a0", 2), "Em": ca.MX.sym("Em"), "Ef": ca.MX.sym("Ef"), "q": ca.MX.sym("q", LAYERS * N),
              "p": ca.MX.sym("p", 7)}
-        rho = e["R"] * ca.DM((np.arange(N + 1) / N) ** L.grading)
+        rho = e["R"] * ca.DM(L.reference_radii(1.0))
         z, r, beta, psi = L.fields(e["x"], e["R"])
         psi = psi if L.twist else ca.MX.zeros(N + 1)
         local = ca.horzcat(*[ca.vertcat(z[k], r[k], beta[k], psi[k], z[k + 1], r[k + 1], beta[k + 1], psi[k + 1])
@@ -231,7 +225,7 @@ class ShellRung:
 
     def output_expressions(self, e: dict | None = None):
         """Peak, volume, twist at ρ = R/10, smallest thickness stretch and smallest principal
-        stress of the mid-surface over the Gauss points."""
+        stress of the mid-surface over the element midpoints."""
         return nodal_outputs(self.layout, self.expressions if e is None else e)
 
     @cached_property

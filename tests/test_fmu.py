@@ -310,12 +310,10 @@ def test_beyond_pullin_is_an_error_that_names_the_limit_and_the_last_field(fmus,
 
 
 def _driver(fmu_path, tmp_path, debug=False):
+    """benchmarks/fmu_driver.c against the FMU's binary (the C compiler the FMU build needs anyway)."""
     from benchmarks.fmu_driver import compile_driver
 
-    try:
-        return compile_driver(fmu_path, tmp_path, debug)
-    except RuntimeError as missing:
-        pytest.skip(str(missing))
+    return compile_driver(fmu_path, tmp_path, debug)
 
 
 def test_a_long_random_call_sequence_is_refused_or_served_correctly(fmus, tmp_path):
@@ -332,8 +330,7 @@ def test_a_long_random_call_sequence_is_refused_or_served_correctly(fmus, tmp_pa
 def test_no_memory_error_or_leak_under_valgrind(fmus, tmp_path):
     import shutil
 
-    if shutil.which("valgrind") is None:
-        pytest.skip("valgrind is not installed")
+    assert shutil.which("valgrind"), "valgrind is part of the test set-up (on every machine of this kind): install it"
     driver, binary, guid = _driver(fmus[("default", 2)], tmp_path, debug=True)
     proc = subprocess.run(["valgrind", "--leak-check=full", "--errors-for-leak-kinds=definite,indirect,possible",
                            "--error-exitcode=9", str(driver), str(binary), guid, "random", "2000", "4"],
@@ -388,8 +385,7 @@ def test_an_independent_importer_gives_the_same_numbers(fmus, tmp_path):
     import shutil
 
     tool = shutil.which("fmucontainer")
-    if tool is None:
-        pytest.skip("fmu-manipulation-toolbox is not installed (pip install '.[test]')")
+    assert tool, "fmucontainer missing: the test extras install it (python -m pip install '.[test]')"
     work = tmp_path / "container"
     work.mkdir()
     shutil.copy(fmus[("default", 2)], work / "membrane.fmu")
