@@ -89,6 +89,20 @@ def solid_energy(F, a0, N, q, Em, Ef, p):
     return energy_from_invariants(*solid_invariants(F, a0, N), q, Em, Ef, p)
 
 
+def isochoric_invariants(F, a0, N):
+    """Ī1, J, I4, K of an F built with det F = 1 for every value of its arguments (the shell's
+    layers, reduced/shell.py): J ≡ 1, so Ī1 = tr C and K = |cof(F) N|², the same values and
+    derivatives as solid_invariants without J^(−2/3) and J⁻² (27 % of the shell's residual)."""
+    C = F.T @ F
+    cofN = cofactor(F) @ N
+    return ca.trace(C), 1, ca.dot(a0, C @ a0), ca.dot(cofN, cofN)
+
+
+def isochoric_energy(F, a0, N, q, Em, Ef, p):
+    """Ψ(F) [J/m³] of a point whose F has det F ≡ 1 by construction (see isochoric_invariants)."""
+    return energy_from_invariants(*isochoric_invariants(F, a0, N), q, Em, Ef, p)
+
+
 def _row_major(M):
     """A 3x3 CasADi matrix as a 9-vector in row-major (numpy) order."""
     return ca.reshape(M.T, M.numel(), 1)

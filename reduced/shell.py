@@ -8,8 +8,8 @@ stretch. Each layer is a 3D material point with the deformation gradient
 
     F = [g_ρ, g_θ, λ3(ζ) d],   g_ρ = ∂x(ζ)/∂ρ,   g_θ = r(ζ)/ρ e_θ,   det F = 1,
 
-so the law's solid energy (contractile.law.solid_energy, J = 1 exactly, the
-volumetric term zero) gives stretching, bending (β') and transverse shear
+so the law's energy of such a point (contractile.law.isochoric_energy: J ≡ 1,
+the volumetric term zero) gives stretching, bending (β') and transverse shear
 (g_ρ · d ≠ 0) in one formula, with 2 Gauss points through the thickness.
 Linear elements, one point along ρ (the membrane rung's rule; it does not
 lock in shear). The pressure does work on the volume under the bottom face
@@ -176,7 +176,7 @@ class ShellRung:
                                 ca.SX.sym("p", 7))
         k = _kinematics(loc, ends, H)
         a0_3d, normal = ca.vertcat(a0, 0), ca.DM([0, 0, 1])
-        layers = sum(w_t / 2 * law.solid_energy(F, a0_3d, normal, qk[t], Em, Ef, p)
+        layers = sum(w_t / 2 * law.isochoric_energy(F, a0_3d, normal, qk[t], Em, Ef, p)
                      for t, (F, w_t) in enumerate(zip(k["F"], THROUGH[1])))
         energy = 2 * np.pi * k["rho"] * k["h"] * H * layers
         r, z, beta = k["r"], k["z"], k["beta"]
@@ -190,6 +190,20 @@ class ShellRung:
         S = law.membrane_point_function()(C, a0, ca.sum1(qk) / LAYERS, Em, Ef, p)[1]  # q: the layers' mean
         return ca.Function("shell_element", [loc, ends, H, a0, Em, Ef, qk, p], [energy, volume, loaded, C, S],
                            ["loc", "ends", "H", "a0", "Em", "Ef", "q", "p"], ["energy", "volume", "loaded_volume", "C2", "S2"])
+
+    @staticmethod
+    @lru_cache(maxsize=1)
+    def element_gradient() -> ca.Function:
+        """∂(energy − pressure · loaded volume)/∂loc of one element, differentiated in SX: the
+        residual maps it and scatters (15 % fewer instructions than reverse mode through the
+        mapped element)."""
+        element = ShellRung.element()
+        inputs = [ca.SX.sym(name, element.sparsity_in(i)) for i, name in enumerate(element.name_in())]
+        pressure = ca.SX.sym("pressure")
+        energy, _, loaded = element(*inputs)[:3]
+        gradient = ca.gradient(energy - pressure * loaded, inputs[0])
+        return ca.Function("shell_element_gradient", inputs + [pressure], [gradient],
+                           element.name_in() + ["pressure"], ["gradient"])
 
     @staticmethod
     @lru_cache(maxsize=1)
@@ -220,7 +234,10 @@ class ShellRung:
         total = ca.sum2(energy) - e["pressure"] * ca.sum2(loaded)  # the pressure acts on the bottom face
         I4 = ca.reshape(self.layer_fiber().map(N)(local, ends, e["H"], e["a0"]), LAYERS * N, 1)
         e.update(total=total, volume=ca.sum2(volume), C2=C2.T, S2=S2.T, I4=I4, z=z, psi=psi if L.twist else None, rho=rho)
-        e["grad"] = ca.gradient(total, e["x"])
+        gradients = self.element_gradient().map(N)(local, ends, e["H"], e["a0"], e["Em"], e["Ef"],
+                                                    ca.reshape(e["q"], LAYERS, N), e["p"], e["pressure"])
+        scatter = ca.sparsify(ca.evalf(ca.jacobian(ca.vec(local), e["x"])))  # local = scatter x + supports
+        e["grad"] = ca.mtimes(scatter.T, ca.vec(gradients))  # ∇Π, assembled
         return e
 
     def output_expressions(self, e: dict | None = None):

@@ -1,10 +1,11 @@
 """Structural properties of the law: stress-free reference, symmetry, objectivity,
 exact tangent, κ-insensitivity."""
 
+import casadi as ca
 import numpy as np
 import pytest
 
-from contractile import verification
+from contractile import law, verification
 from contractile.kernels import Kernel
 from contractile.law import membrane_point_function, solid_point_function
 from contractile.params import Material
@@ -101,3 +102,25 @@ def test_solid_kernel_psi_matches_stress_function():
         ref = stresses(Material(), F[k].reshape(3, 3), [0, 1.0, 0], "true", Em=3e6, Ef=2e6)
         assert np.allclose(P[k], ref["P"].ravel(), rtol=1e-12, atol=1e-8)
         assert psi[k, 0] == pytest.approx(ref["psi"], rel=1e-12)
+
+
+def test_isochoric_energy_equals_solid_energy_with_its_derivatives_when_det_f_is_one_by_construction():
+    """The shell's layers build F = [g1, g2, g3/det G] (det F ≡ 1): the isochoric form drops
+    J^(−2/3) and J⁻², and must give the solid's Ψ and its gradient and Hessian in G."""
+    G = ca.SX.sym("G", 3, 3)
+    F = ca.horzcat(G[:, 0], G[:, 1], G[:, 2] / ca.det(G))
+    a0, normal = ca.DM([0.6, 0.8, 0.0]), ca.DM([0.0, 0.0, 1.0])
+    q, Em, Ef, p = 0.03, 4e6, 7e6, Material().law_vector("nominal")
+    forms = []
+    for energy in (law.solid_energy, law.isochoric_energy):
+        psi = energy(F, a0, normal, q, Em, Ef, p)
+        g = ca.gradient(psi, ca.vec(G))
+        forms.append(ca.Function("psi", [G], [psi, g, ca.jacobian(g, ca.vec(G))]))
+    rng = np.random.default_rng(11)
+    for _ in range(5):
+        value = np.eye(3) + 0.25 * rng.standard_normal((3, 3))
+        if np.linalg.det(value) < 0.3:
+            continue
+        for a, b in zip(*(f(value) for f in forms)):
+            a, b = np.array(a), np.array(b)
+            assert np.abs(a - b).max() <= 1e-9 * np.abs(a).max()

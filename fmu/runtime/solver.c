@@ -51,13 +51,14 @@ static int eval_residual(cx_core* s, const double* w, const double* b, double c,
 }
 
 /* LU with partial pivoting inside the band; row i holds columns i-KL .. i+KL+KU. */
-static int band_factor(double* a, int* pivot) {
+static int band_factor(cx_band_lu* lu) {
+    double* a = lu->a;
     for (int k = 0; k < CX_NW; ++k) {
         int last = imin(k + CX_KL, CX_NW - 1), jmax = imin(k + CX_KL + CX_KU, CX_NW - 1), p = k;
         double best = fabs(A(a, k, k));
         for (int i = k + 1; i <= last; ++i)
             if (fabs(A(a, i, k)) > best) best = fabs(A(a, i, k)), p = i;
-        pivot[k] = p;
+        lu->pivot[k] = p;
         if (!(best > 0.0) || !isfinite(best)) return -1;
         if (p != k)
             for (int j = k; j <= jmax; ++j) {
@@ -71,45 +72,50 @@ static int band_factor(double* a, int* pivot) {
             if (l != 0.0)
                 for (int j = k + 1; j <= jmax; ++j) A(a, i, j) -= l * A(a, k, j);
         }
+        while (jmax > k && A(a, k, jmax) == 0.0) --jmax;
+        lu->last[k] = jmax;
     }
     return 0;
 }
 
-static void band_solve(const double* a, const int* pivot, double* x) {
+/* x := (LU)^-1 x. L's column k runs down the band with stride LDAB - 1, U's row k is contiguous. */
+static void band_solve(const cx_band_lu* restrict lu, double* restrict x) {
+    const double* restrict a = lu->a;
     for (int k = 0; k < CX_NW; ++k) {
-        int p = pivot[k], last = imin(k + CX_KL, CX_NW - 1);
+        int p = lu->pivot[k], last = imin(k + CX_KL, CX_NW - 1);
         if (p != k) {
             double tmp = x[k];
             x[k] = x[p];
             x[p] = tmp;
         }
-        for (int i = k + 1; i <= last; ++i) x[i] -= A(a, i, k) * x[k];
+        const double xk = x[k], *l = a + (k + 1) * (CX_LDAB - 1) + k + CX_KL;
+        for (int i = k + 1; i <= last; ++i, l += CX_LDAB - 1) x[i] -= *l * xk;
     }
     for (int k = CX_NW - 1; k >= 0; --k) {
-        int jmax = imin(k + CX_KL + CX_KU, CX_NW - 1);
+        const double* u = a + k * (CX_LDAB - 1) + CX_KL;  /* u[j] = U(k, j) */
         double sum = x[k];
-        for (int j = k + 1; j <= jmax; ++j) sum -= A(a, k, j) * x[j];
-        x[k] = sum / A(a, k, k);
+        for (int j = k + 1; j <= lu->last[k]; ++j) sum -= u[j] * x[j];
+        x[k] = sum / u[k];
     }
 }
 
-/* The stage Jacobian at w, LU-factored into lu / pivot. */
-static int factor_into(cx_core* s, double* lu, int* pivot, const double* w, const double* b, double c, const double* u,
+/* The stage Jacobian at w, LU-factored into lu. */
+static int factor_into(cx_core* s, cx_band_lu* lu, const double* w, const double* b, double c, const double* u,
                        const double* theta) {
     double nonzeros[CX_NNZ];
     const double* arg[CX_SZ_ARG + 1] = {w, b, &c, u, theta};
     double* res[CX_SZ_RES + 1] = {nonzeros};
     s->factorizations++;
     if (gen_jacobian(arg, res, s->iw, s->work, 0) || !all_finite(nonzeros, CX_NNZ)) return -1;
-    memset(lu, 0, sizeof(double) * CX_NW * CX_LDAB);
-    for (int k = 0; k < CX_NNZ; ++k) A(lu, CX_JAC_ROW[k], CX_JAC_COL[k]) = nonzeros[k];
-    return band_factor(lu, pivot);
+    memset(lu->a, 0, sizeof lu->a);
+    for (int k = 0; k < CX_NNZ; ++k) A(lu->a, CX_JAC_ROW[k], CX_JAC_COL[k]) = nonzeros[k];
+    return band_factor(lu);
 }
 
 /* The integrator's factorization, kept across Newton calls. */
 static int factor(cx_core* s, const double* w, const double* b, double c, const double* u, const double* theta) {
     s->lu_valid = 0;
-    if (factor_into(s, s->lu, s->pivot, w, b, c, u, theta)) return -1;
+    if (factor_into(s, &s->lu, w, b, c, u, theta)) return -1;
     s->lu_c = c;
     s->lu_valid = 1;
     return 0;
@@ -177,7 +183,7 @@ static int newton(cx_core* s, double* w, const double* b, double c, const double
     }
     for (int it = 0; it < MAX_NEWTON; ++it) {
         if (eval_residual(s, w, b, c, u, theta, g)) return -1;
-        band_solve(s->lu, s->pivot, g);
+        band_solve(&s->lu, g);
         double norm = 0.0;
         for (int i = 0; i < CX_NW; ++i) {
             w[i] -= g[i];
@@ -450,10 +456,10 @@ int cx_margin(cx_core* s, double* margin) {
  * its own, so the integrator's factorization, and with it the trajectory, is untouched. */
 int cx_directional(cx_core* s, const double* dq, const double* du, double* dy, double* drate) {
     static const double zero = 0.0;
-    double lu[CX_NW * CX_LDAB], dw[CX_NW], q[CX_NQ1];
-    int pivot[CX_NW];
+    cx_band_lu lu;
+    double dw[CX_NW], q[CX_NQ1];
     q_of(s->w, q);
-    if (factor_into(s, lu, pivot, s->w, q, 0.0, s->u, s->theta)) {
+    if (factor_into(s, &lu, s->w, q, 0.0, s->u, s->theta)) {
         snprintf(s->message, sizeof s->message, "the stiffness is singular at t = %.9g s: no derivative", s->t);
         return -1;
     }
@@ -463,7 +469,7 @@ int cx_directional(cx_core* s, const double* dq, const double* du, double* dy, d
         if (gen_residual_fwd(arg, res, s->iw, s->work, 0)) return -1;
     }
     for (int i = 0; i < CX_NW; ++i) dw[i] = -dw[i];
-    band_solve(lu, pivot, dw);
+    band_solve(&lu, dw);
     const double* arg[CX_SZ_ARG + 1] = {s->w, s->u, s->theta, dw, du};
     double* out_y[CX_SZ_RES + 1] = {dy};
     double* out_rate[CX_SZ_RES + 1] = {drate};

@@ -13,6 +13,14 @@
 #define CX_LDAB (2 * CX_KL + CX_KU + 1)
 #define CX_NQ1 (CX_NQ + 1) /* arrays of q sized >= 1 */
 
+/* A banded LU with partial pivoting: row i of a holds columns i-KL .. i+KL+KU; last[k] is
+ * the last nonzero column of U's row k (pivoting fills up to KL+KU, often less). */
+typedef struct {
+    double a[CX_NW * CX_LDAB];
+    int pivot[CX_NW];
+    int last[CX_NW];
+} cx_band_lu;
+
 typedef struct {
     /* consistent state: w solves G(w; q, 0, u, theta) = 0 */
     double t;
@@ -28,8 +36,7 @@ typedef struct {
     double h; /* next sub-step [s] */
     double rtol;
     /* factorization of the stage Jacobian, reused while Newton converges fast */
-    double lu[CX_NW * CX_LDAB];
-    int pivot[CX_NW];
+    cx_band_lu lu;
     double lu_c;
     int lu_valid;
     double eigenvector[CX_NZ]; /* of the margin's last inverse iteration */
