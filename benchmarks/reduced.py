@@ -2,13 +2,19 @@
 
     python -m benchmarks.reduced [--scene circle-spiral45-fiber12] [--nodes 20 40 80] [--shell-nodes 10 20 40]
 
-Prints the median wall time of one steady solve and of the default transient
-protocol (build of the DAE, instant solve and IDAS, as `contractile run` does),
-the peak against the committed full-field reference, and the speed-up against
-the full-field axisymmetric solid (axi-fine) on the same scene, measured here.
-The compiled kernels are built (and cached) before the timing. Goals
-(issue 4): membrane steady < 5 ms at the N converged to 0.1 %, transient
-< 50 ms; shell steady < 20 ms at the N that meets 1 %, transient < 200 ms.
+Prints, per rung, the median wall time of one steady solve and of the
+default transient protocol on two paths:
+- compiled (reduced.native): the rung's generated C with the FMU's
+  integrator, the load path from the closed-form guess every time; the
+  library is compiled (and cached) per scene structure before the timing;
+- CasADi (reduced.steady, reduced.dae.step_response: build of the DAE,
+  instant solve and IDAS, as `contractile run` does);
+then the peak against the committed full-field reference and the speed-up of
+the compiled steady solve against the full-field axisymmetric solid
+(axi-fine) on the same scene, measured here. Goals (issue 4): membrane
+steady < 5 ms at the N converged to 0.1 % (N = 40, docs/reduced.md),
+transient < 50 ms; shell steady < 20 ms at the N that meets 1 % (N = 10),
+transient < 200 ms.
 """
 
 from __future__ import annotations
@@ -20,8 +26,9 @@ import time
 
 from contractile.scene import load_scene
 from fullfield.reference import REFERENCE_DIR
-from reduced.steady import solve_steady
 from reduced.dae import step_response
+from reduced.native import NativeModel
+from reduced.steady import solve_steady
 
 
 def median_time(fn, repeats: int) -> tuple[float, object]:
@@ -47,16 +54,23 @@ def main(argv=None) -> None:
 
     ff_steady, ff_state = median_time(lambda: fullfield_steady(scene, "axi-fine"), 1)
     print(f"scene {opts.scene}; full field axi-fine steady: {ff_steady:.2f} s, peak {ff_state.peak_deflection_m * 1e3:.4f} mm")
-    print(f"{'rung':<10}{'N':>5}{'steady ms':>11}{'transient ms':>14}{'peak mm':>10}{'vs ref':>9}{'speed-up':>10}")
+    print(f"{'':<15}{'compiled':>22}{'CasADi':>24}")
+    print(f"{'rung':<10}{'N':>5}{'steady ms':>11}{'transient ms':>14}{'steady ms':>11}{'transient ms':>14}"
+          f"{'peak mm':>10}{'vs ref':>9}{'speed-up':>10}")
     rows = [("cap", 1)] + [("membrane", n) for n in opts.nodes] + [("shell", n) for n in opts.shell_nodes]
     for rung, n in rows:
-        solve_steady(scene, n, rung=rung)  # compile (or load) the kernels outside the timing
+        native = NativeModel(transient, n, rung)  # compiled (or loaded from the cache) outside the timing
+        solve_steady(scene, n, rung=rung)  # likewise the CasADi kernels
+        native_steady, out = median_time(lambda: native.steady(scene), opts.repeats)
+        native_transient, _ = median_time(lambda: native.step_response(transient), opts.repeats)
         steady_s, state = median_time(lambda: solve_steady(scene, n, rung=rung), opts.repeats)
         transient_s, _ = median_time(lambda: step_response(transient, n, rung=rung), max(1, opts.repeats // 2))
-        peak = state.profile()["z"][0]
-        print(f"{rung:<10}{n if rung != 'cap' else '':>5}{1e3 * steady_s:>11.1f}{1e3 * transient_s:>14.1f}"
-              f"{peak * 1e3:>10.4f}{100 * (peak / reference - 1):>+8.2f}%{ff_steady / steady_s:>10.0f}x", flush=True)
-    print("goals: membrane steady < 5 ms, transient < 50 ms; shell steady < 20 ms, transient < 200 ms")
+        peak = out["peak_deflection_m"]
+        assert abs(peak / state.profile()["z"][0] - 1) < 1e-6, "the compiled and CasADi steady states differ"
+        print(f"{rung:<10}{n if rung != 'cap' else '':>5}{1e3 * native_steady:>11.2f}{1e3 * native_transient:>14.1f}"
+              f"{1e3 * steady_s:>11.1f}{1e3 * transient_s:>14.1f}{peak * 1e3:>10.4f}{100 * (peak / reference - 1):>+8.2f}%"
+              f"{ff_steady / native_steady:>10.0f}x", flush=True)
+    print("goals: membrane (N = 40) steady < 5 ms, transient < 50 ms; shell (N = 10) steady < 20 ms, transient < 200 ms")
 
 
 if __name__ == "__main__":

@@ -100,8 +100,13 @@ def _compile(function: ca.Function) -> Path:
 
 
 def _shared_library(name: str, source: str) -> Path:
-    """Compile C source once into the cache, keyed by its hash; return the library."""
-    digest = hashlib.sha256(source.encode()).hexdigest()[:16]
+    return shared_library(name, {"kernel.c": source})
+
+
+def shared_library(name: str, files: dict[str, str], flags=("-O3",)) -> Path:
+    """Compile the .c files among `files` (name: text; headers beside them) once into the
+    cache, keyed by the hash of all of them and the flags; return the library."""
+    digest = hashlib.sha256(repr((sorted(files.items()), tuple(flags))).encode()).hexdigest()[:16]
     library = cache_dir() / f"{name}_{digest}.so"
     if library.exists():
         return library
@@ -109,10 +114,11 @@ def _shared_library(name: str, source: str) -> Path:
     if compiler is None:
         raise RuntimeError("no C compiler found (set CC)")
     with tempfile.TemporaryDirectory(dir=cache_dir()) as tmp:
-        c_file = Path(tmp, "kernel.c")
-        c_file.write_text(source)
-        built = Path(tmp, "kernel.so")
-        cmd = [compiler, "-O3", "-fPIC", "-shared", str(c_file), "-o", str(built), "-lm"]
+        for file_name, text in files.items():
+            Path(tmp, file_name).write_text(text)
+        built = Path(tmp, "library.so")
+        sources = [str(Path(tmp, f)) for f in files if f.endswith(".c")]
+        cmd = [compiler, *flags, "-fPIC", "-shared", f"-I{tmp}", *sources, "-o", str(built), "-lm"]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
             raise RuntimeError(f"compiling {name} failed:\n{proc.stderr[-2000:]}")

@@ -1,6 +1,7 @@
 """`contractile fmu build`: the reduced model as an FMU file.
 
-    generate (CasADi C + tables) → copy the runtime and the FMI headers →
+    generate (reduced.codegen: CasADi C + tables, the integrator runtime) → add
+    the FMI layers, fmu_data.h and the FMI headers →
     modelDescription.xml (and buildDescription.xml for FMI 3) → compile the
     binary for this platform with the system C compiler → zip, atomically.
 """
@@ -16,9 +17,11 @@ from pathlib import Path
 
 from contractile.kernels import c_compiler
 from fmu.description import MODEL_IDENTIFIER, build_description, model_description, sources
-from fmu.generate import generate, write_sources
+from fmu.interface import write_interface_header
+from reduced.codegen import RUNTIME as MODEL_RUNTIME
+from reduced.codegen import generate, write_sources
 
-RUNTIME = Path(__file__).parent / "runtime"
+RUNTIME = Path(__file__).parent / "runtime"  # the FMI layers; the integrator is reduced/runtime
 PLATFORM_FOLDER = {2: "linux64", 3: "x86_64-linux"}
 HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
            3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
@@ -51,7 +54,10 @@ def build(scene, out, version: int = 2, nodes: int = 40, rung: str = "membrane")
         src = root / "sources"
         src.mkdir(parents=True)
         write_sources(model, src)
-        for name in ("solver.h", "solver.c", "component.h", "component.c", f"fmi{version}.c"):
+        write_interface_header(model, src)
+        for name in ("solver.h", "solver.c"):
+            shutil.copy(MODEL_RUNTIME / name, src / name)
+        for name in ("component.h", "component.c", f"fmi{version}.c"):
             shutil.copy(RUNTIME / name, src / name)
         for name in HEADERS[version]:
             shutil.copy(fmi_headers() / name, src / name)

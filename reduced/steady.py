@@ -16,6 +16,7 @@ from scipy.sparse.linalg import splu
 
 from reduced.membrane import MembraneLayout, MembraneRung, MembraneScene
 
+START_FRACTION = 0.01  # the load path starts from the rung's closed-form guess at 1 % of the pressure (see follow)
 
 
 class NoConvergence(RuntimeError):
@@ -91,7 +92,7 @@ def is_stable(rung: MembraneRung, data: MembraneScene, x, pressure, field_scale,
     return bool(np.all(lu.U.diagonal() > 0))
 
 
-def follow(rung, data, x0, stage: str, q, first=0.01, smallest=1e-5):
+def follow(rung, data, x0, stage: str, q, first=START_FRACTION, smallest=1e-5):
     """Continuation in τ ∈ (0, 1] of `pressure` (τ p, from the rung's small-pressure
     guess) or `field` (√τ E).
 

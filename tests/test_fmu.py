@@ -224,7 +224,7 @@ def test_pullin_margin_is_the_smallest_stiffness_eigenvalue_and_vanishes_at_pull
     stiffness (generated Jacobian at c = 0), and its collapse at pull-in in nominal mode."""
     import scipy.linalg
 
-    from fmu.generate import generate
+    from reduced.codegen import generate
 
     fmu = _slave(fmus[("voltage", 2)])
     fmu.instantiate()
@@ -381,7 +381,10 @@ def test_an_independent_importer_gives_the_same_numbers(fmus, tmp_path):
     our binary and makes every FMI call; fmpy only drives the container. Both run the
     FMU at 1 ms steps and tolerance 1e-6. The container rounds the communication
     points differently in the last bit, so the error control may take other
-    sub-steps: the runs agree to round-off (median) and within the tolerance (max)."""
+    sub-steps: the runs agree to round-off (median) and within the tolerance (max).
+    The smallest principal stress (36–44 Pa in this scene, 1/250 of μ) is compared
+    on the stress scale μ for the median: its own relative difference amplifies the
+    state's round-off 250-fold (measured: 1.0e-10 of itself, 4e-13 of μ)."""
     import shutil
 
     tool = shutil.which("fmucontainer")
@@ -399,9 +402,13 @@ def test_an_independent_importer_gives_the_same_numbers(fmus, tmp_path):
     wrapped = fmpy.simulate_fmu(str(work / "wrapped.fmu"), stop_time=1.0, output_interval=0.01, output=names)
     direct = fmpy.simulate_fmu(str(fmus[("default", 2)]), stop_time=1.0, output_interval=0.001, output=names)
     at = np.searchsorted(direct["time"], wrapped["time"] - 1e-9)
+    mu = load_scene(DEFAULT_SCENE).material.mu_Pa
     for n in names:
-        relative = np.abs(wrapped[n] - direct[n][at]) / np.abs(direct[n][at])
-        assert np.median(relative) < 1e-10 and relative.max() < 1e-5, (n, np.median(relative), relative.max())
+        difference = np.abs(wrapped[n] - direct[n][at])
+        scale = np.maximum(np.abs(direct[n][at]), mu if n == "min_principal_stress" else 0.0)
+        relative = difference / np.abs(direct[n][at])
+        assert np.median(difference / scale) < 1e-10 and relative.max() < 1e-5, (n, np.median(difference / scale),
+                                                                                   relative.max())
 
 
 def test_directional_derivatives_are_the_finite_differences_of_the_equilibrium(fmus):

@@ -9,6 +9,7 @@
 
 #include <stddef.h>
 
+#include "fmu_data.h"
 #include "solver.h"
 
 typedef enum { CX_INSTANTIATED, CX_INITIALIZATION, CX_RUNNING, CX_TERMINATED, CX_FAILED } cx_phase;

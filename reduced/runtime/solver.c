@@ -1,7 +1,7 @@
 /* contractile FMU runtime: simplified Newton on a banded Jacobian, continuation
  * in the loads, and TR-BDF2 with error control for the viscous states.
  *
- * Stage residual (fmu/generate.py): G(w; b, c, u, theta) =
+ * Stage residual (reduced/codegen.py): G(w; b, c, u, theta) =
  *   [ grad Pi / (mu H R) ; q - b - c rate(w) ].
  * TR-BDF2 (gamma = 2 - sqrt 2), both stages with c = (gamma/2) h:
  *   q_g   = q_n + (gamma h / 2)(f_n + f_g)                    (trapezoid)
@@ -203,6 +203,27 @@ static int newton(cx_core* s, double* w, const double* b, double c, const double
     return -1;
 }
 
+/* Full Newton (a fresh Jacobian every iteration, no divergence test) on the equilibrium at
+ * (q held, u, theta) from a guess that is close but not converged: the load path's start
+ * (Hencky's paraboloid, within 0.3 %, but with no twist), where the soft twist mode makes the
+ * first iterations grow the residual before they converge (11 iterations, spiral 45 deg). */
+#define MAX_POLISH 50
+static int polish(cx_core* s, double* w, const double* q, const double* u, const double* theta) {
+    double g[CX_NW], tol = newton_tolerance(s);
+    for (int it = 0; it < MAX_POLISH; ++it) {
+        if (factor(s, w, q, 0.0, u, theta) || eval_residual(s, w, q, 0.0, u, theta, g)) return -1;
+        band_solve(&s->lu, g);
+        double norm = 0.0;
+        for (int i = 0; i < CX_NW; ++i) {
+            w[i] -= g[i];
+            norm = fmax(norm, fabs(g[i]));
+        }
+        if (!isfinite(norm)) return -1;
+        if (norm <= tol) return 0;
+    }
+    return -1;
+}
+
 static void q_of(const double* w, double* q) {
     for (int i = 0; i < CX_NQ; ++i) q[i] = w[CX_Q_INDEX[i]];
 }
@@ -273,21 +294,29 @@ int cx_set_q(cx_core* s, const double* q) { return move_to(s, q, s->u, s->theta)
 
 void cx_get_q(const cx_core* s, double* q) { q_of(s->w, q); }
 
-/* Relaxed passive state under the start pressure (the scene's default state
- * continued to these parameters), then the instant response to u_start. */
+/* The load path from its start (the rung's closed-form guess, Hencky's paraboloid, at
+ * CX_W_START_PRESSURE and the default parameters, reduced/codegen.py) to the relaxed
+ * passive state under u_start's pressure at these parameters, every step verified stable;
+ * then the instant response to u_start's fields. */
 int cx_initialize(cx_core* s, const double* theta, const double* u_start, double t_start, double rtol) {
     double relaxed[CX_NP], passive[CX_NU] = {u_start[0], 0.0, 0.0}, q[CX_NQ1];
     memset(s, 0, sizeof *s);
     s->t = t_start;
     s->rtol = rtol;
     s->h = 1e-3 * theta[CX_THETA_ETA];
-    memcpy(s->w, CX_W_DEFAULT, sizeof s->w);
+    memcpy(s->w, CX_W_START, sizeof s->w);
     memcpy(s->theta, CX_THETA_DEFAULT, sizeof s->theta);
     s->theta[CX_THETA_FNEQ] = 0.0;
-    s->u[0] = CX_INPUT_START[0];
+    s->u[0] = CX_W_START_PRESSURE;
     memcpy(relaxed, theta, sizeof relaxed);
     relaxed[CX_THETA_FNEQ] = 0.0; /* fully relaxed: the viscous branch carries no stress */
     q_of(s->w, q);
+    if (polish(s, s->w, q, s->u, s->theta) || !is_stable(s, s->w, s->u, s->theta)) {
+        snprintf(s->message, sizeof s->message,
+                 "the load path's start (Hencky's paraboloid at pressure = %g Pa, default parameters) did not "
+                 "converge to a stable equilibrium", s->u[0]);
+        return -1;
+    }
     if (move_to(s, q, passive, relaxed)) return -1;
     if (CX_NQ > 0) {
         const double* arg[CX_SZ_ARG + 1] = {s->w, s->theta};
@@ -479,4 +508,23 @@ int cx_directional(cx_core* s, const double* dq, const double* du, double* dy, d
         return -1;
     }
     return 0;
+}
+
+/* The outputs at n increasing times (the first may be the current one), row k at y + k CX_NY:
+ * a time response in one call (reduced/native.py). */
+int cx_sample(cx_core* s, int n, const double* times, double* y) {
+    for (int k = 0; k < n; ++k) {
+        if (times[k] > s->t && cx_advance(s, times[k])) return -1;
+        if (cx_outputs(s, y + (long)k * CX_NY)) return -1;
+    }
+    return 0;
+}
+
+/* For hosts that allocate the core themselves (reduced/native.py). */
+size_t cx_core_size(void) { return sizeof(cx_core); }
+
+const char* cx_message(const cx_core* s) { return s->message; }
+
+void cx_counters(const cx_core* s, long* counts) {
+    counts[0] = s->steps, counts[1] = s->rejected, counts[2] = s->factorizations, counts[3] = s->residuals;
 }

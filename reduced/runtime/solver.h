@@ -2,11 +2,13 @@
  *
  * Generic over the model: sizes and tables come from the generated
  * model_data.h, the residual, Jacobian, rate and outputs from CasADi's
- * generated model.c (see fmu/generate.py). A cx_core holds no pointers, so
+ * generated model.c (see reduced/codegen.py). A cx_core holds no pointers, so
  * an FMU state is a plain copy of it. No global mutable state.
  */
 #ifndef CONTRACTILE_SOLVER_H
 #define CONTRACTILE_SOLVER_H
+
+#include <stddef.h>
 
 #include "model_data.h"
 
@@ -58,5 +60,9 @@ int cx_rate(cx_core* s, double* rate); /* dq/dt [1/s] at the consistent state */
 int cx_set_q(cx_core* s, const double* q); /* Model Exchange: states from the integrator, then re-equilibrate */
 void cx_get_q(const cx_core* s, double* q);
 int cx_directional(cx_core* s, const double* dq, const double* du, double* dy, double* drate); /* dy: CX_NY */
+int cx_sample(cx_core* s, int n, const double* times, double* y); /* y: n rows of CX_NY */
+size_t cx_core_size(void);
+const char* cx_message(const cx_core* s);
+void cx_counters(const cx_core* s, long* counts); /* steps, rejected, factorizations, residual evaluations */
 
 #endif

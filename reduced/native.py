@@ -1,0 +1,125 @@
+"""The reduced model compiled to C, for steady solves and time responses at C speed.
+
+reduced.codegen generates a rung's C with CasADi (stage residual, Jacobian,
+rate, outputs) and reduced/runtime/solver.c solves it: the load path from
+Hencky's paraboloid with a stability check at every step, then TR-BDF2 with
+error control. It is the code the FMU carries, without the FMI layers,
+compiled once per scene structure and cached like the law's kernels
+(contractile.kernels); geometry, material and loads stay inputs.
+
+    model = NativeModel(load_scene("circle-spiral45-fiber12"), nodes=40, rung="membrane")
+    model.steady()              # the relaxed steady outputs (SI)
+    model.step_response()       # MODEL.md §6 protocol: t63_s, t90_s, instant_fraction, the curve
+    model.steady(other_scene)   # same structure, other geometry, material or loads
+
+The numbers are those of the CasADi model (reduced.dae) to the tolerance
+(tests/test_reduced_native.py); a limit point on the way raises NativeLimit
+with the runtime's message (the last stable load).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from contractile import quantities
+from contractile.kernels import shared_library
+from reduced.codegen import RUNTIME, generate, inputs_of, theta_of, write_sources
+
+OUTPUT_NAMES = ("peak_deflection_m", "volume_m3", "twist_center_rad", "min_thickness_stretch", "min_principal_stress_Pa")
+FNEQ = 2  # index of μ̄_fneq in θ (reduced.codegen.PARAMETERS): 0 is the fully relaxed state
+
+
+class NativeLimit(RuntimeError):
+    """The runtime met a limit point (pull-in, snap-through) or lost the equilibrium; the message says where."""
+
+
+def _structure(scene) -> tuple:
+    """What the generated C bakes in: everything else (geometry, material, loads) is θ or u."""
+    f, m = scene.fibers, scene.material
+    return (f.architecture, f.angle_deg if f.architecture == "spiral" else None, scene.load.field_mode,
+            m.has_viscous_branch and f.architecture != "isotropic")
+
+
+class NativeModel:
+    """A rung (reduced.ladder) of an axisymmetric scene's structure, compiled."""
+
+    def __init__(self, scene, nodes: int = 40, rung: str = "membrane", rtol: float = 1e-6):
+        self.scene, self.nodes, self.rung, self.rtol = scene, nodes, rung, rtol
+        self.model = generate(scene, nodes, rung)
+        with tempfile.TemporaryDirectory() as tmp:
+            files = {name: Path(tmp, name).read_text() for name in write_sources(self.model, tmp)}
+        files.update({name: (RUNTIME / name).read_text() for name in ("solver.c", "solver.h")})
+        self._lib = ctypes.CDLL(str(shared_library(f"reduced_{rung}", files, flags=("-O2", "-std=c99"))))
+        self._lib.cx_core_size.restype = ctypes.c_size_t
+        self._lib.cx_message.restype = ctypes.c_char_p
+        self._core = ctypes.create_string_buffer(self._lib.cx_core_size())
+
+    @property
+    def viscous(self) -> bool:
+        return self.model.viscous
+
+    def _check(self, scene):
+        if _structure(scene) != _structure(self.scene):
+            raise ValueError(f"scene {scene.name!r} has another structure (fibers, field mode, viscous branch) than "
+                             f"{self.scene.name!r}, for which this model was compiled: build a NativeModel for it")
+
+    def _call(self, name: str, *args) -> None:
+        if getattr(self._lib, name)(self._core, *args) != 0:
+            raise NativeLimit(self._lib.cx_message(self._core).decode())
+
+    @staticmethod
+    def _array(values) -> ctypes.Array:
+        values = np.ascontiguousarray(values, dtype=float)
+        return (ctypes.c_double * len(values))(*values)
+
+    def _initialize(self, theta, u, t: float = 0.0) -> None:
+        self._call("cx_initialize", self._array(theta), self._array(u), ctypes.c_double(t), ctypes.c_double(self.rtol))
+
+    def outputs(self) -> dict:
+        """The outputs at the current state [SI] and the pull-in margin (the FMU's, docs/fmu.md)."""
+        y, margin = (ctypes.c_double * len(OUTPUT_NAMES))(), ctypes.c_double()
+        self._call("cx_outputs", y)
+        self._call("cx_margin", ctypes.byref(margin))
+        return {**dict(zip(OUTPUT_NAMES, y)), "pullin_margin": margin.value}
+
+    def counters(self) -> dict:
+        counts = (ctypes.c_long * 4)()
+        self._lib.cx_counters(self._core, counts)
+        return dict(zip(("steps", "rejected", "factorizations", "residuals"), counts))
+
+    def steady(self, scene=None) -> dict:
+        """The fully relaxed steady state under the scene's loads: the viscous branch carries no
+        stress (μ̄_fneq = 0), the load path from the closed-form guess, every step stable."""
+        scene = self.scene if scene is None else scene
+        self._check(scene)
+        theta = theta_of(scene)
+        theta[FNEQ] = 0.0
+        self._initialize(theta, inputs_of(scene))
+        return self.outputs()
+
+    def step_response(self, scene=None, samples: int = 300) -> dict:
+        """MODEL.md §6: relaxed passive under the pressure, the field step at activation_on_s,
+        TR-BDF2 to end_s sampled on `samples` intervals; t63/t90 against the relaxed steady state.
+        Each sample ends a step: 300 (10 ms) moved t90 by 6e-5 relative from 1200
+        (spiral 45°, membrane N = 40) at a quarter of the cost."""
+        scene = self.scene if scene is None else scene
+        self._check(scene)
+        if not self.viscous:
+            raise ValueError("the scene has no viscous branch: its response is instantaneous (use steady)")
+        protocol, theta, u = scene.protocol, theta_of(scene), inputs_of(scene)
+        w_final = self.steady(scene)["peak_deflection_m"]
+        self._initialize(theta, [u[0], 0.0, 0.0], protocol.activation_on_s)
+        w_before = self.outputs()["peak_deflection_m"]
+        self._call("cx_equilibrate", self._array(u))
+        times = protocol.activation_on_s + np.linspace(0.0, protocol.end_s - protocol.activation_on_s, samples + 1)
+        y = np.empty((len(times), len(OUTPUT_NAMES)))
+        self._call("cx_sample", ctypes.c_int(len(times)), times.ctypes.data_as(ctypes.POINTER(ctypes.c_double)),
+                   y.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
+        peaks = y[:, 0]
+        metrics = quantities.step_response(times, peaks, protocol.activation_on_s, w_before, w_final)
+        return {"t_s": [0.0, protocol.activation_on_s, *times], "peak_m": [w_before, w_before, *peaks],
+                "metrics": {**metrics, "final_relaxed_peak_deflection_m": w_final}}

@@ -1,0 +1,67 @@
+"""The compiled reduced model (reduced.native) gives the CasADi model's numbers.
+
+It runs the generated C with the FMU's integrator: the load path from the
+closed-form guess, the stability check, TR-BDF2. Each check compares it
+with the CasADi objects (reduced.steady, reduced.dae) on the same rung.
+"""
+
+import numpy as np
+import pytest
+
+from contractile.scene import load_scene
+from reduced.dae import step_response
+from reduced.native import NativeLimit, NativeModel
+from reduced.steady import solve_steady
+
+SPIRAL = "circle-spiral45-fiber12"
+NODES = {"cap": 1, "membrane": 12, "shell": 6}
+
+
+@pytest.fixture(scope="module", params=["cap", "membrane", "shell"])
+def compiled(request):
+    rung = request.param
+    scene = load_scene(SPIRAL, ["protocol.steady=false"])
+    return rung, scene, NativeModel(scene, NODES[rung], rung)
+
+
+def test_the_steady_state_is_the_casadi_models(compiled):
+    rung, scene, model = compiled
+    native = model.steady()
+    state = solve_steady(scene, NODES[rung], rung=rung)
+    assert native["peak_deflection_m"] == pytest.approx(state.profile()["z"][0], rel=1e-8)
+    assert native["pullin_margin"] > 0
+
+
+def test_other_parameters_of_the_same_structure_continue_from_the_compiled_ones(compiled):
+    """Geometry, material and loads are inputs: the load path continues θ from the compiled defaults."""
+    rung, _, model = compiled
+    other = load_scene(SPIRAL, ["geometry.thickness_mm=0.7", "material.mu_kPa=14", "load.pressure_Pa=160",
+                                "zones.0.fiber_field_MV_per_m=9", "protocol.steady=false"])
+    assert model.steady(other)["peak_deflection_m"] == pytest.approx(
+        solve_steady(other, NODES[rung], rung=rung).profile()["z"][0], rel=1e-8)
+
+
+def test_the_time_response_is_the_casadi_models(compiled):
+    rung, scene, model = compiled
+    native = model.step_response()["metrics"]
+    idas = step_response(scene, NODES[rung], rung=rung)["metrics"]
+    assert native["instant_fraction"] == pytest.approx(idas["instant_fraction"], abs=1e-6)
+    for key in ("t63_s", "t90_s"):
+        assert native[key] == pytest.approx(idas[key], rel=1e-3, abs=1e-6)
+    assert native["final_relaxed_peak_deflection_m"] == pytest.approx(idas["final_relaxed_peak_deflection_m"], rel=1e-8)
+
+
+def test_another_structure_is_refused_by_name(compiled):
+    _, _, model = compiled
+    with pytest.raises(ValueError, match="circle-radial-fiber12.*another structure"):
+        model.steady(load_scene("circle-radial-fiber12"))
+
+
+def test_beyond_pullin_the_runtime_names_the_last_stable_field():
+    scene = load_scene("circle-isotropic-matrix10-voltage")
+    model = NativeModel(scene, 12, "membrane")
+    with pytest.raises(NativeLimit, match=r"matrix_field = 9\.\d+e\+06 V/m.*limit point"):
+        model.steady()
+    below = load_scene("circle-isotropic-matrix10-voltage", ["zones.0.matrix_field_MV_per_m=8"])
+    assert model.steady(below)["peak_deflection_m"] == pytest.approx(
+        solve_steady(below, 12, rung="membrane").profile()["z"][0], rel=1e-8)
