@@ -5,7 +5,6 @@ closed-form guess, the stability check, TR-BDF2. Each check compares it
 with the CasADi objects (reduced.steady, reduced.dae) on the same rung.
 """
 
-import numpy as np
 import pytest
 
 from contractile.scene import load_scene
