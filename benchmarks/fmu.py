@@ -31,7 +31,7 @@ from fullfield.reference import REFERENCE_DIR
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--nodes", type=int, nargs="+", default=[20, 40, 80], help="membrane elements")
-    parser.add_argument("--shell-nodes", type=int, nargs="+", default=[20, 40], help="shell elements")
+    parser.add_argument("--shell-nodes", type=int, nargs="+", default=[10, 20, 40], help="shell elements")
     parser.add_argument("--repeats", type=int, default=7)
     opts = parser.parse_args(argv)
     scene = load_scene(DEFAULT_SCENE)
