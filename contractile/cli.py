@@ -58,11 +58,12 @@ def run_model(model: str, scene, out_dir: Path, options: dict) -> dict:
 def _run(args) -> int:
     scene = load_scene(args.scene, args.set)
     out_dir = Path(args.out or Path("runs") / f"{scene.name}-{args.model}")
-    given = {"mesh": args.mesh, "rung": args.rung, "nodes": args.nodes}
-    allowed = {"fullfield": ("mesh",), "reduced": ("rung", "nodes")}[args.model]
+    given = {"mesh": args.mesh, "rung": args.rung, "nodes": args.nodes, "past_limit": args.past_limit}
+    allowed = {"fullfield": ("mesh",), "reduced": ("rung", "nodes", "past_limit")}[args.model]
     for key, value in given.items():
         if value is not None and key not in allowed:
-            raise OptionError(f"--{key} is not an option of the {args.model} model (it takes {', '.join('--' + a for a in allowed)})")
+            raise OptionError(f"--{key.replace('_', '-')} is not an option of the {args.model} model (it takes "
+                              f"{', '.join('--' + a.replace('_', '-') for a in allowed)})")
     options = {k: v for k, v in given.items() if v is not None}
     try:
         result = run_model(args.model, scene, out_dir, options)
@@ -133,6 +134,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--mesh", help="full field: mesh level (coarse, medium, fine, paper)")
     run.add_argument("--rung", help="reduced: shell (default, the most accurate), membrane or cap")
     run.add_argument("--nodes", type=int, help="reduced: number of nodes")
+    run.add_argument("--past-limit", type=int, metavar="K",
+                     help="reduced, steady: at a limit point, continue K points beyond it by arc length (into limit.json)")
     run.set_defaults(handler=_run)
 
     reference = sub.add_parser("reference", help="the full-field reference dataset")

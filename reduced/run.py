@@ -1,4 +1,4 @@
-"""`contractile run SCENE --model reduced [--rung cap|membrane] [--nodes N]`.
+"""`contractile run SCENE --model reduced [--rung cap|membrane|shell] [--nodes N] [--past-limit K]`.
 
 A rung of reduced.ladder (default: shell, the most accurate one):
 steady state, or the time protocol (the DAE through IDAS, reduced/dae.py). The quantities follow MODEL.md §7:
@@ -7,7 +7,9 @@ in-plane principal Cauchy stress is the smaller eigenvalue of S2·C2 (similar
 to σ = F S Fᵀ at J = 1); where it is negative the result says that the
 membrane is outside its validity. A stalled pressure path is the
 snap-through (pressure maximum) and a stalled field path in nominal mode the
-pull-in, both reported as limit points with the last stable state.
+pull-in, both reported as limit points with the last stable state; with
+--past-limit K the path is continued K points beyond it by arc length
+(reduced/path.py) and limit.json carries it under `past_limit`.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from reduced.ladder import DEFAULT_RUNG, UnknownRung, check_rung, rung_for
 from reduced.membrane import MembraneScene
 from reduced.steady import MembraneState, NoConvergence, _arguments, follow
 from reduced.dae import step_response
+from reduced.path import trace_past_limit
 
 
 
@@ -46,7 +49,7 @@ def state_quantities(state: MembraneState, rung, field_scale: float = 1.0, q=Non
     }
 
 
-def run_scene(scene, out_dir, rung: str = DEFAULT_RUNG, nodes: int = 80) -> dict:
+def run_scene(scene, out_dir, rung: str = DEFAULT_RUNG, nodes: int = 80, past_limit: int = 0) -> dict:
     try:
         check_rung(rung)
     except UnknownRung as err:
@@ -61,8 +64,13 @@ def run_scene(scene, out_dir, rung: str = DEFAULT_RUNG, nodes: int = 80) -> dict
         raise SceneNotModelled("protocol.pressure_ramp_s > 0: the reduced time protocol starts from the relaxed passive state only")
     if not isinstance(nodes, int) or nodes < 4:
         raise SceneNotModelled(f"--nodes must be an integer >= 4, got {nodes!r}")
+    if not isinstance(past_limit, int) or not 0 <= past_limit <= 1000:
+        raise SceneNotModelled(f"--past-limit must be an integer from 0 to 1000 (points beyond a limit point), got {past_limit!r}")
     start = time.perf_counter()
     if not scene.protocol.steady:
+        if past_limit:
+            raise SceneNotModelled("--past-limit continues a steady load path; this scene runs the time protocol "
+                                   "(use --set protocol.steady=true)")
         return _run_transient(scene, rung, nodes, start)
     data = MembraneScene.from_scene(scene, relaxed=True)
     model = rung_for(rung, nodes, data.twist)
@@ -77,7 +85,11 @@ def run_scene(scene, out_dir, rung: str = DEFAULT_RUNG, nodes: int = 80) -> dict
             x, its = follow(model, data, x, "field", q)
             iterations += its
     except NoConvergence as stop:
-        raise _limit(scene, data, model, stage, stop) from None
+        limit = _limit(scene, data, model, stage, stop)
+        if past_limit and isinstance(limit, LimitPointReached):
+            x_last, tau_last = stop.last
+            limit.last_state["past_limit"] = trace_past_limit(model, data, stage, q, x_last, tau_last, past_limit)
+        raise limit from None
     result = {"scene": scene.name, "model": "reduced", **state_quantities(MembraneState(layout, data, x, iterations), model)}
     result["warnings"] = _warnings(scene, rung, result)
     result.update({

@@ -73,3 +73,30 @@ def test_the_rung_snaps_through_at_the_classical_pressure_maximum(classical, tmp
     assert limit.value.kind == "snap-through"
     assert limit.value.critical_load == pytest.approx(classical["p_max"], rel=1e-4)
     assert limit.value.last_state["peak_deflection_m"] == pytest.approx(classical["h_at_max"], rel=0.01)
+
+
+def _branch_error(nodes: int, tmp_path) -> np.ndarray:
+    """Relative pressure error, against the shooting curve at the same apex height, of the
+    states the rung traces past the maximum (--past-limit 6), checking their shape on the way."""
+    with pytest.raises(LimitPointReached) as limit:
+        run_scene(load_scene("circle-isotropic-passive", ["load.pressure_Pa=1200"]), tmp_path, rung="membrane",
+                  nodes=nodes, past_limit=6)
+    path = limit.value.last_state["past_limit"]
+    heights, pressures = np.array(path["peak_deflection_m"]), np.array(path["load"])
+    assert path["load_unit"] == "Pa" and not any(path["stable_under_load_control"])
+    assert np.all(np.diff(heights) > 0) and np.all(np.diff(pressures) < 0)  # it grows as the pressure falls
+    error = []
+    for h, p in zip(heights, pressures):
+        pole = brentq(lambda l0: _shoot(l0, _pressure(l0))[3] - h, 1.5, 5.0, xtol=1e-12)
+        error.append(p / _pressure(pole) - 1)
+    return np.array(error)
+
+
+def test_past_the_pressure_maximum_the_continued_path_converges_to_the_classical_unstable_branch(tmp_path):
+    """Arc-length continuation (reduced/path.py) beyond the maximum, up to 16 % above its height:
+    the error against the shooting curve falls 4x from N = 40 to 80 at every point
+    (measured 1.4e-4…4.2e-4 and 3.5e-5…1.1e-4): second order, as at the maximum itself."""
+    coarse, fine = _branch_error(40, tmp_path), _branch_error(80, tmp_path)
+    order = np.log2(np.abs(coarse) / np.abs(fine))
+    assert np.all(order > 1.8), order
+    assert np.abs(fine).max() < 2e-4

@@ -69,3 +69,30 @@ def test_the_field_up_to_pullin_converges_and_beyond_is_the_limit_point(rung, tm
                       rung=rung, nodes=20)
     assert np.isfinite(below["peak_deflection_m"]) and below["peak_deflection_m"] > 0
     assert 8e6 < critical < 10.5e6
+
+
+@pytest.mark.parametrize("rung", ["membrane", "shell"])
+def test_past_pullin_the_path_continues_as_asked_with_the_field_falling(rung, tmp_path, capsys):
+    """`--past-limit 8`: the run still stops at pull-in (exit 3, the line, limit.json), and
+    limit.json carries 8 states beyond it by arc length. They leave the limit state
+    continuously, at fields below the critical one, every one unstable under voltage control."""
+    import json
+
+    from contractile import cli
+
+    status = cli.main(["run", "circle-isotropic-matrix10-voltage", "--model", "reduced", "--rung", rung, "--nodes", "20",
+                       "--past-limit", "8", "--out", str(tmp_path)])
+    assert status == 3 and "limit point: pull-in at" in capsys.readouterr().out
+    limit = json.loads((tmp_path / "limit.json").read_text())
+    path, critical = limit["last_state"]["past_limit"], limit["critical_load"]
+    fields = np.array(path["load"])
+    assert path["load_unit"] == "V/m" and len(fields) == 8 and not any(path["stable_under_load_control"])
+    assert fields[0] == pytest.approx(critical, rel=1e-3)
+    assert np.all(fields < critical) and fields[-1] < 0.999 * critical
+
+
+def test_past_limit_is_refused_for_the_time_protocol(tmp_path):
+    from contractile.results import SceneNotModelled
+
+    with pytest.raises(SceneNotModelled, match="--past-limit continues a steady load path"):
+        run_scene(load_scene(SPIRAL, ["protocol.steady=false"]), tmp_path, rung="membrane", nodes=10, past_limit=3)
