@@ -1,5 +1,6 @@
-/* contractile FMU runtime: simplified Newton on a banded Jacobian, continuation
- * in the loads, and TR-BDF2 with error control for the viscous states.
+/* The reduced model's integrator, carried by the FMU and by reduced.native: simplified
+ * Newton on a banded Jacobian, continuation in the loads, and TR-BDF2 with error
+ * control for the viscous states.
  *
  * Stage residual (reduced/codegen.py): G(w; b, c, u, theta) =
  *   [ grad Pi / (mu H R) ; q - b - c rate(w) ].
@@ -169,27 +170,35 @@ static void ldl_solve(const double* k, double* x) {
         for (int j = i + 1; j <= (i + CX_KB < CX_NZ - 1 ? i + CX_KB : CX_NZ - 1); ++j) x[i] -= KL_(k, j, i) * x[j];
 }
 
+/* One Newton correction with the kept factorization: w -= J^-1 G(w); *norm = its max norm. */
+static int correct(cx_core* s, double* w, const double* b, double c, const double* u, const double* theta,
+                   double* norm) {
+    double g[CX_NW];
+    if (eval_residual(s, w, b, c, u, theta, g)) return -1;
+    band_solve(&s->lu, g);
+    *norm = 0.0;
+    for (int i = 0; i < CX_NW; ++i) {
+        w[i] -= g[i];
+        *norm = fmax(*norm, fabs(g[i]));
+    }
+    return isfinite(*norm) ? 0 : -1;
+}
+
 /* Simplified Newton on G(w; b, c, u, theta) = 0 from w (overwritten). The
  * factorization is kept across calls; it is refreshed at the current iterate
  * when c moved or the contraction is slower than 1/2, and the solve fails only
  * when a step with a Jacobian of its own iterate diverges, or after
  * MAX_NEWTON corrections. Converged when the max-norm correction <= tolerance. */
 static int newton(cx_core* s, double* w, const double* b, double c, const double* u, const double* theta) {
-    double g[CX_NW], previous = INFINITY, tol = newton_tolerance(s);
+    double previous = INFINITY, tol = newton_tolerance(s);
     int exact = 0; /* the factorization belongs to the current iterate */
     if (!s->lu_valid || fabs(c - s->lu_c) > 0.3 * fmax(c, s->lu_c)) {
         if (factor(s, w, b, c, u, theta)) return -1;
         exact = 1;
     }
     for (int it = 0; it < MAX_NEWTON; ++it) {
-        if (eval_residual(s, w, b, c, u, theta, g)) return -1;
-        band_solve(&s->lu, g);
-        double norm = 0.0;
-        for (int i = 0; i < CX_NW; ++i) {
-            w[i] -= g[i];
-            norm = fmax(norm, fabs(g[i]));
-        }
-        if (!isfinite(norm)) return -1;
+        double norm;
+        if (correct(s, w, b, c, u, theta, &norm)) return -1;
         if (norm <= tol) return 0;
         int used_exact = exact;
         exact = 0;
@@ -209,16 +218,9 @@ static int newton(cx_core* s, double* w, const double* b, double c, const double
  * first iterations grow the residual before they converge (11 iterations, spiral 45 deg). */
 #define MAX_POLISH 50
 static int polish(cx_core* s, double* w, const double* q, const double* u, const double* theta) {
-    double g[CX_NW], tol = newton_tolerance(s);
+    double norm, tol = newton_tolerance(s);
     for (int it = 0; it < MAX_POLISH; ++it) {
-        if (factor(s, w, q, 0.0, u, theta) || eval_residual(s, w, q, 0.0, u, theta, g)) return -1;
-        band_solve(&s->lu, g);
-        double norm = 0.0;
-        for (int i = 0; i < CX_NW; ++i) {
-            w[i] -= g[i];
-            norm = fmax(norm, fabs(g[i]));
-        }
-        if (!isfinite(norm)) return -1;
+        if (factor(s, w, q, 0.0, u, theta) || correct(s, w, q, 0.0, u, theta, &norm)) return -1;
         if (norm <= tol) return 0;
     }
     return -1;

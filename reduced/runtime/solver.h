@@ -1,4 +1,5 @@
-/* contractile FMU runtime: the implicit integration of the generated model.
+/* The reduced model's integrator: the implicit integration of the generated model
+ * (the FMU's component and reduced/native.py call it).
  *
  * Generic over the model: sizes and tables come from the generated
  * model_data.h, the residual, Jacobian, rate and outputs from CasADi's
