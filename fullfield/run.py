@@ -17,10 +17,11 @@ from tqdm import tqdm
 
 from contractile.results import LimitPointReached, RunFailed, SceneNotModelled, versions
 from fullfield.build import mesh_levels
+from fullfield.limit import RAISE, pressure_maximum
 from fullfield.linsolve import available_solver
 from fullfield.output import write_vtu, write_xdmf_series
 from fullfield.post import stability, state_quantities
-from fullfield.steady import LoadNotReached, solve_steady
+from fullfield.steady import LoadNotReached, newton_options, solve_steady
 from fullfield.transient import TimeStepFailure, solve_transient
 
 
@@ -88,9 +89,21 @@ def _run_transient(scene, out_dir: Path, mesh: str, start: float, refined: bool 
 
 def _limit_or_failure(scene, stop: LoadNotReached) -> Exception:
     """A stalled field stage in nominal mode is the voltage pull-in (the field's
-    equilibrium path has a maximum, MODEL.md §4); anything else is a failure."""
+    equilibrium path has a maximum, MODEL.md §4). A stalled pressure stage is the
+    snap-through when the apex-controlled step past it needs less pressure
+    (fullfield/limit.py). Anything else is a failure."""
+    model = stop.state.model
+    if stop.stage == "pressure":
+        u_free = stop.state.u.reshape(-1)[model.free]
+        pressure = stop.tau * scene.load.pressure_Pa
+        maximum = pressure_maximum(model, u_free, pressure, newton_options(model)["force_scale"])
+        if maximum is not None:
+            last = state_quantities(model, stop.state.u, np.zeros((model.n_el, model.n_qp)), 0.0)
+            return LimitPointReached("snap-through", maximum, last,
+                                     f"pressure control stalled at {pressure:.6g} Pa; with the apex raised in steps of "
+                                     f"{100 * RAISE:g} % the pressure peaks at {maximum:.6g} Pa and falls (the last "
+                                     f"state is the stalled one)")
     if stop.stage == "field" and scene.load.field_mode == "nominal":
-        model = stop.state.model
         last = state_quantities(model, stop.state.u, np.zeros((model.n_el, model.n_qp)), stop.field_scale)
         last["field_fraction"] = stop.field_scale
         critical = stop.field_scale * max(z.matrix_field_V_per_m for z in scene.zones)

@@ -67,6 +67,21 @@ def test_voltage_scene_meets_pull_in_and_reports_it(tmp_path, capsys):
     assert not (tmp_path / "result.json").exists()
 
 
+def test_a_stalled_pressure_path_is_the_snap_through_at_the_pressure_maximum(tmp_path, capsys):
+    """circle-isotropic-passive at 1200 Pa passes the inflated sheet's pressure maximum. The
+    apex-controlled walk (fullfield/limit.py) finds the pressure falling again: exit 3, the
+    line, limit.json. The maximum lies within 3 % of the membrane's classical 939.59 Pa
+    (the solid also bends: 964.15 Pa at axi-coarse, 961.24 at axi-medium)."""
+    status = cli.main(["run", "circle-isotropic-passive", "--model", "fullfield", "--mesh", "axi-coarse",
+                       "--set", "load.pressure_Pa=1200", "--out", str(tmp_path)])
+    assert status == 3
+    assert "limit point: snap-through at" in capsys.readouterr().out
+    limit = json.loads((tmp_path / "limit.json").read_text())
+    assert limit["kind"] == "snap-through"
+    assert 939.59 < limit["critical_load"] < 1.03 * 939.59
+    assert limit["last_state"]["peak_deflection_m"] > 0.011  # beyond a pole stretch of 2: a balloon, not a dome
+
+
 @pytest.mark.parametrize("override, message", [("protocol.inertia=true", "quasi-static"),
                                                ("protocol.pressure_ramp_s=0.2", "relaxed passive state only")])
 def test_what_is_not_modelled_is_refused(override, message, tmp_path, capsys):
