@@ -73,7 +73,7 @@ def pressure_maximum(model, u_free: np.ndarray, pressure: float, force_scale: fl
     height = float(row @ u_free)
     u, best = u_free.copy(), pressure
     for k in range(1, STEPS + 1):
-        solved = _at_apex(model, u, best if k == 1 else p, row, height * (1 + k * RAISE), force_scale)
+        solved = _at_apex(model, u, best, row, height * (1 + k * RAISE), force_scale)
         if solved is None:
             return None
         u, p = solved
