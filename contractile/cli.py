@@ -86,6 +86,14 @@ def _reference(args) -> int:
     return 0
 
 
+def _paper(args) -> int:
+    """The paper-figure report (fullfield/paper.py)."""
+    from fullfield.paper import main as paper_report
+
+    print(f"wrote {paper_report(args.mesh, Path(args.out))}")
+    return 0
+
+
 def _fmu(args) -> int:
     """Generate the FMU from the reduced model (fmu/build.py)."""
     from fmu.build import FMUBuildError, build
@@ -144,6 +152,11 @@ def build_parser() -> argparse.ArgumentParser:
     ref_build.add_argument("--scenes", nargs="+", help="catalog scenes (default: all)")
     ref_build.add_argument("--out", help="output folder (default: reference/fullfield in the repository)")
     reference.set_defaults(handler=_reference)
+
+    paper = sub.add_parser("paper", help="the seed paper's Figures 2-7 with our law: markdown and PNG")
+    paper.add_argument("--mesh", default="medium", help="3D mesh level of the non-axisymmetric cases (default medium)")
+    paper.add_argument("--out", default="docs/paper", help="output folder (default docs/paper); solved cases are kept there")
+    paper.set_defaults(handler=_paper)
 
     fmu = sub.add_parser("fmu", help="the reduced model as an FMU")
     fmu_sub = fmu.add_subparsers(dest="action", required=True)

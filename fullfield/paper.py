@@ -1,0 +1,336 @@
+"""`contractile paper`: our curves for the seed paper's Figures 2–7, our numbers beside its numbers.
+
+    contractile paper [--mesh medium] [--out docs/paper]
+
+The non-axisymmetric cases (uniform y-fibers, the x < 0 / x > 0 zones, the
+rectangles) are solved here in 3D at `--mesh`. Every solved case is saved
+to `cases.json` in the output folder as soon as it is done, with the
+command, level, wall time and versions, so a rerun solves only what is
+missing. The axisymmetric cases (radial, circumferential, spiral) come from
+the committed reference dataset (reference/fullfield/, axi-fine).
+Writes `README.md` and one PNG per figure. Nothing is fitted to the paper:
+the law and parameters are MODEL.md's.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from contractile.results import versions
+from contractile.scene import load_scene
+from fullfield.mesh import DISC_LEVELS, RECT_LEVELS
+from fullfield.post import mid_surface, state_quantities
+from fullfield.reference import REFERENCE_DIR
+from fullfield.steady import solve_steady
+
+FIELDS_FIBER = (0, 2, 4, 6, 8, 10, 12)  # MV/m, Fig. 2A
+FIELDS_MATRIX = (0, 2, 4, 6, 8, 10)
+PRESSURES = (25, 50, 100, 150, 200)  # Pa, Fig. 2B
+FIBER_MODULI = (0, 1, 2, 3, 4, 5)  # μ̄_feq, Fig. 2C/D
+ANGLES = (15, 30, 45, 60, 75)  # spiral, Figs. 5/6
+MODES = {"passive": "circle-passive", "fiber": "circle-fiber12", "matrix": "circle-matrix10"}
+
+
+def case(scene: str, *overrides: str) -> str:
+    """A case's key: the scene and the overrides that differ from it (so equal cases are one)."""
+    return " ".join((scene, *overrides))
+
+
+def fiber_field(e) -> str:
+    return case("circle-fiber12", *([] if e == 12 else [f"zones.0.fiber_field_MV_per_m={e}"]))
+
+
+def matrix_field(e) -> str:
+    return case("circle-matrix10", *([] if e == 10 else [f"zones.0.matrix_field_MV_per_m={e}"]))
+
+
+def pressure(mode: str, p) -> str:
+    return case(MODES[mode], *([] if p == 100 else [f"load.pressure_Pa={p}"]))
+
+
+def fiber_modulus(mode: str, m) -> str:
+    return case(MODES[mode], *([] if m == 1 else [f"material.mu_feq_ratio={m}"]))
+
+
+def rectangle(r: str, active: bool) -> str:
+    return case(f"rect-{r}", *([] if active else ["zones.0.fiber_field_MV_per_m=0"]))
+
+
+def cases() -> dict:
+    """key: (scene, overrides) of every 3D case the figures need, each once."""
+    keys = [fiber_field(e) for e in FIELDS_FIBER] + [matrix_field(e) for e in FIELDS_MATRIX]
+    keys += [pressure(m, p) for m in MODES for p in PRESSURES] + [fiber_modulus(m, v) for m in MODES for v in FIBER_MODULI]
+    keys += [case("circle-passive")] + [case(f"circle-zones-{z}") for z in "abc"]
+    keys += [rectangle(r, a) for r in "abc" for a in (False, True)]
+    return {k: (k.split()[0], k.split()[1:]) for k in dict.fromkeys(keys)}
+
+
+def _solve(scene_name: str, overrides: list[str], level: str) -> dict:
+    scene = load_scene(scene_name, overrides)
+    start = time.perf_counter()
+    state = solve_steady(scene, level)
+    model = state.model
+    q = np.zeros((model.n_el, model.n_qp))
+    found = state_quantities(model, state.u, q)
+    keep = {"peak_deflection_m": found["peak_deflection_m"], "twist_center_deg": found["twist_center_deg"],
+            "centerline": {k: np.asarray(found["centerline"][k]).tolist() for k in ("x_m", "w_m", "slope")},
+            "wall_s": time.perf_counter() - start, "dofs": model.n_free}
+    if scene.geometry.shape == "rectangle":
+        X, u = mid_surface(model, state.u)
+        keep["mid_surface"] = {"x_m": X[:, 0].tolist(), "y_m": X[:, 1].tolist(), "w_m": u[:, 2].tolist()}
+    return keep
+
+
+def solve_cases(level: str, store: Path, progress=print) -> dict:
+    """Every case of cases(), from `store` where present; each new one saved at once (atomically)."""
+    data = json.loads(store.read_text()) if store.exists() else {}
+    if data and data.get("level") != level:
+        raise ValueError(f"{store} holds cases at mesh {data.get('level')!r}, not {level!r}: use another --out")
+    data.update({"level": level, "command": f"contractile paper --mesh {level}", "versions": versions()})
+    results = data.setdefault("cases", {})
+    todo = [k for k in cases() if k not in results]
+    for n, key in enumerate(todo, 1):
+        scene, overrides = cases()[key]
+        results[key] = _solve(scene, overrides, level)
+        partial = store.with_name(store.name + ".partial")
+        partial.write_text(json.dumps(data))
+        os.replace(partial, store)
+        progress(f"[{n}/{len(todo)}] {key}: peak {results[key]['peak_deflection_m'] * 1e3:.4f} mm "
+                 f"({results[key]['wall_s']:.0f} s)")
+    return data
+
+
+def reference(name: str) -> dict:
+    return json.loads((REFERENCE_DIR / f"{name}.json").read_text())["data"]
+
+
+def _at(line: dict, key: str, x: float = 0.0) -> float:
+    return float(np.interp(x, line["x_m"], line[key]))
+
+
+def paper_numbers(results: dict) -> list[tuple[str, str, str]]:
+    """(what, the paper's number, ours) for every number the paper's text states."""
+    c = results["cases"]
+    peak = {k: v["peak_deflection_m"] for k, v in c.items()}
+    rows = []
+    for m, paper in ((0, "20 %"), (5, "10 %")):
+        ours = ", ".join(f"{mode} {100 * (peak[fiber_modulus(mode, m)] / peak[fiber_modulus('passive', m)] - 1):+.1f} %"
+                         for mode in ("matrix", "fiber"))
+        rows.append((f"deflection offset against passive at μ̄_feq = {m} (Fig. 2C/D)", paper, ours))
+    passive = c[case("circle-passive")]["centerline"]
+    for zone, label, paper_dw, paper_slope in (("c", "zone 1 matrix only", "+0.47 mm", "0.1"),
+                                               ("b", "zone 2 fiber only", "−0.29 mm", "0.13"),
+                                               ("a", "matrix + fiber", "+0.16 mm", "0.27")):
+        line = c[case(f"circle-zones-{zone}")]["centerline"]
+        dw = _at(line, "w_m") - _at(passive, "w_m")
+        rows.append((f"Fig. 3, {label} (circle-zones-{zone}): deflection change at x = 0", paper_dw, f"{dw * 1e3:+.3f} mm"))
+        rows.append((f"Fig. 3, {label}: slope magnitude at the centre", paper_slope, f"{abs(_at(line, 'slope')):.3f}"))
+        x = np.asarray(line["x_m"])
+        where = (x[int(np.argmax(line["w_m"]))] - x[0]) / (x[-1] - x[0])
+        rows.append((f"Fig. 3, {label}: peak position along the centerline", "40–45 %", f"{100 * where:.1f} %"))
+    twist = {k: [reference(f"circle-spiral{a}-{k}")["twist_center_deg"] for a in ANGLES] for k in ("passive", "fiber12")}
+    rows.append(("Fig. 6, twist at the centre, active, 15°–75°", "14°–24°",
+                 f"{min(twist['fiber12']):.1f}°–{max(twist['fiber12']):.1f}° (at ρ = R/10)"))
+    rows.append(("Fig. 6, twist at the centre, passive, 15°–75°", "5°–13°",
+                 f"{min(twist['passive']):.1f}°–{max(twist['passive']):.1f}° (at ρ = R/10)"))
+    lower = [a for a in ANGLES if reference(f"circle-spiral{a}-fiber12")["peak_deflection_m"]
+             < reference(f"circle-spiral{a}-passive")["peak_deflection_m"]]
+    rows.append(("Fig. 6d, angles where activation lowers the peak", "15°–60° (75° raises it)",
+                 ", ".join(f"{a}°" for a in lower) or "none"))
+    return rows
+
+
+def figures(results: dict, out: Path) -> list[str]:
+    """fig2.png … fig7.png into `out`; returns their names."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    c = results["cases"]
+    mm = 1e3
+    written = []
+
+    def save(fig, name):
+        fig.tight_layout()
+        fig.savefig(out / name, dpi=110)
+        plt.close(fig)
+        written.append(name)
+
+    fig, ax = plt.subplots(2, 2, figsize=(9, 7))
+    ax[0, 0].plot(FIELDS_FIBER, [mm * c[fiber_field(e)]["peak_deflection_m"] for e in FIELDS_FIBER], "o-", label="fiber")
+    ax[0, 0].plot(FIELDS_MATRIX, [mm * c[matrix_field(e)]["peak_deflection_m"] for e in FIELDS_MATRIX], "s-", label="matrix")
+    ax[0, 0].set(xlabel="field [MV/m]", ylabel="peak deflection [mm]", title="A: against the field (100 Pa)")
+    for mode in MODES:
+        ax[0, 1].plot(PRESSURES, [mm * c[pressure(mode, p)]["peak_deflection_m"] for p in PRESSURES], "o-", label=mode)
+        ax[1, 0].plot(FIBER_MODULI, [mm * c[fiber_modulus(mode, m)]["peak_deflection_m"] for m in FIBER_MODULI], "o-", label=mode)
+        ax[1, 1].plot(FIBER_MODULI, [c[fiber_modulus(mode, m)]["peak_deflection_m"] / c[fiber_modulus("passive", m)]["peak_deflection_m"]
+                                     for m in FIBER_MODULI], "o-", label=mode)
+    ax[0, 1].set(xlabel="pressure [Pa]", ylabel="peak deflection [mm]", title="B: against the pressure")
+    ax[1, 0].set(xlabel="μ_feq / μ", ylabel="peak deflection [mm]", title="C: against the fiber modulus")
+    ax[1, 1].set(xlabel="μ_feq / μ", ylabel="peak / passive peak", title="D: normalised by the passive peak")
+    for a in ax.flat:
+        a.legend()
+    save(fig, "fig2.png")
+
+    fig, ax = plt.subplots(1, 3, figsize=(12, 3.6))
+    passive = c[case("circle-passive")]["centerline"]
+    x0 = mm * np.asarray(passive["x_m"])
+    ax[0].plot(x0, mm * np.asarray(passive["w_m"]), "k-", label="passive")
+    for zone, label in (("a", "zone 1 matrix + zone 2 fiber"), ("b", "zone 2 fiber"), ("c", "zone 1 matrix")):
+        line = c[case(f"circle-zones-{zone}")]["centerline"]
+        x = mm * np.asarray(line["x_m"])
+        ax[0].plot(x, mm * np.asarray(line["w_m"]), label=label)
+        ax[1].plot(x, mm * (np.asarray(line["w_m"]) - np.interp(line["x_m"], passive["x_m"], passive["w_m"])), label=label)
+        ax[2].plot(x, line["slope"], label=label)
+    ax[2].plot(x0, passive["slope"], "k-", label="passive")
+    ax[0].set(xlabel="x [mm]", ylabel="w [mm]", title="d: centerline deflection")
+    ax[1].set(xlabel="x [mm]", ylabel="w − w_passive [mm]", title="e: offset from passive")
+    ax[2].set(xlabel="x [mm]", ylabel="dw/dx", title="f: slope")
+    ax[0].legend(fontsize=7)
+    save(fig, "fig3.png")
+
+    fig, ax = plt.subplots(2, 2, figsize=(9, 6.5))
+    for col, arch in enumerate(("radial", "circumferential")):
+        for state, style in (("passive", "k-"), ("fiber12", "r-")):
+            line = reference(f"circle-{arch}-{state}")["centerline"]
+            x = mm * np.asarray(line["x_m"])
+            ax[0, col].plot(x, mm * np.asarray(line["w_m"]), style, label=state)
+            ax[1, col].plot(x, np.asarray(line["curvature_per_m"]) / mm, style, label=state)
+        ax[0, col].set(title=f"{arch}: centerline", xlabel="x [mm]", ylabel="w [mm]")
+        ax[1, col].set(title=f"{arch}: curvature", xlabel="x [mm]", ylabel="curvature [1/mm]")
+        ax[0, col].legend()
+    save(fig, "fig4.png")
+
+    fig, ax = plt.subplots(2, 2, figsize=(9, 6.5))
+    for col, state in enumerate(("passive", "fiber12")):
+        for a in ANGLES:
+            prof = reference(f"circle-spiral{a}-{state}")["twist_profile"]
+            ax[0, col].plot(mm * np.asarray(prof["rho_m"]), prof["twist_deg"], label=f"{a}°")
+        ax[0, col].set(title=f"{state}: twist along the centerline", xlabel="ρ [mm]", ylabel="twist [deg]")
+        ax[0, col].legend(fontsize=7)
+    for state, style in (("passive", "ko-"), ("fiber12", "rs-")):
+        ax[1, 0].plot(ANGLES, [reference(f"circle-spiral{a}-{state}")["twist_center_deg"] for a in ANGLES], style, label=state)
+        ax[1, 1].plot(ANGLES, [mm * reference(f"circle-spiral{a}-{state}")["peak_deflection_m"] for a in ANGLES], style,
+                      label=state)
+    ax[1, 0].set(title="c: twist at ρ = R/10", xlabel="fiber angle from radial [deg]", ylabel="twist [deg]")
+    ax[1, 1].set(title="d: peak deflection", xlabel="fiber angle from radial [deg]", ylabel="peak [mm]")
+    ax[1, 0].legend()
+    save(fig, "fig6.png")
+
+    fig, ax = plt.subplots(3, 2, figsize=(9, 9))
+    for row, r in enumerate("abc"):
+        for col, state in enumerate(("passive", "active")):
+            mid = c[rectangle(r, state == "active")]["mid_surface"]
+            shown = ax[row, col].tricontourf(mm * np.asarray(mid["x_m"]), mm * np.asarray(mid["y_m"]),
+                                              mm * np.asarray(mid["w_m"]), levels=12)
+            ax[row, col].set(title=f"rect-{r}, {state}", xlabel="x [mm]", ylabel="y [mm]", aspect="equal")
+            fig.colorbar(shown, ax=ax[row, col], label="w [mm]")
+    save(fig, "fig7.png")
+    return written
+
+
+def write_report(results: dict, out: Path) -> Path:
+    """README.md: the figures, the numbers table and what each difference means."""
+    c = results["cases"]
+    level = results["level"]
+    dofs = sorted({v["dofs"] for k, v in c.items() if k.startswith("circle-")})
+    wall = sum(v["wall_s"] for v in c.values())
+    rows = "\n".join(f"| {what} | {paper} | {ours} |" for what, paper, ours in paper_numbers(results))
+    rect = "\n".join(f"| rect-{r} | {1e3 * c[rectangle(r, False)]['peak_deflection_m']:.3f} | "
+                     f"{1e3 * c[rectangle(r, True)]['peak_deflection_m']:.3f} |" for r in "abc")
+    text = TEMPLATE.format(level=level, dofs=", ".join(map(str, dofs)), wall=wall, command=results["command"],
+                           rows=rows, rect=rect)
+    path = out / "README.md"
+    path.write_text(text)
+    return path
+
+
+def main(level: str = "medium", out: Path = Path("docs/paper")) -> Path:
+    if level not in DISC_LEVELS or level not in RECT_LEVELS:
+        raise ValueError(f"--mesh must be a 3D level ({', '.join(DISC_LEVELS)}), got {level!r}")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    results = solve_cases(level, out / "cases.json")
+    figures(results, out)
+    return write_report(results, out)
+
+
+TEMPLATE = """# The seed paper's Figures 2–7 with our law
+
+Generated by `{command}` (fullfield/paper.py). The 3D cases were solved at
+mesh `{level}` ({dofs} free dofs for the disc), {wall:.0f} s in all; the
+axisymmetric ones (Figs. 4–6) come from the committed reference dataset
+(axi-fine, discretisation error ≤ 0.3 %). Every number below is computed;
+nothing is fitted to the paper.
+
+**How far to trust the 3D curves.** At `medium` the 3D solver is about
+1.2 % low on the isotropic peak against the converged axisymmetric solid
+(docs/fullfield.md); a uniform-fiber sheet is not axisymmetric, so no
+converged reference exists for it yet. Differences between cases on the
+same mesh (offsets, ratios) are more accurate than the absolute peaks.
+
+**Why our numbers differ from the paper's.** The paper's law is in a
+supplement we do not have; ours is MODEL.md: neo-Hookean matrix with a
+quadratic fiber energy, the Maxwell stress of the true field for matrix
+activation, and a fiber stress ε0 ε_fr E² along the fibers. The paper states
+ε_fr, ε_mr and the moduli but not the form of its coupling terms, so equal
+parameters need not give equal deflections. We compare shapes and trends
+(which mode raises or lowers the sheet, where the peak goes, how twist grows
+with activation) and report the magnitudes as they come out.
+
+## Numbers the paper states, and ours
+
+| what | paper | ours |
+|---|---|---|
+{rows}
+
+Reading the table:
+- **Offsets (Fig. 2C/D).** The paper does not say which activation its 20 %
+  and 10 % offsets belong to; both are listed. The trend (stiffer fibers,
+  smaller offset) is the comparison that does not depend on the coupling's
+  form.
+- **Zones (Fig. 3).** The signs (matrix raises, fiber lowers, both in
+  between) and the shift of the peak toward the matrix-activated zone are
+  the law's; the magnitudes depend on the coupling constants, as above.
+- **Twist (Fig. 6).** The paper reads the twist at the centre; MODEL.md §7
+  takes it at ρ = R/10, because a membrane's twist grows like ln ρ toward the
+  centre and a solid's is smoothed there within about a thickness. Values at
+  the exact centre would be larger.
+
+## Figure 2: peak deflection against field, pressure and fiber modulus
+
+![Figure 2](fig2.png)
+
+## Figure 3: two zones, x < 0 and x > 0
+
+![Figure 3](fig3.png)
+
+## Figure 4: radial and circumferential fibers
+
+![Figure 4](fig4.png)
+
+Circumferential fibers flatten the centre into a cone when activated (the
+curvature at the centre drops), radial fibers keep a cap; the curvature
+spikes at x = ±10 mm are the pinned rim, as in the paper.
+
+## Figures 5 and 6: spiral fibers twist
+
+![Figure 6](fig6.png)
+
+## Figure 7: the rectangle's three patterns (fiber field 10 MV/m, 50 Pa)
+
+![Figure 7](fig7.png)
+
+| pattern | passive peak [mm] | active peak [mm] |
+|---|---|---|
+{rect}
+
+The patterns are our reading of the paper's Fig. 7 (the catalog scenes
+`rect-a`, `rect-b`, `rect-c` say which regions are active).
+"""

@@ -1,0 +1,62 @@
+"""The paper report's arithmetic and its pipeline (fullfield/paper.py), on made-up cases.
+
+The real report solves 50 cases in 3D (about 25 minutes at `medium`): a
+command, not a test. Here every case is a parabola with a known peak, slope
+and peak position, so that the numbers the report prints can be checked.
+"""
+
+import numpy as np
+import pytest
+
+from fullfield import paper
+
+R = 0.01
+
+
+def _parabola(peak: float, shift: float = 0.0) -> dict:
+    x = np.linspace(-R, R, 41)
+    w = peak * (1 - ((x - shift) / (R + abs(shift))) ** 2)
+    return {"x_m": x.tolist(), "w_m": w.tolist(), "slope": np.gradient(w, x).tolist()}
+
+
+def _results(peaks: dict) -> dict:
+    cases = {}
+    for key in paper.cases():
+        peak, shift = peaks.get(key, (2e-3, 0.0))
+        line = _parabola(peak, shift)
+        cases[key] = {"peak_deflection_m": max(line["w_m"]), "twist_center_deg": 0.0, "centerline": line,
+                      "wall_s": 1.0, "dofs": 4812}
+        if key.startswith("rect-"):
+            x, y = np.meshgrid(np.linspace(-0.02, 0.02, 9), np.linspace(-0.015, 0.015, 7))
+            cases[key]["mid_surface"] = {"x_m": x.ravel().tolist(), "y_m": y.ravel().tolist(),
+                                         "w_m": (peak * (1 - (x.ravel() / 0.02) ** 2)).tolist()}
+    return {"level": "medium", "command": "contractile paper --mesh medium", "cases": cases}
+
+
+def test_the_numbers_are_the_cases_arithmetic():
+    results = _results({
+        paper.fiber_modulus("passive", 0): (2.0e-3, 0.0), paper.fiber_modulus("matrix", 0): (2.4e-3, 0.0),
+        paper.case("circle-zones-c"): (2.47e-3, -0.002),
+    })
+    rows = {what: ours for what, _, ours in paper.paper_numbers(results)}
+    assert "matrix +20.0 %" in rows["deflection offset against passive at μ̄_feq = 0 (Fig. 2C/D)"]
+    c_line = _parabola(2.47e-3, -0.002)
+    dw = np.interp(0.0, c_line["x_m"], c_line["w_m"]) - 2e-3
+    assert rows["Fig. 3, zone 1 matrix only (circle-zones-c): deflection change at x = 0"] == f"{dw * 1e3:+.3f} mm"
+    assert rows["Fig. 3, zone 1 matrix only: peak position along the centerline"] == "40.0 %"  # x = −2 mm of ±10 mm
+    slope = abs(np.interp(0.0, c_line["x_m"], c_line["slope"]))
+    assert float(rows["Fig. 3, zone 1 matrix only: slope magnitude at the centre"]) == pytest.approx(slope, abs=5e-4)
+
+
+def test_the_report_and_every_figure_are_written(tmp_path):
+    results = _results({})
+    assert paper.figures(results, tmp_path) == ["fig2.png", "fig3.png", "fig4.png", "fig6.png", "fig7.png"]
+    text = paper.write_report(results, tmp_path).read_text()
+    for name in ("fig2.png", "fig7.png", "14°–24°", "| rect-c |"):
+        assert name in text
+    assert all((tmp_path / f).stat().st_size > 10_000 for f in ("fig2.png", "fig7.png"))
+
+
+def test_a_2d_or_unknown_mesh_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="--mesh must be a 3D level"):
+        paper.main("axi-fine", tmp_path)
