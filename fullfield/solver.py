@@ -79,8 +79,9 @@ def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, 
 
 def continuation(solve_at, u0, first_step=0.25, min_step=1e-4, max_step=0.5, on_step=None, first_guess=None):
     """Follow τ from 0 to 1. solve_at(tau, u_guess) -> (u, extra, history) or raises
-    NewtonFailure. first_guess(tau), if given, predicts the first step (no secant
-    yet). Returns (u, extra, stats, tau_reached)."""
+    NewtonFailure. first_guess(tau), if given, predicts the first step, and its growth
+    from τ to the target predicts the second (no secant from the start state). Returns
+    (u, extra, stats, tau_reached)."""
     stats = NewtonStats()
     tau, step = 0.0, first_step
     u_prev, tau_prev = None, None
@@ -89,6 +90,8 @@ def continuation(solve_at, u0, first_step=0.25, min_step=1e-4, max_step=0.5, on_
         target = min(1.0, tau + step)
         if u_prev is not None:
             guess = u + (u - u_prev) * (target - tau) / (tau - tau_prev)
+        elif first_guess is not None and tau > 0:  # the guess family's growth, applied to the converged state
+            guess = u * (np.abs(first_guess(target)).max() / np.abs(first_guess(tau)).max())
         else:
             guess = u if first_guess is None else first_guess(target)
         try:
@@ -99,7 +102,11 @@ def continuation(solve_at, u0, first_step=0.25, min_step=1e-4, max_step=0.5, on_
             if step < min_step:
                 return u, extra, stats, tau
             continue
-        u_prev, tau_prev, u, extra, tau = u, tau, u_new, extra_new, target
+        # no secant from the start when first_guess stood in for it: a membrane's deflection grows
+        # like p^(1/3), and the straight line from the flat sheet overshoots (2 failed Newton solves
+        # of 15 iterations each on every mesh, half of all evaluations at `medium`)
+        u_prev, tau_prev = (None, None) if (first_guess is not None and tau == 0.0) else (u, tau)
+        u, extra, tau = u_new, extra_new, target
         stats.iterations.append(len(history) - 1)
         stats.residuals.append(history)
         if on_step is not None:

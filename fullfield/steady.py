@@ -21,6 +21,11 @@ from fullfield.post import peak_deflection
 from fullfield.solver import NewtonStats, continuation, newton
 
 MAX_MOVE_FRACTION = 0.05  # Newton step cap, fraction of the half size (fullfield/solver.py)
+# The first pressure step from flat (from Hencky's guess): 5 % of the load. Measured on
+# circle-passive / circle-isotropic-passive: at 25 % the first Newton solves fail and are
+# halved (5 and 7 cuts at medium / axi-medium, 15 iterations each); at 5 %, 3 and 4 cuts,
+# medium 35.6 → 26.8 s, axi-medium 7.0 → 5.0 s, coarse 0.9 → 1.0 s.
+FIRST_PRESSURE_STEP = 0.05
 
 
 @dataclass
@@ -85,7 +90,8 @@ def follow(model: SolidSheet, u0: np.ndarray, q: np.ndarray, h: float, stage: st
     report = None if progress is None else (lambda tau, history: progress(stage, tau, history))
     from_flat = stage == "pressure" and not np.any(u0)
     first_guess = (lambda tau: membrane_guess(model, loads(tau)[0])) if from_flat else None
-    u, _, st, tau = continuation(solve_at, u0, on_step=report, first_guess=first_guess)
+    u, _, st, tau = continuation(solve_at, u0, on_step=report, first_guess=first_guess,
+                                 first_step=FIRST_PRESSURE_STEP if from_flat else 0.25)
     if tau < 1.0:
         done = (stats or []) + [st]
         raise LoadNotReached(stage, tau, SteadyState(model, model.full(u).reshape(-1, 3), done), loads(tau)[1])
