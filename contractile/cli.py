@@ -58,8 +58,9 @@ def run_model(model: str, scene, out_dir: Path, options: dict) -> dict:
 def _run(args) -> int:
     scene = load_scene(args.scene, args.set)
     out_dir = Path(args.out or Path("runs") / f"{scene.name}-{args.model}")
-    given = {"mesh": args.mesh, "rung": args.rung, "nodes": args.nodes, "past_limit": args.past_limit}
-    allowed = {"fullfield": ("mesh",), "reduced": ("rung", "nodes", "past_limit")}[args.model]
+    given = {"mesh": args.mesh, "rung": args.rung, "nodes": args.nodes, "past_limit": args.past_limit,
+             "orientation_average": args.orientation_average or None}
+    allowed = {"fullfield": ("mesh",), "reduced": ("rung", "nodes", "past_limit", "orientation_average")}[args.model]
     for key, value in given.items():
         if value is not None and key not in allowed:
             raise OptionError(f"--{key.replace('_', '-')} is not an option of the {args.model} model (it takes "
@@ -144,6 +145,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--nodes", type=int, help="reduced: number of nodes")
     run.add_argument("--past-limit", type=int, metavar="K",
                      help="reduced, steady: at a limit point, continue K points beyond it by arc length (into limit.json)")
+    run.add_argument("--orientation-average", action="store_true",
+                     help="reduced: run uniform fibers on the disc as the orientation-averaged membrane (an approximation)")
     run.set_defaults(handler=_run)
 
     reference = sub.add_parser("reference", help="the full-field reference dataset")

@@ -29,6 +29,7 @@ import casadi as ca
 import numpy as np
 
 from contractile import law
+from reduced.averaged import check_averageable
 from reduced.ladder import rung_for
 from reduced.membrane import MembraneScene
 from reduced.steady import follow
@@ -66,8 +67,11 @@ class ReducedModel:
         return self.layout.size
 
     def describe(self) -> str:
-        shape = (f"membrane rung, {self.layout.nodes} elements" if self.rung_name == "membrane"
+        families = getattr(self.layout, "families", 1)
+        shape = (f"{self.rung_name} rung, {self.layout.nodes} elements" if self.rung_name != "cap"
                  else "cap rung (spherical cap, uniform stretch)")
+        if families > 1:
+            shape += f", uniform fibers averaged over {families} orientations"
         unknowns = ("z, r" + (", twist ψ" if self.layout.twist else "")) if self.rung_name == "membrane" else "apex height"
         parts = [shape, f"{self.n_z} algebraic states ({unknowns})", f"{self.n_x} differential (viscous) states",
                  f"inputs {', '.join(self.input_names)}", f"outputs {', '.join(OUTPUT_NAMES)}"]
@@ -95,14 +99,17 @@ class ReducedModel:
                                                                                    **(options or {})})
 
 
-def build(scene, nodes: int = 40, steady: bool | None = None, rung: str = "membrane") -> ReducedModel:
-    """A rung (reduced.ladder) of an axisymmetric scene as CasADi DAE Functions."""
-    if not scene.is_axisymmetric:
+def build(scene, nodes: int = 40, steady: bool | None = None, rung: str = "membrane", families: int = 1) -> ReducedModel:
+    """A rung (reduced.ladder) of an axisymmetric scene as CasADi DAE Functions; families > 1:
+    uniform fibers orientation-averaged on the membrane rung (reduced/averaged.py)."""
+    if families > 1:
+        check_averageable(scene)
+    elif not scene.is_axisymmetric:
         raise ValueError(f"the reduced model is axisymmetric; scene {scene.name!r} is not")
     steady = scene.protocol.steady if steady is None else steady
     viscous_data = MembraneScene.from_scene(scene, relaxed=False)
     relaxed = MembraneScene.from_scene(scene, relaxed=True)
-    rung_name, rung = rung, rung_for(rung, nodes, relaxed.twist)
+    rung_name, rung = rung, rung_for(rung, nodes, relaxed.twist, families=families)
     nodes = rung.layout.viscous_states  # one per element (the shell: per layer; the cap: one)
     e = rung.expressions
     with_fields = scene.is_active
@@ -155,7 +162,7 @@ def instant_state(scene, model: ReducedModel) -> np.ndarray:
     return z
 
 
-def step_response(scene, nodes: int = 40, samples: int = 1200, rung: str = "membrane") -> dict:
+def step_response(scene, nodes: int = 40, samples: int = 1200, rung: str = "membrane", families: int = 1) -> dict:
     """MODEL.md §6 time protocol with IDAS: the relaxed passive state, the instant
     (alg = 0 at the new fields with x held, followed by continuation), then IDAS on a
     grid of `samples` points to end_s; the relaxed reference value from the steady
@@ -163,7 +170,7 @@ def step_response(scene, nodes: int = 40, samples: int = 1200, rung: str = "memb
     from contractile import quantities
     from reduced.steady import solve_steady
 
-    model = build(scene, nodes, steady=False, rung=rung)
+    model = build(scene, nodes, steady=False, rung=rung, families=families)
     if model.ode is None:
         raise ValueError("the scene has no viscous branch: its response is instantaneous (use the steady solve)")
     protocol = scene.protocol
@@ -174,7 +181,7 @@ def step_response(scene, nodes: int = 40, samples: int = 1200, rung: str = "memb
     xs, zs = np.array(out["xf"]), np.array(out["zf"])
     peaks = [float(model.outputs(model.x0, z_instant, model.u0)[0])]
     peaks += [float(model.outputs(xs[:, i], zs[:, i], model.u0)[0]) for i in range(samples)]
-    w_final = solve_steady(scene, nodes, rung=rung).profile()["z"][0]
+    w_final = solve_steady(scene, nodes, rung=rung, families=families).profile()["z"][0]
     metrics = quantities.step_response(times, peaks, protocol.activation_on_s, w_before, w_final)
     return {"t_s": [0.0, protocol.activation_on_s, *times], "peak_m": [w_before, w_before, *peaks],
             "metrics": {**metrics, "final_relaxed_peak_deflection_m": w_final},

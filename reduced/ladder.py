@@ -25,16 +25,20 @@ class UnknownRung(ValueError):
     """A rung name that is not on the ladder."""
 
 
-def check_rung(name: str) -> None:
+def check_rung(name: str, families: int = 1) -> None:
     if name not in RUNGS:
         raise UnknownRung(f"--rung must be one of {', '.join(RUNGS)}, got {name!r}")
+    if families != 1 and name != "membrane":
+        raise UnknownRung(f"the orientation-averaged approximation is built on the membrane rung, not {name!r} "
+                          "(use --rung membrane)")
 
 
-def rung_for(name: str, nodes: int, twist: bool, grading: float = 1.0):
-    """The rung object for `name` (cached per layout)."""
-    check_rung(name)
+def rung_for(name: str, nodes: int, twist: bool, grading: float = 1.0, families: int = 1):
+    """The rung object for `name` (cached per layout); families > 1: the membrane with
+    orientation-averaged uniform fibers (reduced/averaged.py)."""
+    check_rung(name, families)
     if name == "membrane":
-        return MembraneRung.of(MembraneLayout(nodes, twist, grading))
+        return MembraneRung.of(MembraneLayout(nodes, twist, grading, families))
     if name == "cap":
         return CapRung.of(CapLayout())
     return ShellRung.of(ShellLayout(nodes, twist, grading))

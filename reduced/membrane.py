@@ -78,6 +78,15 @@ def compiled_functions(prefix: str, e: dict, outputs, extra: dict | None = None)
     return {name: compiled(f) for name, f in functions.items()}
 
 
+def family_directions(count: int) -> np.ndarray:
+    """Unit fiber directions (a_ρ, a_θ) at α_k = kπ/K from radial, k = 0 … K−1: the orientation
+    average of uniform fibers (at azimuth θ, e_y is at α = π/2 − θ from radial, uniform in α
+    mod π). The trapezoid rule in α integrates the elastic fiber energy, a trigonometric
+    polynomial of degree 2 in 2α, exactly from K = 3; ±α pairs cancel the twist."""
+    alpha = np.pi * np.arange(count) / count
+    return np.column_stack([np.cos(alpha), np.sin(alpha)])
+
+
 @dataclass(frozen=True)
 class MembraneLayout:
     """Which nodal unknowns are free: z_0…z_{N−1}, r_1…r_{N−1}, ψ_0…ψ_{N−1} (twist only)."""
@@ -85,6 +94,7 @@ class MembraneLayout:
     nodes: int  # N elements, N + 1 nodes
     twist: bool
     grading: float = 1.0  # ρ_i = R (i/N)^grading; > 1 refines toward the centre
+    families: int = 1  # > 1: uniform fibers averaged over K orientations (reduced/averaged.py)
 
     def reference_radii(self, radius: float) -> np.ndarray:
         return radius * (np.arange(self.nodes + 1) / self.nodes) ** self.grading
@@ -95,8 +105,8 @@ class MembraneLayout:
 
     @property
     def viscous_states(self) -> int:
-        """One viscous log stretch q per element."""
-        return self.nodes
+        """One viscous log stretch q per element and fiber family (index f N + k)."""
+        return self.nodes * self.families
 
     def initial_guess(self, data, pressure: float) -> np.ndarray:
         """Hencky's paraboloid: r = ρ, z = w0 (1 − ρ²/R²), ψ = 0, with Hencky's amplitude (E = 3μ)."""
@@ -118,7 +128,7 @@ class MembraneLayout:
             if self.twist:
                 order.append(2 * N - 1 + i)  # ψ_i
             if viscous:
-                order.append(self.size + i)  # q_i
+                order += [self.size + f * N + i for f in range(self.families)]  # element i's q, per family
         return np.array(order)
 
     @property
@@ -170,14 +180,15 @@ class MembraneRung:
         L = self.layout
         N = L.nodes
         e = {"x": ca.SX.sym("x", L.size), "R": ca.SX.sym("R"), "H": ca.SX.sym("H"), "pressure": ca.SX.sym("pressure"),
-             "a0": ca.SX.sym("a0", 2), "Em": ca.SX.sym("Em"), "Ef": ca.SX.sym("Ef"), "q": ca.SX.sym("q", N),
+             "a0": ca.SX.sym("a0", 2), "Em": ca.SX.sym("Em"), "Ef": ca.SX.sym("Ef"), "q": ca.SX.sym("q", L.viscous_states),
              "p": ca.SX.sym("p", 7)}
         a0, q, p = e["a0"], e["q"], e["p"]
         rho = e["R"] * ca.DM((np.arange(N + 1) / N) ** L.grading)
         r_inner, z, psi = L.split(e["x"])
         r = ca.vertcat(0.0, r_inner, e["R"])
-        energy, volume, metrics, stresses, fiber = 0, 0, [], [], []
+        energy, volume, metrics, stresses, fiber = 0, 0, [], [], [[] for _ in range(L.families)]
         S2_of = law.membrane_point_function()
+        families = [a0] if L.families == 1 else [ca.DM(d) for d in family_directions(L.families)]
         for k in range(N):
             d_rho = rho[k + 1] - rho[k]
             rho_m, r_m = (rho[k] + rho[k + 1]) / 2, (r[k] + r[k + 1]) / 2
@@ -185,11 +196,17 @@ class MembraneRung:
             dpsi = (psi[k + 1] - psi[k]) / d_rho if L.twist else 0
             C = [dr**2 + r_m**2 * dpsi**2 + dz**2, (r_m / rho_m) ** 2, r_m**2 * dpsi / rho_m]  # C_ρρ, C_θθ, C_ρθ
             C2 = ca.vertcat(ca.horzcat(C[0], C[2]), ca.horzcat(C[2], C[1]))
-            energy += 2 * np.pi * e["H"] * rho_m * d_rho * law.membrane_energy(C2, a0, q[k], e["Em"], e["Ef"], p)
+            W, S2 = 0, 0
+            for f, direction in enumerate(families):  # the mean over the families (one family: the scene's a0)
+                qf = q[f * N + k]
+                W += law.membrane_energy(C2, direction, qf, e["Em"], e["Ef"], p) / L.families
+                S2 += S2_of(ca.vertcat(*C), direction, qf, e["Em"], e["Ef"], p)[1] / L.families
+                fiber[f].append(ca.dot(direction, C2 @ direction))
+            energy += 2 * np.pi * e["H"] * rho_m * d_rho * W
             volume += -np.pi * (r[k] ** 2 + r[k] * r[k + 1] + r[k + 1] ** 2) / 3 * (z[k + 1] - z[k])
             metrics.append(ca.vertcat(*C))
-            stresses.append(S2_of(ca.vertcat(*C), a0, q[k], e["Em"], e["Ef"], p)[1])
-            fiber.append(ca.dot(a0, C2 @ a0))
+            stresses.append(S2)
+        fiber = [I4 for family in fiber for I4 in family]
         e.update(total=energy - e["pressure"] * volume, volume=volume, C2=ca.horzcat(*metrics).T,
                  S2=ca.horzcat(*stresses).T, I4=ca.vertcat(*fiber), z=z, psi=psi, rho=rho)
         e["grad"] = ca.gradient(e["total"], e["x"])
@@ -209,7 +226,7 @@ class MembraneRung:
         x, q, grad = e["x"], e["q"], e["grad"]
         # one backward-Euler step of the viscous branch, solved jointly with equilibrium:
         # unknowns w = (x, q), residual (∇Π(x, q), q − q_n − h/2 (x_e − 1) x_e), x_e = I4 e^(−2q)
-        q_n, h = ca.SX.sym("q_n", self.layout.nodes), ca.SX.sym("h")
+        q_n, h = ca.SX.sym("q_n", self.layout.viscous_states), ca.SX.sym("h")
         step = ca.vertcat(grad, q - q_n - h * law.viscous_rate(e["I4"], q))
         w = ca.vertcat(x, q)
         step_inputs = [w, q_n, h, e["R"], e["H"], e["pressure"], e["a0"], e["Em"], e["Ef"], e["p"]]
@@ -236,8 +253,11 @@ class MembraneScene:
     @classmethod
     def from_scene(cls, scene, relaxed: bool = True) -> "MembraneScene":
         arch = scene.fibers.architecture
-        alpha = np.radians(polar_angle_deg(arch, scene.fibers.angle_deg))
-        a0 = np.zeros(2) if arch == "isotropic" else np.array([np.cos(alpha), np.sin(alpha)])
+        if arch in ("isotropic", "uniform"):  # uniform: only as the orientation average (reduced/averaged.py)
+            a0 = np.zeros(2)
+        else:
+            alpha = np.radians(polar_angle_deg(arch, scene.fibers.angle_deg))
+            a0 = np.array([np.cos(alpha), np.sin(alpha)])
         zone = scene.zones[0] if scene.zones else None
         return cls(scene.geometry.radius_m, scene.geometry.thickness_m, scene.load.pressure_Pa, a0,
                    zone.matrix_field_V_per_m if zone else 0.0, zone.fiber_field_V_per_m if zone else 0.0,

@@ -20,6 +20,7 @@ import numpy as np
 
 from contractile import quantities
 from contractile.results import LimitPointReached, RunFailed, SceneNotModelled, versions
+from reduced.averaged import FAMILIES, check_averageable
 from reduced.ladder import DEFAULT_RUNG, UnknownRung, check_rung, rung_for
 from reduced.membrane import MembraneScene
 from reduced.steady import MembraneState, NoConvergence, _arguments, follow
@@ -49,15 +50,25 @@ def state_quantities(state: MembraneState, rung, field_scale: float = 1.0, q=Non
     }
 
 
-def run_scene(scene, out_dir, rung: str = DEFAULT_RUNG, nodes: int = 80, past_limit: int = 0) -> dict:
+def run_scene(scene, out_dir, rung: str | None = None, nodes: int = 80, past_limit: int = 0,
+              orientation_average: bool = False) -> dict:
+    """rung: default the shell, or the membrane with orientation_average (uniform fibers
+    averaged over FAMILIES orientations, reduced/averaged.py)."""
+    rung = rung or ("membrane" if orientation_average else DEFAULT_RUNG)
+    families = FAMILIES if orientation_average else 1
     try:
-        check_rung(rung)
-    except UnknownRung as err:
+        check_rung(rung, families)
+        if orientation_average:
+            check_averageable(scene)
+    except (UnknownRung, ValueError) as err:
         raise SceneNotModelled(str(err)) from None
-    if not scene.is_axisymmetric:
+    if not scene.is_axisymmetric and not orientation_average:
+        hint = (" (uniform fibers: --orientation-average runs the membrane with the fibers averaged over "
+                "orientations, an approximation whose error is in docs/reduced.md)" if scene.fibers.architecture == "uniform"
+                and scene.geometry.shape == "circle" else "")
         raise SceneNotModelled(
             f"the reduced model is axisymmetric; scene {scene.name!r} is not (geometry {scene.geometry.shape!r}, "
-            f"fibers {scene.fibers.architecture!r}, zones {[z.region for z in scene.zones]})")
+            f"fibers {scene.fibers.architecture!r}, zones {[z.region for z in scene.zones]}){hint}")
     if scene.protocol.inertia:
         raise SceneNotModelled("protocol.inertia = true: the reduced rungs are quasi-static (inertia is not built yet)")
     if scene.protocol.pressure_ramp_s > 0:
@@ -71,9 +82,9 @@ def run_scene(scene, out_dir, rung: str = DEFAULT_RUNG, nodes: int = 80, past_li
         if past_limit:
             raise SceneNotModelled("--past-limit continues a steady load path; this scene runs the time protocol "
                                    "(use --set protocol.steady=true)")
-        return _run_transient(scene, rung, nodes, start)
+        return _run_transient(scene, rung, nodes, start, families)
     data = MembraneScene.from_scene(scene, relaxed=True)
-    model = rung_for(rung, nodes, data.twist)
+    model = rung_for(rung, nodes, data.twist, families=families)
     layout = model.layout
     q = np.zeros(layout.viscous_states)
     stage, x, iterations = "pressure", None, 0
@@ -91,7 +102,7 @@ def run_scene(scene, out_dir, rung: str = DEFAULT_RUNG, nodes: int = 80, past_li
             limit.last_state["past_limit"] = trace_past_limit(model, data, stage, q, x_last, tau_last, past_limit)
         raise limit from None
     result = {"scene": scene.name, "model": "reduced", **state_quantities(MembraneState(layout, data, x, iterations), model)}
-    result["warnings"] = _warnings(scene, rung, result)
+    result["warnings"] = _warnings(scene, rung, result, families)
     result.update({
         "time": None, "t63_s": None, "t90_s": None, "instant_fraction": None,
         "wall_s": time.perf_counter() - start,
@@ -102,8 +113,12 @@ def run_scene(scene, out_dir, rung: str = DEFAULT_RUNG, nodes: int = 80, past_li
     return result
 
 
-def _warnings(scene, rung: str, result: dict) -> list[str]:
+def _warnings(scene, rung: str, result: dict, families: int = 1) -> list[str]:
     out = []
+    if families > 1:
+        out.append(f"uniform fibers averaged over {families} orientations on an axisymmetric membrane: an "
+                   "approximation (the sheet's own non-axisymmetry is lost; its error against the full field is "
+                   "in docs/reduced.md)")
     stress = result["min_principal_stress_Pa"]
     if stress < 0 and rung == "shell":
         out.append(f"min in-plane principal stress {stress:.4g} Pa < 0 on the mid-surface: the sheet is in compression "
@@ -117,10 +132,10 @@ def _warnings(scene, rung: str, result: dict) -> list[str]:
     return out
 
 
-def _run_transient(scene, rung: str, nodes: int, start: float) -> dict:
+def _run_transient(scene, rung: str, nodes: int, start: float, families: int = 1) -> dict:
     """The time protocol through the DAE and IDAS (reduced/dae.py)."""
     try:
-        run = step_response(scene, nodes, rung=rung)
+        run = step_response(scene, nodes, rung=rung, families=families)
     except (NoConvergence, RuntimeError) as stop:
         raise RunFailed(f"reduced, time protocol: {stop}") from None
     data = MembraneScene.from_scene(scene, relaxed=False)
@@ -130,7 +145,7 @@ def _run_transient(scene, rung: str, nodes: int, start: float) -> dict:
     result.update(run["metrics"])
     result.update({
         "time": {"t_s": run["t_s"], "peak_deflection_m": run["peak_m"]},
-        "warnings": _warnings(scene, rung, result),
+        "warnings": _warnings(scene, rung, result, families),
         "wall_s": time.perf_counter() - start,
         "size": {"count": model.n_z + model.n_x, "unit": "states"},
         "versions": versions(),

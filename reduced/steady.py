@@ -122,12 +122,16 @@ def follow(rung, data, x0, stage: str, q, first=START_FRACTION, smallest=1e-5):
     return x, iterations
 
 
-def solve_steady(scene, nodes: int = 80, grading: float = 1.0, rung: str = "membrane") -> MembraneState:
-    """The relaxed steady state of an axisymmetric scene on a rung (reduced.ladder)."""
+def solve_steady(scene, nodes: int = 80, grading: float = 1.0, rung: str = "membrane", families: int = 1) -> MembraneState:
+    """The relaxed steady state of an axisymmetric scene on a rung (reduced.ladder); families > 1:
+    uniform fibers orientation-averaged on the membrane rung (reduced/averaged.py)."""
+    from reduced.averaged import check_averageable
     from reduced.ladder import rung_for
 
+    if families > 1:
+        check_averageable(scene)
     data = MembraneScene.from_scene(scene, relaxed=True)
-    rung = rung_for(rung, nodes, data.twist, grading)
+    rung = rung_for(rung, nodes, data.twist, grading, families)
     layout = rung.layout
     q = np.zeros(layout.viscous_states)
     x, its = follow(rung, data, None, "pressure", q)

@@ -1,0 +1,75 @@
+"""The orientation-averaged approximation of uniform fibers (reduced/averaged.py)."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from contractile.params import Material
+from contractile.results import SceneNotModelled
+from contractile.scene import load_scene
+from reduced.ladder import rung_for
+from reduced.run import run_scene
+from reduced.steady import solve_steady
+
+PAPER_CASES = Path(__file__).parents[1] / "docs" / "paper" / "cases.json"
+
+
+def test_the_averaged_fiber_energy_is_the_closed_form_mean_over_directions():
+    """With I4(α) = a + b cos 2α (no twist: C_ρθ = 0), the mean of μ_f/4 (I4 − 1)² over α is
+    μ_f/4 ((a − 1)² + b²/2), a = (C_ρρ + C_θθ)/2, b = (C_ρρ − C_θθ)/2, element by element."""
+    N, R, H = 8, 0.01, 5e-4
+    rung = rung_for("membrane", N, False, families=6)
+    rng = np.random.default_rng(3)
+    x = rung.layout.initial_guess(type("Data", (), {"radius": R, "thickness": H, "params": [1e4]})(), 100.0)
+    x = x * (1 + 0.05 * rng.standard_normal(x.size))
+    fiber, matrix_only = (Material(mu_feq_ratio=m, mu_fneq_ratio=0.0).law_vector("true") for m in (2.0, 0.0))
+    energy = rung.functions["energy"]
+    args = (x, R, H, 0.0, [0.0, 0.0], 0.0, 0.0, np.zeros(rung.layout.viscous_states))
+    numeric = float(energy(*args, fiber)) - float(energy(*args, matrix_only))
+    rho = R * np.arange(N + 1) / N
+    r = np.concatenate([[0.0], x[N:2 * N - 1], [R]])
+    z = np.concatenate([x[:N], [0.0]])
+    d_rho, rho_m, r_m = np.diff(rho), (rho[1:] + rho[:-1]) / 2, (r[1:] + r[:-1]) / 2
+    C_rr, C_tt = (np.diff(r) / d_rho) ** 2 + (np.diff(z) / d_rho) ** 2, (r_m / rho_m) ** 2
+    a, b = (C_rr + C_tt) / 2, (C_rr - C_tt) / 2
+    closed = np.sum(2 * np.pi * H * rho_m * d_rho * fiber[1] / 4 * ((a - 1) ** 2 + b**2 / 2))
+    assert numeric == pytest.approx(closed, rel=1e-10)
+
+
+def test_the_steady_state_does_not_depend_on_the_number_of_families():
+    """Relaxed (q = 0), the fiber energy is a degree-2 trigonometric polynomial in 2α: exact from K = 3."""
+    scene = load_scene("circle-fiber12")
+    peaks = [solve_steady(scene, 12, families=k).profile()["z"][0] for k in (3, 6)]
+    assert peaks[0] == pytest.approx(peaks[1], rel=1e-10)
+
+
+def test_uniform_fibers_are_refused_unless_the_average_is_asked_for_and_it_runs_on_the_membrane(tmp_path):
+    scene = load_scene("circle-fiber12")
+    with pytest.raises(SceneNotModelled, match="--orientation-average"):
+        run_scene(scene, tmp_path, nodes=12)
+    with pytest.raises(SceneNotModelled, match="built on the membrane rung, not 'shell'"):
+        run_scene(scene, tmp_path, rung="shell", nodes=12, orientation_average=True)
+    with pytest.raises(SceneNotModelled, match="needs one zone"):
+        run_scene(load_scene("circle-zones-a"), tmp_path, nodes=12, orientation_average=True)
+    result = run_scene(scene, tmp_path, nodes=12, orientation_average=True)
+    assert result["solver"]["rung"] == "membrane" and "averaged over 6 orientations" in result["warnings"][0]
+
+
+def test_the_averaged_time_response_relaxes_to_its_steady_state(tmp_path):
+    scene = load_scene("circle-fiber12", ["protocol.steady=false"])
+    result = run_scene(scene, tmp_path, nodes=12, orientation_average=True)
+    steady = solve_steady(load_scene("circle-fiber12"), 12, families=6).profile()["z"][0]
+    assert result["final_relaxed_peak_deflection_m"] == pytest.approx(steady, rel=1e-10)
+    assert 0 < result["instant_fraction"] < 1
+    assert result["time"]["peak_deflection_m"][-1] == pytest.approx(steady, rel=2e-3)  # 12 η̄ after the step
+
+
+@pytest.mark.parametrize("scene, bound", [("circle-passive", 0.035), ("circle-fiber12", 0.07), ("circle-matrix10", 0.03)])
+def test_the_error_against_the_3d_full_field_is_the_documented_one(scene, bound):
+    """Against the 3D solid at `medium` (docs/paper/cases.json; itself about 1.2 % low on the
+    isotropic sheet): +2.9 %, +6.3 %, −2.3 % at N = 40 (docs/reduced.md)."""
+    solid = json.loads(PAPER_CASES.read_text())["cases"][scene]["peak_deflection_m"]
+    averaged = solve_steady(load_scene(scene), 40, families=6).profile()["z"][0]
+    assert abs(averaged / solid - 1) < bound
