@@ -27,7 +27,7 @@ import numpy as np
 
 from contractile import quantities
 from contractile.kernels import shared_library
-from reduced.codegen import RUNTIME, generate, inputs_of, theta_of, write_sources
+from reduced.codegen import PARAMETERS, RUNTIME, generate, inputs_of, theta_of, write_sources
 
 OUTPUT_NAMES = ("peak_deflection_m", "volume_m3", "twist_center_rad", "min_thickness_stretch", "min_principal_stress_Pa")
 FNEQ = 2  # index of μ̄_fneq in θ (reduced.codegen.PARAMETERS): 0 is the fully relaxed state
@@ -77,6 +77,13 @@ class NativeModel:
         return (ctypes.c_double * len(values))(*values)
 
     def _initialize(self, theta, u, t: float = 0.0) -> None:
+        for value, parameter in zip(theta, PARAMETERS):
+            if not parameter.minimum <= value <= parameter.maximum:  # NaN fails too
+                raise ValueError(f"{parameter.name} = {float(value):g} {parameter.unit} is outside the compiled model's range "
+                                 f"[{parameter.minimum:g}, {parameter.maximum:g}]")
+        if not (np.all(np.isfinite(u)) and u[0] > 0):
+            raise ValueError(f"the loads must be finite with a positive pressure, got pressure = {float(u[0]):g} Pa, "
+                             f"fields {float(u[1]):g}, {float(u[2]):g} V/m")
         self._call("cx_initialize", self._array(theta), self._array(u), ctypes.c_double(t), ctypes.c_double(self.rtol))
 
     def outputs(self) -> dict:

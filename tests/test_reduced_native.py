@@ -64,3 +64,11 @@ def test_beyond_pullin_the_runtime_names_the_last_stable_field():
     below = load_scene("circle-isotropic-matrix10-voltage", ["zones.0.matrix_field_MV_per_m=8"])
     assert model.steady(below)["peak_deflection_m"] == pytest.approx(
         solve_steady(below, 12, rung="membrane").profile()["z"][0], rel=1e-8)
+
+
+def test_parameters_outside_the_compiled_range_are_refused_by_name(compiled):
+    _, _, model = compiled
+    with pytest.raises(ValueError, match="eta_bar = 1e-06 s is outside"):
+        model.steady(load_scene(SPIRAL, ["material.eta_bar_s=1e-6"]))
+    with pytest.raises(ValueError, match="positive pressure"):
+        model.steady(load_scene(SPIRAL, ["load.pressure_Pa=0"]))
