@@ -13,7 +13,7 @@ from reduced.ladder import rung_for
 from reduced.run import run_scene
 from reduced.steady import solve_steady
 
-PAPER_CASES = Path(__file__).parents[1] / "docs" / "paper" / "cases.json"
+SOLID_3D = Path(__file__).parents[1] / "reference" / "fullfield-3d"
 
 
 def test_the_averaged_fiber_energy_is_the_closed_form_mean_over_directions():
@@ -66,10 +66,10 @@ def test_the_averaged_time_response_relaxes_to_its_steady_state(tmp_path):
     assert result["time"]["peak_deflection_m"][-1] == pytest.approx(steady, rel=2e-3)  # 12 η̄ after the step
 
 
-@pytest.mark.parametrize("scene, bound", [("circle-passive", 0.035), ("circle-fiber12", 0.07), ("circle-matrix10", 0.03)])
+@pytest.mark.parametrize("scene, bound", [("circle-passive", 0.03), ("circle-fiber12", 0.06), ("circle-matrix10", 0.03)])
 def test_the_error_against_the_3d_full_field_is_the_documented_one(scene, bound):
-    """Against the 3D solid at `medium` (docs/paper/cases.json; itself about 1.2 % low on the
-    isotropic sheet): +2.9 %, +6.3 %, −2.3 % at N = 40 (docs/reduced.md)."""
-    solid = json.loads(PAPER_CASES.read_text())["cases"][scene]["peak_deflection_m"]
+    """Against the 3D solid at `fine` (reference/fullfield-3d/, itself about 1 % from converged):
+    +2.2 %, +5.3 %, −2.1 % at N = 40 (docs/reduced.md)."""
+    solid = json.loads((SOLID_3D / f"{scene}.json").read_text())["peak_deflection_m"]
     averaged = solve_steady(load_scene(scene), 40, families=6).profile()["z"][0]
     assert abs(averaged / solid - 1) < bound
