@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from contractile.params import Material
 from contractile.results import versions
 from contractile.scene import load_scene
 from fullfield.mesh import DISC_LEVELS, RECT_LEVELS
@@ -33,6 +34,7 @@ FIELDS_MATRIX = (0, 2, 4, 6, 8, 10)
 PRESSURES = (25, 50, 100, 150, 200)  # Pa, Fig. 2B
 FIBER_MODULI = (0, 1, 2, 3, 4, 5)  # μ̄_feq, Fig. 2C/D
 ANGLES = (15, 30, 45, 60, 75)  # spiral, Figs. 5/6
+FINE_3D = REFERENCE_DIR.parent / "fullfield-3d"  # the uniform-fiber disc at 3D fine
 MODES = {"passive": "circle-passive", "fiber": "circle-fiber12", "matrix": "circle-matrix10"}
 
 
@@ -109,6 +111,14 @@ def reference(name: str) -> dict:
     return json.loads((REFERENCE_DIR / f"{name}.json").read_text())["data"]
 
 
+def _peak_position(x: np.ndarray, w: np.ndarray) -> float:
+    """x of the largest w, refined by the parabola through the largest node and its neighbours
+    (the 3D centerline's nodes are 0.6–1 mm apart at `medium`)."""
+    k = int(np.clip(np.argmax(w), 1, len(w) - 2))
+    coefficients = np.polyfit(x[k - 1:k + 2], w[k - 1:k + 2], 2)
+    return float(-coefficients[1] / (2 * coefficients[0])) if coefficients[0] < 0 else float(x[np.argmax(w)])
+
+
 def _at(line: dict, key: str, x: float = 0.0) -> float:
     return float(np.interp(x, line["x_m"], line[key]))
 
@@ -131,13 +141,13 @@ def paper_numbers(results: dict) -> list[tuple[str, str, str]]:
         rows.append((f"Fig. 3, {label} (circle-zones-{zone}): deflection change at x = 0", paper_dw, f"{dw * 1e3:+.3f} mm"))
         rows.append((f"Fig. 3, {label}: slope magnitude at the centre", paper_slope, f"{abs(_at(line, 'slope')):.3f}"))
         x = np.asarray(line["x_m"])
-        where = (x[int(np.argmax(line["w_m"]))] - x[0]) / (x[-1] - x[0])
+        where = (_peak_position(x, np.asarray(line["w_m"])) - x[0]) / (x[-1] - x[0])
         rows.append((f"Fig. 3, {label}: peak position along the centerline", "40–45 %", f"{100 * where:.1f} %"))
-    twist = {k: [reference(f"circle-spiral{a}-{k}")["twist_center_deg"] for a in ANGLES] for k in ("passive", "fiber12")}
-    rows.append(("Fig. 6, twist at the centre, active, 15°–75°", "14°–24°",
-                 f"{min(twist['fiber12']):.1f}°–{max(twist['fiber12']):.1f}° (at ρ = R/10)"))
-    rows.append(("Fig. 6, twist at the centre, passive, 15°–75°", "5°–13°",
-                 f"{min(twist['passive']):.1f}°–{max(twist['passive']):.1f}° (at ρ = R/10)"))
+    for state, label, paper_range in (("fiber12", "active", "14°–24°"), ("passive", "passive", "5°–13°")):
+        at_tenth = [reference(f"circle-spiral{a}-{state}")["twist_center_deg"] for a in ANGLES]
+        at_centre = [reference(f"circle-spiral{a}-{state}")["twist_profile"]["twist_deg"][0] for a in ANGLES]
+        rows.append((f"Fig. 6, twist at the centre, {label}, 15°–75°", paper_range,
+                     f"{min(at_tenth):.1f}°–{max(at_tenth):.1f}° at ρ = R/10; {min(at_centre):.1f}°–{max(at_centre):.1f}° at ρ = 0"))
     lower = [a for a in ANGLES if reference(f"circle-spiral{a}-fiber12")["peak_deflection_m"]
              < reference(f"circle-spiral{a}-passive")["peak_deflection_m"]]
     rows.append(("Fig. 6d, angles where activation lowers the peak", "15°–60° (75° raises it)",
@@ -225,10 +235,12 @@ def figures(results: dict, out: Path) -> list[str]:
 
     fig, ax = plt.subplots(3, 2, figsize=(9, 9))
     for row, r in enumerate("abc"):
+        top = max(max(c[rectangle(r, a)]["mid_surface"]["w_m"]) for a in (False, True))
+        levels = mm * np.linspace(0.0, top, 13)  # one scale per pattern: passive and active compare
         for col, state in enumerate(("passive", "active")):
             mid = c[rectangle(r, state == "active")]["mid_surface"]
             shown = ax[row, col].tricontourf(mm * np.asarray(mid["x_m"]), mm * np.asarray(mid["y_m"]),
-                                              mm * np.asarray(mid["w_m"]), levels=12)
+                                              mm * np.asarray(mid["w_m"]), levels=levels)
             ax[row, col].set(title=f"rect-{r}, {state}", xlabel="x [mm]", ylabel="y [mm]", aspect="equal")
             fig.colorbar(shown, ax=ax[row, col], label="w [mm]")
     save(fig, "fig7.png")
@@ -244,8 +256,19 @@ def write_report(results: dict, out: Path) -> Path:
     rows = "\n".join(f"| {what} | {paper} | {ours} |" for what, paper, ours in paper_numbers(results))
     rect = "\n".join(f"| rect-{r} | {1e3 * c[rectangle(r, False)]['peak_deflection_m']:.3f} | "
                      f"{1e3 * c[rectangle(r, True)]['peak_deflection_m']:.3f} |" for r in "abc")
+    material = Material()
+    matrix_stress = material.eps0_F_per_m * material.eps_mr * 10e6**2  # Maxwell stress at 10 MV/m [Pa]
+    fiber_stress = material.eps0_F_per_m * material.eps_fr * 12e6**2  # active fiber stress at 12 MV/m [Pa]
+    finer = []
+    for scene in ("circle-passive", "circle-fiber12", "circle-matrix10"):
+        path = FINE_3D / f"{scene}.json"
+        if path.exists() and case(scene) in c:
+            fine = json.loads(path.read_text())["peak_deflection_m"]
+            finer.append(f"{scene} {100 * (fine / c[case(scene)]['peak_deflection_m'] - 1):+.1f} %")
     text = TEMPLATE.format(level=level, dofs=", ".join(map(str, dofs)), wall=wall, command=results["command"],
-                           rows=rows, rect=rect)
+                           rows=rows, rect=rect, finer=", ".join(finer) or "not measured",
+                           matrix_stress=matrix_stress / 1e3, matrix_ratio=matrix_stress / material.mu_Pa,
+                           fiber_stress=fiber_stress / 1e3, fiber_ratio=fiber_stress / material.mu_Pa)
     path = out / "README.md"
     path.write_text(text)
     return path
@@ -272,8 +295,10 @@ nothing is fitted to the paper.
 **How far to trust the 3D curves.** At `medium` the 3D solver is about
 1.2 % low on the isotropic peak against the converged axisymmetric solid
 (docs/fullfield.md); a uniform-fiber sheet is not axisymmetric, so no
-converged reference exists for it yet. Differences between cases on the
-same mesh (offsets, ratios) are more accurate than the absolute peaks.
+converged reference exists for it yet. From `medium` to `fine`
+(reference/fullfield-3d/) the uniform-fiber peaks move: {finer}.
+Differences between cases on the same mesh (offsets, ratios) are more
+accurate than the absolute peaks.
 
 **Why our numbers differ from the paper's.** The paper's law is in a
 supplement we do not have; ours is MODEL.md: neo-Hookean matrix with a
@@ -292,16 +317,22 @@ with activation) and report the magnitudes as they come out.
 
 Reading the table:
 - **Offsets (Fig. 2C/D).** The paper does not say which activation its 20 %
-  and 10 % offsets belong to; both are listed. The trend (stiffer fibers,
-  smaller offset) is the comparison that does not depend on the coupling's
-  form.
+  and 10 % offsets belong to; both are listed. Ours are larger. Under
+  MODEL.md's law the Maxwell stress at 10 MV/m is ε0 ε_mr E² =
+  {matrix_stress:.2f} kPa ({matrix_ratio:.2f} μ), and the fiber stress at
+  12 MV/m is {fiber_stress:.2f} kPa ({fiber_ratio:.2f} μ). Stresses that large
+  against the matrix move an inflated sheet by tens of per cent. A 20 %
+  offset needs a weaker coupling than MODEL.md's, which we do not tune
+  toward. The trend (stiffer fibers, smaller offset) holds, and it does not
+  depend on the coupling's form.
 - **Zones (Fig. 3).** The signs (matrix raises, fiber lowers, both in
   between) and the shift of the peak toward the matrix-activated zone are
   the law's; the magnitudes depend on the coupling constants, as above.
 - **Twist (Fig. 6).** The paper reads the twist at the centre; MODEL.md §7
   takes it at ρ = R/10, because a membrane's twist grows like ln ρ toward the
-  centre and a solid's is smoothed there within about a thickness. Values at
-  the exact centre would be larger.
+  centre and a solid's is smoothed there within about a thickness. Both are
+  listed; the solid's value at ρ = 0 depends on that smoothing, so it is the
+  less comparable of the two.
 
 ## Figure 2: peak deflection against field, pressure and fiber modulus
 
