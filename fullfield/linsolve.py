@@ -18,6 +18,7 @@ from __future__ import annotations
 import importlib.util
 import os
 
+import numpy as np
 import scipy.sparse.linalg as spla
 
 SOLVERS = ("pardiso", "superlu")
@@ -37,7 +38,30 @@ def solve(K, b, solver: str | None = None):
     """x with K x = b for a CSR matrix K."""
     solver = solver or available_solver()
     if solver == "pardiso":
-        import pypardiso
-
-        return pypardiso.spsolve(K, b)
+        return _pardiso_solve(K, b)
     return spla.splu(K.tocsc(), permc_spec="MMD_ATA").solve(b)
+
+
+_analysed_pattern = None  # (indptr, indices) whose symbolic analysis pypardiso's shared instance holds
+
+
+def _pardiso_solve(K, b):
+    """PARDISO through pypardiso's shared instance (pypardiso keeps one: several crash on some
+    platforms). A Newton loop's tangents share one sparsity pattern, so the symbolic analysis
+    (phase 11) is redone only when the pattern changes, otherwise PARDISO refactors and solves
+    (phase 23). pypardiso.spsolve analyses every time. Measured, one tangent of circle-passive:
+    0.118 → 0.044 s at medium, 0.475 → 0.301 s at fine. Uses pypardiso's _check_A, _check_b and
+    _call_pardiso (tests/test_fullfield_linsolve.py holds the answers to SuperLU's)."""
+    global _analysed_pattern
+    from pypardiso.scipy_aliases import pypardiso_solver as pardiso
+
+    K = K.tocsr()
+    pardiso._check_A(K)  # sorts the indices, sets CSR mode
+    rhs = pardiso._check_b(K, np.asarray(b, dtype=float))
+    same = (_analysed_pattern is not None and np.array_equal(_analysed_pattern[0], K.indptr)
+            and np.array_equal(_analysed_pattern[1], K.indices))
+    pardiso.remove_stored_factorization()  # pypardiso's own record no longer describes what PARDISO holds
+    pardiso.set_phase(23 if same else 13)
+    x = pardiso._call_pardiso(K, rhs)
+    _analysed_pattern = (K.indptr.copy(), K.indices.copy())
+    return x.reshape(np.shape(b))

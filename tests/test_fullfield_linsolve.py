@@ -1,5 +1,7 @@
 """The sparse solvers agree; the choice can be forced and is checked."""
 
+import platform
+
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -24,3 +26,20 @@ def test_forced_solver_is_checked(monkeypatch):
         linsolve.available_solver()
     monkeypatch.setenv("CONTRACTILE_SOLVER", "superlu")
     assert linsolve.available_solver() == "superlu"
+
+
+def test_pardiso_reuses_its_analysis_only_while_the_pattern_repeats():
+    """A sequence of matrices as a Newton loop makes them: same pattern with new values (phase 23),
+    then another pattern (analysed again), then the first again. Each answer is SuperLU's."""
+    if platform.machine() not in ("x86_64", "AMD64"):  # pyproject.toml installs pypardiso there only
+        assert linsolve.available_solver() == "superlu"
+        return
+    assert linsolve.available_solver() == "pardiso", "pypardiso is part of the install on x86_64 (pyproject.toml)"
+    rng = np.random.default_rng(5)
+    n = 300
+    first = sp.random(n, n, density=0.03, random_state=2, format="csr") + sp.eye(n, format="csr") * 4
+    other = sp.random(n, n, density=0.02, random_state=3, format="csr") + sp.eye(n, format="csr") * 4
+    for K in (first, first * 1.7 + sp.eye(n, format="csr"), other, first * 0.3 + sp.eye(n, format="csr") * 2):
+        K = K.tocsr()
+        b = rng.standard_normal(n)
+        assert np.allclose(linsolve.solve(K, b, "pardiso"), linsolve.solve(K, b, "superlu"), rtol=0, atol=1e-9)
