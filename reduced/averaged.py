@@ -2,9 +2,9 @@
 
 Uniform fibers make the disc non-axisymmetric, and the reduced model refuses
 it by default. Asked for (`--orientation-average`, or families= in the
-Python API), the membrane rung replaces the one fiber direction by the mean
-of the law's energy over FAMILIES directions α_k = kπ/K from radial, each with
-its own viscous state (reduced.membrane.family_directions). At azimuth θ, e_y
+Python API), the membrane and shell rungs replace the one fiber direction by
+the mean of the law's energy over FAMILIES directions α_k = kπ/K from
+radial, each with its own viscous states (reduced.membrane.family_directions). At azimuth θ, e_y
 lies at α = π/2 − θ, uniform in α over the circle: this is the azimuthal mean
 of the uniform sheet's energy density, at every radius, on an axisymmetric
 shape. What it cannot represent is the sheet's own non-axisymmetry (the

@@ -28,9 +28,8 @@ class UnknownRung(ValueError):
 def check_rung(name: str, families: int = 1) -> None:
     if name not in RUNGS:
         raise UnknownRung(f"--rung must be one of {', '.join(RUNGS)}, got {name!r}")
-    if families != 1 and name != "membrane":
-        raise UnknownRung(f"the orientation-averaged approximation is built on the membrane rung, not {name!r} "
-                          "(use --rung membrane)")
+    if families != 1 and name == "cap":
+        raise UnknownRung("the orientation-averaged approximation is built on the membrane and shell rungs, not the cap")
 
 
 def rung_for(name: str, nodes: int, twist: bool, grading: float = 1.0, families: int = 1):
@@ -41,4 +40,4 @@ def rung_for(name: str, nodes: int, twist: bool, grading: float = 1.0, families:
         return MembraneRung.of(MembraneLayout(nodes, twist, grading, families))
     if name == "cap":
         return CapRung.of(CapLayout())
-    return ShellRung.of(ShellLayout(nodes, twist, grading))
+    return ShellRung.of(ShellLayout(nodes, twist, grading, families))

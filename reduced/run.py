@@ -52,9 +52,9 @@ def state_quantities(state: MembraneState, rung, field_scale: float = 1.0, q=Non
 
 def run_scene(scene, out_dir, rung: str | None = None, nodes: int = 80, past_limit: int = 0,
               orientation_average: bool = False) -> dict:
-    """rung: default the shell, or the membrane with orientation_average (uniform fibers
-    averaged over FAMILIES orientations, reduced/averaged.py)."""
-    rung = rung or ("membrane" if orientation_average else DEFAULT_RUNG)
+    """rung: default the shell; orientation_average runs uniform fibers averaged over FAMILIES
+    orientations (reduced/averaged.py, membrane or shell)."""
+    rung = rung or DEFAULT_RUNG
     families = FAMILIES if orientation_average else 1
     try:
         check_rung(rung, families)
@@ -63,8 +63,8 @@ def run_scene(scene, out_dir, rung: str | None = None, nodes: int = 80, past_lim
     except (UnknownRung, ValueError) as err:
         raise SceneNotModelled(str(err)) from None
     if not scene.is_axisymmetric and not orientation_average:
-        hint = (" (uniform fibers: --orientation-average runs the membrane with the fibers averaged over "
-                "orientations, an approximation whose error is in docs/reduced.md)" if scene.fibers.architecture == "uniform"
+        hint = (" (uniform fibers: --orientation-average runs them averaged over orientations, an "
+                "approximation whose error is in docs/reduced.md)" if scene.fibers.architecture == "uniform"
                 and scene.geometry.shape == "circle" else "")
         raise SceneNotModelled(
             f"the reduced model is axisymmetric; scene {scene.name!r} is not (geometry {scene.geometry.shape!r}, "
@@ -116,7 +116,7 @@ def run_scene(scene, out_dir, rung: str | None = None, nodes: int = 80, past_lim
 def _warnings(scene, rung: str, result: dict, families: int = 1) -> list[str]:
     out = []
     if families > 1:
-        out.append(f"uniform fibers averaged over {families} orientations on an axisymmetric membrane: an "
+        out.append(f"uniform fibers averaged over {families} orientations on an axisymmetric {rung}: an "
                    "approximation (the sheet's own non-axisymmetry is lost; its error against the full field is "
                    "in docs/reduced.md)")
     stress = result["min_principal_stress_Pa"]

@@ -37,7 +37,7 @@ import casadi as ca
 import numpy as np
 
 from contractile import law
-from reduced.membrane import MembraneLayout, compiled_functions, nodal_area_fractions, nodal_outputs
+from reduced.membrane import MembraneLayout, compiled_functions, family_directions, nodal_area_fractions, nodal_outputs
 
 THROUGH = np.polynomial.legendre.leggauss(2)  # through the thickness, on [−1, 1]: exact for cubics;
 # 3 points changed the peaks by at most 0.03 % (N = 20, five scenes)
@@ -80,6 +80,7 @@ class ShellLayout:
     nodes: int
     twist: bool
     grading: float = 1.0
+    families: int = 1  # > 1: uniform fibers averaged over K orientations (reduced/averaged.py)
 
     def reference_radii(self, radius: float) -> np.ndarray:
         return radius * (np.arange(self.nodes + 1) / self.nodes) ** self.grading
@@ -114,8 +115,9 @@ class ShellLayout:
 
     @property
     def viscous_states(self) -> int:
-        """One per layer through the thickness and element (q index LAYERS·k + layer)."""
-        return LAYERS * self.nodes
+        """One per layer through the thickness, element and fiber family
+        (q index f·LAYERS·N + LAYERS·k + layer)."""
+        return LAYERS * self.nodes * self.families
 
     def stage_order(self, viscous: bool) -> np.ndarray:
         """(x, q) indices node by node: z_i, r_i, β_i, ψ_i and element i's q, one per layer (a banded Jacobian)."""
@@ -127,7 +129,7 @@ class ShellLayout:
             if self.twist:
                 order.append(3 * N - 2 + i)
             if viscous:
-                order += [self.size + LAYERS * i + t for t in range(LAYERS)]
+                order += [self.size + (f * N + i) * LAYERS + t for f in range(self.families) for t in range(LAYERS)]
         return np.array(order)
 
     @property
@@ -216,12 +218,12 @@ class ShellRung:
 
     @cached_property
     def expressions(self) -> dict:
-        """The membrane rung's names (as MX): x, R, H, pressure, a0, Em, Ef, q (LAYERS per element,
+        """The membrane rung's names (as MX): x, R, H, pressure, a0, Em, Ef, q (LAYERS per element and family,
         layer by layer), p (7); Π, ∇Π, V, per element the mid-surface C2 and S2, per layer I4."""
         L = self.layout
         N = L.nodes
         e = {"x": ca.MX.sym("x", L.size), "R": ca.MX.sym("R"), "H": ca.MX.sym("H"), "pressure": ca.MX.sym("pressure"),
-             "a0": ca.MX.sym("a0", 2), "Em": ca.MX.sym("Em"), "Ef": ca.MX.sym("Ef"), "q": ca.MX.sym("q", LAYERS * N),
+             "a0": ca.MX.sym("a0", 2), "Em": ca.MX.sym("Em"), "Ef": ca.MX.sym("Ef"), "q": ca.MX.sym("q", L.viscous_states),
              "p": ca.MX.sym("p", 7)}
         rho = e["R"] * ca.DM(L.reference_radii(1.0))
         z, r, beta, psi = L.fields(e["x"], e["R"])
@@ -229,15 +231,22 @@ class ShellRung:
         local = ca.horzcat(*[ca.vertcat(z[k], r[k], beta[k], psi[k], z[k + 1], r[k + 1], beta[k + 1], psi[k + 1])
                              for k in range(N)])
         ends = ca.horzcat(*[ca.vertcat(rho[k], rho[k + 1]) for k in range(N)])
-        energy, volume, loaded, C2, S2 = self.element().map(N)(local, ends, e["H"], e["a0"], e["Em"], e["Ef"],
-                                                               ca.reshape(e["q"], LAYERS, N), e["p"])
-        total = ca.sum2(energy) - e["pressure"] * ca.sum2(loaded)  # the pressure acts on the bottom face
-        I4 = ca.reshape(self.layer_fiber().map(N)(local, ends, e["H"], e["a0"]), LAYERS * N, 1)
-        e.update(total=total, volume=ca.sum2(volume), C2=C2.T, S2=S2.T, I4=I4, z=z, psi=psi if L.twist else None, rho=rho)
-        gradients = self.element_gradient().map(N)(local, ends, e["H"], e["a0"], e["Em"], e["Ef"],
-                                                    ca.reshape(e["q"], LAYERS, N), e["p"], e["pressure"])
         scatter = ca.sparsify(ca.evalf(ca.jacobian(ca.vec(local), e["x"])))  # local = scatter x + supports
-        e["grad"] = ca.mtimes(scatter.T, ca.vec(gradients))  # ∇Π, assembled
+        families = [e["a0"]] if L.families == 1 else [ca.DM(d) for d in family_directions(L.families)]
+        q_of = ca.reshape(e["q"], LAYERS, N * L.families)  # family f: columns f N … (f + 1) N − 1
+        energy, S2, I4, grad = 0, 0, [], 0
+        for f, a0 in enumerate(families):  # the mean over the families (one family: the scene's a0)
+            qf = q_of[:, f * N:(f + 1) * N]
+            out = self.element().map(N)(local, ends, e["H"], a0, e["Em"], e["Ef"], qf, e["p"])
+            energy, S2 = energy + out[0] / L.families, S2 + out[4] / L.families
+            volume, loaded, C2 = out[1], out[2], out[3]  # kinematic: the same for every family
+            I4.append(ca.reshape(self.layer_fiber().map(N)(local, ends, e["H"], a0), LAYERS * N, 1))
+            gradients = self.element_gradient().map(N)(local, ends, e["H"], a0, e["Em"], e["Ef"], qf, e["p"],
+                                                        e["pressure"])
+            grad += ca.mtimes(scatter.T, ca.vec(gradients)) / L.families  # ∇Π, assembled
+        total = ca.sum2(energy) - e["pressure"] * ca.sum2(loaded)  # the pressure acts on the bottom face
+        e.update(total=total, volume=ca.sum2(volume), C2=C2.T, S2=S2.T, I4=ca.vertcat(*I4), z=z,
+                 psi=psi if L.twist else None, rho=rho, grad=grad)
         return e
 
     def output_expressions(self, e: dict | None = None):

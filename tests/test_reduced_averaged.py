@@ -38,38 +38,42 @@ def test_the_averaged_fiber_energy_is_the_closed_form_mean_over_directions():
     assert numeric == pytest.approx(closed, rel=1e-10)
 
 
-def test_the_steady_state_does_not_depend_on_the_number_of_families():
+@pytest.mark.parametrize("rung", ["membrane", "shell"])
+def test_the_steady_state_does_not_depend_on_the_number_of_families(rung):
     """Relaxed (q = 0), the fiber energy is a degree-2 trigonometric polynomial in 2α: exact from K = 3."""
     scene = load_scene("circle-fiber12")
-    peaks = [solve_steady(scene, 12, families=k).profile()["z"][0] for k in (3, 6)]
+    peaks = [solve_steady(scene, 12, rung=rung, families=k).profile()["z"][0] for k in (3, 6)]
     assert peaks[0] == pytest.approx(peaks[1], rel=1e-10)
 
 
-def test_uniform_fibers_are_refused_unless_the_average_is_asked_for_and_it_runs_on_the_membrane(tmp_path):
+def test_uniform_fibers_are_refused_unless_the_average_is_asked_for_and_it_runs_on_the_shell(tmp_path):
     scene = load_scene("circle-fiber12")
     with pytest.raises(SceneNotModelled, match="--orientation-average"):
         run_scene(scene, tmp_path, nodes=12)
-    with pytest.raises(SceneNotModelled, match="built on the membrane rung, not 'shell'"):
-        run_scene(scene, tmp_path, rung="shell", nodes=12, orientation_average=True)
+    with pytest.raises(SceneNotModelled, match="membrane and shell rungs, not the cap"):
+        run_scene(scene, tmp_path, rung="cap", orientation_average=True)
     with pytest.raises(SceneNotModelled, match="needs one zone"):
         run_scene(load_scene("circle-zones-a"), tmp_path, nodes=12, orientation_average=True)
     result = run_scene(scene, tmp_path, nodes=12, orientation_average=True)
-    assert result["solver"]["rung"] == "membrane" and "averaged over 6 orientations" in result["warnings"][0]
+    assert result["solver"]["rung"] == "shell" and "averaged over 6 orientations" in result["warnings"][0]
 
 
 def test_the_averaged_time_response_relaxes_to_its_steady_state(tmp_path):
     scene = load_scene("circle-fiber12", ["protocol.steady=false"])
-    result = run_scene(scene, tmp_path, nodes=12, orientation_average=True)
+    result = run_scene(scene, tmp_path, rung="membrane", nodes=12, orientation_average=True)
     steady = solve_steady(load_scene("circle-fiber12"), 12, families=6).profile()["z"][0]
     assert result["final_relaxed_peak_deflection_m"] == pytest.approx(steady, rel=1e-10)
     assert 0 < result["instant_fraction"] < 1
     assert result["time"]["peak_deflection_m"][-1] == pytest.approx(steady, rel=2e-3)  # 12 η̄ after the step
 
 
-@pytest.mark.parametrize("scene, bound", [("circle-passive", 0.03), ("circle-fiber12", 0.06), ("circle-matrix10", 0.03)])
-def test_the_error_against_the_3d_full_field_is_the_documented_one(scene, bound):
-    """Against the 3D solid at `fine` (reference/fullfield-3d/, itself about 1 % from converged):
-    +2.2 %, +5.3 %, −2.1 % at N = 40 (docs/reduced.md)."""
+@pytest.mark.parametrize("rung, nodes, scene, bound", [
+    ("membrane", 40, "circle-passive", 0.03), ("membrane", 40, "circle-fiber12", 0.06),
+    ("membrane", 40, "circle-matrix10", 0.03),
+    ("shell", 40, "circle-passive", 0.005), ("shell", 40, "circle-fiber12", 0.008), ("shell", 40, "circle-matrix10", 0.012)])
+def test_the_error_against_the_3d_full_field_is_the_documented_one(rung, nodes, scene, bound):
+    """Against the 3D solid at `fine` (reference/fullfield-3d/, itself about 1 % from converged),
+    at N = 40: membrane +2.2 %, +5.3 %, −2.1 %; shell +0.02 %, −0.54 %, +0.90 % (docs/reduced.md)."""
     solid = json.loads((SOLID_3D / f"{scene}.json").read_text())["peak_deflection_m"]
-    averaged = solve_steady(load_scene(scene), 40, families=6).profile()["z"][0]
+    averaged = solve_steady(load_scene(scene), nodes, rung=rung, families=6).profile()["z"][0]
     assert abs(averaged / solid - 1) < bound
