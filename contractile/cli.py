@@ -101,18 +101,27 @@ def _fmu(args) -> int:
 
     from reduced.ladder import DEFAULT_RUNG, UnknownRung, check_rung
 
+    from reduced.averaged import FAMILIES, check_averageable
+
     rung = args.rung or DEFAULT_RUNG
+    families = FAMILIES if args.orientation_average else 1
     try:
-        check_rung(rung)
+        check_rung(rung, families)
     except UnknownRung as err:
         raise OptionError(str(err)) from None
     if args.nodes < 4:
         raise OptionError(f"--nodes must be >= 4, got {args.nodes}")
     scene = load_scene(args.scene, args.set)
-    if not scene.is_axisymmetric:
-        raise OptionError(f"scene {scene.name!r} is not axisymmetric: the FMU carries the axisymmetric reduced model")
+    if args.orientation_average:
+        try:
+            check_averageable(scene)
+        except ValueError as err:
+            raise OptionError(str(err)) from None
+    elif not scene.is_axisymmetric:
+        raise OptionError(f"scene {scene.name!r} is not axisymmetric: the FMU carries the axisymmetric reduced model"
+                          + (" (uniform fibers: add --orientation-average)" if scene.fibers.architecture == "uniform" else ""))
     try:
-        path = build(scene, args.out, args.fmi, args.nodes, rung)
+        path = build(scene, args.out, args.fmi, args.nodes, rung, families)
     except FMUBuildError as err:
         raise OptionError(str(err)) from None
     shape = "cap rung" if rung == "cap" else f"{rung} rung, {args.nodes} elements"
@@ -146,7 +155,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--past-limit", type=int, metavar="K",
                      help="reduced, steady: at a limit point, continue K points beyond it by arc length (into limit.json)")
     run.add_argument("--orientation-average", action="store_true",
-                     help="reduced: run uniform fibers on the disc as the orientation-averaged membrane (an approximation)")
+                     help="reduced: run uniform fibers on the disc averaged over orientations (an approximation, docs/reduced.md)")
     run.set_defaults(handler=_run)
 
     reference = sub.add_parser("reference", help="the full-field reference dataset")
@@ -169,6 +178,8 @@ def build_parser() -> argparse.ArgumentParser:
     fmu_build.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a dotted key of the scene")
     fmu_build.add_argument("--rung", help="reduced-model rung: shell (default, the most accurate), membrane or cap")
     fmu_build.add_argument("--nodes", type=int, default=40, help="membrane elements (default 40)")
+    fmu_build.add_argument("--orientation-average", action="store_true",
+                           help="uniform fibers on the disc, averaged over orientations (an approximation, docs/reduced.md)")
     fmu_build.add_argument("--out", required=True, help="the .fmu file to write")
     fmu.set_defaults(handler=_fmu)
     return parser

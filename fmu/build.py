@@ -39,7 +39,7 @@ def fmi_headers() -> Path:
     return Path(fmpy.__file__).parent / "c-code"
 
 
-def build(scene, out, version: int = 2, nodes: int = 40, rung: str = "membrane") -> Path:
+def build(scene, out, version: int = 2, nodes: int = 40, rung: str = "membrane", families: int = 1) -> Path:
     """Write the FMU of `rung` (reduced.ladder) for `scene` to `out`; return its path.
     (`contractile fmu build` defaults to the most accurate rung, the shell.)"""
     if version not in (2, 3):
@@ -47,7 +47,7 @@ def build(scene, out, version: int = 2, nodes: int = 40, rung: str = "membrane")
     compiler = c_compiler()
     if compiler is None:
         raise FMUBuildError("no C compiler found: set CC (the FMU's binary is built with the system C compiler)")
-    model = generate(scene, nodes, rung)
+    model = generate(scene, nodes, rung, families)
     out = Path(out)
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp, "fmu")

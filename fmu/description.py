@@ -62,7 +62,8 @@ def variables(model: GeneratedModel) -> list[dict]:
                         min=p.minimum, max=p.maximum, description=p.description))
     for i in range(model.n_q):
         out.append(dict(name=f"q[{i + 1}]", vr=VR_STATE + i, causality="local", variability="continuous", unit=None,
-                        display=None, description=f"viscous log stretch ln(lambda_v) of element {i + 1} (continuous state)",
+                        display=None, description=f"viscous log stretch ln(lambda_v), state {i + 1} (by family, element, layer: "
+                                                "reduced/codegen.py); a continuous state",
                         state=True))
         out.append(dict(name=f"der(q[{i + 1}])", vr=VR_DERIVATIVE + i, causality="local", variability="continuous",
                         unit="1/s", display=None, description=f"d q[{i + 1}]/dt", derivative_of=VR_STATE + i))
@@ -77,6 +78,8 @@ def model_description(model: GeneratedModel, version: int) -> str:
     """The modelDescription.xml text for FMI `version` (2 or 3)."""
     stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
     shape = "cap rung" if model.rung == "cap" else f"{model.rung} rung, {model.layout.nodes} elements"
+    if getattr(model.layout, "families", 1) > 1:
+        shape += f", uniform fibers averaged over {model.layout.families} orientations"
     description = f"contractile reduced model ({shape}) of scene {model.scene_name}"
     default = '  <DefaultExperiment startTime="0.0" stopTime="3.0" tolerance="1e-06" stepSize="0.001"/>'
     table = variables(model)

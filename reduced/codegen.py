@@ -41,6 +41,7 @@ import numpy as np
 
 from contractile import law
 from contractile.params import VACUUM_PERMITTIVITY_F_PER_M
+from reduced.averaged import check_averageable
 from reduced.ladder import rung_for
 from reduced.membrane import MembraneScene
 from reduced.steady import START_FRACTION
@@ -138,12 +139,16 @@ def inputs_of(scene) -> np.ndarray:
                      zone.fiber_field_V_per_m if zone else 0.0])
 
 
-def generate(scene, nodes: int = 40, rung: str = "membrane") -> GeneratedModel:
-    """A rung (reduced.ladder) of an axisymmetric scene as the FMU's CasADi Functions."""
-    if not scene.is_axisymmetric:
-        raise ValueError(f"the FMU carries the axisymmetric reduced model; scene {scene.name!r} is not axisymmetric")
+def generate(scene, nodes: int = 40, rung: str = "membrane", families: int = 1) -> GeneratedModel:
+    """A rung (reduced.ladder) of an axisymmetric scene as the FMU's CasADi Functions; families > 1:
+    uniform fibers orientation-averaged (reduced/averaged.py)."""
+    if families > 1:
+        check_averageable(scene)
+    elif not scene.is_axisymmetric:
+        raise ValueError(f"the compiled reduced model is axisymmetric; scene {scene.name!r} is not (uniform fibers on "
+                         "the disc: ask for the orientation average)")
     data = MembraneScene.from_scene(scene, relaxed=True)
-    rung_name, rung = rung, rung_for(rung, nodes, data.twist)
+    rung_name, rung = rung, rung_for(rung, nodes, data.twist, families=families)
     layout = rung.layout
     e = rung.expressions
     viscous = scene.material.has_viscous_branch and scene.fibers.architecture != "isotropic"
@@ -210,7 +215,9 @@ def generate(scene, nodes: int = 40, rung: str = "membrane") -> GeneratedModel:
     jac_row, jac_col = np.array(sp.get_triplet()[0]), np.array(sp.get_triplet()[1])
     lower, upper = int(max(0, (jac_row - jac_col).max())), int(max(0, (jac_col - jac_row).max()))
 
-    q_index = np.array([k for k, j in enumerate(order) if j >= layout.size], dtype=int)
+    # position in w of each q, in the rung's q order (the order of b, the rate and the FMU's states);
+    # the stage order interleaves them by node, and with several layers or families that is another order
+    q_index = np.array([int(where[layout.size + i]) for i in range(len(order) - layout.size)], dtype=int)
     z_rows = np.array([k for k, j in enumerate(order) if j < layout.size], dtype=int)
     area = layout.area_weights()
     weights = np.array([area[j] if j < layout.size else 0.0 for j in order])

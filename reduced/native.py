@@ -47,9 +47,9 @@ def _structure(scene) -> tuple:
 class NativeModel:
     """A rung (reduced.ladder) of an axisymmetric scene's structure, compiled."""
 
-    def __init__(self, scene, nodes: int = 40, rung: str = "membrane", rtol: float = 1e-6):
+    def __init__(self, scene, nodes: int = 40, rung: str = "membrane", rtol: float = 1e-6, families: int = 1):
         self.scene, self.nodes, self.rung, self.rtol = scene, nodes, rung, rtol
-        self.model = generate(scene, nodes, rung)
+        self.model = generate(scene, nodes, rung, families)
         with tempfile.TemporaryDirectory() as tmp:
             files = {name: Path(tmp, name).read_text() for name in write_sources(self.model, tmp)}
         files.update({name: (RUNTIME / name).read_text() for name in ("solver.c", "solver.h")})

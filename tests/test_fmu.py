@@ -25,6 +25,7 @@ from fmu.build import build
 from reduced.dae import build as build_reduced
 from reduced.dae import instant_state
 
+AVERAGED_SCENE = "circle-fiber12"  # uniform fibers: the orientation-averaged FMU
 OUTPUTS = ["peak_deflection", "volume", "min_thickness_stretch", "min_principal_stress"]  # twist is 0 here
 MISUSE = Path(__file__).with_name("fmu_misuse.py")
 
@@ -37,6 +38,7 @@ def fmus(tmp_path_factory):
              for kind, scene in (("default", default), ("voltage", voltage))}
     built.update({("cap", v): build(default, root / f"cap{v}.fmu", v, rung="cap") for v in (2, 3)})
     built[("shell", 2)] = build(default, root / "shell2.fmu", 2, nodes=10, rung="shell")
+    built[("averaged", 2)] = build(load_scene(AVERAGED_SCENE), root / "averaged2.fmu", 2, nodes=6, rung="shell", families=6)
     return built
 
 
@@ -45,9 +47,9 @@ def reduced_model():
     return build_reduced(load_scene(DEFAULT_SCENE), nodes=40, steady=False)
 
 
-def _reference(model, times):
+def _reference(model, times, scene=DEFAULT_SCENE):
     """A CasADi reduced model on the default protocol: outputs at `times` (times[0] = 0, the instant)."""
-    z0 = instant_state(load_scene(DEFAULT_SCENE), model)
+    z0 = instant_state(load_scene(scene), model)
     out = model.integrator(times, {"abstol": 1e-12, "reltol": 1e-11})(x0=model.x0, z0=z0, p=model.u0)
     xs, zs = np.array(out["xf"]), np.array(out["zf"])
     rows = [model.outputs(model.x0, z0, model.u0)] + [model.outputs(xs[:, i], zs[:, i], model.u0)
@@ -57,7 +59,7 @@ def _reference(model, times):
 
 @pytest.mark.parametrize("version", [2, 3])
 def test_fmpy_validation_passes(fmus, version):
-    for kind in ("default", "voltage", "cap"):
+    for kind in ("default", "voltage", "cap") + (("shell", "averaged") if version == 2 else ()):
         assert validate_fmu(str(fmus[(kind, version)])) == []
 
 
@@ -88,12 +90,20 @@ def test_outputs_match_the_casadi_model_on_the_default_protocol(fmus, reduced_mo
     assert result["peak_deflection"][-1] / result["peak_deflection"][0] > 1.04
 
 
-@pytest.mark.parametrize("rung,interface", [("cap", "CoSimulation"), ("cap", "ModelExchange"), ("shell", "CoSimulation")])
-def test_the_other_rungs_fmus_match_their_casadi_models(fmus, rung, interface):
-    model = build_reduced(load_scene(DEFAULT_SCENE), nodes=10, steady=False, rung=rung)
+OTHER_FMUS = {"cap": (DEFAULT_SCENE, "cap", 10, 1), "shell": (DEFAULT_SCENE, "shell", 10, 1),
+              "averaged": (AVERAGED_SCENE, "shell", 6, 6)}
+
+
+@pytest.mark.parametrize("kind,interface", [("cap", "CoSimulation"), ("cap", "ModelExchange"), ("shell", "CoSimulation"),
+                                            ("averaged", "CoSimulation"), ("averaged", "ModelExchange")])
+def test_the_other_rungs_fmus_match_their_casadi_models(fmus, kind, interface):
+    """The averaged FMU (uniform fibers, six families, two layers each) was the first whose
+    viscous states are not in the stage order; it found the generator pairing them wrongly."""
+    scene, rung, nodes, families = OTHER_FMUS[kind]
+    model = build_reduced(load_scene(scene), nodes=nodes, steady=False, rung=rung, families=families)
     times = np.linspace(0.0, 3.0, 31)
-    expected = _reference(model, times)
-    result = fmpy.simulate_fmu(str(fmus[(rung, 2)]), fmi_type=interface, output=OUTPUTS, stop_time=3.0,
+    expected = _reference(model, times, scene)
+    result = fmpy.simulate_fmu(str(fmus[(kind, 2)]), fmi_type=interface, output=OUTPUTS, stop_time=3.0,
                                output_interval=0.1, relative_tolerance=1e-10)
     for name, k in {"peak_deflection": 0, "volume": 1, "min_thickness_stretch": 3, "min_principal_stress": 4}.items():
         relative = np.abs(result[name] - expected[:, k]) / np.abs(expected[:, k])

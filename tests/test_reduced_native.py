@@ -72,3 +72,13 @@ def test_parameters_outside_the_compiled_range_are_refused_by_name(compiled):
         model.steady(load_scene(SPIRAL, ["material.eta_bar_s=1e-6"]))
     with pytest.raises(ValueError, match="positive pressure"):
         model.steady(load_scene(SPIRAL, ["load.pressure_Pa=0"]))
+
+
+def test_the_averaged_uniform_sheet_is_the_casadi_models_in_time():
+    """Six fiber families, two layers each: the viscous states are not in the stage order (the
+    case that found the generator pairing them wrongly)."""
+    scene = load_scene("circle-fiber12", ["protocol.steady=false"])
+    native = NativeModel(scene, 6, "shell", families=6).step_response()["metrics"]
+    idas = step_response(scene, 6, rung="shell", families=6)["metrics"]
+    assert native["instant_fraction"] == pytest.approx(idas["instant_fraction"], abs=1e-6)
+    assert native["final_relaxed_peak_deflection_m"] == pytest.approx(idas["final_relaxed_peak_deflection_m"], rel=1e-8)
