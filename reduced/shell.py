@@ -234,16 +234,22 @@ class ShellRung:
         scatter = ca.sparsify(ca.evalf(ca.jacobian(ca.vec(local), e["x"])))  # local = scatter x + supports
         families = [e["a0"]] if L.families == 1 else [ca.DM(d) for d in family_directions(L.families)]
         q_of = ca.reshape(e["q"], LAYERS, N * L.families)  # family f: columns f N … (f + 1) N − 1
-        energy, S2, I4, grad = 0, 0, [], 0
+        energies, stresses, I4, grads = [], [], [], []
         for f, a0 in enumerate(families):  # the mean over the families (one family: the scene's a0)
             qf = q_of[:, f * N:(f + 1) * N]
             out = self.element().map(N)(local, ends, e["H"], a0, e["Em"], e["Ef"], qf, e["p"])
-            energy, S2 = energy + out[0] / L.families, S2 + out[4] / L.families
+            energies.append(out[0])
+            stresses.append(out[4])
             volume, loaded, C2 = out[1], out[2], out[3]  # kinematic: the same for every family
             I4.append(ca.reshape(self.layer_fiber().map(N)(local, ends, e["H"], a0), LAYERS * N, 1))
             gradients = self.element_gradient().map(N)(local, ends, e["H"], a0, e["Em"], e["Ef"], qf, e["p"],
                                                         e["pressure"])
-            grad += ca.mtimes(scatter.T, ca.vec(gradients)) / L.families  # ∇Π, assembled
+            grads.append(ca.mtimes(scatter.T, ca.vec(gradients)))  # ∇Π, assembled
+
+        def mean(parts):  # one family: the expression itself, no extra operations in the generated code
+            return parts[0] if len(parts) == 1 else sum(parts) / len(parts)
+
+        energy, S2, grad = mean(energies), mean(stresses), mean(grads)
         total = ca.sum2(energy) - e["pressure"] * ca.sum2(loaded)  # the pressure acts on the bottom face
         e.update(total=total, volume=ca.sum2(volume), C2=C2.T, S2=S2.T, I4=ca.vertcat(*I4), z=z,
                  psi=psi if L.twist else None, rho=rho, grad=grad)
