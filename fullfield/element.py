@@ -71,9 +71,18 @@ def deformation_gradients(G: np.ndarray, u_e: np.ndarray) -> np.ndarray:
     return np.eye(3) + np.einsum("eai,eqaI->eqiI", u_e, G)
 
 
-def element_residual_and_stiffness(G, w, out, need_stiffness=True):
+def gradient_layouts(G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """G (n_el, n_qp, 8, 3) as (e, q, K, b) and as (e, a, (q, I)), contiguous: the two operands of
+    the stiffness products. G is the reference gradient, so they are made once per model."""
+    n_el, n_qp = G.shape[:2]
+    return (np.ascontiguousarray(G.transpose(0, 1, 3, 2)),
+            np.ascontiguousarray(G.transpose(0, 2, 1, 3).reshape(n_el, 8, n_qp * 3)))
+
+
+def element_residual_and_stiffness(G, w, out, need_stiffness=True, layouts=None):
     """R_e (n_el, 24) and K_e (n_el, 24, 24) from the point kernel outputs `out`
-    (dict of arrays shaped (n_el, n_qp, ...)); formulas in the module docstring."""
+    (dict of arrays shaped (n_el, n_qp, ...)); formulas in the module docstring.
+    layouts: gradient_layouts(G), made once per model."""
     n_el, n_qp = w.shape
     V = w.sum(axis=1)
     P = out["P"].reshape(n_el, n_qp, 3, 3)
@@ -83,12 +92,12 @@ def element_residual_and_stiffness(G, w, out, need_stiffness=True):
     if not need_stiffness:
         return R.reshape(n_el, 24), None
     A = w[..., None] * out["A"] + (s[:, None] * w / V[:, None])[..., None] * out["d2J"]
-    A = A.reshape(n_el, n_qp, 3, 3, 3, 3)  # [i, I, k, K]
-    # B_qᵀ A_q B_q: K[a,i,b,k] = Σ_q Σ_IK G[a,I] A[i,I,k,K] G[b,K]
-    Y = np.matmul(G, A.transpose(0, 1, 3, 2, 4, 5).reshape(n_el, n_qp, 3, 27))  # (e,q,a,(i,k,K))
-    Y = Y.reshape(n_el, n_qp, 8 * 3 * 3, 3)
-    K = np.matmul(Y, G.transpose(0, 1, 3, 2)).sum(axis=1)  # (e, (a,i,k), b)
-    K = K.reshape(n_el, 8, 3, 3, 8).transpose(0, 1, 2, 4, 3)  # (e, a, i, b, k)
+    # B_qᵀ A_q B_q: K[a,i,b,k] = Σ_q Σ_IK G[a,I] A[i,I,k,K] G[b,K], as two batched products with
+    # the sum over q inside the second (3x faster than a product per point, measured at medium)
+    G_KB, G_stacked = layouts if layouts is not None else gradient_layouts(G)
+    T = np.matmul(A.reshape(n_el, n_qp, 27, 3), G_KB)  # (e, q, (i,I,k), b): Σ_K A[i,I,k,K] G[b,K]
+    T = T.reshape(n_el, n_qp, 3, 3, 3, 8).transpose(0, 1, 3, 2, 4, 5).reshape(n_el, n_qp * 3, 72)  # (e,(q,I),(i,k,b))
+    K = np.matmul(G_stacked, T).reshape(n_el, 8, 3, 3, 8).transpose(0, 1, 2, 4, 3)  # (e, a, i, b, k)
     bJ = np.einsum("eq,eqiI,eqaI->eai", w, out["mJ"].reshape(n_el, n_qp, 3, 3), G).reshape(n_el, 24)
     bF = np.einsum("eq,eqiI,eqaI->eai", w, out["mF"].reshape(n_el, n_qp, 3, 3), G).reshape(n_el, 24)
     C = np.einsum("eq,eq->e", w, out["c"][..., 0])

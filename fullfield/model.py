@@ -14,7 +14,8 @@ from skfem import Basis, ElementHex1
 from contractile.fibers import scene_fiber_directions
 from contractile.regions import region_mask
 from contractile.viscous import update_log_viscous_stretch
-from fullfield.element import POINT_OUTPUTS, deformation_gradients, element_residual_and_stiffness, fbar_kernel
+from fullfield.element import (POINT_OUTPUTS, deformation_gradients, element_residual_and_stiffness, fbar_kernel,
+                               gradient_layouts)
 from fullfield.mesh import SheetMesh
 from fullfield.pressure import face_loads
 
@@ -78,6 +79,7 @@ class SolidSheet:
         self.G = np.stack([basis.basis[a][0].grad for a in range(8)], axis=0).transpose(2, 3, 0, 1)  # (e, q, a, I)
         self.w = np.asarray(basis.dx)
         self.n_el, self.n_qp = self.w.shape
+        self.gradient_layouts = gradient_layouts(self.G)
         xq = basis.mapping.F(basis.quadrature[0])  # (3, e, q) reference quadrature points
         self.a0, self.matrix_field, self.fiber_field = point_loads(scene, xq[0], xq[1])
         self.material = scene.material
@@ -151,7 +153,7 @@ class SolidSheet:
             (field_scale * self.fiber_field).reshape(n), self._params[relaxed],
         )
         out = {name: value.reshape(self.n_el, self.n_qp, -1) for name, value in zip(POINT_OUTPUTS, raw)}
-        R_e, K_e = element_residual_and_stiffness(self.G, self.w, out, need_tangent)
+        R_e, K_e = element_residual_and_stiffness(self.G, self.w, out, need_tangent, self.gradient_layouts)
         x_faces = (self.X + u.reshape(-1, 3))[self.faces]
         f, df = face_loads(x_faces)
         R = self.assembler.vector([R_e, -pressure * f])
