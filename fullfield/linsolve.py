@@ -18,7 +18,10 @@ from __future__ import annotations
 import importlib.util
 import os
 
+from functools import lru_cache
+
 import numpy as np
+import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 SOLVERS = ("pardiso", "superlu")
@@ -65,3 +68,27 @@ def _pardiso_solve(K, b):
     x = pardiso._call_pardiso(K, rhs)
     _analysed_pattern = (K.indptr.copy(), K.indices.copy())
     return x.reshape(np.shape(b))
+
+
+@lru_cache(maxsize=1)
+def _symmetric_pardiso():
+    """A PARDISO instance for real symmetric indefinite matrices (mtype −2, Bunch–Kaufman)."""
+    from pypardiso import PyPardisoSolver
+
+    return PyPardisoSolver(mtype=-2)
+
+
+def pardiso_inertia(Ks) -> int:
+    """Negative eigenvalues of a sparse symmetric matrix: PARDISO's LDLᵀ reports them
+    (iparm 23) with the factorisation. Raises RuntimeError when pivots had to be
+    perturbed (iparm 14 > 0): the count is then not certain, the matrix nearly singular."""
+    pardiso = _symmetric_pardiso()
+    upper = sp.triu(Ks, format="csr")
+    upper.sort_indices()
+    pardiso.set_phase(12)
+    pardiso._call_pardiso(upper, np.zeros((Ks.shape[0], 1)))
+    perturbed, negative = int(pardiso.get_iparm(14)), int(pardiso.get_iparm(23))
+    pardiso.free_memory()
+    if perturbed:
+        raise RuntimeError(f"{perturbed} perturbed pivots: nearly singular")
+    return negative

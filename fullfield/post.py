@@ -17,6 +17,7 @@ from contractile import quantities
 from contractile.kernels import Kernel
 from contractile.law import solid_stress_function
 from fullfield.axisym import AxisymmetricSheet, mid_plane_kernel
+from fullfield.linsolve import available_solver, pardiso_inertia
 from fullfield.mesh import mid_surface_columns
 from fullfield.model import NORMAL, SolidSheet, point_loads
 
@@ -166,14 +167,17 @@ def _axisymmetric_mid_stress(model: AxisymmetricSheet, u, q, field_scale):
     return sum(sigmas) / len(sigmas), normal / np.linalg.norm(normal, axis=1, keepdims=True)
 
 
-STABILITY_MAX_DOFS = 12_000  # beyond this the factorisation below costs more than the run
+STABILITY_MAX_DOFS = 12_000  # SuperLU's LDLᵀ beyond this costs more than the run; PARDISO has no limit here
 
 
-def negative_eigenvalue_count(Ks) -> int:
-    """Negative eigenvalues of a sparse symmetric matrix: negative pivots of its LDLᵀ
-    (SuperLU without pivoting, symmetric ordering, SymmetricMode)."""
+def negative_eigenvalue_count(Ks, solver: str | None = None) -> int:
+    """Negative eigenvalues of a sparse symmetric matrix: with PARDISO, its Bunch–Kaufman
+    LDLᵀ's inertia (fullfield.linsolve.pardiso_inertia); otherwise the negative pivots of
+    SuperLU's LU without pivoting, symmetric ordering, SymmetricMode (an LDLᵀ; Sylvester)."""
     from scipy.sparse.linalg import splu
 
+    if (solver or available_solver()) == "pardiso":
+        return pardiso_inertia(Ks)
     lu = splu(Ks.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
     return int(np.sum(lu.U.diagonal() < 0))
 
@@ -181,15 +185,15 @@ def negative_eigenvalue_count(Ks) -> int:
 def stability(model, u: np.ndarray, q: np.ndarray, field_scale: float = 1.0, relaxed: bool | None = None) -> dict:
     """Inertia of the symmetric part of the tangent at a converged state.
 
-    An LU of P Ks Pᵀ without pivoting (symmetric ordering, SuperLU's SymmetricMode)
-    is an LDLᵀ: by Sylvester's law the number of negative pivots is the number of
-    negative eigenvalues. Zero negative pivots: the state is stable against every
+    PARDISO's symmetric-indefinite LDLᵀ reports the inertia; without PARDISO, an LU of
+    P Ks Pᵀ without pivoting (symmetric ordering, SuperLU's SymmetricMode) is an LDLᵀ,
+    and by Sylvester's law its negative pivots count the negative eigenvalues. Zero negative pivots: the state is stable against every
     mode the mesh can represent (a positive-definite symmetric part is sufficient
     under the follower pressure). The axisymmetric model cannot represent
     non-axisymmetric modes (wrinkles), so its answer is about axisymmetric modes only.
     """
-    if model.n_free > STABILITY_MAX_DOFS:
-        return {"computed": False, "reason": f"{model.n_free} dofs > {STABILITY_MAX_DOFS}"}
+    if model.n_free > STABILITY_MAX_DOFS and available_solver() != "pardiso":
+        return {"computed": False, "reason": f"{model.n_free} dofs > {STABILITY_MAX_DOFS} without PARDISO"}
     pressure = model.scene.load.pressure_Pa
     _, K, _ = model.evaluate(u.reshape(-1)[model.free], q, 0.0, pressure, field_scale, True, relaxed=relaxed)
     try:

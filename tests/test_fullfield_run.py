@@ -1,6 +1,7 @@
 """`contractile run --model fullfield` on coarse meshes: results, ParaView, limit points, refusals."""
 
 import json
+import platform
 
 import meshio
 import numpy as np
@@ -92,7 +93,8 @@ def test_what_is_not_modelled_is_refused(override, message, tmp_path, capsys):
 
 
 def test_negative_pivots_count_negative_eigenvalues():
-    """Sylvester's law of inertia on random sparse symmetric indefinite matrices."""
+    """Sylvester's law of inertia on random sparse symmetric indefinite matrices, by both
+    factorisations (SuperLU's unpivoted LDLᵀ, PARDISO's Bunch–Kaufman)."""
     import scipy.sparse as sp
 
     from fullfield.post import negative_eigenvalue_count
@@ -102,7 +104,9 @@ def test_negative_pivots_count_negative_eigenvalues():
         A = sp.random(120, 120, density=0.05, random_state=rng, format="csr")
         A = A + A.T + sp.diags(rng.standard_normal(120) - shift)
         exact = int(np.sum(np.linalg.eigvalsh(A.toarray()) < 0))
-        assert negative_eigenvalue_count(A) == exact
+        assert negative_eigenvalue_count(A, "superlu") == exact
+        if platform.machine() in ("x86_64", "AMD64"):  # where pyproject.toml installs pypardiso
+            assert negative_eigenvalue_count(A, "pardiso") == exact
 
 
 def test_converged_states_report_their_stability(spiral_run):
