@@ -77,3 +77,13 @@ def test_the_error_against_the_3d_full_field_is_the_documented_one(rung, nodes, 
     solid = json.loads((SOLID_3D / f"{scene}.json").read_text())["peak_deflection_m"]
     averaged = solve_steady(load_scene(scene), nodes, rung=rung, families=6).profile()["z"][0]
     assert abs(averaged / solid - 1) < bound
+
+
+def test_the_averaged_instant_fraction_is_the_3d_solids(tmp_path):
+    """The 3D default protocol at `medium` (reference/fullfield-3d/): 0.92627 of the relaxed change
+    at once; the averaged shell at N = 40 gives 0.92617."""
+    solid = json.loads((SOLID_3D / "circle-fiber12-transient-medium.json").read_text())
+    result = run_scene(load_scene("circle-fiber12", ["protocol.steady=false"]), tmp_path, nodes=40,
+                       orientation_average=True)
+    assert result["instant_fraction"] == pytest.approx(solid["instant_fraction"], abs=1e-3)
+    assert result["t90_s"] == solid["t90_s"] == 0.0
