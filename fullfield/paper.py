@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import os
 import time
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -95,9 +96,10 @@ def solve_cases(level: str, store: Path, progress=print) -> dict:
         raise ValueError(f"{store} holds cases at mesh {data.get('level')!r}, not {level!r}: use another --out")
     data.update({"level": level, "command": f"contractile paper --mesh {level}", "versions": versions()})
     results = data.setdefault("cases", {})
-    todo = [k for k in cases() if k not in results]
+    wanted = cases()
+    todo = [k for k in wanted if k not in results]
     for n, key in enumerate(todo, 1):
-        scene, overrides = cases()[key]
+        scene, overrides = wanted[key]
         results[key] = _solve(scene, overrides, level)
         partial = store.with_name(store.name + ".partial")
         partial.write_text(json.dumps(data))
@@ -107,7 +109,9 @@ def solve_cases(level: str, store: Path, progress=print) -> dict:
     return data
 
 
+@lru_cache(maxsize=None)
 def reference(name: str) -> dict:
+    """One scene's committed axisymmetric reference (read once; the figures and the table reuse it)."""
     return json.loads((REFERENCE_DIR / f"{name}.json").read_text())["data"]
 
 
