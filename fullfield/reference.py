@@ -23,7 +23,15 @@ from pathlib import Path
 from contractile.results import LimitPointReached, versions, write_json_atomic, to_json
 from contractile.scene import catalog_names, load_scene
 
-REFERENCE_DIR = Path(__file__).resolve().parents[1] / "reference" / "fullfield"
+def _reference_dir() -> Path:
+    """The committed dataset lives in the repository, not in the installed package: beside
+    the sources (a clone, an editable install), else under the working directory (an
+    installed copy run from the clone, as the README's `pip install .` leaves it)."""
+    candidates = [root / "reference" / "fullfield" for root in (Path(__file__).resolve().parents[1], Path.cwd())]
+    return next((c for c in candidates if c.is_dir()), candidates[0])
+
+
+REFERENCE_DIR = _reference_dir()
 TRANSIENT_SCENES = ("circle-fiber12", "circle-matrix10", "circle-circumferential-fiber12", "circle-spiral45-fiber12")
 AXI_STUDY = ("axi-coarse", "axi-medium", "axi-fine")
 SOLID_STUDY = ("coarse", "medium", "fine")
@@ -110,7 +118,7 @@ def _source_commit() -> str:
     the reference data itself had uncommitted changes)."""
     import subprocess
 
-    root = Path(__file__).resolve().parents[1]
+    root = REFERENCE_DIR.parents[1]  # the repository that holds the data
     try:
         head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True, check=True)
         dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)reference"],
