@@ -13,6 +13,13 @@ def mesh_levels(scene) -> tuple[str, ...]:
     return levels + (tuple(AXI_LEVELS) if scene.is_axisymmetric else ())
 
 
+def coarser_level(scene, level: str) -> str | None:
+    """The level before `level` in its family (3D or axisymmetric), None for the coarsest."""
+    family = list(AXI_LEVELS if level in AXI_LEVELS else DISC_LEVELS if scene.geometry.shape == "circle" else RECT_LEVELS)
+    k = family.index(level)
+    return family[k - 1] if k > 0 else None
+
+
 def make_model(scene, level: str, relaxed: bool):
     if level not in mesh_levels(scene):
         raise ValueError(f"--mesh {level!r} does not serve scene {scene.name!r}; choose one of {', '.join(mesh_levels(scene))}")

@@ -10,6 +10,7 @@ value t63/t90 refer to. Refuses clearly what it does not model: inertia.
 from __future__ import annotations
 
 import time
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -35,10 +36,16 @@ def run_scene(scene, out_dir: Path, mesh: str = "coarse", refined_time: bool = F
         return _run_transient(scene, Path(out_dir), mesh, start, refined_time)
     bar = tqdm(total=200, desc=f"{scene.name} [{mesh}]", unit="%", leave=False, disable=None, bar_format="{desc}: {bar} {postfix}")
 
-    def progress(stage, tau, history):
-        done = 100 * tau + (100 if stage == "field" else 0)
+    shown = {"level": mesh}
+
+    def progress(level, stage, tau, history):  # one pass of the bar per level of the mesh sequence
+        if level != shown["level"]:
+            shown["level"] = level
+            bar.reset()
+            bar.set_description(f"{scene.name} [{level}]")
+        done = 200 if stage == "full load" else 100 * tau + (100 if stage == "field" else 0)
         bar.update(done - bar.n)
-        bar.set_postfix_str(f"{stage} {tau:.3f}, Newton {len(history) - 1}, |R| {history[-1]:.1e} N")
+        bar.set_postfix_str(f"{level} {stage} {tau:.3f}, Newton {len(history) - 1}, |R| {history[-1]:.1e} N")
 
     try:
         state = solve_steady(scene, mesh, progress=progress)
@@ -55,7 +62,8 @@ def run_scene(scene, out_dir: Path, mesh: str = "coarse", refined_time: bool = F
     iterations = [n for stats in state.stats for n in stats.iterations]
     result.update({"time": None, "t63_s": None, "t90_s": None, "instant_fraction": None})
     result.update(_run_metadata(model, mesh, start, load_steps=len(iterations), newton_iterations=int(sum(iterations)),
-                                step_cuts=int(sum(stats.cuts for stats in state.stats))))
+                                step_cuts=int(sum(stats.cuts for stats in state.stats)),
+                                levels=[asdict(level) for level in state.levels]))
     return result
 
 

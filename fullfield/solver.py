@@ -29,7 +29,7 @@ class NewtonStats:
 
 
 def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, max_backtracks=6, diverged=1e4,
-           utol=1e-10, floor_rtol=1e-6):
+           utol=1e-10, floor_rtol=1e-6, correct=None):
     """Solve R(u) = 0 from u0. residual_tangent(u, need_tangent) -> (R, K, extra).
 
     Full Newton steps, shortened to `max_move` (largest nodal component): from
@@ -46,7 +46,8 @@ def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, 
     the Newton correction is below utol * max_move while |R| <= floor_rtol *
     force_scale: on fine meshes the floor set by the stiff volumetric forces
     (measured 2.5e-13 N on axi-fine) lies above rtol * force_scale (2e-13 N).
-    Returns (u, extra, residual history).
+    correct(u, du), if given, replaces u + du: the second-order correction of
+    the volume constraint (fullfield/isochoric.py). Returns (u, extra, residual history).
     """
     u = u0.copy()
     R, K, extra = residual_tangent(u, True)
@@ -61,14 +62,15 @@ def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, 
             return u, extra, history
         du *= min(1.0, max_move / np.abs(du).max())
         for _ in range(max_backtracks):
+            trial = u + du if correct is None else correct(u, du)
             try:
-                R, K, extra = residual_tangent(u + du, True)
+                R, K, extra = residual_tangent(trial, True)
                 break
             except FloatingPointError:
                 du *= 0.5
         else:
             raise NewtonFailure("every shortened step inverts an element")
-        u = u + du
+        u = trial
         history.append(float(np.abs(R).max()))
         if not np.isfinite(history[-1]) or history[-1] > diverged * max(history[0], force_scale):
             raise NewtonFailure(f"diverged (|R| = {history[-1]:.3e})")

@@ -9,16 +9,19 @@ viscous branch is fully relaxed (μ_fneq passed as 0, docs/model.md).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from contractile.quantities import hencky_centre_deflection
-from fullfield.axisym import AxisymmetricSheet
-from fullfield.build import make_model
+from fullfield.axisym import AXI_LEVELS, AxisymmetricSheet
+from fullfield.build import coarser_level, make_model
+from fullfield.isochoric import MeanDilatation
 from fullfield.model import SolidSheet
 from fullfield.post import peak_deflection
-from fullfield.solver import NewtonStats, continuation, newton
+from fullfield.sequence import transfer
+from fullfield.solver import NewtonFailure, NewtonStats, continuation, newton
 
 MAX_MOVE_FRACTION = 0.05  # Newton step cap, fraction of the half size (fullfield/solver.py)
 # The first pressure step from flat (from Hencky's guess): 5 % of the load. Measured on
@@ -26,13 +29,27 @@ MAX_MOVE_FRACTION = 0.05  # Newton step cap, fraction of the half size (fullfiel
 # halved (5 and 7 cuts at medium / axi-medium, 15 iterations each); at 5 %, 3 and 4 cuts,
 # medium 35.6 → 26.8 s, axi-medium 7.0 → 5.0 s, coarse 0.9 → 1.0 s.
 FIRST_PRESSURE_STEP = 0.05
+# Gauss–Newton moves of an interpolated state onto J̄ = 1 (measured, coarse → medium: 3e-2, 1e-4, 4e-9, 2e-15)
+PROJECTIONS = 3
+
+
+@dataclass
+class LevelRun:
+    """How one level of a sequenced solve was reached."""
+
+    level: str
+    start: str  # "load path" or "from <coarser level>"
+    load_steps: int
+    newton_iterations: int
+    wall_s: float
 
 
 @dataclass
 class SteadyState:
     model: SolidSheet
     u: np.ndarray  # all nodal displacements (n_nodes, 3) [m]
-    stats: list[NewtonStats]
+    stats: list[NewtonStats]  # the final level's
+    levels: list[LevelRun] = field(default_factory=list)  # every level solved, coarsest first
 
     @property
     def peak_deflection_m(self) -> float:
@@ -49,10 +66,14 @@ class LoadNotReached(RuntimeError):
 
 
 def newton_options(model: SolidSheet) -> dict:
-    """Force scale of the residual test and the Newton step cap of a model."""
+    """Force scale of the residual test, the Newton step cap of a model and, in 3D,
+    the volume constraint's second-order correction (fullfield/isochoric.py)."""
     scene = model.scene
-    return {"force_scale": model.pressure_load_norm(scene.load.pressure_Pa),
-            "max_move": MAX_MOVE_FRACTION * scene.geometry.half_width_m}
+    options = {"force_scale": model.pressure_load_norm(scene.load.pressure_Pa),
+               "max_move": MAX_MOVE_FRACTION * scene.geometry.half_width_m}
+    if isinstance(model, SolidSheet):
+        options["correct"] = MeanDilatation(model).second_order_correction
+    return options
 
 
 def membrane_guess(model, pressure: float) -> np.ndarray:
@@ -98,15 +119,65 @@ def follow(model: SolidSheet, u0: np.ndarray, q: np.ndarray, h: float, stage: st
     return u, st
 
 
-def solve_steady(scene, level: str = "coarse", progress=None, include_fields: bool = True, model=None) -> SteadyState:
+def solve_steady(scene, level: str = "coarse", progress=None, include_fields: bool = True, model=None,
+                 sequence: bool = True) -> SteadyState:
     """The relaxed state under the scene's loads (include_fields=False: the passive
-    state under the bias pressure). progress(stage, tau, history) is called after
-    every converged load step. A prebuilt relaxed `model` may be passed (benchmarks)."""
+    state under the bias pressure). With `sequence`, each coarser level of the
+    family is solved first and its state starts the next (fullfield/sequence.py);
+    a level whose Newton solve from it fails walks its own load path, and so does
+    the target when a coarser level meets a limit point before the full load.
+    progress(level, stage, tau, history) is called after every converged step
+    (stage `pressure`, `field`, or `full load` from the coarser state). A prebuilt
+    relaxed `model` may be passed (benchmarks)."""
     model = model or make_model(scene, level, relaxed=True)
+    state = None
+    for coarser in (sequence_levels(scene, model.sheet.level) if sequence else []):
+        try:
+            state = _solve_level(make_model(scene, coarser, relaxed=True), state, include_fields, progress)
+        except LoadNotReached:
+            state = None
+            break
+    return _solve_level(model, state, include_fields, progress)
+
+
+def sequence_levels(scene, level: str) -> list[str]:
+    """The coarser 3D levels of `level`, coarsest first. None for the axisymmetric
+    levels: they walk their load paths (axi-fine takes 22 s; the transfer is 3D)."""
+    if level in AXI_LEVELS:
+        return []
+    chain = []
+    while (level := coarser_level(scene, level)) is not None:
+        chain.insert(0, level)
+    return chain
+
+
+def _solve_level(model, coarser: SteadyState | None, include_fields: bool, progress) -> SteadyState:
+    """One level's steady state: Newton at the full load from the coarser state, or the load path."""
+    start = time.perf_counter()
+    level = model.sheet.level
+    previous = [] if coarser is None else coarser.levels
+    report = None if progress is None else (lambda stage, tau, history: progress(level, stage, tau, history))
+    if coarser is not None:
+        guess = MeanDilatation(model).project(transfer(coarser.model, coarser.u, model), 1.0, PROJECTIONS)
+        field_scale = 1.0 if include_fields and model.scene.is_active else 0.0
+        q = np.zeros((model.n_el, model.n_qp))
+        try:
+            u, _, history = newton(lambda x, nt: model.evaluate(x, q, 0.0, model.scene.load.pressure_Pa, field_scale, nt),
+                                   guess, **newton_options(model))
+        except (NewtonFailure, FloatingPointError):
+            pass  # outside Newton's basin: this level walks its own load path below
+        else:
+            if report is not None:
+                report("full load", 1.0, history)
+            stats = NewtonStats(iterations=[len(history) - 1], residuals=[history])
+            run = LevelRun(level, f"from {coarser.model.sheet.level}", 1, len(history) - 1, time.perf_counter() - start)
+            return SteadyState(model, model.full(u).reshape(-1, 3), [stats], previous + [run])
     q = np.zeros((model.n_el, model.n_qp))
-    u, st = follow(model, np.zeros(model.n_free), q, 0.0, "pressure", True, progress)
+    u, st = follow(model, np.zeros(model.n_free), q, 0.0, "pressure", True, report)
     stats = [st]
-    if include_fields and scene.is_active:
-        u, st = follow(model, u, q, 0.0, "field", True, progress, stats)
+    if include_fields and model.scene.is_active:
+        u, st = follow(model, u, q, 0.0, "field", True, report, stats)
         stats.append(st)
-    return SteadyState(model, model.full(u).reshape(-1, 3), stats)
+    iterations = [n for s in stats for n in s.iterations]
+    run = LevelRun(level, "load path", len(iterations), sum(iterations), time.perf_counter() - start)
+    return SteadyState(model, model.full(u).reshape(-1, 3), stats, previous + [run])

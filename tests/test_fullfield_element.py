@@ -5,6 +5,7 @@ import pytest
 
 from contractile.scene import load_scene
 from contractile.verification import stresses
+from fullfield.isochoric import MeanDilatation
 from fullfield.mesh import DISC_LEVELS, mid_surface_columns, sheet_mesh
 from fullfield.model import SolidSheet
 from fullfield.solver import newton
@@ -69,16 +70,19 @@ def test_tangent_is_the_exact_derivative_of_the_residual(scene_name, relaxed, h)
     assert np.abs(K @ v - fd).max() < 1e-6 * np.abs(fd).max()
 
 
-def test_newton_converges_quadratically(passive):
-    """From a nearby state (the converged 90 Pa state) the residual at 100 Pa falls quadratically."""
+@pytest.mark.parametrize("corrected", [False, True], ids=["plain", "second-order-correction"])
+def test_newton_converges_quadratically(passive, corrected):
+    """From a nearby state (the converged 90 Pa state) the residual at 100 Pa falls quadratically,
+    with and without the volume constraint's second-order correction (fullfield/isochoric.py)."""
     scene, _, model = passive
     q0 = np.zeros((model.n_el, model.n_qp))
     scale = model.pressure_load_norm(100.0)
     cap = 0.05 * scene.geometry.radius_m
+    correct = MeanDilatation(model).second_order_correction if corrected else None
     u = np.zeros(model.n_free)
     for p in (10.0, 20.0, 35.0, 50.0, 70.0, 90.0):
-        u, _, _ = newton(lambda x, nt: model.evaluate(x, q0, 0.0, p, 0.0, nt), u, scale, cap)
-    u, _, history = newton(lambda x, nt: model.evaluate(x, q0, 0.0, 100.0, 0.0, nt), u, scale, cap)
+        u, _, _ = newton(lambda x, nt: model.evaluate(x, q0, 0.0, p, 0.0, nt), u, scale, cap, correct=correct)
+    u, _, history = newton(lambda x, nt: model.evaluate(x, q0, 0.0, 100.0, 0.0, nt), u, scale, cap, correct=correct)
     r = np.array(history) / scale
     assert len(history) <= 6
     tail = r[r > 1e-10]  # above the round-off floor

@@ -1,0 +1,67 @@
+"""The mean dilatations J̄_e(u) of the 3D F-bar element, their Jacobian B = ∂J̄/∂u,
+and the minimum-norm move of u onto prescribed J̄ values.
+
+With κ = 10³ μ a dilatation error of 1 % is a hydrostatic stress of 10 μ,
+far above the membrane stresses. Two places meet such errors:
+
+- A state interpolated from a coarser mesh (fullfield/sequence.py) has
+  J̄ = 1 ± 3.5 % in the rim's bending layer. Measured on circle-passive,
+  coarse → medium: 1001 of the tangent's 4812 pivots negative, and Newton
+  diverges. Moved onto J̄ = 1 (three Gauss–Newton iterations, 3e-2 → 1e-4 →
+  4e-9 → 2e-15), the tangent is positive definite and the residual 200x smaller.
+- A full Newton step changes J̄ by B du + O(du²): a linearised rotation θ
+  changes J by θ². The second-order correction of SQP methods restores
+  J̄(u + du) to J̄(u) + B du, so the step keeps its first-order volume change
+  and loses only the spurious one (fullfield/solver.py). Measured from the
+  interpolated medium state: Newton diverges without it, converges in 6
+  iterations with it.
+
+The move is δ = −Bᵀ (B Bᵀ)⁻¹ (J̄ − target), the least-squares change of the
+free dofs; B Bᵀ couples elements that share a node (n_el × n_el, sparse).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import splu
+
+# B Bᵀ + ε diag: ε guards mean-dilatation's near-checkerboard modes (Q1/P0 is not inf-sup stable)
+REGULARISATION = 1e-12
+
+
+class MeanDilatation:
+    """J̄_e and ∂J̄_e/∂u on the free dofs of a SolidSheet."""
+
+    def __init__(self, model):
+        self.model = model
+        index = np.full(3 * model.n_nodes, -1)
+        index[model.free] = np.arange(model.n_free)
+        cols = index[model.element_dofs]
+        self._keep = cols >= 0
+        self._cols = cols[self._keep]
+        self._rows = np.repeat(np.arange(model.n_el)[:, None], 24, axis=1)[self._keep]
+        self._volume = model.w.sum(axis=1)
+
+    def jacobian(self, u_free: np.ndarray) -> tuple[np.ndarray, sp.csr_matrix]:
+        """(J̄, B): ∂J̄_e/∂u_ai = Σ_q w_q J_q (F_q⁻ᵀ)_iI ∂N_a/∂X_I / V_e."""
+        m = self.model
+        F, J, Jbar = m.kinematics(m.full(u_free))
+        dJ = np.einsum("eq,eqai->eai", m.w * J / self._volume[:, None], m.G @ np.linalg.inv(F))
+        B = sp.csr_matrix((dJ.reshape(m.n_el, 24)[self._keep], (self._rows, self._cols)), shape=(m.n_el, m.n_free))
+        return Jbar, B
+
+    def project(self, u_free: np.ndarray, target: np.ndarray, iterations: int = 1) -> np.ndarray:
+        """u moved onto J̄ = target by `iterations` Gauss–Newton steps of least change."""
+        u = u_free
+        for _ in range(iterations):
+            Jbar, B = self.jacobian(u)
+            A = (B @ B.T).tocsc()
+            A = A + REGULARISATION * A.diagonal().max() * sp.identity(A.shape[0], format="csc")
+            u = u - B.T @ splu(A, permc_spec="MMD_AT_PLUS_A").solve(Jbar - target)
+        return u
+
+    def second_order_correction(self, u_free: np.ndarray, du: np.ndarray) -> np.ndarray:
+        """u + du with J̄ restored to its linearised value J̄(u) + B du."""
+        Jbar, B = self.jacobian(u_free)
+        return self.project(u_free + du, Jbar + B @ du)

@@ -1,0 +1,78 @@
+"""Mesh sequencing (nested iteration) of the 3D steady state.
+
+A fine level's load path costs about as many Newton iterations as a coarse
+one's, each 8–20x dearer. The steady state under the full load does not
+depend on the path (hyperelastic, viscous branch relaxed), so a level can
+instead start from the next coarser level's converged state, interpolated
+onto its nodes, and solve the full load at once (fullfield/steady.py).
+
+Every sheet is a quad mesh extruded in layers, so the coarse displacement
+(trilinear in each hexahedron) is evaluated exactly at a fine node by the
+bilinear interpolation of its quad in the plane and the linear one between
+its two node layers. The quads are found by a k-d tree of their centres and
+the bilinear map inverted by Newton's method. (scikit-fem's probes do the
+same through a tetrahedral finder: 7 s from medium to fine, against 0.1 s.)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.spatial import cKDTree
+
+CANDIDATES = 8  # nearest quad centres tried per point
+INSIDE_TOLERANCE = 1e-9  # local coordinates may exceed [0, 1] by this much
+
+
+def _bilinear(s, t):
+    """Shape values of the quad corners 0, 1, 2, 3 (counter-clockwise) at (s, t) ∈ [0, 1]²."""
+    return np.stack([(1 - s) * (1 - t), s * (1 - t), s * t, (1 - s) * t], axis=-1)
+
+
+def _local_coordinates(corners: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(s, t) of points (..., 2) in quads with corners (..., 4, 2), by Newton on the bilinear map."""
+    st = np.full(points.shape, 0.5)
+    for _ in range(12):
+        s, t = st[..., 0], st[..., 1]
+        x = np.einsum("...a,...ai->...i", _bilinear(s, t), corners)
+        ds = np.einsum("...a,...ai->...i", np.stack([-(1 - t), 1 - t, t, -t], axis=-1), corners)
+        dt = np.einsum("...a,...ai->...i", np.stack([-(1 - s), -s, s, 1 - s], axis=-1), corners)
+        jac = np.stack([ds, dt], axis=-1)  # (..., 2 (x), 2 (s, t))
+        st = st - np.linalg.solve(jac, (x - points)[..., None])[..., 0]
+    return st
+
+
+def plane_interpolation(points2: np.ndarray, quads: np.ndarray, targets: np.ndarray) -> sp.csr_matrix:
+    """The matrix that evaluates a bilinear nodal field of the quad mesh (points2, quads)
+    at `targets` (n, 2). Raises ValueError naming a target outside the mesh."""
+    corners = points2[quads]  # (n_quads, 4, 2)
+    _, candidates = cKDTree(corners.mean(axis=1)).query(targets, k=min(CANDIDATES, quads.shape[0]))
+    candidates = candidates.reshape(targets.shape[0], -1)
+    st = _local_coordinates(corners[candidates], np.repeat(targets[:, None, :], candidates.shape[1], axis=1))
+    outside = np.abs(st - 0.5).max(axis=-1)
+    best = np.argmin(outside, axis=1)
+    rows = np.arange(targets.shape[0])
+    if np.any(outside[rows, best] > 0.5 + INSIDE_TOLERANCE):
+        bad = targets[np.argmax(outside[rows, best])]
+        raise ValueError(f"the point ({bad[0]:.6g}, {bad[1]:.6g}) m lies outside the coarser mesh")
+    quad = candidates[rows, best]
+    weights = _bilinear(*np.clip(st[rows, best], 0.0, 1.0).T)
+    return sp.csr_matrix((weights.ravel(), (np.repeat(rows, 4), quads[quad].ravel())), shape=(targets.shape[0], points2.shape[0]))
+
+
+def transfer(coarse, u_coarse: np.ndarray, fine) -> np.ndarray:
+    """The free dofs of the 3D model `fine` interpolated from the nodal field
+    u_coarse (n_nodes, 3) of `coarse` (the same scene). Pinned dofs stay 0."""
+    c, f = coarse.sheet, fine.sheet
+    n2c, n2f = coarse.n_nodes // (c.layers + 1), fine.n_nodes // (f.layers + 1)
+    node_free = fine.free.reshape(-1, 3).any(axis=1).reshape(f.layers + 1, n2f)
+    columns = np.nonzero(node_free.any(axis=0))[0]  # in-plane nodes off the support
+    plane = plane_interpolation(coarse.X[:n2c, :2], c.bottom_faces, fine.X[columns, :2])
+    layered = u_coarse.reshape(c.layers + 1, n2c, 3)
+    at_levels = np.stack([plane @ layered[k] for k in range(c.layers + 1)])  # (coarse levels, columns, 3)
+    z = fine.X[:: n2f, 2][: f.layers + 1] / c.thickness_m * c.layers  # fine node levels in coarse layer units
+    below = np.minimum(np.floor(z).astype(int), c.layers - 1)
+    t = (z - below)[:, None, None]
+    u = np.zeros((f.layers + 1, n2f, 3))
+    u[:, columns] = (1 - t) * at_levels[below] + t * at_levels[below + 1]
+    return u.reshape(-1)[fine.free]
