@@ -16,10 +16,13 @@ import numpy as np
 from scipy.spatial import cKDTree
 from skfem import MeshHex
 
-# level -> (n: cells across the disc's core, n_r: ring cells radially, nz)
-DISC_LEVELS = {"coarse": (4, 3, 2), "medium": (10, 8, 3), "fine": (20, 16, 3), "paper": (52, 52, 3)}
+# level -> (n: cells across the disc's core, n_r: ring cells radially, nz). medium, fine and paper
+# refine in the plane by 2 and then 3 (the mesh study's ratios, fullfield/reference.py); paper is the
+# first multiple of fine with the seed's 40,460 elements: 45,360 (disc), 46,656 (rectangle).
+DISC_LEVELS = {"coarse": (4, 3, 2), "medium": (10, 8, 3), "fine": (20, 16, 3), "paper": (60, 48, 3)}
 # level -> (cells along 40 mm, cells along 30 mm, nz) for the rectangle; even counts put nodes on y = 0
-RECT_LEVELS = {"coarse": (12, 10, 2), "medium": (24, 18, 3), "fine": (48, 36, 3), "paper": (200, 68, 3)}
+RECT_LEVELS = {"coarse": (12, 10, 2), "medium": (24, 18, 3), "fine": (48, 36, 3), "paper": (144, 108, 3)}
+STUDY_RATIOS = {("medium", "fine"): 2, ("fine", "paper"): 3}  # in-plane refinement between levels
 CORE_FRACTION = 0.45  # half side of the core square / radius
 RIM_GRADING = 1.5  # ring cell ratio: the outermost radial cell is this much thinner than even spacing
 

@@ -1,12 +1,14 @@
 """`contractile reference build`: the committed full-field reference dataset.
 
-Every scene is solved on three mesh levels that refine by 2 (axisymmetric
-scenes: axi-coarse, axi-medium, axi-fine; the others: coarse, medium, fine
-in 3D). The finest is the reference; the three give the observed order p and
-a Richardson value, f_ext = f2 + (f2 − f1)/(2^p − 1), whose distance to f2 is
-the estimated discretisation error (MODEL.md asks ≤ 0.3 % on peak deflection;
-the file says whether it holds). The transient scenes also get the default
-time protocol at the reference level; `-voltage` scenes record their limit
+Every scene is solved on three mesh levels (axisymmetric scenes: axi-coarse,
+axi-medium, axi-fine, refined by 2; the others in 3D: medium, fine, paper,
+refined in the plane by 2 and then 3). The finest is the reference; the three
+give the observed order p and a Richardson value, f_ext = f2 + (f2 − f1)/(r2^p − 1),
+whose distance to f2 is the estimated discretisation error (MODEL.md asks
+≤ 0.3 % on peak deflection; the file says whether it holds). The transient
+scenes also get the default time protocol, at the reference level for the
+axisymmetric ones and at 3D `fine` for the others (at `paper` one protocol is
+about 150 time steps of 20–30 s each); `-voltage` scenes record their limit
 point at each level. Files: one JSON per scene and protocol, and
 manifest.json with levels, tolerances, versions and wall times.
 """
@@ -20,8 +22,11 @@ import tempfile
 import time
 from pathlib import Path
 
+from scipy.optimize import brentq
+
 from contractile.results import LimitPointReached, versions, write_json_atomic, to_json
 from contractile.scene import catalog_names, load_scene
+from fullfield.mesh import STUDY_RATIOS
 
 def _reference_dir() -> Path:
     """The committed dataset lives in the repository, not in the installed package: beside
@@ -34,19 +39,27 @@ def _reference_dir() -> Path:
 REFERENCE_DIR = _reference_dir()
 TRANSIENT_SCENES = ("circle-fiber12", "circle-matrix10", "circle-circumferential-fiber12", "circle-spiral45-fiber12")
 AXI_STUDY = ("axi-coarse", "axi-medium", "axi-fine")
-SOLID_STUDY = ("coarse", "medium", "fine")
+SOLID_STUDY = ("medium", "fine", "paper")
+SOLID_TRANSIENT_LEVEL = "fine"
 TOLERANCE = 3e-3  # relative discretisation error allowed on the peak deflection
 
 
-def richardson(values: list[float], ratio: float = 2.0) -> dict:
-    """Observed order and extrapolation of three values on meshes refined by `ratio`.
-    Non-monotone convergence gives no order; the error is then |f2 − f1|/|f2|."""
+def richardson(values: list[float], ratios: tuple[float, float] = (2.0, 2.0)) -> dict:
+    """Observed order p and extrapolation of three values on meshes refined by ratios
+    (r1, r2): with f_i = f* − C h_i^p, (f2 − f1)/(f1 − f0) = r1^−p (1 − r2^−p)/(1 − r1^−p),
+    solved for p (closed form when r1 = r2), and f* = f2 + (f2 − f1)/(r2^p − 1).
+    Non-monotone convergence, or a ratio no positive order explains (≥ ln r2/ln r1),
+    gives no order; the error is then |f2 − f1|/|f2|."""
     f0, f1, f2 = values
+    r1, r2 = ratios
     d1, d2 = f1 - f0, f2 - f1
-    if d1 == 0 or d2 == 0 or d1 * d2 < 0 or abs(d2) >= abs(d1):
+    if d1 == 0 or d2 == 0 or d1 * d2 < 0 or d2 / d1 >= math.log(r2) / math.log(r1):
         return {"observed_order": None, "extrapolated": None, "estimated_error": abs(d2) / abs(f2)}
-    p = math.log(abs(d1) / abs(d2)) / math.log(ratio)
-    extrapolated = f2 + d2 / (ratio**p - 1)
+    if r1 == r2:
+        p = math.log(d1 / d2) / math.log(r1)
+    else:
+        p = brentq(lambda q: r1**-q * (1 - r2**-q) / (1 - r1**-q) - d2 / d1, 1e-9, 50.0)
+    extrapolated = f2 + d2 / (r2**p - 1)
     return {"observed_order": p, "extrapolated": extrapolated, "estimated_error": abs(f2 - extrapolated) / abs(extrapolated)}
 
 
@@ -68,6 +81,7 @@ def build_scene(name: str, out_dir: Path, log=print) -> list[dict]:
     """Reference files of one catalog scene; returns their manifest entries."""
     scene = load_scene(name)
     levels = AXI_STUDY if scene.is_axisymmetric else SOLID_STUDY
+    ratios = (2.0, 2.0) if scene.is_axisymmetric else tuple(float(STUDY_RATIOS[pair]) for pair in zip(levels, levels[1:]))
     runs = []
     for level in levels:
         kind, data, wall = _run(scene, level)
@@ -75,12 +89,12 @@ def build_scene(name: str, out_dir: Path, log=print) -> list[dict]:
         log(f"  {name} [{level}] {kind} in {wall:.1f} s")
     kind = runs[-1][1]
     key = "peak_deflection_m" if kind == "result" else "critical_load"
-    study = {"levels": list(levels), key: [r[2][key] for r in runs], "wall_s": [r[3] for r in runs],
-             **richardson([r[2][key] for r in runs])}
+    study = {"levels": list(levels), "refinement_ratios": list(ratios), key: [r[2][key] for r in runs],
+             "wall_s": [r[3] for r in runs], **richardson([r[2][key] for r in runs], ratios)}
     study["meets_tolerance"] = study["estimated_error"] <= TOLERANCE
     entries = [_write(out_dir, name, "steady", kind, levels[-1], runs[-1][2], study, sum(study["wall_s"]))]
     if name in TRANSIENT_SCENES:
-        entries.append(build_transient(name, levels[-1], out_dir, log))
+        entries.append(build_transient(name, levels[-1] if scene.is_axisymmetric else SOLID_TRANSIENT_LEVEL, out_dir, log))
     return entries
 
 
@@ -151,7 +165,7 @@ def build(names: list[str] | None = None, out_dir: Path = REFERENCE_DIR, log=pri
         "command": "contractile reference build --scenes " + " ".join(sorted({e["scene"] for e in old + entries})),
         "tolerance_peak_deflection": TOLERANCE,
         "newton": {"rtol": defaults[0], "max_iter": defaults[1]},
-        "studies": {"axisymmetric": list(AXI_STUDY), "solid": list(SOLID_STUDY)},
+        "studies": {"axisymmetric": list(AXI_STUDY), "solid": list(SOLID_STUDY), "solid_transient": SOLID_TRANSIENT_LEVEL},
         "machine": {"python": platform.python_version(), "platform": platform.platform(), "processor": platform.machine()},
         "versions": versions(),
         "entries": sorted(old + entries, key=lambda e: (e["scene"], e["protocol"])),

@@ -124,20 +124,36 @@ def solve_steady(scene, level: str = "coarse", progress=None, include_fields: bo
     """The relaxed state under the scene's loads (include_fields=False: the passive
     state under the bias pressure). With `sequence`, each coarser level of the
     family is solved first and its state starts the next (fullfield/sequence.py);
-    a level whose Newton solve from it fails walks its own load path, and so does
-    the target when a coarser level meets a limit point before the full load.
-    progress(level, stage, tau, history) is called after every converged step
-    (stage `pressure`, `field`, or `full load` from the coarser state). A prebuilt
-    relaxed `model` may be passed (benchmarks)."""
+    a level whose Newton solve from it fails walks its own load path. When a
+    coarser level meets a limit point, the target finds its own: in the field
+    stage (pull-in) from its sequenced passive state, in the pressure stage
+    (snap-through) along its whole load path. progress(level, stage, tau,
+    history) is called after every converged step (stage `pressure`, `field`,
+    or `full load` from the coarser state). A prebuilt relaxed `model` may be
+    passed (benchmarks)."""
     model = model or make_model(scene, level, relaxed=True)
     state = None
     for coarser in (sequence_levels(scene, model.sheet.level) if sequence else []):
         try:
             state = _solve_level(make_model(scene, coarser, relaxed=True), state, include_fields, progress)
-        except LoadNotReached:
+        except LoadNotReached as stop:
+            if stop.stage == "field":
+                return _field_stage(solve_steady(scene, level, progress, False, model, sequence), progress)
             state = None
             break
     return _solve_level(model, state, include_fields, progress)
+
+
+def _field_stage(passive: SteadyState, progress) -> SteadyState:
+    """The field stage walked on the passive state's own level."""
+    start, model = time.perf_counter(), passive.model
+    level = model.sheet.level
+    report = None if progress is None else (lambda stage, tau, history: progress(level, stage, tau, history))
+    q = np.zeros((model.n_el, model.n_qp))
+    u, st = follow(model, passive.u.reshape(-1)[model.free], q, 0.0, "field", True, report, passive.stats)
+    run = LevelRun(level, "field stage from the passive state", len(st.iterations), sum(st.iterations),
+                   time.perf_counter() - start)
+    return SteadyState(model, model.full(u).reshape(-1, 3), passive.stats + [st], passive.levels + [run])
 
 
 def sequence_levels(scene, level: str) -> list[str]:

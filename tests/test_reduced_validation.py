@@ -16,7 +16,7 @@ from reduced.run import run_scene
 MANIFEST = json.loads((REFERENCE_DIR / "manifest.json").read_text())["entries"]
 STEADY = sorted(e["scene"] for e in MANIFEST if e["protocol"] == "steady" and e["kind"] == "result"
                 and load_scene(e["scene"]).is_axisymmetric)
-TRANSIENT = sorted(e["scene"] for e in MANIFEST if e["protocol"] == "transient")
+TRANSIENT = sorted(e["scene"] for e in MANIFEST if e["protocol"] == "transient" and load_scene(e["scene"]).is_axisymmetric)
 
 
 def reference(name, protocol="steady"):

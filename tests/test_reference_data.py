@@ -22,6 +22,8 @@ def test_richardson_recovers_order_and_limit_of_a_known_sequence():
     assert study["extrapolated"] == pytest.approx(1.0)
     assert study["estimated_error"] == pytest.approx(0.3 * 0.01, rel=1e-6)
     assert richardson([1.0, 1.1, 1.05])["observed_order"] is None  # oscillating: no order claimed
+    uneven = richardson([1.0 + 0.3 * x**1.5 for x in (0.6, 0.3, 0.1)], ratios=(2.0, 3.0))  # the 3D study's ratios
+    assert uneven["observed_order"] == pytest.approx(1.5) and uneven["extrapolated"] == pytest.approx(1.0)
 
 
 def entries():
