@@ -17,13 +17,15 @@ consistent with the backward-Euler viscous update (q depends on F̄).
 
 from __future__ import annotations
 
+import ctypes
 from functools import lru_cache
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
 from contractile import law
-from contractile.kernels import Kernel
+from contractile.kernels import Kernel, shared_library
 
 POINT_OUTPUTS = ("P", "pJ", "A", "mJ", "mF", "c", "dJ", "d2J", "psi")
 
@@ -79,6 +81,42 @@ def gradient_layouts(G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             np.ascontiguousarray(G.transpose(0, 2, 1, 3).reshape(n_el, 8, n_qp * 3)))
 
 
+def point_stiffness_sum(G, w, A, d2J, s_over_V, layouts=None, backend: str = "auto") -> np.ndarray:
+    """Σ_q B_qᵀ (w_q A_q + s w_q/V ∂²J/∂F²) B_q per element, (n_el, 24, 24): compiled C
+    (fullfield/native/element_stiffness.c) or, without a compiler, numpy's batched products."""
+    n_el, n_qp = w.shape
+    native = _native_stiffness() if backend in ("auto", "c") else None
+    if native is not None:
+        K = np.empty((n_el, 24, 24))
+        native(n_el, n_qp, *(np.ascontiguousarray(a, dtype=float) for a in (G, w, A, d2J, s_over_V)), K)
+        return K
+    if backend not in ("auto", "numpy"):
+        raise RuntimeError(f"backend {backend!r}: the compiled element stiffness is not available (no C compiler)"
+                           if backend == "c" else f"backend must be 'auto', 'c' or 'numpy', got {backend!r}")
+    M = w[..., None] * A + (s_over_V[:, None] * w)[..., None] * d2J
+    # K[a,i,b,k] = Σ_q Σ_IK G[a,I] M[i,I,k,K] G[b,K], as two batched products with the sum over q
+    # inside the second (3x faster than a product per point, measured at medium)
+    G_KB, G_stacked = layouts if layouts is not None else gradient_layouts(G)
+    T = np.matmul(M.reshape(n_el, n_qp, 27, 3), G_KB)  # (e, q, (i,I,k), b): Σ_K M[i,I,k,K] G[b,K]
+    T = T.reshape(n_el, n_qp, 3, 3, 3, 8).transpose(0, 1, 3, 2, 4, 5).reshape(n_el, n_qp * 3, 72)  # (e,(q,I),(i,k,b))
+    return np.matmul(G_stacked, T).reshape(n_el, 8, 3, 3, 8).transpose(0, 1, 2, 4, 3).reshape(n_el, 24, 24)
+
+
+@lru_cache(maxsize=None)
+def _native_stiffness():
+    """The compiled element sum as a ctypes function, or None where nothing compiles."""
+    source = Path(__file__).with_name("native") / "element_stiffness.c"
+    try:
+        library = ctypes.CDLL(str(shared_library("element_stiffness", {source.name: source.read_text()})))
+    except (RuntimeError, OSError):
+        return None
+    function = library.fbar_element_stiffness
+    array = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
+    function.argtypes = [ctypes.c_long, ctypes.c_long, array, array, array, array, array, array]
+    function.restype = None
+    return function
+
+
 def element_residual_and_stiffness(G, w, out, need_stiffness=True, layouts=None):
     """R_e (n_el, 24) and K_e (n_el, 24, 24) from the point kernel outputs `out`
     (dict of arrays shaped (n_el, n_qp, ...)); formulas in the module docstring.
@@ -91,13 +129,7 @@ def element_residual_and_stiffness(G, w, out, need_stiffness=True, layouts=None)
     R = np.einsum("eq,eqiI,eqaI->eai", w, P, G) + s[:, None, None] * jbar
     if not need_stiffness:
         return R.reshape(n_el, 24), None
-    A = w[..., None] * out["A"] + (s[:, None] * w / V[:, None])[..., None] * out["d2J"]
-    # B_qᵀ A_q B_q: K[a,i,b,k] = Σ_q Σ_IK G[a,I] A[i,I,k,K] G[b,K], as two batched products with
-    # the sum over q inside the second (3x faster than a product per point, measured at medium)
-    G_KB, G_stacked = layouts if layouts is not None else gradient_layouts(G)
-    T = np.matmul(A.reshape(n_el, n_qp, 27, 3), G_KB)  # (e, q, (i,I,k), b): Σ_K A[i,I,k,K] G[b,K]
-    T = T.reshape(n_el, n_qp, 3, 3, 3, 8).transpose(0, 1, 3, 2, 4, 5).reshape(n_el, n_qp * 3, 72)  # (e,(q,I),(i,k,b))
-    K = np.matmul(G_stacked, T).reshape(n_el, 8, 3, 3, 8).transpose(0, 1, 2, 4, 3)  # (e, a, i, b, k)
+    K = point_stiffness_sum(G, w, out["A"], out["d2J"], s / V, layouts)
     bJ = np.einsum("eq,eqiI,eqaI->eai", w, out["mJ"].reshape(n_el, n_qp, 3, 3), G).reshape(n_el, 24)
     bF = np.einsum("eq,eqiI,eqaI->eai", w, out["mF"].reshape(n_el, n_qp, 3, 3), G).reshape(n_el, 24)
     C = np.einsum("eq,eq->e", w, out["c"][..., 0])

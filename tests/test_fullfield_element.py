@@ -5,6 +5,7 @@ import pytest
 
 from contractile.scene import load_scene
 from contractile.verification import stresses
+from fullfield.element import point_stiffness_sum
 from fullfield.isochoric import MeanDilatation
 from fullfield.mesh import DISC_LEVELS, mid_surface_columns, sheet_mesh
 from fullfield.model import SolidSheet
@@ -88,3 +89,14 @@ def test_newton_converges_quadratically(passive, corrected):
     tail = r[r > 1e-10]  # above the round-off floor
     rates = np.log(tail[2:] / tail[1:-1]) / np.log(tail[1:-1] / tail[:-2])  # observed order
     assert rates.size and rates.max() > 1.8, r
+
+
+def test_the_compiled_element_stiffness_sum_matches_numpys(passive):
+    """fullfield/native/element_stiffness.c against the batched numpy products, on random point data."""
+    _, _, model = passive
+    rng = np.random.default_rng(1)
+    A, d2J = rng.standard_normal((2, model.n_el, model.n_qp, 81))
+    s_over_V = rng.standard_normal(model.n_el)
+    compiled = point_stiffness_sum(model.G, model.w, A, d2J, s_over_V, backend="c")
+    reference = point_stiffness_sum(model.G, model.w, A, d2J, s_over_V, backend="numpy")
+    assert np.abs(compiled - reference).max() < 1e-13 * np.abs(reference).max()
