@@ -144,7 +144,8 @@ def _source_commit() -> str:
 
 def build(names: list[str] | None = None, out_dir: Path = REFERENCE_DIR, log=print) -> Path:
     """Build the reference for `names` (default: the whole catalog); the manifest
-    keeps the entries of scenes built earlier and not rebuilt now."""
+    keeps the entries of scenes built earlier, or meanwhile by another build, and
+    not rebuilt now."""
     from fullfield.solver import newton
 
     names = names or catalog_names()
@@ -153,13 +154,13 @@ def build(names: list[str] | None = None, out_dir: Path = REFERENCE_DIR, log=pri
         raise ValueError(f"not catalog scenes: {', '.join(unknown)}")
     out_dir = Path(out_dir)
     manifest_path = out_dir / "manifest.json"
-    old = []
-    if manifest_path.exists():
-        old = [e for e in json.loads(manifest_path.read_text())["entries"] if e["scene"] not in names]
     entries, commit = [], _source_commit()
     for name in names:
         log(f"{name}:")
         entries += [{**entry, "source_commit": commit} for entry in build_scene(name, out_dir, log)]
+    old = []  # read now, not at the start: a build running beside this one may have added entries
+    if manifest_path.exists():
+        old = [e for e in json.loads(manifest_path.read_text())["entries"] if e["scene"] not in names]
     defaults = newton.__defaults__
     manifest = {
         "command": "contractile reference build --scenes " + " ".join(sorted({e["scene"] for e in old + entries})),

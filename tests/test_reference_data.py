@@ -42,14 +42,40 @@ def test_manifest_lists_files_that_exist_with_versions():
         assert entry["wall_s"] > 0
 
 
-def test_every_axisymmetric_scene_is_in_the_reference_and_converged():
+def test_every_catalog_scene_is_in_the_reference_and_converged():
+    """Axisymmetric scenes from the axisymmetric solid (axi-coarse … axi-fine), the others
+    from the 3D solid (medium, fine, paper); each within 0.3 % by its own Richardson estimate."""
     built = {e["scene"]: e for e in entries() if e["protocol"] == "steady"}
     from contractile.scene import catalog_names
 
     for name in catalog_names():
-        if load_scene(name).is_axisymmetric:
-            assert name in built, name
-            assert built[name]["meets_tolerance"] and built[name]["estimated_error"] <= TOLERANCE, built[name]
+        assert name in built, name
+        assert built[name]["meets_tolerance"] and built[name]["estimated_error"] <= TOLERANCE, built[name]
+        assert built[name]["level"] == ("axi-fine" if load_scene(name).is_axisymmetric else "paper"), built[name]
+
+
+def test_the_3d_paper_level_meets_the_axisymmetric_solid_on_the_isotropic_sheet():
+    """The bridge between the two solids: 3D at paper (reference/fullfield-3d/, `contractile run
+    circle-isotropic-passive --model fullfield --mesh paper`) against the axisymmetric
+    reference's Richardson value, −0.071 % measured."""
+    solid = json.loads((REFERENCE_DIR.parent / "fullfield-3d" / "circle-isotropic-passive-paper.json").read_text())
+    assert solid["solver"]["mesh"] == "paper" and solid["solver"]["elements"] >= 40460
+    axi = load("circle-isotropic-passive")["study"]["extrapolated"]
+    assert abs(solid["peak_deflection_m"] / axi - 1) < TOLERANCE
+
+
+def test_the_3d_mesh_study_of_circle_passive_converges_over_four_levels():
+    """coarse (solved here, 1 s) and the committed medium, fine, paper: the differences shrink
+    and the observed order is that of Q1/P0 in the plane (about 1.5)."""
+    from fullfield.steady import solve_steady
+
+    study = load("circle-passive")["study"]
+    assert study["levels"] == ["medium", "fine", "paper"]
+    peaks = [solve_steady(load_scene("circle-passive"), "coarse").peak_deflection_m] + study["peak_deflection_m"]
+    steps = [b - a for a, b in zip(peaks, peaks[1:])]
+    assert all(d > 0 for d in steps) and steps[0] > steps[1] > steps[2]
+    assert 1.0 < study["observed_order"] < 2.5
+    assert study["extrapolated"] > peaks[-1] and study["estimated_error"] < TOLERANCE
 
 
 def test_reference_results_follow_the_result_format():
