@@ -6,10 +6,10 @@ refined in the plane by 2 and then 3). The finest is the reference; the three
 give the observed order p and a Richardson value, f_ext = f2 + (f2 − f1)/(r2^p − 1),
 whose distance to f2 is the estimated discretisation error (MODEL.md asks
 ≤ 0.3 % on peak deflection; the file says whether it holds). The transient
-scenes also get the default time protocol, at the reference level for the
-axisymmetric ones and at 3D `fine` for the others (at `paper` one protocol is
-about 150 time steps of 20–30 s each); `-voltage` scenes record their limit
-point at each level. Files: one JSON per scene and protocol, and
+scenes also get the default time protocol at the reference level, with a
+time-step study (the schedule halved) at the reference level for the
+axisymmetric ones and at 3D `fine` for the others; `-voltage` scenes record
+their limit point at each level. Files: one JSON per scene and protocol, and
 manifest.json with levels, tolerances, versions and wall times.
 """
 
@@ -40,7 +40,7 @@ REFERENCE_DIR = _reference_dir()
 TRANSIENT_SCENES = ("circle-fiber12", "circle-matrix10", "circle-circumferential-fiber12", "circle-spiral45-fiber12")
 AXI_STUDY = ("axi-coarse", "axi-medium", "axi-fine")
 SOLID_STUDY = ("medium", "fine", "paper")
-SOLID_TRANSIENT_LEVEL = "fine"
+SOLID_TIME_STUDY_LEVEL = "fine"
 TOLERANCE = 3e-3  # relative discretisation error allowed on the peak deflection
 
 
@@ -94,27 +94,42 @@ def build_scene(name: str, out_dir: Path, log=print) -> list[dict]:
     study["meets_tolerance"] = study["estimated_error"] <= TOLERANCE
     entries = [_write(out_dir, name, "steady", kind, levels[-1], runs[-1][2], study, sum(study["wall_s"]))]
     if name in TRANSIENT_SCENES:
-        entries.append(build_transient(name, levels[-1] if scene.is_axisymmetric else SOLID_TRANSIENT_LEVEL, out_dir, log))
+        entries.append(build_transient(name, levels[-1], out_dir, log,
+                                       time_level=None if scene.is_axisymmetric else SOLID_TIME_STUDY_LEVEL))
     return entries
 
 
-def build_transient(name: str, level: str, out_dir: Path, log=print) -> dict:
-    """The time protocol at the default schedule and at half its steps; backward
-    Euler is first order, so t_ext = 2 t(h/2) − t(h) for t63, t90, instant_fraction."""
+def build_transient(name: str, level: str, out_dir: Path, log=print, time_level: str | None = None) -> dict:
+    """The time protocol at the default schedule and at half its steps, at `time_level`
+    (default: `level`); backward Euler is first order, so t_ext = 2 t(h/2) − t(h) for
+    t63, t90 and instant_fraction. When time_level differs (3D: the time study at fine,
+    the reference at paper, where one protocol is about 150 Newton solves of 20 s), the
+    reference level runs the default schedule and adds the correction t_ext − t(h)
+    measured at time_level: the time-step error of these normalised quantities is
+    taken as the mesh's least concern (the file keeps the raw values of both)."""
+    time_level = time_level or level
     transient = load_scene(name, ["protocol.steady=false"])
-    kind, coarse, wall_coarse = _run(transient, level)
-    _, fine, wall_fine = _run(transient, level, refined_time=True)
-    log(f"  {name} [{level}] transient in {wall_coarse:.1f} s + {wall_fine:.1f} s (steps halved)")
-    time_study = {}
+    kind, default, wall_default = _run(transient, time_level)
+    _, halved, wall_halved = _run(transient, time_level, refined_time=True)
+    walls = [wall_default, wall_halved]
+    data = halved
+    if time_level != level:
+        kind, data, wall = _run(transient, level)
+        walls.append(wall)
+    log(f"  {name} transient: [{time_level}] {wall_default:.1f} s + {wall_halved:.1f} s (steps halved)"
+        + (f", [{level}] {walls[-1]:.1f} s" if time_level != level else ""))
+    time_study = {"level": time_level}
     for key in ("t63_s", "t90_s", "instant_fraction"):
-        a, b = coarse[key], fine[key]
+        a, b = default[key], halved[key]
         extrapolated = None if a is None or b is None else 2 * b - a
         error = None if extrapolated in (None, 0) else abs(b - extrapolated) / abs(extrapolated)
         time_study[key] = {"steps": a, "steps_halved": b, "extrapolated": extrapolated, "estimated_error": error}
+        if time_level != level:
+            time_study[key]["reference_level_steps"] = data[key]
         if extrapolated is not None:
-            fine[key] = extrapolated
-    fine["time_study"] = time_study
-    return _write(out_dir, name, "transient", kind, level, fine, None, wall_coarse + wall_fine)
+            data[key] = extrapolated if time_level == level else data[key] + (extrapolated - a)
+    data["time_study"] = time_study
+    return _write(out_dir, name, "transient", kind, level, data, None, sum(walls))
 
 
 def _write(out_dir: Path, name: str, protocol: str, kind: str, level: str, data: dict, study, wall: float) -> dict:
@@ -166,7 +181,7 @@ def build(names: list[str] | None = None, out_dir: Path = REFERENCE_DIR, log=pri
         "command": "contractile reference build --scenes " + " ".join(sorted({e["scene"] for e in old + entries})),
         "tolerance_peak_deflection": TOLERANCE,
         "newton": {"rtol": defaults[0], "max_iter": defaults[1]},
-        "studies": {"axisymmetric": list(AXI_STUDY), "solid": list(SOLID_STUDY), "solid_transient": SOLID_TRANSIENT_LEVEL},
+        "studies": {"axisymmetric": list(AXI_STUDY), "solid": list(SOLID_STUDY), "solid_time_study": SOLID_TIME_STUDY_LEVEL},
         "machine": {"python": platform.python_version(), "platform": platform.platform(), "processor": platform.machine()},
         "versions": versions(),
         "entries": sorted(old + entries, key=lambda e: (e["scene"], e["protocol"])),

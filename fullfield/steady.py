@@ -178,7 +178,8 @@ def _solve_level(model, coarser: SteadyState | None, include_fields: bool, progr
         field_scale = 1.0 if include_fields and model.scene.is_active else 0.0
         q = np.zeros((model.n_el, model.n_qp))
         try:
-            u, _, history = newton(lambda x, nt: model.evaluate(x, q, 0.0, model.scene.load.pressure_Pa, field_scale, nt),
+            u, _, history = newton(lambda x, nt: model.evaluate(x, q, 0.0, model.scene.load.pressure_Pa, field_scale, nt,
+                                                                relaxed=True),
                                    guess, **newton_options(model))
         except (NewtonFailure, FloatingPointError):
             pass  # outside Newton's basin: this level walks its own load path below

@@ -1,6 +1,7 @@
 """The default time protocol of MODEL.md §6 on the full field.
 
-1. The relaxed passive state under the bias pressure (λv² = I4 everywhere).
+1. The relaxed passive state under the bias pressure (λv² = I4 everywhere),
+   the steady solve's (mesh-sequenced in 3D).
 2. At `activation_on_s` the fields step on: the instantaneous response is the
    equilibrium with the viscous variables held (h = 0), reached by a field
    continuation.
@@ -26,7 +27,7 @@ from contractile.results import SceneNotModelled
 from fullfield.build import make_model
 from fullfield.post import peak_deflection
 from fullfield.solver import NewtonFailure, newton
-from fullfield.steady import follow, newton_options
+from fullfield.steady import follow, newton_options, solve_steady
 
 FIRST_STEP, GROWTH, LARGEST_STEP, SMALLEST_STEP = 1e-2, 1.05, 0.1, 1e-6  # in units of η̄
 
@@ -63,8 +64,7 @@ def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every:
         raise SceneNotModelled("protocol.pressure_ramp_s > 0: the full field starts from the relaxed passive state only")
     model = make_model(scene, level, relaxed=False)
     eta = scene.material.eta_bar_s
-    zero = np.zeros((model.n_el, model.n_qp))
-    u, _ = follow(model, np.zeros(model.n_free), zero, 0.0, "pressure", True)
+    u = solve_steady(scene, level, include_fields=False, model=model).u.reshape(-1)[model.free]  # sequenced in 3D
     q = model.relaxed_log_stretch(model.full(u))
     out = Transient(model)
     w_before = _peak(model, u)
