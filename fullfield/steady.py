@@ -38,7 +38,7 @@ class LevelRun:
     """How one level of a sequenced solve was reached."""
 
     level: str
-    start: str  # "load path" or "from <coarser level>"
+    start: str  # "from <coarser level>", "load path" (with why, when the coarser state did not serve)
     load_steps: int
     newton_iterations: int
     wall_s: float
@@ -129,8 +129,9 @@ def solve_steady(scene, level: str = "coarse", progress=None, include_fields: bo
     stage (pull-in) from its sequenced passive state, in the pressure stage
     (snap-through) along its whole load path. progress(level, stage, tau,
     history) is called after every converged step (stage `pressure`, `field`,
-    or `full load` from the coarser state). A prebuilt relaxed `model` may be
-    passed (benchmarks)."""
+    or `full load` from the coarser state). A prebuilt `model` may be passed
+    (benchmarks, the time protocol's start); it is solved relaxed whatever its
+    default."""
     model = model or make_model(scene, level, relaxed=True)
     state = None
     for coarser in (sequence_levels(scene, model.sheet.level) if sequence else []):
@@ -171,7 +172,7 @@ def _solve_level(model, coarser: SteadyState | None, include_fields: bool, progr
     """One level's steady state: Newton at the full load from the coarser state, or the load path."""
     start = time.perf_counter()
     level = model.sheet.level
-    previous = [] if coarser is None else coarser.levels
+    previous, walked = ([] if coarser is None else coarser.levels), "load path"
     report = None if progress is None else (lambda stage, tau, history: progress(level, stage, tau, history))
     if coarser is not None:
         guess = MeanDilatation(model).project(transfer(coarser.model, coarser.u, model), 1.0, PROJECTIONS)
@@ -181,8 +182,8 @@ def _solve_level(model, coarser: SteadyState | None, include_fields: bool, progr
             u, _, history = newton(lambda x, nt: model.evaluate(x, q, 0.0, model.scene.load.pressure_Pa, field_scale, nt,
                                                                 relaxed=True),
                                    guess, **newton_options(model))
-        except (NewtonFailure, FloatingPointError):
-            pass  # outside Newton's basin: this level walks its own load path below
+        except (NewtonFailure, FloatingPointError) as failure:  # outside Newton's basin: walk this level's load path
+            walked = f"load path (Newton from {coarser.model.sheet.level} failed: {failure})"
         else:
             if report is not None:
                 report("full load", 1.0, history)
@@ -196,5 +197,5 @@ def _solve_level(model, coarser: SteadyState | None, include_fields: bool, progr
         u, st = follow(model, u, q, 0.0, "field", True, report, stats)
         stats.append(st)
     iterations = [n for s in stats for n in s.iterations]
-    run = LevelRun(level, "load path", len(iterations), sum(iterations), time.perf_counter() - start)
+    run = LevelRun(level, walked, len(iterations), sum(iterations), time.perf_counter() - start)
     return SteadyState(model, model.full(u).reshape(-1, 3), stats, previous + [run])
