@@ -166,7 +166,7 @@ def build_parser() -> argparse.ArgumentParser:
     reference.set_defaults(handler=_reference)
 
     paper = sub.add_parser("paper", help="the seed paper's Figures 2-7 with our law: markdown and PNG")
-    paper.add_argument("--mesh", default="medium", help="3D mesh level of the non-axisymmetric cases (default medium)")
+    paper.add_argument("--mesh", default="fine", help="3D mesh level of the non-axisymmetric cases (default fine)")
     paper.add_argument("--out", default="docs/paper", help="output folder (default docs/paper); solved cases are kept there")
     paper.set_defaults(handler=_paper)
 

@@ -1,6 +1,6 @@
 """`contractile paper`: our curves for the seed paper's Figures 2–7, our numbers beside its numbers.
 
-    contractile paper [--mesh medium] [--out docs/paper]
+    contractile paper [--mesh fine] [--out docs/paper]
 
 The non-axisymmetric cases (uniform y-fibers, the x < 0 / x > 0 zones, the
 rectangles) are solved here in 3D at `--mesh`. Every solved case is saved
@@ -35,7 +35,6 @@ FIELDS_MATRIX = (0, 2, 4, 6, 8, 10)
 PRESSURES = (25, 50, 100, 150, 200)  # Pa, Fig. 2B
 FIBER_MODULI = (0, 1, 2, 3, 4, 5)  # μ̄_feq, Fig. 2C/D
 ANGLES = (15, 30, 45, 60, 75)  # spiral, Figs. 5/6
-FINE_3D = REFERENCE_DIR.parent / "fullfield-3d"  # the uniform-fiber disc at 3D fine
 MODES = {"passive": "circle-passive", "fiber": "circle-fiber12", "matrix": "circle-matrix10"}
 
 
@@ -251,6 +250,20 @@ def figures(results: dict, out: Path) -> list[str]:
     return written
 
 
+def _against_the_3d_reference(c: dict) -> str:
+    """The report's peaks relative to the Richardson values of the committed 3D reference
+    (reference/fullfield/: medium, fine, paper) for the catalog scenes among the cases."""
+    found = []
+    for key in c:
+        path = REFERENCE_DIR / f"{key}.json"
+        if " " in key or not path.exists():
+            continue
+        study = json.loads(path.read_text())["study"]
+        if study and study["levels"][-1] == "paper" and study["extrapolated"]:
+            found.append(f"{key} {100 * (c[key]['peak_deflection_m'] / study['extrapolated'] - 1):+.2f} %")
+    return ", ".join(found) or "no 3D reference found"
+
+
 def write_report(results: dict, out: Path) -> Path:
     """README.md: the figures, the numbers table and what each difference means."""
     c = results["cases"]
@@ -263,14 +276,8 @@ def write_report(results: dict, out: Path) -> Path:
     material = Material()
     matrix_stress = material.eps0_F_per_m * material.eps_mr * 10e6**2  # Maxwell stress at 10 MV/m [Pa]
     fiber_stress = material.eps0_F_per_m * material.eps_fr * 12e6**2  # active fiber stress at 12 MV/m [Pa]
-    finer = []
-    for scene in ("circle-passive", "circle-fiber12", "circle-matrix10"):
-        path = FINE_3D / f"{scene}.json"
-        if path.exists() and case(scene) in c:
-            fine = json.loads(path.read_text())["peak_deflection_m"]
-            finer.append(f"{scene} {100 * (fine / c[case(scene)]['peak_deflection_m'] - 1):+.1f} %")
     text = TEMPLATE.format(level=level, dofs=", ".join(map(str, dofs)), wall=wall, command=results["command"],
-                           rows=rows, rect=rect, finer=", ".join(finer) or "not measured",
+                           rows=rows, rect=rect, trust=_against_the_3d_reference(c),
                            matrix_stress=matrix_stress / 1e3, matrix_ratio=matrix_stress / material.mu_Pa,
                            fiber_stress=fiber_stress / 1e3, fiber_ratio=fiber_stress / material.mu_Pa)
     path = out / "README.md"
@@ -278,7 +285,7 @@ def write_report(results: dict, out: Path) -> Path:
     return path
 
 
-def main(level: str = "medium", out: Path = Path("docs/paper")) -> Path:
+def main(level: str = "fine", out: Path = Path("docs/paper")) -> Path:
     if level not in DISC_LEVELS or level not in RECT_LEVELS:
         raise ValueError(f"--mesh must be a 3D level ({', '.join(DISC_LEVELS)}), got {level!r}")
     out = Path(out)
@@ -296,13 +303,11 @@ axisymmetric ones (Figs. 4–6) come from the committed reference dataset
 (axi-fine, discretisation error ≤ 0.3 %). Every number below is computed;
 nothing is fitted to the paper.
 
-**How far to trust the 3D curves.** At `medium` the 3D solver is about
-1.2 % low on the isotropic peak against the converged axisymmetric solid
-(docs/fullfield.md); a uniform-fiber sheet is not axisymmetric, so no
-converged reference exists for it yet. From `medium` to `fine`
-(reference/fullfield-3d/) the uniform-fiber peaks move: {finer}.
-Differences between cases on the same mesh (offsets, ratios) are more
-accurate than the absolute peaks.
+**How far to trust the 3D curves.** Against the Richardson values of the
+committed 3D reference (reference/fullfield/: medium, fine and paper; paper
+within 0.3 % on every scene), this report's `{level}` peaks are off by:
+{trust}. Differences between cases on the same mesh (offsets, ratios) are
+more accurate than the absolute peaks.
 
 **Why our numbers differ from the paper's.** The paper's law is in a
 supplement we do not have; ours is MODEL.md: neo-Hookean matrix with a

@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse as sp
 
 from fullfield.linsolve import solve as linear_solve
 
@@ -29,7 +30,7 @@ class NewtonStats:
 
 
 def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, max_backtracks=6, diverged=1e4,
-           utol=1e-10, floor_rtol=1e-6, correct=None):
+           utol=1e-10, floor_rtol=1e-6, correct=None, shift=0.0):
     """Solve R(u) = 0 from u0. residual_tangent(u, need_tangent) -> (R, K, extra).
 
     Full Newton steps, shortened to `max_move` (largest nodal component): from
@@ -47,7 +48,12 @@ def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, 
     force_scale: on fine meshes the floor set by the stiff volumetric forces
     (measured 2.5e-13 N on axi-fine) lies above rtol * force_scale (2e-13 N).
     correct(u, du), if given, replaces u + du: the second-order correction of
-    the volume constraint (fullfield/isochoric.py). Returns (u, extra, residual history).
+    the volume constraint (fullfield/isochoric.py). shift = λ0 > 0 makes it
+    pseudo-transient continuation (Kelley and Keyes' switched evolution
+    relaxation): (K + λ_k diag|K|) du = −R with λ_k = λ0 |R_k|/|R_0|, which turns
+    into Newton as |R| falls. It globalises a start whose tangent is indefinite
+    (a thin sheet interpolated from a coarser mesh, fullfield/steady.py).
+    Returns (u, extra, residual history).
     """
     u = u0.copy()
     R, K, extra = residual_tangent(u, True)
@@ -55,6 +61,8 @@ def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, 
     for _ in range(max_iter):
         if history[-1] <= rtol * force_scale:
             return u, extra, history
+        if shift:
+            K = K + (shift * history[-1] / history[0]) * sp.diags(np.abs(K.diagonal()), format="csr")
         du = -linear_solve(K, R)
         if not np.all(np.isfinite(du)):
             raise NewtonFailure("the tangent is singular")

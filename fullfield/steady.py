@@ -31,6 +31,10 @@ MAX_MOVE_FRACTION = 0.05  # Newton step cap, fraction of the half size (fullfiel
 FIRST_PRESSURE_STEP = 0.05
 # Gauss–Newton moves of an interpolated state onto J̄ = 1 (measured, coarse → medium: 3e-2, 1e-4, 4e-9, 2e-15)
 PROJECTIONS = 3
+# When Newton from the interpolated state fails (rect-a, medium → fine: the tangent there has negative
+# pivots, Newton's first step is 0.77 mm and it diverges), pseudo-transient continuation with
+# λ0 = 1e-3 converges in 13 iterations (λ0 = 1e-2: still at 1e-3 of the start after 25).
+PSEUDO_TRANSIENT = {"shift": 1e-3, "max_iter": 40}
 
 
 @dataclass
@@ -178,18 +182,22 @@ def _solve_level(model, coarser: SteadyState | None, include_fields: bool, progr
         guess = MeanDilatation(model).project(transfer(coarser.model, coarser.u, model), 1.0, PROJECTIONS)
         field_scale = 1.0 if include_fields and model.scene.is_active else 0.0
         q = np.zeros((model.n_el, model.n_qp))
-        try:
-            u, _, history = newton(lambda x, nt: model.evaluate(x, q, 0.0, model.scene.load.pressure_Pa, field_scale, nt,
-                                                                relaxed=True),
-                                   guess, **newton_options(model))
-        except (NewtonFailure, FloatingPointError) as failure:  # outside Newton's basin: walk this level's load path
-            walked = f"load path (Newton from {coarser.model.sheet.level} failed: {failure})"
-        else:
+        source, failures = coarser.model.sheet.level, []
+        for how, options in (("Newton", {}), ("pseudo-transient", PSEUDO_TRANSIENT)):
+            try:
+                u, _, history = newton(lambda x, nt: model.evaluate(x, q, 0.0, model.scene.load.pressure_Pa, field_scale,
+                                                                    nt, relaxed=True),
+                                       guess, **newton_options(model), **options)
+            except (NewtonFailure, FloatingPointError) as failure:
+                failures.append(f"{how} from {source} failed: {failure}")
+                continue
             if report is not None:
                 report("full load", 1.0, history)
             stats = NewtonStats(iterations=[len(history) - 1], residuals=[history])
-            run = LevelRun(level, f"from {coarser.model.sheet.level}", 1, len(history) - 1, time.perf_counter() - start)
+            start_note = f"from {source}" + (f" by {how} ({failures[0]})" if failures else "")
+            run = LevelRun(level, start_note, 1, len(history) - 1, time.perf_counter() - start)
             return SteadyState(model, model.full(u).reshape(-1, 3), [stats], previous + [run])
+        walked = f"load path ({'; '.join(failures)})"  # outside both methods' reach: walk this level's path
     q = np.zeros((model.n_el, model.n_qp))
     u, st = follow(model, np.zeros(model.n_free), q, 0.0, "pressure", True, report)
     stats = [st]

@@ -1,6 +1,6 @@
 """The paper report's arithmetic and its pipeline (fullfield/paper.py), on made-up cases.
 
-The real report solves 50 cases in 3D (about 25 minutes at `medium`): a
+The real report solves 50 cases in 3D (about 8 minutes at `fine`): a
 command, not a test. Here every case is a parabola with a known peak, slope
 and peak position, so that the numbers the report prints can be checked.
 """
