@@ -89,3 +89,16 @@ def test_a_limit_point_on_the_coarser_mesh_leaves_the_target_to_find_its_own():
         solve_steady(scene, "medium")
     assert stop.value.stage == "pressure" and stop.value.state.model.sheet.level == "medium"
     assert 0.7 < stop.value.tau < 0.85  # the maximum is near 960 Pa
+
+
+def test_pseudo_transient_continuation_takes_over_where_newton_from_the_coarser_state_diverges():
+    """rect-a, medium → fine: the interpolated tangent is indefinite (free edges, a thin sheet),
+    Newton diverges, and pseudo-transient continuation converges to a stable state (the load
+    path's to 4e-13, measured; docs/fullfield.md)."""
+    from fullfield.post import stability
+
+    state = solve_steady(load_scene("rect-a"), "fine")
+    assert "by pseudo-transient (Newton from medium failed" in state.levels[-1].start
+    assert state.levels[-1].load_steps == 1 and state.levels[-1].newton_iterations <= 20
+    q = np.zeros((state.model.n_el, state.model.n_qp))
+    assert stability(state.model, state.u, q)["negative_pivots"] == 0
