@@ -9,6 +9,7 @@ import pytest
 from contractile.params import Material
 from contractile.results import SceneNotModelled
 from contractile.scene import load_scene
+from fullfield.reference import REFERENCE_DIR
 from reduced.ladder import rung_for
 from reduced.run import run_scene
 from reduced.steady import solve_steady
@@ -68,13 +69,13 @@ def test_the_averaged_time_response_relaxes_to_its_steady_state(tmp_path):
 
 
 @pytest.mark.parametrize("rung, nodes, scene, bound", [
-    ("membrane", 40, "circle-passive", 0.03), ("membrane", 40, "circle-fiber12", 0.06),
+    ("membrane", 40, "circle-passive", 0.025), ("membrane", 40, "circle-fiber12", 0.055),
     ("membrane", 40, "circle-matrix10", 0.03),
-    ("shell", 40, "circle-passive", 0.005), ("shell", 40, "circle-fiber12", 0.008), ("shell", 40, "circle-matrix10", 0.012)])
+    ("shell", 40, "circle-passive", 0.005), ("shell", 40, "circle-fiber12", 0.01), ("shell", 40, "circle-matrix10", 0.01)])
 def test_the_error_against_the_3d_full_field_is_the_documented_one(rung, nodes, scene, bound):
-    """Against the 3D solid at `fine` (reference/fullfield-3d/, itself about 1 % from converged),
-    at N = 40: membrane +2.2 %, +5.3 %, −2.1 %; shell +0.02 %, −0.54 %, +0.90 % (docs/reduced.md)."""
-    solid = json.loads((SOLID_3D / f"{scene}.json").read_text())["peak_deflection_m"]
+    """Against the 3D reference at `paper` (reference/fullfield/, within 0.1 % of converged), at
+    N = 40: membrane +1.9 %, +4.8 %, −2.2 %; shell −0.29 %, −0.92 %, +0.89 % (docs/reduced.md)."""
+    solid = json.loads((REFERENCE_DIR / f"{scene}.json").read_text())["data"]["peak_deflection_m"]
     averaged = solve_steady(load_scene(scene), nodes, rung=rung, families=6).profile()["z"][0]
     assert abs(averaged / solid - 1) < bound
 
