@@ -35,6 +35,9 @@ PROJECTIONS = 3
 # pivots, Newton's first step is 0.77 mm and it diverges), pseudo-transient continuation with
 # λ0 = 1e-3 converges in 13 iterations (λ0 = 1e-2: still at 1e-3 of the start after 25).
 PSEUDO_TRANSIENT = {"shift": 1e-3, "max_iter": 40}
+# Newton from the coarser state took 4–8 iterations wherever it converged (the 3D reference, every level);
+# rect-a fine → paper did not converge in 15 (|R| 8e-2): past 10 the pseudo-transient takes over.
+SEQUENCED_NEWTON = {"max_iter": 10}
 
 
 @dataclass
@@ -183,7 +186,7 @@ def _solve_level(model, coarser: SteadyState | None, include_fields: bool, progr
         field_scale = 1.0 if include_fields and model.scene.is_active else 0.0
         q = np.zeros((model.n_el, model.n_qp))
         source, failures = coarser.model.sheet.level, []
-        for how, options in (("Newton", {}), ("pseudo-transient", PSEUDO_TRANSIENT)):
+        for how, options in (("Newton", SEQUENCED_NEWTON), ("pseudo-transient", PSEUDO_TRANSIENT)):
             try:
                 u, _, history = newton(lambda x, nt: model.evaluate(x, q, 0.0, model.scene.load.pressure_Pa, field_scale,
                                                                     nt, relaxed=True),
