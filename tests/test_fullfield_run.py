@@ -9,6 +9,7 @@ import pytest
 
 from contractile import cli
 from contractile.results import read_result
+from fullfield.reference import REFERENCE_DIR
 
 
 @pytest.fixture(scope="module")
@@ -112,3 +113,13 @@ def test_negative_pivots_count_negative_eigenvalues():
 def test_converged_states_report_their_stability(spiral_run):
     stability = read_result(spiral_run)["stability"]
     assert stability["computed"] and stability["stable"] and stability["negative_pivots"] == 0
+
+
+def test_an_unstable_converged_state_is_said_so(tmp_path, capsys, monkeypatch):
+    """circle-matrix10-voltage at 3D paper converges on a state with 4 negative eigenvalues
+    (reference/fullfield/); the CLI says so beside the result it writes."""
+    reference = json.loads((REFERENCE_DIR / "circle-matrix10-voltage.json").read_text())["data"]
+    assert reference["stability"]["stable"] is False and reference["stability"]["negative_pivots"] > 0
+    monkeypatch.setattr(cli, "run_model", lambda *args: reference)
+    assert cli.main(["run", "circle-matrix10-voltage", "--model", "fullfield", "--mesh", "paper", "--out", str(tmp_path)]) == 0
+    assert "unstable: the converged state has 4 negative eigenvalues" in capsys.readouterr().out
