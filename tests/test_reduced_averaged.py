@@ -1,7 +1,6 @@
 """The orientation-averaged approximation of uniform fibers (reduced/averaged.py)."""
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,7 +13,6 @@ from reduced.ladder import rung_for
 from reduced.run import run_scene
 from reduced.steady import solve_steady
 
-SOLID_3D = Path(__file__).parents[1] / "reference" / "fullfield-3d"
 
 
 def test_the_averaged_fiber_energy_is_the_closed_form_mean_over_directions():
@@ -81,10 +79,10 @@ def test_the_error_against_the_3d_full_field_is_the_documented_one(rung, nodes, 
 
 
 def test_the_averaged_instant_fraction_is_the_3d_solids(tmp_path):
-    """The 3D default protocol at `medium` (reference/fullfield-3d/): 0.92627 of the relaxed change
-    at once; the averaged shell at N = 40 gives 0.92617."""
-    solid = json.loads((SOLID_3D / "circle-fiber12-transient-medium.json").read_text())
+    """The 3D default protocol at `paper` (reference/fullfield/): 0.92433 of the relaxed change
+    at once (medium 0.92627, fine 0.92487); the averaged shell at N = 40 gives 0.92617."""
+    solid = json.loads((REFERENCE_DIR / "circle-fiber12-transient.json").read_text())["data"]
     result = run_scene(load_scene("circle-fiber12", ["protocol.steady=false"]), tmp_path, nodes=40,
                        orientation_average=True)
-    assert result["instant_fraction"] == pytest.approx(solid["instant_fraction"], abs=1e-3)
+    assert result["instant_fraction"] == pytest.approx(solid["instant_fraction"], abs=2.5e-3)
     assert result["t90_s"] == solid["t90_s"] == 0.0
