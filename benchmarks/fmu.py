@@ -1,6 +1,6 @@
 """Cost of the FMU: one doStep timed from C, per rung and node count, one run.
 
-    python -m benchmarks.fmu [--nodes 20 40 80] [--repeats 7]
+    python benchmarks/fmu.py [--nodes 20 40 80] [--repeats 7]
 
 For each FMU (FMI 2.0, default scene) the C driver (benchmarks/fmu_driver.c)
 loads the binary and runs the default experiment, 3 s, at a communication
@@ -22,10 +22,10 @@ from pathlib import Path
 
 import fmpy
 
-from benchmarks.fmu_driver import compile_driver, time_steps
+from fmu_driver import compile_driver, time_steps
 from contractile.scene import DEFAULT_SCENE, load_scene
-from fmu.build import build
-from fullfield.reference import REFERENCE_DIR
+from contractile.fmu.build import build
+from contractile.fullfield.reference import REFERENCE_DIR
 
 
 def main(argv=None) -> None:

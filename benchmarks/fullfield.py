@@ -1,6 +1,6 @@
 """Full-field cost of `circle-passive` per mesh level, one core.
 
-    python -m benchmarks.fullfield [--levels coarse medium fine paper]
+    python benchmarks/fullfield.py [--levels coarse medium fine paper]
 
 Prints DOFs, load steps, Newton iterations (and per step), assembly and
 linear-solve seconds per iteration, total wall time and peak memory. Each
@@ -31,13 +31,13 @@ ONE_THREAD = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THRE
 
 def measure(level: str, sequence: bool = True) -> dict:
     """One level, in this process."""
-    import fullfield.solver as solver
-    from fullfield.isochoric import MeanDilatation
+    import contractile.fullfield.solver as solver
+    from contractile.fullfield.isochoric import MeanDilatation
     from contractile.scene import load_scene
-    from fullfield.linsolve import available_solver
-    from fullfield.mesh import sheet_mesh
-    from fullfield.model import SolidSheet
-    from fullfield.steady import solve_steady
+    from contractile.fullfield.linsolve import available_solver
+    from contractile.fullfield.mesh import sheet_mesh
+    from contractile.fullfield.model import SolidSheet
+    from contractile.fullfield.steady import solve_steady
 
     scene = load_scene("circle-passive")
     start = time.perf_counter()
@@ -93,7 +93,7 @@ def main(argv=None) -> None:
               f"{'asm s/it':>9}{'solve s/it':>11}{'asm/solve':>10}{'vol s/it':>9}{'wall s':>8}{'peak MiB':>9}{'peak mm':>10}  sequence")
     print(header)
     for level in opts.levels:
-        proc = subprocess.run([sys.executable, "-m", "benchmarks.fullfield", "--one", level] + ["--walk"] * opts.walk,
+        proc = subprocess.run([sys.executable, __file__, "--one", level] + ["--walk"] * opts.walk,
                               capture_output=True, text=True, env={**os.environ, **ONE_THREAD})
         if proc.returncode != 0:
             print(f"{level:<8} failed: {proc.stderr.strip().splitlines()[-1]}")

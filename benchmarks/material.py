@@ -1,6 +1,6 @@
 """Material points per second for stress + consistent tangent, one core.
 
-    python -m benchmarks.material [--points N] [--repeats R]
+    python benchmarks/material.py [--points N] [--repeats R]
 
 Goal (issue 2): >= 1e6 points/s with the compiled kernel. Prints the median
 over R repeats for each backend, measured in one run, and their ratio.

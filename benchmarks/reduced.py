@@ -1,6 +1,6 @@
 """Cost of the reduced model, per rung and node count, against the full field, one run.
 
-    python -m benchmarks.reduced [--scene circle-spiral45-fiber12] [--nodes 20 40 80] [--shell-nodes 10 20 40]
+    python benchmarks/reduced.py [--scene circle-spiral45-fiber12] [--nodes 20 40 80] [--shell-nodes 10 20 40]
 
 Prints, per rung, the median wall time of one steady solve and of the
 default transient protocol on two paths:
@@ -25,10 +25,10 @@ import statistics
 import time
 
 from contractile.scene import load_scene
-from fullfield.reference import REFERENCE_DIR
-from reduced.dae import step_response
-from reduced.native import NativeModel
-from reduced.steady import solve_steady
+from contractile.fullfield.reference import REFERENCE_DIR
+from contractile.reduced.dae import step_response
+from contractile.reduced.native import NativeModel
+from contractile.reduced.steady import solve_steady
 
 
 def median_time(fn, repeats: int) -> tuple[float, object]:
@@ -50,7 +50,7 @@ def main(argv=None) -> None:
     scene = load_scene(opts.scene)
     transient = load_scene(opts.scene, ["protocol.steady=false"])
     reference = json.loads((REFERENCE_DIR / f"{opts.scene}.json").read_text())["data"]["peak_deflection_m"]
-    from fullfield.steady import solve_steady as fullfield_steady
+    from contractile.fullfield.steady import solve_steady as fullfield_steady
 
     ff_steady, ff_state = median_time(lambda: fullfield_steady(scene, "axi-fine"), 1)
     print(f"scene {opts.scene}; full field axi-fine steady: {ff_steady:.2f} s, peak {ff_state.peak_deflection_m * 1e3:.4f} mm")

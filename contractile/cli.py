@@ -51,8 +51,8 @@ def _selfcheck(args) -> int:
 
 
 def run_model(model: str, scene, out_dir: Path, options: dict) -> dict:
-    """Run `model` on `scene`; each model package provides `<model>.run.run_scene`."""
-    return importlib.import_module(f"{model}.run").run_scene(scene, out_dir, **options)
+    """Run `model` on `scene`; each model package provides `contractile.<model>.run.run_scene`."""
+    return importlib.import_module(f"contractile.{model}.run").run_scene(scene, out_dir, **options)
 
 
 def _run(args) -> int:
@@ -84,7 +84,7 @@ def _run(args) -> int:
 
 def _reference(args) -> int:
     """Dispatch to the full-field reference builder (fullfield/reference.py)."""
-    from fullfield.reference import REFERENCE_DIR, build
+    from contractile.fullfield.reference import REFERENCE_DIR, build
 
     path = build(args.scenes or None, Path(args.out) if args.out else REFERENCE_DIR)
     print(f"wrote {path}")
@@ -93,7 +93,7 @@ def _reference(args) -> int:
 
 def _paper(args) -> int:
     """The paper-figure report (fullfield/paper.py)."""
-    from fullfield.paper import main as paper_report
+    from contractile.fullfield.paper import main as paper_report
 
     print(f"wrote {paper_report(args.mesh, Path(args.out))}")
     return 0
@@ -101,11 +101,11 @@ def _paper(args) -> int:
 
 def _fmu(args) -> int:
     """Generate the FMU from the reduced model (fmu/build.py)."""
-    from fmu.build import FMUBuildError, build
+    from contractile.fmu.build import FMUBuildError, build
 
-    from reduced.ladder import DEFAULT_RUNG, UnknownRung, check_rung
+    from contractile.reduced.ladder import DEFAULT_RUNG, UnknownRung, check_rung
 
-    from reduced.averaged import FAMILIES, check_averageable
+    from contractile.reduced.averaged import FAMILIES, check_averageable
 
     rung = args.rung or DEFAULT_RUNG
     families = FAMILIES if args.orientation_average else 1

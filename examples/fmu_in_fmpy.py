@@ -22,7 +22,7 @@ import fmpy
 import numpy as np
 
 from contractile.scene import DEFAULT_SCENE, load_scene
-from fmu.build import build
+from contractile.fmu.build import build
 
 
 def step_input() -> np.ndarray:

@@ -24,8 +24,8 @@ import casadi as ca
 import numpy as np
 
 from contractile.scene import load_scene
-from reduced.dae import build
-from reduced.steady import solve_steady
+from contractile.reduced.dae import build
+from contractile.reduced.steady import solve_steady
 
 SCENE = "circle-spiral45-fiber12"
 TARGET_M = 1.90e-3

@@ -16,10 +16,10 @@ import zipfile
 from pathlib import Path
 
 from contractile.kernels import c_compiler
-from fmu.description import MODEL_IDENTIFIER, build_description, model_description, sources
-from fmu.interface import write_interface_header
-from reduced.codegen import RUNTIME as MODEL_RUNTIME
-from reduced.codegen import generate, write_sources
+from contractile.fmu.description import MODEL_IDENTIFIER, build_description, model_description, sources
+from contractile.fmu.interface import write_interface_header
+from contractile.reduced.codegen import RUNTIME as MODEL_RUNTIME
+from contractile.reduced.codegen import generate, write_sources
 
 RUNTIME = Path(__file__).parent / "runtime"  # the FMI layers; the integrator is reduced/runtime
 PLATFORM_FOLDER = {2: "linux64", 3: "x86_64-linux"}

@@ -9,9 +9,9 @@ from __future__ import annotations
 import datetime
 from xml.sax.saxutils import quoteattr
 
-from fmu.interface import (INPUTS, PRESSURE_MIN_PA, OUTPUTS, VR_DERIVATIVE, VR_INPUT, VR_OUTPUT, VR_PARAMETER, VR_STATE,
+from contractile.fmu.interface import (INPUTS, PRESSURE_MIN_PA, OUTPUTS, VR_DERIVATIVE, VR_INPUT, VR_OUTPUT, VR_PARAMETER, VR_STATE,
                            VR_TIME)
-from reduced.codegen import PARAMETERS, GeneratedModel
+from contractile.reduced.codegen import PARAMETERS, GeneratedModel
 
 MODEL_IDENTIFIER = "contractile_membrane"
 COMMON_SOURCES = ("model.c", "solver.c", "component.c")

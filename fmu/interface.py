@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from reduced.codegen import GeneratedModel
+from contractile.reduced.codegen import GeneratedModel
 
 INPUTS = (
     ("pressure", "Pa", "kPa", "pressure on the bottom face, following the surface (must be > 0)"),

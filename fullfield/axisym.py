@@ -28,8 +28,8 @@ from contractile import law
 from contractile.fibers import polar_angle_deg
 from contractile.kernels import Kernel
 from contractile.viscous import update_log_viscous_stretch
-from fullfield.mesh import SheetMesh
-from fullfield.model import NORMAL, SparseAssembler
+from contractile.fullfield.mesh import SheetMesh
+from contractile.fullfield.model import NORMAL, SparseAssembler
 
 AXI_LEVELS = {"axi-coarse": (40, 4), "axi-medium": (80, 8), "axi-fine": (160, 16), "axi-paper": (320, 32)}  # ratio 2 in R and Z
 RIM_GRADING = 4.0  # radial cells shrink geometrically toward the pinned rim, 4x smaller there

@@ -3,9 +3,9 @@
 
 from __future__ import annotations
 
-from fullfield.axisym import AXI_LEVELS, AxisymmetricSheet, axisymmetric_mesh
-from fullfield.mesh import DISC_LEVELS, RECT_LEVELS, sheet_mesh
-from fullfield.model import SolidSheet
+from contractile.fullfield.axisym import AXI_LEVELS, AxisymmetricSheet, axisymmetric_mesh
+from contractile.fullfield.mesh import DISC_LEVELS, RECT_LEVELS, sheet_mesh
+from contractile.fullfield.model import SolidSheet
 
 
 def mesh_levels(scene) -> tuple[str, ...]:

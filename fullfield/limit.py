@@ -19,9 +19,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.sparse import bmat, csr_matrix
 
-from fullfield.axisym import AxisymmetricSheet
-from fullfield.linsolve import solve as linear_solve
-from fullfield.post import DEFLECTION_COMPONENT, mid_surface_columns
+from contractile.fullfield.axisym import AxisymmetricSheet
+from contractile.fullfield.linsolve import solve as linear_solve
+from contractile.fullfield.post import DEFLECTION_COMPONENT, mid_surface_columns
 
 RAISE = 5e-3  # the apex goes up in steps of 0.5 % of its height at the stall
 STEPS = 20  # up to 10 % higher: a stall further than that from a maximum is a failure

@@ -1,6 +1,6 @@
 """Sparse direct solvers for the nonsymmetric tangent, chosen by measurement.
 
-One tangent solve of `circle-passive`, one thread (`python -m benchmarks.fullfield`
+One tangent solve of `circle-passive`, one thread (`python benchmarks/fullfield.py`
 repeats this at every level):
 
 | level (free dofs) | PARDISO (pypardiso, MKL) | SuperLU MMD_ATA | SuperLU COLAMD | SuperLU MMD_AT_PLUS_A |

@@ -14,10 +14,10 @@ from skfem import Basis, ElementHex1
 from contractile.fibers import scene_fiber_directions
 from contractile.regions import region_mask
 from contractile.viscous import update_log_viscous_stretch
-from fullfield.element import (POINT_OUTPUTS, deformation_gradients, element_residual_and_stiffness, fbar_kernel,
+from contractile.fullfield.element import (POINT_OUTPUTS, deformation_gradients, element_residual_and_stiffness, fbar_kernel,
                                gradient_layouts)
-from fullfield.mesh import SheetMesh
-from fullfield.pressure import face_loads
+from contractile.fullfield.mesh import SheetMesh
+from contractile.fullfield.pressure import face_loads
 
 NORMAL = np.array([0.0, 0.0, 1.0])
 

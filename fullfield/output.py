@@ -13,9 +13,9 @@ import meshio
 import numpy as np
 
 from contractile.results import write_file_atomic
-from fullfield.axisym import AxisymmetricSheet
-from fullfield.model import NORMAL
-from fullfield.post import stress_kernel
+from contractile.fullfield.axisym import AxisymmetricSheet
+from contractile.fullfield.model import NORMAL
+from contractile.fullfield.post import stress_kernel
 
 # scikit-fem's bit-coded hex order (000, 001, 010, 100, 011, 101, 110, 111) -> VTK's
 SKFEM_TO_VTK_HEX = [0, 3, 6, 2, 1, 5, 7, 4]

@@ -25,10 +25,10 @@ import numpy as np
 from contractile.params import Material
 from contractile.results import versions
 from contractile.scene import load_scene
-from fullfield.mesh import DISC_LEVELS, RECT_LEVELS
-from fullfield.post import mid_surface, state_quantities
-from fullfield.reference import REFERENCE_DIR
-from fullfield.steady import solve_steady
+from contractile.fullfield.mesh import DISC_LEVELS, RECT_LEVELS
+from contractile.fullfield.post import mid_surface, state_quantities
+from contractile.fullfield.reference import REFERENCE_DIR
+from contractile.fullfield.steady import solve_steady
 
 FIELDS_FIBER = (0, 2, 4, 6, 8, 10, 12)  # MV/m, Fig. 2A
 FIELDS_MATRIX = (0, 2, 4, 6, 8, 10)

@@ -16,10 +16,10 @@ from skfem import Basis, ElementHex1
 from contractile import quantities
 from contractile.kernels import Kernel
 from contractile.law import solid_stress_function
-from fullfield.axisym import AxisymmetricSheet, mid_plane_kernel
-from fullfield.linsolve import available_solver, pardiso_inertia
-from fullfield.mesh import mid_surface_columns
-from fullfield.model import NORMAL, SolidSheet, point_loads
+from contractile.fullfield.axisym import AxisymmetricSheet, mid_plane_kernel
+from contractile.fullfield.linsolve import available_solver, pardiso_inertia
+from contractile.fullfield.mesh import mid_surface_columns
+from contractile.fullfield.model import NORMAL, SolidSheet, point_loads
 
 DEFLECTION_COMPONENT = {SolidSheet: 2, AxisymmetricSheet: 1}  # u_z among the nodal unknowns
 

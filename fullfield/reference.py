@@ -26,7 +26,7 @@ from scipy.optimize import brentq
 
 from contractile.results import LimitPointReached, versions, write_json_atomic, to_json
 from contractile.scene import catalog_names, load_scene
-from fullfield.mesh import STUDY_RATIOS
+from contractile.fullfield.mesh import STUDY_RATIOS
 
 def _reference_dir() -> Path:
     """The committed dataset lives in the repository, not in the installed package: beside
@@ -65,7 +65,7 @@ def richardson(values: list[float], ratios: tuple[float, float] = (2.0, 2.0)) ->
 
 def _run(scene, level: str, refined_time: bool = False) -> tuple[str, dict, float]:
     """('result', result) or ('limit', limit data), wall seconds."""
-    from fullfield.run import run_scene
+    from contractile.fullfield.run import run_scene
 
     start = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
@@ -161,7 +161,7 @@ def build(names: list[str] | None = None, out_dir: Path = REFERENCE_DIR, log=pri
     """Build the reference for `names` (default: the whole catalog); the manifest
     keeps the entries of scenes built earlier, or meanwhile by another build, and
     not rebuilt now."""
-    from fullfield.solver import newton
+    from contractile.fullfield.solver import newton
 
     names = names or catalog_names()
     unknown = sorted(set(names) - set(catalog_names()))

@@ -17,13 +17,13 @@ import numpy as np
 from tqdm import tqdm
 
 from contractile.results import LimitPointReached, RunFailed, SceneNotModelled, versions
-from fullfield.build import mesh_levels
-from fullfield.limit import RAISE, pressure_maximum
-from fullfield.linsolve import available_solver
-from fullfield.output import write_vtu, write_xdmf_series
-from fullfield.post import stability, state_quantities
-from fullfield.steady import LoadNotReached, newton_options, solve_steady
-from fullfield.transient import TimeStepFailure, solve_transient
+from contractile.fullfield.build import mesh_levels
+from contractile.fullfield.limit import RAISE, pressure_maximum
+from contractile.fullfield.linsolve import available_solver
+from contractile.fullfield.output import write_vtu, write_xdmf_series
+from contractile.fullfield.post import stability, state_quantities
+from contractile.fullfield.steady import LoadNotReached, newton_options, solve_steady
+from contractile.fullfield.transient import TimeStepFailure, solve_transient
 
 
 def run_scene(scene, out_dir: Path, mesh: str = "coarse", refined_time: bool = False) -> dict:

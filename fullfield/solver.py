@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-from fullfield.linsolve import solve as linear_solve
+from contractile.fullfield.linsolve import solve as linear_solve
 
 
 class NewtonFailure(RuntimeError):

@@ -15,13 +15,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from contractile.quantities import hencky_centre_deflection
-from fullfield.axisym import AXI_LEVELS, AxisymmetricSheet
-from fullfield.build import coarser_level, make_model
-from fullfield.isochoric import MeanDilatation
-from fullfield.model import SolidSheet
-from fullfield.post import peak_deflection
-from fullfield.sequence import transfer
-from fullfield.solver import NewtonFailure, NewtonStats, continuation, newton
+from contractile.fullfield.axisym import AXI_LEVELS, AxisymmetricSheet
+from contractile.fullfield.build import coarser_level, make_model
+from contractile.fullfield.isochoric import MeanDilatation
+from contractile.fullfield.model import SolidSheet
+from contractile.fullfield.post import peak_deflection
+from contractile.fullfield.sequence import transfer
+from contractile.fullfield.solver import NewtonFailure, NewtonStats, continuation, newton
 
 MAX_MOVE_FRACTION = 0.05  # Newton step cap, fraction of the half size (fullfield/solver.py)
 # The first pressure step from flat (from Hencky's guess): 5 % of the load. Measured on

@@ -24,10 +24,10 @@ import numpy as np
 
 from contractile import quantities
 from contractile.results import SceneNotModelled
-from fullfield.build import make_model
-from fullfield.post import peak_deflection
-from fullfield.solver import NewtonFailure, newton
-from fullfield.steady import follow, newton_options, solve_steady
+from contractile.fullfield.build import make_model
+from contractile.fullfield.post import peak_deflection
+from contractile.fullfield.solver import NewtonFailure, newton
+from contractile.fullfield.steady import follow, newton_options, solve_steady
 
 FIRST_STEP, GROWTH, LARGEST_STEP, SMALLEST_STEP = 1e-2, 1.05, 0.1, 1e-6  # in units of η̄
 

@@ -27,7 +27,7 @@ import casadi as ca
 import numpy as np
 
 from contractile import law
-from reduced.membrane import compiled_functions, smallest_principal
+from contractile.reduced.membrane import compiled_functions, smallest_principal
 
 
 @dataclass(frozen=True)

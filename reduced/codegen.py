@@ -41,10 +41,10 @@ import numpy as np
 
 from contractile import law
 from contractile.params import VACUUM_PERMITTIVITY_F_PER_M
-from reduced.averaged import check_averageable
-from reduced.ladder import rung_for
-from reduced.membrane import MembraneScene
-from reduced.steady import START_FRACTION
+from contractile.reduced.averaged import check_averageable
+from contractile.reduced.ladder import rung_for
+from contractile.reduced.membrane import MembraneScene
+from contractile.reduced.steady import START_FRACTION
 
 RUNTIME = Path(__file__).parent / "runtime"  # solver.c / solver.h: the generic integrator
 

@@ -29,10 +29,10 @@ import casadi as ca
 import numpy as np
 
 from contractile import law
-from reduced.averaged import check_averageable
-from reduced.ladder import rung_for
-from reduced.membrane import MembraneScene
-from reduced.steady import follow
+from contractile.reduced.averaged import check_averageable
+from contractile.reduced.ladder import rung_for
+from contractile.reduced.membrane import MembraneScene
+from contractile.reduced.steady import follow
 
 OUTPUT_NAMES = ("peak_deflection_m", "volume_m3", "twist_center_rad", "min_thickness_stretch", "min_principal_stress_Pa")
 
@@ -168,7 +168,7 @@ def step_response(scene, nodes: int = 40, samples: int = 1200, rung: str = "memb
     grid of `samples` points to end_s; the relaxed reference value from the steady
     relaxed solve. Same keys as reduced.transient.solve_transient."""
     from contractile import quantities
-    from reduced.steady import solve_steady
+    from contractile.reduced.steady import solve_steady
 
     model = build(scene, nodes, steady=False, rung=rung, families=families)
     if model.ode is None:

@@ -13,9 +13,9 @@ thickness stretch, smallest principal stress).
 
 from __future__ import annotations
 
-from reduced.cap import CapLayout, CapRung
-from reduced.membrane import MembraneLayout, MembraneRung
-from reduced.shell import ShellLayout, ShellRung
+from contractile.reduced.cap import CapLayout, CapRung
+from contractile.reduced.membrane import MembraneLayout, MembraneRung
+from contractile.reduced.shell import ShellLayout, ShellRung
 
 RUNGS = ("cap", "membrane", "shell")
 DEFAULT_RUNG = "shell"  # the most accurate: within 1 % of the full field (docs/validation.md)

@@ -27,7 +27,7 @@ import numpy as np
 
 from contractile import quantities
 from contractile.kernels import shared_library
-from reduced.codegen import PARAMETERS, RUNTIME, generate, inputs_of, theta_of, write_sources
+from contractile.reduced.codegen import PARAMETERS, RUNTIME, generate, inputs_of, theta_of, write_sources
 
 OUTPUT_NAMES = ("peak_deflection_m", "volume_m3", "twist_center_rad", "min_thickness_stretch", "min_principal_stress_Pa")
 FNEQ = 2  # index of μ̄_fneq in θ (reduced.codegen.PARAMETERS): 0 is the fully relaxed state

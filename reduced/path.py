@@ -25,7 +25,7 @@ import numpy as np
 from scipy.sparse import bmat, csc_matrix
 from scipy.sparse.linalg import splu
 
-from reduced.steady import NoConvergence, _arguments, is_stable
+from contractile.reduced.steady import NoConvergence, _arguments, is_stable
 
 APEX = 0  # every rung's layout puts the apex height first (reduced.ladder)
 

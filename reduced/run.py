@@ -20,12 +20,12 @@ import numpy as np
 
 from contractile import quantities
 from contractile.results import LimitPointReached, RunFailed, SceneNotModelled, versions
-from reduced.averaged import FAMILIES, check_averageable
-from reduced.ladder import DEFAULT_RUNG, UnknownRung, check_rung, rung_for
-from reduced.membrane import MembraneScene
-from reduced.steady import MembraneState, NoConvergence, _arguments, follow
-from reduced.dae import step_response
-from reduced.path import trace_past_limit
+from contractile.reduced.averaged import FAMILIES, check_averageable
+from contractile.reduced.ladder import DEFAULT_RUNG, UnknownRung, check_rung, rung_for
+from contractile.reduced.membrane import MembraneScene
+from contractile.reduced.steady import MembraneState, NoConvergence, _arguments, follow
+from contractile.reduced.dae import step_response
+from contractile.reduced.path import trace_past_limit
 
 
 

@@ -37,7 +37,7 @@ import casadi as ca
 import numpy as np
 
 from contractile import law
-from reduced.membrane import MembraneLayout, compiled_functions, family_directions, nodal_area_fractions, nodal_outputs
+from contractile.reduced.membrane import MembraneLayout, compiled_functions, family_directions, nodal_area_fractions, nodal_outputs
 
 THROUGH = np.polynomial.legendre.leggauss(2)  # through the thickness, on [−1, 1]: exact for cubics;
 # 3 points changed the peaks by at most 0.03 % (N = 20, five scenes)

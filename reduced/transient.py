@@ -15,8 +15,8 @@ from __future__ import annotations
 import numpy as np
 
 from contractile import quantities
-from reduced.membrane import MembraneLayout, MembraneRung, MembraneScene
-from reduced.steady import MembraneState, follow, newton, newton_loop
+from contractile.reduced.membrane import MembraneLayout, MembraneRung, MembraneScene
+from contractile.reduced.steady import MembraneState, follow, newton, newton_loop
 
 FIRST_STEP, GROWTH, LARGEST_STEP = 1e-2, 1.05, 0.1  # in units of η̄
 

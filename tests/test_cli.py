@@ -3,11 +3,14 @@
 import json
 import subprocess
 import sys
+import tempfile
 
 
 
 def contractile(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "contractile.cli", *args], capture_output=True, text=True, cwd=cwd)
+    """The installed command, run outside the source tree (whose `contractile/` would shadow it)."""
+    return subprocess.run([sys.executable, "-m", "contractile.cli", *args], capture_output=True, text=True,
+                          cwd=cwd or tempfile.gettempdir())
 
 
 def test_selfcheck_passes():

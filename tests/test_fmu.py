@@ -19,11 +19,12 @@ import fmpy
 import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
+from sources import load_script
 
 from contractile.scene import DEFAULT_SCENE, load_scene
-from fmu.build import build
-from reduced.dae import build as build_reduced
-from reduced.dae import instant_state
+from contractile.fmu.build import build
+from contractile.reduced.dae import build as build_reduced
+from contractile.reduced.dae import instant_state
 
 AVERAGED_SCENE = "circle-fiber12"  # uniform fibers: the orientation-averaged FMU
 OUTPUTS = ["peak_deflection", "volume", "min_thickness_stretch", "min_principal_stress"]  # twist is 0 here
@@ -234,7 +235,7 @@ def test_pullin_margin_is_the_smallest_stiffness_eigenvalue_and_vanishes_at_pull
     stiffness (generated Jacobian at c = 0), and its collapse at pull-in in nominal mode."""
     import scipy.linalg
 
-    from reduced.codegen import generate
+    from contractile.reduced.codegen import generate
 
     fmu = _slave(fmus[("voltage", 2)])
     fmu.instantiate()
@@ -260,8 +261,8 @@ def test_pullin_margin_is_the_smallest_stiffness_eigenvalue_and_vanishes_at_pull
     fmu.setReal([2], [5e6])
     fmu.enterInitializationMode()
     fmu.exitInitializationMode()
-    from reduced.membrane import MembraneRung, MembraneScene
-    from reduced.steady import follow
+    from contractile.reduced.membrane import MembraneRung, MembraneScene
+    from contractile.reduced.steady import follow
 
     scene = load_scene("circle-isotropic-matrix10-voltage", ["zones.0.matrix_field_MV_per_m=5"])
     data = MembraneScene.from_scene(scene)
@@ -321,9 +322,7 @@ def test_beyond_pullin_is_an_error_that_names_the_limit_and_the_last_field(fmus,
 
 def _driver(fmu_path, tmp_path, debug=False):
     """benchmarks/fmu_driver.c against the FMU's binary (the C compiler the FMU build needs anyway)."""
-    from benchmarks.fmu_driver import compile_driver
-
-    return compile_driver(fmu_path, tmp_path, debug)
+    return load_script("benchmarks/fmu_driver.py").compile_driver(fmu_path, tmp_path, debug)
 
 
 def test_a_long_random_call_sequence_is_refused_or_served_correctly(fmus, tmp_path):
@@ -351,11 +350,7 @@ def test_no_memory_error_or_leak_under_valgrind(fmus, tmp_path):
 
 def test_the_fmpy_example_runs_and_its_interfaces_agree(tmp_path):
     """examples/fmu_in_fmpy.py, the guide's runnable example (docs/fmu.md)."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("fmu_in_fmpy", Path(__file__).parents[1] / "examples" / "fmu_in_fmpy.py")
-    example = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(example)
+    example = load_script("examples/fmu_in_fmpy.py")
     summary = example.main(["--out", str(tmp_path)])
     cs, me, thin = summary["CS, H = 0.5 mm"], summary["ME, H = 0.5 mm"], summary["CS, H = 0.4 mm"]
     assert cs["peak_final_mm"] == pytest.approx(me["peak_final_mm"], rel=1e-5)

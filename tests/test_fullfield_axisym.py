@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from contractile.scene import load_scene
-from fullfield.axisym import AxisymmetricSheet, axisymmetric_mesh
-from fullfield.build import make_model
-from fullfield.steady import solve_steady
+from contractile.fullfield.axisym import AxisymmetricSheet, axisymmetric_mesh
+from contractile.fullfield.build import make_model
+from contractile.fullfield.steady import solve_steady
 
 
 @pytest.mark.parametrize("scene_name, mode_override", [("circle-spiral30-fiber12", []),
@@ -43,7 +43,7 @@ def test_3d_solver_converges_toward_the_axisymmetric_solution():
 
 
 def test_spiral_sheet_twists_more_when_activated_axisymmetric():
-    from fullfield.post import state_quantities
+    from contractile.fullfield.post import state_quantities
 
     twist = {}
     for kind in ("passive", "fiber12"):

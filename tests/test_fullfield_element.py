@@ -5,11 +5,11 @@ import pytest
 
 from contractile.scene import load_scene
 from contractile.verification import stresses
-from fullfield.element import point_stiffness_sum
-from fullfield.isochoric import MeanDilatation
-from fullfield.mesh import DISC_LEVELS, mid_surface_columns, sheet_mesh
-from fullfield.model import SolidSheet
-from fullfield.solver import newton
+from contractile.fullfield.element import point_stiffness_sum
+from contractile.fullfield.isochoric import MeanDilatation
+from contractile.fullfield.mesh import DISC_LEVELS, mid_surface_columns, sheet_mesh
+from contractile.fullfield.model import SolidSheet
+from contractile.fullfield.solver import newton
 
 
 @pytest.fixture(scope="module")

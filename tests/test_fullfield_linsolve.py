@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from fullfield import linsolve
+from contractile.fullfield import linsolve
 
 
 def test_solvers_agree_on_a_nonsymmetric_system():

@@ -4,7 +4,7 @@ import pytest
 
 from contractile.quantities import hencky_centre_deflection
 from contractile.scene import load_scene
-from fullfield.steady import solve_steady
+from contractile.fullfield.steady import solve_steady
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ import pytest
 
 from contractile import cli
 from contractile.results import read_result
-from fullfield.reference import REFERENCE_DIR
+from contractile.fullfield.reference import REFERENCE_DIR
 
 
 @pytest.fixture(scope="module")
@@ -98,7 +98,7 @@ def test_negative_pivots_count_negative_eigenvalues():
     factorisations (SuperLU's unpivoted LDLᵀ, PARDISO's Bunch–Kaufman)."""
     import scipy.sparse as sp
 
-    from fullfield.post import negative_eigenvalue_count
+    from contractile.fullfield.post import negative_eigenvalue_count
 
     rng = np.random.default_rng(4)
     for shift in (0.0, 0.5, 1.5):

@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 
 from contractile.scene import load_scene
-from fullfield.build import make_model
-from fullfield.isochoric import MeanDilatation
-from fullfield.post import negative_eigenvalue_count
-from fullfield.sequence import plane_interpolation, transfer
-from fullfield.steady import LoadNotReached, solve_steady
+from contractile.fullfield.build import make_model
+from contractile.fullfield.isochoric import MeanDilatation
+from contractile.fullfield.post import negative_eigenvalue_count
+from contractile.fullfield.sequence import plane_interpolation, transfer
+from contractile.fullfield.steady import LoadNotReached, solve_steady
 
 
 def _trilinear(X):
@@ -95,7 +95,7 @@ def test_pseudo_transient_continuation_takes_over_where_newton_from_the_coarser_
     """rect-a, medium → fine: the interpolated tangent is indefinite (free edges, a thin sheet),
     Newton diverges, and pseudo-transient continuation converges to a stable state (the load
     path's to 4e-13, measured; docs/fullfield.md)."""
-    from fullfield.post import stability
+    from contractile.fullfield.post import stability
 
     state = solve_steady(load_scene("rect-a"), "fine")
     assert "by pseudo-transient (Newton from medium failed" in state.levels[-1].start

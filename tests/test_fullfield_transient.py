@@ -6,8 +6,8 @@ import pytest
 from contractile import cli
 from contractile.results import read_result
 from contractile.scene import load_scene
-from fullfield.steady import solve_steady
-from fullfield.transient import solve_transient
+from contractile.fullfield.steady import solve_steady
+from contractile.fullfield.transient import solve_transient
 
 
 @pytest.fixture(scope="module")

@@ -3,9 +3,11 @@
 import numpy as np
 import pytest
 
-from benchmarks.material import random_points
 from contractile.kernels import Kernel
 from contractile.law import solid_point_function
+from sources import load_script
+
+random_points = load_script("benchmarks/material.py").random_points
 
 
 def test_compiled_and_casadi_backends_agree():

@@ -8,10 +8,10 @@ import pytest
 from contractile.params import Material
 from contractile.results import SceneNotModelled
 from contractile.scene import load_scene
-from fullfield.reference import REFERENCE_DIR
-from reduced.ladder import rung_for
-from reduced.run import run_scene
-from reduced.steady import solve_steady
+from contractile.fullfield.reference import REFERENCE_DIR
+from contractile.reduced.ladder import rung_for
+from contractile.reduced.run import run_scene
+from contractile.reduced.steady import solve_steady
 
 
 

@@ -21,8 +21,8 @@ from scipy.optimize import brentq, minimize_scalar
 
 from contractile.results import LimitPointReached
 from contractile.scene import load_scene
-from reduced.run import run_scene
-from reduced.steady import solve_steady
+from contractile.reduced.run import run_scene
+from contractile.reduced.steady import solve_steady
 
 MU, H, R = 1e4, 0.5e-3, 0.01
 

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from contractile.scene import load_scene
-from reduced.dae import build, step_response
-from reduced.transient import solve_transient
+from contractile.reduced.dae import build, step_response
+from contractile.reduced.transient import solve_transient
 
 
 def test_builder_includes_only_what_the_scene_needs():

@@ -11,9 +11,9 @@ import pytest
 
 from contractile.results import LimitPointReached
 from contractile.scene import load_scene
-from reduced.dae import step_response
-from reduced.run import run_scene
-from reduced.steady import solve_steady
+from contractile.reduced.dae import step_response
+from contractile.reduced.run import run_scene
+from contractile.reduced.steady import solve_steady
 
 SPIRAL = "circle-spiral45-fiber12"
 

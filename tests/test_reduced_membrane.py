@@ -6,7 +6,7 @@ import pytest
 from scipy.integrate import solve_bvp
 
 from contractile.scene import load_scene
-from reduced.steady import solve_steady
+from contractile.reduced.steady import solve_steady
 
 
 def foppl_hencky_centre_deflection(pressure, radius, thickness, E, nu=0.5):

@@ -8,9 +8,9 @@ with the CasADi objects (reduced.steady, reduced.dae) on the same rung.
 import pytest
 
 from contractile.scene import load_scene
-from reduced.dae import step_response
-from reduced.native import NativeLimit, NativeModel
-from reduced.steady import solve_steady
+from contractile.reduced.dae import step_response
+from contractile.reduced.native import NativeLimit, NativeModel
+from contractile.reduced.steady import solve_steady
 
 SPIRAL = "circle-spiral45-fiber12"
 NODES = {"cap": 1, "membrane": 12, "shell": 6}

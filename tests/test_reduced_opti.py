@@ -1,20 +1,13 @@
 """The casadi.Opti recipe of docs/control.md (examples/opti_fiber_field.py) does what it says."""
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
-
-EXAMPLE = Path(__file__).parents[1] / "examples" / "opti_fiber_field.py"
+from sources import load_script
 
 
 @pytest.fixture(scope="module")
 def example():
-    spec = importlib.util.spec_from_file_location("opti_fiber_field", EXAMPLE)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("examples/opti_fiber_field.py")
 
 
 def test_the_steady_design_hits_the_target_as_the_steady_solver_confirms(example):

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from contractile.scene import load_scene
-from reduced.membrane import MembraneScene
-from reduced.shell import ShellLayout, ShellRung
-from reduced.steady import follow, solve_steady
+from contractile.reduced.membrane import MembraneScene
+from contractile.reduced.shell import ShellLayout, ShellRung
+from contractile.reduced.steady import follow, solve_steady
 
 MU, H, R = 1e4, 0.5e-3, 0.01
 

@@ -10,8 +10,8 @@ import json
 import pytest
 
 from contractile.scene import load_scene
-from fullfield.reference import REFERENCE_DIR
-from reduced.run import run_scene
+from contractile.fullfield.reference import REFERENCE_DIR
+from contractile.reduced.run import run_scene
 
 MANIFEST = json.loads((REFERENCE_DIR / "manifest.json").read_text())["entries"]
 STEADY = sorted(e["scene"] for e in MANIFEST if e["protocol"] == "steady" and e["kind"] == "result"

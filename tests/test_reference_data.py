@@ -9,7 +9,7 @@ import pytest
 
 from contractile.results import validate_result
 from contractile.scene import load_scene
-from fullfield.reference import REFERENCE_DIR, TOLERANCE, TRANSIENT_SCENES, richardson
+from contractile.fullfield.reference import REFERENCE_DIR, TOLERANCE, TRANSIENT_SCENES, richardson
 
 MANIFEST = REFERENCE_DIR / "manifest.json"
 
@@ -67,7 +67,7 @@ def test_the_3d_paper_level_meets_the_axisymmetric_solid_on_the_isotropic_sheet(
 def test_the_3d_mesh_study_of_circle_passive_converges_over_four_levels():
     """coarse (solved here, 1 s) and the committed medium, fine, paper: the differences shrink
     and the observed order is that of Q1/P0 in the plane (about 1.5)."""
-    from fullfield.steady import solve_steady
+    from contractile.fullfield.steady import solve_steady
 
     study = load("circle-passive")["study"]
     assert study["levels"] == ["medium", "fine", "paper"]
