@@ -1,7 +1,7 @@
 """The `contractile` command. It dispatches; it never computes.
 
 Exit status: 0 success, 1 a failed self-check, 2 bad input or a model that is
-not available, 3 a limit point met before the requested load (MODEL.md §8).
+not available, 3 a limit point met before the requested load (docs/theory.md §8).
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ def _selfcheck(args) -> int:
     from contractile.law import solid_point_function
     from contractile.verification import all_checks
 
-    print("material law self-check (closed-form homogeneous states, MODEL.md §2-§4)")
+    print("material law self-check (closed-form homogeneous states, docs/theory.md §2-§4)")
     failed = 0
     for check in all_checks():
         failed += not check.passed

@@ -1,4 +1,4 @@
-"""Reference fiber directions a0 of the architectures of MODEL.md §6.
+"""Reference fiber directions a0 of the architectures of docs/theory.md §6.
 
 Angles are in degrees. `uniform`: a0 = sin α e_x + cos α e_y (α from the y
 axis, α = 0 is the paper's e_y); `radial`, `circumferential` and `spiral`:

@@ -1,4 +1,4 @@
-"""The material law of MODEL.md §2–§4, written once in CasADi symbols.
+"""The material law of docs/theory.md §2–§4, written once in CasADi symbols.
 
 Every model differentiates this energy; none restates it.
 
@@ -10,7 +10,7 @@ with Ī1 = J^(-2/3) tr C, I4 = a0·C a0, K = N·C⁻¹N and t = 1 in `true` mode
 (Ẽ = V/H held: σ = ε0 ε_mr (E⊗E − ½|E|² I), E = F⁻ᵀẼN).
 
 The viscous internal variable is q = ln λv. Its backward-Euler update
-(MODEL.md §3) is r(q) = q − q_n − (Δt/η̄)/2 · (x − 1) x = 0 with x = I4 e^(−2q);
+(docs/theory.md §3) is r(q) = q − q_n − (Δt/η̄)/2 · (x − 1) x = 0 with x = I4 e^(−2q);
 the consistent tangent adds ∂P/∂q · dq/dF, dq/dF = −(∂r/∂F)/(∂r/∂q).
 
 The parameter vector p (see PARAMETER_NAMES) is a symbolic input, so one
@@ -35,7 +35,7 @@ def field_mode_flag(field_mode: str) -> float:
 
 
 def energy_terms(I1bar, J, I4, K, q, Em, Ef, p) -> dict:
-    """The six terms of Ψ (MODEL.md §2) from the invariants; q = ln λv."""
+    """The six terms of Ψ (docs/theory.md §2) from the invariants; q = ln λv."""
     mu, mu_feq, mu_fneq, kappa, eps_m, eps_f, t = (p[i] for i in range(7))
     I4e = I4 * ca.exp(-2 * q)
     return {
@@ -53,7 +53,7 @@ def energy_from_invariants(I1bar, J, I4, K, q, Em, Ef, p):
 
 
 def viscous_rate(I4, q):
-    """d(ln λv)/dt · η̄ = (x − 1) x / 2 with x = I4e = I4/λv² (MODEL.md §3)."""
+    """d(ln λv)/dt · η̄ = (x − 1) x / 2 with x = I4e = I4/λv² (docs/theory.md §3)."""
     x = I4 * ca.exp(-2 * q)
     return (x - 1) * x / 2
 
@@ -188,7 +188,7 @@ def membrane_energy(C2, a0, q, Em, Ef, p):
     """Ψ per unit reference volume [J/m³] of the incompressible membrane.
 
     The same energy_from_invariants as the solid, with J = 1: the `true` mode
-    term becomes −(ε0 ε_mr/2)|E|² ln K as MODEL.md §4 says.
+    term becomes −(ε0 ε_mr/2)|E|² ln K as docs/theory.md §4 says.
     """
     return energy_from_invariants(*membrane_invariants(C2, a0), q, Em, Ef, p)
 

@@ -1,4 +1,4 @@
-"""Material parameters (MODEL.md §5, the seed paper's Table 1), SI units inside.
+"""Material parameters (docs/theory.md §5, the seed paper's Table 1), SI units inside.
 
 `Material` is the one typed object every model takes; `Material.validate()`
 names the first bad field instead of letting a NaN travel into a solver.
@@ -29,7 +29,7 @@ class ParameterError(ValueError):
 
 @dataclass(frozen=True)
 class Material:
-    """Parameters of the free energy Ψ of MODEL.md §2 (SI units).
+    """Parameters of the free energy Ψ of docs/theory.md §2 (SI units).
 
     mu_Pa          μ, matrix shear modulus [Pa]
     mu_feq_ratio   μ̄_feq = μ_feq/μ, equilibrium fiber modulus ratio [-]
@@ -81,7 +81,7 @@ class Material:
         return self.mu_fneq_ratio > 0.0
 
     def fiber_active_stress_Pa(self, fiber_field_V_per_m: float) -> float:
-        """T0 = ε0 ε_fr Ẽf², the active fiber stress of MODEL.md §2 [Pa]."""
+        """T0 = ε0 ε_fr Ẽf², the active fiber stress of docs/theory.md §2 [Pa]."""
         return self.eps_fiber_F_per_m * fiber_field_V_per_m**2
 
     def field_scale_V_per_m(self) -> float:

@@ -1,4 +1,4 @@
-"""Quantities of interest of MODEL.md §7, computed the same way for every model.
+"""Quantities of interest of docs/theory.md §7, computed the same way for every model.
 
 Each model hands over sampled mid-surface data (profiles, a time series,
 in-plane stresses); these functions turn them into the reported numbers.
@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-TWIST_RADIUS_FRACTION = 0.1  # twist_center_deg is read at ρ = R/10 (MODEL.md §7)
+TWIST_RADIUS_FRACTION = 0.1  # twist_center_deg is read at ρ = R/10 (docs/theory.md §7)
 HENCKY_COEFFICIENT = 0.595  # ν = 1/2 (0.653 at ν = 0.3); tests/test_reduced_membrane.py solves the BVP for it
 
 

@@ -1,4 +1,4 @@
-"""result.json and limit.json (MODEL.md §8), the one format both models write.
+"""result.json and limit.json (docs/theory.md §8), the one format both models write.
 
 Files are written atomically (a temporary file in the same folder, then
 os.replace), so a failed or interrupted run leaves no half-written result.
@@ -53,7 +53,7 @@ class RunFailed(RuntimeError):
 
 
 class LimitPointReached(Exception):
-    """The load path met a limit point before the requested load (MODEL.md §8).
+    """The load path met a limit point before the requested load (docs/theory.md §8).
 
     kind: "snap-through" (pressure maximum) or "pull-in" (voltage maximum);
     critical_load: the critical pressure [Pa] or nominal field [V/m];

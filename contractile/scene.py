@@ -1,4 +1,4 @@
-"""Scenes (MODEL.md §6, §8): the TOML schema, the shipped catalog, --set overrides.
+"""Scenes (docs/theory.md §6, §8): the TOML schema, the shipped catalog, --set overrides.
 
 A scene file is read into plain dicts, overridden, then checked key by key
 against SCHEMA; every error is a SceneError whose message starts with the
@@ -469,7 +469,7 @@ def _toml_value(value: object) -> str:
 
 
 def dumps_toml(scene: dict) -> str:
-    """Scene dicts as TOML in MODEL.md §8's layout (tables, then [[zones]])."""
+    """Scene dicts as TOML in docs/theory.md §8's layout (tables, then [[zones]])."""
     lines = [f"name = {_toml_value(scene['name'])}"]
     if scene.get("description"):
         lines.append(f"description = {_toml_value(scene['description'])}")

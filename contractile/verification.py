@@ -220,7 +220,7 @@ def relaxation_time(eta_bar_s=0.25, strain=1e-3, h=1 / 400, steps=1200) -> float
 
 
 def check_relaxation_time() -> Check:
-    """Small strain: the branch relaxes with time constant η̄ (MODEL.md §3)."""
+    """Small strain: the branch relaxes with time constant η̄ (docs/theory.md §3)."""
     eta = Material().eta_bar_s
     tau = relaxation_time(eta)
     return Check("viscous branch relaxation time at small strain [s]", tau, eta, abs(tau - eta) / eta, 1e-2)

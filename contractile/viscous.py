@@ -1,4 +1,4 @@
-"""Implicit (backward-Euler) update of the viscous fiber stretch, MODEL.md §3.
+"""Implicit (backward-Euler) update of the viscous fiber stretch, docs/theory.md §3.
 
 With q = ln λv, x = I4e = I4 e^(−2q) and h = Δt/η̄, the flow rule
 d q/dt = (x − 1) x / (2 η̄) discretised by backward Euler reads

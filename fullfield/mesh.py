@@ -1,4 +1,4 @@
-"""Structured hexahedral meshes of the scenes' sheets (MODEL.md §6), generated here.
+"""Structured hexahedral meshes of the scenes' sheets (docs/theory.md §6), generated here.
 
 The disc is an O-grid: a square core of n × n cells and four ring blocks of
 n × n_r cells between the square and the circle, graded toward the pinned rim

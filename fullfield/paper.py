@@ -9,7 +9,7 @@ command, level, wall time and versions, so a rerun solves only what is
 missing. The axisymmetric cases (radial, circumferential, spiral) come from
 the committed reference dataset (reference/fullfield/, axi-fine).
 Writes `README.md` and one PNG per figure. Nothing is fitted to the paper:
-the law and parameters are MODEL.md's.
+the law and parameters are those of docs/theory.md §2-§5.
 """
 
 from __future__ import annotations
@@ -310,7 +310,7 @@ within 0.3 % on every scene), this report's `{level}` peaks are off by:
 more accurate than the absolute peaks.
 
 **Why our numbers differ from the paper's.** The paper's law is in a
-supplement we do not have; ours is MODEL.md: neo-Hookean matrix with a
+supplement we do not have; ours (docs/theory.md §2): neo-Hookean matrix with a
 quadratic fiber energy, the Maxwell stress of the true field for matrix
 activation, and a fiber stress ε0 ε_fr E² along the fibers. The paper states
 ε_fr, ε_mr and the moduli but not the form of its coupling terms, so equal
@@ -327,17 +327,17 @@ with activation) and report the magnitudes as they come out.
 Reading the table:
 - **Offsets (Fig. 2C/D).** The paper does not say which activation its 20 %
   and 10 % offsets belong to; both are listed. Ours are larger. Under
-  MODEL.md's law the Maxwell stress at 10 MV/m is ε0 ε_mr E² =
+  our law the Maxwell stress at 10 MV/m is ε0 ε_mr E² =
   {matrix_stress:.2f} kPa ({matrix_ratio:.2f} μ), and the fiber stress at
   12 MV/m is {fiber_stress:.2f} kPa ({fiber_ratio:.2f} μ). Stresses that large
   against the matrix move an inflated sheet by tens of per cent. A 20 %
-  offset needs a weaker coupling than MODEL.md's, which we do not tune
+  offset needs a weaker coupling than ours, which we do not tune
   toward. The trend (stiffer fibers, smaller offset) holds, and it does not
   depend on the coupling's form.
 - **Zones (Fig. 3).** The signs (matrix raises, fiber lowers, both in
   between) and the shift of the peak toward the matrix-activated zone are
   the law's; the magnitudes depend on the coupling constants, as above.
-- **Twist (Fig. 6).** The paper reads the twist at the centre; MODEL.md §7
+- **Twist (Fig. 6).** The paper reads the twist at the centre; docs/theory.md §7
   takes it at ρ = R/10, because a membrane's twist grows like ln ρ toward the
   centre and a solid's is smoothed there within about a thickness. Both are
   listed; the solid's value at ρ = 0 depends on that smoothing, so it is the

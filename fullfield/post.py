@@ -1,4 +1,4 @@
-"""Quantities of MODEL.md §7 from a full-field state, through contractile.quantities.
+"""Quantities of docs/theory.md §7 from a full-field state, through contractile.quantities.
 
 The mid-surface is z = H/2 of the reference sheet; its displacement is
 interpolated on the node columns (exact for the trilinear field). Stresses on

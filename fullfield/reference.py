@@ -4,7 +4,7 @@ Every scene is solved on three mesh levels (axisymmetric scenes: axi-coarse,
 axi-medium, axi-fine, refined by 2; the others in 3D: medium, fine, paper,
 refined in the plane by 2 and then 3). The finest is the reference; the three
 give the observed order p and a Richardson value, f_ext = f2 + (f2 − f1)/(r2^p − 1),
-whose distance to f2 is the estimated discretisation error (MODEL.md asks
+whose distance to f2 is the estimated discretisation error (the reference asks
 ≤ 0.3 % on peak deflection; the file says whether it holds). The transient
 scenes also get the default time protocol at the reference level, with a
 time-step study (the schedule halved) at the reference level for the

@@ -97,7 +97,7 @@ def _run_transient(scene, out_dir: Path, mesh: str, start: float, refined: bool 
 
 def _limit_or_failure(scene, stop: LoadNotReached) -> Exception:
     """A stalled field stage in nominal mode is the voltage pull-in (the field's
-    equilibrium path has a maximum, MODEL.md §4). A stalled pressure stage is the
+    equilibrium path has a maximum, docs/theory.md §4). A stalled pressure stage is the
     snap-through when the apex-controlled step past it needs less pressure
     (fullfield/limit.py). Anything else is a failure."""
     model = stop.state.model

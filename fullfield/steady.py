@@ -1,6 +1,6 @@
 """Load paths of the full field, and the relaxed steady state of a scene.
 
-As the protocol of MODEL.md §6 does, the steady state is reached by first
+As the protocol of docs/theory.md §6 does, the steady state is reached by first
 inflating the sheet to the bias pressure with no field, then switching the
 zone fields on at full pressure. A field stage follows τ with fields √τ·E,
 so the field stresses (∝ E²) grow linearly in τ. In the steady state the

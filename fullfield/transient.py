@@ -1,4 +1,4 @@
-"""The default time protocol of MODEL.md §6 on the full field.
+"""The default time protocol of docs/theory.md §6 on the full field.
 
 1. The relaxed passive state under the bias pressure (λv² = I4 everywhere),
    the steady solve's (mesh-sequenced in 3D).

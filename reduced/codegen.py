@@ -23,7 +23,7 @@ Stage residual (both TR-BDF2 stages and the instantaneous solve share it):
 
     G(w; b, c, u, θ) = [ ∇Π(z, q; u, θ) / (μ H R) ;  q − b − c·rate(z, q) ]
 
-with rate = dq/dt = (x_e − 1) x_e / (2 η̄) [1/s] (MODEL.md §3). c = 0 is the
+with rate = dq/dt = (x_e − 1) x_e / (2 η̄) [1/s] (docs/theory.md §3). c = 0 is the
 equilibrium with q = b held: the initial state, input jumps, and the
 algebraic solve of Model Exchange.
 """

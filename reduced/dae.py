@@ -163,7 +163,7 @@ def instant_state(scene, model: ReducedModel) -> np.ndarray:
 
 
 def step_response(scene, nodes: int = 40, samples: int = 1200, rung: str = "membrane", families: int = 1) -> dict:
-    """MODEL.md §6 time protocol with IDAS: the relaxed passive state, the instant
+    """docs/theory.md §6 time protocol with IDAS: the relaxed passive state, the instant
     (alg = 0 at the new fields with x held, followed by continuation), then IDAS on a
     grid of `samples` points to end_s; the relaxed reference value from the steady
     relaxed solve. Same keys as reduced.transient.solve_transient."""

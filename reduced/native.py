@@ -9,7 +9,7 @@ compiled once per scene structure and cached like the law's kernels
 
     model = NativeModel(load_scene("circle-spiral45-fiber12"), nodes=40, rung="membrane")
     model.steady()              # the relaxed steady outputs (SI)
-    model.step_response()       # MODEL.md §6 protocol: t63_s, t90_s, instant_fraction, the curve
+    model.step_response()       # docs/theory.md §6 protocol: t63_s, t90_s, instant_fraction, the curve
     model.steady(other_scene)   # same structure, other geometry, material or loads
 
 The numbers are those of the CasADi model (reduced.dae) to the tolerance
@@ -109,7 +109,7 @@ class NativeModel:
         return self.outputs()
 
     def step_response(self, scene=None, samples: int = 300) -> dict:
-        """MODEL.md §6: relaxed passive under the pressure, the field step at activation_on_s,
+        """docs/theory.md §6: relaxed passive under the pressure, the field step at activation_on_s,
         TR-BDF2 to end_s sampled on `samples` intervals; t63/t90 against the relaxed steady state.
         Each sample ends a step: 300 (10 ms) moved t90 by 6e-5 relative from 1200
         (spiral 45°, membrane N = 40) at a quarter of the cost."""

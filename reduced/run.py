@@ -1,7 +1,7 @@
 """`contractile run SCENE --model reduced [--rung cap|membrane|shell] [--nodes N] [--past-limit K]`.
 
 A rung of reduced.ladder (default: shell, the most accurate one):
-steady state, or the time protocol (the DAE through IDAS, reduced/dae.py). The quantities follow MODEL.md §7:
+steady state, or the time protocol (the DAE through IDAS, reduced/dae.py). The quantities follow docs/theory.md §7:
 the centerline is the meridian mirrored about the axis, the smallest
 in-plane principal Cauchy stress is the smaller eigenvalue of S2·C2 (similar
 to σ = F S Fᵀ at J = 1); where it is negative the result says that the
@@ -30,7 +30,7 @@ from contractile.reduced.path import trace_past_limit
 
 
 def state_quantities(state: MembraneState, rung, field_scale: float = 1.0, q=None) -> dict:
-    """MODEL.md §7 from a rung's state: peak, volume and smallest principal stress from
+    """docs/theory.md §7 from a rung's state: peak, volume and smallest principal stress from
     the rung's outputs Function; centerline and twist from its profile."""
     prof = state.profile()
     rho, z = prof["rho"], prof["z"]

@@ -16,7 +16,7 @@ lock in shear). The pressure does work on the volume under the bottom face
 (λ3 H/2 below the mid-surface along d); the volume output is the mid-surface's.
 
 Supports: r = 0 and β = 0 at the centre; at the rim r = R, z = 0 and β = 0.
-MODEL.md §6 fixes the whole lateral face, which keeps the director vertical,
+docs/theory.md §6 fixes the whole lateral face, which keeps the director vertical,
 but the mid-surface may still slope there through transverse shear. A
 Kirchhoff shell (normal = director) brackets the solid instead: −1.3 %
 clamped, +1.2 % pinned, at `circle-isotropic-passive` (docs/reduced.md).
@@ -74,7 +74,7 @@ def _kinematics(loc, ends, H) -> dict:
 class ShellLayout:
     """Reissner–Mindlin unknowns x = (z_0…z_{N−1}, r_1…r_{N−1}, β_1…β_{N−1}, ψ_0…ψ_{N−1} (twist only)):
     the mid-surface and the director angle β, linear elements. β = 0 at the centre
-    (symmetry) and at the rim, where MODEL.md's fixed lateral face keeps the
+    (symmetry) and at the rim, where the fixed lateral face of docs/theory.md §6 keeps the
     director vertical while the mid-surface may still slope (transverse shear)."""
 
     nodes: int

@@ -1,4 +1,4 @@
-"""The time protocol of MODEL.md §6 on the membrane rung with fixed-schedule
+"""The time protocol of docs/theory.md §6 on the membrane rung with fixed-schedule
 backward Euler: the implicit step the FMU carries (one Newton solve of the
 joint system per step), checked against IDAS (reduced/dae.py) in the tests.
 

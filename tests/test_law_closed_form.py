@@ -1,4 +1,4 @@
-"""The law against closed-form homogeneous solutions (MODEL.md §2–§4)."""
+"""The law against closed-form homogeneous solutions (docs/theory.md §2–§4)."""
 
 import pytest
 

@@ -1,4 +1,4 @@
-"""The implicit viscous update of MODEL.md §3 and its explicit baseline."""
+"""The implicit viscous update of docs/theory.md §3 and its explicit baseline."""
 
 import math
 
