@@ -1,7 +1,9 @@
 """The `contractile` command. It dispatches; it never computes.
 
-Exit status: 0 success, 1 a failed self-check, 2 bad input or a model that is
-not available, 3 a limit point met before the requested load (docs/theory.md §8).
+Exit status (docs/theory.md §8): 0 success, 1 a failed self-check, 2 bad
+input (a scene key, a parameter, an option, or a scene the chosen model cannot
+represent), 3 a limit point met before the requested load, 4 a run that failed
+(the solver stopped short, or its result was not finite).
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from contractile.params import ParameterError
 from contractile.scene import DEFAULT_SCENE, SceneError, catalog_names, load_scene
 
 MODELS = ("fullfield", "reduced")
-EXIT_CHECK_FAILED, EXIT_BAD_INPUT = 1, 2
+EXIT_CHECK_FAILED, EXIT_BAD_INPUT, EXIT_RUN_FAILED = 1, 2, 4
 
 
 class OptionError(ValueError):
@@ -66,6 +68,7 @@ def _run(args) -> int:
             raise OptionError(f"--{key.replace('_', '-')} is not an option of the {args.model} model (it takes "
                               f"{', '.join('--' + a.replace('_', '-') for a in allowed)})")
     options = {k: v for k, v in given.items() if v is not None}
+    results.clear_outputs(out_dir)  # a rerun leaves no file of the previous one beside its own
     try:
         result = run_model(args.model, scene, out_dir, options)
     except results.LimitPointReached as limit:
@@ -193,9 +196,12 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.handler(args)
-    except (SceneError, ParameterError, results.ResultError, results.SceneNotModelled, results.RunFailed, OptionError) as err:
+    except (SceneError, ParameterError, results.SceneNotModelled, OptionError) as err:
         print(f"contractile: error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except (results.RunFailed, results.ResultError) as err:
+        print(f"contractile: run failed: {err}", file=sys.stderr)
+        return EXIT_RUN_FAILED
     except BrokenPipeError:  # output piped into `head`: not an error of ours
         sys.stdout = open(os.devnull, "w")
         return 0

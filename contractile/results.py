@@ -188,6 +188,13 @@ def read_result(path: Path) -> dict:
     return result
 
 
+def clear_outputs(out_dir: Path) -> None:
+    """Remove the result.json and limit.json of an earlier run in `out_dir`, so
+    that what a run leaves there is its own outcome and nothing else."""
+    for name in (RESULT_FILE, LIMIT_FILE):
+        (Path(out_dir) / name).unlink(missing_ok=True)
+
+
 def write_limit(out_dir: Path, scene: str, model: str, limit: LimitPointReached) -> Path:
     unit, factor = LIMIT_KINDS[limit.kind]
     data = {

@@ -57,14 +57,11 @@ def main(argv=None) -> dict:
                           "fraction_after_1ms": change[0]}
         print(f"{label}: peak {before * 1e3:.4f} -> {final * 1e3:.4f} mm, t63 = {t63:.3f} s, t90 = {t90:.3f} s "
               f"(1 ms resolution), {change[0]:.3f} of the change within 1 ms")
-    try:
-        import matplotlib
+    import matplotlib
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        print("matplotlib is not installed: no figure")
-        return summary
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     fig, ax = plt.subplots(figsize=(7, 4))
     for label, r in runs.items():
         ax.plot(r["time"], r["peak_deflection"] * 1e3, label=label)

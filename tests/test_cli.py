@@ -56,11 +56,56 @@ def test_limit_point_exits_3_with_its_line_and_limit_json(tmp_path, monkeypatch,
     assert not (tmp_path / "result.json").exists()
 
 
-def test_a_model_returning_nan_gets_an_error_and_no_result(tmp_path, monkeypatch, capsys):
+def _with_nan_peak(real_run_model):
+    def run_model(model, scene, out_dir, options):
+        result = real_run_model(model, scene, out_dir, options)
+        return {**result, "peak_deflection_m": float("nan")}
+    return run_model
+
+
+def test_a_model_returning_nan_fails_the_run_and_writes_no_result(tmp_path, monkeypatch, capsys):
+    """A complete, valid result with one NaN put in: the NaN alone is what refuses it."""
     from contractile import cli
 
-    monkeypatch.setattr(cli, "run_model", lambda *a: {"scene": "circle-passive", "peak_deflection_m": float("nan")})
+    argv = ["run", "circle-isotropic-passive", "--model", "reduced", "--rung", "cap"]
+    assert cli.main(argv + ["--out", str(tmp_path / "clean")]) == 0  # the same run without the NaN is accepted
+    monkeypatch.setattr(cli, "run_model", _with_nan_peak(cli.run_model))
+    capsys.readouterr()
+    status = cli.main(argv + ["--out", str(tmp_path / "nan")])
+    assert status == cli.EXIT_RUN_FAILED == 4
+    assert "peak_deflection_m is nan: a result must be finite" in capsys.readouterr().err
+    assert not (tmp_path / "nan" / "result.json").exists()
+
+
+def test_a_failed_run_has_its_own_exit_status(tmp_path, monkeypatch, capsys):
+    from contractile import cli, results
+
+    def stalls(model, scene, out_dir, options):
+        raise results.RunFailed("reduced: the pressure stage stopped at 0.4 of its load")
+
+    monkeypatch.setattr(cli, "run_model", stalls)
     status = cli.main(["run", "circle-passive", "--model", "reduced", "--out", str(tmp_path)])
-    assert status == 2
-    assert "result key" in capsys.readouterr().err
-    assert not (tmp_path / "result.json").exists()
+    assert status == 4 and status not in (cli.EXIT_BAD_INPUT, results.LIMIT_EXIT_STATUS)
+    assert capsys.readouterr().err.strip() == "contractile: run failed: reduced: the pressure stage stopped at 0.4 of its load"
+
+
+def test_a_rerun_into_the_same_folder_leaves_only_its_own_outcome(tmp_path, monkeypatch):
+    from contractile import cli, results
+
+    real = cli.run_model
+    argv = ["run", "circle-isotropic-passive", "--model", "reduced", "--rung", "cap", "--out", str(tmp_path)]
+
+    def meets_snap_through(model, scene, out_dir, options):
+        raise results.LimitPointReached("snap-through", 180.0, {"peak_deflection_m": 4e-3})
+
+    monkeypatch.setattr(cli, "run_model", meets_snap_through)
+    assert cli.main(argv) == 3 and (tmp_path / "limit.json").exists()
+    monkeypatch.setattr(cli, "run_model", real)
+    assert cli.main(argv) == 0
+    assert (tmp_path / "result.json").exists() and not (tmp_path / "limit.json").exists()
+    monkeypatch.setattr(cli, "run_model", meets_snap_through)
+    assert cli.main(argv) == 3
+    assert (tmp_path / "limit.json").exists() and not (tmp_path / "result.json").exists()
+    monkeypatch.setattr(cli, "run_model", _with_nan_peak(real))
+    assert cli.main(argv) == 4  # a failed rerun leaves neither file
+    assert not (tmp_path / "limit.json").exists() and not (tmp_path / "result.json").exists()
