@@ -1,4 +1,5 @@
 """FMU generation from the reduced model (CasADi C code plus a thin FMI layer).
 
-Generated from `reduced`, never written by hand; lands with issue 5.
+Generated from `contractile.reduced`, never written by hand. Installed as
+`contractile.fmu`; docs/fmu.md is its guide.
 """

@@ -1,5 +1,5 @@
 """Full-field reference: 3D (and axisymmetric solid) finite-strain FE in scikit-fem.
 
-Imports the material law from `contractile`; never restates it. The solver
-lands with issue 3; until then `contractile run --model fullfield` says so.
+Imports the material law from `contractile`; never restates it. Installed as
+`contractile.fullfield`; docs/fullfield.md has the design and its measurements.
 """

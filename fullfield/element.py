@@ -95,7 +95,7 @@ def point_stiffness_sum(G, w, A, d2J, s_over_V, layouts=None, backend: str = "au
                            if backend == "c" else f"backend must be 'auto', 'c' or 'numpy', got {backend!r}")
     M = w[..., None] * A + (s_over_V[:, None] * w)[..., None] * d2J
     # K[a,i,b,k] = Σ_q Σ_IK G[a,I] M[i,I,k,K] G[b,K], as two batched products with the sum over q
-    # inside the second (3x faster than a product per point, measured at medium)
+    # inside the second (faster than a product per point; docs/fullfield.md)
     G_KB, G_stacked = layouts if layouts is not None else gradient_layouts(G)
     T = np.matmul(M.reshape(n_el, n_qp, 27, 3), G_KB)  # (e, q, (i,I,k), b): Σ_K M[i,I,k,K] G[b,K]
     T = T.reshape(n_el, n_qp, 3, 3, 3, 8).transpose(0, 1, 3, 2, 4, 5).reshape(n_el, n_qp * 3, 72)  # (e,(q,I),(i,k,b))

@@ -1,16 +1,9 @@
-"""Sparse direct solvers for the nonsymmetric tangent, chosen by measurement.
-
-One tangent solve of `circle-passive`, one thread (`python benchmarks/fullfield.py`
-repeats this at every level):
-
-| level (free dofs) | PARDISO (pypardiso, MKL) | SuperLU MMD_ATA | SuperLU COLAMD | SuperLU MMD_AT_PLUS_A |
-|---|---|---|---|---|
-| medium (4,812)  | —      | 0.33 s | 0.62 s | 5.1 s |
-| fine (19,692)   | 0.41 s | 2.5 s  | 16 s   | 295 s |
+"""Sparse direct solvers for the nonsymmetric tangent.
 
 PARDISO is the default where it is installed (it ships as wheels for x86_64);
-elsewhere SuperLU with the MMD ordering of AᵀA, the best SuperLU ordering
-measured. CONTRACTILE_SOLVER=superlu|pardiso forces one.
+elsewhere SuperLU with the MMD ordering of AᵀA, the fastest SuperLU ordering
+on these tangents (docs/fullfield.md compares them). CONTRACTILE_SOLVER=superlu|pardiso
+forces one.
 """
 
 from __future__ import annotations

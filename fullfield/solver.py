@@ -38,15 +38,15 @@ def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, 
     deflection. A step is halved only when it inverts an element; a residual
     test (Armijo on |R|) is deliberately not used: a linearised rotation θ
     changes J by θ², and the near-incompressible penalty turns that into a
-    residual far above the load that the next iteration removes at once
-    (measured: the Armijo test stalls Newton for 10+ iterations per step).
+    residual far above the load that the next iteration removes at once, so
+    the Armijo test would stall Newton (docs/fullfield.md).
     Converged when |R|_inf <= rtol * force_scale; diverged when |R| exceeds
     `diverged` times the larger of its start and force_scale (from a flat
     sheet the first step raises |R| by 1e3-1e5 over a small load step's start
     and is still the right step). Also converged, at the round-off floor, when
     the Newton correction is below utol * max_move while |R| <= floor_rtol *
     force_scale: on fine meshes the floor set by the stiff volumetric forces
-    (measured 2.5e-13 N on axi-fine) lies above rtol * force_scale (2e-13 N).
+    can lie above rtol * force_scale.
     correct(u, du), if given, replaces u + du: the second-order correction of
     the volume constraint (fullfield/isochoric.py). shift = λ0 > 0 makes it
     pseudo-transient continuation (Kelley and Keyes' switched evolution

@@ -24,19 +24,17 @@ from contractile.fullfield.sequence import transfer
 from contractile.fullfield.solver import NewtonFailure, NewtonStats, continuation, newton
 
 MAX_MOVE_FRACTION = 0.05  # Newton step cap, fraction of the half size (fullfield/solver.py)
-# The first pressure step from flat (from Hencky's guess): 5 % of the load. Measured on
-# circle-passive / circle-isotropic-passive: at 25 % the first Newton solves fail and are
-# halved (5 and 7 cuts at medium / axi-medium, 15 iterations each); at 5 %, 3 and 4 cuts,
-# medium 35.6 → 26.8 s, axi-medium 7.0 → 5.0 s, coarse 0.9 → 1.0 s.
+# The constants below are chosen by the measurements in docs/fullfield.md.
+# The first pressure step from flat (from Hencky's guess): 5 % of the load; larger first
+# steps fail and are halved.
 FIRST_PRESSURE_STEP = 0.05
-# Gauss–Newton moves of an interpolated state onto J̄ = 1 (measured, coarse → medium: 3e-2, 1e-4, 4e-9, 2e-15)
+# Gauss–Newton moves of an interpolated state onto J̄ = 1 (each gains orders of magnitude).
 PROJECTIONS = 3
-# When Newton from the interpolated state fails (rect-a, medium → fine: the tangent there has negative
-# pivots, Newton's first step is 0.77 mm and it diverges), pseudo-transient continuation with
-# λ0 = 1e-3 converges in 13 iterations (λ0 = 1e-2: still at 1e-3 of the start after 25).
+# When Newton from the interpolated state fails (an indefinite interpolated tangent, as on
+# the rectangles' free edges), pseudo-transient continuation with λ0 = 1e-3 takes over.
 PSEUDO_TRANSIENT = {"shift": 1e-3, "max_iter": 40}
-# Newton from the coarser state took 4–8 iterations wherever it converged (the 3D reference, every level);
-# rect-a fine → paper did not converge in 15 (|R| 8e-2): past 10 the pseudo-transient takes over.
+# Newton from the coarser state converges in 4–8 iterations where it converges at all:
+# past 10 the pseudo-transient takes over.
 SEQUENCED_NEWTON = {"max_iter": 10}
 
 

@@ -10,8 +10,7 @@
    η̄/10; a step whose Newton iteration fails is halved and retried. Backward
    Euler is first order: `refined=True` halves every step (η̄/200, growth
    sqrt(1.05), η̄/20) so that the reference build can extrapolate t63 and t90
-   (with the old schedule, 10 % growth to η̄/4, t90 of a spiral sheet was 2.6 %
-   off the IDAS value: measured on the membrane rung).
+   (docs/fullfield.md gives the schedule's measured error).
 4. The fully relaxed state under the new loads (a Newton solve from the last
    state with the branch relaxed) is the reference value of t63 and t90.
 """
