@@ -79,3 +79,17 @@ def test_contractile_and_fmu_config_import_side_by_side(wheel, tmp_path):
     assert Path(our_fmu).parent.name == "fmu" and Path(our_fmu).parents[1].name == "contractile"
     assert Path(theirs).parents[1].name == "fmu" and Path(theirs).parents[2].name == "site-packages"
     assert tops == "['contractile']"
+
+
+def test_the_tests_import_no_source_folder_as_a_top_level_package():
+    """tests/conftest.py keeps the repository's root off sys.path: `reduced`, `fmu` ... of
+    the source tree are not importable as top-level packages, and `contractile` is the installed one."""
+    import importlib.util
+
+    import contractile
+
+    for name in ("fullfield", "reduced", "fmu", "benchmarks", "examples"):
+        spec = importlib.util.find_spec(name)
+        assert spec is None or not Path(spec.origin or "").resolve().is_relative_to(ROOT), name
+    assert importlib.util.find_spec("contractile.fullfield.run") is not None
+
