@@ -83,10 +83,8 @@ def test_contractile_and_fmu_config_import_side_by_side(wheel, tmp_path):
 
 def test_the_tests_import_no_source_folder_as_a_top_level_package():
     """tests/conftest.py keeps the repository's root off sys.path: `reduced`, `fmu` ... of
-    the source tree are not importable as top-level packages, and `contractile` is the installed one."""
+    the source tree are not importable as top-level packages."""
     import importlib.util
-
-    import contractile
 
     for name in ("fullfield", "reduced", "fmu", "benchmarks", "examples"):
         spec = importlib.util.find_spec(name)
