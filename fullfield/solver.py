@@ -16,10 +16,11 @@ import numpy as np
 import scipy.sparse as sp
 
 from contractile.fullfield.linsolve import solve as linear_solve
+from contractile.results import RunFailed
 
 
-class NewtonFailure(RuntimeError):
-    """Newton's method did not converge at one load step."""
+class NewtonFailure(RunFailed):
+    """Newton's method did not converge at one load step (a failed run where nothing retries it)."""
 
 
 @dataclass
