@@ -14,6 +14,8 @@ def compile_driver(fmu_path, workdir, debug: bool = False) -> tuple[Path, Path, 
     """Unzip the FMU into workdir, compile the driver against its headers: (driver, binary, guid)."""
     from fmpy import read_model_description
 
+    from contractile.fmu.build import binary_path
+
     compiler = shutil.which("cc") or shutil.which("gcc")
     if compiler is None:
         raise RuntimeError("no C compiler (cc or gcc) on PATH")
@@ -24,7 +26,7 @@ def compile_driver(fmu_path, workdir, debug: bool = False) -> tuple[Path, Path, 
     flags = ["-O1", "-g"] if debug else ["-O2"]
     subprocess.run([compiler, *flags, f"-I{tree / 'sources'}", str(SOURCE), "-o", str(driver), "-ldl", "-lm"],
                    check=True)
-    return driver, tree / "binaries" / "linux64" / "contractile_membrane.so", read_model_description(str(fmu_path)).guid
+    return driver, tree / binary_path(2), read_model_description(str(fmu_path)).guid
 
 
 def time_steps(driver, binary, guid, steps: int, step: float, repeats: int) -> dict:

@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import os
+import platform
 import shutil
 import subprocess
 import tempfile
@@ -16,13 +17,16 @@ import zipfile
 from pathlib import Path
 
 from contractile.kernels import c_compiler
-from contractile.fmu.description import MODEL_IDENTIFIER, build_description, model_description, sources
+from contractile.fmu.description import (MODEL_IDENTIFIER, build_description, model_description, sources,
+                                         write_parameter_header)
 from contractile.fmu.interface import write_interface_header
 from contractile.reduced.codegen import RUNTIME as MODEL_RUNTIME
 from contractile.reduced.codegen import generate, write_sources
 
 RUNTIME = Path(__file__).parent / "runtime"  # the FMI layers; the integrator is reduced/runtime
-PLATFORM_FOLDER = {2: "linux64", 3: "x86_64-linux"}
+# Where build() can compile the binary: `cc` (GCC or Clang flags, CFLAGS) making a 64-bit shared library.
+SYSTEMS = {"Linux": ("linux", ".so"), "Darwin": ("darwin", ".dylib")}  # platform.system(): FMI name, suffix
+MACHINES = {"x86_64": "x86_64", "aarch64": "aarch64", "arm64": "aarch64"}  # platform.machine(): FMI 3 architecture
 HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
            3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
 CFLAGS = ("-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-std=c99")
@@ -30,6 +34,20 @@ CFLAGS = ("-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-std=c99")
 
 class FMUBuildError(RuntimeError):
     """The FMU could not be built (no compiler, a compile error, a bad option)."""
+
+
+def binary_path(version: int, system: str | None = None, machine: str | None = None) -> str:
+    """The binary's path in the FMU, for this platform or for `system` and `machine` as platform.system()
+    and platform.machine() name them: binaries/linux64/….so (FMI 2), binaries/aarch64-darwin/….dylib (FMI 3)."""
+    system = platform.system() if system is None else system
+    machine = platform.machine() if machine is None else machine
+    if system not in SYSTEMS or machine not in MACHINES:
+        raise FMUBuildError(f"cannot build the FMU's binary on {system} {machine}: build() compiles it with `cc` and "
+                            "GCC/Clang flags, for Linux and macOS on x86_64 or aarch64 only; build the FMU there (it "
+                            "carries its C sources, for other toolchains)")
+    name, suffix = SYSTEMS[system]
+    folder = f"{name}64" if version == 2 else f"{MACHINES[machine]}-{name}"
+    return f"binaries/{folder}/{MODEL_IDENTIFIER}{suffix}"
 
 
 def fmi_headers() -> Path:
@@ -44,6 +62,7 @@ def build(scene, out, version: int = 2, nodes: int = 40, rung: str = "membrane",
     (`contractile fmu build` defaults to the most accurate rung, the shell.)"""
     if version not in (2, 3):
         raise FMUBuildError(f"--fmi must be 2 or 3, got {version!r}")
+    binary_name = binary_path(version)
     compiler = c_compiler()
     if compiler is None:
         raise FMUBuildError("no C compiler found: set CC (the FMU's binary is built with the system C compiler)")
@@ -55,6 +74,7 @@ def build(scene, out, version: int = 2, nodes: int = 40, rung: str = "membrane",
         src.mkdir(parents=True)
         write_sources(model, src)
         write_interface_header(model, src)
+        write_parameter_header(model, src)
         for name in ("solver.h", "solver.c"):
             shutil.copy(MODEL_RUNTIME / name, src / name)
         for name in ("component.h", "component.c", f"fmi{version}.c"):
@@ -64,9 +84,8 @@ def build(scene, out, version: int = 2, nodes: int = 40, rung: str = "membrane",
         (root / "modelDescription.xml").write_text(model_description(model, version))
         if version == 3:
             (src / "buildDescription.xml").write_text(build_description(version))
-        binary_dir = root / "binaries" / PLATFORM_FOLDER[version]
-        binary_dir.mkdir(parents=True)
-        binary = binary_dir / f"{MODEL_IDENTIFIER}.so"
+        binary = root / binary_name
+        binary.parent.mkdir(parents=True)
         cmd = [compiler, *CFLAGS, f"-I{src}", *[str(src / f) for f in sources(version)], "-o", str(binary), "-lm"]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:

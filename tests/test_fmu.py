@@ -69,9 +69,10 @@ def test_fmpy_validation_passes(fmus, version):
 def test_fmu_carries_sources_and_the_binary_where_the_standard_says(fmus, version):
     import zipfile
 
+    from contractile.fmu.build import binary_path
+
     names = zipfile.ZipFile(fmus[("default", version)]).namelist()
-    folder = "binaries/linux64" if version == 2 else "binaries/x86_64-linux"
-    assert f"{folder}/contractile_membrane.so" in names
+    assert binary_path(version) in names  # per platform: test_the_binary_goes_where_each_standard_names_the_platform
     assert {"sources/model.c", "sources/solver.c", "sources/component.c", f"sources/fmi{version}.c"} <= set(names)
     assert ("sources/buildDescription.xml" in names) == (version == 3)
 
@@ -507,3 +508,59 @@ def test_fmi3_directional_derivatives_equal_fmi2s(fmus):
     fmu3.freeInstance()
     fmu2.terminate()
     fmu2.freeInstance()
+
+
+@pytest.mark.parametrize("system,machine,two,three", [
+    ("Linux", "x86_64", "linux64/contractile_membrane.so", "x86_64-linux/contractile_membrane.so"),
+    ("Linux", "aarch64", "linux64/contractile_membrane.so", "aarch64-linux/contractile_membrane.so"),
+    ("Darwin", "arm64", "darwin64/contractile_membrane.dylib", "aarch64-darwin/contractile_membrane.dylib"),
+    ("Darwin", "x86_64", "darwin64/contractile_membrane.dylib", "x86_64-darwin/contractile_membrane.dylib")])
+def test_the_binary_goes_where_each_standard_names_the_platform(system, machine, two, three):
+    from contractile.fmu.build import binary_path
+
+    assert binary_path(2, system, machine) == f"binaries/{two}"
+    assert binary_path(3, system, machine) == f"binaries/{three}"
+
+
+def test_a_platform_the_build_cannot_compile_for_is_refused_by_name(monkeypatch, tmp_path):
+    import platform
+
+    from contractile.fmu.build import FMUBuildError, binary_path
+
+    monkeypatch.setattr(platform, "system", lambda: "Windows")
+    monkeypatch.setattr(platform, "machine", lambda: "AMD64")
+    with pytest.raises(FMUBuildError, match="on Windows AMD64: .* Linux and macOS"):
+        build(load_scene(DEFAULT_SCENE), tmp_path / "windows.fmu", 3)
+    assert not list(tmp_path.iterdir())
+    with pytest.raises(FMUBuildError, match="on Linux armv7l"):  # 32-bit: neither linux64 nor a 64-bit tuple
+        binary_path(2, "Linux", "armv7l")
+
+
+FIBER_PARAMETERS = {"mu_feq_ratio", "mu_fneq_ratio", "eta_bar", "eps_fr"}
+
+
+def test_an_fmu_exposes_only_the_parameters_that_can_act_in_its_scene(fmus, capsys):
+    """The isotropic sheet has no fibers (and so no viscous states): no generated Function depends
+    on the fiber moduli, the relaxation time or the fiber coupling, so its FMU leaves them out of
+    modelDescription.xml and the C code (shared by both layers) refuses their value references.
+    The others keep theirs."""
+    from fmpy import read_model_description
+
+    def parameters(kind, version):
+        md = read_model_description(str(fmus[(kind, version)]))
+        return {v.name: v.valueReference for v in md.modelVariables if v.causality == "parameter"}
+
+    for version in (2, 3):
+        voltage, default = parameters("voltage", version), parameters("default", version)
+        assert set(voltage) == {"mu", "eps_mr", "radius", "thickness"} and FIBER_PARAMETERS <= set(default)
+        assert voltage == {name: default[name] for name in voltage}
+    fmu = _slave(fmus[("voltage", 2)])
+    fmu.instantiate()
+    assert fmu.getReal([default["mu"]]) == [load_scene("circle-isotropic-matrix10-voltage").material.mu_Pa]
+    for call in (lambda: fmu.getReal([default["mu_feq_ratio"]]), lambda: fmu.setReal([default["eta_bar"]], [1.0])):
+        with pytest.raises(Exception):
+            call()
+    fmu.freeInstance()
+    logged = capsys.readouterr().out
+    assert "parameter mu_feq_ratio cannot act in scene circle-isotropic-matrix10-voltage" in logged
+    assert "parameter eta_bar cannot act" in logged

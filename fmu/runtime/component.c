@@ -1,6 +1,7 @@
 /* contractile FMU runtime: value references, range checks, phases, and the
  * lazy equilibrium (outputs depend on the inputs at once: quasi-static). */
 #include "component.h"
+#include "fmu_parameters.h"
 
 #include <math.h>
 #include <stdarg.h>
@@ -17,6 +18,14 @@ int cx_refuse(cx_component* c, const char* format, ...) {
     vsnprintf(c->message, sizeof c->message, format, args);
     va_end(args);
     return -1;
+}
+
+/* Parameter k, unless the FMU leaves it out: it cannot act in this model (fmu/description.py). */
+static int parameter(cx_component* c, unsigned vr, unsigned* k) {
+    *k = vr - CX_VR_PARAMETER;
+    if (CX_PARAMETER_EXPOSED[*k]) return 0;
+    return cx_refuse(c, "unknown value reference %u: parameter %s cannot act in scene " CX_SCENE
+                        ", so this FMU leaves it out", vr, PARAMETER_NAMES[*k]);
 }
 
 static int fail(cx_component* c, const char* what) {
@@ -99,7 +108,9 @@ int cx_get_value(cx_component* c, unsigned vr, double* value) {
         return 0;
     }
     if (vr >= CX_VR_PARAMETER && vr < CX_VR_PARAMETER + CX_NP) {
-        *value = c->theta[vr - CX_VR_PARAMETER];
+        unsigned k;
+        if (parameter(c, vr, &k)) return -1;
+        *value = c->theta[k];
         return 0;
     }
     int output = vr >= CX_VR_OUTPUT && vr < CX_VR_OUTPUT + CX_NY + 1;
@@ -151,7 +162,8 @@ int cx_set_value(cx_component* c, unsigned vr, double value) {
         return 0;
     }
     if (vr >= CX_VR_PARAMETER && vr < CX_VR_PARAMETER + CX_NP) {
-        unsigned k = vr - CX_VR_PARAMETER;
+        unsigned k;
+        if (parameter(c, vr, &k)) return -1;
         if (c->phase != CX_INSTANTIATED && c->phase != CX_INITIALIZATION)
             return cx_refuse(c, "parameter %s is fixed: it can be set before the end of initialization only",
                              PARAMETER_NAMES[k]);
@@ -222,18 +234,22 @@ int cx_get_derivatives(cx_component* c, double* dq, size_t n) {
     return 0;
 }
 
+int cx_get_nominals(cx_component* c, double* nominals, size_t n) {
+    if (n != CX_NQ) return cx_refuse(c, "the model has %d continuous states, got %zu", CX_NQ, n);
+    for (size_t i = 0; i < n; ++i) nominals[i] = 1.0;
+    return 0;
+}
+
+int cx_model_exchange_only(cx_component* c, const char* function) {
+    if (!c->model_exchange) return cx_refuse(c, "%s needs a Model Exchange instance", function);
+    if (c->phase != CX_RUNNING) return cx_refuse(c, "%s is allowed after initialization only", function);
+    return 0;
+}
+
 int cx_terminate(cx_component* c) {
     if (c->phase != CX_RUNNING && c->phase != CX_INITIALIZATION)
         return cx_refuse(c, "terminate is allowed after initialization only");
     c->phase = CX_TERMINATED;
-    return 0;
-}
-
-int cx_check_snapshot(const cx_component* snapshot, char* message, size_t size) {
-    if (snapshot == NULL || snapshot->magic != CX_SNAPSHOT_MAGIC || strcmp(snapshot->guid, CX_GUID) != 0) {
-        snprintf(message, size, "not an FMU state of this model (" CX_SCENE ", " CX_GUID ")");
-        return -1;
-    }
     return 0;
 }
 
@@ -259,4 +275,92 @@ int cx_get_directional(cx_component* c, const unsigned* unknowns, size_t n_unkno
         else return cx_refuse(c, "directional derivative: value reference %u is not an output, state or derivative", vr);
     }
     return 0;
+}
+
+/* --- an instance: the host's logger and memory ------------------------------ */
+cx_status cx_status_of(cx_instance* inst, int result) {
+    if (result == 0) return CX_OK;
+    inst->log_error(inst, inst->c.message);
+    return CX_ERROR;
+}
+
+cx_status cx_error(cx_instance* inst, const char* format, ...) {
+    va_list args;
+    va_start(args, format);
+    vsnprintf(inst->c.message, sizeof inst->c.message, format, args);
+    va_end(args);
+    return cx_status_of(inst, -1);
+}
+
+/* Every message is an error, logged whether logging is on or not: only the categories are checked. */
+cx_status cx_set_debug_logging(cx_instance* inst, size_t n, const char* const categories[]) {
+    for (size_t i = 0; i < n; ++i)
+        if (categories == NULL || categories[i] == NULL ||
+            (strcmp(categories[i], "logStatusError") != 0 && strcmp(categories[i], "logAll") != 0))
+            return cx_error(inst, "unknown log category %s", categories && categories[i] ? categories[i] : "(null)");
+    return CX_OK;
+}
+
+/* Nonzero, with the error logged, unless `state` is an FMU state of this model. */
+static int foreign(cx_instance* inst, const cx_component* state) {
+    if (state != NULL && state->magic == CX_SNAPSHOT_MAGIC && strncmp(state->guid, CX_GUID, sizeof state->guid) == 0)
+        return 0;
+    cx_error(inst, "not an FMU state of this model (" CX_SCENE ", " CX_GUID ")");
+    return 1;
+}
+
+cx_status cx_get_state(cx_instance* inst, void** state) {
+    if (state == NULL) return cx_error(inst, "GetFMUState: state is NULL");
+    cx_component* copy = *state;
+    if (copy == NULL) copy = inst->allocate(1, sizeof *copy);
+    else if (foreign(inst, copy)) return CX_ERROR;
+    if (copy == NULL) return cx_error(inst, "GetFMUState: out of memory");
+    *copy = inst->c;
+    *state = copy;
+    return CX_OK;
+}
+
+cx_status cx_set_state(cx_instance* inst, const void* state) {
+    const cx_component* saved = state;
+    if (foreign(inst, saved)) return CX_ERROR;
+    if (saved->model_exchange != inst->c.model_exchange)
+        return cx_error(inst, "SetFMUState: the state belongs to an instance of the other interface type");
+    inst->c = *saved;
+    return CX_OK;
+}
+
+cx_status cx_free_state(cx_instance* inst, void** state) {
+    if (state == NULL) return cx_error(inst, "FreeFMUState: state is NULL");
+    if (*state != NULL) inst->release(*state);
+    *state = NULL;
+    return CX_OK;
+}
+
+cx_status cx_serialized_size(cx_instance* inst, const void* state, size_t* size) {
+    if (size == NULL) return cx_error(inst, "SerializedFMUStateSize: size is NULL");
+    if (foreign(inst, state)) return CX_ERROR;
+    *size = sizeof(cx_component);
+    return CX_OK;
+}
+
+cx_status cx_serialize(cx_instance* inst, const void* state, void* bytes, size_t size) {
+    if (foreign(inst, state)) return CX_ERROR;
+    if (bytes == NULL || size < sizeof(cx_component))
+        return cx_error(inst, "SerializeFMUState: needs %zu bytes, got %zu", sizeof(cx_component), size);
+    memcpy(bytes, state, sizeof(cx_component));
+    return CX_OK;
+}
+
+cx_status cx_deserialize(cx_instance* inst, const void* bytes, size_t size, void** state) {
+    cx_component incoming;
+    if (bytes == NULL || state == NULL || size != sizeof incoming)
+        return cx_error(inst, "DeserializeFMUState: expected %zu bytes, got %zu", sizeof incoming, size);
+    memcpy(&incoming, bytes, sizeof incoming);
+    if (foreign(inst, &incoming)) return CX_ERROR;
+    cx_component* copy = *state;
+    if (copy == NULL) copy = inst->allocate(1, sizeof *copy);
+    if (copy == NULL) return cx_error(inst, "DeserializeFMUState: out of memory");
+    *copy = incoming;
+    *state = copy;
+    return CX_OK;
 }

@@ -2,7 +2,8 @@
  *
  * The FMI 2 and FMI 3 layers (fmi2.c, fmi3.c) map their calls onto these;
  * every refusal leaves a message naming the problem in `message`. A
- * cx_component holds no pointers: an FMU state is a copy of it.
+ * cx_component holds no pointers: an FMU state is a copy of it. A cx_instance
+ * adds the host's callbacks, so that logging and the FMU states live here too.
  */
 #ifndef CONTRACTILE_COMPONENT_H
 #define CONTRACTILE_COMPONENT_H
@@ -33,6 +34,18 @@ typedef struct {
 
 #define CX_SNAPSHOT_MAGIC 0x43584d31u
 
+/* Numbered as fmi2Status and fmi3Status are (the standards fix the numbers): the layers cast. */
+typedef enum { CX_OK = 0, CX_ERROR = 3 } cx_status;
+
+/* The start of each layer's instance: the component, and the host's callbacks as the layer adapts them. */
+typedef struct cx_instance cx_instance;
+struct cx_instance {
+    cx_component c;
+    void (*log_error)(const cx_instance* inst, const char* message); /* the layer's: to the host's logger */
+    void* (*allocate)(size_t n, size_t size);                        /* zeroed: allocateMemory, or calloc */
+    void (*release)(void* memory);                                   /* freeMemory, or free */
+};
+
 void cx_component_reset(cx_component* c, int model_exchange);
 int cx_setup(cx_component* c, int tolerance_defined, double tolerance, double t_start, int stop_defined,
              double t_stop);
@@ -46,10 +59,23 @@ int cx_set_states(cx_component* c, const double* q, size_t n);
 int cx_get_states(cx_component* c, double* q, size_t n);
 int cx_get_derivatives(cx_component* c, double* dq, size_t n);
 int cx_terminate(cx_component* c);
-int cx_check_snapshot(const cx_component* snapshot, char* message, size_t size);
+int cx_get_nominals(cx_component* c, double* nominals, size_t n);
+int cx_model_exchange_only(cx_component* c, const char* function);
 int cx_refuse(cx_component* c, const char* format, ...);
 /* d(unknowns) along the seed on the knowns (inputs, continuous states), at the consistent state */
 int cx_get_directional(cx_component* c, const unsigned* unknowns, size_t n_unknowns, const unsigned* knowns,
                        size_t n_knowns, const double* seed, double* sensitivity);
+
+/* An instance's status: OK, or an error with the component's message logged. */
+cx_status cx_status_of(cx_instance* inst, int result);
+cx_status cx_error(cx_instance* inst, const char* format, ...);
+cx_status cx_set_debug_logging(cx_instance* inst, size_t n, const char* const categories[]);
+/* FMU states: copies of the component, in the host's memory */
+cx_status cx_get_state(cx_instance* inst, void** state);
+cx_status cx_set_state(cx_instance* inst, const void* state);
+cx_status cx_free_state(cx_instance* inst, void** state);
+cx_status cx_serialized_size(cx_instance* inst, const void* state, size_t* size);
+cx_status cx_serialize(cx_instance* inst, const void* state, void* bytes, size_t size);
+cx_status cx_deserialize(cx_instance* inst, const void* bytes, size_t size, void** state);
 
 #endif

@@ -1,8 +1,6 @@
 /* contractile FMU runtime: the FMI 2.0 interface (Model Exchange and Co-Simulation
  * in one binary) over component.c. Every function of the standard is exported;
  * those whose capability flag is false return fmi2Error with a message. */
-#include <math.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -10,36 +8,25 @@
 #include "fmi2Functions.h"
 
 typedef struct {
-    cx_component c;
+    cx_instance x; /* first: an fmi2Component is a cx_instance to the shared functions */
     fmi2CallbackFunctions callbacks;
     char name[256];
-    int logging;
 } instance;
 
-static void log_message(instance* inst, fmi2Status status, const char* category, const char* message) {
-    if (inst->callbacks.logger != NULL && (inst->logging || status >= fmi2Warning))
-        inst->callbacks.logger(inst->callbacks.componentEnvironment, inst->name, status, category, "%s", message);
+static void log_error(const cx_instance* x, const char* message) {
+    const instance* inst = (const instance*)x;
+    if (inst->callbacks.logger != NULL)
+        inst->callbacks.logger(inst->callbacks.componentEnvironment, inst->name, fmi2Error, "logStatusError", "%s", message);
 }
 
-/* The status of a component call: OK, or an error with its message logged. */
-static fmi2Status status_of(instance* inst, int result) {
-    if (result == 0) return fmi2OK;
-    log_message(inst, fmi2Error, "logStatusError", inst->c.message);
-    return fmi2Error;
-}
+static fmi2Status status_of(fmi2Component component, int result) { return (fmi2Status)cx_status_of(component, result); }
 
-static fmi2Status refuse(fmi2Component component, const char* format, ...) {
-    instance* inst = (instance*)component;
-    va_list args;
-    va_start(args, format);
-    vsnprintf(inst->c.message, sizeof inst->c.message, format, args);
-    va_end(args);
-    log_message(inst, fmi2Error, "logStatusError", inst->c.message);
-    return fmi2Error;
-}
+/* a macro, so that the format's arguments go through to cx_error */
+#define refuse(component, ...) ((fmi2Status)cx_error((component), __VA_ARGS__))
+#define COMPONENT(component) (&((instance*)(component))->x.c)
 
-#define CHECK(component)                    \
-    do {                                    \
+#define CHECK(component)                           \
+    do {                                           \
         if ((component) == NULL) return fmi2Error; \
     } while (0)
 
@@ -48,21 +35,15 @@ const char* fmi2GetVersion(void) { return fmi2Version; }
 
 fmi2Status fmi2SetDebugLogging(fmi2Component component, fmi2Boolean loggingOn, size_t nCategories,
                                const fmi2String categories[]) {
+    (void)loggingOn;
     CHECK(component);
-    instance* inst = (instance*)component;
-    for (size_t i = 0; i < nCategories; ++i)
-        if (categories == NULL || categories[i] == NULL ||
-            (strcmp(categories[i], "logStatusError") != 0 && strcmp(categories[i], "logAll") != 0))
-            return refuse(component, "unknown log category %s", categories && categories[i] ? categories[i] : "(null)");
-    inst->logging = loggingOn ? 1 : 0;
-    return fmi2OK;
+    return (fmi2Status)cx_set_debug_logging(component, nCategories, categories);
 }
 
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                               fmi2String fmuResourceLocation, const fmi2CallbackFunctions* functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn) {
-    (void)fmuResourceLocation;
-    (void)visible;
+    (void)fmuResourceLocation, (void)visible, (void)loggingOn;
     if (functions == NULL || functions->allocateMemory == NULL || functions->freeMemory == NULL) return NULL;
     const char* name = instanceName ? instanceName : "(unnamed)";
     if (fmuType != fmi2ModelExchange && fmuType != fmi2CoSimulation) {
@@ -77,63 +58,60 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     }
     instance* inst = (instance*)functions->allocateMemory(1, sizeof(instance));
     if (inst == NULL) return NULL;
-    cx_component_reset(&inst->c, fmuType == fmi2ModelExchange);
+    cx_component_reset(&inst->x.c, fmuType == fmi2ModelExchange);
+    inst->x.log_error = log_error;
+    inst->x.allocate = functions->allocateMemory;
+    inst->x.release = functions->freeMemory;
     inst->callbacks = *functions;
     snprintf(inst->name, sizeof inst->name, "%s", name);
-    inst->logging = loggingOn ? 1 : 0;
     return inst;
 }
 
 void fmi2FreeInstance(fmi2Component component) {
-    if (component == NULL) return;
-    instance* inst = (instance*)component;
-    inst->callbacks.freeMemory(inst);
+    if (component != NULL) ((instance*)component)->x.release(component);
 }
 
 fmi2Status fmi2SetupExperiment(fmi2Component component, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
     CHECK(component);
-    instance* inst = (instance*)component;
-    return status_of(inst, cx_setup(&inst->c, toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime));
+    return status_of(component, cx_setup(COMPONENT(component), toleranceDefined, tolerance, startTime, stopTimeDefined,
+                                         stopTime));
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component component) {
     CHECK(component);
-    return status_of((instance*)component, cx_enter_initialization(&((instance*)component)->c));
+    return status_of(component, cx_enter_initialization(COMPONENT(component)));
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component component) {
     CHECK(component);
-    return status_of((instance*)component, cx_exit_initialization(&((instance*)component)->c));
+    return status_of(component, cx_exit_initialization(COMPONENT(component)));
 }
 
 fmi2Status fmi2Terminate(fmi2Component component) {
     CHECK(component);
-    return status_of((instance*)component, cx_terminate(&((instance*)component)->c));
+    return status_of(component, cx_terminate(COMPONENT(component)));
 }
 
 fmi2Status fmi2Reset(fmi2Component component) {
     CHECK(component);
-    instance* inst = (instance*)component;
-    cx_component_reset(&inst->c, inst->c.model_exchange);
+    cx_component_reset(COMPONENT(component), COMPONENT(component)->model_exchange);
     return fmi2OK;
 }
 
 fmi2Status fmi2GetReal(fmi2Component component, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
     CHECK(component);
-    instance* inst = (instance*)component;
     if (nvr > 0 && (vr == NULL || value == NULL)) return refuse(component, "fmi2GetReal: vr or value is NULL");
     for (size_t i = 0; i < nvr; ++i)
-        if (cx_get_value(&inst->c, vr[i], &value[i])) return status_of(inst, -1);
+        if (cx_get_value(COMPONENT(component), vr[i], &value[i])) return status_of(component, -1);
     return fmi2OK;
 }
 
 fmi2Status fmi2SetReal(fmi2Component component, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
     CHECK(component);
-    instance* inst = (instance*)component;
     if (nvr > 0 && (vr == NULL || value == NULL)) return refuse(component, "fmi2SetReal: vr or value is NULL");
     for (size_t i = 0; i < nvr; ++i)
-        if (cx_set_value(&inst->c, vr[i], value[i])) return status_of(inst, -1);
+        if (cx_set_value(COMPONENT(component), vr[i], value[i])) return status_of(component, -1);
     return fmi2OK;
 }
 
@@ -171,87 +149,48 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 /* --- FMU state: a copy of the component ----------------------------------- */
 fmi2Status fmi2GetFMUstate(fmi2Component component, fmi2FMUstate* state) {
     CHECK(component);
-    instance* inst = (instance*)component;
-    if (state == NULL) return refuse(component, "fmi2GetFMUstate: state is NULL");
-    cx_component* copy = (cx_component*)*state;
-    if (copy == NULL) copy = (cx_component*)inst->callbacks.allocateMemory(1, sizeof(cx_component));
-    else if (cx_check_snapshot(copy, inst->c.message, sizeof inst->c.message)) return status_of(inst, -1);
-    if (copy == NULL) return refuse(component, "fmi2GetFMUstate: out of memory");
-    *copy = inst->c;
-    *state = copy;
-    return fmi2OK;
+    return (fmi2Status)cx_get_state(component, state);
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component component, fmi2FMUstate state) {
     CHECK(component);
-    instance* inst = (instance*)component;
-    if (cx_check_snapshot((const cx_component*)state, inst->c.message, sizeof inst->c.message)) return status_of(inst, -1);
-    if (((const cx_component*)state)->model_exchange != inst->c.model_exchange)
-        return refuse(component, "fmi2SetFMUstate: the state belongs to an instance of the other FMU type");
-    inst->c = *(const cx_component*)state;
-    return fmi2OK;
+    return (fmi2Status)cx_set_state(component, state);
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component component, fmi2FMUstate* state) {
     CHECK(component);
-    instance* inst = (instance*)component;
-    if (state == NULL) return refuse(component, "fmi2FreeFMUstate: state is NULL");
-    if (*state != NULL) inst->callbacks.freeMemory(*state);
-    *state = NULL;
-    return fmi2OK;
+    return (fmi2Status)cx_free_state(component, state);
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component component, fmi2FMUstate state, size_t* size) {
     CHECK(component);
-    instance* inst = (instance*)component;
-    if (size == NULL) return refuse(component, "fmi2SerializedFMUstateSize: size is NULL");
-    if (cx_check_snapshot((const cx_component*)state, inst->c.message, sizeof inst->c.message)) return status_of(inst, -1);
-    *size = sizeof(cx_component);
-    return fmi2OK;
+    return (fmi2Status)cx_serialized_size(component, state, size);
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component component, fmi2FMUstate state, fmi2Byte bytes[], size_t size) {
     CHECK(component);
-    instance* inst = (instance*)component;
-    if (cx_check_snapshot((const cx_component*)state, inst->c.message, sizeof inst->c.message)) return status_of(inst, -1);
-    if (bytes == NULL || size < sizeof(cx_component))
-        return refuse(component, "fmi2SerializeFMUstate: needs %zu bytes, got %zu", sizeof(cx_component), size);
-    memcpy(bytes, state, sizeof(cx_component));
-    return fmi2OK;
+    return (fmi2Status)cx_serialize(component, state, bytes, size);
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component component, const fmi2Byte bytes[], size_t size, fmi2FMUstate* state) {
     CHECK(component);
-    instance* inst = (instance*)component;
-    cx_component incoming;
-    if (bytes == NULL || state == NULL || size != sizeof(cx_component))
-        return refuse(component, "fmi2DeSerializeFMUstate: expected %zu bytes, got %zu", sizeof(cx_component), size);
-    memcpy(&incoming, bytes, sizeof incoming);
-    if (cx_check_snapshot(&incoming, inst->c.message, sizeof inst->c.message)) return status_of(inst, -1);
-    cx_component* copy = (cx_component*)*state;
-    if (copy == NULL) copy = (cx_component*)inst->callbacks.allocateMemory(1, sizeof(cx_component));
-    if (copy == NULL) return refuse(component, "fmi2DeSerializeFMUstate: out of memory");
-    *copy = incoming;
-    *state = copy;
-    return fmi2OK;
+    return (fmi2Status)cx_deserialize(component, bytes, size, state);
 }
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component component, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,
                                         const fmi2ValueReference vKnown_ref[], size_t nKnown, const fmi2Real dvKnown[],
                                         fmi2Real dvUnknown[]) {
     CHECK(component);
-    instance* inst = (instance*)component;
     if ((nUnknown > 0 && (vUnknown_ref == NULL || dvUnknown == NULL)) || (nKnown > 0 && (vKnown_ref == NULL || dvKnown == NULL)))
         return refuse(component, "fmi2GetDirectionalDerivative: NULL argument");
-    return status_of(inst, cx_get_directional(&inst->c, vUnknown_ref, nUnknown, vKnown_ref, nKnown, dvKnown, dvUnknown));
+    return status_of(component, cx_get_directional(COMPONENT(component), vUnknown_ref, nUnknown, vKnown_ref, nKnown, dvKnown,
+                                                   dvUnknown));
 }
 
 /* --- Model Exchange ---------------------------------------------------------- */
 static fmi2Status me_only(fmi2Component component, const char* function) {
     CHECK(component);
-    if (!((instance*)component)->c.model_exchange) return refuse(component, "%s needs a Model Exchange instance", function);
-    if (((instance*)component)->c.phase != CX_RUNNING) return refuse(component, "%s is allowed after initialization only", function);
-    return fmi2OK;
+    return status_of(component, cx_model_exchange_only(COMPONENT(component), function));
 }
 
 fmi2Status fmi2EnterEventMode(fmi2Component component) { return me_only(component, "fmi2EnterEventMode"); }
@@ -285,19 +224,19 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component component, fmi2Boolean noSe
 
 fmi2Status fmi2SetTime(fmi2Component component, fmi2Real time) {
     CHECK(component);
-    return status_of((instance*)component, cx_set_time(&((instance*)component)->c, time));
+    return status_of(component, cx_set_time(COMPONENT(component), time));
 }
 
 fmi2Status fmi2SetContinuousStates(fmi2Component component, const fmi2Real x[], size_t nx) {
     CHECK(component);
     if (nx > 0 && x == NULL) return refuse(component, "fmi2SetContinuousStates: x is NULL");
-    return status_of((instance*)component, cx_set_states(&((instance*)component)->c, x, nx));
+    return status_of(component, cx_set_states(COMPONENT(component), x, nx));
 }
 
 fmi2Status fmi2GetDerivatives(fmi2Component component, fmi2Real derivatives[], size_t nx) {
     CHECK(component);
     if (nx > 0 && derivatives == NULL) return refuse(component, "fmi2GetDerivatives: derivatives is NULL");
-    return status_of((instance*)component, cx_get_derivatives(&((instance*)component)->c, derivatives, nx));
+    return status_of(component, cx_get_derivatives(COMPONENT(component), derivatives, nx));
 }
 
 fmi2Status fmi2GetEventIndicators(fmi2Component component, fmi2Real eventIndicators[], size_t ni) {
@@ -310,15 +249,13 @@ fmi2Status fmi2GetEventIndicators(fmi2Component component, fmi2Real eventIndicat
 fmi2Status fmi2GetContinuousStates(fmi2Component component, fmi2Real x[], size_t nx) {
     CHECK(component);
     if (nx > 0 && x == NULL) return refuse(component, "fmi2GetContinuousStates: x is NULL");
-    return status_of((instance*)component, cx_get_states(&((instance*)component)->c, x, nx));
+    return status_of(component, cx_get_states(COMPONENT(component), x, nx));
 }
 
 fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component component, fmi2Real x_nominal[], size_t nx) {
     CHECK(component);
-    if (nx != CX_NQ) return refuse(component, "the model has %d continuous states, got %zu", CX_NQ, nx);
     if (nx > 0 && x_nominal == NULL) return refuse(component, "fmi2GetNominalsOfContinuousStates: x_nominal is NULL");
-    for (size_t i = 0; i < nx; ++i) x_nominal[i] = 1.0;
-    return fmi2OK;
+    return status_of(component, cx_get_nominals(COMPONENT(component), x_nominal, nx));
 }
 
 /* --- Co-Simulation ----------------------------------------------------------- */
@@ -340,8 +277,7 @@ fmi2Status fmi2DoStep(fmi2Component component, fmi2Real currentCommunicationPoin
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     (void)noSetFMUStatePriorToCurrentPoint;
     CHECK(component);
-    instance* inst = (instance*)component;
-    return status_of(inst, cx_do_step(&inst->c, currentCommunicationPoint, communicationStepSize));
+    return status_of(component, cx_do_step(COMPONENT(component), currentCommunicationPoint, communicationStepSize));
 }
 
 fmi2Status fmi2CancelStep(fmi2Component component) {
@@ -349,34 +285,22 @@ fmi2Status fmi2CancelStep(fmi2Component component) {
     return refuse(component, "fmi2CancelStep: doStep never runs asynchronously");
 }
 
-fmi2Status fmi2GetStatus(fmi2Component component, const fmi2StatusKind s, fmi2Status* value) {
-    (void)s, (void)value;
-    CHECK(component);
-    return refuse(component, "fmi2GetStatus: doStep never returns fmi2Pending");
-}
+/* The status queries other than the last successful time: doStep never runs asynchronously. */
+#define NO_STATUS(NAME, CTYPE, WHY)                                                  \
+    fmi2Status NAME(fmi2Component component, const fmi2StatusKind s, CTYPE* value) { \
+        (void)s, (void)value;                                                        \
+        CHECK(component);                                                            \
+        return refuse(component, #NAME ": " WHY);                                    \
+    }
+NO_STATUS(fmi2GetStatus, fmi2Status, "doStep never returns fmi2Pending")
+NO_STATUS(fmi2GetIntegerStatus, fmi2Integer, "no integer status")
+NO_STATUS(fmi2GetBooleanStatus, fmi2Boolean, "no boolean status (terminateSimulation is never requested)")
+NO_STATUS(fmi2GetStringStatus, fmi2String, "no string status")
 
 fmi2Status fmi2GetRealStatus(fmi2Component component, const fmi2StatusKind s, fmi2Real* value) {
     CHECK(component);
     if (s != fmi2LastSuccessfulTime || value == NULL)
         return refuse(component, "fmi2GetRealStatus: only fmi2LastSuccessfulTime is available");
-    *value = ((instance*)component)->c.core.t;
+    *value = COMPONENT(component)->core.t;
     return fmi2OK;
-}
-
-fmi2Status fmi2GetIntegerStatus(fmi2Component component, const fmi2StatusKind s, fmi2Integer* value) {
-    (void)s, (void)value;
-    CHECK(component);
-    return refuse(component, "fmi2GetIntegerStatus: no integer status");
-}
-
-fmi2Status fmi2GetBooleanStatus(fmi2Component component, const fmi2StatusKind s, fmi2Boolean* value) {
-    (void)s, (void)value;
-    CHECK(component);
-    return refuse(component, "fmi2GetBooleanStatus: no boolean status (terminateSimulation is never requested)");
-}
-
-fmi2Status fmi2GetStringStatus(fmi2Component component, const fmi2StatusKind s, fmi2String* value) {
-    (void)s, (void)value;
-    CHECK(component);
-    return refuse(component, "fmi2GetStringStatus: no string status");
 }

@@ -1,9 +1,6 @@
 /* contractile FMU runtime: the FMI 3.0 interface (Model Exchange and Co-Simulation
  * in one binary) over component.c. Every function of the standard is exported;
  * those whose capability flag is false return fmi3Error with a message. */
-#include <math.h>
-#include <stdarg.h>
-#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -11,31 +8,21 @@
 #include "fmi3Functions.h"
 
 typedef struct {
-    cx_component c;
+    cx_instance x; /* first: an fmi3Instance is a cx_instance to the shared functions */
     fmi3InstanceEnvironment environment;
     fmi3LogMessageCallback logger;
-    int logging;
 } instance;
 
-static void log_error(instance* inst) {
-    if (inst->logger != NULL) inst->logger(inst->environment, fmi3Error, "logStatusError", inst->c.message);
+static void log_error(const cx_instance* x, const char* message) {
+    const instance* inst = (const instance*)x;
+    if (inst->logger != NULL) inst->logger(inst->environment, fmi3Error, "logStatusError", message);
 }
 
-static fmi3Status status_of(instance* inst, int result) {
-    if (result == 0) return fmi3OK;
-    log_error(inst);
-    return fmi3Error;
-}
+static fmi3Status status_of(fmi3Instance handle, int result) { return (fmi3Status)cx_status_of(handle, result); }
 
-static fmi3Status refuse(fmi3Instance handle, const char* format, ...) {
-    instance* inst = (instance*)handle;
-    va_list args;
-    va_start(args, format);
-    vsnprintf(inst->c.message, sizeof inst->c.message, format, args);
-    va_end(args);
-    log_error(inst);
-    return fmi3Error;
-}
+/* a macro, so that the format's arguments go through to cx_error */
+#define refuse(handle, ...) ((fmi3Status)cx_error((handle), __VA_ARGS__))
+#define COMPONENT(handle) (&((instance*)(handle))->x.c)
 
 #define CHECK(handle)                           \
     do {                                        \
@@ -46,35 +33,33 @@ const char* fmi3GetVersion(void) { return fmi3Version; }
 
 fmi3Status fmi3SetDebugLogging(fmi3Instance handle, fmi3Boolean loggingOn, size_t nCategories,
                                const fmi3String categories[]) {
+    (void)loggingOn;
     CHECK(handle);
-    for (size_t i = 0; i < nCategories; ++i)
-        if (categories == NULL || categories[i] == NULL ||
-            (strcmp(categories[i], "logStatusError") != 0 && strcmp(categories[i], "logAll") != 0))
-            return refuse(handle, "unknown log category %s", categories && categories[i] ? categories[i] : "(null)");
-    ((instance*)handle)->logging = loggingOn ? 1 : 0;
-    return fmi3OK;
+    return (fmi3Status)cx_set_debug_logging(handle, nCategories, categories);
 }
 
-static instance* instantiate(fmi3String token, fmi3Boolean loggingOn, fmi3InstanceEnvironment environment,
-                             fmi3LogMessageCallback logger, int model_exchange) {
+static instance* instantiate(fmi3String token, fmi3InstanceEnvironment environment, fmi3LogMessageCallback logger,
+                             int model_exchange) {
     if (token == NULL || strcmp(token, CX_GUID) != 0) {
         if (logger) logger(environment, fmi3Error, "logStatusError", "instantiationToken does not match this FMU");
         return NULL;
     }
     instance* inst = (instance*)calloc(1, sizeof(instance));
     if (inst == NULL) return NULL;
-    cx_component_reset(&inst->c, model_exchange);
+    cx_component_reset(&inst->x.c, model_exchange);
+    inst->x.log_error = log_error;
+    inst->x.allocate = calloc;
+    inst->x.release = free;
     inst->environment = environment;
     inst->logger = logger;
-    inst->logging = loggingOn ? 1 : 0;
     return inst;
 }
 
 fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken,
                                           fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
                                           fmi3InstanceEnvironment instanceEnvironment, fmi3LogMessageCallback logMessage) {
-    (void)instanceName, (void)resourcePath, (void)visible;
-    return instantiate(instantiationToken, loggingOn, instanceEnvironment, logMessage, 1);
+    (void)instanceName, (void)resourcePath, (void)visible, (void)loggingOn;
+    return instantiate(instantiationToken, instanceEnvironment, logMessage, 1);
 }
 
 fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath,
@@ -82,15 +67,15 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                                          fmi3Boolean earlyReturnAllowed, const fmi3ValueReference requiredIntermediateVariables[],
                                          size_t nRequiredIntermediateVariables, fmi3InstanceEnvironment instanceEnvironment,
                                          fmi3LogMessageCallback logMessage, fmi3IntermediateUpdateCallback intermediateUpdate) {
-    (void)instanceName, (void)resourcePath, (void)visible, (void)earlyReturnAllowed, (void)requiredIntermediateVariables;
-    (void)intermediateUpdate;
+    (void)instanceName, (void)resourcePath, (void)visible, (void)loggingOn, (void)earlyReturnAllowed;
+    (void)requiredIntermediateVariables, (void)intermediateUpdate;
     if (eventModeUsed || nRequiredIntermediateVariables > 0) {
         if (logMessage)
             logMessage(instanceEnvironment, fmi3Error, "logStatusError",
                        "eventModeUsed and intermediate variables are not supported (hasEventMode = false)");
         return NULL;
     }
-    return instantiate(instantiationToken, loggingOn, instanceEnvironment, logMessage, 0);
+    return instantiate(instantiationToken, instanceEnvironment, logMessage, 0);
 }
 
 fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken,
@@ -110,49 +95,46 @@ void fmi3FreeInstance(fmi3Instance handle) { free(handle); }
 fmi3Status fmi3EnterInitializationMode(fmi3Instance handle, fmi3Boolean toleranceDefined, fmi3Float64 tolerance,
                                        fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
     CHECK(handle);
-    instance* inst = (instance*)handle;
-    if (cx_setup(&inst->c, toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime)) return status_of(inst, -1);
-    return status_of(inst, cx_enter_initialization(&inst->c));
+    if (cx_setup(COMPONENT(handle), toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime))
+        return status_of(handle, -1);
+    return status_of(handle, cx_enter_initialization(COMPONENT(handle)));
 }
 
 fmi3Status fmi3ExitInitializationMode(fmi3Instance handle) {
     CHECK(handle);
-    return status_of((instance*)handle, cx_exit_initialization(&((instance*)handle)->c));
+    return status_of(handle, cx_exit_initialization(COMPONENT(handle)));
 }
 
 static fmi3Status me_only(fmi3Instance handle, const char* function) {
     CHECK(handle);
-    if (!((instance*)handle)->c.model_exchange) return refuse(handle, "%s needs a Model Exchange instance", function);
-    if (((instance*)handle)->c.phase != CX_RUNNING) return refuse(handle, "%s is allowed after initialization only", function);
-    return fmi3OK;
+    return status_of(handle, cx_model_exchange_only(COMPONENT(handle), function));
 }
 
 fmi3Status fmi3EnterEventMode(fmi3Instance handle) { return me_only(handle, "fmi3EnterEventMode"); }
 
 fmi3Status fmi3Terminate(fmi3Instance handle) {
     CHECK(handle);
-    return status_of((instance*)handle, cx_terminate(&((instance*)handle)->c));
+    return status_of(handle, cx_terminate(COMPONENT(handle)));
 }
 
 fmi3Status fmi3Reset(fmi3Instance handle) {
     CHECK(handle);
-    instance* inst = (instance*)handle;
-    cx_component_reset(&inst->c, inst->c.model_exchange);
+    cx_component_reset(COMPONENT(handle), COMPONENT(handle)->model_exchange);
     return fmi3OK;
 }
 
 fmi3Status fmi3GetFloat64(fmi3Instance handle, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 values[],
                           size_t nValues) {
     CHECK(handle);
-    instance* inst = (instance*)handle;
+    cx_component* c = COMPONENT(handle);
     if (nvr > 0 && (vr == NULL || values == NULL)) return refuse(handle, "fmi3GetFloat64: NULL argument");
     if (nValues != nvr) return refuse(handle, "fmi3GetFloat64: all variables are scalars, so nValues must be %zu, got %zu", nvr, nValues);
     for (size_t i = 0; i < nvr; ++i) {
         if (vr[i] == 0) {
-            values[i] = inst->c.phase == CX_INSTANTIATED ? inst->c.t_start : inst->c.core.t;
+            values[i] = c->phase == CX_INSTANTIATED ? c->t_start : c->core.t;
             continue;
         }
-        if (cx_get_value(&inst->c, vr[i], &values[i])) return status_of(inst, -1);
+        if (cx_get_value(c, vr[i], &values[i])) return status_of(handle, -1);
     }
     return fmi3OK;
 }
@@ -160,12 +142,11 @@ fmi3Status fmi3GetFloat64(fmi3Instance handle, const fmi3ValueReference vr[], si
 fmi3Status fmi3SetFloat64(fmi3Instance handle, const fmi3ValueReference vr[], size_t nvr, const fmi3Float64 values[],
                           size_t nValues) {
     CHECK(handle);
-    instance* inst = (instance*)handle;
     if (nvr > 0 && (vr == NULL || values == NULL)) return refuse(handle, "fmi3SetFloat64: NULL argument");
     if (nValues != nvr) return refuse(handle, "fmi3SetFloat64: all variables are scalars, so nValues must be %zu, got %zu", nvr, nValues);
     for (size_t i = 0; i < nvr; ++i) {
         if (vr[i] == 0) return refuse(handle, "time (value reference 0) cannot be set with fmi3SetFloat64");
-        if (cx_set_value(&inst->c, vr[i], values[i])) return status_of(inst, -1);
+        if (cx_set_value(COMPONENT(handle), vr[i], values[i])) return status_of(handle, -1);
     }
     return fmi3OK;
 }
@@ -245,81 +226,44 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance handle, fmi3ValueReference d
 /* --- FMU state: a copy of the component ----------------------------------- */
 fmi3Status fmi3GetFMUState(fmi3Instance handle, fmi3FMUState* state) {
     CHECK(handle);
-    instance* inst = (instance*)handle;
-    if (state == NULL) return refuse(handle, "fmi3GetFMUState: FMUState is NULL");
-    cx_component* copy = (cx_component*)*state;
-    if (copy == NULL) copy = (cx_component*)malloc(sizeof(cx_component));
-    else if (cx_check_snapshot(copy, inst->c.message, sizeof inst->c.message)) return status_of(inst, -1);
-    if (copy == NULL) return refuse(handle, "fmi3GetFMUState: out of memory");
-    *copy = inst->c;
-    *state = copy;
-    return fmi3OK;
+    return (fmi3Status)cx_get_state(handle, state);
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance handle, fmi3FMUState state) {
     CHECK(handle);
-    instance* inst = (instance*)handle;
-    if (cx_check_snapshot((const cx_component*)state, inst->c.message, sizeof inst->c.message)) return status_of(inst, -1);
-    if (((const cx_component*)state)->model_exchange != inst->c.model_exchange)
-        return refuse(handle, "fmi3SetFMUState: the state belongs to an instance of the other interface type");
-    inst->c = *(const cx_component*)state;
-    return fmi3OK;
+    return (fmi3Status)cx_set_state(handle, state);
 }
 
 fmi3Status fmi3FreeFMUState(fmi3Instance handle, fmi3FMUState* state) {
     CHECK(handle);
-    if (state == NULL) return refuse(handle, "fmi3FreeFMUState: FMUState is NULL");
-    free(*state);
-    *state = NULL;
-    return fmi3OK;
+    return (fmi3Status)cx_free_state(handle, state);
 }
 
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance handle, fmi3FMUState state, size_t* size) {
     CHECK(handle);
-    instance* inst = (instance*)handle;
-    if (size == NULL) return refuse(handle, "fmi3SerializedFMUStateSize: size is NULL");
-    if (cx_check_snapshot((const cx_component*)state, inst->c.message, sizeof inst->c.message)) return status_of(inst, -1);
-    *size = sizeof(cx_component);
-    return fmi3OK;
+    return (fmi3Status)cx_serialized_size(handle, state, size);
 }
 
 fmi3Status fmi3SerializeFMUState(fmi3Instance handle, fmi3FMUState state, fmi3Byte bytes[], size_t size) {
     CHECK(handle);
-    instance* inst = (instance*)handle;
-    if (cx_check_snapshot((const cx_component*)state, inst->c.message, sizeof inst->c.message)) return status_of(inst, -1);
-    if (bytes == NULL || size < sizeof(cx_component))
-        return refuse(handle, "fmi3SerializeFMUState: needs %zu bytes, got %zu", sizeof(cx_component), size);
-    memcpy(bytes, state, sizeof(cx_component));
-    return fmi3OK;
+    return (fmi3Status)cx_serialize(handle, state, bytes, size);
 }
 
 fmi3Status fmi3DeserializeFMUState(fmi3Instance handle, const fmi3Byte bytes[], size_t size, fmi3FMUState* state) {
     CHECK(handle);
-    instance* inst = (instance*)handle;
-    cx_component incoming;
-    if (bytes == NULL || state == NULL || size != sizeof(cx_component))
-        return refuse(handle, "fmi3DeserializeFMUState: expected %zu bytes, got %zu", sizeof(cx_component), size);
-    memcpy(&incoming, bytes, sizeof incoming);
-    if (cx_check_snapshot(&incoming, inst->c.message, sizeof inst->c.message)) return status_of(inst, -1);
-    cx_component* copy = (cx_component*)*state;
-    if (copy == NULL) copy = (cx_component*)malloc(sizeof(cx_component));
-    if (copy == NULL) return refuse(handle, "fmi3DeserializeFMUState: out of memory");
-    *copy = incoming;
-    *state = copy;
-    return fmi3OK;
+    return (fmi3Status)cx_deserialize(handle, bytes, size, state);
 }
 
 fmi3Status fmi3GetDirectionalDerivative(fmi3Instance handle, const fmi3ValueReference unknowns[], size_t nUnknowns,
                                         const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
                                         size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
     CHECK(handle);
-    instance* inst = (instance*)handle;
     if (nSeed != nKnowns || nSensitivity != nUnknowns)
         return refuse(handle, "fmi3GetDirectionalDerivative: all variables are scalars, so nSeed must be nKnowns and "
                               "nSensitivity nUnknowns");
     if ((nUnknowns > 0 && (unknowns == NULL || sensitivity == NULL)) || (nKnowns > 0 && (knowns == NULL || seed == NULL)))
         return refuse(handle, "fmi3GetDirectionalDerivative: NULL argument");
-    return status_of(inst, cx_get_directional(&inst->c, unknowns, nUnknowns, knowns, nKnowns, seed, sensitivity));
+    return status_of(handle, cx_get_directional(COMPONENT(handle), unknowns, nUnknowns, knowns, nKnowns, seed, sensitivity));
 }
 
 fmi3Status fmi3GetAdjointDerivative(fmi3Instance handle, const fmi3ValueReference unknowns[], size_t nUnknowns,
@@ -424,19 +368,19 @@ fmi3Status fmi3CompletedIntegratorStep(fmi3Instance handle, fmi3Boolean noSetFMU
 
 fmi3Status fmi3SetTime(fmi3Instance handle, fmi3Float64 time) {
     CHECK(handle);
-    return status_of((instance*)handle, cx_set_time(&((instance*)handle)->c, time));
+    return status_of(handle, cx_set_time(COMPONENT(handle), time));
 }
 
 fmi3Status fmi3SetContinuousStates(fmi3Instance handle, const fmi3Float64 x[], size_t nx) {
     CHECK(handle);
     if (nx > 0 && x == NULL) return refuse(handle, "fmi3SetContinuousStates: continuousStates is NULL");
-    return status_of((instance*)handle, cx_set_states(&((instance*)handle)->c, x, nx));
+    return status_of(handle, cx_set_states(COMPONENT(handle), x, nx));
 }
 
 fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance handle, fmi3Float64 derivatives[], size_t nx) {
     CHECK(handle);
     if (nx > 0 && derivatives == NULL) return refuse(handle, "fmi3GetContinuousStateDerivatives: derivatives is NULL");
-    return status_of((instance*)handle, cx_get_derivatives(&((instance*)handle)->c, derivatives, nx));
+    return status_of(handle, cx_get_derivatives(COMPONENT(handle), derivatives, nx));
 }
 
 fmi3Status fmi3GetEventIndicators(fmi3Instance handle, fmi3Float64 eventIndicators[], size_t ni) {
@@ -448,15 +392,13 @@ fmi3Status fmi3GetEventIndicators(fmi3Instance handle, fmi3Float64 eventIndicato
 fmi3Status fmi3GetContinuousStates(fmi3Instance handle, fmi3Float64 x[], size_t nx) {
     CHECK(handle);
     if (nx > 0 && x == NULL) return refuse(handle, "fmi3GetContinuousStates: continuousStates is NULL");
-    return status_of((instance*)handle, cx_get_states(&((instance*)handle)->c, x, nx));
+    return status_of(handle, cx_get_states(COMPONENT(handle), x, nx));
 }
 
 fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance handle, fmi3Float64 nominals[], size_t nx) {
     CHECK(handle);
-    if (nx != CX_NQ) return refuse(handle, "the model has %d continuous states, got %zu", CX_NQ, nx);
     if (nx > 0 && nominals == NULL) return refuse(handle, "fmi3GetNominalsOfContinuousStates: nominals is NULL");
-    for (size_t i = 0; i < nx; ++i) nominals[i] = 1.0;
-    return fmi3OK;
+    return status_of(handle, cx_get_nominals(COMPONENT(handle), nominals, nx));
 }
 
 fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance handle, size_t* n) {
@@ -491,12 +433,11 @@ fmi3Status fmi3DoStep(fmi3Instance handle, fmi3Float64 currentCommunicationPoint
                       fmi3Boolean* terminateSimulation, fmi3Boolean* earlyReturn, fmi3Float64* lastSuccessfulTime) {
     (void)noSetFMUStatePriorToCurrentPoint;
     CHECK(handle);
-    instance* inst = (instance*)handle;
-    fmi3Status status = status_of(inst, cx_do_step(&inst->c, currentCommunicationPoint, communicationStepSize));
+    fmi3Status status = status_of(handle, cx_do_step(COMPONENT(handle), currentCommunicationPoint, communicationStepSize));
     if (eventHandlingNeeded) *eventHandlingNeeded = fmi3False;
     if (terminateSimulation) *terminateSimulation = fmi3False;
     if (earlyReturn) *earlyReturn = fmi3False;
-    if (lastSuccessfulTime) *lastSuccessfulTime = inst->c.core.t;
+    if (lastSuccessfulTime) *lastSuccessfulTime = COMPONENT(handle)->core.t;
     return status;
 }
 
