@@ -115,23 +115,22 @@ class Material:
         return asdict(self)
 
     def law_vector(self, field_mode: str, relaxed: bool = False) -> np.ndarray:
-        """Parameters in the order of `contractile.law.PARAMETER_NAMES`.
+        """Parameters in the order of `contractile.law.PARAMETER_NAMES` (law_parameters).
 
         relaxed=True describes the fully relaxed (steady) state: λv² = I4, so
         Ψ_fneq and its stress vanish identically and μ_fneq is passed as 0.
         """
         from contractile.law import field_mode_flag
 
-        return np.array(
-            [
-                self.mu_Pa,
-                self.mu_feq_Pa,
-                0.0 if relaxed else self.mu_fneq_Pa,
-                self.kappa_Pa,
-                self.eps_matrix_F_per_m,
-                self.eps_fiber_F_per_m,
-                field_mode_flag(field_mode),
-            ]
-        )
+        fields = {**self.as_dict(), "mu_fneq_ratio": 0.0} if relaxed else self.as_dict()
+        return np.array(law_parameters(fields, field_mode_flag(field_mode)))
+
+
+def law_parameters(fields: dict, true_mode) -> list:
+    """The law's p = (μ, μ̄_feq μ, μ̄_fneq μ, κ̄ μ, ε0 ε_mr, ε0 ε_fr, t) (contractile.law.PARAMETER_NAMES)
+    from Material's fields by name; numbers or CasADi symbols (the generated model's θ, reduced/codegen.py)."""
+    mu, eps0 = fields["mu_Pa"], fields["eps0_F_per_m"]
+    return [mu, fields["mu_feq_ratio"] * mu, fields["mu_fneq_ratio"] * mu, fields["kappa_ratio"] * mu,
+            eps0 * fields["eps_mr"], eps0 * fields["eps_fr"], true_mode]
 
 

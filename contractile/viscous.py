@@ -25,7 +25,18 @@ The consistent tangent of this update is part of the material kernel
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
+
+
+def relaxed_log_viscous_stretch(I4):
+    """q = ln λv of the fully relaxed branch: λv² = I4, so q = ½ ln I4; q = 0 where there is no
+    fiber (I4 = 0). I4: numbers or arrays, or CasADi expressions (the generated model, reduced/codegen.py)."""
+    symbolic = isinstance(I4, (ca.SX, ca.MX, ca.DM))
+    where, log = (ca.if_else, ca.log) if symbolic else (np.where, np.log)
+    I4 = I4 if symbolic else np.asarray(I4, dtype=float)
+    fiber = I4 > 0
+    return where(fiber, 0.5 * log(where(fiber, I4, 1.0)), 0.0)
 
 
 def update_log_viscous_stretch(I4, q_n, h, tol: float = 1e-14, max_iter: int = 200) -> np.ndarray:

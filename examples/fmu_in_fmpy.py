@@ -42,7 +42,7 @@ def main(argv=None) -> dict:
     parser.add_argument("--out", default="runs/fmu-example")
     out = Path(parser.parse_args(argv).out)
     out.mkdir(parents=True, exist_ok=True)
-    path = build(load_scene(DEFAULT_SCENE), out / "contractile_membrane.fmu", 2)
+    path = build(load_scene(DEFAULT_SCENE), out / "contractile_membrane.fmu", 2, rung="membrane")  # quick to compile
     print(f"built {path}")
     runs = {"CS, H = 0.5 mm": simulate(path), "ME, H = 0.5 mm": simulate(path, "ModelExchange"),
             "CS, H = 0.4 mm": simulate(path, start_values={"thickness": 0.4e-3})}

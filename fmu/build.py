@@ -22,6 +22,7 @@ from contractile.fmu.description import (MODEL_IDENTIFIER, build_description, mo
 from contractile.fmu.interface import write_interface_header
 from contractile.reduced.codegen import RUNTIME as MODEL_RUNTIME
 from contractile.reduced.codegen import generate, write_sources
+from contractile.reduced.ladder import DEFAULT_RUNG
 
 RUNTIME = Path(__file__).parent / "runtime"  # the FMI layers; the integrator is reduced/runtime
 # Where build() can compile the binary: `cc` (GCC or Clang flags, CFLAGS) making a 64-bit shared library.
@@ -57,9 +58,9 @@ def fmi_headers() -> Path:
     return Path(fmpy.__file__).parent / "c-code"
 
 
-def build(scene, out, version: int = 2, nodes: int = 40, rung: str = "membrane", families: int = 1) -> Path:
-    """Write the FMU of `rung` (reduced.ladder) for `scene` to `out`; return its path.
-    (`contractile fmu build` defaults to the most accurate rung, the shell.)"""
+def build(scene, out, version: int = 2, nodes: int = 40, rung: str = DEFAULT_RUNG, families: int = 1) -> Path:
+    """Write the FMU of `rung` (contractile.reduced.ladder; default the shell, the most accurate)
+    for `scene` to `out`; return its path."""
     if version not in (2, 3):
         raise FMUBuildError(f"--fmi must be 2 or 3, got {version!r}")
     binary_name = binary_path(version)

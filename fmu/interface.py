@@ -9,18 +9,23 @@ from __future__ import annotations
 from pathlib import Path
 
 from contractile.reduced.codegen import GeneratedModel
+from contractile.reduced.ladder import INPUT_NAMES, OUTPUT_NAMES, OUTPUT_UNITS
 
-INPUTS = (
-    ("pressure", "Pa", "kPa", "pressure on the bottom face, following the surface (must be > 0)"),
-    ("matrix_field", "V/m", "MV/m", "field through the thickness (true or nominal, as the scene's field_mode)"),
-    ("fiber_field", "V/m", "MV/m", "field along the fibers"),
-)
-OUTPUTS = (
-    ("peak_deflection", "m", "mm", "largest out-of-plane displacement of the mid-surface (at the centre)"),
-    ("volume", "m3", None, "volume displaced under the membrane"),
-    ("twist_center", "rad", "deg", "azimuthal rotation at the material radius R/10 (spiral fibers; 0 otherwise)"),
-    ("min_thickness_stretch", "1", None, "smallest thickness stretch lambda3 = 1/sqrt(det C2)"),
-    ("min_principal_stress", "Pa", "kPa", "smallest in-plane principal Cauchy stress (< 0: the membrane would wrinkle)"),
+# What FMI adds to the model's inputs and outputs (reduced.ladder names them, in order): unit, display unit, text.
+_INPUT_TEXT = {
+    "pressure": ("Pa", "kPa", "pressure on the bottom face, following the surface (must be > 0)"),
+    "matrix_field": ("V/m", "MV/m", "field through the thickness (true or nominal, as the scene's field_mode)"),
+    "fiber_field": ("V/m", "MV/m", "field along the fibers"),
+}
+_OUTPUT_TEXT = {
+    "peak_deflection": ("mm", "largest out-of-plane displacement of the mid-surface (at the centre)"),
+    "volume": (None, "volume displaced under the membrane"),
+    "twist_center": ("deg", "azimuthal rotation at the material radius R/10 (spiral fibers; 0 otherwise)"),
+    "min_thickness_stretch": (None, "smallest thickness stretch lambda3 = 1/sqrt(det C2)"),
+    "min_principal_stress": ("kPa", "smallest in-plane principal Cauchy stress (< 0: the membrane would wrinkle)"),
+}
+INPUTS = tuple((name, *_INPUT_TEXT[name]) for name in INPUT_NAMES)
+OUTPUTS = tuple((name, unit, *_OUTPUT_TEXT[name]) for name, unit in zip(OUTPUT_NAMES, OUTPUT_UNITS)) + (
     ("pullin_margin", "1", None, "smallest eigenvalue of the scaled stiffness, K v = lambda M v; 0 at pull-in or snap-through"),
 )
 

@@ -27,7 +27,7 @@ from skfem import MeshQuad
 from contractile import law
 from contractile.fibers import polar_angle_deg
 from contractile.kernels import Kernel
-from contractile.viscous import update_log_viscous_stretch
+from contractile.viscous import relaxed_log_viscous_stretch, update_log_viscous_stretch
 from contractile.fullfield.mesh import SheetMesh
 from contractile.fullfield.model import NORMAL, SparseAssembler
 
@@ -206,8 +206,7 @@ class AxisymmetricSheet:
         return np.einsum("eqi,eqi->eq", a, a)
 
     def relaxed_log_stretch(self, u: np.ndarray) -> np.ndarray:
-        I4 = self.fiber_invariant(u)
-        return np.where(I4 > 0, 0.5 * np.log(np.where(I4 > 0, I4, 1.0)), 0.0)
+        return relaxed_log_viscous_stretch(self.fiber_invariant(u))
 
     def evaluate(self, u_free, q_n, h, pressure, field_scale, need_tangent=True, u_pinned=None, relaxed=None):
         relaxed = self.relaxed if relaxed is None else relaxed

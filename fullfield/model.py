@@ -13,7 +13,7 @@ from skfem import Basis, ElementHex1
 
 from contractile.fibers import scene_fiber_directions
 from contractile.regions import region_mask
-from contractile.viscous import update_log_viscous_stretch
+from contractile.viscous import relaxed_log_viscous_stretch, update_log_viscous_stretch
 from contractile.fullfield.element import (POINT_OUTPUTS, deformation_gradients, element_residual_and_stiffness, fbar_kernel,
                                gradient_layouts)
 from contractile.fullfield.mesh import SheetMesh
@@ -125,8 +125,7 @@ class SolidSheet:
         F, J, Jbar = self.kinematics(u.reshape(-1))
         Fb = (Jbar[:, None] / J)[..., None, None] ** (1 / 3) * F
         a = np.einsum("eqiI,eqI->eqi", Fb, self.a0)
-        I4 = np.einsum("eqi,eqi->eq", a, a)
-        return np.where(I4 > 0, 0.5 * np.log(np.where(I4 > 0, I4, 1.0)), 0.0)
+        return relaxed_log_viscous_stretch(np.einsum("eqi,eqi->eq", a, a))
 
     def update_viscous(self, F, J, Jbar, q_n, h, relaxed: bool):
         """q after a backward-Euler step h = Δt/η̄ at the current F̄."""

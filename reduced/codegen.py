@@ -40,11 +40,12 @@ import casadi as ca
 import numpy as np
 
 from contractile import law
-from contractile.params import VACUUM_PERMITTIVITY_F_PER_M
+from contractile.params import law_parameters
 from contractile.reduced.averaged import check_averageable
-from contractile.reduced.ladder import rung_for
+from contractile.reduced.ladder import DEFAULT_RUNG, INPUT_NAMES, OUTPUT_NAMES, rung_for
 from contractile.reduced.membrane import MembraneScene
 from contractile.reduced.steady import START_FRACTION
+from contractile.viscous import relaxed_log_viscous_stretch
 
 RUNTIME = Path(__file__).parent / "runtime"  # solver.c / solver.h: the generic integrator
 
@@ -126,6 +127,14 @@ class GeneratedModel:
         return f"{{{h[:8]}-{h[8:12]}-{h[12:16]}-{h[16:20]}-{h[20:32]}}}"
 
 
+def law_vector_of(theta: dict, material, true_mode):
+    """The law's p (params.law_parameters) from θ by name (PARAMETERS) for μ, μ̄_feq, μ̄_fneq, ε_mr, ε_fr;
+    ε0 and κ/μ are the scene's, baked in (κ does not act: every rung has J = 1)."""
+    fields = {**material.as_dict(), "mu_Pa": theta["mu"], "mu_feq_ratio": theta["mu_feq_ratio"],
+              "mu_fneq_ratio": theta["mu_fneq_ratio"], "eps_mr": theta["eps_mr"], "eps_fr": theta["eps_fr"]}
+    return ca.vertcat(*law_parameters(fields, true_mode))
+
+
 def theta_of(scene) -> np.ndarray:
     m, g = scene.material, scene.geometry
     return np.array([m.mu_Pa, m.mu_feq_ratio, m.mu_fneq_ratio, m.eta_bar_s, m.eps_mr, m.eps_fr, g.radius_m,
@@ -139,7 +148,7 @@ def inputs_of(scene) -> np.ndarray:
                      zone.fiber_field_V_per_m if zone else 0.0])
 
 
-def generate(scene, nodes: int = 40, rung: str = "membrane", families: int = 1) -> GeneratedModel:
+def generate(scene, nodes: int = 40, rung: str = DEFAULT_RUNG, families: int = 1) -> GeneratedModel:
     """A rung (reduced.ladder) of an axisymmetric scene as the FMU's CasADi Functions; families > 1:
     uniform fibers orientation-averaged (reduced/averaged.py)."""
     if families > 1:
@@ -156,11 +165,12 @@ def generate(scene, nodes: int = 40, rung: str = "membrane", families: int = 1) 
 
     Sym = ca.MX if isinstance(e["x"], ca.MX) else ca.SX  # the shell's expressions are MX (reduced/shell.py)
     theta = Sym.sym("theta", len(PARAMETERS))
-    mu, feq, fneq, eta, eps_mr, eps_fr, R, H = (theta[i] for i in range(len(PARAMETERS)))
-    true_mode = data.params[6]
-    p_law = ca.vertcat(mu, feq * mu, fneq * mu, 1e3 * mu, VACUUM_PERMITTIVITY_F_PER_M * eps_mr,
-                       VACUUM_PERMITTIVITY_F_PER_M * eps_fr, true_mode)
-    u = Sym.sym("u", 3)
+    named = dict(zip((p.name for p in PARAMETERS), (theta[i] for i in range(len(PARAMETERS)))))
+    mu, eta, R, H = named["mu"], named["eta_bar"], named["radius"], named["thickness"]
+    true_mode = law.field_mode_flag(scene.load.field_mode)
+    p_law = law_vector_of(named, scene.material, true_mode)
+    u = Sym.sym("u", len(INPUT_NAMES))
+    load = {name: u[i] for i, name in enumerate(INPUT_NAMES)}
     w = Sym.sym("w", layout.size + (N if viscous else 0))
     order = layout.stage_order(viscous)
     scale_of = np.concatenate([layout.is_position, np.zeros(N if viscous else 0, dtype=bool)])  # lengths / R
@@ -170,7 +180,7 @@ def generate(scene, nodes: int = 40, rung: str = "membrane", families: int = 1) 
     q = ca.vertcat(*natural[layout.size:]) if viscous else ca.DM.zeros(N)
 
     symbols = [e["x"], e["q"], e["R"], e["H"], e["pressure"], e["a0"], e["Em"], e["Ef"], e["p"]]
-    values = [x_natural, q, R, H, u[0], ca.DM(data.a0), u[1], u[2], p_law]
+    values = [x_natural, q, R, H, load["pressure"], ca.DM(data.a0), load["matrix_field"], load["fiber_field"], p_law]
 
     def close(expr):
         return ca.substitute([expr], symbols, values)[0]
@@ -189,10 +199,10 @@ def generate(scene, nodes: int = 40, rung: str = "membrane", families: int = 1) 
     J = ca.jacobian(G, w)
     outputs = close(rung.output_expressions(e))
     I4 = close(e["I4"])
-    relaxed_q = 0.5 * ca.log(ca.fmax(I4, 1e-300))
+    relaxed_q = relaxed_log_viscous_stretch(I4)
 
     args, names = [w, b, c, u, theta], ["w", "b", "c", "u", "theta"]
-    dw, db, du = Sym.sym("dw", w.numel()), Sym.sym("db", b.numel()), Sym.sym("du", 3)
+    dw, db, du = Sym.sym("dw", w.numel()), Sym.sym("db", b.numel()), Sym.sym("du", u.numel())
     # forward products for the directional derivatives (implicit function theorem, docs/fmu.md)
     directional = [
         ca.Function("gen_residual_fwd", args + [db, du], [ca.jtimes(G, ca.vertcat(b, u), ca.vertcat(db, du))],
@@ -256,12 +266,15 @@ def write_sources(model: GeneratedModel, directory) -> list[str]:
         "#ifndef CONTRACTILE_MODEL_DATA_H", "#define CONTRACTILE_MODEL_DATA_H",
         f"#define CX_SCENE \"{model.scene_name}\"",
         f"#define CX_NODES {model.layout.nodes}",
-        f"#define CX_NW {model.n_w}", f"#define CX_NQ {model.n_q}", "#define CX_NU 3",
+        f"#define CX_NW {model.n_w}", f"#define CX_NQ {model.n_q}", f"#define CX_NU {len(INPUT_NAMES)}",
         f"#define CX_NP {len(PARAMETERS)}", f"#define CX_NY {model.function('gen_outputs').numel_out(0)}",
         f"#define CX_KL {model.lower}", f"#define CX_KU {model.upper}", f"#define CX_NNZ {len(model.jac_row)}",
         f"#define CX_THETA_FNEQ {names.index('mu_fneq_ratio')}", f"#define CX_THETA_ETA {names.index('eta_bar')}",
         f"#define CX_TRUE_MODE {int(model.true_mode)}",
         "#define CX_PARAMETER_NAMES {" + ", ".join(f'"{n}"' for n in names) + "}",
+        "#define CX_INPUT_NAMES {" + ", ".join(f'"{n}"' for n in INPUT_NAMES) + "}",
+        *(f"#define CX_IN_{n.upper()} {k}" for k, n in enumerate(INPUT_NAMES)),
+        *(f"#define CX_OUT_{n.upper()} {k}" for k, n in enumerate(OUTPUT_NAMES)),
         *(f"#define CX_{k.upper()} {v}" for k, v in sizes.items()),
         _c_array("int", "CX_JAC_ROW", model.jac_row), _c_array("int", "CX_JAC_COL", model.jac_col),
         _c_array("int", "CX_Q_INDEX", model.q_index), _c_array("double", "CX_WEIGHT", model.weights),

@@ -30,11 +30,12 @@ import numpy as np
 
 from contractile import law
 from contractile.reduced.averaged import check_averageable
-from contractile.reduced.ladder import rung_for
+from contractile.reduced.ladder import DEFAULT_RUNG, INPUT_NAMES, OUTPUT_KEYS, OUTPUT_NAMES, rung_for
 from contractile.reduced.membrane import MembraneScene
 from contractile.reduced.steady import follow
+from contractile.viscous import relaxed_log_viscous_stretch
 
-OUTPUT_NAMES = ("peak_deflection_m", "volume_m3", "twist_center_rad", "min_thickness_stretch", "min_principal_stress_Pa")
+PEAK = OUTPUT_NAMES.index("peak_deflection")
 
 
 @dataclass
@@ -74,7 +75,7 @@ class ReducedModel:
             shape += f", uniform fibers averaged over {families} orientations"
         unknowns = ("z, r" + (", twist ψ" if self.layout.twist else "")) if self.rung_name == "membrane" else "apex height"
         parts = [shape, f"{self.n_z} algebraic states ({unknowns})", f"{self.n_x} differential (viscous) states",
-                 f"inputs {', '.join(self.input_names)}", f"outputs {', '.join(OUTPUT_NAMES)}"]
+                 f"inputs {', '.join(self.input_names)}", f"outputs {', '.join(OUTPUT_KEYS)}"]
         return "; ".join(parts)
 
     def pullin_margin(self, x, z, u) -> float:
@@ -99,7 +100,7 @@ class ReducedModel:
                                                                                    **(options or {})})
 
 
-def build(scene, nodes: int = 40, steady: bool | None = None, rung: str = "membrane", families: int = 1) -> ReducedModel:
+def build(scene, nodes: int = 40, steady: bool | None = None, rung: str = DEFAULT_RUNG, families: int = 1) -> ReducedModel:
     """A rung (reduced.ladder) of an axisymmetric scene as CasADi DAE Functions; families > 1:
     uniform fibers orientation-averaged on the membrane rung (reduced/averaged.py)."""
     if families > 1:
@@ -115,8 +116,8 @@ def build(scene, nodes: int = 40, steady: bool | None = None, rung: str = "membr
     with_fields = scene.is_active
     viscous = scene.material.has_viscous_branch and not steady and scene.fibers.architecture != "isotropic"
     Sym = ca.MX if isinstance(e["x"], ca.MX) else ca.SX  # the shell's expressions are MX (reduced/shell.py)
-    u = Sym.sym("u", 3 if with_fields else 1)
-    names = ("pressure", "matrix_field", "fiber_field")[: u.numel()]
+    u = Sym.sym("u", len(INPUT_NAMES) if with_fields else 1)
+    names = INPUT_NAMES[: u.numel()]
     data = viscous_data if viscous else relaxed
     fields = (u[1], u[2]) if with_fields else (0.0, 0.0)
     x = e["q"] if viscous else Sym.sym("x", 0)
@@ -143,7 +144,7 @@ def build(scene, nodes: int = 40, steady: bool | None = None, rung: str = "membr
         dae = {"x": x, "z": z, "p": u, "ode": rate, "alg": alg_expr}
     z0, _ = follow(rung, relaxed, None, "pressure", np.zeros(nodes))
     I4 = np.array(rung.functions["fiber_invariant"](z0, relaxed.radius, relaxed.thickness, relaxed.a0)).ravel()
-    x0 = np.where(I4 > 0, 0.5 * np.log(np.where(I4 > 0, I4, 1.0)), 0.0) if viscous else np.zeros(0)
+    x0 = relaxed_log_viscous_stretch(I4) if viscous else np.zeros(0)
     u0 = np.array([scene.load.pressure_Pa, data.matrix_field, data.fiber_field][: u.numel()])
     return ReducedModel(rung_name, rung, names, alg, ode, outputs, x0, z0, u0, dae, stiffness, data.radius,
                         data.thickness, data.params[0])
@@ -162,7 +163,7 @@ def instant_state(scene, model: ReducedModel) -> np.ndarray:
     return z
 
 
-def step_response(scene, nodes: int = 40, samples: int = 1200, rung: str = "membrane", families: int = 1) -> dict:
+def step_response(scene, nodes: int = 40, samples: int = 1200, rung: str = DEFAULT_RUNG, families: int = 1) -> dict:
     """docs/theory.md §6 time protocol with IDAS: the relaxed passive state, the instant
     (alg = 0 at the new fields with x held, followed by continuation), then IDAS on a
     grid of `samples` points to end_s; the relaxed reference value from the steady
@@ -179,8 +180,8 @@ def step_response(scene, nodes: int = 40, samples: int = 1200, rung: str = "memb
     times = protocol.activation_on_s + np.linspace(0.0, protocol.end_s - protocol.activation_on_s, samples + 1)
     out = model.integrator(times)(x0=model.x0, z0=z_instant, p=model.u0)
     xs, zs = np.array(out["xf"]), np.array(out["zf"])
-    peaks = [float(model.outputs(model.x0, z_instant, model.u0)[0])]
-    peaks += [float(model.outputs(xs[:, i], zs[:, i], model.u0)[0]) for i in range(samples)]
+    peaks = [float(model.outputs(model.x0, z_instant, model.u0)[PEAK])]
+    peaks += [float(model.outputs(xs[:, i], zs[:, i], model.u0)[PEAK]) for i in range(samples)]
     w_final = solve_steady(scene, nodes, rung=rung, families=families).profile()["z"][0]
     metrics = quantities.step_response(times, peaks, protocol.activation_on_s, w_before, w_final)
     return {"t_s": [0.0, protocol.activation_on_s, *times], "peak_m": [w_before, w_before, *peaks],

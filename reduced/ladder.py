@@ -8,7 +8,7 @@ A rung has `layout` (sizes, viscous states, initial guess, stage order, which
 unknowns are lengths, area weights, profile), `expressions` (CasADi symbols
 under shared names), `functions` (compiled energy, residual, Jacobian,
 outputs, fiber invariant) and `output_expressions()` (peak, volume, twist,
-thickness stretch, smallest principal stress).
+thickness stretch, smallest principal stress: OUTPUT_NAMES, in that order).
 """
 
 from __future__ import annotations
@@ -19,6 +19,13 @@ from contractile.reduced.shell import ShellLayout, ShellRung
 
 RUNGS = ("cap", "membrane", "shell")
 DEFAULT_RUNG = "shell"  # the most accurate: within 1 % of the full field (docs/validation.md)
+
+# The one source of the rungs' inputs u and outputs y, in order (the DAE, the generated C, the FMU):
+# u in [Pa, V/m, V/m]; y = output_expressions() in OUTPUT_UNITS, keyed OUTPUT_KEYS in Python's dicts.
+INPUT_NAMES = ("pressure", "matrix_field", "fiber_field")
+OUTPUT_NAMES = ("peak_deflection", "volume", "twist_center", "min_thickness_stretch", "min_principal_stress")
+OUTPUT_UNITS = ("m", "m3", "rad", "1", "Pa")
+OUTPUT_KEYS = tuple(name if unit == "1" else f"{name}_{unit}" for name, unit in zip(OUTPUT_NAMES, OUTPUT_UNITS))
 
 
 class UnknownRung(ValueError):

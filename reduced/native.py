@@ -28,9 +28,9 @@ import numpy as np
 from contractile import quantities
 from contractile.kernels import shared_library
 from contractile.reduced.codegen import PARAMETERS, RUNTIME, generate, inputs_of, theta_of, write_sources
+from contractile.reduced.ladder import DEFAULT_RUNG, OUTPUT_KEYS, OUTPUT_NAMES
 
-OUTPUT_NAMES = ("peak_deflection_m", "volume_m3", "twist_center_rad", "min_thickness_stretch", "min_principal_stress_Pa")
-FNEQ = 2  # index of μ̄_fneq in θ (reduced.codegen.PARAMETERS): 0 is the fully relaxed state
+FNEQ = [p.name for p in PARAMETERS].index("mu_fneq_ratio")  # μ̄_fneq in θ: 0 is the fully relaxed state
 
 
 class NativeLimit(RuntimeError):
@@ -38,16 +38,17 @@ class NativeLimit(RuntimeError):
 
 
 def _structure(scene) -> tuple:
-    """What the generated C bakes in: everything else (geometry, material, loads) is θ or u."""
+    """What the generated C bakes in (ε0 too, reduced.codegen.law_vector_of): everything else
+    (geometry, material, loads) is θ or u."""
     f, m = scene.fibers, scene.material
     return (f.architecture, f.angle_deg if f.architecture == "spiral" else None, scene.load.field_mode,
-            m.has_viscous_branch and f.architecture != "isotropic")
+            m.has_viscous_branch and f.architecture != "isotropic", m.eps0_F_per_m)
 
 
 class NativeModel:
     """A rung (reduced.ladder) of an axisymmetric scene's structure, compiled."""
 
-    def __init__(self, scene, nodes: int = 40, rung: str = "membrane", rtol: float = 1e-6, families: int = 1):
+    def __init__(self, scene, nodes: int = 40, rung: str = DEFAULT_RUNG, rtol: float = 1e-6, families: int = 1):
         self.scene, self.nodes, self.rung, self.rtol = scene, nodes, rung, rtol
         self.model = generate(scene, nodes, rung, families)
         with tempfile.TemporaryDirectory() as tmp:
@@ -64,7 +65,7 @@ class NativeModel:
 
     def _check(self, scene):
         if _structure(scene) != _structure(self.scene):
-            raise ValueError(f"scene {scene.name!r} has another structure (fibers, field mode, viscous branch) than "
+            raise ValueError(f"scene {scene.name!r} has another structure (fibers, field mode, viscous branch, ε0) than "
                              f"{self.scene.name!r}, for which this model was compiled: build a NativeModel for it")
 
     def _call(self, name: str, *args) -> None:
@@ -88,10 +89,10 @@ class NativeModel:
 
     def outputs(self) -> dict:
         """The outputs at the current state [SI] and the pull-in margin (the FMU's, docs/fmu.md)."""
-        y, margin = (ctypes.c_double * len(OUTPUT_NAMES))(), ctypes.c_double()
+        y, margin = (ctypes.c_double * len(OUTPUT_KEYS))(), ctypes.c_double()
         self._call("cx_outputs", y)
         self._call("cx_margin", ctypes.byref(margin))
-        return {**dict(zip(OUTPUT_NAMES, y)), "pullin_margin": margin.value}
+        return {**dict(zip(OUTPUT_KEYS, y)), "pullin_margin": margin.value}
 
     def counters(self) -> dict:
         counts = (ctypes.c_long * 4)()
@@ -123,10 +124,10 @@ class NativeModel:
         w_before = self.outputs()["peak_deflection_m"]
         self._call("cx_equilibrate", self._array(u))
         times = protocol.activation_on_s + np.linspace(0.0, protocol.end_s - protocol.activation_on_s, samples + 1)
-        y = np.empty((len(times), len(OUTPUT_NAMES)))
+        y = np.empty((len(times), len(OUTPUT_KEYS)))
         self._call("cx_sample", ctypes.c_int(len(times)), times.ctypes.data_as(ctypes.POINTER(ctypes.c_double)),
                    y.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
-        peaks = y[:, 0]
+        peaks = y[:, OUTPUT_NAMES.index("peak_deflection")]
         metrics = quantities.step_response(times, peaks, protocol.activation_on_s, w_before, w_final)
         return {"t_s": [0.0, protocol.activation_on_s, *times], "peak_m": [w_before, w_before, *peaks],
                 "metrics": {**metrics, "final_relaxed_peak_deflection_m": w_final}}

@@ -21,7 +21,7 @@ import numpy as np
 from contractile import quantities
 from contractile.results import LimitPointReached, RunFailed, SceneNotModelled, versions
 from contractile.reduced.averaged import FAMILIES, check_averageable
-from contractile.reduced.ladder import DEFAULT_RUNG, UnknownRung, check_rung, rung_for
+from contractile.reduced.ladder import DEFAULT_RUNG, OUTPUT_NAMES, UnknownRung, check_rung, rung_for
 from contractile.reduced.membrane import MembraneScene
 from contractile.reduced.steady import MembraneState, NoConvergence, _arguments, follow
 from contractile.reduced.dae import step_response
@@ -36,25 +36,25 @@ def state_quantities(state: MembraneState, rung, field_scale: float = 1.0, q=Non
     rho, z = prof["rho"], prof["z"]
     twist = np.degrees(prof["psi"])
     q = np.zeros(state.layout.viscous_states) if q is None else q
-    y = np.array(rung.functions["outputs"](*_arguments(state.data, state.x, state.data.pressure, field_scale, q))).ravel()
+    y = rung.functions["outputs"](*_arguments(state.data, state.x, state.data.pressure, field_scale, q))
+    y = dict(zip(OUTPUT_NAMES, np.array(y).ravel()))
     x_line = np.concatenate([-rho[::-1], rho[1:]])
     w_line = np.concatenate([z[::-1], z[1:]])
     slope, curvature = quantities.slope_and_curvature(x_line, w_line)
     return {
-        "peak_deflection_m": float(y[0]),
-        "volume_m3": float(y[1]),
+        "peak_deflection_m": float(y["peak_deflection"]),
+        "volume_m3": float(y["volume"]),
         "twist_center_deg": quantities.twist_at(rho, twist, state.data.radius),
-        "min_principal_stress_Pa": float(y[4]),
+        "min_principal_stress_Pa": float(y["min_principal_stress"]),
         "centerline": {"x_m": x_line, "w_m": w_line, "slope": slope, "curvature_per_m": curvature},
         "twist_profile": {"rho_m": rho, "twist_deg": twist},
     }
 
 
-def run_scene(scene, out_dir, rung: str | None = None, nodes: int = 80, past_limit: int = 0,
+def run_scene(scene, out_dir, rung: str = DEFAULT_RUNG, nodes: int = 80, past_limit: int = 0,
               orientation_average: bool = False) -> dict:
-    """rung: default the shell; orientation_average runs uniform fibers averaged over FAMILIES
-    orientations (reduced/averaged.py, membrane or shell)."""
-    rung = rung or DEFAULT_RUNG
+    """orientation_average runs uniform fibers averaged over FAMILIES orientations (reduced/averaged.py,
+    membrane or shell)."""
     families = FAMILIES if orientation_average else 1
     try:
         check_rung(rung, families)

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse.linalg import splu
 
+from contractile.reduced.ladder import DEFAULT_RUNG, rung_for
 from contractile.reduced.membrane import MembraneLayout, MembraneRung, MembraneScene
 
 START_FRACTION = 0.01  # the load path starts from the rung's closed-form guess at 1 % of the pressure (see follow)
@@ -122,11 +123,10 @@ def follow(rung, data, x0, stage: str, q, first=START_FRACTION, smallest=1e-5):
     return x, iterations
 
 
-def solve_steady(scene, nodes: int = 80, grading: float = 1.0, rung: str = "membrane", families: int = 1) -> MembraneState:
+def solve_steady(scene, nodes: int = 80, grading: float = 1.0, rung: str = DEFAULT_RUNG, families: int = 1) -> MembraneState:
     """The relaxed steady state of an axisymmetric scene on a rung (reduced.ladder); families > 1:
     uniform fibers orientation-averaged on the membrane rung (reduced/averaged.py)."""
     from contractile.reduced.averaged import check_averageable
-    from contractile.reduced.ladder import rung_for
 
     if families > 1:
         check_averageable(scene)

@@ -17,6 +17,7 @@ import numpy as np
 from contractile import quantities
 from contractile.reduced.membrane import MembraneLayout, MembraneRung, MembraneScene
 from contractile.reduced.steady import MembraneState, follow, newton, newton_loop
+from contractile.viscous import relaxed_log_viscous_stretch
 
 FIRST_STEP, GROWTH, LARGEST_STEP = 1e-2, 1.05, 0.1  # in units of η̄
 
@@ -44,7 +45,7 @@ def solve_transient(scene, nodes: int = 80, first_step: float = FIRST_STEP, larg
     protocol, eta = scene.protocol, scene.material.eta_bar_s
     x, _ = follow(rung, relaxed, None, "pressure", np.zeros(nodes))
     I4 = np.array(rung.functions["fiber_invariant"](x, relaxed.radius, relaxed.thickness, relaxed.a0)).ravel()
-    q = np.where(I4 > 0, 0.5 * np.log(np.where(I4 > 0, I4, 1.0)), 0.0)
+    q = relaxed_log_viscous_stretch(I4)
     w_before = x[0]
     t_s, peak = [0.0, protocol.activation_on_s], [w_before, w_before]
     if scene.is_active:

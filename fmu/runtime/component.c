@@ -8,7 +8,7 @@
 #include <stdio.h>
 #include <string.h>
 
-static const char* const INPUT_NAMES[CX_NU] = {"pressure", "matrix_field", "fiber_field"};
+static const char* const INPUT_NAMES[CX_NU] = CX_INPUT_NAMES; /* generated from the reduced model's names */
 static const char* const PARAMETER_NAMES[CX_NP] = CX_PARAMETER_NAMES;
 #define MAX_FIELD 1e10 /* V/m: far beyond any dielectric breakdown */
 

@@ -262,7 +262,7 @@ static int move_to(cx_core* s, const double* q_new, const double* u_new, const d
                 for (int i = 0; i < CX_NP; ++i) tht[i] = th0[i] + tau * (theta_new[i] - th0[i]);
                 const double* arg[CX_SZ_ARG + 1] = {w, ut, tht};
                 double* res[CX_SZ_RES + 1] = {y};
-                if (gen_outputs(arg, res, s->iw, s->work, 0)) y[4] = NAN;
+                if (gen_outputs(arg, res, s->iw, s->work, 0)) y[CX_OUT_MIN_PRINCIPAL_STRESS] = NAN;
                 snprintf(s->message, sizeof s->message,
                          "%s beyond pressure = %.6g Pa, matrix_field = %.6g V/m, fiber_field = %.6g V/m on the way "
                          "to pressure = %g Pa, matrix_field = %g V/m, fiber_field = %g V/m (smallest principal "
@@ -270,7 +270,8 @@ static int move_to(cx_core* s, const double* q_new, const double* u_new, const d
                          "maximum of the inflated membrane) or compression the membrane cannot carry; the state is "
                          "left as it was",
                          unstable ? "the equilibrium of the membrane becomes unstable" : "no equilibrium of the membrane",
-                         ut[0], ut[1], ut[2], u_new[0], u_new[1], u_new[2], y[4]);
+                         ut[CX_IN_PRESSURE], ut[CX_IN_MATRIX_FIELD], ut[CX_IN_FIBER_FIELD], u_new[CX_IN_PRESSURE],
+                         u_new[CX_IN_MATRIX_FIELD], u_new[CX_IN_FIBER_FIELD], y[CX_OUT_MIN_PRINCIPAL_STRESS]);
                 return -1;
             }
         }
@@ -301,7 +302,8 @@ void cx_get_q(const cx_core* s, double* q) { q_of(s->w, q); }
  * passive state under u_start's pressure at these parameters, every step verified stable;
  * then the instant response to u_start's fields. */
 int cx_initialize(cx_core* s, const double* theta, const double* u_start, double t_start, double rtol) {
-    double relaxed[CX_NP], passive[CX_NU] = {u_start[0], 0.0, 0.0}, q[CX_NQ1];
+    double relaxed[CX_NP], passive[CX_NU] = {0.0}, q[CX_NQ1];
+    passive[CX_IN_PRESSURE] = u_start[CX_IN_PRESSURE];
     memset(s, 0, sizeof *s);
     s->t = t_start;
     s->rtol = rtol;
@@ -309,14 +311,14 @@ int cx_initialize(cx_core* s, const double* theta, const double* u_start, double
     memcpy(s->w, CX_W_START, sizeof s->w);
     memcpy(s->theta, CX_THETA_DEFAULT, sizeof s->theta);
     s->theta[CX_THETA_FNEQ] = 0.0;
-    s->u[0] = CX_W_START_PRESSURE;
+    s->u[CX_IN_PRESSURE] = CX_W_START_PRESSURE;
     memcpy(relaxed, theta, sizeof relaxed);
     relaxed[CX_THETA_FNEQ] = 0.0; /* fully relaxed: the viscous branch carries no stress */
     q_of(s->w, q);
     if (polish(s, s->w, q, s->u, s->theta) || !is_stable(s, s->w, s->u, s->theta)) {
         snprintf(s->message, sizeof s->message,
                  "the load path's start (Hencky's paraboloid at pressure = %g Pa, default parameters) did not "
-                 "converge to a stable equilibrium", s->u[0]);
+                 "converge to a stable equilibrium", s->u[CX_IN_PRESSURE]);
         return -1;
     }
     if (move_to(s, q, passive, relaxed)) return -1;
@@ -392,7 +394,7 @@ int cx_advance(cx_core* s, double t_end) {
                 snprintf(s->message, sizeof s->message,
                          "the time step fell below %g s at t = %.9g s: the viscous relaxation cannot be followed "
                          "at pressure = %g Pa, matrix_field = %g V/m, fiber_field = %g V/m",
-                         smallest, s->t, s->u[0], s->u[1], s->u[2]);
+                         smallest, s->t, s->u[CX_IN_PRESSURE], s->u[CX_IN_MATRIX_FIELD], s->u[CX_IN_FIBER_FIELD]);
                 return -1;
             }
             continue;
@@ -415,7 +417,8 @@ int cx_advance(cx_core* s, double t_end) {
                          "%g Pa, matrix_field = %g V/m, fiber_field = %g V/m (the viscous relaxation carries it to a "
                          "limit point or into compression the membrane cannot carry); the state returns to "
                          "t = %.9g s, the last one verified stable",
-                         s->t_checked, s->t + h, s->u[0], s->u[1], s->u[2], s->t_checked);
+                         s->t_checked, s->t + h, s->u[CX_IN_PRESSURE], s->u[CX_IN_MATRIX_FIELD],
+                         s->u[CX_IN_FIBER_FIELD], s->t_checked);
                 memcpy(s->w, s->w_checked, sizeof s->w);
                 s->t = s->t_checked;
                 s->h_previous = 0.0;

@@ -55,7 +55,7 @@ typedef struct {
 int cx_initialize(cx_core* s, const double* theta, const double* u_start, double t_start, double rtol);
 int cx_equilibrate(cx_core* s, const double* u_new);
 int cx_advance(cx_core* s, double t_end);
-int cx_outputs(cx_core* s, double* y); /* CX_NY values */
+int cx_outputs(cx_core* s, double* y); /* CX_NY values, y[CX_OUT_...] (reduced.ladder.OUTPUT_NAMES) */
 int cx_margin(cx_core* s, double* margin);
 int cx_rate(cx_core* s, double* rate); /* dq/dt [1/s] at the consistent state */
 int cx_set_q(cx_core* s, const double* q); /* Model Exchange: states from the integrator, then re-equilibrate */
