@@ -19,6 +19,7 @@ import casadi as ca
 import fmpy
 import numpy as np
 import pytest
+from classical_membrane import classical_pull_in_V_per_m
 from fmpy.validation import validate_fmu
 from sources import load_script
 
@@ -36,7 +37,7 @@ MISUSE = Path(__file__).with_name("fmu_misuse.py")
 def fmus(tmp_path_factory):
     root = tmp_path_factory.mktemp("fmu")
     default, voltage = load_scene(DEFAULT_SCENE), load_scene("circle-isotropic-matrix10-voltage")
-    built = {(kind, v): build(scene, root / f"{kind}{v}.fmu", v) for v in (2, 3)
+    built = {(kind, v): build(scene, root / f"{kind}{v}.fmu", v, rung="membrane") for v in (2, 3)
              for kind, scene in (("default", default), ("voltage", voltage))}
     built.update({("cap", v): build(default, root / f"cap{v}.fmu", v, rung="cap") for v in (2, 3)})
     built[("shell", 2)] = build(default, root / "shell2.fmu", 2, nodes=10, rung="shell")
@@ -46,7 +47,7 @@ def fmus(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def reduced_model():
-    return build_reduced(load_scene(DEFAULT_SCENE), nodes=40, steady=False)
+    return build_reduced(load_scene(DEFAULT_SCENE), nodes=40, steady=False, rung="membrane")
 
 
 def _reference(model, times, scene=DEFAULT_SCENE):
@@ -59,12 +60,14 @@ def _reference(model, times, scene=DEFAULT_SCENE):
     return np.array([np.array(r).ravel() for r in rows])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("version", [2, 3])
 def test_fmpy_validation_passes(fmus, version):
     for kind in ("default", "voltage", "cap") + (("shell", "averaged") if version == 2 else ()):
         assert validate_fmu(str(fmus[(kind, version)])) == []
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("version", [2, 3])
 def test_fmu_carries_sources_and_the_binary_where_the_standard_says(fmus, version):
     import zipfile
@@ -79,6 +82,8 @@ def test_fmu_carries_sources_and_the_binary_where_the_standard_says(fmus, versio
 
 @pytest.mark.parametrize("version,interface", [(2, "CoSimulation"), (2, "ModelExchange"), (3, "CoSimulation"),
                                                (3, "ModelExchange")])
+@pytest.mark.slow
+@pytest.mark.validation
 def test_outputs_match_the_casadi_model_on_the_default_protocol(fmus, reduced_model, version, interface):
     times = np.linspace(0.0, 3.0, 31)
     expected = _reference(reduced_model, times)
@@ -99,6 +104,8 @@ OTHER_FMUS = {"cap": (DEFAULT_SCENE, "cap", 10, 1), "shell": (DEFAULT_SCENE, "sh
 
 @pytest.mark.parametrize("kind,interface", [("cap", "CoSimulation"), ("cap", "ModelExchange"), ("shell", "CoSimulation"),
                                             ("averaged", "CoSimulation"), ("averaged", "ModelExchange")])
+@pytest.mark.slow
+@pytest.mark.validation
 def test_the_other_rungs_fmus_match_their_casadi_models(fmus, kind, interface):
     """The averaged FMU (uniform fibers, six families, two layers each) was the first whose
     viscous states are not in the stage order; it found the generator pairing them wrongly."""
@@ -113,6 +120,8 @@ def test_the_other_rungs_fmus_match_their_casadi_models(fmus, kind, interface):
         assert relative.max() < 1e-6, (name, relative.max())
 
 
+@pytest.mark.slow
+@pytest.mark.validation
 def test_random_input_sequence_matches_the_casadi_model(fmus, reduced_model):
     """Piecewise-constant random inputs and random communication steps: FMU (FMI 2 CS)
     against the CasADi model (each input jump followed by continuation, then IDAS)."""
@@ -176,6 +185,7 @@ def _start(fmu, pressure=None):
     fmu.exitInitializationMode()
 
 
+@pytest.mark.slow
 def test_fmu_state_rolls_back_exactly_and_serializes(fmus):
     fmu = _slave(fmus[("default", 2)])
     _start(fmu)
@@ -202,6 +212,7 @@ def test_fmu_state_rolls_back_exactly_and_serializes(fmus):
     fmu.freeInstance()
 
 
+@pytest.mark.slow
 def test_instances_in_one_process_are_independent_and_reset_starts_over(fmus):
     alone = _slave(fmus[("default", 2)])
     _start(alone, pressure=80.0)
@@ -232,6 +243,8 @@ def test_instances_in_one_process_are_independent_and_reset_starts_over(fmus):
         fmu.freeInstance()
 
 
+@pytest.mark.slow
+@pytest.mark.validation
 def test_pullin_margin_is_the_smallest_stiffness_eigenvalue_and_vanishes_at_pullin(fmus):
     """The FMU's inverse iteration against a dense generalized eigensolve of the same
     stiffness (generated Jacobian at c = 0), and its collapse at pull-in in nominal mode."""
@@ -256,7 +269,7 @@ def test_pullin_margin_is_the_smallest_stiffness_eigenvalue_and_vanishes_at_pull
     assert all(a > b for a, b in zip(margins[1:], margins[2:])) and margins[-1] > 0
     assert margins[-1] < 0.1 * margins[0]
 
-    model = generate(load_scene("circle-isotropic-matrix10-voltage"))
+    model = generate(load_scene("circle-isotropic-matrix10-voltage"), rung="membrane")
     jac = {f.name(): f for f in model.functions}["gen_jacobian"]
     fmu.reset()
     fmu.setupExperiment(startTime=0.0)
@@ -276,7 +289,7 @@ def test_pullin_margin_is_the_smallest_stiffness_eigenvalue_and_vanishes_at_pull
     K = np.array(jac(w0, [], 0.0, [100.0, 5e6, 0.0], model.theta_default).full())
     eigenvalues = scipy.linalg.eigh(K, np.diag(model.weights), eigvals_only=True)
     assert fmu.getReal([16])[0] == pytest.approx(eigenvalues.min(), rel=1e-8)
-    casadi_model = build_reduced(scene, nodes=40)  # the CasADi model's margin is the same number
+    casadi_model = build_reduced(scene, nodes=40, rung="membrane")  # the CasADi model's margin is the same number
     assert casadi_model.pullin_margin([], x, [100.0, 5e6, 0.0]) == pytest.approx(eigenvalues.min(), rel=1e-8)
     fmu.terminate()
     fmu.freeInstance()
@@ -300,6 +313,7 @@ MISUSE_CASES = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("version", [2, 3])
 @pytest.mark.parametrize("case", sorted(MISUSE_CASES))
 def test_misuse_is_refused_with_a_message_and_the_host_survives(fmus, version, case):
@@ -310,6 +324,8 @@ def test_misuse_is_refused_with_a_message_and_the_host_survives(fmus, version, c
     assert MISUSE_CASES[case] in proc.stdout, proc.stdout
 
 
+@pytest.mark.slow
+@pytest.mark.validation
 @pytest.mark.parametrize("version", [2, 3])
 def test_beyond_pullin_is_an_error_that_names_the_limit_and_the_last_field(fmus, version):
     for case in ("pullin_at_start", "pullin_while_running"):
@@ -319,7 +335,9 @@ def test_beyond_pullin_is_an_error_that_names_the_limit_and_the_last_field(fmus,
         assert "SURVIVED" in proc.stdout and "REFUSED" in proc.stdout and "pull-in" in proc.stdout, proc.stdout
         last = float(proc.stdout.split("beyond pressure = 100 Pa, matrix_field = ")[1]
                      .split(" V/m")[0])
-        assert last == pytest.approx(9.717e6, rel=2e-3)  # the membrane rung's pull-in (docs/reduced.md)
+        # the classical membrane's pull-in (tests/classical_membrane.py), which the membrane rung at
+        # N = 40 meets to its discretisation error (measured −4.2e-5 here, −5e-5 through the CLI)
+        assert last == pytest.approx(classical_pull_in_V_per_m(), rel=1e-4)
 
 
 def _driver(fmu_path, tmp_path, debug=False):
@@ -327,6 +345,7 @@ def _driver(fmu_path, tmp_path, debug=False):
     return load_script("benchmarks/fmu_driver.py").compile_driver(fmu_path, tmp_path, debug)
 
 
+@pytest.mark.slow
 def test_a_long_random_call_sequence_is_refused_or_served_correctly(fmus, tmp_path):
     """Valid and invalid calls, rollbacks through serialized states, a second instance,
     resets: every valid call succeeds (or the physics refuses a limit point), every
@@ -340,6 +359,7 @@ def test_a_long_random_call_sequence_is_refused_or_served_correctly(fmus, tmp_pa
 
 @pytest.mark.skipif(shutil.which("valgrind") is None,
                     reason="valgrind is not installed (.ci/run installs it where apt-get can; the rest of the suite needs only a C compiler)")
+@pytest.mark.slow
 def test_no_memory_error_or_leak_under_valgrind(fmus, tmp_path):
     driver, binary, guid = _driver(fmus[("default", 2)], tmp_path, debug=True)
     proc = subprocess.run(["valgrind", "--leak-check=full", "--errors-for-leak-kinds=definite,indirect,possible",
@@ -374,6 +394,7 @@ def _side_by_side(fmus, steps: int, query):
     return reader, plain
 
 
+@pytest.mark.slow
 def test_reading_the_margin_does_not_change_the_trajectory(fmus):
     """An output read must be free of side effects (found by the container check:
     the margin used to refactorize the integrator's Jacobian)."""
@@ -382,6 +403,7 @@ def test_reading_the_margin_does_not_change_the_trajectory(fmus):
         fmu.freeInstance()
 
 
+@pytest.mark.slow
 def test_an_independent_importer_gives_the_same_numbers(fmus, tmp_path):
     """fmu-manipulation-toolbox's FMU container: its compiled runtime (not fmpy) loads
     our binary and makes every FMI call; fmpy only drives the container. Both run the
@@ -417,6 +439,7 @@ def test_an_independent_importer_gives_the_same_numbers(fmus, tmp_path):
                                                                                    relative.max())
 
 
+@pytest.mark.slow
 def test_directional_derivatives_are_the_finite_differences_of_the_equilibrium(fmus):
     """CS: d(outputs)/d(inputs) at a state (the quasi-static equilibrium, q held) against
     central differences of set-input-then-read; reading them leaves the trajectory alone."""
@@ -450,7 +473,7 @@ def test_model_exchange_jacobian_of_the_rates_is_the_finite_difference():
     from fmpy.fmi2 import FMU2Model
 
     with tempfile.TemporaryDirectory() as tmp:
-        path = build(load_scene(DEFAULT_SCENE), Path(tmp, "me.fmu"), 2, nodes=20)
+        path = build(load_scene(DEFAULT_SCENE), Path(tmp, "me.fmu"), 2, nodes=20, rung="membrane")
         md = read_model_description(str(path))
         fmu = FMU2Model(guid=md.guid, unzipDirectory=extract(str(path)),
                         modelIdentifier=md.modelExchange.modelIdentifier, instanceName="me")
@@ -482,6 +505,7 @@ def test_model_exchange_jacobian_of_the_rates_is_the_finite_difference():
         fmu.freeInstance()
 
 
+@pytest.mark.slow
 def test_fmi3_directional_derivatives_equal_fmi2s(fmus):
     """The same model behind both layers: the FMI 3 call gives the FMI 2 numbers."""
     from fmpy import extract, read_model_description
@@ -530,7 +554,7 @@ def test_a_platform_the_build_cannot_compile_for_is_refused_by_name(monkeypatch,
     monkeypatch.setattr(platform, "system", lambda: "Windows")
     monkeypatch.setattr(platform, "machine", lambda: "AMD64")
     with pytest.raises(FMUBuildError, match="on Windows AMD64: .* Linux and macOS"):
-        build(load_scene(DEFAULT_SCENE), tmp_path / "windows.fmu", 3)
+        build(load_scene(DEFAULT_SCENE), tmp_path / "windows.fmu", 3, rung="membrane")
     assert not list(tmp_path.iterdir())
     with pytest.raises(FMUBuildError, match="on Linux armv7l"):  # 32-bit: neither linux64 nor a 64-bit tuple
         binary_path(2, "Linux", "armv7l")
@@ -539,6 +563,7 @@ def test_a_platform_the_build_cannot_compile_for_is_refused_by_name(monkeypatch,
 FIBER_PARAMETERS = {"mu_feq_ratio", "mu_fneq_ratio", "eta_bar", "eps_fr"}
 
 
+@pytest.mark.slow
 def test_an_fmu_exposes_only_the_parameters_that_can_act_in_its_scene(fmus, capsys):
     """The isotropic sheet has no fibers (and so no viscous states): no generated Function depends
     on the fiber moduli, the relaxation time or the fiber coupling, so its FMU leaves them out of

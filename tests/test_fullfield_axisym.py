@@ -34,6 +34,7 @@ def test_axisymmetric_mode_converges_in_the_mesh():
     assert abs(peaks[2] - peaks[1]) < 1e-3 * peaks[2]
 
 
+@pytest.mark.validation
 def test_3d_solver_converges_toward_the_axisymmetric_solution():
     scene = load_scene("circle-isotropic-passive")
     axi = solve_steady(scene, "axi-fine").peak_deflection_m

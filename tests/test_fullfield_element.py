@@ -32,6 +32,7 @@ def test_disc_mesh_levels_are_valid_and_paper_has_the_seed_size():
         assert model.w.sum() == pytest.approx(volume, rel=0.03)
 
 
+@pytest.mark.validation
 def test_patch_test_homogeneous_deformation_gives_the_law_stress_and_no_interior_force(passive):
     """u = (F0 − I) X: every element's stress is the law's P(F0), interior nodes are in equilibrium."""
     scene, sheet, model = passive

@@ -9,7 +9,9 @@ import pytest
 
 from contractile import cli
 from contractile.results import read_result
+from contractile.scene import load_scene
 from contractile.fullfield.reference import REFERENCE_DIR
+from classical_membrane import classical_pull_in_V_per_m
 
 
 @pytest.fixture(scope="module")
@@ -19,14 +21,30 @@ def spiral_run(tmp_path_factory):
     return out
 
 
+@pytest.mark.validation
 def test_run_writes_a_valid_result_and_a_paraview_file(spiral_run):
     result = read_result(spiral_run)
     assert result["model"] == "fullfield" and result["size"]["unit"] == "dofs"
-    assert 0.5e-3 < result["peak_deflection_m"] < 5e-3
-    assert result["solver"]["newton_iterations"] > 0
+    assert result["solver"]["mesh"] == "coarse" and result["solver"]["newton_iterations"] > 0
+    # Against another method: the axisymmetric solid's converged peak (reference/fullfield, axi-fine,
+    # 2e-5 by its Richardson estimate). The coarse 3D mesh (128 elements) is stiff by its own
+    # discretisation error, 5–10 % on the pressure- and fiber-loaded sheets measured against their
+    # references (circle-passive −4.8 %, isotropic −5.3 %, spiral45-passive −5.4 %, fiber12 −7.3 %,
+    # this scene −9.5 %): the bound is that band; a coarse mesh allows nothing tighter.
+    axi = json.loads((REFERENCE_DIR / "circle-spiral45-fiber12.json").read_text())["study"]["extrapolated"]
+    assert 0.90 * axi < result["peak_deflection_m"] < axi
     vtu = meshio.read(spiral_run / "fields.vtu")
-    assert vtu.point_data["displacement_m"].shape == (vtu.points.shape[0], 3)
-    assert np.isclose(vtu.point_data["displacement_m"][:, 2].max(), result["peak_deflection_m"], rtol=0.05)
+    u = vtu.point_data["displacement_m"]
+    assert u.shape == (vtu.points.shape[0], 3)
+    # The same state twice: result.json's peak is the mid-surface's (z = H/2, a node layer of the
+    # coarse mesh's 2 layers), so the VTU's nodes there hold it exactly. Over all nodes the VTU's
+    # maximum is larger (here by 0.6 %): the bottom node of the centre column, which the thinning
+    # of the lower half-thickness lifts by about (H/2)(1 − λ3) above the mid-surface.
+    thickness = load_scene("circle-spiral45-fiber12").geometry.thickness_m
+    mid = np.isclose(vtu.points[:, 2], thickness / 2, rtol=0, atol=1e-12)
+    assert result["solver"]["layers"] == 2 and mid.sum() == vtu.points.shape[0] // 3
+    assert u[mid, 2].max() == pytest.approx(result["peak_deflection_m"], rel=1e-12)
+    assert u[:, 2].max() > result["peak_deflection_m"]
     assert {"cauchy_stress_Pa", "fiber_direction", "fiber_stretch", "thickness_stretch"} <= set(vtu.cell_data)
     assert 0.5 < vtu.cell_data["thickness_stretch"][0].min() < 1.0  # the inflated sheet thins
 
@@ -58,17 +76,26 @@ def test_zone_activation_breaks_the_symmetry(tmp_path):
     assert w[x < -1e-3].mean() > w[x > 1e-3].mean() * 1.05
 
 
+@pytest.mark.validation
 def test_voltage_scene_meets_pull_in_and_reports_it(tmp_path, capsys):
+    """The pull-in lies just above the classical membrane's 9.7174 MV/m (tests/classical_membrane.py):
+    the solid also bends and the coarse 3D mesh is stiff (measured +1.7 %; axi-fine +0.69 %, 3D medium
+    +0.96 %). 3 % is the bending allowance of the snap-through test below (the pressure maximum, where
+    the bending matters most, is 2.3 % above the membrane's). Both lie below the free equibiaxial
+    membrane's closed-form pull-in, 0.6874 sqrt(μ/ε) = 10.658 MV/m: the bias pressure's tension lowers it."""
     status = cli.main(["run", "circle-isotropic-matrix10-voltage", "--model", "fullfield", "--out", str(tmp_path)])
     assert status == 3
     line = [l for l in capsys.readouterr().out.splitlines() if l.startswith("limit point:")]
     assert len(line) == 1 and line[0].startswith("limit point: pull-in at ")
     limit = json.loads((tmp_path / "limit.json").read_text())
-    assert 5e6 < limit["critical_load"] < 10e6
+    membrane = classical_pull_in_V_per_m()
+    free = (0.75 * 4 ** (-1 / 3)) ** 0.5 * load_scene("circle-isotropic-matrix10-voltage").material.field_scale_V_per_m()
+    assert membrane < limit["critical_load"] < 1.03 * membrane < free
     assert limit["last_state"]["peak_deflection_m"] > 3e-3
     assert not (tmp_path / "result.json").exists()
 
 
+@pytest.mark.validation
 def test_a_stalled_pressure_path_is_the_snap_through_at_the_pressure_maximum(tmp_path, capsys):
     """circle-isotropic-passive at 1200 Pa passes the inflated sheet's pressure maximum. The
     apex-controlled walk (fullfield/limit.py) finds the pressure falling again: exit 3, the
@@ -93,6 +120,7 @@ def test_what_is_not_modelled_is_refused(override, message, tmp_path, capsys):
     assert not (tmp_path / "result.json").exists()
 
 
+@pytest.mark.validation
 def test_negative_pivots_count_negative_eigenvalues():
     """Sylvester's law of inertia on random sparse symmetric indefinite matrices, by both
     factorisations (SuperLU's unpivoted LDLᵀ, PARDISO's Bunch–Kaufman)."""
@@ -115,11 +143,79 @@ def test_converged_states_report_their_stability(spiral_run):
     assert stability["computed"] and stability["stable"] and stability["negative_pivots"] == 0
 
 
-def test_an_unstable_converged_state_is_said_so(tmp_path, capsys, monkeypatch):
-    """circle-matrix10-voltage at 3D paper converges on a state with 4 negative eigenvalues
-    (reference/fullfield/); the CLI says so beside the result it writes."""
-    reference = json.loads((REFERENCE_DIR / "circle-matrix10-voltage.json").read_text())["data"]
-    assert reference["stability"]["stable"] is False and reference["stability"]["negative_pivots"] > 0
-    monkeypatch.setattr(cli, "run_model", lambda *args: reference)
-    assert cli.main(["run", "circle-matrix10-voltage", "--model", "fullfield", "--mesh", "paper", "--out", str(tmp_path)]) == 0
-    assert "unstable: the converged state has 4 negative eigenvalues" in capsys.readouterr().out
+@pytest.fixture(scope="module")
+def walk_past_the_pressure_maximum():
+    """circle-isotropic-passive at axi-coarse (595 free dofs), converged at 900 Pa, then walked
+    with the apex height prescribed and the pressure an unknown (fullfield/limit.py's Newton on
+    (u, p)) in 20 steps of 2 % of its height: over the pressure maximum (964.15 Pa, at 1.32x)
+    and down the other side. Returns the model and the (pressure, free dofs) of every state."""
+    from contractile.fullfield.limit import _at_apex, apex_row
+    from contractile.fullfield.steady import newton_options, solve_steady
+
+    start = solve_steady(load_scene("circle-isotropic-passive", ["load.pressure_Pa=900"]), "axi-coarse")
+    model = start.model
+    u, p = start.u.reshape(-1)[model.free], 900.0
+    row, force_scale = apex_row(model), newton_options(model)["force_scale"]
+    height, path = float(row @ u), [(p, u)]
+    for k in range(1, 21):
+        solved = _at_apex(model, u, p, row, height * (1 + 0.02 * k), force_scale)
+        assert solved is not None, f"the apex walk did not converge at step {k}"
+        u, p = solved
+        path.append((p, u))
+    return model, path
+
+
+@pytest.mark.validation
+def test_past_the_pressure_maximum_the_tangent_has_exactly_one_negative_eigenvalue(walk_past_the_pressure_maximum):
+    """The inertia's known answer: along an equilibrium path of a conservative system (the follower
+    pressure on a clamped sheet is one: its stiffness is symmetric), one eigenvalue of the tangent
+    passes through zero where the load has its maximum. So 0 negative eigenvalues up to the
+    pressure maximum and exactly 1 beyond, counted by the code's LDLᵀ (both factorisations) and by
+    LAPACK's eigvalsh on the dense symmetric part; stability() says unstable beyond it."""
+    import scipy.sparse as sp
+
+    from contractile.fullfield.build import make_model
+    from contractile.fullfield.post import negative_eigenvalue_count, stability
+
+    model, path = walk_past_the_pressure_maximum
+    pressures = np.array([p for p, _ in path])
+    top = int(np.argmax(pressures))
+    assert 0 < top < len(path) - 3 and np.all(np.diff(pressures[:top + 1]) > 0) and np.all(np.diff(pressures[top:]) < 0)
+    q = np.zeros((model.n_el, model.n_qp))
+    solvers = ["superlu"] + (["pardiso"] if platform.machine() in ("x86_64", "AMD64") else [])
+    for k, (p, u) in enumerate(path):
+        _, K, _ = model.evaluate(u, q, 0.0, p, 0.0, True, relaxed=True)
+        Ks = sp.csr_matrix(0.5 * (K + K.T))
+        expected = 0 if k <= top else 1
+        assert int(np.sum(np.linalg.eigvalsh(Ks.toarray()) < 0)) == expected, (k, p)
+        for solver in solvers:
+            assert negative_eigenvalue_count(Ks, solver) == expected, (k, p, solver)
+    for k in (top, top + 1):  # stability() reads the pressure from the scene: a model of the same mesh at p
+        p, u = path[k]
+        at_p = make_model(load_scene("circle-isotropic-passive", [f"load.pressure_Pa={float(p)!r}"]), "axi-coarse", relaxed=True)
+        assert stability(at_p, at_p.full(u).reshape(-1, 3), q) == {
+            "computed": True, "negative_pivots": k - top, "stable": k == top, "modes": "axisymmetric only"}
+
+
+def test_an_unstable_converged_state_is_said_so(walk_past_the_pressure_maximum, tmp_path, capsys, monkeypatch):
+    """The CLI prints an `unstable:` line with the count stability() gives, beside the result it
+    writes, and none for a stable state (the states of the walk above, one on each side of the
+    maximum; the rest of the result is the reference's circle-matrix10-voltage)."""
+    from contractile.fullfield.build import make_model
+    from contractile.fullfield.post import stability
+
+    model, path = walk_past_the_pressure_maximum
+    q = np.zeros((model.n_el, model.n_qp))
+    top = int(np.argmax([p for p, _ in path]))
+    template = json.loads((REFERENCE_DIR / "circle-matrix10-voltage.json").read_text())["data"]
+    for k, said in ((top, False), (top + 1, True)):
+        p, u = path[k]
+        at_p = make_model(load_scene("circle-isotropic-passive", [f"load.pressure_Pa={float(p)!r}"]), "axi-coarse", relaxed=True)
+        result = dict(template, stability=stability(at_p, at_p.full(u).reshape(-1, 3), q))
+        monkeypatch.setattr(cli, "run_model", lambda *args, result=result: result)
+        out = tmp_path / str(k)
+        assert cli.main(["run", "circle-matrix10-voltage", "--model", "fullfield", "--mesh", "paper", "--out", str(out)]) == 0
+        lines = [l for l in capsys.readouterr().out.splitlines() if l.startswith("unstable:")]
+        assert lines == (["unstable: the converged state has 1 negative eigenvalues of the tangent's symmetric "
+                          "part (axisymmetric only); see result.json"] if said else [])
+        assert read_result(out)["stability"]["stable"] is not said

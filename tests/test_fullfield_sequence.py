@@ -81,6 +81,7 @@ def test_the_sequenced_steady_state_is_the_load_path_state_in_one_newton_solve()
     assert np.abs(sequenced.u - walked.u).max() < 1e-8 * np.abs(walked.u).max()
 
 
+@pytest.mark.slow
 def test_a_limit_point_on_the_coarser_mesh_leaves_the_target_to_find_its_own():
     """At 1200 Pa the coarse sheet snaps through; the medium level then walks its own load path
     and stops at its own maximum (fullfield/limit.py reports it)."""
@@ -91,6 +92,7 @@ def test_a_limit_point_on_the_coarser_mesh_leaves_the_target_to_find_its_own():
     assert 0.7 < stop.value.tau < 0.85  # the maximum is near 960 Pa
 
 
+@pytest.mark.slow
 def test_pseudo_transient_continuation_takes_over_where_newton_from_the_coarser_state_diverges():
     """rect-a, medium → fine: the interpolated tangent is indefinite (free edges, a thin sheet),
     Newton diverges, and pseudo-transient continuation converges to a stable state (the load

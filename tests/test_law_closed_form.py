@@ -1,13 +1,27 @@
 """The law against closed-form homogeneous solutions (docs/theory.md §2–§4)."""
 
+import math
+
 import pytest
+from scipy.optimize import minimize_scalar
 
 from contractile import verification
 
+pytestmark = pytest.mark.validation
+
 
 def test_free_equibiaxial_membrane_pulls_in_at_0_6874():
+    """Derived here, not read from verification.py: Ψ = μ/2 (2λ² + λ⁻⁴ − 3) − ε/2 Ẽ² λ⁴
+    (incompressible, nominal mode: E = Ẽ λ²), ∂Ψ/∂λ = 0 gives ε Ẽ²/μ = λ⁻² − λ⁻⁸, whose
+    maximum (found numerically here) is the pull-in. The law's value (AD of
+    contractile.law.membrane_energy) and verification's closed form must both meet it."""
+    best = minimize_scalar(lambda lam: -(lam**-2 - lam**-8), bounds=(1.01, 2.0), method="bounded",
+                           options={"xatol": 1e-12})
+    field, stretch = math.sqrt(-best.fun), best.x
     check = verification.check_pull_in_equibiaxial()
-    assert check.expected == pytest.approx(0.6874, abs=1e-4)
+    assert check.expected == pytest.approx(field, rel=1e-12)  # verification's sqrt(3/4 · 4^(-1/3))
+    assert check.value == pytest.approx(field, rel=1e-9)  # the law; flat at the maximum, so tight
+    assert stretch == pytest.approx(4 ** (1 / 6), rel=1e-6)
     assert check.passed, check
 
 
@@ -37,17 +51,24 @@ def test_fiber_term_is_T0_a_a_over_J():
     assert verification.check_fiber_active_stress(seed=12).passed
 
 
-def test_the_checks_can_fail():
-    """A wrong expectation must be caught: the uniaxial stress without its active term."""
-    check = verification.check_uniaxial_along_fibers()
-    wrong = check.expected - verification.Material().fiber_active_stress_Pa(12e6) * 1.5
-    assert abs(check.value - wrong) / wrong > 1e-2
+def test_the_checks_can_fail(monkeypatch):
+    """A check whose law is wrong must not pass: the law's stress of the uniaxial check is
+    made 0.1 % too large (10x the check's tolerance of 1e-4), and Check.passed must say so.
+    A non-finite error never passes, and the tolerance is a strict bound."""
+    assert verification.check_uniaxial_along_fibers().passed
+    law_state = verification.uniaxial_state
+    monkeypatch.setattr(verification, "uniaxial_state", lambda *a, **k: (law_state(*a, **k)[0], 1.001 * law_state(*a, **k)[1]))
+    wrong = verification.check_uniaxial_along_fibers()
+    assert wrong.error == pytest.approx(1e-3, abs=1e-6)  # 1e-3 plus the unmodified law's own error (~1e-7)
+    assert not wrong.passed
+    assert not verification.Check("nan", math.nan, 1.0, math.nan, 1e-4).passed
+    assert not verification.Check("inf", math.inf, 1.0, math.inf, 1e-4).passed
+    assert not verification.Check("at the tolerance", 1.0, 1.0, 1e-4, 1e-4).passed
+    assert verification.Check("below the tolerance", 1.0, 1.0, 0.99e-4, 1e-4).passed
 
 
 def test_pull_in_example_runs_and_agrees_with_the_closed_form():
     """The example is a test too: its law column is the closed form."""
-    import math
-
     from contractile.params import Material
     from contractile.verification import equibiaxial_equilibrium_field
 

@@ -8,6 +8,7 @@ import pytest
 from contractile import quantities
 
 
+@pytest.mark.validation
 def test_step_response_of_a_first_order_lag_with_an_instant_part():
     tau, t_on, instant = 0.25, 0.5, 0.3
     t = t_on + np.linspace(0, 3, 30001)
@@ -27,6 +28,7 @@ def test_step_response_handles_falling_responses_and_unreached_levels():
         quantities.step_response(t, [1, 1, 1], 0.5, 1.0, 1.0)
 
 
+@pytest.mark.validation
 def test_volume_of_a_spherical_cap():
     R, h = 0.01, 0.003
     a = (R**2 + h**2) / (2 * h)  # sphere radius
@@ -35,6 +37,7 @@ def test_volume_of_a_spherical_cap():
     assert quantities.axisymmetric_volume(r, z) == pytest.approx(math.pi * h * (3 * R**2 + h**2) / 6, rel=1e-6)
 
 
+@pytest.mark.validation
 def test_slope_and_curvature_of_a_circular_arc():
     a = 0.05
     x = np.linspace(-0.01, 0.01, 2001)
@@ -51,6 +54,7 @@ def test_twist_is_read_at_a_tenth_of_the_radius():
         quantities.twist_at(rho[3:], rho[3:], 0.01)
 
 
+@pytest.mark.validation
 def test_smallest_in_plane_principal_stress():
     s = quantities.min_in_plane_principal([3.0, -1.0], [1.0, -1.0], [1.0, 0.0])
     assert s == pytest.approx([2 - math.sqrt(2), -1.0])
@@ -60,6 +64,7 @@ def test_peak_keeps_its_sign():
     assert quantities.peak_deflection([0.0, 1e-3, -3e-3]) == -3e-3
 
 
+@pytest.mark.validation
 def test_volume_under_a_paraboloid_of_quads():
     R, h, n = 0.01, 0.002, 200
     s = np.linspace(-R, R, n + 1)

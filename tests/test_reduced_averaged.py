@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from contractile.params import Material
+from contractile.quantities import step_response
 from contractile.results import SceneNotModelled
 from contractile.scene import load_scene
 from contractile.fullfield.reference import REFERENCE_DIR
@@ -15,6 +16,7 @@ from contractile.reduced.steady import solve_steady
 
 
 
+@pytest.mark.validation
 def test_the_averaged_fiber_energy_is_the_closed_form_mean_over_directions():
     """With I4(α) = a + b cos 2α (no twist: C_ρθ = 0), the mean of μ_f/4 (I4 − 1)² over α is
     μ_f/4 ((a − 1)² + b²/2), a = (C_ρρ + C_θθ)/2, b = (C_ρρ − C_θθ)/2, element by element."""
@@ -60,12 +62,14 @@ def test_uniform_fibers_are_refused_unless_the_average_is_asked_for_and_it_runs_
 def test_the_averaged_time_response_relaxes_to_its_steady_state(tmp_path):
     scene = load_scene("circle-fiber12", ["protocol.steady=false"])
     result = run_scene(scene, tmp_path, rung="membrane", nodes=12, orientation_average=True)
-    steady = solve_steady(load_scene("circle-fiber12"), 12, families=6).profile()["z"][0]
+    steady = solve_steady(load_scene("circle-fiber12"), 12, rung="membrane", families=6).profile()["z"][0]
     assert result["final_relaxed_peak_deflection_m"] == pytest.approx(steady, rel=1e-10)
     assert 0 < result["instant_fraction"] < 1
     assert result["time"]["peak_deflection_m"][-1] == pytest.approx(steady, rel=2e-3)  # 12 η̄ after the step
 
 
+@pytest.mark.validation
+@pytest.mark.regression
 @pytest.mark.parametrize("rung, nodes, scene, bound", [
     ("membrane", 40, "circle-passive", 0.025), ("membrane", 40, "circle-fiber12", 0.055),
     ("membrane", 40, "circle-matrix10", 0.03),
@@ -78,11 +82,26 @@ def test_the_error_against_the_3d_full_field_is_the_documented_one(rung, nodes, 
     assert abs(averaged / solid - 1) < bound
 
 
-def test_the_averaged_instant_fraction_is_the_3d_solids(tmp_path):
+def delayed_t63_s(data, t_on_s):
+    """t63 [s] of the part of the step response the jump leaves to the viscous branch: the
+    response from just after the jump (the last sample at t_on) to the relaxed state."""
+    t, w = np.array(data["time"]["t_s"]), np.array(data["time"]["peak_deflection_m"])
+    jump = np.nonzero(t == t_on_s)[0][-1]
+    return step_response(t[jump:], w[jump:], t_on_s, w[jump], data["final_relaxed_peak_deflection_m"])["t63_s"]
+
+
+@pytest.mark.validation
+def test_the_averaged_instant_fraction_and_relaxation_are_the_3d_solids(tmp_path):
     """The 3D default protocol at `paper` (reference/fullfield/): 0.92433 of the relaxed change
-    at once (medium 0.92627, fine 0.92487); the averaged shell at N = 40 gives 0.92617."""
+    at once (medium 0.92627, fine 0.92487); the averaged shell at N = 40 gives 0.92617. Its t63
+    and t90 are 0 in both (the instant part passes 90 %), so the relaxation is compared on what
+    the jump leaves: that part reaches 63 % of its change 0.2867 s after the step in the solid,
+    0.2808 s (−2.0 %) in the averaged shell. 3 % holds it there: the averaged fibers only
+    approximate uniform ones (their peak is within 1 %, above) and the solid's backward-Euler
+    steps grow to η̄/10 (first order); a wrong η̄ or viscous branch moves it by tens of %."""
+    scene = load_scene("circle-fiber12", ["protocol.steady=false"])
     solid = json.loads((REFERENCE_DIR / "circle-fiber12-transient.json").read_text())["data"]
-    result = run_scene(load_scene("circle-fiber12", ["protocol.steady=false"]), tmp_path, nodes=40,
-                       orientation_average=True)
+    result = run_scene(scene, tmp_path, nodes=40, orientation_average=True)
     assert result["instant_fraction"] == pytest.approx(solid["instant_fraction"], abs=2.5e-3)
-    assert result["t90_s"] == solid["t90_s"] == 0.0
+    t_on = scene.protocol.activation_on_s
+    assert delayed_t63_s(result, t_on) == pytest.approx(delayed_t63_s(solid, t_on), rel=0.03)

@@ -1,22 +1,17 @@
 """The membrane rung's pressure–height curve against the classical balloon analysis.
 
-An independent solution of the inflated neo-Hookean disc (Adkins & Rivlin's
-problem, in Yang & Feng's form): along the reference radius ρ, with the
-principal stretches λ1 (meridional), λ2 = r/ρ and the meridian angle φ,
-
-    d(ρ W1)/dρ = W2 cos φ,   dφ/dρ = p λ1 λ2 / (H W1) − W2 sin φ / (ρ W1),
-    dλ2/dρ = (λ1 cos φ − λ2) / ρ,   dh/dρ = λ1 sin φ,
-
-W = μ/2 (λ1² + λ2² + λ1⁻²λ2⁻² − 3), shot from the pole (λ1 = λ2 = λ0, φ = 0) with
-the pressure that brings r(R) = R; the curve p(λ0) has its maximum where the
-inflation snaps through. Nothing here comes from contractile.law.
+The independent solution is tests/classical_membrane.py's shooting of the
+inflated neo-Hookean disc (Adkins & Rivlin's problem, in Yang & Feng's form),
+here with no field: for each pole stretch λ0, the pressure that closes
+r(R) = R; the curve p(λ0) has its maximum where the inflation snaps through.
+Nothing here comes from contractile.law.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
+from classical_membrane import shoot
 from scipy.optimize import brentq, minimize_scalar
 
 from contractile.results import LimitPointReached
@@ -24,28 +19,14 @@ from contractile.scene import load_scene
 from contractile.reduced.run import run_scene
 from contractile.reduced.steady import solve_steady
 
+pytestmark = pytest.mark.validation
+
 MU, H, R = 1e4, 0.5e-3, 0.01
 
 
-def _derivatives(l1, l2):
-    """W1, W2, W11, W12 of the incompressible neo-Hookean membrane."""
-    return (MU * (l1 - l1**-3 * l2**-2), MU * (l2 - l1**-2 * l2**-3), MU * (1 + 3 * l1**-4 * l2**-2),
-            2 * MU * l1**-3 * l2**-3)
-
-
-def _rhs(rho, y, p):
-    l1, l2, phi, _ = y
-    W1, W2, W11, W12 = _derivatives(l1, l2)
-    dl2 = (l1 * np.cos(phi) - l2) / rho
-    dl1 = (W2 * np.cos(phi) - W1 - rho * W12 * dl2) / (rho * W11)
-    return [dl1, dl2, p * l1 * l2 / (H * W1) - W2 * np.sin(phi) / (rho * W1), l1 * np.sin(phi)]
-
-
 def _shoot(l0, p):
-    """(λ1, λ2, φ, h) at the rim; near the pole φ ≈ (p λ0² / (2 H W1)) ρ."""
-    start = 1e-7 * R
-    y0 = [l0, l0, p * l0**2 / (2 * H * _derivatives(l0, l0)[0]) * start, 0.0]
-    return solve_ivp(_rhs, (start, R), y0, args=(p,), rtol=1e-11, atol=1e-13, method="DOP853").y[:, -1]
+    """(λ1, λ2, φ, h) at the rim of the passive membrane."""
+    return shoot(l0, p, 0.0, MU, H, R)[:4]
 
 
 def _pressure(l0):
@@ -92,6 +73,7 @@ def _branch_error(nodes: int, tmp_path) -> np.ndarray:
     return np.array(error)
 
 
+@pytest.mark.slow
 def test_past_the_pressure_maximum_the_continued_path_converges_to_the_classical_unstable_branch(tmp_path):
     """Arc-length continuation (reduced/path.py) beyond the maximum, up to 16 % above its height:
     the error against the shooting curve falls 4x from N = 40 to 80 at every point

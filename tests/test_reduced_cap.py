@@ -32,6 +32,7 @@ def pressure_maximum() -> tuple[float, float]:
     return -best.fun, best.x
 
 
+@pytest.mark.validation
 @pytest.mark.parametrize("pressure", [10.0, 100.0, 500.0])
 def test_cap_height_is_the_closed_form_equilibrium(pressure):
     scene = load_scene("circle-isotropic-passive", [f"load.pressure_Pa={pressure}"])
@@ -40,6 +41,7 @@ def test_cap_height_is_the_closed_form_equilibrium(pressure):
     assert h == pytest.approx(expected, rel=1e-10)
 
 
+@pytest.mark.validation
 def test_cap_small_pressure_limit():
     """h → (p R⁴ / (12 μ H))^(1/3); the relative difference shrinks like (h/R)²."""
     errors = []
@@ -50,6 +52,7 @@ def test_cap_small_pressure_limit():
     assert errors[1] < 3e-4 and errors[0] / errors[1] > 15  # (100)^(2/3) = 21.5
 
 
+@pytest.mark.validation
 def test_cap_snap_through_at_the_closed_form_pressure_maximum(tmp_path):
     p_max, h_at = pressure_maximum()
     scene = load_scene("circle-isotropic-passive", ["load.pressure_Pa=1200"])

@@ -10,20 +10,20 @@ from contractile.reduced.transient import solve_transient
 
 
 def test_builder_includes_only_what_the_scene_needs():
-    spiral = build(load_scene("circle-spiral45-fiber12", ["protocol.steady=false"]), nodes=20)
+    spiral = build(load_scene("circle-spiral45-fiber12", ["protocol.steady=false"]), nodes=20, rung="membrane")
     assert spiral.layout.twist and spiral.n_x == 20 and spiral.input_names == ("pressure", "matrix_field", "fiber_field")
-    radial = build(load_scene("circle-radial-fiber12", ["protocol.steady=false"]), nodes=20)
+    radial = build(load_scene("circle-radial-fiber12", ["protocol.steady=false"]), nodes=20, rung="membrane")
     assert not radial.layout.twist and radial.n_z == 2 * 20 - 1
-    passive = build(load_scene("circle-isotropic-passive"), nodes=20)
+    passive = build(load_scene("circle-isotropic-passive"), nodes=20, rung="membrane")
     assert passive.n_x == 0 and passive.input_names == ("pressure",)
-    steady = build(load_scene("circle-spiral45-fiber12"), nodes=20)
+    steady = build(load_scene("circle-spiral45-fiber12"), nodes=20, rung="membrane")
     assert steady.n_x == 0  # steady: the viscous branch is relaxed, no differential states
     with pytest.raises(ValueError, match="no differential states"):
         steady.integrator([0.0, 1.0])
 
 
 def test_outputs_at_the_initial_state_match_the_steady_solve():
-    model = build(load_scene("circle-spiral30-passive"), nodes=20)
+    model = build(load_scene("circle-spiral30-passive"), nodes=20, rung="membrane")
     y = np.array(model.outputs(model.x0, model.z0, model.u0)).ravel()
     assert y[0] == pytest.approx(model.z0[0])  # peak = apex height
     assert 0.5 < y[3] < 1.0  # the inflated sheet thins
@@ -32,9 +32,10 @@ def test_outputs_at_the_initial_state_match_the_steady_solve():
 
 @pytest.fixture(scope="module")
 def idas():
-    return step_response(load_scene("circle-spiral45-fiber12", ["protocol.steady=false"]), nodes=20)
+    return step_response(load_scene("circle-spiral45-fiber12", ["protocol.steady=false"]), nodes=20, rung="membrane")
 
 
+@pytest.mark.validation
 def test_backward_euler_converges_to_idas_at_first_order(idas):
     scene = load_scene("circle-spiral45-fiber12", ["protocol.steady=false"])
     coarse = solve_transient(scene, 20)["metrics"]["t90_s"]

@@ -21,10 +21,10 @@ SPIRAL = "circle-spiral45-fiber12"
 def test_stiff_viscosity_relaxes_within_the_step_and_slow_viscosity_freezes():
     """η̄ = 1e-4 s: relaxed long before the first sample (the peak is the relaxed steady
     value to 1e-6); η̄ = 1e4 s: frozen over the 3 s protocol (the peak stays at the instant)."""
-    fast = step_response(load_scene(SPIRAL, ["protocol.steady=false", "material.eta_bar_s=1e-4"]), nodes=20)
+    fast = step_response(load_scene(SPIRAL, ["protocol.steady=false", "material.eta_bar_s=1e-4"]), nodes=20, rung="membrane")
     assert fast["peak_m"][-1] == pytest.approx(fast["metrics"]["final_relaxed_peak_deflection_m"], rel=1e-6)
     assert fast["metrics"]["t90_s"] < 1e-2
-    slow = step_response(load_scene(SPIRAL, ["protocol.steady=false", "material.eta_bar_s=1e4"]), nodes=20)
+    slow = step_response(load_scene(SPIRAL, ["protocol.steady=false", "material.eta_bar_s=1e4"]), nodes=20, rung="membrane")
     instant, before, final = slow["peak_m"][2], slow["peak_m"][0], slow["metrics"]["final_relaxed_peak_deflection_m"]
     assert abs(slow["peak_m"][-1] - instant) < 1e-3 * abs(final - before)
     assert slow["metrics"]["t90_s"] is None  # not reached within the protocol: said so, not invented

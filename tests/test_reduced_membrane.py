@@ -38,7 +38,7 @@ def foppl_hencky_centre_deflection(pressure, radius, thickness, E, nu=0.5):
 
 
 def peak(name, nodes, overrides=()):
-    return solve_steady(load_scene(name, list(overrides)), nodes).profile()["z"][0]
+    return solve_steady(load_scene(name, list(overrides)), nodes, rung="membrane").profile()["z"][0]
 
 
 def test_membrane_rung_converges_in_N_at_second_order():
@@ -48,6 +48,7 @@ def test_membrane_rung_converges_in_N_at_second_order():
     assert abs(w[2] - w[1]) < 5e-4 * w[2]
 
 
+@pytest.mark.validation
 @pytest.mark.parametrize("pressure", [1.0, 0.1])
 def test_small_pressure_limit_is_hencky(pressure):
     scene = load_scene("circle-isotropic-passive", [f"load.pressure_Pa={pressure}"])
@@ -58,6 +59,7 @@ def test_small_pressure_limit_is_hencky(pressure):
     assert ours == pytest.approx(hencky, rel=0.005 if pressure == 1.0 else 0.0015)
 
 
+@pytest.mark.validation
 def test_hencky_coefficient_for_an_incompressible_membrane():
     """w0 = c a (p a/(E h))^(1/3). At ν = 0.3 the corrected Hencky value is c = 0.653
     (Hencky's original truncated series gave 0.662); at ν = 1/2 the BVP gives 0.595."""
@@ -73,6 +75,6 @@ def test_hencky_coefficient_for_an_incompressible_membrane():
 def test_spiral_membrane_twists_and_activation_twists_more():
     twist = {}
     for kind in ("passive", "fiber12"):
-        prof = solve_steady(load_scene(f"circle-spiral45-{kind}"), 40).profile()
+        prof = solve_steady(load_scene(f"circle-spiral45-{kind}"), 40, rung="membrane").profile()
         twist[kind] = np.degrees(np.interp(1e-3, prof["rho"], prof["psi"]))
     assert twist["passive"] > 1.0 and twist["fiber12"] > 2 * twist["passive"]

@@ -40,6 +40,7 @@ def test_other_parameters_of_the_same_structure_continue_from_the_compiled_ones(
         solve_steady(other, NODES[rung], rung=rung).profile()["z"][0], rel=1e-8)
 
 
+@pytest.mark.validation
 def test_the_time_response_is_the_casadi_models(compiled):
     rung, scene, model = compiled
     native = model.step_response()["metrics"]
@@ -74,6 +75,7 @@ def test_parameters_outside_the_compiled_range_are_refused_by_name(compiled):
         model.steady(load_scene(SPIRAL, ["load.pressure_Pa=0"]))
 
 
+@pytest.mark.slow
 def test_the_averaged_uniform_sheet_is_the_casadi_models_in_time():
     """Six fiber families, two layers each: the viscous states are not in the stage order (the
     case that found the generator pairing them wrongly)."""

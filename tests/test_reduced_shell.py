@@ -28,6 +28,7 @@ def _peak(scene, nodes: int) -> float:
     return x[0]
 
 
+@pytest.mark.validation
 def test_small_deflection_is_mindlins_clamped_plate():
     p = 1e-4  # w/H ~ 1e-4: linear
     peaks = [_peak(load_scene("circle-isotropic-passive", [f"load.pressure_Pa={p}"]), n) for n in (40, 80)]
@@ -56,6 +57,7 @@ def test_bending_and_the_bottom_face_load_make_the_sheet_stiffer_than_the_membra
     assert _peak(scene, 40) < solve_steady(scene, 80, rung="membrane").x[0]
 
 
+@pytest.mark.validation
 def test_a_homogeneous_free_sheet_of_shell_elements_pulls_in_where_the_law_says():
     """The shell's element Function fed a freely, equibiaxially stretched flat state
     (r = λρ, z = 0, β = 0) in nominal mode: its energy is A(λ) + Ẽ² B(λ), so free

@@ -13,6 +13,8 @@ from contractile.scene import load_scene
 from contractile.fullfield.reference import REFERENCE_DIR
 from contractile.reduced.run import run_scene
 
+pytestmark = pytest.mark.validation
+
 MANIFEST = json.loads((REFERENCE_DIR / "manifest.json").read_text())["entries"]
 STEADY = sorted(e["scene"] for e in MANIFEST if e["protocol"] == "steady" and e["kind"] == "result"
                 and load_scene(e["scene"]).is_axisymmetric)

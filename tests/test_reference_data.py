@@ -10,10 +10,12 @@ import pytest
 from contractile.results import validate_result
 from contractile.scene import load_scene
 from contractile.fullfield.reference import REFERENCE_DIR, TOLERANCE, TRANSIENT_SCENES, richardson
+from classical_membrane import classical_pull_in_V_per_m
 
 MANIFEST = REFERENCE_DIR / "manifest.json"
 
 
+@pytest.mark.validation
 def test_richardson_recovers_order_and_limit_of_a_known_sequence():
     h = [0.4, 0.2, 0.1]
     values = [1.0 + 0.3 * x**2 for x in h]
@@ -42,6 +44,7 @@ def test_manifest_lists_files_that_exist_with_versions():
         assert entry["wall_s"] > 0
 
 
+@pytest.mark.regression
 def test_every_catalog_scene_is_in_the_reference_and_converged():
     """Axisymmetric scenes from the axisymmetric solid (axi-coarse … axi-fine), the others
     from the 3D solid (medium, fine, paper); each within 0.3 % by its own Richardson estimate."""
@@ -54,6 +57,8 @@ def test_every_catalog_scene_is_in_the_reference_and_converged():
         assert built[name]["level"] == ("axi-fine" if load_scene(name).is_axisymmetric else "paper"), built[name]
 
 
+@pytest.mark.validation
+@pytest.mark.regression
 def test_the_3d_paper_level_meets_the_axisymmetric_solid_on_the_isotropic_sheet():
     """The bridge between the two solids: 3D at paper (reference/fullfield-3d/, `contractile run
     circle-isotropic-passive --model fullfield --mesh paper`) against the axisymmetric
@@ -64,6 +69,7 @@ def test_the_3d_paper_level_meets_the_axisymmetric_solid_on_the_isotropic_sheet(
     assert abs(solid["peak_deflection_m"] / axi - 1) < TOLERANCE
 
 
+@pytest.mark.regression
 def test_the_3d_mesh_study_of_circle_passive_converges_over_four_levels():
     """coarse (solved here, 1 s) and the committed medium, fine, paper: the differences shrink
     and the observed order is that of Q1/P0 in the plane (about 1.5)."""
@@ -89,6 +95,7 @@ def peak(name):
     return load(name)["data"]["peak_deflection_m"]
 
 
+@pytest.mark.regression
 def test_reference_physics_fiber_orientation():
     assert peak("circle-radial-fiber12") < peak("circle-radial-passive")
     assert peak("circle-circumferential-fiber12") > peak("circle-circumferential-passive")
@@ -98,12 +105,28 @@ def test_reference_physics_fiber_orientation():
         assert active > passive > 0, angle
 
 
-def test_reference_voltage_scene_pulls_in_below_its_field():
+@pytest.mark.regression
+@pytest.mark.validation
+def test_reference_voltage_scene_pulls_in_just_above_the_classical_membrane():
+    """Two independent estimates. The free equibiaxial membrane in nominal mode pulls in at
+    Ẽ sqrt(ε/μ) = sqrt(3/4 · 4^(-1/3)) = 0.6874 (docs/theory.md, examples/equibiaxial_pull_in.py),
+    10.658 MV/m here; a tension lowers that maximum (a dead tension s adds −(s/μ)λ⁻³ to
+    ε Ẽ²/μ = λ⁻² − λ⁻⁸), so the inflated sheet pulls in below it. The classical inflated
+    membrane of the same law and bias pressure, shot here (tests/classical_membrane.py),
+    pulls in at 9.7174 MV/m; the solid is stiffer by its bending: measured +0.69 % at axi-fine
+    (the three axisymmetric levels agree to 1e-4). 3 % is the bending allowance of the
+    snap-through (tests/test_fullfield_run.py: the solid's pressure maximum is 2.3 % above the
+    membrane's), the largest bending effect met near a limit point of this sheet."""
     data = load("circle-isotropic-matrix10-voltage")
     assert data["kind"] == "limit" and data["data"]["kind"] == "pull-in"
-    assert 5e6 < data["data"]["critical_load"] < 10e6
+    critical = data["data"]["critical_load"]
+    free = math.sqrt(0.75 * 4 ** (-1 / 3)) * load_scene("circle-isotropic-matrix10-voltage").material.field_scale_V_per_m()
+    assert critical < free
+    membrane = classical_pull_in_V_per_m()
+    assert membrane < critical < 1.03 * membrane
 
 
+@pytest.mark.regression
 def test_reference_transients_are_step_responses():
     for entry in entries():
         if entry["protocol"] != "transient":

@@ -9,6 +9,7 @@ from contractile import verification
 from contractile.viscous import explicit_euler_log_viscous_stretch, update_log_viscous_stretch
 
 
+@pytest.mark.validation
 def test_branch_relaxes_with_time_constant_eta_bar_at_small_strain():
     check = verification.check_relaxation_time()
     assert check.passed, check
@@ -32,6 +33,7 @@ def test_implicit_update_is_stable_where_explicit_euler_blows_up():
     assert result["explicit_diverges"]
 
 
+@pytest.mark.validation
 def test_explicit_euler_is_fine_for_small_steps():
     """The baseline is a correct method below its stability limit (h < 1)."""
     I4, q_imp, q_exp = 1.1**2, 0.0, 0.0
@@ -53,3 +55,17 @@ def test_points_without_fibers_keep_their_viscous_variable():
     q = update_log_viscous_stretch(np.array([0.0, 1.21, 0.0]), np.array([0.1, 0.0, -0.2]), 5.0)
     assert q[0] == 0.1 and q[2] == -0.2
     assert 0.0 < q[1] < math.log(1.1)
+
+
+def test_the_relaxed_state_is_half_log_I4_the_same_in_numpy_and_casadi():
+    """λv² = I4: q = ½ ln I4, 0 where there is no fiber; a fixed point of the update."""
+    import casadi as ca
+
+    from contractile.viscous import relaxed_log_viscous_stretch
+
+    I4 = np.array([0.0, 0.81, 1.21, 4.0])
+    q = relaxed_log_viscous_stretch(I4)
+    assert q[0] == 0.0 and np.array_equal(q[1:], 0.5 * np.log(I4[1:]))
+    x = ca.SX.sym("I4", len(I4))
+    assert np.array_equal(np.array(ca.Function("q", [x], [relaxed_log_viscous_stretch(x)])(I4)).ravel(), q)
+    assert np.array_equal(update_log_viscous_stretch(I4, q, 10.0), q)
