@@ -7,7 +7,7 @@ loads the binary and runs the default experiment, 3 s, at a communication
 step of 1 ms (and 10 ms), with no importer in between. Prints the median time
 of one doStep, simulated seconds per wall second, the same run through fmpy
 for scale, and the rung's steady error against the full field on the same
-scene. Goals (issue 5): <= 20 µs per doStep (>= 50x real time) for the rung
+scene. Goals: <= 20 µs per doStep (>= 50x real time) for the rung
 and N that meet 1 % against the full field; <= 1 µs for the cap rung.
 """
 

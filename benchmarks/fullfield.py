@@ -12,7 +12,7 @@ are the level's own, as is the volume constraint's (its projection and the
 second-order correction, fullfield/isochoric.py, per Newton iteration); the
 wall time is the whole sequence's, set-up included.
 `--walk` times the level's own load path instead (no sequencing).
-Goals (issue 3): paper level <= 3 min, <= 6 Newton iterations per step on
+Goals: paper level <= 3 min, <= 6 Newton iterations per step on
 average, assembly <= linear solve per iteration.
 """
 

@@ -2,7 +2,7 @@
 
     python benchmarks/material.py [--points N] [--repeats R]
 
-Goal (issue 2): >= 1e6 points/s with the compiled kernel. Prints the median
+Goal: >= 1e6 points/s with the compiled kernel. Prints the median
 over R repeats for each backend, measured in one run, and their ratio.
 """
 

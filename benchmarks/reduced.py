@@ -11,7 +11,7 @@ default transient protocol on two paths:
   instant solve and IDAS, as `contractile run` does);
 then the peak against the committed full-field reference and the speed-up of
 the compiled steady solve against the full-field axisymmetric solid
-(axi-fine) on the same scene, measured here. Goals (issue 4): membrane
+(axi-fine) on the same scene, measured here. Goals: membrane
 steady < 5 ms at the N converged to 0.1 % (N = 40, docs/reduced.md),
 transient < 50 ms; shell steady < 20 ms at the N that meets 1 % (N = 10),
 transient < 200 ms.

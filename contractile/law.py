@@ -60,8 +60,8 @@ def viscous_rate(I4, q):
 
 # --- solid (3D) ----------------------------------------------------------
 def cofactor(F):
-    """cof F = J F⁻ᵀ of a 3x3 matrix, written out (a symbolic solve is 1.6x
-    more instructions in the compiled kernel)."""
+    """cof F = J F⁻ᵀ of a 3x3 matrix, written out: it compiles to fewer instructions
+    than a symbolic solve (docs/model.md)."""
     rows = []
     for i in range(3):
         i1, i2 = (i + 1) % 3, (i + 2) % 3

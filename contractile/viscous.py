@@ -80,7 +80,8 @@ def explicit_euler_log_viscous_stretch(I4, q_n, h) -> np.ndarray:
     """The seed paper's forward-Euler update, q = q_n + (h/2)(x_n − 1) x_n.
 
     Kept only as the baseline the implicit update is tested against: it is
-    unstable for h > 1 at small strain (amplification factor 1 − h).
+    at small strain it overshoots the relaxed state for h > 1 and diverges for h > 2
+    (amplification factor 1 − h).
     """
     x_n = np.asarray(I4, dtype=float) * np.exp(-2 * np.asarray(q_n, dtype=float))
     return q_n + np.asarray(h) / 2 * (x_n - 1) * x_n

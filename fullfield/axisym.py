@@ -12,7 +12,7 @@ reference basis (a0 = cos α E_R + sin α E_Θ), so the same law
 quad with mean-dilatation F-bar (J̄ = ∫J dV / V with dV = 2πR dR dZ), the
 analogue of the 3D element. F is not linear in the unknowns (r φ,R), so the
 element residual and stiffness come from one CasADi AD kernel of the element
-energy (measured: 30k instructions, 1.1e5 elements/s). The pressure acts on
+energy, small enough for whole-element AD (docs/fullfield.md). The pressure acts on
 the bottom edge Z = 0 with n da = r (−z,R e_r + r,R e_z) dR dΘ.
 """
 

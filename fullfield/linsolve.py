@@ -45,8 +45,8 @@ def _pardiso_solve(K, b):
     """PARDISO through pypardiso's shared instance (pypardiso keeps one: several crash on some
     platforms). A Newton loop's tangents share one sparsity pattern, so the symbolic analysis
     (phase 11) is redone only when the pattern changes, otherwise PARDISO refactors and solves
-    (phase 23). pypardiso.spsolve analyses every time. Measured, one tangent of circle-passive:
-    0.118 → 0.044 s at medium, 0.475 → 0.301 s at fine. Uses pypardiso's _check_A, _check_b and
+    (phase 23); pypardiso.spsolve analyses every time (docs/fullfield.md has the saving).
+    Uses pypardiso's _check_A, _check_b and
     _call_pardiso (tests/test_fullfield_linsolve.py holds the answers to SuperLU's)."""
     global _analysed_pattern
     from pypardiso.scipy_aliases import pypardiso_solver as pardiso

@@ -103,7 +103,7 @@ def build_transient(name: str, level: str, out_dir: Path, log=print, time_level:
     """The time protocol at the default schedule and at half its steps, at `time_level`
     (default: `level`); backward Euler is first order, so t_ext = 2 t(h/2) − t(h) for
     t63, t90 and instant_fraction. When time_level differs (3D: the time study at fine,
-    the reference at paper, where one protocol is about 150 Newton solves of 20 s), the
+    the reference at paper, where one protocol costs hours; docs/fullfield.md), the
     reference level runs the default schedule and adds the correction t_ext − t(h)
     measured at time_level: the time-step error of these normalised quantities is
     taken as the mesh's least concern (the file keeps the raw values of both)."""

@@ -10,8 +10,8 @@ Every sheet is a quad mesh extruded in layers, so the coarse displacement
 (trilinear in each hexahedron) is evaluated exactly at a fine node by the
 bilinear interpolation of its quad in the plane and the linear one between
 its two node layers. The quads are found by a k-d tree of their centres and
-the bilinear map inverted by Newton's method. (scikit-fem's probes do the
-same through a tetrahedral finder: 7 s from medium to fine, against 0.1 s.)
+the bilinear map inverted by Newton's method: far cheaper than scikit-fem's
+probes, which search through a tetrahedral finder (docs/fullfield.md).
 """
 
 from __future__ import annotations

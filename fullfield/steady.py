@@ -164,7 +164,7 @@ def _field_stage(passive: SteadyState, progress) -> SteadyState:
 
 def sequence_levels(scene, level: str) -> list[str]:
     """The coarser 3D levels of `level`, coarsest first; none for the axisymmetric
-    levels: they walk their load paths (axi-fine takes 22 s; the transfer is 3D)."""
+    levels: they walk their load paths (the transfer is written for extruded 3D meshes)."""
     if level in AXI_LEVELS:
         return []
     chain = []

@@ -112,8 +112,7 @@ class NativeModel:
     def step_response(self, scene=None, samples: int = 300) -> dict:
         """docs/theory.md §6: relaxed passive under the pressure, the field step at activation_on_s,
         TR-BDF2 to end_s sampled on `samples` intervals; t63/t90 against the relaxed steady state.
-        Each sample ends a step: 300 (10 ms) moved t90 by 6e-5 relative from 1200
-        (spiral 45°, membrane N = 40) at a quarter of the cost."""
+        Each sample ends a step; docs/reduced.md measures what 300 samples (10 ms) cost in t90."""
         scene = self.scene if scene is None else scene
         self._check(scene)
         if not self.viscous:

@@ -22,10 +22,9 @@ Kirchhoff shell (normal = director) brackets the solid instead: −1.3 %
 clamped, +1.2 % pinned, at `circle-isotropic-passive` (docs/reduced.md).
 
 One viscous state q per layer (2 per element) through the thickness,
-each driven by its own layer's I4: the bending part of the fiber strain
-relaxes too. (One q per element from the mid-surface left the layers'
-I4 e^(−2q) ≠ 1 for ever: the transient then ended 2 % below the relaxed state
-and t90 was 11 % off; docs/reduced.md.)
+each driven by its own layer's I4, so that the bending part of the fiber
+strain relaxes too (one q per element from the mid-surface would leave the
+layers' I4 e^(−2q) ≠ 1 for ever; docs/reduced.md).
 """
 
 from __future__ import annotations
@@ -197,7 +196,7 @@ class ShellRung:
     @lru_cache(maxsize=1)
     def element_gradient() -> ca.Function:
         """∂(energy − pressure · loaded volume)/∂loc of one element, differentiated in SX: the
-        residual maps it and scatters (15 % fewer instructions than reverse mode through the
+        residual maps it and scatters (fewer instructions than reverse mode through the
         mapped element)."""
         element = ShellRung.element()
         inputs = [ca.SX.sym(name, element.sparsity_in(i)) for i, name in enumerate(element.name_in())]

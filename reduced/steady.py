@@ -98,8 +98,8 @@ def follow(rung, data, x0, stage: str, q, first=START_FRACTION, smallest=1e-5):
     guess) or `field` (√τ E).
 
     Starts at 1 % of the pressure, where the membrane's guess (Hencky's
-    paraboloid) is within 0.3 % (a start at 10 % let Newton wander through
-    indefinite Hessians to a saddle: measured at N = 40). A converged state
+    paraboloid) is within 0.3 % (from a start at 10 % Newton can wander through
+    indefinite Hessians to a saddle). A converged state
     that is not a stable minimum is rejected like a failed step."""
     tau, step, x, iterations = 0.0, first, x0, 0
     while tau < 1.0:

@@ -1,4 +1,4 @@
-"""The reduced rungs at the extremes issue 4 names: each converges or gives its clear error.
+"""The reduced rungs at the extremes of their parameters: each converges or gives its clear error.
 
 Stiff and slow viscosity (η̄ = 1e-4 s and 1e4 s), μ̄_feq from 0 to 100, the field
 up to pull-in, thickness/radius from 0.01 to 0.2.

@@ -34,7 +34,7 @@ def test_spiral_scene_gives_a_valid_result(tmp_path):
 
 
 def test_circumferential_activation_leaves_almost_no_hoop_stress(tmp_path):
-    """The membrane becomes a cone whose smallest principal (hoop) stress is ~0 (issue 4's known fact)."""
+    """The membrane becomes a cone whose smallest principal (hoop) stress is ~0."""
     assert cli.main(["run", "circle-circumferential-fiber12", "--model", "reduced", "--rung", "membrane", "--nodes", "40", "--out", str(tmp_path)]) == 0
     passive_dir = tmp_path / "passive"
     assert cli.main(["run", "circle-circumferential-passive", "--model", "reduced", "--rung", "membrane", "--nodes", "40", "--out", str(passive_dir)]) == 0

@@ -62,7 +62,7 @@ def test_a_homogeneous_free_sheet_of_shell_elements_pulls_in_where_the_law_says(
     """The shell's element Function fed a freely, equibiaxially stretched flat state
     (r = λρ, z = 0, β = 0) in nominal mode: its energy is A(λ) + Ẽ² B(λ), so free
     equilibrium is Ẽ² = −A'(λ)/B'(λ), whose maximum is the pull-in. The law's own
-    value (contractile.verification, issue 2): Ẽ sqrt(ε0 ε_mr/μ) = sqrt(3/4 · 4^(−1/3))
+    value (contractile.verification): Ẽ sqrt(ε0 ε_mr/μ) = sqrt(3/4 · 4^(−1/3))
     at λ = 4^(1/6). The pinned rungs cannot stretch freely; the element can."""
     import casadi as ca
     from scipy.optimize import minimize_scalar

@@ -35,7 +35,7 @@ def test_implicit_update_is_stable_where_explicit_euler_blows_up():
 
 @pytest.mark.validation
 def test_explicit_euler_is_fine_for_small_steps():
-    """The baseline is a correct method below its stability limit (h < 1)."""
+    """The baseline is a correct method where it does not overshoot (h < 1)."""
     I4, q_imp, q_exp = 1.1**2, 0.0, 0.0
     for _ in range(400):
         q_imp = update_log_viscous_stretch(np.array([I4]), q_imp, 0.01)[0]
