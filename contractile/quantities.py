@@ -83,6 +83,18 @@ def min_in_plane_principal(s11, s22, s12) -> np.ndarray:
     return mean - np.hypot(0.5 * (s11 - s22), s12)
 
 
+def response_times(t_on_s: float, end_s: float, eta_bar_s: float, samples: int) -> np.ndarray:
+    """Where a time response is sampled: t_on_s, then `samples` equal intervals to end_s, with a
+    geometric grid from η̄/100 to 20 η̄ after the step added where those intervals are coarser
+    than η̄/20, so that t63 and t90 (about η̄ after the step) are resolved at any η̄ (at η̄/25,
+    t90 is within 1e-4 of its value at η̄/100: docs/reduced.md)."""
+    span = end_s - t_on_s
+    grid = np.linspace(0.0, span, samples + 1)
+    if span / samples > eta_bar_s / 20:
+        grid = np.union1d(grid, np.geomspace(eta_bar_s / 100, min(span, 20 * eta_bar_s), 400))
+    return t_on_s + grid
+
+
 def step_response(t_s, w, t_on_s: float, w_before: float, w_final: float) -> dict:
     """t63_s, t90_s and instant_fraction of a response to a step at t_on_s.
 

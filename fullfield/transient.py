@@ -7,12 +7,18 @@
    continuation.
 3. Backward-Euler time steps to `end_s`, the viscous update inside every
    residual (consistent tangent). Steps start at η̄/100 and grow by 5 % up to
-   η̄/10; a step whose Newton iteration fails is halved and retried. Backward
+   η̄/10 while the branch relaxes; once a step changes no viscous variable by
+   more than RELAXED_DQ the branch has relaxed, the state no longer moves, and
+   the steps double up to the end (backward Euler is stable for any step), so
+   the cost does not grow with the protocol's length in units of η̄. A step
+   whose Newton iteration fails is halved and retried. Backward
    Euler is first order: `refined=True` halves every step (η̄/200, growth
    sqrt(1.05), η̄/20) so that the reference build can extrapolate t63 and t90
    (docs/fullfield.md gives the schedule's measured error).
 4. The fully relaxed state under the new loads (a Newton solve from the last
-   state with the branch relaxed) is the reference value of t63 and t90.
+   state with the branch relaxed; the steady solve where that fails, as when
+   η̄ is long against the protocol and the last state is far from relaxed) is
+   the reference value of t63 and t90.
 """
 
 from __future__ import annotations
@@ -29,6 +35,9 @@ from contractile.fullfield.solver import NewtonFailure, newton
 from contractile.fullfield.steady import follow, newton_options, solve_steady
 
 FIRST_STEP, GROWTH, LARGEST_STEP, SMALLEST_STEP = 1e-2, 1.05, 0.1, 1e-6  # in units of η̄
+# Relaxed: no ln λv moved by more than this in a step (at a step ≥ η̄/200 the branch's elastic log
+# strain is then below 4e-7); from there the steps grow by RELAXED_GROWTH with no cap.
+RELAXED_DQ, RELAXED_GROWTH = 1e-9, 2.0
 
 
 class TimeStepFailure(RuntimeError):
@@ -76,7 +85,7 @@ def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every:
     out.t_s.append(t)
     out.peak_m.append(_peak(model, u))
     options = newton_options(model)
-    pressure, steps = scene.load.pressure_Pa, 0
+    pressure, steps, relaxed = scene.load.pressure_Pa, 0, False
     u_prev, dt_prev = None, None
     while t < protocol.end_s - 1e-12 * protocol.end_s:
         dt = min(dt_eta * eta, protocol.end_s - t)
@@ -88,6 +97,7 @@ def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every:
             if dt_eta < SMALLEST_STEP:
                 raise TimeStepFailure(f"time step below {SMALLEST_STEP} η̄ at t = {t:.6g} s") from None
             continue
+        relaxed = relaxed or np.abs(q_new - q).max(initial=0.0) < RELAXED_DQ
         u_prev, dt_prev, u, q, t = u, dt, u_new, q_new, t + dt
         out.newton_iterations += len(history) - 1
         steps += 1
@@ -97,12 +107,15 @@ def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every:
             out.snapshots.append((t, model.full(u).reshape(-1, 3), q))
         if progress is not None:
             progress(t)
-        dt_eta = min(dt_eta * growth, largest_step)
+        dt_eta = dt_eta * RELAXED_GROWTH if relaxed else min(dt_eta * growth, largest_step)
     out.u_final, out.q_final = model.full(u).reshape(-1, 3), q
     out.snapshots.append((t, out.u_final, q))
-    u_rel, _, _ = newton(lambda x, nt: model.evaluate(x, q, 0.0, pressure, 1.0, nt, relaxed=True), u, **options)
-    out.u_relaxed = model.full(u_rel).reshape(-1, 3)
-    w_final = _peak(model, u_rel)
+    try:
+        u_rel, _, _ = newton(lambda x, nt: model.evaluate(x, q, 0.0, pressure, 1.0, nt, relaxed=True), u, **options)
+        out.u_relaxed = model.full(u_rel).reshape(-1, 3)
+    except NewtonFailure:
+        out.u_relaxed = solve_steady(scene, level, model=model).u
+    w_final = peak_deflection(model, out.u_relaxed)
     if scene.is_active and w_final != w_before:
         i_on = 2  # the sample just after the step
         out.metrics = quantities.step_response(out.t_s[i_on:], out.peak_m[i_on:], protocol.activation_on_s, w_before, w_final)

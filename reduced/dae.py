@@ -165,8 +165,8 @@ def instant_state(scene, model: ReducedModel) -> np.ndarray:
 
 def step_response(scene, nodes: int = 40, samples: int = 1200, rung: str = DEFAULT_RUNG, families: int = 1) -> dict:
     """docs/theory.md §6 time protocol with IDAS: the relaxed passive state, the instant
-    (alg = 0 at the new fields with x held, followed by continuation), then IDAS on a
-    grid of `samples` points to end_s; the relaxed reference value from the steady
+    (alg = 0 at the new fields with x held, followed by continuation), then IDAS on
+    quantities.response_times (`samples` intervals to end_s); the relaxed reference value from the steady
     relaxed solve. Same keys as reduced.transient.solve_transient."""
     from contractile import quantities
     from contractile.reduced.steady import solve_steady
@@ -177,11 +177,11 @@ def step_response(scene, nodes: int = 40, samples: int = 1200, rung: str = DEFAU
     protocol = scene.protocol
     w_before = model.z0[0]  # the apex height of the relaxed passive state
     z_instant = instant_state(scene, model)
-    times = protocol.activation_on_s + np.linspace(0.0, protocol.end_s - protocol.activation_on_s, samples + 1)
+    times = quantities.response_times(protocol.activation_on_s, protocol.end_s, scene.material.eta_bar_s, samples)
     out = model.integrator(times)(x0=model.x0, z0=z_instant, p=model.u0)
     xs, zs = np.array(out["xf"]), np.array(out["zf"])
     peaks = [float(model.outputs(model.x0, z_instant, model.u0)[PEAK])]
-    peaks += [float(model.outputs(xs[:, i], zs[:, i], model.u0)[PEAK]) for i in range(samples)]
+    peaks += [float(model.outputs(xs[:, i], zs[:, i], model.u0)[PEAK]) for i in range(len(times) - 1)]
     w_final = solve_steady(scene, nodes, rung=rung, families=families).profile()["z"][0]
     metrics = quantities.step_response(times, peaks, protocol.activation_on_s, w_before, w_final)
     return {"t_s": [0.0, protocol.activation_on_s, *times], "peak_m": [w_before, w_before, *peaks],

@@ -111,7 +111,8 @@ class NativeModel:
 
     def step_response(self, scene=None, samples: int = 300) -> dict:
         """docs/theory.md §6: relaxed passive under the pressure, the field step at activation_on_s,
-        TR-BDF2 to end_s sampled on `samples` intervals; t63/t90 against the relaxed steady state.
+        TR-BDF2 to end_s sampled on quantities.response_times (`samples` intervals); t63/t90
+        against the relaxed steady state.
         Each sample ends a step; docs/reduced.md measures what 300 samples (10 ms) cost in t90."""
         scene = self.scene if scene is None else scene
         self._check(scene)
@@ -122,7 +123,7 @@ class NativeModel:
         self._initialize(theta, [u[0], 0.0, 0.0], protocol.activation_on_s)
         w_before = self.outputs()["peak_deflection_m"]
         self._call("cx_equilibrate", self._array(u))
-        times = protocol.activation_on_s + np.linspace(0.0, protocol.end_s - protocol.activation_on_s, samples + 1)
+        times = quantities.response_times(protocol.activation_on_s, protocol.end_s, scene.material.eta_bar_s, samples)
         y = np.empty((len(times), len(OUTPUT_KEYS)))
         self._call("cx_sample", ctypes.c_int(len(times)), times.ctypes.data_as(ctypes.POINTER(ctypes.c_double)),
                    y.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))

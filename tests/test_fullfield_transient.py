@@ -45,3 +45,41 @@ def test_transient_run_writes_a_time_series(tmp_path):
     assert result["time"]["t_s"][0] == 0.0 and result["time"]["t_s"][-1] == pytest.approx(3.5)
     assert result["peak_deflection_m"] < result["time"]["peak_deflection_m"][0]  # fiber activation flattens
     assert (tmp_path / "fields.xdmf").stat().st_size > 0
+
+
+def _spiral_step(eta_bar_s):
+    scene = load_scene("circle-spiral45-fiber12", ["protocol.steady=false", f"material.eta_bar_s={eta_bar_s}"])
+    return solve_transient(scene, "axi-coarse")
+
+
+@pytest.fixture(scope="module")
+def spiral_default():
+    return _spiral_step(0.25)
+
+
+@pytest.mark.validation
+def test_a_short_relaxation_time_costs_no_more_steps_and_scales_the_response(spiral_default):
+    """Quasi-static, the protocol's only time scale is η̄: t63/t90 are proportional to it and the
+    instant fraction does not depend on it (dimensional analysis). At η̄ = 1e-4 s the protocol
+    is 3e4 η̄ long; once the branch has relaxed the steps grow freely, so it takes about as many
+    steps as at the default η̄ (12 η̄), not 1e4 times as many."""
+    short = _spiral_step(1e-4)
+    assert short.metrics["t90_s"] / 1e-4 == pytest.approx(spiral_default.metrics["t90_s"] / 0.25, rel=1e-6)
+    assert short.metrics["instant_fraction"] == pytest.approx(spiral_default.metrics["instant_fraction"], rel=1e-9)
+    assert short.metrics["final_relaxed_peak_deflection_m"] == pytest.approx(
+        spiral_default.metrics["final_relaxed_peak_deflection_m"], rel=1e-9)
+    assert len(short.t_s) < 2 * len(spiral_default.t_s)
+
+
+def test_a_long_relaxation_time_barely_relaxes_and_still_gives_its_relaxed_reference(spiral_default):
+    """At η̄ = 1e4 s the 3 s protocol is 3e-4 η̄: the sheet stays at its instantaneous state, t90 is
+    never reached, and the relaxed reference (Newton from that far state fails; the steady solve
+    gives it) is the default run's."""
+    long = _spiral_step(1e4)
+    m = long.metrics
+    assert m["t90_s"] is None and m["t63_s"] == 0.0
+    assert m["instant_fraction"] == pytest.approx(spiral_default.metrics["instant_fraction"], rel=1e-9)
+    assert m["final_relaxed_peak_deflection_m"] == pytest.approx(
+        spiral_default.metrics["final_relaxed_peak_deflection_m"], rel=1e-8)
+    fraction_at_end = (long.peak_m[-1] - long.peak_m[0]) / (m["final_relaxed_peak_deflection_m"] - long.peak_m[0])
+    assert fraction_at_end == pytest.approx(m["instant_fraction"], abs=1e-3)

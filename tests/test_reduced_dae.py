@@ -50,3 +50,16 @@ def test_idas_response_relaxes_to_the_steady_state(idas):
     final, before = idas["metrics"]["final_relaxed_peak_deflection_m"], idas["peak_m"][0]
     assert abs(idas["peak_m"][-1] - final) < 1e-3 * abs(final - before)  # 12 η̄ after the step
     assert 0.5 < idas["metrics"]["instant_fraction"] < 1.0
+
+
+@pytest.mark.validation
+@pytest.mark.parametrize("rung", ["membrane", "shell"])
+def test_the_response_scales_with_eta_bar_whatever_its_size(rung):
+    """Quasi-static, η̄ is the protocol's only time scale: t90/η̄ is the same at 1e-4 s as at the
+    default 0.25 s, to the sampling's resolution (quantities.response_times refines it near the step;
+    on the default grid alone t90 came out 10x too long at 1e-4 s)."""
+    def t90_over_eta(eta):
+        scene = load_scene("circle-spiral45-fiber12", ["protocol.steady=false", f"material.eta_bar_s={eta}"])
+        return step_response(scene, 12, rung=rung)["metrics"]["t90_s"] / eta
+
+    assert t90_over_eta(1e-4) == pytest.approx(t90_over_eta(0.25), rel=2e-4)  # measured 3.3e-5 / 3.6e-5
