@@ -16,12 +16,14 @@ from scipy.sparse.linalg import splu
 
 from contractile.reduced.ladder import DEFAULT_RUNG, rung_for
 from contractile.reduced.membrane import MembraneLayout, MembraneRung, MembraneScene
+from contractile.results import RunFailed
 
 START_FRACTION = 0.01  # the load path starts from the rung's closed-form guess at 1 % of the pressure (see follow)
 
 
-class NoConvergence(RuntimeError):
-    """Newton or a load path failed; `last` = (x, τ) of the last stable state on a path."""
+class NoConvergence(RunFailed):
+    """Newton or a load path failed; `last` = (x, τ) of the last stable state on a path
+    (a failed run where nothing turns it into a limit point or retries it)."""
 
     last = None
 
