@@ -14,9 +14,9 @@ HENCKY_COEFFICIENT = 0.595  # ν = 1/2 (0.653 at ν = 0.3); tests/test_reduced_m
 
 def hencky_centre_deflection(pressure_Pa: float, radius_m: float, thickness_m: float, mu_Pa: float) -> float:
     """Hencky's small-strain estimate of a clamped membrane's centre deflection [m]:
-    w0 = c a (p a / (E H))^(1/3) with E = 3μ (incompressible). Both models start
-    their load paths from it."""
-    return HENCKY_COEFFICIENT * radius_m * (max(pressure_Pa, 0.0) * radius_m / (3 * mu_Pa * thickness_m)) ** (1 / 3)
+    w0 = c a (p a / (E H))^(1/3) with E = 3μ (incompressible), odd in p (a negative
+    pressure bulges the sheet the other way). Both models start their load paths from it."""
+    return float(HENCKY_COEFFICIENT * radius_m * np.cbrt(pressure_Pa * radius_m / (3 * mu_Pa * thickness_m)))
 
 
 def peak_deflection(w) -> float:

@@ -73,6 +73,9 @@ def run_scene(scene, out_dir, rung: str = DEFAULT_RUNG, nodes: int = 80, past_li
         raise SceneNotModelled("protocol.inertia = true: the reduced rungs are quasi-static (inertia is not built yet)")
     if scene.protocol.pressure_ramp_s > 0:
         raise SceneNotModelled("protocol.pressure_ramp_s > 0: the reduced time protocol starts from the relaxed passive state only")
+    if scene.load.pressure_Pa == 0 and rung in ("membrane", "cap"):
+        raise SceneNotModelled(f"load.pressure_Pa = 0: the {rung} rung has no bending stiffness, so the flat sheet "
+                               "has no stiffness at all (the shell rung takes a zero pressure)")
     if not isinstance(nodes, int) or nodes < 4:
         raise SceneNotModelled(f"--nodes must be an integer >= 4, got {nodes!r}")
     if not isinstance(past_limit, int) or not 0 <= past_limit <= 1000:

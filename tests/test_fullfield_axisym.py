@@ -57,3 +57,13 @@ def test_spiral_sheet_twists_more_when_activated_axisymmetric():
 def test_non_axisymmetric_scene_is_refused():
     with pytest.raises(ValueError, match="does not serve scene 'circle-zones-a'"):
         make_model(load_scene("circle-zones-a"), "axi-fine", relaxed=True)
+
+
+def test_a_negative_pressure_bulges_the_sheet_down_about_as_far():
+    """Suction from below: the sheet bulges down. A uniform follower pressure's resultant is p times
+    the area its face's rim encloses, the same up or down; only its distribution changes, by the
+    faces' curvature difference Hκ ≈ 1 % here, which bounds the asymmetry (measured 1.9e-5)."""
+    up, down = (solve_steady(load_scene("circle-isotropic-passive", [f"load.pressure_Pa={p}"]), "axi-coarse")
+                .peak_deflection_m for p in (10.0, -10.0))
+    assert up > 0 > down
+    assert -down == pytest.approx(up, rel=1e-2)
