@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from contractile.quantities import hencky_centre_deflection
+from contractile.scene import BIAS_PRESSURE_PA
 from contractile.fullfield.axisym import AXI_LEVELS, AxisymmetricSheet
 from contractile.fullfield.build import coarser_level, make_model
 from contractile.fullfield.isochoric import MeanDilatation
@@ -72,9 +73,12 @@ class LoadNotReached(RuntimeError):
 
 def newton_options(model: SolidSheet) -> dict:
     """Force scale of the residual test, the Newton step cap of a model and, in 3D,
-    the volume constraint's second-order correction (fullfield/isochoric.py)."""
+    the volume constraint's second-order correction (fullfield/isochoric.py). The force
+    scale is the pressure's nodal load; without a pressure, the shape's bias pressure's
+    (a zero scale would never declare even the exact flat state converged)."""
     scene = model.scene
-    options = {"force_scale": model.pressure_load_norm(scene.load.pressure_Pa),
+    scale_pressure = scene.load.pressure_Pa or BIAS_PRESSURE_PA[scene.geometry.shape]
+    options = {"force_scale": model.pressure_load_norm(scale_pressure),
                "max_move": MAX_MOVE_FRACTION * scene.geometry.half_width_m}
     if isinstance(model, SolidSheet):
         options["correct"] = MeanDilatation(model).second_order_correction
@@ -114,6 +118,9 @@ def follow(model: SolidSheet, u0: np.ndarray, q: np.ndarray, h: float, stage: st
         return newton(lambda u, nt: model.evaluate(u, q, h, p, scale, nt, relaxed=relaxed), guess, **options)
 
     report = None if progress is None else (lambda tau, history: progress(stage, tau, history))
+    if stage == "pressure" and pressure == 0.0:  # no load to follow: one solve at it
+        u, _, history = solve_at(1.0, u0)
+        return u, NewtonStats(iterations=[len(history) - 1], residuals=[history])
     from_flat = stage == "pressure" and not np.any(u0)
     first_guess = (lambda tau: membrane_guess(model, loads(tau)[0])) if from_flat else None
     u, _, st, tau = continuation(solve_at, u0, on_step=report, first_guess=first_guess,

@@ -219,3 +219,25 @@ def test_an_unstable_converged_state_is_said_so(walk_past_the_pressure_maximum, 
         assert lines == (["unstable: the converged state has 1 negative eigenvalues of the tangent's symmetric "
                           "part (axisymmetric only); see result.json"] if said else [])
         assert read_result(out)["stability"]["stable"] is not said
+
+
+@pytest.mark.validation
+def test_at_zero_pressure_the_sheet_stays_flat_and_a_matrix_field_makes_it_unstable(tmp_path, capsys):
+    """Without pressure the flat, undisplaced sheet is an equilibrium whatever the (uniform) field.
+    A matrix field squeezes it through the thickness and, in plane stress with the rim pinned,
+    compresses it equibiaxially by σ = −ε0 ε_mr E² (closed form for u = 0 and J = 1; κ = 10³ μ lets
+    the sheet thin by O(εE²/κ), which moves σ by about μ εE²/κ ≈ 10 Pa): it must buckle, so its
+    tangent has negative eigenvalues and the run says so. A fiber field pulls along the fibers
+    only: across them the stress is zero, and the flat sheet is stable."""
+    flat = {}
+    for name in ("circle-isotropic-passive", "circle-matrix10", "circle-fiber12"):
+        assert cli.main(["run", name, "--model", "fullfield", "--set", "load.pressure_Pa=0",
+                         "--out", str(tmp_path / name)]) == 0
+        flat[name] = read_result(tmp_path / name)
+        assert abs(flat[name]["peak_deflection_m"]) < 1e-12
+    said = [l for l in capsys.readouterr().out.splitlines() if l.startswith("unstable:")]
+    assert len(said) == 1 and flat["circle-matrix10"]["stability"]["negative_pivots"] > 0
+    maxwell = load_scene("circle-matrix10").material.eps_matrix_F_per_m * (10e6) ** 2
+    assert flat["circle-matrix10"]["min_principal_stress_Pa"] == pytest.approx(-maxwell, abs=20.0)  # measured −4153.4 Pa
+    assert abs(flat["circle-fiber12"]["min_principal_stress_Pa"]) < 1e-6
+    assert flat["circle-fiber12"]["stability"]["stable"] and flat["circle-isotropic-passive"]["stability"]["stable"]
