@@ -61,7 +61,9 @@ def test_contractile_and_fmu_config_import_side_by_side(wheel, tmp_path):
     env = tmp_path / "venv"
     venv.create(env, system_site_packages=True, with_pip=True)
     python = env / "bin" / "python"
-    proc = _pip(python, "install", "--no-deps", str(wheel), cwd=tmp_path)
+    # --ignore-installed: where this interpreter already holds contractile (CI installs it
+    # outside any venv), the venv would otherwise take that copy as "already satisfied".
+    proc = _pip(python, "install", "--no-deps", "--ignore-installed", str(wheel), cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-2000:]
     proc = _pip(python, "install", "fmu-config", cwd=tmp_path)
     if proc.returncode != 0 and "No matching distribution found for fmu-config" in proc.stdout + proc.stderr:
