@@ -78,6 +78,8 @@ def _run(args) -> int:
         return results.LIMIT_EXIT_STATUS
     path = results.write_result(out_dir, result)
     print(f"peak deflection {result['peak_deflection_m'] * 1e3:.4f} mm; wrote {path}")
+    for warning in result.get("warnings", []):
+        print(f"warning: {warning}")
     stability = result.get("stability") or {}
     if stability.get("stable") is False:  # an equilibrium, but one the sheet would leave (buckle, wrinkle)
         print(f"unstable: the converged state has {stability.get('negative_pivots')} negative eigenvalues of the "

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-from contractile import regions
+from contractile import inputs, regions
 from contractile.fibers import ARCHITECTURES, AXISYMMETRIC_ARCHITECTURES
 from contractile.law import FIELD_MODES
 from contractile.params import Material, ParameterError
@@ -334,8 +334,9 @@ def _zones(raw: object, geometry: Geometry, fibers: Fibers) -> tuple[Zone, ...]:
             raise SceneError(f"zones[{i}] is empty: it sets neither matrix_field_MV_per_m nor fiber_field_MV_per_m")
         for key in ("matrix_field_MV_per_m", "fiber_field_MV_per_m"):
             z[key] = 0.0 if z[key] is None else z[key]
-            if z[key] < 0:
-                raise SceneError(f"zones[{i}].{key} must be >= 0 (the law depends on the field squared), got {z[key]}")
+            problem = inputs.field_problem(z[key] * 1e6)
+            if problem:
+                raise SceneError(f"zones[{i}].{key} = {z[key]} MV/m {problem}")
         if fibers.architecture == "isotropic" and z["fiber_field_MV_per_m"] > 0:
             raise SceneError(f"zones[{i}].fiber_field_MV_per_m = {z['fiber_field_MV_per_m']} needs fibers, but fibers.architecture = 'isotropic'")
         zones.append(Zone(**z))

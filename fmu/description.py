@@ -10,8 +10,9 @@ import datetime
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
-from contractile.fmu.interface import (INPUTS, PRESSURE_MIN_PA, OUTPUTS, VR_DERIVATIVE, VR_INPUT, VR_OUTPUT, VR_PARAMETER, VR_STATE,
-                           VR_TIME)
+from contractile import inputs
+from contractile.fmu.interface import (INPUTS, OUTPUTS, VR_DERIVATIVE, VR_INPUT, VR_OUTPUT, VR_PARAMETER, VR_STATE,
+                                       VR_TIME, pressure_min)
 from contractile.reduced.codegen import PARAMETERS, GeneratedModel
 
 MODEL_IDENTIFIER = "contractile_membrane"
@@ -51,8 +52,9 @@ def variables(model: GeneratedModel) -> list[dict]:
     out = []
     for k, (name, unit, display, text) in enumerate(INPUTS):
         out.append(dict(name=name, vr=VR_INPUT + k, causality="input", variability="continuous", unit=unit,
-                        display=display, start=model.input_start[k], min=PRESSURE_MIN_PA if k == 0 else -1e10,
-                        max=1e10, description=text))
+                        display=display, start=model.input_start[k],
+                        min=pressure_min(model.rung) if k == 0 else 0.0,
+                        max=None if k == 0 else inputs.FIELD_MAX_V_PER_M, description=text))
     for k, (name, unit, display, text) in enumerate(OUTPUTS):
         out.append(dict(name=name, vr=VR_OUTPUT + k, causality="output", variability="continuous",
                         unit=None if unit == "1" else unit,
@@ -137,8 +139,7 @@ def model_description(model: GeneratedModel, version: int) -> str:
             real = {"unit": v.get("unit"), "displayUnit": v.get("display")}
             if "start" in v:
                 real["start"] = _float(v["start"])
-            if "min" in v:
-                real["min"], real["max"] = _float(v["min"]), _float(v["max"])
+            real.update({bound: _float(v[bound]) for bound in ("min", "max") if v.get(bound) is not None})
             if "derivative_of" in v:
                 real["derivative"] = index[v["derivative_of"]]
             body.append(f"    <ScalarVariable {attrs}>\n      <Real {_attrs(**real)}/>\n    </ScalarVariable>")
@@ -183,8 +184,7 @@ def model_description(model: GeneratedModel, version: int) -> str:
                      "unit": v.get("unit"), "displayUnit": v.get("display")}
             if "start" in v:
                 attrs["start"] = _float(v["start"])
-            if "min" in v:
-                attrs["min"], attrs["max"] = _float(v["min"]), _float(v["max"])
+            attrs.update({bound: _float(v[bound]) for bound in ("min", "max") if v.get(bound) is not None})
             if "derivative_of" in v:
                 attrs["derivative"] = v["derivative_of"]
             body.append(f"    <Float64 {_attrs(**attrs)}/>")

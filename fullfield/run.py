@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from contractile import checked_range
 from contractile.results import LimitPointReached, RunFailed, SceneNotModelled, versions
 from contractile.fullfield.build import mesh_levels
 from contractile.fullfield.limit import RAISE, pressure_maximum
@@ -56,6 +57,7 @@ def run_scene(scene, out_dir: Path, mesh: str = "coarse", refined_time: bool = F
     model, q = state.model, np.zeros((state.model.n_el, state.model.n_qp))
     result = {"scene": scene.name, "model": "fullfield", **state_quantities(model, state.u, q)}
     result["stability"] = stability(model, state.u, q)
+    result["warnings"] = checked_range.warnings(scene)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     write_vtu(out_dir / "fields.vtu", model, state.u, q)
@@ -90,6 +92,7 @@ def _run_transient(scene, out_dir: Path, mesh: str, start: float, refined: bool 
     out_dir.mkdir(parents=True, exist_ok=True)
     write_xdmf_series(out_dir / "fields.xdmf", model, run.snapshots)
     result["time"] = {"t_s": run.t_s, "peak_deflection_m": run.peak_m}
+    result["warnings"] = checked_range.warnings(scene)
     result.update(run.metrics)
     result.update(_run_metadata(model, mesh, start, time_steps=len(run.t_s) - 3, newton_iterations=run.newton_iterations))
     return result

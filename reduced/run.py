@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from contractile import quantities
+from contractile import checked_range, inputs, quantities
 from contractile.results import LimitPointReached, RunFailed, SceneNotModelled, versions
 from contractile.reduced.averaged import FAMILIES, check_averageable
 from contractile.reduced.ladder import DEFAULT_RUNG, OUTPUT_NAMES, UnknownRung, check_rung, rung_for
@@ -73,9 +73,9 @@ def run_scene(scene, out_dir, rung: str = DEFAULT_RUNG, nodes: int = 80, past_li
         raise SceneNotModelled("protocol.inertia = true: the reduced rungs are quasi-static (inertia is not built yet)")
     if scene.protocol.pressure_ramp_s > 0:
         raise SceneNotModelled("protocol.pressure_ramp_s > 0: the reduced time protocol starts from the relaxed passive state only")
-    if scene.load.pressure_Pa == 0 and rung in ("membrane", "cap"):
-        raise SceneNotModelled(f"load.pressure_Pa = 0: the {rung} rung has no bending stiffness, so the flat sheet "
-                               "has no stiffness at all (the shell rung takes a zero pressure)")
+    refused = inputs.pressure_problem(scene.load.pressure_Pa, rung)
+    if refused:
+        raise SceneNotModelled(f"load.pressure_Pa = {scene.load.pressure_Pa:g} Pa {refused}")
     if not isinstance(nodes, int) or nodes < 4:
         raise SceneNotModelled(f"--nodes must be an integer >= 4, got {nodes!r}")
     if not isinstance(past_limit, int) or not 0 <= past_limit <= 1000:
@@ -132,7 +132,7 @@ def _warnings(scene, rung: str, result: dict, families: int = 1) -> list[str]:
                    f"real sheet wrinkles or bends; the {rung} rung is outside its validity there (use --rung shell)")
     if rung == "cap" and scene.fibers.architecture == "spiral":
         out.append("the cap rung has no twist: twist_center_deg is 0 (use --rung membrane)")
-    return out
+    return out + checked_range.warnings(scene)
 
 
 def _run_transient(scene, rung: str, nodes: int, start: float, families: int = 1) -> dict:

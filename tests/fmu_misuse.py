@@ -67,6 +67,8 @@ def run(case: str, s: Session) -> None:
         "nan_input": lambda: (s.init(), s.set([VR["pressure"]], [math.nan])),
         "inf_field": lambda: (s.init(), s.set([VR["fiber_field"]], [math.inf])),
         "zero_pressure": lambda: (s.init(), s.set([VR["pressure"]], [0.0])),
+        "negative_field": lambda: (s.init(), s.set([VR["matrix_field"]], [-1e6])),
+        "field_beyond_breakdown": lambda: (s.init(), s.set([VR["fiber_field"]], [2e10])),
         "negative_step": lambda: (s.init(), s.step(0.0, -1e-3)),
         "zero_step": lambda: (s.init(), s.step(0.0, 0.0)),
         "step_before_init": lambda: s.step(0.0, 1e-3),

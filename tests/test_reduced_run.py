@@ -59,8 +59,12 @@ def test_voltage_scene_pulls_in_at_the_classical_membranes_field(tmp_path, capsy
     ("rect-a", [], "the reduced model is axisymmetric"),
     ("circle-spiral45-fiber12", ["--rung", "plate"], "--rung must be one of cap, membrane, shell"),
     ("circle-spiral45-fiber12", ["--set", "protocol.inertia=true"], "quasi-static"),
-    ("circle-isotropic-passive", ["--rung", "membrane", "--set", "load.pressure_Pa=0"], "has no bending stiffness"),
-    ("circle-isotropic-passive", ["--rung", "cap", "--set", "load.pressure_Pa=0"], "has no bending stiffness"),
+    ("circle-isotropic-passive", ["--rung", "membrane", "--set", "load.pressure_Pa=0"],
+     "load.pressure_Pa = 0 Pa must be >= 1e-06 Pa for the membrane rung: without bending stiffness"),
+    ("circle-isotropic-passive", ["--rung", "cap", "--set", "load.pressure_Pa=1e-7"],
+     "load.pressure_Pa = 1e-07 Pa must be >= 1e-06 Pa for the cap rung: without bending stiffness"),
+    ("circle-isotropic-passive", ["--rung", "membrane", "--set", "load.pressure_Pa=-10"],
+     "a suction -p is the mirror image of +p"),
 ])
 def test_what_the_reduced_model_cannot_do_is_refused(scene, override, message, tmp_path, capsys):
     assert cli.main(["run", scene, "--model", "reduced", *override, "--out", str(tmp_path)]) == 2
@@ -111,17 +115,3 @@ def test_inputs_and_outputs_are_named_once_for_the_dae_the_generated_c_and_the_f
     assert "#define CX_OUT_MIN_PRINCIPAL_STRESS 4" in header and "#define CX_IN_PRESSURE 0" in header
     assert tuple(name for name, *_ in INPUTS) == INPUT_NAMES == build(scene, rung="cap").input_names
     assert tuple(name for name, *_ in OUTPUTS[:len(OUTPUT_NAMES)]) == OUTPUT_NAMES
-
-
-@pytest.mark.validation
-@pytest.mark.parametrize("rung", ["membrane", "cap"])
-def test_a_negative_pressure_mirrors_the_membrane(rung, tmp_path):
-    """With its load on the mid-surface a membrane is symmetric under z → −z with p → −p:
-    the suction bulges it down exactly as far as the pressure lifts it."""
-    peaks = {}
-    for p in (10.0, -10.0):
-        assert cli.main(["run", "circle-isotropic-passive", "--model", "reduced", "--rung", rung, "--nodes", "20",
-                         "--set", f"load.pressure_Pa={p}", "--out", str(tmp_path / str(p))]) == 0
-        peaks[p] = read_result(tmp_path / str(p))
-    assert peaks[-10.0]["peak_deflection_m"] == pytest.approx(-peaks[10.0]["peak_deflection_m"], rel=1e-9)
-    assert peaks[-10.0]["volume_m3"] == pytest.approx(-peaks[10.0]["volume_m3"], rel=1e-9)

@@ -10,7 +10,6 @@
 
 static const char* const INPUT_NAMES[CX_NU] = CX_INPUT_NAMES; /* generated from the reduced model's names */
 static const char* const PARAMETER_NAMES[CX_NP] = CX_PARAMETER_NAMES;
-#define MAX_FIELD 1e10 /* V/m: far beyond any dielectric breakdown */
 
 int cx_refuse(cx_component* c, const char* format, ...) {
     va_list args;
@@ -142,13 +141,13 @@ int cx_get_value(cx_component* c, unsigned vr, double* value) {
     return 0;
 }
 
+/* The rules of contractile/inputs.py, generated into fmu_data.h with their words. */
 static int check_input(cx_component* c, unsigned k, double value) {
     if (!isfinite(value)) return cx_refuse(c, "input %s must be finite, got %g", INPUT_NAMES[k], value);
-    if (k == 0 && !(value >= CX_PRESSURE_MIN))
-        return cx_refuse(c, "input pressure must be >= %g Pa, got %g: a membrane without bending stiffness has no "
-                            "stiffness when flat", CX_PRESSURE_MIN, value);
-    if (k > 0 && fabs(value) > MAX_FIELD)
-        return cx_refuse(c, "input %s = %g V/m exceeds %g V/m", INPUT_NAMES[k], value, MAX_FIELD);
+    if (k == CX_IN_PRESSURE && !(value >= CX_PRESSURE_MIN))
+        return cx_refuse(c, "input pressure = %g Pa " CX_PRESSURE_RULE, value);
+    if (k != CX_IN_PRESSURE && !(value >= 0.0 && value <= CX_FIELD_MAX))
+        return cx_refuse(c, "input %s = %g V/m " CX_FIELD_RULE, INPUT_NAMES[k], value);
     return 0;
 }
 
