@@ -186,11 +186,14 @@ class ShellRung:
         rb = [r[i] + half * ca.sin(beta[i]) for i in range(2)]
         zb = [z[i] - half * ca.cos(beta[i]) for i in range(2)]
         loaded = -np.pi * (rb[0] ** 2 + rb[0] * rb[1] + rb[1] ** 2) / 3 * (zb[1] - zb[0])
+        # closed at the outer end by the cylinder down to the reference bottom plane z = −H/2 (used at the rim)
+        closure = np.pi * rb[1] ** 2 * (zb[1] + H / 2)
         g_rho, g_theta = k["mid"]
         C = ca.vertcat(ca.dot(g_rho, g_rho), ca.dot(g_theta, g_theta), ca.dot(g_rho, g_theta))
         S = law.membrane_point_function()(C, a0, ca.sum1(qk) / LAYERS, Em, Ef, p)[1]  # q: the layers' mean
-        return ca.Function("shell_element", [loc, ends, H, a0, Em, Ef, qk, p], [energy, volume, loaded, C, S],
-                           ["loc", "ends", "H", "a0", "Em", "Ef", "q", "p"], ["energy", "volume", "loaded_volume", "C2", "S2"])
+        return ca.Function("shell_element", [loc, ends, H, a0, Em, Ef, qk, p], [energy, volume, loaded, C, S, closure],
+                           ["loc", "ends", "H", "a0", "Em", "Ef", "q", "p"],
+                           ["energy", "volume", "loaded_volume", "C2", "S2", "closure"])
 
     @staticmethod
     @lru_cache(maxsize=1)
@@ -200,11 +203,11 @@ class ShellRung:
         mapped element)."""
         element = ShellRung.element()
         inputs = [ca.SX.sym(name, element.sparsity_in(i)) for i, name in enumerate(element.name_in())]
-        pressure = ca.SX.sym("pressure")
-        energy, _, loaded = element(*inputs)[:3]
-        gradient = ca.gradient(energy - pressure * loaded, inputs[0])
-        return ca.Function("shell_element_gradient", inputs + [pressure], [gradient],
-                           element.name_in() + ["pressure"], ["gradient"])
+        pressure, rim = ca.SX.sym("pressure"), ca.SX.sym("rim")
+        energy, _, loaded, _, _, closure = element(*inputs)
+        gradient = ca.gradient(energy - pressure * (loaded + rim * closure), inputs[0])
+        return ca.Function("shell_element_gradient", inputs + [pressure, rim], [gradient],
+                           element.name_in() + ["pressure", "rim"], ["gradient"])
 
     @staticmethod
     @lru_cache(maxsize=1)
@@ -234,22 +237,24 @@ class ShellRung:
         families = [e["a0"]] if L.families == 1 else [ca.DM(d) for d in family_directions(L.families)]
         q_of = ca.reshape(e["q"], LAYERS, N * L.families)  # family f: columns f N … (f + 1) N − 1
         energies, stresses, I4, grads = [], [], [], []
+        rim = ca.DM([[0.0] * (N - 1) + [1.0]])  # the last element ends at the rim
         for f, a0 in enumerate(families):  # the mean over the families (one family: the scene's a0)
             qf = q_of[:, f * N:(f + 1) * N]
             out = self.element().map(N)(local, ends, e["H"], a0, e["Em"], e["Ef"], qf, e["p"])
             energies.append(out[0])
             stresses.append(out[4])
-            volume, loaded, C2 = out[1], out[2], out[3]  # kinematic: the same for every family
+            volume, loaded, C2, closure = out[1], out[2], out[3], out[5]  # kinematic: the same for every family
             I4.append(ca.reshape(self.layer_fiber().map(N)(local, ends, e["H"], a0), LAYERS * N, 1))
             gradients = self.element_gradient().map(N)(local, ends, e["H"], a0, e["Em"], e["Ef"], qf, e["p"],
-                                                        e["pressure"])
+                                                        e["pressure"], rim)
             grads.append(ca.mtimes(scatter.T, ca.vec(gradients)))  # ∇Π, assembled
 
         def mean(parts):  # one family: the expression itself, no extra operations in the generated code
             return parts[0] if len(parts) == 1 else sum(parts) / len(parts)
 
         energy, S2, grad = mean(energies), mean(stresses), mean(grads)
-        total = ca.sum2(energy) - e["pressure"] * ca.sum2(loaded)  # the pressure acts on the bottom face
+        # the pressure acts on the bottom face; its volume is closed at the rim down to the reference plane
+        total = ca.sum2(energy) - e["pressure"] * (ca.sum2(loaded) + closure[N - 1])
         e.update(total=total, volume=ca.sum2(volume), C2=C2.T, S2=S2.T, I4=ca.vertcat(*I4), z=z,
                  psi=psi if L.twist else None, rho=rho, grad=grad)
         return e

@@ -73,10 +73,11 @@ def test_the_averaged_time_response_relaxes_to_its_steady_state(tmp_path):
 @pytest.mark.parametrize("rung, nodes, scene, bound", [
     ("membrane", 40, "circle-passive", 0.025), ("membrane", 40, "circle-fiber12", 0.055),
     ("membrane", 40, "circle-matrix10", 0.03),
-    ("shell", 40, "circle-passive", 0.005), ("shell", 40, "circle-fiber12", 0.01), ("shell", 40, "circle-matrix10", 0.01)])
+    ("shell", 40, "circle-passive", 0.005), ("shell", 40, "circle-fiber12", 0.005), ("shell", 40, "circle-matrix10", 0.0125)])
 def test_the_error_against_the_3d_full_field_is_the_documented_one(rung, nodes, scene, bound):
     """Against the 3D reference at `paper` (reference/fullfield/, within 0.1 % of converged), at
-    N = 40: membrane +1.9 %, +4.8 %, −2.2 %; shell −0.29 %, −0.92 %, +0.89 % (docs/reduced.md)."""
+    N = 40: membrane +1.9 %, +4.8 %, −2.2 %; shell +0.27 %, −0.21 %, +1.07 % (docs/reduced.md; the last
+    misses the 1 % goal since the bottom-face load is closed at the rim)."""
     solid = json.loads((REFERENCE_DIR / f"{scene}.json").read_text())["data"]["peak_deflection_m"]
     averaged = solve_steady(load_scene(scene), nodes, rung=rung, families=6).profile()["z"][0]
     assert abs(averaged / solid - 1) < bound

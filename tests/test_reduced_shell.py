@@ -86,3 +86,15 @@ def test_a_homogeneous_free_sheet_of_shell_elements_pulls_in_where_the_law_says(
     best = minimize_scalar(lambda lam: -field_of(lam), bounds=(1.01, 2.0), method="bounded", options={"xatol": 1e-10})
     assert best.x == pytest.approx(4 ** (1 / 6), rel=1e-5)
     assert field_of(best.x) / scale == pytest.approx(np.sqrt(0.75 * 4 ** (-1 / 3)), rel=1e-6)
+
+
+@pytest.mark.validation
+def test_a_suction_bulges_the_shell_down_as_far_as_the_pressure_lifts_it():
+    """The solid is symmetric under p → −p to 2e-5 (tests/test_fullfield_axisym.py): pushing its
+    bottom face and pulling its top face are one load, as J = 1 keeps the volume between them.
+    The shell's faces enclose a volume conserved only to order (Hκ)²: 0.20 % at 10 Pa. Without
+    the bottom face's closure at the rim it was 0.94 % (docs/reduced.md)."""
+    up, down = (solve_steady(load_scene("circle-isotropic-passive", [f"load.pressure_Pa={p}"]), 40, rung="shell").x[0]
+                for p in (10.0, -10.0))
+    assert down < 0 < up
+    assert abs(-down / up - 1) < 0.005
