@@ -267,9 +267,9 @@ static int move_to(cx_core* s, const double* q_new, const double* u_new, const d
                          "%s beyond pressure = %.6g Pa, matrix_field = %.6g V/m, fiber_field = %.6g V/m on the way "
                          "to pressure = %g Pa, matrix_field = %g V/m, fiber_field = %g V/m (smallest principal "
                          "stress there %.4g Pa): a limit point (voltage pull-in in nominal mode, the pressure "
-                         "maximum of the inflated membrane) or compression the membrane cannot carry; the state is "
+                         "maximum of the inflated sheet) or compression the sheet cannot carry; the state is "
                          "left as it was",
-                         unstable ? "the equilibrium of the membrane becomes unstable" : "no equilibrium of the membrane",
+                         unstable ? "the equilibrium of the sheet becomes unstable" : "no equilibrium of the sheet",
                          ut[CX_IN_PRESSURE], ut[CX_IN_MATRIX_FIELD], ut[CX_IN_FIBER_FIELD], u_new[CX_IN_PRESSURE],
                          u_new[CX_IN_MATRIX_FIELD], u_new[CX_IN_FIBER_FIELD], y[CX_OUT_MIN_PRINCIPAL_STRESS]);
                 return -1;
@@ -413,9 +413,9 @@ int cx_advance(cx_core* s, double t_end) {
         if (drift > STABILITY_DRIFT) {
             if (!is_stable(s, w_new, s->u, s->theta)) {
                 snprintf(s->message, sizeof s->message,
-                         "the equilibrium of the membrane becomes unstable between t = %.9g s and %.9g s at pressure = "
+                         "the equilibrium of the sheet becomes unstable between t = %.9g s and %.9g s at pressure = "
                          "%g Pa, matrix_field = %g V/m, fiber_field = %g V/m (the viscous relaxation carries it to a "
-                         "limit point or into compression the membrane cannot carry); the state returns to "
+                         "limit point or into compression the sheet cannot carry); the state returns to "
                          "t = %.9g s, the last one verified stable",
                          s->t_checked, s->t + h, s->u[CX_IN_PRESSURE], s->u[CX_IN_MATRIX_FIELD],
                          s->u[CX_IN_FIBER_FIELD], s->t_checked);
