@@ -1,14 +1,25 @@
-"""Cost of the FMU: one doStep timed from C, per rung and node count, one run.
+"""The FMU in a host's loop, timed from C, per rung and element count, at communication steps of 1 ms and 10 ms.
 
-    python benchmarks/fmu.py [--nodes 20 40 80] [--repeats 7]
+    python benchmarks/fmu.py [--configs cap shell:12 shell:20 membrane:40] [--repeats 5] [--steps 1e-3 1e-2]
 
-For each FMU (FMI 2.0, default scene) the C driver (benchmarks/fmu_driver.c)
-loads the binary and runs the default experiment, 3 s, at a communication
-step of 1 ms (and 10 ms), with no importer in between. Prints the median time
-of one doStep, simulated seconds per wall second, the same run through fmpy
-for scale, and the rung's steady error against the full field on the same
-scene. Goals: <= 20 µs per doStep (>= 50x real time) for the rung
-and N that meet 1 % against the full field; <= 1 µs for the cap rung.
+Every protocol is a host's loop (benchmarks/fmu_driver.c `loop`): each step sets the input,
+calls doStep and reads all six outputs, the margin among them.
+
+- held: the inputs stay at their start values (nothing is set);
+- step: at t = 0.5 s, pressure 100 -> 120 Pa, matrix field 0 -> 5 MV/m, or fiber field 12 -> 6 MV/m;
+- sine, set every step at 2 Hz: pressure 100 + 20 sin, matrix field 3 + 3 sin, fiber field 6 + 6 sin [MV/m];
+- ramp: the pressure from 100 Pa to 1,200 Pa at 3 s, 90 % of the default shell's pressure
+  maximum (1,327 Pa, benchmarks/extremes.py).
+
+Per protocol: the median step, the worst step (each step's median over the repeats, so that the
+host's noise is left out) and the median cost of reading the outputs alone. Beside the FMU,
+contractile.reduced.native's `follow` runs the fiber sine from Python. Each configuration's
+error against the full field on the default scene: the steady peak (the held run at 3 s,
+12 eta_bar after the field) and t90 of the step response (reduced.native, the same N).
+
+Goals (the fiber sine at 1 ms, every output read): <= 20 µs per step for the configuration
+that meets 1 % on the peak and 2 % on t90; <= 1 µs for the cap; the worst step <= 10x the
+median; reading the outputs <= 10 % of a step.
 """
 
 from __future__ import annotations
@@ -20,42 +31,86 @@ import tempfile
 import time
 from pathlib import Path
 
-import fmpy
+import numpy as np
 
-from fmu_driver import compile_driver, time_steps
+from fmu_driver import compile_driver, time_loop
 from contractile.scene import DEFAULT_SCENE, load_scene
 from contractile.fmu.build import build
 from contractile.fullfield.reference import REFERENCE_DIR
+from contractile.reduced.native import NativeModel
+
+T_END = 3.0
+PROTOCOLS = [  # name, shape, input (0 pressure, 1 matrix, 2 fiber field), base, amplitude
+    ("held", "held", 2, 12e6, 0.0),
+    ("step pressure", "step", 0, 100.0, 20.0), ("step matrix", "step", 1, 0.0, 5e6), ("step fiber", "step", 2, 12e6, -6e6),
+    ("sine pressure", "sine", 0, 100.0, 20.0), ("sine matrix", "sine", 1, 3e6, 3e6), ("sine fiber", "sine", 2, 6e6, 6e6),
+    ("ramp pressure", "ramp", 0, 100.0, 1100.0),
+]
+
+
+def errors_against_the_full_field(rung: str, nodes: int, peak_m: float) -> tuple[float, float | None]:
+    """[%] of the steady peak and of t90 (reduced.native's step response at the same N)."""
+    steady = json.loads((REFERENCE_DIR / f"{DEFAULT_SCENE}.json").read_text())["data"]["peak_deflection_m"]
+    t90 = json.loads((REFERENCE_DIR / f"{DEFAULT_SCENE}-transient.json").read_text())["data"]["t90_s"]
+    model = NativeModel(load_scene(DEFAULT_SCENE, ["protocol.steady=false"]), nodes=nodes, rung=rung)
+    ours = model.step_response()["metrics"]["t90_s"]
+    return 100 * (peak_m / steady - 1), None if not ours else 100 * (ours / t90 - 1)
+
+
+def native_sine(rung: str, nodes: int, h: float, repeats: int) -> float:
+    """Median wall time per step of reduced.native's follow on the fiber sine (inputs sampled beforehand)."""
+    model = NativeModel(load_scene(DEFAULT_SCENE), nodes=nodes, rung=rung)
+    t = np.arange(round(T_END / h) + 1) * h
+    u = np.column_stack([np.full_like(t, 100.0), np.zeros_like(t), 6e6 + 6e6 * np.sin(2 * np.pi * 2 * t)])
+    walls = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        model.follow(t, u)
+        walls.append((time.perf_counter() - start) / (len(t) - 1))
+    return statistics.median(walls)
 
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--nodes", type=int, nargs="+", default=[20, 40, 80], help="membrane elements")
-    parser.add_argument("--shell-nodes", type=int, nargs="+", default=[10, 20, 40], help="shell elements")
-    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--configs", nargs="+", default=["cap", "shell:12", "shell:20", "membrane:40"],
+                        help="rung[:elements]")
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--steps", type=float, nargs="+", default=[1e-3, 1e-2], help="communication steps [s]")
     opts = parser.parse_args(argv)
     scene = load_scene(DEFAULT_SCENE)
-    reference = json.loads((REFERENCE_DIR / f"{DEFAULT_SCENE}.json").read_text())["data"]["peak_deflection_m"]
-    print(f"scene {DEFAULT_SCENE}; full-field steady peak {reference * 1e3:.4f} mm (reference/fullfield, axi-fine)")
-    print(f"{'rung':<10}{'N':>5}{'doStep 1 ms':>14}{'real time':>11}{'doStep 10 ms':>14}{'fmpy 3 s':>10}"
-          f"{'peak at 3 s':>13}{'vs full field':>15}")
-    for rung, n in [("cap", 1)] + [("membrane", n) for n in opts.nodes] + [("shell", n) for n in opts.shell_nodes]:
+    print(f"scene {DEFAULT_SCENE}; {T_END:g} s per run, {opts.repeats} repeats; times from C (fmu_driver.c)\n")
+    print("| rung | N | step | protocol | median step | worst step | worst/median | reading the outputs | read/step |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    summary = []
+    for config in opts.configs:
+        rung, _, n = config.partition(":")
+        nodes = int(n) if n else 1
         with tempfile.TemporaryDirectory() as tmp:
-            path = build(scene, Path(tmp, "m.fmu"), 2, n, rung)
+            path = build(scene, Path(tmp, "m.fmu"), 2, nodes, rung)
             driver, binary, guid = compile_driver(path, tmp)
-            fine = time_steps(driver, binary, guid, 3000, 1e-3, opts.repeats)
-            coarse = time_steps(driver, binary, guid, 300, 1e-2, opts.repeats)
-            walls = []
-            for _ in range(3):
-                start = time.perf_counter()
-                fmpy.simulate_fmu(str(path), stop_time=3.0, step_size=1e-3, output_interval=1e-3)
-                walls.append(time.perf_counter() - start)
-        peak = fine["peak_deflection_m"]
-        print(f"{rung:<10}{n if rung != 'cap' else '':>5}{fine['per_step_s'] * 1e6:>10.2f} µs"
-              f"{1e-3 / fine['per_step_s']:>10.0f}x"
-              f"{coarse['per_step_s'] * 1e6:>11.1f} µs{statistics.median(walls):>9.2f}s{peak * 1e3:>10.4f} mm"
-              f"{100 * (peak / reference - 1):>+14.2f}%", flush=True)
-    print("goals: <= 20 µs per doStep for the rung and N that meet 1 % (the shell), <= 1 µs for the cap")
+            for h in opts.steps:
+                for name, shape, k, base, amplitude in PROTOCOLS:
+                    r = time_loop(driver, binary, guid, h, T_END, opts.repeats, shape, k, base, amplitude)
+                    median, worst, read = r["median_step_s"] * 1e6, r["worst_step_s"] * 1e6, r["median_read_s"] * 1e6
+                    print(f"| {rung} | {n or ''} | {h * 1e3:g} ms | {name} | {median:.2f} µs | {worst:.1f} µs | "
+                          f"{worst / median:.1f} | {read:.2f} µs | {100 * read / median:.0f} % |", flush=True)
+                    if name == "held" and h == opts.steps[0]:
+                        peak = r["peak_deflection_m"]
+                    if name == "sine fiber" and h == 1e-3:
+                        summary.append((rung, n, median, worst / median, 100 * read / median))
+        peak_error, t90_error = errors_against_the_full_field(rung, nodes, peak) if rung != "cap" else \
+            (errors_against_the_full_field(rung, 1, peak)[0], None)
+        native = native_sine(rung, nodes, 1e-3, opts.repeats) * 1e6
+        summary[-1] += (peak_error, t90_error, native)
+    print("\n| rung | N | sine at 1 ms: median step | worst/median | read/step | reduced.native follow | "
+          "peak vs full field | t90 vs full field |")
+    print("|---|---|---|---|---|---|---|---|")
+    for rung, n, median, ratio, read, peak_error, t90_error, native in summary:
+        t90 = "—" if t90_error is None else f"{t90_error:+.2f} %"
+        print(f"| {rung} | {n or ''} | {median:.2f} µs | {ratio:.1f} | {read:.0f} % | {native:.2f} µs | "
+              f"{peak_error:+.2f} % | {t90} |")
+    print("\ngoals (sine at 1 ms): <= 20 µs for the configuration meeting 1 % (peak) and 2 % (t90); <= 1 µs for "
+          "the cap; worst <= 10x median; reading <= 10 % of a step")
 
 
 if __name__ == "__main__":

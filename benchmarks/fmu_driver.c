@@ -1,6 +1,12 @@
 /* A minimal FMI 2.0 Co-Simulation host for the FMU's binary: no importer overhead.
  *
  *   fmu_driver BINARY GUID time STEPS H REPEATS   median wall time of one doStep [s]
+ *   fmu_driver BINARY GUID loop H T_END REPEATS SHAPE INPUT BASE AMPLITUDE
+ *                                                 the loop as importers run it: every step sets
+ *                                                 input INPUT (0 pressure, 1 matrix, 2 fiber field)
+ *                                                 to BASE + AMPLITUDE shape(t) (SHAPE: held, step at
+ *                                                 t = 0.5 s, sine at 2 Hz, ramp from 0 to 1 at T_END),
+ *                                                 calls doStep and reads all six outputs
  *   fmu_driver BINARY GUID random CALLS SEED      a long random call sequence (valid and
  *                                                 invalid calls), for valgrind
  *
@@ -53,6 +59,13 @@ static double now(void) {
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
+static double shape(const char* kind, double t, double t_end) {
+    if (strcmp(kind, "step") == 0) return t >= 0.5 ? 1.0 : 0.0;
+    if (strcmp(kind, "sine") == 0) return sin(2.0 * 3.141592653589793 * 2.0 * t);
+    if (strcmp(kind, "ramp") == 0) return t / t_end;
+    return 0.0; /* held */
 }
 
 static int compare(const void* a, const void* b) {
@@ -108,6 +121,51 @@ int main(int argc, char** argv) {
         printf("per_step_s=%.6g fastest_s=%.6g slowest_s=%.6g peak_deflection_m=%.9g\n", per_step[repeats / 2],
                per_step[0], per_step[repeats - 1], y[0]);
         free(per_step);
+        return 0;
+    }
+    if (strcmp(argv[3], "loop") == 0 && argc == 11) {
+        double h = atof(argv[4]), t_end = atof(argv[5]), base = atof(argv[9]), amplitude = atof(argv[10]);
+        long repeats = atol(argv[6]), steps = lround(t_end / h);
+        const char* kind = argv[7];
+        const fmi2ValueReference input[1] = {inputs[atoi(argv[8])]};
+        int held = strcmp(kind, "held") == 0;
+        /* per step and repeat: the whole step (set, doStep, read) and the read alone */
+        double *whole = malloc(sizeof(double) * steps * repeats), *read = malloc(sizeof(double) * steps * repeats);
+        double *per_step = malloc(sizeof(double) * repeats), *worst = malloc(sizeof(double) * steps);
+        for (long r = 0; r < repeats; ++r) {
+            fmi2Component c = fmi2Instantiate("loop", fmi2CoSimulation, argv[2], "", &callbacks, fmi2False, fmi2False);
+            if (c == NULL) return 2;
+            fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0);
+            fmi2EnterInitializationMode(c);
+            if (fmi2ExitInitializationMode(c) != fmi2OK) return 3;
+            double u = base;
+            if (!held && fmi2SetReal(c, input, 1, &u) != fmi2OK) return 3;
+            fmi2GetReal(c, outputs, 6, y); /* the initial equilibrium is lazy: solve it before the clock starts */
+            double start = now();
+            for (long k = 0; k < steps; ++k) {
+                double t = k * h, t0 = now();
+                u = base + amplitude * shape(kind, t, t_end);
+                if (!held && fmi2SetReal(c, input, 1, &u) != fmi2OK) return 3;
+                if (fmi2DoStep(c, t, h, fmi2True) != fmi2OK) return 3;
+                double t1 = now();
+                if (fmi2GetReal(c, outputs, 6, y) != fmi2OK) return 3;
+                double t2 = now();
+                whole[k * repeats + r] = t2 - t0;
+                read[k * repeats + r] = t2 - t1;
+            }
+            per_step[r] = (now() - start) / steps;
+            fmi2FreeInstance(c);
+        }
+        for (long k = 0; k < steps; ++k) { /* a step's cost: its median over the repeats (the host's noise out) */
+            qsort(whole + k * repeats, repeats, sizeof(double), compare);
+            worst[k] = whole[k * repeats + repeats / 2];
+        }
+        qsort(worst, steps, sizeof(double), compare);
+        qsort(read, steps * repeats, sizeof(double), compare);
+        qsort(per_step, repeats, sizeof(double), compare);
+        printf("mean_step_s=%.6g median_step_s=%.6g worst_step_s=%.6g median_read_s=%.6g peak_deflection_m=%.9g\n",
+               per_step[repeats / 2], worst[steps / 2], worst[steps - 1], read[steps * repeats / 2], y[0]);
+        free(whole), free(read), free(per_step), free(worst);
         return 0;
     }
     if (strcmp(argv[3], "random") == 0 && argc == 6) {

@@ -106,7 +106,7 @@ def _paper(args) -> int:
 
 def _fmu(args) -> int:
     """Generate the FMU from the reduced model (fmu/build.py)."""
-    from contractile.fmu.build import FMUBuildError, build
+    from contractile.fmu.build import DEFAULT_NODES, FMUBuildError, accuracy_note, build
 
     from contractile.reduced.ladder import DEFAULT_RUNG, UnknownRung, check_rung
 
@@ -118,8 +118,9 @@ def _fmu(args) -> int:
         check_rung(rung, families)
     except UnknownRung as err:
         raise OptionError(str(err)) from None
-    if args.nodes < 4:
-        raise OptionError(f"--nodes must be >= 4, got {args.nodes}")
+    nodes = DEFAULT_NODES[rung] if args.nodes is None else args.nodes
+    if rung != "cap" and nodes < 4:
+        raise OptionError(f"--nodes must be >= 4, got {nodes}")
     scene = load_scene(args.scene, args.set)
     if args.orientation_average:
         try:
@@ -130,11 +131,12 @@ def _fmu(args) -> int:
         raise OptionError(f"scene {scene.name!r} is not axisymmetric: the FMU carries the axisymmetric reduced model"
                           + (" (uniform fibers: add --orientation-average)" if scene.fibers.architecture == "uniform" else ""))
     try:
-        path = build(scene, args.out, args.fmi, args.nodes, rung, families)
+        path = build(scene, args.out, args.fmi, nodes, rung, families)
     except FMUBuildError as err:
         raise OptionError(str(err)) from None
-    shape = "cap rung" if rung == "cap" else f"{rung} rung, {args.nodes} elements"
-    print(f"wrote {path} (FMI {args.fmi}.0, ME + CS, {shape}, scene {scene.name})")
+    shape = "cap rung" if rung == "cap" else f"{rung} rung, {nodes} elements"
+    print(f"wrote {path} (FMI {args.fmi}.0, ME + CS, {shape}, scene {scene.name}): "
+          f"{accuracy_note(scene.name, rung, nodes, families)}")
     return 0
 
 
@@ -186,7 +188,8 @@ def build_parser() -> argparse.ArgumentParser:
     fmu_build.add_argument("--scene", default=DEFAULT_SCENE, help=f"scene whose loads are the inputs' start values (default {DEFAULT_SCENE})")
     fmu_build.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a dotted key of the scene")
     fmu_build.add_argument("--rung", help="reduced-model rung: shell (default, the most accurate), membrane or cap")
-    fmu_build.add_argument("--nodes", type=int, default=40, help="membrane elements (default 40)")
+    fmu_build.add_argument("--nodes", type=int, help="elements (default: shell 12, the coarsest within 1 %% of the full "
+                                                      "field on the default scene; membrane 40)")
     fmu_build.add_argument("--orientation-average", action="store_true",
                            help="uniform fibers on the disc, averaged over orientations (an approximation, docs/reduced.md)")
     fmu_build.add_argument("--out", required=True, help="the .fmu file to write")

@@ -33,6 +33,23 @@ HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
 CFLAGS = ("-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-std=c99")
 
 
+# Each rung's elements by default. The shell's 12 are the coarsest that meet 1 % on the steady
+# peak and 2 % on t90 against the full field on the default scene (N = 10 misses t90 by 2.9 %;
+# tests/test_fmu_default.py measures both, docs/fmu.md quotes them); no N brings the membrane
+# within 1 % there (+15.6 %: it has no bending).
+DEFAULT_NODES = {"cap": 1, "membrane": 40, "shell": 12}
+
+
+def accuracy_note(scene_name: str, rung: str, nodes: int, families: int = 1) -> str:
+    """What the build line says of the FMU's accuracy: measured only for the default configuration."""
+    from contractile.scene import DEFAULT_SCENE
+
+    if (scene_name, rung, nodes, families) == (DEFAULT_SCENE, DEFAULT_RUNG, DEFAULT_NODES[DEFAULT_RUNG], 1):
+        return "the accurate default: within 1 % of the full field on the peak and 2 % on t90 on this scene (docs/fmu.md)"
+    return ("its error against the full field is not measured for this configuration (docs/validation.md has the "
+            "rungs' on every catalog scene; the default build is the one measured)")
+
+
 class FMUBuildError(RuntimeError):
     """The FMU could not be built (no compiler, a compile error, a bad option)."""
 
@@ -58,9 +75,10 @@ def fmi_headers() -> Path:
     return Path(fmpy.__file__).parent / "c-code"
 
 
-def build(scene, out, version: int = 2, nodes: int = 40, rung: str = DEFAULT_RUNG, families: int = 1) -> Path:
+def build(scene, out, version: int = 2, nodes: int | None = None, rung: str = DEFAULT_RUNG, families: int = 1) -> Path:
     """Write the FMU of `rung` (contractile.reduced.ladder; default the shell, the most accurate)
-    for `scene` to `out`; return its path."""
+    with `nodes` elements (default DEFAULT_NODES) for `scene` to `out`; return its path."""
+    nodes = DEFAULT_NODES.get(rung, 40) if nodes is None else nodes
     if version not in (2, 3):
         raise FMUBuildError(f"--fmi must be 2 or 3, got {version!r}")
     binary_name = binary_path(version)

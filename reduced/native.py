@@ -2,8 +2,8 @@
 
 reduced.codegen generates a rung's C with CasADi (stage residual, Jacobian,
 rate, outputs) and reduced/runtime/solver.c solves it: the load path from
-Hencky's paraboloid with a stability check at every step, then TR-BDF2 with
-error control. It is the code the FMU carries, without the FMI layers,
+Hencky's paraboloid with its stability verified along the way, then TR-BDF2
+with error control. It is the code the FMU carries, without the FMI layers,
 compiled once per scene structure and cached like the law's kernels
 (contractile.kernels); geometry, material and loads stay inputs.
 
@@ -11,6 +11,7 @@ compiled once per scene structure and cached like the law's kernels
     model.steady()              # the relaxed steady outputs (SI)
     model.step_response()       # docs/theory.md §6 protocol: t63_s, t90_s, instant_fraction, the curve
     model.steady(other_scene)   # same structure, other geometry, material or loads
+    model.follow(t, u)          # a host's loop: inputs sampled (or a function of t), held over each interval
 
 The numbers are those of the CasADi model (reduced.dae) to the tolerance
 (tests/test_reduced_native.py); a limit point on the way raises NativeLimit
@@ -25,10 +26,10 @@ from pathlib import Path
 
 import numpy as np
 
-from contractile import quantities
+from contractile import inputs, quantities
 from contractile.kernels import shared_library
 from contractile.reduced.codegen import PARAMETERS, RUNTIME, generate, inputs_of, theta_of, write_sources
-from contractile.reduced.ladder import DEFAULT_RUNG, OUTPUT_KEYS, OUTPUT_NAMES
+from contractile.reduced.ladder import DEFAULT_RUNG, INPUT_NAMES, OUTPUT_KEYS, OUTPUT_NAMES
 
 FNEQ = [p.name for p in PARAMETERS].index("mu_fneq_ratio")  # μ̄_fneq in θ: 0 is the fully relaxed state
 
@@ -82,10 +83,44 @@ class NativeModel:
             if not parameter.minimum <= value <= parameter.maximum:  # NaN fails too
                 raise ValueError(f"{parameter.name} = {float(value):g} {parameter.unit} is outside the compiled model's range "
                                  f"[{parameter.minimum:g}, {parameter.maximum:g}]")
-        if not (np.all(np.isfinite(u)) and u[0] > 0):
-            raise ValueError(f"the loads must be finite with a positive pressure, got pressure = {float(u[0]):g} Pa, "
-                             f"fields {float(u[1]):g}, {float(u[2]):g} V/m")
+        self._check_inputs(u)
         self._call("cx_initialize", self._array(theta), self._array(u), ctypes.c_double(t), ctypes.c_double(self.rtol))
+
+    def _check_inputs(self, u) -> None:
+        """contractile.inputs' rules, the same as the CLI's and the FMU's."""
+        problem = inputs.pressure_problem(float(u[0]), self.rung)
+        if problem:
+            raise ValueError(f"pressure = {float(u[0]):g} Pa {problem}")
+        for name, value in zip(INPUT_NAMES[1:], u[1:]):
+            problem = inputs.field_problem(float(value))
+            if problem:
+                raise ValueError(f"{name} = {float(value):g} V/m {problem}")
+
+    def follow(self, t_s, u, scene=None) -> dict:
+        """A host's loop at C speed: the inputs u[k] (pressure [Pa], matrix field, fiber field
+        [V/m], the columns of reduced.ladder.INPUT_NAMES) applied at t_s[k] and held until
+        t_s[k + 1], as an FMU's co-simulation holds them over a communication step. u: an
+        array of len(t_s) rows, or a function of t giving one row (a controller's law of time).
+        The state starts as the FMU's: relaxed under u[0]'s pressure, then u[0] applied at
+        t_s[0]. Returns t_s[1:] and the outputs after each interval [SI], the margin among them."""
+        scene = self.scene if scene is None else scene
+        self._check(scene)
+        t_s = np.ascontiguousarray(t_s, dtype=float)
+        if t_s.ndim != 1 or len(t_s) < 2 or not np.all(np.diff(t_s) > 0):
+            raise ValueError("t_s must hold at least two increasing times")
+        rows = np.array([u(t) for t in t_s], dtype=float) if callable(u) else np.array(u, dtype=float)
+        if rows.shape != (len(t_s), len(INPUT_NAMES)):
+            raise ValueError(f"u must give {len(INPUT_NAMES)} inputs ({', '.join(INPUT_NAMES)}) at each of the "
+                             f"{len(t_s)} times, got shape {rows.shape}")
+        for row in rows:
+            self._check_inputs(row)
+        rows = np.ascontiguousarray(rows)
+        self._initialize(theta_of(scene), rows[0], float(t_s[0]))
+        y, margin = np.empty((len(t_s) - 1, len(OUTPUT_KEYS))), np.empty(len(t_s) - 1)
+        pointer = ctypes.POINTER(ctypes.c_double)
+        self._call("cx_follow", ctypes.c_int(len(t_s)), t_s.ctypes.data_as(pointer), rows.ctypes.data_as(pointer),
+                   y.ctypes.data_as(pointer), margin.ctypes.data_as(pointer))
+        return {"t_s": t_s[1:], **{key: y[:, k] for k, key in enumerate(OUTPUT_KEYS)}, "pullin_margin": margin}
 
     def outputs(self) -> dict:
         """The outputs at the current state [SI] and the pull-in margin (the FMU's, docs/fmu.md)."""
@@ -95,9 +130,10 @@ class NativeModel:
         return {**dict(zip(OUTPUT_KEYS, y)), "pullin_margin": margin.value}
 
     def counters(self) -> dict:
-        counts = (ctypes.c_long * 4)()
+        counts = (ctypes.c_long * 6)()
         self._lib.cx_counters(self._core, counts)
-        return dict(zip(("steps", "rejected", "factorizations", "residuals"), counts))
+        return dict(zip(("steps", "rejected", "factorizations", "residuals", "stability_checks", "margin_iterations"),
+                        counts))
 
     def steady(self, scene=None) -> dict:
         """The fully relaxed steady state under the scene's loads: the viscous branch carries no

@@ -7,6 +7,8 @@ with the CasADi objects (reduced.steady, reduced.dae) on the same rung.
 
 import pytest
 
+from contractile import inputs
+
 from contractile.scene import load_scene
 from contractile.reduced.dae import step_response
 from contractile.reduced.native import NativeLimit, NativeModel
@@ -71,8 +73,12 @@ def test_parameters_outside_the_compiled_range_are_refused_by_name(compiled):
     _, _, model = compiled
     with pytest.raises(ValueError, match="eta_bar = 1e-06 s is outside"):
         model.steady(load_scene(SPIRAL, ["material.eta_bar_s=1e-6"]))
-    with pytest.raises(ValueError, match="positive pressure"):
-        model.steady(load_scene(SPIRAL, ["load.pressure_Pa=0"]))
+    rung = model.rung
+    if inputs.pressure_rule(rung):  # contractile.inputs: the CLI's and the FMU's rule and words
+        with pytest.raises(ValueError, match=f"pressure = 0 Pa must be >= 1e-06 Pa for the {rung} rung"):
+            model.steady(load_scene(SPIRAL, ["load.pressure_Pa=0"]))
+    with pytest.raises(ValueError, match="fiber_field = -1 V/m must lie in"):
+        model.follow([0.0, 1e-3], [[100.0, 0.0, -1.0]] * 2)
 
 
 @pytest.mark.slow

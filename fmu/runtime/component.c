@@ -188,9 +188,10 @@ int cx_do_step(cx_component* c, double t, double h) {
         return cx_refuse(c, "currentCommunicationPoint = %.17g differs from the FMU's time %.17g", t, c->core.t);
     if (c->t_stop_defined && t + h > c->t_stop * (1.0 + 1e-12) + 1e-12)
         return cx_refuse(c, "the step to %.17g goes beyond stopTime = %.17g", t + h, c->t_stop);
-    if (update(c)) return -1;
+    if (c->q_pending && update(c)) return -1;
     c->y_valid = c->margin_valid = 0;
-    if (cx_advance(&c->core, t + h)) return fail(c, "doStep failed");
+    if (cx_step(&c->core, c->u_set, t + h))
+        return fail(c, memcmp(c->u_set, c->core.u, sizeof c->u_set) ? "the inputs cannot be applied" : "doStep failed");
     return 0;
 }
 

@@ -21,11 +21,24 @@
 #define GAMMA (2.0 - 1.4142135623730951)
 #define MAX_NEWTON 20
 #define SMALLEST_HOMOTOPY_STEP 1e-7
-/* The viscous relaxation moves the state slowly: the stability of the stiffness
- * (a Jacobian evaluation and an LDL^T) is verified again once the scaled state
- * has moved this much (max norm) since the last verified one. Input jumps and
- * initialization verify every continuation step. */
+/* The stability of the stiffness (a Jacobian evaluation and an LDL^T) is verified
+ * again once the scaled state has moved this much (max norm) since the last verified
+ * one: along a jump's continuation STABILITY_DRIFT; along a time step (the viscous
+ * relaxation, a sampled input) the drift at which the margin, falling at the fastest rate
+ * seen, could have lost a quarter, from STABILITY_DRIFT near a limit point up to
+ * LARGEST_DRIFT far from one. */
 #define STABILITY_DRIFT 1e-3
+#define LARGEST_DRIFT 2e-2
+/* The stage Jacobian differs from one at another c only in the viscous rows, by
+ * (c - c') d(rate)/dw with d(rate)/dq ~ 1/eta: a factorization at c' serves a correction
+ * at c while |c - c'| <= C_REUSE eta (contraction ~ C_REUSE). cx_step corrects its guess
+ * of the state after an input change (c = 0) with the integrator's; an equilibrium solved
+ * to convergence (a jump, outputs read before the step) takes a factorization at its own
+ * c, so that it converges quadratically and its outputs are as exact as its tolerance. */
+#define C_REUSE 0.05
+/* A kept factorization that contracts slower than this is refreshed at the next solve:
+ * a factorization costs a few residuals, and a fresh one saves about two per solve. */
+#define LU_SLOW 0.05
 
 #define A(a, i, j) (a)[(i) * CX_LDAB + ((j) - (i) + CX_KL)]
 
@@ -100,23 +113,34 @@ static void band_solve(const cx_band_lu* restrict lu, double* restrict x) {
     }
 }
 
-/* The stage Jacobian at w, LU-factored into lu. */
-static int factor_into(cx_core* s, cx_band_lu* lu, const double* w, const double* b, double c, const double* u,
-                       const double* theta) {
-    double nonzeros[CX_NNZ];
-    const double* arg[CX_SZ_ARG + 1] = {w, b, &c, u, theta};
+/* The stage Jacobian's nonzeros at w and c (b does not enter it). Its equilibrium rows do
+ * not depend on c: their z columns are the stiffness K at q held, whatever c. */
+static int jacobian(cx_core* s, const double* w, double c, const double* u, const double* theta, double* nonzeros) {
+    double q[CX_NQ1];
+    for (int i = 0; i < CX_NQ; ++i) q[i] = w[CX_Q_INDEX[i]];
+    const double* arg[CX_SZ_ARG + 1] = {w, q, &c, u, theta};
     double* res[CX_SZ_RES + 1] = {nonzeros};
+    return gen_jacobian(arg, res, s->iw, s->work, 0) || !all_finite(nonzeros, CX_NNZ) ? -1 : 0;
+}
+
+static int lu_of(cx_core* s, cx_band_lu* lu, const double* nonzeros) {
     s->factorizations++;
-    if (gen_jacobian(arg, res, s->iw, s->work, 0) || !all_finite(nonzeros, CX_NNZ)) return -1;
     memset(lu->a, 0, sizeof lu->a);
     for (int k = 0; k < CX_NNZ; ++k) A(lu->a, CX_JAC_ROW[k], CX_JAC_COL[k]) = nonzeros[k];
     return band_factor(lu);
 }
 
+/* The stage Jacobian at w, LU-factored into lu. */
+static int factor_into(cx_core* s, cx_band_lu* lu, const double* w, double c, const double* u, const double* theta) {
+    double nonzeros[CX_NNZ];
+    return jacobian(s, w, c, u, theta, nonzeros) ? -1 : lu_of(s, lu, nonzeros);
+}
+
 /* The integrator's factorization, kept across Newton calls. */
-static int factor(cx_core* s, const double* w, const double* b, double c, const double* u, const double* theta) {
-    s->lu_valid = 0;
-    if (factor_into(s, &s->lu, w, b, c, u, theta)) return -1;
+static int factor(cx_core* s, const double* w, double c, const double* u, const double* theta) {
+    s->lu_valid = s->lu_slow = 0;
+    s->rho = LU_SLOW; /* not yet observed */
+    if (factor_into(s, &s->lu, w, c, u, theta)) return -1;
     s->lu_c = c;
     s->lu_valid = 1;
     return 0;
@@ -125,17 +149,12 @@ static int factor(cx_core* s, const double* w, const double* b, double c, const 
 #define KW (CX_KB + 1)
 #define KL_(k, i, j) (k)[(i) * KW + (i) - (j)] /* L(i, j), j < i; D(i) at KL_(k, i, i) */
 
-/* The stiffness K = d(equilibrium)/d(membrane unknowns) at w, q held: symmetric
- * (a Hessian of Pi, scaled alike on both sides), banded. Its unpivoted LDL^T goes
- * into k; returns 1 when every pivot is positive, i.e. K is positive definite
- * (Sylvester) and w a stable equilibrium; 0 at a saddle or a limit point. */
-static int stiffness_ldl(cx_core* s, const double* w, const double* u, const double* theta, double* k) {
-    double nonzeros[CX_NNZ], q[CX_NQ1];
-    const double zero = 0.0;
-    for (int i = 0; i < CX_NQ; ++i) q[i] = w[CX_Q_INDEX[i]];
-    const double* arg[CX_SZ_ARG + 1] = {w, q, &zero, u, theta};
-    double* res[CX_SZ_RES + 1] = {nonzeros};
-    if (gen_jacobian(arg, res, s->iw, s->work, 0) || !all_finite(nonzeros, CX_NNZ)) return 0;
+/* The stiffness K = d(equilibrium)/d(membrane unknowns) at q held, the z block of the stage
+ * Jacobian's nonzeros: symmetric (a Hessian of Pi, scaled alike on both sides), banded.
+ * Its unpivoted LDL^T goes into k; returns 1 when every pivot is positive, i.e. K is
+ * positive definite (Sylvester) and the state a stable equilibrium; 0 at a saddle or a
+ * limit point. */
+static int ldl_of(const double* nonzeros, double* k) {
     memset(k, 0, sizeof(double) * CX_NZ * KW);
     for (int n = 0; n < CX_NNZ; ++n) {
         int i = CX_Z_OF[CX_JAC_ROW[n]], j = CX_Z_OF[CX_JAC_COL[n]];
@@ -156,12 +175,37 @@ static int stiffness_ldl(cx_core* s, const double* w, const double* u, const dou
     return 1;
 }
 
-static int is_stable(cx_core* s, const double* w, const double* u, const double* theta) {
-    double k[CX_NZ * KW];
-    return stiffness_ldl(s, w, u, theta, k);
+static double smallest_eigenvalue(cx_core* s, const double* k);
+
+static double drift(const cx_core* s, const double* w) {
+    double d = 0.0;
+    for (int i = 0; i < CX_NW; ++i) d = fmax(d, fabs(w[i] - s->w_checked[i]));
+    return d;
 }
 
-/* x := K^-1 x with K = L D L^T from stiffness_ldl. */
+/* Is w a stable equilibrium at (u, theta)? When it is, it becomes the reference the drift
+ * is measured from, its pull-in margin is computed from the same LDL^T, and the
+ * integrator's factorization is refreshed from the same Jacobian (at the kept c). */
+static int verify(cx_core* s, const double* w, const double* u, const double* theta) {
+    double k[CX_NZ * KW], nonzeros[CX_NNZ], c = s->lu_valid ? s->lu_c : 0.0, moved = drift(s, w), before = s->margin;
+    s->verifications++;
+    if (jacobian(s, w, c, u, theta, nonzeros) || !ldl_of(nonzeros, k)) return 0;
+    memcpy(s->w_checked, w, sizeof s->w_checked);
+    s->margin = smallest_eigenvalue(s, k);
+    /* how fast the margin falls per unit drift: the fastest seen lately (it fades by half at
+     * each check), so that the next check comes before the margin can have lost a quarter */
+    double rate = moved > 0.0 && before > 0.0 ? fabs(s->margin - before) / moved : 0.0;
+    s->margin_rate = fmax(rate, 0.5 * s->margin_rate);
+    s->check_drift = s->margin_rate > 0.0 ? 0.25 * s->margin / s->margin_rate : LARGEST_DRIFT;
+    s->check_drift = fmin(LARGEST_DRIFT, fmax(STABILITY_DRIFT, s->check_drift));
+    s->lu_valid = s->lu_slow = 0;
+    s->rho = LU_SLOW;
+    if (lu_of(s, &s->lu, nonzeros) == 0) s->lu_c = c, s->lu_valid = 1;
+    return 1;
+}
+
+
+/* x := K^-1 x with K = L D L^T from ldl_of. */
 static void ldl_solve(const double* k, double* x) {
     for (int i = 0; i < CX_NZ; ++i)
         for (int j = i - CX_KB < 0 ? 0 : i - CX_KB; j < i; ++j) x[i] -= KL_(k, i, j) * x[j];
@@ -190,21 +234,33 @@ static int correct(cx_core* s, double* w, const double* b, double c, const doubl
  * when a step with a Jacobian of its own iterate diverges, or after
  * MAX_NEWTON corrections. Converged when the max-norm correction <= tolerance. */
 static int newton(cx_core* s, double* w, const double* b, double c, const double* u, const double* theta) {
-    double previous = INFINITY, tol = newton_tolerance(s);
+    /* a stage of a time step (c > 0) needs its q to 1e-2 rtol, well below the error control's
+     * rtol; an equilibrium (c = 0: steady states, the outputs after an input change) 1e-3 rtol */
+    double previous = INFINITY, tol = (c > 0.0 ? 10.0 : 1.0) * newton_tolerance(s);
     int exact = 0; /* the factorization belongs to the current iterate */
-    if (!s->lu_valid || fabs(c - s->lu_c) > 0.3 * fmax(c, s->lu_c)) {
-        if (factor(s, w, b, c, u, theta)) return -1;
+    if (!s->lu_valid || s->lu_slow || fabs(c - s->lu_c) > 0.3 * fmax(c, s->lu_c)) {
+        if (factor(s, w, c, u, theta)) return -1;
         exact = 1;
     }
     for (int it = 0; it < MAX_NEWTON; ++it) {
         double norm;
         if (correct(s, w, b, c, u, theta, &norm)) return -1;
-        if (norm <= tol) return 0;
+        /* converged when the correction is within the tolerance; a stage of a time step also
+         * when the error the correction leaves at the contraction rho (at most rho/(1 - rho)
+         * times the correction) is, with rho at its first correction the last solve's with
+         * this factorization, when that contracted fast. An equilibrium, whose state the
+         * outputs read, takes no estimate. */
+        double rho = it > 0 ? norm / previous : (s->rho <= LU_SLOW ? s->rho : 1.0);
+        if (it > 0) s->rho = rho;
+        if (norm <= tol || (c > 0.0 && rho < 0.5 && norm * rho / (1.0 - rho) <= tol)) {
+            s->lu_slow = it > 0 && rho > LU_SLOW; /* the next solve starts with a fresh factorization */
+            return 0;
+        }
         int used_exact = exact;
         exact = 0;
         if (norm > 0.5 * previous) {
             if (used_exact && norm > previous) return -1; /* diverges even with its own Jacobian */
-            if (factor(s, w, b, c, u, theta)) return -1;
+            if (factor(s, w, c, u, theta)) return -1;
             exact = 1;
         }
         previous = norm;
@@ -220,7 +276,7 @@ static int newton(cx_core* s, double* w, const double* b, double c, const double
 static int polish(cx_core* s, double* w, const double* q, const double* u, const double* theta) {
     double norm, tol = newton_tolerance(s);
     for (int it = 0; it < MAX_POLISH; ++it) {
-        if (factor(s, w, q, 0.0, u, theta) || correct(s, w, q, 0.0, u, theta, &norm)) return -1;
+        if (factor(s, w, 0.0, u, theta) || correct(s, w, q, 0.0, u, theta, &norm)) return -1;
         if (norm <= tol) return 0;
     }
     return -1;
@@ -232,22 +288,53 @@ static void q_of(const double* w, double* q) {
 
 /* Continuation of the equilibrium (c = 0) in tau from (q, u, theta) of the
  * consistent state to the targets; the state changes only on success. */
+/* The last move's state change per its input change, projected on the new input change
+ * (inputs scaled by their size): the first guess of a move whose inputs keep moving the
+ * same way, as a sampled smooth signal does. 0 when nothing is known. */
+static double jump_scale(const cx_core* s, const double* u0, const double* u_new) {
+    double along = 0.0, norm = 0.0;
+    for (int i = 0; i < CX_NU; ++i) {
+        double scale = fabs(u0[i]) + fabs(u_new[i]) + fabs(s->jump_u[i]);
+        if (scale == 0.0) continue; /* an input that is and was 0 */
+        along += (u_new[i] - u0[i]) * s->jump_u[i] / (scale * scale);
+        norm += s->jump_u[i] * s->jump_u[i] / (scale * scale);
+    }
+    return norm > 0.0 ? along / norm : 0.0;
+}
+
+/* A change like the last one, in the direction and size (jump_scale): its state change is a guess. */
+static int like_the_last(double along) { return fabs(along) >= 0.25 && fabs(along) <= 4.0; }
+
 static int move_to(cx_core* s, const double* q_new, const double* u_new, const double* theta_new) {
     double q0[CX_NQ1], u0[CX_NU], th0[CX_NP], w[CX_NW], trial[CX_NW];
-    double qt[CX_NQ1], ut[CX_NU], tht[CX_NP], tau = 0.0, step = 1.0;
+    double qt[CX_NQ1], ut[CX_NU], tht[CX_NP], tau = 0.0, step = 1.0, checked[CX_NW], margin = s->margin;
     int unstable = 0;
+    memcpy(checked, s->w_checked, sizeof checked); /* restored if the move fails */
     q_of(s->w, q0);
     memcpy(u0, s->u, sizeof u0);
     memcpy(th0, s->theta, sizeof th0);
     memcpy(w, s->w, sizeof w);
+    int inputs_only = memcmp(th0, theta_new, sizeof th0) == 0;
+    for (int i = 0; i < CX_NQ && inputs_only; ++i) inputs_only = q0[i] == q_new[i];
+    double along = inputs_only ? jump_scale(s, u0, u_new) : 0.0;
+    int guess = like_the_last(along);
     while (tau < 1.0) {
         double target = fmin(1.0, tau + step);
         for (int i = 0; i < CX_NQ; ++i) qt[i] = q0[i] + target * (q_new[i] - q0[i]);
         for (int i = 0; i < CX_NU; ++i) ut[i] = u0[i] + target * (u_new[i] - u0[i]);
         for (int i = 0; i < CX_NP; ++i) tht[i] = th0[i] + target * (theta_new[i] - th0[i]);
         memcpy(trial, w, sizeof w);
+        if (guess) /* the first try of the whole move only */
+            for (int i = 0; i < CX_NW; ++i) trial[i] += along * s->jump_w[i];
         for (int i = 0; i < CX_NQ; ++i) trial[CX_Q_INDEX[i]] = qt[i];
-        int converged = newton(s, trial, qt, 0.0, ut, tht) == 0, stable = converged && is_stable(s, trial, ut, tht);
+        int converged = newton(s, trial, qt, 0.0, ut, tht) == 0;
+        int stable = converged && (drift(s, trial) <= STABILITY_DRIFT || verify(s, trial, ut, tht));
+        if (guess && !stable) { /* the guess led astray: the same move again from the state itself, */
+            guess = 0;        /* with a factorization of its own (a diverged Newton's can fake convergence) */
+            s->lu_valid = 0;
+            continue;
+        }
+        guess = 0;
         if (stable) {
             memcpy(w, trial, sizeof w);
             tau = target;
@@ -272,17 +359,21 @@ static int move_to(cx_core* s, const double* q_new, const double* u_new, const d
                          unstable ? "the equilibrium of the sheet becomes unstable" : "no equilibrium of the sheet",
                          ut[CX_IN_PRESSURE], ut[CX_IN_MATRIX_FIELD], ut[CX_IN_FIBER_FIELD], u_new[CX_IN_PRESSURE],
                          u_new[CX_IN_MATRIX_FIELD], u_new[CX_IN_FIBER_FIELD], y[CX_OUT_MIN_PRINCIPAL_STRESS]);
+                memcpy(s->w_checked, checked, sizeof checked);
+                s->margin = margin;
                 return -1;
             }
         }
     }
+    if (inputs_only)
+        for (int i = 0; i < CX_NU; ++i) s->jump_u[i] = u_new[i] - u0[i];
+    for (int i = 0; i < CX_NW; ++i) {
+        if (inputs_only) s->jump_w[i] = w[i] - s->w[i];
+        s->w_previous[i] += w[i] - s->w[i]; /* the integrator's predictor history, moved along */
+    }
     memcpy(s->w, w, sizeof w);
     memcpy(s->u, u_new, sizeof s->u);
     memcpy(s->theta, theta_new, sizeof s->theta);
-    memcpy(s->w_previous, w, sizeof w);
-    memcpy(s->w_checked, w, sizeof w);
-    s->t_checked = s->t;
-    s->h_previous = 0.0;
     s->rate_valid = 0;
     return 0;
 }
@@ -315,7 +406,7 @@ int cx_initialize(cx_core* s, const double* theta, const double* u_start, double
     memcpy(relaxed, theta, sizeof relaxed);
     relaxed[CX_THETA_FNEQ] = 0.0; /* fully relaxed: the viscous branch carries no stress */
     q_of(s->w, q);
-    if (polish(s, s->w, q, s->u, s->theta) || !is_stable(s, s->w, s->u, s->theta)) {
+    if (polish(s, s->w, q, s->u, s->theta) || !verify(s, s->w, s->u, s->theta)) {
         snprintf(s->message, sizeof s->message,
                  "the load path's start (Hencky's paraboloid at pressure = %g Pa, default parameters) did not "
                  "converge to a stable equilibrium", s->u[CX_IN_PRESSURE]);
@@ -333,6 +424,11 @@ int cx_initialize(cx_core* s, const double* theta, const double* u_start, double
     }
     memcpy(s->theta, theta, sizeof s->theta);
     s->lu_valid = 0;
+    memcpy(s->w_previous, s->w, sizeof s->w);
+    if (!verify(s, s->w, s->u, s->theta)) { /* relaxed at the full parameters: the start of the field path */
+        snprintf(s->message, sizeof s->message, "the relaxed passive state is not stable at these parameters");
+        return -1;
+    }
     return cx_equilibrate(s, u_start);
 }
 
@@ -379,6 +475,9 @@ int cx_advance(cx_core* s, double t_end) {
         return 0;
     }
     const double smallest = 1e-12 * fmax(1.0, fabs(t_end)) + 1e-10 * s->theta[CX_THETA_ETA];
+    const double t_begin = s->t;
+    double w_begin[CX_NW];
+    memcpy(w_begin, s->w, sizeof w_begin);
     while (s->t < t_end) {
         double remaining = t_end - s->t, h = s->h, error;
         if (h >= remaining * (1.0 - 1e-9) || remaining - h < 1e-3 * h) h = remaining;
@@ -408,26 +507,20 @@ int cx_advance(cx_core* s, double t_end) {
             s->h = h * factor;
             continue;
         }
-        double drift = 0.0;
-        for (int i = 0; i < CX_NW; ++i) drift = fmax(drift, fabs(w_new[i] - s->w_checked[i]));
-        if (drift > STABILITY_DRIFT) {
-            if (!is_stable(s, w_new, s->u, s->theta)) {
-                snprintf(s->message, sizeof s->message,
-                         "the equilibrium of the sheet becomes unstable between t = %.9g s and %.9g s at pressure = "
-                         "%g Pa, matrix_field = %g V/m, fiber_field = %g V/m (the viscous relaxation carries it to a "
-                         "limit point or into compression the sheet cannot carry); the state returns to "
-                         "t = %.9g s, the last one verified stable",
-                         s->t_checked, s->t + h, s->u[CX_IN_PRESSURE], s->u[CX_IN_MATRIX_FIELD],
-                         s->u[CX_IN_FIBER_FIELD], s->t_checked);
-                memcpy(s->w, s->w_checked, sizeof s->w);
-                s->t = s->t_checked;
-                s->h_previous = 0.0;
-                s->lu_valid = 0;
-                s->rate_valid = 0;
-                return -1;
-            }
-            memcpy(s->w_checked, w_new, sizeof s->w);
-            s->t_checked = s->t + h;
+        if (drift(s, w_new) > s->check_drift && !verify(s, w_new, s->u, s->theta)) {
+            snprintf(s->message, sizeof s->message,
+                     "the equilibrium of the sheet becomes unstable between t = %.9g s and %.9g s at pressure = "
+                     "%g Pa, matrix_field = %g V/m, fiber_field = %g V/m (the viscous relaxation carries it to a "
+                     "limit point or into compression the sheet cannot carry); the state returns to "
+                     "t = %.9g s, where this step began",
+                     s->t, s->t + h, s->u[CX_IN_PRESSURE], s->u[CX_IN_MATRIX_FIELD],
+                     s->u[CX_IN_FIBER_FIELD], t_begin);
+            memcpy(s->w, w_begin, sizeof s->w);
+            s->t = t_begin;
+            s->h_previous = 0.0;
+            s->lu_valid = 0;
+            s->rate_valid = 0;
+            return -1;
         }
         memcpy(s->w_previous, s->w, sizeof s->w);
         memcpy(s->w, w_new, sizeof s->w);
@@ -440,6 +533,41 @@ int cx_advance(cx_core* s, double t_end) {
     return 0;
 }
 
+/* A step of a host's loop: the inputs change to u_new now and hold until t_end (a sampled
+ * signal, held). A change like the last one is not solved to convergence before the step:
+ * the last change's state change, scaled to this one (jump_scale), and one simplified-Newton
+ * correction give the state the step starts from, and the step's stage solves bring it to
+ * the equilibrium. What that costs in accuracy is the start rate's error: c d(rate)/dw
+ * times the guess's error, with c d(rate)/dw ~ c/eta <= C_REUSE and the guess within
+ * JUMP_GUESS after its correction. Anything else (the first change, a jump, a guess that
+ * misses) is followed by continuation first (cx_equilibrate). */
+#define JUMP_GUESS 1e-4
+int cx_step(cx_core* s, const double* u_new, double t_end) {
+    if (memcmp(u_new, s->u, sizeof s->u) != 0) {
+        double along = jump_scale(s, s->u, u_new), w[CX_NW], q[CX_NQ1], norm = INFINITY;
+        int guessed = s->lu_valid && like_the_last(along) && s->lu_c <= C_REUSE * s->theta[CX_THETA_ETA];
+        if (guessed) {
+            q_of(s->w, q);
+            for (int i = 0; i < CX_NW; ++i) w[i] = s->w[i] + along * s->jump_w[i];
+            for (int i = 0; i < CX_NQ; ++i) w[CX_Q_INDEX[i]] = q[i];
+            guessed = correct(s, w, q, 0.0, u_new, s->theta, &norm) == 0 && norm <= JUMP_GUESS;
+        }
+        if (!guessed) {
+            if (cx_equilibrate(s, u_new)) return -1;
+        } else {
+            for (int i = 0; i < CX_NU; ++i) s->jump_u[i] = u_new[i] - s->u[i];
+            for (int i = 0; i < CX_NW; ++i) {
+                s->jump_w[i] = w[i] - s->w[i];
+                s->w_previous[i] += w[i] - s->w[i];
+            }
+            memcpy(s->w, w, sizeof w);
+            memcpy(s->u, u_new, sizeof s->u);
+            s->rate_valid = 0;
+        }
+    }
+    return cx_advance(s, t_end);
+}
+
 int cx_outputs(cx_core* s, double* y) {
     const double* arg[CX_SZ_ARG + 1] = {s->w, s->u, s->theta};
     double* res[CX_SZ_RES + 1] = {y};
@@ -450,19 +578,12 @@ int cx_outputs(cx_core* s, double* y) {
     return 0;
 }
 
-/* Smallest eigenvalue of K v = lambda M v (K: the scaled stiffness at q held,
- * M: nodal area fractions) by inverse iteration with the Rayleigh quotient on
- * K's own LDL^T: the integrator's factorization is left alone, so reading the
- * margin never changes the trajectory. */
-int cx_margin(cx_core* s, double* margin) {
-    double k[CX_NZ * KW], y[CX_NZ], v[CX_NZ], lambda = 0.0, previous = INFINITY;
-    if (!stiffness_ldl(s, s->w, s->u, s->theta, k)) {
-        snprintf(s->message, sizeof s->message, "the stiffness is not positive definite at t = %.9g s: a limit point", s->t);
-        *margin = 0.0;
-        return -1;
-    }
-    /* the last eigenvector plus a fixed vector with a component in every mode, so
-       that a new eigenvalue diving below the old one is found, not missed */
+/* Smallest eigenvalue of K v = lambda M v (K: the scaled stiffness at q held, from its
+ * LDL^T in k; M: nodal area fractions) by inverse iteration with the Rayleigh quotient,
+ * from the last eigenvector plus a fixed vector with a component in every mode, so that
+ * a new eigenvalue diving below the old one is found, not missed. */
+static double smallest_eigenvalue(cx_core* s, const double* k) {
+    double y[CX_NZ], v[CX_NZ], lambda = 0.0, previous = INFINITY;
     for (int i = 0; i < CX_NZ; ++i) v[i] = s->eigenvector[i] + 1.0 + 0.5 * sin(7.3 * i);
     for (int it = 0; it < 500; ++it) {
         double my = 0.0, yy = 0.0;
@@ -474,12 +595,19 @@ int cx_margin(cx_core* s, double* margin) {
         }
         if (!(yy > 0.0) || !isfinite(yy)) break;
         lambda = my / yy;
+        s->eigen_iterations++;
         for (int i = 0; i < CX_NZ; ++i) v[i] = y[i] / sqrt(yy);
         if (fabs(lambda - previous) <= 1e-12 * fabs(lambda)) break;
         previous = lambda;
     }
     memcpy(s->eigenvector, v, sizeof v);
-    *margin = lambda;
+    return lambda;
+}
+
+/* The margin of the last verified state (solver.h): computed with its stability check, so
+ * that reading it costs nothing and never changes the trajectory. */
+int cx_margin(const cx_core* s, double* margin) {
+    *margin = s->margin;
     return 0;
 }
 
@@ -493,7 +621,7 @@ int cx_directional(cx_core* s, const double* dq, const double* du, double* dy, d
     cx_band_lu lu;
     double dw[CX_NW], q[CX_NQ1];
     q_of(s->w, q);
-    if (factor_into(s, &lu, s->w, q, 0.0, s->u, s->theta)) {
+    if (factor_into(s, &lu, s->w, 0.0, s->u, s->theta)) {
         snprintf(s->message, sizeof s->message, "the stiffness is singular at t = %.9g s: no derivative", s->t);
         return -1;
     }
@@ -525,11 +653,23 @@ int cx_sample(cx_core* s, int n, const double* times, double* y) {
     return 0;
 }
 
+/* A host's loop over n sample times: inputs row k (CX_NU values) applied at times[k] and held
+ * until times[k + 1] (cx_step); the outputs after each interval in row k of y (CX_NY values)
+ * and the pull-in margin in margin[k], k < n - 1 (reduced/native.py). */
+int cx_follow(cx_core* s, int n, const double* times, const double* inputs, double* y, double* margin) {
+    for (int k = 0; k + 1 < n; ++k) {
+        if (cx_step(s, inputs + (long)k * CX_NU, times[k + 1])) return -1;
+        if (cx_outputs(s, y + (long)k * CX_NY) || cx_margin(s, margin + k)) return -1;
+    }
+    return 0;
+}
+
 /* For hosts that allocate the core themselves (reduced/native.py). */
 size_t cx_core_size(void) { return sizeof(cx_core); }
 
 const char* cx_message(const cx_core* s) { return s->message; }
 
 void cx_counters(const cx_core* s, long* counts) {
-    counts[0] = s->steps, counts[1] = s->rejected, counts[2] = s->factorizations, counts[3] = s->residuals;
+    counts[0] = s->steps, counts[1] = s->rejected, counts[2] = s->factorizations, counts[3] = s->residuals,
+    counts[4] = s->verifications, counts[5] = s->eigen_iterations;
 }

@@ -31,8 +31,11 @@ typedef struct {
     double u[CX_NU];
     double theta[CX_NP];
     double w_previous[CX_NW]; /* state one accepted sub-step earlier, for the predictor */
-    double w_checked[CX_NW];  /* the last state whose stability was verified, and its time */
-    double t_checked;
+    double w_checked[CX_NW];  /* the last state whose stability was verified: the drift is measured from it */
+    double margin;            /* its pull-in margin, from the same LDL^T */
+    double margin_rate;       /* how fast the margin fell per unit drift, lately */
+    double check_drift;       /* the drift at which a time step verifies again */
+    double jump_w[CX_NW], jump_u[CX_NU]; /* the last input-only move: state and input change (the next one's guess) */
     double rate[CX_NQ1]; /* dq/dt at w, when rate_valid: the last TR-BDF2 step's end point */
     int rate_valid;
     double h_previous;
@@ -41,10 +44,11 @@ typedef struct {
     /* factorization of the stage Jacobian, reused while Newton converges fast */
     cx_band_lu lu;
     double lu_c;
-    int lu_valid;
+    double rho; /* the last observed contraction of Newton with it */
+    int lu_valid, lu_slow;
     double eigenvector[CX_NZ]; /* of the margin's last inverse iteration */
     /* counters */
-    long steps, rejected, factorizations, residuals;
+    long steps, rejected, factorizations, residuals, verifications, eigen_iterations;
     /* CasADi workspace */
     long long iw[CX_SZ_IW + 1];
     double work[CX_SZ_W + 1];
@@ -55,15 +59,21 @@ typedef struct {
 int cx_initialize(cx_core* s, const double* theta, const double* u_start, double t_start, double rtol);
 int cx_equilibrate(cx_core* s, const double* u_new);
 int cx_advance(cx_core* s, double t_end);
+/* The inputs change to u_new now and hold until t_end: a host's step (solver.c). The inputs
+ * are applied when it returns -1 with u == u_new, not when u still differs. */
+int cx_step(cx_core* s, const double* u_new, double t_end);
 int cx_outputs(cx_core* s, double* y); /* CX_NY values, y[CX_OUT_...] (reduced.ladder.OUTPUT_NAMES) */
-int cx_margin(cx_core* s, double* margin);
+/* The pull-in margin at the last verified state, within STABILITY_DRIFT (solver.c) of the current one. */
+int cx_margin(const cx_core* s, double* margin);
 int cx_rate(cx_core* s, double* rate); /* dq/dt [1/s] at the consistent state */
 int cx_set_q(cx_core* s, const double* q); /* Model Exchange: states from the integrator, then re-equilibrate */
 void cx_get_q(const cx_core* s, double* q);
 int cx_directional(cx_core* s, const double* dq, const double* du, double* dy, double* drate); /* dy: CX_NY */
 int cx_sample(cx_core* s, int n, const double* times, double* y); /* y: n rows of CX_NY */
+int cx_follow(cx_core* s, int n, const double* times, const double* inputs, double* y, double* margin);
 size_t cx_core_size(void);
 const char* cx_message(const cx_core* s);
-void cx_counters(const cx_core* s, long* counts); /* steps, rejected, factorizations, residual evaluations */
+/* steps, rejected steps, factorizations, residual evaluations, stability checks, margin iterations */
+void cx_counters(const cx_core* s, long* counts);
 
 #endif
