@@ -106,3 +106,22 @@ def test_the_fmu_follows_moving_inputs_within_1e_4_of_idas(default_fmu, casadi_m
     relative = np.abs(got - expected) / np.abs(expected)
     assert relative.max() < 1e-4, (relative.max(), int(relative.argmax()))
     assert np.ptp(expected) > 0.02 * np.abs(expected).max()  # the inputs do move the sheet
+
+
+@pytest.mark.slow
+def test_reduced_native_follows_the_same_inputs_as_the_fmu(default_fmu, casadi_model):
+    """contractile.reduced.native.follow, the FMU's C from Python, with the inputs as samples and as a
+    function of time: the FMU's numbers, and IDAS's to 1e-4."""
+    from contractile.fmu.build import DEFAULT_NODES
+    from contractile.reduced.ladder import DEFAULT_RUNG
+    from contractile.reduced.native import NativeModel
+
+    h = 1e-2
+    t = np.arange(round(DURATION_S / h) + 1) * h
+    u = PROTOCOLS["sine"](t)
+    model = NativeModel(load_scene(DEFAULT_SCENE), nodes=DEFAULT_NODES[DEFAULT_RUNG])
+    sampled = model.follow(t, u)["peak_deflection_m"]
+    called = model.follow(t, lambda time: PROTOCOLS["sine"](np.array([time]))[0])["peak_deflection_m"]
+    assert np.array_equal(sampled, called)
+    assert np.allclose(sampled, co_simulation(default_fmu, t, u), rtol=1e-12, atol=0)
+    assert np.abs(sampled / held_reference(casadi_model, t, u) - 1).max() < 1e-4

@@ -539,8 +539,9 @@ int cx_advance(cx_core* s, double t_end) {
  * correction give the state the step starts from, and the step's stage solves bring it to
  * the equilibrium. What that costs in accuracy is the start rate's error: c d(rate)/dw
  * times the guess's error, with c d(rate)/dw ~ c/eta <= C_REUSE and the guess within
- * JUMP_GUESS after its correction. Anything else (the first change, a jump, a guess that
- * misses) is followed by continuation first (cx_equilibrate). */
+ * JUMP_GUESS after its corrections (at most three, each a quarter of the last at most).
+ * Anything else (the first change, a jump, a guess that misses) is followed by
+ * continuation first (cx_equilibrate). */
 #define JUMP_GUESS 1e-4
 int cx_step(cx_core* s, const double* u_new, double t_end) {
     if (memcmp(u_new, s->u, sizeof s->u) != 0) {
@@ -550,7 +551,13 @@ int cx_step(cx_core* s, const double* u_new, double t_end) {
             q_of(s->w, q);
             for (int i = 0; i < CX_NW; ++i) w[i] = s->w[i] + along * s->jump_w[i];
             for (int i = 0; i < CX_NQ; ++i) w[CX_Q_INDEX[i]] = q[i];
-            guessed = correct(s, w, q, 0.0, u_new, s->theta, &norm) == 0 && norm <= JUMP_GUESS;
+            /* up to three corrections, each shrinking the last by 4 at least, to within JUMP_GUESS */
+            double last = INFINITY;
+            for (int k = 0; k < 3 && guessed && !(norm <= JUMP_GUESS); ++k) {
+                guessed = correct(s, w, q, 0.0, u_new, s->theta, &norm) == 0 && norm <= 0.25 * last;
+                last = norm;
+            }
+            guessed = guessed && norm <= JUMP_GUESS;
         }
         if (!guessed) {
             if (cx_equilibrate(s, u_new)) return -1;
