@@ -79,8 +79,9 @@ def main(argv=None) -> None:
     opts = parser.parse_args(argv)
     scene = load_scene(DEFAULT_SCENE)
     print(f"scene {DEFAULT_SCENE}; {T_END:g} s per run, {opts.repeats} repeats; times from C (fmu_driver.c)\n")
-    print("| rung | N | step | protocol | median step | worst step | worst/median | reading the outputs | read/step |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| rung | N | step | protocol | median step | worst step (at) | worst/median | worst after the first step | "
+          "reading the outputs | read/step |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     summary = []
     for config in opts.configs:
         rung, _, n = config.partition(":")
@@ -92,22 +93,24 @@ def main(argv=None) -> None:
                 for name, shape, k, base, amplitude in PROTOCOLS:
                     r = time_loop(driver, binary, guid, h, T_END, opts.repeats, shape, k, base, amplitude)
                     median, worst, read = r["median_step_s"] * 1e6, r["worst_step_s"] * 1e6, r["median_read_s"] * 1e6
-                    print(f"| {rung} | {n or ''} | {h * 1e3:g} ms | {name} | {median:.2f} µs | {worst:.1f} µs | "
-                          f"{worst / median:.1f} | {read:.2f} µs | {100 * read / median:.0f} % |", flush=True)
+                    later = r["worst_after_first_s"] * 1e6
+                    print(f"| {rung} | {n or ''} | {h * 1e3:g} ms | {name} | {median:.2f} µs | {worst:.1f} µs "
+                          f"({r['worst_at_s']:g} s) | {worst / median:.1f} | {later / median:.1f} | {read:.2f} µs | "
+                          f"{100 * read / median:.0f} % |", flush=True)
                     if name == "held" and h == opts.steps[0]:
                         peak = r["peak_deflection_m"]
                     if name == "sine fiber" and h == 1e-3:
-                        summary.append((rung, n, median, worst / median, 100 * read / median))
+                        summary.append((rung, n, median, worst / median, later / median, 100 * read / median))
         peak_error, t90_error = errors_against_the_full_field(rung, nodes, peak) if rung != "cap" else \
             (errors_against_the_full_field(rung, 1, peak)[0], None)
         native = native_sine(rung, nodes, 1e-3, opts.repeats) * 1e6
         summary[-1] += (peak_error, t90_error, native)
-    print("\n| rung | N | sine at 1 ms: median step | worst/median | read/step | reduced.native follow | "
-          "peak vs full field | t90 vs full field |")
-    print("|---|---|---|---|---|---|---|---|")
-    for rung, n, median, ratio, read, peak_error, t90_error, native in summary:
+    print("\n| rung | N | sine at 1 ms: median step | worst/median | after the first step | read/step | "
+          "reduced.native follow | peak vs full field | t90 vs full field |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for rung, n, median, ratio, later, read, peak_error, t90_error, native in summary:
         t90 = "—" if t90_error is None else f"{t90_error:+.2f} %"
-        print(f"| {rung} | {n or ''} | {median:.2f} µs | {ratio:.1f} | {read:.0f} % | {native:.2f} µs | "
+        print(f"| {rung} | {n or ''} | {median:.2f} µs | {ratio:.1f} | {later:.1f} | {read:.0f} % | {native:.2f} µs | "
               f"{peak_error:+.2f} % | {t90} |")
     print("\ngoals (sine at 1 ms): <= 20 µs for the configuration meeting 1 % (peak) and 2 % (t90); <= 1 µs for "
           "the cap; worst <= 10x median; reading <= 10 % of a step")

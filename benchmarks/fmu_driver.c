@@ -156,15 +156,21 @@ int main(int argc, char** argv) {
             per_step[r] = (now() - start) / steps;
             fmi2FreeInstance(c);
         }
+        long worst_at = 0; /* the worst step's index, before sorting */
+        double worst_later = 0.0; /* the worst after the first step, which starts the viscous response */
         for (long k = 0; k < steps; ++k) { /* a step's cost: its median over the repeats (the host's noise out) */
             qsort(whole + k * repeats, repeats, sizeof(double), compare);
             worst[k] = whole[k * repeats + repeats / 2];
+            if (worst[k] > worst[worst_at]) worst_at = k;
+            if (k > 0 && worst[k] > worst_later) worst_later = worst[k];
         }
-        qsort(worst, steps, sizeof(double), compare);
         qsort(read, steps * repeats, sizeof(double), compare);
         qsort(per_step, repeats, sizeof(double), compare);
-        printf("mean_step_s=%.6g median_step_s=%.6g worst_step_s=%.6g median_read_s=%.6g peak_deflection_m=%.9g\n",
-               per_step[repeats / 2], worst[steps / 2], worst[steps - 1], read[steps * repeats / 2], y[0]);
+        double worst_at_s = worst_at * h;
+        qsort(worst, steps, sizeof(double), compare);
+        printf("mean_step_s=%.6g median_step_s=%.6g worst_step_s=%.6g worst_at_s=%.6g worst_after_first_s=%.6g "
+               "median_read_s=%.6g peak_deflection_m=%.9g\n", per_step[repeats / 2], worst[steps / 2],
+               worst[steps - 1], worst_at_s, worst_later, read[steps * repeats / 2], y[0]);
         free(whole), free(read), free(per_step), free(worst);
         return 0;
     }

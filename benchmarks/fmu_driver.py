@@ -39,8 +39,9 @@ def time_steps(driver, binary, guid, steps: int, step: float, repeats: int) -> d
 def time_loop(driver, binary, guid, h: float, t_end: float, repeats: int, shape: str, input_index: int, base: float,
               amplitude: float) -> dict:
     """The loop as importers run it (fmu_driver.c `loop`): per step set the input, doStep, read all outputs.
-    Returns the mean and median step, the worst step (each step's median over the repeats) and the
-    median cost of reading the outputs alone, in seconds, and the last peak deflection [m]."""
+    Returns the mean and median step, the worst step (each step's median over the repeats), when it
+    came and the worst after the first step, the median cost of reading the outputs alone, in seconds,
+    and the last peak deflection [m]."""
     proc = subprocess.run([str(driver), str(binary), guid, "loop", repr(h), repr(t_end), str(repeats), shape,
                            str(input_index), repr(base), repr(amplitude)], capture_output=True, text=True, check=True)
     return {k: float(v) for k, v in (item.split("=") for item in proc.stdout.split())}

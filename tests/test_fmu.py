@@ -591,3 +591,12 @@ def test_an_fmu_exposes_only_the_parameters_that_can_act_in_its_scene(fmus, caps
     logged = capsys.readouterr().out
     assert "parameter mu_feq_ratio cannot act in scene circle-isotropic-matrix10-voltage" in logged
     assert "parameter eta_bar cannot act" in logged
+
+
+def test_the_loop_benchmark_runs_a_hosts_loop(fmus, tmp_path):
+    """benchmarks/fmu.py's C host (fmu_driver.c `loop`): the input set every step, doStep, every output read."""
+    drivers = load_script("benchmarks/fmu_driver.py")
+    driver, binary, guid = drivers.compile_driver(fmus[("cap", 2)], tmp_path)
+    r = drivers.time_loop(driver, binary, guid, 1e-3, 0.2, 1, "sine", 2, 6e6, 6e6)
+    assert 0 < r["median_step_s"] <= r["worst_step_s"] and r["worst_after_first_s"] <= r["worst_step_s"]
+    assert 0 < r["median_read_s"] and 0 <= r["worst_at_s"] < 0.2 and r["peak_deflection_m"] > 0
