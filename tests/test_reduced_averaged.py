@@ -70,17 +70,18 @@ def test_the_averaged_time_response_relaxes_to_its_steady_state(tmp_path):
 
 @pytest.mark.validation
 @pytest.mark.regression
-@pytest.mark.parametrize("rung, nodes, scene, bound", [
-    ("membrane", 40, "circle-passive", 0.025), ("membrane", 40, "circle-fiber12", 0.055),
-    ("membrane", 40, "circle-matrix10", 0.03),
-    ("shell", 40, "circle-passive", 0.005), ("shell", 40, "circle-fiber12", 0.005), ("shell", 40, "circle-matrix10", 0.0125)])
-def test_the_error_against_the_3d_full_field_is_the_documented_one(rung, nodes, scene, bound):
+@pytest.mark.parametrize("rung, nodes, scene, documented", [
+    ("membrane", 40, "circle-passive", 0.0187), ("membrane", 40, "circle-fiber12", 0.0484),
+    ("membrane", 40, "circle-matrix10", -0.0215),
+    ("shell", 40, "circle-passive", 0.0027), ("shell", 40, "circle-fiber12", -0.0021), ("shell", 40, "circle-matrix10", 0.0107)])
+def test_the_error_against_the_3d_full_field_is_the_documented_one(rung, nodes, scene, documented):
     """Against the 3D reference at `paper` (reference/fullfield/, within 0.1 % of converged), at
-    N = 40: membrane +1.9 %, +4.8 %, −2.2 %; shell +0.27 %, −0.21 %, +1.07 % (docs/reduced.md; the last
-    misses the 1 % goal since the bottom-face load is closed at the rim)."""
+    N = 40, each error is the one docs/reduced.md records, to 0.1 point: membrane +1.9 %, +4.8 %,
+    −2.2 %; shell +0.27 %, −0.21 %, +1.07 %. The shell's last misses the 1 % goal: the
+    bottom-face load's closure at the rim moved it from +0.89 % (docs/reduced.md)."""
     solid = json.loads((REFERENCE_DIR / f"{scene}.json").read_text())["data"]["peak_deflection_m"]
     averaged = solve_steady(load_scene(scene), nodes, rung=rung, families=6).profile()["z"][0]
-    assert abs(averaged / solid - 1) < bound
+    assert averaged / solid - 1 == pytest.approx(documented, abs=1e-3)
 
 
 def delayed_t63_s(data, t_on_s):
