@@ -222,18 +222,17 @@ def _peak(run: Run) -> float:
 
 
 def _free_pullin_V_per_m() -> float:
-    """The free equibiaxial sheet's pull-in in nominal mode, Ẽ √(ε0 ε_mr/μ) = 0.6874 (docs/theory.md §4)."""
-    m = Material()
-    lam = 4 ** (1 / 6)
-    return math.sqrt((lam ** -2 - lam ** -8) * m.mu_Pa / (m.eps0_F_per_m * m.eps_mr))
+    """The free equibiaxial sheet's pull-in in nominal mode, Ẽ √(ε0 ε_mr/μ) = √(3/4 · 4^(−1/3)) = 0.6874
+    (docs/theory.md §4; contractile.verification checks the law against it)."""
+    return Material().field_scale_V_per_m() * math.sqrt(0.75 * 4 ** (-1 / 3))
 
 
 def fiber_modulus(ratio: float):
     def judge(model):
-        run, softer = cli_run(model, PASSIVE, (f"material.mu_feq_ratio={ratio}",)), cli_run(model, PASSIVE)
+        run, at_one = cli_run(model, PASSIVE, (f"material.mu_feq_ratio={ratio}",)), cli_run(model, PASSIVE)
         if run.status != "converged":
             return run, run.message, False
-        peak, default = _peak(run), _peak(softer)
+        peak, default = _peak(run), _peak(at_one)
         if ratio < 1:
             return run, f"bulges more than at mu_feq/mu = 1: {peak * 1e3:.4f} > {default * 1e3:.4f} mm", peak > default
         return run, f"bulges less than at mu_feq/mu = 1, and up: 0 < {peak * 1e3:.4f} < {default * 1e3:.4f} mm", \
