@@ -96,6 +96,17 @@ def _reference(args) -> int:
     return 0
 
 
+def _tradeoff(args) -> int:
+    """Error against cost per model and resolution (contractile/tradeoff.py)."""
+    from contractile.tradeoff import main as tradeoff
+
+    for scene in args.scenes or ():
+        load_scene(scene)  # an unknown scene is a clear error before any work
+    for path in tradeoff(args.scenes, Path(args.out)):
+        print(f"wrote {path}")
+    return 0
+
+
 def _paper(args) -> int:
     """The paper-figure report (fullfield/paper.py)."""
     from contractile.fullfield.paper import main as paper_report
@@ -180,6 +191,11 @@ def build_parser() -> argparse.ArgumentParser:
     paper.add_argument("--mesh", default="fine", help="3D mesh level of the non-axisymmetric cases (default fine)")
     paper.add_argument("--out", default="docs/paper", help="output folder (default docs/paper); solved cases are kept there")
     paper.set_defaults(handler=_paper)
+
+    trade = sub.add_parser("tradeoff", help="error against cost of every model and resolution on scenes (docs/tradeoff/)")
+    trade.add_argument("--scenes", nargs="+", help="catalog scenes (default: the ones docs/tradeoff/ holds)")
+    trade.add_argument("--out", default="docs/tradeoff", help="output folder (default docs/tradeoff)")
+    trade.set_defaults(handler=_tradeoff)
 
     fmu = sub.add_parser("fmu", help="the reduced model as an FMU")
     fmu_sub = fmu.add_subparsers(dest="action", required=True)

@@ -1,0 +1,169 @@
+"""`contractile tradeoff`: what each model costs on a scene, and how far it is from the truth.
+
+    contractile tradeoff [--scenes S ...] [--out docs/tradeoff]
+
+A first slice: steady states. For each scene it gathers
+- the full field at each level of the committed reference's mesh study
+  (reference/fullfield: each level's peak and wall time, as measured when the
+  reference was built; nothing is solved again), and
+- each reduced rung compiled (contractile.reduced.native) at several element
+  counts, timed here (the median of three solves, compilation left out),
+
+and holds each peak deflection against the reference (its finest level, whose
+own error is the study's Richardson estimate). The full field's wall times are
+those of the machine that built the reference. It
+writes, per scene, a JSON file of the data (with the versions and the command),
+a markdown table and a log-log plot of error against cost with the Pareto
+frontier marked. A rung that does not model the scene is listed with the reason.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from contractile.results import versions
+from contractile.scene import load_scene
+
+DEFAULT_SCENES = ("circle-isotropic-passive", "circle-circumferential-fiber12", "circle-radial-fiber12",
+                  "circle-spiral45-fiber12", "circle-fiber12", "circle-matrix10")
+RUNGS = (("cap", (1,)), ("membrane", (10, 20, 40, 80)), ("shell", (6, 12, 20, 40)))
+REPEATS = 3
+
+
+@dataclass
+class Entry:
+    model: str  # "fullfield" or a rung
+    resolution: str  # a mesh level, or "N = 12"
+    peak_deflection_m: float | None
+    error: float | None  # relative, against the reference
+    wall_s: float | None
+    source: str  # "measured now" or where the figure comes from
+    frontier: bool = False
+    refused: str = ""
+
+
+def full_field_entries(scene: str, reference: dict) -> list[Entry]:
+    """The committed mesh study, each level against the finest."""
+    study, truth = reference["study"], reference["data"]["peak_deflection_m"]
+    out = []
+    for level, peak, wall in zip(study["levels"], study["peak_deflection_m"], study["wall_s"]):
+        if peak == truth:  # the reference itself: its own error is the study's Richardson estimate
+            out.append(Entry("fullfield", level, peak, study["estimated_error"], wall,
+                             f"reference/fullfield/{scene}.json: the reference, its error estimated by Richardson"))
+        else:
+            out.append(Entry("fullfield", level, peak, peak / truth - 1, wall,
+                             f"reference/fullfield/{scene}.json (mesh study)"))
+    return out
+
+
+def reduced_entries(scene_name: str, truth: float) -> list[Entry]:
+    """Each rung at each element count, compiled and timed here."""
+    from contractile.reduced.averaged import FAMILIES
+    from contractile.reduced.native import NativeModel
+
+    scene = load_scene(scene_name)
+    families = FAMILIES if scene.fibers.architecture == "uniform" else 1
+    out = []
+    for rung, counts in RUNGS:
+        for nodes in counts:
+            resolution = "1 unknown" if rung == "cap" else f"N = {nodes}"
+            if families > 1 and rung == "cap":
+                out.append(Entry(rung, resolution, None, None, None, "", refused="the cap has no orientation average"))
+                continue
+            try:
+                model = NativeModel(scene, nodes=nodes, rung=rung, families=families)
+            except ValueError as err:
+                out.append(Entry(rung, resolution, None, None, None, "", refused=str(err)))
+                continue
+            walls, peak = [], None
+            for _ in range(REPEATS):
+                start = time.perf_counter()
+                peak = model.steady()["peak_deflection_m"]
+                walls.append(time.perf_counter() - start)
+            name = rung if families == 1 else f"{rung} (orientation average)"
+            out.append(Entry(name, resolution, peak, peak / truth - 1, statistics.median(walls), "measured now"))
+    return out
+
+
+def mark_frontier(entries: list[Entry]) -> None:
+    """A point is on the Pareto frontier when no cheaper point is as accurate."""
+    best = float("inf")
+    for entry in sorted((e for e in entries if e.error is not None), key=lambda e: e.wall_s):
+        entry.frontier = abs(entry.error) < best
+        best = min(best, abs(entry.error))
+
+
+def tradeoff(scene: str, reference_dir: Path) -> list[Entry]:
+    reference = json.loads((reference_dir / f"{scene}.json").read_text())
+    entries = full_field_entries(scene, reference) + reduced_entries(scene, reference["data"]["peak_deflection_m"])
+    mark_frontier(entries)
+    return entries
+
+
+def markdown(scene: str, entries: list[Entry], command: str) -> str:
+    lines = [f"# {scene}: error against cost (steady peak deflection)", "",
+             f"Generated by `{command}`. Error against the committed full-field reference (its finest level);",
+             "cost is the wall time of one steady solve on this machine (one core). * marks the Pareto frontier.", "",
+             "| model | resolution | peak [mm] | error | wall [s] | frontier | source |", "|---|---|---|---|---|---|---|"]
+    for e in entries:
+        if e.refused:
+            lines.append(f"| {e.model} | {e.resolution} | — | refused: {e.refused} | | | |")
+            continue
+        lines.append(f"| {e.model} | {e.resolution} | {e.peak_deflection_m * 1e3:.4f} | {100 * e.error:+.2f} % | "
+                     f"{e.wall_s:.3g} | {'*' if e.frontier else ''} | {e.source} |")
+    return "\n".join(lines) + "\n"
+
+
+def plot(scene: str, entries: list[Entry], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    models = sorted({e.model for e in entries if e.error is not None})
+    for model in models:
+        points = [e for e in entries if e.model == model and e.error is not None]
+        ax.loglog([e.wall_s for e in points], [abs(e.error) for e in points], "o-", label=model)
+    frontier = sorted((e for e in entries if e.frontier), key=lambda e: e.wall_s)
+    ax.loglog([e.wall_s for e in frontier], [abs(e.error) for e in frontier], "k--", lw=1, label="Pareto frontier")
+    ax.set_xlabel("wall time of one steady solve [s]")
+    ax.set_ylabel("|error| of the peak deflection [-]")
+    ax.set_title(scene)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def write(scene: str, entries: list[Entry], out_dir: Path, command: str) -> list[Path]:
+    """The scene's JSON, markdown and plot, each written whole (a temporary file renamed)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    data = {"scene": scene, "command": command, "versions": versions(), "entries": [asdict(e) for e in entries]}
+    paths = [out_dir / f"{scene}.json", out_dir / f"{scene}.md", out_dir / f"{scene}.png"]
+    for path, text in zip(paths[:2], (json.dumps(data, indent=1) + "\n", markdown(scene, entries, command))):
+        temporary = path.with_suffix(path.suffix + ".tmp")
+        temporary.write_text(text)
+        temporary.replace(path)
+    temporary = paths[2].with_name(paths[2].stem + ".tmp.png")
+    plot(scene, entries, temporary)
+    temporary.replace(paths[2])
+    return paths
+
+
+def main(scenes, out_dir) -> list[Path]:
+    from contractile.fullfield.reference import REFERENCE_DIR
+
+    command = "contractile tradeoff" + (f" --scenes {' '.join(scenes)}" if scenes else "") + \
+        (f" --out {out_dir}" if str(out_dir) != "docs/tradeoff" else "")
+    written = []
+    for scene in scenes or DEFAULT_SCENES:
+        print(f"{scene} ...", file=sys.stderr, flush=True)
+        written += write(scene, tradeoff(scene, REFERENCE_DIR), Path(out_dir), command)
+    return written
