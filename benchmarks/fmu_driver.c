@@ -1,6 +1,5 @@
 /* A minimal FMI 2.0 Co-Simulation host for the FMU's binary: no importer overhead.
  *
- *   fmu_driver BINARY GUID time STEPS H REPEATS   median wall time of one doStep [s]
  *   fmu_driver BINARY GUID loop H T_END REPEATS SHAPE INPUT BASE AMPLITUDE
  *                                                 the loop as importers run it: every step sets
  *                                                 input INPUT (0 pressure, 1 matrix, 2 fiber field)
@@ -83,7 +82,7 @@ static double uniform(void) { /* xorshift64 */
 
 int main(int argc, char** argv) {
     if (argc < 5) {
-        fprintf(stderr, "usage: %s BINARY GUID time STEPS H REPEATS | random CALLS SEED\n", argv[0]);
+        fprintf(stderr, "usage: %s BINARY GUID loop H T_END REPEATS SHAPE INPUT BASE AMPLITUDE | random CALLS SEED\n", argv[0]);
         return 2;
     }
     void* lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
@@ -100,29 +99,6 @@ int main(int argc, char** argv) {
     const fmi2ValueReference outputs[6] = {11, 12, 13, 14, 15, 16}, inputs[3] = {1, 2, 3};
     double y[6];
 
-    if (strcmp(argv[3], "time") == 0 && argc == 7) {
-        long steps = atol(argv[4]), repeats = atol(argv[6]);
-        double h = atof(argv[5]), *per_step = malloc(sizeof(double) * repeats);
-        for (long r = 0; r < repeats; ++r) {
-            fmi2Component c = fmi2Instantiate("time", fmi2CoSimulation, argv[2], "", &callbacks, fmi2False, fmi2False);
-            if (c == NULL) return 2;
-            fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0);
-            fmi2EnterInitializationMode(c);
-            if (fmi2ExitInitializationMode(c) != fmi2OK) return 3;
-            fmi2GetReal(c, outputs, 5, y); /* the initial equilibrium is lazy: solve it before the clock starts */
-            double t = 0.0, start = now();
-            for (long k = 0; k < steps; ++k, t = k * h)
-                if (fmi2DoStep(c, t, h, fmi2True) != fmi2OK) return 3;
-            per_step[r] = (now() - start) / steps;
-            fmi2GetReal(c, outputs, 5, y);
-            fmi2FreeInstance(c);
-        }
-        qsort(per_step, repeats, sizeof(double), compare);
-        printf("per_step_s=%.6g fastest_s=%.6g slowest_s=%.6g peak_deflection_m=%.9g\n", per_step[repeats / 2],
-               per_step[0], per_step[repeats - 1], y[0]);
-        free(per_step);
-        return 0;
-    }
     if (strcmp(argv[3], "loop") == 0 && argc == 11) {
         double h = atof(argv[4]), t_end = atof(argv[5]), base = atof(argv[9]), amplitude = atof(argv[10]);
         long repeats = atol(argv[6]), steps = lround(t_end / h);

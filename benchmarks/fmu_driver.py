@@ -29,13 +29,6 @@ def compile_driver(fmu_path, workdir, debug: bool = False) -> tuple[Path, Path, 
     return driver, tree / binary_path(2), read_model_description(str(fmu_path)).guid
 
 
-def time_steps(driver, binary, guid, steps: int, step: float, repeats: int) -> dict:
-    """Median wall time of one doStep over `repeats` runs of `steps` steps of size `step`."""
-    proc = subprocess.run([str(driver), str(binary), guid, "time", str(steps), repr(step), str(repeats)],
-                          capture_output=True, text=True, check=True)
-    return {k: float(v) for k, v in (item.split("=") for item in proc.stdout.split())}
-
-
 def time_loop(driver, binary, guid, h: float, t_end: float, repeats: int, shape: str, input_index: int, base: float,
               amplitude: float) -> dict:
     """The loop as importers run it (fmu_driver.c `loop`): per step set the input, doStep, read all outputs.
