@@ -97,14 +97,24 @@ def _reference(args) -> int:
 
 
 def _tradeoff(args) -> int:
-    """Error against cost per model and resolution (contractile/tradeoff.py)."""
+    """Error against cost per model and resolution (contractile/tradeoff/)."""
     from contractile.tradeoff import main as tradeoff
 
     for scene in args.scenes or ():
         load_scene(scene)  # an unknown scene is a clear error before any work
-    for path in tradeoff(args.scenes, Path(args.out)):
+    for path in tradeoff(args.scenes, Path(args.out), args.quick):
         print(f"wrote {path}")
     return 0
+
+
+def _report(args) -> int:
+    """The main job: the whole chain on one scene, and its one-page report (contractile/report.py)."""
+    from contractile.report import ReportError, main as report
+
+    try:
+        return report(args.scene, Path(args.out))
+    except ReportError as err:
+        raise OptionError(str(err)) from None
 
 
 def _paper(args) -> int:
@@ -192,8 +202,16 @@ def build_parser() -> argparse.ArgumentParser:
     paper.add_argument("--out", default="docs/paper", help="output folder (default docs/paper); solved cases are kept there")
     paper.set_defaults(handler=_paper)
 
+    report = sub.add_parser("report", help="the main job: self-check, reduced model, FMU in fmpy, full field, "
+                                           "against the reference; a one-page report")
+    report.add_argument("scene", nargs="?", default=DEFAULT_SCENE, help=f"catalog name (default {DEFAULT_SCENE})")
+    report.add_argument("--out", default="runs/report", help="output folder (default runs/report)")
+    report.set_defaults(handler=_report)
     trade = sub.add_parser("tradeoff", help="error against cost of every model and resolution on scenes (docs/tradeoff/)")
     trade.add_argument("--scenes", nargs="+", help="catalog scenes (default: the ones docs/tradeoff/ holds)")
+    trade.add_argument("--quick", action="store_true",
+                       help="solve only the full field's coarse levels (seconds each), read the finer ones from the "
+                            "committed data, and run fewer element counts")
     trade.add_argument("--out", default="docs/tradeoff", help="output folder (default docs/tradeoff)")
     trade.set_defaults(handler=_tradeoff)
 

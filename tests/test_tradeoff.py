@@ -1,35 +1,131 @@
-"""`contractile tradeoff`: error against cost per model and resolution (contractile/tradeoff.py)."""
+"""`contractile tradeoff`: error against cost per model and resolution (contractile/tradeoff/)."""
 
 from __future__ import annotations
 
 import json
+import re
+from pathlib import Path
 
 import pytest
 
 from contractile import cli, tradeoff
-from contractile.tradeoff import Entry, mark_frontier
+from contractile.tradeoff.table import Entry, judge
+from contractile.tradeoff.truth import QUANTITIES, Truth
+
+DOCS = Path(__file__).resolve().parents[1] / "docs"
 
 
-def test_the_frontier_holds_the_points_no_cheaper_point_beats():
-    entries = [Entry("a", "1", 1.0, 0.1, 1.0, ""), Entry("b", "1", 1.0, 0.2, 2.0, ""),
-               Entry("c", "1", 1.0, -0.05, 3.0, ""), Entry("d", "1", None, None, None, "", refused="no")]
-    mark_frontier(entries)
-    assert [e.frontier for e in entries] == [True, False, True, False]
+def frontier_of(entries: list[dict], truth: dict) -> list[bool]:
+    """The Pareto frontier recomputed from a JSON file's entries: no cheaper entry has a smaller error on
+    the protocol's first quantity, an error below the truth's uncertainty counting as that uncertainty."""
+    key = QUANTITIES[truth["protocol"]][0]
+    out = []
+    for e in entries:
+        error = e["errors"].get(key)
+        if e["refused"] or error is None or not e["wall_s"]:
+            out.append(False)
+            continue
+        mine = max(abs(error), truth["uncertainty"])
+        cheaper = [max(abs(o["errors"][key]), truth["uncertainty"]) for o in entries
+                   if o is not e and not o["refused"] and o["errors"].get(key) is not None and o["wall_s"]
+                   and (o["wall_s"], entries.index(o)) < (e["wall_s"], entries.index(e))]
+        out.append(all(mine < c for c in cheaper))
+    return out
+
+
+def test_the_frontier_holds_the_entries_no_cheaper_entry_beats():
+    truth = {"steady": Truth("steady", {"peak_deflection_m": 1.0}, 0.02, "x", 1.0, "")}
+    entries = [Entry("a", "1", "steady", {"peak_deflection_m": 1.1}, 1.0), Entry("b", "1", "steady", {"peak_deflection_m": 0.8}, 2.0),
+               Entry("c", "1", "steady", {"peak_deflection_m": 1.05}, 3.0), Entry("d", "1", "steady", refused="no"),
+               Entry("e", "1", "steady", {"peak_deflection_m": 1.01}, 4.0), Entry("f", "1", "steady", {"peak_deflection_m": 1.0}, 5.0)]
+    judge(entries, truth)
+    assert [e.frontier for e in entries] == [True, False, True, False, True, False]  # f is no closer than e: both within 2 %
+    assert entries[1].errors["peak_deflection_m"] == pytest.approx(-0.2)
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("trade")
+    assert cli.main(["tradeoff", "--scenes", "circle-spiral45-fiber12", "--quick", "--out", str(out)]) == 0
+    return out, json.loads((out / "circle-spiral45-fiber12.json").read_text())
 
 
 @pytest.mark.slow
-def test_a_scene_gets_its_table_data_and_plot(tmp_path, capsys):
-    """The full field from the committed study, the rungs measured; the shell converges towards the solid."""
-    assert cli.main(["tradeoff", "--scenes", "circle-isotropic-passive", "--out", str(tmp_path)]) == 0
-    printed = capsys.readouterr().out
-    for suffix in (".json", ".md", ".png"):
-        assert f"wrote {tmp_path / ('circle-isotropic-passive' + suffix)}" in printed
-    data = json.loads((tmp_path / "circle-isotropic-passive.json").read_text())
-    assert data["command"].startswith("contractile tradeoff --scenes circle-isotropic-passive")
-    shells = [e for e in data["entries"] if e["model"] == "shell"]
-    assert abs(shells[-1]["error"]) < abs(shells[0]["error"]) and abs(shells[-1]["error"]) < 0.005
-    assert all(e["wall_s"] > 0 for e in data["entries"] if not e["refused"])
-    assert any(e["frontier"] for e in data["entries"] if e["model"] == "fullfield")
+def test_quick_gives_a_row_for_each_model_and_names_what_it_read(quick):
+    out, data = quick
+    assert {p.name for p in out.iterdir()} == {f"circle-spiral45-fiber12{s}" for s in (".json", ".md", ".png")}
+    assert data["command"] == f"contractile tradeoff --scenes circle-spiral45-fiber12 --quick --out {out}" and data["quick"]
+    for protocol in ("steady", "time"):
+        models = {e["model"] for e in data["entries"] if e["protocol"] == protocol and not e["refused"]}
+        assert {"fullfield", "cap", "membrane", "shell"} <= models, protocol
+    fmu = {e["resolution"] for e in data["entries"] if e["model"].startswith("FMU") and not e["refused"]}
+    assert fmu == {"CS 1 ms", "CS 10 ms", "CS 100 ms", "ME"}
+    committed = [e for e in data["entries"] if e["source"].startswith("committed")]
+    assert committed and all(e["resolution"] == "axi-fine" and e["memory_MB"] is None for e in committed)
+    measured = [e for e in data["entries"] if e["source"] == "measured now" and not e["refused"]]
+    assert all(e["wall_s"] > 0 and e["memory_MB"] > 0 for e in measured)
+    table = (out / "circle-spiral45-fiber12.md").read_text()
+    assert "skipped by --quick" in table and data["command"] in table
+
+
+@pytest.mark.slow
+def test_the_errors_are_recomputed_from_the_values_and_the_truth(quick):
+    _, data = quick
+    for e in (e for e in data["entries"] if not e["refused"]):
+        truth = data["truths"][e["protocol"]]["values"]
+        for quantity, error in e["errors"].items():
+            value, reference = e["values"].get(quantity), truth.get(quantity)
+            if error is not None:
+                assert error == pytest.approx(value / reference - 1, rel=1e-12, abs=1e-15), (e["model"], quantity)
+    shells = [e for e in data["entries"] if e["model"] == "shell" and e["protocol"] == "steady"]
+    assert abs(shells[-1]["errors"]["peak_deflection_m"]) < abs(shells[0]["errors"]["peak_deflection_m"]) < 0.03
+
+
+@pytest.mark.slow
+def test_the_frontier_is_what_the_data_says(quick):
+    _, data = quick
+    for protocol, truth in data["truths"].items():
+        entries = [e for e in data["entries"] if e["protocol"] == protocol]
+        assert [e["frontier"] for e in entries] == frontier_of(entries, truth), protocol
+        assert any(e["frontier"] for e in entries)
+
+
+VALIDATION_ROW = re.compile(r"^\| (circle-[\w-]+) \| (steady|transient) \| ([+-]\d+\.\d+) \| [^|]* \| ([+-]?\d+\.\d+)? ?\|")
+
+
+def validation_table(rung: str) -> dict:
+    """docs/validation.md's table of a rung at N = 80: (scene, protocol) -> (peak error, t90 error) in %."""
+    text = (DOCS / "validation.md").read_text()
+    title = {"shell": "Shell rung", "membrane": "Membrane rung"}[rung]
+    block = text[text.index(title):].split("\n\n")[1]
+    rows = {}
+    for line in block.splitlines():
+        match = VALIDATION_ROW.match(line)
+        if match:
+            rows[match[1], match[2]] = (float(match[3]), None if match[4] is None else float(match[4]))
+    return rows
+
+
+@pytest.mark.regression
+@pytest.mark.parametrize("rung", ["shell", "membrane"])
+def test_the_committed_trade_agrees_with_the_validation_tables(rung):
+    """Two code paths on one model: the trade runs the compiled rungs, docs/validation.md the CasADi ones
+    (IDAS in time). Steady peaks agree to the tables' rounding; t90 to the compiled path's 1e-3."""
+    table, compared = validation_table(rung), 0
+    for path in sorted((DOCS / "tradeoff").glob("*.json")):
+        data = json.loads(path.read_text())
+        for e in data["entries"]:
+            if e["model"] != rung or e["resolution"] != "N = 80" or e["refused"]:
+                continue
+            protocol = "steady" if e["protocol"] == "steady" else "transient"
+            if (data["scene"], protocol) not in table:
+                continue
+            peak, t90 = table[data["scene"], protocol]
+            assert 100 * e["errors"]["peak_deflection_m"] == pytest.approx(peak, abs=0.006), (data["scene"], protocol)
+            if protocol == "transient":
+                assert 100 * e["errors"]["t90_s"] == pytest.approx(t90, abs=0.15), data["scene"]
+            compared += 1
+    assert compared >= 5
 
 
 def test_an_unknown_scene_is_refused_before_any_work(capsys):

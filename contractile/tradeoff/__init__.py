@@ -1,0 +1,163 @@
+"""`contractile tradeoff`: what each model costs on a scene, and how far it is from the truth.
+
+    contractile tradeoff [--scenes S ...] [--quick] [--out docs/tradeoff]
+
+For each scene and each protocol the committed full-field reference holds (the steady state,
+the time protocol, or the pull-in field of a `-voltage` scene), it measures
+- the full field at each mesh level: the axisymmetric solid's where the scene allows it and the
+  3D solid's (FULLFIELD_LEVELS);
+- each reduced rung at several element counts (RUNGS; the orientation average on uniform fibers);
+- on the time protocol, the default FMU in fmpy: Co-Simulation at 1, 10 and 100 ms and Model
+  Exchange;
+
+each in a fresh process (contractile.tradeoff.jobs), and holds it against the reference
+(contractile.tradeoff.truth) in a table, a JSON file and a plot per scene
+(contractile.tradeoff.table). A full-field level the committed data already holds is solved
+again when it took at most RERUN_LIMIT_S to build, and read otherwise (the entry says so).
+`--quick` solves only the full-field levels of QUICK_LEVELS (seconds each), reads the others
+from the committed data where it has them and skips the rest, and runs fewer element counts.
+"""
+
+from __future__ import annotations
+
+import datetime
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from tqdm import tqdm
+
+from contractile.results import versions
+from contractile.scene import load_scene
+from contractile.tradeoff import jobs
+from contractile.tradeoff.table import Entry, judge, write
+from contractile.tradeoff.truth import committed_levels, truths
+
+DEFAULT_SCENES = ("circle-isotropic-passive", "circle-passive", "circle-fiber12", "circle-circumferential-fiber12",
+                  "circle-radial-fiber12", "circle-spiral45-fiber12", "circle-matrix10",
+                  "circle-isotropic-matrix10-voltage")
+AXI_LEVELS = ("axi-coarse", "axi-medium", "axi-fine")
+FULLFIELD_LEVELS = {"steady": ("coarse", "medium", "fine", "paper"), "time": ("coarse", "medium", "paper"),
+                    "pull-in": ("coarse", "medium")}
+QUICK_LEVELS = {"steady": ("axi-coarse", "axi-medium", "coarse", "medium"), "time": ("axi-coarse", "axi-medium", "coarse"),
+                "pull-in": ("axi-coarse",)}
+RERUN_LIMIT_S = 600.0
+RUNGS = {"cap": (1,), "membrane": (10, 20, 40, 80), "shell": (6, 12, 20, 40, 80)}
+QUICK_RUNGS = {"cap": (1,), "membrane": (10, 40), "shell": (6, 12, 40)}
+FMU_CS_STEPS_S = (1e-3, 1e-2, 1e-1)
+
+
+def _levels(scene, protocol: str) -> tuple[str, ...]:
+    axi = AXI_LEVELS if scene.is_axisymmetric else ()
+    solid = FULLFIELD_LEVELS[protocol]
+    if protocol == "time" and scene.is_axisymmetric:
+        solid = ()  # the axisymmetric solid is the 3D solid's equal here, at a fraction of its cost
+    return axi + solid
+
+
+def fullfield_entries(scene, protocol: str, committed: list, quick: bool, notes: list[str]):
+    """(entry, job) pairs: a job to run, or an entry read from the committed data (job None)."""
+    held = {c.level: c for c in committed if c.protocol == protocol}
+    for level in _levels(scene, protocol):
+        entry = Entry("fullfield", level, protocol)
+        record = held.get(level)
+        rerun = level in QUICK_LEVELS[protocol] if quick else (record is None or record.wall_s <= RERUN_LIMIT_S)
+        if rerun:
+            yield entry, (jobs.fullfield, scene.name, level, protocol)
+        elif record is not None:
+            entry.values, entry.wall_s, entry.size = record.values, record.wall_s, record.size
+            entry.source = f"committed: {record.source}" + (" (--quick)" if quick else f" (> {RERUN_LIMIT_S:.0f} s to solve again)")
+            yield entry, None
+        else:
+            notes.append(f"fullfield {level} ({protocol}): skipped by --quick, not in the committed data")
+
+
+def reduced_entries(scene, protocol: str, quick: bool):
+    from contractile.reduced.averaged import FAMILIES
+
+    families = FAMILIES if scene.fibers.architecture == "uniform" else 1
+    for rung, counts in (QUICK_RUNGS if quick else RUNGS).items():
+        name = rung if families == 1 else f"{rung} (orientation average)"
+        for nodes in counts:
+            entry = Entry(name, "1 unknown" if rung == "cap" else f"N = {nodes}", protocol)
+            if families > 1 and rung == "cap":
+                entry.refused = "the cap has no orientation average (uniform fibers)"
+                yield entry, None
+            else:
+                yield entry, (jobs.reduced, scene.name, rung, nodes, families, protocol)
+
+
+def fmu_entries(scene, unpacked: str | None, label: str, size: str, refusal: str = ""):
+    resolutions = [(f"CS {1e3 * h:g} ms", "CoSimulation", h) for h in FMU_CS_STEPS_S] + [("ME", "ModelExchange", None)]
+    for resolution, interface, h in resolutions:
+        entry = Entry(label, resolution, "time", size=size, refused=refusal)
+        yield entry, None if refusal else (jobs.fmu, scene.name, unpacked, interface, h)
+
+
+def _build_fmu(scene, workdir: Path) -> tuple[str | None, str, str, float]:
+    """The default FMU of the scene (fmu.build's rung and N), unpacked: (folder, label, size, build wall [s])."""
+    import fmpy
+
+    from contractile.fmu.build import DEFAULT_NODES, build
+    from contractile.reduced.averaged import FAMILIES
+    from contractile.reduced.ladder import DEFAULT_RUNG
+
+    families = FAMILIES if scene.fibers.architecture == "uniform" else 1
+    label = f"FMU ({DEFAULT_RUNG}{' averaged' if families > 1 else ''}, N = {DEFAULT_NODES[DEFAULT_RUNG]})"
+    start = time.perf_counter()
+    path = build(scene, workdir / "trade.fmu", 2, rung=DEFAULT_RUNG, families=families)
+    wall = time.perf_counter() - start
+    states = fmpy.read_model_description(str(path)).numberOfContinuousStates
+    return fmpy.extract(str(path), str(workdir / "unpacked")), label, f"{states} ODE states", wall
+
+
+def tradeoff(scene_name: str, reference_dir: Path, quick: bool = False) -> tuple[list[Entry], dict, list[str]]:
+    """Every entry of the scene, measured or read; the truths; and notes on what was skipped."""
+    scene = load_scene(scene_name)
+    truth = truths(scene_name, reference_dir)
+    committed, notes, planned = committed_levels(scene_name, reference_dir), [], []
+    with tempfile.TemporaryDirectory() as workdir:
+        for protocol in truth:
+            planned += fullfield_entries(scene, protocol, committed, quick, notes)
+            planned += reduced_entries(scene, protocol, quick)
+            if protocol == "time":
+                unpacked, label, size, build_s = _build_fmu(scene, Path(workdir))
+                notes.append(f"{label}: built in {build_s:.1f} s (fmu.build, compilation included)")
+                planned += fmu_entries(scene, unpacked, label, size)
+        if "time" not in truth and "steady" in truth:
+            planned += fmu_entries(scene, None, "FMU", "", "no time protocol on this scene; the FMU's steady state is its "
+                                   "rung's (shell, N = 12, above)")
+        for entry, job in tqdm(planned, desc=scene_name, unit="entry", disable=None):
+            if job is None:
+                continue
+            out = jobs.measure(*job)
+            if "refused" in out:
+                entry.refused = out["refused"]
+                continue
+            entry.values, entry.wall_s, entry.size = out["values"], out["wall_s"], out["size"] or entry.size
+            entry.memory_MB = out["memory_MB"]
+    entries = [e for e, _ in planned]
+    judge(entries, truth)
+    return entries, truth, notes
+
+
+def header(quick: bool) -> dict:
+    baseline = jobs.measure(jobs.baseline)["memory_MB"]
+    return {"generated": datetime.date.today().isoformat(), "quick": quick,
+            "machine": f"{platform.machine()}, Python {platform.python_version()}",
+            "baseline_MB": baseline, "versions": versions()}
+
+
+def main(scenes, out_dir, quick: bool = False) -> list[Path]:
+    from contractile.fullfield.reference import REFERENCE_DIR
+
+    command = ("contractile tradeoff" + (f" --scenes {' '.join(scenes)}" if scenes else "") + (" --quick" if quick else "")
+               + (f" --out {out_dir}" if str(out_dir) != "docs/tradeoff" else ""))
+    common, written = header(quick), []
+    for scene in scenes or DEFAULT_SCENES:
+        print(f"{scene} ...", file=sys.stderr, flush=True)
+        entries, truth, notes = tradeoff(scene, REFERENCE_DIR, quick)
+        written += write(scene, entries, truth, Path(out_dir), command, {**common, "notes": notes})
+    return written

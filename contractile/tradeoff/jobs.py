@@ -1,0 +1,194 @@
+"""The measurements of the trade, one model at one resolution and one protocol each.
+
+Each job runs in a fresh process (`measure`), so that its peak resident memory is its own
+(the process's, interpreter and libraries included: `baseline` is that of a process that only
+imports them) and one job's caches do not speed up the next. A job returns the quantities
+(contractile.tradeoff.truth.QUANTITIES) in SI units, the wall time, the size, and the peak
+memory; a model that does not model the scene returns the reason instead.
+
+What each job times is what its user runs:
+- the full field: `contractile run --model fullfield` (mesh sequence and load path included);
+- the reduced rungs: the compiled path (contractile.reduced.native, compilation left out), the
+  median of REPEATS; the pull-in field: the Python path, which locates the limit point;
+- the FMU: fmpy's `simulate_fmu` through the scene's step, from the unpacked FMU, at a
+  Co-Simulation step h or in Model Exchange (fmpy's CVODE, output every millisecond).
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+import resource
+import statistics
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+REPEATS = 3
+ME_OUTPUT_INTERVAL_S = 1e-3
+
+
+def measure(job, *args) -> dict:
+    """job(*args) in a fresh process; its result with the process's peak resident memory [MB]."""
+    with ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        return pool.submit(_with_memory, job, *args).result()
+
+
+def _with_memory(job, *args) -> dict:
+    out = job(*args)
+    out["memory_MB"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # Linux: kB
+    return out
+
+
+def baseline() -> dict:
+    """A process that imports what the jobs use and runs nothing."""
+    import contractile.fullfield.run  # noqa: F401
+    import contractile.reduced.native  # noqa: F401
+    import fmpy  # noqa: F401
+
+    return {}
+
+
+def _scene(name: str, steady: bool):
+    from contractile.scene import load_scene
+
+    return load_scene(name, [f"protocol.steady={'true' if steady else 'false'}"])
+
+
+def _refusal(err: Exception) -> dict:
+    return {"refused": str(err)}
+
+
+# --- the full field ----------------------------------------------------------
+
+def fullfield(scene_name: str, level: str, protocol: str) -> dict:
+    """`contractile run --model fullfield --mesh level`: the steady state, the time protocol, or
+    the load path up to pull-in."""
+    from contractile.fullfield.run import run_scene
+    from contractile.results import LimitPointReached, SceneNotModelled
+
+    from contractile.tradeoff.truth import steady_values, time_values
+
+    scene = _scene(scene_name, protocol != "time")
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory() as out:
+        try:
+            result = run_scene(scene, out, mesh=level)
+        except SceneNotModelled as err:
+            return _refusal(err)
+        except LimitPointReached as limit:
+            if protocol != "pull-in":
+                return _refusal(limit)
+            return {"values": {"critical_field_V_per_m": limit.critical_load}, "wall_s": time.perf_counter() - start,
+                    "size": ""}
+    if protocol == "pull-in":
+        return _refusal(RuntimeError("no pull-in before the scene's field"))
+    values = time_values(result) if protocol == "time" else steady_values(result)
+    return {"values": values, "wall_s": result["wall_s"], "size": f"{result['size']['count']} {result['size']['unit']}"}
+
+
+# --- the reduced rungs -------------------------------------------------------
+
+def _native(scene, rung: str, nodes: int, families: int):
+    from contractile.reduced.native import NativeModel
+
+    return NativeModel(scene, nodes=nodes, rung=rung, families=families)
+
+
+def _timed(call) -> tuple[float, object]:
+    walls, out = [], None
+    for _ in range(REPEATS):
+        start = time.perf_counter()
+        out = call()
+        walls.append(time.perf_counter() - start)
+    return statistics.median(walls), out
+
+
+def reduced(scene_name: str, rung: str, nodes: int, families: int, protocol: str) -> dict:
+    """A rung, compiled, at `nodes`: its steady state or its time protocol (the median of REPEATS,
+    the first solve, which loads the library, left out); the pull-in field from the Python path."""
+    if protocol == "pull-in":
+        return _reduced_pullin(scene_name, rung, nodes, families)
+    scene = _scene(scene_name, protocol == "steady")
+    try:
+        model = _native(scene, rung, nodes, families)
+    except ValueError as err:
+        return _refusal(err)
+    size = f"{model.model.n_w} unknowns"
+    if protocol == "steady":
+        model.steady()
+        wall, y = _timed(model.steady)
+        values = {"peak_deflection_m": y["peak_deflection_m"], "volume_m3": y["volume_m3"],
+                  "twist_center_deg": math.degrees(y["twist_center_rad"])}
+        return {"values": values, "wall_s": wall, "size": size}
+    model.step_response()
+    wall, run = _timed(model.step_response)
+    metrics = run["metrics"]
+    values = {"t90_s": metrics["t90_s"], "t63_s": metrics["t63_s"], "instant_fraction": metrics["instant_fraction"],
+              "peak_deflection_m": metrics["final_relaxed_peak_deflection_m"]}
+    return {"values": values, "wall_s": wall, "size": size}
+
+
+def _reduced_pullin(scene_name: str, rung: str, nodes: int, families: int) -> dict:
+    from contractile.reduced.run import run_scene
+    from contractile.results import LimitPointReached, SceneNotModelled
+
+    scene = _scene(scene_name, True)
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory() as out:
+        try:
+            run_scene(scene, out, rung=rung, nodes=nodes, orientation_average=families > 1)
+        except SceneNotModelled as err:
+            return _refusal(err)
+        except LimitPointReached as limit:
+            return {"values": {"critical_field_V_per_m": limit.critical_load}, "wall_s": time.perf_counter() - start,
+                    "size": ""}
+    return _refusal(RuntimeError("no pull-in before the scene's field"))
+
+
+# --- the FMU -----------------------------------------------------------------
+
+def step_input(scene) -> np.ndarray:
+    """fmpy's input table for the scene's protocol: the inputs of its zone, the fields stepped on at
+    activation_on_s (a repeated time is a step)."""
+    p, t_on, end = scene.load.pressure_Pa, scene.protocol.activation_on_s, scene.protocol.end_s
+    zone = scene.zones[0]
+    on = (p, 1e6 * zone.matrix_field_MV_per_m, 1e6 * zone.fiber_field_MV_per_m)
+    rows = [(0.0, p, 0.0, 0.0), (t_on, p, 0.0, 0.0), (t_on, *on), (end, *on)]
+    return np.array(rows, dtype=[("time", float), ("pressure", float), ("matrix_field", float), ("fiber_field", float)])
+
+
+def fmu(scene_name: str, unpacked: str, interface: str, step_s: float | None) -> dict:
+    """The FMU through the scene's step in fmpy, every output recorded at every communication
+    point (CS) or millisecond (ME). In CS the state is seen only at communication points: t63 and
+    t90 are the first such point past the fraction, and the instantaneous fraction is not seen."""
+    import fmpy
+
+    from contractile.quantities import step_response
+
+    scene = _scene(scene_name, False)
+    t_on = scene.protocol.activation_on_s
+    options = dict(fmi_type=interface, input=step_input(scene), stop_time=scene.protocol.end_s,
+                   output=["peak_deflection"], start_values={"fiber_field": 0.0, "matrix_field": 0.0})
+    if interface == "CoSimulation":
+        options.update(step_size=step_s, output_interval=step_s)
+    else:
+        options.update(output_interval=ME_OUTPUT_INTERVAL_S)
+    wall, run = _timed(lambda: fmpy.simulate_fmu(unpacked, **options))
+    t, w = run["time"], run["peak_deflection"]
+    before, final = w[t < t_on][-1], w[-1]
+    if interface == "CoSimulation":  # at t_on the record is the old input's state; the first point after is t_on + h
+        after = t > t_on + 1e-12
+        fraction = (w[after] - before) / (final - before)
+        reached = {name: float(t[after][np.argmax(fraction >= level)] - t_on) if np.any(fraction >= level) else None
+                   for name, level in (("t63_s", 0.63), ("t90_s", 0.90))}
+        metrics = {**reached, "instant_fraction": None}
+    else:  # ME records the state just after the input's event at t_on
+        first = np.nonzero(t >= t_on)[0]
+        first = first[1] if t[first[0] + 1] == t_on else first[0]  # the record after the event
+        metrics = step_response(np.concatenate([[t_on], t[first + 1:]]), w[first:], t_on, before, final)
+    values = {"t90_s": metrics["t90_s"], "t63_s": metrics["t63_s"], "instant_fraction": metrics["instant_fraction"],
+              "peak_deflection_m": float(final)}
+    return {"values": values, "wall_s": wall, "size": ""}
