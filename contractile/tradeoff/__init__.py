@@ -89,14 +89,13 @@ def reduced_entries(scene, protocol: str, quick: bool):
                 yield entry, (jobs.reduced, scene.name, rung, nodes, families, protocol)
 
 
-def fmu_entries(scene, unpacked: str | None, label: str, size: str, refusal: str = ""):
+def fmu_entries(scene, unpacked: str, label: str, size: str):
     resolutions = [(f"CS {1e3 * h:g} ms", "CoSimulation", h) for h in FMU_CS_STEPS_S] + [("ME", "ModelExchange", None)]
     for resolution, interface, h in resolutions:
-        entry = Entry(label, resolution, "time", size=size, refused=refusal)
-        yield entry, None if refusal else (jobs.fmu, scene.name, unpacked, interface, h)
+        yield Entry(label, resolution, "time", size=size), (jobs.fmu, scene.name, unpacked, interface, h)
 
 
-def _build_fmu(scene, workdir: Path) -> tuple[str | None, str, str, float]:
+def _build_fmu(scene, workdir: Path) -> tuple[str, str, str, float]:
     """The default FMU of the scene (fmu.build's rung and N), unpacked: (folder, label, size, build wall [s])."""
     import fmpy
 
@@ -127,8 +126,8 @@ def tradeoff(scene_name: str, reference_dir: Path, quick: bool = False) -> tuple
                 notes.append(f"{label}: built in {build_s:.1f} s (fmu.build, compilation included)")
                 planned += fmu_entries(scene, unpacked, label, size)
         if "time" not in truth and "steady" in truth:
-            planned += fmu_entries(scene, None, "FMU", "", "no time protocol on this scene; the FMU's steady state is its "
-                                   "rung's (shell, N = 12, above)")
+            planned.append((Entry("FMU", "CS and ME", "steady", refused="no time protocol on this scene; the FMU's steady "
+                                  "state is its rung's (shell, N = 12, above)"), None))
         for entry, job in tqdm(planned, desc=scene_name, unit="entry", disable=None):
             if job is None:
                 continue

@@ -43,7 +43,7 @@ def score(entry: Entry, truth: Truth) -> float | None:
 
 def judge(entries: list[Entry], truths: dict[str, Truth]) -> None:
     """Each entry's errors against its protocol's truth; then the frontier of each protocol."""
-    for entry in entries:
+    for entry in (e for e in entries if not e.refused):
         truth = truths[entry.protocol].values
         entry.errors = {q: relative_error(entry.values.get(q), truth.get(q), q) for q in QUANTITIES[entry.protocol]}
     for protocol, truth in truths.items():
