@@ -3,7 +3,8 @@
 Exit status (docs/theory.md §8): 0 success, 1 a failed self-check, 2 bad
 input (a scene key, a parameter, an option, or a scene the chosen model cannot
 represent), 3 a limit point met before the requested load, 4 a run that failed
-(the solver stopped short, or its result was not finite).
+(the solver stopped short, or its result was not finite; `sweep`: a case without
+a result or a limit point), 130 an interrupted sweep (Ctrl-C; a rerun resumes it).
 """
 
 from __future__ import annotations
@@ -16,10 +17,12 @@ from pathlib import Path
 
 from contractile import results
 from contractile.params import ParameterError
+from contractile.sweep import SpecError
 from contractile.scene import DEFAULT_SCENE, SceneError, catalog_names, load_scene
 
 MODELS = ("fullfield", "reduced")
 EXIT_CHECK_FAILED, EXIT_BAD_INPUT, EXIT_RUN_FAILED = 1, 2, 4
+EXIT_INTERRUPTED = 130  # Ctrl-C, as shells report it
 
 
 class OptionError(ValueError):
@@ -57,26 +60,42 @@ def run_model(model: str, scene, out_dir: Path, options: dict) -> dict:
     return importlib.import_module(f"contractile.{model}.run").run_scene(scene, out_dir, **options)
 
 
+MODEL_OPTIONS = {"fullfield": ("mesh",), "reduced": ("rung", "nodes", "past_limit", "orientation_average")}
+
+
+def model_options(model: str, given: dict) -> dict:
+    """The options given (None: not given) that `model` takes; OptionError names one it does not."""
+    allowed = MODEL_OPTIONS[model]
+    for key, value in given.items():
+        if value is not None and key not in allowed:
+            raise OptionError(f"--{key.replace('_', '-')} is not an option of the {model} model (it takes "
+                              f"{', '.join('--' + a.replace('_', '-') for a in allowed)})")
+    return {k: v for k, v in given.items() if v is not None}
+
+
+def run_case(model: str, scene, out_dir: Path, options: dict) -> tuple[str, Path, object]:
+    """One run as `contractile run` makes it, its outcome written atomically into `out_dir`:
+    ("result", result.json, the result) or ("limit", limit.json, the LimitPointReached).
+    Other failures raise, and leave neither file."""
+    results.clear_outputs(out_dir)  # a rerun leaves no file of the previous one beside its own
+    try:
+        result = run_model(model, scene, out_dir, options)
+    except results.LimitPointReached as limit:
+        return "limit", results.write_limit(out_dir, scene.name, model, limit), limit
+    return "result", results.write_result(out_dir, result), result
+
+
 def _run(args) -> int:
     scene = load_scene(args.scene, args.set)
     out_dir = Path(args.out or Path("runs") / f"{scene.name}-{args.model}")
-    given = {"mesh": args.mesh, "rung": args.rung, "nodes": args.nodes, "past_limit": args.past_limit,
-             "orientation_average": args.orientation_average or None}
-    allowed = {"fullfield": ("mesh",), "reduced": ("rung", "nodes", "past_limit", "orientation_average")}[args.model]
-    for key, value in given.items():
-        if value is not None and key not in allowed:
-            raise OptionError(f"--{key.replace('_', '-')} is not an option of the {args.model} model (it takes "
-                              f"{', '.join('--' + a.replace('_', '-') for a in allowed)})")
-    options = {k: v for k, v in given.items() if v is not None}
-    results.clear_outputs(out_dir)  # a rerun leaves no file of the previous one beside its own
-    try:
-        result = run_model(args.model, scene, out_dir, options)
-    except results.LimitPointReached as limit:
-        results.write_limit(out_dir, scene.name, args.model, limit)
-        print(limit.line())
-        print(f"wrote {out_dir / results.LIMIT_FILE}")
+    options = model_options(args.model, {"mesh": args.mesh, "rung": args.rung, "nodes": args.nodes,
+                                         "past_limit": args.past_limit,
+                                         "orientation_average": args.orientation_average or None})
+    outcome, path, result = run_case(args.model, scene, out_dir, options)
+    if outcome == "limit":
+        print(result.line())
+        print(f"wrote {path}")
         return results.LIMIT_EXIT_STATUS
-    path = results.write_result(out_dir, result)
     print(f"peak deflection {result['peak_deflection_m'] * 1e3:.4f} mm; wrote {path}")
     for warning in result.get("warnings", []):
         print(f"warning: {warning}")
@@ -94,6 +113,39 @@ def _reference(args) -> int:
     path = build(args.scenes or None, Path(args.out) if args.out else REFERENCE_DIR)
     print(f"wrote {path}")
     return 0
+
+
+def _sweep(args) -> int:
+    """Cases of a spec as dask tasks (contractile/sweep.py), then the table and plots (sweep_table.py)."""
+    from contractile import sweep, sweep_table
+
+    if args.workers is not None and (args.scheduler or args.workers < 1):
+        raise OptionError("--workers sizes the local cluster: an integer >= 1, and not with --scheduler "
+                          "(a scheduler has the workers started for it)")
+    spec = sweep.read_spec(Path(args.spec))
+    out_dir = Path(args.out or Path("runs") / Path(args.spec).stem)
+    client, cluster = sweep.connect(args.scheduler, args.workers)
+    try:
+        workers = len(client.scheduler_info()["workers"])
+        print(f"dask: {workers} worker(s) at {client.scheduler.address}; dashboard {client.dashboard_link}")
+        records = sweep.run(spec, out_dir, client)
+    except KeyboardInterrupt:
+        done = sum(sweep.finished(out_dir / "cases" / case.name) is not None for case in spec.cases)
+        print(f"contractile sweep: interrupted with {done} of {len(spec.cases)} cases finished; "
+              "the same command runs the rest", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    for path in sweep_table.write_all(spec, out_dir):
+        print(f"wrote {path}")
+    rows = sweep_table.collect(spec, out_dir)
+    counts = {o: sum(r["outcome"] == o for r in rows) for o in ("result", "limit", "error", "not run")}
+    print(f"{len(rows)} cases: {counts['result']} results, {counts['limit']} limit points, {counts['error']} errors"
+          + (f", {counts['not run']} not run" if counts["not run"] else "")
+          + f" ({len(records)} run now)")
+    return EXIT_RUN_FAILED if counts["error"] or counts["not run"] else 0
 
 
 def _tradeoff(args) -> int:
@@ -180,6 +232,13 @@ def build_parser() -> argparse.ArgumentParser:
                      help="reduced: run uniform fibers on the disc averaged over orientations (an approximation, docs/reduced.md)")
     run.set_defaults(handler=_run)
 
+    sweep = sub.add_parser("sweep", help="a design sweep: the cases of a spec as dask.distributed tasks, a table and plots")
+    sweep.add_argument("spec", help="the sweep spec (TOML; contractile/sweep.py describes it)")
+    sweep.add_argument("--scheduler", metavar="ADDRESS", help="a running dask scheduler (tcp://host:8786); default: a local cluster")
+    sweep.add_argument("--workers", type=int, help="local cluster: worker processes, one thread each (default: one per core)")
+    sweep.add_argument("--out", help="output folder (default runs/SPEC-NAME); a rerun into it skips the finished cases")
+    sweep.set_defaults(handler=_sweep)
+
     reference = sub.add_parser("reference", help="the full-field reference dataset")
     ref_sub = reference.add_subparsers(dest="action", required=True)
     ref_build = ref_sub.add_parser("build", help="solve catalog scenes on three levels and write the dataset")
@@ -217,7 +276,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.handler(args)
-    except (SceneError, ParameterError, results.SceneNotModelled, OptionError) as err:
+    except (SceneError, ParameterError, results.SceneNotModelled, OptionError, SpecError) as err:
         print(f"contractile: error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except (results.RunFailed, results.ResultError) as err:

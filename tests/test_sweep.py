@@ -1,0 +1,189 @@
+"""`contractile sweep`: cases as dask tasks, resumable, a lost worker costing nothing, bad cases recorded.
+
+The sweeps run the reduced shell (the Python path `contractile run` takes) on a
+2-worker LocalCluster of processes, shared by the tests of this module.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from contractile import cli, sweep, sweep_table
+
+SPIRAL = """
+scene = "circle-spiral45-fiber12"
+model = "reduced"
+set = ["zones.0.fiber_field_MV_per_m=12"]
+[options]
+rung = "shell"
+nodes = 20
+[grid]
+"fibers.angle_deg" = {start = 0, stop = 90, num = 4}
+"material.mu_feq_ratio" = [0.5, 2, 5]
+"""
+QUANTITIES = ("peak_deflection_m", "volume_m3", "twist_center_deg", "min_principal_stress_Pa", "centerline")
+
+
+@pytest.fixture(scope="module")
+def client():
+    from dask.distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        with Client(cluster) as client:
+            yield client
+
+
+def _spec(tmp_path: Path, text: str = SPIRAL) -> sweep.Spec:
+    path = tmp_path / "spec.toml"
+    path.write_text(text)
+    return sweep.read_spec(path)
+
+
+def _outcomes(case_dir: Path) -> list[str]:
+    return sorted(p.name for p in case_dir.iterdir() if p.name in sweep.OUTCOME_FILES.values() or p.name.startswith("."))
+
+
+def _serial(spec: sweep.Spec, out: Path) -> dict:
+    """The same cases run one after the other in this process, without dask."""
+    sweep.run_cases(spec.cases, spec.scene_raw, spec.model, spec.options, str(out))
+    return {c.name: json.loads((out / c.name / "result.json").read_text()) for c in spec.cases}
+
+
+def _kill_a_busy_worker(client, out: Path) -> str:
+    """Once a case is done, SIGKILL a worker that is running one (its nanny starts a new one)."""
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        done = list(out.glob("cases/*/result.json"))
+        busy = [w for w, keys in client.processing().items() if keys]
+        if done and busy:
+            pid = client.run(os.getpid, workers=[busy[0]])[busy[0]]
+            os.kill(pid, signal.SIGKILL)
+            return busy[0]
+        time.sleep(0.02)
+    raise AssertionError("no case finished within 120 s")
+
+
+def test_a_worker_killed_mid_sweep_loses_nothing_and_duplicates_nothing(client, tmp_path):
+    spec = _spec(tmp_path)
+    out = tmp_path / "sweep"
+    records = []
+    runner = threading.Thread(target=lambda: records.extend(sweep.run(spec, out, client, log=lambda line: None)))
+    runner.start()
+    _kill_a_busy_worker(client, out)
+    runner.join(timeout=300)
+    assert not runner.is_alive()
+    scheduler = client.cluster.scheduler
+    rerun = [key for key in {t[0] for t in scheduler.transition_log}
+             if sum(t[0] == key and t[2] == "processing" for t in scheduler.transition_log) > 1]
+    assert rerun, "the killed worker's task was not run again: the kill missed"
+    assert sorted(r["name"] for r in records) == sorted(c.name for c in spec.cases)
+    assert all(r["outcome"] == "result" for r in records), records
+    for case in spec.cases:  # exactly one outcome each, no temporary file left
+        assert _outcomes(out / "cases" / case.name) == ["result.json"]
+    serial = _serial(spec, tmp_path / "serial")
+    for case in spec.cases:
+        swept = json.loads((out / "cases" / case.name / "result.json").read_text())
+        assert {q: swept[q] for q in QUANTITIES} == {q: serial[case.name][q] for q in QUANTITIES}, case.name
+
+
+def test_an_interrupted_sweep_reruns_only_its_missing_cases(client, tmp_path):
+    spec_path = tmp_path / "spec.toml"
+    spec_path.write_text(SPIRAL.replace("nodes = 20", "nodes = 30"))
+    out = tmp_path / "sweep"
+    proc = subprocess.Popen([sys.executable, "-m", "contractile.cli", "sweep", str(spec_path), "--workers", "1",
+                             "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while len(list(out.glob("cases/*/result.json"))) < 3 and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.02)
+        proc.send_signal(signal.SIGINT)  # Ctrl-C
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, stdout + stderr
+    assert "interrupted" in stderr
+    spec = sweep.read_spec(spec_path)
+    before = {c.name: (out / "cases" / c.name / "result.json").stat().st_mtime_ns
+              for c in spec.cases if sweep.finished(out / "cases" / c.name)}
+    assert 3 <= len(before) < len(spec.cases), f"{len(before)} of {len(spec.cases)} finished before the interrupt"
+    records = sweep.run(spec, out, client, log=lambda line: None)
+    assert sorted(r["name"] for r in records) == sorted(set(c.name for c in spec.cases) - set(before))
+    for name, mtime in before.items():  # the finished ones were not run again
+        assert (out / "cases" / name / "result.json").stat().st_mtime_ns == mtime
+    rows = sweep_table.collect(spec, out)
+    assert [r["outcome"] for r in rows] == ["result"] * len(spec.cases)
+
+
+def test_bad_cases_are_recorded_and_the_others_run(client, tmp_path):
+    """A field past pull-in gives limit.json, a negative modulus error.json naming the key; the rest result.json."""
+    spec = _spec(tmp_path, """
+scene = "circle-isotropic-matrix10-voltage"
+model = "reduced"
+[options]
+nodes = 20
+[grid]
+"zones.0.matrix_field_MV_per_m" = [5, 12]
+"material.mu_kPa" = [10, -1]
+""")
+    out = tmp_path / "sweep"
+    records = sweep.run(spec, out, client, log=lambda line: None)
+    outcome = {(r["zones.0.matrix_field_MV_per_m"], r["material.mu_kPa"]): r for r in sweep_table.collect(spec, out)}
+    assert {k: r["outcome"] for k, r in outcome.items()} == {(5, 10): "result", (12, 10): "limit",
+                                                             (5, -1): "error", (12, -1): "error"}
+    assert outcome[(12, 10)]["limit_kind"] == "pull-in" and 5e6 < outcome[(12, 10)]["critical_field_V_per_m"] < 12e6
+    assert "material.mu_kPa must be > 0, got -1" in outcome[(5, -1)]["error"]
+    assert len(records) == 4
+    error = json.loads((out / "cases" / spec.cases[1].name / "error.json").read_text())
+    assert error["kind"] == "bad input" and error["values"] == {"zones.0.matrix_field_MV_per_m": 5, "material.mu_kPa": -1}
+    paths = sweep_table.write_all(spec, out)
+    table = sweep_table.read_csv(out / "table.csv")
+    assert [r["outcome"] for r in table] == [r["outcome"] for r in outcome.values()]
+    assert table[0]["peak_deflection_m"] > 0 and table[1]["peak_deflection_m"] is None
+    assert {p.name for p in paths} >= {"table.csv", "map.png", "against_material.mu_kPa.png"}
+
+
+@pytest.mark.parametrize("text, message", [
+    ('[grid]\n"material.mu_fake" = [1, 2]', "material.mu_fake is not a scene key; material takes mu_kPa,"),
+    ('[grid]\n"zones.3.fiber_field_MV_per_m" = [1]', "zones.3.fiber_field_MV_per_m: the scene has no zone 3 (it has 1)"),
+    ('[grid]\n"fibers.angle_deg" = {start = 0, stop = 90, num = 0}', "grid.fibers.angle_deg.num must be an integer >= 1, got 0"),
+    ('[random]\nseed = 1\nsamples = 4\nranges = {"load.pressure_Pa" = [150, 50]}',
+     "random.ranges.load.pressure_Pa must be [low, high] with low <= high, got [150, 50]"),
+    ('[options]\nmesh = "fine"\n[grid]\n"load.pressure_Pa" = [50]', "options: mesh is not an option of the reduced model"),
+    ('colour = "red"\n[grid]\n"load.pressure_Pa" = [50]', "colour is not a spec key"),
+    ('set = ["geometry.radius_mm=-2"]\n[grid]\n"load.pressure_Pa" = [50]',
+     "the base scene (scene and set): geometry.radius_mm must be > 0, got -2.0"),
+    ("", "nothing to vary: give a [grid] or a [random] table"),
+])
+def test_a_bad_spec_is_one_clear_line_and_runs_nothing(tmp_path, capsys, text, message):
+    spec = tmp_path / "spec.toml"
+    spec.write_text('scene = "circle-spiral45-fiber12"\nmodel = "reduced"\n' + text)
+    status = cli.main(["sweep", str(spec), "--out", str(tmp_path / "out")])
+    assert status == cli.EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert err.startswith(f"contractile: error: {message}"), err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_seeded_random_design_is_reproducible_and_named_by_its_values(tmp_path):
+    text = ('scene = "circle-spiral45-fiber12"\nmodel = "reduced"\n[grid]\n"fibers.angle_deg" = [0, 45]\n'
+            '[random]\nseed = 7\nsamples = 3\nranges = {"load.pressure_Pa" = [50, 150]}')
+    first, again = _spec(tmp_path, text), _spec(tmp_path, text)
+    assert [c.name for c in first.cases] == [c.name for c in again.cases]
+    assert len(first.cases) == 6 and len({c.name for c in first.cases}) == 6
+    pressures = {c.values["load.pressure_Pa"] for c in first.cases}
+    assert len(pressures) == 3 and all(50 <= p <= 150 for p in pressures)
+    other = _spec(tmp_path, text.replace("seed = 7", "seed = 8"))
+    assert {c.values["load.pressure_Pa"] for c in other.cases} != pressures
+    mesh = _spec(tmp_path, text.replace('model = "reduced"', 'model = "fullfield"\noptions = {mesh = "coarse"}'))
+    assert not {c.name for c in mesh.cases} & {c.name for c in first.cases}  # another model is another case
