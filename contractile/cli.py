@@ -107,27 +107,54 @@ def _run(args) -> int:
 
 
 def _reference(args) -> int:
-    """Dispatch to the full-field reference builder (fullfield/reference.py)."""
+    """Dispatch to the full-field reference builder (fullfield/reference.py), on dask as a sweep is."""
+    from contractile import sweep
     from contractile.fullfield.reference import REFERENCE_DIR, build
 
-    path = build(args.scenes or None, Path(args.out) if args.out else REFERENCE_DIR)
+    _check_workers(args)
+    for scene in args.scenes or ():
+        load_scene(scene)  # an unknown scene is a clear error before any work
+    client, cluster = sweep.connect(args.scheduler, args.workers)
+    try:
+        print(_dask_line(client))
+        path = build(args.scenes or None, Path(args.out) if args.out else REFERENCE_DIR, client)
+    except KeyboardInterrupt:
+        print("contractile reference build: interrupted; the same command resumes it (the finished solves are kept)",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
+    finally:
+        _close(client, cluster)
     print(f"wrote {path}")
     return 0
+
+
+def _check_workers(args) -> None:
+    if args.workers is not None and (args.scheduler or args.workers < 1):
+        raise OptionError("--workers sizes the local cluster: an integer >= 1, and not with --scheduler "
+                          "(a scheduler has the workers started for it)")
+
+
+def _dask_line(client) -> str:
+    return (f"dask: {len(client.scheduler_info()['workers'])} worker(s) at {client.scheduler.address}; "
+            f"dashboard {client.dashboard_link}")
+
+
+def _close(client, cluster) -> None:
+    client.close()
+    if cluster is not None:
+        cluster.close()
 
 
 def _sweep(args) -> int:
     """Cases of a spec as dask tasks (contractile/sweep.py), then the table and plots (sweep_table.py)."""
     from contractile import sweep, sweep_table
 
-    if args.workers is not None and (args.scheduler or args.workers < 1):
-        raise OptionError("--workers sizes the local cluster: an integer >= 1, and not with --scheduler "
-                          "(a scheduler has the workers started for it)")
+    _check_workers(args)
     spec = sweep.read_spec(Path(args.spec))
     out_dir = Path(args.out or Path("runs") / Path(args.spec).stem)
     client, cluster = sweep.connect(args.scheduler, args.workers)
     try:
-        workers = len(client.scheduler_info()["workers"])
-        print(f"dask: {workers} worker(s) at {client.scheduler.address}; dashboard {client.dashboard_link}")
+        print(_dask_line(client))
         records = sweep.run(spec, out_dir, client)
     except KeyboardInterrupt:
         done = sum(sweep.finished(out_dir / "cases" / case.name) is not None for case in spec.cases)
@@ -135,9 +162,7 @@ def _sweep(args) -> int:
               "the same command runs the rest", file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        _close(client, cluster)
     for path in sweep_table.write_all(spec, out_dir):
         print(f"wrote {path}")
     rows = sweep_table.collect(spec, out_dir)
@@ -244,6 +269,8 @@ def build_parser() -> argparse.ArgumentParser:
     ref_build = ref_sub.add_parser("build", help="solve catalog scenes on three levels and write the dataset")
     ref_build.add_argument("--scenes", nargs="+", help="catalog scenes (default: all)")
     ref_build.add_argument("--out", help="output folder (default: reference/fullfield in the repository)")
+    ref_build.add_argument("--scheduler", metavar="ADDRESS", help="a running dask scheduler; default: a local cluster")
+    ref_build.add_argument("--workers", type=int, help="local cluster: worker processes, one thread each (default: one per core)")
     reference.set_defaults(handler=_reference)
 
     paper = sub.add_parser("paper", help="the seed paper's Figures 2-7 with our law: markdown and PNG")

@@ -45,6 +45,7 @@ import re
 import sys
 import time
 import traceback
+import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -337,9 +338,9 @@ def run(spec: Spec, out_dir: Path, client, log=print) -> list[dict]:
     todo = [case for case in spec.cases if finished(cases_dir / case.name) is None]
     log(f"{len(spec.cases)} cases: {len(spec.cases) - len(todo)} finished earlier (skipped), {len(todo)} to run")
     batches = [todo[i:i + spec.cases_per_task] for i in range(0, len(todo), spec.cases_per_task)]
-    where = hashlib.sha256(str(cases_dir.resolve()).encode()).hexdigest()[:8]  # the same case in another folder is another task
+    attempt = uuid.uuid4().hex[:8]  # a key of its own per run: the scheduler may still hold an earlier run's outcome
     futures = client.map(run_cases, batches, scene_raw=spec.scene_raw, model=spec.model, options=spec.options,
-                         out_dir=str(cases_dir.resolve()), key=[f"case-{batch[0].name}-{where}" for batch in batches])
+                         out_dir=str(cases_dir.resolve()), key=[f"case-{batch[0].name}-{attempt}" for batch in batches])
     batch_of = {future.key: batch for future, batch in zip(futures, batches)}
     records = []
     with tqdm(total=len(todo), desc="sweep", unit="case", disable=None) as bar:

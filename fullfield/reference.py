@@ -11,6 +11,10 @@ time-step study (the schedule halved) at the reference level for the
 axisymmetric ones and at 3D `fine` for the others; `-voltage` scenes record
 their limit point at each level. Files: one JSON per scene and protocol, and
 manifest.json with levels, tolerances, versions and wall times.
+
+Each solve (a scene's protocol at one level) is one dask.distributed task, as a
+sweep's case is (contractile/sweep.py); its record is kept until the build ends,
+so an interrupted build resumes where it stopped.
 """
 
 from __future__ import annotations
@@ -20,11 +24,13 @@ import json
 import platform
 import tempfile
 import time
+import uuid
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from scipy.optimize import brentq
 
-from contractile.results import LimitPointReached, versions, write_json_atomic, to_json
+from contractile.results import LimitPointReached, RunFailed, versions, write_json_atomic, to_json
 from contractile.scene import catalog_names, load_scene
 from contractile.fullfield.mesh import STUDY_RATIOS
 
@@ -42,6 +48,7 @@ AXI_STUDY = ("axi-coarse", "axi-medium", "axi-fine")
 SOLID_STUDY = ("medium", "fine", "paper")
 SOLID_TIME_STUDY_LEVEL = "fine"
 TOLERANCE = 3e-3  # relative discretisation error allowed on the peak deflection
+RECORDS = ".build"  # in the output folder: the records of the solves of a build under way
 
 
 def richardson(values: list[float], ratios: tuple[float, float] = (2.0, 2.0)) -> dict:
@@ -77,46 +84,92 @@ def _run(scene, level: str, refined_time: bool = False) -> tuple[str, dict, floa
     return out[0], out[1], time.perf_counter() - start
 
 
-def build_scene(name: str, out_dir: Path, log=print) -> list[dict]:
-    """Reference files of one catalog scene; returns their manifest entries."""
+@dataclass(frozen=True)
+class Solve:
+    """One solve of the build, one dask task: a scene's protocol at a mesh level."""
+    scene: str
+    protocol: str  # "steady" or "transient"
+    level: str
+    refined_time: bool = False  # the time schedule's steps halved
+
+    @property
+    def record(self) -> str:
+        return f"{self.scene}__{self.protocol}__{self.level}{'__steps-halved' if self.refined_time else ''}.json"
+
+
+def _levels(name: str) -> tuple[tuple[str, ...], str | None]:
+    """The mesh study's levels and, for a transient scene, the time study's level."""
     scene = load_scene(name)
     levels = AXI_STUDY if scene.is_axisymmetric else SOLID_STUDY
-    ratios = (2.0, 2.0) if scene.is_axisymmetric else tuple(float(STUDY_RATIOS[pair]) for pair in zip(levels, levels[1:]))
-    runs = []
-    for level in levels:
-        kind, data, wall = _run(scene, level)
-        runs.append((level, kind, data, wall))
-        log(f"  {name} [{level}] {kind} in {wall:.1f} s")
-    kind = runs[-1][1]
-    key = "peak_deflection_m" if kind == "result" else "critical_load"
-    study = {"levels": list(levels), "refinement_ratios": list(ratios), key: [r[2][key] for r in runs],
-             "wall_s": [r[3] for r in runs], **richardson([r[2][key] for r in runs], ratios)}
-    study["meets_tolerance"] = study["estimated_error"] <= TOLERANCE
-    entries = [_write(out_dir, name, "steady", kind, levels[-1], runs[-1][2], study, sum(study["wall_s"]))]
+    time_level = None
     if name in TRANSIENT_SCENES:
-        entries.append(build_transient(name, levels[-1], out_dir, log,
-                                       time_level=None if scene.is_axisymmetric else SOLID_TIME_STUDY_LEVEL))
-    return entries
+        time_level = levels[-1] if scene.is_axisymmetric else SOLID_TIME_STUDY_LEVEL
+    return levels, time_level
 
 
-def build_transient(name: str, level: str, out_dir: Path, log=print, time_level: str | None = None) -> dict:
-    """The time protocol at the default schedule and at half its steps, at `time_level`
-    (default: `level`); backward Euler is first order, so t_ext = 2 t(h/2) − t(h) for
-    t63, t90 and instant_fraction. When time_level differs (3D: the time study at fine,
-    the reference at paper, where one protocol costs hours; docs/fullfield.md), the
-    reference level runs the default schedule and adds the correction t_ext − t(h)
-    measured at time_level: the time-step error of these normalised quantities is
-    taken as the mesh's least concern (the file keeps the raw values of both)."""
-    time_level = time_level or level
-    transient = load_scene(name, ["protocol.steady=false"])
-    kind, default, wall_default = _run(transient, time_level)
-    _, halved, wall_halved = _run(transient, time_level, refined_time=True)
-    walls = [wall_default, wall_halved]
-    data = halved
+def solves_of(name: str) -> list[Solve]:
+    """The solves a scene's reference files are made of (build_transient says why these)."""
+    levels, time_level = _levels(name)
+    solves = [Solve(name, "steady", level) for level in levels]
+    if time_level is not None:
+        solves += [Solve(name, "transient", time_level), Solve(name, "transient", time_level, True)]
+        if time_level != levels[-1]:
+            solves.append(Solve(name, "transient", levels[-1]))
+    return solves
+
+
+def solve(task: Solve, records_dir: str, commit: str) -> dict:
+    """A task: run one solve and write its record (kind, data, wall time) atomically."""
+    scene = load_scene(task.scene, ["protocol.steady=false"] if task.protocol == "transient" else None)
+    kind, data, wall = _run(scene, task.level, task.refined_time)
+    record = {"solve": asdict(task), "source_commit": commit, "kind": kind, "data": to_json(data), "wall_s": wall}
+    write_json_atomic(Path(records_dir) / task.record, record)
+    return {"kind": kind, "wall_s": wall}
+
+
+def _record(records_dir: Path, task: Solve, commit: str) -> dict | None:
+    """The record of an earlier solve by this code, None if there is none."""
+    path = records_dir / task.record
+    if not path.exists():
+        return None
+    record = json.loads(path.read_text())
+    return record if record["source_commit"] == commit else None
+
+
+def steady_entry(name: str, records: dict, out_dir: Path) -> dict:
+    """The steady reference file of a scene from its solves' records; returns its manifest entry."""
+    scene = load_scene(name)
+    levels, _ = _levels(name)
+    ratios = (2.0, 2.0) if scene.is_axisymmetric else tuple(float(STUDY_RATIOS[pair]) for pair in zip(levels, levels[1:]))
+    runs = [(level, records[Solve(name, "steady", level)]) for level in levels]
+    kind = runs[-1][1]["kind"]
+    key = "peak_deflection_m" if kind == "result" else "critical_load"
+    study = {"levels": list(levels), "refinement_ratios": list(ratios), key: [r["data"][key] for _, r in runs],
+             "wall_s": [r["wall_s"] for _, r in runs], **richardson([r["data"][key] for _, r in runs], ratios)}
+    study["meets_tolerance"] = study["estimated_error"] <= TOLERANCE
+    return _write(out_dir, name, "steady", kind, levels[-1], runs[-1][1]["data"], study, sum(study["wall_s"]))
+
+
+def transient_entry(name: str, records: dict, out_dir: Path, log=print) -> dict:
+    """The time protocol at the default schedule and at half its steps, at the time study's
+    level; backward Euler is first order, so t_ext = 2 t(h/2) − t(h) for t63, t90 and
+    instant_fraction. When that level differs from the reference level (3D: the time
+    study at fine, the reference at paper, where one protocol costs hours;
+    docs/fullfield.md), the reference level runs the default schedule and adds the
+    correction t_ext − t(h) measured at the time study's level: the time-step error of
+    these normalised quantities is taken as the mesh's least concern (the file keeps
+    the raw values of both)."""
+    levels, time_level = _levels(name)
+    level = levels[-1]
+    default = records[Solve(name, "transient", time_level)]
+    halved = records[Solve(name, "transient", time_level, True)]
+    kind, walls, data = default["kind"], [default["wall_s"], halved["wall_s"]], halved["data"]
     if time_level != level:
-        kind, data, wall = _run(transient, level)
-        walls.append(wall)
-    log(f"  {name} transient: [{time_level}] {wall_default:.1f} s + {wall_halved:.1f} s (steps halved)"
+        at_level = records[Solve(name, "transient", level)]
+        kind, data = at_level["kind"], at_level["data"]
+        walls.append(at_level["wall_s"])
+    default, halved = default["data"], halved["data"]
+    log(f"  {name} transient: [{time_level}] {walls[0]:.1f} s + {walls[1]:.1f} s (steps halved)"
         + (f", [{level}] {walls[-1]:.1f} s" if time_level != level else ""))
     time_study = {"level": time_level}
     for key in ("t63_s", "t90_s", "instant_fraction"):
@@ -157,10 +210,16 @@ def _source_commit() -> str:
         return "unknown"
 
 
-def build(names: list[str] | None = None, out_dir: Path = REFERENCE_DIR, log=print) -> Path:
-    """Build the reference for `names` (default: the whole catalog); the manifest
-    keeps the entries of scenes built earlier, or meanwhile by another build, and
-    not rebuilt now."""
+def build(names: list[str] | None, out_dir: Path, client, log=print) -> Path:
+    """Build the reference for `names` (default: the whole catalog), each solve a task on
+    `client` (a dask Client). Each solve's record is kept in out_dir/.build/ as it
+    finishes, so an interrupted build, run again, solves only what is missing (a record
+    made by other code is not reused). The scene files and the manifest are written once
+    at the end, from the records, which are then removed. The manifest keeps the entries
+    of scenes built earlier, or meanwhile by another build, and not rebuilt now."""
+    from dask.distributed import as_completed
+    from tqdm import tqdm
+
     from contractile.fullfield.solver import newton
 
     names = names or catalog_names()
@@ -169,10 +228,37 @@ def build(names: list[str] | None = None, out_dir: Path = REFERENCE_DIR, log=pri
         raise ValueError(f"not catalog scenes: {', '.join(unknown)}")
     out_dir = Path(out_dir)
     manifest_path = out_dir / "manifest.json"
-    entries, commit = [], _source_commit()
+    records_dir = out_dir / RECORDS
+    records_dir.mkdir(parents=True, exist_ok=True)
+    commit = _source_commit()
+    solves = [task for name in names for task in solves_of(name)]
+    todo = [task for task in solves if _record(records_dir, task, commit) is None]
+    log(f"{len(solves)} solves: {len(solves) - len(todo)} recorded by an earlier build (kept), {len(todo)} to run")
+    attempt = uuid.uuid4().hex[:8]  # a key of its own per build: the scheduler may still hold an earlier one's outcome
+    futures = client.map(solve, todo, records_dir=str(records_dir.resolve()), commit=commit,
+                         key=[f"reference-{task.record[:-5]}-{attempt}" for task in todo])
+    task_of = {future.key: task for future, task in zip(futures, todo)}
+    failed = []
+    with tqdm(total=len(todo), desc="reference", unit="solve", disable=None) as bar:
+        for future in as_completed(futures):
+            task = task_of[future.key]
+            try:
+                done = future.result()
+                bar.write(f"  {task.scene} {task.protocol} [{task.level}]{' steps halved' if task.refined_time else ''}: "
+                          f"{done['kind']} in {done['wall_s']:.1f} s")
+            except Exception as err:  # the others go on; this one is solved again by a rerun
+                failed.append(f"{task.record[:-5]}: {type(err).__name__}: {err}")
+            bar.update()
+    if failed:
+        raise RunFailed(f"{len(failed)} solve(s) failed, nothing written (the others are kept in {records_dir}; "
+                        f"a rerun solves only the failed): " + "; ".join(failed))
+    records = {task: _record(records_dir, task, commit) for task in solves}
+    entries = []
     for name in names:
-        log(f"{name}:")
-        entries += [{**entry, "source_commit": commit} for entry in build_scene(name, out_dir, log)]
+        entries.append(steady_entry(name, records, out_dir))
+        if name in TRANSIENT_SCENES:
+            entries.append(transient_entry(name, records, out_dir, log))
+    entries = [{**entry, "source_commit": commit} for entry in entries]
     old = []  # read now, not at the start: a build running beside this one may have added entries
     if manifest_path.exists():
         old = [e for e in json.loads(manifest_path.read_text())["entries"] if e["scene"] not in names]
@@ -187,4 +273,8 @@ def build(names: list[str] | None = None, out_dir: Path = REFERENCE_DIR, log=pri
         "entries": sorted(old + entries, key=lambda e: (e["scene"], e["protocol"])),
     }
     write_json_atomic(manifest_path, manifest)
+    for task in solves:
+        (records_dir / task.record).unlink()
+    if not any(records_dir.iterdir()):  # else another build's records are there
+        records_dir.rmdir()
     return manifest_path

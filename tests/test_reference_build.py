@@ -1,0 +1,88 @@
+"""`contractile reference build` on dask: each solve a task, resumable, the files made from the records.
+
+The solves are stood in for by the committed reference's own numbers (a real
+build is hours), on a LocalCluster of threads in this process, so that the
+stand-in reaches the tasks: the scene files rebuilt from them must equal the
+committed ones, which the serial build wrote before the build ran on dask.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+
+import pytest
+
+from contractile.fullfield import reference
+from contractile.fullfield.reference import REFERENCE_DIR
+from contractile.results import RunFailed
+
+SCENE = "circle-fiber12"  # 3D, with a time protocol: six solves (the time study at fine, the reference at paper)
+
+
+@pytest.fixture(scope="module")
+def client():
+    from dask.distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        with Client(cluster) as client:
+            yield client
+
+
+def _committed(file: str) -> dict:
+    return json.loads((REFERENCE_DIR / file).read_text())
+
+
+class CommittedSolves:
+    """reference._run answering with what the committed files hold for each solve."""
+
+    def __init__(self, fail: set[tuple[str, bool]] = frozenset()):
+        self.steady, self.transient = _committed(f"{SCENE}.json"), _committed(f"{SCENE}-transient.json")
+        self.fail, self.calls, self.lock = set(fail), [], threading.Lock()
+
+    def __call__(self, scene, level, refined_time=False):
+        with self.lock:
+            self.calls.append((level, scene.protocol.steady, refined_time))
+        if (level, refined_time) in self.fail:
+            raise RunFailed(f"full field: stood-in failure at {level}")
+        if scene.protocol.steady:
+            study = self.steady["study"]
+            i = study["levels"].index(level)
+            return "result", {**self.steady["data"], "peak_deflection_m": study["peak_deflection_m"][i]}, study["wall_s"][i]
+        data = {k: v for k, v in self.transient["data"].items() if k != "time_study"}
+        study = self.transient["data"]["time_study"]
+        side = ("steps_halved" if refined_time else "steps" if level == study["level"] else "reference_level_steps")
+        data.update({k: v[side] for k, v in study.items() if k != "level"})
+        return "result", data, 1.0
+
+
+@pytest.mark.regression
+def test_a_failed_solve_writes_nothing_and_the_rerun_solves_only_it_then_the_files_equal_the_committed(
+        client, tmp_path, monkeypatch):
+    failing = CommittedSolves(fail={("fine", True)})
+    monkeypatch.setattr(reference, "_run", failing)
+    with pytest.raises(RunFailed, match=f"1 solve\\(s\\) failed.*{SCENE}__transient__fine__steps-halved: RunFailed"):
+        reference.build([SCENE], tmp_path, client, log=lambda line: None)
+    assert len(failing.calls) == 6
+    assert not (tmp_path / "manifest.json").exists() and not (tmp_path / f"{SCENE}.json").exists()
+    assert len(list((tmp_path / reference.RECORDS).iterdir())) == 5
+
+    again = CommittedSolves()
+    monkeypatch.setattr(reference, "_run", again)
+    manifest = json.loads(reference.build([SCENE], tmp_path, client, log=lambda line: None).read_text())
+    assert again.calls == [("fine", False, True)]  # only the missing solve
+    assert not (tmp_path / reference.RECORDS).exists()
+    for file in (f"{SCENE}.json", f"{SCENE}-transient.json"):
+        assert json.loads((tmp_path / file).read_text()) == _committed(file), file
+    committed = [e for e in _committed("manifest.json")["entries"] if e["scene"] == SCENE]
+    drop = lambda e: {k: v for k, v in e.items() if k not in ("source_commit", "wall_s")}  # noqa: E731
+    assert [drop(e) for e in manifest["entries"]] == [drop(e) for e in committed]
+    assert manifest["command"] == f"contractile reference build --scenes {SCENE}"
+
+
+def test_the_solves_of_a_3d_transient_scene_include_the_time_study_at_fine():
+    solves = reference.solves_of("circle-fiber12")
+    assert [(s.protocol, s.level, s.refined_time) for s in solves] == [
+        ("steady", "medium", False), ("steady", "fine", False), ("steady", "paper", False),
+        ("transient", "fine", False), ("transient", "fine", True), ("transient", "paper", False)]
+    assert len({s.record for s in solves}) == len(solves)
