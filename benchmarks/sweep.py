@@ -9,7 +9,9 @@ workers' first imports and model builds kept in: a sweep pays them). The reduced
 shell (the Python path, 80 elements) runs one case per task and batched; the
 full field runs 3D `medium`. Speed-up = rate on 2 workers / rate on 1;
 efficiency = speed-up / 2. The load average is printed beside each: on a shared
-machine the other processes take their part of the cores.
+machine the other processes take their part of the cores. So is the CPU time per
+case (the worker process's, in the task) and the CPU share, the tasks' CPU time
+over the workers' wall time: about 1 when each worker has a core to itself.
 """
 
 from __future__ import annotations
@@ -63,7 +65,8 @@ def measure(text: str, workers: int) -> dict:
     if failed:
         raise RuntimeError(f"{len(failed)} cases failed, e.g. {failed[0]}")
     return {"cases": len(records), "wall_s": wall, "per_min": 60 * len(records) / wall, "load_before": load,
-            "load_after": os.getloadavg()[0]}
+            "load_after": os.getloadavg()[0], "cpu_per_case_s": sum(r["cpu_s"] for r in records) / len(records),
+            "cpu_share": sum(r["cpu_s"] for r in records) / (wall * workers)}
 
 
 def main() -> None:
@@ -75,14 +78,16 @@ def main() -> None:
             ("reduced shell N=80, 10 cases/task", REDUCED.format(per_task=10, cases=args.reduced_cases)),
             ("full field 3D medium, 1 case/task", FULLFIELD.format(cases=args.fullfield_cases))]
     print(f"{os.cpu_count()} cores; load average at the start {os.getloadavg()[0]:.2f}")
-    print(f"{'sweep':<36} {'workers':>7} {'cases':>5} {'wall [s]':>9} {'cases/min':>9} {'load':>11}")
+    print(f"{'sweep':<36} {'workers':>7} {'cases':>5} {'wall [s]':>9} {'cases/min':>9} {'CPU/case [s]':>12} "
+          f"{'CPU share':>9} {'load':>11}")
     for label, text in rows:
         rates = {}
         for workers in (1, 2):
             m = measure(text, workers)
             rates[workers] = m["per_min"]
             print(f"{label:<36} {workers:>7} {m['cases']:>5} {m['wall_s']:>9.1f} {m['per_min']:>9.1f} "
-                  f"{m['load_before']:>5.2f}-{m['load_after']:<5.2f}", flush=True)
+                  f"{m['cpu_per_case_s']:>12.2f} {m['cpu_share']:>9.2f} {m['load_before']:>5.2f}-{m['load_after']:<5.2f}",
+                  flush=True)
         speedup = rates[2] / rates[1]
         print(f"{'':<36} speed-up {speedup:.2f}x, efficiency {100 * speedup / 2:.0f} %", flush=True)
 

@@ -284,7 +284,7 @@ def run_cases(cases: list[Case], scene_raw: dict, model: str, options: dict, out
     records = []
     for case in cases:
         case_dir = Path(out_dir) / case.name
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         (case_dir / ERROR_FILE).unlink(missing_ok=True)
         results.write_json_atomic(case_dir / CASE_FILE, {"name": case.name, "values": case.values,
                                                          "set": list(case.overrides), "model": model, "options": options})
@@ -298,7 +298,7 @@ def run_cases(cases: list[Case], scene_raw: dict, model: str, options: dict, out
             results.clear_outputs(case_dir)
             results.write_json_atomic(case_dir / ERROR_FILE, {"name": case.name, "values": case.values, **error})
         records.append({"name": case.name, "outcome": outcome, "wall_s": time.perf_counter() - start,
-                        "error": error and error["error"]})
+                        "cpu_s": time.process_time() - cpu, "error": error and error["error"]})
     return records
 
 

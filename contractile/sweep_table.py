@@ -99,16 +99,17 @@ def plot_against_keys(spec: Spec, rows: list[dict], out_dir: Path) -> list[Path]
         groups: dict[tuple, list[dict]] = {}
         for row in done:
             groups.setdefault(tuple(row[k] for k in others), []).append(row)
-        lines = len(groups) <= 10
+        lines = len(groups) <= 12
+        colors = plt.cm.viridis(np.linspace(0, 0.9, max(len(groups), 1)))  # ordered: the other key's values read as a scale
         fig, axes = plt.subplots(1, len(quantities), figsize=(4.2 * len(quantities), 3.6), squeeze=False)
         for ax, quantity in zip(axes[0], quantities):
             label, factor = PLOTTED[quantity]
-            for group, members in groups.items():
+            for color, (group, members) in zip(colors, sorted(groups.items())):
                 members = sorted(members, key=lambda r: r[key])
                 x = [r[key] for r in members]
                 y = [r[quantity] * factor for r in members]
                 name = ", ".join(f"{k.split('.')[-1]} = {v:g}" for k, v in zip(others, group)) or None
-                ax.plot(x, y, "o-" if lines else "o", ms=3, label=name if lines else None)
+                ax.plot(x, y, "o-" if lines else "o", ms=3, color=color, label=name if lines else None)
             ax.set_xlabel(key)
             ax.set_ylabel(label)
             ax.grid(alpha=0.3)

@@ -187,3 +187,16 @@ def test_a_seeded_random_design_is_reproducible_and_named_by_its_values(tmp_path
     assert {c.values["load.pressure_Pa"] for c in other.cases} != pressures
     mesh = _spec(tmp_path, text.replace('model = "reduced"', 'model = "fullfield"\noptions = {mesh = "coarse"}'))
     assert not {c.name for c in mesh.cases} & {c.name for c in first.cases}  # another model is another case
+
+
+@pytest.mark.regression
+def test_the_example_comparison_is_made_from_the_committed_sweeps(tmp_path):
+    """docs/sweep/compare.md is what examples/sweeps/compare.py makes of the two committed tables."""
+    from sources import ROOT, load_script
+
+    compare = load_script("examples/sweeps/compare.py")
+    reduced, pairs = compare.joined(ROOT / "docs/sweep/reduced", ROOT / "docs/sweep/fullfield")
+    assert len(reduced) == 110 and len(pairs) == 12
+    assert compare.table(pairs, "axi-medium") == (ROOT / "docs/sweep/compare.md").read_text()
+    assert max(abs(p["peak_error"]) for p in pairs) < 0.003  # docs/sweep/README.md: within 0.28 %
+    assert compare.plot(reduced, pairs, tmp_path / "compare.png", "axi-medium").stat().st_size > 10_000
