@@ -1,6 +1,6 @@
 """Sweep throughput (cases per minute) on 1 and 2 workers, and the scaling efficiency.
 
-    python benchmarks/sweep.py [--reduced-cases 40] [--fullfield-cases 12]
+    python benchmarks/sweep.py [--reduced-cases 40] [--fullfield-cases 12] [--only reduced|fullfield]
 
 Each measurement is one `contractile sweep` (contractile.sweep.run) into a fresh
 folder, on a fresh LocalCluster of processes with one thread each; the clock runs
@@ -73,14 +73,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--reduced-cases", type=int, default=40)
     parser.add_argument("--fullfield-cases", type=int, default=12)
+    parser.add_argument("--only", choices=("reduced", "fullfield"), help="measure one model only")
     args = parser.parse_args()
-    rows = [("reduced shell N=80, 1 case/task", REDUCED.format(per_task=1, cases=args.reduced_cases)),
-            ("reduced shell N=80, 10 cases/task", REDUCED.format(per_task=10, cases=args.reduced_cases)),
-            ("full field 3D medium, 1 case/task", FULLFIELD.format(cases=args.fullfield_cases))]
+    rows = [("reduced", "reduced shell N=80, 1 case/task", REDUCED.format(per_task=1, cases=args.reduced_cases)),
+            ("reduced", "reduced shell N=80, 10 cases/task", REDUCED.format(per_task=10, cases=args.reduced_cases)),
+            ("fullfield", "full field 3D medium, 1 case/task", FULLFIELD.format(cases=args.fullfield_cases))]
     print(f"{os.cpu_count()} cores; load average at the start {os.getloadavg()[0]:.2f}")
     print(f"{'sweep':<36} {'workers':>7} {'cases':>5} {'wall [s]':>9} {'cases/min':>9} {'CPU/case [s]':>12} "
           f"{'CPU share':>9} {'load':>11}")
-    for label, text in rows:
+    for model, label, text in rows:
+        if args.only not in (None, model):
+            continue
         rates = {}
         for workers in (1, 2):
             m = measure(text, workers)

@@ -322,7 +322,10 @@ def connect(scheduler: str | None, workers: int | None):
 
     if scheduler:
         return Client(scheduler), None
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0")
+    # No memory limit: the tasks hold no dask data to spill, and a large solve (a full field at
+    # paper takes GBs) must not be killed by the nanny for the share of the machine it was given.
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
+                           memory_limit=0)
     return Client(cluster), cluster
 
 

@@ -108,7 +108,7 @@ def _levels(name: str) -> tuple[tuple[str, ...], str | None]:
 
 
 def solves_of(name: str) -> list[Solve]:
-    """The solves a scene's reference files are made of (build_transient says why these)."""
+    """The solves a scene's reference files are made of (transient_entry says why these)."""
     levels, time_level = _levels(name)
     solves = [Solve(name, "steady", level) for level in levels]
     if time_level is not None:
