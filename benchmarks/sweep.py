@@ -11,7 +11,9 @@ full field runs 3D `medium`. Speed-up = rate on 2 workers / rate on 1;
 efficiency = speed-up / 2. The load average is printed beside each: on a shared
 machine the other processes take their part of the cores. So is the CPU time per
 case (the worker process's, in the task) and the CPU share, the tasks' CPU time
-over the workers' wall time: about 1 when each worker has a core to itself.
+over the workers' wall time: about 1 when each worker has a core to itself; and
+the share of the workers' wall time spent in the cases (the rest is start-up,
+imports and dask's own traffic: the per-task overhead batching is for).
 """
 
 from __future__ import annotations
@@ -66,7 +68,8 @@ def measure(text: str, workers: int) -> dict:
         raise RuntimeError(f"{len(failed)} cases failed, e.g. {failed[0]}")
     return {"cases": len(records), "wall_s": wall, "per_min": 60 * len(records) / wall, "load_before": load,
             "load_after": os.getloadavg()[0], "cpu_per_case_s": sum(r["cpu_s"] for r in records) / len(records),
-            "cpu_share": sum(r["cpu_s"] for r in records) / (wall * workers)}
+            "cpu_share": sum(r["cpu_s"] for r in records) / (wall * workers),
+            "in_tasks": sum(r["wall_s"] for r in records) / (wall * workers)}
 
 
 def main() -> None:
@@ -80,7 +83,7 @@ def main() -> None:
             ("fullfield", "full field 3D medium, 1 case/task", FULLFIELD.format(cases=args.fullfield_cases))]
     print(f"{os.cpu_count()} cores; load average at the start {os.getloadavg()[0]:.2f}")
     print(f"{'sweep':<36} {'workers':>7} {'cases':>5} {'wall [s]':>9} {'cases/min':>9} {'CPU/case [s]':>12} "
-          f"{'CPU share':>9} {'load':>11}")
+          f"{'CPU share':>9} {'in cases':>8} {'load':>11}")
     for model, label, text in rows:
         if args.only not in (None, model):
             continue
@@ -89,7 +92,8 @@ def main() -> None:
             m = measure(text, workers)
             rates[workers] = m["per_min"]
             print(f"{label:<36} {workers:>7} {m['cases']:>5} {m['wall_s']:>9.1f} {m['per_min']:>9.1f} "
-                  f"{m['cpu_per_case_s']:>12.2f} {m['cpu_share']:>9.2f} {m['load_before']:>5.2f}-{m['load_after']:<5.2f}",
+                  f"{m['cpu_per_case_s']:>12.2f} {m['cpu_share']:>9.2f} {m['in_tasks']:>8.2f} "
+                  f"{m['load_before']:>5.2f}-{m['load_after']:<5.2f}",
                   flush=True)
         speedup = rates[2] / rates[1]
         print(f"{'':<36} speed-up {speedup:.2f}x, efficiency {100 * speedup / 2:.0f} %", flush=True)

@@ -286,6 +286,8 @@ def run_cases(cases: list[Case], scene_raw: dict, model: str, options: dict, out
         case_dir = Path(out_dir) / case.name
         start, cpu = time.perf_counter(), time.process_time()
         (case_dir / ERROR_FILE).unlink(missing_ok=True)
+        for partial in case_dir.glob(".*"):  # a temporary file of a run killed mid-write (results.write_file_atomic)
+            partial.unlink()
         results.write_json_atomic(case_dir / CASE_FILE, {"name": case.name, "values": case.values,
                                                          "set": list(case.overrides), "model": model, "options": options})
         try:

@@ -112,7 +112,8 @@ def test_an_interrupted_sweep_reruns_only_its_missing_cases(client, tmp_path):
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 130, stdout + stderr
-    assert "interrupted" in stderr
+    assert "dask: 1 worker(s) at tcp://" in stdout and "dashboard http://" in stdout
+    assert "interrupted with" in stderr and "the same command runs the rest" in stderr
     spec = sweep.read_spec(spec_path)
     before = {c.name: (out / "cases" / c.name / "result.json").stat().st_mtime_ns
               for c in spec.cases if sweep.finished(out / "cases" / c.name)}
