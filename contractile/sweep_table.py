@@ -127,7 +127,8 @@ def plot_against_keys(spec: Spec, rows: list[dict], out_dir: Path) -> list[Path]
 
 
 def plot_map(spec: Spec, rows: list[dict], out_dir: Path) -> Path | None:
-    """For two swept keys, each quantity as a map over them; a cross where a case has no result."""
+    """For two swept keys (two values each at least), each quantity as a map over them; a cross
+    where a case has no result."""
     if len(spec.keys) != 2:
         return None
     import matplotlib
@@ -140,6 +141,8 @@ def plot_map(spec: Spec, rows: list[dict], out_dir: Path) -> Path | None:
     missing = [r for r in rows if r["outcome"] != "result"]
     quantities = _plotted(rows)
     xs, ys = sorted({r[kx] for r in rows}), sorted({r[ky] for r in rows})
+    if len(xs) < 2 or len(ys) < 2:  # a line, not a map: the plots against each key show it
+        return None
     is_grid = len(rows) == len(xs) * len(ys)
     fig, axes = plt.subplots(1, len(quantities), figsize=(4.4 * len(quantities), 3.8), squeeze=False)
     for ax, quantity in zip(axes[0], quantities):

@@ -154,6 +154,23 @@ nodes = 20
     assert {p.name for p in paths} >= {"table.csv", "map.png", "against_material.mu_kPa.png"}
 
 
+def test_the_command_on_a_running_scheduler_writes_the_table_and_plots(client, tmp_path, capsys):
+    spec = tmp_path / "spec.toml"
+    spec.write_text(SPIRAL.replace("num = 4", "num = 2").replace("[0.5, 2, 5]", "[1]"))
+    out = tmp_path / "out"
+    status = cli.main(["sweep", str(spec), "--scheduler", client.scheduler.address, "--out", str(out)])
+    printed = capsys.readouterr().out
+    assert status == 0, printed
+    assert f"dask: 2 worker(s) at {client.scheduler.address}" in printed
+    assert "2 cases: 2 results, 0 limit points, 0 errors (2 run now)" in printed
+    table = sweep_table.read_csv(out / "table.csv")
+    assert [r["fibers.angle_deg"] for r in table] == [0, 90] and all(r["peak_deflection_m"] > 0 for r in table)
+    assert {"against_fibers.angle_deg.png", "against_material.mu_feq_ratio.png", "spec.toml"} <= {
+        p.name for p in out.iterdir()}
+    assert not (out / "map.png").exists()  # one value of the second key: no map of one column
+    assert cli.main(["sweep", str(spec), "--scheduler", client.scheduler.address, "--workers", "2"]) == cli.EXIT_BAD_INPUT
+
+
 @pytest.mark.parametrize("text, message", [
     ('[grid]\n"material.mu_fake" = [1, 2]', "material.mu_fake is not a scene key; material takes mu_kPa,"),
     ('[grid]\n"zones.3.fiber_field_MV_per_m" = [1]', "zones.3.fiber_field_MV_per_m: the scene has no zone 3 (it has 1)"),
