@@ -173,7 +173,7 @@ def case_name(values: dict, identity: dict) -> str:
     decides the result: `identity` and the values)."""
     digest = hashlib.sha256(json.dumps({**identity, "values": values}, sort_keys=True).encode()).hexdigest()[:10]
     readable = "__".join(f"{key.split('.')[-1]}={_label(value)}" for key, value in values.items())
-    return f"{readable}-{digest}"
+    return f"{readable[:180]}-{digest}"  # a file name has 255 bytes at most
 
 
 def _scene_raw(name: object, spec_dir: Path) -> dict:
@@ -235,7 +235,8 @@ def read_spec(path: Path) -> Spec:
     if not isinstance(fixed, list) or not all(isinstance(s, str) for s in fixed):
         raise SpecError(f"set must be a list of \"dotted.key=value\" strings, got {fixed!r}")
     try:
-        base = scene_from_dict(apply_overrides(copy.deepcopy(raw), fixed))
+        base_raw = apply_overrides(copy.deepcopy(raw), fixed)
+        base = scene_from_dict(copy.deepcopy(base_raw))
     except SceneError as err:
         raise SpecError(f"the base scene (scene and set): {err}") from None
     options = _options(table["model"], table.get("options", {}), base)
@@ -254,7 +255,7 @@ def read_spec(path: Path) -> Spec:
     if len(set(keys)) < len(keys):
         raise SpecError(f"a key is both in grid and in random.ranges: {sorted(k for k in keys if keys.count(k) > 1)[0]}")
     for key in keys:
-        _check_key(key, apply_overrides(copy.deepcopy(raw), fixed))
+        _check_key(key, base_raw)
     identity = {"scene": raw, "set": fixed, "model": table["model"], "options": options}
     cases, names = [], set()
     for combination in itertools.product(*grid_values, random_rows):
