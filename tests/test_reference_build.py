@@ -86,3 +86,22 @@ def test_the_solves_of_a_3d_transient_scene_include_the_time_study_at_fine():
         ("steady", "medium", False), ("steady", "fine", False), ("steady", "paper", False),
         ("transient", "fine", False), ("transient", "fine", True), ("transient", "paper", False)]
     assert len({s.record for s in solves}) == len(solves)
+
+
+@pytest.mark.slow
+@pytest.mark.regression
+def test_the_command_solves_a_scene_on_worker_processes_as_the_committed_build_did(tmp_path, capsys):
+    """Three real axisymmetric solves on a 2-process local cluster give the committed study
+    (to round-off: the committed file is older than the result's stability and warnings keys)."""
+    from contractile import cli
+
+    scene = "circle-isotropic-passive"
+    assert cli.main(["reference", "build", "--scenes", scene, "--out", str(tmp_path), "--workers", "2"]) == 0
+    assert "dask: 2 worker(s) at tcp://" in capsys.readouterr().out
+    built, committed = json.loads((tmp_path / f"{scene}.json").read_text()), _committed(f"{scene}.json")
+    assert built["study"]["peak_deflection_m"] == pytest.approx(committed["study"]["peak_deflection_m"], rel=1e-9)
+    assert built["study"]["estimated_error"] == pytest.approx(committed["study"]["estimated_error"], rel=1e-6)
+    assert built["data"]["twist_center_deg"] == committed["data"]["twist_center_deg"] == 0.0
+    (entry,) = json.loads((tmp_path / "manifest.json").read_text())["entries"]
+    assert (entry["scene"], entry["level"], entry["meets_tolerance"]) == (scene, "axi-fine", True)
+    assert not (tmp_path / reference.RECORDS).exists()
