@@ -1,0 +1,113 @@
+"""A rung of the reduced DAE discretised at the controller's sample time.
+
+Backward Euler over one sample h, inputs held (zero-order hold, as the plant sees them):
+
+    x+ = x + h · ode(x+, z+, u),    alg(x+, z+, u) = 0,    y+ = peak(x+, z+, u)
+
+Backward Euler is L-stable, so one step per sample is stable for the stiff
+equilibrium; its error at h = 20 ms against the viscous time η̄ = 0.25 s is a
+few per cent of the lagging part of the response, which the feedback absorbs.
+The shape unknowns z are scaled by the radius (positions) so that every
+decision variable is O(1e-1 .. 1); the fields are in MV/m, the peak in mm.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from contractile.reduced.dae import PEAK, ReducedModel, build, instant_state
+
+STRESS = 4  # the smallest principal stress in model.outputs
+MV = 1e6  # V/m per MV/m
+MM = 1e3  # mm per m
+
+
+@dataclass
+class SampledModel:
+    """`model` (reduced.dae) stepped by backward Euler at `h` [s], in scaled variables
+    (x, ζ = z / D, fields in MV/m), with the pressure [Pa] a parameter."""
+
+    model: ReducedModel
+    h: float
+    scene: object
+
+    def __post_init__(self):
+        m = self.model
+        if m.n_x == 0 or len(m.input_names) != 3:
+            raise ValueError("the controller needs an active scene with a viscous fiber branch (three inputs, "
+                             "viscous states): set protocol.steady = false and give the scene fibers")
+        self.n_x, self.n_z = m.n_x, m.n_z
+        self.z_scale = np.where(m.layout.is_position, m.radius, 1.0)
+        x, xn, zeta = ca.MX.sym("x", self.n_x), ca.MX.sym("xn", self.n_x), ca.MX.sym("zeta", self.n_z)
+        fields, pressure = ca.MX.sym("fields", 2), ca.MX.sym("pressure")
+        z = zeta * self.z_scale
+        u = ca.vertcat(pressure, MV * fields)
+        residual = ca.vertcat(xn - x - self.h * m.ode(xn, z, u), m.alg(xn, z, u))
+        y = m.outputs(xn, z, u)
+        self.step_residual = ca.Function("step_residual", [x, xn, zeta, fields, pressure], [residual])
+        self.peak_mm = ca.Function("peak_mm", [xn, zeta, fields, pressure], [MM * y[PEAK]])
+        self.stress_kPa = ca.Function("stress_kPa", [xn, zeta, fields, pressure], [y[STRESS] / 1e3])
+        # the margin's Rayleigh quotient at a fixed mode v (normalised v' M v = 1): vᵀ K(x, z, u) v, K scaled as
+        # ReducedModel.pullin_margin. It bounds the smallest eigenvalue from above and has its gradient
+        # (Hellmann-Feynman) where v is that eigenvalue's mode: the margin to first order about the estimate.
+        v = ca.MX.sym("v", self.n_z)
+        D = ca.DM(self.z_scale)
+        K = m.stiffness(xn, z, u) / (m.mu * m.thickness * m.radius**2)
+        self.rayleigh = ca.Function("rayleigh", [xn, zeta, fields, pressure, v], [ca.bilin(K, D * v, D * v)])
+        unknown = ca.vertcat(xn, zeta)
+        self._newton = ca.rootfinder("be_step", "newton", ca.Function(
+            "g", [unknown, ca.vertcat(x, fields, pressure)], [residual]), {"abstol": 1e-10, "max_iter": 30, "error_on_fail": True})
+
+    def step(self, x, zeta, fields_MV, pressure_Pa, fields_before_MV=None):
+        """One backward-Euler sample from (x, ζ) under the held fields: (x+, ζ+). Newton from (x, ζ); where
+        it fails after a field jump, the jump is taken in quarters from `fields_before_MV` (continuation:
+        a bare Newton solve can land on another equilibrium, reduced.dae.instant_state)."""
+        def newton(guess, fields):
+            try:
+                sol = np.array(self._newton(guess, np.concatenate([x, fields, [pressure_Pa]]))).ravel()
+            except RuntimeError:
+                return None
+            return sol if np.all(np.isfinite(sol)) else None
+
+        start = np.concatenate([x, zeta])
+        sol = newton(start, fields_MV)
+        if sol is None and fields_before_MV is not None:
+            sol = start
+            for tau in (0.25, 0.5, 0.75, 1.0):
+                sol = newton(sol, (1 - tau) * np.asarray(fields_before_MV) + tau * np.asarray(fields_MV))
+                if sol is None:
+                    break
+        if sol is None:
+            raise RuntimeError(f"the controller model's step to fields {np.round(fields_MV, 3)} MV/m at "
+                               f"{pressure_Pa:g} Pa did not converge (past its pull-in?)")
+        return sol[: self.n_x], sol[self.n_x:]
+
+    def margin(self, x, zeta, fields_MV, pressure_Pa) -> tuple[float, np.ndarray]:
+        """The pull-in margin (ReducedModel.pullin_margin) and its mode v, normalised v' M v = 1."""
+        import scipy.linalg
+
+        m = self.model
+        u = np.concatenate([[pressure_Pa], MV * np.asarray(fields_MV)])
+        K = np.array(m.stiffness(x, zeta * self.z_scale, u).full())
+        D = np.diag(self.z_scale)
+        K = D @ K @ D / (m.mu * m.thickness * m.radius**2)
+        values, vectors = scipy.linalg.eigh(K, np.diag(m.layout.area_weights()))
+        return float(values[0]), vectors[:, 0]
+
+    def relaxed_passive(self):
+        """(x0, ζ0): the relaxed passive state under the scene's pressure."""
+        return np.asarray(self.model.x0, dtype=float), np.asarray(self.model.z0, dtype=float) / self.z_scale
+
+    def instant(self):
+        """(x, ζ) right after the scene's own fields are switched on, x held (reduced.dae.instant_state)."""
+        return np.asarray(self.model.x0, dtype=float), instant_state(self.scene, self.model) / self.z_scale
+
+
+def sampled(scene, rung: str, nodes: int, h: float) -> SampledModel:
+    """The controller's model: `rung` with `nodes` elements of `scene`, at sample time h [s]."""
+    if not h > 0:
+        raise ValueError(f"the sample time must be > 0 s, got {h!r}")
+    return SampledModel(build(scene, nodes=nodes, steady=False, rung=rung), h, scene)

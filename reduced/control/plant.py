@@ -1,0 +1,94 @@
+"""The plants a controller drives, one sample at a time: set the fields, advance h, read the outputs.
+
+FMUPlant: a Co-Simulation FMU (contractile fmu build) stepped by fmpy, instantiated once
+and doStep'ed in a loop as a host does (tests/test_fmu_loop.py). ModelPlant: the
+controller's own sampled model, for the model-against-plant comparison.
+Both return a Measurement in SI units as the FMU gives them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from contractile.fmu.interface import VR_INPUT, VR_OUTPUT
+from contractile.reduced.control.model import MM, MV, SampledModel
+
+OUTPUTS = 6  # peak, volume, twist, thickness stretch, smallest principal stress, pull-in margin (fmu/interface.py)
+
+
+@dataclass
+class Measurement:
+    peak_m: float
+    min_principal_stress_Pa: float
+    pullin_margin: float
+
+
+class FMUPlant:
+    """An FMU (FMI 2, Co-Simulation) at the scene's relaxed passive state, stepped every h [s]."""
+
+    def __init__(self, path, pressure_Pa: float, h: float):
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave
+
+        md = read_model_description(str(path))
+        if md.coSimulation is None:
+            raise ValueError(f"{path} has no Co-Simulation interface")
+        self._dir = extract(str(path))
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._dir, modelIdentifier=md.coSimulation.modelIdentifier,
+                             instanceName="plant")
+        self.h, self.time = h, 0.0
+        self.pressure = pressure_Pa
+        self.fmu.instantiate()
+        self.fmu.setupExperiment(startTime=0.0)
+        self.fmu.setReal([VR_INPUT, VR_INPUT + 1, VR_INPUT + 2], [pressure_Pa, 0.0, 0.0])
+        self.fmu.enterInitializationMode()
+        self.fmu.exitInitializationMode()
+
+    def read(self) -> Measurement:
+        y = self.fmu.getReal(list(range(VR_OUTPUT, VR_OUTPUT + OUTPUTS)))
+        return Measurement(y[0], y[4], y[5])
+
+    def advance(self, fields_MV) -> Measurement:
+        self.fmu.setReal([VR_INPUT, VR_INPUT + 1, VR_INPUT + 2], [self.pressure, *(MV * np.asarray(fields_MV))])
+        self.fmu.doStep(self.time, self.h)  # fmpy raises on an error status
+        self.time += self.h
+        return self.read()
+
+    def close(self):
+        self.fmu.terminate()
+        self.fmu.freeInstance()
+        import shutil
+
+        shutil.rmtree(self._dir, ignore_errors=True)
+
+
+class ModelPlant:
+    """The sampled model itself as the plant, `substeps` backward-Euler steps per sample."""
+
+    def __init__(self, model: SampledModel, pressure_Pa: float, substeps: int = 4):
+        from contractile.reduced.control.model import sampled
+
+        self.fine = sampled(model.scene, model.model.rung_name, model.model.layout.nodes, model.h / substeps)
+        self.substeps, self.pressure = substeps, pressure_Pa
+        self.x, self.zeta = self.fine.relaxed_passive()
+        self.fields = np.zeros(2)
+
+    def read(self) -> Measurement:
+        y = self.fine.model.outputs(self.x, self.zeta * self.fine.z_scale,
+                                    np.concatenate([[self.pressure], MV * self.fields])).full().ravel()
+        margin, _ = self.fine.margin(self.x, self.zeta, self.fields, self.pressure)
+        return Measurement(y[0], y[4], margin)
+
+    def advance(self, fields_MV) -> Measurement:
+        self.fields = np.asarray(fields_MV, dtype=float)
+        for _ in range(self.substeps):
+            self.x, self.zeta = self.fine.step(self.x, self.zeta, self.fields, self.pressure)
+        return self.read()
+
+    def close(self):
+        pass
+
+
+__all__ = ["FMUPlant", "ModelPlant", "Measurement", "MM"]
