@@ -151,6 +151,23 @@ def _fmu(args) -> int:
     return 0
 
 
+def _control(args) -> int:
+    """The closed-loop tracking demo (reduced/control/demo.py): NMPC on a cheap rung, the shell FMU as the plant."""
+    from contractile.reduced.control.demo import main as demo
+    from contractile.reduced.ladder import UnknownRung, check_rung
+
+    try:
+        check_rung(args.rung)
+    except UnknownRung as err:
+        raise OptionError(str(err)) from None
+    if args.rung != "cap" and args.nodes < 2:
+        raise OptionError(f"--nodes must be >= 2, got {args.nodes}")
+    if not args.duration > 1.0:
+        raise OptionError(f"--duration must be > 1 s (the error is measured after the first second), got {args.duration}")
+    demo(args.plot, args.rung, args.nodes, args.duration)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="contractile", description="Soft electrically contractile membranes: scenes, models, results.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -210,6 +227,15 @@ def build_parser() -> argparse.ArgumentParser:
                            help="uniform fibers on the disc, averaged over orientations (an approximation, docs/reduced.md)")
     fmu_build.add_argument("--out", required=True, help="the .fmu file to write")
     fmu.set_defaults(handler=_fmu)
+
+    control = sub.add_parser("control", help="controllers on the reduced model (docs/control.md)")
+    control_sub = control.add_subparsers(dest="action", required=True)
+    demo = control_sub.add_parser("demo", help="NMPC tracking a peak reference with both fields, the shell FMU as the plant")
+    demo.add_argument("--plot", help="write the plot (reference, peak, fields, pull-in margin against time) to this PNG")
+    demo.add_argument("--rung", default="membrane", help="the controller's model: cap, membrane (default) or shell")
+    demo.add_argument("--nodes", type=int, default=8, help="the controller model's elements (default 8; the cap has 1)")
+    demo.add_argument("--duration", type=float, default=4.5, help="simulated time [s] (default 4.5)")
+    control.set_defaults(handler=_control)
     return parser
 
 

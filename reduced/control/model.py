@@ -62,27 +62,29 @@ class SampledModel:
             "g", [unknown, ca.vertcat(x, fields, pressure)], [residual]), {"abstol": 1e-10, "max_iter": 30, "error_on_fail": True})
 
     def step(self, x, zeta, fields_MV, pressure_Pa, fields_before_MV=None):
-        """One backward-Euler sample from (x, ζ) under the held fields: (x+, ζ+). Newton from (x, ζ); where
-        it fails after a field jump, the jump is taken in quarters from `fields_before_MV` (continuation:
-        a bare Newton solve can land on another equilibrium, reduced.dae.instant_state)."""
+        """One backward-Euler sample from (x, ζ) under the held fields: (x+, ζ+), a stable state.
+        Newton from (x, ζ); where it fails, or lands on an unstable equilibrium (pull-in margin < 0:
+        a bare Newton solve after a large field jump can, reduced.dae.instant_state), the jump from
+        `fields_before_MV` is taken in eighths, each from the last (continuation)."""
         def newton(guess, fields):
             try:
                 sol = np.array(self._newton(guess, np.concatenate([x, fields, [pressure_Pa]]))).ravel()
             except RuntimeError:
                 return None
-            return sol if np.all(np.isfinite(sol)) else None
+            stable = np.all(np.isfinite(sol)) and self.margin(sol[: self.n_x], sol[self.n_x:], fields, pressure_Pa)[0] > 0
+            return sol if stable else None
 
         start = np.concatenate([x, zeta])
         sol = newton(start, fields_MV)
         if sol is None and fields_before_MV is not None:
             sol = start
-            for tau in (0.25, 0.5, 0.75, 1.0):
+            for tau in np.linspace(0.125, 1.0, 8):
                 sol = newton(sol, (1 - tau) * np.asarray(fields_before_MV) + tau * np.asarray(fields_MV))
                 if sol is None:
                     break
         if sol is None:
             raise RuntimeError(f"the controller model's step to fields {np.round(fields_MV, 3)} MV/m at "
-                               f"{pressure_Pa:g} Pa did not converge (past its pull-in?)")
+                               f"{pressure_Pa:g} Pa found no stable state (past its pull-in?)")
         return sol[: self.n_x], sol[self.n_x:]
 
     def margin(self, x, zeta, fields_MV, pressure_Pa) -> tuple[float, np.ndarray]:

@@ -1,14 +1,14 @@
 """NMPC of the peak deflection with both fields, by real-time iteration.
 
-The optimal control problem over N samples of h (multiple shooting, the
-sampled model's backward-Euler steps as equality constraints, states and
+The optimal control problem over N samples of h (multiple shooting: the
+sampled model's backward-Euler steps are equality constraints, states and
 inputs all decision variables):
 
-    min  Σ_k  q (ŷ_k + d − r_k)² + r_Δ |a_k − a_{k−1}|² + r_a Σ a_k + w_s s_k² + w_s s_k
+    min  Σ_k  q (ŷ_k + d − r_k)² + r_Δ |a_k − a_{k−1}|² + r_a Σ a_k + w_s (s_k² + s_k)
     s.t. x_{k+1}, ζ_{k+1} = one backward-Euler sample of (x_k, E_k)
          0 ≤ a_k ≤ (E_max / E_ref)²                        (field limits)
          margin_k + s_k ≥ m_min,  s_k ≥ 0                  (pull-in margin, soft)
-         [σ_min,k + s'_k ≥ 0]                              (optional: no wrinkling, soft)
+         [σ_min,k / 1 kPa + s'_k ≥ 0]                      (optional: no wrinkling, soft)
 
 y is the peak [mm], d the output disturbance (measured minus modelled
 peak, constant over the horizon: offset-free tracking). The decision
@@ -17,18 +17,21 @@ depends on E² only, so ∂y/∂E = 0 at E = 0 and a Gauss-Newton step
 linearised at zero field would see no gain, while y is smooth and nearly
 linear in a. r_a prices a, the electrostatic energy density, and decides
 between the two fields (one output, two inputs: without it the plan is not
-unique). margin_k is the Rayleigh
-quotient of the scaled stiffness at the estimate's softest mode (its value
-and gradient at first order, SampledModel.rayleigh) plus the measured
-margin's offset from the model's; the soft constraints keep every QP
-feasible, so an unreachable reference saturates instead of failing.
+unique). margin_k is the Rayleigh quotient of the scaled stiffness at the
+estimate's softest mode (the margin's value and gradient at first order,
+SampledModel.rayleigh) plus the measured margin's offset from the model's.
+The soft constraints keep every QP feasible, so an unreachable reference
+saturates the fields instead of failing.
 
-Each sample makes one Gauss-Newton SQP step from the shifted previous
-plan (Diehl's real-time iteration): the QP's Hessian is JᵀJ of the
-residuals above, its constraints the linearised steps, solved by a CasADi
-conic solver (qrqp, a sparse active-set method). A QP that fails, or a
-step that is not finite, keeps the last accepted plan, shifted by a
-sample; `RTIController.fallbacks` counts them and the loop says so.
+Each sample makes one Gauss-Newton SQP step from the shifted previous plan
+(Diehl's real-time iteration). CasADi gives the residuals and constraints
+and their sparse Jacobians at the plan; the step is condensed: the
+linearised steps J_s δs + J_u δu = −g give the states' step as
+δs = S₀ + S δu (one sparse LU of J_s), which leaves a dense QP in the
+inputs and slacks only (3N unknowns: 30 for N = 10, whatever the rung),
+Hessian (J_F,u + J_F,s S)ᵀ(…), solved by a CasADi conic active-set solver
+(qpOASES). A QP that fails, or a step that is not finite, keeps the last
+accepted plan, shifted by a sample; the loop says so.
 """
 
 from __future__ import annotations
@@ -38,8 +41,13 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
+import scipy.sparse
+import scipy.sparse.linalg
 
 from contractile.reduced.control.model import SampledModel
+
+FIELD_REF_MV = 10.0  # E_ref: a = (E / E_ref)²
+ROUND_OFF = 1e-12  # E = E_ref √(a + ε): finite dE/da at a = 0, and E² = E_ref² a to 1e-10 (MV/m)²
 
 
 @dataclass
@@ -55,7 +63,7 @@ class Tuning:
     move: float = 1e-1  # per unit of a = (E / 10 MV/m)², squared
     effort: float = 1e-1  # per unit of a, linear
     slack: float = 1e4
-    qp_solver: str = "osqp"  # qrqp (active set) hits its iteration limit on the membrane; osqp, warm started, does not
+    qp_solver: str = "qpoases"
 
     def __post_init__(self):
         if self.horizon < 1:
@@ -69,10 +77,6 @@ class Tuning:
         return np.array([self.matrix_max_MV, self.fiber_max_MV])
 
 
-FIELD_REF_MV = 10.0  # E_ref: a = (E / E_ref)²
-ROUND_OFF = 1e-12  # E = E_ref √(a + ε): finite dE/da at a = 0, and E² = E_ref² a to 1e-10 (MV/m)²
-
-
 def squared(fields_MV) -> np.ndarray:
     return (np.asarray(fields_MV, dtype=float) / FIELD_REF_MV) ** 2
 
@@ -83,8 +87,8 @@ def fields_of(a) -> np.ndarray:
 
 @dataclass
 class Plan:
-    w: np.ndarray  # all decision variables, stage by stage
-    lam_x: np.ndarray | None = None
+    w: np.ndarray  # all decision variables, stage by stage: a (2), x+, ζ+, slacks
+    lam_x: np.ndarray | None = None  # the condensed QP's multipliers, for its warm start
     lam_a: np.ndarray | None = None
 
 
@@ -96,50 +100,49 @@ class RTIController:
     def __post_init__(self):
         self._build()
         self.plan: Plan | None = None
-        self.fallbacks = 0
 
     # -- the problem ------------------------------------------------------------------------------------
     def _build(self):
         s, t = self.sampled, self.tuning
         N, nx, nz = t.horizon, s.n_x, s.n_z
         soft = 2 if t.no_wrinkling else 1
-        self.stage = 2 + nx + nz + soft  # u, x+, ζ+, slacks
+        self.stage = 2 + nx + nz + soft
         w = ca.MX.sym("w", N * self.stage)
         x0, pressure, ref = ca.MX.sym("x0", nx), ca.MX.sym("p"), ca.MX.sym("r", N)
-        d, u_prev, m_off, v = ca.MX.sym("d"), ca.MX.sym("u_prev", 2), ca.MX.sym("m_off"), ca.MX.sym("v", nz)
-        P = ca.vertcat(x0, pressure, ref, d, u_prev, m_off, v)
-        residuals, linear, g = [], [], []
-        x, last = x0, u_prev
+        d, a_prev, m_off, v = ca.MX.sym("d"), ca.MX.sym("a_prev", 2), ca.MX.sym("m_off"), ca.MX.sym("v", nz)
+        P = ca.vertcat(x0, pressure, ref, d, a_prev, m_off, v)
+        residuals, linear, dynamics, inequalities = [], [], [], []
+        x, last = x0, a_prev
         for k in range(N):
             block = w[k * self.stage:(k + 1) * self.stage]
             a, xn, zeta, slacks = block[:2], block[2:2 + nx], block[2 + nx:2 + nx + nz], block[2 + nx + nz:]
-            u = FIELD_REF_MV * ca.sqrt(a + ROUND_OFF)
-            g.append(s.step_residual(x, xn, zeta, u, pressure))
-            g.append(s.rayleigh(xn, zeta, u, pressure, v) + m_off + slacks[0])
+            E = FIELD_REF_MV * ca.sqrt(a + ROUND_OFF)
+            dynamics.append(s.step_residual(x, xn, zeta, E, pressure))
+            inequalities.append(s.rayleigh(xn, zeta, E, pressure, v) + m_off + slacks[0])
             if t.no_wrinkling:
-                g.append(s.stress_kPa(xn, zeta, u, pressure) + slacks[1])
-            residuals += [np.sqrt(t.tracking) * (s.peak_mm(xn, zeta, u, pressure) + d - ref[k]),
+                inequalities.append(s.stress_kPa(xn, zeta, E, pressure) + slacks[1])
+            residuals += [np.sqrt(t.tracking) * (s.peak_mm(xn, zeta, E, pressure) + d - ref[k]),
                           np.sqrt(t.move) * (a - last), np.sqrt(t.slack) * slacks]
-            linear.append(ca.vertcat(t.effort * ca.DM.ones(2), ca.DM.zeros(nx + nz), t.slack * ca.DM.ones(soft)))
+            linear.append(np.concatenate([t.effort * np.ones(2), t.slack * np.ones(soft)]))
             x, last = xn, a
-        F, g = ca.vertcat(*residuals), ca.vertcat(*g)
-        J, A = ca.jacobian(F, w), ca.jacobian(g, w)
-        H = ca.mtimes(J.T, J) + 1e-9 * ca.DM.eye(w.numel())
-        q = ca.mtimes(J.T, F) + ca.vertcat(*linear)
-        self._qp_data = ca.Function("rti_qp_data", [w, P], [H, q, A, g, ca.sumsqr(F)])
-        self.qp = ca.conic("rti_qp", t.qp_solver, {"h": H.sparsity(), "a": A.sparsity()}, self._qp_options())
-        row_lb = [np.zeros(nx + nz), [t.margin_min]] + ([[0.0]] if t.no_wrinkling else [])
-        self._lbg = np.tile(np.concatenate(row_lb), N)
-        self._ubg = np.tile(np.concatenate([np.zeros(nx + nz), [np.inf] * soft]), N)
-        lbw = np.concatenate([[0.0, 0.0], -np.inf * np.ones(nx + nz), np.zeros(soft)])
-        ubw = np.concatenate([squared(t.field_max), np.inf * np.ones(nx + nz + soft)])
-        self._lbw, self._ubw = np.tile(lbw, N), np.tile(ubw, N)
+        F, g, c = ca.vertcat(*residuals), ca.vertcat(*dynamics), ca.vertcat(*inequalities)
+        self._linearise = ca.Function("rti_linearise", [w, P], [F, ca.jacobian(F, w), g, ca.jacobian(g, w),
+                                                                c, ca.jacobian(c, w)])
+        is_state = np.tile(np.r_[np.zeros(2, bool), np.ones(nx + nz, bool), np.zeros(soft, bool)], N)
+        self._states, self._inputs = np.flatnonzero(is_state), np.flatnonzero(~is_state)
+        self._linear = np.concatenate(linear)
+        self._lb_in = np.tile(np.r_[[t.margin_min], [0.0] * (soft - 1)], N)
+        self._lbu = np.tile(np.r_[0.0, 0.0, np.zeros(soft)], N)
+        self._ubu = np.tile(np.r_[squared(t.field_max), np.full(soft, np.inf)], N)
+        n_u = len(self._inputs)
+        self.qp = ca.conic("rti_qp", t.qp_solver, {"h": ca.Sparsity.dense(n_u, n_u), "a": ca.Sparsity.dense(N * soft, n_u)},
+                           self._qp_options())
 
     def _qp_options(self) -> dict:
+        if self.tuning.qp_solver == "qpoases":
+            return {"printLevel": "none", "error_on_fail": False}
         if self.tuning.qp_solver == "qrqp":
             return {"print_iter": False, "print_header": False, "print_info": False, "error_on_fail": False}
-        if self.tuning.qp_solver == "osqp":
-            return {"osqp": {"verbose": False, "eps_abs": 1e-8, "eps_rel": 1e-8}, "error_on_fail": False}
         return {"error_on_fail": False}
 
     # -- one sample --------------------------------------------------------------------------------------
@@ -151,33 +154,53 @@ class RTIController:
     def shifted(self, plan: Plan) -> Plan:
         """The plan moved one sample on, its last stage repeated."""
         w = plan.w.reshape(self.tuning.horizon, self.stage)
-        return Plan(np.vstack([w[1:], w[-1:]]).ravel())
+        return Plan(np.vstack([w[1:], w[-1:]]).ravel(), plan.lam_x, plan.lam_a)
 
-    def first_fields(self, plan: Plan) -> np.ndarray:
+    @staticmethod
+    def first_fields(plan: Plan) -> np.ndarray:
         """The plan's first fields [MV/m]."""
         return fields_of(plan.w[:2])
+
+    def _condensed(self, w, P):
+        """The Gauss-Newton QP in the inputs and slacks δu, and δs = S₀ + S δu."""
+        F, JF, g, Jg, c, Jc = self._linearise(w, P)
+        F, g, c = (np.array(v).ravel() for v in (F, g, c))
+        JF, Jg, Jc = (scipy.sparse.csc_matrix(m.sparse()) for m in (JF, Jg, Jc))
+        s, u = self._states, self._inputs
+        lu = scipy.sparse.linalg.splu(Jg[:, s].tocsc())
+        S0 = -lu.solve(g)
+        S = -lu.solve(Jg[:, u].toarray())
+        JFs = JF[:, s]
+        Ju = JF[:, u].toarray() + JFs @ S
+        r = F + JFs @ S0
+        Jcs = Jc[:, s]
+        return {"h": Ju.T @ Ju + 1e-9 * np.eye(len(u)), "g": Ju.T @ r + self._linear,
+                "a": Jc[:, u].toarray() + Jcs @ S, "c": c + Jcs @ S0}, S0, S
 
     def solve(self, x, ref, d, fields_before_MV, margin_offset, mode, pressure_Pa) -> tuple[np.ndarray, bool, float]:
         """One real-time iteration from the shifted plan: (fields to apply [MV/m], accepted, seconds)."""
         start = time.perf_counter()
         guess = self.shifted(self.plan)
         P = np.concatenate([x, [pressure_Pa], ref, [d], squared(fields_before_MV), [margin_offset], mode])
-        H, q, A, g, _ = self._qp_data(guess.w, P)
-        g = np.array(g).ravel()
-        step, sol = None, None
-        if np.all(np.isfinite(g)) and np.all(np.isfinite(np.array(q))):
-            warm = {} if self.plan.lam_a is None else {"lam_x0": self.plan.lam_x, "lam_a0": self.plan.lam_a}
-            try:
-                sol = self.qp(h=H, g=q, a=A, lbx=self._lbw - guess.w, ubx=self._ubw - guess.w, lba=self._lbg - g,
-                              uba=self._ubg - g, **warm)
-                step = np.array(sol["x"]).ravel()
-            except RuntimeError:  # the solver refused the problem (casadi raises on ill-posed data)
-                step = None
-        accepted = step is not None and self.qp.stats()["success"] and bool(np.all(np.isfinite(step)))
-        if accepted:
-            w = np.clip(guess.w + step, self._lbw, self._ubw)
+        step = None
+        try:
+            qp, S0, S = self._condensed(guess.w, P)
+            finite = all(np.all(np.isfinite(v)) for v in qp.values())
+        except (RuntimeError, ValueError):  # a singular step Jacobian (splu), or non-finite model values
+            finite = False
+        if finite:
+            wu = guess.w[self._inputs]
+            warm = {} if guess.lam_x is None else {"lam_x0": guess.lam_x, "lam_a0": guess.lam_a}
+            sol = self.qp(h=qp["h"], g=qp["g"], a=qp["a"], lbx=self._lbu - wu, ubx=self._ubu - wu,
+                          lba=self._lb_in - qp["c"], uba=np.full(len(qp["c"]), np.inf), **warm)
+            du = np.array(sol["x"]).ravel()
+            if self.qp.stats()["success"] and np.all(np.isfinite(du)):
+                step = np.empty_like(guess.w)
+                step[self._inputs], step[self._states] = du, S0 + S @ du
+        if step is not None:
+            w = guess.w + step
+            w[self._inputs] = np.clip(w[self._inputs], self._lbu, self._ubu)
             self.plan = Plan(w, np.array(sol["lam_x"]).ravel(), np.array(sol["lam_a"]).ravel())
         else:
-            self.fallbacks += 1
             self.plan = guess  # the last accepted plan, one sample on
-        return self.first_fields(self.plan), accepted, time.perf_counter() - start
+        return self.first_fields(self.plan), step is not None, time.perf_counter() - start
