@@ -48,14 +48,16 @@ def build_plant_fmu(scene, directory) -> Path:
 
 
 def track(scene, fmu_path=None, rung: str = "membrane", nodes: int = 8, tuning: Tuning | None = None,
-          duration_s: float = DURATION_S, sample_s: float = SAMPLE_S, steps=STEPS, reachable_mm=None) -> LoopResult:
-    """The task on the FMU at `fmu_path` (None: the controller's own model as the plant)."""
+          duration_s: float = DURATION_S, sample_s: float = SAMPLE_S, steps=STEPS, reachable_mm=None,
+          passive_mm: float | None = None) -> LoopResult:
+    """The task on the FMU at `fmu_path` (None: the controller's own model as the plant); the reference
+    about `passive_mm` (default: the plant's own passive peak, as it reads at t = 0)."""
     model = sampled(scene, rung, nodes, sample_s)
     controller = RTIController(model, tuning or Tuning())
     pressure = scene.load.pressure_Pa
     plant = FMUPlant(fmu_path, pressure, sample_s) if fmu_path is not None else ModelPlant(model, pressure)
     try:
-        passive_mm = 1e3 * plant.read().peak_m
+        passive_mm = 1e3 * plant.read().peak_m if passive_mm is None else passive_mm
         return run_loop(controller, plant, reference(passive_mm, steps), duration_s, pressure, reachable_mm)
     finally:
         plant.close()
@@ -107,8 +109,8 @@ def main(plot_path=None, rung: str = "membrane", nodes: int = 8, duration_s: flo
           f"{result.fields_MV[:, 1].max():.2f} MV/m (limit {tuning.fiber_max_MV:g})")
     print(f"smallest pull-in margin {s['min_margin']:.2f} (kept above {tuning.margin_min:g}); smallest principal "
           f"stress {s['min_stress_kPa']:.2f} kPa")
-    print(f"solve per sample: median {s['solve_median_ms']:.2f} ms, worst {s['solve_worst_ms']:.2f} ms; "
-          f"fallbacks {s['fallbacks']}")
+    print(f"solve per sample: median {s['solve_median_ms']:.2f} ms, worst {s['solve_worst_ms']:.2f} ms (after the "
+          f"first sample {s['solve_worst_after_first_ms']:.2f} ms); fallbacks {s['fallbacks']}")
     if plot_path is not None:
         plot(result, plot_path, f"{rung} NMPC on the {PLANT_RUNG} FMU, {SCENE} (nominal), 100 Pa, "
              f"RMS {100 * s['rms_error_of_span']:.2f} % of span", tuning.margin_min)

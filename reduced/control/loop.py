@@ -71,6 +71,7 @@ class LoopResult:
                 "rms_error_of_span": self.rms_error_mm(after_s) / span if span > 0 else float("nan"),
                 "min_margin": float(self.margin.min()), "min_stress_kPa": float(self.stress_kPa.min()),
                 "solve_median_ms": 1e3 * float(np.median(self.solve_s)), "solve_worst_ms": 1e3 * float(self.solve_s.max()),
+                "solve_worst_after_first_ms": 1e3 * float(self.solve_s[1:].max()),
                 "fallbacks": int((~self.accepted).sum())}
 
 

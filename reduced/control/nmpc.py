@@ -30,8 +30,8 @@ linearised steps J_s δs + J_u δu = −g give the states' step as
 δs = S₀ + S δu (one sparse LU of J_s), which leaves a dense QP in the
 inputs and slacks only (3N unknowns: 30 for N = 10, whatever the rung),
 Hessian (J_F,u + J_F,s S)ᵀ(…), solved by a CasADi conic active-set solver
-(qpOASES). A QP that fails, or a step that is not finite, keeps the last
-accepted plan, shifted by a sample; the loop says so.
+(DAQP; qpOASES gives the same steps). A QP that fails, or a step that is not
+finite, keeps the last accepted plan, shifted by a sample; the loop says so.
 """
 
 from __future__ import annotations
@@ -41,8 +41,6 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
-import scipy.sparse
-import scipy.sparse.linalg
 
 from contractile.reduced.control.model import SampledModel
 
@@ -63,7 +61,8 @@ class Tuning:
     move: float = 1e-1  # per unit of a = (E / 10 MV/m)², squared
     effort: float = 1e-1  # per unit of a, linear
     slack: float = 1e4
-    qp_solver: str = "qpoases"
+    qp_solver: str = "daqp"
+    jit: bool = False  # compile the residuals and Jacobians to C (CasADi jit, the system C compiler)
 
     def __post_init__(self):
         if self.horizon < 1:
@@ -126,23 +125,36 @@ class RTIController:
             linear.append(np.concatenate([t.effort * np.ones(2), t.slack * np.ones(soft)]))
             x, last = xn, a
         F, g, c = ca.vertcat(*residuals), ca.vertcat(*dynamics), ca.vertcat(*inequalities)
-        self._linearise = ca.Function("rti_linearise", [w, P], [F, ca.jacobian(F, w), g, ca.jacobian(g, w),
-                                                                c, ca.jacobian(c, w)])
         is_state = np.tile(np.r_[np.zeros(2, bool), np.ones(nx + nz, bool), np.zeros(soft, bool)], N)
         self._states, self._inputs = np.flatnonzero(is_state), np.flatnonzero(~is_state)
-        self._linear = np.concatenate(linear)
+        states, inputs = [int(i) for i in self._states], [int(i) for i in self._inputs]
+        # the residuals, constraints and Jacobians as SX (expanded: several times faster to evaluate than MX)
+        linearised = ca.Function("rti_linearised", [w, P], [F, ca.jacobian(F, w), g, ca.jacobian(g, w), c,
+                                                            ca.jacobian(c, w)]).expand()
+        if t.jit:  # compiled to C with the system compiler (CasADi's jit): measured in benchmarks/control.py
+            linearised = ca.Function("rti_linearised_c", linearised.sx_in(), linearised.call(linearised.sx_in()),
+                                     {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"]}})
+        F, JF, g, Jg, c, Jc = linearised(w, P)
+        # condensing, inside the one Function: δs = S₀ + S δu from J_s δs + J_u δu = −g (sparse LU, csparse)
+        S0 = -ca.solve(Jg[:, states], g, "csparse")
+        S = -ca.solve(Jg[:, states], Jg[:, inputs], "csparse")
+        Ju = JF[:, inputs] + ca.mtimes(JF[:, states], S)
+        r = F + ca.mtimes(JF[:, states], S0)
+        linear = ca.DM(np.concatenate(linear))
+        self._condense = ca.Function("rti_condensed", [w, P], [
+            ca.densify(ca.mtimes(Ju.T, Ju)) + 1e-9 * ca.DM.eye(len(inputs)), ca.densify(ca.mtimes(Ju.T, r) + linear),
+            ca.densify(Jc[:, inputs] + ca.mtimes(Jc[:, states], S)), ca.densify(c + ca.mtimes(Jc[:, states], S0)),
+            ca.densify(S0), ca.densify(S)], ["w", "p"], ["h", "g", "a", "c", "S0", "S"])
         self._lb_in = np.tile(np.r_[[t.margin_min], [0.0] * (soft - 1)], N)
         self._lbu = np.tile(np.r_[0.0, 0.0, np.zeros(soft)], N)
         self._ubu = np.tile(np.r_[squared(t.field_max), np.full(soft, np.inf)], N)
-        n_u = len(self._inputs)
+        n_u = len(inputs)
         self.qp = ca.conic("rti_qp", t.qp_solver, {"h": ca.Sparsity.dense(n_u, n_u), "a": ca.Sparsity.dense(N * soft, n_u)},
                            self._qp_options())
 
     def _qp_options(self) -> dict:
         if self.tuning.qp_solver == "qpoases":
             return {"printLevel": "none", "error_on_fail": False}
-        if self.tuning.qp_solver == "qrqp":
-            return {"print_iter": False, "print_header": False, "print_info": False, "error_on_fail": False}
         return {"error_on_fail": False}
 
     # -- one sample --------------------------------------------------------------------------------------
@@ -161,34 +173,15 @@ class RTIController:
         """The plan's first fields [MV/m]."""
         return fields_of(plan.w[:2])
 
-    def _condensed(self, w, P):
-        """The Gauss-Newton QP in the inputs and slacks δu, and δs = S₀ + S δu."""
-        F, JF, g, Jg, c, Jc = self._linearise(w, P)
-        F, g, c = (np.array(v).ravel() for v in (F, g, c))
-        JF, Jg, Jc = (scipy.sparse.csc_matrix(m.sparse()) for m in (JF, Jg, Jc))
-        s, u = self._states, self._inputs
-        lu = scipy.sparse.linalg.splu(Jg[:, s].tocsc())
-        S0 = -lu.solve(g)
-        S = -lu.solve(Jg[:, u].toarray())
-        JFs = JF[:, s]
-        Ju = JF[:, u].toarray() + JFs @ S
-        r = F + JFs @ S0
-        Jcs = Jc[:, s]
-        return {"h": Ju.T @ Ju + 1e-9 * np.eye(len(u)), "g": Ju.T @ r + self._linear,
-                "a": Jc[:, u].toarray() + Jcs @ S, "c": c + Jcs @ S0}, S0, S
-
     def solve(self, x, ref, d, fields_before_MV, margin_offset, mode, pressure_Pa) -> tuple[np.ndarray, bool, float]:
         """One real-time iteration from the shifted plan: (fields to apply [MV/m], accepted, seconds)."""
         start = time.perf_counter()
         guess = self.shifted(self.plan)
         P = np.concatenate([x, [pressure_Pa], ref, [d], squared(fields_before_MV), [margin_offset], mode])
         step = None
-        try:
-            qp, S0, S = self._condensed(guess.w, P)
-            finite = all(np.all(np.isfinite(v)) for v in qp.values())
-        except (RuntimeError, ValueError):  # a singular step Jacobian (splu), or non-finite model values
-            finite = False
-        if finite:
+        qp = {k: np.array(v) for k, v in self._condense(w=guess.w, p=P).items()}
+        S0, S, qp["c"] = qp["S0"].ravel(), qp["S"], qp["c"].ravel()
+        if all(np.all(np.isfinite(v)) for v in qp.values()):  # a singular step Jacobian gives inf or NaN
             wu = guess.w[self._inputs]
             warm = {} if guess.lam_x is None else {"lam_x0": guess.lam_x, "lam_a0": guess.lam_a}
             sol = self.qp(h=qp["h"], g=qp["g"], a=qp["a"], lbx=self._lbu - wu, ubx=self._ubu - wu,

@@ -41,17 +41,22 @@ class StaticMap:
         return float(self.peak_mm[ok].min()), float(self.peak_mm[ok].max())
 
     def fields_for(self, target_mm: float, margin_min: float = 0.0) -> np.ndarray:
-        """Rows (matrix, fiber) [MV/m]: for each fiber field on the grid, the matrix field (linear
-        interpolation along the row, where the peak rises with it) that gives target_mm with the
-        margin kept; rows that cannot reach it are left out."""
+        """Rows (matrix, fiber) [MV/m]: for each fiber field on the grid, the matrix field that gives
+        target_mm with the margin kept: the row's peaks interpolated by a monotone cubic (PCHIP) in the
+        squared field, as the law depends on E², and solved for the target (Brent). Rows that cannot
+        reach it are left out."""
+        from scipy.interpolate import PchipInterpolator
+        from scipy.optimize import brentq
+
         rows = []
         for i, fiber in enumerate(self.fiber_MV):
-            peak, ok = self.peak_mm[i], np.isfinite(self.peak_mm[i]) & (self.margin[i] >= margin_min)
-            for j in range(len(peak) - 1):
-                if ok[j] and ok[j + 1] and (peak[j] - target_mm) * (peak[j + 1] - target_mm) <= 0 and peak[j + 1] != peak[j]:
-                    s = (target_mm - peak[j]) / (peak[j + 1] - peak[j])
-                    rows.append((self.matrix_MV[j] + s * (self.matrix_MV[j + 1] - self.matrix_MV[j]), fiber))
-                    break
+            ok = np.isfinite(self.peak_mm[i]) & (self.margin[i] >= margin_min)
+            ok &= np.cumprod(ok).astype(bool)  # the stable stretch from zero field
+            squared, peak = self.matrix_MV[ok] ** 2, self.peak_mm[i, ok]
+            if len(peak) < 2 or not peak[0] <= target_mm <= peak[-1] or np.any(np.diff(peak) <= 0):
+                continue
+            curve = PchipInterpolator(squared, peak)
+            rows.append((np.sqrt(brentq(lambda e2: curve(e2) - target_mm, squared[0], squared[-1], xtol=1e-12)), fiber))
         return np.array(rows).reshape(-1, 2)
 
     def plot(self, path, target_mm: float | None = None, margin_min: float | None = None):

@@ -1,0 +1,166 @@
+"""contractile.reduced.control in closed loop with the shell FMU as the plant (the demo's task), and
+its parts: the static map, the open-loop fastest transition, saturation and the solver fallback.
+
+The plant is the FMU of the demo scene (radial fibers, nominal field mode: a real pull-in), built
+once; the controller is the membrane rung (8 elements) or the cap, sampled at 20 ms.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import tempfile
+import warnings
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from contractile.reduced.control import demo
+from contractile.reduced.control.loop import ControlWarning
+from contractile.reduced.control.model import sampled
+from contractile.reduced.control.nmpc import RTIController, Tuning
+from contractile.reduced.control.plant import FMUPlant
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return demo.demo_scene()
+
+
+@pytest.fixture(scope="module")
+def plant_fmu(scene, tmp_path_factory):
+    return demo.build_plant_fmu(scene, tmp_path_factory.mktemp("control"))
+
+
+def quiet_track(*args, **kwargs):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = demo.track(*args, **kwargs)
+    return result, [str(w.message) for w in caught if issubclass(w.category, ControlWarning)]
+
+
+@pytest.mark.validation
+@pytest.mark.parametrize("rung, nodes", [("membrane", 8), ("cap", 1)])
+def test_nmpc_tracks_steps_and_a_sine_on_the_fmu_with_both_fields(scene, plant_fmu, rung, nodes):
+    """The demo's 4.5 s task: RMS error after 1 s < 2 % of the reference span, the fields inside their
+    limits, the FMU's pull-in margin above the threshold, no fallback and no warning."""
+    tuning = Tuning()
+    result, said = quiet_track(scene, plant_fmu, rung, nodes, tuning)
+    s = result.summary()
+    assert s["rms_error_of_span"] < 0.02, s
+    assert result.fields_MV.min() >= 0.0
+    assert np.all(result.fields_MV.max(axis=0) <= tuning.field_max)
+    assert s["min_margin"] > tuning.margin_min
+    assert s["fallbacks"] == 0 and said == []
+    assert result.fields_MV[:, 0].max() > 2.0 and result.fields_MV[:, 1].max() > 2.0  # both fields at work
+    assert s["reference_span_mm"] > 0.9  # the steps and the sine are there
+
+
+@pytest.mark.regression
+def test_the_same_controller_on_its_own_model_and_on_the_fmu(scene, plant_fmu):
+    """The membrane NMPC on the membrane itself and on the shell FMU, one reference. On its own model it
+    tracks to < 0.1 um RMS, so the gap between the two runs is the mismatch the feedback corrects,
+    pinned at its measured size (docs/control.md): the peaks 9.2 um RMS after 1 s, worst 0.090 mm on
+    the first sample of a step (the disturbance estimate has not yet seen the new fields; 1.2 um RMS
+    without those three samples); the fields 0.25 (matrix) and 0.74 MV/m (fiber) RMS, the FMU's run
+    using less fiber field on average: the shell's sheet flattens more under it than the membrane's."""
+    on_fmu, _ = quiet_track(scene, plant_fmu, "membrane", 8)
+    on_model, _ = quiet_track(scene, None, "membrane", 8, passive_mm=on_fmu.reference_mm[0])
+    assert on_model.rms_error_mm() < 1e-4
+    late = on_fmu.t_s >= 1.0
+    peak_gap = np.abs(on_fmu.peak_mm - on_model.peak_mm)[late]
+    field_gap = (on_fmu.fields_MV - on_model.fields_MV)[late]
+    assert np.sqrt(np.mean(peak_gap**2)) == pytest.approx(0.0092, abs=0.001)
+    assert peak_gap.max() == pytest.approx(0.090, abs=0.01)
+    assert np.sqrt(np.mean(field_gap**2, axis=0)) == pytest.approx([0.25, 0.74], abs=0.03)
+    assert field_gap[:, 1].mean() < -0.4
+
+
+def test_an_unreachable_reference_saturates_stably_with_a_warning(scene, plant_fmu):
+    """+3 mm above the passive peak, beyond the reachable set: a warning before the run and one for
+    the saturation; the matrix field at its limit, the peak settled, no solver failure."""
+    tuning = Tuning()
+    result, said = quiet_track(scene, plant_fmu, "membrane", 8, tuning, duration_s=2.0, steps=((0.5, 3.0),),
+                               reachable_mm=(1.07, 5.03))
+    assert any("leaves the reachable set" in m for m in said) and any(m.startswith("saturated") for m in said)
+    assert result.summary()["fallbacks"] == 0
+    tail = result.t_s >= 1.5
+    assert np.allclose(result.fields_MV[tail, 0], tuning.matrix_max_MV)
+    assert np.ptp(result.peak_mm[tail]) < 0.01  # settled: only the viscous branch still creeping
+    assert result.margin.min() > tuning.margin_min
+
+
+class FailingQP:
+    """The controller's QP solver, made to fail (NaN, success False) on chosen calls."""
+
+    def __init__(self, qp, failing_calls):
+        self.qp, self.failing, self.calls, self.failed_last = qp, set(failing_calls), 0, False
+
+    def __call__(self, **kwargs):
+        out = self.qp(**kwargs)
+        self.failed_last = self.calls in self.failing
+        self.calls += 1
+        return {k: np.full(np.array(v).shape, np.nan) for k, v in out.items()} if self.failed_last else out
+
+    def stats(self):
+        return {"success": False} if self.failed_last else self.qp.stats()
+
+
+def test_a_failed_solve_applies_the_last_plan_shifted_and_says_so(scene, plant_fmu):
+    """Three QPs fail mid-run (samples 60-62): those samples apply the previous plan's next fields,
+    a message names each, and the loop goes on tracking within 2 % of the span."""
+    from contractile.reduced.control.loop import run_loop
+
+    model = sampled(scene, "membrane", 8, demo.SAMPLE_S)
+    controller = RTIController(model, Tuning())
+    controller.qp = FailingQP(controller.qp, {60, 61, 62})
+    expected, solve = {}, controller.solve
+
+    def recording(*args):
+        k = controller.qp.calls
+        expected[k] = controller.first_fields(controller.shifted(controller.plan))
+        return solve(*args)
+    controller.solve = recording
+    plant = FMUPlant(plant_fmu, scene.load.pressure_Pa, demo.SAMPLE_S)
+    try:
+        with warnings.catch_warnings(record=True):
+            warnings.simplefilter("always")
+            result = run_loop(controller, plant, demo.reference(1e3 * plant.read().peak_m), demo.DURATION_S,
+                              scene.load.pressure_Pa)
+    finally:
+        plant.close()
+    assert list(np.flatnonzero(~result.accepted)) == [60, 61, 62]
+    assert sum("the QP failed; applying the last feasible plan" in m for m in result.messages) == 3
+    for k in (60, 61, 62):
+        assert np.array_equal(result.fields_MV[k], expected[k])
+    assert result.summary()["rms_error_of_span"] < 0.02
+
+
+@pytest.mark.validation
+def test_static_map_fields_give_the_target_and_the_map_shows_pull_in(scene):
+    """The membrane's map at 100 Pa against contractile.reduced.steady (another path: pressure, then
+    both fields together): the same peak on a grid point, and the fields it gives for a target hold that
+    peak at rest to the grid's interpolation error. At 12 MV/m of matrix field the sheet has pulled
+    in (NaN), and the plot is written."""
+    from contractile.reduced.control.static_map import static_map
+    from contractile.reduced.steady import solve_steady
+
+    m = static_map(scene, "membrane", 8, points=13)
+    low, high = m.reachable(5.0)
+    assert low < m.peak_mm[0, 0] < high
+    assert np.isnan(m.peak_mm[0, -1]) and np.isfinite(m.peak_mm[0, 0])  # 12 MV/m pulls in, 0 does not
+    target = 2.8
+    rows = m.fields_for(target, 5.0)
+    assert len(rows) == len(m.fiber_MV)  # every fiber field on the grid has a matrix field for 2.8 mm
+    for matrix, fiber in rows[[0, len(rows) // 2, -1]]:
+        zone = replace(scene.zones[0], matrix_field_MV_per_m=float(matrix), fiber_field_MV_per_m=float(fiber))
+        peak_mm = 1e3 * solve_steady(replace(scene, zones=(zone,)), 8, rung="membrane").profile()["z"][0]
+        assert peak_mm == pytest.approx(target, rel=2e-3)  # interpolation on a 1 MV/m grid
+    j, i = 5, 6  # a grid point: the map is the steady solution there
+    zone = replace(scene.zones[0], matrix_field_MV_per_m=float(m.matrix_MV[j]), fiber_field_MV_per_m=float(m.fiber_MV[i]))
+    peak_mm = 1e3 * solve_steady(replace(scene, zones=(zone,)), 8, rung="membrane").profile()["z"][0]
+    assert peak_mm == pytest.approx(m.peak_mm[i, j], rel=1e-6)
+    with tempfile.TemporaryDirectory() as tmp:
+        assert Path(m.plot(Path(tmp, "map.png"), target, 5.0)).stat().st_size > 10_000
