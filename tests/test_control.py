@@ -164,3 +164,53 @@ def test_static_map_fields_give_the_target_and_the_map_shows_pull_in(scene):
     assert peak_mm == pytest.approx(m.peak_mm[i, j], rel=1e-6)
     with tempfile.TemporaryDirectory() as tmp:
         assert Path(m.plot(Path(tmp, "map.png"), target, 5.0)).stat().st_size > 10_000
+
+
+@pytest.mark.validation
+def test_the_margin_constraint_holds_the_fmu_off_pull_in(scene, plant_fmu):
+    """Matrix field allowed to 11 MV/m (the shell's pull-in at 100 Pa is about 11.2) and a reference
+    beyond reach: with the margin kept above 10 the FMU's margin stays there (10.002 measured: the
+    constraint is the membrane's Rayleigh quotient, offset-corrected, so it holds to its linearisation,
+    allowed 0.02 here); without it the margin falls below 9.3 at the field limit."""
+    kept, unkept = (quiet_track(scene, plant_fmu, "membrane", 8, Tuning(matrix_max_MV=11.0, margin_min=margin),
+                                duration_s=2.5, steps=((0.5, 3.0),))[0] for margin in (10.0, -np.inf))
+    assert kept.margin.min() > 10.0 - 0.02
+    assert unkept.margin.min() < 9.3
+    assert kept.fields_MV[:, 0].max() <= 11.0 and unkept.fields_MV[-1, 0] == pytest.approx(11.0)
+    assert kept.summary()["fallbacks"] == 0
+
+
+def test_the_fastest_transition_beats_the_plain_step_and_the_loop_is_needed_on_the_fmu(scene, plant_fmu):
+    """The cap's fastest move from rest to +0.5 mm: it arrives within 1 % of the move in a few samples
+    of 10 ms, where the plain step to the holding field waits for the viscous branch (> 0.3 s). Played
+    open loop on the shell FMU it misses the target by more than 5 % of the move: the cap's error,
+    which only the closed loop corrects."""
+    from contractile.reduced.control.transition import fastest, replay
+
+    model = sampled(scene, "cap", 1, 0.01)
+    plant = FMUPlant(plant_fmu, scene.load.pressure_Pa, 0.01)
+    try:
+        start_margin = plant.read().pullin_margin
+        target = 1e3 * plant.read().peak_m + 0.5
+        x0, zeta0 = model.relaxed_passive()
+        offset = start_margin - model.margin(x0, zeta0, np.zeros(2), scene.load.pressure_Pa)[0]
+        move = fastest(model, target, margin_offset=offset)
+        played = replay(move, plant)
+    finally:
+        plant.close()
+    assert move.arrival_s <= 0.05 and move.step_arrival_s > 0.3
+    assert np.all(np.abs(move.peak_mm[int(round(move.arrival_s / move.h)) - 1:] - target) <= move.tolerance_mm + 1e-9)
+    assert np.all(move.fields_MV >= 0) and np.all(move.fields_MV <= Tuning().field_max + 1e-9)
+    assert np.abs(played["peak_mm"][-1] - target) > 0.05 * 0.5
+
+
+@pytest.mark.slow
+def test_control_demo_command_writes_the_plot_and_refuses_a_bad_rung(tmp_path):
+    """`contractile control demo`, as a user runs it (it builds its own plant FMU): the figures and the plot."""
+    proc = subprocess.run([sys.executable, "-m", "contractile.cli", "control", "demo", "--plot", str(tmp_path / "d.png"),
+                           "--duration", "2"], capture_output=True, text=True, cwd=tempfile.gettempdir())
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "RMS error after 1 s" in proc.stdout and (tmp_path / "d.png").stat().st_size > 10_000
+    bad = subprocess.run([sys.executable, "-m", "contractile.cli", "control", "demo", "--rung", "beam"],
+                         capture_output=True, text=True, cwd=tempfile.gettempdir())
+    assert bad.returncode == 2 and "--rung must be one of" in bad.stderr

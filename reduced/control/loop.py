@@ -9,7 +9,10 @@ horizon. That is offset-free (DMC-style) feedback: a rung's mismatch to the
 plant is mostly a deflection offset that changes slowly with the fields,
 which d takes up sample by sample, while the model supplies the lag the
 measurement cannot show. The pull-in margin is corrected the same way from
-the FMU's `pullin_margin` output.
+the FMU's `pullin_margin` output, through a first-order filter
+(Tuning.margin_filter): near pull-in the margin falls steeply with the
+field, and an offset taken whole each sample feeds the last sample's field
+back through the constraint, which then alternates sample by sample.
 """
 
 from __future__ import annotations
@@ -103,11 +106,14 @@ def run_loop(controller: RTIController, plant, reference, duration_s: float, pre
     controller.start(estimator.x, estimator.zeta, fields)
     measured = plant.read()
     log = {k: [] for k in ("peak", "fields", "margin", "stress", "solve", "accepted")}
+    margin_offset = None
     for k in range(samples):
         d = estimator.correct(measured.peak_m, fields)
         model_margin, mode = s.margin(estimator.x, estimator.zeta, fields, pressure_Pa)
+        offset = measured.pullin_margin - model_margin
+        margin_offset = offset if margin_offset is None else margin_offset + t.margin_filter * (offset - margin_offset)
         fields, accepted, seconds = controller.solve(estimator.x, reference_all[k + 1:k + 1 + t.horizon], d, fields,
-                                                     measured.pullin_margin - model_margin, mode, pressure_Pa)
+                                                     margin_offset, mode, pressure_Pa)
         if not accepted:
             say(f"t = {times[k]:.3f} s: the QP failed; applying the last feasible plan, shifted by one sample")
         for name, value in (("peak", measured.peak_m), ("fields", fields), ("margin", measured.pullin_margin),

@@ -58,8 +58,8 @@ class SampledModel:
         K = m.stiffness(xn, z, u) / (m.mu * m.thickness * m.radius**2)
         self.rayleigh = ca.Function("rayleigh", [xn, zeta, fields, pressure, v], [ca.bilin(K, D * v, D * v)])
         unknown = ca.vertcat(xn, zeta)
-        self._newton = ca.rootfinder("be_step", "newton", ca.Function(
-            "g", [unknown, ca.vertcat(x, fields, pressure)], [residual]), {"abstol": 1e-10, "max_iter": 30, "error_on_fail": True})
+        step = ca.Function("g", [unknown, ca.vertcat(x, fields, pressure)], [residual]).expand()  # SX: faster
+        self._newton = ca.rootfinder("be_step", "newton", step, {"abstol": 1e-10, "max_iter": 30, "error_on_fail": True})
 
     def step(self, x, zeta, fields_MV, pressure_Pa, fields_before_MV=None):
         """One backward-Euler sample from (x, ζ) under the held fields: (x+, ζ+), a stable state.

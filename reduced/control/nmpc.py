@@ -56,6 +56,7 @@ class Tuning:
     matrix_max_MV: float = 10.0
     fiber_max_MV: float = 15.0
     margin_min: float = 5.0  # the pull-in margin kept above this (the FMU's pullin_margin, dimensionless)
+    margin_filter: float = 0.05  # the margin offset's filter gain per sample (loop.py; time constant h / 0.05 = 0.4 s)
     no_wrinkling: bool = False  # also keep the smallest principal stress >= 0 (soft)
     tracking: float = 1.0 / 0.01**2  # per mm²: a 0.01 mm error costs 1
     move: float = 1e-1  # per unit of a = (E / 10 MV/m)², squared
@@ -65,6 +66,8 @@ class Tuning:
     jit: bool = False  # compile the residuals and Jacobians to C (CasADi jit, the system C compiler)
 
     def __post_init__(self):
+        if not 0 < self.margin_filter <= 1:
+            raise ValueError(f"margin_filter must lie in (0, 1], got {self.margin_filter!r}")
         if self.horizon < 1:
             raise ValueError(f"the horizon must be >= 1 sample, got {self.horizon}")
         for name in ("matrix_max_MV", "fiber_max_MV"):
