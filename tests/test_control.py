@@ -79,11 +79,16 @@ def test_the_same_controller_on_its_own_model_and_on_the_fmu(scene, plant_fmu):
 
 
 def test_an_unreachable_reference_saturates_stably_with_a_warning(scene, plant_fmu):
-    """+3 mm above the passive peak, beyond the reachable set: a warning before the run and one for
-    the saturation; the matrix field at its limit, the peak settled, no solver failure."""
+    """+3 mm above the passive peak, beyond the reachable set (the controller model's static map within
+    its limits): a warning before the run and one for the saturation; the matrix field at its limit, the
+    peak settled, no solver failure."""
+    from contractile.reduced.control.static_map import static_map
+
     tuning = Tuning()
+    reach = static_map(scene, "membrane", 8, tuning.matrix_max_MV, tuning.fiber_max_MV, points=11).reachable(tuning.margin_min)
     result, said = quiet_track(scene, plant_fmu, "membrane", 8, tuning, duration_s=2.0, steps=((0.5, 3.0),),
-                               reachable_mm=(1.07, 5.03))
+                               reachable_mm=reach)
+    assert result.reference_mm.max() > reach[1]
     assert any("leaves the reachable set" in m for m in said) and any(m.startswith("saturated") for m in said)
     assert result.summary()["fallbacks"] == 0
     tail = result.t_s >= 1.5
@@ -214,3 +219,17 @@ def test_control_demo_command_writes_the_plot_and_refuses_a_bad_rung(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "contractile.cli", "control", "demo", "--rung", "beam"],
                          capture_output=True, text=True, cwd=tempfile.gettempdir())
     assert bad.returncode == 2 and "--rung must be one of" in bad.stderr
+
+
+@pytest.mark.regression
+def test_the_optional_no_wrinkling_constraint_lifts_the_fmus_smallest_stress(scene, plant_fmu):
+    """Tuning(no_wrinkling=True) keeps the membrane model's smallest principal stress >= 0 (soft): on the
+    FMU the smallest stress of the demo's task rises from -0.77 to -0.31 kPa (measured; the shell's stress
+    is not the membrane's, and no measured offset corrects it), and the tracking pays in the lowering
+    phases (RMS 2.8 % of the span, against 0.95 %)."""
+    free, _ = quiet_track(scene, plant_fmu, "membrane", 8, Tuning())
+    taut, _ = quiet_track(scene, plant_fmu, "membrane", 8, Tuning(no_wrinkling=True))
+    assert free.summary()["min_stress_kPa"] == pytest.approx(-0.77, abs=0.05)
+    assert taut.summary()["min_stress_kPa"] == pytest.approx(-0.31, abs=0.05)
+    assert taut.summary()["rms_error_of_span"] == pytest.approx(0.028, abs=0.003)
+    assert taut.summary()["fallbacks"] == 0

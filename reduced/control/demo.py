@@ -93,11 +93,15 @@ def plot(result: LoopResult, path, title: str, margin_min: float):
 
 def main(plot_path=None, rung: str = "membrane", nodes: int = 8, duration_s: float = DURATION_S) -> dict:
     """Build the plant FMU in a temporary folder, run the task, print the figures, plot."""
+    from contractile.reduced.control.static_map import static_map
+
     scene = demo_scene()
     tuning = Tuning()
+    reach = static_map(scene, rung, nodes, tuning.matrix_max_MV, tuning.fiber_max_MV, points=11).reachable(tuning.margin_min)
+    print(f"reachable at rest with the controller's model and limits: {reach[0]:.3f} to {reach[1]:.3f} mm")
     with tempfile.TemporaryDirectory() as tmp:
         fmu = build_plant_fmu(scene, tmp)
-        result = track(scene, fmu, rung, nodes, tuning, duration_s)
+        result = track(scene, fmu, rung, nodes, tuning, duration_s, reachable_mm=reach)
     s = result.summary()
     print(f"plant: {PLANT_RUNG} FMU ({PLANT_NODES} elements), scene {SCENE} ({', '.join(SETTINGS)}); controller: "
           f"{rung} rung" + (f", {nodes} elements" if rung != "cap" else "") + f", RTI NMPC at {1e3 * SAMPLE_S:g} ms, "
