@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from contractile.reduced.dae import PEAK, ReducedModel, build, instant_state
+from contractile.reduced.dae import PEAK, ReducedModel, build
 
 STRESS = 4  # the smallest principal stress in model.outputs
 MV = 1e6  # V/m per MV/m
@@ -102,10 +102,6 @@ class SampledModel:
     def relaxed_passive(self):
         """(x0, ζ0): the relaxed passive state under the scene's pressure."""
         return np.asarray(self.model.x0, dtype=float), np.asarray(self.model.z0, dtype=float) / self.z_scale
-
-    def instant(self):
-        """(x, ζ) right after the scene's own fields are switched on, x held (reduced.dae.instant_state)."""
-        return np.asarray(self.model.x0, dtype=float), instant_state(self.scene, self.model) / self.z_scale
 
 
 def sampled(scene, rung: str, nodes: int, h: float) -> SampledModel:

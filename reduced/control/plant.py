@@ -8,12 +8,13 @@ Both return a Measurement in SI units as the FMU gives them.
 
 from __future__ import annotations
 
+import shutil
 from dataclasses import dataclass
 
 import numpy as np
 
 from contractile.fmu.interface import VR_INPUT, VR_OUTPUT
-from contractile.reduced.control.model import MM, MV, SampledModel
+from contractile.reduced.control.model import MV, SampledModel, sampled
 
 OUTPUTS = 6  # peak, volume, twist, thickness stretch, smallest principal stress, pull-in margin (fmu/interface.py)
 
@@ -59,8 +60,6 @@ class FMUPlant:
     def close(self):
         self.fmu.terminate()
         self.fmu.freeInstance()
-        import shutil
-
         shutil.rmtree(self._dir, ignore_errors=True)
 
 
@@ -68,8 +67,6 @@ class ModelPlant:
     """The sampled model itself as the plant, `substeps` backward-Euler steps per sample."""
 
     def __init__(self, model: SampledModel, pressure_Pa: float, substeps: int = 4):
-        from contractile.reduced.control.model import sampled
-
         self.fine = sampled(model.scene, model.model.rung_name, model.model.layout.nodes, model.h / substeps)
         self.substeps, self.pressure = substeps, pressure_Pa
         self.x, self.zeta = self.fine.relaxed_passive()
@@ -82,13 +79,12 @@ class ModelPlant:
         return Measurement(y[0], y[4], margin)
 
     def advance(self, fields_MV) -> Measurement:
-        self.fields = np.asarray(fields_MV, dtype=float)
+        before, self.fields = self.fields, np.asarray(fields_MV, dtype=float)
         for _ in range(self.substeps):
-            self.x, self.zeta = self.fine.step(self.x, self.zeta, self.fields, self.pressure)
+            self.x, self.zeta = self.fine.step(self.x, self.zeta, self.fields, self.pressure, before)
+            before = self.fields
         return self.read()
 
     def close(self):
         pass
 
-
-__all__ = ["FMUPlant", "ModelPlant", "Measurement", "MM"]

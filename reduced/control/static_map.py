@@ -19,10 +19,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from contractile.reduced.control.model import MM, MV
+from contractile.reduced.control.model import MM, MV, STRESS
 from contractile.reduced.dae import PEAK, build
-
-STRESS = 4
 
 
 @dataclass

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from contractile.reduced.control.model import MM, MV, SampledModel
+from contractile.reduced.control.model import MM, MV, SampledModel, sampled
 from contractile.reduced.control.nmpc import FIELD_REF_MV, ROUND_OFF, Tuning, fields_of, squared
 
 
@@ -158,8 +158,6 @@ def fastest(model: SampledModel, target_mm: float, start_fields_MV=(0.0, 0.0), t
 
 def _play(model, x0, zeta0, start, fields, h, p):
     """The model under the fields, sample by sample (backward Euler at h): peaks [mm] and states."""
-    from contractile.reduced.control.model import sampled
-
     at_h = model if abs(model.h - h) < 1e-12 else sampled(model.scene, model.model.rung_name, model.model.layout.nodes, h)
     x, zeta, before, peaks, states = x0, zeta0, start, [], []
     for f in fields:
