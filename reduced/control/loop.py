@@ -60,7 +60,7 @@ class LoopResult:
     fields_MV: np.ndarray  # applied over [t_k, t_k+1), columns matrix, fiber [MV/m]
     margin: np.ndarray  # the plant's pull-in margin at t_s
     stress_kPa: np.ndarray  # the plant's smallest principal stress at t_s
-    solve_s: np.ndarray  # the controller's computation per sample [s] (estimate, linearisation, QP)
+    solve_s: np.ndarray  # the real-time iteration per sample [s]: linearise, condense, QP (not the estimator)
     accepted: np.ndarray  # the QP's step taken (False: the shifted last plan)
     messages: list = field(default_factory=list)
 
@@ -129,13 +129,15 @@ def run_loop(controller: RTIController, plant, reference, duration_s: float, pre
 
 
 def _warn_saturation(result: LoopResult, field_max, say, tolerance=0.05):
-    """Samples where a field sits at a limit while the peak misses the reference by more than
-    `tolerance` of its span: the reference asked for more than the fields can give."""
+    """Samples where the peak misses the reference by more than `tolerance` of its span with both
+    fields at the limits that would close the gap (below: matrix at its maximum, fiber at zero; above:
+    the reverse): the reference asked for more than the fields can give."""
     span = max(np.ptp(result.reference_mm), 1e-9)
-    at_limit = np.any((result.fields_MV <= 1e-6) | (result.fields_MV >= field_max - 1e-6), axis=1)
-    missed = np.abs(result.peak_mm - result.reference_mm) > tolerance * span
-    both = at_limit & missed & (result.t_s >= 1.0)
+    error = result.peak_mm - result.reference_mm
+    matrix, fiber = result.fields_MV[:, 0], result.fields_MV[:, 1]
+    raise_spent = (matrix >= field_max[0] - 1e-6) & (fiber <= 1e-6)
+    lower_spent = (fiber >= field_max[1] - 1e-6) & (matrix <= 1e-6)
+    both = (((error < -tolerance * span) & raise_spent) | ((error > tolerance * span) & lower_spent)) & (result.t_s >= 1.0)
     if both.sum() > 5:
-        say(f"saturated: on {int(both.sum())} samples a field sat at its limit while the peak missed the reference "
-            f"by more than {tolerance:.0%} of its span (worst {np.abs(result.peak_mm - result.reference_mm)[both].max():.3f} mm)")
-
+        say(f"saturated: on {int(both.sum())} samples the fields sat at their limits while the peak missed the "
+            f"reference by more than {tolerance:.0%} of its span (worst {np.abs(error[both]).max():.3f} mm)")

@@ -182,8 +182,11 @@ class RTIController:
         guess = self.shifted(self.plan)
         P = np.concatenate([x, [pressure_Pa], ref, [d], squared(fields_before_MV), [margin_offset], mode])
         step = None
-        qp = {k: np.array(v) for k, v in self._condense(w=guess.w, p=P).items()}
-        S0, S, qp["c"] = qp["S0"].ravel(), qp["S"], qp["c"].ravel()
+        try:
+            qp = {k: np.array(v) for k, v in self._condense(w=guess.w, p=P).items()}
+        except RuntimeError:  # CasADi refused an evaluation (a model value out of its domain)
+            qp = {"c": np.array([np.nan]), "S0": np.array([np.nan]), "S": None}
+        S0, S, qp["c"] = qp.pop("S0").ravel(), qp.pop("S"), qp["c"].ravel()
         if all(np.all(np.isfinite(v)) for v in qp.values()):  # a singular step Jacobian gives inf or NaN
             wu = guess.w[self._inputs]
             warm = {} if guess.lam_x is None else {"lam_x0": guess.lam_x, "lam_a0": guess.lam_a}
