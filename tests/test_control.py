@@ -223,13 +223,14 @@ def test_control_demo_command_writes_the_plot_and_refuses_a_bad_rung(tmp_path):
 
 @pytest.mark.regression
 def test_the_optional_no_wrinkling_constraint_lifts_the_fmus_smallest_stress(scene, plant_fmu):
-    """Tuning(no_wrinkling=True) keeps the membrane model's smallest principal stress >= 0 (soft): on the
-    FMU the smallest stress of the demo's task rises from -0.77 to -0.31 kPa (measured; the shell's stress
-    is not the membrane's, and no measured offset corrects it), and the tracking pays in the lowering
-    phases (RMS 2.8 % of the span, against 0.95 %)."""
+    """Tuning(no_wrinkling=True) keeps the smallest principal stress >= 0 (soft; the membrane's stress
+    corrected by the FMU's measured one, filtered): on the FMU the smallest stress of the demo's task
+    rises from -0.77 to -0.08 kPa (measured), and the tracking pays (RMS 8.0 % of the span, against
+    0.95 %): the raised steps lie outside the taut set (matrix field above 4.2 MV/m wrinkles the sheet,
+    docs/control.md)."""
     free, _ = quiet_track(scene, plant_fmu, "membrane", 8, Tuning())
     taut, _ = quiet_track(scene, plant_fmu, "membrane", 8, Tuning(no_wrinkling=True))
     assert free.summary()["min_stress_kPa"] == pytest.approx(-0.77, abs=0.05)
-    assert taut.summary()["min_stress_kPa"] == pytest.approx(-0.31, abs=0.05)
-    assert taut.summary()["rms_error_of_span"] == pytest.approx(0.028, abs=0.003)
+    assert taut.summary()["min_stress_kPa"] == pytest.approx(-0.08, abs=0.05)
+    assert taut.summary()["rms_error_of_span"] == pytest.approx(0.080, abs=0.005)
     assert taut.summary()["fallbacks"] == 0

@@ -10,9 +10,10 @@ plant is mostly a deflection offset that changes slowly with the fields,
 which d takes up sample by sample, while the model supplies the lag the
 measurement cannot show. The pull-in margin is corrected the same way from
 the FMU's `pullin_margin` output, through a first-order filter
-(Tuning.margin_filter): near pull-in the margin falls steeply with the
+(Tuning.offset_filter): near pull-in the margin falls steeply with the
 field, and an offset taken whole each sample feeds the last sample's field
-back through the constraint, which then alternates sample by sample.
+back through the constraint, which then alternates sample by sample. The
+smallest principal stress (for Tuning.no_wrinkling) is corrected the same way.
 """
 
 from __future__ import annotations
@@ -43,6 +44,9 @@ class Estimator:
 
     def model_peak_mm(self, fields_MV) -> float:
         return float(self.sampled.peak_mm(self.x, self.zeta, fields_MV, self.pressure_Pa))
+
+    def model_stress_kPa(self, fields_MV) -> float:
+        return float(self.sampled.stress_kPa(self.x, self.zeta, fields_MV, self.pressure_Pa))
 
     def correct(self, measured_peak_m: float, fields_MV) -> float:
         self.disturbance_mm = MM * measured_peak_m - self.model_peak_mm(fields_MV)
@@ -106,14 +110,18 @@ def run_loop(controller: RTIController, plant, reference, duration_s: float, pre
     controller.start(estimator.x, estimator.zeta, fields)
     measured = plant.read()
     log = {k: [] for k in ("peak", "fields", "margin", "stress", "solve", "accepted")}
-    margin_offset = None
+    margin_offset = stress_offset = None
+
+    def filtered(old, new):
+        return new if old is None else old + t.offset_filter * (new - old)
+
     for k in range(samples):
         d = estimator.correct(measured.peak_m, fields)
         model_margin, mode = s.margin(estimator.x, estimator.zeta, fields, pressure_Pa)
-        offset = measured.pullin_margin - model_margin
-        margin_offset = offset if margin_offset is None else margin_offset + t.margin_filter * (offset - margin_offset)
+        margin_offset = filtered(margin_offset, measured.pullin_margin - model_margin)
+        stress_offset = filtered(stress_offset, measured.min_principal_stress_Pa / 1e3 - estimator.model_stress_kPa(fields))
         fields, accepted, seconds = controller.solve(estimator.x, reference_all[k + 1:k + 1 + t.horizon], d, fields,
-                                                     margin_offset, mode, pressure_Pa)
+                                                     margin_offset, mode, pressure_Pa, stress_offset)
         if not accepted:
             say(f"t = {times[k]:.3f} s: the QP failed; applying the last feasible plan, shifted by one sample")
         for name, value in (("peak", measured.peak_m), ("fields", fields), ("margin", measured.pullin_margin),

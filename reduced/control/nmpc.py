@@ -8,7 +8,7 @@ inputs all decision variables):
     s.t. x_{k+1}, ζ_{k+1} = one backward-Euler sample of (x_k, E_k)
          0 ≤ a_k ≤ (E_max / E_ref)²                        (field limits)
          margin_k + s_k ≥ m_min,  s_k ≥ 0                  (pull-in margin, soft)
-         [σ_min,k / 1 kPa + s'_k ≥ 0]                      (optional: no wrinkling, soft)
+         [σ_min,k + Δσ + s'_k ≥ 0]                         (optional: no wrinkling, soft; kPa)
 
 y is the peak [mm], d the output disturbance (measured minus modelled
 peak, constant over the horizon: offset-free tracking). The decision
@@ -19,7 +19,8 @@ linear in a. r_a prices a, the electrostatic energy density, and decides
 between the two fields (one output, two inputs: without it the plan is not
 unique). margin_k is the Rayleigh quotient of the scaled stiffness at the
 estimate's softest mode (the margin's value and gradient at first order,
-SampledModel.rayleigh) plus the measured margin's offset from the model's.
+SampledModel.rayleigh) plus the measured margin's offset from the model's;
+Δσ is the same offset for the smallest principal stress.
 The soft constraints keep every QP feasible, so an unreachable reference
 saturates the fields instead of failing.
 
@@ -56,7 +57,7 @@ class Tuning:
     matrix_max_MV: float = 10.0
     fiber_max_MV: float = 15.0
     margin_min: float = 5.0  # the pull-in margin kept above this (the FMU's pullin_margin, dimensionless)
-    margin_filter: float = 0.05  # the margin offset's filter gain per sample (loop.py; time constant h / 0.05 = 0.4 s)
+    offset_filter: float = 0.05  # the margin's and stress's offsets: filter gain per sample (loop.py; h / 0.05 = 0.4 s)
     no_wrinkling: bool = False  # also keep the smallest principal stress >= 0 (soft)
     tracking: float = 1.0 / 0.01**2  # per mm²: a 0.01 mm error costs 1
     move: float = 1e-1  # per unit of a = (E / 10 MV/m)², squared
@@ -66,8 +67,8 @@ class Tuning:
     jit: bool = False  # compile the residuals and Jacobians to C (CasADi jit, the system C compiler)
 
     def __post_init__(self):
-        if not 0 < self.margin_filter <= 1:
-            raise ValueError(f"margin_filter must lie in (0, 1], got {self.margin_filter!r}")
+        if not 0 < self.offset_filter <= 1:
+            raise ValueError(f"offset_filter must lie in (0, 1], got {self.offset_filter!r}")
         if self.horizon < 1:
             raise ValueError(f"the horizon must be >= 1 sample, got {self.horizon}")
         for name in ("matrix_max_MV", "fiber_max_MV"):
@@ -112,7 +113,8 @@ class RTIController:
         w = ca.MX.sym("w", N * self.stage)
         x0, pressure, ref = ca.MX.sym("x0", nx), ca.MX.sym("p"), ca.MX.sym("r", N)
         d, a_prev, m_off, v = ca.MX.sym("d"), ca.MX.sym("a_prev", 2), ca.MX.sym("m_off"), ca.MX.sym("v", nz)
-        P = ca.vertcat(x0, pressure, ref, d, a_prev, m_off, v)
+        s_off = ca.MX.sym("s_off")
+        P = ca.vertcat(x0, pressure, ref, d, a_prev, m_off, v, s_off)
         residuals, linear, dynamics, inequalities = [], [], [], []
         x, last = x0, a_prev
         for k in range(N):
@@ -122,7 +124,7 @@ class RTIController:
             dynamics.append(s.step_residual(x, xn, zeta, E, pressure))
             inequalities.append(s.rayleigh(xn, zeta, E, pressure, v) + m_off + slacks[0])
             if t.no_wrinkling:
-                inequalities.append(s.stress_kPa(xn, zeta, E, pressure) + slacks[1])
+                inequalities.append(s.stress_kPa(xn, zeta, E, pressure) + s_off + slacks[1])
             residuals += [np.sqrt(t.tracking) * (s.peak_mm(xn, zeta, E, pressure) + d - ref[k]),
                           np.sqrt(t.move) * (a - last), np.sqrt(t.slack) * slacks]
             linear.append(np.concatenate([t.effort * np.ones(2), t.slack * np.ones(soft)]))
@@ -176,11 +178,14 @@ class RTIController:
         """The plan's first fields [MV/m]."""
         return fields_of(plan.w[:2])
 
-    def solve(self, x, ref, d, fields_before_MV, margin_offset, mode, pressure_Pa) -> tuple[np.ndarray, bool, float]:
-        """One real-time iteration from the shifted plan: (fields to apply [MV/m], accepted, seconds)."""
+    def solve(self, x, ref, d, fields_before_MV, margin_offset, mode, pressure_Pa,
+              stress_offset_kPa: float = 0.0) -> tuple[np.ndarray, bool, float]:
+        """One real-time iteration from the shifted plan: (fields to apply [MV/m], accepted, seconds).
+        The offsets are the plant's measured margin and smallest stress minus the model's."""
         start = time.perf_counter()
         guess = self.shifted(self.plan)
-        P = np.concatenate([x, [pressure_Pa], ref, [d], squared(fields_before_MV), [margin_offset], mode])
+        P = np.concatenate([x, [pressure_Pa], ref, [d], squared(fields_before_MV), [margin_offset], mode,
+                            [stress_offset_kPa]])
         step = None
         try:
             qp = {k: np.array(v) for k, v in self._condense(w=guess.w, p=P).items()}
