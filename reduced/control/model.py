@@ -5,8 +5,9 @@ Backward Euler over one sample h, inputs held (zero-order hold, as the plant see
     x+ = x + h · ode(x+, z+, u),    alg(x+, z+, u) = 0,    y+ = peak(x+, z+, u)
 
 Backward Euler is L-stable, so one step per sample is stable for the stiff
-equilibrium; its error at h = 20 ms against the viscous time η̄ = 0.25 s is a
-few per cent of the lagging part of the response, which the feedback absorbs.
+equilibrium; on a decay of time η̄ = 0.25 s its relative error is about
+h / (2 η̄) = 4 % at h = 20 ms, on the lagging part of the response only,
+which the feedback absorbs.
 The shape unknowns z are scaled by the radius (positions) so that every
 decision variable is O(1e-1 .. 1); the fields are in MV/m, the peak in mm.
 """

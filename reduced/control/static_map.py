@@ -14,7 +14,7 @@ and the points are NaN. From the grid:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
@@ -93,10 +93,12 @@ class StaticMap:
 def static_map(scene, rung: str = "shell", nodes: int = 12, matrix_max_MV: float = 12.0, fiber_max_MV: float = 15.0,
                points: int = 25, pressure_Pa: float | None = None) -> StaticMap:
     """The map of `rung` on `scene` at `pressure_Pa` (default the scene's) over [0, max]² fields."""
-    model = build(scene, nodes=nodes, steady=True, rung=rung)
+    if pressure_Pa is not None:
+        scene = replace(scene, load=replace(scene.load, pressure_Pa=pressure_Pa))
+    model = build(scene, nodes=nodes, steady=True, rung=rung)  # z0: the passive state at this pressure
     if len(model.input_names) != 3:
         raise ValueError(f"scene {scene.name!r} is passive: it has no fields to map")
-    p = scene.load.pressure_Pa if pressure_Pa is None else pressure_Pa
+    p = scene.load.pressure_Pa
     none = ca.DM.zeros(0)
     z, u = ca.MX.sym("z", model.n_z), ca.MX.sym("u", 3)
     newton = ca.rootfinder("static", "newton", ca.Function("g", [z, u], [model.alg(none, z, u)]),
@@ -117,7 +119,7 @@ def static_map(scene, rung: str = "shell", nodes: int = 12, matrix_max_MV: float
                 return None
         return zz
 
-    z_row = follow(np.asarray(model.z0), np.zeros(2), np.zeros(2)) if p != scene.load.pressure_Pa else np.asarray(model.z0)
+    z_row = np.asarray(model.z0)
     for i, f in enumerate(fiber):
         z_row = follow(z_row, np.array([0.0, fiber[i - 1] if i else 0.0]), np.array([0.0, f])) if z_row is not None else None
         zz = z_row
