@@ -113,6 +113,7 @@ class FailingQP:
         return {"success": False} if self.failed_last else self.qp.stats()
 
 
+@pytest.mark.validation
 def test_a_failed_solve_applies_the_last_plan_shifted_and_says_so(scene, plant_fmu):
     """Three QPs fail mid-run (samples 60-62): those samples apply the previous plan's next fields,
     a message names each, and the loop goes on tracking within 2 % of the span."""
@@ -185,6 +186,7 @@ def test_the_margin_constraint_holds_the_fmu_off_pull_in(scene, plant_fmu):
     assert kept.summary()["fallbacks"] == 0
 
 
+@pytest.mark.validation
 def test_the_fastest_transition_beats_the_plain_step_and_the_loop_is_needed_on_the_fmu(scene, plant_fmu):
     """The cap's fastest move from rest to +0.5 mm: it arrives within 1 % of the move in a few samples
     of 10 ms, where the plain step to the holding field waits for the viscous branch (> 0.3 s). Played
