@@ -1,6 +1,6 @@
 """The NMPC's solve time per sample against the sample time, per controller rung, in closed loop on the FMU.
 
-    python benchmarks/control.py [--samples-ms 10 20 50] [--rungs cap:1 membrane:8 shell:6 shell:12] [--jit]
+    python benchmarks/control.py [--samples-ms 10 20 50] [--rungs cap:1 membrane:8 shell:4 shell:6 shell:12] [--jit]
 
 The task of `contractile control demo` (reduced/control/demo.py): the shell FMU (12 elements)
 as the plant, stepped by fmpy; the controller's horizon 0.2 s (N = 0.2 s / h samples). Per rung
@@ -44,7 +44,7 @@ def timed_estimator():
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--samples-ms", type=float, nargs="+", default=[10.0, 20.0, 50.0])
-    parser.add_argument("--rungs", nargs="+", default=["cap:1", "membrane:8", "shell:6", "shell:12"])
+    parser.add_argument("--rungs", nargs="+", default=["cap:1", "membrane:8", "shell:4", "shell:6", "shell:12"])
     parser.add_argument("--jit", action="store_true")
     args = parser.parse_args(argv)
     scene = demo_scene()
