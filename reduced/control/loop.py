@@ -6,9 +6,9 @@ applied (an open-loop observer: the viscous branch relaxes, so its error
 decays with η̄ whatever the start) and corrects it by the measured peak as
 an output disturbance, d = y_measured − y_model, held constant over the
 horizon. That is offset-free (DMC-style) feedback: a rung's mismatch to the
-plant is mostly a deflection offset that changes slowly with the fields,
-which d takes up sample by sample, while the model supplies the lag the
-measurement cannot show. The pull-in margin is corrected the same way from
+plant is smooth in the fields (an offset and a gain error), which d takes
+up sample by sample as the fields move, while the model supplies the lag
+the measurement cannot show. The pull-in margin is corrected the same way from
 the FMU's `pullin_margin` output, through a first-order filter
 (Tuning.offset_filter): near pull-in the margin falls steeply with the
 field, and an offset taken whole each sample feeds the last sample's field

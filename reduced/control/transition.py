@@ -91,15 +91,15 @@ def _arrival(peaks, target_mm, tolerance_mm, h) -> float:
 
 def fastest(model: SampledModel, target_mm: float, start_fields_MV=(0.0, 0.0), tuning: Tuning | None = None,
             h: float = 0.01, duration_s: float = 0.6, tolerance_mm: float | None = None,
-            pressure_Pa: float | None = None, margin_offset: float = 0.0) -> Transition:
+            margin_offset: float = 0.0) -> Transition:
     """The fastest move of `model` from rest under start_fields_MV to target_mm (tolerance: default 1 %
-    of the move), on K = duration_s / h samples. margin_offset: the plant's pull-in margin minus the
+    of the move) at the scene's pressure, on K = duration_s / h samples. margin_offset: the plant's pull-in margin minus the
     model's at the start (the NMPC's correction, as each rung's margin has its own scale; 0: the
     model's own). Raises ValueError if even the whole grid cannot reach it (outside the reachable
     set within the limits)."""
     tuning = tuning or Tuning()
     m, K = model.model, int(round(duration_s / h))
-    p = model.scene.load.pressure_Pa if pressure_Pa is None else pressure_Pa
+    p = model.scene.load.pressure_Pa  # the model's passive state is at the scene's pressure
     start = np.asarray(start_fields_MV, dtype=float)
     x0, zeta0 = relaxed_state(model, start, p)
     start_mm = float(model.peak_mm(x0, zeta0, start, p))
@@ -129,7 +129,8 @@ def fastest(model: SampledModel, target_mm: float, start_fields_MV=(0.0, 0.0), t
     opti.subject_to(opti.bounded(0, a, np.tile(squared(tuning.field_max)[:, None], (1, K))))
     opti.set_initial(a, np.tile(squared(held)[:, None], (1, K)))
     opti.minimize(cost)
-    opti.solver("ipopt", {"print_time": False, "show_eval_warnings": False}, {"print_level": 0, "sb": "yes", "max_iter": 300, "tol": 1e-8})
+    opti.solver("ipopt", {"print_time": False, "show_eval_warnings": False},
+                {"print_level": 0, "sb": "yes", "max_iter": 300, "tol": 1e-8})
 
     def plan(k_star):
         opti.set_value(after, (np.arange(K) >= k_star).astype(float))
