@@ -153,6 +153,7 @@ def _fmu(args) -> int:
 
 def _control(args) -> int:
     """The closed-loop tracking demo (reduced/control/demo.py): NMPC on a cheap rung, the shell FMU as the plant."""
+    from contractile.fmu.build import FMUBuildError
     from contractile.reduced.control.demo import main as demo
     from contractile.reduced.ladder import UnknownRung, check_rung
 
@@ -164,7 +165,10 @@ def _control(args) -> int:
         raise OptionError(f"--nodes must be >= 2, got {args.nodes}")
     if not args.duration > 1.0:
         raise OptionError(f"--duration must be > 1 s (the error is measured after the first second), got {args.duration}")
-    demo(args.plot, args.rung, args.nodes, args.duration)
+    try:
+        demo(args.plot, args.rung, args.nodes, args.duration)
+    except FMUBuildError as err:  # the plant FMU could not be built (no C compiler, a compile error)
+        raise OptionError(str(err)) from None
     return 0
 
 
