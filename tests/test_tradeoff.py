@@ -10,15 +10,15 @@ import pytest
 
 from contractile import cli, tradeoff
 from contractile.tradeoff.table import Entry, judge
-from contractile.tradeoff.truth import QUANTITIES, Truth
+from contractile.tradeoff.truth import Truth
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 
 
 def frontier_of(entries: list[dict], truth: dict) -> list[bool]:
     """The Pareto frontier recomputed from a JSON file's entries: no cheaper entry has a smaller error on
-    the protocol's first quantity, an error below the truth's uncertainty counting as that uncertainty."""
-    key = QUANTITIES[truth["protocol"]][0]
+    the truth's headline quantity, an error below the truth's uncertainty counting as that uncertainty."""
+    key = truth["headline"]
     out = []
     for e in entries:
         error = e["errors"].get(key)

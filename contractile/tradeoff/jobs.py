@@ -18,11 +18,11 @@ from __future__ import annotations
 
 import math
 import multiprocessing
-import resource
 import statistics
 import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 
 import numpy as np
 
@@ -38,8 +38,18 @@ def measure(job, *args) -> dict:
 
 def _with_memory(job, *args) -> dict:
     out = job(*args)
-    out["memory_MB"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # Linux: kB
+    out["memory_MB"] = peak_memory_MB()
     return out
+
+
+def peak_memory_MB() -> float | None:
+    """This process's peak resident size (VmHWM, Linux; None elsewhere). Not getrusage's ru_maxrss:
+    Linux carries that across exec, so a spawned child would report at least its parent's."""
+    status = Path("/proc/self/status")
+    if not status.is_file():
+        return None
+    line = next(line for line in status.read_text().splitlines() if line.startswith("VmHWM:"))
+    return int(line.split()[1]) / 1024  # kB
 
 
 def baseline() -> dict:
@@ -139,7 +149,8 @@ def _reduced_pullin(scene_name: str, rung: str, nodes: int, families: int) -> di
     start = time.perf_counter()
     with tempfile.TemporaryDirectory() as out:
         try:
-            run_scene(scene, out, rung=rung, nodes=nodes, orientation_average=families > 1)
+            sizes = {} if rung == "cap" else {"nodes": nodes}  # the cap has no element count
+            run_scene(scene, out, rung=rung, orientation_average=families > 1, **sizes)
         except SceneNotModelled as err:
             return _refusal(err)
         except LimitPointReached as limit:

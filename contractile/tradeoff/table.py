@@ -3,7 +3,7 @@
 An entry is one model at one resolution on one protocol (steady, time, pull-in). Its errors
 are recomputed from its values and the truth (contractile.tradeoff.truth), never stored
 apart from them. The frontier of a protocol holds the entries that no cheaper entry beats on
-the protocol's first quantity, where an error below the truth's own uncertainty counts as that
+the truth's headline quantity (truth.headline), where an error below the truth's own uncertainty counts as that
 uncertainty (no model can be shown closer to the truth than the truth is known).
 """
 
@@ -36,8 +36,8 @@ class Entry:
 
 
 def score(entry: Entry, truth: Truth) -> float | None:
-    """|error| of the protocol's first quantity, not below the truth's uncertainty."""
-    error = entry.errors.get(QUANTITIES[entry.protocol][0])
+    """|error| of the truth's headline quantity, not below the truth's uncertainty."""
+    error = entry.errors.get(truth.headline)
     return None if error is None else max(abs(error), truth.uncertainty)
 
 
@@ -73,7 +73,8 @@ def markdown(scene: str, entries: list[Entry], truths: dict[str, Truth], command
         lines += [f"## {protocol}", "",
                   f"Truth: full field at `{truth.level}` ({truth.source}), "
                   + ", ".join(f"{UNITS[q][0]} {_cell(truth.values.get(q), q)}" for q in quantities)
-                  + f"; its own uncertainty {100 * truth.uncertainty:.2g} % on the {UNITS[quantities[0]][0].split(' [')[0]}.",
+                  + f"; its own uncertainty {100 * truth.uncertainty:.2g} % on the {UNITS[truth.headline][0].split(' [')[0]}, "
+                  "the frontier's quantity.",
                   ""]
         head = " | ".join(f"{UNITS[q][0]} | error" for q in quantities)
         lines += [f"| model | resolution | {head} | wall [s] | memory [MB] | size | frontier | source |",
@@ -93,7 +94,7 @@ def markdown(scene: str, entries: list[Entry], truths: dict[str, Truth], command
 
 
 def plot(scene: str, entries: list[Entry], truths: dict[str, Truth], path: Path) -> None:
-    """Per protocol, log-log: |error| of its first quantity against wall time, the frontier dashed."""
+    """Per protocol, log-log: |error| of its headline quantity against wall time, the frontier dashed."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -101,7 +102,7 @@ def plot(scene: str, entries: list[Entry], truths: dict[str, Truth], path: Path)
 
     fig, axes = plt.subplots(1, len(truths), figsize=(6.4 * len(truths), 4.6), squeeze=False)
     for ax, (protocol, truth) in zip(axes[0], truths.items()):
-        quantity = QUANTITIES[protocol][0]
+        quantity = truth.headline
         points = [(e, score(e, truth)) for e in entries if e.protocol == protocol and not e.refused]
         points = [(e, s) for e, s in points if s is not None and e.wall_s]
         for model in dict.fromkeys(e.model for e, _ in points):

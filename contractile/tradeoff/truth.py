@@ -12,7 +12,8 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-# The quantities each protocol is judged on (docs/theory.md §7), the first one heading the frontier.
+# The quantities each protocol is judged on (docs/theory.md §7); the first one the truth gives above its
+# floor heads the frontier (the headline).
 QUANTITIES = {
     "steady": ("peak_deflection_m", "volume_m3", "twist_center_deg"),
     "time": ("t90_s", "t63_s", "instant_fraction", "peak_deflection_m"),
@@ -27,10 +28,21 @@ RELATIVE_FLOOR = {"twist_center_deg": 0.1, "t63_s": 1e-3, "t90_s": 1e-3}
 class Truth:
     protocol: str
     values: dict
-    uncertainty: float  # relative, of the first quantity: the mesh study's estimate (time: the step study's)
+    uncertainty: float  # relative, of the headline: the mesh study's estimate (time: the time-step study's)
     level: str
     wall_s: float
     source: str
+    headline: str = ""
+
+    def __post_init__(self):
+        self.headline = self.headline or headline(self.protocol, self.values)
+
+
+def headline(protocol: str, values: dict) -> str:
+    """The first of the protocol's quantities whose truth is above its floor: t90 on a time protocol,
+    unless the step's instantaneous part already passes 90 % (t90 = 0), then the instantaneous fraction."""
+    return next(q for q in QUANTITIES[protocol]
+                if values.get(q) is not None and abs(values[q]) >= RELATIVE_FLOOR.get(q, 0.0) and values[q] != 0)
 
 
 @dataclass
@@ -90,8 +102,9 @@ def truths(scene: str, reference_dir: Path) -> dict[str, Truth]:
     transient = _read(reference_dir / f"{scene}-transient.json")
     if transient is not None:
         data = transient["data"]
-        study = (data.get("time_study") or {}).get("t90_s") or {}
-        out["time"] = Truth("time", time_values(data), abs(study.get("estimated_error") or 0.0), transient["level"],
+        values = time_values(data)
+        study = (data.get("time_study") or {}).get(headline("time", values)) or {}
+        out["time"] = Truth("time", values, abs(study.get("estimated_error") or 0.0), transient["level"],
                             data["wall_s"], f"reference/fullfield/{scene}-transient.json")
     return out
 
