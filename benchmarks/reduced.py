@@ -21,23 +21,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
-import time
 
 from contractile.scene import load_scene
 from contractile.fullfield.reference import REFERENCE_DIR
 from contractile.reduced.dae import step_response
 from contractile.reduced.native import NativeModel
 from contractile.reduced.steady import solve_steady
-
-
-def median_time(fn, repeats: int) -> tuple[float, object]:
-    times, out = [], None
-    for _ in range(repeats):
-        start = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times), out
+from contractile.tradeoff.jobs import median_wall
 
 
 def main(argv=None) -> None:
@@ -52,7 +42,7 @@ def main(argv=None) -> None:
     reference = json.loads((REFERENCE_DIR / f"{opts.scene}.json").read_text())["data"]["peak_deflection_m"]
     from contractile.fullfield.steady import solve_steady as fullfield_steady
 
-    ff_steady, ff_state = median_time(lambda: fullfield_steady(scene, "axi-fine"), 1)
+    ff_steady, ff_state = median_wall(lambda: fullfield_steady(scene, "axi-fine"), 1)
     print(f"scene {opts.scene}; full field axi-fine steady: {ff_steady:.2f} s, peak {ff_state.peak_deflection_m * 1e3:.4f} mm")
     print(f"{'':<15}{'compiled':>22}{'CasADi':>24}")
     print(f"{'rung':<10}{'N':>5}{'steady ms':>11}{'transient ms':>14}{'steady ms':>11}{'transient ms':>14}"
@@ -61,10 +51,10 @@ def main(argv=None) -> None:
     for rung, n in rows:
         native = NativeModel(transient, n, rung)  # compiled (or loaded from the cache) outside the timing
         solve_steady(scene, n, rung=rung)  # likewise the CasADi kernels
-        native_steady, out = median_time(lambda: native.steady(scene), opts.repeats)
-        native_transient, _ = median_time(lambda: native.step_response(transient), opts.repeats)
-        steady_s, state = median_time(lambda: solve_steady(scene, n, rung=rung), opts.repeats)
-        transient_s, _ = median_time(lambda: step_response(transient, n, rung=rung), max(1, opts.repeats // 2))
+        native_steady, out = median_wall(lambda: native.steady(scene), opts.repeats)
+        native_transient, _ = median_wall(lambda: native.step_response(transient), opts.repeats)
+        steady_s, state = median_wall(lambda: solve_steady(scene, n, rung=rung), opts.repeats)
+        transient_s, _ = median_wall(lambda: step_response(transient, n, rung=rung), max(1, opts.repeats // 2))
         peak = out["peak_deflection_m"]
         assert abs(peak / state.profile()["z"][0] - 1) < 1e-6, "the compiled and CasADi steady states differ"
         print(f"{rung:<10}{n if rung != 'cap' else '':>5}{1e3 * native_steady:>11.2f}{1e3 * native_transient:>14.1f}"

@@ -107,9 +107,10 @@ def _native(scene, rung: str, nodes: int, families: int):
     return NativeModel(scene, nodes=nodes, rung=rung, families=families)
 
 
-def _timed(call) -> tuple[float, object]:
+def median_wall(call, repeats: int = REPEATS) -> tuple[float, object]:
+    """The median wall time of `repeats` calls [s], and the last call's result (benchmarks/reduced.py times so too)."""
     walls, out = [], None
-    for _ in range(REPEATS):
+    for _ in range(repeats):
         start = time.perf_counter()
         out = call()
         walls.append(time.perf_counter() - start)
@@ -129,12 +130,12 @@ def reduced(scene_name: str, rung: str, nodes: int, families: int, protocol: str
     size = f"{model.model.n_w} unknowns"
     if protocol == "steady":
         model.steady()
-        wall, y = _timed(model.steady)
+        wall, y = median_wall(model.steady)
         values = {"peak_deflection_m": y["peak_deflection_m"], "volume_m3": y["volume_m3"],
                   "twist_center_deg": math.degrees(y["twist_center_rad"])}
         return {"values": values, "wall_s": wall, "size": size}
     model.step_response()
-    wall, run = _timed(model.step_response)
+    wall, run = median_wall(model.step_response)
     metrics = run["metrics"]
     values = {"t90_s": metrics["t90_s"], "t63_s": metrics["t63_s"], "instant_fraction": metrics["instant_fraction"],
               "peak_deflection_m": metrics["final_relaxed_peak_deflection_m"]}
@@ -187,7 +188,7 @@ def fmu(scene_name: str, unpacked: str, interface: str, step_s: float | None) ->
         options.update(step_size=step_s, output_interval=step_s)
     else:
         options.update(output_interval=ME_OUTPUT_INTERVAL_S)
-    wall, run = _timed(lambda: fmpy.simulate_fmu(unpacked, **options))
+    wall, run = median_wall(lambda: fmpy.simulate_fmu(unpacked, **options))
     t, w = run["time"], run["peak_deflection"]
     before, final = w[t < t_on][-1], w[-1]
     if interface == "CoSimulation":  # at t_on the record is the old input's state; the first point after is t_on + h
