@@ -112,6 +112,18 @@ def _build_fmu(scene, workdir: Path) -> tuple[str, str, str, float]:
     return fmpy.extract(str(path), str(workdir / "unpacked")), label, f"{states} ODE states", wall
 
 
+def _fmu_plan(scene, workdir: Path, notes: list[str]) -> list:
+    """The FMU's entries, or one refusal saying why it could not be built (no C compiler, say)."""
+    from contractile.fmu.build import FMUBuildError
+
+    try:
+        unpacked, label, size, build_s = _build_fmu(scene, workdir)
+    except FMUBuildError as err:
+        return [(Entry("FMU", "CS and ME", "time", refused=f"not built: {err}"), None)]
+    notes.append(f"{label}: built in {build_s:.1f} s (fmu.build, compilation included)")
+    return list(fmu_entries(scene, unpacked, label, size))
+
+
 def tradeoff(scene_name: str, reference_dir: Path, quick: bool = False) -> tuple[list[Entry], dict, list[str]]:
     """Every entry of the scene, measured or read; the truths; and notes on what was skipped."""
     scene = load_scene(scene_name)
@@ -122,9 +134,7 @@ def tradeoff(scene_name: str, reference_dir: Path, quick: bool = False) -> tuple
             planned += fullfield_entries(scene, protocol, committed, quick, notes)
             planned += reduced_entries(scene, protocol, quick)
             if protocol == "time":
-                unpacked, label, size, build_s = _build_fmu(scene, Path(workdir))
-                notes.append(f"{label}: built in {build_s:.1f} s (fmu.build, compilation included)")
-                planned += fmu_entries(scene, unpacked, label, size)
+                planned += _fmu_plan(scene, Path(workdir), notes)
         if "time" not in truth and "steady" in truth:
             planned.append((Entry("FMU", "CS and ME", "steady", refused="no time protocol on this scene; the FMU's steady "
                                   "state is its rung's (shell, N = 12, above)"), None))
