@@ -101,7 +101,7 @@ def test_an_interrupted_sweep_reruns_only_its_missing_cases(client, tmp_path):
     out = tmp_path / "sweep"
     proc = subprocess.Popen([sys.executable, "-m", "contractile.cli", "sweep", str(spec_path), "--workers", "1",
                              "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True, cwd=tmp_path)  # not the clone's root: the installed package
     try:
         deadline = time.monotonic() + 120
         while len(list(out.glob("cases/*/result.json"))) < 3 and time.monotonic() < deadline and proc.poll() is None:
