@@ -1,0 +1,34 @@
+"""Every tagged figure in README.md and docs/ equals its committed data file (tests/doc_figures.py)."""
+
+import json
+import shutil
+
+from doc_figures import ROOT, check, figures, write
+
+
+def test_every_tagged_figure_equals_its_data_file():
+    assert check() == []
+
+
+def test_a_changed_data_file_fails_the_check(tmp_path):
+    """Copy the docs and their data, change one figure's source, and see the check name it."""
+    shutil.copy(ROOT / "README.md", tmp_path / "README.md")
+    shutil.copytree(ROOT / "docs", tmp_path / "docs")
+    tagged = [(doc, m) for doc in [tmp_path / "README.md", *sorted((tmp_path / "docs").rglob("*.md"))]
+              for m in figures(doc.read_text())]
+    assert tagged, "no tagged figure to test with"
+    doc, match = tagged[0]
+    source = tmp_path / match["path"]
+    if not source.is_relative_to(tmp_path / "docs"):
+        source.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(ROOT / match["path"], source)
+    data = json.loads(source.read_text())
+    node, *parts = data, *match["key"].split("/")
+    for part in parts[:-1]:
+        node = node[int(part)] if isinstance(node, list) else node[part]
+    last = int(parts[-1]) if isinstance(node, list) else parts[-1]
+    node[last] = node[last] * 1.5 + 1
+    source.write_text(json.dumps(data))
+    problems = check(tmp_path)
+    assert problems and all(match["key"] in line for line in problems)
+    assert write(tmp_path) == len(problems) and check(tmp_path) == []
