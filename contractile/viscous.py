@@ -16,6 +16,9 @@ h ≥ 0. φ is monotone for h ≤ 8; beyond that a second root can exist only wh
 the elastic fiber is compressed below λe² = 1/2, and the bracketed Newton
 started from the linearised root β/(1+h) returns one of them.
 
+The two stages of the full field's SDIRK step (fullfield/sdirk2.py) are updates of this same form, with q_n
+replaced by a stage's known base and h by the stage's step.
+
 Points without fibers (a0 = 0, so I4 = 0: isotropic sheets, the outside of a
 pattern) have no viscous flow; their q is returned unchanged.
 

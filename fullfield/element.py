@@ -42,7 +42,7 @@ def fbar_point_function() -> ca.Function:
     psi = law.solid_energy(Fb, a0, N, q, Em, Ef, p)
     P = ca.gradient(psi, f)
     pJ = ca.gradient(psi, Jbar)
-    r = q - h * law.viscous_rate(ca.dot(a0, (Fb.T @ Fb) @ a0), q)  # backward-Euler residual up to q_n
+    r = q - h * law.viscous_rate(ca.dot(a0, (Fb.T @ Fb) @ a0), q)  # the implicit update q = q_base + h r, up to q_base
     dr_dq = ca.jacobian(r, q)
     dq_dF = -ca.jacobian(r, f) / dr_dq
     dq_dJ = -ca.jacobian(r, Jbar) / dr_dq

@@ -1,8 +1,8 @@
 """The discrete sheet: quadrature data, loads per point, residual and tangent.
 
 Unknowns are the nodal displacements; the pinned nodes are removed. The
-viscous variables q = ln λv live at the quadrature points and are updated by
-backward Euler inside every residual evaluation (so the tangent is consistent).
+viscous variables q = ln λv live at the quadrature points and are updated
+implicitly inside every residual evaluation (so the tangent is consistent).
 """
 
 from __future__ import annotations
@@ -120,20 +120,23 @@ class SolidSheet:
     def viscous(self, relaxed: bool) -> bool:
         return self.material.has_viscous_branch and not relaxed
 
+    def fiber_invariant(self, u: np.ndarray, kinematics=None) -> np.ndarray:
+        """I4 = a0·C̄ a0 of F̄ at every point (0 where there is no fiber); kinematics: (F, J, J̄) if known."""
+        F, J, Jbar = kinematics or self.kinematics(u.reshape(-1))
+        Fb = (Jbar[:, None] / J)[..., None, None] ** (1 / 3) * F
+        a = np.einsum("eqiI,eqI->eqi", Fb, self.a0)
+        return np.einsum("eqi,eqi->eq", a, a)
+
     def relaxed_log_stretch(self, u: np.ndarray) -> np.ndarray:
         """q = ln λv of the fully relaxed branch at displacement u: λv² = I4(F̄)."""
-        F, J, Jbar = self.kinematics(u.reshape(-1))
-        Fb = (Jbar[:, None] / J)[..., None, None] ** (1 / 3) * F
-        a = np.einsum("eqiI,eqI->eqi", Fb, self.a0)
-        return relaxed_log_viscous_stretch(np.einsum("eqi,eqi->eq", a, a))
+        return relaxed_log_viscous_stretch(self.fiber_invariant(u))
 
     def update_viscous(self, F, J, Jbar, q_n, h, relaxed: bool):
-        """q after a backward-Euler step h = Δt/η̄ at the current F̄."""
+        """q = q_n + h r(F̄, q), one implicit update of h = Δt/η̄ at the current F̄ (q_n: the
+        known part: a stage's base, fullfield/sdirk2.py)."""
         if not self.viscous(relaxed) or h == 0.0:
             return q_n
-        Fb = (Jbar[:, None] / J)[..., None, None] ** (1 / 3) * F
-        a = np.einsum("eqiI,eqI->eqi", Fb, self.a0)
-        return update_log_viscous_stretch(np.einsum("eqi,eqi->eq", a, a), q_n, h)
+        return update_log_viscous_stretch(self.fiber_invariant(None, (F, J, Jbar)), q_n, h)
 
     def evaluate(self, u_free, q_n, h, pressure, field_scale, need_tangent=True, u_pinned=None, relaxed=None):
         """(R, K, q): residual and tangent on the free dofs at loads (pressure [Pa],

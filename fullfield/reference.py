@@ -7,8 +7,8 @@ give the observed order p and a Richardson value, f_ext = f2 + (f2 − f1)/(r2^p
 whose distance to f2 is the estimated discretisation error (the reference asks
 ≤ 0.3 % on peak deflection; the file says whether it holds). The transient
 scenes also get the default time protocol at the reference level, with a
-time-step study (the schedule halved) at the reference level for the
-axisymmetric ones and at 3D `fine` for the others; `-voltage` scenes record
+three-level time-step study (the schedule, and its steps halved once and twice)
+at the reference level for the axisymmetric ones and at 3D `fine` for the others; `-voltage` scenes record
 their limit point at each level. Files: one JSON per scene and protocol, and
 manifest.json with levels, tolerances, versions and wall times.
 
@@ -47,6 +47,7 @@ TRANSIENT_SCENES = ("circle-fiber12", "circle-matrix10", "circle-circumferential
 AXI_STUDY = ("axi-coarse", "axi-medium", "axi-fine")
 SOLID_STUDY = ("medium", "fine", "paper")
 SOLID_TIME_STUDY_LEVEL = "fine"
+TIME_STUDY = (0, 1, 2)  # halvings of every time step (fullfield/transient.py, `refinement`)
 TOLERANCE = 3e-3  # relative discretisation error allowed on the peak deflection
 RECORDS = ".build"  # in the output folder: the records of the solves of a build under way
 
@@ -70,14 +71,14 @@ def richardson(values: list[float], ratios: tuple[float, float] = (2.0, 2.0)) ->
     return {"observed_order": p, "extrapolated": extrapolated, "estimated_error": abs(f2 - extrapolated) / abs(extrapolated)}
 
 
-def _run(scene, level: str, refined_time: bool = False) -> tuple[str, dict, float]:
+def _run(scene, level: str, time_refinement: int = 0) -> tuple[str, dict, float]:
     """('result', result) or ('limit', limit data), wall seconds."""
     from contractile.fullfield.run import run_scene
 
     start = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         try:
-            out = ("result", run_scene(scene, Path(tmp), mesh=level, refined_time=refined_time))
+            out = ("result", run_scene(scene, Path(tmp), mesh=level, time_refinement=time_refinement))
         except LimitPointReached as limit:
             out = ("limit", {"kind": limit.kind, "critical_load": limit.critical_load,
                              "critical_load_unit": limit.critical_unit_si, "line": limit.line(), "last_state": limit.last_state})
@@ -90,11 +91,12 @@ class Solve:
     scene: str
     protocol: str  # "steady" or "transient"
     level: str
-    refined_time: bool = False  # the time schedule's steps halved
+    time_refinement: int = 0  # the time schedule's steps halved this many times
 
     @property
     def record(self) -> str:
-        return f"{self.scene}__{self.protocol}__{self.level}{'__steps-halved' if self.refined_time else ''}.json"
+        halved = f"__steps-halved-{self.time_refinement}" if self.time_refinement else ""
+        return f"{self.scene}__{self.protocol}__{self.level}{halved}.json"
 
 
 def _levels(name: str) -> tuple[tuple[str, ...], str | None]:
@@ -112,7 +114,7 @@ def solves_of(name: str) -> list[Solve]:
     levels, time_level = _levels(name)
     solves = [Solve(name, "steady", level) for level in levels]
     if time_level is not None:
-        solves += [Solve(name, "transient", time_level), Solve(name, "transient", time_level, True)]
+        solves += [Solve(name, "transient", time_level, k) for k in TIME_STUDY]
         if time_level != levels[-1]:
             solves.append(Solve(name, "transient", levels[-1]))
     return solves
@@ -121,7 +123,7 @@ def solves_of(name: str) -> list[Solve]:
 def solve(task: Solve, records_dir: str, commit: str) -> dict:
     """A task: run one solve and write its record (kind, data, wall time) atomically."""
     scene = load_scene(task.scene, ["protocol.steady=false"] if task.protocol == "transient" else None)
-    kind, data, wall = _run(scene, task.level, task.refined_time)
+    kind, data, wall = _run(scene, task.level, task.time_refinement)
     record = {"solve": asdict(task), "source_commit": commit, "kind": kind, "data": to_json(data), "wall_s": wall}
     write_json_atomic(Path(records_dir) / task.record, record)
     return {"kind": kind, "wall_s": wall}
@@ -150,38 +152,45 @@ def steady_entry(name: str, records: dict, out_dir: Path) -> dict:
     return _write(out_dir, name, "steady", kind, levels[-1], runs[-1][1]["data"], study, sum(study["wall_s"]))
 
 
+def time_study(values: list) -> dict:
+    """Observed order, Richardson value and estimated error of a quantity at the time study's
+    three schedules (steps halved between them). Equal values (t63 = 0 where the instant
+    passes 63 %, an instant fraction that no step touches) are exact: error 0."""
+    if any(v is None for v in values):
+        return {"observed_order": None, "extrapolated": None, "estimated_error": None}
+    if max(values) - min(values) <= 1e-12 * max(abs(v) for v in values):
+        return {"observed_order": None, "extrapolated": values[-1], "estimated_error": 0.0}
+    return richardson(values, (2.0, 2.0))
+
+
 def transient_entry(name: str, records: dict, out_dir: Path, log=print) -> dict:
-    """The time protocol at the default schedule and at half its steps, at the time study's
-    level; backward Euler is first order, so t_ext = 2 t(h/2) − t(h) for t63, t90 and
-    instant_fraction. When that level differs from the reference level (3D: the time
-    study at fine, the reference at paper, where one protocol costs hours;
-    docs/fullfield.md), the reference level runs the default schedule and adds the
-    correction t_ext − t(h) measured at the time study's level: the time-step error of
-    these normalised quantities is taken as the mesh's least concern (the file keeps
-    the raw values of both)."""
+    """The time protocol at the schedule and at its steps halved once and twice (TIME_STUDY), at
+    the time study's level. The reference value of t63, t90 and instant_fraction is the finest
+    schedule's, its estimated error Richardson's (the scheme is second order; the file keeps
+    the observed order). When that level differs from the reference level (3D: the time study
+    at fine, the reference at paper, where one protocol costs hours; docs/fullfield.md), the
+    reference level runs the default schedule and adds the correction t(finest) − t(default)
+    measured at the time study's level: the time-step error of these normalised quantities
+    is taken as the mesh's least concern (the file keeps the raw values of both)."""
     levels, time_level = _levels(name)
     level = levels[-1]
-    default = records[Solve(name, "transient", time_level)]
-    halved = records[Solve(name, "transient", time_level, True)]
-    kind, walls, data = default["kind"], [default["wall_s"], halved["wall_s"]], halved["data"]
+    runs = [records[Solve(name, "transient", time_level, k)] for k in TIME_STUDY]
+    kind, walls, data = runs[-1]["kind"], [r["wall_s"] for r in runs], dict(runs[-1]["data"])
     if time_level != level:
         at_level = records[Solve(name, "transient", level)]
-        kind, data = at_level["kind"], at_level["data"]
+        kind, data = at_level["kind"], dict(at_level["data"])
         walls.append(at_level["wall_s"])
-    default, halved = default["data"], halved["data"]
-    log(f"  {name} transient: [{time_level}] {walls[0]:.1f} s + {walls[1]:.1f} s (steps halved)"
-        + (f", [{level}] {walls[-1]:.1f} s" if time_level != level else ""))
-    time_study = {"level": time_level}
+    log(f"  {name} transient: [{time_level}] " + " + ".join(f"{w:.1f} s" for w in walls[:len(TIME_STUDY)])
+        + f" (steps halved {', '.join(map(str, TIME_STUDY))} times)" + (f", [{level}] {walls[-1]:.1f} s" if time_level != level else ""))
+    study = {"level": time_level, "steps_halved": list(TIME_STUDY)}
     for key in ("t63_s", "t90_s", "instant_fraction"):
-        a, b = default[key], halved[key]
-        extrapolated = None if a is None or b is None else 2 * b - a
-        error = None if extrapolated in (None, 0) else abs(b - extrapolated) / abs(extrapolated)
-        time_study[key] = {"steps": a, "steps_halved": b, "extrapolated": extrapolated, "estimated_error": error}
+        values = [r["data"][key] for r in runs]
+        study[key] = {"values": values, **time_study(values)}
         if time_level != level:
-            time_study[key]["reference_level_steps"] = data[key]
-        if extrapolated is not None:
-            data[key] = extrapolated if time_level == level else data[key] + (extrapolated - a)
-    data["time_study"] = time_study
+            study[key]["reference_level_default_steps"] = data[key]
+            if None not in values and data[key] is not None:
+                data[key] = data[key] + (values[-1] - values[0])
+    data["time_study"] = study
     return _write(out_dir, name, "transient", kind, level, data, None, sum(walls))
 
 
@@ -244,7 +253,7 @@ def build(names: list[str] | None, out_dir: Path, client, log=print) -> Path:
             task = task_of[future.key]
             try:
                 done = future.result()
-                bar.write(f"  {task.scene} {task.protocol} [{task.level}]{' steps halved' if task.refined_time else ''}: "
+                bar.write(f"  {task.scene} {task.protocol} [{task.level}]{f' steps halved {task.time_refinement}x' if task.time_refinement else ''}: "
                           f"{done['kind']} in {done['wall_s']:.1f} s")
             except Exception as err:  # the others go on; this one is solved again by a rerun
                 failed.append(f"{task.record[:-5]}: {type(err).__name__}: {err}")

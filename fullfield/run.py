@@ -27,14 +27,14 @@ from contractile.fullfield.steady import LoadNotReached, newton_options, solve_s
 from contractile.fullfield.transient import TimeStepFailure, solve_transient
 
 
-def run_scene(scene, out_dir: Path, mesh: str = "coarse", refined_time: bool = False) -> dict:
+def run_scene(scene, out_dir: Path, mesh: str = "coarse", time_refinement: int = 0) -> dict:
     if mesh not in mesh_levels(scene):
         raise SceneNotModelled(f"--mesh {mesh!r} does not serve scene {scene.name!r}; choose one of {', '.join(mesh_levels(scene))}")
     if scene.protocol.inertia:
         raise SceneNotModelled("protocol.inertia = true: the full-field solver is quasi-static")
     start = time.perf_counter()
     if not scene.protocol.steady:
-        return _run_transient(scene, Path(out_dir), mesh, start, refined_time)
+        return _run_transient(scene, Path(out_dir), mesh, start, time_refinement)
     bar = tqdm(total=200, desc=f"{scene.name} [{mesh}]", unit="%", leave=False, disable=None, bar_format="{desc}: {bar} {postfix}")
 
     shown = {"level": mesh}
@@ -80,11 +80,11 @@ def _run_metadata(model, mesh: str, start: float, **solver) -> dict:
     }
 
 
-def _run_transient(scene, out_dir: Path, mesh: str, start: float, refined: bool = False) -> dict:
+def _run_transient(scene, out_dir: Path, mesh: str, start: float, refinement: int = 0) -> dict:
     protocol = scene.protocol
     with tqdm(total=protocol.end_s, desc=f"{scene.name} [{mesh}]", unit="s", leave=False, disable=None) as bar:
         try:
-            run = solve_transient(scene, mesh, progress=lambda t: bar.update(t - bar.n), refined=refined)
+            run = solve_transient(scene, mesh, progress=lambda t: bar.update(t - bar.n), refinement=refinement)
         except (LoadNotReached, TimeStepFailure) as stop:
             raise RunFailed(f"full field, time protocol: {stop}") from None
     model = run.model
@@ -94,7 +94,7 @@ def _run_transient(scene, out_dir: Path, mesh: str, start: float, refined: bool 
     result["time"] = {"t_s": run.t_s, "peak_deflection_m": run.peak_m}
     result["warnings"] = checked_range.warnings(scene)
     result.update(run.metrics)
-    result.update(_run_metadata(model, mesh, start, time_steps=len(run.t_s) - 3, newton_iterations=run.newton_iterations))
+    result.update(_run_metadata(model, mesh, start, time_steps=run.time_steps, newton_iterations=run.newton_iterations))
     return result
 
 

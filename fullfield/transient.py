@@ -5,16 +5,16 @@
 2. At `activation_on_s` the fields step on: the instantaneous response is the
    equilibrium with the viscous variables held (h = 0), reached by a field
    continuation.
-3. Backward-Euler time steps to `end_s`, the viscous update inside every
-   residual (consistent tangent). Steps start at η̄/100 and grow by 5 % up to
-   η̄/10 while the branch relaxes; once a step changes no viscous variable by
-   more than RELAXED_DQ the branch has relaxed, the state no longer moves, and
-   the steps double up to the end (backward Euler is stable for any step), so
-   the cost does not grow with the protocol's length in units of η̄. A step
-   whose Newton iteration fails is halved and retried. Backward
-   Euler is first order: `refined=True` halves every step (η̄/200, growth
-   sqrt(1.05), η̄/20) so that the reference build can extrapolate t63 and t90
-   (docs/fullfield.md gives the schedule's measured error).
+3. Two-stage SDIRK time steps to `end_s` (second order, L-stable: fullfield/sdirk2.py), the
+   viscous update inside every residual of each stage (consistent tangent). Steps start
+   at η̄/50 and grow by 10 % up to η̄/5 while the branch relaxes; once a step changes
+   no viscous variable by more than RELAXED_DQ the branch has relaxed, the state no
+   longer moves, and the steps double up to the end (the scheme is stable for any step),
+   so the cost does not grow with the protocol's length in units of η̄. A step whose
+   Newton iteration fails is halved and retried. `refinement=k` divides the first and
+   largest steps by 2^k and takes the 2^k-th root of the growth, which halves every
+   step k times (k < 0 doubles them): the reference build's time study
+   (docs/fullfield.md gives the observed order and the schedule's error).
 4. The fully relaxed state under the new loads (a Newton solve from the last
    state with the branch relaxed; the steady solve where that fails, as when
    η̄ is long against the protocol and the last state is far from relaxed) is
@@ -33,8 +33,10 @@ from contractile.fullfield.build import make_model
 from contractile.fullfield.post import peak_deflection
 from contractile.fullfield.solver import NewtonFailure, newton
 from contractile.fullfield.steady import follow, newton_options, solve_steady
+from contractile.fullfield import sdirk2
 
-FIRST_STEP, GROWTH, LARGEST_STEP, SMALLEST_STEP = 1e-2, 1.05, 0.1, 1e-6  # in units of η̄
+# in units of η̄; second order, this schedule's t90 is within 0.03 % of its limit (docs/fullfield.md)
+FIRST_STEP, GROWTH, LARGEST_STEP, SMALLEST_STEP = 2e-2, 1.1, 0.2, 1e-6
 # Relaxed: no ln λv moved by more than this in a step (at a step ≥ η̄/200 the branch's elastic log
 # strain is then below 4e-7); from there the steps grow by RELAXED_GROWTH with no cap.
 RELAXED_DQ, RELAXED_GROWTH = 1e-9, 2.0
@@ -55,18 +57,35 @@ class Transient:
     u_relaxed: np.ndarray | None = None  # the fully relaxed state under the new loads
     metrics: dict = field(default_factory=dict)
     newton_iterations: int = 0
+    time_steps: int = 0
 
 
 def _peak(model, u_free: np.ndarray) -> float:
     return peak_deflection(model, model.full(u_free).reshape(-1, 3))
 
 
+def step_crossing(t: np.ndarray, fraction: np.ndarray, level: float) -> float:
+    """The first time the response reaches `level`, from the quadratic through the samples
+    i − 2, i − 1, i (i: the first sample at or past the level; 0, 1, 2 when i = 1). Linear
+    interpolation would add an error of O(Δt²) whose constant jumps with where the crossing
+    falls between samples, which hides the integrator's order in a time study; the quadratic's
+    is O(Δt³)."""
+    i = int(np.argmax(fraction >= level))
+    n = max(i - 2, 0)
+    ts, fs = t[n:n + 3] - t[i - 1], fraction[n:n + 3] - level
+    hi = t[i] - t[i - 1]
+    roots = np.roots(np.polyfit(ts, fs, 2)).astype(complex)
+    inside = [r.real for r in roots if abs(r.imag) <= 1e-12 * hi and -1e-12 * hi <= r.real <= hi * (1 + 1e-12)]
+    if not inside:  # rounding at a sample: the linear interpolation's answer
+        return float(t[i - 1] + (level - fraction[i - 1]) / (fraction[i] - fraction[i - 1]) * hi)
+    return float(t[i - 1] + min(inside))
+
+
 def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every: int = 10, first_step: float = FIRST_STEP,
-                    largest_step: float = LARGEST_STEP, growth: float = GROWTH, refined: bool = False) -> Transient:
-    """progress(t) is called after every time step; steps in units of η̄.
-    refined=True halves the whole schedule (for Richardson extrapolation in time)."""
-    if refined:
-        first_step, largest_step, growth = first_step / 2, largest_step / 2, growth**0.5
+                    largest_step: float = LARGEST_STEP, growth: float = GROWTH, refinement: int = 0) -> Transient:
+    """progress(t) is called after every time step; steps in units of η̄. refinement=k halves
+    every step of the schedule k times (k < 0 doubles them): the time study's levels."""
+    first_step, largest_step, growth = first_step / 2**refinement, largest_step / 2**refinement, growth ** (0.5**refinement)
     protocol = scene.protocol
     if protocol.pressure_ramp_s > 0:
         raise SceneNotModelled("protocol.pressure_ramp_s > 0: the full field starts from the relaxed passive state only")
@@ -85,25 +104,37 @@ def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every:
     out.t_s.append(t)
     out.peak_m.append(_peak(model, u))
     options = newton_options(model)
-    pressure, steps, relaxed = scene.load.pressure_Pa, 0, False
-    u_prev, dt_prev = None, None
+    pressure, relaxed = scene.load.pressure_Pa, False
+    trail = [(t, u)]  # the last converged states (t, u): the predictor's points
     while t < protocol.end_s - 1e-12 * protocol.end_s:
         dt = min(dt_eta * eta, protocol.end_s - t)
-        guess = u if u_prev is None else u + (u - u_prev) * dt / dt_prev
+        points, iterations = list(trail), []
+
+        def solve_stage(q_base, h_stage, fraction):
+            """A stage's equilibrium at t + fraction·dt, from the secant through the last two states."""
+            t_stage = t + fraction * dt
+            (ta, ua), (tb, ub) = points[-2:] if len(points) > 1 else points * 2
+            guess = ub if tb == ta else ub + (ub - ua) * (t_stage - tb) / (tb - ta)
+            u_stage, q_stage, history = newton(
+                lambda x, nt: model.evaluate(x, q_base, h_stage, pressure, 1.0, nt), guess, **options)
+            points.append((t_stage, u_stage))
+            iterations.append(len(history) - 1)
+            return u_stage, q_stage
+
         try:
-            u_new, q_new, history = newton(lambda x, nt: model.evaluate(x, q, dt / eta, pressure, 1.0, nt), guess, **options)
+            u_new, q_new = sdirk2.step(q, dt / eta, solve_stage)
         except (NewtonFailure, FloatingPointError):
             dt_eta /= 2
             if dt_eta < SMALLEST_STEP:
                 raise TimeStepFailure(f"time step below {SMALLEST_STEP} η̄ at t = {t:.6g} s") from None
             continue
         relaxed = relaxed or np.abs(q_new - q).max(initial=0.0) < RELAXED_DQ
-        u_prev, dt_prev, u, q, t = u, dt, u_new, q_new, t + dt
-        out.newton_iterations += len(history) - 1
-        steps += 1
+        trail, u, q, t = points[-2:], u_new, q_new, t + dt
         out.t_s.append(t)
         out.peak_m.append(_peak(model, u))
-        if steps % snapshot_every == 0:
+        out.newton_iterations += sum(iterations)
+        out.time_steps += 1
+        if out.time_steps % snapshot_every == 0:
             out.snapshots.append((t, model.full(u).reshape(-1, 3), q))
         if progress is not None:
             progress(t)
@@ -119,6 +150,10 @@ def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every:
     if scene.is_active and w_final != w_before:
         i_on = 2  # the sample just after the step
         out.metrics = quantities.step_response(out.t_s[i_on:], out.peak_m[i_on:], protocol.activation_on_s, w_before, w_final)
+        fraction = (np.asarray(out.peak_m[i_on:]) - w_before) / (w_final - w_before)
+        for name, level in (("t63_s", 0.63), ("t90_s", 0.90)):
+            if out.metrics[name]:  # reached after the step: from the step's own quadratic
+                out.metrics[name] = step_crossing(np.asarray(out.t_s[i_on:]), fraction, level) - protocol.activation_on_s
     else:
         out.metrics = {"t63_s": None, "t90_s": None, "instant_fraction": None}
     out.metrics["final_relaxed_peak_deflection_m"] = w_final

@@ -32,9 +32,10 @@ def test_matrix_step_is_partly_instantaneous_then_viscous(matrix_step):
 
 
 def test_time_protocol_converges_in_the_step_size(matrix_step):
-    fine = solve_transient(load_scene("circle-matrix10", ["protocol.steady=false"]), "coarse",
-                           first_step=0.0025, largest_step=0.0625)
-    assert fine.metrics["t90_s"] == pytest.approx(matrix_step.metrics["t90_s"], rel=0.03)
+    """Second order: with every step halved t90 moves by less than 0.1 % (backward Euler's
+    first-order update moved it by 1 % on this schedule)."""
+    fine = solve_transient(load_scene("circle-matrix10", ["protocol.steady=false"]), "coarse", refinement=1)
+    assert fine.metrics["t90_s"] == pytest.approx(matrix_step.metrics["t90_s"], rel=1e-3)
     assert fine.metrics["instant_fraction"] == pytest.approx(matrix_step.metrics["instant_fraction"], rel=1e-9)
 
 

@@ -17,7 +17,7 @@ from contractile.fullfield import reference
 from contractile.fullfield.reference import REFERENCE_DIR
 from contractile.results import RunFailed
 
-SCENE = "circle-fiber12"  # 3D, with a time protocol: six solves (the time study at fine, the reference at paper)
+SCENE = "circle-spiral45-fiber12"  # axisymmetric, with a time protocol: six solves (three levels, the time study's three schedules)
 
 
 @pytest.fixture(scope="module")
@@ -36,14 +36,14 @@ def _committed(file: str) -> dict:
 class CommittedSolves:
     """reference._run answering with what the committed files hold for each solve."""
 
-    def __init__(self, fail: set[tuple[str, bool]] = frozenset()):
+    def __init__(self, fail: set[tuple[str, int]] = frozenset()):
         self.steady, self.transient = _committed(f"{SCENE}.json"), _committed(f"{SCENE}-transient.json")
         self.fail, self.calls, self.lock = set(fail), [], threading.Lock()
 
-    def __call__(self, scene, level, refined_time=False):
+    def __call__(self, scene, level, time_refinement=0):
         with self.lock:
-            self.calls.append((level, scene.protocol.steady, refined_time))
-        if (level, refined_time) in self.fail:
+            self.calls.append((level, scene.protocol.steady, time_refinement))
+        if (level, time_refinement) in self.fail:
             raise RunFailed(f"full field: stood-in failure at {level}")
         if scene.protocol.steady:
             study = self.steady["study"]
@@ -51,17 +51,17 @@ class CommittedSolves:
             return "result", {**self.steady["data"], "peak_deflection_m": study["peak_deflection_m"][i]}, study["wall_s"][i]
         data = {k: v for k, v in self.transient["data"].items() if k != "time_study"}
         study = self.transient["data"]["time_study"]
-        side = ("steps_halved" if refined_time else "steps" if level == study["level"] else "reference_level_steps")
-        data.update({k: v[side] for k, v in study.items() if k != "level"})
+        i = study["steps_halved"].index(time_refinement)
+        data.update({k: v["values"][i] for k, v in study.items() if k not in ("level", "steps_halved")})
         return "result", data, 1.0
 
 
 @pytest.mark.regression
 def test_a_failed_solve_writes_nothing_and_the_rerun_solves_only_it_then_the_files_equal_the_committed(
         client, tmp_path, monkeypatch):
-    failing = CommittedSolves(fail={("fine", True)})
+    failing = CommittedSolves(fail={("axi-fine", 1)})
     monkeypatch.setattr(reference, "_run", failing)
-    with pytest.raises(RunFailed, match=f"1 solve\\(s\\) failed.*{SCENE}__transient__fine__steps-halved: RunFailed"):
+    with pytest.raises(RunFailed, match=f"1 solve\\(s\\) failed.*{SCENE}__transient__axi-fine__steps-halved-1: RunFailed"):
         reference.build([SCENE], tmp_path, client, log=lambda line: None)
     assert len(failing.calls) == 6
     assert not (tmp_path / "manifest.json").exists() and not (tmp_path / f"{SCENE}.json").exists()
@@ -70,7 +70,7 @@ def test_a_failed_solve_writes_nothing_and_the_rerun_solves_only_it_then_the_fil
     again = CommittedSolves()
     monkeypatch.setattr(reference, "_run", again)
     manifest = json.loads(reference.build([SCENE], tmp_path, client, log=lambda line: None).read_text())
-    assert again.calls == [("fine", False, True)]  # only the missing solve
+    assert again.calls == [("axi-fine", False, 1)]  # only the missing solve
     assert not (tmp_path / reference.RECORDS).exists()
     for file in (f"{SCENE}.json", f"{SCENE}-transient.json"):
         assert json.loads((tmp_path / file).read_text()) == _committed(file), file
@@ -82,9 +82,9 @@ def test_a_failed_solve_writes_nothing_and_the_rerun_solves_only_it_then_the_fil
 
 def test_the_solves_of_a_3d_transient_scene_include_the_time_study_at_fine():
     solves = reference.solves_of("circle-fiber12")
-    assert [(s.protocol, s.level, s.refined_time) for s in solves] == [
-        ("steady", "medium", False), ("steady", "fine", False), ("steady", "paper", False),
-        ("transient", "fine", False), ("transient", "fine", True), ("transient", "paper", False)]
+    assert [(s.protocol, s.level, s.time_refinement) for s in solves] == [
+        ("steady", "medium", 0), ("steady", "fine", 0), ("steady", "paper", 0),
+        ("transient", "fine", 0), ("transient", "fine", 1), ("transient", "fine", 2), ("transient", "paper", 0)]
     assert len({s.record for s in solves}) == len(solves)
 
 
