@@ -1,6 +1,8 @@
 """Full-field cost of `circle-passive` per mesh level, one core.
 
-    python benchmarks/fullfield.py [--levels coarse medium fine paper]
+    python benchmarks/fullfield.py [--levels coarse medium fine paper] [--threads N]
+        [--baseline PYTHON SCRIPT] [--record NAME]
+    python benchmarks/fullfield.py --factorizations LEVEL [--record NAME]
 
 Prints DOFs, load steps, Newton iterations (and per step), assembly and
 linear-solve seconds per iteration, total wall time and peak memory. Each
@@ -12,8 +14,16 @@ are the level's own, as is the volume constraint's (its projection and the
 second-order correction, fullfield/isochoric.py, per Newton iteration); the
 wall time is the whole sequence's, set-up included.
 `--walk` times the level's own load path instead (no sequencing).
-Goals: paper level <= 3 min, <= 6 Newton iterations per step on
-average, assembly <= linear solve per iteration.
+Peak memory is the process's peak resident size (VmHWM). `--threads N` gives
+MKL N threads (the element loops stay serial). `--baseline PYTHON SCRIPT` also
+runs SCRIPT (this benchmark in an earlier checkout) with PYTHON (its install)
+on each level, alternating with this code, so that the ratio is measured in
+one run. `--factorizations LEVEL` times one PARDISO analysis, factorization
+and solve of the converged tangent of LEVEL per ordering and matrix type, with
+the factor's size and PARDISO's own peak memory: the cost that bounds an
+iteration. `--record NAME` writes the figures to docs/data/NAME.json
+(benchmarks/record.py). Goals (issue 25): paper <= 45 s and <= 2 GB on one
+core, >= 2.5x faster than the baseline.
 """
 
 from __future__ import annotations
@@ -26,7 +36,16 @@ import subprocess
 import sys
 import time
 
-ONE_THREAD = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+def threads_env(n: int) -> dict:
+    return {"OMP_NUM_THREADS": str(n), "MKL_NUM_THREADS": str(n), "OPENBLAS_NUM_THREADS": str(n)}
+
+
+def peak_resident_MiB() -> float:
+    """VmHWM of this process [MiB]."""
+    for line in open("/proc/self/status"):
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) / 1024
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 def measure(level: str, sequence: bool = True) -> dict:
@@ -59,7 +78,7 @@ def measure(level: str, sequence: bool = True) -> dict:
     model.evaluate = timed(model.evaluate, "assembly", "assemblies")
     solve_any = solver.linear_solve
     solve_here = timed(solve_any, "solve", "solves")
-    solver.linear_solve = lambda K, b: (solve_here if K.shape[0] == model.n_free else solve_any)(K, b)  # this level's only
+    solver.linear_solve = lambda K, b, **kw: (solve_here if K.shape[0] == model.n_free else solve_any)(K, b, **kw)  # this level's only
     project_any = MeanDilatation.project
     project_here = timed(project_any, "volume", "volumes")
     MeanDilatation.project = lambda self, *args: (project_here if self.model is model else project_any)(self, *args)
@@ -75,37 +94,125 @@ def measure(level: str, sequence: bool = True) -> dict:
         "assembly_s_per_call": timers["assembly"] / max(timers["assemblies"], 1),
         "solve_s_per_call": timers["solve"] / max(timers["solves"], 1),
         "volume_s_per_iteration": timers["volume"] / max(timers["solves"], 1),  # projections and corrections
-        "setup_s": setup, "wall_s": wall, "peak_MiB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "setup_s": setup, "wall_s": wall, "peak_MiB": peak_resident_MiB(),
         "peak_deflection_mm": 1e3 * state.peak_deflection_m,
     }
+
+
+ORDERINGS = {0: "minimum degree", 2: "METIS nested dissection", 3: "METIS, OpenMP"}
+
+
+def factorizations(level: str) -> list[dict]:
+    """Analysis (phase 11), factorization (22) and solve (33) of LEVEL's converged tangent, per
+    ordering (iparm 2) and matrix type (11: LU of K; −2: LDLᵀ of its upper triangle), with the
+    factor's nonzeros (iparm 18) and PARDISO's peak memory (iparms 15–17) [MiB]."""
+    import numpy as np
+    from pypardiso import PyPardisoSolver
+    from contractile.scene import load_scene
+    from contractile.fullfield.linsolve import _upper_triangle
+    from contractile.fullfield.steady import solve_steady
+
+    scene = load_scene("circle-passive")
+    state = solve_steady(scene, level)
+    model = state.model
+    R, K, _ = model.evaluate(state.u.reshape(-1)[model.free], np.zeros((model.n_el, model.n_qp)), 0.0,
+                             scene.load.pressure_Pa, 0.0, True, relaxed=True)
+    K.sort_indices()
+    rows = []
+    b = np.asfortranarray(np.ones((K.shape[0], 1)))
+    for mtype, matrix in ((-2, _upper_triangle(K)), (11, K)):
+        for ordering, name in ORDERINGS.items():
+            solver = PyPardisoSolver(mtype=mtype)
+            solver.set_iparm(1, 1)
+            solver.set_iparm(2, ordering)
+            solver.set_iparm(10, 8 if mtype == -2 else 13)  # the defaults of each type otherwise
+            solver.set_iparm(11, 0 if mtype == -2 else 1)
+            solver.set_iparm(13, 0 if mtype == -2 else 1)
+            solver.set_iparm(18, -1)
+            solver._check_A(matrix)
+            times = {}
+            for phase, key in ((11, "analysis_s"), (22, "factorization_s"), (33, "solve_s")):
+                solver.set_phase(phase)
+                start = time.perf_counter()
+                x = solver._call_pardiso(matrix, b)
+                times[key] = time.perf_counter() - start
+            residual = float(np.abs(K @ x[:, 0] - 1.0).max())
+            memory = max(int(solver.get_iparm(15)), int(solver.get_iparm(16)) + int(solver.get_iparm(17))) / 1024
+            rows.append({"mtype": mtype, "ordering": name, **times, "factor_nonzeros": int(solver.get_iparm(18)),
+                         "pardiso_peak_MiB": memory, "residual": residual})
+            solver.free_memory()
+    return [{"level": level, "dofs": model.n_free, "tangent_nonzeros": int(K.nnz), **row} for row in rows]
+
+
+def _run_one(python: str, script: str, level: str, walk: bool, threads: int) -> dict | str:
+    proc = subprocess.run([python, script, "--one", level] + ["--walk"] * walk, capture_output=True, text=True,
+                          env={**os.environ, **threads_env(threads)})
+    if proc.returncode != 0:
+        return proc.stderr.strip().splitlines()[-1]
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def _row(label: str, r: dict) -> str:
+    all_per_step = f"{r['all_newton_iterations']}/{r['all_load_steps']}"
+    return (f"{label:<8}{r['level']:<8}{r['elements']:>9}{r['dofs']:>9}{r['load_steps']:>6}{r['newton_iterations']:>7}"
+            f"{r['newton_iterations'] / r['load_steps']:>6.1f}{all_per_step:>10}{r['assembly_s_per_call']:>9.3f}"
+            f"{r['solve_s_per_call']:>11.3f}{r['assembly_s_per_call'] / r['solve_s_per_call']:>10.2f}"
+            f"{r['volume_s_per_iteration']:>9.3f}{r['wall_s']:>8.1f}"
+            f"{r['peak_MiB']:>9.0f}{r['peak_deflection_mm']:>12.7f}  {r['sequence']}")
 
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--levels", nargs="+", default=["coarse", "medium", "fine"])
     parser.add_argument("--walk", action="store_true", help="the level's own load path, no mesh sequencing")
+    parser.add_argument("--threads", type=int, default=1, help="MKL threads (default 1)")
+    parser.add_argument("--baseline", nargs=2, metavar=("PYTHON", "SCRIPT"),
+                        help="also run an earlier checkout's benchmark script with its interpreter, alternating")
+    parser.add_argument("--factorizations", metavar="LEVEL", help="time PARDISO's phases on LEVEL's tangent")
+    parser.add_argument("--record", metavar="NAME", help="write the figures to docs/data/NAME.json")
     parser.add_argument("--one", help=argparse.SUPPRESS)  # internal: measure one level, print JSON
     opts = parser.parse_args(argv)
     if opts.one:
         print(json.dumps(measure(opts.one, sequence=not opts.walk)))
         return
-    header = (f"{'level':<8}{'elements':>9}{'dofs':>9}{'steps':>6}{'Newton':>7}{'/step':>6}{'all /step':>10}"
-              f"{'asm s/it':>9}{'solve s/it':>11}{'asm/solve':>10}{'vol s/it':>9}{'wall s':>8}{'peak MiB':>9}{'peak mm':>10}  sequence")
+    if opts.factorizations:
+        os.environ.update(threads_env(opts.threads))
+        rows = factorizations(opts.factorizations)
+        print(f"{'matrix':<8}{'ordering':<26}{'analysis s':>11}{'factor s':>10}{'solve s':>9}{'factor nnz':>13}{'MiB':>8}")
+        for r in rows:
+            print(f"{'LDLt' if r['mtype'] == -2 else 'LU':<8}{r['ordering']:<26}{r['analysis_s']:>11.2f}{r['factorization_s']:>10.2f}"
+                  f"{r['solve_s']:>9.3f}{r['factor_nonzeros']:>13,}{r['pardiso_peak_MiB']:>8.0f}", flush=True)
+        if opts.record:
+            from record import write_record
+            write_record(opts.record, {"factorizations": rows, "threads": opts.threads})
+        return
+    header = (f"{'code':<8}{'level':<8}{'elements':>9}{'dofs':>9}{'steps':>6}{'Newton':>7}{'/step':>6}{'all /step':>10}"
+              f"{'asm s/it':>9}{'solve s/it':>11}{'asm/solve':>10}{'vol s/it':>9}{'wall s':>8}{'peak MiB':>9}{'peak mm':>12}  sequence")
     print(header)
+    runs = {"this": [], "baseline": []}
     for level in opts.levels:
-        proc = subprocess.run([sys.executable, __file__, "--one", level] + ["--walk"] * opts.walk,
-                              capture_output=True, text=True, env={**os.environ, **ONE_THREAD})
-        if proc.returncode != 0:
-            print(f"{level:<8} failed: {proc.stderr.strip().splitlines()[-1]}")
-            continue
-        r = json.loads(proc.stdout.strip().splitlines()[-1])
-        all_per_step = f"{r['all_newton_iterations']}/{r['all_load_steps']}"
-        print(f"{r['level']:<8}{r['elements']:>9}{r['dofs']:>9}{r['load_steps']:>6}{r['newton_iterations']:>7}"
-              f"{r['newton_iterations'] / r['load_steps']:>6.1f}{all_per_step:>10}{r['assembly_s_per_call']:>9.3f}"
-              f"{r['solve_s_per_call']:>11.3f}{r['assembly_s_per_call'] / r['solve_s_per_call']:>10.2f}"
-              f"{r['volume_s_per_iteration']:>9.3f}{r['wall_s']:>8.1f}"
-              f"{r['peak_MiB']:>9.0f}{r['peak_deflection_mm']:>10.5f}  {r['sequence']}", flush=True)
-    print(f"linear solver: {r['solver'] if opts.levels else '-'}; goals: paper <= 180 s, <= 6 Newton/step, asm/solve <= 1")
+        jobs = [("this", sys.executable, __file__)] + ([("baseline", *opts.baseline)] if opts.baseline else [])
+        for label, python, script in jobs:
+            load = os.getloadavg()[0]
+            r = _run_one(python, script, level, opts.walk, opts.threads)
+            if isinstance(r, str):
+                print(f"{label:<8}{level:<8} failed: {r}")
+                continue
+            r["load_average_1min_at_start"] = load
+            runs[label].append(r)
+            print(_row(label, r), flush=True)
+    ratios = {}
+    for mine, theirs in zip(runs["this"], runs["baseline"]):
+        if mine["level"] == theirs["level"]:
+            ratios[mine["level"]] = {"speed_up": theirs["wall_s"] / mine["wall_s"], "memory_ratio": theirs["peak_MiB"] / mine["peak_MiB"],
+                                     "peak_relative_difference": abs(mine["peak_deflection_mm"] / theirs["peak_deflection_mm"] - 1)}
+            print(f"{mine['level']}: {ratios[mine['level']]['speed_up']:.2f}x faster, {ratios[mine['level']]['memory_ratio']:.2f}x "
+                  f"less memory, peaks differ by {ratios[mine['level']]['peak_relative_difference']:.1e} (relative)")
+    if runs["this"]:
+        print(f"linear solver: {runs['this'][-1]['solver']}; MKL threads: {opts.threads}")
+    if opts.record:
+        from record import write_record
+        write_record(opts.record, {"threads": opts.threads, "runs": runs, "ratios": ratios})
 
 
 if __name__ == "__main__":

@@ -86,6 +86,10 @@ def run_case(model: str, scene, out_dir: Path, options: dict) -> tuple[str, Path
 
 
 def _run(args) -> int:
+    if args.threads is not None:
+        from contractile.fullfield.linsolve import use_threads
+
+        use_threads(args.threads)
     scene = load_scene(args.scene, args.set)
     out_dir = Path(args.out or Path("runs") / f"{scene.name}-{args.model}")
     options = model_options(args.model, {"mesh": args.mesh, "rung": args.rung, "nodes": args.nodes,
@@ -282,6 +286,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--mesh", help="full field: mesh level (coarse, medium, fine, paper)")
     run.add_argument("--rung", help="reduced: shell (default, the most accurate), membrane or cap")
     run.add_argument("--nodes", type=int, help="reduced: number of nodes")
+    run.add_argument("--threads", type=int, help="full field: threads of the sparse direct solver (default: MKL's, "
+                                                 "or OMP_NUM_THREADS / MKL_NUM_THREADS)")
     run.add_argument("--past-limit", type=int, metavar="K",
                      help="reduced, steady: at a limit point, continue K points beyond it by arc length (into limit.json)")
     run.add_argument("--orientation-average", action="store_true",

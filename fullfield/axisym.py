@@ -154,6 +154,7 @@ class AxisymmetricSheet:
     """The disc as an axisymmetric solid, with SolidSheet's interface."""
 
     n_qp = 4
+    symmetric_tangent = False  # not used: these systems are small (the 3D sheet's is, fullfield/model.py)
 
     def __init__(self, scene, sheet: SheetMesh, relaxed: bool):
         if not scene.is_axisymmetric:

@@ -103,12 +103,20 @@ def point_stiffness_sum(G, w, A, d2J, s_over_V, layouts=None, backend: str = "au
 
 
 @lru_cache(maxsize=None)
-def _native_stiffness():
-    """The compiled element sum as a ctypes function, or None where nothing compiles."""
+def _native_library():
+    """The compiled element loops (fullfield/native/element_stiffness.c), or None where nothing compiles."""
     source = Path(__file__).with_name("native") / "element_stiffness.c"
     try:
-        library = ctypes.CDLL(str(shared_library("element_stiffness", {source.name: source.read_text()})))
+        return ctypes.CDLL(str(shared_library("element_stiffness", {source.name: source.read_text()})))
     except (RuntimeError, OSError):
+        return None
+
+
+@lru_cache(maxsize=None)
+def _native_stiffness():
+    """The compiled element stiffness sum as a ctypes function, or None."""
+    library = _native_library()
+    if library is None:
         return None
     function = library.fbar_element_stiffness
     array = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
@@ -117,11 +125,36 @@ def _native_stiffness():
     return function
 
 
-def element_residual_and_stiffness(G, w, out, need_stiffness=True, layouts=None):
+@lru_cache(maxsize=None)
+def _native_element():
+    """The compiled whole element (residual and stiffness in one pass) as a ctypes function, or None."""
+    library = _native_library()
+    if library is None:
+        return None
+    function = library.fbar_element
+    array = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
+    function.argtypes = [ctypes.c_long, ctypes.c_long] + [array] * 11 + [ctypes.c_void_p]
+    function.restype = None
+    return function
+
+
+def element_residual_and_stiffness(G, w, out, need_stiffness=True, layouts=None, backend: str = "auto"):
     """R_e (n_el, 24) and K_e (n_el, 24, 24) from the point kernel outputs `out`
     (dict of arrays shaped (n_el, n_qp, ...)); formulas in the module docstring.
-    layouts: gradient_layouts(G), made once per model."""
+    Compiled C touches each element once (fullfield/native/element_stiffness.c); numpy's
+    batched products where nothing compiles (backend "numpy" forces them).
+    layouts: gradient_layouts(G), made once per model (the numpy path's)."""
     n_el, n_qp = w.shape
+    native = _native_element() if backend == "auto" else None
+    if native is not None:
+        R = np.empty((n_el, 24))
+        K = np.empty((n_el, 24, 24)) if need_stiffness else None
+        arrays = [np.ascontiguousarray(a, dtype=float) for a in
+                  (G, w, out["P"], out["pJ"], out["A"], out["mJ"], out["mF"], out["c"], out["dJ"], out["d2J"])]
+        native(n_el, n_qp, *arrays, R, None if K is None else K.ctypes.data)
+        return R, K
+    if backend not in ("auto", "numpy"):
+        raise ValueError(f"backend must be 'auto' or 'numpy', got {backend!r}")
     V = w.sum(axis=1)
     P = out["P"].reshape(n_el, n_qp, 3, 3)
     s = np.einsum("eq,eq->e", w, out["pJ"][..., 0])
@@ -129,7 +162,7 @@ def element_residual_and_stiffness(G, w, out, need_stiffness=True, layouts=None)
     R = np.einsum("eq,eqiI,eqaI->eai", w, P, G) + s[:, None, None] * jbar
     if not need_stiffness:
         return R.reshape(n_el, 24), None
-    K = point_stiffness_sum(G, w, out["A"], out["d2J"], s / V, layouts)
+    K = point_stiffness_sum(G, w, out["A"], out["d2J"], s / V, layouts, backend="numpy" if backend == "numpy" else "auto")
     bJ = np.einsum("eq,eqiI,eqaI->eai", w, out["mJ"].reshape(n_el, n_qp, 3, 3), G).reshape(n_el, 24)
     bF = np.einsum("eq,eqiI,eqaI->eai", w, out["mF"].reshape(n_el, n_qp, 3, 3), G).reshape(n_el, 24)
     C = np.einsum("eq,eq->e", w, out["c"][..., 0])

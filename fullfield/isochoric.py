@@ -44,10 +44,13 @@ class MeanDilatation:
         self._volume = model.w.sum(axis=1)
 
     def jacobian(self, u_free: np.ndarray) -> tuple[np.ndarray, sp.csr_matrix]:
-        """(J̄, B): ∂J̄_e/∂u_ai = Σ_q w_q J_q (F_q⁻ᵀ)_iI ∂N_a/∂X_I / V_e."""
+        """(J̄, B): ∂J̄_e/∂u_ai = Σ_q w_q (cof F_q)_iI ∂N_a/∂X_I / V_e, cof F = J F⁻ᵀ, whose columns
+        are the cross products of F's (no inverse)."""
         m = self.model
         F, J, Jbar = m.kinematics(m.full(u_free))
-        dJ = np.einsum("eq,eqai->eai", m.w * J / self._volume[:, None], m.G @ np.linalg.inv(F))
+        c0, c1, c2 = F[..., 0], F[..., 1], F[..., 2]
+        cof_T = np.stack([np.cross(c1, c2), np.cross(c2, c0), np.cross(c0, c1)], axis=-2)  # (cof F)ᵀ: rows I
+        dJ = np.einsum("eq,eqai->eai", m.w / self._volume[:, None], m.G @ cof_T)
         B = sp.csr_matrix((dJ.reshape(m.n_el, 24)[self._keep], (self._rows, self._cols)), shape=(m.n_el, m.n_free))
         return Jbar, B
 

@@ -8,8 +8,10 @@ forces one.
 
 from __future__ import annotations
 
+import ctypes
 import importlib.util
 import os
+import sys
 
 from functools import lru_cache
 
@@ -18,6 +20,18 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 SOLVERS = ("pardiso", "superlu")
+
+
+def use_threads(n: int) -> None:
+    """Let PARDISO (MKL) use n threads: the factorization and solve, most of a large 3D
+    iteration (docs/fullfield.md gives the speed-up). The element loops stay serial."""
+    if n < 1:
+        raise ValueError(f"threads must be >= 1, got {n}")
+    os.environ["MKL_NUM_THREADS"] = str(n)  # read when MKL loads
+    if "pypardiso" in sys.modules:  # already loaded: tell it
+        from pypardiso.scipy_aliases import pypardiso_solver
+
+        pypardiso_solver.libmkl.MKL_Set_Num_Threads(ctypes.c_int(n))
 
 
 def available_solver() -> str:
@@ -30,11 +44,13 @@ def available_solver() -> str:
     return "pardiso" if has_pardiso and wanted != "superlu" else "superlu"
 
 
-def solve(K, b, solver: str | None = None):
-    """x with K x = b for a CSR matrix K."""
+def solve(K, b, solver: str | None = None, symmetric: bool = False):
+    """x with K x = b for a CSR matrix K. symmetric=True (K = Kᵀ, to round-off): PARDISO's
+    symmetric indefinite LDLᵀ of the upper triangle, half the memory and time of its LU
+    (docs/fullfield.md); SuperLU ignores it."""
     solver = solver or available_solver()
     if solver == "pardiso":
-        return _pardiso_solve(K, b)
+        return _pardiso_symmetric_solve(K, b) if symmetric else _pardiso_solve(K, b)
     return spla.splu(K.tocsc(), permc_spec="MMD_ATA").solve(b)
 
 
@@ -63,6 +79,40 @@ def _pardiso_solve(K, b):
     return x.reshape(np.shape(b))
 
 
+_upper = None  # (indptr, indices, mask of the upper entries, the upper triangle's indptr and indices)
+
+
+def _upper_triangle(K) -> sp.csr_matrix:
+    """K's upper triangle, CSR, with the mask of its pattern kept while the pattern repeats."""
+    global _upper
+    if _upper is None or not (np.array_equal(_upper[0], K.indptr) and np.array_equal(_upper[1], K.indices)):
+        rows = np.repeat(np.arange(K.shape[0]), np.diff(K.indptr))
+        mask = K.indices >= rows
+        indptr = np.concatenate([[0], np.cumsum(np.bincount(rows[mask], minlength=K.shape[0]))])
+        _upper = (K.indptr.copy(), K.indices.copy(), mask, indptr, K.indices[mask])
+    return sp.csr_matrix((K.data[_upper[2]], _upper[4], _upper[3]), shape=K.shape)
+
+
+_symmetric_analysed = None  # the upper triangle's pattern whose analysis the symmetric instance holds
+
+
+def _pardiso_symmetric_solve(K, b):
+    """PARDISO mtype −2 (Bunch–Kaufman LDLᵀ) on K's upper triangle; the analysis kept as in
+    _pardiso_solve."""
+    global _symmetric_analysed
+    pardiso = _symmetric_pardiso()
+    K = K.tocsr()
+    K.sort_indices()
+    upper = _upper_triangle(K)
+    pardiso._check_A(upper)  # CSR mode
+    rhs = pardiso._check_b(upper, np.asarray(b, dtype=float))
+    same = _symmetric_analysed is not None and _symmetric_analysed is _upper
+    pardiso.set_phase(23 if same else 13)
+    x = pardiso._call_pardiso(upper, rhs)
+    _symmetric_analysed = _upper
+    return x.reshape(np.shape(b))
+
+
 @lru_cache(maxsize=1)
 def _symmetric_pardiso():
     """A PARDISO instance for real symmetric indefinite matrices (mtype −2, Bunch–Kaufman)."""
@@ -75,7 +125,9 @@ def pardiso_inertia(Ks) -> int:
     """Negative eigenvalues of a sparse symmetric matrix: PARDISO's LDLᵀ reports them
     (iparm 23) with the factorisation. Raises RuntimeError when pivots had to be
     perturbed (iparm 14 > 0): the count is then not certain, the matrix nearly singular."""
+    global _symmetric_analysed
     pardiso = _symmetric_pardiso()
+    _symmetric_analysed = None  # its analysis is replaced here, then freed
     upper = sp.triu(Ks, format="csr")
     upper.sort_indices()
     pardiso.set_phase(12)

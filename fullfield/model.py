@@ -69,6 +69,16 @@ class SparseAssembler:
         return out
 
 
+def _boundary_pinned(faces: np.ndarray, pinned: np.ndarray) -> bool:
+    """Whether every boundary edge of the loaded faces is pinned: then the follower pressure is
+    conservative (its work is p times the enclosed volume) and the tangent of the relaxed or
+    instantaneous state (no viscous update) is symmetric (measured: |K − Kᵀ| ≤ 2e-16 |K| on
+    circle-passive). The rectangles' free edges make it nonsymmetric."""
+    edges = np.sort(np.stack([faces, np.roll(faces, -1, axis=1)], axis=-1).reshape(-1, 2), axis=1)
+    unique, count = np.unique(edges, axis=0, return_counts=True)
+    return bool(np.isin(unique[count == 1], pinned).all())
+
+
 class SolidSheet:
     """Residual R(u) = R_int(u) − p f_p(u) and its exact tangent, on the free dofs."""
 
@@ -94,6 +104,7 @@ class SolidSheet:
         free[(3 * sheet.pinned_nodes[:, None] + np.arange(3)).ravel()] = False
         self.free = free
         self.assembler = SparseAssembler([self.element_dofs, self.face_dofs], free)
+        self.symmetric_tangent = _boundary_pinned(self.faces, sheet.pinned_nodes)
 
     @property
     def n_free(self) -> int:

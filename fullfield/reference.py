@@ -7,7 +7,7 @@ give the observed order p and a Richardson value, f_ext = f2 + (f2 − f1)/(r2^p
 whose distance to f2 is the estimated discretisation error (the reference asks
 ≤ 0.3 % on peak deflection; the file says whether it holds). The transient
 scenes also get the default time protocol at the reference level, with a
-three-level time-step study (the schedule, and its steps halved once and twice)
+three-level time-step study (the steps doubled, the schedule, its steps halved)
 at the reference level for the axisymmetric ones and at 3D `fine` for the others; `-voltage` scenes record
 their limit point at each level. Files: one JSON per scene and protocol, and
 manifest.json with levels, tolerances, versions and wall times.
@@ -47,7 +47,7 @@ TRANSIENT_SCENES = ("circle-fiber12", "circle-matrix10", "circle-circumferential
 AXI_STUDY = ("axi-coarse", "axi-medium", "axi-fine")
 SOLID_STUDY = ("medium", "fine", "paper")
 SOLID_TIME_STUDY_LEVEL = "fine"
-TIME_STUDY = (0, 1, 2)  # halvings of every time step (fullfield/transient.py, `refinement`)
+TIME_STUDY = (-1, 0, 1)  # halvings of every time step (fullfield/transient.py, `refinement`; −1 doubles them)
 TOLERANCE = 3e-3  # relative discretisation error allowed on the peak deflection
 RECORDS = ".build"  # in the output folder: the records of the solves of a build under way
 
@@ -95,7 +95,7 @@ class Solve:
 
     @property
     def record(self) -> str:
-        halved = f"__steps-halved-{self.time_refinement}" if self.time_refinement else ""
+        halved = {0: "", -1: "__steps-doubled"}.get(self.time_refinement, f"__steps-halved-{self.time_refinement}")
         return f"{self.scene}__{self.protocol}__{self.level}{halved}.json"
 
 
@@ -164,8 +164,8 @@ def time_study(values: list) -> dict:
 
 
 def transient_entry(name: str, records: dict, out_dir: Path, log=print) -> dict:
-    """The time protocol at the schedule and at its steps halved once and twice (TIME_STUDY), at
-    the time study's level. The reference value of t63, t90 and instant_fraction is the finest
+    """The time protocol with its steps doubled, as scheduled and halved (TIME_STUDY), at the
+    time study's level. The reference value of t63, t90 and instant_fraction is the finest
     schedule's, its estimated error Richardson's (the scheme is second order; the file keeps
     the observed order). When that level differs from the reference level (3D: the time study
     at fine, the reference at paper, where one protocol costs hours; docs/fullfield.md), the
@@ -188,8 +188,9 @@ def transient_entry(name: str, records: dict, out_dir: Path, log=print) -> dict:
         study[key] = {"values": values, **time_study(values)}
         if time_level != level:
             study[key]["reference_level_default_steps"] = data[key]
+            default = values[TIME_STUDY.index(0)]
             if None not in values and data[key] is not None:
-                data[key] = data[key] + (values[-1] - values[0])
+                data[key] = data[key] + (values[-1] - default)
     data["time_study"] = study
     return _write(out_dir, name, "transient", kind, level, data, None, sum(walls))
 
@@ -253,8 +254,7 @@ def build(names: list[str] | None, out_dir: Path, client, log=print) -> Path:
             task = task_of[future.key]
             try:
                 done = future.result()
-                bar.write(f"  {task.scene} {task.protocol} [{task.level}]{f' steps halved {task.time_refinement}x' if task.time_refinement else ''}: "
-                          f"{done['kind']} in {done['wall_s']:.1f} s")
+                bar.write(f"  {task.record[:-5]}: {done['kind']} in {done['wall_s']:.1f} s")
             except Exception as err:  # the others go on; this one is solved again by a rerun
                 failed.append(f"{task.record[:-5]}: {type(err).__name__}: {err}")
             bar.update()

@@ -31,7 +31,7 @@ class NewtonStats:
 
 
 def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, max_backtracks=6, diverged=1e4,
-           utol=1e-10, floor_rtol=1e-6, correct=None, shift=0.0):
+           utol=1e-10, floor_rtol=1e-6, correct=None, shift=0.0, symmetric=False):
     """Solve R(u) = 0 from u0. residual_tangent(u, need_tangent) -> (R, K, extra).
 
     Full Newton steps, shortened to `max_move` (largest nodal component): from
@@ -54,6 +54,7 @@ def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, 
     relaxation): (K + λ_k diag|K|) du = −R with λ_k = λ0 |R_k|/|R_0|, which turns
     into Newton as |R| falls. It globalises a start whose tangent is indefinite
     (a thin sheet interpolated from a coarser mesh, fullfield/steady.py).
+    symmetric: the tangent is symmetric, and the linear solver may use it (fullfield/linsolve.py).
     Returns (u, extra, residual history).
     """
     u = u0.copy()
@@ -64,7 +65,7 @@ def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, 
             return u, extra, history
         if shift:
             K = K + (shift * history[-1] / history[0]) * sp.diags(np.abs(K.diagonal()), format="csr")
-        du = -linear_solve(K, R)
+        du = -linear_solve(K, R, symmetric=symmetric)
         if not np.all(np.isfinite(du)):
             raise NewtonFailure("the tangent is singular")
         if np.abs(du).max() <= utol * max_move and history[-1] <= floor_rtol * force_scale:

@@ -72,14 +72,15 @@ class LoadNotReached(RuntimeError):
 
 
 def newton_options(model: SolidSheet) -> dict:
-    """Force scale of the residual test, the Newton step cap of a model and, in 3D,
-    the volume constraint's second-order correction (fullfield/isochoric.py). The force
+    """Force scale of the residual test, the Newton step cap of a model, whether its tangent
+    without a viscous update is symmetric and, in 3D, the volume constraint's second-order
+    correction (fullfield/isochoric.py). The force
     scale is the pressure's nodal load; without a pressure, the shape's bias pressure's
     (a zero scale would never declare even the exact flat state converged)."""
     scene = model.scene
     scale_pressure = scene.load.pressure_Pa or BIAS_PRESSURE_PA[scene.geometry.shape]
     options = {"force_scale": model.pressure_load_norm(scale_pressure),
-               "max_move": MAX_MOVE_FRACTION * scene.geometry.half_width_m}
+               "max_move": MAX_MOVE_FRACTION * scene.geometry.half_width_m, "symmetric": model.symmetric_tangent}
     if isinstance(model, SolidSheet):
         options["correct"] = MeanDilatation(model).second_order_correction
     return options

@@ -109,6 +109,7 @@ def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every:
     while t < protocol.end_s - 1e-12 * protocol.end_s:
         dt = min(dt_eta * eta, protocol.end_s - t)
         points, iterations = list(trail), []
+        stage_options = {**options, "symmetric": options["symmetric"] and not model.viscous(False)}  # q(F̄) breaks it
 
         def solve_stage(q_base, h_stage, fraction):
             """A stage's equilibrium at t + fraction·dt, from the secant through the last two states."""
@@ -116,7 +117,7 @@ def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every:
             (ta, ua), (tb, ub) = points[-2:] if len(points) > 1 else points * 2
             guess = ub if tb == ta else ub + (ub - ua) * (t_stage - tb) / (tb - ta)
             u_stage, q_stage, history = newton(
-                lambda x, nt: model.evaluate(x, q_base, h_stage, pressure, 1.0, nt), guess, **options)
+                lambda x, nt: model.evaluate(x, q_base, h_stage, pressure, 1.0, nt), guess, **stage_options)
             points.append((t_stage, u_stage))
             iterations.append(len(history) - 1)
             return u_stage, q_stage

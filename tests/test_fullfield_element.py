@@ -5,7 +5,7 @@ import pytest
 
 from contractile.scene import load_scene
 from contractile.verification import stresses
-from contractile.fullfield.element import point_stiffness_sum
+from contractile.fullfield.element import POINT_OUTPUTS, element_residual_and_stiffness, point_stiffness_sum
 from contractile.fullfield.isochoric import MeanDilatation
 from contractile.fullfield.mesh import DISC_LEVELS, mid_surface_columns, sheet_mesh
 from contractile.fullfield.model import SolidSheet
@@ -101,3 +101,18 @@ def test_the_compiled_element_stiffness_sum_matches_numpys(passive):
     compiled = point_stiffness_sum(model.G, model.w, A, d2J, s_over_V, backend="c")
     reference = point_stiffness_sum(model.G, model.w, A, d2J, s_over_V, backend="numpy")
     assert np.abs(compiled - reference).max() < 1e-13 * np.abs(reference).max()
+
+
+def test_the_compiled_whole_element_matches_numpys(passive):
+    """fullfield/native/element_stiffness.c's one pass (residual, point sum and the F-bar coupling)
+    against element.py's numpy formulas, on random point data, with and without the stiffness."""
+    _, _, model = passive
+    rng = np.random.default_rng(2)
+    sizes = {"P": 9, "pJ": 1, "A": 81, "mJ": 9, "mF": 9, "c": 1, "dJ": 9, "d2J": 81, "psi": 1}
+    out = {name: rng.standard_normal((model.n_el, model.n_qp, sizes[name])) for name in POINT_OUTPUTS}
+    R, K = element_residual_and_stiffness(model.G, model.w, out)
+    R_np, K_np = element_residual_and_stiffness(model.G, model.w, out, backend="numpy")
+    assert np.abs(R - R_np).max() < 1e-13 * np.abs(R_np).max()
+    assert np.abs(K - K_np).max() < 1e-13 * np.abs(K_np).max()
+    R_only, none = element_residual_and_stiffness(model.G, model.w, out, need_stiffness=False)
+    assert none is None and np.array_equal(R_only, R)

@@ -43,3 +43,21 @@ def test_pardiso_reuses_its_analysis_only_while_the_pattern_repeats():
         K = K.tocsr()
         b = rng.standard_normal(n)
         assert np.allclose(linsolve.solve(K, b, "pardiso"), linsolve.solve(K, b, "superlu"), rtol=0, atol=1e-9)
+
+
+def test_the_symmetric_path_answers_as_superlu_and_follows_the_pattern():
+    """PARDISO's LDLᵀ of the upper triangle, on symmetric indefinite matrices whose pattern repeats
+    and then changes (the kept analysis and upper-triangle mask must follow); SuperLU of the whole
+    matrix gives each answer."""
+    if linsolve.available_solver() != "pardiso":
+        return
+    rng = np.random.default_rng(7)
+    n = 300
+    A = sp.random(n, n, density=0.03, random_state=4, format="csr")
+    B = sp.random(n, n, density=0.02, random_state=6, format="csr")
+    shift = sp.diags(rng.choice([-6.0, 6.0], n), format="csr")  # indefinite
+    for K in (A + A.T + shift, 2 * (A + A.T) + shift, B + B.T + shift, A + A.T - shift):
+        K = K.tocsr()
+        b = rng.standard_normal(n)
+        assert np.allclose(linsolve.solve(K, b, "pardiso", symmetric=True), linsolve.solve(K, b, "superlu"),
+                           rtol=0, atol=1e-9)

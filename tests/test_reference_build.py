@@ -84,7 +84,7 @@ def test_the_solves_of_a_3d_transient_scene_include_the_time_study_at_fine():
     solves = reference.solves_of("circle-fiber12")
     assert [(s.protocol, s.level, s.time_refinement) for s in solves] == [
         ("steady", "medium", 0), ("steady", "fine", 0), ("steady", "paper", 0),
-        ("transient", "fine", 0), ("transient", "fine", 1), ("transient", "fine", 2), ("transient", "paper", 0)]
+        ("transient", "fine", -1), ("transient", "fine", 0), ("transient", "fine", 1), ("transient", "paper", 0)]
     assert len({s.record for s in solves}) == len(solves)
 
 

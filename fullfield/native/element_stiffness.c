@@ -41,3 +41,56 @@ void fbar_element_stiffness(long n_el, long n_qp, const double *G, const double 
         }
     }
 }
+
+/* The whole F-bar element in one pass over its points (fullfield/element.py, module docstring):
+ *   R_e = sum_q w_q B_q^T P_q + s jbar,  s = sum_q w_q dPsi/dJbar,  jbar = sum_q (w_q/V) B_q^T dJ_q,
+ *   K_e = the point sum above (with s/V) + bJ jbar^T + jbar bF^T + C jbar jbar^T,
+ *   bJ = sum_q w_q B_q^T mJ_q,  bF = sum_q w_q B_q^T mF_q,  C = sum_q w_q c_q.
+ * B_q^T X for a 3x3 X (index i*3 + I) is the 24-vector [a*3 + i] = sum_I X[i,I] G_q[a,I].
+ * Layouts: P, mJ, mF, dJ (n_el, n_qp, 9); pJ, c (n_el, n_qp); the rest as above.
+ * R (n_el, 24); K (n_el, 24, 24), or NULL for the residual alone. */
+static void add_BtX(const double *g, const double *X, double scale, double *out)
+{
+    for (int a = 0; a < 8; ++a)
+        for (int i = 0; i < 3; ++i)
+            out[a * 3 + i] += scale * (X[i * 3] * g[a * 3] + X[i * 3 + 1] * g[a * 3 + 1] + X[i * 3 + 2] * g[a * 3 + 2]);
+}
+
+void fbar_element(long n_el, long n_qp, const double *G, const double *w, const double *P, const double *pJ,
+                  const double *A, const double *mJ, const double *mF, const double *c, const double *dJ,
+                  const double *d2J, double *R, double *K)
+{
+    for (long e = 0; e < n_el; ++e) {
+        double V = 0.0, s = 0.0, C = 0.0, jbar[24] = {0}, bJ[24] = {0}, bF[24] = {0};
+        double *Re = R + e * 24;
+        for (int n = 0; n < 24; ++n)
+            Re[n] = 0.0;
+        for (long q = 0; q < n_qp; ++q) {
+            const long p = e * n_qp + q;
+            V += w[p];
+            s += w[p] * pJ[p];
+            C += w[p] * c[p];
+        }
+        for (long q = 0; q < n_qp; ++q) {
+            const long p = e * n_qp + q;
+            const double *g = G + p * 24;
+            add_BtX(g, P + p * 9, w[p], Re);
+            add_BtX(g, dJ + p * 9, w[p] / V, jbar);
+            if (K) {
+                add_BtX(g, mJ + p * 9, w[p], bJ);
+                add_BtX(g, mF + p * 9, w[p], bF);
+            }
+        }
+        for (int n = 0; n < 24; ++n)
+            Re[n] += s * jbar[n];
+        if (!K)
+            continue;
+        const double s_over_V = s / V;
+        double *Ke = K + e * 576;
+        fbar_element_stiffness(1, n_qp, G + e * n_qp * 24, w + e * n_qp, A + e * n_qp * 81, d2J + e * n_qp * 81,
+                               &s_over_V, Ke);
+        for (int m = 0; m < 24; ++m)
+            for (int n = 0; n < 24; ++n)
+                Ke[m * 24 + n] += bJ[m] * jbar[n] + jbar[m] * bF[n] + C * jbar[m] * jbar[n];
+    }
+}
