@@ -125,6 +125,19 @@ def _native_stiffness():
     return function
 
 
+def scatter_add(slots: np.ndarray, values: np.ndarray, out: np.ndarray) -> None:
+    """out[slots] += values where slots >= 0 (slots int32, values and out float64, C order): compiled
+    where it compiles, numpy's bincount otherwise."""
+    library = _native_library()
+    if library is not None:
+        library.scatter_add(ctypes.c_long(slots.size), slots.ctypes.data_as(ctypes.POINTER(ctypes.c_int)),
+                            values.ctypes.data_as(ctypes.POINTER(ctypes.c_double)),
+                            out.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
+        return
+    keep = slots.ravel() >= 0
+    out += np.bincount(slots.ravel()[keep], weights=values.ravel()[keep], minlength=out.size)
+
+
 @lru_cache(maxsize=None)
 def _native_element():
     """The compiled whole element (residual and stiffness in one pass) as a ctypes function, or None."""

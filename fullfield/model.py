@@ -15,11 +15,12 @@ from contractile.fibers import scene_fiber_directions
 from contractile.regions import region_mask
 from contractile.viscous import relaxed_log_viscous_stretch, update_log_viscous_stretch
 from contractile.fullfield.element import (POINT_OUTPUTS, deformation_gradients, element_residual_and_stiffness, fbar_kernel,
-                               gradient_layouts)
+                                           scatter_add)
 from contractile.fullfield.mesh import SheetMesh
 from contractile.fullfield.pressure import face_loads
 
 NORMAL = np.array([0.0, 0.0, 1.0])
+CHUNK = 4096  # elements per pass of the point kernel and the element loop (SolidSheet._element_sums)
 
 
 def point_loads(scene, x, y):
@@ -35,7 +36,9 @@ def point_loads(scene, x, y):
 
 class SparseAssembler:
     """Sums element blocks into a CSR matrix over the free dofs, with the
-    sparsity pattern and the entry-to-slot map computed once."""
+    sparsity pattern and the CSR slot of every block entry (int32, −1 where a dof
+    is pinned) computed once; the slots let element blocks be summed into the
+    matrix chunk by chunk (SolidSheet._element_sums)."""
 
     def __init__(self, blocks: list[np.ndarray], free: np.ndarray):
         n_dof = free.size
@@ -43,27 +46,42 @@ class SparseAssembler:
         index[free] = np.arange(free.sum())
         self.n = int(free.sum())
         self.index = index
-        keys, self.keep = [], []
+        keys, keeps = [], []
         for dofs in blocks:
             fi = index[dofs]
             rows = np.repeat(fi[:, :, None], dofs.shape[1], axis=2).ravel()
             cols = np.repeat(fi[:, None, :], dofs.shape[1], axis=1).ravel()
             keep = (rows >= 0) & (cols >= 0)
-            self.keep.append(keep)
+            keeps.append(keep)
             keys.append(rows[keep].astype(np.int64) * self.n + cols[keep])
-        unique, self.slot = np.unique(np.concatenate(keys), return_inverse=True)
-        self.rows, self.cols = unique // self.n, unique % self.n
-        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(self.rows, minlength=self.n))])
+        unique, slot = np.unique(np.concatenate(keys), return_inverse=True)
+        rows = (unique // self.n).astype(np.int32)
+        self.cols = (unique % self.n).astype(np.int32)
+        self.nnz = unique.size
+        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=self.n))]).astype(np.int32)
+        self.block_slots, offset = [], 0
+        for dofs, keep in zip(blocks, keeps):
+            slots = np.full(keep.size, -1, dtype=np.int32)
+            slots[keep] = slot[offset:offset + keep.sum()]
+            offset += keep.sum()
+            self.block_slots.append(slots.reshape(dofs.shape[0], -1))
         self.vector_slots = [index[dofs].ravel() for dofs in blocks]
 
-    def matrix(self, values: list[np.ndarray]) -> sp.csr_matrix:
-        data = np.concatenate([v.reshape(-1)[keep] for v, keep in zip(values, self.keep)])
-        summed = np.bincount(self.slot, weights=data, minlength=self.rows.size)
+    def matrix(self, values: list, data: np.ndarray | None = None) -> sp.csr_matrix:
+        """The CSR matrix of the blocks `values` (a None block adds nothing), added to `data`
+        (CSR data already summed, SolidSheet._element_sums) if given."""
+        summed = np.zeros(self.nnz) if data is None else data
+        for v, slots in zip(values, self.block_slots):
+            if v is not None:
+                keep = slots.ravel() >= 0
+                summed += np.bincount(slots.ravel()[keep], weights=v.reshape(-1)[keep], minlength=self.nnz)
         return sp.csr_matrix((summed, self.cols, self.indptr), shape=(self.n, self.n))
 
     def vector(self, values: list[np.ndarray]) -> np.ndarray:
         out = np.zeros(self.n)
         for v, slots in zip(values, self.vector_slots):
+            if v is None:
+                continue
             keep = slots >= 0
             out += np.bincount(slots[keep], weights=v.ravel()[keep], minlength=self.n)
         return out
@@ -89,7 +107,6 @@ class SolidSheet:
         self.G = np.stack([basis.basis[a][0].grad for a in range(8)], axis=0).transpose(2, 3, 0, 1)  # (e, q, a, I)
         self.w = np.asarray(basis.dx)
         self.n_el, self.n_qp = self.w.shape
-        self.gradient_layouts = gradient_layouts(self.G)
         xq = basis.mapping.F(basis.quadrature[0])  # (3, e, q) reference quadrature points
         self.a0, self.matrix_field, self.fiber_field = point_loads(scene, xq[0], xq[1])
         self.material = scene.material
@@ -159,19 +176,34 @@ class SolidSheet:
         if np.any(J <= 0) or np.any(Jbar <= 0):
             raise FloatingPointError("an element turned inside out (J <= 0)")
         q = self.update_viscous(F, J, Jbar, q_n, h, relaxed)
-        n = self.n_el * self.n_qp
-        raw = fbar_kernel()(
-            F.reshape(n, 9), np.repeat(Jbar, self.n_qp), self.a0.reshape(n, 3), NORMAL, q.reshape(n),
-            h if self.viscous(relaxed) else 0.0, (field_scale * self.matrix_field).reshape(n),
-            (field_scale * self.fiber_field).reshape(n), self._params[relaxed],
-        )
-        out = {name: value.reshape(self.n_el, self.n_qp, -1) for name, value in zip(POINT_OUTPUTS, raw)}
-        R_e, K_e = element_residual_and_stiffness(self.G, self.w, out, need_tangent, self.gradient_layouts)
+        R, data = self._element_sums(F, Jbar, q, h if self.viscous(relaxed) else 0.0, field_scale, self._params[relaxed],
+                                     need_tangent)
         x_faces = (self.X + u.reshape(-1, 3))[self.faces]
         f, df = face_loads(x_faces)
-        R = self.assembler.vector([R_e, -pressure * f])
-        K = self.assembler.matrix([K_e, -pressure * df]) if need_tangent else None
+        R += self.assembler.vector([None, -pressure * f])
+        K = self.assembler.matrix([None, -pressure * df], data) if need_tangent else None
         return R, K, q
+
+    def _element_sums(self, F, Jbar, q, h, field_scale, params, need_tangent):
+        """Σ_e R_e on the free dofs and, with the tangent, Σ_e K_e as CSR data, CHUNK elements at
+        a time (the point kernel, the compiled element pass and the scatter into the CSR data):
+        at paper the point outputs of all elements at once are 0.6 GB, K_e 0.2 GB more."""
+        R = np.zeros(self.n_free)
+        data = np.zeros(self.assembler.nnz) if need_tangent else None
+        n_qp, slots = self.n_qp, self.assembler.vector_slots[0].reshape(self.n_el, 24)
+        kernel = fbar_kernel()
+        for start in range(0, self.n_el, CHUNK):
+            e = slice(start, min(start + CHUNK, self.n_el))
+            n = (e.stop - e.start) * n_qp
+            raw = kernel(F[e].reshape(n, 9), np.repeat(Jbar[e], n_qp), self.a0[e].reshape(n, 3), NORMAL, q[e].reshape(n), h,
+                         (field_scale * self.matrix_field[e]).reshape(n), (field_scale * self.fiber_field[e]).reshape(n), params)
+            out = {name: value.reshape(e.stop - e.start, n_qp, -1) for name, value in zip(POINT_OUTPUTS, raw)}
+            R_e, K_e = element_residual_and_stiffness(self.G[e], self.w[e], out, need_tangent)
+            keep = slots[e] >= 0
+            R += np.bincount(slots[e][keep], weights=R_e[keep], minlength=self.n_free)
+            if need_tangent:
+                scatter_add(self.assembler.block_slots[0][e], K_e, data)
+        return R, data
 
     def pressure_load_norm(self, pressure: float) -> float:
         """|p f_p| at the reference configuration: the force scale of the residual."""

@@ -94,3 +94,12 @@ void fbar_element(long n_el, long n_qp, const double *G, const double *w, const 
                 Ke[m * 24 + n] += bJ[m] * jbar[n] + jbar[m] * bF[n] + C * jbar[m] * jbar[n];
     }
 }
+
+/* out[slots[n]] += values[n] for the n with slots[n] >= 0: element blocks summed into the CSR
+ * data of the global matrix, through the entry-to-slot map made once per model. */
+void scatter_add(long n, const int *slots, const double *values, double *out)
+{
+    for (long i = 0; i < n; ++i)
+        if (slots[i] >= 0)
+            out[slots[i]] += values[i];
+}
