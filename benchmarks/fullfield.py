@@ -145,11 +145,17 @@ def factorizations(level: str) -> list[dict]:
 
 
 def _run_one(python: str, script: str, level: str, walk: bool, threads: int) -> dict | str:
+    """One level in a child process; adds the child's CPU seconds (user + system), the cost
+    that a shared, oversubscribed host does not inflate as it does the wall time."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     proc = subprocess.run([python, script, "--one", level] + ["--walk"] * walk, capture_output=True, text=True,
                           env={**os.environ, **threads_env(threads)})
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if proc.returncode != 0:
         return proc.stderr.strip().splitlines()[-1]
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    result["cpu_s"] = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return result
 
 
 def _row(label: str, r: dict) -> str:
@@ -158,7 +164,7 @@ def _row(label: str, r: dict) -> str:
             f"{r['newton_iterations'] / r['load_steps']:>6.1f}{all_per_step:>10}{r['assembly_s_per_call']:>9.3f}"
             f"{r['solve_s_per_call']:>11.3f}{r['assembly_s_per_call'] / r['solve_s_per_call']:>10.2f}"
             f"{r['volume_s_per_iteration']:>9.3f}{r['wall_s']:>8.1f}"
-            f"{r['peak_MiB']:>9.0f}{r['peak_deflection_mm']:>12.7f}  {r['sequence']}")
+            f"{r['cpu_s']:>7.1f}{r['peak_MiB']:>9.0f}{r['peak_deflection_mm']:>12.7f}  {r['sequence']}")
 
 
 def main(argv=None) -> None:
@@ -187,7 +193,7 @@ def main(argv=None) -> None:
             write_record(opts.record, {"factorizations": rows, "threads": opts.threads})
         return
     header = (f"{'code':<8}{'level':<8}{'elements':>9}{'dofs':>9}{'steps':>6}{'Newton':>7}{'/step':>6}{'all /step':>10}"
-              f"{'asm s/it':>9}{'solve s/it':>11}{'asm/solve':>10}{'vol s/it':>9}{'wall s':>8}{'peak MiB':>9}{'peak mm':>12}  sequence")
+              f"{'asm s/it':>9}{'solve s/it':>11}{'asm/solve':>10}{'vol s/it':>9}{'wall s':>8}{'cpu s':>7}{'peak MiB':>9}{'peak mm':>12}  sequence")
     print(header)
     runs = {"this": [], "baseline": []}
     for level in opts.levels:
@@ -204,9 +210,11 @@ def main(argv=None) -> None:
     ratios = {}
     for mine, theirs in zip(runs["this"], runs["baseline"]):
         if mine["level"] == theirs["level"]:
-            ratios[mine["level"]] = {"speed_up": theirs["wall_s"] / mine["wall_s"], "memory_ratio": theirs["peak_MiB"] / mine["peak_MiB"],
+            ratios[mine["level"]] = {"speed_up": theirs["wall_s"] / mine["wall_s"], "cpu_speed_up": theirs["cpu_s"] / mine["cpu_s"],
+                                     "memory_ratio": theirs["peak_MiB"] / mine["peak_MiB"],
                                      "peak_relative_difference": abs(mine["peak_deflection_mm"] / theirs["peak_deflection_mm"] - 1)}
-            print(f"{mine['level']}: {ratios[mine['level']]['speed_up']:.2f}x faster, {ratios[mine['level']]['memory_ratio']:.2f}x "
+            print(f"{mine['level']}: {ratios[mine['level']]['speed_up']:.2f}x faster in wall time, "
+                  f"{ratios[mine['level']]['cpu_speed_up']:.2f}x in CPU time, {ratios[mine['level']]['memory_ratio']:.2f}x "
                   f"less memory, peaks differ by {ratios[mine['level']]['peak_relative_difference']:.1e} (relative)")
     if runs["this"]:
         print(f"linear solver: {runs['this'][-1]['solver']}; MKL threads: {opts.threads}")
