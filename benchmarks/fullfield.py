@@ -3,6 +3,7 @@
     python benchmarks/fullfield.py [--levels coarse medium fine paper] [--threads N]
         [--baseline PYTHON SCRIPT] [--record NAME]
     python benchmarks/fullfield.py --factorizations LEVEL [--record NAME]
+    python benchmarks/fullfield.py --time-order [--record NAME]
 
 Prints DOFs, load steps, Newton iterations (and per step), assembly and
 linear-solve seconds per iteration, total wall time and peak memory. Each
@@ -21,7 +22,10 @@ on each level, alternating with this code, so that the ratio is measured in
 one run. `--factorizations LEVEL` times one PARDISO analysis, factorization
 and solve of the converged tangent of LEVEL per ordering and matrix type, with
 the factor's size and PARDISO's own peak memory: the cost that bounds an
-iteration. `--record NAME` writes the figures to docs/data/NAME.json
+iteration. `--time-order` integrates the viscous relaxation of the coarse sheet held at a
+fixed stretch (λ = 1.2 along its fibers, to t = 2 η̄) with the full field's SDIRK2 and with
+backward Euler at four steps, against the exact solution (tests/test_fullfield_sdirk2.py
+holds the same), and gives the observed orders. `--record NAME` writes the figures to docs/data/NAME.json
 (benchmarks/record.py). Goals (issue 25): paper <= 45 s and <= 2 GB on one
 core, >= 2.5x faster than the baseline.
 """
@@ -97,6 +101,38 @@ def measure(level: str, sequence: bool = True) -> dict:
         "setup_s": setup, "wall_s": wall, "peak_MiB": peak_resident_MiB(),
         "peak_deflection_mm": 1e3 * state.peak_deflection_m,
     }
+
+
+def time_order(stretch: float = 1.2, end: float = 2.0, steps=(0.2, 0.1, 0.05, 0.025)) -> dict:
+    """|q(end) − q_exact| per step h for SDIRK2 and backward Euler, and the observed orders."""
+    import math
+
+    import numpy as np
+    from scipy.optimize import brentq
+    from contractile.scene import load_scene
+    from contractile.fullfield import sdirk2
+    from contractile.fullfield.build import make_model
+
+    model = make_model(load_scene("circle-fiber12"), "coarse", relaxed=False)
+    F = np.diag([1 / stretch, stretch, 1.0])
+    u = ((model.X @ F.T) - model.X).reshape(-1)
+    G = lambda x: math.log((x - 1) / x) + 1 / x  # noqa: E731  (exact: G(x) = G(x0) − t/η̄)
+    x_end = brentq(lambda x: G(x) - (G(stretch**2) - end), 1 + 1e-15, stretch**2, xtol=1e-16, rtol=1e-15)
+    exact = 0.5 * math.log(stretch**2 / x_end)
+
+    def solve(q_base, h_stage, fraction):
+        return None, model.evaluate(u[model.free], q_base, h_stage, 0.0, 0.0, False, u_pinned=u)[2]
+
+    out = {"stretch": stretch, "end_over_eta": end, "steps_over_eta": list(steps), "exact_q": exact}
+    for scheme in ("sdirk2", "backward_euler"):
+        errors = []
+        for h in steps:
+            q = np.zeros((model.n_el, model.n_qp))
+            for _ in range(round(end / h)):
+                q = sdirk2.step(q, h, solve)[1] if scheme == "sdirk2" else solve(q, h, 1.0)[1]
+            errors.append(float(abs(q.flat[0] - exact)))
+        out[scheme] = {"errors": errors, "observed_orders": [math.log2(a / b) for a, b in zip(errors, errors[1:])]}
+    return out
 
 
 ORDERINGS = {0: "minimum degree", 2: "METIS nested dissection", 3: "METIS, OpenMP"}
@@ -175,11 +211,21 @@ def main(argv=None) -> None:
     parser.add_argument("--baseline", nargs=2, metavar=("PYTHON", "SCRIPT"),
                         help="also run an earlier checkout's benchmark script with its interpreter, alternating")
     parser.add_argument("--factorizations", metavar="LEVEL", help="time PARDISO's phases on LEVEL's tangent")
+    parser.add_argument("--time-order", action="store_true", help="SDIRK2 and backward Euler against the exact relaxation")
     parser.add_argument("--record", metavar="NAME", help="write the figures to docs/data/NAME.json")
     parser.add_argument("--one", help=argparse.SUPPRESS)  # internal: measure one level, print JSON
     opts = parser.parse_args(argv)
     if opts.one:
         print(json.dumps(measure(opts.one, sequence=not opts.walk)))
+        return
+    if opts.time_order:
+        result = time_order()
+        for scheme in ("sdirk2", "backward_euler"):
+            print(scheme, " ".join(f"{e:.3e}" for e in result[scheme]["errors"]),
+                  "orders", " ".join(f"{p:.3f}" for p in result[scheme]["observed_orders"]))
+        if opts.record:
+            from record import write_record
+            write_record(opts.record, result)
         return
     if opts.factorizations:
         os.environ.update(threads_env(opts.threads))
