@@ -207,7 +207,8 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--levels", nargs="+", default=["coarse", "medium", "fine"])
     parser.add_argument("--walk", action="store_true", help="the level's own load path, no mesh sequencing")
-    parser.add_argument("--threads", type=int, default=1, help="MKL threads (default 1)")
+    parser.add_argument("--threads", type=int, nargs="+", default=[1],
+                        help="MKL threads; several (e.g. 1 2): each level with each, alternating, for the speed-up")
     parser.add_argument("--baseline", nargs=2, metavar=("PYTHON", "SCRIPT"),
                         help="also run an earlier checkout's benchmark script with its interpreter, alternating")
     parser.add_argument("--factorizations", metavar="LEVEL", help="time PARDISO's phases on LEVEL's tangent")
@@ -228,7 +229,7 @@ def main(argv=None) -> None:
             write_record(opts.record, result)
         return
     if opts.factorizations:
-        os.environ.update(threads_env(opts.threads))
+        os.environ.update(threads_env(opts.threads[0]))
         rows = factorizations(opts.factorizations)
         print(f"{'matrix':<8}{'ordering':<26}{'analysis s':>11}{'factor s':>10}{'solve s':>9}{'factor nnz':>13}{'MiB':>8}")
         for r in rows:
@@ -236,23 +237,26 @@ def main(argv=None) -> None:
                   f"{r['solve_s']:>9.3f}{r['factor_nonzeros']:>13,}{r['pardiso_peak_MiB']:>8.0f}", flush=True)
         if opts.record:
             from record import write_record
-            write_record(opts.record, {"factorizations": rows, "threads": opts.threads})
+            write_record(opts.record, {"factorizations": rows, "threads": opts.threads[0]})
         return
     header = (f"{'code':<8}{'level':<8}{'elements':>9}{'dofs':>9}{'steps':>6}{'Newton':>7}{'/step':>6}{'all /step':>10}"
               f"{'asm s/it':>9}{'solve s/it':>11}{'asm/solve':>10}{'vol s/it':>9}{'wall s':>8}{'cpu s':>7}{'peak MiB':>9}{'peak mm':>12}  sequence")
     print(header)
-    runs = {"this": [], "baseline": []}
+    labels = ["this"] + [f"threads{n}" for n in opts.threads[1:]]  # "this" runs the first count
+    runs = {label: [] for label in labels + ["baseline"]}
     for level in opts.levels:
-        jobs = [("this", sys.executable, __file__)] + ([("baseline", *opts.baseline)] if opts.baseline else [])
-        for label, python, script in jobs:
+        jobs = [(label, sys.executable, __file__, n) for label, n in zip(labels, opts.threads)]
+        jobs += [("baseline", *opts.baseline, opts.threads[0])] if opts.baseline else []
+        for label, python, script, threads in jobs:
             load = os.getloadavg()[0]
-            r = _run_one(python, script, level, opts.walk, opts.threads)
+            r = _run_one(python, script, level, opts.walk, threads)
             if isinstance(r, str):
                 print(f"{label:<8}{level:<8} failed: {r}")
                 continue
             r["load_average_1min_at_start"] = load
+            r["threads"] = threads
             runs[label].append(r)
-            print(_row(label, r), flush=True)
+            print(_row(label[:8], r), flush=True)
     ratios = {}
     for mine, theirs in zip(runs["this"], runs["baseline"]):
         if mine["level"] == theirs["level"]:
@@ -262,8 +266,14 @@ def main(argv=None) -> None:
             print(f"{mine['level']}: {ratios[mine['level']]['speed_up']:.2f}x faster in wall time, "
                   f"{ratios[mine['level']]['cpu_speed_up']:.2f}x in CPU time, {ratios[mine['level']]['memory_ratio']:.2f}x "
                   f"less memory, peaks differ by {ratios[mine['level']]['peak_relative_difference']:.1e} (relative)")
+    for label in labels[1:]:
+        for one, more in zip(runs["this"], runs[label]):
+            ratios.setdefault(one["level"], {})[f"{label}_speed_up"] = one["wall_s"] / more["wall_s"]
+            ratios[one["level"]][f"{label}_solve_speed_up"] = one["solve_s_per_call"] / more["solve_s_per_call"]
+            print(f"{one['level']}: {label}: {one['wall_s'] / more['wall_s']:.2f}x faster in wall time, "
+                  f"{one['solve_s_per_call'] / more['solve_s_per_call']:.2f}x in the linear solve, than {opts.threads[0]}")
     if runs["this"]:
-        print(f"linear solver: {runs['this'][-1]['solver']}; MKL threads: {opts.threads}")
+        print(f"linear solver: {runs['this'][-1]['solver']}; MKL threads: {', '.join(map(str, opts.threads))}")
     if opts.record:
         from record import write_record
         write_record(opts.record, {"threads": opts.threads, "runs": runs, "ratios": ratios})
