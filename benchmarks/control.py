@@ -2,7 +2,7 @@
 
     python benchmarks/control.py [--samples-ms 10 20 50] [--rungs cap:1 membrane:8 shell:4 shell:6 shell:12] [--jit]
 
-The task of `contractile control demo` (reduced/control/demo.py): the shell FMU (12 elements)
+The task of `contractile control demo` (contractile/control/demo.py): the shell FMU (12 elements)
 as the plant, stepped by fmpy; the controller's horizon 0.2 s (N = 0.2 s / h samples). Per rung
 and sample time it prints the solve time per sample (the real-time iteration: linearise, condense,
 QP), median and worst, the estimator's time per sample (one backward-Euler step of the model and
@@ -20,9 +20,9 @@ import warnings
 
 import numpy as np
 
-from contractile.reduced.control import loop
-from contractile.reduced.control.demo import build_plant_fmu, demo_scene, track
-from contractile.reduced.control.nmpc import Tuning
+from contractile.control import loop
+from contractile.control.demo import build_plant_fmu, demo_scene, track
+from contractile.control.nmpc import Tuning
 
 HORIZON_S = 0.2
 

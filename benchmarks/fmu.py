@@ -36,8 +36,10 @@ import numpy as np
 from fmu_driver import compile_driver, time_loop
 from contractile.scene import DEFAULT_SCENE, load_scene
 from contractile.fmu.build import build
-from contractile.fullfield.reference import REFERENCE_DIR
+from contractile.reference import reference_dir
 from contractile.reduced.native import NativeModel
+
+REFERENCE_DIR = reference_dir()
 
 T_END = 3.0
 PROTOCOLS = [  # name, shape, input (0 pressure, 1 matrix, 2 fiber field), base, amplitude

@@ -23,11 +23,13 @@ import argparse
 import json
 
 from contractile.scene import load_scene
-from contractile.fullfield.reference import REFERENCE_DIR
+from contractile.reference import reference_dir
 from contractile.reduced.dae import step_response
 from contractile.reduced.native import NativeModel
 from contractile.reduced.steady import solve_steady
-from contractile.tradeoff.jobs import median_wall
+from contractile.app.tradeoff.jobs import median_wall
+
+REFERENCE_DIR = reference_dir()
 
 
 def main(argv=None) -> None:

@@ -2,7 +2,7 @@
 
     python benchmarks/sweep.py [--reduced-cases 40] [--fullfield-cases 12] [--only reduced|fullfield]
 
-Each measurement is one `contractile sweep` (contractile.sweep.run) into a fresh
+Each measurement is one `contractile sweep` (contractile.app.sweep.run) into a fresh
 folder, on a fresh LocalCluster of processes with one thread each; the clock runs
 from submitting the cases to the last one written (cluster start-up left out, the
 workers' first imports and model builds kept in: a sweep pays them). The reduced
@@ -24,7 +24,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from contractile import sweep
+from contractile.app import sweep
 
 REDUCED = """
 scene = "circle-spiral45-fiber12"

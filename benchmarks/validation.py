@@ -16,8 +16,10 @@ import time
 from pathlib import Path
 
 from contractile.scene import load_scene
-from contractile.fullfield.reference import REFERENCE_DIR
+from contractile.reference import reference_dir
 from contractile.reduced.run import run_scene
+
+REFERENCE_DIR = reference_dir()
 
 
 def reference_entries() -> list[dict]:

@@ -9,7 +9,7 @@ import tempfile
 
 def contractile(*args, cwd=None):
     """The installed command, run outside the source tree (whose `contractile/` would shadow it)."""
-    return subprocess.run([sys.executable, "-m", "contractile.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "contractile.app.cli", *args], capture_output=True, text=True,
                           cwd=cwd or tempfile.gettempdir())
 
 

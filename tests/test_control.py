@@ -1,4 +1,4 @@
-"""contractile.reduced.control in closed loop with the shell FMU as the plant (the demo's task), and
+"""contractile.control in closed loop with the shell FMU as the plant (the demo's task), and
 its parts: the static map, the open-loop fastest transition, saturation and the solver fallback.
 
 The plant is the FMU of the demo scene (radial fibers, nominal field mode: a real pull-in), built
@@ -17,11 +17,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from contractile.reduced.control import demo
-from contractile.reduced.control.loop import ControlWarning
-from contractile.reduced.control.model import sampled
-from contractile.reduced.control.nmpc import RTIController, Tuning
-from contractile.reduced.control.plant import FMUPlant
+from contractile.control import demo
+from contractile.control.loop import ControlWarning
+from contractile.control.model import sampled
+from contractile.control.nmpc import RTIController, Tuning
+from contractile.control.plant import FMUPlant
 
 
 @pytest.fixture(scope="module")
@@ -82,7 +82,7 @@ def test_an_unreachable_reference_saturates_stably_with_a_warning(scene, plant_f
     """+3 mm above the passive peak, beyond the reachable set (the controller model's static map within
     its limits): a warning before the run and one for the saturation; the matrix field at its limit, the
     peak settled, no solver failure."""
-    from contractile.reduced.control.static_map import static_map
+    from contractile.control.static_map import static_map
 
     tuning = Tuning()
     reach = static_map(scene, "membrane", 8, tuning.matrix_max_MV, tuning.fiber_max_MV, points=11).reachable(tuning.margin_min)
@@ -117,7 +117,7 @@ class FailingQP:
 def test_a_failed_solve_applies_the_last_plan_shifted_and_says_so(scene, plant_fmu):
     """Three QPs fail mid-run (samples 60-62): those samples apply the previous plan's next fields,
     a message names each, and the loop goes on tracking within 2 % of the span."""
-    from contractile.reduced.control.loop import run_loop
+    from contractile.control.loop import run_loop
 
     model = sampled(scene, "membrane", 8, demo.SAMPLE_S)
     controller = RTIController(model, Tuning())
@@ -150,7 +150,7 @@ def test_static_map_fields_give_the_target_and_the_map_shows_pull_in(scene):
     both fields together): the same peak on a grid point, and the fields it gives for a target hold that
     peak at rest to the grid's interpolation error. At 12 MV/m of matrix field the sheet has pulled
     in (NaN), and the plot is written."""
-    from contractile.reduced.control.static_map import static_map
+    from contractile.control.static_map import static_map
     from contractile.reduced.steady import solve_steady
 
     m = static_map(scene, "membrane", 8, points=13)
@@ -192,7 +192,7 @@ def test_the_fastest_transition_beats_the_plain_step_and_the_loop_is_needed_on_t
     of 10 ms, where the plain step to the holding field waits for the viscous branch (> 0.3 s). Played
     open loop on the shell FMU it misses the target by more than 5 % of the move: the cap's error,
     which only the closed loop corrects."""
-    from contractile.reduced.control.transition import fastest, replay
+    from contractile.control.transition import fastest, replay
 
     model = sampled(scene, "cap", 1, 0.01)
     plant = FMUPlant(plant_fmu, scene.load.pressure_Pa, 0.01)
@@ -214,11 +214,11 @@ def test_the_fastest_transition_beats_the_plain_step_and_the_loop_is_needed_on_t
 @pytest.mark.slow
 def test_control_demo_command_writes_the_plot_and_refuses_a_bad_rung(tmp_path):
     """`contractile control demo`, as a user runs it (it builds its own plant FMU): the figures and the plot."""
-    proc = subprocess.run([sys.executable, "-m", "contractile.cli", "control", "demo", "--plot", str(tmp_path / "d.png"),
+    proc = subprocess.run([sys.executable, "-m", "contractile.app.cli", "control", "demo", "--plot", str(tmp_path / "d.png"),
                            "--duration", "2"], capture_output=True, text=True, cwd=tempfile.gettempdir())
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "RMS error after 1 s" in proc.stdout and (tmp_path / "d.png").stat().st_size > 10_000
-    bad = subprocess.run([sys.executable, "-m", "contractile.cli", "control", "demo", "--rung", "beam"],
+    bad = subprocess.run([sys.executable, "-m", "contractile.app.cli", "control", "demo", "--rung", "beam"],
                          capture_output=True, text=True, cwd=tempfile.gettempdir())
     assert bad.returncode == 2 and "--rung must be one of" in bad.stderr
 

@@ -10,10 +10,12 @@ import pytest
 
 from contractile import cli
 from contractile.fmu.build import DEFAULT_NODES
-from contractile.fullfield.reference import REFERENCE_DIR
+from contractile.reference import reference_dir
 from contractile.reduced.ladder import DEFAULT_RUNG
 from contractile.reduced.native import NativeModel
 from contractile.scene import DEFAULT_SCENE, load_scene
+
+REFERENCE_DIR = reference_dir()
 
 
 def _errors(nodes: int) -> tuple[float, float]:

@@ -10,8 +10,10 @@ import pytest
 from contractile import cli
 from contractile.results import read_result
 from contractile.scene import load_scene
-from contractile.fullfield.reference import REFERENCE_DIR
+from contractile.reference import reference_dir
 from classical_membrane import classical_pull_in_V_per_m
+
+REFERENCE_DIR = reference_dir()
 
 
 @pytest.fixture(scope="module")

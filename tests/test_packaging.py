@@ -48,7 +48,7 @@ def test_the_wheel_installs_everything_under_contractile_and_nothing_else(wheel)
     assert tops == {"contractile", next(t for t in tops if t.endswith(".dist-info"))}, sorted(tops)
     for needed in ("contractile/fullfield/run.py", "contractile/fullfield/native/element_stiffness.c",
                    "contractile/reduced/runtime/solver.c", "contractile/reduced/runtime/solver.h",
-                   "contractile/reduced/control/nmpc.py",
+                   "contractile/contractile/control/nmpc.py",
                    "contractile/fmu/runtime/fmi2.c", "contractile/fmu/runtime/component.h",
                    "contractile/catalog/circle-fiber12.toml"):
         assert needed in names, f"{needed} is missing from the wheel"

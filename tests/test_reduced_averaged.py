@@ -9,10 +9,12 @@ from contractile.params import Material
 from contractile.quantities import step_response
 from contractile.results import SceneNotModelled
 from contractile.scene import load_scene
-from contractile.fullfield.reference import REFERENCE_DIR
+from contractile.reference import reference_dir
 from contractile.reduced.ladder import rung_for
 from contractile.reduced.run import run_scene
 from contractile.reduced.steady import solve_steady
+
+REFERENCE_DIR = reference_dir()
 
 
 

@@ -10,8 +10,10 @@ import json
 import pytest
 
 from contractile.scene import load_scene
-from contractile.fullfield.reference import REFERENCE_DIR
+from contractile.reference import reference_dir
 from contractile.reduced.run import run_scene
+
+REFERENCE_DIR = reference_dir()
 
 pytestmark = pytest.mark.validation
 

@@ -14,8 +14,10 @@ import threading
 import pytest
 
 from contractile.fullfield import reference
-from contractile.fullfield.reference import REFERENCE_DIR
+from contractile.reference import reference_dir
 from contractile.results import RunFailed
+
+REFERENCE_DIR = reference_dir()
 
 SCENE = "circle-fiber12"  # 3D, with a time protocol: six solves (the time study at fine, the reference at paper)
 

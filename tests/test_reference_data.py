@@ -9,7 +9,10 @@ import pytest
 
 from contractile.results import validate_result
 from contractile.scene import load_scene
-from contractile.fullfield.reference import REFERENCE_DIR, TOLERANCE, TRANSIENT_SCENES, richardson
+from contractile.app.reference_build import TOLERANCE, TRANSIENT_SCENES, richardson
+from contractile.reference import reference_dir
+
+REFERENCE_DIR = reference_dir()
 from classical_membrane import classical_pull_in_V_per_m
 
 MANIFEST = REFERENCE_DIR / "manifest.json"

@@ -1,4 +1,4 @@
-"""`contractile report`, the README's main job: the whole chain on the default scene (contractile/report.py)."""
+"""`contractile report`, the README's main job: the whole chain on the default scene (contractile/app/report.py)."""
 
 from __future__ import annotations
 
@@ -7,9 +7,11 @@ import json
 import pytest
 
 from contractile import cli
-from contractile.fullfield.reference import REFERENCE_DIR
+from contractile.reference import reference_dir
 from contractile.scene import DEFAULT_SCENE
 from contractile.verification import all_checks
+
+REFERENCE_DIR = reference_dir()
 
 
 @pytest.mark.slow

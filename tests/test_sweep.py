@@ -99,7 +99,7 @@ def test_an_interrupted_sweep_reruns_only_its_missing_cases(client, tmp_path):
     spec_path = tmp_path / "spec.toml"
     spec_path.write_text(SPIRAL.replace("nodes = 20", "nodes = 30"))
     out = tmp_path / "sweep"
-    proc = subprocess.Popen([sys.executable, "-m", "contractile.cli", "sweep", str(spec_path), "--workers", "1",
+    proc = subprocess.Popen([sys.executable, "-m", "contractile.app.cli", "sweep", str(spec_path), "--workers", "1",
                              "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True, cwd=tmp_path)  # not the clone's root: the installed package
     try:

@@ -1,4 +1,4 @@
-"""`contractile tradeoff`: error against cost per model and resolution (contractile/tradeoff/)."""
+"""`contractile tradeoff`: error against cost per model and resolution (contractile/app/tradeoff/)."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 
 from contractile import cli, tradeoff
-from contractile.tradeoff.table import Entry, judge
-from contractile.tradeoff.truth import Truth
+from contractile.app.tradeoff.table import Entry, judge
+from contractile.app.tradeoff.truth import Truth
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 

@@ -16,7 +16,7 @@ import argparse
 from pathlib import Path
 
 from contractile.results import write_file_atomic
-from contractile.sweep_table import read_csv
+from contractile.app.sweep_table import read_csv
 
 ANGLE, MU = "fibers.angle_deg", "material.mu_feq_ratio"
 

@@ -23,8 +23,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from contractile.reduced.control.model import MM, SampledModel
-from contractile.reduced.control.nmpc import RTIController
+from contractile.control.model import MM, SampledModel
+from contractile.control.nmpc import RTIController
 
 
 class ControlWarning(UserWarning):

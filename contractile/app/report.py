@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from contractile.reference import reference_dir
 from contractile.results import write_file_atomic, write_json_atomic, to_json
 from contractile.scene import load_scene
 
@@ -72,7 +73,7 @@ def fmu_run(scene_name: str, out_dir: Path, workdir: Path) -> dict:
     import fmpy
 
     from contractile.fmu.build import build
-    from contractile.tradeoff.jobs import fmu, step_input
+    from contractile.app.tradeoff.jobs import fmu, step_input
 
     scene = load_scene(scene_name, ["protocol.steady=false"])
     path = build(scene, out_dir / "contractile_membrane.fmu", 2)
@@ -168,10 +169,8 @@ def figure(scene_name: str, reference: dict, runs: dict, path: Path) -> None:
     plt.close(fig)
 
 
-def _reference(scene_name: str) -> dict:
-    from contractile.fullfield.reference import REFERENCE_DIR
-
-    files = {"steady": REFERENCE_DIR / f"{scene_name}.json", "time": REFERENCE_DIR / f"{scene_name}-transient.json"}
+def _reference(scene_name: str, folder: Path) -> dict:
+    files = {"steady": folder / f"{scene_name}.json", "time": folder / f"{scene_name}-transient.json"}
     missing = [str(p) for p in files.values() if not p.is_file()]
     if missing:
         raise ReportError(f"scene {scene_name!r} has no committed full-field reference with a time protocol "
@@ -180,9 +179,9 @@ def _reference(scene_name: str) -> dict:
     return {k: json.loads(p.read_text()) for k, p in files.items()}
 
 
-def main(scene_name: str, out_dir: Path) -> int:
+def main(scene_name: str, out_dir: Path, reference_folder: Path | None = None) -> int:
     load_scene(scene_name)  # an unknown scene fails here, before any work
-    reference = _reference(scene_name)
+    reference = _reference(scene_name, reference_dir(reference_folder))
     if not load_scene(scene_name).is_axisymmetric:
         raise ReportError(f"scene {scene_name!r} is not axisymmetric: the reduced model and its FMU do not model it "
                           "(the report holds them against the full field)")

@@ -13,10 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-from contractile.reduced.control.loop import LoopResult, run_loop
-from contractile.reduced.control.model import sampled
-from contractile.reduced.control.nmpc import RTIController, Tuning
-from contractile.reduced.control.plant import FMUPlant, ModelPlant
+from contractile.control.loop import LoopResult, run_loop
+from contractile.control.model import sampled
+from contractile.control.nmpc import RTIController, Tuning
+from contractile.control.plant import FMUPlant, ModelPlant
 
 SCENE, SETTINGS = "circle-radial-fiber12", ("load.field_mode=nominal", "protocol.steady=false")
 SAMPLE_S, DURATION_S = 0.02, 4.5
@@ -93,7 +93,7 @@ def plot(result: LoopResult, path, title: str, margin_min: float):
 
 def main(plot_path=None, rung: str = "membrane", nodes: int = 8, duration_s: float = DURATION_S) -> dict:
     """Build the plant FMU in a temporary folder, run the task, print the figures, plot."""
-    from contractile.reduced.control.static_map import static_map
+    from contractile.control.static_map import static_map
 
     scene = demo_scene()
     tuning = Tuning()

@@ -13,7 +13,7 @@ their limit point at each level. Files: one JSON per scene and protocol, and
 manifest.json with levels, tolerances, versions and wall times.
 
 Each solve (a scene's protocol at one level) is one dask.distributed task, as a
-sweep's case is (contractile/sweep.py); its record is kept until the build ends,
+sweep's case is (contractile/app/sweep.py); its record is kept until the build ends,
 so an interrupted build resumes where it stopped.
 """
 
@@ -34,15 +34,7 @@ from contractile.results import LimitPointReached, RunFailed, versions, write_js
 from contractile.scene import catalog_names, load_scene
 from contractile.fullfield.mesh import STUDY_RATIOS
 
-def _reference_dir() -> Path:
-    """The committed dataset lives in the repository, not in the installed package: beside
-    the sources (a clone, an editable install), else under the working directory (an
-    installed copy run from the clone, as the README's `pip install .` leaves it)."""
-    candidates = [root / "reference" / "fullfield" for root in (Path(__file__).resolve().parents[1], Path.cwd())]
-    return next((c for c in candidates if c.is_dir()), candidates[0])
-
-
-REFERENCE_DIR = _reference_dir()
+DEFAULT_OUT = Path("reference") / "fullfield"  # under the working directory: the clone's committed dataset
 TRANSIENT_SCENES = ("circle-fiber12", "circle-matrix10", "circle-circumferential-fiber12", "circle-spiral45-fiber12")
 AXI_STUDY = ("axi-coarse", "axi-medium", "axi-fine")
 SOLID_STUDY = ("medium", "fine", "paper")
@@ -200,7 +192,7 @@ def _source_commit() -> str:
     the reference data itself had uncommitted changes)."""
     import subprocess
 
-    root = REFERENCE_DIR.parents[1]  # the repository that holds the data
+    root = Path(__file__).resolve().parents[2]  # the source tree this code runs from (an editable install, a clone)
     try:
         head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True, check=True)
         dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)reference"],

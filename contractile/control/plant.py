@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from contractile.fmu.interface import VR_INPUT, VR_OUTPUT
-from contractile.reduced.control.model import MV, SampledModel, sampled
+from contractile.control.model import MV, SampledModel, sampled
 
 OUTPUTS = 6  # peak, volume, twist, thickness stretch, smallest principal stress, pull-in margin (fmu/interface.py)
 

@@ -10,9 +10,9 @@ the time protocol, or the pull-in field of a `-voltage` scene), it measures
 - on the time protocol, the default FMU in fmpy: Co-Simulation at 1, 10 and 100 ms and Model
   Exchange;
 
-each in a fresh process (contractile.tradeoff.jobs), and holds it against the reference
-(contractile.tradeoff.truth) in a table, a JSON file and a plot per scene
-(contractile.tradeoff.table). A full-field level the committed data already holds is solved
+each in a fresh process (contractile.app.tradeoff.jobs), and holds it against the reference
+(contractile.app.tradeoff.truth) in a table, a JSON file and a plot per scene
+(contractile.app.tradeoff.table). A full-field level the committed data already holds is solved
 again when it took at most RERUN_LIMIT_S to build, and read otherwise (the entry says so).
 `--quick` solves only the full-field levels of QUICK_LEVELS (seconds each), reads the others
 from the committed data where it has them and skips the rest, and runs fewer element counts.
@@ -29,11 +29,12 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from contractile.reference import reference_dir
 from contractile.results import versions
 from contractile.scene import load_scene
-from contractile.tradeoff import jobs
-from contractile.tradeoff.table import Entry, judge, write
-from contractile.tradeoff.truth import committed_levels, truths
+from contractile.app.tradeoff import jobs
+from contractile.app.tradeoff.table import Entry, judge, write
+from contractile.app.tradeoff.truth import committed_levels, truths
 
 DEFAULT_SCENES = ("circle-isotropic-passive", "circle-passive", "circle-fiber12", "circle-circumferential-fiber12",
                   "circle-radial-fiber12", "circle-spiral45-fiber12", "circle-matrix10",
@@ -159,14 +160,13 @@ def header(quick: bool) -> dict:
             "baseline_MB": baseline, "versions": versions()}
 
 
-def main(scenes, out_dir, quick: bool = False) -> list[Path]:
-    from contractile.fullfield.reference import REFERENCE_DIR
-
+def main(scenes, out_dir, quick: bool = False, reference: Path | None = None) -> list[Path]:
+    """Write each scene's table; `reference` names a dataset other than the shipped one."""
     command = ("contractile tradeoff" + (f" --scenes {' '.join(scenes)}" if scenes else "") + (" --quick" if quick else "")
                + (f" --out {out_dir}" if str(out_dir) != "docs/tradeoff" else ""))
     common, written = header(quick), []
     for scene in scenes or DEFAULT_SCENES:
         print(f"{scene} ...", file=sys.stderr, flush=True)
-        entries, truth, notes = tradeoff(scene, REFERENCE_DIR, quick)
+        entries, truth, notes = tradeoff(scene, reference_dir(reference), quick)
         written += write(scene, entries, truth, Path(out_dir), command, {**common, "notes": notes})
     return written

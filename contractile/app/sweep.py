@@ -188,7 +188,7 @@ def _scene_raw(name: object, spec_dir: Path) -> dict:
 
 def _options(model: object, options: object, scene) -> dict:
     """The model's options as `contractile run` checks them, and its mesh level or rung."""
-    from contractile.cli import MODEL_OPTIONS, OptionError, model_options
+    from contractile.app.run_case import MODEL_OPTIONS, OptionError, model_options
 
     if model not in MODEL_OPTIONS:
         raise SpecError(f"model must be one of {', '.join(MODEL_OPTIONS)}, got {model!r}")
@@ -280,7 +280,7 @@ def finished(case_dir: Path) -> str | None:
 def run_cases(cases: list[Case], scene_raw: dict, model: str, options: dict, out_dir: str) -> list[dict]:
     """A task: run each case as `contractile run` would, into out_dir/NAME. A case that fails
     records why in error.json, and the task goes on with the next."""
-    from contractile.cli import run_case
+    from contractile.app.run_case import run_case
 
     records = []
     for case in cases:
@@ -306,8 +306,8 @@ def run_cases(cases: list[Case], scene_raw: dict, model: str, options: dict, out
 
 
 def _error_kind(err: Exception) -> str:
-    """The exit status `contractile run` would give, in words (contractile/cli.py)."""
-    from contractile.cli import OptionError
+    """The exit status `contractile run` would give, in words (contractile/app/cli.py)."""
+    from contractile.app.run_case import OptionError
     from contractile.params import ParameterError
 
     if isinstance(err, (SceneError, ParameterError, results.SceneNotModelled, OptionError)):

@@ -10,23 +10,22 @@ a result or a limit point), 130 an interrupted sweep (Ctrl-C; a rerun resumes it
 from __future__ import annotations
 
 import argparse
-import importlib
 import os
 import sys
 from pathlib import Path
 
 from contractile import results
+from contractile.app.run_case import OptionError, model_options, run_case
 from contractile.params import ParameterError
-from contractile.sweep import SpecError
+from contractile.reference import ReferenceNotFound
+from contractile.app.sweep import SpecError
 from contractile.scene import DEFAULT_SCENE, SceneError, catalog_names, load_scene
 
 MODELS = ("fullfield", "reduced")
+REFERENCE_HELP = ("a full-field reference folder (holding manifest.json) instead of the dataset shipped with the "
+                  "package; also $CONTRACTILE_REFERENCE")
 EXIT_CHECK_FAILED, EXIT_BAD_INPUT, EXIT_RUN_FAILED = 1, 2, 4
 EXIT_INTERRUPTED = 130  # Ctrl-C, as shells report it
-
-
-class OptionError(ValueError):
-    """A command-line option that does not apply to the chosen model."""
 
 
 def _scenes(args) -> int:
@@ -55,36 +54,6 @@ def _selfcheck(args) -> int:
     return EXIT_CHECK_FAILED if failed else 0
 
 
-def run_model(model: str, scene, out_dir: Path, options: dict) -> dict:
-    """Run `model` on `scene`; each model package provides `contractile.<model>.run.run_scene`."""
-    return importlib.import_module(f"contractile.{model}.run").run_scene(scene, out_dir, **options)
-
-
-MODEL_OPTIONS = {"fullfield": ("mesh",), "reduced": ("rung", "nodes", "past_limit", "orientation_average")}
-
-
-def model_options(model: str, given: dict) -> dict:
-    """The options given (None: not given) that `model` takes; OptionError names one it does not."""
-    allowed = MODEL_OPTIONS[model]
-    for key, value in given.items():
-        if value is not None and key not in allowed:
-            raise OptionError(f"--{key.replace('_', '-')} is not an option of the {model} model (it takes "
-                              f"{', '.join('--' + a.replace('_', '-') for a in allowed)})")
-    return {k: v for k, v in given.items() if v is not None}
-
-
-def run_case(model: str, scene, out_dir: Path, options: dict) -> tuple[str, Path, object]:
-    """One run as `contractile run` makes it, its outcome written atomically into `out_dir`:
-    ("result", result.json, the result) or ("limit", limit.json, the LimitPointReached).
-    Other failures raise, and leave neither file."""
-    results.clear_outputs(out_dir)  # a rerun leaves no file of the previous one beside its own
-    try:
-        result = run_model(model, scene, out_dir, options)
-    except results.LimitPointReached as limit:
-        return "limit", results.write_limit(out_dir, scene.name, model, limit), limit
-    return "result", results.write_result(out_dir, result), result
-
-
 def _run(args) -> int:
     scene = load_scene(args.scene, args.set)
     out_dir = Path(args.out or Path("runs") / f"{scene.name}-{args.model}")
@@ -107,9 +76,9 @@ def _run(args) -> int:
 
 
 def _reference(args) -> int:
-    """Dispatch to the full-field reference builder (fullfield/reference.py), on dask as a sweep is."""
-    from contractile import sweep
-    from contractile.fullfield.reference import REFERENCE_DIR, build
+    """Dispatch to the full-field reference builder (contractile/app/reference_build.py), on dask as a sweep is."""
+    from contractile.app import sweep
+    from contractile.app.reference_build import DEFAULT_OUT, build
 
     _check_workers(args)
     for scene in args.scenes or ():
@@ -117,7 +86,7 @@ def _reference(args) -> int:
     client, cluster = sweep.connect(args.scheduler, args.workers)
     try:
         print(_dask_line(client))
-        path = build(args.scenes or None, Path(args.out) if args.out else REFERENCE_DIR, client)
+        path = build(args.scenes or None, Path(args.out) if args.out else DEFAULT_OUT, client)
     except KeyboardInterrupt:
         print("contractile reference build: interrupted; the same command resumes it (the finished solves are kept)",
               file=sys.stderr)
@@ -146,8 +115,8 @@ def _close(client, cluster) -> None:
 
 
 def _sweep(args) -> int:
-    """Cases of a spec as dask tasks (contractile/sweep.py), then the table and plots (sweep_table.py)."""
-    from contractile import sweep, sweep_table
+    """Cases of a spec as dask tasks (contractile/app/sweep.py), then the table and plots (sweep_table.py)."""
+    from contractile.app import sweep, sweep_table
 
     _check_workers(args)
     spec = sweep.read_spec(Path(args.spec))
@@ -174,29 +143,29 @@ def _sweep(args) -> int:
 
 
 def _tradeoff(args) -> int:
-    """Error against cost per model and resolution (contractile/tradeoff/)."""
-    from contractile.tradeoff import main as tradeoff
+    """Error against cost per model and resolution (contractile/app/tradeoff/)."""
+    from contractile.app.tradeoff import main as tradeoff
 
     for scene in args.scenes or ():
         load_scene(scene)  # an unknown scene is a clear error before any work
-    for path in tradeoff(args.scenes, Path(args.out), args.quick):
+    for path in tradeoff(args.scenes, Path(args.out), args.quick, args.reference):
         print(f"wrote {path}")
     return 0
 
 
 def _report(args) -> int:
-    """The main job: the whole chain on one scene, and its one-page report (contractile/report.py)."""
-    from contractile.report import ReportError, main as report
+    """The main job: the whole chain on one scene, and its one-page report (contractile/app/report.py)."""
+    from contractile.app.report import ReportError, main as report
 
     try:
-        return report(args.scene, Path(args.out))
+        return report(args.scene, Path(args.out), args.reference)
     except ReportError as err:
         raise OptionError(str(err)) from None
 
 
 def _paper(args) -> int:
-    """The paper-figure report (fullfield/paper.py)."""
-    from contractile.fullfield.paper import main as paper_report
+    """The paper-figure report (contractile/app/paper.py)."""
+    from contractile.app.paper import main as paper_report
 
     print(f"wrote {paper_report(args.mesh, Path(args.out))}")
     return 0
@@ -239,9 +208,9 @@ def _fmu(args) -> int:
 
 
 def _control(args) -> int:
-    """The closed-loop tracking demo (reduced/control/demo.py): NMPC on a cheap rung, the shell FMU as the plant."""
+    """The closed-loop tracking demo (contractile/control/demo.py): NMPC on a cheap rung, the shell FMU as the plant."""
     from contractile.fmu.build import FMUBuildError
-    from contractile.reduced.control.demo import main as demo
+    from contractile.control.demo import main as demo
     from contractile.reduced.ladder import UnknownRung, check_rung
 
     try:
@@ -289,7 +258,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.set_defaults(handler=_run)
 
     sweep = sub.add_parser("sweep", help="a design sweep: the cases of a spec as dask.distributed tasks, a table and plots")
-    sweep.add_argument("spec", help="the sweep spec (TOML; contractile/sweep.py describes it)")
+    sweep.add_argument("spec", help="the sweep spec (TOML; contractile/app/sweep.py describes it)")
     sweep.add_argument("--scheduler", metavar="ADDRESS", help="a running dask scheduler (tcp://host:8786); default: a local cluster")
     sweep.add_argument("--workers", type=int, help="local cluster: worker processes, one thread each (default: one per core)")
     sweep.add_argument("--out", help="output folder (default runs/SPEC-NAME); a rerun into it skips the finished cases")
@@ -299,7 +268,8 @@ def build_parser() -> argparse.ArgumentParser:
     ref_sub = reference.add_subparsers(dest="action", required=True)
     ref_build = ref_sub.add_parser("build", help="solve catalog scenes on three levels and write the dataset")
     ref_build.add_argument("--scenes", nargs="+", help="catalog scenes (default: all)")
-    ref_build.add_argument("--out", help="output folder (default: reference/fullfield in the repository)")
+    ref_build.add_argument("--out", help="output folder (default: reference/fullfield under the working directory, "
+                                         "the committed dataset when run from the clone)")
     ref_build.add_argument("--scheduler", metavar="ADDRESS", help="a running dask scheduler; default: a local cluster")
     ref_build.add_argument("--workers", type=int, help="local cluster: worker processes, one thread each (default: one per core)")
     reference.set_defaults(handler=_reference)
@@ -313,6 +283,7 @@ def build_parser() -> argparse.ArgumentParser:
                                            "against the reference; a one-page report")
     report.add_argument("scene", nargs="?", default=DEFAULT_SCENE, help=f"catalog name (default {DEFAULT_SCENE})")
     report.add_argument("--out", default="runs/report", help="output folder (default runs/report)")
+    report.add_argument("--reference", metavar="DIR", help=REFERENCE_HELP)
     report.set_defaults(handler=_report)
     trade = sub.add_parser("tradeoff", help="error against cost of every model and resolution on scenes (docs/tradeoff/)")
     trade.add_argument("--scenes", nargs="+", help="catalog scenes (default: the ones docs/tradeoff/ holds)")
@@ -320,6 +291,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="solve only the full field's coarse levels (seconds each), read the finer ones from the "
                             "committed data, and run fewer element counts")
     trade.add_argument("--out", default="docs/tradeoff", help="output folder (default docs/tradeoff)")
+    trade.add_argument("--reference", metavar="DIR", help=REFERENCE_HELP)
     trade.set_defaults(handler=_tradeoff)
 
     fmu = sub.add_parser("fmu", help="the reduced model as an FMU")
@@ -351,7 +323,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.handler(args)
-    except (SceneError, ParameterError, results.SceneNotModelled, OptionError, SpecError) as err:
+    except (SceneError, ParameterError, results.SceneNotModelled, OptionError, SpecError, ReferenceNotFound) as err:
         print(f"contractile: error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except (results.RunFailed, results.ResultError) as err:

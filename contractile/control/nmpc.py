@@ -43,7 +43,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from contractile.reduced.control.model import SampledModel
+from contractile.control.model import SampledModel
 
 FIELD_REF_MV = 10.0  # E_ref: a = (E / E_ref)²
 ROUND_OFF = 1e-12  # E = E_ref √(a + ε): finite dE/da at a = 0, and E² = E_ref² a to 1e-10 (MV/m)²

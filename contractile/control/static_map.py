@@ -19,7 +19,7 @@ from dataclasses import dataclass, replace
 import casadi as ca
 import numpy as np
 
-from contractile.reduced.control.model import MM, MV, STRESS
+from contractile.control.model import MM, MV, STRESS
 from contractile.reduced.dae import PEAK, build
 
 

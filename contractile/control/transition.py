@@ -24,8 +24,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from contractile.reduced.control.model import MM, MV, SampledModel, sampled
-from contractile.reduced.control.nmpc import FIELD_REF_MV, ROUND_OFF, Tuning, fields_of, squared
+from contractile.control.model import MM, MV, SampledModel, sampled
+from contractile.control.nmpc import FIELD_REF_MV, ROUND_OFF, Tuning, fields_of, squared
 
 
 STEP_SPAN = 5  # the plain step is followed over 5 grids: its arrival is later than the optimal one's

@@ -1,7 +1,7 @@
 """The trade's entries, their errors and frontier, and the files they are written to.
 
 An entry is one model at one resolution on one protocol (steady, time, pull-in). Its errors
-are recomputed from its values and the truth (contractile.tradeoff.truth), never stored
+are recomputed from its values and the truth (contractile.app.tradeoff.truth), never stored
 apart from them. The frontier of a protocol holds the entries that no cheaper entry beats on
 the truth's headline quantity (truth.headline), where an error below the truth's own uncertainty counts as that
 uncertainty (no model can be shown closer to the truth than the truth is known).
@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from contractile.results import to_json, write_file_atomic, write_json_atomic
-from contractile.tradeoff.truth import QUANTITIES, Truth, relative_error
+from contractile.app.tradeoff.truth import QUANTITIES, Truth, relative_error
 
 UNITS = {"peak_deflection_m": ("peak [mm]", 1e3), "volume_m3": ("volume [mm³]", 1e9),
          "twist_center_deg": ("twist [°]", 1.0), "t90_s": ("t90 [s]", 1.0), "t63_s": ("t63 [s]", 1.0),

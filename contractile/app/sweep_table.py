@@ -1,6 +1,6 @@
 """A sweep's cases collected: table.csv (one row per case) and the standard plots.
 
-Read from the case folders (contractile/sweep.py), not from what the tasks
+Read from the case folders (contractile/app/sweep.py), not from what the tasks
 returned, so a table made after a rerun holds the cases of earlier runs too.
 Every column carries its unit in its name: the swept keys are scene keys,
 which do (`fibers.angle_deg`, `zones.0.fiber_field_MV_per_m`); the quantities
@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from contractile import results
-from contractile.sweep import ERROR_FILE, Spec, finished
+from contractile.app.sweep import ERROR_FILE, Spec, finished
 
 QUANTITIES = ("peak_deflection_m", "twist_center_deg", "volume_m3", "min_principal_stress_Pa", "t63_s", "t90_s",
               "instant_fraction")

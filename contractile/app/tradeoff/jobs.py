@@ -3,7 +3,7 @@
 Each job runs in a fresh process (`measure`), so that its peak resident memory is its own
 (the process's, interpreter and libraries included: `baseline` is that of a process that only
 imports them) and one job's caches do not speed up the next. A job returns the quantities
-(contractile.tradeoff.truth.QUANTITIES) in SI units, the wall time, the size, and the peak
+(contractile.app.tradeoff.truth.QUANTITIES) in SI units, the wall time, the size, and the peak
 memory; a model that does not model the scene returns the reason instead.
 
 What each job times is what its user runs:
@@ -79,7 +79,7 @@ def fullfield(scene_name: str, level: str, protocol: str) -> dict:
     from contractile.fullfield.run import run_scene
     from contractile.results import LimitPointReached, SceneNotModelled
 
-    from contractile.tradeoff.truth import steady_values, time_values
+    from contractile.app.tradeoff.truth import steady_values, time_values
 
     scene = _scene(scene_name, protocol != "time")
     start = time.perf_counter()

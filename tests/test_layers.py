@@ -1,0 +1,110 @@
+"""The package's imports respect the layers of docs/architecture.md, and form no circle.
+
+Every `import` and `from ... import` of every module of the installed package is
+read with ast, at module level and inside functions alike.
+"""
+
+from __future__ import annotations
+
+import ast
+import importlib.util
+import re
+from pathlib import Path
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def layers() -> list[list[str]]:
+    """The layers, from the bottom, as docs/architecture.md's block lists them (top first)."""
+    text = (ROOT / "docs" / "architecture.md").read_text()
+    block = re.search(r"<!-- layers: the test reads this block -->\n```\n(.*?)```", text, re.S)
+    assert block, "docs/architecture.md has no layers block"
+    return [line.split()[1:] for line in block[1].strip().splitlines()][::-1]
+
+
+def package_of(module: str, order: list[list[str]]) -> tuple[int, str]:
+    """(layer index, package) of a module: the longest package prefix that owns it."""
+    best = None
+    for level, packages in enumerate(order):
+        for package in packages:
+            if module == package or module.startswith(package + "."):
+                if best is None or len(package) > len(best[1]):
+                    best = (level, package)
+    assert best is not None, module
+    return best
+
+
+def modules() -> dict[str, Path]:
+    """Every module of the installed package, by dotted name (found on disk, not imported)."""
+    found = {}
+    for package in [p for level in layers() for p in level]:
+        for base in importlib.util.find_spec(package).submodule_search_locations:
+            for path in Path(base).rglob("*.py"):
+                name = ".".join((package, *path.relative_to(base).with_suffix("").parts)).removesuffix(".__init__")
+                found.setdefault(name, path)
+    return found
+
+
+def imports(name: str, path: Path, known: set[str]) -> set[str]:
+    """The package modules that `name` imports, wherever in the file the import stands."""
+    out = set()
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            targets = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                base = ".".join(package.split(".")[: len(package.split(".")) - node.level + 1] + ([base] if base else []))
+            targets = [f"{base}.{alias.name}" for alias in node.names] + [base]
+        else:
+            continue
+        for target in targets:
+            while target and target not in known:
+                target = target.rpartition(".")[0]
+            if target and target != name:
+                out.add(target)
+    return out
+
+
+def graph() -> dict[str, set[str]]:
+    found = modules()
+    return {name: imports(name, path, set(found)) for name, path in found.items()}
+
+
+def test_the_layers_block_names_every_package():
+    order = layers()
+    assert [p for level in order for p in level][:2] == ["contractile", "contractile.reference_data"]
+    for name in modules():
+        package_of(name, order)
+
+
+def test_no_import_climbs_a_layer_or_crosses_between_the_models():
+    order, bad = layers(), []
+    for name, targets in graph().items():
+        level, package = package_of(name, order)
+        for target in targets:
+            t_level, t_package = package_of(target, order)
+            if t_level > level or (t_level == level and t_package != package and level > 0):
+                bad.append(f"{name} imports {target}")
+    assert bad == []
+
+
+def test_no_import_circle():
+    edges, cycles = graph(), []
+    state: dict[str, int] = {}
+
+    def visit(node, stack):
+        state[node] = 1
+        for target in sorted(edges.get(node, ())):
+            if state.get(target) == 1:
+                cycles.append(" -> ".join(stack[stack.index(target):] + [target]))
+            elif state.get(target) is None:
+                visit(target, stack + [target])
+        state[node] = 2
+
+    for node in sorted(edges):
+        if node not in state:
+            visit(node, [node])
+    assert cycles == []
