@@ -36,7 +36,7 @@ from typing import Callable
 
 import numpy as np
 
-from contractile import cli
+from contractile.app import cli
 from contractile.params import Material
 from contractile.scene import DEFAULT_SCENE
 from contractile.viscous import explicit_euler_log_viscous_stretch, update_log_viscous_stretch

@@ -8,7 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from contractile import checked_range, cli
+from contractile import checked_range
+from contractile.app import cli
 from contractile.scene import catalog_names, load_scene
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -43,7 +43,8 @@ def test_bad_scene_key_is_one_clear_line():
 
 
 def test_limit_point_exits_3_with_its_line_and_limit_json(tmp_path, monkeypatch, capsys):
-    from contractile import cli, results
+    from contractile import results
+    from contractile.app import cli, run_case
 
     def meets_pull_in(model, scene, out_dir, options):
         raise results.LimitPointReached("pull-in", 8.5e6, {"peak_deflection_m": 3.1e-3})
@@ -65,11 +66,11 @@ def _with_nan_peak(real_run_model):
 
 def test_a_model_returning_nan_fails_the_run_and_writes_no_result(tmp_path, monkeypatch, capsys):
     """A complete, valid result with one NaN put in: the NaN alone is what refuses it."""
-    from contractile import cli
+    from contractile.app import cli, run_case
 
     argv = ["run", "circle-isotropic-passive", "--model", "reduced", "--rung", "cap"]
     assert cli.main(argv + ["--out", str(tmp_path / "clean")]) == 0  # the same run without the NaN is accepted
-    monkeypatch.setattr(cli, "run_model", _with_nan_peak(cli.run_model))
+    monkeypatch.setattr(run_case, "run_model", _with_nan_peak(run_case.run_model))
     capsys.readouterr()
     status = cli.main(argv + ["--out", str(tmp_path / "nan")])
     assert status == cli.EXIT_RUN_FAILED == 4
@@ -78,32 +79,34 @@ def test_a_model_returning_nan_fails_the_run_and_writes_no_result(tmp_path, monk
 
 
 def test_a_failed_run_has_its_own_exit_status(tmp_path, monkeypatch, capsys):
-    from contractile import cli, results
+    from contractile import results
+    from contractile.app import cli, run_case
 
     def stalls(model, scene, out_dir, options):
         raise results.RunFailed("reduced: the pressure stage stopped at 0.4 of its load")
 
-    monkeypatch.setattr(cli, "run_model", stalls)
+    monkeypatch.setattr(run_case, "run_model", stalls)
     status = cli.main(["run", "circle-passive", "--model", "reduced", "--out", str(tmp_path)])
     assert status == 4 and status not in (cli.EXIT_BAD_INPUT, results.LIMIT_EXIT_STATUS)
     assert capsys.readouterr().err.strip() == "contractile: run failed: reduced: the pressure stage stopped at 0.4 of its load"
 
 
 def test_a_rerun_into_the_same_folder_leaves_only_its_own_outcome(tmp_path, monkeypatch):
-    from contractile import cli, results
+    from contractile import results
+    from contractile.app import cli, run_case
 
-    real = cli.run_model
+    real = run_case.run_model
     argv = ["run", "circle-isotropic-passive", "--model", "reduced", "--rung", "cap", "--out", str(tmp_path)]
 
     def meets_snap_through(model, scene, out_dir, options):
         raise results.LimitPointReached("snap-through", 180.0, {"peak_deflection_m": 4e-3})
 
-    monkeypatch.setattr(cli, "run_model", meets_snap_through)
+    monkeypatch.setattr(run_case, "run_model", meets_snap_through)
     assert cli.main(argv) == 3 and (tmp_path / "limit.json").exists()
-    monkeypatch.setattr(cli, "run_model", real)
+    monkeypatch.setattr(run_case, "run_model", real)
     assert cli.main(argv) == 0
     assert (tmp_path / "result.json").exists() and not (tmp_path / "limit.json").exists()
-    monkeypatch.setattr(cli, "run_model", meets_snap_through)
+    monkeypatch.setattr(run_case, "run_model", meets_snap_through)
     assert cli.main(argv) == 3
     assert (tmp_path / "limit.json").exists() and not (tmp_path / "result.json").exists()
     monkeypatch.setattr(cli, "run_model", _with_nan_peak(real))

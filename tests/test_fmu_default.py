@@ -8,7 +8,7 @@ import json
 
 import pytest
 
-from contractile import cli
+from contractile.app import cli
 from contractile.fmu.build import DEFAULT_NODES
 from contractile.reference import reference_dir
 from contractile.reduced.ladder import DEFAULT_RUNG

@@ -7,7 +7,7 @@ import meshio
 import numpy as np
 import pytest
 
-from contractile import cli
+from contractile.app import cli
 from contractile.results import read_result
 from contractile.scene import load_scene
 from contractile.reference import reference_dir

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from contractile import cli
+from contractile.app import cli
 from contractile.results import read_result
 from contractile.scene import load_scene
 from contractile.fullfield.steady import solve_steady

@@ -11,6 +11,7 @@ from __future__ import annotations
 import shutil
 import subprocess
 import sys
+import sysconfig
 import venv
 import zipfile
 from pathlib import Path
@@ -18,7 +19,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-SOURCES = ("pyproject.toml", "README.md", "contractile", "fullfield", "reduced", "fmu")
+SOURCES = ("pyproject.toml", "README.md", "contractile", "fullfield", "reduced", "fmu", "reference")
 
 
 def _pip(python: str | Path, *args: str, cwd: Path) -> subprocess.CompletedProcess:
@@ -48,7 +49,9 @@ def test_the_wheel_installs_everything_under_contractile_and_nothing_else(wheel)
     assert tops == {"contractile", next(t for t in tops if t.endswith(".dist-info"))}, sorted(tops)
     for needed in ("contractile/fullfield/run.py", "contractile/fullfield/native/element_stiffness.c",
                    "contractile/reduced/runtime/solver.c", "contractile/reduced/runtime/solver.h",
-                   "contractile/contractile/control/nmpc.py",
+                   "contractile/control/nmpc.py", "contractile/app/cli.py",
+                   "contractile/reference_data/fullfield/manifest.json",
+                   "contractile/reference_data/fullfield-3d/circle-isotropic-passive-paper.json",
                    "contractile/fmu/runtime/fmi2.c", "contractile/fmu/runtime/component.h",
                    "contractile/catalog/circle-fiber12.toml"):
         assert needed in names, f"{needed} is missing from the wheel"
@@ -58,10 +61,16 @@ def test_the_wheel_installs_everything_under_contractile_and_nothing_else(wheel)
 @pytest.mark.slow
 def test_contractile_and_fmu_config_import_side_by_side(wheel, tmp_path):
     """fmu-config owns the top-level `fmu` package; ours is contractile.fmu. The venv sees
-    this interpreter's packages (numpy, casadi, ...), so pip fetches only what is missing."""
+    the packages of the interpreter running the tests (numpy, casadi, ...) through a .pth
+    file, after its own, so pip fetches only what is missing. (system_site_packages would
+    give it the *base* interpreter's, which lacks them when the tests run in a venv.)"""
     env = tmp_path / "venv"
-    venv.create(env, system_site_packages=True, with_pip=True)
+    venv.create(env, with_pip=True)
     python = env / "bin" / "python"
+    own = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                         capture_output=True, text=True, check=True).stdout.strip()
+    ours = {sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]}
+    Path(own, "tests-interpreter.pth").write_text("\n".join(sorted(ours)) + "\n")
     # --ignore-installed: where this interpreter already holds contractile (CI installs it
     # outside any venv), the venv would otherwise take that copy as "already satisfied".
     proc = _pip(python, "install", "--no-deps", "--ignore-installed", str(wheel), cwd=tmp_path)

@@ -8,7 +8,7 @@ and peak position, so that the numbers the report prints can be checked.
 import numpy as np
 import pytest
 
-from contractile.fullfield import paper
+from contractile.app import paper
 
 R = 0.01
 

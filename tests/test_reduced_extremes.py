@@ -78,7 +78,7 @@ def test_past_pullin_the_path_continues_as_asked_with_the_field_falling(rung, tm
     continuously, at fields below the critical one, every one unstable under voltage control."""
     import json
 
-    from contractile import cli
+    from contractile.app import cli
 
     status = cli.main(["run", "circle-isotropic-matrix10-voltage", "--model", "reduced", "--rung", rung, "--nodes", "20",
                        "--past-limit", "8", "--out", str(tmp_path)])

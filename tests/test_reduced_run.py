@@ -6,7 +6,7 @@ import pytest
 
 from classical_membrane import classical_pull_in_V_per_m
 
-from contractile import cli
+from contractile.app import cli
 from contractile.results import read_result
 
 

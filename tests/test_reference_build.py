@@ -13,7 +13,7 @@ import threading
 
 import pytest
 
-from contractile.fullfield import reference
+from contractile.app import reference_build as reference
 from contractile.reference import reference_dir
 from contractile.results import RunFailed
 
@@ -95,7 +95,7 @@ def test_the_solves_of_a_3d_transient_scene_include_the_time_study_at_fine():
 def test_the_command_solves_a_scene_on_worker_processes_as_the_committed_build_did(tmp_path, capsys):
     """Three real axisymmetric solves on a 2-process local cluster give the committed study
     (to round-off: the committed file is older than the result's stability and warnings keys)."""
-    from contractile import cli
+    from contractile.app import cli
 
     scene = "circle-isotropic-passive"
     assert cli.main(["reference", "build", "--scenes", scene, "--out", str(tmp_path), "--workers", "2"]) == 0

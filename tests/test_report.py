@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from contractile import cli
+from contractile.app import cli
 from contractile.reference import reference_dir
 from contractile.scene import DEFAULT_SCENE
 from contractile.verification import all_checks

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from contractile import cli, sweep, sweep_table
+from contractile.app import cli, sweep, sweep_table
 
 SPIRAL = """
 scene = "circle-spiral45-fiber12"

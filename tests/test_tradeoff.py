@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from contractile import cli, tradeoff
+from contractile.app import cli, tradeoff
 from contractile.app.tradeoff.table import Entry, judge
 from contractile.app.tradeoff.truth import Truth
 
