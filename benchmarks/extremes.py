@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import functools
+import importlib.util
 import io
 import json
 import math
@@ -41,6 +42,16 @@ from contractile.params import Material
 from contractile.scene import DEFAULT_SCENE
 from contractile.viscous import explicit_euler_log_viscous_stretch, update_log_viscous_stretch
 
+def _load_classical():
+    """tests/classical_membrane.py, the independent membrane solution, loaded by path (it is not installed)."""
+    path = Path(__file__).resolve().parents[1] / "tests" / "classical_membrane.py"
+    spec = importlib.util.spec_from_file_location("_classical_membrane", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+CLASSICAL = _load_classical()
 CLI_MODELS = {"fullfield": ["--model", "fullfield", "--mesh", "axi-coarse"],
               "fullfield-3d": ["--model", "fullfield", "--mesh", "coarse"],
               "cap": ["--model", "reduced", "--rung", "cap"],
@@ -79,6 +90,7 @@ class Corner:
     expect: str
     judge: Callable[[str], tuple[Run, str, bool]] = field(repr=False)
     steps: Callable[[Run], np.ndarray | None] = field(default=lambda run: None, repr=False)
+    in_suite: bool = True  # False: too heavy for the test suite; this benchmark alone runs it
 
     @property
     def id(self) -> str:
@@ -94,10 +106,11 @@ class Corner:
 # --- running the models ----------------------------------------------------
 
 @functools.cache
-def cli_run(model: str, scene: str, overrides: tuple[str, ...] = ()) -> Run:
-    """`contractile run` in-process; cached, since several corners compare against the same run."""
+def cli_run(model: str, scene: str, overrides: tuple[str, ...] = (), options: tuple[str, ...] = ()) -> Run:
+    """`contractile run` in-process, with the model's options (`options` replace those of CLI_MODELS);
+    cached, since several corners compare against the same run."""
     with tempfile.TemporaryDirectory() as out:
-        args = ["run", scene, *CLI_MODELS[model], "--out", out] + [a for o in overrides for a in ("--set", o)]
+        args = ["run", scene, *CLI_MODELS[model], *options, "--out", out] + [a for o in overrides for a in ("--set", o)]
         stdout, stderr = io.StringIO(), io.StringIO()
         start = time.perf_counter()
         with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
@@ -291,12 +304,26 @@ def below_pullin(model):
 
 
 def past_pressure_maximum(model):
+    """The snap-through against the classical membrane's pressure maximum p_max (tests/classical_membrane.py):
+    the membrane within 1e-3 of it; a model with bending at or above it, by at most 10 %; the cap, a
+    lumped model held to its own closed form in tests/test_reduced_cap.py, only inside the path."""
     asked = 3000.0
-    run = cli_run(model, ISOTROPIC, (f"load.pressure_Pa={asked}",))
+    # Near the snap-through the sheet is deep: the shell needs 80 elements (20 put it 3.1 % low,
+    # 910.1 Pa), the 3D solid the medium mesh (coarse: 17 % high, 1099.9 Pa; docs/extremes.md).
+    options = {"shell": ("--nodes", "80"), "fullfield-3d": ("--mesh", "medium")}.get(model, ())
+    run = cli_run(model, ISOTROPIC, (f"load.pressure_Pa={asked}",), options)
     if run.status != "limit point":
         return run, run.message, False
-    p = run.result["critical_load"]
-    return run, f"snap-through at {p:.2f} Pa: between the catalog's 100 Pa and the asked {asked:g} Pa", 100 < p < asked
+    p, p_max = run.result["critical_load"], CLASSICAL.classical_pressure_maximum_Pa()
+    ratio = p / p_max
+    if model == "membrane":
+        return run, f"snap-through at {p:.2f} Pa, {ratio - 1:+.1e} from the classical {p_max:.2f} Pa (held to 1e-3)", \
+            abs(ratio - 1) < 1e-3
+    if model == "cap":
+        return run, f"snap-through at {p:.2f} Pa ({ratio - 1:+.1%} from the classical membrane's; a lumped model)", \
+            100 < p < asked
+    return run, (f"snap-through at {p:.2f} Pa, {ratio:.4f} x the classical membrane's {p_max:.2f} Pa "
+                 "(held to [1, 1.1]: bending stiffens)"), 1.0 <= ratio <= 1.1
 
 
 def slenderness(ratio: float):
@@ -352,7 +379,8 @@ def cli_corners(model: str) -> list[Corner]:
         Corner(model, "eta_bar = 1e4 s, time protocol", "converged", viscosity(1e4)),
         Corner(model, "matrix field 0.99 x its pull-in (nominal)", "converged", below_pullin),
         Corner(model, "matrix field 10 MV/m, past pull-in (nominal)", "limit point", past_pullin),
-        Corner(model, "pressure 3000 Pa, past the pressure maximum", "limit point", past_pressure_maximum),
+        Corner(model, "pressure 3000 Pa, past the pressure maximum", "limit point", past_pressure_maximum,
+               in_suite=model != "fullfield-3d"),  # 3D medium: about 100 s
         Corner(model, "H/R = 0.01 (p R/(mu H) of the catalog)", "converged", slenderness(0.01)),
         Corner(model, "H/R = 0.2 (p R/(mu H) of the catalog)", "converged", slenderness(0.2)),
         Corner(model, "pressure -10 Pa", "converged" if bending else "refused", pressure_sign(-10.0)),

@@ -66,6 +66,16 @@ def classical_membrane(name: str = "circle-isotropic-passive") -> dict:
 
 
 @lru_cache(maxsize=None)
+def classical_pressure_maximum_Pa(name: str = "circle-isotropic-passive") -> float:
+    """The passive membrane's snap-through: the largest pressure along p(λ0), the pressure that closes
+    r(R) = R for each pole stretch (939.59 Pa, p R/(μ H) = 1.879, at λ0 ≈ 2.2 for the catalog sheet)."""
+    _, mu, H, R, _ = sheet(name)
+    pressure = lambda l0: brentq(lambda p: shoot(l0, p, 0.0, mu, H, R)[1] - 1.0, 1e-3, 5e3, xtol=1e-12)  # noqa: E731
+    best = minimize_scalar(lambda l0: -pressure(l0), bounds=(1.5, 5.0), method="bounded", options={"xatol": 1e-7})
+    return -best.fun
+
+
+@lru_cache(maxsize=None)
 def classical_pull_in_V_per_m(name: str = "circle-isotropic-matrix10-voltage") -> float:
     """The membrane's pull-in field at the scene's bias pressure: along the equilibria Ẽ(λ0)
     (for each pole stretch, the field that closes r(R) = R) the largest field. The fold lies at

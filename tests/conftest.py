@@ -12,6 +12,8 @@ import importlib.util
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 sys.path[:] = [entry for entry in sys.path if Path(entry or ".").resolve() != ROOT]
@@ -19,3 +21,17 @@ sys.path[:] = [entry for entry in sys.path if Path(entry or ".").resolve() != RO
 if importlib.util.find_spec("contractile") is None:
     raise ImportError("contractile is not installed: run the tests with the README's command, "
                       "python -m pip install \".[test]\" && python -m pytest -q")
+
+
+def _names_its_source(item) -> bool:
+    doc = getattr(getattr(item, "function", None), "__doc__", None) or ""
+    return any(line.strip().startswith("Source:") for line in doc.splitlines())
+
+
+def pytest_collection_modifyitems(config, items):
+    """A `validation` test names its independent source in a `Source:` line of its docstring;
+    one that does not is refused at collection, so `-m validation` lists only sourced tests."""
+    unsourced = sorted({item.nodeid.split("[")[0] for item in items
+                        if item.get_closest_marker("validation") and not _names_its_source(item)})
+    if unsourced:
+        raise pytest.UsageError("validation tests whose docstring names no 'Source:': " + ", ".join(unsourced))

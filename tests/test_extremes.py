@@ -16,7 +16,7 @@ import pytest
 from sources import load_script
 
 extremes = load_script("benchmarks/extremes.py")
-CORNERS = {corner.id: corner for corner in extremes.corners()}
+CORNERS = {corner.id: corner for corner in extremes.corners() if corner.in_suite}
 HEAVY = {"fullfield", "fullfield-3d", "fmu", "fmu-membrane"}  # axi-coarse solves, FMU compilations
 
 

@@ -80,11 +80,13 @@ def test_fmu_carries_sources_and_the_binary_where_the_standard_says(fmus, versio
     assert ("sources/buildDescription.xml" in names) == (version == 3)
 
 
+@pytest.mark.consistency
 @pytest.mark.parametrize("version,interface", [(2, "CoSimulation"), (2, "ModelExchange"), (3, "CoSimulation"),
                                                (3, "ModelExchange")])
 @pytest.mark.slow
-@pytest.mark.validation
 def test_outputs_match_the_casadi_model_on_the_default_protocol(fmus, reduced_model, version, interface):
+    """The FMU (FMI 2 and 3, CS) against the CasADi model integrated by IDAS, on the default protocol.
+    """
     times = np.linspace(0.0, 3.0, 31)
     expected = _reference(reduced_model, times)
     result = fmpy.simulate_fmu(str(fmus[("default", version)]), fmi_type=interface, output=OUTPUTS, stop_time=3.0,
@@ -102,10 +104,10 @@ OTHER_FMUS = {"cap": (DEFAULT_SCENE, "cap", 10, 1), "shell": (DEFAULT_SCENE, "sh
               "averaged": (AVERAGED_SCENE, "shell", 6, 6)}
 
 
+@pytest.mark.consistency
 @pytest.mark.parametrize("kind,interface", [("cap", "CoSimulation"), ("cap", "ModelExchange"), ("shell", "CoSimulation"),
                                             ("averaged", "CoSimulation"), ("averaged", "ModelExchange")])
 @pytest.mark.slow
-@pytest.mark.validation
 def test_the_other_rungs_fmus_match_their_casadi_models(fmus, kind, interface):
     """The averaged FMU (uniform fibers, six families, two layers each) was the first whose
     viscous states are not in the stage order; it found the generator pairing them wrongly."""
@@ -120,8 +122,8 @@ def test_the_other_rungs_fmus_match_their_casadi_models(fmus, kind, interface):
         assert relative.max() < 1e-6, (name, relative.max())
 
 
+@pytest.mark.consistency
 @pytest.mark.slow
-@pytest.mark.validation
 def test_random_input_sequence_matches_the_casadi_model(fmus, reduced_model):
     """Piecewise-constant random inputs and random communication steps: FMU (FMI 2 CS)
     against the CasADi model (each input jump followed by continuation, then IDAS)."""
@@ -243,8 +245,8 @@ def test_instances_in_one_process_are_independent_and_reset_starts_over(fmus):
         fmu.freeInstance()
 
 
+@pytest.mark.consistency
 @pytest.mark.slow
-@pytest.mark.validation
 def test_pullin_margin_is_the_smallest_stiffness_eigenvalue_and_vanishes_at_pullin(fmus):
     """The FMU's inverse iteration against a dense generalized eigensolve of the same
     stiffness (generated Jacobian at c = 0), and its collapse at pull-in in nominal mode."""
@@ -327,7 +329,6 @@ def test_misuse_is_refused_with_a_message_and_the_host_survives(fmus, version, c
 
 
 @pytest.mark.slow
-@pytest.mark.validation
 @pytest.mark.parametrize("version", [2, 3])
 def test_beyond_pullin_is_an_error_that_names_the_limit_and_the_last_field(fmus, version):
     for case in ("pullin_at_start", "pullin_while_running"):

@@ -28,6 +28,10 @@ def _errors(nodes: int) -> tuple[float, float]:
 
 @pytest.mark.validation
 def test_the_default_shell_is_the_coarsest_within_one_percent_on_the_peak_and_two_on_t90():
+    """The default FMU (shell, 12 elements) within 1 % of the full field on the peak and 2 % on t90, and 8 elements not.
+
+    Source: the full-field solid (another method: 3D or axisymmetric finite elements of the solid, not a membrane or shell), committed in reference/fullfield/ with its mesh study
+    """
     nodes = DEFAULT_NODES[DEFAULT_RUNG]
     peak, t90 = _errors(nodes)
     assert abs(peak) < 0.01 and abs(t90) < 0.02, (peak, t90)  # +0.17 %, -1.65 % (docs/fmu.md)

@@ -34,8 +34,10 @@ def test_axisymmetric_mode_converges_in_the_mesh():
     assert abs(peaks[2] - peaks[1]) < 1e-3 * peaks[2]
 
 
-@pytest.mark.validation
+@pytest.mark.consistency
 def test_3d_solver_converges_toward_the_axisymmetric_solution():
+    """The 3D solid converges toward the axisymmetric solid of the same equations as its mesh is refined.
+    """
     scene = load_scene("circle-isotropic-passive")
     axi = solve_steady(scene, "axi-fine").peak_deflection_m
     coarse, medium = (solve_steady(scene, level).peak_deflection_m for level in ("coarse", "medium"))

@@ -34,7 +34,10 @@ def test_disc_mesh_levels_are_valid_and_paper_has_the_seed_size():
 
 @pytest.mark.validation
 def test_patch_test_homogeneous_deformation_gives_the_law_stress_and_no_interior_force(passive):
-    """u = (F0 − I) X: every element's stress is the law's P(F0), interior nodes are in equilibrium."""
+    """u = (F0 − I) X: every element's stress is the law's P(F0), interior nodes are in equilibrium.
+
+    Source: the patch test (Irons & Razzaque 1972; Zienkiewicz & Taylor, The Finite Element Method, vol. 1, §9): a linear displacement field must give the homogeneous stress and no interior nodal force
+    """
     scene, sheet, model = passive
     F0 = np.array([[1.1, 0.05, 0.02], [-0.03, 0.95, 0.04], [0.01, 0.02, 0.97]])
     u = ((model.X @ F0.T) - model.X).ravel()

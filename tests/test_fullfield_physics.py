@@ -22,10 +22,11 @@ def test_fibers_stiffen_the_passive_sheet(peaks):
     assert peaks["circle-isotropic-passive"] > peaks["circle-passive"]
 
 
-@pytest.mark.validation
-def test_the_classical_membrane_is_the_published_balloon_at_the_bias_pressure():
-    """The shooting of tests/classical_membrane.py, with no field, is tests/test_reduced_balloon.py's solution:
-    2.5760566 mm at 100 Pa (docs/reduced.md), 6.8 % above Hencky's small-strain 2.413 mm."""
+@pytest.mark.regression
+def test_the_classical_membrane_gives_its_earlier_balloon_height_at_the_bias_pressure():
+    """The shooting of tests/classical_membrane.py, with no field, gives the height it gave before,
+    2.5760566 mm at 100 Pa (docs/reduced.md), 6.8 % above Hencky's small-strain 2.413 mm: a pin of
+    our own shooting, which the validation tests of the membrane rung use as their source."""
     assert classical_membrane()["h_m"] == pytest.approx(2.5760566e-3, rel=1e-7)
 
 
@@ -40,7 +41,10 @@ def test_passive_peak_lies_just_below_the_classical_membrane(peaks):
     (measured −1.20 %). The coarse 3D mesh (128 elements) is stiffer still, by its own
     discretisation error: −5.3 % against the converged axisymmetric solid (the 3D mesh study
     of tests/test_reference_data.py shows the 3D peak rising with refinement); its bound,
-    8 %, cannot be tighter than that error, which only our own mesh study measures."""
+    8 %, cannot be tighter than that error, which only our own mesh study measures.
+
+    Source: the classical finite-strain membrane (Adkins & Rivlin 1952, in Yang & Feng 1970's form), shot by scipy in tests/classical_membrane.py, which imports nothing of contractile.law
+    """
     membrane = classical_membrane()["h_m"]
     axi = solve_steady(load_scene("circle-isotropic-passive"), "axi-coarse").peak_deflection_m
     assert 0.975 * membrane < axi < membrane

@@ -2,6 +2,7 @@
 
 import json
 import platform
+from pathlib import Path
 
 import meshio
 import numpy as np
@@ -14,6 +15,7 @@ from contractile.reference import reference_dir
 from classical_membrane import classical_pull_in_V_per_m
 
 REFERENCE_DIR = reference_dir()
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
@@ -23,18 +25,18 @@ def spiral_run(tmp_path_factory):
     return out
 
 
-@pytest.mark.validation
+@pytest.mark.regression
 def test_run_writes_a_valid_result_and_a_paraview_file(spiral_run):
+    """The coarse 3D run writes its result and fields.vtu, whose mid-surface holds the result's peak.
+    The peak is the one `contractile tradeoff` measured on this mesh (docs/tradeoff/, −9.5 % from
+    the converged solid: a coarse mesh's own error), to the solver's tolerance."""
     result = read_result(spiral_run)
     assert result["model"] == "fullfield" and result["size"]["unit"] == "dofs"
     assert result["solver"]["mesh"] == "coarse" and result["solver"]["newton_iterations"] > 0
-    # Against another method: the axisymmetric solid's converged peak (reference/fullfield, axi-fine,
-    # 2e-5 by its Richardson estimate). The coarse 3D mesh (128 elements) is stiff by its own
-    # discretisation error, 5–10 % on the pressure- and fiber-loaded sheets measured against their
-    # references (circle-passive −4.8 %, isotropic −5.3 %, spiral45-passive −5.4 %, fiber12 −7.3 %,
-    # this scene −9.5 %): the bound is that band; a coarse mesh allows nothing tighter.
-    axi = json.loads((REFERENCE_DIR / "circle-spiral45-fiber12.json").read_text())["study"]["extrapolated"]
-    assert 0.90 * axi < result["peak_deflection_m"] < axi
+    trade = json.loads((ROOT / "docs" / "tradeoff" / "circle-spiral45-fiber12.json").read_text())
+    (earlier,) = [e["values"]["peak_deflection_m"] for e in trade["entries"]
+                  if e["model"] == "fullfield" and e["resolution"] == "coarse" and e["protocol"] == "steady"]
+    assert result["peak_deflection_m"] == pytest.approx(earlier, rel=1e-6)
     vtu = meshio.read(spiral_run / "fields.vtu")
     u = vtu.point_data["displacement_m"]
     assert u.shape == (vtu.points.shape[0], 3)
@@ -84,7 +86,10 @@ def test_voltage_scene_meets_pull_in_and_reports_it(tmp_path, capsys):
     the solid also bends and the coarse 3D mesh is stiff (measured +1.7 %; axi-fine +0.69 %, 3D medium
     +0.96 %). 3 % is the bending allowance of the snap-through test below (the pressure maximum, where
     the bending matters most, is 2.3 % above the membrane's). Both lie below the free equibiaxial
-    membrane's closed-form pull-in, 0.6874 sqrt(μ/ε) = 10.658 MV/m: the bias pressure's tension lowers it."""
+    membrane's closed-form pull-in, 0.6874 sqrt(μ/ε) = 10.658 MV/m: the bias pressure's tension lowers it.
+
+    Source: the classical finite-strain membrane (Adkins & Rivlin 1952, in Yang & Feng 1970's form), shot by scipy in tests/classical_membrane.py, which imports nothing of contractile.law; the free equibiaxial sheet's closed-form pull-in 0.6874 sqrt(μ/ε)
+    """
     status = cli.main(["run", "circle-isotropic-matrix10-voltage", "--model", "fullfield", "--out", str(tmp_path)])
     assert status == 3
     line = [l for l in capsys.readouterr().out.splitlines() if l.startswith("limit point:")]
@@ -102,7 +107,10 @@ def test_a_stalled_pressure_path_is_the_snap_through_at_the_pressure_maximum(tmp
     """circle-isotropic-passive at 1200 Pa passes the inflated sheet's pressure maximum. The
     apex-controlled walk (fullfield/limit.py) finds the pressure falling again: exit 3, the
     line, limit.json. The maximum lies within 3 % of the membrane's classical 939.59 Pa
-    (the solid also bends: 964.15 Pa at axi-coarse, 961.24 at axi-medium)."""
+    (the solid also bends: 964.15 Pa at axi-coarse, 961.24 at axi-medium).
+
+    Source: the classical finite-strain membrane (Adkins & Rivlin 1952, in Yang & Feng 1970's form), shot by scipy in tests/classical_membrane.py, which imports nothing of contractile.law (its pressure maximum, 939.59 Pa)
+    """
     status = cli.main(["run", "circle-isotropic-passive", "--model", "fullfield", "--mesh", "axi-coarse",
                        "--set", "load.pressure_Pa=1200", "--out", str(tmp_path)])
     assert status == 3
@@ -125,7 +133,10 @@ def test_what_is_not_modelled_is_refused(override, message, tmp_path, capsys):
 @pytest.mark.validation
 def test_negative_pivots_count_negative_eigenvalues():
     """Sylvester's law of inertia on random sparse symmetric indefinite matrices, by both
-    factorisations (SuperLU's unpivoted LDLᵀ, PARDISO's Bunch–Kaufman)."""
+    factorisations (SuperLU's unpivoted LDLᵀ, PARDISO's Bunch–Kaufman).
+
+    Source: Sylvester's law of inertia, counted independently by LAPACK's eigvalsh (numpy.linalg)
+    """
     import scipy.sparse as sp
 
     from contractile.fullfield.post import negative_eigenvalue_count
@@ -173,7 +184,10 @@ def test_past_the_pressure_maximum_the_tangent_has_exactly_one_negative_eigenval
     pressure on a clamped sheet is one: its stiffness is symmetric), one eigenvalue of the tangent
     passes through zero where the load has its maximum. So 0 negative eigenvalues up to the
     pressure maximum and exactly 1 beyond, counted by the code's LDLᵀ (both factorisations) and by
-    LAPACK's eigvalsh on the dense symmetric part; stability() says unstable beyond it."""
+    LAPACK's eigvalsh on the dense symmetric part; stability() says unstable beyond it.
+
+    Source: the stability of conservative systems at a load maximum (Thompson & Hunt, A General Theory of Elastic Stability, 1973): one eigenvalue crosses zero there; counted by LAPACK's eigvalsh
+    """
     import scipy.sparse as sp
 
     from contractile.fullfield.build import make_model
@@ -230,7 +244,10 @@ def test_at_zero_pressure_the_sheet_stays_flat_and_a_matrix_field_makes_it_unsta
     compresses it equibiaxially by σ = −ε0 ε_mr E² (closed form for u = 0 and J = 1; κ = 10³ μ lets
     the sheet thin by O(εE²/κ), which moves σ by about μ εE²/κ ≈ 10 Pa): it must buckle, so its
     tangent has negative eigenvalues and the run says so. A fiber field pulls along the fibers
-    only: across them the stress is zero, and the flat sheet is stable."""
+    only: across them the stress is zero, and the flat sheet is stable.
+
+    Source: the closed-form flat state: plane-stress equibiaxial compression σ = −ε0 ε_mr E² with the rim pinned, which must buckle
+    """
     flat = {}
     for name in ("circle-isotropic-passive", "circle-matrix10", "circle-fiber12"):
         assert cli.main(["run", name, "--model", "fullfield", "--set", "load.pressure_Pa=0",

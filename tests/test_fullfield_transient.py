@@ -62,7 +62,10 @@ def test_a_short_relaxation_time_costs_no_more_steps_and_scales_the_response(spi
     """Quasi-static, the protocol's only time scale is η̄: t63/t90 are proportional to it and the
     instant fraction does not depend on it (dimensional analysis). At η̄ = 1e-4 s the protocol
     is 3e4 η̄ long; once the branch has relaxed the steps grow freely, so it takes about as many
-    steps as at the default η̄ (12 η̄), not 1e4 times as many."""
+    steps as at the default η̄ (12 η̄), not 1e4 times as many.
+
+    Source: dimensional analysis: quasi-static, η̄ is the protocol's only time scale, so t63/t90 ∝ η̄
+    """
     short = _spiral_step(1e-4)
     assert short.metrics["t90_s"] / 1e-4 == pytest.approx(spiral_default.metrics["t90_s"] / 0.25, rel=1e-6)
     assert short.metrics["instant_fraction"] == pytest.approx(spiral_default.metrics["instant_fraction"], rel=1e-9)

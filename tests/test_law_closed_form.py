@@ -7,14 +7,16 @@ from scipy.optimize import minimize_scalar
 
 from contractile import verification
 
-pytestmark = pytest.mark.validation
 
-
+@pytest.mark.validation
 def test_free_equibiaxial_membrane_pulls_in_at_0_6874():
     """Derived here, not read from verification.py: Ψ = μ/2 (2λ² + λ⁻⁴ − 3) − ε/2 Ẽ² λ⁴
     (incompressible, nominal mode: E = Ẽ λ²), ∂Ψ/∂λ = 0 gives ε Ẽ²/μ = λ⁻² − λ⁻⁸, whose
     maximum (found numerically here) is the pull-in. The law's value (AD of
-    contractile.law.membrane_energy) and verification's closed form must both meet it."""
+    contractile.law.membrane_energy) and verification's closed form must both meet it.
+
+    Source: the free equibiaxial membrane's energy derived by hand in this docstring (Zhao & Suo, Appl. Phys. Lett. 91, 061921, 2007, give the same pull-in stretch 4^(1/6))
+    """
     best = minimize_scalar(lambda lam: -(lam**-2 - lam**-8), bounds=(1.01, 2.0), method="bounded",
                            options={"xatol": 1e-12})
     field, stretch = math.sqrt(-best.fun), best.x
@@ -25,29 +27,59 @@ def test_free_equibiaxial_membrane_pulls_in_at_0_6874():
     assert check.passed, check
 
 
+@pytest.mark.validation
 def test_uniaxial_along_fibers_matches_hand_derived_nominal_stress():
+    """Uniaxial tension along the fibers: the law's nominal stress is the hand-derived one.
+
+    Source: the nominal stress of uniaxial tension along the fibers, derived by hand for the neo-Hookean matrix plus the fiber term (contractile.verification holds the hand derivation, not the law's AD)
+    """
     assert verification.check_uniaxial_along_fibers().passed
 
 
+@pytest.mark.validation
 def test_uniaxial_across_fibers_matches_hand_derived_nominal_stress():
+    """Uniaxial tension across the fibers: the law's nominal stress is the hand-derived one.
+
+    Source: the nominal stress of uniaxial tension across the fibers, derived by hand (contractile.verification)
+    """
     assert verification.check_uniaxial_across_fibers().passed
 
 
+@pytest.mark.validation
 @pytest.mark.parametrize("stretch", [0.8, 1.2, 2.0])
 def test_uniaxial_checks_hold_off_the_default_stretch(stretch):
+    """The hand-derived uniaxial checks hold at other stretches than the default one.
+
+    Source: the hand-derived uniaxial stresses (contractile.verification) at other stretches
+    """
     assert verification.check_uniaxial_along_fibers(stretch=stretch, fiber_field=6e6).passed
     assert verification.check_uniaxial_across_fibers(stretch=stretch, fiber_field=6e6).passed
 
 
+@pytest.mark.validation
 def test_nominal_mode_matrix_term_is_the_maxwell_stress_for_any_deformation():
+    """Nominal mode: the matrix term is the Maxwell stress for any deformation.
+
+    Source: the Maxwell stress of a dielectric, ε(E⊗E − ½|E|² I) (Suo, Acta Mech. Solida Sin. 23, 2010), in nominal form
+    """
     assert verification.check_maxwell_nominal(seed=10).passed
 
 
+@pytest.mark.validation
 def test_true_mode_matrix_term_is_eps_E2_n_n_up_to_a_pressure():
+    """True mode: the matrix term is ε|E|² n⊗n up to a pressure.
+
+    Source: the Maxwell stress ε|E|² n⊗n of a field along n, up to the incompressibility pressure (Suo 2010)
+    """
     assert verification.check_true_mode_normal_stress(seed=11).passed
 
 
+@pytest.mark.validation
 def test_fiber_term_is_T0_a_a_over_J():
+    """The fiber term's Cauchy stress is T0 a⊗a/J.
+
+    Source: the active-stress form of a contractile fiber, σ = T0 a⊗a/J (as in active cardiac mechanics; docs/theory.md §4)
+    """
     assert verification.check_fiber_active_stress(seed=12).passed
 
 
@@ -67,8 +99,12 @@ def test_the_checks_can_fail(monkeypatch):
     assert verification.Check("below the tolerance", 1.0, 1.0, 0.99e-4, 1e-4).passed
 
 
+@pytest.mark.validation
 def test_pull_in_example_runs_and_agrees_with_the_closed_form():
-    """The example is a test too: its law column is the closed form."""
+    """The example is a test too: its law column is the closed form.
+
+    Source: the free equibiaxial sheet's closed-form pull-in, sqrt(3/4 · 4^(−1/3)) at λ = 4^(1/6)
+    """
     from contractile.params import Material
     from contractile.verification import equibiaxial_equilibrium_field
 

@@ -10,6 +10,10 @@ from contractile import quantities
 
 @pytest.mark.validation
 def test_step_response_of_a_first_order_lag_with_an_instant_part():
+    """A first-order lag with an instant part: t63 and t90 and the instant fraction are the closed form's.
+
+    Source: the closed-form step response a + (1 − a)(1 − e^(−t/τ)) of a first-order lag
+    """
     tau, t_on, instant = 0.25, 0.5, 0.3
     t = t_on + np.linspace(0, 3, 30001)
     w = 1.0 + 2.0 * (instant + (1 - instant) * (1 - np.exp(-(t - t_on) / tau)))
@@ -30,6 +34,10 @@ def test_step_response_handles_falling_responses_and_unreached_levels():
 
 @pytest.mark.validation
 def test_volume_of_a_spherical_cap():
+    """The volume under a spherical cap is the closed form.
+
+    Source: the spherical cap's volume π h²(3a − h)/3
+    """
     R, h = 0.01, 0.003
     a = (R**2 + h**2) / (2 * h)  # sphere radius
     theta = np.linspace(0, math.asin(R / a), 4001)
@@ -39,6 +47,10 @@ def test_volume_of_a_spherical_cap():
 
 @pytest.mark.validation
 def test_slope_and_curvature_of_a_circular_arc():
+    """The slope and curvature of a circular arc are the closed form's.
+
+    Source: a circular arc's constant curvature 1/a and its slope
+    """
     a = 0.05
     x = np.linspace(-0.01, 0.01, 2001)
     w = np.sqrt(a**2 - x**2) - a
@@ -56,6 +68,10 @@ def test_twist_is_read_at_a_tenth_of_the_radius():
 
 @pytest.mark.validation
 def test_smallest_in_plane_principal_stress():
+    """The smallest in-plane principal stress is the 2x2 eigenvalue's closed form.
+
+    Source: the eigenvalues of a 2x2 symmetric stress, (σxx + σyy)/2 − sqrt(((σxx − σyy)/2)² + σxy²)
+    """
     s = quantities.min_in_plane_principal([3.0, -1.0], [1.0, -1.0], [1.0, 0.0])
     assert s == pytest.approx([2 - math.sqrt(2), -1.0])
 
@@ -66,6 +82,10 @@ def test_peak_keeps_its_sign():
 
 @pytest.mark.validation
 def test_volume_under_a_paraboloid_of_quads():
+    """The volume under a paraboloid on a quad mesh converges to the closed form.
+
+    Source: the paraboloid's volume π a² h/2
+    """
     R, h, n = 0.01, 0.002, 200
     s = np.linspace(-R, R, n + 1)
     X, Y = np.meshgrid(s, s, indexing="ij")

@@ -21,7 +21,10 @@ REFERENCE_DIR = reference_dir()
 @pytest.mark.validation
 def test_the_averaged_fiber_energy_is_the_closed_form_mean_over_directions():
     """With I4(α) = a + b cos 2α (no twist: C_ρθ = 0), the mean of μ_f/4 (I4 − 1)² over α is
-    μ_f/4 ((a − 1)² + b²/2), a = (C_ρρ + C_θθ)/2, b = (C_ρρ − C_θθ)/2, element by element."""
+    μ_f/4 ((a − 1)² + b²/2), a = (C_ρρ + C_θθ)/2, b = (C_ρρ − C_θθ)/2, element by element.
+
+    Source: the mean of (a + b cos 2α − 1)² over α, (a − 1)² + b²/2, integrated by hand
+    """
     N, R, H = 8, 0.01, 5e-4
     rung = rung_for("membrane", N, False, families=6)
     rng = np.random.default_rng(3)
@@ -70,7 +73,6 @@ def test_the_averaged_time_response_relaxes_to_its_steady_state(tmp_path):
     assert result["time"]["peak_deflection_m"][-1] == pytest.approx(steady, rel=2e-3)  # 12 η̄ after the step
 
 
-@pytest.mark.validation
 @pytest.mark.regression
 @pytest.mark.parametrize("rung, nodes, scene, documented", [
     ("membrane", 40, "circle-passive", 0.0187), ("membrane", 40, "circle-fiber12", 0.0484),
@@ -102,7 +104,10 @@ def test_the_averaged_instant_fraction_and_relaxation_are_the_3d_solids(tmp_path
     the jump leaves: that part reaches 63 % of its change 0.2867 s after the step in the solid,
     0.2808 s (−2.0 %) in the averaged shell. 3 % holds it there: the averaged fibers only
     approximate uniform ones (their peak is within 1 %, above) and the solid's backward-Euler
-    steps grow to η̄/10 (first order); a wrong η̄ or viscous branch moves it by tens of %."""
+    steps grow to η̄/10 (first order); a wrong η̄ or viscous branch moves it by tens of %.
+
+    Source: the 3D full-field solid at `paper` (another method: uniform fibers resolved in 3D, not averaged), reference/fullfield/
+    """
     scene = load_scene("circle-fiber12", ["protocol.steady=false"])
     solid = json.loads((REFERENCE_DIR / "circle-fiber12-transient.json").read_text())["data"]
     result = run_scene(scene, tmp_path, nodes=40, orientation_average=True)

@@ -19,7 +19,6 @@ from contractile.scene import load_scene
 from contractile.reduced.run import run_scene
 from contractile.reduced.steady import solve_steady
 
-pytestmark = pytest.mark.validation
 
 MU, H, R = 1e4, 0.5e-3, 0.01
 
@@ -40,15 +39,24 @@ def classical():
     return {"p_max": -best.fun, "h_at_max": _shoot(best.x, -best.fun)[3], "h_at_100": _shoot(at_100, 100.0)[3]}
 
 
+@pytest.mark.validation
 def test_the_shooting_solution_and_the_rung_agree_at_the_bias_pressure(classical):
+    """The membrane rung's height at 100 Pa, Richardson-extrapolated from N = 80 and 160, is the classical membrane's to 2e-5.
+
+    Source: the classical finite-strain membrane (Adkins & Rivlin 1952, in Yang & Feng 1970's form), shot by scipy in tests/classical_membrane.py, which imports nothing of contractile.law
+    """
     scene = load_scene("circle-isotropic-passive")
     coarse, fine = (solve_steady(scene, n, rung="membrane").x[0] for n in (80, 160))
     assert fine + (fine - coarse) / 3 == pytest.approx(classical["h_at_100"], rel=2e-5)
 
 
+@pytest.mark.validation
 def test_the_rung_snaps_through_at_the_classical_pressure_maximum(classical, tmp_path):
     """939.59 Pa (p R/(μ H) = 1.879) at a pole stretch of 2.2: the rung at N = 80 stops
-    within 1e-4 of it, at the height of the maximum within 1 % (dp/dh = 0 there)."""
+    within 1e-4 of it, at the height of the maximum within 1 % (dp/dh = 0 there).
+
+    Source: the classical finite-strain membrane (Adkins & Rivlin 1952, in Yang & Feng 1970's form), shot by scipy in tests/classical_membrane.py, which imports nothing of contractile.law
+    """
     with pytest.raises(LimitPointReached) as limit:
         run_scene(load_scene("circle-isotropic-passive", ["load.pressure_Pa=1200"]), tmp_path, rung="membrane", nodes=80)
     assert limit.value.kind == "snap-through"
@@ -73,11 +81,15 @@ def _branch_error(nodes: int, tmp_path) -> np.ndarray:
     return np.array(error)
 
 
+@pytest.mark.validation
 @pytest.mark.slow
 def test_past_the_pressure_maximum_the_continued_path_converges_to_the_classical_unstable_branch(tmp_path):
     """Arc-length continuation (reduced/path.py) beyond the maximum, up to 16 % above its height:
     the error against the shooting curve falls 4x from N = 40 to 80 at every point
-    (measured 1.4e-4…4.2e-4 and 3.5e-5…1.1e-4): second order, as at the maximum itself."""
+    (measured 1.4e-4…4.2e-4 and 3.5e-5…1.1e-4): second order, as at the maximum itself.
+
+    Source: the classical finite-strain membrane (Adkins & Rivlin 1952, in Yang & Feng 1970's form), shot by scipy in tests/classical_membrane.py, which imports nothing of contractile.law
+    """
     coarse, fine = _branch_error(40, tmp_path), _branch_error(80, tmp_path)
     order = np.log2(np.abs(coarse) / np.abs(fine))
     assert np.all(order > 1.8), order

@@ -35,6 +35,10 @@ def pressure_maximum() -> tuple[float, float]:
 @pytest.mark.validation
 @pytest.mark.parametrize("pressure", [10.0, 100.0, 500.0])
 def test_cap_height_is_the_closed_form_equilibrium(pressure):
+    """The cap rung's height is the closed-form equilibrium of a spherical cap.
+
+    Source: the spherical cap's closed-form equilibrium, derived by hand in docs/theory.md §7 (uniform equibiaxial stretch of a neo-Hookean sheet)
+    """
     scene = load_scene("circle-isotropic-passive", [f"load.pressure_Pa={pressure}"])
     h = solve_steady(scene, rung="cap").x[0]
     expected = brentq(lambda x: pressure_of_height(x) - pressure, 1e-7, pressure_maximum()[1])
@@ -43,7 +47,10 @@ def test_cap_height_is_the_closed_form_equilibrium(pressure):
 
 @pytest.mark.validation
 def test_cap_small_pressure_limit():
-    """h → (p R⁴ / (12 μ H))^(1/3); the relative difference shrinks like (h/R)²."""
+    """h → (p R⁴ / (12 μ H))^(1/3); the relative difference shrinks like (h/R)².
+
+    Source: the small-pressure limit of the cap's closed form, h = (p R⁴/(12 μ H))^(1/3)
+    """
     errors = []
     for pressure in (1.0, 0.01):
         scene = load_scene("circle-isotropic-passive", [f"load.pressure_Pa={pressure}"])
@@ -54,6 +61,10 @@ def test_cap_small_pressure_limit():
 
 @pytest.mark.validation
 def test_cap_snap_through_at_the_closed_form_pressure_maximum(tmp_path):
+    """The cap rung meets its snap-through at the closed form's pressure maximum.
+
+    Source: the maximum of the cap's closed-form pressure–height curve
+    """
     p_max, h_at = pressure_maximum()
     scene = load_scene("circle-isotropic-passive", ["load.pressure_Pa=1200"])
     with pytest.raises(LimitPointReached) as limit:

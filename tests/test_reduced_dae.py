@@ -35,8 +35,10 @@ def idas():
     return step_response(load_scene("circle-spiral45-fiber12", ["protocol.steady=false"]), nodes=20, rung="membrane")
 
 
-@pytest.mark.validation
+@pytest.mark.consistency
 def test_backward_euler_converges_to_idas_at_first_order(idas):
+    """Backward Euler on the reduced DAE converges to IDAS's solution of the same DAE at first order.
+    """
     scene = load_scene("circle-spiral45-fiber12", ["protocol.steady=false"])
     coarse = solve_transient(scene, 20)["metrics"]["t90_s"]
     fine = solve_transient(scene, 20, first_step=0.005, largest_step=0.05, growth=1.05**0.5)["metrics"]["t90_s"]
@@ -57,7 +59,10 @@ def test_idas_response_relaxes_to_the_steady_state(idas):
 def test_the_response_scales_with_eta_bar_whatever_its_size(rung):
     """Quasi-static, η̄ is the protocol's only time scale: t90/η̄ is the same at 1e-4 s as at the
     default 0.25 s, to the sampling's resolution (quantities.response_times refines it near the step;
-    on the default grid alone t90 came out 10x too long at 1e-4 s)."""
+    on the default grid alone t90 came out 10x too long at 1e-4 s).
+
+    Source: dimensional analysis: quasi-static, η̄ is the protocol's only time scale, so t90/η̄ does not depend on η̄
+    """
     def t90_over_eta(eta):
         scene = load_scene("circle-spiral45-fiber12", ["protocol.steady=false", f"material.eta_bar_s={eta}"])
         return step_response(scene, 12, rung=rung)["metrics"]["t90_s"] / eta

@@ -51,6 +51,10 @@ def test_membrane_rung_converges_in_N_at_second_order():
 @pytest.mark.validation
 @pytest.mark.parametrize("pressure", [1.0, 0.1])
 def test_small_pressure_limit_is_hencky(pressure):
+    """At small pressure the membrane rung's peak is Hencky's w0 = c a (p a/(E h))^(1/3).
+
+    Source: Hencky's small-pressure solution of the clamped circular membrane (Hencky 1915; coefficients corrected by Chien 1948 and Fichter, NASA TP-3658, 1997)
+    """
     scene = load_scene("circle-isotropic-passive", [f"load.pressure_Pa={pressure}"])
     E = 3 * scene.material.mu_Pa  # small-strain modulus of the incompressible neo-Hookean matrix
     hencky = foppl_hencky_centre_deflection(pressure, scene.geometry.radius_m, scene.geometry.thickness_m, E)
@@ -62,7 +66,10 @@ def test_small_pressure_limit_is_hencky(pressure):
 @pytest.mark.validation
 def test_hencky_coefficient_for_an_incompressible_membrane():
     """w0 = c a (p a/(E h))^(1/3). At ν = 0.3 the corrected Hencky value is c = 0.653
-    (Hencky's original truncated series gave 0.662); at ν = 1/2 the BVP gives 0.595."""
+    (Hencky's original truncated series gave 0.662); at ν = 1/2 the BVP gives 0.595.
+
+    Source: Hencky's solution (Hencky 1915; Fichter 1997's corrected coefficient 0.653 at ν = 0.3)
+    """
     P = 1e-3  # p a/(E h)
     from contractile.quantities import HENCKY_COEFFICIENT
 

@@ -42,8 +42,10 @@ def test_other_parameters_of_the_same_structure_continue_from_the_compiled_ones(
         solve_steady(other, NODES[rung], rung=rung).profile()["z"][0], rel=1e-8)
 
 
-@pytest.mark.validation
+@pytest.mark.consistency
 def test_the_time_response_is_the_casadi_models(compiled):
+    """The compiled path's time response is the CasADi model's.
+    """
     rung, scene, model = compiled
     native = model.step_response()["metrics"]
     idas = step_response(scene, NODES[rung], rung=rung)["metrics"]

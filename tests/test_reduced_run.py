@@ -45,7 +45,10 @@ def test_circumferential_activation_leaves_almost_no_hoop_stress(tmp_path):
 @pytest.mark.validation
 def test_voltage_scene_pulls_in_at_the_classical_membranes_field(tmp_path, capsys):
     """The membrane rung at N = 40 against the classical membrane's pull-in, 9.7174 MV/m
-    (tests/classical_membrane.py): measured −5e-5, its second-order discretisation error."""
+    (tests/classical_membrane.py): measured −5e-5, its second-order discretisation error.
+
+    Source: the classical finite-strain membrane (Adkins & Rivlin 1952, in Yang & Feng 1970's form), shot by scipy in tests/classical_membrane.py, which imports nothing of contractile.law (its pull-in field, 9.7174 MV/m)
+    """
     status = cli.main(["run", "circle-isotropic-matrix10-voltage", "--model", "reduced", "--rung", "membrane", "--nodes", "40", "--out", str(tmp_path)])
     assert status == 3
     assert any(line.startswith("limit point: pull-in at ") for line in capsys.readouterr().out.splitlines())

@@ -30,6 +30,10 @@ def _peak(scene, nodes: int) -> float:
 
 @pytest.mark.validation
 def test_small_deflection_is_mindlins_clamped_plate():
+    """At small deflection the shell rung is Mindlin's clamped plate.
+
+    Source: the clamped circular plate with shear deformation, w0 = pR⁴/(64D)(1 + (16/3)(H/R)²) (Timoshenko & Woinowsky-Krieger, Theory of Plates and Shells, 1959; Reissner–Mindlin)
+    """
     p = 1e-4  # w/H ~ 1e-4: linear
     peaks = [_peak(load_scene("circle-isotropic-passive", [f"load.pressure_Pa={p}"]), n) for n in (40, 80)]
     exact = p * R**4 / (64 * MU * H**3 / 3) * (1 + 16 / 3 * (H / R) ** 2)
@@ -63,7 +67,10 @@ def test_a_homogeneous_free_sheet_of_shell_elements_pulls_in_where_the_law_says(
     (r = λρ, z = 0, β = 0) in nominal mode: its energy is A(λ) + Ẽ² B(λ), so free
     equilibrium is Ẽ² = −A'(λ)/B'(λ), whose maximum is the pull-in. The law's own
     value (contractile.verification): Ẽ sqrt(ε0 ε_mr/μ) = sqrt(3/4 · 4^(−1/3))
-    at λ = 4^(1/6). The pinned rungs cannot stretch freely; the element can."""
+    at λ = 4^(1/6). The pinned rungs cannot stretch freely; the element can.
+
+    Source: the free equibiaxial sheet's closed-form pull-in, sqrt(3/4 · 4^(−1/3)) at λ = 4^(1/6) (Zhao & Suo 2007)
+    """
     import casadi as ca
     from scipy.optimize import minimize_scalar
 
@@ -93,7 +100,10 @@ def test_a_suction_bulges_the_shell_down_as_far_as_the_pressure_lifts_it():
     """The solid is symmetric under p → −p to 2e-5 (tests/test_fullfield_axisym.py): pushing its
     bottom face and pulling its top face are one load, as J = 1 keeps the volume between them.
     The shell's faces enclose a volume conserved only to order (Hκ)²: 0.20 % at 10 Pa. Without
-    the bottom face's closure at the rim it was 0.94 % (docs/reduced.md)."""
+    the bottom face's closure at the rim it was 0.94 % (docs/reduced.md).
+
+    Source: the symmetry of the clamped sheet's problem under p → −p (a reflection through its mid-plane)
+    """
     up, down = (solve_steady(load_scene("circle-isotropic-passive", [f"load.pressure_Pa={p}"]), 40, rung="shell").x[0]
                 for p in (10.0, -10.0))
     assert down < 0 < up

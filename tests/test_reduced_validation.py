@@ -15,7 +15,6 @@ from contractile.reduced.run import run_scene
 
 REFERENCE_DIR = reference_dir()
 
-pytestmark = pytest.mark.validation
 
 MANIFEST = json.loads((REFERENCE_DIR / "manifest.json").read_text())["entries"]
 STEADY = sorted(e["scene"] for e in MANIFEST if e["protocol"] == "steady" and e["kind"] == "result"
@@ -27,15 +26,25 @@ def reference(name, protocol="steady"):
     return json.loads((REFERENCE_DIR / (f"{name}.json" if protocol == "steady" else f"{name}-{protocol}.json")).read_text())["data"]
 
 
+@pytest.mark.validation
 @pytest.mark.parametrize("angle", [15, 30, 45, 60, 75])
 def test_membrane_twist_is_within_1_degree_of_the_full_field(angle):
+    """The membrane rung's twist at R/10 on the spiral scenes is within 1° of the full field's.
+
+    Source: the full-field solid (another method: 3D or axisymmetric finite elements of the solid, not a membrane or shell), committed in reference/fullfield/ with its mesh study
+    """
     for kind in ("passive", "fiber12"):
         name = f"circle-spiral{angle}-{kind}"
         ours = run_scene(load_scene(name), None, rung="membrane", nodes=80)["twist_center_deg"]
         assert ours == pytest.approx(reference(name)["twist_center_deg"], abs=1.0), name
 
 
+@pytest.mark.validation
 def test_membrane_spiral_time_response_is_within_3_percent():
+    """The membrane rung's t90 on circle-spiral45-fiber12 is within 3 % of the full field's.
+
+    Source: the full-field solid (another method: 3D or axisymmetric finite elements of the solid, not a membrane or shell), committed in reference/fullfield/ with its mesh study
+    """
     name = "circle-spiral45-fiber12"
     ours = run_scene(load_scene(name, ["protocol.steady=false"]), None, rung="membrane", nodes=80)
     ref = reference(name, "transient")
@@ -43,7 +52,12 @@ def test_membrane_spiral_time_response_is_within_3_percent():
     assert ours["instant_fraction"] == pytest.approx(ref["instant_fraction"], abs=0.01)
 
 
+@pytest.mark.validation
 def test_a_membrane_overestimates_the_peak_because_it_has_no_bending_stiffness():
+    """The membrane rung, without bending stiffness, lies above the full field's peak on every scene.
+
+    Source: the full-field solid (another method: 3D or axisymmetric finite elements of the solid, not a membrane or shell), committed in reference/fullfield/ with its mesh study
+    """
     for name in ("circle-isotropic-passive", "circle-radial-fiber12", "circle-circumferential-fiber12"):
         ours = run_scene(load_scene(name), None, rung="membrane", nodes=80)["peak_deflection_m"]
         assert ours > reference(name)["peak_deflection_m"], name
@@ -51,7 +65,12 @@ def test_a_membrane_overestimates_the_peak_because_it_has_no_bending_stiffness()
     assert isotropic == pytest.approx(reference("circle-isotropic-passive")["peak_deflection_m"], rel=0.02)
 
 
+@pytest.mark.validation
 def test_shell_peak_and_twist_meet_the_full_field_on_every_axisymmetric_scene():
+    """The shell rung's peak is within 0.4 % and its twist within 0.1° of the full field on every axisymmetric scene.
+
+    Source: the full-field solid (another method: 3D or axisymmetric finite elements of the solid, not a membrane or shell), committed in reference/fullfield/ with its mesh study
+    """
     assert len(STEADY) == 15
     for name in STEADY:
         ours, ref = run_scene(load_scene(name), None, rung="shell", nodes=80), reference(name)
@@ -59,8 +78,13 @@ def test_shell_peak_and_twist_meet_the_full_field_on_every_axisymmetric_scene():
         assert ours["twist_center_deg"] == pytest.approx(ref["twist_center_deg"], abs=1.0), name
 
 
+@pytest.mark.validation
 @pytest.mark.parametrize("name", TRANSIENT)
 def test_shell_time_responses_meet_the_full_field(name):
+    """The shell rung's t90 is within 0.6 % of the full field's on both time responses.
+
+    Source: the full-field solid (another method: 3D or axisymmetric finite elements of the solid, not a membrane or shell), committed in reference/fullfield/ with its mesh study
+    """
     ours = run_scene(load_scene(name, ["protocol.steady=false"]), None, rung="shell", nodes=80)
     ref = reference(name, "transient")
     assert ours["t90_s"] == pytest.approx(ref["t90_s"], rel=0.03)

@@ -20,6 +20,10 @@ MANIFEST = REFERENCE_DIR / "manifest.json"
 
 @pytest.mark.validation
 def test_richardson_recovers_order_and_limit_of_a_known_sequence():
+    """Richardson extrapolation recovers the order and limit of a sequence built with them.
+
+    Source: a sequence f_i = f* − C h_i^p built here with known order and limit
+    """
     h = [0.4, 0.2, 0.1]
     values = [1.0 + 0.3 * x**2 for x in h]
     study = richardson(values)
@@ -60,7 +64,7 @@ def test_every_catalog_scene_is_in_the_reference_and_converged():
         assert built[name]["level"] == ("axi-fine" if load_scene(name).is_axisymmetric else "paper"), built[name]
 
 
-@pytest.mark.validation
+@pytest.mark.consistency
 @pytest.mark.regression
 def test_the_3d_paper_level_meets_the_axisymmetric_solid_on_the_isotropic_sheet():
     """The bridge between the two solids: 3D at paper (reference/fullfield-3d/, `contractile run
@@ -108,8 +112,8 @@ def test_reference_physics_fiber_orientation():
         assert active > passive > 0, angle
 
 
-@pytest.mark.regression
 @pytest.mark.validation
+@pytest.mark.regression
 def test_reference_voltage_scene_pulls_in_just_above_the_classical_membrane():
     """Two independent estimates. The free equibiaxial membrane in nominal mode pulls in at
     Ẽ sqrt(ε/μ) = sqrt(3/4 · 4^(-1/3)) = 0.6874 (docs/theory.md, examples/equibiaxial_pull_in.py),
@@ -119,7 +123,10 @@ def test_reference_voltage_scene_pulls_in_just_above_the_classical_membrane():
     pulls in at 9.7174 MV/m; the solid is stiffer by its bending: measured +0.69 % at axi-fine
     (the three axisymmetric levels agree to 1e-4). 3 % is the bending allowance of the
     snap-through (tests/test_fullfield_run.py: the solid's pressure maximum is 2.3 % above the
-    membrane's), the largest bending effect met near a limit point of this sheet."""
+    membrane's), the largest bending effect met near a limit point of this sheet.
+
+    Source: the classical finite-strain membrane (Adkins & Rivlin 1952, in Yang & Feng 1970's form), shot by scipy in tests/classical_membrane.py, which imports nothing of contractile.law; the free equibiaxial sheet's closed form
+    """
     data = load("circle-isotropic-matrix10-voltage")
     assert data["kind"] == "limit" and data["data"]["kind"] == "pull-in"
     critical = data["data"]["critical_load"]

@@ -11,6 +11,10 @@ from contractile.viscous import explicit_euler_log_viscous_stretch, update_log_v
 
 @pytest.mark.validation
 def test_branch_relaxes_with_time_constant_eta_bar_at_small_strain():
+    """At small strain the viscous branch relaxes with time constant η̄.
+
+    Source: the linearised viscous branch's closed form, q(t) = q_eq (1 − e^(−t/η̄)) at small strain
+    """
     check = verification.check_relaxation_time()
     assert check.passed, check
 
@@ -33,7 +37,7 @@ def test_implicit_update_is_stable_where_explicit_euler_blows_up():
     assert result["explicit_diverges"]
 
 
-@pytest.mark.validation
+@pytest.mark.consistency
 def test_explicit_euler_is_fine_for_small_steps():
     """The baseline is a correct method where it does not overshoot (h < 1)."""
     I4, q_imp, q_exp = 1.1**2, 0.0, 0.0
