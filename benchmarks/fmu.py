@@ -25,7 +25,6 @@ median; reading the outputs <= 10 % of a step.
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import tempfile
 import time
@@ -36,10 +35,9 @@ import numpy as np
 from fmu_driver import compile_driver, time_loop
 from contractile.scene import DEFAULT_SCENE, load_scene
 from contractile.fmu.build import build
-from contractile.reference import reference_dir
+from contractile.app.accuracy import compiled_errors, reference_values
 from contractile.reduced.native import NativeModel
 
-REFERENCE_DIR = reference_dir()
 
 T_END = 3.0
 PROTOCOLS = [  # name, shape, input (0 pressure, 1 matrix, 2 fiber field), base, amplitude
@@ -51,12 +49,10 @@ PROTOCOLS = [  # name, shape, input (0 pressure, 1 matrix, 2 fiber field), base,
 
 
 def errors_against_the_full_field(rung: str, nodes: int, peak_m: float) -> tuple[float, float | None]:
-    """[%] of the steady peak and of t90 (reduced.native's step response at the same N)."""
-    steady = json.loads((REFERENCE_DIR / f"{DEFAULT_SCENE}.json").read_text())["data"]["peak_deflection_m"]
-    t90 = json.loads((REFERENCE_DIR / f"{DEFAULT_SCENE}-transient.json").read_text())["data"]["t90_s"]
-    model = NativeModel(load_scene(DEFAULT_SCENE, ["protocol.steady=false"]), nodes=nodes, rung=rung)
-    ours = model.step_response()["metrics"]["t90_s"]
-    return 100 * (peak_m / steady - 1), None if not ours else 100 * (ours / t90 - 1)
+    """[%] of the FMU's held peak and of t90 (contractile.app.accuracy: the FMU's code, at the same N)."""
+    truth = reference_values(DEFAULT_SCENE)
+    t90 = compiled_errors(DEFAULT_SCENE, rung, nodes)["t90_s"]
+    return 100 * (peak_m / truth["peak_deflection_m"] - 1), None if t90 is None else 100 * t90
 
 
 def native_sine(rung: str, nodes: int, h: float, repeats: int) -> float:

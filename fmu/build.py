@@ -40,16 +40,6 @@ CFLAGS = ("-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-std=c99")
 DEFAULT_NODES = {"cap": 1, "membrane": 40, "shell": 12}
 
 
-def accuracy_note(scene_name: str, rung: str, nodes: int, families: int = 1) -> str:
-    """What the build line says of the FMU's accuracy: measured only for the default configuration."""
-    from contractile.scene import DEFAULT_SCENE
-
-    if (scene_name, rung, nodes, families) == (DEFAULT_SCENE, DEFAULT_RUNG, DEFAULT_NODES[DEFAULT_RUNG], 1):
-        return "the accurate default: within 1 % of the full field on the peak and 2 % on t90 on this scene (docs/fmu.md)"
-    return ("its error against the full field is not measured for this configuration (docs/validation.md has the "
-            "rungs' on every catalog scene; the default build is the one measured)")
-
-
 class FMUBuildError(RuntimeError):
     """The FMU could not be built (no compiler, a compile error, a bad option)."""
 

@@ -49,7 +49,7 @@ def test_limit_point_exits_3_with_its_line_and_limit_json(tmp_path, monkeypatch,
     def meets_pull_in(model, scene, out_dir, options):
         raise results.LimitPointReached("pull-in", 8.5e6, {"peak_deflection_m": 3.1e-3})
 
-    monkeypatch.setattr(cli, "run_model", meets_pull_in)
+    monkeypatch.setattr(run_case, "run_model", meets_pull_in)
     status = cli.main(["run", "circle-matrix10-voltage", "--model", "reduced", "--out", str(tmp_path)])
     assert status == 3
     assert "limit point: pull-in at 8.5 MV/m" in capsys.readouterr().out.splitlines()
@@ -109,6 +109,6 @@ def test_a_rerun_into_the_same_folder_leaves_only_its_own_outcome(tmp_path, monk
     monkeypatch.setattr(run_case, "run_model", meets_snap_through)
     assert cli.main(argv) == 3
     assert (tmp_path / "limit.json").exists() and not (tmp_path / "result.json").exists()
-    monkeypatch.setattr(cli, "run_model", _with_nan_peak(real))
+    monkeypatch.setattr(run_case, "run_model", _with_nan_peak(real))
     assert cli.main(argv) == 4  # a failed rerun leaves neither file
     assert not (tmp_path / "limit.json").exists() and not (tmp_path / "result.json").exists()

@@ -4,26 +4,19 @@ the default scene (validation: the full-field reference is another method), and 
 
 from __future__ import annotations
 
-import json
-
 import pytest
 
 from contractile.app import cli
+from contractile.app.accuracy import compiled_errors
 from contractile.fmu.build import DEFAULT_NODES
-from contractile.reference import reference_dir
 from contractile.reduced.ladder import DEFAULT_RUNG
-from contractile.reduced.native import NativeModel
-from contractile.scene import DEFAULT_SCENE, load_scene
-
-REFERENCE_DIR = reference_dir()
+from contractile.scene import DEFAULT_SCENE
+from contractile.tolerances import tolerance
 
 
 def _errors(nodes: int) -> tuple[float, float]:
-    steady = json.loads((REFERENCE_DIR / f"{DEFAULT_SCENE}.json").read_text())["data"]["peak_deflection_m"]
-    t90 = json.loads((REFERENCE_DIR / f"{DEFAULT_SCENE}-transient.json").read_text())["data"]["t90_s"]
-    model = NativeModel(load_scene(DEFAULT_SCENE, ["protocol.steady=false"]), nodes=nodes, rung=DEFAULT_RUNG)
-    peak = model.steady()["peak_deflection_m"]
-    return peak / steady - 1, model.step_response()["metrics"]["t90_s"] / t90 - 1
+    errors = compiled_errors(DEFAULT_SCENE, DEFAULT_RUNG, nodes)
+    return errors["peak_deflection_m"], errors["t90_s"]
 
 
 @pytest.mark.validation
@@ -34,14 +27,19 @@ def test_the_default_shell_is_the_coarsest_within_one_percent_on_the_peak_and_tw
     """
     nodes = DEFAULT_NODES[DEFAULT_RUNG]
     peak, t90 = _errors(nodes)
-    assert abs(peak) < 0.01 and abs(t90) < 0.02, (peak, t90)  # +0.17 %, -1.65 % (docs/fmu.md)
+    limits = tolerance("fmu-default", "peak_deflection_m"), tolerance("fmu-default", "t90_s")
+    assert abs(peak) < limits[0] and abs(t90) < limits[1], (peak, t90)  # +0.17 %, -1.65 % (docs/fmu.md)
     coarser = _errors(nodes - 2)
-    assert abs(coarser[1]) > 0.02, coarser  # N = 10: t90 -2.9 %
+    assert abs(coarser[1]) > limits[1], coarser  # N = 10: t90 -2.9 %
 
 
-def test_the_build_line_says_which_configuration_is_the_accurate_one(tmp_path, capsys):
+def test_the_build_line_gives_the_errors_measured_now(tmp_path, capsys):
+    """The line's figures are this build's code against the reference (contractile.app.accuracy), not text."""
     assert cli.main(["fmu", "build", "--out", str(tmp_path / "default.fmu")]) == 0
     line = capsys.readouterr().out
-    assert f"shell rung, {DEFAULT_NODES['shell']} elements" in line and "the accurate default: within 1 %" in line
+    peak, t90 = _errors(DEFAULT_NODES["shell"])
+    assert f"shell rung, {DEFAULT_NODES['shell']} elements" in line and "the accurate default" in line
+    assert f"peak {100 * peak:+.2f} % (tolerance 1 %), t90 {100 * t90:+.2f} % (tolerance 2 %); meets" in line
     assert cli.main(["fmu", "build", "--nodes", "8", "--out", str(tmp_path / "coarse.fmu")]) == 0
-    assert "not measured for this configuration" in capsys.readouterr().out
+    line = capsys.readouterr().out
+    assert "the accurate default" not in line and "tolerance 3 %" in line  # the shell rung's own tolerance on t90

@@ -12,6 +12,7 @@ import pytest
 from contractile.scene import load_scene
 from contractile.reference import reference_dir
 from contractile.reduced.run import run_scene
+from contractile.tolerances import tolerance
 
 REFERENCE_DIR = reference_dir()
 
@@ -36,7 +37,7 @@ def test_membrane_twist_is_within_1_degree_of_the_full_field(angle):
     for kind in ("passive", "fiber12"):
         name = f"circle-spiral{angle}-{kind}"
         ours = run_scene(load_scene(name), None, rung="membrane", nodes=80)["twist_center_deg"]
-        assert ours == pytest.approx(reference(name)["twist_center_deg"], abs=1.0), name
+        assert ours == pytest.approx(reference(name)["twist_center_deg"], abs=tolerance("membrane", "twist_center_deg")), name
 
 
 @pytest.mark.validation
@@ -48,7 +49,7 @@ def test_membrane_spiral_time_response_is_within_3_percent():
     name = "circle-spiral45-fiber12"
     ours = run_scene(load_scene(name, ["protocol.steady=false"]), None, rung="membrane", nodes=80)
     ref = reference(name, "transient")
-    assert ours["t90_s"] == pytest.approx(ref["t90_s"], rel=0.03)
+    assert ours["t90_s"] == pytest.approx(ref["t90_s"], rel=tolerance("membrane", "t90_s"))
     assert ours["instant_fraction"] == pytest.approx(ref["instant_fraction"], abs=0.01)
 
 
@@ -67,27 +68,27 @@ def test_a_membrane_overestimates_the_peak_because_it_has_no_bending_stiffness()
 
 @pytest.mark.validation
 def test_shell_peak_and_twist_meet_the_full_field_on_every_axisymmetric_scene():
-    """The shell rung's peak is within 0.4 % and its twist within 0.1° of the full field on every axisymmetric scene.
+    """The shell rung's peak is within its documented 1 % and its twist within 1° of the full field on every axisymmetric scene.
 
     Source: the full-field solid (another method: 3D or axisymmetric finite elements of the solid, not a membrane or shell), committed in reference/fullfield/ with its mesh study
     """
     assert len(STEADY) == 15
     for name in STEADY:
         ours, ref = run_scene(load_scene(name), None, rung="shell", nodes=80), reference(name)
-        assert ours["peak_deflection_m"] == pytest.approx(ref["peak_deflection_m"], rel=0.01), name
-        assert ours["twist_center_deg"] == pytest.approx(ref["twist_center_deg"], abs=1.0), name
+        assert ours["peak_deflection_m"] == pytest.approx(ref["peak_deflection_m"], rel=tolerance("shell", "peak_deflection_m")), name
+        assert ours["twist_center_deg"] == pytest.approx(ref["twist_center_deg"], abs=tolerance("shell", "twist_center_deg")), name
 
 
 @pytest.mark.validation
 @pytest.mark.parametrize("name", TRANSIENT)
 def test_shell_time_responses_meet_the_full_field(name):
-    """The shell rung's t90 is within 0.6 % of the full field's on both time responses.
+    """The shell rung's t90 is within its documented 3 % of the full field's on the time responses, its peak within 1 %.
 
     Source: the full-field solid (another method: 3D or axisymmetric finite elements of the solid, not a membrane or shell), committed in reference/fullfield/ with its mesh study
     """
     ours = run_scene(load_scene(name, ["protocol.steady=false"]), None, rung="shell", nodes=80)
     ref = reference(name, "transient")
-    assert ours["t90_s"] == pytest.approx(ref["t90_s"], rel=0.03)
+    assert ours["t90_s"] == pytest.approx(ref["t90_s"], rel=tolerance("shell", "t90_s"))
     assert ours["t63_s"] == pytest.approx(ref["t63_s"], rel=0.03, abs=1e-3)  # 0 in both: over 63 % at the instant
     assert ours["instant_fraction"] == pytest.approx(ref["instant_fraction"], abs=0.01)
-    assert ours["peak_deflection_m"] == pytest.approx(ref["peak_deflection_m"], rel=0.01)
+    assert ours["peak_deflection_m"] == pytest.approx(ref["peak_deflection_m"], rel=tolerance("shell", "peak_deflection_m"))

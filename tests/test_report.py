@@ -9,31 +9,64 @@ import pytest
 from contractile.app import cli
 from contractile.reference import reference_dir
 from contractile.scene import DEFAULT_SCENE
+from contractile.tolerances import tolerance
 from contractile.verification import all_checks
 
 REFERENCE_DIR = reference_dir()
 
 
 @pytest.mark.slow
-def test_the_main_job_runs_the_chain_and_writes_its_report(tmp_path, capsys):
-    assert cli.main(["report", "--out", str(tmp_path)]) == 0
+def test_the_main_job_runs_the_chain_from_an_empty_folder_and_judges_each_line(tmp_path, capsys, monkeypatch):
+    """Run from a folder with nothing in it: the installed package finds its own reference. Each line
+    is judged against its documented tolerance (contractile.tolerances), beside the reference's own
+    uncertainty, and all meet it on the default scene: exit 0."""
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "report"
+    assert cli.main(["report", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     for step in ("1. material law self-check", "2. reduced model", "3. FMU built and simulated in fmpy",
-                 "4. coarse full-field run"):
+                 "4. coarse full-field run", "5. against the committed full field"):
         assert step in printed
-    assert f"report: {tmp_path / 'report.md'}" in printed
-    assert {"report.md", "report.png", "report.json", "contractile_membrane.fmu"} <= {p.name for p in tmp_path.iterdir()}
-    rows = {row[0]: row for row in json.loads((tmp_path / "report.json").read_text())["rows"]}
+    assert f"report: {out / 'report.md'}" in printed
+    assert {"report.md", "report.png", "report.json", "contractile_membrane.fmu"} <= {p.name for p in out.iterdir()}
+    lines = json.loads((out / "report.json").read_text())["lines"]
     reference = json.loads((REFERENCE_DIR / f"{DEFAULT_SCENE}.json").read_text())["data"]["peak_deflection_m"]
-    transient = json.loads((REFERENCE_DIR / f"{DEFAULT_SCENE}-transient.json").read_text())["data"]["t90_s"]
-    fmu = next(row for name, row in rows.items() if name.startswith("FMU"))
-    reduced = next(row for name, row in rows.items() if name.startswith("reduced"))
-    # the default build's documented accuracy on this scene (docs/fmu.md): peak within 1 %, t90 within 2 %
-    assert fmu[2] == pytest.approx(reference, rel=0.01) and fmu[4] == pytest.approx(transient, rel=0.02)
-    assert reduced[2] == pytest.approx(reference, rel=0.01)
-    assert f"{100 * (fmu[2] / reference - 1):+.2f} %" == fmu[3]  # the table's error is this run's
+    fmu_peak = next(line for line in lines if line["model"].startswith("FMU") and line["quantity"] == "peak_deflection_m")
+    assert fmu_peak["value"] / reference - 1 == pytest.approx(fmu_peak["error"], rel=1e-12)  # this run's error
+    assert fmu_peak["tolerance"] == tolerance("fmu-default", "peak_deflection_m")
+    assert [line["meets"] for line in lines if line["tolerance"] is not None] == [True] * 4
+    assert all(line["reference_uncertainty"] > 0 for line in lines)
+    assert printed.count(": meets") == 4 and "not judged" in printed  # the coarse full field has no tolerance
     checks = len(all_checks())
-    assert f"{checks} of {checks} closed-form checks passed" in (tmp_path / "report.md").read_text()
+    assert f"{checks} of {checks} closed-form checks passed" in (out / "report.md").read_text()
+
+
+def test_a_missed_tolerance_is_named_and_exits_1(tmp_path, capsys, monkeypatch):
+    """The membrane rung on circumferential fibers relaxes 2x too fast (t90 −46 %, docs/validation.md):
+    its t90 misses the documented 3 %, the line says so, and the command exits 1. The runs are the
+    real chain's judging on stand-in runs (the whole chain costs a minute; the slow test above runs it)."""
+    from contractile.app import report
+
+    steady = json.loads((REFERENCE_DIR / f"{DEFAULT_SCENE}.json").read_text())
+    transient = json.loads((REFERENCE_DIR / f"{DEFAULT_SCENE}-transient.json").read_text())
+    peak, t90 = steady["data"]["peak_deflection_m"], transient["data"]["t90_s"]
+    membrane = {"peak_deflection_m": 1.156 * peak, "t90_s": 0.536 * t90, "solver": {"rung": "membrane", "nodes": 80}}
+    runs = {"selfcheck": (len(all_checks()), len(all_checks())),
+            "reduced": {"steady": membrane, "time": membrane},
+            "fmu": {"build": "membrane, 40 elements", "peak_deflection_m": 1.156 * peak, "t90_s": 0.536 * t90},
+            "coarse": {"solver": {"mesh": "axi-coarse"}, "peak_deflection_m": peak}}
+    lines = report.judged_lines({"steady": steady, "time": transient}, runs, "membrane", "membrane")
+    missed = [report.describe(line) for line in lines if line["meets"] is False]
+    assert len(missed) == 2 and all("t90" in line and "-46.40 %" in line and "MISSES" in line for line in missed)
+    assert all(line["meets"] is None for line in lines if line["quantity"] == "peak_deflection_m")  # no tolerance
+
+    monkeypatch.setattr(report, "reduced_runs", lambda *a: runs["reduced"])
+    monkeypatch.setattr(report, "fmu_run", lambda *a: {**runs["fmu"], "path": "m.fmu", "t_s": [0.0], "series_peak_m": [0.0]})
+    monkeypatch.setattr(report, "coarse_fullfield", lambda *a: {**runs["coarse"], "centerline": steady["data"]["centerline"]})
+    monkeypatch.setattr(report, "figure", lambda *a: None)
+    assert cli.main(["report", "--rung", "membrane", "--out", str(tmp_path)]) == 1
+    err = capsys.readouterr().err
+    assert err.count("misses its documented tolerance") == 2 and "reduced (membrane, N = 80) [IDAS] t90" in err
 
 
 @pytest.mark.parametrize("scene, words", [("circle-isotropic-passive", "no committed full-field reference with a time protocol"),

@@ -156,10 +156,14 @@ def _tradeoff(args) -> int:
 def _report(args) -> int:
     """The main job: the whole chain on one scene, and its one-page report (contractile/app/report.py)."""
     from contractile.app.report import ReportError, main as report
+    from contractile.reduced.ladder import UnknownRung, check_rung
 
+    if args.nodes is not None and args.nodes < 4:
+        raise OptionError(f"--nodes must be >= 4, got {args.nodes}")
     try:
-        return report(args.scene, Path(args.out), args.reference)
-    except ReportError as err:
+        check_rung(args.rung)
+        return report(args.scene, Path(args.out), args.reference, args.rung, args.nodes)
+    except (ReportError, UnknownRung) as err:
         raise OptionError(str(err)) from None
 
 
@@ -173,7 +177,7 @@ def _paper(args) -> int:
 
 def _fmu(args) -> int:
     """Generate the FMU from the reduced model (fmu/build.py)."""
-    from contractile.fmu.build import DEFAULT_NODES, FMUBuildError, accuracy_note, build
+    from contractile.fmu.build import DEFAULT_NODES, FMUBuildError, build
 
     from contractile.reduced.ladder import DEFAULT_RUNG, UnknownRung, check_rung
 
@@ -203,8 +207,38 @@ def _fmu(args) -> int:
         raise OptionError(str(err)) from None
     shape = "cap rung" if rung == "cap" else f"{rung} rung, {nodes} elements"
     print(f"wrote {path} (FMI {args.fmi}.0, ME + CS, {shape}, scene {scene.name}): "
-          f"{accuracy_note(scene.name, rung, nodes, families)}")
+          f"{_accuracy_line(scene.name, rung, nodes, families, bool(args.set))}")
     return 0
+
+
+def _accuracy_line(scene_name: str, rung: str, nodes: int, families: int, overridden: bool) -> str:
+    """The FMU's errors against the committed full field on its scene, measured now on its own code
+    (contractile.app.accuracy), and whether they meet the documented tolerance."""
+    from contractile.app.accuracy import compiled_errors
+    from contractile.fmu.build import DEFAULT_NODES
+    from contractile.scene import DEFAULT_SCENE
+    from contractile.tolerances import tolerance
+
+    if overridden or families > 1:
+        return ("its error against the full field is not measured here (" + ("--set changes the scene the reference "
+                "was made for" if overridden else "orientation-averaged: docs/reduced.md") + ")")
+    errors = compiled_errors(scene_name, rung, nodes)
+    if errors is None:
+        return "its error against the full field is not measured here (no committed reference for this scene)"
+    default = (scene_name, rung, nodes) == (DEFAULT_SCENE, "shell", DEFAULT_NODES["shell"])
+    kind = "fmu-default" if default else rung
+    parts, verdicts = [], []
+    for quantity, label in (("peak_deflection_m", "peak"), ("t90_s", "t90")):
+        if quantity not in errors:
+            continue
+        error, limit = errors[quantity], tolerance(kind, quantity)
+        parts.append(f"{label} " + ("never reaches 90 %" if error is None else f"{100 * error:+.2f} %")
+                     + ("" if limit is None else f" (tolerance {100 * limit:g} %)"))
+        if limit is not None:
+            verdicts.append(error is not None and abs(error) <= limit)
+    verdict = ("" if not verdicts else "; meets its documented tolerance" if all(verdicts)
+               else "; MISSES its documented tolerance (docs/validation.md)")
+    return ("the accurate default; " if default else "") + "against the full field on this scene: " + ", ".join(parts) + verdict
 
 
 def _control(args) -> int:
@@ -280,10 +314,13 @@ def build_parser() -> argparse.ArgumentParser:
     paper.set_defaults(handler=_paper)
 
     report = sub.add_parser("report", help="the main job: self-check, reduced model, FMU in fmpy, full field, "
-                                           "against the reference; a one-page report")
+                                           "judged against the reference and the documented tolerances (exit 1 "
+                                           "when one is missed); a one-page report")
     report.add_argument("scene", nargs="?", default=DEFAULT_SCENE, help=f"catalog name (default {DEFAULT_SCENE})")
     report.add_argument("--out", default="runs/report", help="output folder (default runs/report)")
     report.add_argument("--reference", metavar="DIR", help=REFERENCE_HELP)
+    report.add_argument("--rung", default="shell", help="the reduced rung and its FMU: shell (default), membrane or cap")
+    report.add_argument("--nodes", type=int, help="their elements (default: the reduced run 80, the FMU its default build)")
     report.set_defaults(handler=_report)
     trade = sub.add_parser("tradeoff", help="error against cost of every model and resolution on scenes (docs/tradeoff/)")
     trade.add_argument("--scenes", nargs="+", help="catalog scenes (default: the ones docs/tradeoff/ holds)")

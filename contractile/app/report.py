@@ -26,11 +26,14 @@ from pathlib import Path
 
 import numpy as np
 
+from contractile.reduced.ladder import DEFAULT_RUNG
 from contractile.reference import reference_dir
 from contractile.results import write_file_atomic, write_json_atomic, to_json
-from contractile.scene import load_scene
+from contractile.scene import DEFAULT_SCENE, load_scene
+from contractile.tolerances import tolerance
 
 FMU_STEP_S = 1e-3
+REDUCED_NODES = 80  # the reduced run's elements, as `contractile run --model reduced` takes them
 
 
 class ReportError(ValueError):
@@ -59,30 +62,31 @@ def selfcheck() -> tuple[int, int]:
     return sum(c.passed for c in checks), len(checks)
 
 
-def reduced_runs(scene_name: str) -> dict:
+def reduced_runs(scene_name: str, rung: str, nodes: int) -> dict:
     from contractile.reduced.run import run_scene
 
     steady = load_scene(scene_name, ["protocol.steady=true"])
     step = load_scene(scene_name, ["protocol.steady=false"])
-    return {"steady": run_scene(steady, None), "time": run_scene(step, None)}
+    return {"steady": run_scene(steady, None, rung=rung, nodes=nodes), "time": run_scene(step, None, rung=rung, nodes=nodes)}
 
 
-def fmu_run(scene_name: str, out_dir: Path, workdir: Path) -> dict:
-    """The default FMU through the scene's step in fmpy (CS, FMU_STEP_S): the peak against time and
-    t63 / t90 at the first communication point past each fraction."""
+def fmu_run(scene_name: str, out_dir: Path, workdir: Path, rung: str, nodes: int | None) -> dict:
+    """The FMU of `rung` (nodes None: its default build) through the scene's step in fmpy (CS,
+    FMU_STEP_S): the peak against time and t63 / t90 at the first communication point past each fraction."""
     import fmpy
 
-    from contractile.fmu.build import build
     from contractile.app.tradeoff.jobs import fmu, step_input
+    from contractile.fmu.build import DEFAULT_NODES, build
 
     scene = load_scene(scene_name, ["protocol.steady=false"])
-    path = build(scene, out_dir / "contractile_membrane.fmu", 2)
+    path = build(scene, out_dir / "contractile_membrane.fmu", 2, nodes, rung)
     unpacked = fmpy.extract(str(path), str(workdir / "unpacked"))
     metrics = fmu(scene_name, unpacked, "CoSimulation", FMU_STEP_S)
     run = fmpy.simulate_fmu(unpacked, fmi_type="CoSimulation", input=step_input(scene), stop_time=scene.protocol.end_s,
                             step_size=FMU_STEP_S, output_interval=FMU_STEP_S, output=["peak_deflection"],
                             start_values={"fiber_field": 0.0, "matrix_field": 0.0})
-    return {"path": str(path), "t_s": run["time"].tolist(), "series_peak_m": run["peak_deflection"].tolist(),
+    shape = "cap" if rung == "cap" else f"{rung}, {DEFAULT_NODES[rung] if nodes is None else nodes} elements"
+    return {"path": str(path), "build": shape, "t_s": run["time"].tolist(), "series_peak_m": run["peak_deflection"].tolist(),
             **metrics["values"], "wall_s": metrics["wall_s"]}
 
 
@@ -95,45 +99,79 @@ def coarse_fullfield(scene_name: str) -> dict:
         return run_scene(scene, out, mesh=level)
 
 
-def _error(value, truth) -> str:
-    return "—" if value is None or truth is None or truth == 0 else f"{100 * (value / truth - 1):+.2f} %"
+def _percent(error: float | None) -> str:
+    return "—" if error is None else f"{100 * error:+.2f} %"
 
 
-def trade_rows(reference: dict, runs: dict) -> list[tuple]:
-    """(model, what, peak [mm], error, t90 [s], error, wall [s]) for this run's models and the reference."""
-    ref, ref_t = reference["steady"]["data"], reference["time"]["data"]
+def _line(model: str, resolution: str, quantity: str, value, truth, uncertainty, tolerance_of: str | None) -> dict:
+    """One judged line: the value, its error against the reference, the documented tolerance
+    (contractile.tolerances) and the reference's own uncertainty, and whether it meets it."""
+    error = None if value is None or truth in (None, 0) else value / truth - 1
+    limit = tolerance(tolerance_of, quantity) if tolerance_of else None
+    verdict = None if limit is None or error is None else abs(error) <= limit
+    if limit is not None and value is None:
+        verdict = False  # a quantity the model was to give and did not (a response that never reached 90 %)
+    return {"model": model, "resolution": resolution, "quantity": quantity, "value": value, "truth": truth,
+            "error": error, "tolerance": limit, "reference_uncertainty": uncertainty, "meets": verdict}
+
+
+def judged_lines(reference: dict, runs: dict, rung: str, fmu_tolerance: str | None) -> list[dict]:
+    """The report's lines: each model's steady peak and t90 against the committed reference."""
+    ref, ref_t = reference["steady"], reference["time"]["data"]
+    u_peak = (ref.get("study") or {}).get("estimated_error")
+    u_t90 = ((ref_t.get("time_study") or {}).get("t90_s") or {}).get("estimated_error")
     reduced, step, fmu, coarse = runs["reduced"]["steady"], runs["reduced"]["time"], runs["fmu"], runs["coarse"]
-    rung = f"{reduced['solver']['rung']}, N = {reduced['solver']['nodes']}"
+    name = f"reduced ({reduced['solver']['rung']}, N = {reduced['solver']['nodes']})"
+    peak, t90 = ref["data"]["peak_deflection_m"], ref_t["t90_s"]
     return [
-        ("full field (the reference)", reference["steady"]["level"], ref["peak_deflection_m"], "", ref_t["t90_s"], "",
-         f"{ref['wall_s']:.3g} + {ref_t['wall_s']:.3g} (committed)"),
-        ("full field, coarse", coarse["solver"]["mesh"], coarse["peak_deflection_m"],
-         _error(coarse["peak_deflection_m"], ref["peak_deflection_m"]), None, "", f"{coarse['wall_s']:.3g}"),
-        (f"reduced ({rung})", "steady + IDAS", reduced["peak_deflection_m"],
-         _error(reduced["peak_deflection_m"], ref["peak_deflection_m"]), step["t90_s"], _error(step["t90_s"], ref_t["t90_s"]),
-         f"{reduced['wall_s']:.3g} + {step['wall_s']:.3g}"),
-        ("FMU (default build)", f"fmpy CS {1e3 * FMU_STEP_S:g} ms", fmu["peak_deflection_m"],
-         _error(fmu["peak_deflection_m"], ref["peak_deflection_m"]), fmu["t90_s"], _error(fmu["t90_s"], ref_t["t90_s"]),
-         f"{fmu['wall_s']:.3g}"),
+        _line("full field, coarse", coarse["solver"]["mesh"], "peak_deflection_m", coarse["peak_deflection_m"], peak, u_peak, None),
+        _line(name, "steady", "peak_deflection_m", reduced["peak_deflection_m"], peak, u_peak, rung),
+        _line(name, "IDAS", "t90_s", step["t90_s"], t90, u_t90, rung),
+        _line(f"FMU ({fmu['build']})", f"fmpy CS {1e3 * FMU_STEP_S:g} ms", "peak_deflection_m", fmu["peak_deflection_m"],
+              peak, u_peak, fmu_tolerance),
+        _line(f"FMU ({fmu['build']})", f"fmpy CS {1e3 * FMU_STEP_S:g} ms", "t90_s", fmu["t90_s"], t90, u_t90, fmu_tolerance),
     ]
 
 
-def markdown(scene_name: str, reference: dict, runs: dict, walls: dict) -> str:
+UNITS = {"peak_deflection_m": ("peak", 1e3, "mm", ".4f"), "t90_s": ("t90", 1.0, "s", ".4f")}
+
+
+def describe(line: dict) -> str:
+    """A line as the report prints it: value, error, tolerance, the reference's uncertainty, verdict."""
+    label, scale, unit, fmt = UNITS[line["quantity"]]
+    value = "—" if line["value"] is None else f"{scale * line['value']:{fmt}} {unit}"
+    tol = "no documented tolerance" if line["tolerance"] is None else f"tolerance {100 * line['tolerance']:g} %"
+    unc = "" if line["reference_uncertainty"] is None else f", reference ±{100 * line['reference_uncertainty']:.2g} %"
+    verdict = {True: "meets", False: "MISSES", None: "not judged"}[line["meets"]]
+    return f"{line['model']} [{line['resolution']}] {label} {value} {_percent(line['error'])} ({tol}{unc}): {verdict}"
+
+
+def markdown(scene_name: str, reference: dict, runs: dict, walls: dict, lines: list[dict]) -> str:
     passed, total = runs["selfcheck"]
-    lines = [f"# contractile report: {scene_name}", "",
-             f"Generated by `contractile report {scene_name}` on {time.strftime('%Y-%m-%d %H:%M')}; the whole chain in "
-             f"{sum(walls.values()):.0f} s: " + ", ".join(f"{k} {v:.1f} s" for k, v in walls.items()) + ".", "",
-             f"- Material law self-check: {passed} of {total} closed-form checks passed.",
-             f"- FMU: `{runs['fmu']['path']}`, simulated in fmpy (Co-Simulation, {1e3 * FMU_STEP_S:g} ms steps).",
-             f"- Reference: the committed full field, `reference/fullfield/{scene_name}.json` and its `-transient` file.",
-             "", "![the deflection profile and the step response](report.png)", "",
-             "## The trade on this scene", "",
-             "| model | resolution | peak [mm] | error | t90 [s] | error | wall [s] |", "|---|---|---|---|---|---|---|"]
-    for model, what, peak, error, t90, t90_error, wall in trade_rows(reference, runs):
-        t90_cell = "—" if t90 is None else f"{t90:.4f}"
-        lines.append(f"| {model} | {what} | {1e3 * peak:.4f} | {error} | {t90_cell} | {t90_error} | {wall} |")
-    lines += ["", f"Every model and resolution on this scene: `docs/tradeoff/{scene_name}.md` (`contractile tradeoff`).", ""]
-    return "\n".join(lines)
+    ref, ref_t = reference["steady"], reference["time"]
+    out = [f"# contractile report: {scene_name}", "",
+           f"Generated by `contractile report {scene_name}` on {time.strftime('%Y-%m-%d %H:%M')}; the whole chain in "
+           f"{sum(walls.values()):.0f} s: " + ", ".join(f"{k} {v:.1f} s" for k, v in walls.items()) + ".", "",
+           f"- Material law self-check: {passed} of {total} closed-form checks passed.",
+           f"- FMU: `{runs['fmu']['path']}`, simulated in fmpy (Co-Simulation, {1e3 * FMU_STEP_S:g} ms steps).",
+           f"- Reference: the committed full field at `{ref['level']}` (steady) and `{ref_t['level']}` (step response), "
+           f"peak {1e3 * ref['data']['peak_deflection_m']:.4f} mm, t90 {ref_t['data']['t90_s']:.4f} s.",
+           "", "![the deflection profile and the step response](report.png)", "",
+           "## Against the reference, and the documented tolerances", "",
+           "Each line's tolerance is the documented one (docs/validation.md); the reference's own uncertainty is its "
+           "mesh study's estimate (peak) or its time-step study's (t90). A line that misses makes the command exit 1.", "",
+           "| model | resolution | quantity | value | error | tolerance | reference uncertainty | verdict |",
+           "|---|---|---|---|---|---|---|---|"]
+    for line in lines:
+        label, scale, unit, fmt = UNITS[line["quantity"]]
+        value = "—" if line["value"] is None else f"{scale * line['value']:{fmt}} {unit}"
+        tol = "—" if line["tolerance"] is None else f"{100 * line['tolerance']:g} %"
+        unc = "—" if line["reference_uncertainty"] is None else f"{100 * line['reference_uncertainty']:.2g} %"
+        verdict = {True: "meets", False: "**misses**", None: "not judged"}[line["meets"]]
+        out.append(f"| {line['model']} | {line['resolution']} | {label} | {value} | {_percent(line['error'])} | {tol} "
+                   f"| {unc} | {verdict} |")
+    out += ["", f"Every model and resolution on this scene: `docs/tradeoff/{scene_name}.md` (`contractile tradeoff`).", ""]
+    return "\n".join(out)
 
 
 def figure(scene_name: str, reference: dict, runs: dict, path: Path) -> None:
@@ -179,33 +217,41 @@ def _reference(scene_name: str, folder: Path) -> dict:
     return {k: json.loads(p.read_text()) for k, p in files.items()}
 
 
-def main(scene_name: str, out_dir: Path, reference_folder: Path | None = None) -> int:
+def main(scene_name: str, out_dir: Path, reference_folder: Path | None = None, rung: str = DEFAULT_RUNG,
+         nodes: int | None = None) -> int:
+    """Run the chain, write the report, print each judged line; 1 when a self-check fails or a line
+    misses its documented tolerance, else 0."""
     load_scene(scene_name)  # an unknown scene fails here, before any work
     reference = _reference(scene_name, reference_dir(reference_folder))
     if not load_scene(scene_name).is_axisymmetric:
         raise ReportError(f"scene {scene_name!r} is not axisymmetric: the reduced model and its FMU do not model it "
                           "(the report holds them against the full field)")
     out_dir = Path(out_dir)
+    reduced_nodes = nodes or REDUCED_NODES
+    default_build = nodes is None and rung == DEFAULT_RUNG
+    fmu_tolerance = ("fmu-default" if default_build and scene_name == DEFAULT_SCENE else rung)
     runs, walls = {}, {}
     _say(f"contractile report: {scene_name}")
     runs["selfcheck"], walls["self-check"] = _timed("1. material law self-check", selfcheck)
     runs["reduced"], walls["reduced"] = _timed("2. reduced model, steady state and step response",
-                                               lambda: reduced_runs(scene_name))
+                                               lambda: reduced_runs(scene_name, rung, reduced_nodes))
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         runs["fmu"], walls["FMU"] = _timed("3. FMU built and simulated in fmpy",
-                                           lambda: fmu_run(scene_name, out_dir, Path(tmp)))
+                                           lambda: fmu_run(scene_name, out_dir, Path(tmp), rung, nodes))
     runs["coarse"], walls["coarse full field"] = _timed("4. coarse full-field run", lambda: coarse_fullfield(scene_name))
-    rows = trade_rows(reference, runs)
-    for model, what, peak, error, t90, t90_error, wall in rows:
-        t90_text = "" if t90 is None else f", t90 {t90:.4f} s {t90_error}"
-        _say(f"  {model} [{what}]: peak {1e3 * peak:.4f} mm {error}{t90_text}")
+    lines = judged_lines(reference, runs, rung, fmu_tolerance)
+    _say("5. against the committed full field:")
+    for line in lines:
+        _say(f"  {describe(line)}")
     figure(scene_name, reference, runs, out_dir / "report.png")
-    write_file_atomic(out_dir / "report.md", lambda p: Path(p).write_text(markdown(scene_name, reference, runs, walls)))
-    write_json_atomic(out_dir / "report.json", to_json({"scene": scene_name, "walls_s": walls, "rows": rows}))
+    write_file_atomic(out_dir / "report.md", lambda p: Path(p).write_text(markdown(scene_name, reference, runs, walls, lines)))
+    write_json_atomic(out_dir / "report.json", to_json({"scene": scene_name, "walls_s": walls, "lines": lines}))
     passed, total = runs["selfcheck"]
     _say(f"report: {out_dir / 'report.md'} (and report.png, report.json)")
+    missed = [line for line in lines if line["meets"] is False]
     if passed < total:
         print(f"{total - passed} self-check(s) FAILED", file=sys.stderr)
-        return 1
-    return 0
+    for line in missed:
+        print(f"contractile report: misses its documented tolerance: {describe(line)}", file=sys.stderr)
+    return 1 if passed < total or missed else 0
