@@ -54,8 +54,7 @@ def test_sdirk2_relaxation_at_fixed_stretch_converges_at_second_order(stretched_
     """At fixed stretch the viscous variable of every point follows the exact relaxation; the
     error of SDIRK2 at t = 2 η̄ falls 4x per halving of the step (observed order 2) and is far
     below backward Euler's, whose order is 1.
-    Source: the exact solution of the separable flow rule dx/dt = −x²(x − 1)/η̄ at fixed I4,
-    G(x) = ln((x − 1)/x) + 1/x = G(x0) − t/η̄ (docs/theory.md §3; small strain: exponential)."""
+    Source: the exact solution of the separable flow rule dx/dt = −x²(x − 1)/η̄ at fixed I4, ln((x − 1)/x) + 1/x = const − t/η̄ (at small strain the exponential e^(−t/η̄))."""
     model, u = stretched_sheet
     exact_q = 0.5 * math.log(STRETCH**2 / relaxed_x(END, STRETCH**2))  # x = I4 e^(−2q)
     steps = [0.2, 0.1, 0.05, 0.025]
@@ -75,7 +74,7 @@ def test_sdirk2_relaxation_at_fixed_stretch_converges_at_second_order(stretched_
 def test_one_long_step_lands_on_the_relaxed_state(stretched_sheet):
     """L-stability: one step of 10⁴ η̄ damps the transient to the relaxed state, as backward
     Euler does (TR-BDF2 ends this step at q = 1120, fullfield/sdirk2.py).
-    Source: the exact solution's limit, x → 1 (q → ln λ) as t → ∞."""
+    Source: the exact solution's limit at fixed stretch, x → 1 (q → ln λ) as t → ∞."""
     model, u = stretched_sheet
     q0 = np.zeros((model.n_el, model.n_qp))
     q = sdirk2.step(q0, 1e4, lambda q_base, h_stage, fraction: (
