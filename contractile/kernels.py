@@ -94,19 +94,41 @@ def _generate_source(function: ca.Function) -> str:
     return _casadi_source(function) + loop
 
 
+# The point kernels are compiled for the machine that runs them (the cache is local, and keyed by
+# its CPU): FMA and the wider registers make the material law faster (docs/fullfield.md has the ratio).
+# Where the compiler refuses -march=native the kernel is compiled without it.
+NATIVE_FLAGS = ("-O3", "-march=native")
+
+
 def _compile(function: ca.Function) -> Path:
     """Compile `function` with its loop; return the cached shared library."""
-    return _shared_library(function.name(), _generate_source(function))
+    files = {"kernel.c": _generate_source(function)}
+    try:
+        return shared_library(function.name(), files, NATIVE_FLAGS)
+    except RuntimeError:
+        return shared_library(function.name(), files)
 
 
 def _shared_library(name: str, source: str) -> Path:
     return shared_library(name, {"kernel.c": source})
 
 
+def _cpu_identity() -> str:
+    """The CPU model and its flags (Linux), else the platform's processor name."""
+    try:
+        lines = Path("/proc/cpuinfo").read_text().splitlines()
+        return "|".join(sorted({line for line in lines if line.startswith(("model name", "flags"))}))
+    except OSError:
+        import platform
+
+        return platform.processor() or platform.machine()
+
+
 def shared_library(name: str, files: dict[str, str], flags=("-O3",)) -> Path:
     """Compile the .c files among `files` (name: text; headers beside them) once into the
     cache, keyed by the hash of all of them and the flags; return the library."""
-    digest = hashlib.sha256(repr((sorted(files.items()), tuple(flags))).encode()).hexdigest()[:16]
+    machine = _cpu_identity() if "-march=native" in flags else None  # native code runs on its own CPU only
+    digest = hashlib.sha256(repr((sorted(files.items()), tuple(flags), machine)).encode()).hexdigest()[:16]
     library = cache_dir() / f"{name}_{digest}.so"
     if library.exists():
         return library
