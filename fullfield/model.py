@@ -90,8 +90,8 @@ class SparseAssembler:
 def _boundary_pinned(faces: np.ndarray, pinned: np.ndarray) -> bool:
     """Whether every boundary edge of the loaded faces is pinned: then the follower pressure is
     conservative (its work is p times the enclosed volume) and the tangent of the relaxed or
-    instantaneous state (no viscous update) is symmetric (measured: |K − Kᵀ| ≤ 2e-16 |K| on
-    circle-passive). The rectangles' free edges make it nonsymmetric."""
+    instantaneous state (no viscous update) is symmetric to round-off (tests/test_fullfield_linsolve.py).
+    The rectangles' free edges make it nonsymmetric."""
     edges = np.sort(np.stack([faces, np.roll(faces, -1, axis=1)], axis=-1).reshape(-1, 2), axis=1)
     unique, count = np.unique(edges, axis=0, return_counts=True)
     return bool(np.isin(unique[count == 1], pinned).all())
@@ -186,8 +186,8 @@ class SolidSheet:
 
     def _element_sums(self, F, Jbar, q, h, field_scale, params, need_tangent):
         """Σ_e R_e on the free dofs and, with the tangent, Σ_e K_e as CSR data, CHUNK elements at
-        a time (the point kernel, the compiled element pass and the scatter into the CSR data):
-        at paper the point outputs of all elements at once are 0.6 GB, K_e 0.2 GB more."""
+        a time (the point kernel, the compiled element pass and the scatter into the CSR data), so
+        that the point outputs and element blocks of all elements never exist at once."""
         R = np.zeros(self.n_free)
         data = np.zeros(self.assembler.nnz) if need_tangent else None
         n_qp, slots = self.n_qp, self.assembler.vector_slots[0].reshape(self.n_el, 24)

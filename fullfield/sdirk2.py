@@ -11,10 +11,9 @@ update (contractile/viscous.py) and the consistent tangent of the element kernel
 unchanged with q_base in place of q_n. The first stage is a backward-Euler update (its root
 lies between q_n and the relaxed state); the second's base, q_n + ((1 − γ)/γ)(Q1 − q_n), needs
 no evaluation of r (the first stage gives γh r(Q1) = Q1 − q_n) and stays within 1.42 times
-the distance to the relaxed state for any step. TR-BDF2 was measured and rejected: its
-trapezoid base q_n + (γh/2) r(q_n) grows without bound with the step, and the flow back from
-an overshoot, |r| ≤ 1/8 for x < 1, cannot undo it (one step of 10⁴ η̄ left q = 1120 where the
-relaxed value is 0.18; docs/fullfield.md).
+the distance to the relaxed state for any step. TR-BDF2 does not serve here: its trapezoid
+base q_n + (γh/2) r(q_n) grows without bound with the step, and the flow back from an
+overshoot is bounded (|r| ≤ 1/8 for x < 1), so a long step cannot undo it (docs/fullfield.md).
 """
 
 from __future__ import annotations

@@ -61,3 +61,20 @@ def test_the_symmetric_path_answers_as_superlu_and_follows_the_pattern():
         b = rng.standard_normal(n)
         assert np.allclose(linsolve.solve(K, b, "pardiso", symmetric=True), linsolve.solve(K, b, "superlu"),
                            rtol=0, atol=1e-9)
+
+
+def test_the_relaxed_tangent_is_symmetric_where_the_loaded_face_is_pinned_all_round():
+    """circle-passive (rim pinned): the relaxed tangent under pressure equals its transpose to
+    round-off, so the symmetric path serves it; the rectangles' free edges make the follower
+    pressure nonconservative, and their model says so."""
+    from contractile.scene import load_scene
+    from contractile.fullfield.build import make_model
+    from contractile.fullfield.steady import membrane_guess
+
+    scene = load_scene("circle-passive")
+    model = make_model(scene, "coarse", relaxed=True)
+    assert model.symmetric_tangent
+    u = membrane_guess(model, scene.load.pressure_Pa)
+    _, K, _ = model.evaluate(u, np.zeros((model.n_el, model.n_qp)), 0.0, scene.load.pressure_Pa, 0.0, True)
+    assert abs(K - K.T).max() <= 1e-12 * abs(K).max()
+    assert not make_model(load_scene("rect-a"), "coarse", relaxed=True).symmetric_tangent

@@ -73,7 +73,7 @@ def test_sdirk2_relaxation_at_fixed_stretch_converges_at_second_order(stretched_
 @pytest.mark.validation
 def test_one_long_step_lands_on_the_relaxed_state(stretched_sheet):
     """L-stability: one step of 10⁴ η̄ damps the transient to the relaxed state, as backward
-    Euler does (TR-BDF2 ends this step at q = 1120, fullfield/sdirk2.py).
+    Euler does (TR-BDF2 does not: fullfield/sdirk2.py).
     Source: the exact solution's limit at fixed stretch, x → 1 (q → ln λ) as t → ∞."""
     model, u = stretched_sheet
     q0 = np.zeros((model.n_el, model.n_qp))
