@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from contractile.control.loop import LoopResult, run_loop
-from contractile.control.model import sampled
-from contractile.control.nmpc import RTIController, Tuning
+from contractile.control.controller import Controller
+from contractile.control.loop import LoopResult, run
+from contractile.control.nmpc import Tuning
 from contractile.control.plant import FMUPlant, ModelPlant
 
 SCENE, SETTINGS = "circle-radial-fiber12", ("load.field_mode=nominal", "protocol.steady=false")
@@ -49,16 +49,16 @@ def build_plant_fmu(scene, directory) -> Path:
 
 def track(scene, fmu_path=None, rung: str = "membrane", nodes: int = 8, tuning: Tuning | None = None,
           duration_s: float = DURATION_S, sample_s: float = SAMPLE_S, steps=STEPS, reachable_mm=None,
-          passive_mm: float | None = None) -> LoopResult:
+          passive_mm: float | None = None, **conditions) -> LoopResult:
     """The task on the FMU at `fmu_path` (None: the controller's own model as the plant); the reference
-    about `passive_mm` (default: the plant's own passive peak, as it reads at t = 0)."""
-    model = sampled(scene, rung, nodes, sample_s)
-    controller = RTIController(model, tuning or Tuning())
+    about `passive_mm` (default: the plant's own passive peak, as it reads at t = 0). `conditions`:
+    loop.run's pressure, noise_mm, delay_samples, seed."""
+    controller = Controller(scene, rung, nodes, sample_s, tuning or Tuning())
     pressure = scene.load.pressure_Pa
-    plant = FMUPlant(fmu_path, pressure, sample_s) if fmu_path is not None else ModelPlant(model, pressure)
+    plant = FMUPlant(fmu_path, pressure, sample_s) if fmu_path is not None else ModelPlant(controller.model, pressure)
     try:
         passive_mm = 1e3 * plant.read().peak_m if passive_mm is None else passive_mm
-        return run_loop(controller, plant, reference(passive_mm, steps), duration_s, pressure, reachable_mm)
+        return run(controller, plant, reference(passive_mm, steps), duration_s, reachable_mm=reachable_mm, **conditions)
     finally:
         plant.close()
 

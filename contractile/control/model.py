@@ -26,6 +26,31 @@ MV = 1e6  # V/m per MV/m
 MM = 1e3  # mm per m
 
 
+class Buffered:
+    """A CasADi Function evaluated in place on numpy buffers (Function.buffer): no conversion of its
+    inputs and outputs, which costs more than the evaluation for the condensed QP's dense matrices.
+    Calls return fresh numpy arrays (dense, shaped as the Function's outputs)."""
+
+    def __init__(self, function: ca.Function):
+        self.function = function
+        self._buffer, self._evaluate = function.buffer()
+        self._args = [np.zeros(function.nnz_in(i)) for i in range(function.n_in())]
+        # CasADi stores column-major: a C-ordered (columns, rows) array is its transpose
+        self._results = [np.zeros((function.size2_out(i), function.size1_out(i))) for i in range(function.n_out())]
+        for i, a in enumerate(self._args):
+            self._buffer.set_arg(i, memoryview(a))
+        for i, r in enumerate(self._results):
+            if function.nnz_out(i) != r.size:
+                raise ValueError(f"{function.name()}: output {i} is sparse; densify it to evaluate in place")
+            self._buffer.set_res(i, memoryview(r))
+
+    def __call__(self, *args) -> list[np.ndarray]:
+        for buffer, value in zip(self._args, args):
+            buffer[:] = np.ravel(value)
+        self._evaluate()
+        return [r.T.copy() for r in self._results]
+
+
 @dataclass
 class SampledModel:
     """`model` (reduced.dae) stepped by backward Euler at `h` [s], in scaled variables
@@ -59,11 +84,25 @@ class SampledModel:
         K = m.stiffness(xn, z, u) / (m.mu * m.thickness * m.radius**2)
         self.rayleigh = ca.Function("rayleigh", [xn, zeta, fields, pressure, v], [ca.bilin(K, D * v, D * v)])
         unknown = ca.vertcat(xn, zeta)
+        # the sensitivities an extended Kalman filter needs (estimator.py), θ = (x, pressure):
+        # of the step residual to its unknowns and to θ, and of the peak and alg at the step's end
+        theta, theta_n = ca.vertcat(x, pressure), ca.vertcat(xn, pressure)
+        alg = residual[self.n_x:]
+        self.step_sensitivity = Buffered(ca.Function("step_sensitivity", [x, xn, zeta, fields, pressure], [
+            ca.densify(ca.jacobian(residual, unknown)), ca.densify(ca.jacobian(residual, theta))]).expand())
+        self.output_sensitivity = Buffered(ca.Function("output_sensitivity", [xn, zeta, fields, pressure], [
+            MM * y[PEAK], ca.densify(ca.jacobian(MM * y[PEAK], theta_n)), ca.densify(ca.jacobian(MM * y[PEAK], zeta)),
+            ca.densify(ca.jacobian(alg, theta_n)), ca.densify(ca.jacobian(alg, zeta))]).expand())
         step = ca.Function("g", [unknown, ca.vertcat(x, fields, pressure)], [residual]).expand()  # SX: faster
         self._newton = ca.rootfinder("be_step", "newton", step, {"abstol": 1e-10, "max_iter": 30, "error_on_fail": True})
 
     def step(self, x, zeta, fields_MV, pressure_Pa, fields_before_MV=None):
-        """One backward-Euler sample from (x, ζ) under the held fields: (x+, ζ+), a stable state.
+        """One backward-Euler sample from (x, ζ) under the held fields: (x+, ζ+), a stable state
+        (stable_step without its margin)."""
+        return self.stable_step(x, zeta, fields_MV, pressure_Pa, fields_before_MV)[:2]
+
+    def stable_step(self, x, zeta, fields_MV, pressure_Pa, fields_before_MV=None):
+        """One backward-Euler sample: (x+, ζ+, margin, mode) with the margin > 0 there.
         Newton from (x, ζ); where it fails, or lands on an unstable equilibrium (pull-in margin < 0:
         a bare Newton solve after a large field jump can, reduced.dae.instant_state), the jump from
         `fields_before_MV` is taken in eighths, each from the last (continuation)."""
@@ -72,21 +111,24 @@ class SampledModel:
                 sol = np.array(self._newton(guess, np.concatenate([x, fields, [pressure_Pa]]))).ravel()
             except RuntimeError:
                 return None
-            stable = np.all(np.isfinite(sol)) and self.margin(sol[: self.n_x], sol[self.n_x:], fields, pressure_Pa)[0] > 0
-            return sol if stable else None
+            if not np.all(np.isfinite(sol)):
+                return None
+            margin, mode = self.margin(sol[: self.n_x], sol[self.n_x:], fields, pressure_Pa)
+            return (sol, margin, mode) if margin > 0 else None
 
         start = np.concatenate([x, zeta])
-        sol = newton(start, fields_MV)
-        if sol is None and fields_before_MV is not None:
-            sol = start
+        found = newton(start, fields_MV)
+        if found is None and fields_before_MV is not None:
+            found = (start,)
             for tau in np.linspace(0.125, 1.0, 8):
-                sol = newton(sol, (1 - tau) * np.asarray(fields_before_MV) + tau * np.asarray(fields_MV))
-                if sol is None:
+                found = newton(found[0], (1 - tau) * np.asarray(fields_before_MV) + tau * np.asarray(fields_MV))
+                if found is None:
                     break
-        if sol is None:
+        if found is None:
             raise RuntimeError(f"the controller model's step to fields {np.round(fields_MV, 3)} MV/m at "
                                f"{pressure_Pa:g} Pa found no stable state (past its pull-in?)")
-        return sol[: self.n_x], sol[self.n_x:]
+        sol, margin, mode = found
+        return sol[: self.n_x], sol[self.n_x:], margin, mode
 
     def margin(self, x, zeta, fields_MV, pressure_Pa) -> tuple[float, np.ndarray]:
         """The pull-in margin (ReducedModel.pullin_margin) and its mode v, normalised v' M v = 1."""

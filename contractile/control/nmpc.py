@@ -1,49 +1,58 @@
-"""NMPC of the peak deflection with both fields, by real-time iteration.
+"""NMPC of the peak deflection with both fields, by real-time iteration split into preparation and feedback.
 
 The optimal control problem over N samples of h (multiple shooting: the
 sampled model's backward-Euler steps are equality constraints, states and
 inputs all decision variables):
 
-    min  Σ_k  q (ŷ_k + d − r_k)² + r_Δ |a_k − a_{k−1}|² + r_a Σ a_k + w_s (s_k² + s_k)
-    s.t. x_{k+1}, ζ_{k+1} = one backward-Euler sample of (x_k, E_k)
+    min  Σ_k  q (ŷ_k − r_k)² + r_Δ |a_k − a_{k−1}|² + r_a Σ a_k + w_s (s_k² + s_k)
+    s.t. x_{k+1}, ζ_{k+1} = one backward-Euler sample of (x_k, E_k) at the pressure p
+         x_0, p = the estimate θ (estimator.py)
          0 ≤ a_k ≤ (E_max / E_ref)²                        (field limits)
          margin_k + s_k ≥ m_min,  s_k ≥ 0                  (pull-in margin, soft)
-         [σ_min,k + Δσ + s'_k ≥ 0]                         (optional: no wrinkling, soft; kPa)
+         [σ_min,k + s'_k ≥ 0]                              (optional: no wrinkling, soft; kPa)
 
-y is the peak [mm], d the output disturbance (measured minus modelled
-peak, constant over the horizon: offset-free tracking). The decision
-variables are the squared fields a = (E / E_ref)², E_ref = 10 MV/m: the law
-depends on E² only, so ∂y/∂E = 0 at E = 0 and a Gauss-Newton step
-linearised at zero field would see no gain, while y is smooth and nearly
-linear in a. r_a prices a, the electrostatic energy density, and decides
-between the two fields (one output, two inputs: without it the plan is not
-unique). margin_k is the Rayleigh quotient of the scaled stiffness at the
-estimate's softest mode (the margin's value and gradient at first order,
-SampledModel.rayleigh) plus the measured margin's offset from the model's;
-Δσ is the same offset for the smallest principal stress.
+y is the peak [mm], r_k the reference at t + (k+1) h: the controller sees
+the reference ahead (preview). The decision variables are the squared
+fields a = (E / E_ref)², E_ref = 10 MV/m: the law depends on E² only, so
+∂y/∂E = 0 at E = 0 and a Gauss-Newton step linearised at zero field would
+see no gain, while y is smooth and nearly linear in a. r_a prices a, the
+electrostatic energy density, and decides between the two fields (one
+output, two inputs: without it the plan is not unique). margin_k is the
+Rayleigh quotient of the model's scaled stiffness at the estimate's softest
+mode (its value and gradient at first order, SampledModel.rayleigh), the
+stress the model's: both from the estimate, nothing read from the plant.
 The soft constraints keep every QP feasible, so an unreachable reference
 saturates the fields instead of failing.
 
 Each sample makes one Gauss-Newton SQP step from the shifted previous plan
-(Diehl's real-time iteration). CasADi gives the residuals and constraints
-and their sparse Jacobians at the plan; the step is condensed: the
-linearised steps J_s δs + J_u δu = −g give the states' step as
-δs = S₀ + S δu (one sparse LU of J_s), which leaves a dense QP in the
-inputs and slacks only (3N unknowns: 30 for N = 10, whatever the rung),
-Hessian (J_F,u + J_F,s S)ᵀ(…), solved by a CasADi conic active-set solver
-(DAQP; qpOASES gives the same steps). A QP that fails, or a step that is not
-finite, keeps the last accepted plan, shifted by a sample; the loop says so.
+(Diehl's real-time iteration), in two phases:
+
+- prepare (before the measurement): the residuals, constraints and their
+  sparse Jacobians at the shifted plan and the predicted estimate θ⁻, and
+  the condensing: the linearised steps J_s δs + J_u δu + J_θ Δθ = −g give
+  δs = S₀ + S δu + T Δθ (one sparse LU of J_s), which leaves a dense QP in
+  the inputs and slacks only (3N unknowns whatever the rung), Hessian
+  (J_F,u + J_F,s S)ᵀ(…), with its gradient and constraints affine in Δθ
+  and in the reference (exactly in x_0, which enters the first step
+  linearly; to first order in p);
+- feedback (measurement in, fields out): Δθ = θ⁺ − θ⁻ from the estimator,
+  the QP's vectors updated by two matrix-vector products, one QP solve by
+  a CasADi conic active-set solver (DAQP; qpOASES gives the same steps).
+
+A QP that fails, or a step that is not finite, keeps the last accepted
+plan, shifted by a sample (the controller says so). `converge` iterates
+the full SQP to convergence instead: the fully converged NMPC, the yardstick
+for the real-time iteration.
 """
 
 from __future__ import annotations
 
-import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
-from contractile.control.model import SampledModel
+from contractile.control.model import Buffered, SampledModel
 
 FIELD_REF_MV = 10.0  # E_ref: a = (E / E_ref)²
 ROUND_OFF = 1e-12  # E = E_ref √(a + ε): finite dE/da at a = 0, and E² = E_ref² a to 1e-10 (MV/m)²
@@ -51,29 +60,41 @@ ROUND_OFF = 1e-12  # E = E_ref √(a + ε): finite dE/da at a = 0, and E² = E_r
 
 @dataclass
 class Tuning:
-    """The NMPC's weights and limits; fields in MV/m, peak in mm."""
+    """The controller's weights, limits and noise levels; fields in MV/m, peak in mm."""
 
     horizon: int = 10  # samples
     matrix_max_MV: float = 10.0
     fiber_max_MV: float = 15.0
-    margin_min: float = 5.0  # the pull-in margin kept above this (the FMU's pullin_margin, dimensionless)
-    offset_filter: float = 0.05  # the margin's and stress's offsets: filter gain per sample (loop.py; h / 0.05 = 0.4 s)
-    no_wrinkling: bool = False  # also keep the smallest principal stress >= 0 (soft)
+    margin_min: float = 5.0  # the controller model's pull-in margin at its estimate kept above this (soft)
+    no_wrinkling: bool = False  # also keep the model's smallest principal stress >= 0 (soft)
     tracking: float = 1.0 / 0.01**2  # per mm²: a 0.01 mm error costs 1
     move: float = 1e-1  # per unit of a = (E / 10 MV/m)², squared
     effort: float = 1e-1  # per unit of a, linear
     slack: float = 1e4
     qp_solver: str = "daqp"
     jit: bool = False  # compile the residuals and Jacobians to C (CasADi jit, the system C compiler)
+    # the estimator (estimator.py): standard deviations
+    peak_noise_mm: float = 0.001  # of the peak measurement
+    pressure_walk_Pa: float = 2.0  # of the unknown pressure's change per sample
+    pressure_prior_Pa: float = 10.0  # of the pressure at the start, about the scene's
+    state_walk: float = 1e-4  # of the viscous states' model error per sample
+    delay_samples: int = 0  # 1: the fields computed at t_k are applied from t_k+1 (one sample of computation delay)
+    max_fallbacks: int = 5  # consecutive failed QPs after which the controller reports the plant lost
+    converged: bool = False  # iterate the SQP to convergence at every sample (the yardstick; not real time)
 
     def __post_init__(self):
-        if not 0 < self.offset_filter <= 1:
-            raise ValueError(f"offset_filter must lie in (0, 1], got {self.offset_filter!r}")
-        if self.horizon < 1:
-            raise ValueError(f"the horizon must be >= 1 sample, got {self.horizon}")
+        if self.horizon < 1 + self.delay_samples:
+            raise ValueError(f"the horizon must be >= {1 + self.delay_samples} samples, got {self.horizon}")
+        if self.delay_samples not in (0, 1):
+            raise ValueError(f"delay_samples must be 0 or 1, got {self.delay_samples!r}")
         for name in ("matrix_max_MV", "fiber_max_MV"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0 MV/m, got {getattr(self, name)!r}")
+        for name in ("peak_noise_mm", "pressure_walk_Pa", "pressure_prior_Pa", "state_walk"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
+        if self.max_fallbacks < 1:
+            raise ValueError(f"max_fallbacks must be >= 1, got {self.max_fallbacks}")
 
     @property
     def field_max(self) -> np.ndarray:
@@ -96,13 +117,24 @@ class Plan:
 
 
 @dataclass
-class RTIController:
-    sampled: SampledModel
-    tuning: Tuning = field(default_factory=Tuning)
+class Prepared:
+    """The condensed QP at a plan and an estimate θ: its vectors affine in Δθ and in the reference."""
 
-    def __post_init__(self):
+    guess: Plan
+    theta: np.ndarray
+    ref: np.ndarray
+    a_prev: np.ndarray
+    mode: np.ndarray
+    qp: dict  # h, g, a, c, S0, S, T, G_theta, C_theta, G_ref
+    finite: bool
+
+
+class RTIController:
+    def __init__(self, sampled: SampledModel, tuning: Tuning | None = None):
+        self.sampled, self.tuning = sampled, tuning or Tuning()
         self._build()
         self.plan: Plan | None = None
+        self.prepared: Prepared | None = None
 
     # -- the problem ------------------------------------------------------------------------------------
     def _build(self):
@@ -111,10 +143,8 @@ class RTIController:
         soft = 2 if t.no_wrinkling else 1
         self.stage = 2 + nx + nz + soft
         w = ca.MX.sym("w", N * self.stage)
-        x0, pressure, ref = ca.MX.sym("x0", nx), ca.MX.sym("p"), ca.MX.sym("r", N)
-        d, a_prev, m_off, v = ca.MX.sym("d"), ca.MX.sym("a_prev", 2), ca.MX.sym("m_off"), ca.MX.sym("v", nz)
-        s_off = ca.MX.sym("s_off")
-        P = ca.vertcat(x0, pressure, ref, d, a_prev, m_off, v, s_off)
+        theta, ref, a_prev, v = ca.MX.sym("theta", nx + 1), ca.MX.sym("r", N), ca.MX.sym("a_prev", 2), ca.MX.sym("v", nz)
+        x0, pressure = theta[:nx], theta[nx]
         residuals, linear, dynamics, inequalities = [], [], [], []
         x, last = x0, a_prev
         for k in range(N):
@@ -122,10 +152,10 @@ class RTIController:
             a, xn, zeta, slacks = block[:2], block[2:2 + nx], block[2 + nx:2 + nx + nz], block[2 + nx + nz:]
             E = FIELD_REF_MV * ca.sqrt(a + ROUND_OFF)
             dynamics.append(s.step_residual(x, xn, zeta, E, pressure))
-            inequalities.append(s.rayleigh(xn, zeta, E, pressure, v) + m_off + slacks[0])
+            inequalities.append(s.rayleigh(xn, zeta, E, pressure, v) + slacks[0])
             if t.no_wrinkling:
-                inequalities.append(s.stress_kPa(xn, zeta, E, pressure) + s_off + slacks[1])
-            residuals += [np.sqrt(t.tracking) * (s.peak_mm(xn, zeta, E, pressure) + d - ref[k]),
+                inequalities.append(s.stress_kPa(xn, zeta, E, pressure) + slacks[1])
+            residuals += [np.sqrt(t.tracking) * (s.peak_mm(xn, zeta, E, pressure) - ref[k]),
                           np.sqrt(t.move) * (a - last), np.sqrt(t.slack) * slacks]
             linear.append(np.concatenate([t.effort * np.ones(2), t.slack * np.ones(soft)]))
             x, last = xn, a
@@ -133,27 +163,32 @@ class RTIController:
         is_state = np.tile(np.r_[np.zeros(2, bool), np.ones(nx + nz, bool), np.zeros(soft, bool)], N)
         self._states, self._inputs = np.flatnonzero(is_state), np.flatnonzero(~is_state)
         states, inputs = [int(i) for i in self._states], [int(i) for i in self._inputs]
+        n_u = len(inputs)
         # the residuals, constraints and Jacobians as SX (expanded: several times faster to evaluate than MX)
-        linearised = ca.Function("rti_linearised", [w, P], [F, ca.jacobian(F, w), g, ca.jacobian(g, w), c,
-                                                            ca.jacobian(c, w)]).expand()
+        args = [w, theta, ref, a_prev, v]
+        linearised = ca.Function("rti_linearised", args, [
+            F, ca.jacobian(F, w), g, ca.jacobian(g, w), c, ca.jacobian(c, w),
+            ca.jacobian(F, theta), ca.jacobian(g, theta), ca.jacobian(c, theta), ca.jacobian(F, ref)]).expand()
         if t.jit:  # compiled to C with the system compiler (CasADi's jit): measured in benchmarks/control.py
             linearised = ca.Function("rti_linearised_c", linearised.sx_in(), linearised.call(linearised.sx_in()),
                                      {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"]}})
-        F, JF, g, Jg, c, Jc = linearised(w, P)
-        # condensing, inside the one Function: δs = S₀ + S δu from J_s δs + J_u δu = −g (sparse LU, csparse)
-        S0 = -ca.solve(Jg[:, states], g, "csparse")
-        S = -ca.solve(Jg[:, states], Jg[:, inputs], "csparse")
-        Ju = JF[:, inputs] + ca.mtimes(JF[:, states], S)
-        r = F + ca.mtimes(JF[:, states], S0)
+        F, JF, g, Jg, c, Jc, JF_t, Jg_t, Jc_t, JF_r = linearised(*args)
+        # condensing: δs = S0 + S δu + T Δθ from J_s δs + J_u δu + J_θ Δθ = −g (one sparse LU, csparse)
+        solved = -ca.solve(Jg[:, states], ca.horzcat(g, Jg[:, inputs], Jg_t), "csparse")
+        S0, S, T = solved[:, 0], solved[:, 1:1 + n_u], solved[:, 1 + n_u:]
+        JF_s, Jc_s = JF[:, states], Jc[:, states]
+        Ju = JF[:, inputs] + ca.mtimes(JF_s, S)
         linear = ca.DM(np.concatenate(linear))
-        self._condense = ca.Function("rti_condensed", [w, P], [
-            ca.densify(ca.mtimes(Ju.T, Ju)) + 1e-9 * ca.DM.eye(len(inputs)), ca.densify(ca.mtimes(Ju.T, r) + linear),
-            ca.densify(Jc[:, inputs] + ca.mtimes(Jc[:, states], S)), ca.densify(c + ca.mtimes(Jc[:, states], S0)),
-            ca.densify(S0), ca.densify(S)], ["w", "p"], ["h", "g", "a", "c", "S0", "S"])
+        outputs = {
+            "h": ca.mtimes(Ju.T, Ju) + 1e-9 * ca.DM.eye(n_u), "g": ca.mtimes(Ju.T, F + ca.mtimes(JF_s, S0)) + linear,
+            "a": Jc[:, inputs] + ca.mtimes(Jc_s, S), "c": c + ca.mtimes(Jc_s, S0), "S0": S0, "S": S, "T": T,
+            "G_theta": ca.mtimes(Ju.T, JF_t + ca.mtimes(JF_s, T)), "C_theta": Jc_t + ca.mtimes(Jc_s, T),
+            "G_ref": ca.mtimes(Ju.T, JF_r)}
+        self._condense = Buffered(ca.Function("rti_condensed", args, [ca.densify(e) for e in outputs.values()],
+                                              ["w", "theta", "ref", "a_prev", "v"], list(outputs)))
         self._lb_in = np.tile(np.r_[[t.margin_min], [0.0] * (soft - 1)], N)
         self._lbu = np.tile(np.r_[0.0, 0.0, np.zeros(soft)], N)
         self._ubu = np.tile(np.r_[squared(t.field_max), np.full(soft, np.inf)], N)
-        n_u = len(inputs)
         self.qp = ca.conic("rti_qp", t.qp_solver, {"h": ca.Sparsity.dense(n_u, n_u), "a": ca.Sparsity.dense(N * soft, n_u)},
                            self._qp_options())
 
@@ -162,7 +197,7 @@ class RTIController:
             return {"printLevel": "none", "error_on_fail": False}
         return {"error_on_fail": False}
 
-    # -- one sample --------------------------------------------------------------------------------------
+    # -- the plan ---------------------------------------------------------------------------------------
     def start(self, x, zeta, fields_MV):
         """The first plan: the estimate and the fields held over the horizon."""
         stage = np.concatenate([squared(fields_MV), x, zeta, np.zeros(self.stage - 2 - len(x) - len(zeta))])
@@ -173,38 +208,69 @@ class RTIController:
         w = plan.w.reshape(self.tuning.horizon, self.stage)
         return Plan(np.vstack([w[1:], w[-1:]]).ravel(), plan.lam_x, plan.lam_a)
 
-    @staticmethod
-    def first_fields(plan: Plan) -> np.ndarray:
-        """The plan's first fields [MV/m]."""
-        return fields_of(plan.w[:2])
+    def fields(self, plan: Plan, stage: int = 0) -> np.ndarray:
+        """The plan's fields [MV/m] over its sample `stage`."""
+        return fields_of(plan.w[stage * self.stage:stage * self.stage + 2])
 
-    def solve(self, x, ref, d, fields_before_MV, margin_offset, mode, pressure_Pa,
-              stress_offset_kPa: float = 0.0) -> tuple[np.ndarray, bool, float]:
-        """One real-time iteration from the shifted plan: (fields to apply [MV/m], accepted, seconds).
-        The offsets are the plant's measured margin and smallest stress minus the model's."""
-        start = time.perf_counter()
-        guess = self.shifted(self.plan)
-        P = np.concatenate([x, [pressure_Pa], ref, [d], squared(fields_before_MV), [margin_offset], mode,
-                            [stress_offset_kPa]])
-        step = None
+    # -- one sample --------------------------------------------------------------------------------------
+    def _linearise(self, guess: Plan, theta, ref, a_prev, mode) -> Prepared:
         try:
-            qp = {k: np.array(v) for k, v in self._condense(w=guess.w, p=P).items()}
+            qp = dict(zip(self._condense.function.name_out(), self._condense(guess.w, theta, ref, a_prev, mode)))
         except RuntimeError:  # CasADi refused an evaluation (a model value out of its domain)
-            qp = {"c": np.array([np.nan]), "S0": np.array([np.nan]), "S": None}
-        S0, S, qp["c"] = qp.pop("S0").ravel(), qp.pop("S"), qp["c"].ravel()
-        if all(np.all(np.isfinite(v)) for v in qp.values()):  # a singular step Jacobian gives inf or NaN
-            wu = guess.w[self._inputs]
-            warm = {} if guess.lam_x is None else {"lam_x0": guess.lam_x, "lam_a0": guess.lam_a}
-            sol = self.qp(h=qp["h"], g=qp["g"], a=qp["a"], lbx=self._lbu - wu, ubx=self._ubu - wu,
-                          lba=self._lb_in - qp["c"], uba=np.full(len(qp["c"]), np.inf), **warm)
-            du = np.array(sol["x"]).ravel()
-            if self.qp.stats()["success"] and np.all(np.isfinite(du)):
-                step = np.empty_like(guess.w)
-                step[self._inputs], step[self._states] = du, S0 + S @ du
-        if step is not None:
-            w = guess.w + step
-            w[self._inputs] = np.clip(w[self._inputs], self._lbu, self._ubu)
-            self.plan = Plan(w, np.array(sol["lam_x"]).ravel(), np.array(sol["lam_a"]).ravel())
-        else:
-            self.plan = guess  # the last accepted plan, one sample on
-        return self.first_fields(self.plan), step is not None, time.perf_counter() - start
+            qp = {}
+        for key in ("g", "c", "S0"):
+            if key in qp:
+                qp[key] = qp[key].ravel()
+        finite = bool(qp) and all(np.all(np.isfinite(v)) for v in qp.values())  # a singular J_s gives inf or NaN
+        return Prepared(guess, np.asarray(theta, dtype=float), np.asarray(ref, dtype=float), a_prev, mode, qp, finite)
+
+    def prepare(self, theta, mode, ref_guess, fields_before_MV):
+        """The preparation phase: linearise and condense at the shifted plan, the predicted estimate θ⁻
+        (x, p), the softest mode there and a guess of the reference ahead (the last one, shifted)."""
+        self.prepared = self._linearise(self.shifted(self.plan), theta, ref_guess, squared(fields_before_MV), mode)
+
+    def _qp_step(self, prepared: Prepared, dtheta, ref, committed_MV) -> tuple[Plan | None, np.ndarray | None]:
+        """One QP from `prepared` at θ + dθ and `ref`: the new plan and the input step (None: failed)."""
+        if not prepared.finite:
+            return None, None
+        q, guess = prepared.qp, prepared.guess
+        grad = q["g"] + q["G_theta"] @ dtheta + q["G_ref"] @ (ref - prepared.ref)
+        c = q["c"] + q["C_theta"] @ dtheta
+        wu = guess.w[self._inputs]
+        lbx, ubx = self._lbu - wu, self._ubu - wu
+        if committed_MV is not None:  # the first sample's fields are already on their way to the plant
+            lbx[:2] = ubx[:2] = squared(committed_MV) - wu[:2]
+        warm = {} if guess.lam_x is None else {"lam_x0": guess.lam_x, "lam_a0": guess.lam_a}
+        sol = self.qp(h=q["h"], g=grad, a=q["a"], lbx=lbx, ubx=ubx, lba=self._lb_in - c, uba=np.full(len(c), np.inf), **warm)
+        du = np.array(sol["x"]).ravel()
+        if not (self.qp.stats()["success"] and np.all(np.isfinite(du))):
+            return None, None
+        w = guess.w.copy()
+        w[self._inputs] = np.clip(wu + du, self._lbu, self._ubu)
+        w[self._states] += q["S0"] + q["T"] @ dtheta + q["S"] @ du
+        return Plan(w, np.array(sol["lam_x"]).ravel(), np.array(sol["lam_a"]).ravel()), du
+
+    def feedback(self, dtheta, ref, committed_MV=None) -> tuple[np.ndarray, bool]:
+        """The feedback phase: the prepared QP at θ⁻ + dθ and the reference ahead `ref`; (fields [MV/m]
+        for the first free sample, accepted). Not accepted: the shifted last plan's fields."""
+        if self.prepared is None:
+            raise RuntimeError("prepare() the controller before its feedback")
+        plan, _ = self._qp_step(self.prepared, dtheta, ref, committed_MV)
+        self.plan = plan if plan is not None else self.prepared.guess
+        self.prepared = None
+        return self.fields(self.plan, 0 if committed_MV is None else 1), plan is not None
+
+    def converge(self, theta, ref, a_prev, mode, committed_MV=None, tolerance: float = 1e-8,
+                 max_iterations: int = 50) -> tuple[np.ndarray, int]:
+        """Gauss-Newton SQP steps from the current plan until the input step is below `tolerance`
+        (in a): the fully converged NMPC at θ. (fields, iterations); raises if it does not converge."""
+        for iteration in range(1, max_iterations + 1):
+            prepared = self._linearise(self.plan, theta, ref, a_prev, mode)
+            plan, du = self._qp_step(prepared, np.zeros(len(theta)), ref, committed_MV)
+            if plan is None:
+                raise RuntimeError(f"the converged NMPC's QP failed at iteration {iteration}")
+            self.plan = plan
+            if np.max(np.abs(du)) < tolerance:
+                return self.fields(self.plan, 0 if committed_MV is None else 1), iteration
+        raise RuntimeError(f"the converged NMPC did not converge in {max_iterations} iterations "
+                           f"(last input step {np.max(np.abs(du)):.2e})")

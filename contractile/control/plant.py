@@ -51,8 +51,10 @@ class FMUPlant:
         y = self.fmu.getReal(list(range(VR_OUTPUT, VR_OUTPUT + OUTPUTS)))
         return Measurement(y[0], y[4], y[5])
 
-    def advance(self, fields_MV) -> Measurement:
-        self.fmu.setReal([VR_INPUT, VR_INPUT + 1, VR_INPUT + 2], [self.pressure, *(MV * np.asarray(fields_MV))])
+    def advance(self, fields_MV, pressure_Pa: float | None = None) -> Measurement:
+        """One sample under the fields [MV/m] and the pressure (default the plant's own) held."""
+        pressure = self.pressure if pressure_Pa is None else pressure_Pa
+        self.fmu.setReal([VR_INPUT, VR_INPUT + 1, VR_INPUT + 2], [pressure, *(MV * np.asarray(fields_MV))])
         self.fmu.doStep(self.time, self.h)  # fmpy raises on an error status
         self.time += self.h
         return self.read()
@@ -70,18 +72,19 @@ class ModelPlant:
         self.fine = sampled(model.scene, model.model.rung_name, model.model.layout.nodes, model.h / substeps)
         self.substeps, self.pressure = substeps, pressure_Pa
         self.x, self.zeta = self.fine.relaxed_passive()
-        self.fields = np.zeros(2)
+        self.fields, self.now = np.zeros(2), pressure_Pa
 
     def read(self) -> Measurement:
         y = self.fine.model.outputs(self.x, self.zeta * self.fine.z_scale,
-                                    np.concatenate([[self.pressure], MV * self.fields])).full().ravel()
-        margin, _ = self.fine.margin(self.x, self.zeta, self.fields, self.pressure)
+                                    np.concatenate([[self.now], MV * self.fields])).full().ravel()
+        margin, _ = self.fine.margin(self.x, self.zeta, self.fields, self.now)
         return Measurement(y[0], y[4], margin)
 
-    def advance(self, fields_MV) -> Measurement:
+    def advance(self, fields_MV, pressure_Pa: float | None = None) -> Measurement:
         before, self.fields = self.fields, np.asarray(fields_MV, dtype=float)
+        self.now = self.pressure if pressure_Pa is None else pressure_Pa
         for _ in range(self.substeps):
-            self.x, self.zeta = self.fine.step(self.x, self.zeta, self.fields, self.pressure, before)
+            self.x, self.zeta = self.fine.step(self.x, self.zeta, self.fields, self.now, before)
             before = self.fields
         return self.read()
 
