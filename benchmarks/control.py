@@ -1,74 +1,120 @@
-"""The NMPC's solve time per sample against the sample time, per controller rung, in closed loop on the FMU.
+"""The controller's time per sample, the whole path, per controller rung, in closed loop on the FMU.
 
-    python benchmarks/control.py [--samples-ms 10 20 50] [--rungs cap:1 membrane:8 shell:4 shell:6 shell:12] [--jit]
+    python benchmarks/control.py [--rungs cap:1 membrane:8 shell:4 shell:6] [--samples-ms 20] [--jit] [--no-record]
 
 The task of `contractile control demo` (contractile/control/demo.py): the shell FMU (12 elements)
-as the plant, stepped by fmpy; the controller's horizon 0.2 s (N = 0.2 s / h samples). Per rung
-and sample time it prints the solve time per sample (the real-time iteration: linearise, condense,
-QP), median and worst, the estimator's time per sample (one backward-Euler step of the model and
-the margin's eigenvalue problem), and the RMS tracking error after the first second as a fraction
-of the reference span. Goals at h = 20 ms: median <= 4 ms, worst <= 20 ms.
---jit compiles the residuals and Jacobians with CasADi's jit (the system C compiler) as well.
+as the plant, stepped by fmpy; the controller (contractile.control.Controller) reads its peak
+only. The controller's horizon is 0.2 s (N = 0.2 s / h samples). Per rung and sample time, over
+every sample of the run, the first included, it prints the median and the maximum of
+
+- the feedback latency: measurement in, fields out (Controller.step: the estimator's update and
+  one prepared QP);
+- the sample time: everything the controller does per sample (step and prepare: the estimator's
+  prediction and gain, the margin's eigenproblem, the linearisation and condensing);
+
+each timed outside the controller (perf_counter around the calls), and the RMS tracking error over
+the run and after the first second as fractions of the reference span. Goals: feedback median
+<= 1 ms and max <= 5 ms on the membrane controller; the sample time within the 20 ms sample on
+shell 6. --jit compiles the residuals and Jacobians with CasADi's jit (the system C compiler).
+The figures go to docs/data/control.json (benchmarks/record.py) unless --no-record.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import tempfile
 import time
 import warnings
+from dataclasses import replace
 
 import numpy as np
 
-from contractile.control import loop
-from contractile.control.demo import build_plant_fmu, demo_scene, track
-from contractile.control.nmpc import Tuning
+from record import write_record
+from contractile.control import Controller
+from contractile.control.demo import build_plant_fmu, default_tuning, demo_scene, reference
+from contractile.control.loop import run
+from contractile.control.plant import FMUPlant
 
 HORIZON_S = 0.2
 
 
-def timed_estimator():
-    """Wrap the estimator's step to time it (the controller's other work per sample, with the margin's
-    eigenvalue problem, which is inside the step's stability check)."""
-    spent = []
-    predict = loop.Estimator.predict
+class TimedController:
+    """The controller with its step and prepare timed from outside, every call."""
 
-    def timed(self, *args):
+    def __init__(self, controller: Controller):
+        self.inner, self.step_s, self.prepare_s = controller, [], []
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+    def step(self, *args):
         start = time.perf_counter()
-        predict(self, *args)
-        spent.append(time.perf_counter() - start)
-    loop.Estimator.predict = timed
-    return spent, lambda: setattr(loop.Estimator, "predict", predict)
+        fields = self.inner.step(*args)
+        self.step_s.append(time.perf_counter() - start)
+        return fields
+
+    def prepare(self):
+        start = time.perf_counter()
+        self.inner.prepare()
+        self.prepare_s.append(time.perf_counter() - start)
+
+
+def measure(scene, fmu, rung: str, nodes: int, h: float, jit: bool) -> dict:
+    tuning = replace(default_tuning(rung), horizon=max(1, round(HORIZON_S / h)), jit=jit)
+    started = time.perf_counter()
+    controller = TimedController(Controller(scene, rung, nodes, h, tuning))
+    build_s = time.perf_counter() - started
+    first_prepare_s = controller.inner.prepare_s[0]  # inside the constructor: the first sample's preparation
+    plant = FMUPlant(fmu, scene.load.pressure_Pa, h)
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            result = run(controller, plant, reference(1e3 * plant.read().peak_m), 4.5)
+    finally:
+        plant.close()
+    feedback = 1e3 * np.array(controller.step_s)
+    # sample k: its step and the preparation before it (the constructor's for the first)
+    sample = feedback + 1e3 * np.r_[first_prepare_s, controller.prepare_s[:-1]]
+    s = result.summary()
+    return {"rung": rung, "nodes": nodes, "sample_ms": 1e3 * h, "horizon": tuning.horizon, "jit": jit,
+            "samples": len(feedback), "feedback_median_ms": float(np.median(feedback)),
+            "feedback_max_ms": float(feedback.max()), "feedback_max_sample": int(np.argmax(feedback)),
+            "sample_median_ms": float(np.median(sample)), "sample_max_ms": float(sample.max()),
+            "build_s": build_s, "rms_error_of_span": s["rms_error_of_span"],
+            "rms_error_after_1s_of_span": s["rms_error_after_1s_of_span"], "fallbacks": s["fallbacks"],
+            "warnings": len(caught)}
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--samples-ms", type=float, nargs="+", default=[10.0, 20.0, 50.0])
-    parser.add_argument("--rungs", nargs="+", default=["cap:1", "membrane:8", "shell:4", "shell:6", "shell:12"])
+    parser.add_argument("--samples-ms", type=float, nargs="+", default=[20.0])
+    parser.add_argument("--rungs", nargs="+", default=["cap:1", "membrane:8", "shell:4", "shell:6"])
     parser.add_argument("--jit", action="store_true")
+    parser.add_argument("--no-record", action="store_true", help="print only, write no docs/data file")
     args = parser.parse_args(argv)
     scene = demo_scene()
     rows = []
+    load_before = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
         fmu = build_plant_fmu(scene, tmp)
         for spec in args.rungs:
             rung, nodes = spec.split(":")
             for h_ms in args.samples_ms:
-                h = h_ms / 1e3
-                tuning = Tuning(horizon=max(1, round(HORIZON_S / h)), jit=args.jit)
-                spent, restore = timed_estimator()
-                with warnings.catch_warnings(record=True) as caught:
-                    warnings.simplefilter("always")
-                    result = track(scene, fmu, rung, int(nodes), tuning, sample_s=h)
-                restore()
-                s = result.summary()
-                row = (f"{rung:8s} {nodes:>3s}  h = {h_ms:4.0f} ms  N = {tuning.horizon:2d}  solve median "
-                       f"{s['solve_median_ms']:6.2f} ms  worst {s['solve_worst_ms']:6.2f} ms (after the first "
-                       f"{s['solve_worst_after_first_ms']:6.2f} ms)  estimator median "
-                       f"{1e3 * np.median(spent):5.2f} ms  RMS error {100 * s['rms_error_of_span']:.2f} % of span  "
-                       f"fallbacks {s['fallbacks']}  warnings {len(caught)}")
-                print(row, flush=True)
+                row = measure(scene, fmu, rung, int(nodes), h_ms / 1e3, args.jit)
                 rows.append(row)
+                print(f"{rung:8s} {nodes:>3s}  h = {h_ms:4.0f} ms  N = {row['horizon']:2d}  feedback median "
+                      f"{row['feedback_median_ms']:6.2f} ms  max {row['feedback_max_ms']:6.2f} ms (sample "
+                      f"{row['feedback_max_sample']})  sample median {row['sample_median_ms']:6.2f} ms  max "
+                      f"{row['sample_max_ms']:6.2f} ms  RMS error {100 * row['rms_error_of_span']:.2f} % of span "
+                      f"({100 * row['rms_error_after_1s_of_span']:.2f} % after 1 s)  fallbacks {row['fallbacks']}  "
+                      f"warnings {row['warnings']}", flush=True)
+    print(f"load average (1 min) before {load_before:.2f}, after {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    if not args.no_record:
+        name = "control_jit" if args.jit else "control"
+        data = {f"{r['rung']}{r['nodes']}_{r['sample_ms']:g}ms": r for r in rows}
+        data["load_average_before"] = load_before
+        print(f"wrote {write_record(name, data)}")
     return rows
 
 

@@ -19,3 +19,14 @@ sys.path[:] = [entry for entry in sys.path if Path(entry or ".").resolve() != RO
 if importlib.util.find_spec("contractile") is None:
     raise ImportError("contractile is not installed: run the tests with the README's command, "
                       "python -m pip install \".[test]\" && python -m pytest -q")
+
+
+import pytest  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def control_plant_fmu(tmp_path_factory):
+    """The shell FMU of contractile control demo's scene, built once for every control test (about 20 s)."""
+    from contractile.control import demo
+
+    return demo.build_plant_fmu(demo.demo_scene(), tmp_path_factory.mktemp("control_plant"))

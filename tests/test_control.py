@@ -1,8 +1,10 @@
-"""contractile.control in closed loop with the shell FMU as the plant (the demo's task), and
-its parts: the static map, the open-loop fastest transition, saturation and the solver fallback.
+"""contractile.control's parts and failure behaviour: the Controller's use and misuse, the model
+against the plant, saturation, the solver fallback and the lost plant, the static map, the optional
+no-wrinkling constraint, the open-loop fastest transition, the examples and the CLI.
 
 The plant is the FMU of the demo scene (radial fibers, nominal field mode: a real pull-in), built
-once; the controller is the membrane rung (8 elements) or the cap, sampled at 20 ms.
+once per session (tests/conftest.py); the controller is the membrane rung (8 elements) at 20 ms.
+The closed-loop conditions are in test_control_conditions.py.
 """
 
 from __future__ import annotations
@@ -17,11 +19,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from contractile.control import demo
-from contractile.control.loop import ControlWarning
+from contractile.control import ControlWarning, Controller, PlantLost, Tuning, demo
 from contractile.control.model import sampled
-from contractile.control.nmpc import RTIController, Tuning
 from contractile.control.plant import FMUPlant
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
@@ -30,8 +32,8 @@ def scene():
 
 
 @pytest.fixture(scope="module")
-def plant_fmu(scene, tmp_path_factory):
-    return demo.build_plant_fmu(scene, tmp_path_factory.mktemp("control"))
+def plant_fmu(control_plant_fmu):
+    return control_plant_fmu
 
 
 def quiet_track(*args, **kwargs):
@@ -41,38 +43,21 @@ def quiet_track(*args, **kwargs):
     return result, [str(w.message) for w in caught if issubclass(w.category, ControlWarning)]
 
 
-@pytest.mark.validation
-@pytest.mark.parametrize("rung, nodes", [("membrane", 8), ("cap", 1)])
-def test_nmpc_tracks_steps_and_a_sine_on_the_fmu_with_both_fields(scene, plant_fmu, rung, nodes):
-    """The demo's 4.5 s task: RMS error after 1 s < 2 % of the reference span, the fields inside their
-    limits, the FMU's pull-in margin above the threshold, no fallback and no warning."""
-    tuning = Tuning()
-    result, said = quiet_track(scene, plant_fmu, rung, nodes, tuning)
-    s = result.summary()
-    assert s["rms_error_of_span"] < 0.02, s
-    assert result.fields_MV.min() >= 0.0
-    assert np.all(result.fields_MV.max(axis=0) <= tuning.field_max)
-    assert s["min_margin"] > tuning.margin_min
-    assert s["fallbacks"] == 0 and said == []
-    assert result.fields_MV[:, 0].max() > 2.0 and result.fields_MV[:, 1].max() > 2.0  # both fields at work
-    assert s["reference_span_mm"] > 0.9  # the steps and the sine are there
-
-
 @pytest.mark.regression
 def test_the_same_controller_on_its_own_model_and_on_the_fmu(scene, plant_fmu):
-    """The membrane NMPC on the membrane itself and on the shell FMU, one reference. On its own model it
-    tracks to < 0.1 um RMS, so the gap between the two runs is the mismatch the feedback corrects,
-    pinned at its measured size (docs/control.md): the peaks 9.2 um RMS after 1 s, worst 0.090 mm on
-    the first sample of a step (the disturbance estimate has not yet seen the new fields; 1.2 um RMS
-    without those three samples); the fields 0.25 (matrix) and 0.74 MV/m (fiber) RMS, the FMU's run
-    using less fiber field on average: the shell's sheet flattens more under it than the membrane's."""
+    """The membrane controller on the membrane itself and on the shell FMU, one reference. On its own model
+    it tracks to < 0.1 um RMS after 1 s, so the gap between the two runs is the mismatch the feedback
+    corrects, pinned at its measured size (docs/control.md): the peaks 8.5 um RMS after 1 s, worst
+    0.090 mm on the first sample of the 1.5 s step (the estimate has not yet seen the new fields); the
+    fields 0.25 (matrix) and 0.74 MV/m (fiber) RMS, the FMU's run using less fiber field on average: the
+    shell's sheet flattens more under it than the membrane's."""
     on_fmu, _ = quiet_track(scene, plant_fmu, "membrane", 8)
     on_model, _ = quiet_track(scene, None, "membrane", 8, passive_mm=on_fmu.reference_mm[0])
-    assert on_model.rms_error_mm() < 1e-4
+    assert on_model.rms_error_mm(1.0) < 1e-4
     late = on_fmu.t_s >= 1.0
     peak_gap = np.abs(on_fmu.peak_mm - on_model.peak_mm)[late]
     field_gap = (on_fmu.fields_MV - on_model.fields_MV)[late]
-    assert np.sqrt(np.mean(peak_gap**2)) == pytest.approx(0.0092, abs=0.001)
+    assert np.sqrt(np.mean(peak_gap**2)) == pytest.approx(0.0085, abs=0.001)
     assert peak_gap.max() == pytest.approx(0.090, abs=0.01)
     assert np.sqrt(np.mean(field_gap**2, axis=0)) == pytest.approx([0.25, 0.74], abs=0.03)
     assert field_gap[:, 1].mean() < -0.4
@@ -101,7 +86,7 @@ class FailingQP:
     """The controller's QP solver, made to fail (NaN, success False) on chosen calls."""
 
     def __init__(self, qp, failing_calls):
-        self.qp, self.failing, self.calls, self.failed_last = qp, set(failing_calls), 0, False
+        self.qp, self.failing, self.calls, self.failed_last = qp, failing_calls, 0, False
 
     def __call__(self, **kwargs):
         out = self.qp(**kwargs)
@@ -113,38 +98,98 @@ class FailingQP:
         return {"success": False} if self.failed_last else self.qp.stats()
 
 
-@pytest.mark.validation
+def drive(controller, plant, samples, expected=None):
+    """The user's loop on the FMU plant for `samples`; `expected[k]`: the shifted plan's first fields
+    before each step, as the fallback would apply them."""
+    reference = demo.reference(1e3 * plant.read().peak_m)
+    applied, errors = [], []
+    for k in range(samples):
+        if expected is not None:
+            expected[k] = controller.nmpc.fields(controller.nmpc.prepared.guess)
+        ahead = [reference((k + 1 + j) * demo.SAMPLE_S) for j in range(controller.horizon)]
+        peak_mm = 1e3 * plant.read().peak_m
+        errors.append(peak_mm - reference(k * demo.SAMPLE_S))
+        applied.append(controller.step(peak_mm, ahead))
+        plant.advance(applied[-1])
+        controller.prepare()
+    return np.array(applied), np.array(errors)
+
+
 def test_a_failed_solve_applies_the_last_plan_shifted_and_says_so(scene, plant_fmu):
-    """Three QPs fail mid-run (samples 60-62): those samples apply the previous plan's next fields,
-    a message names each, and the loop goes on tracking within 2 % of the span."""
-    from contractile.control.loop import run_loop
-
-    model = sampled(scene, "membrane", 8, demo.SAMPLE_S)
-    controller = RTIController(model, Tuning())
-    controller.qp = FailingQP(controller.qp, {60, 61, 62})
-    expected, solve = {}, controller.solve
-
-    def recording(*args):
-        k = controller.qp.calls
-        expected[k] = controller.first_fields(controller.shifted(controller.plan))
-        return solve(*args)
-    controller.solve = recording
+    """Three QPs fail mid-run (samples 60-62): those samples apply the previous plan's next fields, a
+    ControlWarning names each, and the run goes on tracking: within 2 % of the span (0.97 mm) over
+    samples 70-100."""
+    controller = Controller(scene, "membrane", 8, demo.SAMPLE_S)
+    controller.nmpc.qp = FailingQP(controller.nmpc.qp, {60, 61, 62})
+    expected = {}
     plant = FMUPlant(plant_fmu, scene.load.pressure_Pa, demo.SAMPLE_S)
     try:
-        with warnings.catch_warnings(record=True):
-            warnings.simplefilter("always")
-            result = run_loop(controller, plant, demo.reference(1e3 * plant.read().peak_m), demo.DURATION_S,
-                              scene.load.pressure_Pa)
+        with pytest.warns(ControlWarning, match="the QP failed; applying the last feasible plan") as said:
+            applied, errors = drive(controller, plant, 100, expected)
     finally:
         plant.close()
-    assert list(np.flatnonzero(~result.accepted)) == [60, 61, 62]
-    assert sum("the QP failed; applying the last feasible plan" in m for m in result.messages) == 3
+    assert len(said) == 3 and len(controller.messages) == 3
     for k in (60, 61, 62):
-        assert np.array_equal(result.fields_MV[k], expected[k])
-    assert result.summary()["rms_error_of_span"] < 0.02
+        assert np.array_equal(applied[k], expected[k])
+    assert controller.fallbacks_in_row == 0
+    assert np.sqrt(np.mean(errors[70:] ** 2)) < 0.02 * 0.97
 
 
-@pytest.mark.validation
+def test_consecutive_failed_solves_lose_the_plant(scene, plant_fmu):
+    """Tuning.max_fallbacks = 4 and every QP failing from sample 10 on: samples 10-12 fall back with a
+    warning, sample 13 raises PlantLost naming the count."""
+    controller = Controller(scene, "membrane", 8, demo.SAMPLE_S, Tuning(max_fallbacks=4))
+    controller.nmpc.qp = FailingQP(controller.nmpc.qp, set(range(10, 1000)))
+    plant = FMUPlant(plant_fmu, scene.load.pressure_Pa, demo.SAMPLE_S)
+    try:
+        with pytest.raises(PlantLost, match="4 QPs in a row failed"), pytest.warns(ControlWarning):
+            drive(controller, plant, 50)
+    finally:
+        plant.close()
+    assert controller.samples == 13 and len(controller.messages) == 4
+
+
+def test_the_controller_refuses_misuse_with_a_clear_error(scene):
+    """A step without prepare() in between, a reference of the wrong length or not finite, a NaN
+    measurement, a delay the controller does not know: each a clear error."""
+    controller = Controller(scene, "cap", 1, demo.SAMPLE_S)
+    ahead = np.full(controller.horizon, 2.3)
+    with pytest.raises(ValueError, match="must hold 10 finite peaks"):
+        controller.step(2.3, ahead[:5])
+    with pytest.raises(ValueError, match="must hold 10 finite peaks"):
+        controller.step(2.3, np.r_[ahead[:9], np.nan])
+    with pytest.raises(ValueError, match="measured peak must be finite"):
+        controller.step(float("nan"), ahead)
+    controller.step(2.3, ahead)
+    with pytest.raises(RuntimeError, match="call prepare"):
+        controller.step(2.3, ahead)
+    controller.prepare()
+    with pytest.raises(RuntimeError, match="once after each step"):
+        controller.prepare()
+    with pytest.raises(ValueError, match="delay_samples must be 0 or 1"):
+        Tuning(delay_samples=2)
+
+
+def test_the_python_plant_example_runs_and_tracks():
+    """examples/control_python_plant.py, as a user runs it: a plant of their own (a lumped Python
+    function, not our model, with an unannounced pressure rise) tracked within 20 um RMS after 1 s."""
+    proc = subprocess.run([sys.executable, str(ROOT / "examples" / "control_python_plant.py")], capture_output=True,
+                          text=True, cwd=tempfile.gettempdir())
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    rms_um = float(proc.stdout.split("RMS error after 1 s:")[1].split("um")[0])
+    assert rms_um < 20.0
+
+
+def test_the_fmu_example_drives_the_fmu_through_fmpy(plant_fmu):
+    """examples/control_fmu_fmpy.py on the session's FMU: the user's own fmpy loop, within 20 um RMS."""
+    proc = subprocess.run([sys.executable, str(ROOT / "examples" / "control_fmu_fmpy.py"), str(plant_fmu)],
+                          capture_output=True, text=True, cwd=tempfile.gettempdir())
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    rms_um = float(proc.stdout.split("RMS error after 1 s:")[1].split("um")[0])
+    assert rms_um < 20.0
+
+
+@pytest.mark.consistency
 def test_static_map_fields_give_the_target_and_the_map_shows_pull_in(scene):
     """The membrane's map at 100 Pa against contractile.reduced.steady (another path: pressure, then
     both fields together): the same peak on a grid point, and the fields it gives for a target hold that
@@ -172,21 +217,6 @@ def test_static_map_fields_give_the_target_and_the_map_shows_pull_in(scene):
         assert Path(m.plot(Path(tmp, "map.png"), target, 5.0)).stat().st_size > 10_000
 
 
-@pytest.mark.validation
-def test_the_margin_constraint_holds_the_fmu_off_pull_in(scene, plant_fmu):
-    """Matrix field allowed to 11 MV/m (the shell's pull-in at 100 Pa is about 11.2) and a reference
-    beyond reach: with the margin kept above 10 the FMU's margin stays there (10.002 measured: the
-    constraint is the membrane's Rayleigh quotient, offset-corrected, so it holds to its linearisation,
-    allowed 0.02 here); without it the margin falls below 9.3 at the field limit."""
-    kept, unkept = (quiet_track(scene, plant_fmu, "membrane", 8, Tuning(matrix_max_MV=11.0, margin_min=margin),
-                                duration_s=2.5, steps=((0.5, 3.0),))[0] for margin in (10.0, -np.inf))
-    assert kept.margin.min() > 10.0 - 0.02
-    assert unkept.margin.min() < 9.3
-    assert kept.fields_MV[:, 0].max() <= 11.0 and unkept.fields_MV[-1, 0] == pytest.approx(11.0)
-    assert kept.summary()["fallbacks"] == 0
-
-
-@pytest.mark.validation
 def test_the_fastest_transition_beats_the_plain_step_and_the_loop_is_needed_on_the_fmu(scene, plant_fmu):
     """The cap's fastest move from rest to +0.5 mm: it arrives within 1 % of the move in a few samples
     of 10 ms, where the plain step to the holding field waits for the viscous branch (> 0.3 s). Played
@@ -217,7 +247,7 @@ def test_control_demo_command_writes_the_plot_and_refuses_a_bad_rung(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "contractile.app.cli", "control", "demo", "--plot", str(tmp_path / "d.png"),
                            "--duration", "2"], capture_output=True, text=True, cwd=tempfile.gettempdir())
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "RMS error after 1 s" in proc.stdout and (tmp_path / "d.png").stat().st_size > 10_000
+    assert "RMS error over the run" in proc.stdout and (tmp_path / "d.png").stat().st_size > 10_000
     bad = subprocess.run([sys.executable, "-m", "contractile.app.cli", "control", "demo", "--rung", "beam"],
                          capture_output=True, text=True, cwd=tempfile.gettempdir())
     assert bad.returncode == 2 and "--rung must be one of" in bad.stderr
@@ -225,14 +255,14 @@ def test_control_demo_command_writes_the_plot_and_refuses_a_bad_rung(tmp_path):
 
 @pytest.mark.regression
 def test_the_optional_no_wrinkling_constraint_lifts_the_fmus_smallest_stress(scene, plant_fmu):
-    """Tuning(no_wrinkling=True) keeps the smallest principal stress >= 0 (soft; the membrane's stress
-    corrected by the FMU's measured one, filtered): on the FMU the smallest stress of the demo's task
-    rises from -0.77 to -0.08 kPa (measured), and the tracking pays (RMS 8.0 % of the span, against
-    0.95 %): the raised steps lie outside the taut set (matrix field above 4.2 MV/m wrinkles the sheet,
+    """Tuning(no_wrinkling=True) keeps the controller model's smallest principal stress >= 0 (soft, first
+    order, at the estimate; the FMU's stress is not read): on the FMU the smallest stress of the demo's
+    task rises from -0.76 to -0.31 kPa (measured), and the tracking pays (RMS 4.2 % of the span, against
+    0.86 %): the raised steps lie outside the taut set (matrix field above 4.2 MV/m wrinkles the sheet,
     docs/control.md)."""
     free, _ = quiet_track(scene, plant_fmu, "membrane", 8, Tuning())
     taut, _ = quiet_track(scene, plant_fmu, "membrane", 8, Tuning(no_wrinkling=True))
-    assert free.summary()["min_stress_kPa"] == pytest.approx(-0.77, abs=0.05)
-    assert taut.summary()["min_stress_kPa"] == pytest.approx(-0.08, abs=0.05)
-    assert taut.summary()["rms_error_of_span"] == pytest.approx(0.080, abs=0.005)
+    assert free.summary()["min_stress_kPa"] == pytest.approx(-0.76, abs=0.05)
+    assert taut.summary()["min_stress_kPa"] == pytest.approx(-0.31, abs=0.05)
+    assert taut.summary()["rms_error_of_span"] == pytest.approx(0.042, abs=0.004)
     assert taut.summary()["fallbacks"] == 0

@@ -60,7 +60,11 @@ class FMUPlant:
         return self.read()
 
     def close(self):
-        self.fmu.terminate()
+        """Free the instance; after a failed doStep the FMU refuses terminate, which must not hide that failure."""
+        try:
+            self.fmu.terminate()
+        except Exception:  # fmpy raises on the error status of a failed instance
+            pass
         self.fmu.freeInstance()
         shutil.rmtree(self._dir, ignore_errors=True)
 
