@@ -100,7 +100,7 @@ def test_the_margin_floor_approached_holds_the_fmu_above_it_without_reading_its_
     assert free.margin.min() < 9.5
     assert kept.fields_MV[-1, 0] < free.fields_MV[-1, 0] - 0.2  # held off the field limit at the end
     assert kept.summary()["fallbacks"] == 0
-    assert np.all(kept.model_margin < kept.margin)  # the membrane's margin is the lower one on this run
+    assert np.all(kept.model_margin[1:] < kept.margin[1:])  # the membrane's margin is the lower one once the fields act
 
 
 def test_the_real_time_iteration_against_the_fully_converged_nmpc(runs):

@@ -18,6 +18,8 @@ the FMU's parameters as do-mpc parameters, so an MPC sets their values (defaults
 
 from __future__ import annotations
 
+import warnings
+
 import casadi as ca
 import numpy as np
 
@@ -40,10 +42,13 @@ def default_parameters(scene, rung: str = "membrane", nodes: int = 8) -> dict:
     return {PARAMETERS[k].name: float(generated.theta_default[k]) for k in acting_parameters(generated)}
 
 
-def do_mpc_model(scene, rung: str = "membrane", nodes: int = 8):
-    """The rung of `scene` as a set-up do_mpc.model.Model ('continuous', SX), named as in the FMU."""
+def do_mpc_model(scene, rung: str = "membrane", nodes: int = 8, setup: bool = True):
+    """The rung of `scene` as a do_mpc.model.Model ('continuous', SX), named as in the FMU; setup=False
+    leaves it open for the user's own variables (a reference as _tvp, say), then model.setup()."""
     try:
-        import do_mpc
+        with warnings.catch_warnings():  # do-mpc warns at import about its optional features (ONNX, opcua, torch)
+            warnings.simplefilter("ignore")
+            import do_mpc
     except ImportError as err:
         raise ImportError("do_mpc_model needs do-mpc: pip install \"contractile[control]\"") from err
 
@@ -71,8 +76,21 @@ def do_mpc_model(scene, rung: str = "membrane", nodes: int = 8):
     outputs = functions["gen_outputs"](w, u, theta)
     for i, name in enumerate(OUTPUT_NAMES):
         model.set_expression(name, outputs[i])
-    model.setup()
+    if setup:
+        model.setup()
     return model
+
+
+def shape_in_model_order(scene, rung: str, nodes: int, zeta) -> np.ndarray:
+    """The shape ζ of reduced.dae (lengths / R, the controller model's order) in do_mpc_model's order
+    (the FMU's stage order)."""
+    generated = _generated(scene, rung, nodes)
+    stage = {int(position): i for i, position in enumerate(generated.z_rows)}
+    where = np.argsort(generated.order)  # natural unknown j sits at stage position where[j]
+    out = np.empty(len(generated.z_rows))
+    for j, value in enumerate(np.asarray(zeta, dtype=float)):
+        out[stage[int(where[j])]] = value
+    return out
 
 
 def initial_state(scene, rung: str = "membrane", nodes: int = 8):
@@ -80,11 +98,6 @@ def initial_state(scene, rung: str = "membrane", nodes: int = 8):
     in the model's order (the FMU's q, the shape in its stage order, lengths / R)."""
     from contractile.reduced.dae import build
 
-    generated = _generated(scene, rung, nodes)
     reduced = build(scene, nodes=nodes, steady=False, rung=rung)
-    natural = np.asarray(reduced.z0, dtype=float) / np.where(reduced.layout.is_position, reduced.radius, 1.0)
-    where = np.argsort(generated.order)
-    z0 = np.empty(len(generated.z_rows))
-    for j in range(reduced.n_z):  # natural unknown j sits at stage position where[j]
-        z0[list(generated.z_rows).index(int(where[j]))] = natural[j]
-    return np.asarray(reduced.x0, dtype=float), z0
+    zeta = np.asarray(reduced.z0, dtype=float) / np.where(reduced.layout.is_position, reduced.radius, 1.0)
+    return np.asarray(reduced.x0, dtype=float), shape_in_model_order(scene, rung, nodes, zeta)
