@@ -16,12 +16,11 @@ from __future__ import annotations
 import argparse
 import tempfile
 import warnings
-from pathlib import Path
 
 import numpy as np
 
 from record import ROOT, write_record
-from contractile.control import PlantLost, demo
+from contractile.control import PlantLost, Tuning, demo
 
 TITLES = {
     "nominal": "the demo's task",
@@ -30,8 +29,21 @@ TITLES = {
     "delay": "one sample of computation delay, planned for",
     "margin_floor": "a reference beyond reach, the model's margin kept above 10",
     "margin_free": "the same without the floor",
+    "margin_floor_low": "floor 5, matrix field to 12 MV/m",
     "converged": "the SQP iterated to convergence every sample",
 }
+
+
+def own_model(scene, on_fmu) -> dict:
+    """The same controller and reference on its own model (ModelPlant) against the FMU's run: the mismatch
+    the feedback corrects (tests/test_control.py pins it)."""
+    on_model = demo.track(scene, None, "membrane", 8, passive_mm=on_fmu.reference_mm[0])
+    late = on_fmu.t_s >= 1.0
+    peak_gap = np.abs(on_fmu.peak_mm - on_model.peak_mm)[late]
+    field_gap = (on_fmu.fields_MV - on_model.fields_MV)[late]
+    return {"own_rms_after_1s_mm": on_model.rms_error_mm(1.0), "peak_gap_rms_mm": float(np.sqrt(np.mean(peak_gap**2))),
+            "peak_gap_max_mm": float(peak_gap.max()), "field_gap_rms_MV": np.sqrt(np.mean(field_gap**2, axis=0)).tolist(),
+            "field_gap_mean_MV": field_gap.mean(axis=0).tolist()}
 
 
 def main(argv=None):
@@ -51,23 +63,34 @@ def main(argv=None):
                 figures[name] = {"lost": str(lost)}
                 print(f"{name:16s} lost the plant: {lost}")
                 continue
+            except Exception as failed:  # fmpy raises on the FMU's error status: the plant itself failed
+                figures[name] = {"plant_failed": str(failed)}
+                print(f"{name:16s} the plant failed: {failed}")
+                continue
             results[name] = result
             s = result.summary()
             figures[name] = {k: s[k] for k in ("rms_error_mm", "rms_error_after_1s_mm", "rms_error_of_span",
                                                 "rms_error_after_1s_of_span", "reference_span_mm", "min_margin",
                                                 "min_model_margin", "min_stress_kPa", "fallbacks", "samples")}
             figures[name]["final_matrix_field_MV"] = float(result.fields_MV[-1, 0])
+            figures[name]["estimated_pressure_min_Pa"] = float(result.estimated_pressure_Pa.min())
+            figures[name]["estimated_pressure_max_Pa"] = float(result.estimated_pressure_Pa.max())
             print(f"{name:16s} RMS {1e3 * s['rms_error_mm']:6.2f} um = {100 * s['rms_error_of_span']:.2f} % of span "
                   f"({100 * s['rms_error_after_1s_of_span']:.2f} % after 1 s)  margin: FMU >= {s['min_margin']:.2f}, "
                   f"model >= {s['min_model_margin']:.2f}  fallbacks {s['fallbacks']}")
             demo.plot(result, ROOT / "docs" / "control" / f"condition_{name}.png",
                       f"{TITLES[name]}: RMS {100 * s['rms_error_of_span']:.2f} % of span", tuning.margin_min)
+        figures["own_model"] = own_model(scene, results["nominal"])
+        taut = demo.track(scene, fmu, "membrane", 8, Tuning(no_wrinkling=True))
     figures["pressure_step"].update(demo.disturbance_figures(results["pressure_step"]))
     noisy, clean = results["noise"], results["nominal"]
     figures["noise"]["added_by_noise_mm"] = float(np.sqrt(noisy.rms_error_mm() ** 2 - clean.rms_error_mm() ** 2))
     rti, converged = results["nominal"], results["converged"]
     figures["converged"]["rti_minus_converged_rms_mm"] = rti.rms_error_mm() - converged.rms_error_mm()
     figures["converged"]["peak_difference_rms_mm"] = float(np.sqrt(np.mean((rti.peak_mm - converged.peak_mm) ** 2)))
+    figures["no_wrinkling"] = {"min_stress_kPa": taut.summary()["min_stress_kPa"],
+                               "free_min_stress_kPa": clean.summary()["min_stress_kPa"],
+                               "rms_error_of_span": taut.summary()["rms_error_of_span"]}
     e = np.abs(clean.peak_mm - clean.reference_mm)
     step_samples = np.isin(np.round(clean.t_s, 6), [time for time, _ in demo.STEPS])
     figures["nominal"]["worst_error_mm"] = float(e.max())

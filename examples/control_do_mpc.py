@@ -64,8 +64,11 @@ def main(argv=None):
         mpc.settings.store_full_solution = False
         mpc.settings.nlpsol_opts = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": 0}
         error_mm = 1e3 * (model.aux["peak_deflection"] - model.tvp["peak_reference"])
-        mpc.set_objective(lterm=(error_mm / 0.01) ** 2, mterm=0 * model.x["q[1]"])  # do-mpc's mterm sees x only
-        mpc.set_rterm(matrix_field=0.1 / 10e6**2, fiber_field=0.1 / 10e6**2)  # the RTI's move weight, per (E / 10 MV/m)²
+        # the RTI's cost (nmpc.Tuning): tracking per 0.01 mm, the squared fields a = (E / 10 MV/m)² priced
+        # linearly (which of the two fields moves), their moves squared (do-mpc's rterm is on E: about the same)
+        effort = 0.1 * ((model.u["matrix_field"] / 10e6) ** 2 + (model.u["fiber_field"] / 10e6) ** 2)
+        mpc.set_objective(lterm=(error_mm / 0.01) ** 2 + effort, mterm=0 * model.x["q[1]"])  # mterm: x only
+        mpc.set_rterm(matrix_field=0.1 / 10e6**2, fiber_field=0.1 / 10e6**2)
         mpc.bounds["lower", "_u", "pressure"] = mpc.bounds["upper", "_u", "pressure"] = pressure
         mpc.bounds["lower", "_u", "matrix_field"] = mpc.bounds["lower", "_u", "fiber_field"] = 0.0
         mpc.bounds["upper", "_u", "matrix_field"], mpc.bounds["upper", "_u", "fiber_field"] = 10e6, 15e6

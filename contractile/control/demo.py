@@ -74,7 +74,7 @@ NOISE_MM = 0.01  # 10 um RMS on the measured peak
 SETTLE_S = 0.5  # the disturbance's error is scored from 0.5 s after it
 
 
-CAP_MARGIN_MIN = 2.0  # the floor in the cap's own terms: its margin at rest is 3.85 here, the shell's 11.5
+CAP_MARGIN_MIN = 2.0  # the floor in the cap's own terms: its margin is on another scale, below 5 at rest
 
 
 def default_tuning(rung: str) -> Tuning:
@@ -99,6 +99,7 @@ def conditions(scene) -> dict:
         "delay_unplanned": (Tuning(), {"delay_samples": 1}, {}),
         "margin_floor": (Tuning(matrix_max_MV=11.0, margin_min=10.0), {}, reach),
         "margin_free": (Tuning(matrix_max_MV=11.0, margin_min=-np.inf), {}, reach),
+        "margin_floor_low": (Tuning(matrix_max_MV=12.0, margin_min=5.0), {}, reach),  # the shell pulls in first
         "converged": (Tuning(converged=True), {}, {}),
     }
 
