@@ -78,8 +78,10 @@ def main(argv=None):
         template = mpc.get_tvp_template()
 
         def tvp(t_now):
+            # do-mpc's stage k costs the state at the start of sample k under its new input: the peak there
+            # is nearly the one at the sample's end, where the reference r(t + (k + 1) h) is scored
             for k in range(HORIZON + 1):
-                template["_tvp", k, "peak_reference"] = 1e-3 * reference(t_now + k * H)
+                template["_tvp", k, "peak_reference"] = 1e-3 * reference(t_now + (k + 1) * H)
             return template
         mpc.set_tvp_fun(tvp)
         mpc.setup()
