@@ -10,9 +10,12 @@ every sample of the run, the first included, it prints the median and the maximu
 - the feedback latency: measurement in, fields out (Controller.step: the estimator's update and
   one prepared QP);
 - the sample time: everything the controller does per sample (step and prepare: the estimator's
-  prediction and gain, the margin's eigenproblem, the linearisation and condensing);
+  prediction and gain, the margin's eigenproblem, the linearisation and condensing; the first
+  sample's preparation is the constructor's, timed by the controller itself);
 
-each timed outside the controller (perf_counter around the calls), and the RMS tracking error over
+each timed outside the controller around the calls, as wall time (perf_counter: what real time
+sees) and as the process's CPU time (process_time: the work, which a busy machine's preemption
+does not inflate), and the RMS tracking error over
 the run and after the first second as fractions of the reference span. Goals: feedback median
 <= 1 ms and max <= 5 ms on the membrane controller; the sample time within the 20 ms sample on
 shell 6. --jit compiles the residuals and Jacobians with CasADi's jit (the system C compiler).
@@ -40,32 +43,47 @@ HORIZON_S = 0.2
 
 
 class TimedController:
-    """The controller with its step and prepare timed from outside, every call."""
+    """The controller with its step and prepare timed from outside, every call: wall time (perf_counter)
+    and the process's CPU time (process_time), which a busy machine's preemption does not inflate."""
 
     def __init__(self, controller: Controller):
-        self.inner, self.step_s, self.prepare_s = controller, [], []
+        self.inner, self.wall, self.cpu = controller, {"step": [], "prepare": []}, {"step": [], "prepare": []}
 
     def __getattr__(self, name):
         return getattr(self.inner, name)
 
+    def _timed(self, name, call, *args):
+        wall, cpu = time.perf_counter(), time.process_time()
+        out = call(*args)
+        self.cpu[name].append(time.process_time() - cpu)
+        self.wall[name].append(time.perf_counter() - wall)
+        return out
+
     def step(self, *args):
-        start = time.perf_counter()
-        fields = self.inner.step(*args)
-        self.step_s.append(time.perf_counter() - start)
-        return fields
+        return self._timed("step", self.inner.step, *args)
 
     def prepare(self):
-        start = time.perf_counter()
-        self.inner.prepare()
-        self.prepare_s.append(time.perf_counter() - start)
+        return self._timed("prepare", self.inner.prepare)
+
+
+def per_sample(times: dict, first_prepare_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """(feedback, sample) [ms] per sample: the step, and the step with the preparation before it (the
+    constructor's for the first sample)."""
+    feedback = 1e3 * np.array(times["step"])
+    return feedback, feedback + 1e3 * np.r_[first_prepare_s, times["prepare"][:-1]]
+
+
+def stats(name: str, values: np.ndarray) -> dict:
+    return {f"{name}_median_ms": float(np.median(values)), f"{name}_max_ms": float(values.max()),
+            f"{name}_max_sample": int(np.argmax(values))}
 
 
 def measure(scene, fmu, rung: str, nodes: int, h: float, jit: bool) -> dict:
     tuning = replace(default_tuning(rung), horizon=max(1, round(HORIZON_S / h)), jit=jit)
     started = time.perf_counter()
-    controller = TimedController(Controller(scene, rung, nodes, h, tuning))
+    inner = Controller(scene, rung, nodes, h, tuning)
+    controller = TimedController(inner)
     build_s = time.perf_counter() - started
-    first_prepare_s = controller.inner.prepare_s[0]  # inside the constructor: the first sample's preparation
     plant = FMUPlant(fmu, scene.load.pressure_Pa, h)
     try:
         with warnings.catch_warnings(record=True) as caught:
@@ -73,14 +91,13 @@ def measure(scene, fmu, rung: str, nodes: int, h: float, jit: bool) -> dict:
             result = run(controller, plant, reference(1e3 * plant.read().peak_m), 4.5)
     finally:
         plant.close()
-    feedback = 1e3 * np.array(controller.step_s)
-    # sample k: its step and the preparation before it (the constructor's for the first)
-    sample = feedback + 1e3 * np.r_[first_prepare_s, controller.prepare_s[:-1]]
+    # the first sample's preparation runs inside the constructor, which times it (Controller.prepare_s)
+    feedback, sample = per_sample(controller.wall, inner.prepare_s[0])
+    feedback_cpu, sample_cpu = per_sample(controller.cpu, inner.prepare_cpu_s[0])
     s = result.summary()
     return {"rung": rung, "nodes": nodes, "sample_ms": 1e3 * h, "horizon": tuning.horizon, "jit": jit,
-            "samples": len(feedback), "feedback_median_ms": float(np.median(feedback)),
-            "feedback_max_ms": float(feedback.max()), "feedback_max_sample": int(np.argmax(feedback)),
-            "sample_median_ms": float(np.median(sample)), "sample_max_ms": float(sample.max()),
+            "samples": len(feedback), **stats("feedback", feedback), **stats("sample", sample),
+            **stats("feedback_cpu", feedback_cpu), **stats("sample_cpu", sample_cpu),
             "build_s": build_s, "rms_error_of_span": s["rms_error_of_span"],
             "rms_error_after_1s_of_span": s["rms_error_after_1s_of_span"], "fallbacks": s["fallbacks"],
             "warnings": len(caught)}
@@ -106,14 +123,16 @@ def main(argv=None):
                 print(f"{rung:8s} {nodes:>3s}  h = {h_ms:4.0f} ms  N = {row['horizon']:2d}  feedback median "
                       f"{row['feedback_median_ms']:6.2f} ms  max {row['feedback_max_ms']:6.2f} ms (sample "
                       f"{row['feedback_max_sample']})  sample median {row['sample_median_ms']:6.2f} ms  max "
-                      f"{row['sample_max_ms']:6.2f} ms  RMS error {100 * row['rms_error_of_span']:.2f} % of span "
+                      f"{row['sample_max_ms']:6.2f} ms | CPU: feedback {row['feedback_cpu_median_ms']:6.2f} / "
+                      f"{row['feedback_cpu_max_ms']:6.2f} ms, sample {row['sample_cpu_median_ms']:6.2f} / "
+                      f"{row['sample_cpu_max_ms']:6.2f} ms | RMS error {100 * row['rms_error_of_span']:.2f} % of span "
                       f"({100 * row['rms_error_after_1s_of_span']:.2f} % after 1 s)  fallbacks {row['fallbacks']}  "
                       f"warnings {row['warnings']}", flush=True)
     print(f"load average (1 min) before {load_before:.2f}, after {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     if not args.no_record:
         name = "control_jit" if args.jit else "control"
         data = {f"{r['rung']}{r['nodes']}_{r['sample_ms']:g}ms": r for r in rows}
-        data["load_average_before"] = load_before
+        data["load_average_before"], data["load_average_after"] = load_before, os.getloadavg()[0]
         print(f"wrote {write_record(name, data)}")
     return rows
 

@@ -26,6 +26,8 @@ TITLES = {
     "nominal": "the demo's task",
     "pressure_step": "+20 % pressure at 2 s, unknown to the controller",
     "noise": "10 um RMS noise on the measured peak",
+    "volume": "the pressure step, the volume measured too (its offset a fast walk)",
+    "volume_slow_offset": "the pressure step, the volume measured too (its offset a slow walk)",
     "delay": "one sample of computation delay, planned for",
     "margin_floor": "a reference beyond reach, the model's margin kept above 10",
     "margin_free": "the same without the floor",
@@ -82,7 +84,8 @@ def main(argv=None):
                       f"{TITLES[name]}: RMS {100 * s['rms_error_of_span']:.2f} % of span", tuning.margin_min)
         figures["own_model"] = own_model(scene, results["nominal"])
         taut = demo.track(scene, fmu, "membrane", 8, Tuning(no_wrinkling=True))
-    figures["pressure_step"].update(demo.disturbance_figures(results["pressure_step"]))
+    for name in ("pressure_step", "volume", "volume_slow_offset"):
+        figures[name].update(demo.disturbance_figures(results[name]))
     noisy, clean = results["noise"], results["nominal"]
     figures["noise"]["added_by_noise_mm"] = float(np.sqrt(noisy.rms_error_mm() ** 2 - clean.rms_error_mm() ** 2))
     rti, converged = results["nominal"], results["converged"]

@@ -166,6 +166,8 @@ def test_the_controller_refuses_misuse_with_a_clear_error(scene):
     controller.prepare()
     with pytest.raises(RuntimeError, match="once after each step"):
         controller.prepare()
+    with pytest.raises(ValueError, match="a measured volume needs Tuning.volume_noise_mm3"):
+        controller.step(2.3, ahead, volume_mm3=300.0)
     with pytest.raises(ValueError, match="delay_samples must be 0 or 1"):
         Tuning(delay_samples=2)
 

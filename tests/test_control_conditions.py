@@ -66,6 +66,17 @@ def test_an_unknown_pressure_step_of_20_percent_is_rejected(runs):
     assert said == []
 
 
+def test_the_volume_measured_as_well(runs):
+    """The pressure step with the volume measured too (0.1 mm³, its model offset a random walk of its
+    own): the step is still rejected within 0.5 s to 2 % of the span, and the pressure estimate rises by
+    20 Pa to within 5 Pa (the volume's offset takes the membrane's volume error)."""
+    result, said = runs("volume")
+    f = demo.disturbance_figures(result)
+    assert f["worst_after_settle_of_span"] < 0.02, f
+    assert f["estimated_pressure_end_Pa"] - f["estimated_pressure_before_Pa"] == pytest.approx(20.0, abs=5.0)
+    assert said == []
+
+
 def test_10_um_of_measurement_noise(runs):
     """Gaussian noise of 10 um RMS on the measured peak (the EKF told so): the true peak still tracks
     within 2 % of the span over the whole run, and the noise adds less to the error than itself."""

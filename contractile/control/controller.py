@@ -48,10 +48,11 @@ class Controller:
         self.messages: list[str] = []
         self.feedback_s: list[float] = []  # per sample: step()
         self.prepare_s: list[float] = []  # per sample: prepare() (the first one inside the constructor)
+        self.prepare_cpu_s: list[float] = []  # the same in the process's CPU time
         self.samples = 0
         self._ref = None
         self._prepared = False
-        self._prepare(None, time.perf_counter())
+        self._prepare(None, time.perf_counter(), time.process_time())
 
     @property
     def horizon(self) -> int:
@@ -66,9 +67,10 @@ class Controller:
         """The controller model's pull-in margin at the predicted estimate, under the applied fields."""
         return self.estimator.margin
 
-    def step(self, peak_mm: float, reference_ahead_mm) -> np.ndarray:
+    def step(self, peak_mm: float, reference_ahead_mm, volume_mm3: float | None = None) -> np.ndarray:
         """Measurement in, fields out: (matrix, fiber) [MV/m], to apply now (or at the next sample
-        with Tuning.delay_samples = 1). Raises PlantLost after Tuning.max_fallbacks failed QPs in a row."""
+        with Tuning.delay_samples = 1). The measured volume [mm³] too where Tuning.volume_noise_mm3 says
+        the sensor gives it. Raises PlantLost after Tuning.max_fallbacks failed QPs in a row."""
         start = time.perf_counter()
         if not self._prepared:
             raise RuntimeError("call prepare() between two steps (it runs while the plant moves)")
@@ -78,11 +80,17 @@ class Controller:
                              f"got {np.asarray(reference_ahead_mm).shape}")
         if not np.isfinite(peak_mm):
             raise ValueError(f"the measured peak must be finite, got {peak_mm!r}")
-        dtheta = self.estimator.update(float(peak_mm))
+        if (volume_mm3 is not None) != self.estimator.measures_volume:
+            raise ValueError("a measured volume needs Tuning.volume_noise_mm3, and that tuning needs the volume at "
+                             f"every step (volume_noise_mm3 = {self.tuning.volume_noise_mm3}, volume_mm3 = {volume_mm3})")
+        if volume_mm3 is not None and not np.isfinite(volume_mm3):
+            raise ValueError(f"the measured volume must be finite, got {volume_mm3!r}")
+        dtheta = self.estimator.update([peak_mm] if volume_mm3 is None else [peak_mm, volume_mm3])
         a_prev = self.nmpc.prepared.a_prev
         fields, accepted = self.nmpc.feedback(dtheta, ref, self.committed)
         if self.tuning.converged:
-            fields, _ = self.nmpc.converge(self.estimator.theta, ref, a_prev, self.estimator.mode, self.committed)
+            fields, _ = self.nmpc.converge(self.estimator.model_theta, ref, a_prev, self.estimator.mode,
+                                           self.committed)
         self._ref, self._prepared = ref, False
         self.fallbacks_in_row = 0 if accepted else self.fallbacks_in_row + 1
         if not accepted:
@@ -102,24 +110,25 @@ class Controller:
 
     def prepare(self):
         """The estimator's prediction over the sample now running and the NMPC's preparation for the next."""
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         if self._prepared:
             raise RuntimeError("prepare() runs once after each step()")
-        self._prepare(np.r_[self._ref[1:], self._ref[-1]], start)
+        self._prepare(np.r_[self._ref[1:], self._ref[-1]], start, start_cpu)
 
-    def _prepare(self, ref_guess, start):
+    def _prepare(self, ref_guess, start, start_cpu):
         e = self.estimator
         if self.samples:
             try:
-                e.predict(self.applied, self._applied_before)
+                e.predict(self.applied, self._applied_before, self.nmpc.first_state(self.nmpc.plan))
             except RuntimeError as err:  # the model finds no stable state where the estimate says the plant is
                 raise PlantLost(f"the estimator lost the plant at sample {self.samples}: {err}") from None
         e.prepare_gain(self.applied)
         if ref_guess is None:  # the first sample: no reference seen yet (it enters linearly: the feedback is exact)
             ref_guess = np.full(self.horizon, e.predicted_peak_mm)
-        self.nmpc.prepare(e.theta, e.mode, ref_guess, self.applied)
+        self.nmpc.prepare(e.model_theta, e.mode, ref_guess, self.applied)
         self._prepared = True
         self.prepare_s.append(time.perf_counter() - start)
+        self.prepare_cpu_s.append(time.process_time() - start_cpu)
 
     def _say(self, text: str):
         self.messages.append(text)

@@ -8,7 +8,8 @@ previews it: each sample it gets the reference over its horizon ahead.
 
 CONDITIONS: the task under the conditions docs/control.md shows (tests/test_control_conditions.py
 checks them, benchmarks/control_conditions.py plots them): an unknown pressure step, measurement
-noise, one sample of computation delay, the margin floor approached, the fully converged NMPC.
+noise, the volume measured too, one sample of computation delay, the margin floor approached, the
+fully converged NMPC.
 """
 
 from __future__ import annotations
@@ -95,6 +96,11 @@ def conditions(scene) -> dict:
         "pressure_step": (Tuning(), {"pressure": pressure_step(scene.load.pressure_Pa)},
                           {"duration_s": 3.5, "steps": STEPS[:2]}),
         "noise": (Tuning(peak_noise_mm=NOISE_MM, pressure_walk_Pa=1.0), {"noise_mm": NOISE_MM}, {}),
+        # the volume measured as well (0.1 mm³), its model offset a fast or a slow random walk
+        "volume": (Tuning(volume_noise_mm3=0.1), {"pressure": pressure_step(scene.load.pressure_Pa)},
+                   {"duration_s": 3.5, "steps": STEPS[:2]}),
+        "volume_slow_offset": (Tuning(volume_noise_mm3=0.1, volume_walk_mm3=0.001),
+                               {"pressure": pressure_step(scene.load.pressure_Pa)}, {"duration_s": 3.5, "steps": STEPS[:2]}),
         "delay": (Tuning(delay_samples=1), {"delay_samples": 1}, {}),
         "delay_unplanned": (Tuning(), {"delay_samples": 1}, {}),
         "margin_floor": (Tuning(matrix_max_MV=11.0, margin_min=10.0), {}, reach),

@@ -1,6 +1,7 @@
 """The closed loop: a plant and a Controller, one sample of h at a time, as a user's loop runs it.
 
-Each sample: read the plant's peak (plus noise, if asked), step the controller with the
+Each sample: read the plant's peak (plus noise, if asked; and its volume where the controller's
+Tuning says a sensor gives it), step the controller with the
 reference ahead, apply its fields (one sample late with a delay), advance the plant, prepare the
 controller. The plant's pull-in margin and smallest stress are logged to verify the controller,
 never given to it. The plant's pressure may follow its own schedule (an unknown disturbance).
@@ -15,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from contractile.control.controller import ControlWarning, Controller
-from contractile.control.model import MM
+from contractile.control.model import MM, MM3
 
 SCORED_AFTER_S = 1.0  # the second score leaves out the first second
 
@@ -88,8 +89,9 @@ def run(controller: Controller, plant, reference, duration_s: float, pressure=No
     for k in range(samples):
         start = time.perf_counter()
         fallbacks = controller.fallbacks_in_row
+        volume = MM3 * measured.volume_m3 if controller.tuning.volume_noise_mm3 is not None else None
         fields = controller.step(MM * measured.peak_m + noise_mm * rng.standard_normal(),
-                                 reference_all[k + 1:k + 1 + N])
+                                 reference_all[k + 1:k + 1 + N], volume)
         step_s = time.perf_counter() - start
         applied, late = (late, fields) if delay_samples else (fields, None)
         for name, value in (("peak", measured.peak_m), ("fields", applied), ("margin", measured.pullin_margin),

@@ -22,8 +22,10 @@ import numpy as np
 from contractile.reduced.dae import PEAK, ReducedModel, build
 
 STRESS = 4  # the smallest principal stress in model.outputs
+VOLUME = 1  # the displaced volume
 MV = 1e6  # V/m per MV/m
 MM = 1e3  # mm per m
+MM3 = 1e9  # mm³ per m³
 
 
 class Buffered:
@@ -90,8 +92,9 @@ class SampledModel:
         alg = residual[self.n_x:]
         self.step_sensitivity = Buffered(ca.Function("step_sensitivity", [x, xn, zeta, fields, pressure], [
             ca.densify(ca.jacobian(residual, unknown)), ca.densify(ca.jacobian(residual, theta))]).expand())
+        measured = ca.vertcat(MM * y[PEAK], MM3 * y[VOLUME])  # what a sensor can give: peak [mm], volume [mm³]
         self.output_sensitivity = Buffered(ca.Function("output_sensitivity", [xn, zeta, fields, pressure], [
-            MM * y[PEAK], ca.densify(ca.jacobian(MM * y[PEAK], theta_n)), ca.densify(ca.jacobian(MM * y[PEAK], zeta)),
+            measured, ca.densify(ca.jacobian(measured, theta_n)), ca.densify(ca.jacobian(measured, zeta)),
             ca.densify(ca.jacobian(alg, theta_n)), ca.densify(ca.jacobian(alg, zeta))]).expand())
         step = ca.Function("g", [unknown, ca.vertcat(x, fields, pressure)], [residual]).expand()  # SX: faster
         self._newton = ca.rootfinder("be_step", "newton", step, {"abstol": 1e-10, "max_iter": 30, "error_on_fail": True})
@@ -101,11 +104,12 @@ class SampledModel:
         (stable_step without its margin)."""
         return self.stable_step(x, zeta, fields_MV, pressure_Pa, fields_before_MV)[:2]
 
-    def stable_step(self, x, zeta, fields_MV, pressure_Pa, fields_before_MV=None):
+    def stable_step(self, x, zeta, fields_MV, pressure_Pa, fields_before_MV=None, guess=None):
         """One backward-Euler sample: (x+, ζ+, margin, mode) with the margin > 0 there.
-        Newton from (x, ζ); where it fails, or lands on an unstable equilibrium (pull-in margin < 0:
-        a bare Newton solve after a large field jump can, reduced.dae.instant_state), the jump from
-        `fields_before_MV` is taken in eighths, each from the last (continuation)."""
+        Newton from `guess` (x+, ζ+) if given (the NMPC's plan has one), else from (x, ζ); where it
+        fails, or lands on an unstable equilibrium (pull-in margin < 0: a bare Newton solve after a
+        large field jump can, reduced.dae.instant_state), the jump from `fields_before_MV` is taken in
+        eighths from (x, ζ), each from the last (continuation)."""
         def newton(guess, fields):
             try:
                 sol = np.array(self._newton(guess, np.concatenate([x, fields, [pressure_Pa]]))).ravel()
@@ -117,7 +121,9 @@ class SampledModel:
             return (sol, margin, mode) if margin > 0 else None
 
         start = np.concatenate([x, zeta])
-        found = newton(start, fields_MV)
+        found = newton(start if guess is None else np.concatenate(guess), fields_MV)
+        if found is None and guess is not None:
+            found = newton(start, fields_MV)
         if found is None and fields_before_MV is not None:
             found = (start,)
             for tau in np.linspace(0.125, 1.0, 8):

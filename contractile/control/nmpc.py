@@ -78,6 +78,9 @@ class Tuning:
     pressure_walk_Pa: float = 2.0  # of the unknown pressure's change per sample
     pressure_prior_Pa: float = 10.0  # of the pressure at the start, about the scene's
     state_walk: float = 1e-4  # of the viscous states' model error per sample
+    volume_noise_mm3: float | None = None  # of the volume measurement [mm³]; None: the volume is not measured
+    volume_walk_mm3: float = 1.0  # of the change per sample of the model's volume offset
+    volume_prior_mm3: float = 20.0  # of that offset at the start
     delay_samples: int = 0  # 1: the fields computed at t_k are applied from t_k+1 (one sample of computation delay)
     max_fallbacks: int = 5  # consecutive failed QPs after which the controller reports the plant lost
     converged: bool = False  # iterate the SQP to convergence at every sample (the yardstick; not real time)
@@ -90,9 +93,12 @@ class Tuning:
         for name in ("matrix_max_MV", "fiber_max_MV"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0 MV/m, got {getattr(self, name)!r}")
-        for name in ("peak_noise_mm", "pressure_walk_Pa", "pressure_prior_Pa", "state_walk"):
+        for name in ("peak_noise_mm", "pressure_walk_Pa", "pressure_prior_Pa", "state_walk", "volume_walk_mm3",
+                     "volume_prior_mm3"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
+        if self.volume_noise_mm3 is not None and not self.volume_noise_mm3 > 0:
+            raise ValueError(f"volume_noise_mm3 must be > 0 (or None: no volume measured), got {self.volume_noise_mm3!r}")
         if self.max_fallbacks < 1:
             raise ValueError(f"max_fallbacks must be >= 1, got {self.max_fallbacks}")
 
@@ -207,6 +213,11 @@ class RTIController:
         """The plan moved one sample on, its last stage repeated."""
         w = plan.w.reshape(self.tuning.horizon, self.stage)
         return Plan(np.vstack([w[1:], w[-1:]]).ravel(), plan.lam_x, plan.lam_a)
+
+    def first_state(self, plan: Plan) -> tuple[np.ndarray, np.ndarray]:
+        """The plan's state (x, ζ) at the end of its first sample."""
+        nx = self.sampled.n_x
+        return plan.w[2:2 + nx], plan.w[2 + nx:2 + nx + self.sampled.n_z]
 
     def fields(self, plan: Plan, stage: int = 0) -> np.ndarray:
         """The plan's fields [MV/m] over its sample `stage`."""

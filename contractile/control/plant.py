@@ -22,6 +22,7 @@ OUTPUTS = 6  # peak, volume, twist, thickness stretch, smallest principal stress
 @dataclass
 class Measurement:
     peak_m: float
+    volume_m3: float
     min_principal_stress_Pa: float
     pullin_margin: float
 
@@ -49,7 +50,7 @@ class FMUPlant:
 
     def read(self) -> Measurement:
         y = self.fmu.getReal(list(range(VR_OUTPUT, VR_OUTPUT + OUTPUTS)))
-        return Measurement(y[0], y[4], y[5])
+        return Measurement(y[0], y[1], y[4], y[5])
 
     def advance(self, fields_MV, pressure_Pa: float | None = None) -> Measurement:
         """One sample under the fields [MV/m] and the pressure (default the plant's own) held."""
@@ -82,7 +83,7 @@ class ModelPlant:
         y = self.fine.model.outputs(self.x, self.zeta * self.fine.z_scale,
                                     np.concatenate([[self.now], MV * self.fields])).full().ravel()
         margin, _ = self.fine.margin(self.x, self.zeta, self.fields, self.now)
-        return Measurement(y[0], y[4], margin)
+        return Measurement(y[0], y[1], y[4], margin)
 
     def advance(self, fields_MV, pressure_Pa: float | None = None) -> Measurement:
         before, self.fields = self.fields, np.asarray(fields_MV, dtype=float)
