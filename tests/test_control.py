@@ -267,3 +267,13 @@ def test_the_optional_no_wrinkling_constraint_lifts_the_fmus_smallest_stress(sce
     assert taut.summary()["min_stress_kPa"] == pytest.approx(-0.31, abs=0.05)
     assert taut.summary()["rms_error_of_span"] == pytest.approx(0.042, abs=0.004)
     assert taut.summary()["fallbacks"] == 0
+
+
+@pytest.mark.consistency
+def test_daqp_called_directly_gives_the_fields_of_casadis_qpoases(scene, plant_fmu):
+    """The QP by DAQP's own interface (the default) and by qpOASES through casadi.conic (another solver,
+    another interface), on the same 1 s of the demo's task: the same fields to 1e-4 MV/m (4.8e-5 measured:
+    the two solvers' tolerances, carried through the loop)."""
+    direct, _ = quiet_track(scene, plant_fmu, "membrane", 8, Tuning(), duration_s=1.0)
+    other, _ = quiet_track(scene, plant_fmu, "membrane", 8, Tuning(qp_solver="qpoases"), duration_s=1.0)
+    assert np.abs(direct.fields_MV - other.fields_MV).max() < 1e-4

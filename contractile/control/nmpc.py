@@ -37,7 +37,8 @@ Each sample makes one Gauss-Newton SQP step from the shifted previous plan
   linearly; to first order in p);
 - feedback (measurement in, fields out): Δθ = θ⁺ − θ⁻ from the estimator,
   the QP's vectors updated by two matrix-vector products, one QP solve by
-  a CasADi conic active-set solver (DAQP; qpOASES gives the same steps).
+  the dual active-set solver DAQP, called through its own interface
+  (CasADi's conic plugins, qpOASES say, through Tuning.qp_solver).
 
 A QP that fails, or a step that is not finite, keeps the last accepted
 plan, shifted by a sample (the controller says so). `converge` iterates
@@ -47,6 +48,7 @@ for the real-time iteration.
 
 from __future__ import annotations
 
+import ctypes
 from dataclasses import dataclass
 
 import casadi as ca
@@ -71,7 +73,7 @@ class Tuning:
     move: float = 1e-1  # per unit of a = (E / 10 MV/m)², squared
     effort: float = 1e-1  # per unit of a, linear
     slack: float = 1e4
-    qp_solver: str = "daqp"
+    qp_solver: str = "daqp"  # DAQP called directly; another name: that casadi.conic plugin
     jit: bool = False  # compile the residuals and Jacobians to C (CasADi jit, the system C compiler)
     # the estimator (estimator.py): standard deviations
     peak_noise_mm: float = 0.001  # of the peak measurement
@@ -113,6 +115,30 @@ def squared(fields_MV) -> np.ndarray:
 
 def fields_of(a) -> np.ndarray:
     return FIELD_REF_MV * np.sqrt(np.maximum(np.asarray(a, dtype=float), 0.0))
+
+
+class DaqpQP:
+    """min ½ uᵀHu + gᵀu s.t. lbx ≤ u ≤ ubx, lba ≤ A u ≤ uba by DAQP's own Python interface, called as a
+    casadi.conic Function is: CasADi's wrapper costs more per call than DAQP's solve at this size
+    (docs/control.md). Infinite bounds are DAQP's 1e30."""
+
+    INF = 1e30
+
+    def __init__(self):
+        self._success = False
+
+    def __call__(self, h, g, a, lbx, ubx, lba, uba, lam_x0=None, lam_a0=None) -> dict:
+        import daqp
+
+        n = len(g)
+        upper = np.minimum(np.r_[ubx, uba], self.INF)
+        lower = np.maximum(np.r_[lbx, lba], -self.INF)
+        x, _, flag, info = daqp.solve(h, g, a, upper, lower, np.zeros(len(upper), dtype=ctypes.c_int))
+        self._success = flag in (1, 2)  # optimal, or optimal within DAQP's soft tolerance
+        return {"x": x, "lam_x": info["lam"][:n], "lam_a": info["lam"][n:]}
+
+    def stats(self) -> dict:
+        return {"success": self._success}
 
 
 @dataclass
@@ -195,8 +221,11 @@ class RTIController:
         self._lb_in = np.tile(np.r_[[t.margin_min], [0.0] * (soft - 1)], N)
         self._lbu = np.tile(np.r_[0.0, 0.0, np.zeros(soft)], N)
         self._ubu = np.tile(np.r_[squared(t.field_max), np.full(soft, np.inf)], N)
-        self.qp = ca.conic("rti_qp", t.qp_solver, {"h": ca.Sparsity.dense(n_u, n_u), "a": ca.Sparsity.dense(N * soft, n_u)},
-                           self._qp_options())
+        if t.qp_solver == "daqp":
+            self.qp = DaqpQP()
+        else:
+            self.qp = ca.conic("rti_qp", t.qp_solver, {"h": ca.Sparsity.dense(n_u, n_u),
+                                                       "a": ca.Sparsity.dense(N * soft, n_u)}, self._qp_options())
 
     def _qp_options(self) -> dict:
         if self.tuning.qp_solver == "qpoases":
