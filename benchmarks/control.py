@@ -18,7 +18,8 @@ sees) and as the process's CPU time (process_time: the work, which a busy machin
 does not inflate), and the RMS tracking error over
 the run and after the first second as fractions of the reference span. Goals: feedback median
 <= 1 ms and max <= 5 ms on the membrane controller; the sample time within the 20 ms sample on
-shell 6. --jit compiles the residuals and Jacobians with CasADi's jit (the system C compiler).
+shell 6. Beside them, one QP timed through DAQP's own interface (the controller's) and through
+casadi.conic. --jit compiles the residuals and Jacobians with CasADi's jit (the system C compiler).
 The figures go to docs/data/control.json (benchmarks/record.py) unless --no-record.
 """
 
@@ -37,6 +38,7 @@ from record import write_record
 from contractile.control import Controller
 from contractile.control.demo import build_plant_fmu, default_tuning, demo_scene, reference
 from contractile.control.loop import run
+from contractile.control.nmpc import DaqpQP
 from contractile.control.plant import FMUPlant
 
 HORIZON_S = 0.2
@@ -103,6 +105,31 @@ def measure(scene, fmu, rung: str, nodes: int, h: float, jit: bool) -> dict:
             "warnings": len(caught)}
 
 
+def qp_interfaces(scene, repeats: int = 200) -> dict:
+    """One prepared QP of the membrane controller (the demo's first sample), solved by DAQP through its
+    own interface (nmpc.DaqpQP, the controller's) and through casadi.conic's 'daqp' plugin: the median
+    per call [ms] of each, and the largest difference of their solutions."""
+    import casadi as ca
+
+    controller = Controller(scene, "membrane", 8, 0.02)
+    nmpc, q = controller.nmpc, controller.nmpc.prepared.qp
+    wu = nmpc.prepared.guess.w[nmpc._inputs]
+    args = dict(h=q["h"], g=q["g"], a=q["a"], lbx=nmpc._lbu - wu, ubx=nmpc._ubu - wu, lba=nmpc._lb_in - q["c"],
+                uba=np.full(len(q["c"]), np.inf))
+    conic = ca.conic("qp", "daqp", {"h": ca.Sparsity.dense(*q["h"].shape), "a": ca.Sparsity.dense(*q["a"].shape)},
+                     {"error_on_fail": False})
+    out, spent = {}, {}
+    for name, solver in (("daqp_direct", DaqpQP()), ("casadi_conic_daqp", conic)):
+        times = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            out[name] = np.array(solver(**args)["x"]).ravel()
+            times.append(time.perf_counter() - start)
+        spent[f"{name}_median_ms"] = 1e3 * float(np.median(times))
+    spent["solution_difference"] = float(np.abs(out["daqp_direct"] - out["casadi_conic_daqp"]).max())
+    return spent
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--samples-ms", type=float, nargs="+", default=[20.0])
@@ -128,10 +155,15 @@ def main(argv=None):
                       f"{row['sample_cpu_max_ms']:6.2f} ms | RMS error {100 * row['rms_error_of_span']:.2f} % of span "
                       f"({100 * row['rms_error_after_1s_of_span']:.2f} % after 1 s)  fallbacks {row['fallbacks']}  "
                       f"warnings {row['warnings']}", flush=True)
+    interfaces = qp_interfaces(scene)
+    print(f"one QP of the membrane controller: DAQP directly {interfaces['daqp_direct_median_ms']:.3f} ms, through "
+          f"casadi.conic {interfaces['casadi_conic_daqp_median_ms']:.3f} ms (medians; solutions differ by "
+          f"{interfaces['solution_difference']:.1e})")
     print(f"load average (1 min) before {load_before:.2f}, after {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     if not args.no_record:
         name = "control_jit" if args.jit else "control"
         data = {f"{r['rung']}{r['nodes']}_{r['sample_ms']:g}ms": r for r in rows}
+        data["qp_interfaces"] = interfaces
         data["load_average_before"], data["load_average_after"] = load_before, os.getloadavg()[0]
         print(f"wrote {write_record(name, data)}")
     return rows
