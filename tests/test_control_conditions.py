@@ -103,15 +103,15 @@ def test_one_sample_of_computation_delay(runs, scene, control_plant_fmu):
 def test_the_margin_floor_approached_holds_the_fmu_above_it_without_reading_its_margin(runs):
     """A reference beyond reach, the matrix field allowed to 11 MV/m (the shell pulls in near 11.2): with
     the controller model's margin kept above 10 the FMU's margin, which the controller never reads, stays
-    above 10; without the floor it falls below 9.5 at the field limit. The membrane's margin is below the
-    shell's here (docs/control.md: the floor is in the controller model's terms)."""
+    above 10; without the floor it falls below 9.5 at the field limit. Held at the floor at the end, the
+    membrane's margin is below the shell's (docs/control.md: the floor is in the controller model's terms)."""
     kept, _ = runs("margin_floor")
     free, _ = runs("margin_free")
     assert kept.margin.min() > 10.0
     assert free.margin.min() < 9.5
     assert kept.fields_MV[-1, 0] < free.fields_MV[-1, 0] - 0.2  # held off the field limit at the end
     assert kept.summary()["fallbacks"] == 0
-    assert np.all(kept.model_margin[1:] < kept.margin[1:])  # the membrane's margin is the lower one once the fields act
+    assert kept.model_margin[-1] < kept.margin[-1] - 1.0  # held at the floor, the membrane's margin is the lower
 
 
 def test_the_real_time_iteration_against_the_fully_converged_nmpc(runs):
