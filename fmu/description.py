@@ -27,6 +27,10 @@ UNITS = {
     "rad": ({"rad": 1}, [("deg", 57.29577951308232)]),
     "s": ({"s": 1}, []),
     "1/s": ({"s": -1}, []),
+    "kg": ({"kg": 1}, [("g", 1e3)]),
+    "kg/s": ({"kg": 1, "s": -1}, [("g/s", 1e3)]),
+    "K": ({"K": 1}, []),
+    "m3/(s.Pa)": ({"kg": -1, "m": 4, "s": 1}, []),
 }
 
 
@@ -34,9 +38,12 @@ def _attrs(**values) -> str:
     return " ".join(f"{k}={quoteattr(str(v))}" for k, v in values.items() if v is not None)
 
 
-def _unit_definitions(version: int) -> str:
+def _unit_definitions(version: int, used: set[str] | None = None) -> str:
+    """The units of UNITS that `used` names (all of them when None)."""
     lines = ["  <UnitDefinitions>"]
     for name, (base, display) in UNITS.items():
+        if used is not None and name not in used:
+            continue
         lines.append(f"    <Unit name={quoteattr(name)}>")
         lines.append(f"      <BaseUnit {_attrs(**base)}/>")
         for d_name, factor in display:
@@ -104,29 +111,36 @@ def _float(x) -> str:
 
 def model_description(model: GeneratedModel, version: int) -> str:
     """The modelDescription.xml text for FMI `version` (2 or 3)."""
-    stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
     shape = "cap rung" if model.rung == "cap" else f"{model.rung} rung, {model.layout.nodes} elements"
     if getattr(model.layout, "families", 1) > 1:
         shape += f", uniform fibers averaged over {model.layout.families} orientations"
     description = f"contractile reduced model ({shape}) of scene {model.scene_name}"
+    return description_xml(variables(model), model.guid, description, model.n_q, version, MODEL_IDENTIFIER,
+                           sources(version))
+
+
+def description_xml(table: list[dict], guid: str, description: str, n_states: int, version: int,
+                    identifier: str, files: tuple[str, ...]) -> str:
+    """modelDescription.xml for FMI `version` from a variable table (as variables() makes it), with n_states
+    continuous states at VR_STATE + i and their derivatives at VR_DERIVATIVE + i."""
+    stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
     default = '  <DefaultExperiment startTime="0.0" stopTime="3.0" tolerance="1e-06" stepSize="0.001"/>'
-    table = variables(model)
     index = {v["vr"]: i + 1 for i, v in enumerate(table)}  # FMI 2 indices are 1-based positions
-    n_states = model.n_q
+    units = {v["unit"] for v in table if v.get("unit")}
     if version == 2:
         caps = 'canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="true"'
         head = [
             '<?xml version="1.0" encoding="UTF-8"?>',
-            f'<fmiModelDescription fmiVersion="2.0" modelName="{MODEL_IDENTIFIER}" guid="{model.guid}"',
+            f'<fmiModelDescription fmiVersion="2.0" modelName="{identifier}" guid="{guid}"',
             f'  description={quoteattr(description)} generationTool="contractile" generationDateAndTime="{stamp}"',
             '  variableNamingConvention="structured" numberOfEventIndicators="0">',
-            f'  <ModelExchange modelIdentifier="{MODEL_IDENTIFIER}" needsExecutionTool="false" '
+            f'  <ModelExchange modelIdentifier="{identifier}" needsExecutionTool="false" '
             f'completedIntegratorStepNotNeeded="true" canNotUseMemoryManagementFunctions="false" {caps}>',
-            _source_files(2), "  </ModelExchange>",
-            f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" '
+            _source_files(files), "  </ModelExchange>",
+            f'  <CoSimulation modelIdentifier="{identifier}" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" '
             f'canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" '
-            f'canNotUseMemoryManagementFunctions="false" {caps}>', _source_files(2), "  </CoSimulation>",
-            _unit_definitions(2),
+            f'canNotUseMemoryManagementFunctions="false" {caps}>', _source_files(files), "  </CoSimulation>",
+            _unit_definitions(2, units),
             '  <LogCategories>\n    <Category name="logStatusError" description="errors, with the reason"/>\n'
             '    <Category name="logAll" description="every message"/>\n  </LogCategories>',
             default, "  <ModelVariables>"]
@@ -163,13 +177,13 @@ def model_description(model: GeneratedModel, version: int) -> str:
         caps = 'canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivatives="true"'
         head = [
             '<?xml version="1.0" encoding="UTF-8"?>',
-            f'<fmiModelDescription fmiVersion="3.0" modelName="{MODEL_IDENTIFIER}" instantiationToken="{model.guid}"',
+            f'<fmiModelDescription fmiVersion="3.0" modelName="{identifier}" instantiationToken="{guid}"',
             f'  description={quoteattr(description)} generationTool="contractile" generationDateAndTime="{stamp}"',
             '  variableNamingConvention="structured">',
-            f'  <ModelExchange modelIdentifier="{MODEL_IDENTIFIER}" needsCompletedIntegratorStep="false" {caps}/>',
-            f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="true" '
+            f'  <ModelExchange modelIdentifier="{identifier}" needsCompletedIntegratorStep="false" {caps}/>',
+            f'  <CoSimulation modelIdentifier="{identifier}" canHandleVariableCommunicationStepSize="true" '
             f'hasEventMode="false" maxOutputDerivativeOrder="0" providesIntermediateUpdate="false" {caps}/>',
-            _unit_definitions(3),
+            _unit_definitions(3, units),
             '  <LogCategories>\n    <Category name="logStatusError" description="errors, with the reason"/>\n'
             '    <Category name="logAll" description="every message"/>\n  </LogCategories>',
             default, "  <ModelVariables>",
@@ -202,11 +216,12 @@ def model_description(model: GeneratedModel, version: int) -> str:
     raise ValueError(f"FMI version must be 2 or 3, got {version!r}")
 
 
-def build_description(version: int = 3) -> str:
+def build_description(version: int = 3, files: tuple[str, ...] | None = None,
+                      identifier: str = MODEL_IDENTIFIER) -> str:
     """sources/buildDescription.xml (FMI 3): what an importer compiles to rebuild the binary."""
-    files = "\n".join(f'      <SourceFile name="{name}"/>' for name in sources(version))
+    files = "\n".join(f'      <SourceFile name="{name}"/>' for name in (files or sources(version)))
     return ('<?xml version="1.0" encoding="UTF-8"?>\n<fmiBuildDescription fmiVersion="3.0">\n'
-            f'  <BuildConfiguration modelIdentifier="{MODEL_IDENTIFIER}" description="C99; link with the math library (-lm)">\n'
+            f'  <BuildConfiguration modelIdentifier="{identifier}" description="C99; link with the math library (-lm)">\n'
             f'    <SourceFileSet language="C99">\n{files}\n    </SourceFileSet>\n'
             '  </BuildConfiguration>\n</fmiBuildDescription>\n')
 
@@ -216,6 +231,6 @@ def sources(version: int) -> tuple[str, ...]:
     return (*COMMON_SOURCES, f"fmi{version}.c")
 
 
-def _source_files(version: int) -> str:
-    files = "\n".join(f'      <File name="{name}"/>' for name in sources(version))
+def _source_files(names) -> str:
+    files = "\n".join(f'      <File name="{name}"/>' for name in names)
     return f"    <SourceFiles>\n{files}\n    </SourceFiles>"

@@ -46,13 +46,25 @@ def _c_string(text: str) -> str:
     return f'"{text}"'
 
 
+def _c_double(x: float) -> str:
+    return "INFINITY" if x == float("inf") else "(-INFINITY)" if x == -float("inf") else repr(float(x))
+
+
+def input_table(names, units, minima, maxima, rules) -> list[str]:
+    """Each input's bounds, unit and rule as the C runtime checks them (component.c: check_input)."""
+    return [f"#define CX_INPUT_MIN {{{', '.join(_c_double(x) for x in minima)}}}",
+            f"#define CX_INPUT_MAX {{{', '.join(_c_double(x) for x in maxima)}}}",
+            "#define CX_INPUT_UNITS {" + ", ".join(_c_string(u) for u in units) + "}",
+            "#define CX_INPUT_RULES {" + ", ".join(_c_string(r) for r in rules) + "}"]
+
+
 def _input_rules(rung: str) -> list[str]:
     """contractile.inputs' rules as the C runtime checks them: the same bounds, the same words."""
     low = pressure_min(rung)
-    return [f"#define CX_PRESSURE_MIN {'(-INFINITY)' if low is None else repr(low)}",
-            f"#define CX_PRESSURE_RULE {_c_string(inputs.pressure_rule(rung) or '')}",
-            f"#define CX_FIELD_MAX {inputs.FIELD_MAX_V_PER_M!r}",
-            f"#define CX_FIELD_RULE {_c_string(inputs.FIELD_RULE)}"]
+    pressure = (-float("inf") if low is None else low, float("inf"), inputs.pressure_rule(rung) or "")
+    field = (0.0, inputs.FIELD_MAX_V_PER_M, inputs.FIELD_RULE)
+    rows = [pressure if name == "pressure" else field for name in INPUT_NAMES]
+    return input_table(INPUT_NAMES, [unit for _, unit, _, _ in INPUTS], *zip(*rows))
 
 
 def write_interface_header(model: GeneratedModel, directory) -> str:

@@ -11,7 +11,11 @@
 #include <stddef.h>
 
 #include "fmu_data.h"
+#ifdef CX_PLAIN_ODE /* a plain ODE component (ode.h), or the membrane (reduced/runtime/solver.h) */
+#include "ode.h"
+#else
 #include "solver.h"
+#endif
 
 typedef enum { CX_INSTANTIATED, CX_INITIALIZATION, CX_RUNNING, CX_TERMINATED, CX_FAILED } cx_phase;
 
