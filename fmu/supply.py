@@ -79,10 +79,27 @@ class Restriction:
         return math.pi * self.diameter_m**4 / (128.0 * self.viscosity_Pa_s * self.length_m)
 
 
-def equations(m, u, theta) -> dict:
-    """The supply's expressions (CasADi) in the state m, the inputs u and the parameters θ, by name."""
+def inputs_for(membranes: int) -> tuple:
+    """The inputs with `membranes` volume inputs (SSP has no summing connection: one per membrane)."""
+    if membranes == 1:
+        return INPUTS
+    first = INPUTS[0]
+    volumes = tuple((volume_input(k), *first[1:6], f"volume membrane {k + 1} adds to the chamber")
+                    for k in range(membranes))
+    return volumes + INPUTS[1:]
+
+
+def volume_input(k: int, membranes: int = 1) -> str:
+    """The name of membrane k's volume input (0-based)."""
+    return "membrane_volume" if k == 0 else f"membrane_volume_{k + 1}"
+
+
+def equations(m, u, theta, membranes: int = 1) -> dict:
+    """The supply's expressions (CasADi) in the state m, the inputs u (the membranes' volumes, then
+    source pressure and valve opening) and the parameters θ, by name."""
     V0, G, p_atm, T = theta[0], theta[1], theta[2], theta[3]
-    Vm, ps, s = u[0], u[1], u[2]
+    Vm = sum((u[k] for k in range(1, membranes)), u[0])
+    ps, s = u[membranes], u[membranes + 1]
     volume = V0 + Vm
     # outside the domain (no volume, no gas) NaN, which the runtime refuses with DOMAIN_RULE's words
     p_abs = ca.if_else(ca.logic_and(volume > 0, m > 0), m * GAS_CONSTANT_AIR * T / volume, np.nan)
@@ -91,9 +108,10 @@ def equations(m, u, theta) -> dict:
     return {"volume": volume, "p_abs": p_abs, "pressure": p_abs - p_atm, "mass_flow": flow}
 
 
-def initial_mass(u, theta):
-    """m at the start: the chamber at its initial gauge pressure θ[4], with volume V0 + Vm."""
-    return (theta[2] + theta[4]) * (theta[0] + u[0]) / (GAS_CONSTANT_AIR * theta[3])
+def initial_mass(volume, theta):
+    """m at the start: the chamber at its initial gauge pressure θ[4], with volume V0 + `volume`
+    (the membranes' together)."""
+    return (theta[2] + theta[4]) * (theta[0] + volume) / (GAS_CONSTANT_AIR * theta[3])
 
 
 @dataclass
@@ -134,20 +152,21 @@ def default_theta(dead_volume_m3: float, conductance: float, initial_pressure_Pa
     return np.array([dead_volume_m3, conductance, atmospheric_pressure_Pa, temperature_K, initial_pressure_Pa])
 
 
-def generate(theta_default, input_start) -> SupplyModel:
+def generate(theta_default, input_start, membranes: int = 1) -> SupplyModel:
     """The supply as the plain ODE runtime's Functions: rate f(x, u, θ), its Jacobian ∂f/∂x, outputs
     g(x, u, θ), the initial state x0(u, θ), and the forward products for the directional derivatives."""
-    x, u, theta = ca.SX.sym("x", 1), ca.SX.sym("u", len(INPUTS)), ca.SX.sym("theta", len(PARAMETERS))
-    e = equations(x[0], u, theta)
+    inputs = inputs_for(membranes)
+    x, u, theta = ca.SX.sym("x", 1), ca.SX.sym("u", len(inputs)), ca.SX.sym("theta", len(PARAMETERS))
+    e = equations(x[0], u, theta, membranes)
     rate = e["mass_flow"]
     y = ca.vertcat(e["pressure"], e["mass_flow"])
-    dx, du = ca.SX.sym("dx", 1), ca.SX.sym("du", len(INPUTS))
+    dx, du = ca.SX.sym("dx", 1), ca.SX.sym("du", len(inputs))
     both, seed = ca.vertcat(x, u), ca.vertcat(dx, du)
     functions = [
         ca.Function("gen_rate", [x, u, theta], [rate], ["x", "u", "theta"], ["rate"]),
         ca.Function("gen_jacobian", [x, u, theta], [ca.jacobian(rate, x)], ["x", "u", "theta"], ["J"]),
         ca.Function("gen_outputs", [x, u, theta], [y], ["x", "u", "theta"], ["y"]),
-        ca.Function("gen_initial", [u, theta], [initial_mass(u, theta)], ["u", "theta"], ["x0"]),
+        ca.Function("gen_initial", [u, theta], [initial_mass(e["volume"] - theta[0], theta)], ["u", "theta"], ["x0"]),
         ca.Function("gen_volume", [x, u, theta], [e["volume"]], ["x", "u", "theta"], ["V"]),
         ca.Function("gen_outputs_fwd", [x, u, theta, dx, du], [ca.jtimes(y, both, seed)],
                     ["x", "u", "theta", "dx", "du"], ["dy"]),
@@ -156,7 +175,9 @@ def generate(theta_default, input_start) -> SupplyModel:
     ]
     theta_default, input_start = np.asarray(theta_default, float), np.asarray(input_start, float)
     check_parameters(theta_default)
-    return SupplyModel(functions, theta_default, input_start)
+    if len(input_start) != len(inputs):
+        raise ValueError(f"the supply with {membranes} membrane(s) has {len(inputs)} inputs, got {len(input_start)} start values")
+    return SupplyModel(functions, theta_default, input_start, inputs=inputs)
 
 
 def check_parameters(theta) -> None:
