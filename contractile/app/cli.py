@@ -228,6 +228,49 @@ def _control(args) -> int:
     return 0
 
 
+def _system(args) -> int:
+    """The membrane in a pneumatic circuit: an SSP (contractile/app/system/ssp.py), run in ecos (engine.py)."""
+    from contractile.app.system import engine
+    from contractile.app.system.spec import SystemSpecError, load_spec
+
+    if args.action == "build":
+        from contractile.app.system.ssp import build_ssp, validate
+        from contractile.fmu.build import FMUBuildError
+
+        try:
+            spec = load_spec(args.spec)
+        except SystemSpecError as err:
+            raise OptionError(str(err)) from None
+        try:
+            path = build_ssp(spec, args.out)
+        except FMUBuildError as err:
+            print(f"contractile: error: {err}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        problems = validate(path)
+        if problems:
+            print(f"contractile: the SSP does not validate: {problems[0]}", file=sys.stderr)
+            return EXIT_RUN_FAILED
+        print(f"wrote {path}: {len(spec.membranes)} membrane(s) and the supply, validated against the SSP 1.0 schema")
+        return 0
+    from contractile.app.system.run import run
+
+    try:
+        out = run(args.ssp, args.step, args.until, args.out, args.coupling)
+    except engine.EngineMissing as err:
+        raise OptionError(str(err)) from None
+    except engine.CouplingFailed as err:
+        print(f"contractile: run failed: {err}", file=sys.stderr)
+        return EXIT_RUN_FAILED
+    except ValueError as err:
+        raise OptionError(str(err)) from None
+    if out["warning"]:
+        print(f"contractile: warning: {out['warning']}", file=sys.stderr)
+    e = out["estimate"]
+    print(f"wrote {out['csv']} and {out['plot']} ({args.coupling}, step {args.step:g} s to {args.until:g} s); "
+          f"coupling ratio a = {e['coupling_ratio']:.3g}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="contractile", description="Soft electrically contractile membranes: scenes, models, results.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -316,6 +359,21 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--nodes", type=int, default=8, help="the controller model's elements (default 8; the cap has 1)")
     demo.add_argument("--duration", type=float, default=4.5, help="simulated time [s] (default 4.5)")
     control.set_defaults(handler=_control)
+
+    system = sub.add_parser("system", help="the membrane in a pneumatic circuit: an SSP, co-simulated (docs/system.md)")
+    system_sub = system.add_subparsers(dest="action", required=True)
+    system_build = system_sub.add_parser("build", help="write the circuit of SPEC.toml as an SSP 1.0 file with its FMUs")
+    system_build.add_argument("spec", help="the system spec (TOML: membranes, supply, protocol; docs/system.md)")
+    system_build.add_argument("--out", required=True, help="the .ssp file to write")
+    system_run = system_sub.add_parser("run", help="co-simulate an SSP in ecos: CSV with units and a plot")
+    system_run.add_argument("ssp", help="the .ssp file (contractile system build)")
+    system_run.add_argument("--step", type=float, default=1e-3, help="communication step [s] (default 1e-3)")
+    system_run.add_argument("--until", type=float, default=3.0, help="stop time [s] (default 3)")
+    system_run.add_argument("--coupling", default="ecos", choices=("ecos", "jacobi", "gauss-seidel", "iterated"),
+                            help="ecos (default; Jacobi), or our fmpy master: jacobi, gauss-seidel, or iterated "
+                                 "(get/set FMU state, stable at any dead volume)")
+    system_run.add_argument("--out", default="runs/system", help="folder for system.csv and system.png (default runs/system)")
+    system.set_defaults(handler=_system)
     return parser
 
 

@@ -5,7 +5,7 @@ it reads the SSP, instantiates the FMUs, applies their parameter sets and
 steps them at a fixed communication step, exchanging the connected values
 after every step (Jacobi; ecos offers no other order). The source protocol,
 which SSP 1.0 cannot express, is the SSP's org.contractile.protocol
-annotation, applied as ecos scenario actions. Where ecos cannot serve (a
+annotation, applied by an ecos listener at the start of the step at its time. Where ecos cannot serve (a
 Gauss–Seidel order, a step iterated with get/set FMU state), run_fmpy is a
 small master of our own on fmpy, reading the same SSP.
 """
@@ -117,14 +117,24 @@ def run_ecos(ssp_path, step: float, until: float) -> dict:
     rows = []
     ecospy.EcosLib.set_log_level("err")
 
+    actions = protocol_actions(system, step)
+    pending = [a for a in actions if a[0] > 0]
+
     class Record(ecospy.SimulationListener):
+        """Applies the protocol's changes at the step that starts at their time (ecospy's scenario
+        actions did not apply here, measured with 0.7.2), and records every series after each step."""
+
+        def pre(self, info):
+            while pending and pending[0][0] <= info.time + 1e-9 * max(1.0, info.time):
+                _, target, value = pending.pop(0)
+                sim.set_real(target, value)
+
         def post(self, info):
             rows.append([info.time] + [sim.get_real(n) for n in names])
 
     steps = int(round(until / step))
     with ecospy.EcosSimulation(ssp_path=str(ssp_path), step_size=step) as sim:
-        sim.add_scenario(real_actions=[a for a in protocol_actions(system, step) if a[0] > 0])
-        for _, target, value in (a for a in protocol_actions(system, step) if a[0] == 0):
+        for _, target, value in (a for a in actions if a[0] == 0):
             sim.set_real(target, value)
         sim.add_listener("record", Record())
         if not sim.init():

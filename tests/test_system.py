@@ -1,0 +1,211 @@
+"""The membrane in a pneumatic circuit: the supply FMU, the SSP, the engine against the monolithic solve.
+
+The SSPs are built once per module (a membrane FMU and the supply's, about
+15 s each). The engine's tolerance is the measured table's (docs/data/system.json,
+benchmarks/system.py) at 1 ms and the weakest coupling, with a margin of 2.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import fmpy
+import numpy as np
+import pytest
+from fmpy.validation import validate_fmu
+
+from contractile.app.cli import main
+from contractile.app.system import engine, monolithic, stability
+from contractile.app.system.spec import SystemSpecError, load_spec, parse_spec
+from contractile.app.system.ssp import SSD, build_ssp, validate
+from contractile.fmu import supply
+from contractile.fmu.build import build_supply, fmi_headers
+
+ROOT = Path(__file__).resolve().parents[1]
+CIRCUIT = ROOT / "examples" / "system" / "circuit.toml"
+GRIPPER = ROOT / "examples" / "system" / "gripper.toml"
+MEASURED = json.loads((ROOT / "docs" / "data" / "system.json").read_text())["data"]
+
+
+def _stiff(spec_path: Path, dead_volume_mL: float):
+    data = __import__("tomllib").loads(spec_path.read_text())
+    data["supply"]["dead_volume_mL"] = dead_volume_mL
+    return parse_spec(data, f"stiff{dead_volume_mL:g}")
+
+
+@pytest.fixture(scope="module")
+def ssps(tmp_path_factory):
+    root = tmp_path_factory.mktemp("system")
+    return {"weak": build_ssp(load_spec(CIRCUIT), root / "weak.ssp"),
+            "stiff": build_ssp(_stiff(CIRCUIT, 10.0), root / "stiff.ssp")}
+
+
+@pytest.fixture(scope="module")
+def supply_fmus(tmp_path_factory):
+    root = tmp_path_factory.mktemp("supply")
+    theta = supply.default_theta(1e-5, supply.Restriction(1e-3, 0.5).conductance, 100.0)
+    model = supply.generate(theta, [0.0, 200.0, 1.0])
+    return {v: build_supply(model, root / f"supply{v}.fmu", v) for v in (2, 3)}, theta
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_the_supply_fmu_passes_fmpys_validation(supply_fmus, version):
+    assert validate_fmu(str(supply_fmus[0][version])) == []
+
+
+@pytest.mark.validation
+@pytest.mark.parametrize("version, interface", [(2, "CoSimulation"), (3, "CoSimulation"), (2, "ModelExchange")])
+def test_a_rigid_chamber_fills_through_the_laminar_restriction_as_the_closed_form(supply_fmus, version, interface):
+    """A rigid chamber (membrane volume 0) filled from 100 to 200 Pa gauge through the laminar tube:
+    dp/dt = (G / 2V)(Ps² − p²) in absolute pressures, a Riccati equation.
+    Source: its closed form p(t) = Ps tanh(k Ps t + artanh(p0 / Ps)), k = G / (2V), from the integral
+    ∫ dp / (Ps² − p²) = artanh(p / Ps) / Ps (any table of integrals)."""
+    fmus, theta = supply_fmus
+    result = fmpy.simulate_fmu(str(fmus[version]), stop_time=0.2, output_interval=1e-3, fmi_type=interface,
+                               relative_tolerance=1e-9)
+    p_atm, V, G = theta[2], theta[0], theta[1]
+    Ps, p0, k = p_atm + 200.0, p_atm + 100.0, G / (2 * V)
+    exact = Ps * np.tanh(k * Ps * result["time"] + np.arctanh(p0 / Ps)) - p_atm
+    assert np.abs(result["pressure"] - exact).max() < 1e-4 * 100.0  # 1e-4 of the 100 Pa rise
+
+
+def test_misuse_of_the_supply_is_refused_and_the_host_survives(supply_fmus):
+    script = """
+import sys, math
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave
+path = sys.argv[1]
+md = read_model_description(path)
+fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier=md.coSimulation.modelIdentifier, instanceName="x")
+fmu.instantiate(loggingOn=True)
+fmu.setupExperiment(startTime=0.0); fmu.enterInitializationMode(); fmu.exitInitializationMode()
+for vr, value in ((3, 1.5), (1, math.nan), (2, -2e5), (1, -0.5)):
+    try:
+        fmu.setReal([vr], [value]); fmu.doStep(0.0, 1e-3); print("ACCEPTED", vr, value)
+    except FMICallException as e:
+        print("REFUSED", vr, value)
+try:
+    fmu.getReal([16])
+except FMICallException:
+    print("REFUSED margin")
+print("SURVIVED")
+"""
+    proc = subprocess.run([sys.executable, "-c", script, str(supply_fmus[0][2])], capture_output=True, text=True,
+                          timeout=120)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 0 and "SURVIVED" in proc.stdout, out
+    assert "input valve_opening = 1.5  must lie in [0, 1]: closed to fully open" in out, out
+    assert "input membrane_volume must be finite" in out and "source_pressure = -200000 Pa must lie" in out, out
+    # a membrane volume that empties the chamber leaves the model's domain, named as such
+    assert "chamber's volume dead_volume + membrane_volume and its gas mass must stay > 0" in out, out
+    assert "no pull-in margin" in out and "ACCEPTED" not in proc.stdout, out
+
+
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind is not installed (.ci/run installs it)")
+def test_the_supply_has_no_memory_error_or_leak_under_valgrind(supply_fmus, tmp_path):
+    fmus = supply_fmus[0]
+    tree = tmp_path / "fmu"
+    zipfile.ZipFile(fmus[2]).extractall(tree)
+    driver = tmp_path / "driver"
+    subprocess.run(["cc", "-O1", "-g", f"-I{fmi_headers()}", str(ROOT / "tests" / "supply_driver.c"), "-o", str(driver),
+                    "-ldl", "-lm"], check=True)
+    binary = next((tree / "binaries").rglob("*.so"))
+    guid = fmpy.read_model_description(str(fmus[2])).guid
+    proc = subprocess.run(["valgrind", "--leak-check=full", "--errors-for-leak-kinds=definite,indirect,possible",
+                           "--error-exitcode=9", str(driver), str(binary), guid, "400"], capture_output=True, text=True,
+                          timeout=600)
+    assert proc.returncode == 0 and "failures=0" in proc.stdout, proc.stdout + proc.stderr[-3000:]
+    assert "ERROR SUMMARY: 0 errors" in proc.stderr and "All heap blocks were freed" in proc.stderr
+
+
+def test_the_ssp_validates_against_the_standards_schema_and_a_broken_one_does_not(ssps, tmp_path):
+    assert validate(ssps["weak"]) == []
+    broken = tmp_path / "broken.ssp"
+    with zipfile.ZipFile(ssps["weak"]) as src, zipfile.ZipFile(broken, "w") as dst:
+        for item in src.namelist():
+            data = src.read(item)
+            if item == SSD:
+                data = data.replace(b'kind="output"', b'kind="outflow"', 1).replace(b'endConnector="pressure"',
+                                                                                    b'endConnector="nowhere"', 1)
+            dst.writestr(item, data)
+    problems = validate(broken)
+    assert any("kind" in p for p in problems) and any("nowhere" in p for p in problems), problems
+
+
+@pytest.mark.consistency
+def test_the_engine_meets_the_monolithic_solve_at_1ms_and_weak_coupling(ssps):
+    """ecos at 1 ms on the weakest dead volume of the measured table (1 L here too), against
+    IDAS on the monolithic DAE: within twice the measured error."""
+    measured = MEASURED["cases"]["step/1000mL"]["runs"]["ecos/1ms"]
+    spec = load_spec(CIRCUIT)
+    assert spec.dead_volume_m3 == pytest.approx(1e-3)
+    ref = monolithic.solve(spec, dt=1e-3)
+    run = engine.run_ecos(ssps["weak"], 1e-3, 3.0)
+    assert len(run["t_s"]) == len(ref["t_s"]) == 3001
+    assert np.abs(run["supply.pressure"] - ref["pressure_Pa"]).max() <= 2 * measured["pressure_Pa"]
+    peak = np.abs(run["membrane.peak_deflection"] - ref["membrane.peak_m"]).max() / ref["membrane.peak_m"].max()
+    assert peak <= 2 * measured["peak_relative"]
+    assert ref["pressure_Pa"][-1] > 190.0  # the chamber has followed the source most of the way
+
+
+def test_the_stiff_circuit_warns_fails_by_name_and_the_iterated_exchange_holds_it(ssps, tmp_path, capsys):
+    status = main(["system", "run", str(ssps["stiff"]), "--step", "1e-3", "--until", "1", "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert "warning: the jacobi exchange is unstable at step 1 ms" in err and "a = p_abs dV/dp / V" in err
+    assert status == 4 and "the exchange diverged" in err and not (tmp_path / "system.csv").exists()
+    assert main(["system", "run", str(ssps["stiff"]), "--step", "1e-3", "--until", "1", "--coupling", "iterated",
+                 "--out", str(tmp_path)]) == 0
+    table = np.genfromtxt(tmp_path / "system.csv", delimiter=",", names=True)
+    assert (tmp_path / "system.png").exists() and np.all(table["supplypressure_Pa"] > 99.0)
+
+
+def test_the_weak_circuit_runs_without_a_warning_and_writes_units(ssps, tmp_path, capsys):
+    assert main(["system", "run", str(ssps["weak"]), "--step", "1e-3", "--until", "0.2", "--out", str(tmp_path)]) == 0
+    assert "warning" not in capsys.readouterr().err
+    header = (tmp_path / "system.csv").read_text().splitlines()[0]
+    assert header.startswith("t_s [s],supply.pressure [Pa]") and "membrane.volume [m3]" in header
+
+
+def test_the_stability_estimate_is_the_growth_the_exchange_shows():
+    """Jacobi with the valve shut: |μ| = √a, stable below a = 1; Gauss–Seidel: |μ| = a."""
+    for a in (0.5, 2.0):
+        assert stability.spectral_radius(a, 1.0, "jacobi") == pytest.approx(math.sqrt(a))
+        assert stability.spectral_radius(a, 1.0, "gauss-seidel") == pytest.approx(a)
+    assert stability.smallest_stable_step(0.5, 1e-9, 1.0, 1e5, 1e-4) == 0.0
+    assert math.isinf(stability.smallest_stable_step(2.0, 1e-9, 0.0, 1e5, 1e-4))
+    h = stability.smallest_stable_step(2.0, 1e-9, 1.0, 1e5, 1e-4)
+    e = stability.relaxation(h, 1e-9, 1.0, 1e5, 1e-4)
+    assert stability.spectral_radius(2.0, e * 0.99) < 1.0 < stability.spectral_radius(2.0, min(1.0, e * 1.01))
+
+
+def test_a_bad_spec_is_refused_by_name(tmp_path):
+    with pytest.raises(SystemSpecError, match="supply.dead_volume_mL is required"):
+        parse_spec({"membrane": [{"scene": "circle-radial-fiber12"}],
+                    "supply": {"restriction": {"diameter_mm": 1, "length_mm": 100}}})
+    with pytest.raises(SystemSpecError, match="valve_opening: 2.0 at t = 0.5 s must lie in"):
+        parse_spec({"membrane": [{"scene": "circle-radial-fiber12"}],
+                    "supply": {"dead_volume_mL": 1, "restriction": {"diameter_mm": 1, "length_mm": 100}},
+                    "protocol": {"valve_opening": [[0.0, 1.0], [0.5, 2.0]]}})
+    assert main(["system", "build", str(tmp_path / "none.toml"), "--out", str(tmp_path / "x.ssp")]) == 2
+
+
+@pytest.mark.slow
+@pytest.mark.consistency
+def test_two_fingers_on_one_supply_meet_the_monolithic_solve(tmp_path):
+    measured = MEASURED["gripper"]["ecos/1ms"]
+    spec = load_spec(GRIPPER)
+    ssp = build_ssp(spec, tmp_path / "gripper.ssp")
+    assert validate(ssp) == []
+    ref = monolithic.solve(spec, dt=1e-3)
+    run = engine.run_ecos(ssp, 1e-3, 3.0)
+    assert np.abs(run["supply.pressure"] - ref["pressure_Pa"]).max() <= 2 * measured["pressure_Pa"]
+    for m in ("finger1", "finger2"):
+        error = np.abs(run[f"{m}.peak_deflection"] - ref[f"{m}.peak_m"]).max() / ref[f"{m}.peak_m"].max()
+        assert error <= 2 * measured["peak_relative"]
