@@ -92,16 +92,16 @@ def main() -> int:
                         "runs": {}}
                 for exchange in EXCHANGES:
                     for step in STEPS_S:
-                        key = f"{exchange}/{step * 1e3:g}ms"
+                        key = f"{exchange}_{step * 1e3:g}ms"
                         case["runs"][key] = one(ssp, ref, step, exchange, [m.name for m in spec.membranes])
                         print(protocol, v0, key, case["runs"][key], flush=True)
-                data["cases"][f"{protocol}/{v0:g}mL"] = case
+                data["cases"][f"{protocol}_{v0:g}mL"] = case
         gripper = load_spec(ROOT / "examples" / "system" / "gripper.toml")
         ssp = build_ssp(gripper, Path(tmp, "gripper.ssp"))
         ref = monolithic.solve(gripper, dt=0.5e-3)
         data["gripper"] = {"spec": "examples/system/gripper.toml",
-                           "ecos/1ms": one(ssp, ref, 1e-3, "ecos", [m.name for m in gripper.membranes]),
-                           "iterated/1ms": one(ssp, ref, 1e-3, "iterated", [m.name for m in gripper.membranes])}
+                           "ecos_1ms": one(ssp, ref, 1e-3, "ecos", [m.name for m in gripper.membranes]),
+                           "iterated_1ms": one(ssp, ref, 1e-3, "iterated", [m.name for m in gripper.membranes])}
         print("gripper", data["gripper"], flush=True)
     print(write_record("system", data))
     return 0

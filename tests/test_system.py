@@ -143,7 +143,7 @@ def test_the_ssp_validates_against_the_standards_schema_and_a_broken_one_does_no
 def test_the_engine_meets_the_monolithic_solve_at_1ms_and_weak_coupling(ssps):
     """ecos at 1 ms on the weakest dead volume of the measured table (1 L here too), against
     IDAS on the monolithic DAE: within twice the measured error."""
-    measured = MEASURED["cases"]["step/1000mL"]["runs"]["ecos/1ms"]
+    measured = MEASURED["cases"]["step_1000mL"]["runs"]["ecos_1ms"]
     spec = load_spec(CIRCUIT)
     assert spec.dead_volume_m3 == pytest.approx(1e-3)
     ref = monolithic.solve(spec, dt=1e-3)
@@ -199,7 +199,7 @@ def test_a_bad_spec_is_refused_by_name(tmp_path):
 @pytest.mark.slow
 @pytest.mark.consistency
 def test_two_fingers_on_one_supply_meet_the_monolithic_solve(tmp_path):
-    measured = MEASURED["gripper"]["ecos/1ms"]
+    measured = MEASURED["gripper"]["ecos_1ms"]
     spec = load_spec(GRIPPER)
     ssp = build_ssp(spec, tmp_path / "gripper.ssp")
     assert validate(ssp) == []
