@@ -199,6 +199,8 @@ def test_a_bad_spec_is_refused_by_name(tmp_path):
 @pytest.mark.slow
 @pytest.mark.consistency
 def test_two_fingers_on_one_supply_meet_the_monolithic_solve(tmp_path):
+    """The gripper (two membrane FMUs of different scenes on one supply) in ecos at 1 ms, against
+    the monolithic DAE of both membranes and the chamber: within twice the measured error."""
     measured = MEASURED["gripper"]["ecos_1ms"]
     spec = load_spec(GRIPPER)
     ssp = build_ssp(spec, tmp_path / "gripper.ssp")
