@@ -54,7 +54,7 @@ def input_table(names, units, minima, maxima, rules) -> list[str]:
     """Each input's bounds, unit and rule as the C runtime checks them (component.c: check_input)."""
     return [f"#define CX_INPUT_MIN {{{', '.join(_c_double(x) for x in minima)}}}",
             f"#define CX_INPUT_MAX {{{', '.join(_c_double(x) for x in maxima)}}}",
-            "#define CX_INPUT_UNITS {" + ", ".join(_c_string(u) for u in units) + "}",
+            "#define CX_INPUT_UNITS {" + ", ".join(_c_string("" if u == "1" else f" {u}") for u in units) + "}",
             "#define CX_INPUT_RULES {" + ", ".join(_c_string(r) for r in rules) + "}"]
 
 

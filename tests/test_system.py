@@ -30,7 +30,11 @@ from contractile.fmu.build import build_supply, fmi_headers
 ROOT = Path(__file__).resolve().parents[1]
 CIRCUIT = ROOT / "examples" / "system" / "circuit.toml"
 GRIPPER = ROOT / "examples" / "system" / "gripper.toml"
-MEASURED = json.loads((ROOT / "docs" / "data" / "system.json").read_text())["data"]
+
+
+def measured() -> dict:
+    """The coupling study's table (benchmarks/system.py)."""
+    return json.loads((ROOT / "docs" / "data" / "system.json").read_text())["data"]
 
 
 def _stiff(spec_path: Path, dead_volume_mL: float):
@@ -86,22 +90,22 @@ md = read_model_description(path)
 fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier=md.coSimulation.modelIdentifier, instanceName="x")
 fmu.instantiate(loggingOn=True)
 fmu.setupExperiment(startTime=0.0); fmu.enterInitializationMode(); fmu.exitInitializationMode()
+try:
+    fmu.getReal([13])  # after the outputs: where the membrane has its pull-in margin
+except FMICallException:
+    print("REFUSED margin")
 for vr, value in ((3, 1.5), (1, math.nan), (2, -2e5), (1, -0.5)):
     try:
         fmu.setReal([vr], [value]); fmu.doStep(0.0, 1e-3); print("ACCEPTED", vr, value)
     except FMICallException as e:
         print("REFUSED", vr, value)
-try:
-    fmu.getReal([16])
-except FMICallException:
-    print("REFUSED margin")
 print("SURVIVED")
 """
     proc = subprocess.run([sys.executable, "-c", script, str(supply_fmus[0][2])], capture_output=True, text=True,
                           timeout=120)
     out = proc.stdout + proc.stderr
     assert proc.returncode == 0 and "SURVIVED" in proc.stdout, out
-    assert "input valve_opening = 1.5  must lie in [0, 1]: closed to fully open" in out, out
+    assert "input valve_opening = 1.5 must lie in [0, 1]: closed to fully open" in out, out
     assert "input membrane_volume must be finite" in out and "source_pressure = -200000 Pa must lie" in out, out
     # a membrane volume that empties the chamber leaves the model's domain, named as such
     assert "chamber's volume dead_volume + membrane_volume and its gas mass must stay > 0" in out, out
@@ -143,15 +147,15 @@ def test_the_ssp_validates_against_the_standards_schema_and_a_broken_one_does_no
 def test_the_engine_meets_the_monolithic_solve_at_1ms_and_weak_coupling(ssps):
     """ecos at 1 ms on the weakest dead volume of the measured table (1 L here too), against
     IDAS on the monolithic DAE: within twice the measured error."""
-    measured = MEASURED["cases"]["step_1000mL"]["runs"]["ecos_1ms"]
+    table = measured()["cases"]["step_1000mL"]["runs"]["ecos_1ms"]
     spec = load_spec(CIRCUIT)
     assert spec.dead_volume_m3 == pytest.approx(1e-3)
     ref = monolithic.solve(spec, dt=1e-3)
     run = engine.run_ecos(ssps["weak"], 1e-3, 3.0)
     assert len(run["t_s"]) == len(ref["t_s"]) == 3001
-    assert np.abs(run["supply.pressure"] - ref["pressure_Pa"]).max() <= 2 * measured["pressure_Pa"]
+    assert np.abs(run["supply.pressure"] - ref["pressure_Pa"]).max() <= 2 * table["pressure_Pa"]
     peak = np.abs(run["membrane.peak_deflection"] - ref["membrane.peak_m"]).max() / ref["membrane.peak_m"].max()
-    assert peak <= 2 * measured["peak_relative"]
+    assert peak <= 2 * table["peak_relative"]
     assert ref["pressure_Pa"][-1] > 190.0  # the chamber has followed the source most of the way
 
 
@@ -201,13 +205,13 @@ def test_a_bad_spec_is_refused_by_name(tmp_path):
 def test_two_fingers_on_one_supply_meet_the_monolithic_solve(tmp_path):
     """The gripper (two membrane FMUs of different scenes on one supply) in ecos at 1 ms, against
     the monolithic DAE of both membranes and the chamber: within twice the measured error."""
-    measured = MEASURED["gripper"]["ecos_1ms"]
+    table = measured()["gripper"]["ecos_1ms"]
     spec = load_spec(GRIPPER)
     ssp = build_ssp(spec, tmp_path / "gripper.ssp")
     assert validate(ssp) == []
     ref = monolithic.solve(spec, dt=1e-3)
     run = engine.run_ecos(ssp, 1e-3, 3.0)
-    assert np.abs(run["supply.pressure"] - ref["pressure_Pa"]).max() <= 2 * measured["pressure_Pa"]
+    assert np.abs(run["supply.pressure"] - ref["pressure_Pa"]).max() <= 2 * table["pressure_Pa"]
     for m in ("finger1", "finger2"):
         error = np.abs(run[f"{m}.peak_deflection"] - ref[f"{m}.peak_m"]).max() / ref[f"{m}.peak_m"].max()
-        assert error <= 2 * measured["peak_relative"]
+        assert error <= 2 * table["peak_relative"]

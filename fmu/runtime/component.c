@@ -144,13 +144,13 @@ int cx_get_value(cx_component* c, unsigned vr, double* value) {
 /* Each input's bounds and the words of its rule, generated into fmu_data.h (the membrane's
  * from contractile/inputs.py). */
 static const double INPUT_MIN[CX_NU] = CX_INPUT_MIN, INPUT_MAX[CX_NU] = CX_INPUT_MAX;
-static const char* const INPUT_UNITS[CX_NU] = CX_INPUT_UNITS;
+static const char* const INPUT_UNITS[CX_NU] = CX_INPUT_UNITS; /* " Pa", or "" for a number */
 static const char* const INPUT_RULES[CX_NU] = CX_INPUT_RULES;
 
 static int check_input(cx_component* c, unsigned k, double value) {
     if (!isfinite(value)) return cx_refuse(c, "input %s must be finite, got %g", INPUT_NAMES[k], value);
     if (!(value >= INPUT_MIN[k] && value <= INPUT_MAX[k]))
-        return cx_refuse(c, "input %s = %g %s %s", INPUT_NAMES[k], value, INPUT_UNITS[k], INPUT_RULES[k]);
+        return cx_refuse(c, "input %s = %g%s %s", INPUT_NAMES[k], value, INPUT_UNITS[k], INPUT_RULES[k]);
     return 0;
 }
 

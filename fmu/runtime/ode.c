@@ -122,9 +122,10 @@ int cx_equilibrate(cx_core* s, const double* u_new) {
 }
 
 int cx_step(cx_core* s, const double* u_new, double t_end) {
-    double x1[CX_NQ1], error;
+    double x1[CX_NQ1], y[CX_NY + 1], error;
     const double smallest = 1e-14 * fmax(1.0, fabs(t_end));
     memcpy(s->u, u_new, sizeof s->u);
+    if (cx_outputs(s, y)) return -1; /* inputs that leave the model's domain, named by its rule */
     if (!(s->h > 0.0)) s->h = t_end - s->t;
     while (s->t < t_end) {
         double remaining = t_end - s->t, h = s->h;
@@ -153,7 +154,6 @@ int cx_step(cx_core* s, const double* u_new, double t_end) {
             return -1;
         }
     }
-    double y[CX_NY + 1];
     return cx_outputs(s, y);
 }
 
