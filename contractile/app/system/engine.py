@@ -266,8 +266,9 @@ def run_fmpy(ssp_path, step: float, until: float, scheme: str = "jacobi", tolera
                 rows.append(row)
         except Exception as err:
             if type(err).__name__ == "FMICallException" or isinstance(err, CouplingFailed):
+                why = "" if isinstance(err, CouplingFailed) else " (an FMU refused a value the exchange produced)"
                 raise CouplingFailed(f"{scheme} exchange at step {step:g} s failed at t = {len(rows) * step:.4g} s: "
-                                     f"{err} (an FMU refused a value the exchange produced)") from None
+                                     f"{err}{why}") from None
             raise
         finally:
             for s in slaves.values():
