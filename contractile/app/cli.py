@@ -255,7 +255,8 @@ def _system(args) -> int:
     from contractile.app.system.run import run
 
     try:
-        out = run(args.ssp, args.step, args.until, args.out, args.coupling)
+        out = run(args.ssp, args.step, args.until, args.out, args.coupling,
+                  warn=lambda text: print(f"contractile: warning: {text}", file=sys.stderr))
     except engine.EngineMissing as err:
         raise OptionError(str(err)) from None
     except engine.CouplingFailed as err:
@@ -263,8 +264,6 @@ def _system(args) -> int:
         return EXIT_RUN_FAILED
     except ValueError as err:
         raise OptionError(str(err)) from None
-    if out["warning"]:
-        print(f"contractile: warning: {out['warning']}", file=sys.stderr)
     e = out["estimate"]
     print(f"wrote {out['csv']} and {out['plot']} ({args.coupling}, step {args.step:g} s to {args.until:g} s); "
           f"coupling ratio a = {e['coupling_ratio']:.3g}")

@@ -187,6 +187,10 @@ int cx_set_q(cx_core* s, const double* q) {
     return 0;
 }
 
+void cx_nominals(const cx_core* s, double* nominals) {
+    for (int i = 0; i < CX_NQ; ++i) nominals[i] = s->scale[i];
+}
+
 void cx_get_q(const cx_core* s, double* q) { memcpy(q, s->w, sizeof s->w[0] * CX_NQ); }
 
 int cx_directional(cx_core* s, const double* dq, const double* du, double* dy, double* drate) {

@@ -41,6 +41,7 @@ int cx_margin(const cx_core* s, double* margin); /* refused: a plain ODE has no 
 int cx_rate(cx_core* s, double* rate);
 int cx_set_q(cx_core* s, const double* q);
 void cx_get_q(const cx_core* s, double* q);
+void cx_nominals(const cx_core* s, double* nominals); /* |x| at the start, per state */
 int cx_directional(cx_core* s, const double* dq, const double* du, double* dy, double* drate);
 
 #endif

@@ -90,14 +90,17 @@ def plot(result: dict, path, reference: dict | None = None) -> Path:
     return path
 
 
-def run(ssp_path, step: float, until: float, out_dir, coupling: str = "ecos") -> dict:
+def run(ssp_path, step: float, until: float, out_dir, coupling: str = "ecos", warn=None) -> dict:
     """Run the SSP (coupling: ecos, or our fmpy master's jacobi, gauss-seidel or iterated), check the domain,
-    write out_dir/system.csv and system.png; returns the result, the estimate and the warning (or None)."""
+    write out_dir/system.csv and system.png; returns the result, the estimate and the warning (or None),
+    which goes to `warn` before the run starts."""
     if not (step > 0 and until > 0 and until >= step):
         raise ValueError(f"--step and --until must be > 0 with until >= step, got {step}, {until}")
     estimated = engine.estimate(ssp_path)
     scheme = "jacobi" if coupling in ("ecos", "jacobi") else coupling
-    warn = engine.warning(estimated, step, scheme) if scheme in ("jacobi", "gauss-seidel") else None
+    warning = engine.warning(estimated, step, scheme) if scheme in ("jacobi", "gauss-seidel") else None
+    if warning and warn is not None:
+        warn(warning)
     if coupling == "ecos":
         result = engine.run_ecos(ssp_path, step, until)
     else:
@@ -107,4 +110,4 @@ def run(ssp_path, step: float, until: float, out_dir, coupling: str = "ecos") ->
     out_dir.mkdir(parents=True, exist_ok=True)
     csv_path = write_csv(result, out_dir / "system.csv")
     png = plot(result, out_dir / "system.png")
-    return {"result": result, "estimate": estimated, "warning": warn, "csv": csv_path, "plot": png}
+    return {"result": result, "estimate": estimated, "warning": warning, "csv": csv_path, "plot": png}
