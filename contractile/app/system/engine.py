@@ -91,16 +91,15 @@ def protocol_actions(system: System, step: float) -> list[tuple[float, str, floa
 def _load_ecospy():
     """ecospy, its binaries' TBB (the `tbb` package puts libtbb in the environment's lib) found first."""
     try:
-        import ecospy  # noqa: F401
+        import ecospy
     except OSError:
         tbb = Path(sys.prefix, "lib", "libtbb.so.12")
         if not tbb.exists():
             raise EngineMissing("ecospy cannot load its library (libtbb.so.12 missing): pip install tbb") from None
         ctypes.CDLL(str(tbb), mode=ctypes.RTLD_GLOBAL)
+        import ecospy
     except ModuleNotFoundError:
         raise EngineMissing('the co-simulation engine ecos is not installed: pip install "contractile[system]"') from None
-    import ecospy
-
     return ecospy
 
 

@@ -23,6 +23,7 @@ import zipfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
+from contractile.app.system.monolithic import start_volumes, supply_theta
 from contractile.fmu import supply
 from contractile.fmu.build import build, build_supply
 from contractile.fmu.description import UNITS
@@ -39,8 +40,6 @@ MEMBRANE_OUTPUTS = tuple((n, u) for n, u in zip(OUTPUT_NAMES, OUTPUT_UNITS) if n
 
 def supply_model(spec, membrane_volumes):
     """The supply's generated model with the spec's parameters and the membranes' start volumes as start inputs."""
-    from contractile.app.system.monolithic import supply_theta
-
     source, valve = spec.protocol.inputs_at(0.0)
     return supply.generate(supply_theta(spec), [*map(float, membrane_volumes), source, valve],
                            membranes=len(spec.membranes))
@@ -131,8 +130,6 @@ def membrane_parameter_values(fmu_path) -> list[tuple[str, float, str]]:
 
 def build_ssp(spec, out) -> Path:
     """Build the FMUs and write the SSP to `out` (atomically); returns its path."""
-    from contractile.app.system.monolithic import start_volumes
-
     out = Path(out)
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
