@@ -68,8 +68,7 @@ def test_the_supply_fmu_passes_fmpys_validation(supply_fmus, version):
 def test_a_rigid_chamber_fills_through_the_laminar_restriction_as_the_closed_form(supply_fmus, version, interface):
     """A rigid chamber (membrane volume 0) filled from 100 to 200 Pa gauge through the laminar tube:
     dp/dt = (G / 2V)(Ps² − p²) in absolute pressures, a Riccati equation.
-    Source: its closed form p(t) = Ps tanh(k Ps t + artanh(p0 / Ps)), k = G / (2V), from the integral
-    ∫ dp / (Ps² − p²) = artanh(p / Ps) / Ps (any table of integrals)."""
+    Source: the Riccati equation's closed form p(t) = Ps tanh(k Ps t + artanh(p0 / Ps)), k = G / (2V), from ∫ dp / (Ps² − p²) = artanh(p / Ps) / Ps (any table of integrals)."""
     fmus, theta = supply_fmus
     result = fmpy.simulate_fmu(str(fmus[version]), stop_time=0.2, output_interval=1e-3, fmi_type=interface,
                                relative_tolerance=1e-9)
