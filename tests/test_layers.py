@@ -80,26 +80,27 @@ def test_the_layers_block_names_every_package():
         package_of(name, order)
 
 
-def test_no_import_climbs_a_layer_or_crosses_between_the_models():
-    order, bad = layers(), []
-    for name, targets in graph().items():
+def violations(edges: dict[str, set[str]], order: list[list[str]]) -> list[str]:
+    """Imports that climb a layer, or cross between two packages of one layer above the core."""
+    bad = []
+    for name, targets in edges.items():
         level, package = package_of(name, order)
         for target in targets:
             t_level, t_package = package_of(target, order)
             if t_level > level or (t_level == level and t_package != package and level > 0):
                 bad.append(f"{name} imports {target}")
-    assert bad == []
+    return sorted(bad)
 
 
-def test_no_import_circle():
-    edges, cycles = graph(), []
-    state: dict[str, int] = {}
+def cycles(edges: dict[str, set[str]]) -> list[str]:
+    """Every import circle met by a depth-first walk, as `a -> b -> a`."""
+    found, state = [], {}
 
     def visit(node, stack):
         state[node] = 1
         for target in sorted(edges.get(node, ())):
             if state.get(target) == 1:
-                cycles.append(" -> ".join(stack[stack.index(target):] + [target]))
+                found.append(" -> ".join(stack[stack.index(target):] + [target]))
             elif state.get(target) is None:
                 visit(target, stack + [target])
         state[node] = 2
@@ -107,4 +108,24 @@ def test_no_import_circle():
     for node in sorted(edges):
         if node not in state:
             visit(node, [node])
-    assert cycles == []
+    return found
+
+
+def test_no_import_climbs_a_layer_or_crosses_between_the_models():
+    assert violations(graph(), layers()) == []
+
+
+def test_no_import_circle():
+    assert cycles(graph()) == []
+
+
+def test_the_checks_catch_a_climbing_import_and_a_circle():
+    """The checks on a made-up graph: the FMU importing the application, a model importing the
+    other model, and a circle of two modules."""
+    order = layers()
+    edges = {"contractile.fmu.build": {"contractile.app.cli"}, "contractile.reduced.run": {"contractile.fullfield.run"},
+             "contractile.app.cli": {"contractile.app.sweep"}, "contractile.app.sweep": {"contractile.app.cli"},
+             "contractile.law": {"contractile.params"}}
+    assert violations(edges, order) == ["contractile.fmu.build imports contractile.app.cli",
+                                        "contractile.reduced.run imports contractile.fullfield.run"]
+    assert cycles(edges) == ["contractile.app.cli -> contractile.app.sweep -> contractile.app.cli"]
