@@ -8,11 +8,11 @@ Both return a Measurement in SI units as the FMU gives them.
 
 from __future__ import annotations
 
-import shutil
 from dataclasses import dataclass
 
 import numpy as np
 
+from contractile.fmu.host import open_fmu
 from contractile.fmu.interface import VR_INPUT, VR_OUTPUT
 from contractile.control.model import MV, SampledModel, sampled
 
@@ -31,18 +31,10 @@ class FMUPlant:
     """An FMU (FMI 2, Co-Simulation) at the scene's relaxed passive state, stepped every h [s]."""
 
     def __init__(self, path, pressure_Pa: float, h: float):
-        from fmpy import extract, read_model_description
-        from fmpy.fmi2 import FMU2Slave
-
-        md = read_model_description(str(path))
-        if md.coSimulation is None:
-            raise ValueError(f"{path} has no Co-Simulation interface")
-        self._dir = extract(str(path))
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._dir, modelIdentifier=md.coSimulation.modelIdentifier,
-                             instanceName="plant")
+        self._opened = open_fmu(path, "CoSimulation", instance="plant")
+        self.fmu = self._opened.slave
         self.h, self.time = h, 0.0
         self.pressure = pressure_Pa
-        self.fmu.instantiate()
         self.fmu.setupExperiment(startTime=0.0)
         self.fmu.setReal([VR_INPUT, VR_INPUT + 1, VR_INPUT + 2], [pressure_Pa, 0.0, 0.0])
         self.fmu.enterInitializationMode()
@@ -66,8 +58,7 @@ class FMUPlant:
             self.fmu.terminate()
         except Exception:  # fmpy raises on the error status of a failed instance
             pass
-        self.fmu.freeInstance()
-        shutil.rmtree(self._dir, ignore_errors=True)
+        self._opened.close()
 
 
 class ModelPlant:
