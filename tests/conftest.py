@@ -35,3 +35,11 @@ def pytest_collection_modifyitems(config, items):
                         if item.get_closest_marker("validation") and not _names_its_source(item)})
     if unsourced:
         raise pytest.UsageError("validation tests whose docstring names no 'Source:': " + ", ".join(unsourced))
+
+
+@pytest.fixture(scope="session")
+def control_plant_fmu(tmp_path_factory):
+    """The shell FMU of contractile control demo's scene, built once for every control test (about 20 s)."""
+    from contractile.control import demo
+
+    return demo.build_plant_fmu(demo.demo_scene(), tmp_path_factory.mktemp("control_plant"))

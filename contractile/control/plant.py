@@ -8,11 +8,11 @@ Both return a Measurement in SI units as the FMU gives them.
 
 from __future__ import annotations
 
-import shutil
 from dataclasses import dataclass
 
 import numpy as np
 
+from contractile.fmu.host import open_fmu
 from contractile.fmu.interface import VR_INPUT, VR_OUTPUT
 from contractile.control.model import MV, SampledModel, sampled
 
@@ -22,6 +22,7 @@ OUTPUTS = 6  # peak, volume, twist, thickness stretch, smallest principal stress
 @dataclass
 class Measurement:
     peak_m: float
+    volume_m3: float
     min_principal_stress_Pa: float
     pullin_margin: float
 
@@ -30,18 +31,10 @@ class FMUPlant:
     """An FMU (FMI 2, Co-Simulation) at the scene's relaxed passive state, stepped every h [s]."""
 
     def __init__(self, path, pressure_Pa: float, h: float):
-        from fmpy import extract, read_model_description
-        from fmpy.fmi2 import FMU2Slave
-
-        md = read_model_description(str(path))
-        if md.coSimulation is None:
-            raise ValueError(f"{path} has no Co-Simulation interface")
-        self._dir = extract(str(path))
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._dir, modelIdentifier=md.coSimulation.modelIdentifier,
-                             instanceName="plant")
+        self._opened = open_fmu(path, "CoSimulation", instance="plant")
+        self.fmu = self._opened.slave
         self.h, self.time = h, 0.0
         self.pressure = pressure_Pa
-        self.fmu.instantiate()
         self.fmu.setupExperiment(startTime=0.0)
         self.fmu.setReal([VR_INPUT, VR_INPUT + 1, VR_INPUT + 2], [pressure_Pa, 0.0, 0.0])
         self.fmu.enterInitializationMode()
@@ -49,18 +42,23 @@ class FMUPlant:
 
     def read(self) -> Measurement:
         y = self.fmu.getReal(list(range(VR_OUTPUT, VR_OUTPUT + OUTPUTS)))
-        return Measurement(y[0], y[4], y[5])
+        return Measurement(y[0], y[1], y[4], y[5])
 
-    def advance(self, fields_MV) -> Measurement:
-        self.fmu.setReal([VR_INPUT, VR_INPUT + 1, VR_INPUT + 2], [self.pressure, *(MV * np.asarray(fields_MV))])
+    def advance(self, fields_MV, pressure_Pa: float | None = None) -> Measurement:
+        """One sample under the fields [MV/m] and the pressure (default the plant's own) held."""
+        pressure = self.pressure if pressure_Pa is None else pressure_Pa
+        self.fmu.setReal([VR_INPUT, VR_INPUT + 1, VR_INPUT + 2], [pressure, *(MV * np.asarray(fields_MV))])
         self.fmu.doStep(self.time, self.h)  # fmpy raises on an error status
         self.time += self.h
         return self.read()
 
     def close(self):
-        self.fmu.terminate()
-        self.fmu.freeInstance()
-        shutil.rmtree(self._dir, ignore_errors=True)
+        """Free the instance; after a failed doStep the FMU refuses terminate, which must not hide that failure."""
+        try:
+            self.fmu.terminate()
+        except Exception:  # fmpy raises on the error status of a failed instance
+            pass
+        self._opened.close()
 
 
 class ModelPlant:
@@ -70,18 +68,19 @@ class ModelPlant:
         self.fine = sampled(model.scene, model.model.rung_name, model.model.layout.nodes, model.h / substeps)
         self.substeps, self.pressure = substeps, pressure_Pa
         self.x, self.zeta = self.fine.relaxed_passive()
-        self.fields = np.zeros(2)
+        self.fields, self.now = np.zeros(2), pressure_Pa
 
     def read(self) -> Measurement:
         y = self.fine.model.outputs(self.x, self.zeta * self.fine.z_scale,
-                                    np.concatenate([[self.pressure], MV * self.fields])).full().ravel()
-        margin, _ = self.fine.margin(self.x, self.zeta, self.fields, self.pressure)
-        return Measurement(y[0], y[4], margin)
+                                    np.concatenate([[self.now], MV * self.fields])).full().ravel()
+        margin, _ = self.fine.margin(self.x, self.zeta, self.fields, self.now)
+        return Measurement(y[0], y[1], y[4], margin)
 
-    def advance(self, fields_MV) -> Measurement:
+    def advance(self, fields_MV, pressure_Pa: float | None = None) -> Measurement:
         before, self.fields = self.fields, np.asarray(fields_MV, dtype=float)
+        self.now = self.pressure if pressure_Pa is None else pressure_Pa
         for _ in range(self.substeps):
-            self.x, self.zeta = self.fine.step(self.x, self.zeta, self.fields, self.pressure, before)
+            self.x, self.zeta = self.fine.step(self.x, self.zeta, self.fields, self.now, before)
             before = self.fields
         return self.read()
 
