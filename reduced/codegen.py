@@ -7,7 +7,7 @@ into a library for Python; the FMU (fmu/) wraps the same two in the FMI
 layers. The scene fixes the structure (fiber architecture, field
 mode, which states exist); geometry and material stay parameters θ:
 
-    θ = (μ [Pa], μ̄_feq, μ̄_fneq, η̄ [s], ε_mr, ε_fr, R [m], H [m])
+    θ = (μ [Pa], μ̄_feq, μ̄_fneq, η̄ [s], ε_mr, ε_fr, R [m], H [m])   (and α, a spiral's angle, for reduced.native)
 
 Unknowns of one implicit stage, lengths scaled by R, in the rung's stage
 order (reduced.ladder; for the membrane node by node, so that the Jacobian
@@ -71,6 +71,14 @@ PARAMETERS = (
     Parameter("radius", "m", "mm", "disc radius R", 1e-6, 10.0),
     Parameter("thickness", "m", "mm", "sheet thickness H", 1e-8, 1.0),
 )
+# Spiral fibers' angle from radial, a0 = (cos α, sin α): a parameter of the compiled path
+# (reduced.native) so that one library serves every angle of a sweep; the FMU bakes it in.
+SPIRAL_ANGLE = Parameter("spiral_angle", "rad", "deg", "spiral fibers' angle from radial", 0.0, np.pi / 2)
+
+
+def parameters_of(scene, angle_parameter: bool = False) -> tuple:
+    """θ's parameters: PARAMETERS, and the spiral angle when asked for and the fibers are a spiral."""
+    return PARAMETERS + (SPIRAL_ANGLE,) if angle_parameter and scene.fibers.architecture == "spiral" else PARAMETERS
 
 
 @dataclass
@@ -97,6 +105,7 @@ class GeneratedModel:
     w_start: np.ndarray  # the load path's start: the rung's closed-form guess at start_pressure, theta_default
     start_pressure: float
     true_mode: bool
+    parameters: tuple = PARAMETERS  # θ's, in order (parameters_of)
 
     def function(self, name: str) -> ca.Function:
         return next(f for f in self.functions if f.name() == name)
@@ -135,10 +144,12 @@ def law_vector_of(theta: dict, material, true_mode):
     return ca.vertcat(*law_parameters(fields, true_mode))
 
 
-def theta_of(scene) -> np.ndarray:
+def theta_of(scene, parameters: tuple = PARAMETERS) -> np.ndarray:
     m, g = scene.material, scene.geometry
-    return np.array([m.mu_Pa, m.mu_feq_ratio, m.mu_fneq_ratio, m.eta_bar_s, m.eps_mr, m.eps_fr, g.radius_m,
-                     g.thickness_m])
+    theta = [m.mu_Pa, m.mu_feq_ratio, m.mu_fneq_ratio, m.eta_bar_s, m.eps_mr, m.eps_fr, g.radius_m, g.thickness_m]
+    if SPIRAL_ANGLE in parameters:
+        theta.append(np.radians(scene.fibers.angle_deg))
+    return np.array(theta)
 
 
 def inputs_of(scene) -> np.ndarray:
@@ -148,9 +159,11 @@ def inputs_of(scene) -> np.ndarray:
                      zone.fiber_field_V_per_m if zone else 0.0])
 
 
-def generate(scene, nodes: int = 40, rung: str = DEFAULT_RUNG, families: int = 1) -> GeneratedModel:
+def generate(scene, nodes: int = 40, rung: str = DEFAULT_RUNG, families: int = 1,
+             angle_parameter: bool = False) -> GeneratedModel:
     """A rung (reduced.ladder) of an axisymmetric scene as the FMU's CasADi Functions; families > 1:
-    uniform fibers orientation-averaged (reduced/averaged.py)."""
+    uniform fibers orientation-averaged (reduced/averaged.py); angle_parameter: a spiral's angle
+    is θ's last entry (SPIRAL_ANGLE) rather than baked in."""
     if families > 1:
         check_averageable(scene)
     elif not scene.is_axisymmetric:
@@ -164,8 +177,9 @@ def generate(scene, nodes: int = 40, rung: str = DEFAULT_RUNG, families: int = 1
     N = layout.viscous_states
 
     Sym = ca.MX if isinstance(e["x"], ca.MX) else ca.SX  # the shell's expressions are MX (reduced/shell.py)
-    theta = Sym.sym("theta", len(PARAMETERS))
-    named = dict(zip((p.name for p in PARAMETERS), (theta[i] for i in range(len(PARAMETERS)))))
+    parameters = parameters_of(scene, angle_parameter)
+    theta = Sym.sym("theta", len(parameters))
+    named = dict(zip((p.name for p in parameters), (theta[i] for i in range(len(parameters)))))
     mu, eta, R, H = named["mu"], named["eta_bar"], named["radius"], named["thickness"]
     true_mode = law.field_mode_flag(scene.load.field_mode)
     p_law = law_vector_of(named, scene.material, true_mode)
@@ -180,7 +194,9 @@ def generate(scene, nodes: int = 40, rung: str = DEFAULT_RUNG, families: int = 1
     q = ca.vertcat(*natural[layout.size:]) if viscous else ca.DM.zeros(N)
 
     symbols = [e["x"], e["q"], e["R"], e["H"], e["pressure"], e["a0"], e["Em"], e["Ef"], e["p"]]
-    values = [x_natural, q, R, H, load["pressure"], ca.DM(data.a0), load["matrix_field"], load["fiber_field"], p_law]
+    a0 = (ca.vertcat(ca.cos(named[SPIRAL_ANGLE.name]), ca.sin(named[SPIRAL_ANGLE.name])) if SPIRAL_ANGLE in parameters
+          else ca.DM(data.a0))
+    values = [x_natural, q, R, H, load["pressure"], a0, load["matrix_field"], load["fiber_field"], p_law]
 
     def close(expr):
         return ca.substitute([expr], symbols, values)[0]
@@ -232,7 +248,7 @@ def generate(scene, nodes: int = 40, rung: str = DEFAULT_RUNG, families: int = 1
     area = layout.area_weights()
     weights = np.array([area[j] if j < layout.size else 0.0 for j in order])
 
-    theta_default = theta_of(scene)
+    theta_default = theta_of(scene, parameters)
     input_start = inputs_of(scene)
     start_pressure = START_FRACTION * scene.load.pressure_Pa
     natural0 = np.concatenate([layout.initial_guess(data, start_pressure), np.zeros(N if viscous else 0)])
@@ -241,7 +257,7 @@ def generate(scene, nodes: int = 40, rung: str = DEFAULT_RUNG, families: int = 1
         w_start[q_index] = np.array(relaxed_q_function(w_start, theta_default)).ravel()
     return GeneratedModel(scene.name, rung_name, layout, viscous, functions, order, w.numel(), len(q_index), q_index, z_rows,
                           jac_row, jac_col, lower, upper, weights, theta_default, input_start, w_start,
-                          start_pressure, bool(true_mode))
+                          start_pressure, bool(true_mode), parameters)
 
 
 def _c_array(ctype: str, name: str, values) -> str:
@@ -260,14 +276,14 @@ def write_sources(model: GeneratedModel, directory) -> list[str]:
         gen.add(f)
     gen.generate(f"{directory}{os.sep}")
     sizes = {k: max(getattr(f, k)() for f in model.functions) for k in ("sz_arg", "sz_res", "sz_iw", "sz_w")}
-    names = [p.name for p in PARAMETERS]
+    names = [p.name for p in model.parameters]
     header = [
         "/* Generated by contractile (reduced/codegen.py) from the reduced model; do not edit. */",
         "#ifndef CONTRACTILE_MODEL_DATA_H", "#define CONTRACTILE_MODEL_DATA_H",
         f"#define CX_SCENE \"{model.scene_name}\"",
         f"#define CX_NODES {model.layout.nodes}",
         f"#define CX_NW {model.n_w}", f"#define CX_NQ {model.n_q}", f"#define CX_NU {len(INPUT_NAMES)}",
-        f"#define CX_NP {len(PARAMETERS)}", f"#define CX_NY {model.function('gen_outputs').numel_out(0)}",
+        f"#define CX_NP {len(model.parameters)}", f"#define CX_NY {model.function('gen_outputs').numel_out(0)}",
         f"#define CX_KL {model.lower}", f"#define CX_KU {model.upper}", f"#define CX_NNZ {len(model.jac_row)}",
         f"#define CX_THETA_FNEQ {names.index('mu_fneq_ratio')}", f"#define CX_THETA_ETA {names.index('eta_bar')}",
         f"#define CX_TRUE_MODE {int(model.true_mode)}",
@@ -281,8 +297,8 @@ def write_sources(model: GeneratedModel, directory) -> list[str]:
         f"#define CX_NZ {len(model.z_rows)}", f"#define CX_KB {model.stiffness_band}",
         _c_array("int", "CX_Z_OF", model.z_of), _c_array("int", "CX_Z_ROWS", model.z_rows),
         _c_array("double", "CX_THETA_DEFAULT", model.theta_default),
-        _c_array("double", "CX_THETA_MIN", [p.minimum for p in PARAMETERS]),
-        _c_array("double", "CX_THETA_MAX", [p.maximum for p in PARAMETERS]),
+        _c_array("double", "CX_THETA_MIN", [p.minimum for p in model.parameters]),
+        _c_array("double", "CX_THETA_MAX", [p.maximum for p in model.parameters]),
         _c_array("double", "CX_INPUT_START", model.input_start), _c_array("double", "CX_W_START", model.w_start),
         f"#define CX_W_START_PRESSURE {model.start_pressure!r}",
         "#endif", ""]

@@ -4,14 +4,16 @@ reduced.codegen generates a rung's C with CasADi (stage residual, Jacobian,
 rate, outputs) and reduced/runtime/solver.c solves it: the load path from
 Hencky's paraboloid with its stability verified along the way, then TR-BDF2
 with error control. It is the code the FMU carries, without the FMI layers,
-compiled once per scene structure and cached like the law's kernels
-(contractile.kernels); geometry, material and loads stay inputs.
+compiled once per scene structure (structure_of) and cached like the law's
+kernels (contractile.kernels); geometry, material, loads and a spiral's angle
+stay inputs.
 
     model = NativeModel(load_scene("circle-spiral45-fiber12"), nodes=40, rung="membrane")
     model.steady()              # the relaxed steady outputs (SI)
     model.step_response()       # docs/theory.md §6 protocol: t63_s, t90_s, instant_fraction, the curve
     model.steady(other_scene)   # same structure, other geometry, material or loads
     model.follow(t, u)          # a host's loop: inputs sampled (or a function of t), held over each interval
+    model.state()               # the state reached, as reduced.membrane's unknowns (x [m], q)
 
 The numbers are those of the CasADi model (reduced.dae) to the tolerance
 (tests/test_reduced_native.py); a limit point on the way raises NativeLimit
@@ -32,26 +34,26 @@ from contractile.reduced.codegen import PARAMETERS, RUNTIME, generate, inputs_of
 from contractile.reduced.ladder import DEFAULT_RUNG, INPUT_NAMES, OUTPUT_KEYS, OUTPUT_NAMES
 
 FNEQ = [p.name for p in PARAMETERS].index("mu_fneq_ratio")  # μ̄_fneq in θ: 0 is the fully relaxed state
+RADIUS = next(p for p in PARAMETERS if p.name == "radius")
 
 
 class NativeLimit(RuntimeError):
     """The runtime met a limit point (pull-in, snap-through) or lost the equilibrium; the message says where."""
 
 
-def _structure(scene) -> tuple:
+def structure_of(scene) -> tuple:
     """What the generated C bakes in (ε0 too, reduced.codegen.law_vector_of): everything else
-    (geometry, material, loads) is θ or u."""
+    (geometry, material, loads, a spiral's angle) is θ or u."""
     f, m = scene.fibers, scene.material
-    return (f.architecture, f.angle_deg if f.architecture == "spiral" else None, scene.load.field_mode,
-            m.has_viscous_branch and f.architecture != "isotropic", m.eps0_F_per_m)
+    return (f.architecture, scene.load.field_mode, m.has_viscous_branch and f.architecture != "isotropic", m.eps0_F_per_m)
 
 
 class NativeModel:
     """A rung (reduced.ladder) of an axisymmetric scene's structure, compiled."""
 
     def __init__(self, scene, nodes: int = 40, rung: str = DEFAULT_RUNG, rtol: float = 1e-6, families: int = 1):
-        self.scene, self.nodes, self.rung, self.rtol = scene, nodes, rung, rtol
-        self.model = generate(scene, nodes, rung, families)
+        self.scene, self.nodes, self.rung, self.rtol, self.families = scene, nodes, rung, rtol, families
+        self.model = generate(scene, nodes, rung, families, angle_parameter=True)
         with tempfile.TemporaryDirectory() as tmp:
             files = {name: Path(tmp, name).read_text() for name in write_sources(self.model, tmp)}
         files.update({name: (RUNTIME / name).read_text() for name in ("solver.c", "solver.h")})
@@ -59,13 +61,14 @@ class NativeModel:
         self._lib.cx_core_size.restype = ctypes.c_size_t
         self._lib.cx_message.restype = ctypes.c_char_p
         self._core = ctypes.create_string_buffer(self._lib.cx_core_size())
+        self._radius = scene.geometry.radius_m  # of the scene the state was reached for
 
     @property
     def viscous(self) -> bool:
         return self.model.viscous
 
     def _check(self, scene):
-        if _structure(scene) != _structure(self.scene):
+        if structure_of(scene) != structure_of(self.scene):
             raise ValueError(f"scene {scene.name!r} has another structure (fibers, field mode, viscous branch, ε0) than "
                              f"{self.scene.name!r}, for which this model was compiled: build a NativeModel for it")
 
@@ -79,12 +82,13 @@ class NativeModel:
         return (ctypes.c_double * len(values))(*values)
 
     def _initialize(self, theta, u, t: float = 0.0) -> None:
-        for value, parameter in zip(theta, PARAMETERS):
+        for value, parameter in zip(theta, self.model.parameters):
             if not parameter.minimum <= value <= parameter.maximum:  # NaN fails too
                 raise ValueError(f"{parameter.name} = {float(value):g} {parameter.unit} is outside the compiled model's range "
                                  f"[{parameter.minimum:g}, {parameter.maximum:g}]")
         self._check_inputs(u)
         self._call("cx_initialize", self._array(theta), self._array(u), ctypes.c_double(t), ctypes.c_double(self.rtol))
+        self._radius = float(theta[PARAMETERS.index(RADIUS)])
 
     def _check_inputs(self, u) -> None:
         """contractile.inputs' rules, the same as the CLI's and the FMU's."""
@@ -115,7 +119,7 @@ class NativeModel:
         for row in rows:
             self._check_inputs(row)
         rows = np.ascontiguousarray(rows)
-        self._initialize(theta_of(scene), rows[0], float(t_s[0]))
+        self._initialize(theta_of(scene, self.model.parameters), rows[0], float(t_s[0]))
         y, margin = np.empty((len(t_s) - 1, len(OUTPUT_KEYS))), np.empty(len(t_s) - 1)
         pointer = ctypes.POINTER(ctypes.c_double)
         self._call("cx_follow", ctypes.c_int(len(t_s)), t_s.ctypes.data_as(pointer), rows.ctypes.data_as(pointer),
@@ -129,6 +133,19 @@ class NativeModel:
         self._call("cx_margin", ctypes.byref(margin))
         return {**dict(zip(OUTPUT_KEYS, y)), "pullin_margin": margin.value}
 
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """The current state as the rung's unknowns (reduced.ladder: layout order, lengths in m)
+        and its viscous states q (zeros without a viscous branch): what reduced.run.state_quantities reads."""
+        model = self.model
+        w = np.empty(model.n_w)
+        self._lib.cx_get_w(self._core, w.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
+        natural = np.empty(model.n_w)
+        natural[model.order] = w  # stage unknown k is natural unknown order[k]
+        size = model.layout.size
+        x = np.where(model.layout.is_position, natural[:size] * self._radius, natural[:size])
+        q = natural[size:] if model.viscous else np.zeros(model.layout.viscous_states)
+        return x, q
+
     def counters(self) -> dict:
         counts = (ctypes.c_long * 6)()
         self._lib.cx_counters(self._core, counts)
@@ -140,7 +157,7 @@ class NativeModel:
         stress (μ̄_fneq = 0), the load path from the closed-form guess, every step stable."""
         scene = self.scene if scene is None else scene
         self._check(scene)
-        theta = theta_of(scene)
+        theta = theta_of(scene, self.model.parameters)
         theta[FNEQ] = 0.0
         self._initialize(theta, inputs_of(scene))
         return self.outputs()
@@ -154,7 +171,7 @@ class NativeModel:
         self._check(scene)
         if not self.viscous:
             raise ValueError("the scene has no viscous branch: its response is instantaneous (use steady)")
-        protocol, theta, u = scene.protocol, theta_of(scene), inputs_of(scene)
+        protocol, theta, u = scene.protocol, theta_of(scene, self.model.parameters), inputs_of(scene)
         w_final = self.steady(scene)["peak_deflection_m"]
         self._initialize(theta, [u[0], 0.0, 0.0], protocol.activation_on_s)
         w_before = self.outputs()["peak_deflection_m"]

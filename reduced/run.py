@@ -27,6 +27,7 @@ from contractile.reduced.steady import MembraneState, NoConvergence, _arguments,
 from contractile.reduced.dae import step_response
 from contractile.reduced.path import trace_past_limit
 
+DEFAULT_NODES = 80  # elements along the radius of `contractile run --model reduced`
 
 
 def state_quantities(state: MembraneState, rung, field_scale: float = 1.0, q=None) -> dict:
@@ -51,10 +52,9 @@ def state_quantities(state: MembraneState, rung, field_scale: float = 1.0, q=Non
     }
 
 
-def run_scene(scene, out_dir, rung: str = DEFAULT_RUNG, nodes: int = 80, past_limit: int = 0,
-              orientation_average: bool = False) -> dict:
-    """orientation_average runs uniform fibers averaged over FAMILIES orientations (reduced/averaged.py,
-    membrane or shell)."""
+def check_run(scene, rung: str = DEFAULT_RUNG, nodes: int = DEFAULT_NODES, past_limit: int = 0,
+              orientation_average: bool = False) -> None:
+    """SceneNotModelled naming what this run cannot do (both paths, run_scene and run_native, ask)."""
     families = FAMILIES if orientation_average else 1
     try:
         check_rung(rung, families)
@@ -80,11 +80,19 @@ def run_scene(scene, out_dir, rung: str = DEFAULT_RUNG, nodes: int = 80, past_li
         raise SceneNotModelled(f"--nodes must be an integer >= 4, got {nodes!r}")
     if not isinstance(past_limit, int) or not 0 <= past_limit <= 1000:
         raise SceneNotModelled(f"--past-limit must be an integer from 0 to 1000 (points beyond a limit point), got {past_limit!r}")
+    if not scene.protocol.steady and past_limit:
+        raise SceneNotModelled("--past-limit continues a steady load path; this scene runs the time protocol "
+                               "(use --set protocol.steady=true)")
+
+
+def run_scene(scene, out_dir, rung: str = DEFAULT_RUNG, nodes: int = DEFAULT_NODES, past_limit: int = 0,
+              orientation_average: bool = False) -> dict:
+    """orientation_average runs uniform fibers averaged over FAMILIES orientations (reduced/averaged.py,
+    membrane or shell)."""
+    check_run(scene, rung, nodes, past_limit, orientation_average)
+    families = FAMILIES if orientation_average else 1
     start = time.perf_counter()
     if not scene.protocol.steady:
-        if past_limit:
-            raise SceneNotModelled("--past-limit continues a steady load path; this scene runs the time protocol "
-                                   "(use --set protocol.steady=true)")
         return _run_transient(scene, rung, nodes, start, families)
     data = MembraneScene.from_scene(scene, relaxed=True)
     model = rung_for(rung, nodes, data.twist, families=families)
@@ -104,16 +112,40 @@ def run_scene(scene, out_dir, rung: str = DEFAULT_RUNG, nodes: int = 80, past_li
             x_last, tau_last = stop.last
             limit.last_state["past_limit"] = trace_past_limit(model, data, stage, q, x_last, tau_last, past_limit)
         raise limit from None
-    result = {"scene": scene.name, "model": "reduced", **state_quantities(MembraneState(layout, data, x, iterations), model)}
+    return _steady_result(scene, rung, model, MembraneState(layout, data, x, iterations), families, start,
+                          {"newton_iterations": iterations})
+
+
+def _steady_result(scene, rung: str, model, state: MembraneState, families: int, start: float, solver: dict) -> dict:
+    result = {"scene": scene.name, "model": "reduced", **state_quantities(state, model)}
     result["warnings"] = _warnings(scene, rung, result, families)
     result.update({
         "time": None, "t63_s": None, "t90_s": None, "instant_fraction": None,
         "wall_s": time.perf_counter() - start,
-        "size": {"count": layout.size, "unit": "states"},
+        "size": {"count": model.layout.size, "unit": "states"},
         "versions": versions(),
-        "solver": {"rung": rung, "nodes": None if rung == "cap" else layout.nodes, "newton_iterations": iterations},
+        "solver": {"rung": rung, "nodes": None if rung == "cap" else model.layout.nodes, **solver},
     })
     return result
+
+
+def run_native(scene, native, past_limit: int = 0, orientation_average: bool = False) -> dict:
+    """The steady result of run_scene from the compiled path (reduced.native.NativeModel `native`, built
+    for the scene's structure, rung and nodes): the same quantities from the state it reaches, to the
+    agreement docs/sweep.md measures. A limit point raises NativeLimit (the runtime's last stable load;
+    run_scene locates it and writes the limit point); so does a state the runtime cannot reach."""
+    rung, nodes = native.rung, native.nodes
+    check_run(scene, rung, nodes, past_limit, orientation_average)
+    if not scene.protocol.steady:
+        raise SceneNotModelled("run_native solves the steady state; the time protocol runs on run_scene")
+    start = time.perf_counter()
+    native.steady(scene)
+    x, _ = native.state()
+    model = rung_for(rung, nodes, scene.fibers.architecture == "spiral", families=native.families)
+    state = MembraneState(model.layout, MembraneScene.from_scene(scene, relaxed=True), x, 0)
+    counts = native.counters()
+    return _steady_result(scene, rung, model, state, native.families, start,
+                          {"path": "compiled", "factorizations": counts["factorizations"], "residuals": counts["residuals"]})
 
 
 def _warnings(scene, rung: str, result: dict, families: int = 1) -> list[str]:

@@ -1,6 +1,8 @@
 """One case as `contractile run` makes it: the model chosen, its options checked, the outcome written.
 
-The CLI and every sweep worker call this; neither imports the other.
+The CLI and every sweep worker call this; neither imports the other. A sweep's
+reduced cases take the compiled path (run_case_compiled), which writes the same
+files to the agreement docs/sweep.md measures.
 """
 
 from __future__ import annotations
@@ -47,3 +49,62 @@ def run_case(model: str, scene, out_dir: Path, options: dict) -> tuple[str, Path
     except results.LimitPointReached as limit:
         return "limit", results.write_limit(out_dir, scene.name, model, limit), limit
     return "result", results.write_result(out_dir, result), result
+
+
+class CompiledModels:
+    """The compiled reduced models of one process (a sweep's worker), one per structure
+    (reduced.native.structure_of), rung, nodes and families: each is compiled, or loaded
+    from the kernel cache, once, then serves every case of its structure."""
+
+    def __init__(self):
+        self._models = {}
+
+    def for_scene(self, scene, rung: str, nodes: int, families: int):
+        from contractile.reduced.native import NativeModel, structure_of
+
+        key = (structure_of(scene), rung, nodes, families)
+        if key not in self._models:
+            self._models[key] = NativeModel(scene, nodes, rung, families=families)
+        return self._models[key]
+
+
+def _python_only(scene, options: dict) -> str | None:
+    """Why a reduced case needs the Python path, None when the compiled path serves it."""
+    if not scene.protocol.steady:
+        return "the time protocol (the compiled path serves steady cases)"
+    if options.get("past_limit"):
+        return "--past-limit (continuation beyond a limit point)"
+    if options.get("orientation_average"):
+        return "--orientation-average"
+    return None
+
+
+def run_case_compiled(scene, out_dir: Path, options: dict, models: CompiledModels) -> tuple[str, Path, object, dict]:
+    """A reduced case as run_case writes it, solved on the compiled path (reduced.run.run_native)
+    where it serves the case; else, or where it stops (a limit point, whose location the Python
+    path's continuation gives; a parameter outside the compiled model's range), on the Python
+    path. Returns run_case's triple and {"path": "compiled"|"python", "why": the reason for Python}."""
+    from contractile.reduced.ladder import DEFAULT_RUNG
+    from contractile.reduced.native import NativeLimit
+    from contractile.reduced.run import DEFAULT_NODES, check_run, run_native
+
+    options = model_options("reduced", options)
+    rung, nodes = options.get("rung", DEFAULT_RUNG), options.get("nodes", DEFAULT_NODES)
+    why = _python_only(scene, options)
+    if why is None:
+        check_run(scene, rung, nodes)  # bad input is the same error on either path
+        try:
+            result = run_native(scene, models.for_scene(scene, rung, nodes, 1))
+        except NativeLimit as stop:
+            why = f"the compiled path stopped ({stop}); the Python path locates the limit point"
+        except results.SceneNotModelled:
+            raise
+        except ValueError as err:  # a parameter or input outside the compiled model's range
+            why = f"the compiled path refused the case ({err})"
+        except RuntimeError as err:  # no C compiler, or the compiler failed
+            why = f"the compiled path could not be built ({err})"
+        else:
+            results.clear_outputs(out_dir)
+            return "result", results.write_result(out_dir, result), result, {"path": "compiled"}
+    return (*run_case("reduced", scene, out_dir, options), {"path": "python", "why": why})
+

@@ -52,6 +52,7 @@ from pathlib import Path
 import numpy as np
 
 from contractile import results
+from contractile.app.run_case import MODEL_OPTIONS, CompiledModels, OptionError, model_options, run_case, run_case_compiled
 from contractile.scene import SCHEMA, SceneError, apply_overrides, read_raw, scene_from_dict
 
 if sys.version_info >= (3, 11):
@@ -64,6 +65,7 @@ RANDOM_KEYS = ("seed", "samples", "ranges")
 ERROR_FILE = "error.json"
 CASE_FILE = "case.json"
 OUTCOME_FILES = {"result": results.RESULT_FILE, "limit": results.LIMIT_FILE, "error": ERROR_FILE}
+_COMPILED = CompiledModels()  # this process's (a worker's): compiled once per structure, kept for the next tasks
 
 
 class SpecError(ValueError):
@@ -188,8 +190,6 @@ def _scene_raw(name: object, spec_dir: Path) -> dict:
 
 def _options(model: object, options: object, scene) -> dict:
     """The model's options as `contractile run` checks them, and its mesh level or rung."""
-    from contractile.app.run_case import MODEL_OPTIONS, OptionError, model_options
-
     if model not in MODEL_OPTIONS:
         raise SpecError(f"model must be one of {', '.join(MODEL_OPTIONS)}, got {model!r}")
     if not isinstance(options, dict):
@@ -278,36 +278,39 @@ def finished(case_dir: Path) -> str | None:
 
 
 def run_cases(cases: list[Case], scene_raw: dict, model: str, options: dict, out_dir: str) -> list[dict]:
-    """A task: run each case as `contractile run` would, into out_dir/NAME. A case that fails
-    records why in error.json, and the task goes on with the next."""
-    from contractile.app.run_case import run_case
-
+    """A task: run each case as `contractile run` would, into out_dir/NAME (a reduced case on the
+    compiled path, run_case.run_case_compiled). A case that fails records why in error.json, and
+    the task goes on with the next. case.json, written last, says which path ran it."""
     records = []
     for case in cases:
         case_dir = Path(out_dir) / case.name
         start, cpu = time.perf_counter(), time.process_time()
+        case_dir.mkdir(parents=True, exist_ok=True)
         (case_dir / ERROR_FILE).unlink(missing_ok=True)
         for partial in case_dir.glob(".*"):  # a temporary file of a run killed mid-write (results.write_file_atomic)
             partial.unlink()
-        results.write_json_atomic(case_dir / CASE_FILE, {"name": case.name, "values": case.values,
-                                                         "set": list(case.overrides), "model": model, "options": options})
+        path = {}
         try:
             scene = scene_from_dict(apply_overrides(copy.deepcopy(scene_raw), list(case.overrides)))
-            outcome, _, _ = run_case(model, scene, case_dir, options)
+            if model == "reduced":
+                outcome, _, _, path = run_case_compiled(scene, case_dir, options, _COMPILED)
+            else:
+                outcome, _, _ = run_case(model, scene, case_dir, options)
             error = None
         except Exception as err:  # recorded, not raised: one bad case must not stop the sweep
             outcome, error = "error", {"error": f"{type(err).__name__}: {err}", "kind": _error_kind(err),
                                        "traceback": traceback.format_exc(limit=-3)}
             results.clear_outputs(case_dir)
             results.write_json_atomic(case_dir / ERROR_FILE, {"name": case.name, "values": case.values, **error})
+        results.write_json_atomic(case_dir / CASE_FILE, {"name": case.name, "values": case.values, "set": list(case.overrides),
+                                                         "model": model, "options": options, **path})
         records.append({"name": case.name, "outcome": outcome, "wall_s": time.perf_counter() - start,
-                        "cpu_s": time.process_time() - cpu, "error": error and error["error"]})
+                        "cpu_s": time.process_time() - cpu, "error": error and error["error"], **path})
     return records
 
 
 def _error_kind(err: Exception) -> str:
     """The exit status `contractile run` would give, in words (contractile/app/cli.py)."""
-    from contractile.app.run_case import OptionError
     from contractile.params import ParameterError
 
     if isinstance(err, (SceneError, ParameterError, results.SceneNotModelled, OptionError)):

@@ -388,6 +388,8 @@ int cx_set_q(cx_core* s, const double* q) { return move_to(s, q, s->u, s->theta)
 
 void cx_get_q(const cx_core* s, double* q) { q_of(s->w, q); }
 
+void cx_get_w(const cx_core* s, double* w) { memcpy(w, s->w, sizeof s->w); }
+
 /* The load path from its start (the rung's closed-form guess, Hencky's paraboloid, at
  * CX_W_START_PRESSURE and the default parameters, reduced/codegen.py) to the relaxed
  * passive state under u_start's pressure at these parameters, every step verified stable;

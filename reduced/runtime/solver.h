@@ -68,6 +68,7 @@ int cx_margin(const cx_core* s, double* margin);
 int cx_rate(cx_core* s, double* rate); /* dq/dt [1/s] at the consistent state */
 int cx_set_q(cx_core* s, const double* q); /* Model Exchange: states from the integrator, then re-equilibrate */
 void cx_get_q(const cx_core* s, double* q);
+void cx_get_w(const cx_core* s, double* w); /* the consistent state's CX_NW unknowns, in stage order */
 int cx_directional(cx_core* s, const double* dq, const double* du, double* dy, double* drate); /* dy: CX_NY */
 int cx_sample(cx_core* s, int n, const double* times, double* y); /* y: n rows of CX_NY */
 int cx_follow(cx_core* s, int n, const double* times, const double* inputs, double* y, double* margin);
