@@ -1,43 +1,46 @@
-"""Sweep throughput (cases per minute) on 1 and 2 workers, and the scaling efficiency.
+"""Sweep throughput: the example spec on the Python path and on the compiled path, and the full field.
 
-    python benchmarks/sweep.py [--reduced-cases 40] [--fullfield-cases 12] [--only reduced|fullfield]
+    python benchmarks/sweep.py [--nodes 80 12] [--workers 1] [--fullfield-cases 0] [--record]
 
-Each measurement is one `contractile sweep` (contractile.app.sweep.run) into a fresh
-folder, on a fresh LocalCluster of processes with one thread each; the clock runs
-from submitting the cases to the last one written (cluster start-up left out, the
-workers' first imports and model builds kept in: a sweep pays them). The reduced
-shell (the Python path, 80 elements) runs one case per task and batched; the
-full field runs 3D `medium`. Speed-up = rate on 2 workers / rate on 1;
-efficiency = speed-up / 2. The load average is printed beside each: on a shared
-machine the other processes take their part of the cores. So is the CPU time per
-case (the worker process's, in the task) and the CPU share, the tasks' CPU time
-over the workers' wall time: about 1 when each worker has a core to itself; and
-the share of the workers' wall time spent in the cases (the rest is start-up,
-imports and dask's own traffic: the per-task overhead batching is for).
+Each measurement is one `contractile sweep` (contractile.app.sweep.run) into a
+fresh folder, on a fresh LocalCluster of processes with one thread each; the
+clock runs from submitting the cases to the last one written (cluster start-up
+left out; the workers' imports and model builds kept in: a sweep pays them).
+
+The reduced rows run examples/sweeps/spiral_angle_mu_feq.toml (110 cases) at
+each --nodes, once with `compiled = false` (every case through `contractile
+run`'s Python path: the sweep before the compiled path) and once on the
+compiled path. Before the compiled rows the benchmark builds the spec's compiled
+model once in this process (the compile, timed and printed apart: it is paid
+once per structure and machine, the library then sits in the kernel cache), so
+the workers load it from the cache as any later sweep of the spec does.
+
+Printed per row: cases per minute; the per-case cost (the median wall time of a
+case inside its task, and the mean CPU time); the first case's extra (its wall
+time over the median: the worker's imports and model build); the dask overhead
+(the clock's time not spent inside cases, per case: scheduling, traffic, the
+workers' start); and the load average. The ratio compiled / Python is the rate's.
+--record writes docs/data/sweep.json (benchmarks/record.py).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import statistics
+import sys
 import tempfile
 import time
 from pathlib import Path
 
-from contractile.app import sweep
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # benchmarks/record.py
 
-REDUCED = """
-scene = "circle-spiral45-fiber12"
-model = "reduced"
-cases_per_task = {per_task}
-[options]
-rung = "shell"
-nodes = 80
-[random]
-seed = 1
-samples = {cases}
-ranges = {{"fibers.angle_deg" = [0, 90], "material.mu_feq_ratio" = [0, 5]}}
-"""
+from record import write_record  # noqa: E402
+
+from contractile.app import sweep  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / "examples" / "sweeps" / "spiral_angle_mu_feq.toml"
 FULLFIELD = """
 scene = "circle-spiral45-fiber12"
 model = "fullfield"
@@ -50,6 +53,28 @@ ranges = {{"fibers.angle_deg" = [0, 90], "material.mu_feq_ratio" = [0, 5]}}
 """
 
 
+def spec_text(nodes: int, compiled: bool) -> str:
+    """The example spec at `nodes` elements, on the chosen path."""
+    lines = []
+    for line in EXAMPLE.read_text().splitlines():
+        if line.startswith("nodes ="):
+            line = f"nodes = {nodes}"
+        lines.append(line)
+        if line.startswith("model ="):
+            lines.append(f"compiled = {'true' if compiled else 'false'}")
+    return "\n".join(lines) + "\n"
+
+
+def compile_once(spec: sweep.Spec) -> float:
+    """Build the spec's compiled model as the workers will (from the spec's scene): seconds."""
+    from contractile.reduced.native import NativeModel
+    from contractile.scene import scene_from_dict
+
+    start = time.perf_counter()
+    NativeModel(scene_from_dict(spec.scene_raw), spec.options["nodes"], spec.options["rung"])
+    return time.perf_counter() - start
+
+
 def measure(text: str, workers: int) -> dict:
     from dask.distributed import Client, LocalCluster
 
@@ -57,6 +82,7 @@ def measure(text: str, workers: int) -> dict:
         path = Path(tmp, "spec.toml")
         path.write_text(text)
         spec = sweep.read_spec(path)
+        compile_s = compile_once(spec) if spec.model == "reduced" and spec.compiled else None
         with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
                 Client(cluster) as client:
             load = os.getloadavg()[0]
@@ -66,37 +92,51 @@ def measure(text: str, workers: int) -> dict:
     failed = [r for r in records if r["outcome"] not in ("result", "limit")]
     if failed:
         raise RuntimeError(f"{len(failed)} cases failed, e.g. {failed[0]}")
-    return {"cases": len(records), "wall_s": wall, "per_min": 60 * len(records) / wall, "load_before": load,
-            "load_after": os.getloadavg()[0], "cpu_per_case_s": sum(r["cpu_s"] for r in records) / len(records),
-            "cpu_share": sum(r["cpu_s"] for r in records) / (wall * workers),
-            "in_tasks": sum(r["wall_s"] for r in records) / (wall * workers)}
+    walls = [r["wall_s"] for r in records]
+    median = statistics.median(walls)
+    return {"cases": len(records), "workers": workers, "wall_s": wall, "per_min": 60 * len(records) / wall,
+            "compile_s": compile_s, "case_wall_median_s": median,
+            "case_cpu_mean_s": sum(r["cpu_s"] for r in records) / len(records),
+            "first_cases_extra_s": sum(sorted(walls)[-workers:]) - workers * median,
+            "dask_overhead_per_case_s": (wall * workers - sum(walls)) / len(records),
+            "python_path_cases": sum(r.get("path") == "python" for r in records),
+            "load_before": load, "load_after": os.getloadavg()[0]}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--reduced-cases", type=int, default=40)
-    parser.add_argument("--fullfield-cases", type=int, default=12)
-    parser.add_argument("--only", choices=("reduced", "fullfield"), help="measure one model only")
+    parser.add_argument("--nodes", type=int, nargs="+", default=[80, 12], help="the shell's elements (the spec has 80)")
+    parser.add_argument("--workers", type=int, nargs="+", default=[1])
+    parser.add_argument("--fullfield-cases", type=int, default=0, help="full-field cases at 3D medium (0: none)")
+    parser.add_argument("--record", action="store_true", help="write docs/data/sweep.json")
     args = parser.parse_args()
-    rows = [("reduced", "reduced shell N=80, 1 case/task", REDUCED.format(per_task=1, cases=args.reduced_cases)),
-            ("reduced", "reduced shell N=80, 10 cases/task", REDUCED.format(per_task=10, cases=args.reduced_cases)),
-            ("fullfield", "full field 3D medium, 1 case/task", FULLFIELD.format(cases=args.fullfield_cases))]
     print(f"{os.cpu_count()} cores; load average at the start {os.getloadavg()[0]:.2f}")
-    print(f"{'sweep':<36} {'workers':>7} {'cases':>5} {'wall [s]':>9} {'cases/min':>9} {'CPU/case [s]':>12} "
-          f"{'CPU share':>9} {'in cases':>8} {'load':>11}")
-    for model, label, text in rows:
-        if args.only not in (None, model):
-            continue
-        rates = {}
-        for workers in (1, 2):
-            m = measure(text, workers)
-            rates[workers] = m["per_min"]
-            print(f"{label:<36} {workers:>7} {m['cases']:>5} {m['wall_s']:>9.1f} {m['per_min']:>9.1f} "
-                  f"{m['cpu_per_case_s']:>12.2f} {m['cpu_share']:>9.2f} {m['in_tasks']:>8.2f} "
-                  f"{m['load_before']:>5.2f}-{m['load_after']:<5.2f}",
-                  flush=True)
-        speedup = rates[2] / rates[1]
-        print(f"{'':<36} speed-up {speedup:.2f}x, efficiency {100 * speedup / 2:.0f} %", flush=True)
+    print(f"{'sweep':<34} {'workers':>7} {'cases':>5} {'wall [s]':>8} {'cases/min':>9} {'case [ms]':>9} "
+          f"{'CPU [ms]':>8} {'first [s]':>9} {'dask [ms]':>9} {'load':>11}")
+    rows = {}
+
+    def show(label: str, m: dict) -> None:
+        print(f"{label:<34} {m['workers']:>7} {m['cases']:>5} {m['wall_s']:>8.2f} {m['per_min']:>9.0f} "
+              f"{1e3 * m['case_wall_median_s']:>9.2f} {1e3 * m['case_cpu_mean_s']:>8.2f} {m['first_cases_extra_s']:>9.2f} "
+              f"{1e3 * m['dask_overhead_per_case_s']:>9.2f} {m['load_before']:>5.2f}-{m['load_after']:<5.2f}", flush=True)
+
+    for nodes in args.nodes:
+        for workers in args.workers:
+            python = measure(spec_text(nodes, compiled=False), workers)
+            show(f"example, shell N={nodes}, Python", python)
+            compiled = measure(spec_text(nodes, compiled=True), workers)
+            show(f"example, shell N={nodes}, compiled", compiled)
+            ratio = compiled["per_min"] / python["per_min"]
+            print(f"{'':<34} compiled / Python {ratio:.1f}x; the compile (once, cache empty or not): "
+                  f"{compiled['compile_s']:.1f} s; {compiled['python_path_cases']} case(s) on the Python path", flush=True)
+            rows[f"shell_N{nodes}_workers{workers}"] = {"python": python, "compiled": compiled, "ratio": ratio}
+    if args.fullfield_cases:
+        for workers in args.workers:
+            m = measure(FULLFIELD.format(cases=args.fullfield_cases), workers)
+            show("full field 3D medium", m)
+            rows[f"fullfield_medium_workers{workers}"] = m
+    if args.record:
+        print(f"written {write_record('sweep', {'spec': str(EXAMPLE.relative_to(ROOT)), 'rows': rows})}")
 
 
 if __name__ == "__main__":

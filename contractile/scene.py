@@ -67,12 +67,17 @@ SCHEMA: dict[str, dict[str, tuple[type, object]]] = {
     },
     "protocol": {
         "steady": (bool, False),
-        "pressure_ramp_s": (float, 0.0),
         "activation_on_s": (float, 0.5),
         "end_s": (float, 3.5),
-        "inertia": (bool, False),
-        "density_kg_per_m3": (float, 1000.0),
     },
+}
+# Keys the format once had and no model reads: each says which model would need it.
+RETIRED = {
+    "protocol.inertia": "every model is quasi-static (the full field, the reduced rungs, the FMU); a dynamic model "
+                        "would need it, with a density",
+    "protocol.density_kg_per_m3": "no model has inertia; a dynamic model would need it",
+    "protocol.pressure_ramp_s": "every model's time protocol starts from the relaxed passive state under the bias "
+                                "pressure; a model of the inflation in time would need it",
 }
 TOP_LEVEL = ("name", "description", "geometry", "material", "fibers", "load", "zones", "protocol")
 BIAS_PRESSURE_PA = {"circle": 100.0, "rectangle": 50.0}
@@ -149,11 +154,8 @@ class Zone:
 @dataclass(frozen=True)
 class Protocol:
     steady: bool = False
-    pressure_ramp_s: float = 0.0
     activation_on_s: float = 0.5
     end_s: float = 3.5
-    inertia: bool = False
-    density_kg_per_m3: float = 1000.0
 
 
 @dataclass(frozen=True)
@@ -233,6 +235,8 @@ def _section(raw: object, section: str, schema_name: str | None = None) -> dict:
         raise SceneError(f"{section} must be a table, got {raw!r}")
     schema = SCHEMA[schema_name or section]
     for key in raw:
+        if f"{section}.{key}" in RETIRED:
+            raise SceneError(f"{section}.{key} is not a scene key: {RETIRED[f'{section}.{key}']}")
         if key not in schema:
             raise SceneError(f"{section}.{key} is not a scene key; {section} takes {', '.join(schema)}")
     out = {}
@@ -351,14 +355,10 @@ def _zones(raw: object, geometry: Geometry, fibers: Fibers) -> tuple[Zone, ...]:
 
 def _protocol(raw: object) -> Protocol:
     p = _section(raw, "protocol")
-    for key in ("pressure_ramp_s", "activation_on_s"):
-        if p[key] < 0:
-            raise SceneError(f"protocol.{key} must be >= 0, got {p[key]}")
+    if p["activation_on_s"] < 0:
+        raise SceneError(f"protocol.activation_on_s must be >= 0, got {p['activation_on_s']}")
     if p["end_s"] <= p["activation_on_s"]:
         raise SceneError(f"protocol.end_s = {p['end_s']} must be later than protocol.activation_on_s = {p['activation_on_s']}")
-    if p["pressure_ramp_s"] > p["end_s"]:
-        raise SceneError(f"protocol.pressure_ramp_s = {p['pressure_ramp_s']} must not exceed protocol.end_s = {p['end_s']}")
-    _positive("protocol.density_kg_per_m3", p["density_kg_per_m3"])
     return Protocol(**p)
 
 

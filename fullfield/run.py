@@ -4,7 +4,7 @@ Writes fields.vtu (steady) or fields.xdmf (transient time series) for
 ParaView into the output folder and returns the result dict that the CLI
 writes as result.json. A transient result's scalar quantities are those of
 the state at end_s; `final_relaxed_peak_deflection_m` is the fully relaxed
-value t63/t90 refer to. Refuses clearly what it does not model: inertia.
+value t63/t90 refer to.
 """
 
 from __future__ import annotations
@@ -27,11 +27,12 @@ from contractile.fullfield.steady import LoadNotReached, newton_options, solve_s
 from contractile.fullfield.transient import TimeStepFailure, solve_transient
 
 
-def run_scene(scene, out_dir: Path, mesh: str = "coarse", refined_time: bool = False) -> dict:
+DEFAULT_MESH = "coarse"  # of `contractile run --model fullfield`
+
+
+def run_scene(scene, out_dir: Path, mesh: str = DEFAULT_MESH, refined_time: bool = False) -> dict:
     if mesh not in mesh_levels(scene):
         raise SceneNotModelled(f"--mesh {mesh!r} does not serve scene {scene.name!r}; choose one of {', '.join(mesh_levels(scene))}")
-    if scene.protocol.inertia:
-        raise SceneNotModelled("protocol.inertia = true: the full-field solver is quasi-static")
     start = time.perf_counter()
     if not scene.protocol.steady:
         return _run_transient(scene, Path(out_dir), mesh, start, refined_time)

@@ -28,7 +28,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from contractile import quantities
-from contractile.results import SceneNotModelled
 from contractile.fullfield.build import make_model
 from contractile.fullfield.post import peak_deflection
 from contractile.fullfield.solver import NewtonFailure, newton
@@ -68,8 +67,6 @@ def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every:
     if refined:
         first_step, largest_step, growth = first_step / 2, largest_step / 2, growth**0.5
     protocol = scene.protocol
-    if protocol.pressure_ramp_s > 0:
-        raise SceneNotModelled("protocol.pressure_ramp_s > 0: the full field starts from the relaxed passive state only")
     model = make_model(scene, level, relaxed=False)
     eta = scene.material.eta_bar_s
     u = solve_steady(scene, level, include_fields=False, model=model).u.reshape(-1)[model.free]  # sequenced in 3D

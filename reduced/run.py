@@ -69,10 +69,6 @@ def check_run(scene, rung: str = DEFAULT_RUNG, nodes: int = DEFAULT_NODES, past_
         raise SceneNotModelled(
             f"the reduced model is axisymmetric; scene {scene.name!r} is not (geometry {scene.geometry.shape!r}, "
             f"fibers {scene.fibers.architecture!r}, zones {[z.region for z in scene.zones]}){hint}")
-    if scene.protocol.inertia:
-        raise SceneNotModelled("protocol.inertia = true: the reduced rungs are quasi-static (inertia is not built yet)")
-    if scene.protocol.pressure_ramp_s > 0:
-        raise SceneNotModelled("protocol.pressure_ramp_s > 0: the reduced time protocol starts from the relaxed passive state only")
     refused = inputs.pressure_problem(scene.load.pressure_Pa, rung)
     if refused:
         raise SceneNotModelled(f"load.pressure_Pa = {scene.load.pressure_Pa:g} Pa {refused}")

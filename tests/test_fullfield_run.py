@@ -113,15 +113,6 @@ def test_a_stalled_pressure_path_is_the_snap_through_at_the_pressure_maximum(tmp
     assert limit["last_state"]["peak_deflection_m"] > 0.011  # beyond a pole stretch of 2: a balloon, not a dome
 
 
-@pytest.mark.parametrize("override, message", [("protocol.inertia=true", "quasi-static"),
-                                               ("protocol.pressure_ramp_s=0.2", "relaxed passive state only")])
-def test_what_is_not_modelled_is_refused(override, message, tmp_path, capsys):
-    args = ["run", "circle-fiber12", "--model", "fullfield", "--set", override, "--set", "protocol.steady=false"]
-    assert cli.main(args + ["--out", str(tmp_path)]) == 2
-    assert message in capsys.readouterr().err
-    assert not (tmp_path / "result.json").exists()
-
-
 @pytest.mark.validation
 def test_negative_pivots_count_negative_eigenvalues():
     """Sylvester's law of inertia on random sparse symmetric indefinite matrices, by both

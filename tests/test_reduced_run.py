@@ -58,7 +58,6 @@ def test_voltage_scene_pulls_in_at_the_classical_membranes_field(tmp_path, capsy
     ("circle-fiber12", [], "the reduced model is axisymmetric"),
     ("rect-a", [], "the reduced model is axisymmetric"),
     ("circle-spiral45-fiber12", ["--rung", "plate"], "--rung must be one of cap, membrane, shell"),
-    ("circle-spiral45-fiber12", ["--set", "protocol.inertia=true"], "quasi-static"),
     ("circle-isotropic-passive", ["--rung", "membrane", "--set", "load.pressure_Pa=0"],
      "load.pressure_Pa = 0 Pa must be >= 1e-06 Pa for the membrane rung: without bending stiffness"),
     ("circle-isotropic-passive", ["--rung", "cap", "--set", "load.pressure_Pa=1e-7"],

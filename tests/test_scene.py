@@ -99,6 +99,10 @@ BAD_SCENES = {
     "field beyond breakdown": (lambda r: r["zones"][0].update(matrix_field_MV_per_m=2e4), "zones[0].matrix_field_MV_per_m = 20000.0 MV/m must lie in"),
     "zone key": (lambda r: r["zones"][0].update(voltage=3.0), "zones[0].voltage is not a scene key"),
     "end before step": (lambda r: r["protocol"].update(end_s=0.2), "protocol.end_s = 0.2 must be later"),
+    "inertia": (lambda r: r["protocol"].update(inertia=True), "protocol.inertia is not a scene key: every model is "
+                "quasi-static (the full field, the reduced rungs, the FMU); a dynamic model would need it"),
+    "density": (lambda r: r["protocol"].update(density_kg_per_m3=1000.0), "a dynamic model would need it"),
+    "pressure ramp": (lambda r: r["protocol"].update(pressure_ramp_s=0.2), "a model of the inflation in time would need it"),
     "missing name": (lambda r: r.pop("name"), "name is required"),
     "missing architecture": (lambda r: r["fibers"].pop("architecture"), "fibers.architecture is required"),
 }

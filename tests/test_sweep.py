@@ -1,7 +1,10 @@
-"""`contractile sweep`: cases as dask tasks, resumable, a lost worker costing nothing, bad cases recorded.
+"""`contractile sweep`: cases as dask tasks, resumable, a lost worker costing nothing, bad cases recorded,
+the compiled path giving `contractile run`'s files.
 
-The sweeps run the reduced shell (the Python path `contractile run` takes) on a
-2-worker LocalCluster of processes, shared by the tests of this module.
+The sweeps run the reduced shell on a 2-worker LocalCluster of processes,
+shared by the tests of this module: on the compiled path at 6 elements (the
+library tests/test_reduced_native.py compiles too), and on the Python path
+(`compiled = false`) where a test needs cases slow enough to interrupt.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from contractile.app import cli, sweep, sweep_table
@@ -25,11 +29,12 @@ model = "reduced"
 set = ["zones.0.fiber_field_MV_per_m=12"]
 [options]
 rung = "shell"
-nodes = 20
+nodes = 6
 [grid]
 "fibers.angle_deg" = {start = 0, stop = 90, num = 4}
 "material.mu_feq_ratio" = [0.5, 2, 5]
 """
+PYTHON = SPIRAL.replace('model = "reduced"', 'model = "reduced"\ncompiled = false').replace("nodes = 6", "nodes = 20")
 QUANTITIES = ("peak_deflection_m", "volume_m3", "twist_center_deg", "min_principal_stress_Pa", "centerline")
 
 
@@ -73,7 +78,7 @@ def _kill_a_busy_worker(client, out: Path) -> str:
 
 
 def test_a_worker_killed_mid_sweep_loses_nothing_and_duplicates_nothing(client, tmp_path):
-    spec = _spec(tmp_path)
+    spec = _spec(tmp_path, PYTHON)
     out = tmp_path / "sweep"
     records = []
     runner = threading.Thread(target=lambda: records.extend(sweep.run(spec, out, client, log=lambda line: None)))
@@ -97,7 +102,7 @@ def test_a_worker_killed_mid_sweep_loses_nothing_and_duplicates_nothing(client, 
 
 def test_an_interrupted_sweep_reruns_only_its_missing_cases(client, tmp_path):
     spec_path = tmp_path / "spec.toml"
-    spec_path.write_text(SPIRAL.replace("nodes = 20", "nodes = 30"))
+    spec_path.write_text(PYTHON.replace("nodes = 20", "nodes = 30"))
     out = tmp_path / "sweep"
     proc = subprocess.Popen([sys.executable, "-m", "contractile.app.cli", "sweep", str(spec_path), "--workers", "1",
                              "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
@@ -132,7 +137,8 @@ def test_bad_cases_are_recorded_and_the_others_run(client, tmp_path):
 scene = "circle-isotropic-matrix10-voltage"
 model = "reduced"
 [options]
-nodes = 20
+rung = "membrane"
+nodes = 12
 [grid]
 "zones.0.matrix_field_MV_per_m" = [5, 12]
 "material.mu_kPa" = [10, -1]
@@ -145,6 +151,10 @@ nodes = 20
     assert outcome[(12, 10)]["limit_kind"] == "pull-in" and 5e6 < outcome[(12, 10)]["critical_field_V_per_m"] < 12e6
     assert "material.mu_kPa must be > 0, got -1" in outcome[(5, -1)]["error"]
     assert len(records) == 4
+    paths = {c.name: json.loads((out / "cases" / c.name / "case.json").read_text()) for c in spec.cases}
+    assert paths[spec.cases[0].name]["path"] == "compiled"
+    beyond = paths[spec.cases[2].name]  # past pull-in: the Python path locates the limit point, and says so
+    assert beyond["path"] == "python" and "the Python path locates the limit point" in beyond["why"]
     error = json.loads((out / "cases" / spec.cases[1].name / "error.json").read_text())
     assert error["kind"] == "bad input" and error["values"] == {"zones.0.matrix_field_MV_per_m": 5, "material.mu_kPa": -1}
     paths = sweep_table.write_all(spec, out)
@@ -218,3 +228,31 @@ def test_the_example_comparison_is_made_from_the_committed_sweeps(tmp_path):
     assert compare.table(pairs, "axi-medium") == (ROOT / "docs/sweep/compare.md").read_text()
     assert max(abs(p["peak_error"]) for p in pairs) < 0.003  # docs/sweep/README.md: within 0.28 %
     assert compare.plot(reduced, pairs, tmp_path / "compare.png", "axi-medium").stat().st_size > 10_000
+
+
+def _numbers(value, key=""):
+    """Every number of a result, by its path (the solver's own counters left out: the paths count differently)."""
+    if isinstance(value, dict):
+        return {k: v for name, item in value.items() if name not in ("solver", "wall_s", "versions")
+                for k, v in _numbers(item, f"{key}/{name}").items()}
+    if isinstance(value, list) and value and isinstance(value[0], (int, float)):
+        return {key: value}
+    return {key: value} if isinstance(value, (int, float)) and not isinstance(value, bool) else {}
+
+
+@pytest.mark.consistency
+def test_the_compiled_path_writes_the_python_paths_files(tmp_path):
+    """Six cases of the spiral sweep (two angles far apart, three modulus ratios) through both paths,
+    in this process: the same result.json keys and text fields, every number within 1e-8 relative
+    of the largest of its kind (the compiled path's agreement, docs/sweep.md)."""
+    spec = _spec(tmp_path, SPIRAL.replace("num = 4", "num = 2"))
+    compiled = sweep.run_cases(spec.cases, spec.scene_raw, spec.model, spec.options, str(tmp_path / "compiled"))
+    python = sweep.run_cases(spec.cases, spec.scene_raw, spec.model, spec.options, str(tmp_path / "python"), compiled=False)
+    assert [r["path"] for r in compiled] == ["compiled"] * 6 and all("path" not in r for r in python)
+    for case in spec.cases:
+        a, b = (json.loads((tmp_path / path / case.name / "result.json").read_text()) for path in ("compiled", "python"))
+        assert set(a) == set(b) and a["warnings"] == b["warnings"] and a["size"] == b["size"]
+        numbers_a, numbers_b = _numbers(a), _numbers(b)
+        assert set(numbers_a) == set(numbers_b) and len(numbers_a) > 10
+        for key, value in numbers_b.items():
+            assert np.allclose(numbers_a[key], value, rtol=0, atol=1e-8 * np.max(np.abs(value))), (case.name, key)

@@ -24,12 +24,12 @@ import json
 import platform
 import tempfile
 import time
-import uuid
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from scipy.optimize import brentq
 
+from contractile.app import tasks
 from contractile.results import LimitPointReached, RunFailed, versions, write_json_atomic, to_json
 from contractile.scene import catalog_names, load_scene
 from contractile.fullfield.mesh import STUDY_RATIOS
@@ -202,6 +202,14 @@ def _source_commit() -> str:
         return "unknown"
 
 
+def _lines(outcome: tasks.Outcome) -> list[str]:
+    if outcome.error is not None:  # the others go on; this one is solved again by a rerun
+        return []
+    task = outcome.item
+    return [f"  {task.scene} {task.protocol} [{task.level}]{' steps halved' if task.refined_time else ''}: "
+            f"{outcome.value['kind']} in {outcome.value['wall_s']:.1f} s"]
+
+
 def build(names: list[str] | None, out_dir: Path, client, log=print) -> Path:
     """Build the reference for `names` (default: the whole catalog), each solve a task on
     `client` (a dask Client). Each solve's record is kept in out_dir/.build/ as it
@@ -209,9 +217,6 @@ def build(names: list[str] | None, out_dir: Path, client, log=print) -> Path:
     made by other code is not reused). The scene files and the manifest are written once
     at the end, from the records, which are then removed. The manifest keeps the entries
     of scenes built earlier, or meanwhile by another build, and not rebuilt now."""
-    from dask.distributed import as_completed
-    from tqdm import tqdm
-
     from contractile.fullfield.solver import newton
 
     names = names or catalog_names()
@@ -224,23 +229,11 @@ def build(names: list[str] | None, out_dir: Path, client, log=print) -> Path:
     records_dir.mkdir(parents=True, exist_ok=True)
     commit = _source_commit()
     solves = [task for name in names for task in solves_of(name)]
-    todo = [task for task in solves if _record(records_dir, task, commit) is None]
-    log(f"{len(solves)} solves: {len(solves) - len(todo)} recorded by an earlier build (kept), {len(todo)} to run")
-    attempt = uuid.uuid4().hex[:8]  # a key of its own per build: the scheduler may still hold an earlier one's outcome
-    futures = client.map(solve, todo, records_dir=str(records_dir.resolve()), commit=commit,
-                         key=[f"reference-{task.record[:-5]}-{attempt}" for task in todo])
-    task_of = {future.key: task for future, task in zip(futures, todo)}
-    failed = []
-    with tqdm(total=len(todo), desc="reference", unit="solve", disable=None) as bar:
-        for future in as_completed(futures):
-            task = task_of[future.key]
-            try:
-                done = future.result()
-                bar.write(f"  {task.scene} {task.protocol} [{task.level}]{' steps halved' if task.refined_time else ''}: "
-                          f"{done['kind']} in {done['wall_s']:.1f} s")
-            except Exception as err:  # the others go on; this one is solved again by a rerun
-                failed.append(f"{task.record[:-5]}: {type(err).__name__}: {err}")
-            bar.update()
+    todo = tasks.pending(solves, lambda task: _record(records_dir, task, commit) is not None, log, "solves",
+                         "recorded by an earlier build (kept)")
+    outcomes = tasks.run_tasks(client, solve, todo, [task.record[:-5] for task in todo], "reference", "reference",
+                               "solve", lines=_lines, records_dir=str(records_dir.resolve()), commit=commit)
+    failed = [f"{o.item.record[:-5]}: {o.error}" for o in outcomes if o.error is not None]
     if failed:
         raise RunFailed(f"{len(failed)} solve(s) failed, nothing written (the others are kept in {records_dir}; "
                         f"a rerun solves only the failed): " + "; ".join(failed))

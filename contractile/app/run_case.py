@@ -54,17 +54,20 @@ def run_case(model: str, scene, out_dir: Path, options: dict) -> tuple[str, Path
 class CompiledModels:
     """The compiled reduced models of one process (a sweep's worker), one per structure
     (reduced.native.structure_of), rung, nodes and families: each is compiled, or loaded
-    from the kernel cache, once, then serves every case of its structure."""
+    from the kernel cache, once, then serves every case of its structure. A model is built
+    from `canonical` (the sweep's scene as read) where it has the case's structure, so that
+    every worker, and every run of the sweep, loads the same library from the cache."""
 
     def __init__(self):
         self._models = {}
 
-    def for_scene(self, scene, rung: str, nodes: int, families: int):
+    def for_scene(self, scene, rung: str, nodes: int, families: int = 1, canonical=None):
         from contractile.reduced.native import NativeModel, structure_of
 
         key = (structure_of(scene), rung, nodes, families)
         if key not in self._models:
-            self._models[key] = NativeModel(scene, nodes, rung, families=families)
+            source = canonical if canonical is not None and structure_of(canonical) == key[0] else scene
+            self._models[key] = NativeModel(source, nodes, rung, families=families)
         return self._models[key]
 
 
@@ -79,7 +82,8 @@ def _python_only(scene, options: dict) -> str | None:
     return None
 
 
-def run_case_compiled(scene, out_dir: Path, options: dict, models: CompiledModels) -> tuple[str, Path, object, dict]:
+def run_case_compiled(scene, out_dir: Path, options: dict, models: CompiledModels,
+                      canonical=None) -> tuple[str, Path, object, dict]:
     """A reduced case as run_case writes it, solved on the compiled path (reduced.run.run_native)
     where it serves the case; else, or where it stops (a limit point, whose location the Python
     path's continuation gives; a parameter outside the compiled model's range), on the Python
@@ -94,7 +98,7 @@ def run_case_compiled(scene, out_dir: Path, options: dict, models: CompiledModel
     if why is None:
         check_run(scene, rung, nodes)  # bad input is the same error on either path
         try:
-            result = run_native(scene, models.for_scene(scene, rung, nodes, 1))
+            result = run_native(scene, models.for_scene(scene, rung, nodes, canonical=canonical))
         except NativeLimit as stop:
             why = f"the compiled path stopped ({stop}); the Python path locates the limit point"
         except results.SceneNotModelled:

@@ -7,6 +7,7 @@ with the dotted keys of `contractile run --set`:
     model = "reduced"                        # or "fullfield"
     set = ["zones.0.fiber_field_MV_per_m=12"]  # fixed overrides of every case (optional)
     cases_per_task = 1                       # batch small cases into one task (optional)
+    compiled = true                          # reduced: the compiled path, where it serves a case (optional)
 
     [options]                                # the model's options, as `contractile run` takes them
     rung = "shell"
@@ -45,13 +46,13 @@ import re
 import sys
 import time
 import traceback
-import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from contractile import results
+from contractile.app import tasks
 from contractile.app.run_case import MODEL_OPTIONS, CompiledModels, OptionError, model_options, run_case, run_case_compiled
 from contractile.scene import SCHEMA, SceneError, apply_overrides, read_raw, scene_from_dict
 
@@ -60,7 +61,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
-SPEC_KEYS = ("scene", "model", "set", "cases_per_task", "options", "grid", "random")
+SPEC_KEYS = ("scene", "model", "set", "cases_per_task", "compiled", "options", "grid", "random")
 RANDOM_KEYS = ("seed", "samples", "ranges")
 ERROR_FILE = "error.json"
 CASE_FILE = "case.json"
@@ -88,6 +89,7 @@ class Spec:
     cases: list[Case] = field(default_factory=list)
     cases_per_task: int = 1
     source: str = ""  # the spec's text, kept beside the results
+    compiled: bool = True  # reduced cases on the compiled path (run_case.run_case_compiled); false: all on the Python path
 
 
 # --- reading a spec ----------------------------------------------------------
@@ -199,16 +201,17 @@ def _options(model: object, options: object, scene) -> dict:
     except OptionError as err:
         raise SpecError(f"options: {err}".replace("--", "")) from None
     if model == "fullfield":
-        from contractile.fullfield.build import mesh_levels
+        from contractile.fullfield.build import mesh_levels  # here: a reduced sweep does not load scikit-fem
+        from contractile.fullfield.run import DEFAULT_MESH
 
-        if options.get("mesh", "coarse") not in mesh_levels(scene):
+        if options.get("mesh", DEFAULT_MESH) not in mesh_levels(scene):
             raise SpecError(f"options.mesh = {options['mesh']!r} does not serve scene {scene.name!r}; "
                             f"choose one of {', '.join(mesh_levels(scene))}")
     else:
-        from contractile.reduced.ladder import UnknownRung, check_rung
+        from contractile.reduced.ladder import DEFAULT_RUNG, UnknownRung, check_rung
 
         try:
-            check_rung(options.get("rung", "shell"), 1)
+            check_rung(options.get("rung", DEFAULT_RUNG), 1)
         except UnknownRung as err:
             raise SpecError(f"options.rung: {err}") from None
     return options
@@ -243,6 +246,11 @@ def read_spec(path: Path) -> Spec:
     per_task = table.get("cases_per_task", 1)
     if isinstance(per_task, bool) or not isinstance(per_task, int) or per_task < 1:
         raise SpecError(f"cases_per_task must be an integer >= 1, got {per_task!r}")
+    compiled = table.get("compiled", True)
+    if not isinstance(compiled, bool):
+        raise SpecError(f"compiled must be true or false, got {compiled!r}")
+    if "compiled" in table and table["model"] != "reduced":
+        raise SpecError("compiled chooses the reduced model's path; the full field has one")
 
     grid = table.get("grid", {})
     if not isinstance(grid, dict):
@@ -265,7 +273,7 @@ def read_spec(path: Path) -> Spec:
             raise SpecError(f"two cases have the same values ({name}): a value is repeated in the grid")
         names.add(name)
         cases.append(Case(name, values, (*fixed, *(f"{k}={_toml_literal(k, v)}" for k, v in values.items()))))
-    return Spec(raw, table["model"], options, tuple(keys), cases, per_task, text)
+    return Spec(raw, table["model"], options, tuple(keys), cases, per_task, text, compiled)
 
 
 # --- one task ------------------------------------------------------------------
@@ -277,11 +285,12 @@ def finished(case_dir: Path) -> str | None:
     return None
 
 
-def run_cases(cases: list[Case], scene_raw: dict, model: str, options: dict, out_dir: str) -> list[dict]:
+def run_cases(cases: list[Case], scene_raw: dict, model: str, options: dict, out_dir: str,
+              compiled: bool = True) -> list[dict]:
     """A task: run each case as `contractile run` would, into out_dir/NAME (a reduced case on the
     compiled path, run_case.run_case_compiled). A case that fails records why in error.json, and
     the task goes on with the next. case.json, written last, says which path ran it."""
-    records = []
+    records, canonical = [], _canonical(scene_raw) if model == "reduced" and compiled else None
     for case in cases:
         case_dir = Path(out_dir) / case.name
         start, cpu = time.perf_counter(), time.process_time()
@@ -292,8 +301,8 @@ def run_cases(cases: list[Case], scene_raw: dict, model: str, options: dict, out
         path = {}
         try:
             scene = scene_from_dict(apply_overrides(copy.deepcopy(scene_raw), list(case.overrides)))
-            if model == "reduced":
-                outcome, _, _, path = run_case_compiled(scene, case_dir, options, _COMPILED)
+            if model == "reduced" and compiled:
+                outcome, _, _, path = run_case_compiled(scene, case_dir, options, _COMPILED, canonical)
             else:
                 outcome, _, _ = run_case(model, scene, case_dir, options)
             error = None
@@ -307,6 +316,14 @@ def run_cases(cases: list[Case], scene_raw: dict, model: str, options: dict, out
         records.append({"name": case.name, "outcome": outcome, "wall_s": time.perf_counter() - start,
                         "cpu_s": time.process_time() - cpu, "error": error and error["error"], **path})
     return records
+
+
+def _canonical(scene_raw: dict):
+    """The spec's scene as read: what the compiled models are built from (run_case.CompiledModels)."""
+    try:
+        return scene_from_dict(copy.deepcopy(scene_raw))
+    except SceneError:  # it needs the spec's fixed overrides: each structure is built from its first case
+        return None
 
 
 def _error_kind(err: Exception) -> str:
@@ -338,31 +355,26 @@ def connect(scheduler: str | None, workers: int | None):
 def run(spec: Spec, out_dir: Path, client, log=print) -> list[dict]:
     """Submit the cases not finished in out_dir; return the records of those that ran
     (the finished ones are left as they are)."""
-    from dask.distributed import as_completed
-    from tqdm import tqdm
-
     cases_dir = Path(out_dir) / "cases"
     cases_dir.mkdir(parents=True, exist_ok=True)
     results.write_file_atomic(Path(out_dir) / "spec.toml", lambda tmp: Path(tmp).write_text(spec.source))
-    todo = [case for case in spec.cases if finished(cases_dir / case.name) is None]
-    log(f"{len(spec.cases)} cases: {len(spec.cases) - len(todo)} finished earlier (skipped), {len(todo)} to run")
+    todo = tasks.pending(spec.cases, lambda case: finished(cases_dir / case.name) is not None, log, "cases",
+                         "finished earlier (skipped)")
     batches = [todo[i:i + spec.cases_per_task] for i in range(0, len(todo), spec.cases_per_task)]
-    attempt = uuid.uuid4().hex[:8]  # a key of its own per run: the scheduler may still hold an earlier run's outcome
-    futures = client.map(run_cases, batches, scene_raw=spec.scene_raw, model=spec.model, options=spec.options,
-                         out_dir=str(cases_dir.resolve()), key=[f"case-{batch[0].name}-{attempt}" for batch in batches])
-    batch_of = {future.key: batch for future, batch in zip(futures, batches)}
-    records = []
-    with tqdm(total=len(todo), desc="sweep", unit="case", disable=None) as bar:
-        for future in as_completed(futures):
-            try:
-                done = future.result()
-            except Exception as err:  # the task itself was lost (e.g. its workers kept dying): the cases stay unfinished
-                batch = batch_of[future.key]
-                log(f"task {future.key} lost: {type(err).__name__}: {err}; its {len(batch)} case(s) will run on a rerun")
-                done = [{"name": case.name, "outcome": "lost", "error": str(err)} for case in batch]
-            records += done
-            bar.update(len(done))
-            for record in done:
-                if record["outcome"] == "error":
-                    bar.write(f"{record['name']}: {record['error']}")
-    return records
+    outcomes = tasks.run_tasks(client, run_cases, batches, [batch[0].name for batch in batches], "case", "sweep", "case",
+                               size=len, lines=_lines, scene_raw=spec.scene_raw, model=spec.model, options=spec.options,
+                               out_dir=str(cases_dir.resolve()), compiled=spec.compiled)
+    return [record for outcome in outcomes for record in _records(outcome)]
+
+
+def _records(outcome: tasks.Outcome) -> list[dict]:
+    """A task's case records; a lost task's cases stay unfinished (a rerun runs them)."""
+    if outcome.error is None:
+        return outcome.value
+    return [{"name": case.name, "outcome": "lost", "error": outcome.error} for case in outcome.item]
+
+
+def _lines(outcome: tasks.Outcome) -> list[str]:
+    if outcome.error is not None:
+        return [f"a task of {len(outcome.item)} case(s) lost: {outcome.error}; they will run on a rerun"]
+    return [f"{record['name']}: {record['error']}" for record in outcome.value if record["outcome"] == "error"]
