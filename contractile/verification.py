@@ -123,14 +123,19 @@ def random_deformation(rng: np.random.Generator, size: float = 0.3) -> np.ndarra
             return Q @ F
 
 
+def field_stress_changes(material: Material, rng: np.random.Generator, mode: str, samples: int = 20, **field):
+    """At `samples` random F and unit a0: (F, a0, σ(field) − σ(0)), the field's share of the stress."""
+    for _ in range(samples):
+        F, a0 = random_deformation(rng), rng.standard_normal(3)
+        a0 /= np.linalg.norm(a0)
+        yield F, a0, stresses(material, F, a0, mode, **field)["sigma"] - stresses(material, F, a0, mode)["sigma"]
+
+
 def check_maxwell_nominal(seed=0, field=8e6) -> Check:
     """nominal mode: σ(Ẽm) − σ(0) = ε0 ε_mr (E⊗E − ½|E|² I), E = F⁻ᵀ Ẽm N, any F."""
     material, rng = Material(), np.random.default_rng(seed)
     worst = 0.0
-    for _ in range(20):
-        F, a0 = random_deformation(rng), rng.standard_normal(3)
-        a0 /= np.linalg.norm(a0)
-        d = stresses(material, F, a0, "nominal", Em=field)["sigma"] - stresses(material, F, a0, "nominal")["sigma"]
+    for F, a0, d in field_stress_changes(material, rng, "nominal", Em=field):
         E = np.linalg.solve(F.T, field * E_Z)
         expected = material.eps_matrix_F_per_m * (np.outer(E, E) - 0.5 * E @ E * np.eye(3))
         worst = max(worst, np.abs(d - expected).max() / np.abs(expected).max())
@@ -141,10 +146,7 @@ def check_true_mode_normal_stress(seed=1, field=8e6) -> Check:
     """true mode: σ(|E|) − σ(0) − ε0 ε_mr |E|² n⊗n is a pure pressure, any F."""
     material, rng = Material(), np.random.default_rng(seed)
     worst = 0.0
-    for _ in range(20):
-        F, a0 = random_deformation(rng), rng.standard_normal(3)
-        a0 /= np.linalg.norm(a0)
-        d = stresses(material, F, a0, "true", Em=field)["sigma"] - stresses(material, F, a0, "true")["sigma"]
+    for F, a0, d in field_stress_changes(material, rng, "true", Em=field):
         n = np.linalg.solve(F.T, E_Z)
         n /= np.linalg.norm(n)
         scale = material.eps_matrix_F_per_m * field**2
@@ -158,10 +160,7 @@ def check_fiber_active_stress(seed=2, field=12e6) -> Check:
     material, rng = Material(), np.random.default_rng(seed)
     worst = 0.0
     T0 = material.fiber_active_stress_Pa(field)
-    for _ in range(20):
-        F, a0 = random_deformation(rng), rng.standard_normal(3)
-        a0 /= np.linalg.norm(a0)
-        d = stresses(material, F, a0, Ef=field)["sigma"] - stresses(material, F, a0)["sigma"]
+    for F, a0, d in field_stress_changes(material, rng, "true", Ef=field):
         a = F @ a0
         expected = T0 * np.outer(a, a) / np.linalg.det(F)
         worst = max(worst, np.abs(d - expected).max() / np.abs(expected).max())

@@ -59,7 +59,7 @@ def _outcomes(case_dir: Path) -> list[str]:
 
 def _serial(spec: sweep.Spec, out: Path) -> dict:
     """The same cases run one after the other in this process, without dask."""
-    sweep.run_cases(spec.cases, spec.scene_raw, spec.model, spec.options, str(out))
+    sweep.run_cases(spec.cases, spec.scene_raw, spec.model, spec.options, str(out), compiled=spec.compiled)
     return {c.name: json.loads((out / c.name / "result.json").read_text()) for c in spec.cases}
 
 
@@ -242,17 +242,21 @@ def _numbers(value, key=""):
 
 @pytest.mark.consistency
 def test_the_compiled_path_writes_the_python_paths_files(tmp_path):
-    """Six cases of the spiral sweep (two angles far apart, three modulus ratios) through both paths,
-    in this process: the same result.json keys and text fields, every number within 1e-8 relative
-    of the largest of its kind (the compiled path's agreement, docs/sweep.md)."""
-    spec = _spec(tmp_path, SPIRAL.replace("num = 4", "num = 2"))
+    """Six cases of the spiral sweep (two spiral angles far apart, three modulus ratios) through both
+    paths, in this process: the same result.json keys and text fields, every number within 1e-8 of
+    the largest of its kind (the compiled path's agreement, docs/sweep.md)."""
+    spec = _spec(tmp_path, SPIRAL.replace("{start = 0, stop = 90, num = 4}", "[15, 60]"))
     compiled = sweep.run_cases(spec.cases, spec.scene_raw, spec.model, spec.options, str(tmp_path / "compiled"))
     python = sweep.run_cases(spec.cases, spec.scene_raw, spec.model, spec.options, str(tmp_path / "python"), compiled=False)
     assert [r["path"] for r in compiled] == ["compiled"] * 6 and all("path" not in r for r in python)
+    numbers = {}
     for case in spec.cases:
         a, b = (json.loads((tmp_path / path / case.name / "result.json").read_text()) for path in ("compiled", "python"))
         assert set(a) == set(b) and a["warnings"] == b["warnings"] and a["size"] == b["size"]
-        numbers_a, numbers_b = _numbers(a), _numbers(b)
-        assert set(numbers_a) == set(numbers_b) and len(numbers_a) > 10
-        for key, value in numbers_b.items():
-            assert np.allclose(numbers_a[key], value, rtol=0, atol=1e-8 * np.max(np.abs(value))), (case.name, key)
+        assert a["solver"]["path"] == "compiled" and b["solver"]["newton_iterations"] > 0
+        numbers[case.name] = _numbers(a), _numbers(b)
+        assert set(numbers[case.name][0]) == set(numbers[case.name][1]) and len(numbers[case.name][1]) > 10
+    for key in numbers[spec.cases[0].name][1]:  # the largest of its kind over the cases (the twist is 0 at 0°)
+        scale = max(np.max(np.abs(python[key])) for _, python in numbers.values())
+        for name, (compiled, python) in numbers.items():
+            assert np.allclose(compiled[key], python[key], rtol=0, atol=1e-8 * scale), (name, key)

@@ -114,6 +114,12 @@ def _close(client, cluster) -> None:
         cluster.close()
 
 
+def _python_path_note(records: list[dict]) -> str:
+    """How many reduced cases the compiled path left to the Python path (case.json says why)."""
+    python = sum(r.get("path") == "python" for r in records)
+    return f", {python} on the Python path: their case.json says why" if python else ""
+
+
 def _sweep(args) -> int:
     """Cases of a spec as dask tasks (contractile/app/sweep.py), then the table and plots (sweep_table.py)."""
     from contractile.app import sweep, sweep_table
@@ -138,7 +144,7 @@ def _sweep(args) -> int:
     counts = {o: sum(r["outcome"] == o for r in rows) for o in ("result", "limit", "error", "not run")}
     print(f"{len(rows)} cases: {counts['result']} results, {counts['limit']} limit points, {counts['error']} errors"
           + (f", {counts['not run']} not run" if counts["not run"] else "")
-          + f" ({len(records)} run now)")
+          + f" ({len(records)} run now" + _python_path_note(records) + ")")
     return EXIT_RUN_FAILED if counts["error"] or counts["not run"] else 0
 
 
