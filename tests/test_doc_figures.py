@@ -32,3 +32,9 @@ def test_a_changed_data_file_fails_the_check(tmp_path):
     problems = check(tmp_path)
     assert problems and all(match["key"] in line for line in problems)
     assert write(tmp_path) == len(problems) and check(tmp_path) == []
+
+
+def test_two_figures_on_one_line_are_two_figures():
+    line = "from <!--fig d.json a .1f-->1.0<!--/fig--> to <!--fig d.json b 1e3*.0f-->2<!--/fig--> ms"
+    found = [(m["key"], m["format"], m["value"]) for m in figures(line)]
+    assert found == [("a", ".1f", "1.0"), ("b", "1e3*.0f", "2")]
