@@ -12,6 +12,7 @@ stay inputs.
     model.steady()              # the relaxed steady outputs (SI)
     model.step_response()       # docs/theory.md §6 protocol: t63_s, t90_s, instant_fraction, the curve
     model.steady(other_scene)   # same structure, other geometry, material or loads
+    model.steady(other, warm=True)  # continued from the last steady state (a sweep's next case)
     model.follow(t, u)          # a host's loop: inputs sampled (or a function of t), held over each interval
     model.state()               # the state reached, as reduced.membrane's unknowns (x [m], q)
 
@@ -62,6 +63,7 @@ class NativeModel:
         self._lib.cx_message.restype = ctypes.c_char_p
         self._core = ctypes.create_string_buffer(self._lib.cx_core_size())
         self._radius = scene.geometry.radius_m  # of the scene the state was reached for
+        self._relaxed = False  # the state is a steady() one: steady(warm=True) may continue from it
 
     @property
     def viscous(self) -> bool:
@@ -81,11 +83,15 @@ class NativeModel:
         values = np.ascontiguousarray(values, dtype=float)
         return (ctypes.c_double * len(values))(*values)
 
-    def _initialize(self, theta, u, t: float = 0.0) -> None:
+    def _check_theta(self, theta) -> None:
         for value, parameter in zip(theta, self.model.parameters):
             if not parameter.minimum <= value <= parameter.maximum:  # NaN fails too
                 raise ValueError(f"{parameter.name} = {float(value):g} {parameter.unit} is outside the compiled model's range "
                                  f"[{parameter.minimum:g}, {parameter.maximum:g}]")
+
+    def _initialize(self, theta, u, t: float = 0.0) -> None:
+        self._relaxed = False  # the state is no longer a steady() one
+        self._check_theta(theta)
         self._check_inputs(u)
         self._call("cx_initialize", self._array(theta), self._array(u), ctypes.c_double(t), ctypes.c_double(self.rtol))
         self._radius = float(theta[PARAMETERS.index(RADIUS)])
@@ -152,14 +158,27 @@ class NativeModel:
         return dict(zip(("steps", "rejected", "factorizations", "residuals", "stability_checks", "margin_iterations"),
                         counts))
 
-    def steady(self, scene=None) -> dict:
+    def steady(self, scene=None, warm: bool = False) -> dict:
         """The fully relaxed steady state under the scene's loads: the viscous branch carries no
-        stress (μ̄_fneq = 0), the load path from the closed-form guess, every step stable."""
+        stress (μ̄_fneq = 0), the load path from the closed-form guess, every step stable.
+        warm: where the last call was steady() too, continue from its state instead (parameters
+        and loads moved together, every step stable: a sweep's next case); a limit point on
+        that way starts the load path afresh."""
         scene = self.scene if scene is None else scene
         self._check(scene)
-        theta = theta_of(scene, self.model.parameters)
+        theta, u = theta_of(scene, self.model.parameters), inputs_of(scene)
         theta[FNEQ] = 0.0
-        self._initialize(theta, inputs_of(scene))
+        if warm and self._relaxed:
+            self._check_theta(theta)
+            self._check_inputs(u)
+            try:
+                self._call("cx_move", self._array(theta), self._array(u))
+                self._radius = float(theta[PARAMETERS.index(RADIUS)])
+                return self.outputs()
+            except NativeLimit:
+                pass  # the state is left as it was: the load path from its start below
+        self._initialize(theta, u)
+        self._relaxed = True
         return self.outputs()
 
     def step_response(self, scene=None, samples: int = 300) -> dict:

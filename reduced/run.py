@@ -127,15 +127,15 @@ def _steady_result(scene, rung: str, model, state: MembraneState, families: int,
 
 def run_native(scene, native, past_limit: int = 0, orientation_average: bool = False) -> dict:
     """The steady result of run_scene from the compiled path (reduced.native.NativeModel `native`, built
-    for the scene's structure, rung and nodes): the same quantities from the state it reaches, to the
-    agreement docs/sweep.md measures. A limit point raises NativeLimit (the runtime's last stable load;
+    for the scene's structure, rung and nodes; continued from its last steady state where it has one):
+    the same quantities from the state it reaches, to the agreement docs/sweep.md measures. A limit point raises NativeLimit (the runtime's last stable load;
     run_scene locates it and writes the limit point); so does a state the runtime cannot reach."""
     rung, nodes = native.rung, native.nodes
     check_run(scene, rung, nodes, past_limit, orientation_average)
     if not scene.protocol.steady:
         raise SceneNotModelled("run_native solves the steady state; the time protocol runs on run_scene")
     start = time.perf_counter()
-    native.steady(scene)
+    native.steady(scene, warm=True)
     x, _ = native.state()
     model = rung_for(rung, nodes, scene.fibers.architecture == "spiral", families=native.families)
     state = MembraneState(model.layout, MembraneScene.from_scene(scene, relaxed=True), x, 0)

@@ -55,6 +55,19 @@ def test_the_time_response_is_the_casadi_models(compiled):
     assert native["final_relaxed_peak_deflection_m"] == pytest.approx(idas["final_relaxed_peak_deflection_m"], rel=1e-8)
 
 
+def test_a_warm_steady_state_is_the_cold_one(compiled):
+    """steady(warm=True) continues from the last steady state (a sweep's next case): the same
+    equilibrium as the load path from its start, for other parameters, loads and spiral angles."""
+    rung, _, model = compiled
+    others = [load_scene(SPIRAL, [f"fibers.angle_deg={angle}", f"material.mu_feq_ratio={ratio}", f"load.pressure_Pa={p}"])
+              for angle, ratio, p in ((45, 1, 100), (20, 3, 120), (70, 0.5, 80), (0, 5, 100))]
+    cold = [model.steady(scene)["peak_deflection_m"] for scene in others]
+    model.steady(others[0])
+    warm = [model.steady(scene, warm=True)["peak_deflection_m"] for scene in others]
+    assert warm == pytest.approx(cold, rel=1e-8)
+    assert len(set(cold)) == len(cold)  # four different states
+
+
 def test_another_structure_is_refused_by_name(compiled):
     _, _, model = compiled
     with pytest.raises(ValueError, match="circle-radial-fiber12.*another structure"):

@@ -386,6 +386,14 @@ int cx_equilibrate(cx_core* s, const double* u_new) {
 
 int cx_set_q(cx_core* s, const double* q) { return move_to(s, q, s->u, s->theta); }
 
+/* From the consistent state to other parameters and inputs together, q held: the load path
+ * continued from a solved state (every step verified stable), not started again. */
+int cx_move(cx_core* s, const double* theta, const double* u_new) {
+    double q[CX_NQ1];
+    q_of(s->w, q);
+    return move_to(s, q, u_new, theta);
+}
+
 void cx_get_q(const cx_core* s, double* q) { q_of(s->w, q); }
 
 void cx_get_w(const cx_core* s, double* w) { memcpy(w, s->w, sizeof s->w); }

@@ -67,6 +67,7 @@ int cx_outputs(cx_core* s, double* y); /* CX_NY values, y[CX_OUT_...] (reduced.l
 int cx_margin(const cx_core* s, double* margin);
 int cx_rate(cx_core* s, double* rate); /* dq/dt [1/s] at the consistent state */
 int cx_set_q(cx_core* s, const double* q); /* Model Exchange: states from the integrator, then re-equilibrate */
+int cx_move(cx_core* s, const double* theta, const double* u_new); /* to other parameters and inputs, q held */
 void cx_get_q(const cx_core* s, double* q);
 void cx_get_w(const cx_core* s, double* w); /* the consistent state's CX_NW unknowns, in stage order */
 int cx_directional(cx_core* s, const double* dq, const double* du, double* dy, double* drate); /* dy: CX_NY */
