@@ -1,6 +1,6 @@
 """docs/validation.md's tables of tests are what the tests' markers and docstrings say."""
 
-from validation_tables import DOC, rewritten, tests_by_kind
+from validation_tables import DOC, rewritten, marked_tests
 
 
 def test_the_tables_in_docs_validation_equal_the_markers():
@@ -9,4 +9,4 @@ def test_the_tables_in_docs_validation_equal_the_markers():
 
 
 def test_every_validation_test_names_its_source():
-    assert [name for name, _, source in tests_by_kind()["validation"] if not source] == []
+    assert [name for name, _, source in marked_tests()["validation"] if not source] == []

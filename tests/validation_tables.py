@@ -33,7 +33,7 @@ def _marks(decorators) -> set[str]:
     return names
 
 
-def tests_by_kind(tests_dir: Path = ROOT / "tests") -> dict[str, list[tuple[str, str, str]]]:
+def marked_tests(tests_dir: Path = ROOT / "tests") -> dict[str, list[tuple[str, str, str]]]:
     """kind -> [(file::test, what it holds, its source)] for every marked test."""
     rows = {kind: [] for kind in KINDS}
     for path in sorted(tests_dir.glob("test_*.py")):
@@ -58,7 +58,7 @@ def tests_by_kind(tests_dir: Path = ROOT / "tests") -> dict[str, list[tuple[str,
 def tables() -> str:
     """The generated block, BEGIN to END."""
     out = [BEGIN, ""]
-    for kind, rows in tests_by_kind().items():
+    for kind, rows in marked_tests().items():
         out += [TITLES[kind], ""]
         if kind == "validation":
             out += ["| test | what it holds | source |", "|---|---|---|"]
