@@ -28,7 +28,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from contractile import quantities
-from contractile.results import SceneNotModelled
 from contractile.fullfield.build import make_model
 from contractile.fullfield.post import peak_deflection
 from contractile.fullfield.solver import NewtonFailure, newton
@@ -87,8 +86,6 @@ def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every:
     every step of the schedule k times (k < 0 doubles them): the time study's levels."""
     first_step, largest_step, growth = first_step / 2**refinement, largest_step / 2**refinement, growth ** (0.5**refinement)
     protocol = scene.protocol
-    if protocol.pressure_ramp_s > 0:
-        raise SceneNotModelled("protocol.pressure_ramp_s > 0: the full field starts from the relaxed passive state only")
     model = make_model(scene, level, relaxed=False)
     eta = scene.material.eta_bar_s
     u = solve_steady(scene, level, include_fields=False, model=model).u.reshape(-1)[model.free]  # sequenced in 3D
