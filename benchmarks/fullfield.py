@@ -4,6 +4,7 @@
         [--baseline PYTHON SCRIPT] [--record NAME]
     python benchmarks/fullfield.py --factorizations LEVEL [--record NAME]
     python benchmarks/fullfield.py --time-order [--record NAME]
+    python benchmarks/fullfield.py --transient-references [--record NAME]
 
 Prints DOFs, load steps, Newton iterations (and per step), assembly and
 linear-solve seconds per iteration, total wall time and peak memory. Each
@@ -25,7 +26,9 @@ the factor's size and PARDISO's own peak memory: the cost that bounds an
 iteration. `--time-order` integrates the viscous relaxation of the coarse sheet held at a
 fixed stretch (λ = 1.2 along its fibers, to t = 2 η̄) with the full field's SDIRK2 and with
 backward Euler at four steps, against the exact solution (tests/test_fullfield_sdirk2.py
-holds the same), and gives the observed orders. `--record NAME` writes the figures to docs/data/NAME.json
+holds the same), and gives the observed orders. `--transient-references` collects the
+committed axisymmetric transient references' values and time studies (what docs/fullfield.md
+quotes). `--record NAME` writes the figures to docs/data/NAME.json
 (benchmarks/record.py). Goals (issue 25): paper <= 45 s and <= 2 GB on one
 core, >= 2.5x faster than the baseline.
 """
@@ -213,11 +216,24 @@ def main(argv=None) -> None:
                         help="also run an earlier checkout's benchmark script with its interpreter, alternating")
     parser.add_argument("--factorizations", metavar="LEVEL", help="time PARDISO's phases on LEVEL's tangent")
     parser.add_argument("--time-order", action="store_true", help="SDIRK2 and backward Euler against the exact relaxation")
+    parser.add_argument("--transient-references", action="store_true", help="the committed transient references' time studies")
     parser.add_argument("--record", metavar="NAME", help="write the figures to docs/data/NAME.json")
     parser.add_argument("--one", help=argparse.SUPPRESS)  # internal: measure one level, print JSON
     opts = parser.parse_args(argv)
     if opts.one:
         print(json.dumps(measure(opts.one, sequence=not opts.walk)))
+        return
+    if opts.transient_references:
+        from contractile.reference import reference_dir
+
+        out = {}
+        for scene in ("circle-circumferential-fiber12", "circle-spiral45-fiber12"):
+            data = json.loads((reference_dir() / f"{scene}-transient.json").read_text())["data"]
+            out[scene] = {key: data[key] for key in ("t63_s", "t90_s", "instant_fraction", "time_study")}
+            print(scene, {key: out[scene][key] for key in ("t63_s", "t90_s", "instant_fraction")})
+        if opts.record:
+            from record import write_record
+            write_record(opts.record, out)
         return
     if opts.time_order:
         result = time_order()

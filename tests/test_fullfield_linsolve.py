@@ -78,3 +78,14 @@ def test_the_relaxed_tangent_is_symmetric_where_the_loaded_face_is_pinned_all_ro
     _, K, _ = model.evaluate(u, np.zeros((model.n_el, model.n_qp)), 0.0, scene.load.pressure_Pa, 0.0, True)
     assert abs(K - K.T).max() <= 1e-12 * abs(K).max()
     assert not make_model(load_scene("rect-a"), "coarse", relaxed=True).symmetric_tangent
+
+
+def test_threads_are_checked_and_reach_mkl(monkeypatch):
+    """`contractile run --threads N`: a count below 1 is refused by name; a valid one is what MKL is told."""
+    with pytest.raises(ValueError, match="threads must be >= 1"):
+        linsolve.use_threads(0)
+    monkeypatch.setenv("MKL_NUM_THREADS", "7")
+    linsolve.use_threads(1)
+    import os
+
+    assert os.environ["MKL_NUM_THREADS"] == "1"
