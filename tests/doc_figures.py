@@ -20,7 +20,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-FIGURE = re.compile(r"<!--fig (?P<path>\S+) (?P<key>\S+) (?P<format>\S+)-->(?P<value>.*?)<!--/fig-->")
+FIGURE = re.compile(r"<!--fig (?P<path>\S+) (?P<key>\S+) (?P<format>\S+?)-->(?P<value>.*?)<!--/fig-->")
 
 
 def documents(root: Path = ROOT) -> list[Path]:

@@ -15,7 +15,7 @@ def test_a_changed_data_file_fails_the_check(tmp_path):
     shutil.copy(ROOT / "README.md", tmp_path / "README.md")
     shutil.copytree(ROOT / "docs", tmp_path / "docs")
     tagged = [(doc, m) for doc in [tmp_path / "README.md", *sorted((tmp_path / "docs").rglob("*.md"))]
-              for m in figures(doc.read_text())]
+              for m in figures(doc.read_text()) if not m["format"].endswith("s")]  # a number, not a name
     assert tagged, "no tagged figure to test with"
     doc, match = tagged[0]
     source = tmp_path / match["path"]
