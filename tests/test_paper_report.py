@@ -1,12 +1,17 @@
 """The paper report's arithmetic and its pipeline (contractile/app/paper.py), on made-up cases.
 
-The real report solves 50 cases in 3D (about 8 minutes at `fine`): a
-command, not a test. Here every case is a parabola with a known peak, slope
-and peak position, so that the numbers the report prints can be checked.
+The real report solves 50 cases in 3D (docs/paper/cases.json holds each one's
+wall time): a command, not a test. Here every case is a parabola with a known
+peak, slope and peak position, so that the numbers the report prints can be
+checked; and the committed report is what the committed cases give.
 """
+
+import json
 
 import numpy as np
 import pytest
+
+from doc_figures import ROOT
 
 from contractile.app import paper
 
@@ -60,3 +65,10 @@ def test_the_report_and_every_figure_are_written(tmp_path):
 def test_a_2d_or_unknown_mesh_is_refused(tmp_path):
     with pytest.raises(ValueError, match="--mesh must be a 3D level"):
         paper.main("axi-fine", tmp_path)
+
+
+def test_the_committed_report_is_what_the_committed_cases_give(tmp_path):
+    """Every figure of docs/paper/README.md comes from docs/paper/cases.json (and the committed
+    reference): the report written from them again is the committed one, word for word."""
+    results = json.loads((ROOT / "docs" / "paper" / "cases.json").read_text())
+    assert paper.write_report(results, tmp_path).read_text() == (ROOT / "docs" / "paper" / "README.md").read_text()
