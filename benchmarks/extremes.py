@@ -1,6 +1,6 @@
 """The extremes suite: every model walked through the corners of its inputs.
 
-    python benchmarks/extremes.py [--markdown docs/validation.md] [--only MODEL]
+    python benchmarks/extremes.py [--markdown docs/validation.md [--from-record]] [--only MODEL]
 
 A corner is one run as a user makes it: `contractile run` in-process for the
 full field (axi-coarse) and the three reduced rungs (20 nodes), fmpy's FMI 2
@@ -13,7 +13,9 @@ in one of three ways, and the corner says which it must be:
 
 Anything else (a failed run, a NaN, a traceback, a hang) fails the corner.
 Every corner has a wall-time bound; tests/test_extremes.py runs the same corners
-and holds each outcome, check and bound. Where a time corner makes the model
+and holds each outcome, check and bound. A full run writes docs/data/extremes.json
+(benchmarks/record.py: the outcomes, the machine, the command); `--markdown`
+writes the table of docs/validation.md from that file. Where a time corner makes the model
 take viscous steps h = Δt/η̄ far beyond 1, the seed paper's explicit Euler
 update is driven by the same steps at a fiber held at I4 = 1.44 and is shown
 diverging there (`baseline`).
@@ -81,6 +83,7 @@ class Outcome:
     passed: bool
     wall_s: float  # of the corner's own run (the runs it is compared with are timed in their own corners)
     baseline: str = ""  # the explicit Euler update under the same viscous steps, where the corner has them
+    figures: dict = field(default_factory=dict)  # numbers docs/ quotes from the check, by name
 
 
 @dataclass
@@ -88,7 +91,7 @@ class Corner:
     model: str
     input: str  # the extreme input, as the table names it
     expect: str
-    judge: Callable[[str], tuple[Run, str, bool]] = field(repr=False)
+    judge: Callable[[str], tuple] = field(repr=False)  # (run, check, passed[, figures])
     steps: Callable[[Run], np.ndarray | None] = field(default=lambda run: None, repr=False)
     in_suite: bool = True  # False: too heavy for the test suite; this benchmark alone runs it
 
@@ -97,10 +100,10 @@ class Corner:
         return f"{self.model}: {self.input}"
 
     def run(self) -> Outcome:
-        run, check, passed = self.judge(self.model)
+        run, check, passed, *figures = self.judge(self.model)
         h = self.steps(run) if run.status == "converged" else None
         return Outcome(run.status, check, passed and run.status == self.expect, run.wall_s,
-                       "" if h is None else explicit_baseline(h))
+                       "" if h is None else explicit_baseline(h), figures[0] if figures else {})
 
 
 # --- running the models ----------------------------------------------------
@@ -270,11 +273,14 @@ def viscosity(eta: float):
             check = (f"time scales with eta: t90/eta = {fast:.5f}, {slow:.5f} at the default eta "
                      f"({100 * (fast / slow - 1):+.2f} %, held to 2 %)")
             passed = abs(fast / slow - 1) < 0.02
+            figures = {"t90_over_eta": fast, "default_t90_over_eta": slow, "steps": len(r["time"]["t_s"]) - 1,
+                       "wall_s": run.wall_s}
             if model == "fullfield":  # the reduced shell at the same eta: the model that is to reproduce it
                 shell = cli_run("shell", ACTIVE, (*TRANSIENT, f"material.eta_bar_s={eta}")).result["t90_s"] / eta
                 check += f"; the shell's {shell:.5f} ({100 * (shell / fast - 1):+.2f} %, held to 2 %)"
                 passed &= abs(shell / fast - 1) < 0.02
-            return run, check, passed
+                figures |= {"shell_t90_over_eta": shell, "shell_vs_fullfield": shell / fast - 1}
+            return run, check, passed, {f"eta_{eta:g}": figures}
         instant = before + r["instant_fraction"] * (final - before)
         drift = abs(peaks[-1] - instant) / abs(final - before)
         t90_said = r["t90_s"] is None or (r["t90_s"] == 0 and r["instant_fraction"] >= 0.9)
@@ -316,14 +322,15 @@ def past_pressure_maximum(model):
         return run, run.message, False
     p, p_max = run.result["critical_load"], CLASSICAL.classical_pressure_maximum_Pa()
     ratio = p / p_max
+    figures = {"snap_through": {"pressure_Pa": p, "of_classical": ratio, "classical_Pa": p_max}}
     if model == "membrane":
         return run, f"snap-through at {p:.2f} Pa, {ratio - 1:+.1e} from the classical {p_max:.2f} Pa (held to 1e-3)", \
-            abs(ratio - 1) < 1e-3
+            abs(ratio - 1) < 1e-3, figures
     if model == "cap":
         return run, f"snap-through at {p:.2f} Pa ({ratio - 1:+.1%} from the classical membrane's; a lumped model)", \
-            100 < p < asked
+            100 < p < asked, figures
     return run, (f"snap-through at {p:.2f} Pa, {ratio:.4f} x the classical membrane's {p_max:.2f} Pa "
-                 "(held to [1, 1.1]: bending stiffens)"), 1.0 <= ratio <= 1.1
+                 "(held to [1, 1.1]: bending stiffens)"), 1.0 <= ratio <= 1.1, figures
 
 
 def slenderness(ratio: float):
@@ -365,7 +372,8 @@ def pressure_sign(pressure: float):
         asym = -_peak(run) / up - 1
         tol, why = (0.005, "order (H kappa)^2 on a shell") if model == "shell" else (1e-3, "the solid's faces keep J = 1")
         return run, (f"bulges down {-_peak(run) * 1e3:.5f} mm, as far as up ({up * 1e3:.5f} mm) to {100 * asym:+.4f} % "
-                     f"(held to {100 * tol:g} %: {why})"), _peak(run) < 0 and abs(asym) < tol
+                     f"(held to {100 * tol:g} %: {why})"), _peak(run) < 0 and abs(asym) < tol, \
+            {f"pressure_{pressure:g}": {"asymmetry": asym}}
     return judge
 
 
@@ -485,40 +493,69 @@ def corners(only: str | None = None) -> list[Corner]:
 # --- the table ----------------------------------------------------------------
 
 BEGIN, END = "<!-- extremes: begin -->", "<!-- extremes: end -->"
+RECORD = "extremes"  # docs/data/extremes.json: the outcomes, the machine and the command
+DATA_DIR = Path(__file__).resolve().parents[1] / "docs" / "data"
 
 
-def markdown(rows: list[tuple[Corner, Outcome]]) -> str:
-    lines = [BEGIN, "", "Generated by `python benchmarks/extremes.py --markdown docs/validation.md`; "
-             "held by `tests/test_extremes.py`. Wall time of the corner's own run on this machine (2 cores), its bound "
-             "beside it; the first run of a model includes its imports and code generation, an FMU's build is not "
-             "timed.", "",
-             "| model | input | outcome | check | wall [s] (bound) |", "|---|---|---|---|---|"]
+def record_data(rows: list[tuple[Corner, Outcome]]) -> dict:
+    """What the record holds: every corner's outcome, and the figures docs/ quotes, by model."""
+    figures: dict = {}
     for corner, outcome in rows:
-        check = outcome.check.replace("|", "/") + (f"; **baseline**: {outcome.baseline}" if outcome.baseline else "")
-        mark = "" if outcome.passed else " **(FAILS)**"
-        lines.append(f"| {corner.model} | {corner.input} | {outcome.status}{mark} | {check} | "
-                     f"{outcome.wall_s:.2f} ({BOUND_S[corner.model]:g}) |")
+        figures.setdefault(corner.model, {}).update(outcome.figures)
+    return {"corners": [{"model": c.model, "input": c.input, "expect": c.expect, "status": o.status, "check": o.check,
+                         "baseline": o.baseline, "passed": o.passed, "wall_s": o.wall_s, "bound_s": BOUND_S[c.model]}
+                        for c, o in rows],
+            "figures": figures}
+
+
+def markdown(record: dict) -> str:
+    """The table of docs/validation.md, from the record (docs/data/extremes.json)."""
+    machine = record["machine"]
+    lines = [BEGIN, "", f"Generated by `python benchmarks/extremes.py --markdown docs/validation.md` from "
+             f"docs/data/{RECORD}.json ({record['date']}); held by `tests/test_extremes.py`. Wall time of the corner's "
+             f"own run on {machine['cpu']} ({machine['cores']} cores, shared: load average "
+             f"{machine['load_average_1min']:.1f} at the end of the run), its bound beside it; the first run of a "
+             "model includes its imports and code generation, an FMU's build is not timed.", "",
+             "| model | input | outcome | check | wall [s] (bound) |", "|---|---|---|---|---|"]
+    for row in record["data"]["corners"]:
+        check = row["check"].replace("|", "/") + (f"; **baseline**: {row['baseline']}" if row["baseline"] else "")
+        mark = "" if row["passed"] else " **(FAILS)**"
+        lines.append(f"| {row['model']} | {row['input']} | {row['status']}{mark} | {check} | "
+                     f"{row['wall_s']:.2f} ({row['bound_s']:g}) |")
     return "\n".join(lines + ["", END])
+
+
+def write_markdown(path: Path, record: dict) -> None:
+    """Replace the extremes table in `path` (or append it) with the record's."""
+    text, table = path.read_text(), markdown(record)
+    text = text[:text.index(BEGIN)] + table + text[text.index(END) + len(END):] if BEGIN in text else \
+        text.rstrip() + "\n\n## The extremes suite\n\n" + table + "\n"
+    path.write_text(text)
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--markdown", help="replace the extremes table in this file")
-    parser.add_argument("--only", choices=[*CLI_MODELS, *FMU_MODELS])
+    parser.add_argument("--only", choices=[*CLI_MODELS, *FMU_MODELS], help="run one model's corners (no record)")
+    parser.add_argument("--from-record", action="store_true",
+                        help="run nothing: write --markdown's table from the committed docs/data/extremes.json")
     args = parser.parse_args(argv)
+    if args.from_record:
+        write_markdown(Path(args.markdown), json.loads((DATA_DIR / f"{RECORD}.json").read_text()))
+        return 0
     rows = []
     for corner in corners(args.only):
         outcome = corner.run()
         rows.append((corner, outcome))
         print(f"{corner.id:75s} {outcome.status:12s} {'ok  ' if outcome.passed else 'FAIL'} {outcome.wall_s:6.2f} s  "
               f"{outcome.check}{'  | ' + outcome.baseline if outcome.baseline else ''}", flush=True)
-    if args.markdown:
-        path = Path(args.markdown)
-        text = path.read_text()
-        table = markdown(rows)
-        text = text[:text.index(BEGIN)] + table + text[text.index(END) + len(END):] if BEGIN in text else \
-            text.rstrip() + "\n\n## The extremes suite\n\n" + table + "\n"
-        path.write_text(text)
+    if args.only is None:
+        from record import write_record
+
+        path = write_record(RECORD, record_data(rows))
+        print(f"wrote {path}")
+        if args.markdown:
+            write_markdown(Path(args.markdown), json.loads(path.read_text()))
     return 0 if all(outcome.passed for _, outcome in rows) else 1
 
 

@@ -3,7 +3,8 @@
     python benchmarks/material.py [--points N] [--repeats R]
 
 Goal: >= 1e6 points/s with the compiled kernel. Prints the median
-over R repeats for each backend, measured in one run, and their ratio.
+over R repeats for each backend, measured in one run, and their ratio, and
+writes them to docs/data/material.json (benchmarks/record.py).
 """
 
 from __future__ import annotations
@@ -57,6 +58,13 @@ def main(argv=None) -> None:
         print(f"{name:<10}{median:>20.3e}{slow:>12.3e}{fast:>12.3e}")
     print(f"compiled / casadi map: {rate_c[0] / rate_casadi[0]:.1f}x; goal >= 1e6 points/s: "
           f"{'met' if rate_c[0] >= 1e6 else 'NOT met'} (median; a shared host's load moves single runs by up to 2x)")
+    from record import write_record
+
+    print("wrote", write_record("material", {
+        "points": opts.points, "repeats": opts.repeats, "instructions": function.n_instructions(),
+        "compiled_points_per_s": dict(zip(("median", "slowest", "fastest"), rate_c)),
+        "casadi_map_points_per_s": dict(zip(("median", "slowest", "fastest"), rate_casadi)),
+        "ratio_of_medians": rate_c[0] / rate_casadi[0]}))
 
 
 if __name__ == "__main__":

@@ -14,7 +14,7 @@ the compiled steady solve against the full-field axisymmetric solid
 (axi-fine) on the same scene, measured here. Goals: membrane
 steady < 5 ms at the N converged to 0.1 % (N = 40, docs/reduced.md),
 transient < 50 ms; shell steady < 20 ms at the N that meets 1 % (N = 10),
-transient < 200 ms.
+transient < 200 ms. Writes docs/data/reduced.json (benchmarks/record.py).
 """
 
 from __future__ import annotations
@@ -50,6 +50,7 @@ def main(argv=None) -> None:
     print(f"{'rung':<10}{'N':>5}{'steady ms':>11}{'transient ms':>14}{'steady ms':>11}{'transient ms':>14}"
           f"{'peak mm':>10}{'vs ref':>9}{'speed-up':>10}")
     rows = [("cap", 1)] + [("membrane", n) for n in opts.nodes] + [("shell", n) for n in opts.shell_nodes]
+    measured = {}
     for rung, n in rows:
         native = NativeModel(transient, n, rung)  # compiled (or loaded from the cache) outside the timing
         solve_steady(scene, n, rung=rung)  # likewise the CasADi kernels
@@ -62,6 +63,15 @@ def main(argv=None) -> None:
         print(f"{rung:<10}{n if rung != 'cap' else '':>5}{1e3 * native_steady:>11.2f}{1e3 * native_transient:>14.1f}"
               f"{1e3 * steady_s:>11.1f}{1e3 * transient_s:>14.1f}{peak * 1e3:>10.4f}{100 * (peak / reference - 1):>+8.2f}%"
               f"{ff_steady / native_steady:>10.0f}x", flush=True)
+        measured[f"{rung}{n}"] = {"rung": rung, "nodes": n, "compiled_steady_s": native_steady,
+                                  "compiled_transient_s": native_transient, "casadi_steady_s": steady_s,
+                                  "casadi_transient_s": transient_s, "peak_m": peak,
+                                  "peak_error": peak / reference - 1, "speedup_compiled_steady": ff_steady / native_steady}
+    from record import write_record
+
+    print("wrote", write_record("reduced", {"scene": opts.scene, "repeats": opts.repeats,
+                                            "casadi_transient_repeats": max(1, opts.repeats // 2),
+                                            "fullfield_axi_fine_steady_s": ff_steady, "rows": measured}))
     print("goals: membrane (N = 40) steady < 5 ms, transient < 50 ms; shell (N = 10) steady < 20 ms, transient < 200 ms")
 
 

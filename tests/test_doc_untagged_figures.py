@@ -1,0 +1,115 @@
+"""No measured figure in these documents goes untagged: a number with a unit of time or memory, a
+per cent or a speed-up ("37x") must be a `<!--fig ...-->` figure (tests/doc_figures.py), lie in a
+section a command writes from its data file, or be one of the few figures below that nothing
+measures (a goal, a tolerance, an input, a setting, a closed form). This is how the rule "every
+measured figure comes from a committed data file" keeps holding when the text is edited.
+
+docs/paper/README.md is not scanned: `contractile paper` writes all of it from
+docs/paper/cases.json, and tests/test_paper_report.py holds it to that file word for word.
+"""
+
+from __future__ import annotations
+
+import re
+
+from doc_figures import FIGURE, ROOT
+
+DOCUMENTS = ("docs/validation.md", "docs/tradeoff/README.md", "docs/reduced.md", "docs/extremes.md",
+             "docs/model.md", "docs/theory.md")
+
+# Sections a command writes from its data, with the test that holds them to it.
+GENERATED = (
+    ("<!-- tests by kind", "<!-- end of the generated tables -->"),  # tests/validation_tables.py
+    ("<!-- generated table: begin -->", "<!-- generated table: end -->"),  # benchmarks/validation.py
+    ("<!-- extremes: begin -->", "<!-- extremes: end -->"),  # docs/data/extremes.json, test_extremes_table
+)
+
+UNIT = r"(?:\s?(?:%|ms|µs|s|min|h|MB|GB|kB)|x)"  # a speed-up's x written against its number ("37x")
+MEASURE = re.compile(r"(?<![\w.^/−-])[−+-]?\d[\d,.]*(?:e[−+-]?\d+)?(?:\s?[–…-]\s?[−+-]?\d[\d,.]*)?" + UNIT
+                     + r"(?![\w²³/])")
+
+# Not measured: each phrase, as the text writes it, with the figure inside it.
+ALLOWED = {
+    "docs/validation.md": [
+        "within 0.4 %, 0.1° and 0.6 %",  # the tests' bounds
+        "(goal 3 %)",
+    ],
+    "docs/tradeoff/README.md": [
+        "Co-Simulation at ≤ 10 ms",  # the recommendation's setting
+        "at CS 10 ms", "(CS 10 ms)", "CS 100 ms", "the first communication point past 90 %",
+        "at most 600 s", "under 1 ms",  # the trade's settings (RERUN_LIMIT_S, the time floor)
+        "t63 = 0 when the step's instantaneous part already passes 63 %",
+        "sampled every 10 ms", "at 1, 10 and 100 ms steps", "every 1 ms",  # the protocols' sampling
+    ],
+    "docs/reduced.md": [
+        "at 1 % of the pressure",  # the load path's start
+        "5.9 % above Hencky's",  # two closed forms' ratio
+        "holds the ratio at 2 to 10 %",  # the test's bound
+        "Richardson recovers IDAS to 0.3 %",  # the test's bound
+        "10 % growth to η̄/4", "5 % growth to η̄/10",  # time schedules
+        "started at 10 % of the pressure", "starts at 1 %",
+        "beyond the 1 % goal", "passes 90 %",
+        "up to 16 % above its height",  # the test's range
+        "converged to 0.1 % in N", "steady < 5 ms", "transient < 50 ms", "that meets 1 %",
+        "steady < 20 ms", "transient < 200 ms",  # issue 4's goals
+        "300 samples (10 ms)",  # the sampling
+    ],
+    "docs/extremes.md": [
+        "η̄ = 1e-4 and 1e4 s", "η̄ = 1e-4 s", "1 ms steps", "η̄ = 1e4 s",  # the corners' inputs
+        "(10x and 10 % of a step)",  # the FMU loop's goals
+    ],
+    "docs/model.md": [
+        "less than 0.2 %",  # the test's bound
+    ],
+    "docs/theory.md": [
+        "more than 0.2 %", "relaxation time to 1 %", "0.25 s", "(0.5 s)", "(3.5 s, 12 η̄ after the step)",
+        "63 % and 90 %", "capped at 5 % of", "at 5 % of the load", "in 0.5 % steps", "grow by 5 % per",
+        "≤ 0.3 % on the peak", "within 1 % of the full field",  # settings, inputs and goals of the method
+        "1 % of the pressure",
+    ],
+}
+
+
+def _without_tags_code_and_generated(text: str) -> str:
+    """The text a reader sees typed by hand: fig tags, code and generated sections blanked (same length)."""
+    blank = lambda m: re.sub(r"[^\n]", " ", m.group(0))  # noqa: E731 (keeps line numbers and offsets)
+    text = FIGURE.sub(blank, text)
+    for begin, end in GENERATED:
+        text = re.sub(re.escape(begin) + r".*?" + re.escape(end), blank, text, flags=re.S)
+    text = re.sub(r"```.*?```", blank, text, flags=re.S)
+    return re.sub(r"`[^`\n]*`", blank, text)
+
+
+def untagged(document: str, text: str) -> list[str]:
+    """Each untagged measured-looking figure not inside an allowed phrase: `document:line: figure`."""
+    seen = _without_tags_code_and_generated(text)
+    allowed = []
+    for phrase in ALLOWED.get(document, []):
+        pattern = r"\s+".join(re.escape(word) for word in phrase.split())
+        allowed += [m.span() for m in re.finditer(pattern, text)]
+    problems = []
+    for match in MEASURE.finditer(seen):
+        if not any(a <= match.start() and match.end() <= b for a, b in allowed):
+            problems.append(f"{document}:{seen.count(chr(10), 0, match.start()) + 1}: {match.group(0)!r}")
+    return problems
+
+
+def test_no_measured_figure_is_typed_by_hand():
+    problems = [p for doc in DOCUMENTS for p in untagged(doc, (ROOT / doc).read_text())]
+    assert problems == [], "\n".join(problems)
+
+
+def test_the_scan_catches_a_typed_figure_and_spares_tags_and_allowed_phrases():
+    text = ("steady 0.15–0.6 s and 4.0 GB, 37x faster, +1.4 % high; "
+            "<!--fig docs/tradeoff/summary.json baseline_MB/max .0f-->89<!--/fig--> MB; `1 ms` in code; "
+            "the first communication point past 90 %")
+    found = untagged("docs/tradeoff/README.md", text)
+    assert [f.split(": ", 1)[1] for f in found] == ["'0.15–0.6 s'", "'4.0 GB'", "'37x'", "'+1.4 %'"]
+
+
+def test_every_allowed_phrase_is_still_in_its_document():
+    """An allow-list entry whose text is gone is dead: remove it."""
+    for doc, phrases in ALLOWED.items():
+        text = (ROOT / doc).read_text()
+        for phrase in phrases:
+            assert re.search(r"\s+".join(re.escape(w) for w in phrase.split()), text), f"{doc}: {phrase!r}"
