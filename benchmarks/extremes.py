@@ -273,8 +273,9 @@ def viscosity(eta: float):
             check = (f"time scales with eta: t90/eta = {fast:.5f}, {slow:.5f} at the default eta "
                      f"({100 * (fast / slow - 1):+.2f} %, held to 2 %)")
             passed = abs(fast / slow - 1) < 0.02
-            figures = {"t90_over_eta": fast, "default_t90_over_eta": slow, "steps": len(r["time"]["t_s"]) - 1,
-                       "wall_s": run.wall_s}
+            figures = {"t90_over_eta": fast, "default_t90_over_eta": slow, "wall_s": run.wall_s}
+            if model.startswith("fullfield"):  # it samples every time step (time_steps)
+                figures["time_steps"] = int(np.count_nonzero(np.diff(r["time"]["t_s"]) > 0))
             if model == "fullfield":  # the reduced shell at the same eta: the model that is to reproduce it
                 shell = cli_run("shell", ACTIVE, (*TRANSIENT, f"material.eta_bar_s={eta}")).result["t90_s"] / eta
                 check += f"; the shell's {shell:.5f} ({100 * (shell / fast - 1):+.2f} %, held to 2 %)"

@@ -108,7 +108,7 @@ def _native(scene, rung: str, nodes: int, families: int):
 
 
 def median_wall(call, repeats: int = REPEATS) -> tuple[float, object]:
-    """The median wall time of `repeats` calls [s], and the last call's result (benchmarks/reduced.py times so too)."""
+    """The median wall time of `repeats` calls [s], and the last call's result."""
     walls, out = [], None
     for _ in range(repeats):
         start = time.perf_counter()
