@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from contractile.app import cli, tradeoff
+from contractile.app.tradeoff.summary import scene_files
 from contractile.app.tradeoff.table import Entry, judge
 from contractile.app.tradeoff.truth import Truth
 
@@ -53,7 +54,13 @@ def quick(tmp_path_factory):
 @pytest.mark.slow
 def test_quick_gives_a_row_for_each_model_and_names_what_it_read(quick):
     out, data = quick
-    assert {p.name for p in out.iterdir()} == {f"circle-spiral45-fiber12{s}" for s in (".json", ".md", ".png")}
+    assert {p.name for p in out.iterdir()} == {f"circle-spiral45-fiber12{s}" for s in (".json", ".md", ".png")} | \
+        {"summary.json"}
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["scenes"] == ["circle-spiral45-fiber12"]
+    assert summary["steady"]["shell"]["N12"]["errors"]["peak_deflection_m"]["scenes"]["circle-spiral45-fiber12"] == \
+        next(e["errors"]["peak_deflection_m"] for e in data["entries"]
+             if (e["model"], e["resolution"], e["protocol"]) == ("shell", "N = 12", "steady"))
     assert data["command"] == f"contractile tradeoff --scenes circle-spiral45-fiber12 --quick --out {out}" and data["quick"]
     for protocol in ("steady", "time"):
         models = {e["model"] for e in data["entries"] if e["protocol"] == protocol and not e["refused"]}
@@ -112,8 +119,7 @@ def test_the_committed_trade_agrees_with_the_validation_tables(rung):
     """Two code paths on one model: the trade runs the compiled rungs, docs/validation.md the CasADi ones
     (IDAS in time). Steady peaks agree to the tables' rounding; t90 to the compiled path's 1e-3."""
     table, compared = validation_table(rung), 0
-    for path in sorted((DOCS / "tradeoff").glob("*.json")):
-        data = json.loads(path.read_text())
+    for data in scene_files(DOCS / "tradeoff"):  # the scenes' files, not summary.json
         for e in data["entries"]:
             if e["model"] != rung or e["resolution"] != "N = 80" or e["refused"]:
                 continue
