@@ -1,6 +1,10 @@
 """The FMU in a host's loop, timed from C, per rung and element count, at communication steps of 1 ms and 10 ms.
 
     python benchmarks/fmu.py [--configs cap shell:12 shell:20 membrane:40] [--repeats 5] [--steps 1e-3 1e-2]
+                             [--record fmu_loop]
+
+Writes docs/data/RECORD.json (benchmarks/record.py; default fmu_loop): every protocol's row under
+"protocols", and per configuration ("shell:12", "cap", ...) the fiber sine at 1 ms under "summary".
 
 Every protocol is a host's loop (benchmarks/fmu_driver.c `loop`): each step sets the input,
 calls doStep and reads all six outputs, the margin among them.
@@ -34,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from fmu_driver import compile_driver, time_loop
+from record import write_record
 from contractile.scene import DEFAULT_SCENE, load_scene
 from contractile.fmu.build import build
 from contractile.fullfield.reference import REFERENCE_DIR
@@ -76,13 +81,14 @@ def main(argv=None) -> None:
                         help="rung[:elements]")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--steps", type=float, nargs="+", default=[1e-3, 1e-2], help="communication steps [s]")
+    parser.add_argument("--record", default="fmu_loop", help="the data file's name in docs/data/")
     opts = parser.parse_args(argv)
     scene = load_scene(DEFAULT_SCENE)
     print(f"scene {DEFAULT_SCENE}; {T_END:g} s per run, {opts.repeats} repeats; times from C (fmu_driver.c)\n")
     print("| rung | N | step | protocol | median step | worst step (at) | worst/median | worst after the first step | "
           "reading the outputs | read/step |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    summary = []
+    summary, rows, records = [], [], {}
     for config in opts.configs:
         rung, _, n = config.partition(":")
         nodes = int(n) if n else 1
@@ -97,14 +103,23 @@ def main(argv=None) -> None:
                     print(f"| {rung} | {n or ''} | {h * 1e3:g} ms | {name} | {median:.2f} µs | {worst:.1f} µs "
                           f"({r['worst_at_s']:g} s) | {worst / median:.1f} | {later / median:.1f} | {read:.2f} µs | "
                           f"{100 * read / median:.0f} % |", flush=True)
+                    rows.append({"config": config, "step_s": h, "protocol": name, "median_step_us": median,
+                                 "worst_step_us": worst, "worst_at_s": r["worst_at_s"], "worst_over_median": worst / median,
+                                 "worst_after_first_over_median": later / median, "read_us": read,
+                                 "read_fraction": read / median})
                     if name == "held" and h == opts.steps[0]:
                         peak = r["peak_deflection_m"]
                     if name == "sine fiber" and h == 1e-3:
                         summary.append((rung, n, median, worst / median, later / median, 100 * read / median))
+                        worst_us = worst
         peak_error, t90_error = errors_against_the_full_field(rung, nodes, peak) if rung != "cap" else \
             (errors_against_the_full_field(rung, 1, peak)[0], None)
         native = native_sine(rung, nodes, 1e-3, opts.repeats) * 1e6
         summary[-1] += (peak_error, t90_error, native)
+        records[config] = {"median_step_us": summary[-1][2], "worst_step_us": worst_us, "worst_over_median": summary[-1][3],
+                           "worst_after_first_over_median": summary[-1][4], "read_fraction": summary[-1][5] / 100,
+                           "peak_vs_full_field_percent": peak_error, "t90_vs_full_field_percent": t90_error,
+                           "native_follow_us": native}
     print("\n| rung | N | sine at 1 ms: median step | worst/median | after the first step | read/step | "
           "reduced.native follow | peak vs full field | t90 vs full field |")
     print("|---|---|---|---|---|---|---|---|---|")
@@ -114,6 +129,9 @@ def main(argv=None) -> None:
               f"{peak_error:+.2f} % | {t90} |")
     print("\ngoals (sine at 1 ms): <= 20 µs for the configuration meeting 1 % (peak) and 2 % (t90); <= 1 µs for "
           "the cap; worst <= 10x median; reading <= 10 % of a step")
+    path = write_record(opts.record, {"scene": DEFAULT_SCENE, "t_end_s": T_END, "repeats": opts.repeats,
+                                      "summary": records, "protocols": rows})
+    print(f"wrote {path}")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,6 @@
-/* A minimal FMI 2.0 Co-Simulation host for the FMU's binary: no importer overhead.
+/* A minimal FMI 2.0 Co-Simulation host for the FMU's binary: no importer overhead. Portable C:
+ * it loads the binary with dlopen, or LoadLibrary where compiled for Windows (tests/test_fmu_platforms.py
+ * runs it under wine against the win64 binary).
  *
  *   fmu_driver BINARY GUID loop H T_END REPEATS SHAPE INPUT BASE AMPLITUDE
  *                                                 the loop as importers run it: every step sets
@@ -12,7 +14,6 @@
  * Prints one line of key=value pairs; exit status 0 when every valid call
  * succeeded and every invalid call was refused.
  */
-#include <dlfcn.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -22,8 +23,35 @@
 
 #include "fmi2Functions.h"
 
+#ifdef _WIN32
+#include <windows.h>
+typedef HMODULE library;
+static library open_library(const char* path) { return LoadLibraryA(path); }
+static void* symbol(library lib, const char* name) { return (void*)GetProcAddress(lib, name); }
+static void close_library(library lib) { FreeLibrary(lib); }
+static const char* library_error(void) { return "LoadLibrary failed"; }
+static double now(void) {
+    LARGE_INTEGER frequency, count;
+    QueryPerformanceFrequency(&frequency);
+    QueryPerformanceCounter(&count);
+    return (double)count.QuadPart / (double)frequency.QuadPart;
+}
+#else
+#include <dlfcn.h>
+typedef void* library;
+static library open_library(const char* path) { return dlopen(path, RTLD_NOW | RTLD_LOCAL); }
+static void* symbol(library lib, const char* name) { return dlsym(lib, name); }
+static void close_library(library lib) { dlclose(lib); }
+static const char* library_error(void) { return dlerror(); }
+static double now(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+#endif
+
 #define LOAD(name)                                                            \
-    name##TYPE* name = (name##TYPE*)dlsym(lib, #name);                        \
+    name##TYPE* name = (name##TYPE*)symbol(lib, #name);                       \
     if (name == NULL) {                                                       \
         fprintf(stderr, "missing symbol %s\n", #name);                        \
         return 2;                                                             \
@@ -54,12 +82,6 @@ static void expect(int ok, int line) {
     }
 }
 
-static double now(void) {
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return ts.tv_sec + 1e-9 * ts.tv_nsec;
-}
-
 static double shape(const char* kind, double t, double t_end) {
     if (strcmp(kind, "step") == 0) return t >= 0.5 ? 1.0 : 0.0;
     if (strcmp(kind, "sine") == 0) return sin(2.0 * 3.141592653589793 * 2.0 * t);
@@ -85,9 +107,9 @@ int main(int argc, char** argv) {
         fprintf(stderr, "usage: %s BINARY GUID loop H T_END REPEATS SHAPE INPUT BASE AMPLITUDE | random CALLS SEED\n", argv[0]);
         return 2;
     }
-    void* lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
+    library lib = open_library(argv[1]);
     if (lib == NULL) {
-        fprintf(stderr, "%s\n", dlerror());
+        fprintf(stderr, "%s: %s\n", argv[1], library_error());
         return 2;
     }
     LOAD(fmi2Instantiate) LOAD(fmi2FreeInstance) LOAD(fmi2SetupExperiment) LOAD(fmi2EnterInitializationMode)
@@ -145,8 +167,9 @@ int main(int argc, char** argv) {
         double worst_at_s = worst_at * h;
         qsort(worst, steps, sizeof(double), compare);
         printf("mean_step_s=%.6g median_step_s=%.6g worst_step_s=%.6g worst_at_s=%.6g worst_after_first_s=%.6g "
-               "median_read_s=%.6g peak_deflection_m=%.9g\n", per_step[repeats / 2], worst[steps / 2],
-               worst[steps - 1], worst_at_s, worst_later, read[steps * repeats / 2], y[0]);
+               "median_read_s=%.6g peak_deflection_m=%.17g volume_m3=%.17g min_principal_stress_Pa=%.17g "
+               "pullin_margin=%.17g\n", per_step[repeats / 2], worst[steps / 2], worst[steps - 1], worst_at_s,
+               worst_later, read[steps * repeats / 2], y[0], y[1], y[4], y[5]);
         free(whole), free(read), free(per_step), free(worst);
         return 0;
     }
@@ -188,10 +211,16 @@ int main(int argc, char** argv) {
                     dumped = 1;
                 }
                 if (before) fmi2FreeFMUstate(c, &before);
-                if (valid && s != fmi2OK) { /* the physics refused (a limit point): start over */
+                if (valid && s != fmi2OK) { /* the physics refused (a limit point): Discard, the state kept */
+                    double last = -1.0;
                     refusals++;
-                    EXPECT(fmi2Reset(c) == fmi2OK);
-                    running = 0;
+                    EXPECT(s == fmi2Discard);
+                    EXPECT(fmi2GetRealStatus(c, fmi2LastSuccessfulTime, &last) == fmi2OK && last == t);
+                    if (uniform() < 0.5) { /* go on from there (the next inputs may be possible), or end the run */
+                        EXPECT(fmi2Terminate(c) == fmi2OK);
+                        EXPECT(fmi2Reset(c) == fmi2OK);
+                        running = 0;
+                    }
                     continue;
                 }
                 EXPECT(valid == (s == fmi2OK));
@@ -205,10 +234,9 @@ int main(int argc, char** argv) {
                 int invalid = uniform() < 0.1;
                 fmi2ValueReference vr[2] = {outputs[(int)(6 * uniform()) % 6], invalid ? 4242 : 11};
                 fmi2Status s = fmi2GetReal(c, vr, 2, y);
-                if (!invalid && s != fmi2OK) { /* applying the new inputs met a limit point: start over */
+                if (!invalid && s != fmi2OK) { /* applying the new inputs met a limit point: Discard */
                     refusals++;
-                    EXPECT(fmi2Reset(c) == fmi2OK);
-                    running = 0;
+                    EXPECT(s == fmi2Discard);
                     continue;
                 }
                 EXPECT(invalid != (s == fmi2OK));
@@ -217,10 +245,9 @@ int main(int argc, char** argv) {
                 fmi2ValueReference unknown[2] = {11, invalid ? 16 : 14}, known[1] = {1 + (int)(3 * uniform()) % 3};
                 double seed[1] = {1.0}, sensitivity[2];
                 fmi2Status s = fmi2GetDirectionalDerivative(c, unknown, 2, known, 1, seed, sensitivity);
-                if (!invalid && s != fmi2OK) { /* applying new inputs met a limit point: start over */
+                if (!invalid && s != fmi2OK) { /* applying new inputs met a limit point: Discard */
                     refusals++;
-                    EXPECT(fmi2Reset(c) == fmi2OK);
-                    running = 0;
+                    EXPECT(s == fmi2Discard);
                     continue;
                 }
                 EXPECT(invalid != (s == fmi2OK));
@@ -260,7 +287,7 @@ int main(int argc, char** argv) {
         if (saved != NULL) fmi2FreeFMUstate(c, &saved);
         fmi2FreeInstance(c);
         fmi2FreeInstance(other);
-        dlclose(lib);
+        close_library(lib);
         printf("calls=%ld failures=%d physical_refusals=%ld logged=%ld\n", calls, failures, refusals, logged);
         return failures == 0 ? 0 : 1;
     }

@@ -26,7 +26,8 @@ def compile_driver(fmu_path, workdir, debug: bool = False) -> tuple[Path, Path, 
     flags = ["-O1", "-g"] if debug else ["-O2"]
     subprocess.run([compiler, *flags, f"-I{tree / 'sources'}", str(SOURCE), "-o", str(driver), "-ldl", "-lm"],
                    check=True)
-    return driver, tree / binary_path(2), read_model_description(str(fmu_path)).guid
+    md = read_model_description(str(fmu_path))
+    return driver, tree / binary_path(2, md.coSimulation.modelIdentifier), md.guid
 
 
 def time_loop(driver, binary, guid, h: float, t_end: float, repeats: int, shape: str, input_index: int, base: float,

@@ -229,7 +229,8 @@ def _fmu(args) -> int:
         raise OptionError(f"scene {scene.name!r} is not axisymmetric: the FMU carries the axisymmetric reduced model"
                           + (" (uniform fibers: add --orientation-average)" if scene.fibers.architecture == "uniform" else ""))
     try:
-        path = build(scene, args.out, args.fmi, nodes, rung, families)
+        platforms = None if args.platforms is None else [name.strip() for name in args.platforms.split(",")]
+        path = build(scene, args.out, args.fmi, nodes, rung, families, platforms)
     except FMUBuildError as err:
         raise OptionError(str(err)) from None
     shape = "cap rung" if rung == "cap" else f"{rung} rung, {nodes} elements"
@@ -333,6 +334,9 @@ def build_parser() -> argparse.ArgumentParser:
                                                       "field on the default scene; membrane 40)")
     fmu_build.add_argument("--orientation-average", action="store_true",
                            help="uniform fibers on the disc, averaged over orientations (an approximation, docs/reduced.md)")
+    fmu_build.add_argument("--platforms", metavar="LIST",
+                           help="binaries for these platforms, comma-separated, of linux64, win64, darwin64 (default: "
+                                "this platform's); the others are cross-compiled by zig (python -m pip install ziglang)")
     fmu_build.add_argument("--out", required=True, help="the .fmu file to write")
     fmu.set_defaults(handler=_fmu)
 

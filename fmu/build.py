@@ -3,7 +3,8 @@
     generate (reduced.codegen: CasADi C + tables, the integrator runtime) → add
     the FMI layers, fmu_data.h and the FMI headers →
     modelDescription.xml (and buildDescription.xml for FMI 3) → compile the
-    binary for this platform with the system C compiler → zip, atomically.
+    binary for this platform with the system C compiler, and for each other
+    platform asked for with zig's C compiler (the `ziglang` package) → zip, atomically.
 """
 
 from __future__ import annotations
@@ -12,12 +13,13 @@ import os
 import platform
 import shutil
 import subprocess
+import sys
 import tempfile
 import zipfile
 from pathlib import Path
 
 from contractile.kernels import c_compiler
-from contractile.fmu.description import (MODEL_IDENTIFIER, build_description, model_description, sources,
+from contractile.fmu.description import (build_description, model_description, model_identifier, sources,
                                          write_parameter_header)
 from contractile.fmu.interface import write_interface_header
 from contractile.reduced.codegen import RUNTIME as MODEL_RUNTIME
@@ -25,12 +27,21 @@ from contractile.reduced.codegen import generate, write_sources
 from contractile.reduced.ladder import DEFAULT_RUNG
 
 RUNTIME = Path(__file__).parent / "runtime"  # the FMI layers; the integrator is reduced/runtime
-# Where build() can compile the binary: `cc` (GCC or Clang flags, CFLAGS) making a 64-bit shared library.
+# Where build() can compile the binary natively: `cc` (GCC or Clang flags) making a 64-bit shared library.
 SYSTEMS = {"Linux": ("linux", ".so"), "Darwin": ("darwin", ".dylib")}  # platform.system(): FMI name, suffix
 MACHINES = {"x86_64": "x86_64", "aarch64": "aarch64", "arm64": "aarch64"}  # platform.machine(): FMI 3 architecture
+# What --platforms names (the FMI 2 platform names): the (system, machine) of each binary and zig's target for
+# it. FMI 2's darwin64 holds one binary, x86_64; FMI 3 names the architecture, so it carries arm64 too.
+PLATFORMS = {
+    "linux64": [("Linux", "x86_64", "x86_64-linux-gnu")],
+    "win64": [("Windows", "x86_64", "x86_64-windows-gnu")],
+    "darwin64": [("Darwin", "x86_64", "x86_64-macos"), ("Darwin", "arm64", "aarch64-macos")],
+}
+FOREIGN_SYSTEMS = {"Windows": ("windows", ".dll")}  # compiled here by zig only (FMI 2 calls it win64)
 HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
            3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
 CFLAGS = ("-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-std=c99")
+WINDOWS_CFLAGS = ("-O2", "-shared", "-std=c99")  # a DLL exports what FMI2_Export / FMI3_Export mark
 
 
 # Each rung's elements by default. The shell's 12 are the coarsest that meet 1 % on the steady
@@ -54,18 +65,62 @@ class FMUBuildError(RuntimeError):
     """The FMU could not be built (no compiler, a compile error, a bad option)."""
 
 
-def binary_path(version: int, system: str | None = None, machine: str | None = None) -> str:
+def binary_path(version: int, identifier: str, system: str | None = None, machine: str | None = None,
+                foreign: bool = False) -> str:
     """The binary's path in the FMU, for this platform or for `system` and `machine` as platform.system()
-    and platform.machine() name them: binaries/linux64/….so (FMI 2), binaries/aarch64-darwin/….dylib (FMI 3)."""
+    and platform.machine() name them: binaries/linux64/ID.so (FMI 2), binaries/aarch64-darwin/ID.dylib
+    (FMI 3). `foreign`: a platform compiled for from here by zig (PLATFORMS), Windows among them."""
     system = platform.system() if system is None else system
     machine = platform.machine() if machine is None else machine
-    if system not in SYSTEMS or machine not in MACHINES:
+    systems = {**SYSTEMS, **FOREIGN_SYSTEMS} if foreign else SYSTEMS
+    if system not in systems or machine not in MACHINES:
         raise FMUBuildError(f"cannot build the FMU's binary on {system} {machine}: build() compiles it with `cc` and "
                             "GCC/Clang flags, for Linux and macOS on x86_64 or aarch64 only; build the FMU there (it "
-                            "carries its C sources, for other toolchains)")
-    name, suffix = SYSTEMS[system]
-    folder = f"{name}64" if version == 2 else f"{MACHINES[machine]}-{name}"
-    return f"binaries/{folder}/{MODEL_IDENTIFIER}{suffix}"
+                            "carries its C sources, for other toolchains), or ask for the platform with --platforms "
+                            f"({', '.join(PLATFORMS)}: compiled by zig)")
+    name, suffix = systems[system]
+    folder = f"{name.replace('windows', 'win')}64" if version == 2 else f"{MACHINES[machine]}-{name}"
+    return f"binaries/{folder}/{identifier}{suffix}"
+
+
+def zig() -> list[str]:
+    """The command of zig's C compiler (the ziglang package): it cross-compiles for every platform from here."""
+    try:
+        import ziglang
+    except ImportError:
+        raise FMUBuildError("compiling for another platform needs zig's C compiler: python -m pip install ziglang "
+                            "(or contractile's [platforms] extra)") from None
+    return [str(Path(ziglang.__file__).parent / "zig"), "cc"]
+
+
+def targets(version: int, platforms) -> list[tuple[str, str, str | None]]:
+    """(system, machine, zig target or None for the native `cc`) per binary: this platform's when
+    `platforms` is None, else each named one's (PLATFORMS), natively where it is this one."""
+    if platforms is None:
+        return [(platform.system(), platform.machine(), None)]
+    unknown = [name for name in platforms if name not in PLATFORMS]
+    if unknown or not platforms:
+        raise FMUBuildError(f"--platforms: unknown platform {', '.join(unknown) or '(none)'}; choose from "
+                            f"{', '.join(PLATFORMS)}")
+    here = (platform.system(), MACHINES.get(platform.machine()))
+    out = []
+    for name in dict.fromkeys(platforms):
+        for system, machine, target in PLATFORMS[name][: 1 if version == 2 else None]:
+            out.append((system, machine, None if (system, MACHINES[machine]) == here else target))
+    return out
+
+
+def _compile(command: list[str], system: str, src: Path, version: int, binary: Path) -> None:
+    flags = WINDOWS_CFLAGS if system == "Windows" else CFLAGS
+    libraries = [] if system == "Windows" else ["-lm"]
+    binary.parent.mkdir(parents=True, exist_ok=True)
+    cmd = [*command, *flags, f"-I{src}", *[str(src / f) for f in sources(version)], "-o", str(binary), *libraries]
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=binary.parent)
+    if proc.returncode != 0:
+        raise FMUBuildError(f"compiling the FMU for {system} failed:\n{proc.stderr[-3000:]}")
+    for leftover in binary.parent.iterdir():  # zig's import library (.lib) and debug info (.pdb) on Windows
+        if leftover.suffix in (".lib", ".pdb", ".o", ".obj"):
+            leftover.unlink()
 
 
 def fmi_headers() -> Path:
@@ -75,17 +130,23 @@ def fmi_headers() -> Path:
     return Path(fmpy.__file__).parent / "c-code"
 
 
-def build(scene, out, version: int = 2, nodes: int | None = None, rung: str = DEFAULT_RUNG, families: int = 1) -> Path:
+def build(scene, out, version: int = 2, nodes: int | None = None, rung: str = DEFAULT_RUNG, families: int = 1,
+          platforms=None) -> Path:
     """Write the FMU of `rung` (contractile.reduced.ladder; default the shell, the most accurate)
-    with `nodes` elements (default DEFAULT_NODES) for `scene` to `out`; return its path."""
+    with `nodes` elements (default DEFAULT_NODES) for `scene` to `out`; return its path. The binary
+    is this platform's, or one for each of `platforms` (names of PLATFORMS)."""
     nodes = DEFAULT_NODES.get(rung, 40) if nodes is None else nodes
     if version not in (2, 3):
         raise FMUBuildError(f"--fmi must be 2 or 3, got {version!r}")
-    binary_name = binary_path(version)
-    compiler = c_compiler()
-    if compiler is None:
+    plan = targets(version, platforms)
+    for system, machine, target in plan:
+        binary_path(version, "x", system, machine, foreign=target is not None)  # refuses a platform by name
+    compiler = c_compiler() if any(target is None for *_, target in plan) else None
+    if compiler is None and any(target is None for *_, target in plan):
         raise FMUBuildError("no C compiler found: set CC (the FMU's binary is built with the system C compiler)")
+    cross = zig() if any(target is not None for *_, target in plan) else None
     model = generate(scene, nodes, rung, families)
+    identifier = model_identifier(model)
     out = Path(out)
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp, "fmu")
@@ -102,13 +163,11 @@ def build(scene, out, version: int = 2, nodes: int | None = None, rung: str = DE
             shutil.copy(fmi_headers() / name, src / name)
         (root / "modelDescription.xml").write_text(model_description(model, version))
         if version == 3:
-            (src / "buildDescription.xml").write_text(build_description(version))
-        binary = root / binary_name
-        binary.parent.mkdir(parents=True)
-        cmd = [compiler, *CFLAGS, f"-I{src}", *[str(src / f) for f in sources(version)], "-o", str(binary), "-lm"]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise FMUBuildError(f"compiling the FMU failed:\n{proc.stderr[-3000:]}")
+            (src / "buildDescription.xml").write_text(build_description(model, version))
+        for system, machine, target in plan:
+            binary = root / binary_path(version, identifier, system, machine, foreign=target is not None)
+            command = [compiler] if target is None else [*cross, "-target", target]
+            _compile(command, system, src, version, binary)
         out.parent.mkdir(parents=True, exist_ok=True)
         partial = out.with_name(out.name + ".partial")
         with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:

@@ -7,6 +7,7 @@ and start values users rely on do not change with the FMI version.
 from __future__ import annotations
 
 import datetime
+import re
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
@@ -15,7 +16,10 @@ from contractile.fmu.interface import (INPUTS, OUTPUTS, VR_DERIVATIVE, VR_INPUT,
                                        VR_TIME, pressure_min)
 from contractile.reduced.codegen import PARAMETERS, GeneratedModel
 
-MODEL_IDENTIFIER = "contractile_membrane"
+LOG_CATEGORIES = ('  <LogCategories>\n    <Category name="logStatusError" description="errors: misuse, or no state to go on from"/>\n'
+                  '    <Category name="logStatusDiscard" description="refusals the host can recover from: no stable '
+                  'equilibrium at these inputs or states, the state kept"/>\n'
+                  '    <Category name="logAll" description="every message"/>\n  </LogCategories>')
 COMMON_SOURCES = ("model.c", "solver.c", "component.c")
 
 # unit name: (SI exponents, display units as (name, factor, offset))
@@ -28,6 +32,14 @@ UNITS = {
     "s": ({"s": 1}, []),
     "1/s": ({"s": -1}, []),
 }
+
+
+def model_identifier(model: GeneratedModel) -> str:
+    """contractile_RUNG_SCENE_HASH, a C identifier: the binary's name and, for a source build, the prefix of
+    its FMI functions. The hash (of the GUID, which digests the whole model) tells two builds of one
+    rung and scene apart (another N, other fibers), so that two FMUs of a project link side by side."""
+    scene = re.sub(r"[^0-9A-Za-z]+", "_", model.scene_name).strip("_")
+    return f"contractile_{model.rung}_{scene}_{model.guid[1:9]}"
 
 
 def _attrs(**values) -> str:
@@ -104,6 +116,7 @@ def _float(x) -> str:
 
 def model_description(model: GeneratedModel, version: int) -> str:
     """The modelDescription.xml text for FMI `version` (2 or 3)."""
+    identifier = model_identifier(model)
     stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
     shape = "cap rung" if model.rung == "cap" else f"{model.rung} rung, {model.layout.nodes} elements"
     if getattr(model.layout, "families", 1) > 1:
@@ -117,18 +130,17 @@ def model_description(model: GeneratedModel, version: int) -> str:
         caps = 'canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="true"'
         head = [
             '<?xml version="1.0" encoding="UTF-8"?>',
-            f'<fmiModelDescription fmiVersion="2.0" modelName="{MODEL_IDENTIFIER}" guid="{model.guid}"',
+            f'<fmiModelDescription fmiVersion="2.0" modelName="{identifier}" guid="{model.guid}"',
             f'  description={quoteattr(description)} generationTool="contractile" generationDateAndTime="{stamp}"',
             '  variableNamingConvention="structured" numberOfEventIndicators="0">',
-            f'  <ModelExchange modelIdentifier="{MODEL_IDENTIFIER}" needsExecutionTool="false" '
+            f'  <ModelExchange modelIdentifier="{identifier}" needsExecutionTool="false" '
             f'completedIntegratorStepNotNeeded="true" canNotUseMemoryManagementFunctions="false" {caps}>',
             _source_files(2), "  </ModelExchange>",
-            f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" '
+            f'  <CoSimulation modelIdentifier="{identifier}" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" '
             f'canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" '
             f'canNotUseMemoryManagementFunctions="false" {caps}>', _source_files(2), "  </CoSimulation>",
             _unit_definitions(2),
-            '  <LogCategories>\n    <Category name="logStatusError" description="errors, with the reason"/>\n'
-            '    <Category name="logAll" description="every message"/>\n  </LogCategories>',
+            LOG_CATEGORIES,
             default, "  <ModelVariables>"]
         body = []
         for v in table:
@@ -163,15 +175,14 @@ def model_description(model: GeneratedModel, version: int) -> str:
         caps = 'canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivatives="true"'
         head = [
             '<?xml version="1.0" encoding="UTF-8"?>',
-            f'<fmiModelDescription fmiVersion="3.0" modelName="{MODEL_IDENTIFIER}" instantiationToken="{model.guid}"',
+            f'<fmiModelDescription fmiVersion="3.0" modelName="{identifier}" instantiationToken="{model.guid}"',
             f'  description={quoteattr(description)} generationTool="contractile" generationDateAndTime="{stamp}"',
             '  variableNamingConvention="structured">',
-            f'  <ModelExchange modelIdentifier="{MODEL_IDENTIFIER}" needsCompletedIntegratorStep="false" {caps}/>',
-            f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="true" '
+            f'  <ModelExchange modelIdentifier="{identifier}" needsCompletedIntegratorStep="false" {caps}/>',
+            f'  <CoSimulation modelIdentifier="{identifier}" canHandleVariableCommunicationStepSize="true" '
             f'hasEventMode="false" maxOutputDerivativeOrder="0" providesIntermediateUpdate="false" {caps}/>',
             _unit_definitions(3),
-            '  <LogCategories>\n    <Category name="logStatusError" description="errors, with the reason"/>\n'
-            '    <Category name="logAll" description="every message"/>\n  </LogCategories>',
+            LOG_CATEGORIES,
             default, "  <ModelVariables>",
             f'    <Float64 name="time" valueReference="{VR_TIME}" causality="independent" variability="continuous" '
             'description="simulation time"/>']
@@ -202,11 +213,12 @@ def model_description(model: GeneratedModel, version: int) -> str:
     raise ValueError(f"FMI version must be 2 or 3, got {version!r}")
 
 
-def build_description(version: int = 3) -> str:
+def build_description(model: GeneratedModel, version: int = 3) -> str:
     """sources/buildDescription.xml (FMI 3): what an importer compiles to rebuild the binary."""
+    identifier = model_identifier(model)
     files = "\n".join(f'      <SourceFile name="{name}"/>' for name in sources(version))
     return ('<?xml version="1.0" encoding="UTF-8"?>\n<fmiBuildDescription fmiVersion="3.0">\n'
-            f'  <BuildConfiguration modelIdentifier="{MODEL_IDENTIFIER}" description="C99; link with the math library (-lm)">\n'
+            f'  <BuildConfiguration modelIdentifier="{identifier}" description="C99; link with the math library (-lm)">\n'
             f'    <SourceFileSet language="C99">\n{files}\n    </SourceFileSet>\n'
             '  </BuildConfiguration>\n</fmiBuildDescription>\n')
 

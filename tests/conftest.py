@@ -4,6 +4,8 @@
 repository's root that would import the source folder `contractile/`, which
 lacks `contractile.fullfield`, `.reduced` and `.fmu` (pyproject.toml maps the
 top-level folders there at install time), and would hide a packaging mistake.
+
+`built_fmu` builds each FMU the tests ask for once per session, whichever file asks first.
 """
 
 from __future__ import annotations
@@ -12,6 +14,8 @@ import importlib.util
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 sys.path[:] = [entry for entry in sys.path if Path(entry or ".").resolve() != ROOT]
@@ -19,3 +23,24 @@ sys.path[:] = [entry for entry in sys.path if Path(entry or ".").resolve() != RO
 if importlib.util.find_spec("contractile") is None:
     raise ImportError("contractile is not installed: run the tests with the README's command, "
                       "python -m pip install \".[test]\" && python -m pytest -q")
+
+
+@pytest.fixture(scope="session")
+def built_fmu(tmp_path_factory):
+    """build(scene, version, ...) once per session, whichever test file asks first: an FMU costs
+    5-30 s to generate and compile, and several test files run the same ones.
+    `overrides` are load_scene's (`key=value`)."""
+    from contractile.fmu.build import build
+    from contractile.scene import load_scene
+
+    root, cache = tmp_path_factory.mktemp("fmus"), {}
+
+    def get(scene: str, version: int = 2, rung: str = "membrane", nodes: int | None = None, families: int = 1,
+            overrides: tuple[str, ...] = (), platforms: tuple[str, ...] | None = None) -> Path:
+        key = (scene, version, rung, nodes, families, tuple(overrides), platforms)
+        if key not in cache:
+            cache[key] = build(load_scene(scene, list(overrides)), root / f"fmu{len(cache)}.fmu", version, nodes=nodes,
+                               rung=rung, families=families, platforms=None if platforms is None else list(platforms))
+        return cache[key]
+
+    return get

@@ -34,14 +34,13 @@ MISUSE = Path(__file__).with_name("fmu_misuse.py")
 
 
 @pytest.fixture(scope="session")
-def fmus(tmp_path_factory):
-    root = tmp_path_factory.mktemp("fmu")
-    default, voltage = load_scene(DEFAULT_SCENE), load_scene("circle-isotropic-matrix10-voltage")
-    built = {(kind, v): build(scene, root / f"{kind}{v}.fmu", v, rung="membrane") for v in (2, 3)
-             for kind, scene in (("default", default), ("voltage", voltage))}
-    built.update({("cap", v): build(default, root / f"cap{v}.fmu", v, rung="cap") for v in (2, 3)})
-    built[("shell", 2)] = build(default, root / "shell2.fmu", 2, nodes=10, rung="shell")
-    built[("averaged", 2)] = build(load_scene(AVERAGED_SCENE), root / "averaged2.fmu", 2, nodes=6, rung="shell", families=6)
+def fmus(built_fmu):
+    """The FMUs these tests share (tests/conftest.py builds each once per session)."""
+    built = {(kind, v): built_fmu(scene, v) for v in (2, 3)
+             for kind, scene in (("default", DEFAULT_SCENE), ("voltage", "circle-isotropic-matrix10-voltage"))}
+    built.update({("cap", v): built_fmu(DEFAULT_SCENE, v, rung="cap") for v in (2, 3)})
+    built[("shell", 2)] = built_fmu(DEFAULT_SCENE, 2, rung="shell", nodes=10)
+    built[("averaged", 2)] = built_fmu(AVERAGED_SCENE, 2, rung="shell", nodes=6, families=6)
     return built
 
 
@@ -74,8 +73,11 @@ def test_fmu_carries_sources_and_the_binary_where_the_standard_says(fmus, versio
 
     from contractile.fmu.build import binary_path
 
+    from fmpy import read_model_description
+
     names = zipfile.ZipFile(fmus[("default", version)]).namelist()
-    assert binary_path(version) in names  # per platform: test_the_binary_goes_where_each_standard_names_the_platform
+    identifier = read_model_description(str(fmus[("default", version)])).coSimulation.modelIdentifier
+    assert binary_path(version, identifier) in names  # test_the_binary_goes_where_each_standard_names_the_platform
     assert {"sources/model.c", "sources/solver.c", "sources/component.c", f"sources/fmi{version}.c"} <= set(names)
     assert ("sources/buildDescription.xml" in names) == (version == 3)
 
@@ -537,15 +539,17 @@ def test_fmi3_directional_derivatives_equal_fmi2s(fmus):
 
 
 @pytest.mark.parametrize("system,machine,two,three", [
-    ("Linux", "x86_64", "linux64/contractile_membrane.so", "x86_64-linux/contractile_membrane.so"),
-    ("Linux", "aarch64", "linux64/contractile_membrane.so", "aarch64-linux/contractile_membrane.so"),
-    ("Darwin", "arm64", "darwin64/contractile_membrane.dylib", "aarch64-darwin/contractile_membrane.dylib"),
-    ("Darwin", "x86_64", "darwin64/contractile_membrane.dylib", "x86_64-darwin/contractile_membrane.dylib")])
+    ("Linux", "x86_64", "linux64/m.so", "x86_64-linux/m.so"),
+    ("Linux", "aarch64", "linux64/m.so", "aarch64-linux/m.so"),
+    ("Darwin", "arm64", "darwin64/m.dylib", "aarch64-darwin/m.dylib"),
+    ("Darwin", "x86_64", "darwin64/m.dylib", "x86_64-darwin/m.dylib"),
+    ("Windows", "x86_64", "win64/m.dll", "x86_64-windows/m.dll")])
 def test_the_binary_goes_where_each_standard_names_the_platform(system, machine, two, three):
     from contractile.fmu.build import binary_path
 
-    assert binary_path(2, system, machine) == f"binaries/{two}"
-    assert binary_path(3, system, machine) == f"binaries/{three}"
+    foreign = system == "Windows"  # compiled for from here by zig only
+    assert binary_path(2, "m", system, machine, foreign) == f"binaries/{two}"
+    assert binary_path(3, "m", system, machine, foreign) == f"binaries/{three}"
 
 
 def test_a_platform_the_build_cannot_compile_for_is_refused_by_name(monkeypatch, tmp_path):
@@ -559,7 +563,7 @@ def test_a_platform_the_build_cannot_compile_for_is_refused_by_name(monkeypatch,
         build(load_scene(DEFAULT_SCENE), tmp_path / "windows.fmu", 3, rung="membrane")
     assert not list(tmp_path.iterdir())
     with pytest.raises(FMUBuildError, match="on Linux armv7l"):  # 32-bit: neither linux64 nor a 64-bit tuple
-        binary_path(2, "Linux", "armv7l")
+        binary_path(2, "m", "Linux", "armv7l")
 
 
 FIBER_PARAMETERS = {"mu_feq_ratio", "mu_fneq_ratio", "eta_bar", "eps_fr"}

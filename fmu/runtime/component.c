@@ -1,4 +1,4 @@
-/* contractile FMU runtime: value references, range checks, phases, and the
+/* contractile FMU runtime: value references, range checks, phases, statuses, and the
  * lazy equilibrium (outputs depend on the inputs at once: quasi-static). */
 #include "component.h"
 #include "fmu_parameters.h"
@@ -16,7 +16,7 @@ int cx_refuse(cx_component* c, const char* format, ...) {
     va_start(args, format);
     vsnprintf(c->message, sizeof c->message, format, args);
     va_end(args);
-    return -1;
+    return CX_REFUSED;
 }
 
 /* Parameter k, unless the FMU leaves it out: it cannot act in this model (fmu/description.py). */
@@ -27,10 +27,20 @@ static int parameter(cx_component* c, unsigned vr, unsigned* k) {
                         ", so this FMU leaves it out", vr, PARAMETER_NAMES[*k]);
 }
 
+/* A state the FMU cannot continue from: Error, and only terminate, reset, free and FMU states follow. */
 static int fail(cx_component* c, const char* what) {
     snprintf(c->message, sizeof c->message, "%s: %s", what, c->core.message);
     c->phase = CX_FAILED;
-    return -1;
+    return CX_REFUSED;
+}
+
+/* The physics refused (no stable equilibrium on the way): the solver left the state at the last
+ * accepted point (solver.h), so the host may retry with a shorter step, other inputs or states. */
+static int discard(cx_component* c, const char* what) {
+    snprintf(c->message, sizeof c->message, "%s (Discard: the state stays at t = %.17g s, with pressure = %g Pa, "
+             "matrix_field = %g V/m, fiber_field = %g V/m): %s", what, c->core.t, c->core.u[CX_IN_PRESSURE],
+             c->core.u[CX_IN_MATRIX_FIELD], c->core.u[CX_IN_FIBER_FIELD], c->core.message);
+    return CX_DISCARDED;
 }
 
 void cx_component_reset(cx_component* c, int model_exchange) {
@@ -67,35 +77,56 @@ int cx_enter_initialization(cx_component* c) {
     return 0;
 }
 
+/* The initial state for the parameters, start inputs, start time and tolerance as set: computed
+ * once per change of any of them, however often it is read (the outcome, a refusal too, is kept). */
 static int initialize(cx_component* c) {
-    if (cx_initialize(&c->core, c->theta, c->u_set, c->t_start, c->rtol)) return -1;
-    c->q_pending = 0;
-    c->y_valid = c->margin_valid = 0;
+    cx_initial* in = &c->initial;
+    int same = in->done && memcmp(in->theta, c->theta, sizeof in->theta) == 0 &&
+               memcmp(in->u, c->u_set, sizeof in->u) == 0 && in->t_start == c->t_start && in->rtol == c->rtol;
+    if (!same) {
+        memcpy(in->theta, c->theta, sizeof in->theta);
+        memcpy(in->u, c->u_set, sizeof in->u);
+        in->t_start = c->t_start, in->rtol = c->rtol, in->done = 1;
+        in->result = cx_initialize(&c->core, c->theta, c->u_set, c->t_start, c->rtol);
+        snprintf(in->message, sizeof in->message, "%s", in->result ? c->core.message : "");
+        c->q_pending = 0;
+        c->y_valid = c->margin_valid = 0;
+    }
+    if (in->result)
+        return cx_refuse(c, "no initial state at these parameters and start values: %s", in->message);
     return 0;
 }
 
 int cx_exit_initialization(cx_component* c) {
     if (c->phase != CX_INITIALIZATION) return cx_refuse(c, "initialization mode was not entered");
-    if (initialize(c)) return fail(c, "initialization failed");
+    if (initialize(c)) {
+        c->phase = CX_FAILED;
+        return CX_REFUSED;
+    }
     c->phase = CX_RUNNING;
     return 0;
 }
 
-/* The consistent state for the inputs and states as set. */
+static int has_state(cx_component* c) {
+    if (c->phase == CX_INSTANTIATED) return cx_refuse(c, "no state yet: values are available from initialization mode on");
+    if (c->phase == CX_FAILED)
+        return cx_refuse(c, "no state: an earlier call failed with an error; terminate, reset or set an FMU state");
+    return 0;
+}
+
+/* The consistent state for the inputs and states as set. An equilibrium that does not exist
+ * (ME: a trial state of the integrator, or inputs past a limit point) is a Discard from the call
+ * that needs it; the state stays at the last consistent one, and the next call tries again. */
 static int update(cx_component* c) {
-    if (c->phase == CX_INITIALIZATION) {
-        if (initialize(c)) return cx_refuse(c, "no initial state at these parameters and start values: %s", c->core.message);
-        return 0;
-    }
-    if (c->phase != CX_RUNNING && c->phase != CX_TERMINATED)
-        return cx_refuse(c, "no state yet: values are available from initialization mode on");
+    if (has_state(c)) return CX_REFUSED;
+    if (c->phase == CX_INITIALIZATION) return initialize(c);
     if (c->q_pending) {
-        if (cx_set_q(&c->core, c->q_set)) return fail(c, "the continuous states cannot be set");
+        if (cx_set_q(&c->core, c->q_set)) return discard(c, "no stable equilibrium at the continuous states as set");
         c->q_pending = 0;
         c->y_valid = c->margin_valid = 0;
     }
     if (memcmp(c->u_set, c->core.u, sizeof c->u_set) != 0) {
-        if (cx_equilibrate(&c->core, c->u_set)) return fail(c, "the inputs cannot be applied");
+        if (cx_equilibrate(&c->core, c->u_set)) return discard(c, "no stable equilibrium at the inputs as set");
         c->y_valid = c->margin_valid = 0;
     }
     return 0;
@@ -116,21 +147,24 @@ int cx_get_value(cx_component* c, unsigned vr, double* value) {
     int state = vr >= CX_VR_STATE && vr < CX_VR_STATE + CX_NQ;
     int derivative = vr >= CX_VR_DERIVATIVE && vr < CX_VR_DERIVATIVE + CX_NQ;
     if (!output && !state && !derivative) return cx_refuse(c, "unknown value reference %u", vr);
-    if (update(c)) return -1;
-    if (state) {
-        *value = c->core.w[CX_Q_INDEX[vr - CX_VR_STATE]];
-        return 0;
+    if (state) { /* as set, without solving the equilibrium */
+        double q[CX_NQ1];
+        int result = cx_get_states(c, q, CX_NQ);
+        if (result == 0) *value = q[vr - CX_VR_STATE];
+        return result;
     }
+    int result = update(c);
+    if (result) return result;
     if (derivative) {
         double rate[CX_NQ1];
-        if (cx_rate(&c->core, rate)) return cx_refuse(c, "the viscous rates are not finite");
+        if (cx_rate(&c->core, rate)) return fail(c, "the viscous rates are not finite");
         *value = rate[vr - CX_VR_DERIVATIVE];
         return 0;
     }
     unsigned k = vr - CX_VR_OUTPUT;
     if (k == CX_NY) {
         if (!c->margin_valid) {
-            if (cx_margin(&c->core, &c->y[CX_NY])) return cx_refuse(c, "%s", c->core.message);
+            if (cx_margin(&c->core, &c->y[CX_NY])) return fail(c, "the margin cannot be evaluated");
             c->margin_valid = 1;
         }
     } else if (!c->y_valid) {
@@ -188,10 +222,16 @@ int cx_do_step(cx_component* c, double t, double h) {
         return cx_refuse(c, "currentCommunicationPoint = %.17g differs from the FMU's time %.17g", t, c->core.t);
     if (c->t_stop_defined && t + h > c->t_stop * (1.0 + 1e-12) + 1e-12)
         return cx_refuse(c, "the step to %.17g goes beyond stopTime = %.17g", t + h, c->t_stop);
-    if (c->q_pending && update(c)) return -1;
+    if (c->q_pending) {
+        int result = update(c);
+        if (result) return result;
+    }
     c->y_valid = c->margin_valid = 0;
-    if (cx_step(&c->core, c->u_set, t + h))
-        return fail(c, memcmp(c->u_set, c->core.u, sizeof c->u_set) ? "the inputs cannot be applied" : "doStep failed");
+    if (cx_step(&c->core, c->u_set, t + h)) {
+        char what[96];
+        snprintf(what, sizeof what, "doStep from t = %.17g s to %.17g s cannot reach its end", t, t + h);
+        return discard(c, what);
+    }
     return 0;
 }
 
@@ -216,20 +256,19 @@ int cx_set_states(cx_component* c, const double* q, size_t n) {
 
 int cx_get_states(cx_component* c, double* q, size_t n) {
     if (n != CX_NQ) return cx_refuse(c, "the model has %d continuous states, got %zu", CX_NQ, n);
-    if (c->phase == CX_INSTANTIATED) return cx_refuse(c, "no state before initialization");
+    if (has_state(c)) return CX_REFUSED;
+    if (c->phase == CX_INITIALIZATION && initialize(c)) return CX_REFUSED;
     if (c->q_pending) memcpy(q, c->q_set, n * sizeof *q);
-    else if (c->phase == CX_INITIALIZATION) {
-        if (update(c)) return -1;
-        cx_get_q(&c->core, q);
-    } else cx_get_q(&c->core, q);
+    else cx_get_q(&c->core, q);
     return 0;
 }
 
 int cx_get_derivatives(cx_component* c, double* dq, size_t n) {
     double rate[CX_NQ1];
     if (n != CX_NQ) return cx_refuse(c, "the model has %d continuous states, got %zu", CX_NQ, n);
-    if (update(c)) return -1;
-    if (cx_rate(&c->core, rate)) return cx_refuse(c, "the viscous rates are not finite");
+    int result = update(c);
+    if (result) return result;
+    if (cx_rate(&c->core, rate)) return fail(c, "the viscous rates are not finite");
     memcpy(dq, rate, n * sizeof *dq);
     return 0;
 }
@@ -246,9 +285,8 @@ int cx_model_exchange_only(cx_component* c, const char* function) {
     return 0;
 }
 
+/* From every phase, after a refusal of either kind too: a host must always be able to end a run. */
 int cx_terminate(cx_component* c) {
-    if (c->phase != CX_RUNNING && c->phase != CX_INITIALIZATION)
-        return cx_refuse(c, "terminate is allowed after initialization only");
     c->phase = CX_TERMINATED;
     return 0;
 }
@@ -263,7 +301,8 @@ int cx_get_directional(cx_component* c, const unsigned* unknowns, size_t n_unkno
         else if (vr >= CX_VR_STATE && vr < CX_VR_STATE + CX_NQ) dq[vr - CX_VR_STATE] += seed[i];
         else return cx_refuse(c, "directional derivative: value reference %u is not an input or a continuous state", vr);
     }
-    if (update(c)) return -1;
+    int result = update(c);
+    if (result) return result;
     if (cx_directional(&c->core, dq, du, dy, drate)) return cx_refuse(c, "%s", c->core.message);
     for (size_t i = 0; i < n_unknowns; ++i) {
         unsigned vr = unknowns[i];
@@ -279,9 +318,9 @@ int cx_get_directional(cx_component* c, const unsigned* unknowns, size_t n_unkno
 
 /* --- an instance: the host's logger and memory ------------------------------ */
 cx_status cx_status_of(cx_instance* inst, int result) {
-    if (result == 0) return CX_OK;
-    inst->log_error(inst, inst->c.message);
-    return CX_ERROR;
+    cx_status status = result == 0 ? CX_OK : result == CX_DISCARDED ? CX_DISCARD : CX_ERROR;
+    if (status != CX_OK) inst->log(inst, status, inst->c.message);
+    return status;
 }
 
 cx_status cx_error(cx_instance* inst, const char* format, ...) {
@@ -289,22 +328,29 @@ cx_status cx_error(cx_instance* inst, const char* format, ...) {
     va_start(args, format);
     vsnprintf(inst->c.message, sizeof inst->c.message, format, args);
     va_end(args);
-    return cx_status_of(inst, -1);
+    return cx_status_of(inst, CX_REFUSED);
 }
 
-/* Every message is an error, logged whether logging is on or not: only the categories are checked. */
+/* Every message is a refusal (Error or Discard), logged whether logging is on or not: only the categories are checked. */
 cx_status cx_set_debug_logging(cx_instance* inst, size_t n, const char* const categories[]) {
     for (size_t i = 0; i < n; ++i)
         if (categories == NULL || categories[i] == NULL ||
-            (strcmp(categories[i], "logStatusError") != 0 && strcmp(categories[i], "logAll") != 0))
+            (strcmp(categories[i], "logStatusError") != 0 && strcmp(categories[i], "logStatusDiscard") != 0 &&
+             strcmp(categories[i], "logAll") != 0))
             return cx_error(inst, "unknown log category %s", categories && categories[i] ? categories[i] : "(null)");
     return CX_OK;
 }
 
-/* Nonzero, with the error logged, unless `state` is an FMU state of this model. */
-static int foreign(cx_instance* inst, const cx_component* state) {
-    if (state != NULL && state->magic == CX_SNAPSHOT_MAGIC && strncmp(state->guid, CX_GUID, sizeof state->guid) == 0)
-        return 0;
+/* Nonzero, with the error logged, unless the bytes at `state` begin as an FMU state of this model
+ * does (magic and GUID, read without assuming the bytes aligned). */
+static int foreign(cx_instance* inst, const void* state) {
+    unsigned magic = 0;
+    char guid[sizeof((cx_component*)0)->guid];
+    if (state != NULL) {
+        memcpy(&magic, (const char*)state + offsetof(cx_component, magic), sizeof magic);
+        memcpy(guid, (const char*)state + offsetof(cx_component, guid), sizeof guid);
+        if (magic == CX_SNAPSHOT_MAGIC && strncmp(guid, CX_GUID, sizeof guid) == 0) return 0;
+    }
     cx_error(inst, "not an FMU state of this model (" CX_SCENE ", " CX_GUID ")");
     return 1;
 }
@@ -322,7 +368,7 @@ cx_status cx_get_state(cx_instance* inst, void** state) {
 
 cx_status cx_set_state(cx_instance* inst, const void* state) {
     const cx_component* saved = state;
-    if (foreign(inst, saved)) return CX_ERROR;
+    if (foreign(inst, state)) return CX_ERROR;
     if (saved->model_exchange != inst->c.model_exchange)
         return cx_error(inst, "SetFMUState: the state belongs to an instance of the other interface type");
     inst->c = *saved;
@@ -351,16 +397,15 @@ cx_status cx_serialize(cx_instance* inst, const void* state, void* bytes, size_t
     return CX_OK;
 }
 
+/* The bytes are checked in place before anything is copied: no component on the stack. */
 cx_status cx_deserialize(cx_instance* inst, const void* bytes, size_t size, void** state) {
-    cx_component incoming;
-    if (bytes == NULL || state == NULL || size != sizeof incoming)
-        return cx_error(inst, "DeserializeFMUState: expected %zu bytes, got %zu", sizeof incoming, size);
-    memcpy(&incoming, bytes, sizeof incoming);
-    if (foreign(inst, &incoming)) return CX_ERROR;
+    if (bytes == NULL || state == NULL || size != sizeof(cx_component))
+        return cx_error(inst, "DeserializeFMUState: expected %zu bytes, got %zu", sizeof(cx_component), size);
+    if (foreign(inst, bytes)) return CX_ERROR;
     cx_component* copy = *state;
     if (copy == NULL) copy = inst->allocate(1, sizeof *copy);
     if (copy == NULL) return cx_error(inst, "DeserializeFMUState: out of memory");
-    *copy = incoming;
+    memcpy(copy, bytes, sizeof *copy);
     *state = copy;
     return CX_OK;
 }

@@ -1,9 +1,18 @@
 /* contractile FMU runtime: one simulated membrane, independent of the FMI version.
  *
- * The FMI 2 and FMI 3 layers (fmi2.c, fmi3.c) map their calls onto these;
- * every refusal leaves a message naming the problem in `message`. A
- * cx_component holds no pointers: an FMU state is a copy of it. A cx_instance
+ * The FMI 2 and FMI 3 layers (fmi2.c, fmi3.c) map their calls onto these and
+ * cast the status; every refusal leaves a message naming the problem in
+ * `message`. Two kinds of refusal (docs/fmu.md, "Statuses"):
+ *   CX_REFUSED   (Error)   misuse, or a state the FMU cannot continue from;
+ *   CX_DISCARDED (Discard) the physics cannot take these inputs or states (no
+ *                stable equilibrium): nothing changed, the state stays at the
+ *                last accepted point, and other steps, inputs or states may follow.
+ * A cx_component holds no pointers: an FMU state is a copy of it. A cx_instance
  * adds the host's callbacks, so that logging and the FMU states live here too.
+ *
+ * The model-specific part is the cx_core of reduced/runtime/solver.h and the
+ * generated tables (fmu_data.h, fmu_parameters.h, model_data.h); the phases,
+ * statuses, logging and FMU states here do not depend on it.
  */
 #ifndef CONTRACTILE_COMPONENT_H
 #define CONTRACTILE_COMPONENT_H
@@ -14,6 +23,13 @@
 #include "solver.h"
 
 typedef enum { CX_INSTANTIATED, CX_INITIALIZATION, CX_RUNNING, CX_TERMINATED, CX_FAILED } cx_phase;
+
+/* What the initial state was computed from: it is computed again only when one of these changed. */
+typedef struct {
+    double theta[CX_NP], u[CX_NU], t_start, rtol;
+    int done, result;
+    char message[512];
+} cx_initial;
 
 typedef struct {
     unsigned magic; /* CX_SNAPSHOT_MAGIC for serialized copies */
@@ -29,19 +45,24 @@ typedef struct {
     int model_exchange;
     double y[CX_NY + 2]; /* outputs, then the margin */
     int y_valid, margin_valid;
+    cx_initial initial;
     char message[1024];
 } cx_component;
 
 #define CX_SNAPSHOT_MAGIC 0x43584d31u
 
 /* Numbered as fmi2Status and fmi3Status are (the standards fix the numbers): the layers cast. */
-typedef enum { CX_OK = 0, CX_ERROR = 3 } cx_status;
+typedef enum { CX_OK = 0, CX_DISCARD = 2, CX_ERROR = 3 } cx_status;
+
+/* The results of the cx_ functions below: 0, or one of these with `message` set. */
+#define CX_REFUSED (-1)   /* -> CX_ERROR */
+#define CX_DISCARDED (-2) /* -> CX_DISCARD */
 
 /* The start of each layer's instance: the component, and the host's callbacks as the layer adapts them. */
 typedef struct cx_instance cx_instance;
 struct cx_instance {
     cx_component c;
-    void (*log_error)(const cx_instance* inst, const char* message); /* the layer's: to the host's logger */
+    void (*log)(const cx_instance* inst, cx_status status, const char* message); /* the layer's: to the host's logger */
     void* (*allocate)(size_t n, size_t size);                        /* zeroed: allocateMemory, or calloc */
     void (*release)(void* memory);                                   /* freeMemory, or free */
 };
@@ -66,7 +87,7 @@ int cx_refuse(cx_component* c, const char* format, ...);
 int cx_get_directional(cx_component* c, const unsigned* unknowns, size_t n_unknowns, const unsigned* knowns,
                        size_t n_knowns, const double* seed, double* sensitivity);
 
-/* An instance's status: OK, or an error with the component's message logged. */
+/* An instance's status for a cx_ result: OK, or Discard / Error with the component's message logged. */
 cx_status cx_status_of(cx_instance* inst, int result);
 cx_status cx_error(cx_instance* inst, const char* format, ...);
 cx_status cx_set_debug_logging(cx_instance* inst, size_t n, const char* const categories[]);

@@ -13,10 +13,11 @@ typedef struct {
     char name[256];
 } instance;
 
-static void log_error(const cx_instance* x, const char* message) {
+static void log_refusal(const cx_instance* x, cx_status status, const char* message) {
     const instance* inst = (const instance*)x;
     if (inst->callbacks.logger != NULL)
-        inst->callbacks.logger(inst->callbacks.componentEnvironment, inst->name, fmi2Error, "logStatusError", "%s", message);
+        inst->callbacks.logger(inst->callbacks.componentEnvironment, inst->name, (fmi2Status)status,
+                               status == CX_DISCARD ? "logStatusDiscard" : "logStatusError", "%s", message);
 }
 
 static fmi2Status status_of(fmi2Component component, int result) { return (fmi2Status)cx_status_of(component, result); }
@@ -59,7 +60,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     instance* inst = (instance*)functions->allocateMemory(1, sizeof(instance));
     if (inst == NULL) return NULL;
     cx_component_reset(&inst->x.c, fmuType == fmi2ModelExchange);
-    inst->x.log_error = log_error;
+    inst->x.log = log_refusal;
     inst->x.allocate = functions->allocateMemory;
     inst->x.release = functions->freeMemory;
     inst->callbacks = *functions;
@@ -102,16 +103,20 @@ fmi2Status fmi2Reset(fmi2Component component) {
 fmi2Status fmi2GetReal(fmi2Component component, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
     CHECK(component);
     if (nvr > 0 && (vr == NULL || value == NULL)) return refuse(component, "fmi2GetReal: vr or value is NULL");
-    for (size_t i = 0; i < nvr; ++i)
-        if (cx_get_value(COMPONENT(component), vr[i], &value[i])) return status_of(component, -1);
+    for (size_t i = 0; i < nvr; ++i) {
+        int result = cx_get_value(COMPONENT(component), vr[i], &value[i]);
+        if (result) return status_of(component, result);
+    }
     return fmi2OK;
 }
 
 fmi2Status fmi2SetReal(fmi2Component component, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
     CHECK(component);
     if (nvr > 0 && (vr == NULL || value == NULL)) return refuse(component, "fmi2SetReal: vr or value is NULL");
-    for (size_t i = 0; i < nvr; ++i)
-        if (cx_set_value(COMPONENT(component), vr[i], value[i])) return status_of(component, -1);
+    for (size_t i = 0; i < nvr; ++i) {
+        int result = cx_set_value(COMPONENT(component), vr[i], value[i]);
+        if (result) return status_of(component, result);
+    }
     return fmi2OK;
 }
 
@@ -301,6 +306,6 @@ fmi2Status fmi2GetRealStatus(fmi2Component component, const fmi2StatusKind s, fm
     CHECK(component);
     if (s != fmi2LastSuccessfulTime || value == NULL)
         return refuse(component, "fmi2GetRealStatus: only fmi2LastSuccessfulTime is available");
-    *value = COMPONENT(component)->core.t;
+    *value = COMPONENT(component)->core.t; /* after a Discard too: where the refused step began (docs/fmu.md) */
     return fmi2OK;
 }

@@ -13,9 +13,11 @@ typedef struct {
     fmi3LogMessageCallback logger;
 } instance;
 
-static void log_error(const cx_instance* x, const char* message) {
+static void log_refusal(const cx_instance* x, cx_status status, const char* message) {
     const instance* inst = (const instance*)x;
-    if (inst->logger != NULL) inst->logger(inst->environment, fmi3Error, "logStatusError", message);
+    if (inst->logger != NULL)
+        inst->logger(inst->environment, (fmi3Status)status, status == CX_DISCARD ? "logStatusDiscard" : "logStatusError",
+                     message);
 }
 
 static fmi3Status status_of(fmi3Instance handle, int result) { return (fmi3Status)cx_status_of(handle, result); }
@@ -47,7 +49,7 @@ static instance* instantiate(fmi3String token, fmi3InstanceEnvironment environme
     instance* inst = (instance*)calloc(1, sizeof(instance));
     if (inst == NULL) return NULL;
     cx_component_reset(&inst->x.c, model_exchange);
-    inst->x.log_error = log_error;
+    inst->x.log = log_refusal;
     inst->x.allocate = calloc;
     inst->x.release = free;
     inst->environment = environment;
@@ -134,7 +136,8 @@ fmi3Status fmi3GetFloat64(fmi3Instance handle, const fmi3ValueReference vr[], si
             values[i] = c->phase == CX_INSTANTIATED ? c->t_start : c->core.t;
             continue;
         }
-        if (cx_get_value(c, vr[i], &values[i])) return status_of(handle, -1);
+        int result = cx_get_value(c, vr[i], &values[i]);
+        if (result) return status_of(handle, result);
     }
     return fmi3OK;
 }
@@ -146,7 +149,8 @@ fmi3Status fmi3SetFloat64(fmi3Instance handle, const fmi3ValueReference vr[], si
     if (nValues != nvr) return refuse(handle, "fmi3SetFloat64: all variables are scalars, so nValues must be %zu, got %zu", nvr, nValues);
     for (size_t i = 0; i < nvr; ++i) {
         if (vr[i] == 0) return refuse(handle, "time (value reference 0) cannot be set with fmi3SetFloat64");
-        if (cx_set_value(COMPONENT(handle), vr[i], values[i])) return status_of(handle, -1);
+        int result = cx_set_value(COMPONENT(handle), vr[i], values[i]);
+        if (result) return status_of(handle, result);
     }
     return fmi3OK;
 }
@@ -437,7 +441,7 @@ fmi3Status fmi3DoStep(fmi3Instance handle, fmi3Float64 currentCommunicationPoint
     if (eventHandlingNeeded) *eventHandlingNeeded = fmi3False;
     if (terminateSimulation) *terminateSimulation = fmi3False;
     if (earlyReturn) *earlyReturn = fmi3False;
-    if (lastSuccessfulTime) *lastSuccessfulTime = COMPONENT(handle)->core.t;
+    if (lastSuccessfulTime) *lastSuccessfulTime = COMPONENT(handle)->core.t; /* after a Discard: where the step began */
     return status;
 }
 

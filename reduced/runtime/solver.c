@@ -22,13 +22,17 @@
 #define MAX_NEWTON 20
 #define SMALLEST_HOMOTOPY_STEP 1e-7
 /* The stability of the stiffness (a Jacobian evaluation and an LDL^T) is verified
- * again once the scaled state has moved this much (max norm) since the last verified
- * one: along a jump's continuation STABILITY_DRIFT; along a time step (the viscous
- * relaxation, a sampled input) the drift at which the margin, falling at the fastest rate
- * seen, could have lost a quarter, from STABILITY_DRIFT near a limit point up to
- * LARGEST_DRIFT far from one. */
+ * again once the scaled state has moved check_drift (max norm) since the last verified
+ * one: the drift at which the margin, falling at the fastest rate seen lately, could have
+ * lost MARGIN_LOSS of itself, between SMALLEST_DRIFT (at a limit point) and LARGEST_DRIFT,
+ * and at most STABILITY_DRIFT along a jump's continuation or before a rate is known. The
+ * margin reported (that of the last verified state) is then within MARGIN_LOSS of the
+ * current state's, as long as the rate does not grow more than twofold between checks
+ * (it fades by half at each). */
 #define STABILITY_DRIFT 1e-3
 #define LARGEST_DRIFT 2e-2
+#define SMALLEST_DRIFT 1e-7
+#define MARGIN_LOSS 0.05
 /* The stage Jacobian differs from one at another c only in the viscous rows, by
  * (c - c') d(rate)/dw with d(rate)/dq ~ 1/eta: a factorization at c' serves a correction
  * at c while |c - c'| <= C_REUSE eta (contraction ~ C_REUSE). cx_step corrects its guess
@@ -132,7 +136,7 @@ static int lu_of(cx_core* s, cx_band_lu* lu, const double* nonzeros) {
 
 /* The stage Jacobian at w, LU-factored into lu. */
 static int factor_into(cx_core* s, cx_band_lu* lu, const double* w, double c, const double* u, const double* theta) {
-    double nonzeros[CX_NNZ];
+    double* nonzeros = s->scratch.nonzeros;
     return jacobian(s, w, c, u, theta, nonzeros) ? -1 : lu_of(s, lu, nonzeros);
 }
 
@@ -187,17 +191,18 @@ static double drift(const cx_core* s, const double* w) {
  * is measured from, its pull-in margin is computed from the same LDL^T, and the
  * integrator's factorization is refreshed from the same Jacobian (at the kept c). */
 static int verify(cx_core* s, const double* w, const double* u, const double* theta) {
-    double k[CX_NZ * KW], nonzeros[CX_NNZ], c = s->lu_valid ? s->lu_c : 0.0, moved = drift(s, w), before = s->margin;
+    double *k = s->scratch.ldl, *nonzeros = s->scratch.nonzeros;
+    double c = s->lu_valid ? s->lu_c : 0.0, moved = drift(s, w), before = s->margin;
     s->verifications++;
     if (jacobian(s, w, c, u, theta, nonzeros) || !ldl_of(nonzeros, k)) return 0;
     memcpy(s->w_checked, w, sizeof s->w_checked);
     s->margin = smallest_eigenvalue(s, k);
     /* how fast the margin falls per unit drift: the fastest seen lately (it fades by half at
-     * each check), so that the next check comes before the margin can have lost a quarter */
+     * each check), so that the next check comes before the margin can have lost MARGIN_LOSS */
     double rate = moved > 0.0 && before > 0.0 ? fabs(s->margin - before) / moved : 0.0;
     s->margin_rate = fmax(rate, 0.5 * s->margin_rate);
-    s->check_drift = s->margin_rate > 0.0 ? 0.25 * s->margin / s->margin_rate : LARGEST_DRIFT;
-    s->check_drift = fmin(LARGEST_DRIFT, fmax(STABILITY_DRIFT, s->check_drift));
+    s->check_drift = s->margin_rate > 0.0 ? MARGIN_LOSS * s->margin / s->margin_rate : STABILITY_DRIFT;
+    s->check_drift = fmin(LARGEST_DRIFT, fmax(SMALLEST_DRIFT, s->check_drift));
     s->lu_valid = s->lu_slow = 0;
     s->rho = LU_SLOW;
     if (lu_of(s, &s->lu, nonzeros) == 0) s->lu_c = c, s->lu_valid = 1;
@@ -308,6 +313,7 @@ static int like_the_last(double along) { return fabs(along) >= 0.25 && fabs(alon
 static int move_to(cx_core* s, const double* q_new, const double* u_new, const double* theta_new) {
     double q0[CX_NQ1], u0[CX_NU], th0[CX_NP], w[CX_NW], trial[CX_NW];
     double qt[CX_NQ1], ut[CX_NU], tht[CX_NP], tau = 0.0, step = 1.0, checked[CX_NW], margin = s->margin;
+    double margin_rate = s->margin_rate, check_drift = s->check_drift;
     int unstable = 0;
     memcpy(checked, s->w_checked, sizeof checked); /* restored if the move fails */
     q_of(s->w, q0);
@@ -328,7 +334,8 @@ static int move_to(cx_core* s, const double* q_new, const double* u_new, const d
             for (int i = 0; i < CX_NW; ++i) trial[i] += along * s->jump_w[i];
         for (int i = 0; i < CX_NQ; ++i) trial[CX_Q_INDEX[i]] = qt[i];
         int converged = newton(s, trial, qt, 0.0, ut, tht) == 0;
-        int stable = converged && (drift(s, trial) <= STABILITY_DRIFT || verify(s, trial, ut, tht));
+        int stable = converged && (drift(s, trial) <= fmin(STABILITY_DRIFT, s->check_drift) ||
+                                   verify(s, trial, ut, tht));
         if (guess && !stable) { /* the guess led astray: the same move again from the state itself, */
             guess = 0;        /* with a factorization of its own (a diverged Newton's can fake convergence) */
             s->lu_valid = 0;
@@ -360,7 +367,7 @@ static int move_to(cx_core* s, const double* q_new, const double* u_new, const d
                          ut[CX_IN_PRESSURE], ut[CX_IN_MATRIX_FIELD], ut[CX_IN_FIBER_FIELD], u_new[CX_IN_PRESSURE],
                          u_new[CX_IN_MATRIX_FIELD], u_new[CX_IN_FIBER_FIELD], y[CX_OUT_MIN_PRINCIPAL_STRESS]);
                 memcpy(s->w_checked, checked, sizeof checked);
-                s->margin = margin;
+                s->margin = margin, s->margin_rate = margin_rate, s->check_drift = check_drift;
                 return -1;
             }
         }
@@ -468,7 +475,36 @@ static int tr_bdf2(cx_core* s, double h, double* w_new, double* error) {
     return 0;
 }
 
-int cx_advance(cx_core* s, double t_end) {
+static void save_point(cx_core* s) {
+    cx_point* p = &s->scratch.saved;
+    p->t = s->t, p->h = s->h, p->h_previous = s->h_previous, p->rate_valid = s->rate_valid;
+    p->margin = s->margin, p->margin_rate = s->margin_rate, p->check_drift = s->check_drift;
+    memcpy(p->w, s->w, sizeof p->w);
+    memcpy(p->w_previous, s->w_previous, sizeof p->w_previous);
+    memcpy(p->w_checked, s->w_checked, sizeof p->w_checked);
+    memcpy(p->jump_w, s->jump_w, sizeof p->jump_w);
+    memcpy(p->u, s->u, sizeof p->u);
+    memcpy(p->jump_u, s->jump_u, sizeof p->jump_u);
+    memcpy(p->rate, s->rate, sizeof p->rate);
+}
+
+/* Back to the point saved, keeping the failure's message; the factorization belongs to another state. */
+static int restore_point(cx_core* s) {
+    const cx_point* p = &s->scratch.saved;
+    s->t = p->t, s->h = p->h, s->h_previous = p->h_previous, s->rate_valid = p->rate_valid;
+    s->margin = p->margin, s->margin_rate = p->margin_rate, s->check_drift = p->check_drift;
+    memcpy(s->w, p->w, sizeof s->w);
+    memcpy(s->w_previous, p->w_previous, sizeof s->w_previous);
+    memcpy(s->w_checked, p->w_checked, sizeof s->w_checked);
+    memcpy(s->jump_w, p->jump_w, sizeof s->jump_w);
+    memcpy(s->u, p->u, sizeof s->u);
+    memcpy(s->jump_u, p->jump_u, sizeof s->jump_u);
+    memcpy(s->rate, p->rate, sizeof s->rate);
+    s->lu_valid = 0;
+    return -1;
+}
+
+static int advance(cx_core* s, double t_end) {
     double w_new[CX_NW];
     if (CX_NQ == 0) { /* quasi-static without viscous states: the state follows the inputs only */
         s->t = t_end;
@@ -476,8 +512,6 @@ int cx_advance(cx_core* s, double t_end) {
     }
     const double smallest = 1e-12 * fmax(1.0, fabs(t_end)) + 1e-10 * s->theta[CX_THETA_ETA];
     const double t_begin = s->t;
-    double w_begin[CX_NW];
-    memcpy(w_begin, s->w, sizeof w_begin);
     while (s->t < t_end) {
         double remaining = t_end - s->t, h = s->h, error;
         if (h >= remaining * (1.0 - 1e-9) || remaining - h < 1e-3 * h) h = remaining;
@@ -492,8 +526,10 @@ int cx_advance(cx_core* s, double t_end) {
             if (s->h < smallest) {
                 snprintf(s->message, sizeof s->message,
                          "the time step fell below %g s at t = %.9g s: the viscous relaxation cannot be followed "
-                         "at pressure = %g Pa, matrix_field = %g V/m, fiber_field = %g V/m",
-                         smallest, s->t, s->u[CX_IN_PRESSURE], s->u[CX_IN_MATRIX_FIELD], s->u[CX_IN_FIBER_FIELD]);
+                         "at pressure = %g Pa, matrix_field = %g V/m, fiber_field = %g V/m; the state returns to "
+                         "t = %.9g s, where this step began",
+                         smallest, s->t, s->u[CX_IN_PRESSURE], s->u[CX_IN_MATRIX_FIELD], s->u[CX_IN_FIBER_FIELD],
+                         t_begin);
                 return -1;
             }
             continue;
@@ -515,11 +551,6 @@ int cx_advance(cx_core* s, double t_end) {
                      "t = %.9g s, where this step began",
                      s->t, s->t + h, s->u[CX_IN_PRESSURE], s->u[CX_IN_MATRIX_FIELD],
                      s->u[CX_IN_FIBER_FIELD], t_begin);
-            memcpy(s->w, w_begin, sizeof s->w);
-            s->t = t_begin;
-            s->h_previous = 0.0;
-            s->lu_valid = 0;
-            s->rate_valid = 0;
             return -1;
         }
         memcpy(s->w_previous, s->w, sizeof s->w);
@@ -533,6 +564,11 @@ int cx_advance(cx_core* s, double t_end) {
     return 0;
 }
 
+int cx_advance(cx_core* s, double t_end) {
+    save_point(s);
+    return advance(s, t_end) ? restore_point(s) : 0;
+}
+
 /* A step of a host's loop: the inputs change to u_new now and hold until t_end (a sampled
  * signal, held). A change like the last one is not solved to convergence before the step:
  * the last change's state change, scaled to this one (jump_scale), and one simplified-Newton
@@ -541,9 +577,13 @@ int cx_advance(cx_core* s, double t_end) {
  * times the guess's error, with c d(rate)/dw ~ c/eta <= C_REUSE and the guess within
  * JUMP_GUESS after its corrections (at most three, each a quarter of the last at most).
  * Anything else (the first change, a jump, a guess that misses) is followed by
- * continuation first (cx_equilibrate). */
+ * continuation first (cx_equilibrate). Without viscous states no stage solve follows, so the
+ * guess is solved to convergence. A guess that drifted past the stability check's drift is
+ * verified (and its margin computed), and one found unstable is followed by continuation too.
+ * A step that fails leaves the state where it began, inputs included. */
 #define JUMP_GUESS 1e-4
 int cx_step(cx_core* s, const double* u_new, double t_end) {
+    save_point(s);
     if (memcmp(u_new, s->u, sizeof s->u) != 0) {
         double along = jump_scale(s, s->u, u_new), w[CX_NW], q[CX_NQ1], norm = INFINITY;
         int guessed = s->lu_valid && like_the_last(along) && s->lu_c <= C_REUSE * s->theta[CX_THETA_ETA];
@@ -558,9 +598,11 @@ int cx_step(cx_core* s, const double* u_new, double t_end) {
                 last = norm;
             }
             guessed = guessed && norm <= JUMP_GUESS;
+            if (guessed && CX_NQ == 0) guessed = newton(s, w, q, 0.0, u_new, s->theta) == 0;
+            if (guessed && drift(s, w) > s->check_drift) guessed = verify(s, w, u_new, s->theta);
         }
         if (!guessed) {
-            if (cx_equilibrate(s, u_new)) return -1;
+            if (cx_equilibrate(s, u_new)) return restore_point(s);
         } else {
             for (int i = 0; i < CX_NU; ++i) s->jump_u[i] = u_new[i] - s->u[i];
             for (int i = 0; i < CX_NW; ++i) {
@@ -572,7 +614,7 @@ int cx_step(cx_core* s, const double* u_new, double t_end) {
             s->rate_valid = 0;
         }
     }
-    return cx_advance(s, t_end);
+    return advance(s, t_end) ? restore_point(s) : 0;
 }
 
 int cx_outputs(cx_core* s, double* y) {
@@ -622,13 +664,13 @@ int cx_margin(const cx_core* s, double* margin) {
  * (dq, du) at the consistent state. The equilibrium G(w; q, 0, u) = 0 defines w(q, u):
  * J0 dw = −(G_b dq + G_u du) (implicit function theorem; the q rows give dw_q = dq), then
  * dy = y_w dw + y_u du and d(rate) = rate_w dw + rate_u du. J0 is factored into a buffer of
- * its own, so the integrator's factorization, and with it the trajectory, is untouched. */
+ * its own (in the scratch memory), so the integrator's factorization, and with it the trajectory, is untouched. */
 int cx_directional(cx_core* s, const double* dq, const double* du, double* dy, double* drate) {
     static const double zero = 0.0;
-    cx_band_lu lu;
+    cx_band_lu* lu = &s->scratch.lu;
     double dw[CX_NW], q[CX_NQ1];
     q_of(s->w, q);
-    if (factor_into(s, &lu, s->w, 0.0, s->u, s->theta)) {
+    if (factor_into(s, lu, s->w, 0.0, s->u, s->theta)) {
         snprintf(s->message, sizeof s->message, "the stiffness is singular at t = %.9g s: no derivative", s->t);
         return -1;
     }
@@ -638,7 +680,7 @@ int cx_directional(cx_core* s, const double* dq, const double* du, double* dy, d
         if (gen_residual_fwd(arg, res, s->iw, s->work, 0)) return -1;
     }
     for (int i = 0; i < CX_NW; ++i) dw[i] = -dw[i];
-    band_solve(&lu, dw);
+    band_solve(lu, dw);
     const double* arg[CX_SZ_ARG + 1] = {s->w, s->u, s->theta, dw, du};
     double* out_y[CX_SZ_RES + 1] = {dy};
     double* out_rate[CX_SZ_RES + 1] = {drate};

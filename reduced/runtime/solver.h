@@ -24,6 +24,23 @@ typedef struct {
     int last[CX_NW];
 } cx_band_lu;
 
+/* What a host's step changes: saved as it begins, put back when it fails (cx_step, cx_advance),
+ * so that a refused step leaves the state at the last accepted point. */
+typedef struct {
+    double t, h, h_previous, margin, margin_rate, check_drift;
+    double w[CX_NW], w_previous[CX_NW], w_checked[CX_NW], jump_w[CX_NW], u[CX_NU], jump_u[CX_NU], rate[CX_NQ1];
+    int rate_valid;
+} cx_point;
+
+/* Working memory of one call, kept here rather than on the caller's stack (hosts run FMUs on
+ * threads with small stacks): its content between calls means nothing. */
+typedef struct {
+    cx_band_lu lu;                    /* a factorization of its own: directional derivatives */
+    double nonzeros[CX_NNZ];          /* the stage Jacobian's */
+    double ldl[CX_NZ * (CX_KB + 1)];  /* the stiffness' LDL^T (stability check, margin) */
+    cx_point saved;                   /* the point a failing step returns to */
+} cx_scratch;
+
 typedef struct {
     /* consistent state: w solves G(w; q, 0, u, theta) = 0 */
     double t;
@@ -53,14 +70,15 @@ typedef struct {
     long long iw[CX_SZ_IW + 1];
     double work[CX_SZ_W + 1];
     char message[512];
+    cx_scratch scratch;
 } cx_core;
 
-/* All return 0 on success; otherwise message holds the reason. */
+/* All return 0 on success; otherwise message holds the reason, and the state (t, w, u and the
+ * stability check's) is the one before the call. */
 int cx_initialize(cx_core* s, const double* theta, const double* u_start, double t_start, double rtol);
 int cx_equilibrate(cx_core* s, const double* u_new);
 int cx_advance(cx_core* s, double t_end);
-/* The inputs change to u_new now and hold until t_end: a host's step (solver.c). The inputs
- * are applied when it returns -1 with u == u_new, not when u still differs. */
+/* The inputs change to u_new now and hold until t_end: a host's step (solver.c). */
 int cx_step(cx_core* s, const double* u_new, double t_end);
 int cx_outputs(cx_core* s, double* y); /* CX_NY values, y[CX_OUT_...] (reduced.ladder.OUTPUT_NAMES) */
 /* The pull-in margin at the last verified state, within STABILITY_DRIFT (solver.c) of the current one. */
