@@ -177,6 +177,7 @@ def _me_ramp(path, version, stop_time):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("version", [2, 3])
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # the Discard raised in CVode's callback
 def test_model_exchange_under_cvode_meets_pullin_named_and_completes_just_below_it(built_fmu, version, capfd):
     """Past pull-in, the FMU returns Discard from the call that finds no equilibrium (GetDerivatives
     at a trial state of CVode's, or a read at the field fmpy sets), the run stops with the limit

@@ -358,10 +358,10 @@ static int foreign(cx_instance* inst, const void* state) {
 cx_status cx_get_state(cx_instance* inst, void** state) {
     if (state == NULL) return cx_error(inst, "GetFMUState: state is NULL");
     cx_component* copy = *state;
-    if (copy == NULL) copy = inst->allocate(1, sizeof *copy);
+    if (copy == NULL) copy = inst->allocate(1, CX_STATE_BYTES);
     else if (foreign(inst, copy)) return CX_ERROR;
     if (copy == NULL) return cx_error(inst, "GetFMUState: out of memory");
-    *copy = inst->c;
+    memcpy(copy, &inst->c, CX_STATE_BYTES);
     *state = copy;
     return CX_OK;
 }
@@ -371,7 +371,7 @@ cx_status cx_set_state(cx_instance* inst, const void* state) {
     if (foreign(inst, state)) return CX_ERROR;
     if (saved->model_exchange != inst->c.model_exchange)
         return cx_error(inst, "SetFMUState: the state belongs to an instance of the other interface type");
-    inst->c = *saved;
+    memcpy(&inst->c, saved, CX_STATE_BYTES); /* the instance keeps its own scratch memory */
     return CX_OK;
 }
 
@@ -385,27 +385,27 @@ cx_status cx_free_state(cx_instance* inst, void** state) {
 cx_status cx_serialized_size(cx_instance* inst, const void* state, size_t* size) {
     if (size == NULL) return cx_error(inst, "SerializedFMUStateSize: size is NULL");
     if (foreign(inst, state)) return CX_ERROR;
-    *size = sizeof(cx_component);
+    *size = CX_STATE_BYTES;
     return CX_OK;
 }
 
 cx_status cx_serialize(cx_instance* inst, const void* state, void* bytes, size_t size) {
     if (foreign(inst, state)) return CX_ERROR;
-    if (bytes == NULL || size < sizeof(cx_component))
-        return cx_error(inst, "SerializeFMUState: needs %zu bytes, got %zu", sizeof(cx_component), size);
-    memcpy(bytes, state, sizeof(cx_component));
+    if (bytes == NULL || size < CX_STATE_BYTES)
+        return cx_error(inst, "SerializeFMUState: needs %zu bytes, got %zu", (size_t)CX_STATE_BYTES, size);
+    memcpy(bytes, state, CX_STATE_BYTES);
     return CX_OK;
 }
 
 /* The bytes are checked in place before anything is copied: no component on the stack. */
 cx_status cx_deserialize(cx_instance* inst, const void* bytes, size_t size, void** state) {
-    if (bytes == NULL || state == NULL || size != sizeof(cx_component))
-        return cx_error(inst, "DeserializeFMUState: expected %zu bytes, got %zu", sizeof(cx_component), size);
+    if (bytes == NULL || state == NULL || size != CX_STATE_BYTES)
+        return cx_error(inst, "DeserializeFMUState: expected %zu bytes, got %zu", (size_t)CX_STATE_BYTES, size);
     if (foreign(inst, bytes)) return CX_ERROR;
     cx_component* copy = *state;
-    if (copy == NULL) copy = inst->allocate(1, sizeof *copy);
+    if (copy == NULL) copy = inst->allocate(1, CX_STATE_BYTES);
     if (copy == NULL) return cx_error(inst, "DeserializeFMUState: out of memory");
-    memcpy(copy, bytes, sizeof *copy);
+    memcpy(copy, bytes, CX_STATE_BYTES);
     *state = copy;
     return CX_OK;
 }

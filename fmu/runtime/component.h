@@ -34,7 +34,6 @@ typedef struct {
 typedef struct {
     unsigned magic; /* CX_SNAPSHOT_MAGIC for serialized copies */
     char guid[64];  /* CX_GUID: a state fits only the model that made it */
-    cx_core core;
     double theta[CX_NP];
     double u_set[CX_NU];
     double q_set[CX_NQ1];
@@ -47,9 +46,12 @@ typedef struct {
     int y_valid, margin_valid;
     cx_initial initial;
     char message[1024];
+    cx_core core; /* last, its scratch memory last in it: an FMU state is the CX_STATE_BYTES before that */
 } cx_component;
 
 #define CX_SNAPSHOT_MAGIC 0x43584d31u
+/* What an FMU state copies: the whole component but the core's scratch memory (solver.h). */
+#define CX_STATE_BYTES (offsetof(cx_component, core) + offsetof(cx_core, scratch))
 
 /* Numbered as fmi2Status and fmi3Status are (the standards fix the numbers): the layers cast. */
 typedef enum { CX_OK = 0, CX_DISCARD = 2, CX_ERROR = 3 } cx_status;
