@@ -2,9 +2,10 @@
 
     generate (reduced.codegen: CasADi C + tables, the integrator runtime) → add
     the FMI layers, fmu_data.h and the FMI headers →
-    modelDescription.xml (and buildDescription.xml for FMI 3) → compile the
-    binary for this platform with the system C compiler, and for each other
-    platform asked for with zig's C compiler (the `ziglang` package) → zip, atomically.
+    modelDescription.xml (and buildDescription.xml for FMI 3) → prefix the FMU's own
+    symbols with its model identifier → compile the binary for this platform with the
+    system C compiler, and for each other platform asked for with zig's C compiler (the
+    `ziglang` package) → zip, atomically.
 """
 
 from __future__ import annotations
@@ -14,14 +15,14 @@ import platform
 import re
 import shutil
 import subprocess
-import sys
 import tempfile
 import zipfile
 from pathlib import Path
 
 from contractile.kernels import c_compiler
-from contractile.fmu.description import (build_description, model_description, model_identifier, sources,
-                                         write_parameter_header)
+from contractile.fmu import ode
+from contractile.fmu.description import (build_description, description_xml, model_description, model_identifier,
+                                         sources, write_parameter_header)
 from contractile.fmu.interface import write_interface_header
 from contractile.reduced.codegen import RUNTIME as MODEL_RUNTIME
 from contractile.reduced.codegen import generate, write_sources
@@ -52,21 +53,11 @@ WINDOWS_CFLAGS = ("-O2", "-shared", "-std=c99")  # a DLL exports what FMI2_Expor
 DEFAULT_NODES = {"cap": 1, "membrane": 40, "shell": 12}
 
 
-def accuracy_note(scene_name: str, rung: str, nodes: int, families: int = 1) -> str:
-    """What the build line says of the FMU's accuracy: measured only for the default configuration."""
-    from contractile.scene import DEFAULT_SCENE
-
-    if (scene_name, rung, nodes, families) == (DEFAULT_SCENE, DEFAULT_RUNG, DEFAULT_NODES[DEFAULT_RUNG], 1):
-        return "the accurate default: within 1 % of the full field on the peak and 2 % on t90 on this scene (docs/fmu.md)"
-    return ("its error against the full field is not measured for this configuration (docs/validation.md has the "
-            "rungs' on every catalog scene; the default build is the one measured)")
-
-
 class FMUBuildError(RuntimeError):
     """The FMU could not be built (no compiler, a compile error, a bad option)."""
 
 
-def binary_path(version: int, identifier: str, system: str | None = None, machine: str | None = None,
+def binary_path(version: int, system: str | None = None, machine: str | None = None, *, identifier: str,
                 foreign: bool = False) -> str:
     """The binary's path in the FMU, for this platform or for `system` and `machine` as platform.system()
     and platform.machine() name them: binaries/linux64/ID.so (FMI 2), binaries/aarch64-darwin/ID.dylib
@@ -134,11 +125,11 @@ def prefix_symbols(identifier: str, src: Path, files) -> str:
     return "fmu_prefix.h"
 
 
-def _compile(command: list[str], system: str, src: Path, version: int, binary: Path) -> None:
+def _compile(command: list[str], system: str, src: Path, files, binary: Path) -> None:
     flags = WINDOWS_CFLAGS if system == "Windows" else CFLAGS
     libraries = [] if system == "Windows" else ["-lm"]
     binary.parent.mkdir(parents=True, exist_ok=True)
-    cmd = [*command, *flags, f"-I{src}", *[str(src / f) for f in sources(version)], "-o", str(binary), *libraries]
+    cmd = [*command, *flags, f"-I{src}", *[str(src / f) for f in files], "-o", str(binary), *libraries]
     proc = subprocess.run(cmd, capture_output=True, text=True, cwd=binary.parent)
     if proc.returncode != 0:
         raise FMUBuildError(f"compiling the FMU for {system} failed:\n{proc.stderr[-3000:]}")
@@ -162,13 +153,7 @@ def build(scene, out, version: int = 2, nodes: int | None = None, rung: str = DE
     nodes = DEFAULT_NODES.get(rung, 40) if nodes is None else nodes
     if version not in (2, 3):
         raise FMUBuildError(f"--fmi must be 2 or 3, got {version!r}")
-    plan = targets(version, platforms)
-    for system, machine, target in plan:
-        binary_path(version, "x", system, machine, foreign=target is not None)  # refuses a platform by name
-    compiler = c_compiler() if any(target is None for *_, target in plan) else None
-    if compiler is None and any(target is None for *_, target in plan):
-        raise FMUBuildError("no C compiler found: set CC (the FMU's binary is built with the system C compiler)")
-    cross = zig() if any(target is not None for *_, target in plan) else None
+    plan = _plan(version, platforms)
     model = generate(scene, nodes, rung, families)
     identifier = model_identifier(model)
     out = Path(out)
@@ -183,21 +168,65 @@ def build(scene, out, version: int = 2, nodes: int | None = None, rung: str = DE
             shutil.copy(MODEL_RUNTIME / name, src / name)
         for name in ("component.h", "component.c", f"fmi{version}.c"):
             shutil.copy(RUNTIME / name, src / name)
-        for name in HEADERS[version]:
-            shutil.copy(fmi_headers() / name, src / name)
-        prefix_symbols(identifier, src, sources(version))
         (root / "modelDescription.xml").write_text(model_description(model, version))
         if version == 3:
-            (src / "buildDescription.xml").write_text(build_description(model, version))
-        for system, machine, target in plan:
-            binary = root / binary_path(version, identifier, system, machine, foreign=target is not None)
-            command = [compiler] if target is None else [*cross, "-target", target]
-            _compile(command, system, src, version, binary)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        partial = out.with_name(out.name + ".partial")
-        with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:
-            for path in sorted(root.rglob("*")):
-                if path.is_file():
-                    archive.write(path, path.relative_to(root).as_posix())
-        os.replace(partial, out)  # never a half-written FMU
+            (src / "buildDescription.xml").write_text(build_description(version, sources(version), identifier))
+        _compile_and_zip(root, version, identifier, sources(version), plan, out)
     return out
+
+
+def build_supply(model, out, version: int = 2, platforms=None) -> Path:
+    """Write the FMU of a plain ODE `model` (fmu/supply.py: generate) to `out`: the same runtime
+    (component.c, the FMI layers) with the ODE integrator (runtime/ode.c) in place of the membrane's."""
+    if version not in (2, 3):
+        raise FMUBuildError(f"--fmi must be 2 or 3, got {version!r}")
+    plan = _plan(version, platforms)
+    files = (*ode.RUNTIME_SOURCES, f"fmi{version}.c")
+    out = Path(out)
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp, "fmu")
+        src = root / "sources"
+        src.mkdir(parents=True)
+        ode.write_sources(model, src)
+        for name in ("ode.h", "ode.c", "component.h", "component.c", f"fmi{version}.c"):
+            shutil.copy(RUNTIME / name, src / name)
+        (root / "modelDescription.xml").write_text(
+            description_xml(ode.variables(model), model.guid, model.description, model.n_q, version, model.identifier,
+                            files))
+        if version == 3:
+            (src / "buildDescription.xml").write_text(build_description(version, files, model.identifier))
+        _compile_and_zip(root, version, model.identifier, files, plan, out)
+    return out
+
+
+def _plan(version: int, platforms) -> list[tuple[str, str, list[str], bool]]:
+    """(system, machine, compiler command, foreign) per binary, every platform checked before anything is
+    generated; foreign: cross-compiled by zig."""
+    plan = targets(version, platforms)
+    for system, machine, target in plan:
+        binary_path(version, system, machine, identifier="x", foreign=target is not None)  # refuses a platform by name
+    compiler = c_compiler() if any(target is None for *_, target in plan) else None
+    if compiler is None and any(target is None for *_, target in plan):
+        raise FMUBuildError("no C compiler found: set CC (the FMU's binary is built with the system C compiler)")
+    cross = zig() if any(target is not None for *_, target in plan) else None
+    return [(system, machine, [compiler] if target is None else [*cross, "-target", target], target is not None)
+            for system, machine, target in plan]
+
+
+def _compile_and_zip(root: Path, version: int, identifier: str, files, plan, out: Path) -> None:
+    """Add the FMI headers, prefix the FMU's symbols, compile `files` of root/sources into one binary per
+    platform of `plan` (_plan), zip root to `out` atomically."""
+    src = root / "sources"
+    for name in HEADERS[version]:
+        shutil.copy(fmi_headers() / name, src / name)
+    prefix_symbols(identifier, src, files)
+    for system, machine, command, foreign in plan:
+        _compile(command, system, src, files, root / binary_path(version, system, machine, identifier=identifier,
+                                                                 foreign=foreign))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    partial = out.with_name(out.name + ".partial")
+    with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:
+        for path in sorted(root.rglob("*")):
+            if path.is_file():
+                archive.write(path, path.relative_to(root).as_posix())
+    os.replace(partial, out)  # never a half-written FMU

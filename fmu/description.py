@@ -31,24 +31,35 @@ UNITS = {
     "rad": ({"rad": 1}, [("deg", 57.29577951308232)]),
     "s": ({"s": 1}, []),
     "1/s": ({"s": -1}, []),
+    "kg": ({"kg": 1}, [("g", 1e3)]),
+    "kg/s": ({"kg": 1, "s": -1}, [("g/s", 1e3)]),
+    "K": ({"K": 1}, []),
+    "m3/(s.Pa)": ({"kg": -1, "m": 4, "s": 1}, []),
 }
 
 
 def model_identifier(model: GeneratedModel) -> str:
-    """contractile_RUNG_SCENE_HASH, a C identifier: the binary's name and, for a source build, the prefix of
-    its FMI functions. The hash (of the GUID, which digests the whole model) tells two builds of one
-    rung and scene apart (another N, other fibers), so that two FMUs of a project link side by side."""
-    scene = re.sub(r"[^0-9A-Za-z]+", "_", model.scene_name).strip("_")
-    return f"contractile_{model.rung}_{scene}_{model.guid[1:9]}"
+    """contractile_RUNG_SCENE_HASH, a C identifier: the binary's name and the prefix of the FMU's own
+    symbols (fmu/build.py). The hash (of the GUID, which digests the whole model) tells two builds of
+    one rung and scene apart (another N, other fibers), so that two FMUs of a project link side by side."""
+    return identifier_of(f"{model.rung}_{model.scene_name}", model.guid)
+
+
+def identifier_of(name: str, guid: str) -> str:
+    """contractile_NAME_HASH with NAME made a C identifier and HASH the GUID's first 8 hex digits."""
+    return f"contractile_{re.sub(r'[^0-9A-Za-z]+', '_', name).strip('_')}_{guid[1:9]}"
 
 
 def _attrs(**values) -> str:
     return " ".join(f"{k}={quoteattr(str(v))}" for k, v in values.items() if v is not None)
 
 
-def _unit_definitions(version: int) -> str:
+def _unit_definitions(version: int, used: set[str] | None = None) -> str:
+    """The units of UNITS that `used` names (all of them when None)."""
     lines = ["  <UnitDefinitions>"]
     for name, (base, display) in UNITS.items():
+        if used is not None and name not in used:
+            continue
         lines.append(f"    <Unit name={quoteattr(name)}>")
         lines.append(f"      <BaseUnit {_attrs(**base)}/>")
         for d_name, factor in display:
@@ -116,30 +127,36 @@ def _float(x) -> str:
 
 def model_description(model: GeneratedModel, version: int) -> str:
     """The modelDescription.xml text for FMI `version` (2 or 3)."""
-    identifier = model_identifier(model)
-    stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
     shape = "cap rung" if model.rung == "cap" else f"{model.rung} rung, {model.layout.nodes} elements"
     if getattr(model.layout, "families", 1) > 1:
         shape += f", uniform fibers averaged over {model.layout.families} orientations"
     description = f"contractile reduced model ({shape}) of scene {model.scene_name}"
+    return description_xml(variables(model), model.guid, description, model.n_q, version, model_identifier(model),
+                           sources(version))
+
+
+def description_xml(table: list[dict], guid: str, description: str, n_states: int, version: int,
+                    identifier: str, files: tuple[str, ...]) -> str:
+    """modelDescription.xml for FMI `version` from a variable table (as variables() makes it), with n_states
+    continuous states at VR_STATE + i and their derivatives at VR_DERIVATIVE + i."""
+    stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
     default = '  <DefaultExperiment startTime="0.0" stopTime="3.0" tolerance="1e-06" stepSize="0.001"/>'
-    table = variables(model)
     index = {v["vr"]: i + 1 for i, v in enumerate(table)}  # FMI 2 indices are 1-based positions
-    n_states = model.n_q
+    units = {v["unit"] for v in table if v.get("unit")}
     if version == 2:
         caps = 'canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="true"'
         head = [
             '<?xml version="1.0" encoding="UTF-8"?>',
-            f'<fmiModelDescription fmiVersion="2.0" modelName="{identifier}" guid="{model.guid}"',
+            f'<fmiModelDescription fmiVersion="2.0" modelName="{identifier}" guid="{guid}"',
             f'  description={quoteattr(description)} generationTool="contractile" generationDateAndTime="{stamp}"',
             '  variableNamingConvention="structured" numberOfEventIndicators="0">',
             f'  <ModelExchange modelIdentifier="{identifier}" needsExecutionTool="false" '
             f'completedIntegratorStepNotNeeded="true" canNotUseMemoryManagementFunctions="false" {caps}>',
-            _source_files(2), "  </ModelExchange>",
+            _source_files(files), "  </ModelExchange>",
             f'  <CoSimulation modelIdentifier="{identifier}" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" '
             f'canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" '
-            f'canNotUseMemoryManagementFunctions="false" {caps}>', _source_files(2), "  </CoSimulation>",
-            _unit_definitions(2),
+            f'canNotUseMemoryManagementFunctions="false" {caps}>', _source_files(files), "  </CoSimulation>",
+            _unit_definitions(2, units),
             LOG_CATEGORIES,
             default, "  <ModelVariables>"]
         body = []
@@ -175,13 +192,13 @@ def model_description(model: GeneratedModel, version: int) -> str:
         caps = 'canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivatives="true"'
         head = [
             '<?xml version="1.0" encoding="UTF-8"?>',
-            f'<fmiModelDescription fmiVersion="3.0" modelName="{identifier}" instantiationToken="{model.guid}"',
+            f'<fmiModelDescription fmiVersion="3.0" modelName="{identifier}" instantiationToken="{guid}"',
             f'  description={quoteattr(description)} generationTool="contractile" generationDateAndTime="{stamp}"',
             '  variableNamingConvention="structured">',
             f'  <ModelExchange modelIdentifier="{identifier}" needsCompletedIntegratorStep="false" {caps}/>',
             f'  <CoSimulation modelIdentifier="{identifier}" canHandleVariableCommunicationStepSize="true" '
             f'hasEventMode="false" maxOutputDerivativeOrder="0" providesIntermediateUpdate="false" {caps}/>',
-            _unit_definitions(3),
+            _unit_definitions(3, units),
             LOG_CATEGORIES,
             default, "  <ModelVariables>",
             f'    <Float64 name="time" valueReference="{VR_TIME}" causality="independent" variability="continuous" '
@@ -213,10 +230,9 @@ def model_description(model: GeneratedModel, version: int) -> str:
     raise ValueError(f"FMI version must be 2 or 3, got {version!r}")
 
 
-def build_description(model: GeneratedModel, version: int = 3) -> str:
+def build_description(version: int, files: tuple[str, ...] | None, identifier: str) -> str:
     """sources/buildDescription.xml (FMI 3): what an importer compiles to rebuild the binary."""
-    identifier = model_identifier(model)
-    files = "\n".join(f'      <SourceFile name="{name}"/>' for name in sources(version))
+    files = "\n".join(f'      <SourceFile name="{name}"/>' for name in (files or sources(version)))
     return ('<?xml version="1.0" encoding="UTF-8"?>\n<fmiBuildDescription fmiVersion="3.0">\n'
             f'  <BuildConfiguration modelIdentifier="{identifier}" description="C99; link with the math library (-lm)">\n'
             f'    <SourceFileSet language="C99">\n{files}\n    </SourceFileSet>\n'
@@ -228,6 +244,6 @@ def sources(version: int) -> tuple[str, ...]:
     return (*COMMON_SOURCES, f"fmi{version}.c")
 
 
-def _source_files(version: int) -> str:
-    files = "\n".join(f'      <File name="{name}"/>' for name in sources(version))
+def _source_files(names) -> str:
+    files = "\n".join(f'      <File name="{name}"/>' for name in names)
     return f"    <SourceFiles>\n{files}\n    </SourceFiles>"

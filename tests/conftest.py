@@ -44,3 +44,17 @@ def built_fmu(tmp_path_factory):
         return cache[key]
 
     return get
+
+
+def _names_its_source(item) -> bool:
+    doc = getattr(getattr(item, "function", None), "__doc__", None) or ""
+    return any(line.strip().startswith("Source:") for line in doc.splitlines())
+
+
+def pytest_collection_modifyitems(config, items):
+    """A `validation` test names its independent source in a `Source:` line of its docstring;
+    one that does not is refused at collection, so `-m validation` lists only sourced tests."""
+    unsourced = sorted({item.nodeid.split("[")[0] for item in items
+                        if item.get_closest_marker("validation") and not _names_its_source(item)})
+    if unsourced:
+        raise pytest.UsageError("validation tests whose docstring names no 'Source:': " + ", ".join(unsourced))

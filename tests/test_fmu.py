@@ -77,16 +77,18 @@ def test_fmu_carries_sources_and_the_binary_where_the_standard_says(fmus, versio
 
     names = zipfile.ZipFile(fmus[("default", version)]).namelist()
     identifier = read_model_description(str(fmus[("default", version)])).coSimulation.modelIdentifier
-    assert binary_path(version, identifier) in names  # test_the_binary_goes_where_each_standard_names_the_platform
+    assert binary_path(version, identifier=identifier) in names  # test_the_binary_goes_where_each_standard_names_the_platform
     assert {"sources/model.c", "sources/solver.c", "sources/component.c", f"sources/fmi{version}.c"} <= set(names)
     assert ("sources/buildDescription.xml" in names) == (version == 3)
 
 
+@pytest.mark.consistency
 @pytest.mark.parametrize("version,interface", [(2, "CoSimulation"), (2, "ModelExchange"), (3, "CoSimulation"),
                                                (3, "ModelExchange")])
 @pytest.mark.slow
-@pytest.mark.validation
 def test_outputs_match_the_casadi_model_on_the_default_protocol(fmus, reduced_model, version, interface):
+    """The FMU (FMI 2 and 3, CS) against the CasADi model integrated by IDAS, on the default protocol.
+    """
     times = np.linspace(0.0, 3.0, 31)
     expected = _reference(reduced_model, times)
     result = fmpy.simulate_fmu(str(fmus[("default", version)]), fmi_type=interface, output=OUTPUTS, stop_time=3.0,
@@ -104,10 +106,10 @@ OTHER_FMUS = {"cap": (DEFAULT_SCENE, "cap", 10, 1), "shell": (DEFAULT_SCENE, "sh
               "averaged": (AVERAGED_SCENE, "shell", 6, 6)}
 
 
+@pytest.mark.consistency
 @pytest.mark.parametrize("kind,interface", [("cap", "CoSimulation"), ("cap", "ModelExchange"), ("shell", "CoSimulation"),
                                             ("averaged", "CoSimulation"), ("averaged", "ModelExchange")])
 @pytest.mark.slow
-@pytest.mark.validation
 def test_the_other_rungs_fmus_match_their_casadi_models(fmus, kind, interface):
     """The averaged FMU (uniform fibers, six families, two layers each) was the first whose
     viscous states are not in the stage order; it found the generator pairing them wrongly."""
@@ -122,8 +124,8 @@ def test_the_other_rungs_fmus_match_their_casadi_models(fmus, kind, interface):
         assert relative.max() < 1e-6, (name, relative.max())
 
 
+@pytest.mark.consistency
 @pytest.mark.slow
-@pytest.mark.validation
 def test_random_input_sequence_matches_the_casadi_model(fmus, reduced_model):
     """Piecewise-constant random inputs and random communication steps: FMU (FMI 2 CS)
     against the CasADi model (each input jump followed by continuation, then IDAS)."""
@@ -245,8 +247,8 @@ def test_instances_in_one_process_are_independent_and_reset_starts_over(fmus):
         fmu.freeInstance()
 
 
+@pytest.mark.consistency
 @pytest.mark.slow
-@pytest.mark.validation
 def test_pullin_margin_is_the_smallest_stiffness_eigenvalue_and_vanishes_at_pullin(fmus):
     """The FMU's inverse iteration against a dense generalized eigensolve of the same
     stiffness (generated Jacobian at c = 0), and its collapse at pull-in in nominal mode."""
@@ -329,7 +331,6 @@ def test_misuse_is_refused_with_a_message_and_the_host_survives(fmus, version, c
 
 
 @pytest.mark.slow
-@pytest.mark.validation
 @pytest.mark.parametrize("version", [2, 3])
 def test_beyond_pullin_is_an_error_that_names_the_limit_and_the_last_field(fmus, version):
     for case in ("pullin_at_start", "pullin_while_running"):
@@ -548,8 +549,8 @@ def test_the_binary_goes_where_each_standard_names_the_platform(system, machine,
     from contractile.fmu.build import binary_path
 
     foreign = system == "Windows"  # compiled for from here by zig only
-    assert binary_path(2, "m", system, machine, foreign) == f"binaries/{two}"
-    assert binary_path(3, "m", system, machine, foreign) == f"binaries/{three}"
+    assert binary_path(2, system, machine, identifier="m", foreign=foreign) == f"binaries/{two}"
+    assert binary_path(3, system, machine, identifier="m", foreign=foreign) == f"binaries/{three}"
 
 
 def test_a_platform_the_build_cannot_compile_for_is_refused_by_name(monkeypatch, tmp_path):
@@ -563,7 +564,7 @@ def test_a_platform_the_build_cannot_compile_for_is_refused_by_name(monkeypatch,
         build(load_scene(DEFAULT_SCENE), tmp_path / "windows.fmu", 3, rung="membrane")
     assert not list(tmp_path.iterdir())
     with pytest.raises(FMUBuildError, match="on Linux armv7l"):  # 32-bit: neither linux64 nor a 64-bit tuple
-        binary_path(2, "m", "Linux", "armv7l")
+        binary_path(2, "Linux", "armv7l", identifier="m")
 
 
 FIBER_PARAMETERS = {"mu_feq_ratio", "mu_fneq_ratio", "eta_bar", "eps_fr"}

@@ -10,6 +10,11 @@
 
 static const char* const INPUT_NAMES[CX_NU] = CX_INPUT_NAMES; /* generated from the reduced model's names */
 static const char* const PARAMETER_NAMES[CX_NP] = CX_PARAMETER_NAMES;
+/* Each input's bounds and the words of its rule, generated into fmu_data.h (the membrane's
+ * from contractile/inputs.py). */
+static const double INPUT_MIN[CX_NU] = CX_INPUT_MIN, INPUT_MAX[CX_NU] = CX_INPUT_MAX;
+static const char* const INPUT_UNITS[CX_NU] = CX_INPUT_UNITS; /* " Pa", or "" for a number */
+static const char* const INPUT_RULES[CX_NU] = CX_INPUT_RULES;
 
 int cx_refuse(cx_component* c, const char* format, ...) {
     va_list args;
@@ -37,9 +42,12 @@ static int fail(cx_component* c, const char* what) {
 /* The physics refused (no stable equilibrium on the way): the solver left the state at the last
  * accepted point (solver.h), so the host may retry with a shorter step, other inputs or states. */
 static int discard(cx_component* c, const char* what) {
-    snprintf(c->message, sizeof c->message, "%s (Discard: the state stays at t = %.17g s, with pressure = %g Pa, "
-             "matrix_field = %g V/m, fiber_field = %g V/m): %s", what, c->core.t, c->core.u[CX_IN_PRESSURE],
-             c->core.u[CX_IN_MATRIX_FIELD], c->core.u[CX_IN_FIBER_FIELD], c->core.message);
+    size_t n = (size_t)snprintf(c->message, sizeof c->message, "%s (Discard: the state stays at t = %.17g s, with",
+                                what, c->core.t);
+    for (int k = 0; k < CX_NU && n < sizeof c->message; ++k)
+        n += (size_t)snprintf(c->message + n, sizeof c->message - n, "%s %s = %g%s", k ? "," : "", INPUT_NAMES[k],
+                              c->core.u[k], INPUT_UNITS[k]);
+    if (n < sizeof c->message) snprintf(c->message + n, sizeof c->message - n, "): %s", c->core.message);
     return CX_DISCARDED;
 }
 
@@ -164,7 +172,7 @@ int cx_get_value(cx_component* c, unsigned vr, double* value) {
     unsigned k = vr - CX_VR_OUTPUT;
     if (k == CX_NY) {
         if (!c->margin_valid) {
-            if (cx_margin(&c->core, &c->y[CX_NY])) return fail(c, "the margin cannot be evaluated");
+            if (cx_margin(&c->core, &c->y[CX_NY])) return cx_refuse(c, "%s", c->core.message);
             c->margin_valid = 1;
         }
     } else if (!c->y_valid) {
@@ -175,13 +183,11 @@ int cx_get_value(cx_component* c, unsigned vr, double* value) {
     return 0;
 }
 
-/* The rules of contractile/inputs.py, generated into fmu_data.h with their words. */
+
 static int check_input(cx_component* c, unsigned k, double value) {
     if (!isfinite(value)) return cx_refuse(c, "input %s must be finite, got %g", INPUT_NAMES[k], value);
-    if (k == CX_IN_PRESSURE && !(value >= CX_PRESSURE_MIN))
-        return cx_refuse(c, "input pressure = %g Pa " CX_PRESSURE_RULE, value);
-    if (k != CX_IN_PRESSURE && !(value >= 0.0 && value <= CX_FIELD_MAX))
-        return cx_refuse(c, "input %s = %g V/m " CX_FIELD_RULE, INPUT_NAMES[k], value);
+    if (!(value >= INPUT_MIN[k] && value <= INPUT_MAX[k]))
+        return cx_refuse(c, "input %s = %g%s %s", INPUT_NAMES[k], value, INPUT_UNITS[k], INPUT_RULES[k]);
     return 0;
 }
 
@@ -276,6 +282,9 @@ int cx_get_derivatives(cx_component* c, double* dq, size_t n) {
 int cx_get_nominals(cx_component* c, double* nominals, size_t n) {
     if (n != CX_NQ) return cx_refuse(c, "the model has %d continuous states, got %zu", CX_NQ, n);
     for (size_t i = 0; i < n; ++i) nominals[i] = 1.0;
+#ifdef CX_PLAIN_ODE /* a plain ODE's states have their own scales (the supply's gas mass: 1e-5 kg) */
+    if (c->phase != CX_INSTANTIATED) cx_nominals(&c->core, nominals);
+#endif
     return 0;
 }
 

@@ -20,7 +20,11 @@
 #include <stddef.h>
 
 #include "fmu_data.h"
+#ifdef CX_PLAIN_ODE /* a plain ODE component (ode.h), or the membrane (reduced/runtime/solver.h) */
+#include "ode.h"
+#else
 #include "solver.h"
+#endif
 
 typedef enum { CX_INSTANTIATED, CX_INITIALIZATION, CX_RUNNING, CX_TERMINATED, CX_FAILED } cx_phase;
 
@@ -46,12 +50,13 @@ typedef struct {
     int y_valid, margin_valid;
     cx_initial initial;
     char message[1024];
-    cx_core core; /* last, its scratch memory last in it: an FMU state is the CX_STATE_BYTES before that */
+    cx_core core; /* last: an FMU state is the CX_STATE_BYTES before the core's scratch memory */
 } cx_component;
 
 #define CX_SNAPSHOT_MAGIC 0x43584d31u
-/* What an FMU state copies: the whole component but the core's scratch memory (solver.h). */
-#define CX_STATE_BYTES (offsetof(cx_component, core) + offsetof(cx_core, scratch))
+/* What an FMU state copies: the whole component but the core's scratch memory, which the core's
+ * header puts last and measures (CX_CORE_STATE_BYTES: solver.h, ode.h). */
+#define CX_STATE_BYTES (offsetof(cx_component, core) + CX_CORE_STATE_BYTES)
 
 /* Numbered as fmi2Status and fmi3Status are (the standards fix the numbers): the layers cast. */
 typedef enum { CX_OK = 0, CX_DISCARD = 2, CX_ERROR = 3 } cx_status;

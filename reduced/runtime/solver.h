@@ -69,8 +69,9 @@ typedef struct {
     long long iw[CX_SZ_IW + 1];
     double work[CX_SZ_W + 1];
     char message[512];
-    cx_scratch scratch;
+    cx_scratch scratch; /* last: FMU states leave it out (fmu/runtime/component.h) */
 } cx_core;
+#define CX_CORE_STATE_BYTES offsetof(cx_core, scratch)
 
 /* All return 0 on success; otherwise message holds the reason, and the state (t, w, u and the
  * stability check's) is the one before the call. */
