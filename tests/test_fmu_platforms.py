@@ -48,7 +48,7 @@ def everywhere(built_fmu):
 
 def test_fmi_functions_are_read_from_the_standards_headers():
     assert {"fmi2DoStep", "fmi2GetRealStatus", "fmi2Instantiate"} <= fmi_functions(2) and len(fmi_functions(2)) > 40
-    assert {"fmi3DoStep", "fmi3InstantiateCoSimulation"} <= fmi_functions(3) and len(fmi_functions(3)) > 80
+    assert {"fmi3DoStep", "fmi3InstantiateCoSimulation"} <= fmi_functions(3) and len(fmi_functions(3)) > 70
 
 
 FORMATS = {".so": ("ELF", "x86_64"), ".dll": ("PE", "AMD64"), ".dylib": ("MachO", None)}

@@ -249,9 +249,9 @@ def test_the_margin_after_every_step_is_within_ten_percent_of_the_exact_equilibr
     the stepping master above). After every doStep, pullin_margin against the margin of the exact
     equilibrium at the FMU's own states and inputs (reduced.dae, CasADi's Newton from the last one,
     numpy's generalized eigensolve): within 10 %, checked at every step and reported at 0.9, 0.99 and
-    0.999 of pull-in. The same comparison checks that every accepted state is converged: the FMU's
-    peak equals the exact equilibrium's to 1e-8 relative (its Newton stops at a scaled correction of
-    1e-3 of its tolerance 1e-6)."""
+    0.999 of pull-in. The same comparison checks that every accepted state is converged to the FMU's
+    tolerance (1e-6, its default): its peak equals the exact equilibrium's to 1e-6 relative. (The
+    stage solves aim at 1e-2 of it; near pull-in their error estimate is optimistic, docs/fmu.md.)"""
     from contractile.reduced.dae import build as build_reduced
     from contractile.scene import load_scene
 
@@ -279,6 +279,6 @@ def test_the_margin_after_every_step_is_within_ten_percent_of_the_exact_equilibr
                 at[fraction] = (margin, exact)
     at[0.999] = (margin, exact)
     assert max(abs(e) for e in errors) < 0.10, (max(errors, key=abs), at)
-    assert max(abs(p) for p in peaks) < 1e-8, max(peaks, key=abs)
+    assert max(abs(p) for p in peaks) < 1e-6, max(peaks, key=abs)
     assert at[0.999][1] < 0.3 * at[0.9][1]  # the ramp really approaches the limit: the margin collapses
     host.end()

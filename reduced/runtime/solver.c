@@ -143,6 +143,7 @@ static int factor_into(cx_core* s, cx_band_lu* lu, const double* w, double c, co
 /* The integrator's factorization, kept across Newton calls. */
 static int factor(cx_core* s, const double* w, double c, const double* u, const double* theta) {
     s->lu_valid = s->lu_slow = 0;
+    s->rho = LU_SLOW; /* not yet observed */
     if (factor_into(s, &s->lu, w, c, u, theta)) return -1;
     s->lu_c = c;
     s->lu_valid = 1;
@@ -203,6 +204,7 @@ static int verify(cx_core* s, const double* w, const double* u, const double* th
     s->check_drift = s->margin_rate > 0.0 ? MARGIN_LOSS * s->margin / s->margin_rate : STABILITY_DRIFT;
     s->check_drift = fmin(LARGEST_DRIFT, fmax(SMALLEST_DRIFT, s->check_drift));
     s->lu_valid = s->lu_slow = 0;
+    s->rho = LU_SLOW;
     if (lu_of(s, &s->lu, nonzeros) == 0) s->lu_c = c, s->lu_valid = 1;
     return 1;
 }
@@ -249,11 +251,14 @@ static int newton(cx_core* s, double* w, const double* b, double c, const double
         double norm;
         if (correct(s, w, b, c, u, theta, &norm)) return -1;
         /* converged when the correction is within the tolerance; a stage of a time step also
-         * when the error the correction leaves at the contraction rho observed in this solve (at
-         * most rho/(1 - rho) times the correction) is; not at the first correction, with an
-         * earlier solve's rho: near a limit point the slow mode contracts slower than that one
-         * showed (docs/fmu.md). An equilibrium, whose state the outputs read, takes no estimate. */
-        double rho = it > 0 ? norm / previous : 1.0;
+         * when the error the correction leaves at the contraction rho (at most rho/(1 - rho)
+         * times the correction) is, with rho at its first correction the last solve's with
+         * this factorization, when that contracted fast. Near a limit point that estimate is
+         * optimistic (the slow mode contracts slower than the last solve showed): the accepted
+         * states stay within the tolerance, not within 1e-2 of it (docs/fmu.md). An
+         * equilibrium, whose state the outputs read, takes no estimate. */
+        double rho = it > 0 ? norm / previous : (s->rho <= LU_SLOW ? s->rho : 1.0);
+        if (it > 0) s->rho = rho;
         if (norm <= tol || (c > 0.0 && rho < 0.5 && norm * rho / (1.0 - rho) <= tol)) {
             s->lu_slow = it > 0 && rho > LU_SLOW; /* the next solve starts with a fresh factorization */
             return 0;
@@ -331,8 +336,9 @@ static int move_to(cx_core* s, const double* q_new, const double* u_new, const d
             for (int i = 0; i < CX_NW; ++i) trial[i] += along * s->jump_w[i];
         for (int i = 0; i < CX_NQ; ++i) trial[CX_Q_INDEX[i]] = qt[i];
         int converged = newton(s, trial, qt, 0.0, ut, tht) == 0;
-        int stable = converged && (drift(s, trial) <= fmin(STABILITY_DRIFT, s->check_drift) ||
-                                   verify(s, trial, ut, tht));
+        int last = target == 1.0; /* its margin is the one read: checked at the margin's drift */
+        double allowed = last ? fmin(STABILITY_DRIFT, s->check_drift) : STABILITY_DRIFT;
+        int stable = converged && (drift(s, trial) <= allowed || verify(s, trial, ut, tht));
         if (guess && !stable) { /* the guess led astray: the same move again from the state itself, */
             guess = 0;        /* with a factorization of its own (a diverged Newton's can fake convergence) */
             s->lu_valid = 0;

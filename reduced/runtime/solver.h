@@ -61,6 +61,7 @@ typedef struct {
     /* factorization of the stage Jacobian, reused while Newton converges fast */
     cx_band_lu lu;
     double lu_c;
+    double rho; /* the last observed contraction of Newton with it */
     int lu_valid, lu_slow;
     double eigenvector[CX_NZ]; /* of the margin's last inverse iteration */
     /* counters */
