@@ -102,6 +102,7 @@ def test_fmpy_builds_the_sources_to_the_shipped_binarys_numbers(everywhere, vers
     zipfile.ZipFile(everywhere[version]).extractall(unzipped)
     binary = next(p for p in (unzipped / "binaries").rglob("*.so"))
     before = binary.read_bytes()
+    (tmp_path / "build").mkdir()
     build_platform_binary(unzipped, tmp_path / "build")
     assert binary.read_bytes() != before  # fmpy's build replaced it
     rebuilt = fmpy.simulate_fmu(str(unzipped), output=OUTPUTS, output_interval=0.01)
@@ -188,7 +189,7 @@ def test_the_sources_of_two_fmus_link_into_one_program(built_fmu, tmp_path):
 
     from contractile.kernels import c_compiler
 
-    paths = [built_fmu(DEFAULT_SCENE, 2), built_fmu("circle-isotropic-matrix10-voltage", 2)]
+    paths = [built_fmu(DEFAULT_SCENE, 2), built_fmu(DEFAULT_SCENE, 2, rung="cap")]
     objects, declarations, runs, expected = [], [], [], {}
     for k, path in enumerate(paths):
         md = read_model_description(str(path))
