@@ -203,6 +203,7 @@ def test_model_exchange_under_cvode_meets_pullin_named_and_completes_just_below_
     host.end()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("version", [2, 3])
 def test_terminate_and_free_work_from_every_phase(built_fmu, version):
     """Instantiated, in initialization, running, after a Discard, after an Error (an initialization
