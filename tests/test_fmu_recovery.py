@@ -15,10 +15,9 @@ from __future__ import annotations
 import fmpy
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Model, FMU2Slave
-from fmpy.fmi3 import FMU3Model, FMU3Slave
+
+from contractile.fmu.host import open_fmu
 
 QUASI_STATIC = ("circle-isotropic-matrix10-voltage", ())
 VISCOUS = ("circle-circumferential-fiber12",
@@ -38,14 +37,8 @@ class Host:
     """One instance behind the few calls these tests make, in FMI 2 or 3, CS or ME."""
 
     def __init__(self, path, version: int, model_exchange: bool = False):
-        md = read_model_description(str(path))
-        self.version, self.n = version, md.numberOfContinuousStates
-        interface = md.modelExchange if model_exchange else md.coSimulation
-        cls = {(2, False): FMU2Slave, (2, True): FMU2Model, (3, False): FMU3Slave, (3, True): FMU3Model}[
-            (version, model_exchange)]
-        guid = md.guid if version == 2 else md.instantiationToken
-        self.fmu = cls(guid=guid, unzipDirectory=extract(str(path)), modelIdentifier=interface.modelIdentifier,
-                       instanceName="host")
+        opened = open_fmu(path, "ModelExchange" if model_exchange else "CoSimulation", "host", instantiate=False)
+        self.version, self.n, self.fmu = version, opened.description.numberOfContinuousStates, opened.slave
         self.fmu.instantiate(loggingOn=True)  # fmpy's logger prints "[DISCARD] message" to stdout
 
     def start(self, field: float = 0.0):
