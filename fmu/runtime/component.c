@@ -328,7 +328,8 @@ int cx_get_directional(cx_component* c, const unsigned* unknowns, size_t n_unkno
 /* --- an instance: the host's logger and memory ------------------------------ */
 cx_status cx_status_of(cx_instance* inst, int result) {
     cx_status status = result == 0 ? CX_OK : result == CX_DISCARDED ? CX_DISCARD : CX_ERROR;
-    if (status != CX_OK) inst->log(inst, status, inst->c.message);
+    if (status != CX_OK)
+        inst->log(inst, status, status == CX_DISCARD ? "logStatusDiscard" : "logStatusError", inst->c.message);
     return status;
 }
 

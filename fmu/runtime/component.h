@@ -69,7 +69,8 @@ typedef enum { CX_OK = 0, CX_DISCARD = 2, CX_ERROR = 3 } cx_status;
 typedef struct cx_instance cx_instance;
 struct cx_instance {
     cx_component c;
-    void (*log)(const cx_instance* inst, cx_status status, const char* message); /* the layer's: to the host's logger */
+    /* the layer's: to the host's logger, with the status and log category the component chose */
+    void (*log)(const cx_instance* inst, cx_status status, const char* category, const char* message);
     void* (*allocate)(size_t n, size_t size);                        /* zeroed: allocateMemory, or calloc */
     void (*release)(void* memory);                                   /* freeMemory, or free */
 };

@@ -13,11 +13,11 @@ typedef struct {
     char name[256];
 } instance;
 
-static void log_refusal(const cx_instance* x, cx_status status, const char* message) {
+static void log_refusal(const cx_instance* x, cx_status status, const char* category, const char* message) {
     const instance* inst = (const instance*)x;
     if (inst->callbacks.logger != NULL)
-        inst->callbacks.logger(inst->callbacks.componentEnvironment, inst->name, (fmi2Status)status,
-                               status == CX_DISCARD ? "logStatusDiscard" : "logStatusError", "%s", message);
+        inst->callbacks.logger(inst->callbacks.componentEnvironment, inst->name, (fmi2Status)status, category, "%s",
+                               message);
 }
 
 static fmi2Status status_of(fmi2Component component, int result) { return (fmi2Status)cx_status_of(component, result); }

@@ -13,11 +13,9 @@ typedef struct {
     fmi3LogMessageCallback logger;
 } instance;
 
-static void log_refusal(const cx_instance* x, cx_status status, const char* message) {
+static void log_refusal(const cx_instance* x, cx_status status, const char* category, const char* message) {
     const instance* inst = (const instance*)x;
-    if (inst->logger != NULL)
-        inst->logger(inst->environment, (fmi3Status)status, status == CX_DISCARD ? "logStatusDiscard" : "logStatusError",
-                     message);
+    if (inst->logger != NULL) inst->logger(inst->environment, (fmi3Status)status, category, message);
 }
 
 static fmi3Status status_of(fmi3Instance handle, int result) { return (fmi3Status)cx_status_of(handle, result); }
