@@ -7,6 +7,16 @@
 #include "component.h"
 #include "fmi2Functions.h"
 
+/* A source build's prefix (FMI2_FUNCTION_PREFIX, the model identifier and an underscore): the standard's
+ * header puts it in front of every fmi2 function's name; the copy fmpy ships, which the FMU carries, leaves
+ * it out, so it is put back here, for the definitions below. */
+#ifdef FMI2_FUNCTION_PREFIX
+#undef fmi2FullName
+#define cx_paste(a, b) a##b
+#define cx_prefixed(a, b) cx_paste(a, b)
+#define fmi2FullName(name) cx_prefixed(FMI2_FUNCTION_PREFIX, name)
+#endif
+
 typedef struct {
     cx_instance x; /* first: an fmi2Component is a cx_instance to the shared functions */
     fmi2CallbackFunctions callbacks;
