@@ -7,6 +7,7 @@ and start values users rely on do not change with the FMI version.
 from __future__ import annotations
 
 import datetime
+import re
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
@@ -15,7 +16,10 @@ from contractile.fmu.interface import (INPUTS, OUTPUTS, VR_DERIVATIVE, VR_INPUT,
                                        VR_TIME, pressure_min)
 from contractile.reduced.codegen import PARAMETERS, GeneratedModel
 
-MODEL_IDENTIFIER = "contractile_membrane"
+LOG_CATEGORIES = ('  <LogCategories>\n    <Category name="logStatusError" description="errors: misuse, or no state to go on from"/>\n'
+                  '    <Category name="logStatusDiscard" description="refusals the host can recover from: no stable '
+                  'equilibrium at these inputs or states, the state kept"/>\n'
+                  '    <Category name="logAll" description="every message"/>\n  </LogCategories>')
 COMMON_SOURCES = ("model.c", "solver.c", "component.c")
 
 # unit name: (SI exponents, display units as (name, factor, offset))
@@ -32,6 +36,18 @@ UNITS = {
     "K": ({"K": 1}, []),
     "m3/(s.Pa)": ({"kg": -1, "m": 4, "s": 1}, []),
 }
+
+
+def model_identifier(model: GeneratedModel) -> str:
+    """contractile_RUNG_SCENE_HASH, a C identifier: the binary's name and the prefix of the FMU's own
+    symbols (fmu/build.py). The hash (of the GUID, which digests the whole model) tells two builds of
+    one rung and scene apart (another N, other fibers), so that two FMUs of a project link side by side."""
+    return identifier_of(f"{model.rung}_{model.scene_name}", model.guid)
+
+
+def identifier_of(name: str, guid: str) -> str:
+    """contractile_NAME_HASH with NAME made a C identifier and HASH the GUID's first 8 hex digits."""
+    return f"contractile_{re.sub(r'[^0-9A-Za-z]+', '_', name).strip('_')}_{guid[1:9]}"
 
 
 def _attrs(**values) -> str:
@@ -115,7 +131,7 @@ def model_description(model: GeneratedModel, version: int) -> str:
     if getattr(model.layout, "families", 1) > 1:
         shape += f", uniform fibers averaged over {model.layout.families} orientations"
     description = f"contractile reduced model ({shape}) of scene {model.scene_name}"
-    return description_xml(variables(model), model.guid, description, model.n_q, version, MODEL_IDENTIFIER,
+    return description_xml(variables(model), model.guid, description, model.n_q, version, model_identifier(model),
                            sources(version))
 
 
@@ -141,8 +157,7 @@ def description_xml(table: list[dict], guid: str, description: str, n_states: in
             f'canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" '
             f'canNotUseMemoryManagementFunctions="false" {caps}>', _source_files(files), "  </CoSimulation>",
             _unit_definitions(2, units),
-            '  <LogCategories>\n    <Category name="logStatusError" description="errors, with the reason"/>\n'
-            '    <Category name="logAll" description="every message"/>\n  </LogCategories>',
+            LOG_CATEGORIES,
             default, "  <ModelVariables>"]
         body = []
         for v in table:
@@ -184,8 +199,7 @@ def description_xml(table: list[dict], guid: str, description: str, n_states: in
             f'  <CoSimulation modelIdentifier="{identifier}" canHandleVariableCommunicationStepSize="true" '
             f'hasEventMode="false" maxOutputDerivativeOrder="0" providesIntermediateUpdate="false" {caps}/>',
             _unit_definitions(3, units),
-            '  <LogCategories>\n    <Category name="logStatusError" description="errors, with the reason"/>\n'
-            '    <Category name="logAll" description="every message"/>\n  </LogCategories>',
+            LOG_CATEGORIES,
             default, "  <ModelVariables>",
             f'    <Float64 name="time" valueReference="{VR_TIME}" causality="independent" variability="continuous" '
             'description="simulation time"/>']
@@ -216,8 +230,7 @@ def description_xml(table: list[dict], guid: str, description: str, n_states: in
     raise ValueError(f"FMI version must be 2 or 3, got {version!r}")
 
 
-def build_description(version: int = 3, files: tuple[str, ...] | None = None,
-                      identifier: str = MODEL_IDENTIFIER) -> str:
+def build_description(version: int, files: tuple[str, ...] | None, identifier: str) -> str:
     """sources/buildDescription.xml (FMI 3): what an importer compiles to rebuild the binary."""
     files = "\n".join(f'      <SourceFile name="{name}"/>' for name in (files or sources(version)))
     return ('<?xml version="1.0" encoding="UTF-8"?>\n<fmiBuildDescription fmiVersion="3.0">\n'

@@ -121,11 +121,22 @@ int cx_equilibrate(cx_core* s, const double* u_new) {
     return 0;
 }
 
+/* Back to the point cx_step began at, keeping the failure's message. */
+static int restore(cx_core* s) {
+    s->t = s->saved.t, s->h = s->saved.h, s->h_previous = s->saved.h_previous;
+    memcpy(s->w, s->saved.w, sizeof s->w);
+    memcpy(s->u, s->saved.u, sizeof s->u);
+    return -1;
+}
+
 int cx_step(cx_core* s, const double* u_new, double t_end) {
     double x1[CX_NQ1], y[CX_NY + 1], error;
     const double smallest = 1e-14 * fmax(1.0, fabs(t_end));
+    s->saved.t = s->t, s->saved.h = s->h, s->saved.h_previous = s->h_previous;
+    memcpy(s->saved.w, s->w, sizeof s->w);
+    memcpy(s->saved.u, s->u, sizeof s->u);
     memcpy(s->u, u_new, sizeof s->u);
-    if (cx_outputs(s, y)) return -1; /* inputs that leave the model's domain, named by its rule */
+    if (cx_outputs(s, y)) return restore(s); /* inputs that leave the model's domain, named by its rule */
     if (!(s->h > 0.0)) s->h = t_end - s->t;
     while (s->t < t_end) {
         double remaining = t_end - s->t, h = s->h;
@@ -151,10 +162,10 @@ int cx_step(cx_core* s, const double* u_new, double t_end) {
             snprintf(s->message, sizeof s->message,
                      "the time step fell below %g s at t = %.9g s: the state cannot be followed (it leaves the "
                      "model's domain at these inputs)", smallest, s->t);
-            return -1;
+            return restore(s);
         }
     }
-    return cx_outputs(s, y);
+    return cx_outputs(s, y) ? restore(s) : 0;
 }
 
 int cx_outputs(cx_core* s, double* y) {

@@ -30,9 +30,14 @@ typedef struct {
     long long iw[CX_SZ_IW + 1];
     double work[CX_SZ_W + 1];
     char message[512];
+    struct { /* the point a failing step returns to (cx_step), left out of FMU states */
+        double t, h, h_previous, w[CX_NW], u[CX_NU];
+    } saved;
 } cx_core;
+#define CX_CORE_STATE_BYTES offsetof(cx_core, saved)
 
-/* All return 0 on success; otherwise message holds the reason. */
+/* All return 0 on success; otherwise message holds the reason, and the state (t, x, u) is the one
+ * before the call. */
 int cx_initialize(cx_core* s, const double* theta, const double* u_start, double t_start, double rtol);
 int cx_equilibrate(cx_core* s, const double* u_new); /* no algebraic state: takes the inputs */
 int cx_step(cx_core* s, const double* u_new, double t_end);
