@@ -56,7 +56,7 @@ ALLOWED = {
     ],
     "docs/extremes.md": [
         "η̄ = 1e-4 and 1e4 s", "η̄ = 1e-4 s", "1 ms steps", "η̄ = 1e4 s",  # the corners' inputs
-        "(goals 10x and 10 % of a step)",  # the FMU loop's goals
+        "(goals 10x and 10 %;",  # the FMU loop's goals
     ],
     "docs/model.md": [
         "less than 0.2 %",  # the test's bound
@@ -67,6 +67,7 @@ ALLOWED = {
         "≤ 0.3 % on the peak", "within 1 % of the full field",  # settings, inputs and goals of the method
         "1 % of the pressure",
         "0.1–1 % above the atmosphere", "within 1 % of 1",  # the pneumatic supply's range (§9.7)
+        "lost 5 % of itself",  # the FMU's margin check (MARGIN_LOSS)
     ],
 }
 
