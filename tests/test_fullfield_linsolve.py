@@ -43,3 +43,49 @@ def test_pardiso_reuses_its_analysis_only_while_the_pattern_repeats():
         K = K.tocsr()
         b = rng.standard_normal(n)
         assert np.allclose(linsolve.solve(K, b, "pardiso"), linsolve.solve(K, b, "superlu"), rtol=0, atol=1e-9)
+
+
+def test_the_symmetric_path_answers_as_superlu_and_follows_the_pattern():
+    """PARDISO's LDLᵀ of the upper triangle, on symmetric indefinite matrices whose pattern repeats
+    and then changes (the kept analysis and upper-triangle mask must follow); SuperLU of the whole
+    matrix gives each answer."""
+    if linsolve.available_solver() != "pardiso":
+        return
+    rng = np.random.default_rng(7)
+    n = 300
+    A = sp.random(n, n, density=0.03, random_state=4, format="csr")
+    B = sp.random(n, n, density=0.02, random_state=6, format="csr")
+    shift = sp.diags(rng.choice([-6.0, 6.0], n), format="csr")  # indefinite
+    for K in (A + A.T + shift, 2 * (A + A.T) + shift, B + B.T + shift, A + A.T - shift):
+        K = K.tocsr()
+        b = rng.standard_normal(n)
+        assert np.allclose(linsolve.solve(K, b, "pardiso", symmetric=True), linsolve.solve(K, b, "superlu"),
+                           rtol=0, atol=1e-9)
+
+
+def test_the_relaxed_tangent_is_symmetric_where_the_loaded_face_is_pinned_all_round():
+    """circle-passive (rim pinned): the relaxed tangent under pressure equals its transpose to
+    round-off, so the symmetric path serves it; the rectangles' free edges make the follower
+    pressure nonconservative, and their model says so."""
+    from contractile.scene import load_scene
+    from contractile.fullfield.build import make_model
+    from contractile.fullfield.steady import membrane_guess
+
+    scene = load_scene("circle-passive")
+    model = make_model(scene, "coarse", relaxed=True)
+    assert model.symmetric_tangent
+    u = membrane_guess(model, scene.load.pressure_Pa)
+    _, K, _ = model.evaluate(u, np.zeros((model.n_el, model.n_qp)), 0.0, scene.load.pressure_Pa, 0.0, True)
+    assert abs(K - K.T).max() <= 1e-12 * abs(K).max()
+    assert not make_model(load_scene("rect-a"), "coarse", relaxed=True).symmetric_tangent
+
+
+def test_threads_are_checked_and_reach_mkl(monkeypatch):
+    """`contractile run --threads N`: a count below 1 is refused by name; a valid one is what MKL is told."""
+    with pytest.raises(ValueError, match="threads must be >= 1"):
+        linsolve.use_threads(0)
+    monkeypatch.setenv("MKL_NUM_THREADS", "7")
+    linsolve.use_threads(1)
+    import os
+
+    assert os.environ["MKL_NUM_THREADS"] == "1"
