@@ -31,7 +31,7 @@ MEASURE = re.compile(r"(?<![\w.^/−-])[−+-]?\d[\d,.]*(?:e[−+-]?\d+)?(?:\s?[
 # Not measured: each phrase, as the text writes it, with the figure inside it.
 ALLOWED = {
     "docs/validation.md": [
-        "within 0.4 %, 0.1° and 0.6 %",  # the tests' bounds
+        "1 %, 1° and 3 %",  # the documented tolerances the tests hold
         "(goal 3 %)",
     ],
     "docs/tradeoff/README.md": [
