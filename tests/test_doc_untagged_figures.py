@@ -14,7 +14,7 @@ import re
 
 from doc_figures import FIGURE, ROOT
 
-DOCUMENTS = ("docs/validation.md", "docs/tradeoff/README.md", "docs/reduced.md", "docs/extremes.md",
+DOCUMENTS = ("README.md", "docs/validation.md", "docs/tradeoff/README.md", "docs/reduced.md", "docs/extremes.md",
              "docs/model.md", "docs/theory.md")
 
 # Sections a command writes from its data, with the test that holds them to it.
@@ -30,6 +30,15 @@ MEASURE = re.compile(r"(?<![\w.^/−-])[−+-]?\d[\d,.]*(?:e[−+-]?\d+)?(?:\s?[
 
 # Not measured: each phrase, as the text writes it, with the figure inside it.
 ALLOWED = {
+    "README.md": [
+        "takes more than about 20 s",  # the slow marker's definition
+        "within 0.3 % of its mesh-converged value",  # the reference's tolerance (reference_build.TOLERANCE)
+        "inputs set every 1 ms step",  # the loop benchmark's protocol
+        "within 1 % (peak) and 2 % (t90)",  # the default build's documented tolerance
+        "one 3 s run at 1 ms steps",  # the system run's inputs
+        "per 20 ms sample",  # the controller's sample time
+        "steps of 10 ms or less", "at CS 10 ms",  # the recommendation's setting
+    ],
     "docs/validation.md": [
         "1 %, 1° and 3 %",  # the documented tolerances the tests hold
         "(goal 3 %)",
@@ -63,7 +72,7 @@ ALLOWED = {
     ],
     "docs/theory.md": [
         "more than 0.2 %", "relaxation time to 1 %", "0.25 s", "(0.5 s)", "(3.5 s, 12 η̄ after the step)",
-        "63 % and 90 %", "capped at 5 % of", "at 5 % of the load", "in 0.5 % steps", "grow by 5 % per",
+        "63 % and 90 %", "capped at 5 % of", "at 5 % of the load", "in 0.5 % steps", "grow by 10 % per", "1/√2, h = Δt/η̄",
         "≤ 0.3 % on the peak", "within 1 % of the full field",  # settings, inputs and goals of the method
         "1 % of the pressure",
         "0.1–1 % above the atmosphere", "within 1 % of 1",  # the pneumatic supply's range (§9.7)
