@@ -27,12 +27,11 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
+from contractile.fmu.description import identifier_of
 from contractile.reduced.codegen import Parameter
 
 GAS_CONSTANT_AIR = 287.05  # J/(kg K), dry air (ISO 2533)
 AIR_VISCOSITY = 1.81e-5  # Pa s, dry air at 20 °C (the restriction's default in Restriction.conductance)
-
-MODEL_IDENTIFIER = "contractile_supply"
 
 # θ, in order: the FMU's parameters (value references VR_PARAMETER + k).
 PARAMETERS = (
@@ -124,7 +123,6 @@ class SupplyModel:
     n_q: int = 1
     n_y: int = len(OUTPUTS)
     scene_name: str = "pneumatic supply"
-    identifier: str = MODEL_IDENTIFIER
     parameters: tuple = PARAMETERS
     inputs: tuple = INPUTS
     outputs: tuple = OUTPUTS
@@ -145,6 +143,11 @@ class SupplyModel:
             digest.update(np.ascontiguousarray(a).tobytes())
         h = digest.hexdigest()
         return f"{{{h[:8]}-{h[8:12]}-{h[12:16]}-{h[16:20]}-{h[20:32]}}}"
+
+    @property
+    def identifier(self) -> str:
+        """contractile_supply_HASH: a model identifier per build (fmu/description.py)."""
+        return identifier_of("supply", self.guid)
 
 
 def default_theta(dead_volume_m3: float, conductance: float, initial_pressure_Pa: float,
