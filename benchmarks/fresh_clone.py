@@ -8,7 +8,8 @@ CONTRACTILE_CACHE. Timed, each from the shell as the README gives it:
    clone (an installed package has no source tree beside it), cold and then warm;
 2. `python -m pip install ".[test]"` then `python -m pytest -q -m "not slow"` and the whole
    suite `python -m pytest -q`, each from a cold cache.
-Writes docs/data/fresh-clone.json (benchmarks/record.py: the machine and its load).
+Writes docs/data/fresh-clone.json after each step (benchmarks/record.py: the machine and its load),
+so that a proof stopped part-way keeps the steps it finished.
 """
 
 from __future__ import annotations
@@ -23,9 +24,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from record import write_record
+from record import DATA_DIR, write_record
 
 ROOT = Path(__file__).resolve().parents[1]
+DATA = DATA_DIR / "fresh-clone.json"
 
 
 def timed(cmd: str, cwd: Path, env: dict) -> dict:
@@ -63,22 +65,25 @@ def main(argv=None) -> None:
         return {**os.environ, "PATH": f"{venv / 'bin'}:{os.environ['PATH']}", "CONTRACTILE_CACHE": str(cache),
                 "VIRTUAL_ENV": str(venv)}
 
+    def record(key: str, cmd: str, cwd: Path, env: dict) -> None:
+        """Run one step and rewrite the record with it, so that an interrupted proof keeps what it measured."""
+        data[key] = timed(cmd, cwd, env)
+        data[key]["minutes"] = data[key]["wall_s"] / 60
+        if "pytest" in cmd:
+            data[key]["counts"] = pytest_counts(data[key]["last_lines"])
+        write_record("fresh-clone", data)
+
     env = fresh_env("main")
-    data["install"] = timed("python -m pip install -q .", clone, env)
-    data["report_cold"] = timed(f"contractile report --out {work / 'report'}", empty, env)
-    data["report_warm"] = timed(f"contractile report --out {work / 'report2'}", empty, env)
+    record("install", "python -m pip install -q .", clone, env)
+    record("report_cold", f"contractile report --out {work / 'report'}", empty, env)
+    record("report_warm", f"contractile report --out {work / 'report2'}", empty, env)
     if not opts.skip_suite:
         env = fresh_env("test")
-        data["install_test"] = timed('python -m pip install -q ".[test]"', clone, env)
-        data["not_slow_cold"] = timed('python -m pytest -q -m "not slow" -p no:cacheprovider', clone, env)
-        data["not_slow_cold"]["counts"] = pytest_counts(data["not_slow_cold"]["last_lines"])
+        record("install_test", 'python -m pip install -q ".[test]"', clone, env)
+        record("not_slow_cold", 'python -m pytest -q -m "not slow" -p no:cacheprovider', clone, env)
         shutil.rmtree(env["CONTRACTILE_CACHE"], ignore_errors=True)
-        data["suite_cold"] = timed("python -m pytest -q -p no:cacheprovider", clone, env)
-        data["suite_cold"]["counts"] = pytest_counts(data["suite_cold"]["last_lines"])
-    for key, value in data.items():
-        if isinstance(value, dict):
-            value["minutes"] = value["wall_s"] / 60
-    print(f"wrote {write_record('fresh-clone', data)}")
+        record("suite_cold", "python -m pytest -q -p no:cacheprovider", clone, env)
+    print(f"wrote {DATA}")
     shutil.rmtree(work, ignore_errors=True)
 
 
