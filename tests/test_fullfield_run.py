@@ -8,7 +8,7 @@ import meshio
 import numpy as np
 import pytest
 
-from contractile.app import cli
+from contractile.app import cli, run_case
 from contractile.results import read_result
 from contractile.scene import load_scene
 from contractile.reference import reference_dir
@@ -219,7 +219,7 @@ def test_an_unstable_converged_state_is_said_so(walk_past_the_pressure_maximum, 
         p, u = path[k]
         at_p = make_model(load_scene("circle-isotropic-passive", [f"load.pressure_Pa={float(p)!r}"]), "axi-coarse", relaxed=True)
         result = dict(template, stability=stability(at_p, at_p.full(u).reshape(-1, 3), q))
-        monkeypatch.setattr(cli, "run_model", lambda *args, result=result: result)
+        monkeypatch.setattr(run_case, "run_model", lambda *args, result=result: result)
         out = tmp_path / str(k)
         assert cli.main(["run", "circle-matrix10-voltage", "--model", "fullfield", "--mesh", "paper", "--out", str(out)]) == 0
         lines = [l for l in capsys.readouterr().out.splitlines() if l.startswith("unstable:")]

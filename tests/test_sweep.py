@@ -108,7 +108,7 @@ def test_an_interrupted_sweep_reruns_only_its_missing_cases(client, tmp_path):
                              "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True, cwd=tmp_path)  # not the clone's root: the installed package
     try:
-        deadline = time.monotonic() + 120
+        deadline = time.monotonic() + 400  # a cold kernel cache compiles the rung first (minutes on a busy machine)
         while len(list(out.glob("cases/*/result.json"))) < 3 and time.monotonic() < deadline and proc.poll() is None:
             time.sleep(0.02)
         proc.send_signal(signal.SIGINT)  # Ctrl-C
