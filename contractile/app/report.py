@@ -1,16 +1,18 @@
 """`contractile report`: the main job, the whole chain on one scene, and a one-page report of it.
 
-    contractile report [SCENE] [--out runs/report]
+    contractile report [SCENE] [--rung R] [--nodes N] [--reference DIR] [--out runs/report]
 
 1. the material law's self-check (closed-form homogeneous states);
 2. the reduced model (the default rung, `contractile run --model reduced`): steady state and
    step response;
 3. the FMU generated from it (`contractile fmu build`), simulated in fmpy through the same step
    (Co-Simulation at 1 ms, every output read);
-4. both held against the committed full-field reference, steady and transient;
+4. both judged against the committed full-field reference, steady and transient: each line
+   against its documented tolerance (contractile.tolerances), beside the reference's own
+   uncertainty; the command exits 1 when a line misses;
 5. a coarse full-field run, to show that the solver works on this machine;
 6. report.md and report.png in --out: the deflection profile (full field against reduced), the
-   step response (FMU and reduced against the reference) and the trade row of this scene.
+   step response (FMU and reduced against the reference) and the judged lines.
 
 The scene must have a time protocol in the reference (one with a viscous fiber branch and a
 field step: the default scene has); every step prints what it did and how long it took.
