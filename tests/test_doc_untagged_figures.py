@@ -20,7 +20,7 @@ DOCUMENTS = ("README.md", "docs/validation.md", "docs/tradeoff/README.md", "docs
 # Sections a command writes from its data, with the test that holds them to it.
 GENERATED = (
     ("<!-- tests by kind", "<!-- end of the generated tables -->"),  # tests/validation_tables.py
-    ("<!-- generated table: begin -->", "<!-- generated table: end -->"),  # benchmarks/validation.py
+    ("<!-- rung tables", "<!-- end of the rung tables -->"),  # tests/validation_tables.py, docs/tradeoff/rungs.json
     ("<!-- extremes: begin -->", "<!-- extremes: end -->"),  # docs/data/extremes.json, test_extremes_table
 )
 

@@ -3,18 +3,13 @@
 from __future__ import annotations
 
 import json
-import re
-from pathlib import Path
 
 import pytest
 
 from contractile.app import cli, tradeoff
-from contractile.app.tradeoff.summary import scene_files
+from contractile.app.tradeoff import kept_entries, merged_plan
 from contractile.app.tradeoff.table import Entry, judge
 from contractile.app.tradeoff.truth import Truth
-
-DOCS = Path(__file__).resolve().parents[1] / "docs"
-
 
 def frontier_of(entries: list[dict], truth: dict) -> list[bool]:
     """The Pareto frontier recomputed from a JSON file's entries: no cheaper entry has a smaller error on
@@ -97,41 +92,19 @@ def test_the_frontier_is_what_the_data_says(quick):
         assert any(e["frontier"] for e in entries)
 
 
-VALIDATION_ROW = re.compile(r"^\| (circle-[\w-]+) \| (steady|transient) \| ([+-]\d+\.\d+) \| [^|]* \| ([+-]?\d+\.\d+)? ?\|")
-
-
-def validation_table(rung: str) -> dict:
-    """docs/validation.md's table of a rung at N = 80: (scene, protocol) -> (peak error, t90 error) in %."""
-    text = (DOCS / "validation.md").read_text()
-    title = {"shell": "Shell rung", "membrane": "Membrane rung"}[rung]
-    block = text[text.index(title):].split("\n\n")[1]
-    rows = {}
-    for line in block.splitlines():
-        match = VALIDATION_ROW.match(line)
-        if match:
-            rows[match[1], match[2]] = (float(match[3]), None if match[4] is None else float(match[4]))
-    return rows
-
-
-@pytest.mark.regression
-@pytest.mark.parametrize("rung", ["shell", "membrane"])
-def test_the_committed_trade_agrees_with_the_validation_tables(rung):
-    """Two code paths on one model: the trade runs the compiled rungs, docs/validation.md the CasADi ones
-    (IDAS in time). Steady peaks agree to the tables' rounding; t90 to the compiled path's 1e-3."""
-    table, compared = validation_table(rung), 0
-    for data in scene_files(DOCS / "tradeoff"):  # the scenes' files, not summary.json
-        for e in data["entries"]:
-            if e["model"] != rung or e["resolution"] != "N = 80" or e["refused"]:
-                continue
-            protocol = "steady" if e["protocol"] == "steady" else "transient"
-            if (data["scene"], protocol) not in table:
-                continue
-            peak, t90 = table[data["scene"], protocol]
-            assert 100 * e["errors"]["peak_deflection_m"] == pytest.approx(peak, abs=0.006), (data["scene"], protocol)
-            if protocol == "transient":
-                assert 100 * e["errors"]["t90_s"] == pytest.approx(t90, abs=0.15), data["scene"]
-            compared += 1
-    assert compared >= 5
+def test_reduced_only_keeps_the_other_entries_in_their_place_and_names_their_run():
+    earlier = {"generated": "2026-01-02", "command": "contractile tradeoff", "entries": [
+        {**vars(Entry("fullfield", "axi-fine", "steady", {"peak_deflection_m": 1.0}, 9.0)), "errors": {}},
+        {**vars(Entry("shell", "N = 12", "steady", {"peak_deflection_m": 1.1}, 0.1)), "errors": {}},
+        {**vars(Entry("shell", "N = 40", "steady", {"peak_deflection_m": 1.1}, 0.2)), "errors": {}},
+        {**vars(Entry("FMU (shell, N = 12)", "ME", "time", {"t90_s": 1.0}, 0.2, source="committed: x")), "errors": {}}]}
+    kept = kept_entries(earlier)
+    assert [e.source for e in kept] == ["measured 2026-01-02 by `contractile tradeoff`"] * 3 + ["committed: x"]
+    fresh = {"steady": [(Entry("shell", "N = 6", "steady"), "job")], "time": [(Entry("cap", "1 unknown", "time"), "job")]}
+    planned = merged_plan(kept, fresh)
+    assert [(e.model, e.resolution, job) for e, job in planned] == [
+        ("fullfield", "axi-fine", None), ("shell", "N = 6", "job"), ("FMU (shell, N = 12)", "ME", None),
+        ("cap", "1 unknown", "job")]
 
 
 def test_an_unknown_scene_is_refused_before_any_work(capsys):

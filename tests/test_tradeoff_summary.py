@@ -1,10 +1,14 @@
-"""docs/tradeoff/summary.json, the ranges docs/tradeoff/README.md quotes, is what the scene files beside it give."""
+"""docs/tradeoff/summary.json, the ranges docs/tradeoff/README.md quotes, and rungs.json, docs/validation.md's rung
+tables, are what the scene files beside them give."""
 
 import json
 
 from doc_figures import ROOT
 
+from contractile.app.tradeoff import rungs
 from contractile.app.tradeoff.summary import model_slug, resolution_slug, scene_files, summarize
+from contractile.reference import reference_dir
+from contractile.scene import load_scene
 
 TRADEOFF = ROOT / "docs" / "tradeoff"
 
@@ -29,3 +33,17 @@ def test_slugs_have_no_spaces_and_keep_the_averaged_rungs_apart():
     assert model_slug("FMU (shell, N = 12)") == "fmu"
     assert [resolution_slug(r) for r in ("N = 12", "CS 100 ms", "axi-fine", "1 unknown")] == \
         ["N12", "CS100ms", "axi-fine", "1unknown"]
+
+
+def test_the_committed_rung_tables_are_the_scene_files_and_cover_every_axisymmetric_reference_scene():
+    """docs/tradeoff/rungs.json (docs/validation.md's rung tables) is what the scene files give, and has a
+    row of each rung for every axisymmetric scene the reference holds a result of, on each of its protocols."""
+    committed = json.loads((TRADEOFF / rungs.NAME).read_text())
+    assert committed == json.loads(json.dumps(rungs.tables_data(scene_files(TRADEOFF))))
+    manifest = json.loads((reference_dir() / "manifest.json").read_text())["entries"]
+    wanted = sorted((e["scene"], e["protocol"]) for e in manifest
+                    if e["kind"] == "result" and load_scene(e["scene"]).is_axisymmetric)
+    for rung in rungs.RUNGS:
+        assert sorted((r["scene"], r["protocol"]) for r in committed["rows"][rung]) == wanted, rung
+        assert not [r for r in committed["rows"][rung] if "failed" in r], rung
+        assert all(r["min_stress_Pa"] is not None for r in committed["rows"][rung] if r["protocol"] == "steady"), rung

@@ -158,7 +158,7 @@ def _tradeoff(args) -> int:
 
     for scene in args.scenes or ():
         load_scene(scene)  # an unknown scene is a clear error before any work
-    for path in tradeoff(args.scenes, Path(args.out), args.quick, args.reference):
+    for path in tradeoff(args.scenes, Path(args.out), args.quick, args.reference, args.reduced_only):
         print(f"wrote {path}")
     return 0
 
@@ -379,9 +379,13 @@ def build_parser() -> argparse.ArgumentParser:
     report.set_defaults(handler=_report)
     trade = sub.add_parser("tradeoff", help="error against cost of every model and resolution on scenes (docs/tradeoff/)")
     trade.add_argument("--scenes", nargs="+", help="catalog scenes (default: the ones docs/tradeoff/ holds)")
-    trade.add_argument("--quick", action="store_true",
-                       help="solve only the full field's coarse levels (seconds each), read the finer ones from the "
-                            "committed data, and run fewer element counts")
+    how = trade.add_mutually_exclusive_group()
+    how.add_argument("--quick", action="store_true",
+                     help="solve only the full field's coarse levels (seconds each), read the finer ones from the "
+                          "committed data, and run fewer element counts")
+    how.add_argument("--reduced-only", action="store_true",
+                     help="measure only the reduced rungs; keep the scene's other entries from its file in --out, "
+                          "or read the full field from the committed data")
     trade.add_argument("--out", default="docs/tradeoff", help="output folder (default docs/tradeoff)")
     trade.add_argument("--reference", metavar="DIR", help=REFERENCE_HELP)
     trade.set_defaults(handler=_tradeoff)

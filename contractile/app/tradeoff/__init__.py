@@ -1,6 +1,6 @@
 """`contractile tradeoff`: what each model costs on a scene, and how far it is from the truth.
 
-    contractile tradeoff [--scenes S ...] [--quick] [--out docs/tradeoff]
+    contractile tradeoff [--scenes S ...] [--quick | --reduced-only] [--out docs/tradeoff]
 
 For each scene and each protocol the committed full-field reference holds (the steady state,
 the time protocol, or the pull-in field of a `-voltage` scene), it measures
@@ -16,11 +16,17 @@ each in a fresh process (contractile.app.tradeoff.jobs), and holds it against th
 again when it took at most RERUN_LIMIT_S to build, and read otherwise (the entry says so).
 `--quick` solves only the full-field levels of QUICK_LEVELS (seconds each), reads the others
 from the committed data where it has them and skips the rest, and runs fewer element counts.
+`--reduced-only` measures only the reduced rungs: the scene's other entries are kept from its file
+in the output folder where there is one (their source gives the run that measured them), else the
+full-field levels are read from the committed data and the FMU is left out. Without `--scenes`,
+DEFAULT_SCENES are traded whole and REDUCED_ONLY_SCENES (the other axisymmetric scenes of the
+reference, which docs/validation.md's rung tables need: contractile.app.tradeoff.rungs) reduced-only.
 """
 
 from __future__ import annotations
 
 import datetime
+import json
 import platform
 import sys
 import tempfile
@@ -39,6 +45,10 @@ from contractile.app.tradeoff.truth import committed_levels, truths
 DEFAULT_SCENES = ("circle-isotropic-passive", "circle-passive", "circle-fiber12", "circle-circumferential-fiber12",
                   "circle-radial-fiber12", "circle-spiral45-fiber12", "circle-matrix10",
                   "circle-isotropic-matrix10-voltage")
+REDUCED_ONLY_SCENES = ("circle-circumferential-passive", "circle-radial-passive", "circle-spiral15-fiber12",
+                       "circle-spiral15-passive", "circle-spiral30-fiber12", "circle-spiral30-passive",
+                       "circle-spiral45-passive", "circle-spiral60-fiber12", "circle-spiral60-passive",
+                       "circle-spiral75-fiber12", "circle-spiral75-passive")
 AXI_LEVELS = ("axi-coarse", "axi-medium", "axi-fine")
 FULLFIELD_LEVELS = {"steady": ("coarse", "medium", "fine", "paper"), "time": ("coarse", "medium", "paper"),
                     "pull-in": ("coarse", "medium")}
@@ -58,21 +68,27 @@ def _levels(scene, protocol: str) -> tuple[str, ...]:
     return axi + solid
 
 
-def fullfield_entries(scene, protocol: str, committed: list, quick: bool, notes: list[str]):
-    """(entry, job) pairs: a job to run, or an entry read from the committed data (job None)."""
+def fullfield_entries(scene, protocol: str, committed: list, quick: bool, notes: list[str], solve: bool = True):
+    """(entry, job) pairs: a job to run, or an entry read from the committed data (job None);
+    solve=False (--reduced-only) reads every level from the committed data."""
     held = {c.level: c for c in committed if c.protocol == protocol}
+    flag = "--quick" if quick else "--reduced-only"
     for level in _levels(scene, protocol):
         entry = Entry("fullfield", level, protocol)
         record = held.get(level)
-        rerun = level in QUICK_LEVELS[protocol] if quick else (record is None or record.wall_s <= RERUN_LIMIT_S)
+        if not solve:
+            rerun = False
+        else:
+            rerun = level in QUICK_LEVELS[protocol] if quick else (record is None or record.wall_s <= RERUN_LIMIT_S)
         if rerun:
             yield entry, (jobs.fullfield, scene.name, level, protocol)
         elif record is not None:
             entry.values, entry.wall_s, entry.size = record.values, record.wall_s, record.size
-            entry.source = f"committed: {record.source}" + (" (--quick)" if quick else f" (> {RERUN_LIMIT_S:.0f} s to solve again)")
+            entry.source = f"committed: {record.source}" + (f" ({flag})" if quick or not solve
+                                                            else f" (> {RERUN_LIMIT_S:.0f} s to solve again)")
             yield entry, None
         else:
-            notes.append(f"fullfield {level} ({protocol}): skipped by --quick, not in the committed data")
+            notes.append(f"fullfield {level} ({protocol}): skipped by {flag}, not in the committed data")
 
 
 def reduced_entries(scene, protocol: str, quick: bool):
@@ -125,20 +141,75 @@ def _fmu_plan(scene, workdir: Path, notes: list[str]) -> list:
     return list(fmu_entries(scene, unpacked, label, size))
 
 
-def tradeoff(scene_name: str, reference_dir: Path, quick: bool = False) -> tuple[list[Entry], dict, list[str]]:
-    """Every entry of the scene, measured or read; the truths; and notes on what was skipped."""
+def is_reduced(entry: Entry) -> bool:
+    """A reduced rung's entry (orientation-averaged or not), the ones --reduced-only measures."""
+    return entry.model.split(" ")[0] in RUNGS
+
+
+def kept_entries(earlier: dict) -> list[Entry]:
+    """The entries of an earlier scene file, each source naming the run that measured it."""
+    kept = []
+    for data in earlier["entries"]:
+        entry = Entry(**{k: v for k, v in data.items() if k not in ("errors", "frontier")})
+        if entry.source == "measured now":
+            entry.source = f"measured {earlier['generated']} by `{earlier['command']}`"
+        kept.append(entry)
+    return kept
+
+
+def merged_plan(kept: list[Entry], fresh: dict[str, list]) -> list:
+    """The earlier file's entries in its order, its reduced rungs' replaced by the fresh (entry, job) pairs."""
+    planned, placed = [], set()
+    for entry in kept:
+        if not is_reduced(entry):
+            planned.append((entry, None))
+        elif entry.protocol not in placed:
+            planned += fresh.get(entry.protocol, [])
+            placed.add(entry.protocol)
+    return planned + [pair for protocol, pairs in fresh.items() if protocol not in placed for pair in pairs]
+
+
+def _plan(scene, truth: dict, committed: list, quick: bool, workdir: Path, notes: list[str]) -> list:
+    planned = []
+    for protocol in truth:
+        planned += fullfield_entries(scene, protocol, committed, quick, notes)
+        planned += reduced_entries(scene, protocol, quick)
+        if protocol == "time":
+            planned += _fmu_plan(scene, workdir, notes)
+    if "time" not in truth and "steady" in truth:
+        planned.append((Entry("FMU", "CS and ME", "steady", refused="no time protocol on this scene; the FMU's steady "
+                              "state is its rung's (shell, N = 12, above)"), None))
+    return planned
+
+
+def _reduced_only_plan(scene, truth: dict, committed: list, earlier: dict | None, notes: list[str]) -> list:
+    fresh = {protocol: list(reduced_entries(scene, protocol, False)) for protocol in truth}
+    if earlier is not None:
+        notes += [note for note in earlier.get("notes", []) if not note.startswith("--reduced-only")]
+        notes.append("--reduced-only: the reduced rungs measured now; the other entries kept from the earlier run "
+                     "their source names")
+        return merged_plan(kept_entries(earlier), fresh)
+    planned = []
+    for protocol in truth:
+        planned += fullfield_entries(scene, protocol, committed, False, notes, solve=False)
+        planned += fresh[protocol]
+    notes.append("--reduced-only: the reduced rungs measured; the full field read from the committed data; no FMU")
+    return planned
+
+
+def tradeoff(scene_name: str, reference_dir: Path, quick: bool = False, reduced_only: bool = False,
+             earlier: dict | None = None) -> tuple[list[Entry], dict, list[str]]:
+    """Every entry of the scene, measured or read; the truths; and notes on what was skipped.
+    reduced_only: only the reduced rungs measured, the other entries those of `earlier` (the scene's
+    file from an earlier run) where given, else the committed full-field levels."""
     scene = load_scene(scene_name)
     truth = truths(scene_name, reference_dir)
-    committed, notes, planned = committed_levels(scene_name, reference_dir), [], []
+    committed, notes = committed_levels(scene_name, reference_dir), []
     with tempfile.TemporaryDirectory() as workdir:
-        for protocol in truth:
-            planned += fullfield_entries(scene, protocol, committed, quick, notes)
-            planned += reduced_entries(scene, protocol, quick)
-            if protocol == "time":
-                planned += _fmu_plan(scene, Path(workdir), notes)
-        if "time" not in truth and "steady" in truth:
-            planned.append((Entry("FMU", "CS and ME", "steady", refused="no time protocol on this scene; the FMU's steady "
-                                  "state is its rung's (shell, N = 12, above)"), None))
+        if reduced_only:
+            planned = _reduced_only_plan(scene, truth, committed, earlier, notes)
+        else:
+            planned = _plan(scene, truth, committed, quick, Path(workdir), notes)
         for entry, job in tqdm(planned, desc=scene_name, unit="entry", disable=None):
             if job is None:
                 continue
@@ -160,13 +231,18 @@ def header(quick: bool) -> dict:
             "baseline_MB": baseline, "versions": versions()}
 
 
-def main(scenes, out_dir, quick: bool = False, reference: Path | None = None) -> list[Path]:
-    """Write each scene's table; `reference` names a dataset other than the shipped one."""
+def main(scenes, out_dir, quick: bool = False, reference: Path | None = None, reduced_only: bool = False) -> list[Path]:
+    """Write each scene's table; `reference` names a dataset other than the shipped one. Without
+    scenes: DEFAULT_SCENES (reduced-only with reduced_only), then REDUCED_ONLY_SCENES reduced-only."""
     command = ("contractile tradeoff" + (f" --scenes {' '.join(scenes)}" if scenes else "") + (" --quick" if quick else "")
-               + (f" --out {out_dir}" if str(out_dir) != "docs/tradeoff" else ""))
+               + (" --reduced-only" if reduced_only else "") + (f" --out {out_dir}" if str(out_dir) != "docs/tradeoff" else ""))
     common, written = header(quick), []
-    for scene in scenes or DEFAULT_SCENES:
+    plan = [(s, reduced_only) for s in scenes] if scenes else \
+        [(s, reduced_only) for s in DEFAULT_SCENES] + [(s, True) for s in REDUCED_ONLY_SCENES]
+    for scene, only in plan:
         print(f"{scene} ...", file=sys.stderr, flush=True)
-        entries, truth, notes = tradeoff(scene, reference_dir(reference), quick)
-        written += write(scene, entries, truth, Path(out_dir), command, {**common, "notes": notes})
+        earlier_file = Path(out_dir) / f"{scene}.json"
+        earlier = json.loads(earlier_file.read_text()) if only and earlier_file.is_file() else None
+        entries, truth, notes = tradeoff(scene, reference_dir(reference), quick, only, earlier)
+        written += write(scene, entries, truth, Path(out_dir), command, {**common, "reduced_only": only, "notes": notes})
     return written

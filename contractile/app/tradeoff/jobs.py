@@ -3,7 +3,8 @@
 Each job runs in a fresh process (`measure`), so that its peak resident memory is its own
 (the process's, interpreter and libraries included: `baseline` is that of a process that only
 imports them) and one job's caches do not speed up the next. A job returns the quantities
-(contractile.app.tradeoff.truth.QUANTITIES) in SI units, the wall time, the size, and the peak
+(contractile.app.tradeoff.truth.QUANTITIES) in SI units (a rung's steady state its smallest principal
+stress too, which docs/validation.md's rung tables show), the wall time, the size, and the peak
 memory; a model that does not model the scene returns the reason instead.
 
 What each job times is what its user runs:
@@ -132,7 +133,8 @@ def reduced(scene_name: str, rung: str, nodes: int, families: int, protocol: str
         model.steady()
         wall, y = median_wall(model.steady)
         values = {"peak_deflection_m": y["peak_deflection_m"], "volume_m3": y["volume_m3"],
-                  "twist_center_deg": math.degrees(y["twist_center_rad"])}
+                  "twist_center_deg": math.degrees(y["twist_center_rad"]),
+                  "min_principal_stress_Pa": y["min_principal_stress_Pa"]}  # not judged: the wrinkling flag
         return {"values": values, "wall_s": wall, "size": size}
     model.step_response()
     wall, run = median_wall(model.step_response)

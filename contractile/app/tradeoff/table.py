@@ -13,7 +13,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from contractile.results import to_json, write_file_atomic, write_json_atomic
-from contractile.app.tradeoff.summary import write_summary
+from contractile.app.tradeoff.rungs import write_rungs
+from contractile.app.tradeoff.summary import scene_files, write_summary
 from contractile.app.tradeoff.truth import QUANTITIES, Truth, relative_error
 
 UNITS = {"peak_deflection_m": ("peak [mm]", 1e3), "volume_m3": ("volume [mm³]", 1e9),
@@ -125,7 +126,8 @@ def plot(scene: str, entries: list[Entry], truths: dict[str, Truth], path: Path)
 def write(scene: str, entries: list[Entry], truths: dict[str, Truth], out_dir: Path, command: str,
           header: dict) -> list[Path]:
     """The scene's JSON (entries, truths, versions, command), markdown and plot, each written whole; then
-    the folder's summary.json (contractile.app.tradeoff.summary) from every scene file in it."""
+    the folder's summary.json (contractile.app.tradeoff.summary) and rungs.json (contractile.app.tradeoff.rungs)
+    from every scene file in it."""
     out_dir.mkdir(parents=True, exist_ok=True)
     data = {"scene": scene, "command": command, **header, "truths": {k: asdict(t) for k, t in truths.items()},
             "entries": [asdict(e) for e in entries]}
@@ -133,4 +135,4 @@ def write(scene: str, entries: list[Entry], truths: dict[str, Truth], out_dir: P
     write_json_atomic(paths[0], to_json(data))
     write_file_atomic(paths[1], lambda p: Path(p).write_text(markdown(scene, entries, truths, command, header)))
     plot(scene, entries, truths, paths[2])
-    return paths + [write_summary(out_dir)]
+    return paths + [write_summary(out_dir), write_rungs(out_dir, scene_files(out_dir))]
