@@ -130,15 +130,15 @@ def cli_run(model: str, scene: str, overrides: tuple[str, ...] = (), options: tu
 
 @functools.cache
 def fmu_unpacked(rung: str, scene: str):
-    """`contractile fmu build` of the rung (default options otherwise) for the scene: its model
-    description and the folder it is unpacked in."""
-    from fmpy import extract, read_model_description
+    """`contractile fmu build` of the rung (default options otherwise) for the scene: the FMU's path
+    and the folder it is unpacked in."""
+    from fmpy import extract
 
     from contractile.fmu.build import build
     from contractile.scene import load_scene
 
     path = build(load_scene(scene), Path(tempfile.mkdtemp()) / f"{rung}.fmu", 2, rung=rung)
-    return read_model_description(str(path)), extract(str(path))
+    return path, extract(str(path))
 
 
 def fmu_run(model: str, parameters: dict | None = None, inputs: dict | None = None, steps=((1e-3, {}),) * 10,
@@ -147,14 +147,15 @@ def fmu_run(model: str, parameters: dict | None = None, inputs: dict | None = No
     per step, every output read after every step. A refused call ends the run as "refused" or, when its
     message names a limit point, as "limit point"."""
     from fmpy.fmi1 import FMICallException
-    from fmpy.fmi2 import FMU2Slave
 
-    md, unpacked = fmu_unpacked(FMU_MODELS[model], scene)
+    from contractile.fmu.host import open_fmu
+
+    path, unpacked = fmu_unpacked(FMU_MODELS[model], scene)
+    opened = open_fmu(path, instance="extremes", unpacked=unpacked, instantiate=False)
+    md, fmu = opened.description, opened.slave
     vr = {v.name: v.valueReference for v in md.modelVariables}
     outputs = [v.name for v in md.modelVariables if v.causality == "output"]
     log: list[str] = []
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unpacked, modelIdentifier=md.coSimulation.modelIdentifier,
-                    instanceName="extremes")
     start = time.perf_counter()
     fmu.instantiate(loggingOn=True)
     t, history = 0.0, []
@@ -176,7 +177,7 @@ def fmu_run(model: str, parameters: dict | None = None, inputs: dict | None = No
         message = next((line for line in reversed(log) if "[ERROR]" in line), log[-1] if log else "")
         status = "limit point" if "limit point" in message else "refused"
     finally:
-        fmu.freeInstance()
+        opened.close(remove=False)  # the unpacked folder serves the next run
     wall = time.perf_counter() - start
     table = np.array(history)
     result = {"names": ["t", *outputs], "history": table.tolist()}

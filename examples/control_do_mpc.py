@@ -30,9 +30,7 @@ def main(argv=None):
     with warnings.catch_warnings():  # do-mpc warns at import about its optional features (ONNX, opcua, torch)
         warnings.simplefilter("ignore")
         import do_mpc
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
-
+    from contractile.control.plant import FMUPlant
     from contractile.fmu.build import build
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -44,16 +42,9 @@ def main(argv=None):
 
     with tempfile.TemporaryDirectory() as tmp:
         path = build(scene, Path(tmp) / "membrane.fmu", 2, NODES, "membrane")
-        md = read_model_description(str(path))
-        vr = {v.name: v.valueReference for v in md.modelVariables}
-        fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path), tmp + "/unzipped"),
-                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName="plant")
-        fmu.instantiate()
-        fmu.setupExperiment(startTime=0.0)
-        fmu.setReal([vr["pressure"], vr["matrix_field"], vr["fiber_field"]], [pressure, 0.0, 0.0])
-        fmu.enterInitializationMode()
-        fmu.exitInitializationMode()
-        reference = demo.reference(1e3 * fmu.getReal([vr["peak_deflection"]])[0])
+        plant = FMUPlant(path, pressure, H)  # fmpy's slave at the relaxed passive state, one doStep a sample
+        vr = {v.name: v.valueReference for v in plant.description.modelVariables}
+        reference = demo.reference(1e3 * plant.read().peak_m)
 
         model = do_mpc_model(scene, "membrane", NODES, setup=False)
         model.set_variable("_tvp", "peak_reference")  # [m]
@@ -88,24 +79,22 @@ def main(argv=None):
 
         states = [vr[f"q[{i + 1}]"] for i in range(model.n_x)]  # the FMU's states, by do-mpc's names
         _, z0 = initial_state(scene, "membrane", NODES)
-        mpc.x0, mpc.z0 = np.array(fmu.getReal(states)), z0
+        mpc.x0, mpc.z0 = np.array(plant.fmu.getReal(states)), z0
         mpc.set_initial_guess()
         peaks, refs, fields, solve_s = [], [], [], []
         for k in range(int(round(args.duration / H))):
             t = k * H
-            peaks.append(1e3 * fmu.getReal([vr["peak_deflection"]])[0])
+            peaks.append(1e3 * plant.read().peak_m)
             refs.append(reference(t))
-            x = np.array(fmu.getReal(states)).reshape(-1, 1)
+            x = np.array(plant.fmu.getReal(states)).reshape(-1, 1)
             start = time.perf_counter()
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 u = np.array(mpc.make_step(x)).ravel()
             solve_s.append(time.perf_counter() - start)
             fields.append(u[1:] / 1e6)
-            fmu.setReal([vr["matrix_field"], vr["fiber_field"]], list(u[1:]))
-            fmu.doStep(currentCommunicationPoint=t, communicationStepSize=H)
-        fmu.terminate()
-        fmu.freeInstance()
+            plant.advance(fields[-1])  # MV/m, the pressure the plant's own
+        plant.close()
     error = np.array(peaks) - np.array(refs)
     t = np.arange(len(error)) * H
     figures = {"rms_error_mm": float(np.sqrt(np.mean(error**2))),

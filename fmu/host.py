@@ -28,10 +28,11 @@ class OpenedFMU:
 
 
 def open_fmu(path: str | Path, interface: str = "CoSimulation", instance: str = "contractile",
-             unpacked: str | None = None, instantiate: bool = True) -> OpenedFMU:
+             unpacked: str | None = None, instantiate: bool = True, logging: bool = False) -> OpenedFMU:
     """Unpack `path` (or use `unpacked`), read its description and make a slave of its FMI version
     for `interface` ("CoSimulation" or "ModelExchange"), instantiated unless `instantiate` is False
-    (a test of instantiation itself). ValueError names an interface the FMU lacks."""
+    (a test of instantiation itself); `logging`: the FMU's log on (fmpy prints it to stdout).
+    ValueError names an interface the FMU lacks."""
     from fmpy import extract, read_model_description
 
     description = read_model_description(str(path))
@@ -50,5 +51,5 @@ def open_fmu(path: str | Path, interface: str = "CoSimulation", instance: str = 
 
         slave = (FMU3Slave if interface == "CoSimulation" else FMU3Model)(guid=description.instantiationToken, **common)
     if instantiate:
-        slave.instantiate()
+        slave.instantiate(loggingOn=logging)
     return OpenedFMU(slave, description, folder)

@@ -13,10 +13,11 @@ import math
 import os
 import sys
 
-from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
+
+from contractile.fmu.host import open_fmu
 
 VR = {"pressure": 1, "matrix_field": 2, "fiber_field": 3, "peak_deflection": 11, "pullin_margin": 16, "mu": 21,
       "thickness": 28}
@@ -26,12 +27,12 @@ class Session:
     """The same few calls for FMI 2 and FMI 3 slaves."""
 
     def __init__(self, path: str, version: int, guid_override: str | None = None):
-        self.md = read_model_description(path)
-        self.version = version
-        cls = FMU2Slave if version == 2 else FMU3Slave
-        guid = guid_override or (self.md.guid if version == 2 else self.md.instantiationToken)
-        self.fmu = cls(guid=guid, unzipDirectory=extract(path), modelIdentifier=self.md.coSimulation.modelIdentifier,
-                       instanceName="misuse")
+        opened = open_fmu(path, instance="misuse", instantiate=False)
+        self.md, self.version, self.fmu = opened.description, version, opened.slave
+        if guid_override:  # the raw API on purpose: another model's token, which the FMU must refuse
+            cls = FMU2Slave if version == 2 else FMU3Slave
+            self.fmu = cls(guid=guid_override, unzipDirectory=opened.unpacked,
+                           modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="misuse")
 
     def instantiate(self):
         self.fmu.instantiate(loggingOn=True)

@@ -25,6 +25,7 @@ from sources import load_script
 
 from contractile.scene import DEFAULT_SCENE, load_scene
 from contractile.fmu.build import build
+from contractile.fmu.host import open_fmu
 from contractile.reduced.dae import build as build_reduced
 from contractile.reduced.dae import instant_state
 
@@ -129,16 +130,9 @@ def test_the_other_rungs_fmus_match_their_casadi_models(fmus, kind, interface):
 def test_random_input_sequence_matches_the_casadi_model(fmus, reduced_model):
     """Piecewise-constant random inputs and random communication steps: FMU (FMI 2 CS)
     against the CasADi model (each input jump followed by continuation, then IDAS)."""
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
-
     rng = np.random.default_rng(7)
     segments = [(rng.uniform(70, 130), rng.uniform(0, 4e6), rng.uniform(6e6, 12e6)) for _ in range(8)]
-    path = str(fmus[("default", 2)])
-    md = read_model_description(path)
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier=md.coSimulation.modelIdentifier,
-                    instanceName="random")
-    fmu.instantiate()
+    fmu = open_fmu(fmus[("default", 2)], instance="random").slave
     fmu.setupExperiment(tolerance=1e-10, startTime=0.0)
     fmu.enterInitializationMode()
     fmu.exitInitializationMode()
@@ -172,12 +166,7 @@ def test_random_input_sequence_matches_the_casadi_model(fmus, reduced_model):
 
 
 def _slave(path):
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
-
-    md = read_model_description(str(path))
-    return FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier=md.coSimulation.modelIdentifier,
-                     instanceName="x")
+    return open_fmu(path, instance="x", instantiate=False).slave
 
 
 def _start(fmu, pressure=None):
@@ -474,15 +463,9 @@ def test_model_exchange_jacobian_of_the_rates_is_the_finite_difference():
     a 1e-5 step is good to 1e-8)."""
     import tempfile
 
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Model
-
     with tempfile.TemporaryDirectory() as tmp:
         path = build(load_scene(DEFAULT_SCENE), Path(tmp, "me.fmu"), 2, nodes=20, rung="membrane")
-        md = read_model_description(str(path))
-        fmu = FMU2Model(guid=md.guid, unzipDirectory=extract(str(path)),
-                        modelIdentifier=md.modelExchange.modelIdentifier, instanceName="me")
-        fmu.instantiate()
+        fmu = open_fmu(path, "ModelExchange", "me").slave
         fmu.setupExperiment(tolerance=1e-10, startTime=0.0)
         fmu.enterInitializationMode()
         fmu.exitInitializationMode()
@@ -513,14 +496,7 @@ def test_model_exchange_jacobian_of_the_rates_is_the_finite_difference():
 @pytest.mark.slow
 def test_fmi3_directional_derivatives_equal_fmi2s(fmus):
     """The same model behind both layers: the FMI 3 call gives the FMI 2 numbers."""
-    from fmpy import extract, read_model_description
-    from fmpy.fmi3 import FMU3Slave
-
-    path = str(fmus[("default", 3)])
-    md = read_model_description(path)
-    fmu3 = FMU3Slave(guid=md.instantiationToken, unzipDirectory=extract(path),
-                     modelIdentifier=md.coSimulation.modelIdentifier, instanceName="three")
-    fmu3.instantiate()
+    fmu3 = open_fmu(fmus[("default", 3)], instance="three").slave
     fmu3.enterInitializationMode(startTime=0.0)
     fmu3.exitInitializationMode()
     fmu2 = _slave(fmus[("default", 2)])

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from contractile.fmu.build import build
+from contractile.fmu.host import open_fmu
 from contractile.reduced.dae import build as build_reduced
 from contractile.reduced.dae import instant_state
 from contractile.reduced.ladder import OUTPUT_NAMES
@@ -60,13 +61,7 @@ def held_reference(model, t, u) -> np.ndarray:
 
 
 def co_simulation(path, t, u) -> np.ndarray:
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
-
-    md = read_model_description(str(path))
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier=md.coSimulation.modelIdentifier,
-                    instanceName="loop")
-    fmu.instantiate()
+    fmu = open_fmu(path, instance="loop").slave
     fmu.setupExperiment(startTime=0.0)  # the FMU's default tolerance, as hosts run it
     fmu.setReal([1, 2, 3], list(u[0]))
     fmu.enterInitializationMode()

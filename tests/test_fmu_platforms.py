@@ -184,9 +184,7 @@ def test_the_sources_of_two_fmus_link_into_one_program(built_fmu, tmp_path):
     """Two FMUs of the project, their sources compiled with FMI2_FUNCTION_PREFIX set to their model
     identifiers (as a source-code importer does) and linked into one C program with no clash; each
     gives the numbers its own binary gives in fmpy."""
-    from fmpy import extract
-    from fmpy.fmi2 import FMU2Slave
-
+    from contractile.fmu.host import open_fmu
     from contractile.kernels import c_compiler
 
     paths = [built_fmu(DEFAULT_SCENE, 2), built_fmu(DEFAULT_SCENE, 2, rung="cap")]
@@ -203,8 +201,7 @@ def test_the_sources_of_two_fmus_link_into_one_program(built_fmu, tmp_path):
             objects.append(str(obj))
         declarations.append(f"DECLARE({identifier}_)")
         runs.append(f'RUN({identifier}_, "{md.guid}");')
-        fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier=identifier, instanceName="x")
-        fmu.instantiate()
+        fmu = open_fmu(path, instance="x").slave
         fmu.setupExperiment(startTime=0.0)
         fmu.enterInitializationMode()
         fmu.exitInitializationMode()

@@ -81,13 +81,9 @@ def test_a_rigid_chamber_fills_through_the_laminar_restriction_as_the_closed_for
 def test_misuse_of_the_supply_is_refused_and_the_host_survives(supply_fmus):
     script = """
 import sys, math
-from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Slave
-path = sys.argv[1]
-md = read_model_description(path)
-fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier=md.coSimulation.modelIdentifier, instanceName="x")
-fmu.instantiate(loggingOn=True)
+from contractile.fmu.host import open_fmu
+fmu = open_fmu(sys.argv[1], instance="x", logging=True).slave
 fmu.setupExperiment(startTime=0.0); fmu.enterInitializationMode(); fmu.exitInitializationMode()
 try:
     fmu.getReal([13])  # after the outputs: where the membrane has its pull-in margin

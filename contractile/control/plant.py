@@ -32,7 +32,7 @@ class FMUPlant:
 
     def __init__(self, path, pressure_Pa: float, h: float):
         self._opened = open_fmu(path, "CoSimulation", instance="plant")
-        self.fmu = self._opened.slave
+        self.fmu, self.description = self._opened.slave, self._opened.description  # fmpy's slave, the FMU's variables
         self.h, self.time = h, 0.0
         self.pressure = pressure_Pa
         self.fmu.setupExperiment(startTime=0.0)

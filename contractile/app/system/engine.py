@@ -23,7 +23,9 @@ from pathlib import Path
 import numpy as np
 
 from contractile.app.system import stability
+from contractile.app.system.spec import table_value
 from contractile.app.system.ssp import SSD, read_protocol
+from contractile.fmu.host import open_fmu
 
 SSD_NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
           "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
@@ -66,14 +68,6 @@ def read_system(ssp_path) -> System:
     connections = [(k.get("startElement"), k.get("startConnector"), k.get("endElement"), k.get("endConnector"))
                    for k in doc.iterfind(".//ssd:Connection", SSD_NS)]
     return System(components, parameters, connections, read_protocol(ssp_path))
-
-
-def _value(table, t: float) -> float:
-    out = table[0][1]
-    for start, v in table:
-        if start <= t + 1e-12:
-            out = v
-    return out
 
 
 def protocol_actions(system: System, step: float) -> list[tuple[float, str, float]]:
@@ -155,14 +149,9 @@ class _Slave:
     """One FMU instance in fmpy with the few calls the master makes (FMI 2)."""
 
     def __init__(self, path: Path, name: str, parameters: dict):
-        from fmpy import extract, read_model_description
-        from fmpy.fmi2 import FMU2Slave
-
-        self.md = read_model_description(str(path))
+        self._opened = open_fmu(path, instance=name)
+        self.md, self.fmu = self._opened.description, self._opened.slave
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=extract(str(path)),
-                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
-        self.fmu.instantiate()
         self.fmu.setupExperiment(startTime=0.0)
         self.fmu.enterInitializationMode()
         for k, v in parameters.items():
@@ -179,7 +168,7 @@ class _Slave:
 
     def free(self):
         self.fmu.terminate()
-        self.fmu.freeInstance()
+        self._opened.close()
 
 
 def _open(system: System, ssp_path, workdir: Path) -> dict:
@@ -221,7 +210,7 @@ def run_fmpy(ssp_path, step: float, until: float, scheme: str = "jacobi", tolera
         slaves = _open(system, ssp_path, Path(tmp))
         sup = slaves["supply"]
         try:
-            protocol = {key: _value(system.protocol[key], 0.0) for key in system.protocol["inputs"]}
+            protocol = {key: table_value(system.protocol[key], 0.0) for key in system.protocol["inputs"]}
             _start(slaves, system, protocol)
 
             def read():
@@ -317,7 +306,7 @@ def estimate(ssp_path) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         slaves = _open(system, ssp_path, Path(tmp))
         try:
-            _start(slaves, system, {key: _value(system.protocol[key], 0.0) for key in system.protocol["inputs"]})
+            _start(slaves, system, {key: table_value(system.protocol[key], 0.0) for key in system.protocol["inputs"]})
             compliance = sum(slaves[m].derivative("volume", "pressure") for m in system.membranes)
             volume_m = sum(slaves[m].get("volume") for m in system.membranes)
             pressure = slaves["supply"].get("pressure")
