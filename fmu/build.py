@@ -10,13 +10,11 @@
 
 from __future__ import annotations
 
-import os
 import platform
 import re
 import shutil
 import subprocess
 import tempfile
-import zipfile
 from pathlib import Path
 
 from contractile.kernels import c_compiler
@@ -27,6 +25,7 @@ from contractile.fmu.interface import write_interface_header
 from contractile.reduced.codegen import RUNTIME as MODEL_RUNTIME
 from contractile.reduced.codegen import generate, write_sources
 from contractile.reduced.ladder import DEFAULT_RUNG
+from contractile.results import write_zip_atomic
 
 RUNTIME = Path(__file__).parent / "runtime"  # the FMI layers; the integrator is reduced/runtime
 # Where build() can compile the binary natively: `cc` (GCC or Clang flags) making a 64-bit shared library.
@@ -223,10 +222,4 @@ def _compile_and_zip(root: Path, version: int, identifier: str, files, plan, out
     for system, machine, command, foreign in plan:
         _compile(command, system, src, files, root / binary_path(version, system, machine, identifier=identifier,
                                                                  foreign=foreign))
-    out.parent.mkdir(parents=True, exist_ok=True)
-    partial = out.with_name(out.name + ".partial")
-    with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:
-        for path in sorted(root.rglob("*")):
-            if path.is_file():
-                archive.write(path, path.relative_to(root).as_posix())
-    os.replace(partial, out)  # never a half-written FMU
+    write_zip_atomic(out, root)  # never a half-written FMU

@@ -61,6 +61,14 @@ def pytest_collection_modifyitems(config, items):
 
 
 @pytest.fixture(scope="session")
+def scene():
+    """The control tests' scene (tests/test_control*.py): contractile control demo's."""
+    from contractile.control import demo
+
+    return demo.demo_scene()
+
+
+@pytest.fixture(scope="session")
 def control_plant_fmu(tmp_path_factory):
     """The shell FMU of contractile control demo's scene, built once for every control test (about 20 s)."""
     from contractile.control import demo

@@ -27,11 +27,6 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
-def scene():
-    return demo.demo_scene()
-
-
-@pytest.fixture(scope="module")
 def plant_fmu(control_plant_fmu):
     return control_plant_fmu
 

@@ -17,11 +17,6 @@ from contractile.control.controller import ControlWarning
 
 
 @pytest.fixture(scope="module")
-def scene():
-    return demo.demo_scene()
-
-
-@pytest.fixture(scope="module")
 def runs(scene, control_plant_fmu):
     """Each condition's run, made once: runs(name) -> (LoopResult, the ControlWarnings it raised)."""
     done = {}

@@ -19,16 +19,10 @@ with warnings.catch_warnings():  # do-mpc warns at import about its optional fea
     warnings.simplefilter("ignore")
     do_mpc = pytest.importorskip("do_mpc", reason="do-mpc is not installed: pip install \"contractile[control]\"")
 
-from contractile.control import demo  # noqa: E402
 from contractile.control.do_mpc_model import (default_parameters, do_mpc_model, initial_state,  # noqa: E402
                                               shape_in_model_order)
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-@pytest.fixture(scope="module")
-def scene():
-    return demo.demo_scene()
 
 
 @pytest.fixture(scope="module")

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import csv
-import os
 from pathlib import Path
 
 import numpy as np
 
 from contractile.app.system import engine
+from contractile.results import write_file_atomic
 
 UNITS = {"t_s": "s", "pressure": "Pa", "source_pressure": "Pa", "valve_opening": "1", "volume": "m3",
          "peak_deflection": "m"}
@@ -46,14 +46,14 @@ def write_csv(result: dict, path) -> Path:
     """One column per series, its unit in the header (name [unit]); written atomically."""
     path = Path(path)
     keys = [k for k in result if k != "iterations"]
-    partial = path.with_name(path.name + ".partial")
-    with open(partial, "w", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow([f"{k} [{_unit(k)}]" for k in keys])
-        for row in zip(*(result[k] for k in keys)):
-            writer.writerow([repr(float(v)) for v in row])
-    os.replace(partial, path)
-    return path
+
+    def write(tmp):
+        with open(tmp, "w", newline="") as f:
+            writer = csv.writer(f)
+            writer.writerow([f"{k} [{_unit(k)}]" for k in keys])
+            for row in zip(*(result[k] for k in keys)):
+                writer.writerow([repr(float(v)) for v in row])
+    return write_file_atomic(path, write)
 
 
 def plot(result: dict, path, reference: dict | None = None) -> Path:

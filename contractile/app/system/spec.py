@@ -59,6 +59,15 @@ class Membrane:
         return load_scene(self.scene_name, overrides)
 
 
+def table_value(table, t: float) -> float:
+    """A protocol table's value holding at t: that of its last (from time, value) entry at or before t."""
+    out = table[0][1]
+    for start, v in table:
+        if start <= t + 1e-12:
+            out = v
+    return out
+
+
 @dataclass(frozen=True)
 class Protocol:
     source_pressure: tuple[tuple[float, float], ...]  # (from time [s], value [Pa gauge])
@@ -70,17 +79,8 @@ class Protocol:
         times = {t for t, _ in self.source_pressure + self.valve_opening if 0.0 < t < self.stop_s}
         return sorted(times)
 
-    @staticmethod
-    def value(table, t: float) -> float:
-        """The table's value holding at t (the last entry at or before t)."""
-        out = table[0][1]
-        for start, v in table:
-            if start <= t + 1e-12:
-                out = v
-        return out
-
     def inputs_at(self, t: float) -> tuple[float, float]:
-        return self.value(self.source_pressure, t), self.value(self.valve_opening, t)
+        return table_value(self.source_pressure, t), table_value(self.valve_opening, t)
 
 
 @dataclass(frozen=True)

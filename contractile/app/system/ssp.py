@@ -17,7 +17,6 @@ The schema is the standard's, as fmpy carries it (fmpy/ssp/schema): validate().
 from __future__ import annotations
 
 import json
-import os
 import tempfile
 import zipfile
 from pathlib import Path
@@ -28,6 +27,7 @@ from contractile.fmu import supply
 from contractile.fmu.build import build, build_supply
 from contractile.fmu.description import UNITS
 from contractile.reduced.ladder import OUTPUT_NAMES, OUTPUT_UNITS
+from contractile.results import write_zip_atomic
 
 SSD = "SystemStructure.ssd"
 PROTOCOL_ANNOTATION = "org.contractile.protocol"
@@ -148,13 +148,7 @@ def build_ssp(spec, out) -> Path:
         sources["supply"] = "resources/supply.fmu"
         values = [(p.name, float(v), p.unit) for p, v in zip(supply.PARAMETERS, model.theta_default)]
         (root / SSD).write_text(system_description(spec, values, membrane_parameters, sources))
-        out.parent.mkdir(parents=True, exist_ok=True)
-        partial = out.with_name(out.name + ".partial")
-        with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:
-            for path in sorted(root.rglob("*")):
-                if path.is_file():
-                    archive.write(path, path.relative_to(root).as_posix())
-        os.replace(partial, out)
+        write_zip_atomic(out, root)
     return out
 
 
