@@ -9,11 +9,14 @@ steady run), never silently NaN.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
 import platform
 import tempfile
+import zipfile
+from importlib import metadata
 from pathlib import Path
 
 RESULT_FILE = "result.json"
@@ -76,21 +79,21 @@ class LimitPointReached(Exception):
 
 
 def versions() -> dict:
-    """Versions of what produced a result, for reproducibility."""
-    import casadi
-    import numpy
-    import scipy
+    """Versions of what produced a result, for reproducibility: read from the installed packages'
+    metadata, so that a reduced run does not import scikit-fem to name its version."""
+    return dict(_versions())
 
+
+@functools.cache
+def _versions() -> dict:
     from contractile import __version__
 
-    out = {"contractile": __version__, "python": platform.python_version(), "numpy": numpy.__version__,
-           "scipy": scipy.__version__, "casadi": casadi.__version__}
-    try:
-        import skfem
-
-        out["scikit-fem"] = skfem.__version__
-    except ImportError:  # the reduced model needs no scikit-fem
-        pass
+    out = {"contractile": __version__, "python": platform.python_version()}
+    for name in ("numpy", "scipy", "casadi", "scikit-fem"):
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:  # the reduced model needs no scikit-fem
+            pass
     return out
 
 
@@ -164,6 +167,17 @@ def write_file_atomic(path: Path, write) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def write_zip_atomic(path: Path, root: Path) -> Path:
+    """Zip every file under `root` (deflated, named relative to it, in sorted order) to `path`
+    atomically: an FMU or an SSP is whole or absent, never half-written."""
+    def write(tmp):
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as archive:
+            for file in sorted(Path(root).rglob("*")):
+                if file.is_file():
+                    archive.write(file, file.relative_to(root).as_posix())
+    return write_file_atomic(path, write)
 
 
 def write_json_atomic(path: Path, data: dict) -> Path:
