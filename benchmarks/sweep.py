@@ -16,7 +16,9 @@ once per structure and machine, the library then sits in the kernel cache), so
 the workers load it from the cache as any later sweep of the spec does.
 
 Printed per row: cases per minute; the per-case cost (the median wall time of a
-case inside its task, and the mean CPU time); the first case's extra (its wall
+case inside its task, and the mean CPU time; recorded beside them, the median of
+the model's own wall time, result.json's wall_s: the solve and its quantities,
+the rest of a case being its scene and its files); the first case's extra (its wall
 time over the median: the worker's imports and model build); the dask overhead
 (the clock's time not spent inside cases, per case: scheduling, traffic, the
 workers' start); and the load average. The ratio compiled / Python is the rate's.
@@ -26,6 +28,7 @@ workers' start); and the load average. The ratio compiled / Python is the rate's
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
 import sys
@@ -89,13 +92,17 @@ def measure(text: str, workers: int) -> dict:
             start = time.perf_counter()
             records = sweep.run(spec, Path(tmp, "out"), client, log=lambda line: None)
             wall = time.perf_counter() - start
+        model_walls = [json.loads(path.read_text())["wall_s"] for path in Path(tmp, "out").rglob("result.json")]
     failed = [r for r in records if r["outcome"] not in ("result", "limit")]
     if failed:
         raise RuntimeError(f"{len(failed)} cases failed, e.g. {failed[0]}")
+    if not model_walls:
+        raise RuntimeError("no case wrote a result.json: the benchmark times results")
     walls = [r["wall_s"] for r in records]
     median = statistics.median(walls)
     return {"cases": len(records), "workers": workers, "wall_s": wall, "per_min": 60 * len(records) / wall,
             "compile_s": compile_s, "case_wall_median_s": median,
+            "model_wall_median_s": statistics.median(model_walls),
             "case_cpu_mean_s": sum(r["cpu_s"] for r in records) / len(records),
             "first_cases_extra_s": sum(sorted(walls)[-workers:]) - workers * median,
             "dask_overhead_per_case_s": (wall * workers - sum(walls)) / len(records),
@@ -112,12 +119,13 @@ def main() -> None:
     args = parser.parse_args()
     print(f"{os.cpu_count()} cores; load average at the start {os.getloadavg()[0]:.2f}")
     print(f"{'sweep':<34} {'workers':>7} {'cases':>5} {'wall [s]':>8} {'cases/min':>9} {'case [ms]':>9} "
-          f"{'CPU [ms]':>8} {'first [s]':>9} {'dask [ms]':>9} {'load':>11}")
+          f"{'CPU [ms]':>8} {'model [ms]':>10} {'first [s]':>9} {'dask [ms]':>9} {'load':>11}")
     rows = {}
 
     def show(label: str, m: dict) -> None:
         print(f"{label:<34} {m['workers']:>7} {m['cases']:>5} {m['wall_s']:>8.2f} {m['per_min']:>9.0f} "
-              f"{1e3 * m['case_wall_median_s']:>9.2f} {1e3 * m['case_cpu_mean_s']:>8.2f} {m['first_cases_extra_s']:>9.2f} "
+              f"{1e3 * m['case_wall_median_s']:>9.2f} {1e3 * m['case_cpu_mean_s']:>8.2f} {1e3 * m['model_wall_median_s']:>10.2f} "
+              f"{m['first_cases_extra_s']:>9.2f} "
               f"{1e3 * m['dask_overhead_per_case_s']:>9.2f} {m['load_before']:>5.2f}-{m['load_after']:<5.2f}", flush=True)
 
     for nodes in args.nodes:

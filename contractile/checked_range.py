@@ -58,7 +58,8 @@ GROUPS = {  # name: (value of a scene, how it is written)
 @functools.cache
 def envelope() -> dict[str, tuple[float, float]]:
     """[smallest, largest] of every group over the catalog's scenes."""
-    values = {name: [group(load_scene(scene)) for scene in catalog_names()] for name, (group, _) in GROUPS.items()}
+    scenes = [load_scene(name) for name in catalog_names()]
+    values = {name: [group(scene) for scene in scenes] for name, (group, _) in GROUPS.items()}
     return {name: (min(v), max(v)) for name, v in values.items()}
 
 

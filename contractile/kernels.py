@@ -127,11 +127,22 @@ def _cpu_identity() -> str:
 def shared_library(name: str, files: dict[str, str], flags=("-O3",)) -> Path:
     """Compile the .c files among `files` (name: text; headers beside them) once into the
     cache, keyed by the hash of all of them and the flags; return the library."""
+    return _cached_library(name, sorted(files.items()), lambda: files, flags)
+
+
+def keyed_library(name: str, key: str, files, flags=("-O3",)) -> Path:
+    """The library cached under `key` and the flags, where `key` decides the sources' text (it stands
+    for them: their hash is not taken); files() gives them, called only when the cache lacks it."""
+    return _cached_library(name, key, files, flags)
+
+
+def _cached_library(name: str, identity, files, flags) -> Path:
     machine = _cpu_identity() if "-march=native" in flags else None  # native code runs on its own CPU only
-    digest = hashlib.sha256(repr((sorted(files.items()), tuple(flags), machine)).encode()).hexdigest()[:16]
+    digest = hashlib.sha256(repr((identity, tuple(flags), machine)).encode()).hexdigest()[:16]
     library = cache_dir() / f"{name}_{digest}.so"
     if library.exists():
         return library
+    files = files()
     compiler = c_compiler()
     if compiler is None:
         raise RuntimeError("no C compiler found (set CC)")

@@ -6,7 +6,8 @@ Hencky's paraboloid with its stability verified along the way, then TR-BDF2
 with error control. It is the code the FMU carries, without the FMI layers,
 compiled once per scene structure (structure_of) and cached like the law's
 kernels (contractile.kernels); geometry, material, loads and a spiral's angle
-stay inputs.
+stay inputs. The cache finds the library by source_key, without generating the
+C (or building the CasADi rung): those are made only when it must be compiled.
 
     model = NativeModel(load_scene("circle-spiral45-fiber12"), nodes=40, rung="membrane")
     model.steady()              # the relaxed steady outputs (SI)
@@ -24,15 +25,19 @@ with the runtime's message (the last stable load).
 from __future__ import annotations
 
 import ctypes
+import functools
+import hashlib
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
+import contractile
 from contractile import inputs, quantities
-from contractile.kernels import shared_library
-from contractile.reduced.codegen import PARAMETERS, RUNTIME, generate, inputs_of, theta_of, write_sources
-from contractile.reduced.ladder import DEFAULT_RUNG, INPUT_NAMES, OUTPUT_KEYS, OUTPUT_NAMES
+from contractile.kernels import keyed_library
+from contractile.reduced.codegen import (PARAMETERS, RUNTIME, check_generatable, generate, inputs_of, parameters_of,
+                                         theta_of, write_sources)
+from contractile.reduced.ladder import DEFAULT_RUNG, INPUT_NAMES, OUTPUT_KEYS, OUTPUT_NAMES, rung_for
 
 FNEQ = [p.name for p in PARAMETERS].index("mu_fneq_ratio")  # μ̄_fneq in θ: 0 is the fully relaxed state
 RADIUS = next(p for p in PARAMETERS if p.name == "radius")
@@ -49,25 +54,55 @@ def structure_of(scene) -> tuple:
     return (f.architecture, scene.load.field_mode, m.has_viscous_branch and f.architecture != "isotropic", m.eps0_F_per_m)
 
 
+@functools.cache
+def code_version() -> str:
+    """A digest of what builds the generated C besides the scene: the core package's and reduced's
+    modules, the C runtime, CasADi's and numpy's versions."""
+    import casadi
+
+    digest = hashlib.sha256(f"casadi {casadi.__version__} numpy {np.__version__}".encode())
+    here = Path(__file__).parent
+    for path in sorted([*Path(contractile.__file__).parent.glob("*.py"), *here.glob("*.py"), *RUNTIME.glob("*")]):
+        digest.update(path.name.encode() + path.read_bytes())
+    return digest.hexdigest()
+
+
+def source_key(scene, nodes: int, rung: str, families: int) -> str:
+    """What decides the generated C of NativeModel, without generating it: the rung, its size and
+    families, what reduced.codegen.generate reads of the scene (its name, geometry, material, fibers,
+    load and zones; not its protocol), and code_version (a change of what generate reads changes it)."""
+    read = (scene.name, scene.geometry, sorted(scene.material_spec.items()), scene.fibers, scene.load, scene.zones)
+    return repr((rung, nodes, families, read, code_version()))
+
+
 class NativeModel:
     """A rung (reduced.ladder) of an axisymmetric scene's structure, compiled."""
 
     def __init__(self, scene, nodes: int = 40, rung: str = DEFAULT_RUNG, rtol: float = 1e-6, families: int = 1):
         self.scene, self.nodes, self.rung, self.rtol, self.families = scene, nodes, rung, rtol, families
-        self.model = generate(scene, nodes, rung, families, angle_parameter=True)
-        with tempfile.TemporaryDirectory() as tmp:
-            files = {name: Path(tmp, name).read_text() for name in write_sources(self.model, tmp)}
-        files.update({name: (RUNTIME / name).read_text() for name in ("solver.c", "solver.h")})
-        self._lib = ctypes.CDLL(str(shared_library(f"reduced_{rung}", files, flags=("-O2", "-std=c99"))))
+        check_generatable(scene, families)
+        # what the runtime's state means, as generate() lays it out (checked against it when compiling)
+        self.layout = rung_for(rung, nodes, scene.fibers.architecture == "spiral", families=families).layout
+        self.viscous = scene.material.has_viscous_branch and scene.fibers.architecture != "isotropic"
+        self.order = self.layout.stage_order(self.viscous)  # stage unknown k is natural unknown order[k]
+        self.n_w, self.parameters = len(self.order), parameters_of(scene, angle_parameter=True)
+        library = keyed_library(f"reduced_{rung}", source_key(scene, nodes, rung, families), lambda: self._sources(),
+                                flags=("-O2", "-std=c99"))
+        self._lib = ctypes.CDLL(str(library))
         self._lib.cx_core_size.restype = ctypes.c_size_t
         self._lib.cx_message.restype = ctypes.c_char_p
         self._core = ctypes.create_string_buffer(self._lib.cx_core_size())
         self._radius = scene.geometry.radius_m  # of the scene the state was reached for
         self._relaxed = False  # the state is a steady() one: steady(warm=True) may continue from it
 
-    @property
-    def viscous(self) -> bool:
-        return self.model.viscous
+    def _sources(self) -> dict[str, str]:
+        """The generated C (reduced.codegen) and the runtime's, to compile."""
+        model = generate(self.scene, self.nodes, self.rung, self.families, angle_parameter=True)
+        if not np.array_equal(model.order, self.order) or model.parameters != self.parameters:
+            raise RuntimeError(f"the generated {self.rung} is laid out otherwise than NativeModel reads it")
+        with tempfile.TemporaryDirectory() as tmp:
+            files = {name: Path(tmp, name).read_text() for name in write_sources(model, tmp)}
+        return files | {name: (RUNTIME / name).read_text() for name in ("solver.c", "solver.h")}
 
     def _check(self, scene):
         if structure_of(scene) != structure_of(self.scene):
@@ -84,7 +119,7 @@ class NativeModel:
         return (ctypes.c_double * len(values))(*values)
 
     def _check_theta(self, theta) -> None:
-        for value, parameter in zip(theta, self.model.parameters):
+        for value, parameter in zip(theta, self.parameters):
             if not parameter.minimum <= value <= parameter.maximum:  # NaN fails too
                 raise ValueError(f"{parameter.name} = {float(value):g} {parameter.unit} is outside the compiled model's range "
                                  f"[{parameter.minimum:g}, {parameter.maximum:g}]")
@@ -125,7 +160,7 @@ class NativeModel:
         for row in rows:
             self._check_inputs(row)
         rows = np.ascontiguousarray(rows)
-        self._initialize(theta_of(scene, self.model.parameters), rows[0], float(t_s[0]))
+        self._initialize(theta_of(scene, self.parameters), rows[0], float(t_s[0]))
         y, margin = np.empty((len(t_s) - 1, len(OUTPUT_KEYS))), np.empty(len(t_s) - 1)
         pointer = ctypes.POINTER(ctypes.c_double)
         self._call("cx_follow", ctypes.c_int(len(t_s)), t_s.ctypes.data_as(pointer), rows.ctypes.data_as(pointer),
@@ -142,14 +177,13 @@ class NativeModel:
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         """The current state as the rung's unknowns (reduced.ladder: layout order, lengths in m)
         and its viscous states q (zeros without a viscous branch): what reduced.run.state_quantities reads."""
-        model = self.model
-        w = np.empty(model.n_w)
+        w = np.empty(self.n_w)
         self._lib.cx_get_w(self._core, w.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
-        natural = np.empty(model.n_w)
-        natural[model.order] = w  # stage unknown k is natural unknown order[k]
-        size = model.layout.size
-        x = np.where(model.layout.is_position, natural[:size] * self._radius, natural[:size])
-        q = natural[size:] if model.viscous else np.zeros(model.layout.viscous_states)
+        natural = np.empty(self.n_w)
+        natural[self.order] = w
+        size = self.layout.size
+        x = np.where(self.layout.is_position, natural[:size] * self._radius, natural[:size])
+        q = natural[size:] if self.viscous else np.zeros(self.layout.viscous_states)
         return x, q
 
     def counters(self) -> dict:
@@ -166,7 +200,7 @@ class NativeModel:
         that way starts the load path afresh."""
         scene = self.scene if scene is None else scene
         self._check(scene)
-        theta, u = theta_of(scene, self.model.parameters), inputs_of(scene)
+        theta, u = theta_of(scene, self.parameters), inputs_of(scene)
         theta[FNEQ] = 0.0
         if warm and self._relaxed:
             self._check_theta(theta)
@@ -190,7 +224,7 @@ class NativeModel:
         self._check(scene)
         if not self.viscous:
             raise ValueError("the scene has no viscous branch: its response is instantaneous (use steady)")
-        protocol, theta, u = scene.protocol, theta_of(scene, self.model.parameters), inputs_of(scene)
+        protocol, theta, u = scene.protocol, theta_of(scene, self.parameters), inputs_of(scene)
         w_final = self.steady(scene)["peak_deflection_m"]
         self._initialize(theta, [u[0], 0.0, 0.0], protocol.activation_on_s)
         w_before = self.outputs()["peak_deflection_m"]

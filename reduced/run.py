@@ -21,24 +21,28 @@ import numpy as np
 from contractile import checked_range, inputs, quantities
 from contractile.results import LimitPointReached, RunFailed, SceneNotModelled, versions
 from contractile.reduced.averaged import FAMILIES, check_averageable
-from contractile.reduced.ladder import DEFAULT_RUNG, OUTPUT_NAMES, UnknownRung, check_rung, rung_for
+from contractile.reduced.ladder import DEFAULT_RUNG, OUTPUT_KEYS, OUTPUT_NAMES, UnknownRung, check_rung, rung_for
 from contractile.reduced.membrane import MembraneScene
 from contractile.reduced.steady import MembraneState, NoConvergence, _arguments, follow
 from contractile.reduced.dae import step_response
-from contractile.reduced.path import trace_past_limit
 
 DEFAULT_NODES = 80  # elements along the radius of `contractile run --model reduced`
 
 
-def state_quantities(state: MembraneState, rung, field_scale: float = 1.0, q=None) -> dict:
-    """docs/theory.md §7 from a rung's state: peak, volume and smallest principal stress from
-    the rung's outputs Function; centerline and twist from its profile."""
+def rung_outputs(state: MembraneState, rung, field_scale: float = 1.0, q=None) -> dict:
+    """The rung's outputs Function at the state, by OUTPUT_NAMES."""
+    q = np.zeros(state.layout.viscous_states) if q is None else q
+    y = rung.functions["outputs"](*_arguments(state.data, state.x, state.data.pressure, field_scale, q))
+    return dict(zip(OUTPUT_NAMES, np.array(y).ravel()))
+
+
+def state_quantities(state: MembraneState, y: dict) -> dict:
+    """docs/theory.md §7 from a rung's state: peak, volume and smallest principal stress from its
+    outputs there (y by OUTPUT_NAMES: rung_outputs, or the compiled model's, the same expressions);
+    centerline and twist from its profile."""
     prof = state.profile()
     rho, z = prof["rho"], prof["z"]
     twist = np.degrees(prof["psi"])
-    q = np.zeros(state.layout.viscous_states) if q is None else q
-    y = rung.functions["outputs"](*_arguments(state.data, state.x, state.data.pressure, field_scale, q))
-    y = dict(zip(OUTPUT_NAMES, np.array(y).ravel()))
     x_line = np.concatenate([-rho[::-1], rho[1:]])
     w_line = np.concatenate([z[::-1], z[1:]])
     slope, curvature = quantities.slope_and_curvature(x_line, w_line)
@@ -105,22 +109,25 @@ def run_scene(scene, out_dir, rung: str = DEFAULT_RUNG, nodes: int = DEFAULT_NOD
     except NoConvergence as stop:
         limit = _limit(scene, data, model, stage, stop)
         if past_limit and isinstance(limit, LimitPointReached):
+            from contractile.reduced.path import trace_past_limit  # here: scipy.sparse only where a path goes on
+
             x_last, tau_last = stop.last
             limit.last_state["past_limit"] = trace_past_limit(model, data, stage, q, x_last, tau_last, past_limit)
         raise limit from None
-    return _steady_result(scene, rung, model, MembraneState(layout, data, x, iterations), families, start,
+    state = MembraneState(layout, data, x, iterations)
+    return _steady_result(scene, rung, state, rung_outputs(state, model), families, start,
                           {"newton_iterations": iterations})
 
 
-def _steady_result(scene, rung: str, model, state: MembraneState, families: int, start: float, solver: dict) -> dict:
-    result = {"scene": scene.name, "model": "reduced", **state_quantities(state, model)}
+def _steady_result(scene, rung: str, state: MembraneState, y: dict, families: int, start: float, solver: dict) -> dict:
+    result = {"scene": scene.name, "model": "reduced", **state_quantities(state, y)}
     result["warnings"] = _warnings(scene, rung, result, families)
     result.update({
         "time": None, "t63_s": None, "t90_s": None, "instant_fraction": None,
         "wall_s": time.perf_counter() - start,
-        "size": {"count": model.layout.size, "unit": "states"},
+        "size": {"count": state.layout.size, "unit": "states"},
         "versions": versions(),
-        "solver": {"rung": rung, "nodes": None if rung == "cap" else model.layout.nodes, **solver},
+        "solver": {"rung": rung, "nodes": None if rung == "cap" else state.layout.nodes, **solver},
     })
     return result
 
@@ -135,12 +142,12 @@ def run_native(scene, native, past_limit: int = 0, orientation_average: bool = F
     if not scene.protocol.steady:
         raise SceneNotModelled("run_native solves the steady state; the time protocol runs on run_scene")
     start = time.perf_counter()
-    native.steady(scene, warm=True)
+    outputs = native.steady(scene, warm=True)
     x, _ = native.state()
-    model = rung_for(rung, nodes, scene.fibers.architecture == "spiral", families=native.families)
-    state = MembraneState(model.layout, MembraneScene.from_scene(scene, relaxed=True), x, 0)
+    state = MembraneState(native.layout, MembraneScene.from_scene(scene, relaxed=True), x, 0)
+    y = {name: outputs[key] for name, key in zip(OUTPUT_NAMES, OUTPUT_KEYS)}  # the generated C's, no rung built here
     counts = native.counters()
-    return _steady_result(scene, rung, model, state, native.families, start,
+    return _steady_result(scene, rung, state, y, native.families, start,
                           {"path": "compiled", "factorizations": counts["factorizations"], "residuals": counts["residuals"]})
 
 
@@ -172,7 +179,7 @@ def _run_transient(scene, rung: str, nodes: int, start: float, families: int = 1
     data = MembraneScene.from_scene(scene, relaxed=False)
     model = run["model"]
     final = MembraneState(model.layout, data, run["z"], 0)
-    result = {"scene": scene.name, "model": "reduced", **state_quantities(final, model.rung, q=run["x"])}
+    result = {"scene": scene.name, "model": "reduced", **state_quantities(final, rung_outputs(final, model.rung, q=run["x"]))}
     result.update(run["metrics"])
     result.update({
         "time": {"t_s": run["t_s"], "peak_deflection_m": run["peak_m"]},
@@ -195,11 +202,11 @@ def _limit(scene, data, rung, stage, stop: NoConvergence) -> Exception:
     if stage == "pressure":
         pressure = tau * data.pressure
         data_at = MembraneScene(**{**data.__dict__, "pressure": pressure})
-        return LimitPointReached("snap-through", pressure,
-                                 state_quantities(MembraneState(rung.layout, data_at, x, 0), rung, 0.0),
+        at = MembraneState(rung.layout, data_at, x, 0)
+        return LimitPointReached("snap-through", pressure, state_quantities(at, rung_outputs(at, rung, 0.0)),
                                  "the pressure path has no stable state beyond this load (pressure maximum)")
     if scene.load.field_mode == "nominal":
         return LimitPointReached("pull-in", np.sqrt(tau) * max(data.matrix_field, data.fiber_field),
-                                 state_quantities(state, rung, np.sqrt(tau)),
+                                 state_quantities(state, rung_outputs(state, rung, np.sqrt(tau))),
                                  "the field path has no stable state beyond this field (voltage pull-in)")
     return stop

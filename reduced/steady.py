@@ -12,7 +12,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse.linalg import splu
 
 from contractile.reduced.ladder import DEFAULT_RUNG, rung_for
 from contractile.reduced.membrane import MembraneLayout, MembraneRung, MembraneScene
@@ -49,6 +48,8 @@ def factorize(K):
     """Sparse LU of a (banded) Jacobian without pivoting: for the symmetric Hessian
     the diagonal of U holds the LDLᵀ pivots, all > 0 exactly when it is positive
     definite (a stable equilibrium). Single-threaded, no fill outside the band."""
+    from scipy.sparse.linalg import splu  # here: the compiled path imports this module, and never factorizes
+
     return splu(K.tocsc(), permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
 
 
@@ -64,7 +65,12 @@ def newton_loop(residual, jacobian, x0, tol: float, xtol: float, acceptable=None
         if np.abs(g).max() <= tol:
             return x, it
         J = jacobian(x)
-        dx = (factorize(J) if abs(J - J.T).max() == 0 else splu(J.tocsc())).solve(-g)
+        if abs(J - J.T).max() == 0:
+            dx = factorize(J).solve(-g)
+        else:
+            from scipy.sparse.linalg import splu  # here, as in factorize
+
+            dx = splu(J.tocsc()).solve(-g)
         if np.abs(dx).max() <= xtol:
             return x + dx, it + 1
         step = 1.0

@@ -11,7 +11,9 @@ from contractile import inputs
 
 from contractile.scene import load_scene
 from contractile.reduced.dae import step_response
-from contractile.reduced.native import NativeLimit, NativeModel
+from contractile.reduced import native as native_module
+from contractile.reduced.codegen import generate
+from contractile.reduced.native import NativeLimit, NativeModel, source_key
 from contractile.reduced.steady import solve_steady
 
 SPIRAL = "circle-spiral45-fiber12"
@@ -72,6 +74,21 @@ def test_another_structure_is_refused_by_name(compiled):
     _, _, model = compiled
     with pytest.raises(ValueError, match="circle-radial-fiber12.*another structure"):
         model.steady(load_scene("circle-radial-fiber12"))
+
+
+def test_a_cached_model_is_found_without_generating_its_c(compiled, monkeypatch):
+    """The cache finds the library by source_key: a model of the same scene (another protocol) generates
+    nothing and gives the same steady state; the key follows the scene's material, not its protocol; and
+    the state is laid out as the generated C lays it out."""
+    rung, scene, model = compiled
+    generated = generate(scene, NODES[rung], rung, angle_parameter=True)
+    assert list(model.order) == list(generated.order) and model.n_w == generated.n_w
+    monkeypatch.setattr(native_module, "generate", lambda *args, **kwargs: pytest.fail("generated a cached model's C"))
+    steady = load_scene(SPIRAL)
+    assert NativeModel(steady, NODES[rung], rung).steady()["peak_deflection_m"] == model.steady()["peak_deflection_m"]
+    assert source_key(steady, NODES[rung], rung, 1) == source_key(scene, NODES[rung], rung, 1)
+    assert source_key(load_scene(SPIRAL, ["material.mu_feq_ratio=2"]), NODES[rung], rung, 1) != \
+        source_key(scene, NODES[rung], rung, 1)
 
 
 def test_beyond_pullin_the_runtime_names_the_last_stable_field():

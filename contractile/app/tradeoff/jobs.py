@@ -128,7 +128,7 @@ def reduced(scene_name: str, rung: str, nodes: int, families: int, protocol: str
         model = _native(scene, rung, nodes, families)
     except ValueError as err:
         return _refusal(err)
-    size = f"{model.model.n_w} unknowns"
+    size = f"{model.n_w} unknowns"
     if protocol == "steady":
         model.steady()
         wall, y = median_wall(model.steady)
