@@ -15,8 +15,9 @@ calls doStep and reads all six outputs, the margin among them.
 - ramp: the pressure from 100 Pa to 1,200 Pa at 3 s, 90 % of the default shell's pressure
   maximum (1,327 Pa, benchmarks/extremes.py).
 
-Per protocol: the median step, the worst step (each step's median over the repeats, so that the
-host's noise is left out) and the median cost of reading the outputs alone. Beside the FMU,
+Per configuration, the wall time of building its FMU (generating and compiling it). Per protocol:
+the median step, the worst step (each step's median over the repeats, so that the host's noise is
+left out) and the median cost of reading the outputs alone. Beside the FMU,
 contractile.reduced.native's `follow` runs the fiber sine from Python. Each configuration's
 error against the full field on the default scene: the steady peak (the held run at 3 s,
 12 eta_bar after the field) and t90 of the step response (reduced.native, the same N).
@@ -91,7 +92,9 @@ def main(argv=None) -> None:
         rung, _, n = config.partition(":")
         nodes = int(n) if n else 1
         with tempfile.TemporaryDirectory() as tmp:
+            start = time.perf_counter()
             path = build(scene, Path(tmp, "m.fmu"), 2, nodes, rung)
+            build_s = time.perf_counter() - start
             driver, binary, guid = compile_driver(path, tmp)
             for h in opts.steps:
                 for name, shape, k, base, amplitude in PROTOCOLS:
@@ -117,7 +120,7 @@ def main(argv=None) -> None:
         records[config] = {"median_step_us": summary[-1][2], "worst_step_us": worst_us, "worst_over_median": summary[-1][3],
                            "worst_after_first_over_median": summary[-1][4], "read_fraction": summary[-1][5] / 100,
                            "peak_vs_full_field_percent": peak_error, "t90_vs_full_field_percent": t90_error,
-                           "native_follow_us": native}
+                           "native_follow_us": native, "build_s": build_s}
     print("\n| rung | N | sine at 1 ms: median step | worst/median | after the first step | read/step | "
           "reduced.native follow | peak vs full field | t90 vs full field |")
     print("|---|---|---|---|---|---|---|---|---|")
