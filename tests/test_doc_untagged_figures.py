@@ -15,7 +15,7 @@ import re
 from doc_figures import FIGURE, ROOT
 
 DOCUMENTS = ("README.md", "docs/validation.md", "docs/tradeoff/README.md", "docs/reduced.md", "docs/extremes.md",
-             "docs/model.md", "docs/theory.md")
+             "docs/model.md", "docs/theory.md", "docs/fmu.md", "docs/architecture.md")
 
 # Sections a command writes from its data, with the test that holds them to it.
 GENERATED = (
@@ -77,6 +77,22 @@ ALLOWED = {
         "1 % of the pressure",
         "0.1–1 % above the atmosphere", "within 1 % of 1",  # the pneumatic supply's range (§9.7)
         "lost 5 % of itself",  # the FMU's margin check (MARGIN_LOSS)
+    ],
+    "docs/fmu.md": [
+        "within 1 % of the full field on the peak and 2 % on t90",  # the default build's tolerance
+        "the fiber sine at 1 ms", "The fiber sine at 1 ms", "host's loop at 1 ms",  # the loop's protocols
+        "from a table at 0.5 s", "a 0.2 s step across",  # the example's and the recovery test's inputs
+        "whose internal step is 1 ms",  # the container's setting
+        "Pa, 1, 1, s, 1, 1, m, m",  # the parameters' units
+        "runs 0–3 s at a step of 1 ms", "3 s, 5 repeats by default",  # the default experiment, the benchmark's
+        "about 1e-3 at 1 ms",  # the bound at a 1 ms step
+        "lost 5 % of itself", "lose 5 % of itself", "within 5 % of the current state's",  # MARGIN_LOSS
+        "(5 % of the margin instead of a quarter)",
+        "at 1 % of the scene's pressure",  # the load path's start
+        "hold it to 10 % after every", "within 10 % at every",  # the margin tests' bound
+        "≤ 20 µs for the configuration", "≤ 1 µs for the cap", "worst step ≤ 10x the median",
+        "Reading the outputs ≤ 10 % of a step",  # the loop's goals (benchmarks/fmu.py)
+        "over 0.5 s, in Co-Simulation at 1 ms and 10 ms", "at the same 1 ms step",  # the loop tests' inputs
     ],
 }
 
