@@ -15,7 +15,7 @@ import re
 from doc_figures import FIGURE, ROOT
 
 DOCUMENTS = ("README.md", "docs/validation.md", "docs/tradeoff/README.md", "docs/reduced.md", "docs/extremes.md",
-             "docs/model.md", "docs/theory.md", "docs/fmu.md", "docs/architecture.md")
+             "docs/model.md", "docs/theory.md", "docs/fmu.md", "docs/architecture.md", "docs/control.md", "docs/system.md")
 
 # Sections a command writes from its data, with the test that holds them to it.
 GENERATED = (
@@ -93,6 +93,28 @@ ALLOWED = {
         "≤ 20 µs for the configuration", "≤ 1 µs for the cap", "worst step ≤ 10x the median",
         "Reading the outputs ≤ 10 % of a step",  # the loop's goals (benchmarks/fmu.py)
         "over 0.5 s, in Co-Simulation at 1 ms and 10 ms", "at the same 1 ms step",  # the loop tests' inputs
+    ],
+    "docs/control.md": [
+        "a 0.25 s lag",  # the example plant's input
+        "for 2.8 mm (within 0.2 %)", "within 1 % of the RTI's RMS",  # the tests' bounds
+        "default N = 10, h = 20 ms", "horizon 0.2 s (N = 10 at 20 ms)",  # the controller's settings
+        "stepped by fmpy every 20 ms", "within the 20 ms sample", "than the 20 ms sample",
+        "at 0.5, 1.5, 2.5 and 3.5 s", "of the 1.5 s step", "+20 % pressure at 2 s", "At 2 s the FMU's pressure",
+        # the reference's and the disturbance's inputs
+        "the error 0.5 s after it", "0.5 s on)", "0.5 s after the step", "after 1 s", "after the first second",
+        # the scoring windows (demo.SETTLE_S, the first second)
+        "| < 2 % |", "both < 2 %", "< 2 %; the noise", "back under 2 % of the span", "(required: 2 %)",
+        "against ≤ 1 ms", "against ≤ 5 ms",  # the goals
+        "within 1 % of the move", "On a 10 ms grid over 0.6 s",  # the transition's settings
+        "intervals of 0.05 s", "from 0.5 s on", "at h = 10 ms",  # recipe 2's inputs
+    ],
+    "docs/system.md": [
+        "for 3 s", "steps of 0.5–10 ms", "on a 0.5 ms grid",  # the coupling study's inputs
+        "| 0.5 ms | 1 ms | 2 ms | 5 ms | 10 ms |", "from 0.5 to 10 ms", "at 0.5–2 ms", "and 5–10 ms",
+        "At 1 L and 1 ms", "(1 ms)", "at 10 mL and 1 ms", "at 1 ms: ecos within", "at 1 ms and 1 L",
+        # the study's communication steps
+        "at ≤ 10 ms", "at ≤ 2 ms",  # the recommendation's settings
+        "100 → 200 Pa at 0.1 s", "opening at 0.1 s and shutting at 1.0 s",  # the protocols
     ],
 }
 
