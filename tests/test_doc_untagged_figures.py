@@ -109,9 +109,9 @@ ALLOWED = {
         "intervals of 0.05 s", "from 0.5 s on", "at h = 10 ms",  # recipe 2's inputs
     ],
     "docs/system.md": [
-        "for 3 s", "steps of 0.5–10 ms", "on a 0.5 ms grid",  # the coupling study's inputs
+        "tube, for 3 s", "steps of 0.5–10 ms", "on a 0.5 ms grid",  # the coupling study's inputs
         "| 0.5 ms | 1 ms | 2 ms | 5 ms | 10 ms |", "from 0.5 to 10 ms", "at 0.5–2 ms", "and 5–10 ms",
-        "At 1 L and 1 ms", "(1 ms)", "at 10 mL and 1 ms", "at 1 ms: ecos within", "at 1 ms and 1 L",
+        "At 1 L and 1 ms", "at 10 mL (1 ms)", "at 10 mL and 1 ms", "at 1 ms: ecos within", "at 1 ms and 1 L",
         # the study's communication steps
         "at ≤ 10 ms", "at ≤ 2 ms",  # the recommendation's settings
         "100 → 200 Pa at 0.1 s", "opening at 0.1 s and shutting at 1.0 s",  # the protocols
