@@ -50,7 +50,7 @@ def quick(tmp_path_factory):
 def test_quick_gives_a_row_for_each_model_and_names_what_it_read(quick):
     out, data = quick
     assert {p.name for p in out.iterdir()} == {f"circle-spiral45-fiber12{s}" for s in (".json", ".md", ".png")} | \
-        {"summary.json"}
+        {"summary.json", "rungs.json"}
     summary = json.loads((out / "summary.json").read_text())
     assert summary["scenes"] == ["circle-spiral45-fiber12"]
     assert summary["steady"]["shell"]["N12"]["errors"]["peak_deflection_m"]["scenes"]["circle-spiral45-fiber12"] == \
