@@ -109,8 +109,14 @@ def _compile(function: ca.Function) -> Path:
         return shared_library(function.name(), files)
 
 
+# The reduced rungs' Functions (compiled): straight-line arithmetic, which -O1 already schedules. -O3
+# calls them no faster and compiles them several times slower, minutes for the largest
+# (benchmarks/compile_flags.py; docs/architecture.md, "The suite's cost").
+GENERATED_FLAGS = ("-O1",)
+
+
 def _shared_library(name: str, source: str) -> Path:
-    return shared_library(name, {"kernel.c": source})
+    return shared_library(name, {"kernel.c": source}, GENERATED_FLAGS)
 
 
 def _cpu_identity() -> str:

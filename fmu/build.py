@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import os
 import platform
 import re
@@ -19,7 +20,8 @@ import tempfile
 import zipfile
 from pathlib import Path
 
-from contractile.kernels import c_compiler
+from contractile.kernels import c_compiler, cache_dir
+from contractile.results import write_file_atomic
 from contractile.fmu import ode
 from contractile.fmu.description import (build_description, description_xml, model_description, model_identifier,
                                          sources, write_parameter_header)
@@ -126,16 +128,25 @@ def prefix_symbols(identifier: str, src: Path, files) -> str:
 
 
 def _compile(command: list[str], system: str, src: Path, files, binary: Path) -> None:
+    """Compile `files` of `src` into `binary`, or copy the binary that the same sources, headers, command
+    and flags compiled before (the kernel cache, contractile.kernels.cache_dir): the compiler is the
+    build's whole cost (seconds to half a minute for the shell), and the same FMU is often rebuilt."""
     flags = WINDOWS_CFLAGS if system == "Windows" else CFLAGS
     libraries = [] if system == "Windows" else ["-lm"]
     binary.parent.mkdir(parents=True, exist_ok=True)
-    cmd = [*command, *flags, f"-I{src}", *[str(src / f) for f in files], "-o", str(binary), *libraries]
-    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=binary.parent)
-    if proc.returncode != 0:
-        raise FMUBuildError(f"compiling the FMU for {system} failed:\n{proc.stderr[-3000:]}")
-    for leftover in binary.parent.iterdir():  # zig's import library (.lib) and debug info (.pdb) on Windows
-        if leftover.suffix in (".lib", ".pdb", ".o", ".obj"):
-            leftover.unlink()
+    inputs = sorted((path.name, path.read_bytes()) for path in src.iterdir() if path.suffix in (".c", ".h"))
+    digest = hashlib.sha256(repr((inputs, list(files), command, flags, libraries)).encode()).hexdigest()[:20]
+    cached = cache_dir() / "fmu" / f"{digest}{binary.suffix}"
+    if not cached.exists():
+        cmd = [*command, *flags, f"-I{src}", *[str(src / f) for f in files], "-o", str(binary), *libraries]
+        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=binary.parent)
+        if proc.returncode != 0:
+            raise FMUBuildError(f"compiling the FMU for {system} failed:\n{proc.stderr[-3000:]}")
+        for leftover in binary.parent.iterdir():  # zig's import library (.lib) and debug info (.pdb) on Windows
+            if leftover.suffix in (".lib", ".pdb", ".o", ".obj"):
+                leftover.unlink()
+        write_file_atomic(cached, lambda tmp: shutil.copyfile(binary, tmp))
+    shutil.copyfile(cached, binary)
 
 
 def fmi_headers() -> Path:

@@ -44,6 +44,7 @@ def quiet_track(*args, **kwargs):
 
 
 @pytest.mark.regression
+@pytest.mark.slow
 def test_the_same_controller_on_its_own_model_and_on_the_fmu(scene, plant_fmu):
     """The membrane controller on the membrane itself and on the shell FMU, one reference. On its own model
     it tracks to < 0.1 um RMS after 1 s, so the gap between the two runs is the mismatch the feedback
@@ -63,6 +64,7 @@ def test_the_same_controller_on_its_own_model_and_on_the_fmu(scene, plant_fmu):
     assert field_gap[:, 1].mean() < -0.4
 
 
+@pytest.mark.slow
 def test_an_unreachable_reference_saturates_stably_with_a_warning(scene, plant_fmu):
     """+3 mm above the passive peak, beyond the reachable set (the controller model's static map within
     its limits): a warning before the run and one for the saturation; the matrix field at its limit, the
@@ -115,6 +117,7 @@ def drive(controller, plant, samples, expected=None):
     return np.array(applied), np.array(errors)
 
 
+@pytest.mark.slow
 def test_a_failed_solve_applies_the_last_plan_shifted_and_says_so(scene, plant_fmu):
     """Three QPs fail mid-run (samples 60-62): those samples apply the previous plan's next fields, a
     ControlWarning names each, and the run goes on tracking: within 2 % of the span (0.97 mm) over
@@ -135,6 +138,7 @@ def test_a_failed_solve_applies_the_last_plan_shifted_and_says_so(scene, plant_f
     assert np.sqrt(np.mean(errors[70:] ** 2)) < 0.02 * 0.97
 
 
+@pytest.mark.slow
 def test_consecutive_failed_solves_lose_the_plant(scene, plant_fmu):
     """Tuning.max_fallbacks = 4 and every QP failing from sample 10 on: samples 10-12 fall back with a
     warning, sample 13 raises PlantLost naming the count."""
@@ -172,6 +176,7 @@ def test_the_controller_refuses_misuse_with_a_clear_error(scene):
         Tuning(delay_samples=2)
 
 
+@pytest.mark.slow
 def test_the_python_plant_example_runs_and_tracks():
     """examples/control_python_plant.py, as a user runs it: a plant of their own (a lumped Python
     function, not our model, with an unannounced pressure rise) tracked within 20 um RMS after 1 s."""
@@ -182,6 +187,7 @@ def test_the_python_plant_example_runs_and_tracks():
     assert rms_um < 20.0
 
 
+@pytest.mark.slow
 def test_the_fmu_example_drives_the_fmu_through_fmpy(plant_fmu):
     """examples/control_fmu_fmpy.py on the session's FMU: the user's own fmpy loop, within 20 um RMS."""
     proc = subprocess.run([sys.executable, str(ROOT / "examples" / "control_fmu_fmpy.py"), str(plant_fmu)],
@@ -192,6 +198,7 @@ def test_the_fmu_example_drives_the_fmu_through_fmpy(plant_fmu):
 
 
 @pytest.mark.consistency
+@pytest.mark.slow
 def test_static_map_fields_give_the_target_and_the_map_shows_pull_in(scene):
     """The membrane's map at 100 Pa against contractile.reduced.steady (another path: pressure, then
     both fields together): the same peak on a grid point, and the fields it gives for a target hold that
@@ -219,6 +226,7 @@ def test_static_map_fields_give_the_target_and_the_map_shows_pull_in(scene):
         assert Path(m.plot(Path(tmp, "map.png"), target, 5.0)).stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_the_fastest_transition_beats_the_plain_step_and_the_loop_is_needed_on_the_fmu(scene, plant_fmu):
     """The cap's fastest move from rest to +0.5 mm: it arrives within 1 % of the move in a few samples
     of 10 ms, where the plain step to the holding field waits for the viscous branch (> 0.3 s). Played
@@ -255,6 +263,7 @@ def test_control_demo_command_writes_the_plot_and_refuses_a_bad_rung(tmp_path):
 
 
 @pytest.mark.regression
+@pytest.mark.slow
 def test_the_optional_no_wrinkling_constraint_lifts_the_fmus_smallest_stress(scene, plant_fmu):
     """Tuning(no_wrinkling=True) keeps the controller model's smallest principal stress >= 0 (soft, first
     order, at the estimate; the FMU's stress is not read): on the FMU the smallest stress of the demo's
@@ -270,6 +279,7 @@ def test_the_optional_no_wrinkling_constraint_lifts_the_fmus_smallest_stress(sce
 
 
 @pytest.mark.consistency
+@pytest.mark.slow
 def test_daqp_called_directly_gives_the_fields_of_casadis_qpoases(scene, plant_fmu):
     """The QP by DAQP's own interface (the default) and by qpOASES through casadi.conic (another solver,
     another interface), on the same 1 s of the demo's task: the same fields to 1e-4 MV/m (4.8e-5 measured:

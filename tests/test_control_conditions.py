@@ -15,6 +15,8 @@ import pytest
 from contractile.control import PlantLost, demo
 from contractile.control.controller import ControlWarning
 
+pytestmark = pytest.mark.slow  # closed loops on the shell FMU, each a few hundred samples
+
 
 @pytest.fixture(scope="module")
 def scene():

@@ -31,7 +31,6 @@ MEASURE = re.compile(r"(?<![\w.^/−-])[−+-]?\d[\d,.]*(?:e[−+-]?\d+)?(?:\s?[
 # Not measured: each phrase, as the text writes it, with the figure inside it.
 ALLOWED = {
     "README.md": [
-        "takes more than about 20 s",  # the slow marker's definition
         "within 0.3 % of its mesh-converged value",  # the reference's tolerance (reference_build.TOLERANCE)
         "inputs set every 1 ms step",  # the loop benchmark's protocol
         "within 1 % (peak) and 2 % (t90)",  # the default build's documented tolerance

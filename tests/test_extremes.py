@@ -1,10 +1,11 @@
 """The extremes suite: every model through the corners of its inputs (benchmarks/extremes.py).
 
 Each corner must end as it says (converged to an answer its check supports, a
-limit point reported as such, or a refusal naming the input), within its wall-time
-bound; pytest-timeout stops a hang. Where the model takes viscous steps far beyond
-η̄, the seed paper's explicit Euler update, driven by the same steps, must diverge
-where ours holds. The table in docs/validation.md is this suite's output.
+limit point reported as such, or a refusal naming the input); pytest-timeout stops a
+hang. Its wall time against its bound is the benchmark's figure (docs/validation.md's
+table), not asserted here: a cold kernel cache or a busy machine would make it a timed
+test. Where the model takes viscous steps far beyond η̄, the seed paper's
+explicit Euler update, driven by the same steps, must diverge where ours holds. The table in docs/validation.md is this suite's output.
 """
 
 from __future__ import annotations
@@ -17,21 +18,16 @@ from sources import load_script
 
 extremes = load_script("benchmarks/extremes.py")
 CORNERS = {corner.id: corner for corner in extremes.corners() if corner.in_suite}
-HEAVY = {"fullfield", "fullfield-3d", "fmu", "fmu-membrane"}  # axi-coarse solves, FMU compilations
 
 
-def _marks(corner):
-    marks = [pytest.mark.timeout(300)]
-    return marks + [pytest.mark.slow] if corner.model in HEAVY else marks
-
-
-@pytest.mark.parametrize("corner_id", [pytest.param(c.id, marks=_marks(c), id=c.id) for c in CORNERS.values()])
-def test_the_corner_ends_as_it_says_within_its_bound(corner_id):
+@pytest.mark.slow  # every model, each structure compiled first: minutes from a cold kernel cache
+@pytest.mark.timeout(300)
+@pytest.mark.parametrize("corner_id", list(CORNERS))
+def test_the_corner_ends_as_it_says(corner_id):
     corner = CORNERS[corner_id]
     outcome = corner.run()
     assert outcome.status == corner.expect, outcome
     assert outcome.passed, outcome.check
-    assert outcome.wall_s <= extremes.BOUND_S[corner.model], outcome
     if outcome.baseline:
         assert outcome.baseline.startswith("explicit Euler fails"), outcome.baseline
 

@@ -374,6 +374,7 @@ def test_no_memory_error_or_leak_under_valgrind(fmus, tmp_path):
     assert "ERROR SUMMARY: 0 errors" in proc.stderr and "All heap blocks were freed" in proc.stderr
 
 
+@pytest.mark.slow
 def test_the_fmpy_example_runs_and_its_interfaces_agree(tmp_path):
     """examples/fmu_in_fmpy.py, the guide's runnable example (docs/fmu.md)."""
     example = load_script("examples/fmu_in_fmpy.py")
@@ -468,6 +469,7 @@ def test_directional_derivatives_are_the_finite_differences_of_the_equilibrium(f
         f.freeInstance()
 
 
+@pytest.mark.slow
 def test_model_exchange_jacobian_of_the_rates_is_the_finite_difference():
     """ME: d(der q)/dq along a seed, against central differences of SetContinuousStates
     (tolerance 1e-10: each difference solves the equilibrium to 1e-13, so the quotient over
@@ -598,6 +600,7 @@ def test_an_fmu_exposes_only_the_parameters_that_can_act_in_its_scene(fmus, caps
     assert "parameter eta_bar cannot act" in logged
 
 
+@pytest.mark.slow
 def test_the_loop_benchmark_runs_a_hosts_loop(fmus, tmp_path):
     """benchmarks/fmu.py's C host (fmu_driver.c `loop`): the input set every step, doStep, every output read."""
     drivers = load_script("benchmarks/fmu_driver.py")

@@ -13,6 +13,8 @@ from contractile.reduced.ladder import DEFAULT_RUNG
 from contractile.scene import DEFAULT_SCENE
 from contractile.tolerances import tolerance
 
+pytestmark = pytest.mark.slow  # builds FMUs and runs them against the full field
+
 
 def _errors(nodes: int) -> tuple[float, float]:
     errors = compiled_errors(DEFAULT_SCENE, DEFAULT_RUNG, nodes)

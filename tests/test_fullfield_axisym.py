@@ -27,6 +27,7 @@ def test_axisymmetric_tangent_is_exact(scene_name, mode_override):
     assert np.abs(K @ v - fd).max() < 1e-6 * np.abs(fd).max()
 
 
+@pytest.mark.slow
 def test_axisymmetric_mode_converges_in_the_mesh():
     scene = load_scene("circle-isotropic-passive")
     peaks = [solve_steady(scene, level).peak_deflection_m for level in ("axi-coarse", "axi-medium", "axi-fine")]
@@ -35,6 +36,7 @@ def test_axisymmetric_mode_converges_in_the_mesh():
 
 
 @pytest.mark.consistency
+@pytest.mark.slow
 def test_3d_solver_converges_toward_the_axisymmetric_solution():
     """The 3D solid converges toward the axisymmetric solid of the same equations as its mesh is refined.
     """

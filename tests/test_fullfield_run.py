@@ -81,6 +81,7 @@ def test_zone_activation_breaks_the_symmetry(tmp_path):
 
 
 @pytest.mark.validation
+@pytest.mark.slow
 def test_voltage_scene_meets_pull_in_and_reports_it(tmp_path, capsys):
     """The pull-in lies just above the classical membrane's 9.7174 MV/m (tests/classical_membrane.py):
     the solid also bends and the coarse 3D mesh is stiff (measured +1.7 %; axi-fine +0.69 %, 3D medium
@@ -103,6 +104,7 @@ def test_voltage_scene_meets_pull_in_and_reports_it(tmp_path, capsys):
 
 
 @pytest.mark.validation
+@pytest.mark.slow
 def test_a_stalled_pressure_path_is_the_snap_through_at_the_pressure_maximum(tmp_path, capsys):
     """circle-isotropic-passive at 1200 Pa passes the inflated sheet's pressure maximum. The
     apex-controlled walk (fullfield/limit.py) finds the pressure falling again: exit 3, the

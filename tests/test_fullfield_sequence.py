@@ -71,6 +71,7 @@ def test_the_second_order_correction_keeps_the_linearised_dilatation(moved_state
     assert corrected < 1e-3 * plain
 
 
+@pytest.mark.slow
 def test_the_sequenced_steady_state_is_the_load_path_state_in_one_newton_solve():
     scene = load_scene("circle-zones-a")  # zones: pressure and field stages, no symmetry
     walked = solve_steady(scene, "medium", sequence=False)

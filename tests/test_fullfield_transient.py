@@ -31,6 +31,7 @@ def test_matrix_step_is_partly_instantaneous_then_viscous(matrix_step):
     assert np.all(np.diff(w) > -1e-12)  # a monotone approach: no overshoot
 
 
+@pytest.mark.slow
 def test_time_protocol_converges_in_the_step_size(matrix_step):
     """Second order: with every step halved t90 moves by less than 0.1 % (backward Euler's
     first-order update moved it by 1 % on this schedule)."""

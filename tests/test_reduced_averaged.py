@@ -19,6 +19,7 @@ REFERENCE_DIR = reference_dir()
 
 
 @pytest.mark.validation
+@pytest.mark.slow
 def test_the_averaged_fiber_energy_is_the_closed_form_mean_over_directions():
     """With I4(α) = a + b cos 2α (no twist: C_ρθ = 0), the mean of μ_f/4 (I4 − 1)² over α is
     μ_f/4 ((a − 1)² + b²/2), a = (C_ρρ + C_θθ)/2, b = (C_ρρ − C_θθ)/2, element by element.
@@ -45,6 +46,7 @@ def test_the_averaged_fiber_energy_is_the_closed_form_mean_over_directions():
 
 
 @pytest.mark.parametrize("rung", ["membrane", "shell"])
+@pytest.mark.slow
 def test_the_steady_state_does_not_depend_on_the_number_of_families(rung):
     """Relaxed (q = 0), the fiber energy is a degree-2 trigonometric polynomial in 2α: exact from K = 3."""
     scene = load_scene("circle-fiber12")
@@ -52,6 +54,7 @@ def test_the_steady_state_does_not_depend_on_the_number_of_families(rung):
     assert peaks[0] == pytest.approx(peaks[1], rel=1e-10)
 
 
+@pytest.mark.slow
 def test_uniform_fibers_are_refused_unless_the_average_is_asked_for_and_it_runs_on_the_shell(tmp_path):
     scene = load_scene("circle-fiber12")
     with pytest.raises(SceneNotModelled, match="--orientation-average"):
@@ -64,6 +67,7 @@ def test_uniform_fibers_are_refused_unless_the_average_is_asked_for_and_it_runs_
     assert result["solver"]["rung"] == "shell" and "averaged over 6 orientations" in result["warnings"][0]
 
 
+@pytest.mark.slow
 def test_the_averaged_time_response_relaxes_to_its_steady_state(tmp_path):
     scene = load_scene("circle-fiber12", ["protocol.steady=false"])
     result = run_scene(scene, tmp_path, rung="membrane", nodes=12, orientation_average=True)
@@ -78,6 +82,7 @@ def test_the_averaged_time_response_relaxes_to_its_steady_state(tmp_path):
     ("membrane", 40, "circle-passive", 0.0187), ("membrane", 40, "circle-fiber12", 0.0484),
     ("membrane", 40, "circle-matrix10", -0.0215),
     ("shell", 40, "circle-passive", 0.0027), ("shell", 40, "circle-fiber12", -0.0021), ("shell", 40, "circle-matrix10", 0.0107)])
+@pytest.mark.slow
 def test_the_error_against_the_3d_full_field_is_the_documented_one(rung, nodes, scene, documented):
     """Against the 3D reference at `paper` (reference/fullfield/, within 0.1 % of converged), at
     N = 40, each error is the one docs/reduced.md records, to 0.1 point: membrane +1.9 %, +4.8 %,
@@ -97,6 +102,7 @@ def delayed_t63_s(data, t_on_s):
 
 
 @pytest.mark.validation
+@pytest.mark.slow
 def test_the_averaged_instant_fraction_and_relaxation_are_the_3d_solids(tmp_path):
     """The 3D default protocol at `paper` (reference/fullfield/): 0.92433 of the relaxed change
     at once (medium 0.92627, fine 0.92487); the averaged shell at N = 40 gives 0.92617. Its t63

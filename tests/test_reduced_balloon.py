@@ -40,6 +40,7 @@ def classical():
 
 
 @pytest.mark.validation
+@pytest.mark.slow
 def test_the_shooting_solution_and_the_rung_agree_at_the_bias_pressure(classical):
     """The membrane rung's height at 100 Pa, Richardson-extrapolated from N = 80 and 160, is the classical membrane's to 2e-5.
 

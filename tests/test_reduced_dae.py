@@ -56,6 +56,7 @@ def test_idas_response_relaxes_to_the_steady_state(idas):
 
 @pytest.mark.validation
 @pytest.mark.parametrize("rung", ["membrane", "shell"])
+@pytest.mark.slow
 def test_the_response_scales_with_eta_bar_whatever_its_size(rung):
     """Quasi-static, η̄ is the protocol's only time scale: t90/η̄ is the same at 1e-4 s as at the
     default 0.25 s, to the sampling's resolution (quantities.response_times refines it near the step;

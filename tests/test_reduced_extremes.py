@@ -32,6 +32,7 @@ def test_stiff_viscosity_relaxes_within_the_step_and_slow_viscosity_freezes():
 
 
 @pytest.mark.parametrize("rung", ["membrane", "shell"])
+@pytest.mark.slow
 def test_fiber_stiffness_from_zero_to_one_hundred(rung):
     """Stiffer fibers: a passive sheet bulges less, and the active fiber stress (a fixed
     T0 pulling the fibers shorter) flattens it less, because the fibers resist it
@@ -60,6 +61,7 @@ def test_thickness_over_radius_from_one_to_twenty_percent(rung):
 
 
 @pytest.mark.parametrize("rung", ["cap", "membrane", "shell"])
+@pytest.mark.slow
 def test_the_field_up_to_pullin_converges_and_beyond_is_the_limit_point(rung, tmp_path):
     scene = "circle-isotropic-matrix10-voltage"
     with pytest.raises(LimitPointReached) as limit:

@@ -41,6 +41,7 @@ def peak(name, nodes, overrides=()):
     return solve_steady(load_scene(name, list(overrides)), nodes, rung="membrane").profile()["z"][0]
 
 
+@pytest.mark.slow
 def test_membrane_rung_converges_in_N_at_second_order():
     w = [peak("circle-isotropic-passive", n) for n in (20, 40, 80)]
     order = np.log2(abs(w[1] - w[0]) / abs(w[2] - w[1]))

@@ -25,6 +25,7 @@ def compiled(request):
     return rung, scene, NativeModel(scene, NODES[rung], rung)
 
 
+@pytest.mark.slow
 def test_the_steady_state_is_the_casadi_models(compiled):
     rung, scene, model = compiled
     native = model.steady()
@@ -33,6 +34,7 @@ def test_the_steady_state_is_the_casadi_models(compiled):
     assert native["pullin_margin"] > 0
 
 
+@pytest.mark.slow
 def test_other_parameters_of_the_same_structure_continue_from_the_compiled_ones(compiled):
     """Geometry, material and loads are inputs: the load path continues θ from the compiled defaults."""
     rung, _, model = compiled
@@ -43,6 +45,7 @@ def test_other_parameters_of_the_same_structure_continue_from_the_compiled_ones(
 
 
 @pytest.mark.consistency
+@pytest.mark.slow
 def test_the_time_response_is_the_casadi_models(compiled):
     """The compiled path's time response is the CasADi model's.
     """
@@ -55,6 +58,7 @@ def test_the_time_response_is_the_casadi_models(compiled):
     assert native["final_relaxed_peak_deflection_m"] == pytest.approx(idas["final_relaxed_peak_deflection_m"], rel=1e-8)
 
 
+@pytest.mark.slow
 def test_a_warm_steady_state_is_the_cold_one(compiled):
     """steady(warm=True) continues from the last steady state (a sweep's next case): the same
     equilibrium as the load path from its start, for other parameters, loads and spiral angles."""
@@ -68,12 +72,14 @@ def test_a_warm_steady_state_is_the_cold_one(compiled):
     assert len(set(cold)) == len(cold)  # four different states
 
 
+@pytest.mark.slow
 def test_another_structure_is_refused_by_name(compiled):
     _, _, model = compiled
     with pytest.raises(ValueError, match="circle-radial-fiber12.*another structure"):
         model.steady(load_scene("circle-radial-fiber12"))
 
 
+@pytest.mark.slow
 def test_beyond_pullin_the_runtime_names_the_last_stable_field():
     scene = load_scene("circle-isotropic-matrix10-voltage")
     model = NativeModel(scene, 12, "membrane")
@@ -84,6 +90,7 @@ def test_beyond_pullin_the_runtime_names_the_last_stable_field():
         solve_steady(below, 12, rung="membrane").profile()["z"][0], rel=1e-8)
 
 
+@pytest.mark.slow
 def test_parameters_outside_the_compiled_range_are_refused_by_name(compiled):
     _, _, model = compiled
     with pytest.raises(ValueError, match="eta_bar = 1e-06 s is outside"):

@@ -10,6 +10,7 @@ from contractile.app import cli
 from contractile.results import read_result
 
 
+@pytest.mark.slow
 def test_spiral_scene_gives_a_valid_result(tmp_path):
     """The volume is the one the rung's own meridian encloses: by Pappus, 2π times the first moment
     about the axis of the polygon (axis, meridian (r, z), base), from Green's theorem, a formula
@@ -33,6 +34,7 @@ def test_spiral_scene_gives_a_valid_result(tmp_path):
     assert result["centerline"]["x_m"][0] == pytest.approx(-0.01)
 
 
+@pytest.mark.slow
 def test_circumferential_activation_leaves_almost_no_hoop_stress(tmp_path):
     """The membrane becomes a cone whose smallest principal (hoop) stress is ~0."""
     assert cli.main(["run", "circle-circumferential-fiber12", "--model", "reduced", "--rung", "membrane", "--nodes", "40", "--out", str(tmp_path)]) == 0
@@ -43,6 +45,7 @@ def test_circumferential_activation_leaves_almost_no_hoop_stress(tmp_path):
 
 
 @pytest.mark.validation
+@pytest.mark.slow
 def test_voltage_scene_pulls_in_at_the_classical_membranes_field(tmp_path, capsys):
     """The membrane rung at N = 40 against the classical membrane's pull-in, 9.7174 MV/m
     (tests/classical_membrane.py): measured −5e-5, its second-order discretisation error.
@@ -74,6 +77,7 @@ def test_what_the_reduced_model_cannot_do_is_refused(scene, override, message, t
     assert not (tmp_path / "result.json").exists()
 
 
+@pytest.mark.slow
 def test_time_protocol_gives_a_step_response(tmp_path):
     assert cli.main(["run", "circle-spiral45-fiber12", "--model", "reduced", "--rung", "membrane", "--nodes", "40",
                      "--set", "protocol.steady=false", "--out", str(tmp_path)]) == 0

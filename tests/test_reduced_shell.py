@@ -29,6 +29,7 @@ def _peak(scene, nodes: int) -> float:
 
 
 @pytest.mark.validation
+@pytest.mark.slow
 def test_small_deflection_is_mindlins_clamped_plate():
     """At small deflection the shell rung is Mindlin's clamped plate.
 
@@ -41,6 +42,7 @@ def test_small_deflection_is_mindlins_clamped_plate():
     assert errors[1] < 3e-4 and errors[0] / errors[1] > 3.5  # second order in the element size
 
 
+@pytest.mark.slow
 def test_a_thin_shell_becomes_the_membrane():
     """At fixed p/H (the membrane state of 0.5 mm at 100 Pa) the bending (∝ H³) vanishes,
     and the bottom-face load differs from the mid-surface's by O(H κ): the difference
@@ -56,6 +58,7 @@ def test_a_thin_shell_becomes_the_membrane():
     assert differences[0] / differences[1] == pytest.approx(2.0, rel=0.1)
 
 
+@pytest.mark.slow
 def test_bending_and_the_bottom_face_load_make_the_sheet_stiffer_than_the_membrane():
     scene = load_scene("circle-isotropic-passive")
     assert _peak(scene, 40) < solve_steady(scene, 80, rung="membrane").x[0]

@@ -14,6 +14,8 @@ from contractile.reference import reference_dir
 from contractile.reduced.run import run_scene
 from contractile.tolerances import tolerance
 
+pytestmark = pytest.mark.slow  # every rung at the validated N = 80: each structure is compiled first (minutes from a cold cache)
+
 REFERENCE_DIR = reference_dir()
 
 

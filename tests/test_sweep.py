@@ -77,6 +77,7 @@ def _kill_a_busy_worker(client, out: Path) -> str:
     raise AssertionError("no case finished within 120 s")
 
 
+@pytest.mark.slow
 def test_a_worker_killed_mid_sweep_loses_nothing_and_duplicates_nothing(client, tmp_path):
     spec = _spec(tmp_path, PYTHON)
     out = tmp_path / "sweep"
@@ -100,6 +101,7 @@ def test_a_worker_killed_mid_sweep_loses_nothing_and_duplicates_nothing(client, 
         assert {q: swept[q] for q in QUANTITIES} == {q: serial[case.name][q] for q in QUANTITIES}, case.name
 
 
+@pytest.mark.slow
 def test_an_interrupted_sweep_reruns_only_its_missing_cases(client, tmp_path):
     spec_path = tmp_path / "spec.toml"
     spec_path.write_text(PYTHON.replace("nodes = 20", "nodes = 30"))
@@ -131,6 +133,7 @@ def test_an_interrupted_sweep_reruns_only_its_missing_cases(client, tmp_path):
     assert [r["outcome"] for r in rows] == ["result"] * len(spec.cases)
 
 
+@pytest.mark.slow
 def test_bad_cases_are_recorded_and_the_others_run(client, tmp_path):
     """A field past pull-in gives limit.json, a negative modulus error.json naming the key; the rest result.json."""
     spec = _spec(tmp_path, """
@@ -164,6 +167,7 @@ nodes = 12
     assert {p.name for p in paths} >= {"table.csv", "map.png", "against_material.mu_kPa.png"}
 
 
+@pytest.mark.slow
 def test_the_command_on_a_running_scheduler_writes_the_table_and_plots(client, tmp_path, capsys):
     spec = tmp_path / "spec.toml"
     spec.write_text(SPIRAL.replace("num = 4", "num = 2").replace("[0.5, 2, 5]", "[1]"))

@@ -128,6 +128,7 @@ def test_the_supply_has_no_memory_error_or_leak_under_valgrind(supply_fmus, tmp_
     assert "ERROR SUMMARY: 0 errors" in proc.stderr and "All heap blocks were freed" in proc.stderr
 
 
+@pytest.mark.slow
 def test_the_ssp_validates_against_the_standards_schema_and_a_broken_one_does_not(ssps, tmp_path):
     assert validate(ssps["weak"]) == []
     broken = tmp_path / "broken.ssp"
@@ -143,6 +144,7 @@ def test_the_ssp_validates_against_the_standards_schema_and_a_broken_one_does_no
 
 
 @pytest.mark.consistency
+@pytest.mark.slow
 def test_the_engine_meets_the_monolithic_solve_at_1ms_and_weak_coupling(ssps):
     """ecos at 1 ms on the weakest dead volume of the measured table (1 L here too), against
     IDAS on the monolithic DAE: within twice the measured error."""
@@ -158,6 +160,7 @@ def test_the_engine_meets_the_monolithic_solve_at_1ms_and_weak_coupling(ssps):
     assert ref["pressure_Pa"][-1] > 190.0  # the chamber has followed the source most of the way
 
 
+@pytest.mark.slow
 def test_the_stiff_circuit_warns_fails_by_name_and_the_iterated_exchange_holds_it(ssps, tmp_path, capsys):
     status = main(["system", "run", str(ssps["stiff"]), "--step", "1e-3", "--until", "1", "--out", str(tmp_path)])
     err = capsys.readouterr().err
@@ -169,6 +172,7 @@ def test_the_stiff_circuit_warns_fails_by_name_and_the_iterated_exchange_holds_i
     assert (tmp_path / "system.png").exists() and np.all(table["supplypressure_Pa"] > 99.0)
 
 
+@pytest.mark.slow
 def test_the_weak_circuit_runs_without_a_warning_and_writes_units(ssps, tmp_path, capsys):
     assert main(["system", "run", str(ssps["weak"]), "--step", "1e-3", "--until", "0.2", "--out", str(tmp_path)]) == 0
     assert "warning" not in capsys.readouterr().err
