@@ -18,6 +18,7 @@ from contractile.reduced.steady import solve_steady
 SPIRAL = "circle-spiral45-fiber12"
 
 
+@pytest.mark.slow
 def test_stiff_viscosity_relaxes_within_the_step_and_slow_viscosity_freezes():
     """η̄ = 1e-4 s: relaxed long before the first sample (the peak is the relaxed steady
     value to 1e-6); η̄ = 1e4 s: frozen over the 3 s protocol (the peak stays at the instant)."""
@@ -48,6 +49,7 @@ def test_fiber_stiffness_from_zero_to_one_hundred(rung):
 
 
 @pytest.mark.parametrize("rung", ["membrane", "shell"])
+@pytest.mark.slow
 def test_thickness_over_radius_from_one_to_twenty_percent(rung):
     """H/R = 0.01 and 0.2 at the same p R/H: a thin sheet and a thick plate both converge; the
     thick one bends more than it stretches, so it deflects less than the membrane predicts."""
@@ -74,6 +76,7 @@ def test_the_field_up_to_pullin_converges_and_beyond_is_the_limit_point(rung, tm
 
 
 @pytest.mark.parametrize("rung", ["membrane", "shell"])
+@pytest.mark.slow
 def test_past_pullin_the_path_continues_as_asked_with_the_field_falling(rung, tmp_path, capsys):
     """`--past-limit 8`: the run still stops at pull-in (exit 3, the line, limit.json), and
     limit.json carries 8 states beyond it by arc length. They leave the limit state

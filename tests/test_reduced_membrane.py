@@ -51,6 +51,7 @@ def test_membrane_rung_converges_in_N_at_second_order():
 
 @pytest.mark.validation
 @pytest.mark.parametrize("pressure", [1.0, 0.1])
+@pytest.mark.slow
 def test_small_pressure_limit_is_hencky(pressure):
     """At small pressure the membrane rung's peak is Hencky's w0 = c a (p a/(E h))^(1/3).
 
@@ -80,6 +81,7 @@ def test_hencky_coefficient_for_an_incompressible_membrane():
     assert foppl_hencky_centre_deflection(P, 1.0, 1.0, 1.0, nu=0.3) / P ** (1 / 3) == pytest.approx(0.653, abs=1e-3)
 
 
+@pytest.mark.slow
 def test_spiral_membrane_twists_and_activation_twists_more():
     twist = {}
     for kind in ("passive", "fiber12"):

@@ -99,6 +99,7 @@ def test_a_homogeneous_free_sheet_of_shell_elements_pulls_in_where_the_law_says(
 
 
 @pytest.mark.validation
+@pytest.mark.slow
 def test_a_suction_bulges_the_shell_down_as_far_as_the_pressure_lifts_it():
     """The solid is symmetric under p → −p to 2e-5 (tests/test_fullfield_axisym.py): pushing its
     bottom face and pulling its top face are one load, as J = 1 keeps the volume between them.

@@ -245,6 +245,7 @@ def _numbers(value, key=""):
 
 
 @pytest.mark.consistency
+@pytest.mark.slow
 def test_the_compiled_path_writes_the_python_paths_files(tmp_path):
     """Six cases of the spiral sweep (two spiral angles far apart, three modulus ratios) through both
     paths, in this process: the same result.json keys and text fields, every number within 1e-8 of
