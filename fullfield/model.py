@@ -38,33 +38,66 @@ class SparseAssembler:
     """Sums element blocks into a CSR matrix over the free dofs, with the
     sparsity pattern and the CSR slot of every block entry (int32, −1 where a dof
     is pinned) computed once; the slots let element blocks be summed into the
-    matrix chunk by chunk (SolidSheet._element_sums)."""
+    matrix chunk by chunk (SolidSheet._element_sums).
+
+    A block lists its dofs node by node (dof 3n + i, the same components for every
+    node). The pattern is made from the node pairs (64 per hexahedron, not 576 dof
+    pairs) as full 3 × 3 blocks, every element coupling all three dofs of its nodes:
+    node row m with neighbours c_0 < … < c_{k−1} (node-pair slots p_m … p_m + k − 1)
+    gives dof rows 3m + i with columns 3c_j + l, entry (3m + i, 3c_j + l) at
+    9 p_m + 3k i + 3j + l; the pinned dofs' rows and columns are then dropped. The
+    same CSR as sorting the dof pairs."""
 
     def __init__(self, blocks: list[np.ndarray], free: np.ndarray):
-        n_dof = free.size
-        index = np.full(n_dof, -1)
-        index[free] = np.arange(free.sum())
         self.n = int(free.sum())
+        index = np.full(free.size, -1)
+        index[free] = np.arange(self.n)
         self.index = index
-        keys, keeps = [], []
-        for dofs in blocks:
-            fi = index[dofs]
-            rows = np.repeat(fi[:, :, None], dofs.shape[1], axis=2).ravel()
-            cols = np.repeat(fi[:, None, :], dofs.shape[1], axis=1).ravel()
+        node_has_free = free.reshape(-1, 3).any(axis=1)
+        node_index = np.full(node_has_free.size, -1)
+        node_index[node_has_free] = np.arange(int(node_has_free.sum()))
+        n_nodes = int(node_has_free.sum())
+        layouts = [_node_layout(dofs) for dofs in blocks]  # (nodes of each block, components per node)
+        keys = []
+        for nodes, _ in layouts:
+            rows, cols = node_index[np.repeat(nodes, nodes.shape[1], axis=1)], node_index[np.tile(nodes, nodes.shape[1])]
             keep = (rows >= 0) & (cols >= 0)
-            keeps.append(keep)
-            keys.append(rows[keep].astype(np.int64) * self.n + cols[keep])
-        unique, slot = np.unique(np.concatenate(keys), return_inverse=True)
-        rows = (unique // self.n).astype(np.int32)
-        self.cols = (unique % self.n).astype(np.int32)
-        self.nnz = unique.size
-        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=self.n))]).astype(np.int32)
-        self.block_slots, offset = [], 0
-        for dofs, keep in zip(blocks, keeps):
-            slots = np.full(keep.size, -1, dtype=np.int32)
-            slots[keep] = slot[offset:offset + keep.sum()]
-            offset += keep.sum()
-            self.block_slots.append(slots.reshape(dofs.shape[0], -1))
+            keys.append(rows[keep].astype(np.int64) * n_nodes + cols[keep])
+        pairs = np.sort(np.concatenate(keys))
+        pairs = pairs[np.concatenate([[True], pairs[1:] != pairs[:-1]])]  # unique (np.unique's hashing is slower here)
+        pair_rows, pair_cols = pairs // n_nodes, pairs % n_nodes
+        degree = np.bincount(pair_rows, minlength=n_nodes)
+        pair_ptr = np.concatenate([[0], np.cumsum(degree)])
+        # the full 3 × 3 blocks in CSR order (node row m, dof row i, neighbour j, component l)
+        start = np.repeat(3 * pair_ptr[:-1], 3 * degree)
+        span = np.repeat(degree, 3 * degree)
+        local = np.arange(3 * pairs.size) - start  # (m, i, j) -> i k_m + j
+        pair_of = (start // 3 + local % span).astype(np.int32)
+        nodes_free = np.nonzero(node_has_free)[0].astype(np.int32)
+        row_dof = 3 * nodes_free[pair_rows[pair_of]] + (local // span).astype(np.int32)
+        col_dof = (3 * nodes_free[pair_cols[pair_of]])[:, None] + np.arange(3, dtype=np.int32)
+        kept = (free[row_dof][:, None] & free[col_dof]).ravel()
+        renumber = np.cumsum(kept, dtype=np.int32) - 1  # full slot -> slot among the free entries
+        renumber[~kept] = -1
+        self.nnz = int(renumber[-1]) + 1
+        self.cols = index[col_dof.ravel()[kept]].astype(np.int32)
+        free_row = free[row_dof]
+        per_row = np.bincount(index[row_dof[free_row]], weights=kept.reshape(-1, 3)[free_row].sum(axis=1), minlength=self.n)
+        self.indptr = np.concatenate([[0], np.cumsum(per_row)]).astype(np.int32)
+        self.block_slots = []
+        for nodes, components in layouts:
+            k = nodes.shape[1]
+            rows, cols = node_index[np.repeat(nodes, k, axis=1)], node_index[np.tile(nodes, k)]  # (n_blocks, k·k)
+            keep = (rows >= 0) & (cols >= 0)
+            pair = np.zeros(rows.shape, dtype=np.int64)
+            pair[keep] = np.searchsorted(pairs, rows[keep].astype(np.int64) * n_nodes + cols[keep])
+            m = np.where(keep, rows, 0)
+            base = (9 * pair_ptr[m] + 3 * (pair - pair_ptr[m])).astype(np.int32).reshape(-1, k, 1, k, 1)  # (3m, 3c)
+            step = (3 * degree[m]).astype(np.int32).reshape(-1, k, 1, k, 1)
+            c = components.astype(np.int32)
+            slot = renumber[base + step * c[:, None, None] + c]  # (n_blocks, a, i, b, l)
+            slot[~np.broadcast_to(keep.reshape(-1, k, 1, k, 1), slot.shape)] = -1
+            self.block_slots.append(slot.reshape(nodes.shape[0], -1))
         self.vector_slots = [index[dofs].ravel() for dofs in blocks]
 
     def matrix(self, values: list, data: np.ndarray | None = None) -> sp.csr_matrix:
@@ -85,6 +118,17 @@ class SparseAssembler:
             keep = slots >= 0
             out += np.bincount(slots[keep], weights=v.ravel()[keep], minlength=self.n)
         return out
+
+
+def _node_layout(dofs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(nodes (n_blocks, k), components (c,)) of blocks whose dofs are listed node by node,
+    dof 3 node + component, the same components for every node."""
+    c = int(np.sum(dofs[0] // 3 == dofs[0, 0] // 3))
+    components, nodes = dofs[0, :c] % 3, dofs[:, ::c] // 3
+    expected = (3 * nodes[:, :, None] + components).reshape(dofs.shape)
+    if not np.array_equal(expected, dofs):
+        raise ValueError("a block must list its dofs node by node, with the same components for every node")
+    return nodes, components
 
 
 def _boundary_pinned(faces: np.ndarray, pinned: np.ndarray) -> bool:
