@@ -9,6 +9,7 @@ forces one.
 from __future__ import annotations
 
 import ctypes
+import glob
 import importlib.util
 import os
 import sys
@@ -20,6 +21,19 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 SOLVERS = ("pardiso", "superlu")
+
+
+def _point_pypardiso_at_mkl() -> None:
+    """Tell pypardiso where MKL's runtime is when it sits where the mkl wheel puts it
+    (sys.prefix/lib): otherwise each PARDISO instance searches the whole environment for it
+    (a recursive glob of site-packages, 1.7 s per instance, measured). A path the user set wins."""
+    if "PYPARDISO_MKL_RT" not in os.environ:
+        found = sorted(glob.glob(os.path.join(sys.prefix, "lib", "libmkl_rt.so*")), key=len)
+        if found:
+            os.environ["PYPARDISO_MKL_RT"] = found[0]
+
+
+_point_pypardiso_at_mkl()
 
 
 def use_threads(n: int) -> None:
