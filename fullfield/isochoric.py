@@ -17,14 +17,18 @@ far above the membrane stresses. Two places meet such errors:
   iterations with it.
 
 The move is δ = −Bᵀ (B Bᵀ)⁻¹ (J̄ − target), the least-squares change of the
-free dofs; B Bᵀ couples elements that share a node (n_el × n_el, sparse).
+free dofs; B Bᵀ couples elements that share a node (n_el × n_el, sparse,
+symmetric positive definite once regularised). Its pattern never changes, so its
+Cholesky factorization keeps its symbolic analysis and only refactors
+(fullfield/linsolve.py).
 """
 
 from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.linalg import splu
+
+from contractile.fullfield.linsolve import Factorization
 
 # B Bᵀ + ε diag: ε guards mean-dilatation's near-checkerboard modes (Q1/P0 is not inf-sup stable)
 REGULARISATION = 1e-12
@@ -39,9 +43,10 @@ class MeanDilatation:
         index[model.free] = np.arange(model.n_free)
         cols = index[model.element_dofs]
         self._keep = cols >= 0
-        self._cols = cols[self._keep]
-        self._rows = np.repeat(np.arange(model.n_el)[:, None], 24, axis=1)[self._keep]
+        self._cols = cols[self._keep].astype(np.int32)  # B's CSR: row e holds element e's free dofs
+        self._indptr = np.concatenate([[0], np.cumsum(self._keep.sum(axis=1))]).astype(np.int32)
         self._volume = model.w.sum(axis=1)
+        self._factorization = Factorization("positive")
 
     def jacobian(self, u_free: np.ndarray) -> tuple[np.ndarray, sp.csr_matrix]:
         """(J̄, B): ∂J̄_e/∂u_ai = Σ_q w_q (cof F_q)_iI ∂N_a/∂X_I / V_e, cof F = J F⁻ᵀ, whose columns
@@ -51,7 +56,7 @@ class MeanDilatation:
         c0, c1, c2 = F[..., 0], F[..., 1], F[..., 2]
         cof_T = np.stack([np.cross(c1, c2), np.cross(c2, c0), np.cross(c0, c1)], axis=-2)  # (cof F)ᵀ: rows I
         dJ = np.einsum("eq,eqai->eai", m.w / self._volume[:, None], m.G @ cof_T)
-        B = sp.csr_matrix((dJ.reshape(m.n_el, 24)[self._keep], (self._rows, self._cols)), shape=(m.n_el, m.n_free))
+        B = sp.csr_matrix((dJ.reshape(m.n_el, 24)[self._keep], self._cols, self._indptr), shape=(m.n_el, m.n_free))
         return Jbar, B
 
     def project(self, u_free: np.ndarray, target: np.ndarray, iterations: int = 1) -> np.ndarray:
@@ -59,9 +64,9 @@ class MeanDilatation:
         u = u_free
         for _ in range(iterations):
             Jbar, B = self.jacobian(u)
-            A = (B @ B.T).tocsc()
-            A = A + REGULARISATION * A.diagonal().max() * sp.identity(A.shape[0], format="csc")
-            u = u - B.T @ splu(A, permc_spec="MMD_AT_PLUS_A").solve(Jbar - target)
+            A = (B @ B.T).tocsr()
+            A.setdiag(A.diagonal() + REGULARISATION * A.diagonal().max())  # the diagonal is in the pattern
+            u = u - B.T @ self._factorization.factor(A).solve(Jbar - target)
         return u
 
     def second_order_correction(self, u_free: np.ndarray, du: np.ndarray) -> np.ndarray:

@@ -14,7 +14,6 @@ import importlib.util
 import os
 import sys
 
-from functools import lru_cache
 
 import numpy as np
 import scipy.sparse as sp
@@ -58,39 +57,85 @@ def available_solver() -> str:
     return "pardiso" if has_pardiso and wanted != "superlu" else "superlu"
 
 
+KINDS = {"general": 11, "symmetric": -2, "positive": 2}  # PARDISO's matrix types: LU, Bunch–Kaufman LDLᵀ, Cholesky
+
+
+class Factorization:
+    """One sparse matrix factored once and solved with many right-hand sides.
+
+    kind: `general` (LU), `symmetric` (K = Kᵀ to round-off: PARDISO's Bunch–Kaufman LDLᵀ of
+    the upper triangle, half the memory and time of its LU, docs/fullfield.md) or `positive`
+    (symmetric positive definite: Cholesky). PARDISO, its own instance, keeps its symbolic
+    analysis while the sparsity pattern repeats (a Newton loop's tangents) and refactors only
+    (phase 22); it holds the matrix it factored, which its solves (phase 33) read for their
+    iterative refinement. SuperLU (MMD_ATA, MMD_AT_PLUS_A for the symmetric kinds) where
+    PARDISO is not installed."""
+
+    def __init__(self, kind: str = "general", solver: str | None = None):
+        if kind not in KINDS:
+            raise ValueError(f"kind must be one of {tuple(KINDS)}, got {kind!r}")
+        self.kind, self.solver = kind, solver or available_solver()
+        self._matrix = None  # what PARDISO factored (its upper triangle for the symmetric kinds)
+        self._pattern = None  # (indptr, indices) of the analysed matrix
+        self._superlu = None
+        self._pardiso = None
+        self.negative_pivots = None  # PARDISO's inertia of the last symmetric factorization (iparm 23)
+        self.perturbed_pivots = 0  # iparm 14
+
+    def factor(self, K) -> "Factorization":
+        K = sp.csr_matrix(K)
+        if self.solver != "pardiso":
+            self._superlu = spla.splu(K.tocsc(), permc_spec="MMD_ATA" if self.kind == "general" else "MMD_AT_PLUS_A")
+            return self
+        pardiso = self._instance()
+        K.sort_indices()
+        matrix = K if self.kind == "general" else _upper_triangle(K)
+        pardiso._check_A(matrix)  # CSR mode, sorted indices, no empty row
+        same = (self._pattern is not None and np.array_equal(self._pattern[0], matrix.indptr)
+                and np.array_equal(self._pattern[1], matrix.indices))
+        pardiso.set_phase(22 if same else 12)
+        pardiso._call_pardiso(matrix, np.zeros((matrix.shape[0], 1)))
+        self._matrix = matrix
+        if not same:
+            self._pattern = (matrix.indptr.copy(), matrix.indices.copy())
+        self.perturbed_pivots = int(pardiso.get_iparm(14))
+        self.negative_pivots = int(pardiso.get_iparm(23)) if self.kind == "symmetric" else None
+        return self
+
+    def solve(self, b) -> np.ndarray:
+        """x with K x = b for the factored K (b: one vector or columns)."""
+        if self.solver != "pardiso":
+            if self._superlu is None:
+                raise RuntimeError("solve before factor")
+            return self._superlu.solve(np.asarray(b, dtype=float))
+        if self._matrix is None:
+            raise RuntimeError("solve before factor")
+        pardiso = self._instance()
+        rhs = pardiso._check_b(self._matrix, np.asarray(b, dtype=float))
+        pardiso.set_phase(33)
+        return pardiso._call_pardiso(self._matrix, rhs).reshape(np.shape(b))
+
+    def _instance(self):
+        if self._pardiso is None:
+            import weakref
+
+            from pypardiso import PyPardisoSolver
+
+            self._pardiso = PyPardisoSolver(mtype=KINDS[self.kind])  # PARDISO's default iparm for the type
+            weakref.finalize(self, self._pardiso.free_memory)  # PARDISO's memory with this object
+        return self._pardiso
+
+
+_shared: dict = {}  # (solver, kind) -> the Factorization that solve() reuses (its analysis kept)
+
+
 def solve(K, b, solver: str | None = None, symmetric: bool = False):
     """x with K x = b for a CSR matrix K. symmetric=True (K = Kᵀ, to round-off): PARDISO's
-    symmetric indefinite LDLᵀ of the upper triangle, half the memory and time of its LU
-    (docs/fullfield.md); SuperLU ignores it."""
+    symmetric indefinite LDLᵀ of the upper triangle (Factorization); SuperLU ignores it."""
     solver = solver or available_solver()
-    if solver == "pardiso":
-        return _pardiso_symmetric_solve(K, b) if symmetric else _pardiso_solve(K, b)
-    return spla.splu(K.tocsc(), permc_spec="MMD_ATA").solve(b)
-
-
-_analysed_pattern = None  # (indptr, indices) whose symbolic analysis pypardiso's shared instance holds
-
-
-def _pardiso_solve(K, b):
-    """PARDISO through pypardiso's shared instance (pypardiso keeps one: several crash on some
-    platforms). A Newton loop's tangents share one sparsity pattern, so the symbolic analysis
-    (phase 11) is redone only when the pattern changes, otherwise PARDISO refactors and solves
-    (phase 23); pypardiso.spsolve analyses every time (docs/fullfield.md has the saving).
-    Uses pypardiso's _check_A, _check_b and
-    _call_pardiso (tests/test_fullfield_linsolve.py holds the answers to SuperLU's)."""
-    global _analysed_pattern
-    from pypardiso.scipy_aliases import pypardiso_solver as pardiso
-
-    K = K.tocsr()
-    pardiso._check_A(K)  # sorts the indices, sets CSR mode
-    rhs = pardiso._check_b(K, np.asarray(b, dtype=float))
-    same = (_analysed_pattern is not None and np.array_equal(_analysed_pattern[0], K.indptr)
-            and np.array_equal(_analysed_pattern[1], K.indices))
-    pardiso.remove_stored_factorization()  # pypardiso's own record no longer describes what PARDISO holds
-    pardiso.set_phase(23 if same else 13)
-    x = pardiso._call_pardiso(K, rhs)
-    _analysed_pattern = (K.indptr.copy(), K.indices.copy())
-    return x.reshape(np.shape(b))
+    kind = "symmetric" if symmetric and solver == "pardiso" else "general"
+    factorization = _shared.setdefault((solver, kind), Factorization(kind, solver))
+    return factorization.factor(K).solve(b)
 
 
 _upper = None  # (indptr, indices, mask of the upper entries, the upper triangle's indptr and indices)
@@ -107,47 +152,11 @@ def _upper_triangle(K) -> sp.csr_matrix:
     return sp.csr_matrix((K.data[_upper[2]], _upper[4], _upper[3]), shape=K.shape)
 
 
-_symmetric_analysed = None  # the upper triangle's pattern whose analysis the symmetric instance holds
-
-
-def _pardiso_symmetric_solve(K, b):
-    """PARDISO mtype −2 (Bunch–Kaufman LDLᵀ) on K's upper triangle; the analysis kept as in
-    _pardiso_solve."""
-    global _symmetric_analysed
-    pardiso = _symmetric_pardiso()
-    K = K.tocsr()
-    K.sort_indices()
-    upper = _upper_triangle(K)
-    pardiso._check_A(upper)  # CSR mode
-    rhs = pardiso._check_b(upper, np.asarray(b, dtype=float))
-    same = _symmetric_analysed is not None and _symmetric_analysed is _upper
-    pardiso.set_phase(23 if same else 13)
-    x = pardiso._call_pardiso(upper, rhs)
-    _symmetric_analysed = _upper
-    return x.reshape(np.shape(b))
-
-
-@lru_cache(maxsize=1)
-def _symmetric_pardiso():
-    """A PARDISO instance for real symmetric indefinite matrices (mtype −2, Bunch–Kaufman)."""
-    from pypardiso import PyPardisoSolver
-
-    return PyPardisoSolver(mtype=-2)
-
-
 def pardiso_inertia(Ks) -> int:
     """Negative eigenvalues of a sparse symmetric matrix: PARDISO's LDLᵀ reports them
     (iparm 23) with the factorisation. Raises RuntimeError when pivots had to be
     perturbed (iparm 14 > 0): the count is then not certain, the matrix nearly singular."""
-    global _symmetric_analysed
-    pardiso = _symmetric_pardiso()
-    _symmetric_analysed = None  # its analysis is replaced here, then freed
-    upper = sp.triu(Ks, format="csr")
-    upper.sort_indices()
-    pardiso.set_phase(12)
-    pardiso._call_pardiso(upper, np.zeros((Ks.shape[0], 1)))
-    perturbed, negative = int(pardiso.get_iparm(14)), int(pardiso.get_iparm(23))
-    pardiso.free_memory()
-    if perturbed:
-        raise RuntimeError(f"{perturbed} perturbed pivots: nearly singular")
-    return negative
+    factorization = Factorization("symmetric", "pardiso").factor(Ks)
+    if factorization.perturbed_pivots:
+        raise RuntimeError(f"{factorization.perturbed_pivots} perturbed pivots: nearly singular")
+    return factorization.negative_pivots

@@ -7,6 +7,8 @@ implicitly inside every residual evaluation (so the tangent is consistent).
 
 from __future__ import annotations
 
+from functools import cached_property
+
 import numpy as np
 import scipy.sparse as sp
 from skfem import Basis, ElementHex1
@@ -16,6 +18,7 @@ from contractile.regions import region_mask
 from contractile.viscous import relaxed_log_viscous_stretch, update_log_viscous_stretch
 from contractile.fullfield.element import (POINT_OUTPUTS, deformation_gradients, element_residual_and_stiffness, fbar_kernel,
                                            scatter_add)
+from contractile.fullfield.isochoric import MeanDilatation
 from contractile.fullfield.mesh import SheetMesh
 from contractile.fullfield.pressure import face_loads
 
@@ -166,10 +169,16 @@ class SolidSheet:
         self.free = free
         self.assembler = SparseAssembler([self.element_dofs, self.face_dofs], free)
         self.symmetric_tangent = _boundary_pinned(self.faces, sheet.pinned_nodes)
+        self._kinematics = None  # (u, (F, J, J̄)) of the last kinematics call
 
     @property
     def n_free(self) -> int:
         return self.assembler.n
+
+    @cached_property
+    def dilatation(self) -> MeanDilatation:
+        """The volume constraint's J̄(u) and ∂J̄/∂u, one per model (its factorization is kept)."""
+        return MeanDilatation(self)
 
     def full(self, u_free: np.ndarray, u_pinned: np.ndarray | None = None) -> np.ndarray:
         """All nodal displacements; the pinned dofs take u_pinned (default 0)."""
@@ -178,10 +187,15 @@ class SolidSheet:
         return u
 
     def kinematics(self, u: np.ndarray):
-        """F, J and J̄ per quadrature point / element."""
+        """F, J and J̄ per quadrature point / element (all nodal displacements u). The last answer
+        is kept: a Newton iteration asks at the same u for the residual and for the volume
+        constraint's Jacobian (fullfield/isochoric.py)."""
+        if self._kinematics is not None and np.array_equal(self._kinematics[0], u):
+            return self._kinematics[1]
         F = deformation_gradients(self.G, u[self.element_dofs].reshape(self.n_el, 8, 3))
         J = np.linalg.det(F)
         Jbar = np.einsum("eq,eq->e", self.w, J) / self.w.sum(axis=1)
+        self._kinematics = (np.array(u, dtype=float), (F, J, Jbar))
         return F, J, Jbar
 
     @property

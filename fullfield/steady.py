@@ -18,7 +18,6 @@ from contractile.quantities import hencky_centre_deflection
 from contractile.scene import BIAS_PRESSURE_PA
 from contractile.fullfield.axisym import AXI_LEVELS, AxisymmetricSheet
 from contractile.fullfield.build import coarser_level, make_model
-from contractile.fullfield.isochoric import MeanDilatation
 from contractile.fullfield.model import SolidSheet
 from contractile.fullfield.post import peak_deflection
 from contractile.fullfield.sequence import transfer
@@ -82,7 +81,7 @@ def newton_options(model: SolidSheet) -> dict:
     options = {"force_scale": model.pressure_load_norm(scale_pressure),
                "max_move": MAX_MOVE_FRACTION * scene.geometry.half_width_m, "symmetric": model.symmetric_tangent}
     if isinstance(model, SolidSheet):
-        options["correct"] = MeanDilatation(model).second_order_correction
+        options["correct"] = model.dilatation.second_order_correction
     return options
 
 
@@ -188,7 +187,7 @@ def _solve_level(model, coarser: SteadyState | None, include_fields: bool, progr
     previous, walked = ([] if coarser is None else coarser.levels), "load path"
     report = None if progress is None else (lambda stage, tau, history: progress(level, stage, tau, history))
     if coarser is not None:
-        guess = MeanDilatation(model).project(transfer(coarser.model, coarser.u, model), 1.0, PROJECTIONS)
+        guess = model.dilatation.project(transfer(coarser.model, coarser.u, model), 1.0, PROJECTIONS)
         field_scale = 1.0 if include_fields and model.scene.is_active else 0.0
         q = np.zeros((model.n_el, model.n_qp))
         source, failures = coarser.model.sheet.level, []
