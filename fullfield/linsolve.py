@@ -95,6 +95,10 @@ class Factorization:
                 and np.array_equal(self._pattern[1], matrix.indices))
         pardiso.set_phase(22 if same else 12)
         pardiso._call_pardiso(matrix, np.zeros((matrix.shape[0], 1)))
+        # PARDISO has filled in its default iparm; of them, two steps of iterative refinement after
+        # every solve tripled a solve's cost at paper without lowering its residual (1.2e-11 either
+        # way, measured): refine only where pivots were perturbed (iparm 8 = 0)
+        pardiso.set_iparm(8, 0)
         self._matrix = matrix
         if not same:
             self._pattern = (matrix.indptr.copy(), matrix.indices.copy())
@@ -124,6 +128,70 @@ class Factorization:
             self._pardiso = PyPardisoSolver(mtype=KINDS[self.kind])  # PARDISO's default iparm for the type
             weakref.finalize(self, self._pardiso.free_memory)  # PARDISO's memory with this object
         return self._pardiso
+
+
+# Preconditioned Krylov iterations a reused factorization may take before the tangent is factored
+# anew: about a quarter of a factorization's cost at paper (one apply 0.1 s, one factorization
+# 3.8 s, docs/fullfield.md)
+KRYLOV_BUDGET = 10
+
+
+class TangentSolver:
+    """Newton's corrections K_k du = b with a factorization reused across iterations.
+
+    A new tangent is first solved by a Krylov method preconditioned with the last
+    factorization, to the relative residual `rtol` within KRYLOV_BUDGET iterations: CG when
+    the tangent is symmetric and that factorization positive definite (its inertia), GMRES
+    otherwise. Only when that fails, or when no rtol is given, is K_k factored anew and solved
+    directly. The preconditioned iteration converges fast only when K_k is near the factored
+    tangent (late Newton iterations: docs/fullfield.md has the measured rates)."""
+
+    def __init__(self, symmetric: bool, solver: str | None = None):
+        solver = solver or available_solver()
+        self.factorization = Factorization("symmetric" if symmetric and solver == "pardiso" else "general", solver)
+        self.symmetric = symmetric
+        self.factorizations = 0
+        self.krylov_iterations: list[int] = []  # per Krylov solve; negative: abandoned after that many
+
+    def solve(self, K, b, rtol: float | None = None) -> np.ndarray:
+        if rtol is not None and self.factorizations:
+            x = self._krylov(K, b, rtol)
+            if x is not None:
+                return x
+        self.factorization.factor(K)
+        self.factorizations += 1
+        return self.factorization.solve(b)
+
+    def _krylov(self, K, b, rtol: float) -> np.ndarray | None:
+        """The preconditioned Krylov solve, or None where it does not converge within the budget;
+        it stops early once its rate so far (relative residual^(1/iterations), from the third
+        iteration on) would need more than the budget."""
+        f = self.factorization
+        preconditioner = spla.LinearOperator(K.shape, matvec=f.solve, dtype=float)
+        cg = self.symmetric and f.negative_pivots == 0
+        b_norm = np.linalg.norm(b)
+        count = [0]
+
+        def watch(progress):  # CG passes the iterate, GMRES its relative preconditioned residual
+            count[0] += 1
+            residual = np.linalg.norm(b - K @ progress) / b_norm if cg else float(progress)
+            if count[0] >= 3 and residual > 0 and np.log(rtol) / np.log(min(residual, 0.999) ** (1 / count[0])) > KRYLOV_BUDGET:
+                raise _TooSlow
+
+        try:
+            if cg:
+                x, info = spla.cg(K, b, rtol=rtol, maxiter=KRYLOV_BUDGET, M=preconditioner, callback=watch)
+            else:
+                x, info = spla.gmres(K, b, rtol=rtol, restart=KRYLOV_BUDGET, maxiter=1, M=preconditioner, callback=watch,
+                                     callback_type="pr_norm")
+        except _TooSlow:
+            info = 1
+        self.krylov_iterations.append(count[0] if info == 0 else -count[0])
+        return x if info == 0 else None
+
+
+class _TooSlow(Exception):
+    """A Krylov solve whose rate would not reach its tolerance within the budget."""
 
 
 _shared: dict = {}  # (solver, kind) -> the Factorization that solve() reuses (its analysis kept)

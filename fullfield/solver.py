@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-from contractile.fullfield.linsolve import solve as linear_solve
+from contractile.fullfield.linsolve import TangentSolver, solve as linear_solve
 from contractile.results import RunFailed
 
 
@@ -31,7 +31,7 @@ class NewtonStats:
 
 
 def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, max_backtracks=6, diverged=1e4,
-           utol=1e-10, floor_rtol=1e-6, correct=None, shift=0.0, symmetric=False):
+           utol=1e-10, floor_rtol=1e-6, correct=None, shift=0.0, symmetric=False, reuse_factorization=False):
     """Solve R(u) = 0 from u0. residual_tangent(u, need_tangent) -> (R, K, extra).
 
     Full Newton steps, shortened to `max_move` (largest nodal component): from
@@ -55,17 +55,24 @@ def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, 
     into Newton as |R| falls. It globalises a start whose tangent is indefinite
     (a thin sheet interpolated from a coarser mesh, fullfield/steady.py).
     symmetric: the tangent is symmetric, and the linear solver may use it (fullfield/linsolve.py).
+    reuse_factorization: after the first iteration, solve each correction by a Krylov method
+    preconditioned with the last factorization, factoring anew only where that does not
+    converge (linsolve.TangentSolver), to the forcing term of `forcing`.
     Returns (u, extra, residual history).
     """
     u = u0.copy()
     R, K, extra = residual_tangent(u, True)
     history = [float(np.abs(R).max())]
+    tangent = TangentSolver(symmetric) if reuse_factorization else None
     for _ in range(max_iter):
         if history[-1] <= rtol * force_scale:
             return u, extra, history
         if shift:
             K = K + (shift * history[-1] / history[0]) * sp.diags(np.abs(K.diagonal()), format="csr")
-        du = -linear_solve(K, R, symmetric=symmetric)
+        if tangent is None:
+            du = -linear_solve(K, R, symmetric=symmetric)
+        else:
+            du = -tangent.solve(K, R, None if len(history) == 1 else forcing(history, rtol * force_scale))
         if not np.all(np.isfinite(du)):
             raise NewtonFailure("the tangent is singular")
         if np.abs(du).max() <= utol * max_move and history[-1] <= floor_rtol * force_scale:
@@ -87,6 +94,15 @@ def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, 
     if history[-1] <= rtol * force_scale:
         return u, extra, history
     raise NewtonFailure(f"no convergence in {max_iter} iterations (|R| = {history[-1]:.3e})")
+
+
+def forcing(history: list[float], target: float) -> float:
+    """The relative accuracy of an inexact Newton correction (Eisenstat and Walker's second
+    choice, γ = 0.9, α = 2: the square of the last contraction, so that the convergence stays
+    quadratic), never tighter than what brings the residual to the target in one step, and at
+    most 0.1."""
+    contraction = history[-1] / history[-2]
+    return float(min(0.1, max(0.9 * contraction**2, 0.5 * target / history[-1])))
 
 
 def continuation(solve_at, u0, first_step=0.25, min_step=1e-4, max_step=0.5, on_step=None, first_guess=None):

@@ -79,7 +79,8 @@ def newton_options(model: SolidSheet) -> dict:
     scene = model.scene
     scale_pressure = scene.load.pressure_Pa or BIAS_PRESSURE_PA[scene.geometry.shape]
     options = {"force_scale": model.pressure_load_norm(scale_pressure),
-               "max_move": MAX_MOVE_FRACTION * scene.geometry.half_width_m, "symmetric": model.symmetric_tangent}
+               "max_move": MAX_MOVE_FRACTION * scene.geometry.half_width_m, "symmetric": model.symmetric_tangent,
+               "reuse_factorization": True}
     if isinstance(model, SolidSheet):
         options["correct"] = model.dilatation.second_order_correction
     return options

@@ -89,3 +89,32 @@ def test_threads_are_checked_and_reach_mkl(monkeypatch):
     import os
 
     assert os.environ["MKL_NUM_THREADS"] == "1"
+
+
+@pytest.mark.parametrize("symmetric", [True, False], ids=["cg", "gmres"])
+def test_the_tangent_solver_reuses_its_factorization_only_while_the_krylov_solve_converges(symmetric):
+    """A tangent near the factored one is solved by the preconditioned Krylov method to its
+    tolerance without a new factorization; a distant one, or one asked without a tolerance, is
+    factored anew and solved directly (each answer against SuperLU's)."""
+    rng = np.random.default_rng(11)
+    n = 400
+    A = sp.random(n, n, density=0.02, random_state=8, format="csr")
+    base = (A @ A.T if symmetric else A) + sp.eye(n, format="csr") * 3
+    nudge = sp.random(n, n, density=0.01, random_state=9, format="csr")
+    nudge = 1e-4 * (nudge + nudge.T if symmetric else nudge)
+    far = sp.random(n, n, density=0.02, random_state=10, format="csr")
+    far = base + 2 * (far + far.T if symmetric else far)
+    tangent = linsolve.TangentSolver(symmetric)
+    b = rng.standard_normal(n)
+    exact = lambda K: linsolve.solve(K.tocsr(), b, "superlu")  # noqa: E731
+    assert np.allclose(tangent.solve(base, b, 1e-8), exact(base), atol=1e-10)  # the first is factored
+    assert tangent.factorizations == 1
+    near = (base + nudge).tocsr()
+    x = tangent.solve(near, b, 1e-8)
+    assert tangent.factorizations == 1 and 0 < tangent.krylov_iterations[-1] <= linsolve.KRYLOV_BUDGET
+    assert np.linalg.norm(near @ x - b) <= 1e-8 * np.linalg.norm(b)
+    x = tangent.solve(far.tocsr(), b, 1e-12)
+    assert tangent.factorizations == 2 and tangent.krylov_iterations[-1] < 0
+    assert np.allclose(x, exact(far), atol=1e-9)
+    tangent.solve(near, b)  # no tolerance: a factorization
+    assert tangent.factorizations == 3
