@@ -57,6 +57,7 @@ def peak_resident_MiB() -> float:
 
 def measure(level: str, sequence: bool = True) -> dict:
     """One level, in this process."""
+    import contractile.fullfield.linsolve as linsolve
     import contractile.fullfield.solver as solver
     from contractile.fullfield.isochoric import MeanDilatation
     from contractile.scene import load_scene
@@ -86,6 +87,18 @@ def measure(level: str, sequence: bool = True) -> dict:
     solve_any = solver.linear_solve
     solve_here = timed(solve_any, "solve", "solves")
     solver.linear_solve = lambda K, b, **kw: (solve_here if K.shape[0] == model.n_free else solve_any)(K, b, **kw)  # this level's only
+    tangent_any = linsolve.TangentSolver.solve  # the Newton's corrections where it reuses its factorization
+    tangent_here = timed(tangent_any, "solve", "solves")
+    tangents = []
+
+    def tangent_solve(self, K, b, rtol=None):
+        if K.shape[0] != model.n_free:
+            return tangent_any(self, K, b, rtol)
+        if self not in tangents:
+            tangents.append(self)
+        return tangent_here(self, K, b, rtol)
+
+    linsolve.TangentSolver.solve = tangent_solve
     project_any = MeanDilatation.project
     project_here = timed(project_any, "volume", "volumes")
     MeanDilatation.project = lambda self, *args: (project_here if self.model is model else project_any)(self, *args)
@@ -101,6 +114,8 @@ def measure(level: str, sequence: bool = True) -> dict:
         "assembly_s_per_call": timers["assembly"] / max(timers["assemblies"], 1),
         "solve_s_per_call": timers["solve"] / max(timers["solves"], 1),
         "volume_s_per_iteration": timers["volume"] / max(timers["solves"], 1),  # projections and corrections
+        "factorizations": sum(t.factorizations for t in tangents) if tangents else timers["solves"],
+        "krylov_iterations": [n for t in tangents for n in t.krylov_iterations],
         "setup_s": setup, "wall_s": wall, "peak_MiB": peak_resident_MiB(),
         "peak_deflection_mm": 1e3 * state.peak_deflection_m,
     }

@@ -43,13 +43,14 @@ def points_per_second(kernel: Kernel, args: tuple, repeats: int, clock=time.perf
 
 
 def compare_flags(function, args: tuple, repeats: int) -> dict:
-    """Median CPU-time rates of the kernel compiled with -O3 alone and with NATIVE_FLAGS, timed
-    alternately so that both see the same host."""
+    """Median CPU-time rates of the one-point loop compiled with -O3 alone and with NATIVE_FLAGS,
+    and of the kernel in use (`default`: the four-point loop where it builds), timed alternately
+    so that all see the same host."""
     import ctypes
 
     from contractile.kernels import _generate_source, shared_library
 
-    kernels = {}
+    kernels = {"default": Kernel(function, backend="c")}
     for key, flags in (("O3", ("-O3",)), ("native", NATIVE_FLAGS)):
         kernel = Kernel(function, backend="c")
         library = ctypes.CDLL(str(shared_library(function.name(), {"kernel.c": _generate_source(function)}, flags)))
@@ -89,11 +90,13 @@ def main(argv=None) -> None:
           f"{'met' if max(rate_c[0], cpu_c[0]) >= 1.5e6 else 'NOT met'} (median; a shared host's load moves single runs by up to 2x)")
     flags = compare_flags(function, args, opts.repeats) if opts.flags else None
     if flags:
-        print(f"CPU-time rate, -O3: {flags['O3']:.3e}, {' '.join(NATIVE_FLAGS)}: {flags['native']:.3e} "
-              f"({flags['native'] / flags['O3']:.2f}x)")
+        print(f"CPU-time rate, one point at a time, -O3: {flags['O3']:.3e}, {' '.join(NATIVE_FLAGS)}: {flags['native']:.3e} "
+              f"({flags['native'] / flags['O3']:.2f}x); the kernel in use ({compiled.lanes} points at once): "
+              f"{flags['default']:.3e} ({flags['default'] / flags['native']:.2f}x)")
     if opts.record:
         from record import write_record
         write_record(opts.record, {"instructions": function.n_instructions(), "points": opts.points, "flags": flags,
+                                   "lanes": compiled.lanes,
                                    "compiled_points_per_s": dict(zip(("median", "slowest", "fastest"), rate_c)),
                                    "compiled_points_per_cpu_s": dict(zip(("median", "slowest", "fastest"), cpu_c)),
                                    "casadi_points_per_s": dict(zip(("median", "slowest", "fastest"), rate_casadi))})

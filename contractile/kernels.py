@@ -16,6 +16,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
+import re
 import shutil
 import subprocess
 import tempfile
@@ -46,6 +47,80 @@ int contractile_eval_many(long n, const double** in, const long* in_stride,
   return status;
 }
 """
+
+
+_SIMD_C = r"""
+#include <immintrin.h>
+#ifndef __AVX2__
+#error "the four-point loop needs AVX2"
+#endif
+typedef double v4 __attribute__((vector_size(32)));
+__m256d _ZGVdN4vv_pow(__m256d, __m256d); /* glibc's libmvec */
+__m256d _ZGVdN4v_exp(__m256d);
+__m256d _ZGVdN4v_log(__m256d);
+static inline v4 v4_pow(v4 x, v4 y) { return (v4)_ZGVdN4vv_pow((__m256d)x, (__m256d)y); }
+static inline v4 v4_exp(v4 x) { return (v4)_ZGVdN4v_exp((__m256d)x); }
+static inline v4 v4_log(v4 x) { return (v4)_ZGVdN4v_log((__m256d)x); }
+static inline v4 v4_sq(v4 x) { return x * x; }
+
+/* The generated one-point function's statements on four points at once, one per lane. Input i
+   of point k starts at in[i] + k*in_stride[i] (stride 0: broadcast), likewise outputs; past the
+   last point the lanes repeat it (the same values written again to the same place). */
+int contractile_eval_many(long n, const double** in, const long* in_stride,
+                          double** out, const long* out_stride) {
+  for (long k = 0; k < n; k += 4) {
+    const long p[4] = {k, k + 1 < n ? k + 1 : n - 1, k + 2 < n ? k + 2 : n - 1, k + 3 < n ? k + 3 : n - 1};
+POINTERS
+DECLARATIONS
+BODY
+  }
+  return 0;
+}
+"""
+_LOAD = re.compile(r"^  (a\d+)=arg\[(\d+)\]\? arg\[\2\]\[(\d+)\] : 0;$")
+_STORE = re.compile(r"^  if \(res\[(\d+)\]!=0\) res\[\1\]\[(\d+)\]=(a\d+|[-+0-9.e]+);$")
+_CONSTANT = re.compile(r"^  (a\d+)=([-+0-9.e]+);$")
+_STATEMENT = re.compile(r"^  a\d+=[-+*/(), a-z0-9._]+;$")
+_VECTOR_FUNCTIONS = {"pow": "v4_pow", "exp": "v4_exp", "log": "v4_log", "casadi_sq": "v4_sq"}
+
+
+def _four_point_source(function: ca.Function, source: str) -> str | None:
+    """CasADi's statements of the one-point function rewritten on four points at once (GCC's
+    vector types, glibc's vector pow/exp/log), or None where the function uses anything else
+    (then the one-point loop serves)."""
+    lines = source.splitlines()
+    try:
+        start = next(i for i, line in enumerate(lines) if line.startswith("static int casadi_f0("))
+        end = next(i for i in range(start, len(lines)) if lines[i] == "  return 0;")
+    except StopIteration:
+        return None
+    declarations, body = [], []
+    for line in lines[start + 1:end]:
+        if line.startswith("  casadi_real "):
+            declarations.append("    v4 " + line[len("  casadi_real "):])
+        elif m := _LOAD.match(line):
+            a, i, j = m.groups()
+            body.append(f"    {a}=(v4){{{', '.join(f'x{i}_{lane}[{j}]' for lane in range(4))}}};")
+        elif m := _STORE.match(line):
+            i, j, value = m.groups()
+            lanes = [f"{value}[{lane}]" if value.startswith("a") else value for lane in range(4)]
+            body.append("    " + " ".join(f"y{i}_{lane}[{j}]={v};" for lane, v in enumerate(lanes)))
+        elif m := _CONSTANT.match(line):
+            a, c = m.groups()
+            body.append(f"    {a}=(v4){{{c}, {c}, {c}, {c}}};")
+        elif _STATEMENT.match(line):
+            statement = re.sub(r"\b(pow|exp|log|casadi_sq)\(", lambda f: _VECTOR_FUNCTIONS[f.group(1)] + "(", line)
+            if any(name not in _VECTOR_FUNCTIONS.values() for name in re.findall(r"([a-z_][a-z0-9_]*)\(", statement)):
+                return None
+            body.append("  " + statement)
+        else:
+            return None
+    pointers = [f"    const double* x{i}_{lane} = in[{i}] + p[{lane}] * in_stride[{i}];"
+                for i in range(function.n_in()) for lane in range(4)]
+    pointers += [f"    double* y{i}_{lane} = out[{i}] + p[{lane}] * out_stride[{i}];"
+                 for i in range(function.n_out()) for lane in range(4)]
+    return (_SIMD_C.replace("POINTERS", "\n".join(pointers)).replace("DECLARATIONS", "\n".join(declarations))
+            .replace("BODY", "\n".join(body)))
 
 
 def cache_dir() -> Path:
@@ -100,13 +175,22 @@ def _generate_source(function: ca.Function) -> str:
 NATIVE_FLAGS = ("-O3", "-march=native")
 
 
-def _compile(function: ca.Function) -> Path:
-    """Compile `function` with its loop; return the cached shared library."""
+def _compile(function: ca.Function) -> tuple[Path, int]:
+    """Compile `function` with its loop; return the cached shared library and the points it
+    evaluates at once: four (_four_point_source) where the function's statements allow it and
+    the compiler targets AVX2 with glibc's vector math, else one."""
+    source = _casadi_source(function)
+    four = _four_point_source(function, source)
+    if four is not None:
+        try:
+            return shared_library(function.name(), {"kernel.c": four}, NATIVE_FLAGS + ("-Wl,-z,defs",), ("-lmvec",)), 4
+        except RuntimeError:
+            pass
     files = {"kernel.c": _generate_source(function)}
     try:
-        return shared_library(function.name(), files, NATIVE_FLAGS)
+        return shared_library(function.name(), files, NATIVE_FLAGS), 1
     except RuntimeError:
-        return shared_library(function.name(), files)
+        return shared_library(function.name(), files), 1
 
 
 def _shared_library(name: str, source: str) -> Path:
@@ -124,11 +208,13 @@ def _cpu_identity() -> str:
         return platform.processor() or platform.machine()
 
 
-def shared_library(name: str, files: dict[str, str], flags=("-O3",)) -> Path:
+def shared_library(name: str, files: dict[str, str], flags=("-O3",), libraries=()) -> Path:
     """Compile the .c files among `files` (name: text; headers beside them) once into the
-    cache, keyed by the hash of all of them and the flags; return the library."""
+    cache, keyed by the hash of all of them, the flags and the libraries (linked after them);
+    return the library."""
     machine = _cpu_identity() if "-march=native" in flags else None  # native code runs on its own CPU only
-    digest = hashlib.sha256(repr((sorted(files.items()), tuple(flags), machine)).encode()).hexdigest()[:16]
+    key = (sorted(files.items()), tuple(flags), machine) + ((tuple(libraries),) if libraries else ())  # old keys kept
+    digest = hashlib.sha256(repr(key).encode()).hexdigest()[:16]
     library = cache_dir() / f"{name}_{digest}.so"
     if library.exists():
         return library
@@ -140,7 +226,7 @@ def shared_library(name: str, files: dict[str, str], flags=("-O3",)) -> Path:
             Path(tmp, file_name).write_text(text)
         built = Path(tmp, "library.so")
         sources = [str(Path(tmp, f)) for f in files if f.endswith(".c")]
-        cmd = [compiler, *flags, "-fPIC", "-shared", f"-I{tmp}", *sources, "-o", str(built), "-lm"]
+        cmd = [compiler, *flags, "-fPIC", "-shared", f"-I{tmp}", *sources, "-o", str(built), *libraries, "-lm"]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
             raise RuntimeError(f"compiling {name} failed:\n{proc.stderr[-2000:]}")
@@ -162,11 +248,13 @@ class Kernel:
         self.sizes_in = [function.size1_in(i) for i in range(function.n_in())]
         self.sizes_out = [function.size1_out(i) for i in range(function.n_out())]
         self._eval_many = None
+        self.lanes = 1  # points per pass of the compiled loop (4: the four-point loop)
         if backend not in ("auto", "c", "casadi"):
             raise ValueError(f"backend must be 'auto', 'c' or 'casadi', got {backend!r}")
         if backend in ("auto", "c"):
             try:
-                library = ctypes.CDLL(str(_compile(function)))
+                path, self.lanes = _compile(function)
+                library = ctypes.CDLL(str(path))
                 self._eval_many = library.contractile_eval_many
                 self._eval_many.restype = ctypes.c_int
                 self._library = library

@@ -10,8 +10,10 @@ from sources import load_script
 random_points = load_script("benchmarks/material.py").random_points
 
 
-def test_compiled_and_casadi_backends_agree():
-    args = random_points(50, seed=3)
+@pytest.mark.parametrize("n", [1, 3, 6, 50])
+def test_compiled_and_casadi_backends_agree(n):
+    """Also where the point count leaves the four-point loop's last pass part empty."""
+    args = random_points(n, seed=3)
     compiled = Kernel(solid_point_function(), backend="c")
     mapped = Kernel(solid_point_function(), backend="casadi")
     assert compiled.backend == "c" and mapped.backend == "casadi"
@@ -37,3 +39,16 @@ def test_wrong_shapes_are_named():
     args[3] = np.zeros(4)
     with pytest.raises(ValueError, match="q"):
         kernel(*args)
+
+
+def test_the_four_point_loop_serves_the_law_where_the_cpu_has_avx2():
+    """contractile/kernels.py rewrites the law's statements on four points at once (GCC's vector
+    types, glibc's libmvec); on x86_64 Linux with AVX2 that is the loop in use."""
+    import platform
+    from pathlib import Path
+
+    cpuinfo = Path("/proc/cpuinfo")
+    has_avx2 = cpuinfo.exists() and " avx2" in cpuinfo.read_text()
+    lanes = Kernel(solid_point_function(), backend="c").lanes
+    assert lanes == (4 if has_avx2 and platform.machine() == "x86_64" else lanes)
+    assert lanes in (1, 4)
