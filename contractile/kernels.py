@@ -77,50 +77,39 @@ BODY
   return 0;
 }
 """
-_LOAD = re.compile(r"^  (a\d+)=arg\[(\d+)\]\? arg\[\2\]\[(\d+)\] : 0;$")
-_STORE = re.compile(r"^  if \(res\[(\d+)\]!=0\) res\[\1\]\[(\d+)\]=(a\d+|[-+0-9.e]+);$")
-_CONSTANT = re.compile(r"^  (a\d+)=([-+0-9.e]+);$")
-_STATEMENT = re.compile(r"^  a\d+=[-+*/(), a-z0-9._]+;$")
-_VECTOR_FUNCTIONS = {"pow": "v4_pow", "exp": "v4_exp", "log": "v4_log", "casadi_sq": "v4_sq"}
+_LOAD = re.compile(r"^  (a\d+)=arg\[(\d+)\]\? arg\[\2\]\[(\d+)\] : 0;$", re.M)
+_STORE = re.compile(r"^  if \(res\[(\d+)\]!=0\) res\[\1\]\[(\d+)\]=(a\d+|[-+0-9.e]+);$", re.M)
+_CONSTANT = re.compile(r"^  (a\d+)=([-+0-9.e]+);$", re.M)
+_DECLARATION = re.compile(r"^  casadi_real ", re.M)
+_VECTOR_FUNCTIONS = {"pow(": "v4_pow(", "exp(": "v4_exp(", "log(": "v4_log(", "casadi_sq(": "v4_sq("}
+# what a rewritten statement may be: a declaration, a load, a store, or arithmetic on a-variables
+_REWRITTEN = re.compile(r"    v4 a\d+[, a\d]*;|    a\d+=\(v4\)\{[^}]*\};|    (y\d+_\d\[\d+\]=[-+0-9.e\[\]a]+; ?){4}"
+                        r"|  a\d+=[-+*/(), a0-9._]*((v4_pow|v4_exp|v4_log|v4_sq)\([-+*/(), a0-9._]*)*;")
 
 
 def _four_point_source(function: ca.Function, source: str) -> str | None:
     """CasADi's statements of the one-point function rewritten on four points at once (GCC's
     vector types, glibc's vector pow/exp/log), or None where the function uses anything else
     (then the one-point loop serves)."""
-    lines = source.splitlines()
-    try:
-        start = next(i for i, line in enumerate(lines) if line.startswith("static int casadi_f0("))
-        end = next(i for i in range(start, len(lines)) if lines[i] == "  return 0;")
-    except StopIteration:
+    start, end = source.find("static int casadi_f0("), source.find("\n  return 0;\n}", source.find("static int casadi_f0("))
+    if start < 0 or end < 0:
         return None
-    declarations, body = [], []
-    for line in lines[start + 1:end]:
-        if line.startswith("  casadi_real "):
-            declarations.append("    v4 " + line[len("  casadi_real "):])
-        elif m := _LOAD.match(line):
-            a, i, j = m.groups()
-            body.append(f"    {a}=(v4){{{', '.join(f'x{i}_{lane}[{j}]' for lane in range(4))}}};")
-        elif m := _STORE.match(line):
-            i, j, value = m.groups()
-            lanes = [f"{value}[{lane}]" if value.startswith("a") else value for lane in range(4)]
-            body.append("    " + " ".join(f"y{i}_{lane}[{j}]={v};" for lane, v in enumerate(lanes)))
-        elif m := _CONSTANT.match(line):
-            a, c = m.groups()
-            body.append(f"    {a}=(v4){{{c}, {c}, {c}, {c}}};")
-        elif _STATEMENT.match(line):
-            statement = re.sub(r"\b(pow|exp|log|casadi_sq)\(", lambda f: _VECTOR_FUNCTIONS[f.group(1)] + "(", line)
-            if any(name not in _VECTOR_FUNCTIONS.values() for name in re.findall(r"([a-z_][a-z0-9_]*)\(", statement)):
-                return None
-            body.append("  " + statement)
-        else:
-            return None
+    body = source[source.index("\n", start) + 1:end]
+    body = _DECLARATION.sub("    v4 ", body)
+    body = _LOAD.sub(lambda m: f"    {m[1]}=(v4){{{', '.join(f'x{m[2]}_{lane}[{m[3]}]' for lane in range(4))}}};", body)
+    body = _STORE.sub(lambda m: "    " + " ".join(
+        f"y{m[1]}_{lane}[{m[2]}]={m[3]}[{lane}];" if m[3].startswith("a") else f"y{m[1]}_{lane}[{m[2]}]={m[3]};"
+        for lane in range(4)), body)
+    body = _CONSTANT.sub(lambda m: f"    {m[1]}=(v4){{{m[2]}, {m[2]}, {m[2]}, {m[2]}}};", body)
+    for scalar, vector in _VECTOR_FUNCTIONS.items():
+        body = body.replace(scalar, vector)
+    if not all(_REWRITTEN.fullmatch(line) for line in body.splitlines()):
+        return None
     pointers = [f"    const double* x{i}_{lane} = in[{i}] + p[{lane}] * in_stride[{i}];"
                 for i in range(function.n_in()) for lane in range(4)]
     pointers += [f"    double* y{i}_{lane} = out[{i}] + p[{lane}] * out_stride[{i}];"
                  for i in range(function.n_out()) for lane in range(4)]
-    return (_SIMD_C.replace("POINTERS", "\n".join(pointers)).replace("DECLARATIONS", "\n".join(declarations))
-            .replace("BODY", "\n".join(body)))
+    return _SIMD_C.replace("POINTERS", "\n".join(pointers)).replace("DECLARATIONS\n", "").replace("BODY", body)
 
 
 def cache_dir() -> Path:
