@@ -1,7 +1,7 @@
 """Full-field cost of `circle-passive` per mesh level, one core.
 
     python benchmarks/fullfield.py [--levels coarse medium fine paper] [--threads N]
-        [--baseline PYTHON SCRIPT] [--record NAME]
+        [--baseline PYTHON SCRIPT] [--stage LABEL PYTHON SCRIPT ...] [--record NAME]
     python benchmarks/fullfield.py --factorizations LEVEL [--record NAME]
     python benchmarks/fullfield.py --time-order [--record NAME]
     python benchmarks/fullfield.py --transient-references [--record NAME]
@@ -20,10 +20,11 @@ Peak memory is the process's peak resident size (VmHWM). `--threads N` gives
 MKL N threads (the element loops stay serial). `--baseline PYTHON SCRIPT` also
 runs SCRIPT (this benchmark in an earlier checkout) with PYTHON (its install)
 on each level, alternating with this code, so that the ratio is measured in
-one run. `--factorizations LEVEL` times one PARDISO analysis, factorization
-and solve of the converged tangent of LEVEL per ordering and matrix type, with
-the factor's size and PARDISO's own peak memory: the cost that bounds an
-iteration. `--time-order` integrates the viscous relaxation of the coarse sheet held at a
+one run. `--stage LABEL PYTHON SCRIPT` (repeatable) runs an intermediate checkout the
+same way: what each change bought. `--factorizations LEVEL` times one PARDISO analysis,
+factorization and solve of the converged tangent of LEVEL per ordering and matrix type, with
+the factor's size and PARDISO's own peak memory, and the solver's own Factorization: the cost
+that bounds an iteration. `--time-order` integrates the viscous relaxation of the coarse sheet held at a
 fixed stretch (λ = 1.2 along its fibers, to t = 2 η̄) with the full field's SDIRK2 and with
 backward Euler at four steps, against the exact solution (tests/test_fullfield_sdirk2.py
 holds the same), and gives the observed orders. `--transient-references` collects the
@@ -158,12 +159,15 @@ ORDERINGS = {0: "minimum degree", 2: "METIS nested dissection", 3: "METIS, OpenM
 
 def factorizations(level: str) -> list[dict]:
     """Analysis (phase 11), factorization (22) and solve (33) of LEVEL's converged tangent, per
-    ordering (iparm 2) and matrix type (11: LU of K; −2: LDLᵀ of its upper triangle), with the
-    factor's nonzeros (iparm 18) and PARDISO's peak memory (iparms 15–17) [MiB]."""
+    ordering (iparm 2) and matrix type (11: LU of K; −2: Bunch–Kaufman LDLᵀ of its upper triangle,
+    iparm 21 = 1), for LDLᵀ with METIS also two-level (iparm 24 = 1), with the factor's nonzeros
+    (iparm 18) and PARDISO's peak memory (iparms 15–17) [MiB]; first the solver's own
+    Factorization (fullfield/linsolve.py, PARDISO's defaults): its analysis with the first
+    factorization (phase 12), a refactorization (22) and a solve."""
     import numpy as np
     from pypardiso import PyPardisoSolver
     from contractile.scene import load_scene
-    from contractile.fullfield.linsolve import _upper_triangle
+    from contractile.fullfield.linsolve import Factorization, _upper_triangle
     from contractile.fullfield.steady import solve_steady
 
     scene = load_scene("circle-passive")
@@ -174,27 +178,44 @@ def factorizations(level: str) -> list[dict]:
     K.sort_indices()
     rows = []
     b = np.asfortranarray(np.ones((K.shape[0], 1)))
-    for mtype, matrix in ((-2, _upper_triangle(K)), (11, K)):
-        for ordering, name in ORDERINGS.items():
-            solver = PyPardisoSolver(mtype=mtype)
-            solver.set_iparm(1, 1)
-            solver.set_iparm(2, ordering)
-            solver.set_iparm(10, 8 if mtype == -2 else 13)  # the defaults of each type otherwise
-            solver.set_iparm(11, 0 if mtype == -2 else 1)
-            solver.set_iparm(13, 0 if mtype == -2 else 1)
-            solver.set_iparm(18, -1)
-            solver._check_A(matrix)
-            times = {}
-            for phase, key in ((11, "analysis_s"), (22, "factorization_s"), (33, "solve_s")):
-                solver.set_phase(phase)
-                start = time.perf_counter()
-                x = solver._call_pardiso(matrix, b)
-                times[key] = time.perf_counter() - start
-            residual = float(np.abs(K @ x[:, 0] - 1.0).max())
-            memory = max(int(solver.get_iparm(15)), int(solver.get_iparm(16)) + int(solver.get_iparm(17))) / 1024
-            rows.append({"mtype": mtype, "ordering": name, **times, "factor_nonzeros": int(solver.get_iparm(18)),
-                         "pardiso_peak_MiB": memory, "residual": residual})
-            solver.free_memory()
+    own = Factorization("symmetric")
+    times = {}
+    for key, step in (("analysis_and_factorization_s", lambda: own.factor(K)), ("factorization_s", lambda: own.factor(K)),
+                      ("solve_s", lambda: own.solve(b))):
+        start = time.perf_counter()
+        x = step()
+        times[key] = time.perf_counter() - start
+    pardiso = own._pardiso
+    rows.append({"mtype": -2, "ordering": f"the solver's (iparm 2 = {int(pardiso.get_iparm(2))})", **times,
+                 "analysis_s": times["analysis_and_factorization_s"] - times["factorization_s"],
+                 "factor_nonzeros": int(pardiso.get_iparm(18)), "residual": float(np.abs(K @ x[:, 0] - 1.0).max()),
+                 "pardiso_peak_MiB": max(int(pardiso.get_iparm(15)), int(pardiso.get_iparm(16)) + int(pardiso.get_iparm(17))) / 1024})
+    del own, pardiso
+    variants = [(-2, ordering, 0) for ordering in ORDERINGS] + [(-2, 2, 1)] + [(11, ordering, 0) for ordering in ORDERINGS]
+    for mtype, ordering, two_level in variants:
+        matrix = _upper_triangle(K) if mtype == -2 else K
+        solver = PyPardisoSolver(mtype=mtype)
+        solver.set_iparm(1, 1)
+        solver.set_iparm(2, ordering)
+        solver.set_iparm(10, 8 if mtype == -2 else 13)  # the defaults of each type otherwise
+        solver.set_iparm(11, 0 if mtype == -2 else 1)
+        solver.set_iparm(13, 0 if mtype == -2 else 1)
+        solver.set_iparm(18, -1)
+        solver.set_iparm(21, 1)  # Bunch–Kaufman pivoting (the default of the symmetric type)
+        solver.set_iparm(24, two_level)
+        solver._check_A(matrix)
+        times = {}
+        for phase, key in ((11, "analysis_s"), (22, "factorization_s"), (33, "solve_s")):
+            solver.set_phase(phase)
+            start = time.perf_counter()
+            x = solver._call_pardiso(matrix, b)
+            times[key] = time.perf_counter() - start
+        residual = float(np.abs(K @ x[:, 0] - 1.0).max())
+        memory = max(int(solver.get_iparm(15)), int(solver.get_iparm(16)) + int(solver.get_iparm(17))) / 1024
+        name = ORDERINGS[ordering] + (", two-level" if two_level else "")
+        rows.append({"mtype": mtype, "ordering": name, **times, "factor_nonzeros": int(solver.get_iparm(18)),
+                     "pardiso_peak_MiB": memory, "residual": residual})
+        solver.free_memory()
     return [{"level": level, "dofs": model.n_free, "tangent_nonzeros": int(K.nnz), **row} for row in rows]
 
 
@@ -229,6 +250,8 @@ def main(argv=None) -> None:
                         help="MKL threads; several (e.g. 1 2): each level with each, alternating, for the speed-up")
     parser.add_argument("--baseline", nargs=2, metavar=("PYTHON", "SCRIPT"),
                         help="also run an earlier checkout's benchmark script with its interpreter, alternating")
+    parser.add_argument("--stage", nargs=3, action="append", default=[], metavar=("LABEL", "PYTHON", "SCRIPT"),
+                        help="also run an intermediate checkout the same way (repeatable): what each change bought")
     parser.add_argument("--factorizations", metavar="LEVEL", help="time PARDISO's phases on LEVEL's tangent")
     parser.add_argument("--time-order", action="store_true", help="SDIRK2 and backward Euler against the exact relaxation")
     parser.add_argument("--transient-references", action="store_true", help="the committed transient references' time studies")
@@ -274,9 +297,11 @@ def main(argv=None) -> None:
               f"{'asm s/it':>9}{'solve s/it':>11}{'asm/solve':>10}{'vol s/it':>9}{'wall s':>8}{'cpu s':>7}{'peak MiB':>9}{'peak mm':>12}  sequence")
     print(header)
     labels = ["this"] + [f"threads{n}" for n in opts.threads[1:]]  # "this" runs the first count
-    runs = {label: [] for label in labels + ["baseline"]}
+    stages = [label for label, _, _ in opts.stage]
+    runs = {label: [] for label in labels + stages + ["baseline"]}
     for level in opts.levels:
         jobs = [(label, sys.executable, __file__, n) for label, n in zip(labels, opts.threads)]
+        jobs += [(label, python, script, opts.threads[0]) for label, python, script in opts.stage]
         jobs += [("baseline", *opts.baseline, opts.threads[0])] if opts.baseline else []
         for label, python, script, threads in jobs:
             load = os.getloadavg()[0]
@@ -297,6 +322,10 @@ def main(argv=None) -> None:
             print(f"{mine['level']}: {ratios[mine['level']]['speed_up']:.2f}x faster in wall time, "
                   f"{ratios[mine['level']]['cpu_speed_up']:.2f}x in CPU time, {ratios[mine['level']]['memory_ratio']:.2f}x "
                   f"less memory, peaks differ by {ratios[mine['level']]['peak_relative_difference']:.1e} (relative)")
+    for label in stages:  # each intermediate checkout's CPU-time speed-up over the baseline
+        for stage, theirs in zip(runs[label], runs["baseline"]):
+            ratios.setdefault(stage["level"], {})[f"{label}_cpu_speed_up"] = theirs["cpu_s"] / stage["cpu_s"]
+            print(f"{stage['level']}: {label}: {theirs['cpu_s'] / stage['cpu_s']:.2f}x the baseline in CPU time")
     for label in labels[1:]:
         for one, more in zip(runs["this"], runs[label]):
             ratios.setdefault(one["level"], {})[f"{label}_speed_up"] = one["wall_s"] / more["wall_s"]
