@@ -24,7 +24,9 @@ one run. `--stage LABEL PYTHON SCRIPT` (repeatable) runs an intermediate checkou
 same way: what each change bought. `--factorizations LEVEL` times one PARDISO analysis,
 factorization and solve of the converged tangent of LEVEL per ordering and matrix type, with
 the factor's size and PARDISO's own peak memory, and the solver's own Factorization: the cost
-that bounds an iteration. `--time-order` integrates the viscous relaxation of the coarse sheet held at a
+that bounds an iteration. `--krylov-rates LEVEL` measures how fast CG converges on a Newton
+iteration's tangent preconditioned with an earlier iteration's factorization (what
+linsolve.TangentSolver relies on). `--time-order` integrates the viscous relaxation of the coarse sheet held at a
 fixed stretch (λ = 1.2 along its fibers, to t = 2 η̄) with the full field's SDIRK2 and with
 backward Euler at four steps, against the exact solution (tests/test_fullfield_sdirk2.py
 holds the same), and gives the observed orders. `--transient-references` collects the
@@ -154,6 +156,53 @@ def time_order(stretch: float = 1.2, end: float = 2.0, steps=(0.2, 0.1, 0.05, 0.
     return out
 
 
+def krylov_rates(level: str, iterations: int = 40) -> dict:
+    """The convergence of the preconditioned Krylov solve that reuses a factorization
+    (linsolve.TangentSolver): the exact Newton path of LEVEL from its coarser level's state, and at
+    each iteration k >= 1 CG on K_k preconditioned with K_{k-1}'s LDLᵀ and with K_0's, `iterations`
+    steps: the true relative residual after each, the iterations to 1e-3 and 1e-6, and the mean
+    rate over the first ten (relative residual^(1/10); CG's residual is not monotone)."""
+    import numpy as np
+    import scipy.sparse.linalg as spla
+    import contractile.fullfield.solver as solver
+    from contractile.fullfield import linsolve
+    from contractile.fullfield.build import coarser_level, make_model
+    from contractile.fullfield.sequence import transfer
+    from contractile.fullfield.steady import PROJECTIONS, SEQUENCED_NEWTON, newton_options, solve_steady
+    from contractile.scene import load_scene
+
+    scene = load_scene("circle-passive")
+    coarser = solve_steady(scene, coarser_level(scene, level))
+    model = make_model(scene, level, relaxed=True)
+    guess = model.dilatation.project(transfer(coarser.model, coarser.u, model), 1.0, PROJECTIONS)
+    q = np.zeros((model.n_el, model.n_qp))
+    held, rows = [], []
+
+    def exact_with_study(K, b, symmetric=False):
+        preconditioners = ([("previous", held[-1])] + ([("first", held[0])] if len(held) > 1 else [])) if held else []
+        for label, f in preconditioners:
+            residuals = []
+            M = spla.LinearOperator(K.shape, matvec=f.solve, dtype=float)
+            spla.cg(K, b, rtol=1e-14, maxiter=iterations, M=M,
+                    callback=lambda x: residuals.append(float(np.linalg.norm(b - K @ x) / np.linalg.norm(b))))
+            reach = {f"iterations_to_{tol:.0e}": next((j + 1 for j, r in enumerate(residuals) if r <= tol), None)
+                     for tol in (1e-3, 1e-6)}
+            rows.append({"newton_iteration": len(held), "preconditioner": f"K_{len(held) - 1 if label == 'previous' else 0}",
+                         "relative_residuals": residuals, **reach,
+                         "rate_first_10": residuals[min(9, len(residuals) - 1)] ** (1 / min(10, len(residuals)))})
+            print(f"iteration {len(held)}, {rows[-1]['preconditioner']}: {reach} (of {iterations}); rate over the first 10 "
+                  f"{rows[-1]['rate_first_10']:.3f}", flush=True)
+        f = linsolve.Factorization("symmetric").factor(K)
+        held.append(f)
+        return f.solve(b)
+
+    solver.linear_solve = exact_with_study
+    options = {**newton_options(model), "reuse_factorization": False}
+    _, _, history = solver.newton(lambda x, nt: model.evaluate(x, q, 0.0, scene.load.pressure_Pa, 0.0, nt, relaxed=True),
+                                  guess, **options, **SEQUENCED_NEWTON)
+    return {"level": level, "dofs": model.n_free, "newton_residuals": history, "cg": rows}
+
+
 ORDERINGS = {0: "minimum degree", 2: "METIS nested dissection", 3: "METIS, OpenMP"}
 
 
@@ -253,6 +302,7 @@ def main(argv=None) -> None:
     parser.add_argument("--stage", nargs=3, action="append", default=[], metavar=("LABEL", "PYTHON", "SCRIPT"),
                         help="also run an intermediate checkout the same way (repeatable): what each change bought")
     parser.add_argument("--factorizations", metavar="LEVEL", help="time PARDISO's phases on LEVEL's tangent")
+    parser.add_argument("--krylov-rates", metavar="LEVEL", help="CG preconditioned with an earlier Newton iteration's factorization")
     parser.add_argument("--time-order", action="store_true", help="SDIRK2 and backward Euler against the exact relaxation")
     parser.add_argument("--transient-references", action="store_true", help="the committed transient references' time studies")
     parser.add_argument("--record", metavar="NAME", help="write the figures to docs/data/NAME.json")
@@ -272,6 +322,13 @@ def main(argv=None) -> None:
         if opts.record:
             from record import write_record
             write_record(opts.record, out)
+        return
+    if opts.krylov_rates:
+        os.environ.update(threads_env(opts.threads[0]))
+        result = krylov_rates(opts.krylov_rates)
+        if opts.record:
+            from record import write_record
+            write_record(opts.record, result)
         return
     if opts.time_order:
         result = time_order()
