@@ -25,7 +25,8 @@ SOLVERS = ("pardiso", "superlu")
 def _point_pypardiso_at_mkl() -> None:
     """Tell pypardiso where MKL's runtime is when it sits where the mkl wheel puts it
     (sys.prefix/lib): otherwise each PARDISO instance searches the whole environment for it
-    (a recursive glob of site-packages, 1.7 s per instance, measured). A path the user set wins."""
+    (a recursive glob of site-packages, 0.22 CPU s per instance, measured), and there is one per
+    Newton solve and per model (Factorization). A path the user set wins."""
     if "PYPARDISO_MKL_RT" not in os.environ:
         found = sorted(glob.glob(os.path.join(sys.prefix, "lib", "libmkl_rt.so*")), key=len)
         if found:
