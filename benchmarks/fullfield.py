@@ -286,7 +286,7 @@ def _row(label: str, r: dict) -> str:
     all_per_step = f"{r['all_newton_iterations']}/{r['all_load_steps']}"
     return (f"{label:<8}{r['level']:<8}{r['elements']:>9}{r['dofs']:>9}{r['load_steps']:>6}{r['newton_iterations']:>7}"
             f"{r['newton_iterations'] / r['load_steps']:>6.1f}{all_per_step:>10}{r['assembly_s_per_call']:>9.3f}"
-            f"{r['solve_s_per_call']:>11.3f}{r['assembly_s_per_call'] / r['solve_s_per_call']:>10.2f}"
+            f"{r['solve_s_per_call']:>11.3f}{r['assembly_s_per_call'] / (r['solve_s_per_call'] or float('nan')):>10.2f}"
             f"{r['volume_s_per_iteration']:>9.3f}{r['wall_s']:>8.1f}"
             f"{r['cpu_s']:>7.1f}{r['peak_MiB']:>9.0f}{r['peak_deflection_mm']:>12.7f}  {r['sequence']}")
 
