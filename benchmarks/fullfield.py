@@ -358,8 +358,8 @@ def main(argv=None) -> None:
     runs = {label: [] for label in labels + stages + ["baseline"]}
     for level in opts.levels:
         jobs = [(label, sys.executable, __file__, n) for label, n in zip(labels, opts.threads)]
+        jobs += [("baseline", *opts.baseline, opts.threads[0])] if opts.baseline else []  # beside this code's run
         jobs += [(label, python, script, opts.threads[0]) for label, python, script in opts.stage]
-        jobs += [("baseline", *opts.baseline, opts.threads[0])] if opts.baseline else []
         for label, python, script, threads in jobs:
             load = os.getloadavg()[0]
             r = _run_one(python, script, level, opts.walk, threads)
