@@ -3,7 +3,10 @@
 The full-field solver calls the material law at every quadrature point of
 every Newton iteration, so the one-point Function is generated as C by
 CasADi, compiled once with the system C compiler (cached by the hash of the
-generated source) and driven by a small C loop over the points. Without a C
+generated source) and driven by a small C loop over the points: on x86_64 with
+AVX2, CasADi's straight-line statements are rewritten on four points at once
+(GCC's vector types, glibc's vector pow/exp/log; 3x the one-point loop's rate,
+docs/fullfield.md), else one point per pass (`Kernel.lanes`). Without a C
 compiler the same Function runs through CasADi's own `map` (slower, same
 numbers); `Kernel.backend` says which one is in use.
 
@@ -71,7 +74,6 @@ int contractile_eval_many(long n, const double** in, const long* in_stride,
   for (long k = 0; k < n; k += 4) {
     const long p[4] = {k, k + 1 < n ? k + 1 : n - 1, k + 2 < n ? k + 2 : n - 1, k + 3 < n ? k + 3 : n - 1};
 POINTERS
-DECLARATIONS
 BODY
   }
   return 0;
@@ -109,7 +111,7 @@ def _four_point_source(function: ca.Function, source: str) -> str | None:
                 for i in range(function.n_in()) for lane in range(4)]
     pointers += [f"    double* y{i}_{lane} = out[{i}] + p[{lane}] * out_stride[{i}];"
                  for i in range(function.n_out()) for lane in range(4)]
-    return _SIMD_C.replace("POINTERS", "\n".join(pointers)).replace("DECLARATIONS\n", "").replace("BODY", body)
+    return _SIMD_C.replace("POINTERS", "\n".join(pointers)).replace("BODY", body)
 
 
 def cache_dir() -> Path:
@@ -169,7 +171,7 @@ def _compile(function: ca.Function) -> tuple[Path, int]:
     evaluates at once: four (_four_point_source) where the function's statements allow it and
     the compiler targets AVX2 with glibc's vector math, else one."""
     source = _casadi_source(function)
-    four = _four_point_source(function, source)
+    four = _four_point_source(function, source) if " avx2" in _cpu_identity() else None
     if four is not None:
         try:
             return shared_library(function.name(), {"kernel.c": four}, NATIVE_FLAGS + ("-Wl,-z,defs",), ("-lmvec",)), 4
