@@ -13,7 +13,7 @@ import glob
 import importlib.util
 import os
 import sys
-
+import weakref
 
 import numpy as np
 import scipy.sparse as sp
@@ -95,11 +95,9 @@ class Factorization:
         same = (self._pattern is not None and np.array_equal(self._pattern[0], matrix.indptr)
                 and np.array_equal(self._pattern[1], matrix.indices))
         pardiso.set_phase(22 if same else 12)
+        if self._matrix is None:  # PARDISO's memory goes with this object (an instance never factored has none)
+            weakref.finalize(self, pardiso.free_memory)
         pardiso._call_pardiso(matrix, np.zeros((matrix.shape[0], 1)))
-        # PARDISO has filled in its default iparm; of them, two steps of iterative refinement after
-        # every solve tripled a solve's cost at paper without lowering its residual (1.2e-11 either
-        # way, measured): refine only where pivots were perturbed (iparm 8 = 0)
-        pardiso.set_iparm(8, 0)
         self._matrix = matrix
         if not same:
             self._pattern = (matrix.indptr.copy(), matrix.indices.copy())
@@ -122,12 +120,21 @@ class Factorization:
 
     def _instance(self):
         if self._pardiso is None:
-            import weakref
-
             from pypardiso import PyPardisoSolver
 
-            self._pardiso = PyPardisoSolver(mtype=KINDS[self.kind])  # PARDISO's default iparm for the type
-            weakref.finalize(self, self._pardiso.free_memory)  # PARDISO's memory with this object
+            pardiso = PyPardisoSolver(mtype=KINDS[self.kind])
+            # PARDISO's default iparm for the type (pardisoinit), but: two steps of iterative
+            # refinement after every solve tripled a solve's cost at paper without lowering its
+            # residual (1.2e-11 either way, measured): refine only where pivots were perturbed
+            # (iparm 8 = 0); and the two-level factorization (iparm 24 = 1), faster for the LDLᵀ
+            # at paper on one core and made for several threads (docs/fullfield.md)
+            pardiso.libmkl.pardisoinit(pardiso.pt.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)),
+                                       ctypes.byref(ctypes.c_int32(pardiso.mtype)),
+                                       pardiso.iparm.ctypes.data_as(ctypes.POINTER(ctypes.c_int32)))
+            pardiso.set_iparm(8, 0)
+            if self.kind == "symmetric":
+                pardiso.set_iparm(24, 1)
+            self._pardiso = pardiso
         return self._pardiso
 
 
