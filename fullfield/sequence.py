@@ -76,3 +76,35 @@ def transfer(coarse, u_coarse: np.ndarray, fine) -> np.ndarray:
     u = np.zeros((f.layers + 1, n2f, 3))
     u[:, columns] = (1 - t) * at_levels[below] + t * at_levels[below + 1]
     return u.reshape(-1)[fine.free]
+
+
+# CG iterations of the smoothing: circle-passive fine -> paper, Newton from the state smoothed by
+# 10 / 20 / 40 of them took 4 / 3 / 3 iterations (to |R| 6e-16 with 40), from the plain one 4
+SMOOTHING_ITERATIONS = 40
+
+
+def smooth(residual_tangent, u: np.ndarray, correct=None, iterations: int = SMOOTHING_ITERATIONS) -> np.ndarray:
+    """The interpolated state u with its rough error reduced: `iterations` of CG on K(u) δ = −R(u)
+    preconditioned by K's 3 × 3 nodal diagonal blocks (the smoothing after a multigrid's
+    prolongation: CG with a local preconditioner removes the error's short wavelengths, which the
+    interpolation leaves and on which Newton's first steps from the plain state are spent), then
+    u + δ (through `correct`, the volume constraint's second-order correction, if given). Kept
+    only where it lowers |R|; the tangent must be symmetric (CG)."""
+    import scipy.sparse.linalg as spla
+
+    R, K, _ = residual_tangent(u, True)
+    K = K.tobsr(blocksize=(3, 3))
+    rows = np.repeat(np.arange(K.shape[0] // 3), np.diff(K.indptr))
+    diagonal = K.data[rows == K.indices]  # (nodes, 3, 3), one diagonal block per block row
+    if diagonal.shape[0] != K.shape[0] // 3:
+        return u
+    inverse = np.linalg.inv(diagonal)
+    preconditioner = spla.LinearOperator(K.shape, dtype=float,
+                                         matvec=lambda r: np.einsum("nij,nj->ni", inverse, r.reshape(-1, 3)).ravel())
+    delta, _ = spla.cg(K, -R, maxiter=iterations, M=preconditioner)
+    smoothed = u + delta if correct is None else correct(u, delta)
+    try:
+        better = np.abs(residual_tangent(smoothed, False)[0]).max() < np.abs(R).max()
+    except FloatingPointError:  # an element inverted
+        better = False
+    return smoothed if better else u

@@ -20,7 +20,7 @@ from contractile.fullfield.axisym import AXI_LEVELS, AxisymmetricSheet
 from contractile.fullfield.build import coarser_level, make_model
 from contractile.fullfield.model import SolidSheet
 from contractile.fullfield.post import peak_deflection
-from contractile.fullfield.sequence import transfer
+from contractile.fullfield.sequence import smooth, transfer
 from contractile.fullfield.solver import NewtonFailure, NewtonStats, continuation, newton
 
 MAX_MOVE_FRACTION = 0.05  # Newton step cap, fraction of the half size (fullfield/solver.py)
@@ -191,12 +191,16 @@ def _solve_level(model, coarser: SteadyState | None, include_fields: bool, progr
         guess = model.dilatation.project(transfer(coarser.model, coarser.u, model), 1.0, PROJECTIONS)
         field_scale = 1.0 if include_fields and model.scene.is_active else 0.0
         q = np.zeros((model.n_el, model.n_qp))
+
+        def full_load(x, need_tangent):
+            return model.evaluate(x, q, 0.0, model.scene.load.pressure_Pa, field_scale, need_tangent, relaxed=True)
+
+        if model.symmetric_tangent:
+            guess = smooth(full_load, guess, model.dilatation.second_order_correction)
         source, failures = coarser.model.sheet.level, []
         for how, options in (("Newton", SEQUENCED_NEWTON), ("pseudo-transient", PSEUDO_TRANSIENT)):
             try:
-                u, _, history = newton(lambda x, nt: model.evaluate(x, q, 0.0, model.scene.load.pressure_Pa, field_scale,
-                                                                    nt, relaxed=True),
-                                       guess, **newton_options(model), **options)
+                u, _, history = newton(full_load, guess, **newton_options(model), **options)
             except (NewtonFailure, FloatingPointError) as failure:
                 failures.append(f"{how} from {source} failed: {failure}")
                 continue
