@@ -123,17 +123,15 @@ class Factorization:
             from pypardiso import PyPardisoSolver
 
             pardiso = PyPardisoSolver(mtype=KINDS[self.kind])
-            # PARDISO's default iparm for the type (pardisoinit), but: two steps of iterative
+            # PARDISO's default iparm for the type (pardisoinit), but two steps of iterative
             # refinement after every solve tripled a solve's cost at paper without lowering its
             # residual (1.2e-11 either way, measured): refine only where pivots were perturbed
-            # (iparm 8 = 0); and the two-level factorization (iparm 24 = 1), faster for the LDLᵀ
-            # at paper on one core and made for several threads (docs/fullfield.md)
+            # (iparm 8 = 0). The two-level factorization (iparm 24 = 1) was measured and not
+            # kept: no faster on one core, 63 MiB more at paper (docs/fullfield.md)
             pardiso.libmkl.pardisoinit(pardiso.pt.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)),
                                        ctypes.byref(ctypes.c_int32(pardiso.mtype)),
                                        pardiso.iparm.ctypes.data_as(ctypes.POINTER(ctypes.c_int32)))
             pardiso.set_iparm(8, 0)
-            if self.kind == "symmetric":
-                pardiso.set_iparm(24, 1)
             self._pardiso = pardiso
         return self._pardiso
 
