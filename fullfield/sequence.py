@@ -1,4 +1,5 @@
-"""Mesh sequencing (nested iteration) of the 3D steady state.
+"""Mesh sequencing (nested iteration) of the 3D steady state, and the smoothing of an
+interpolated state.
 
 A fine level's load path costs about as many Newton iterations as a coarse
 one's, each 8–20x dearer. The steady state under the full load does not
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 from scipy.spatial import cKDTree
 
 CANDIDATES = 8  # nearest quad centres tried per point
@@ -78,9 +80,7 @@ def transfer(coarse, u_coarse: np.ndarray, fine) -> np.ndarray:
     return u.reshape(-1)[fine.free]
 
 
-# CG iterations of the smoothing: circle-passive fine -> paper, Newton from the state smoothed by
-# 10 / 20 / 40 of them took 4 / 3 / 3 iterations (to |R| 6e-16 with 40), from the plain one 4
-SMOOTHING_ITERATIONS = 40
+SMOOTHING_ITERATIONS = 40  # CG iterations of `smooth` (docs/fullfield.md: what fewer gave)
 
 
 def smooth(residual_tangent, u: np.ndarray, correct=None, iterations: int = SMOOTHING_ITERATIONS) -> np.ndarray:
@@ -90,9 +90,10 @@ def smooth(residual_tangent, u: np.ndarray, correct=None, iterations: int = SMOO
     interpolation leaves and on which Newton's first steps from the plain state are spent), then
     u + δ (through `correct`, the volume constraint's second-order correction, if given). Kept
     only where it lowers |R|; the tangent must be symmetric (CG)."""
-    import scipy.sparse.linalg as spla
-
-    R, K, _ = residual_tangent(u, True)
+    try:
+        R, K, _ = residual_tangent(u, True)
+    except FloatingPointError:  # an element inverted: Newton's own start reports it
+        return u
     K = K.tobsr(blocksize=(3, 3))
     rows = np.repeat(np.arange(K.shape[0] // 3), np.diff(K.indptr))
     diagonal = K.data[rows == K.indices]  # (nodes, 3, 3), one diagonal block per block row
