@@ -1,7 +1,7 @@
 """Full-field cost of `circle-passive` per mesh level, one core.
 
     python benchmarks/fullfield.py [--levels coarse medium fine paper] [--threads N]
-        [--baseline PYTHON SCRIPT] [--record NAME]
+        [--baseline PYTHON SCRIPT] [--stage LABEL PYTHON SCRIPT ...] [--record NAME]
     python benchmarks/fullfield.py --factorizations LEVEL [--record NAME]
     python benchmarks/fullfield.py --time-order [--record NAME]
     python benchmarks/fullfield.py --transient-references [--record NAME]
@@ -20,10 +20,13 @@ Peak memory is the process's peak resident size (VmHWM). `--threads N` gives
 MKL N threads (the element loops stay serial). `--baseline PYTHON SCRIPT` also
 runs SCRIPT (this benchmark in an earlier checkout) with PYTHON (its install)
 on each level, alternating with this code, so that the ratio is measured in
-one run. `--factorizations LEVEL` times one PARDISO analysis, factorization
-and solve of the converged tangent of LEVEL per ordering and matrix type, with
-the factor's size and PARDISO's own peak memory: the cost that bounds an
-iteration. `--time-order` integrates the viscous relaxation of the coarse sheet held at a
+one run. `--stage LABEL PYTHON SCRIPT` (repeatable) runs an intermediate checkout the
+same way: what each change bought. `--factorizations LEVEL` times one PARDISO analysis,
+factorization and solve of the converged tangent of LEVEL per ordering and matrix type, with
+the factor's size and PARDISO's own peak memory, and the solver's own Factorization: the cost
+that bounds an iteration. `--krylov-rates LEVEL` measures how fast CG converges on a Newton
+iteration's tangent preconditioned with an earlier iteration's factorization (what
+linsolve.TangentSolver relies on). `--time-order` integrates the viscous relaxation of the coarse sheet held at a
 fixed stretch (λ = 1.2 along its fibers, to t = 2 η̄) with the full field's SDIRK2 and with
 backward Euler at four steps, against the exact solution (tests/test_fullfield_sdirk2.py
 holds the same), and gives the observed orders. `--transient-references` collects the
@@ -57,6 +60,7 @@ def peak_resident_MiB() -> float:
 
 def measure(level: str, sequence: bool = True) -> dict:
     """One level, in this process."""
+    import contractile.fullfield.linsolve as linsolve
     import contractile.fullfield.solver as solver
     from contractile.fullfield.isochoric import MeanDilatation
     from contractile.scene import load_scene
@@ -86,6 +90,18 @@ def measure(level: str, sequence: bool = True) -> dict:
     solve_any = solver.linear_solve
     solve_here = timed(solve_any, "solve", "solves")
     solver.linear_solve = lambda K, b, **kw: (solve_here if K.shape[0] == model.n_free else solve_any)(K, b, **kw)  # this level's only
+    tangent_any = linsolve.TangentSolver.solve  # the Newton's corrections where it reuses its factorization
+    tangent_here = timed(tangent_any, "solve", "solves")
+    tangents = []
+
+    def tangent_solve(self, K, b, rtol=None):
+        if K.shape[0] != model.n_free:
+            return tangent_any(self, K, b, rtol)
+        if self not in tangents:
+            tangents.append(self)
+        return tangent_here(self, K, b, rtol)
+
+    linsolve.TangentSolver.solve = tangent_solve
     project_any = MeanDilatation.project
     project_here = timed(project_any, "volume", "volumes")
     MeanDilatation.project = lambda self, *args: (project_here if self.model is model else project_any)(self, *args)
@@ -101,6 +117,8 @@ def measure(level: str, sequence: bool = True) -> dict:
         "assembly_s_per_call": timers["assembly"] / max(timers["assemblies"], 1),
         "solve_s_per_call": timers["solve"] / max(timers["solves"], 1),
         "volume_s_per_iteration": timers["volume"] / max(timers["solves"], 1),  # projections and corrections
+        "factorizations": sum(t.factorizations for t in tangents) if tangents else timers["solves"],
+        "krylov_iterations": [n for t in tangents for n in t.krylov_iterations],
         "setup_s": setup, "wall_s": wall, "peak_MiB": peak_resident_MiB(),
         "peak_deflection_mm": 1e3 * state.peak_deflection_m,
     }
@@ -138,17 +156,67 @@ def time_order(stretch: float = 1.2, end: float = 2.0, steps=(0.2, 0.1, 0.05, 0.
     return out
 
 
+def krylov_rates(level: str, iterations: int = 40) -> dict:
+    """The convergence of the preconditioned Krylov solve that reuses a factorization
+    (linsolve.TangentSolver): the exact Newton path of LEVEL from its coarser level's state, and at
+    each iteration k >= 1 CG on K_k preconditioned with K_{k-1}'s LDLᵀ and with K_0's, `iterations`
+    steps: the true relative residual after each, the iterations to 1e-3 and 1e-6, and the mean
+    rate over the first ten (relative residual^(1/10); CG's residual is not monotone)."""
+    import numpy as np
+    import scipy.sparse.linalg as spla
+    import contractile.fullfield.solver as solver
+    from contractile.fullfield import linsolve
+    from contractile.fullfield.build import coarser_level, make_model
+    from contractile.fullfield.sequence import transfer
+    from contractile.fullfield.steady import PROJECTIONS, SEQUENCED_NEWTON, newton_options, solve_steady
+    from contractile.scene import load_scene
+
+    scene = load_scene("circle-passive")
+    coarser = solve_steady(scene, coarser_level(scene, level))
+    model = make_model(scene, level, relaxed=True)
+    guess = model.dilatation.project(transfer(coarser.model, coarser.u, model), 1.0, PROJECTIONS)
+    q = np.zeros((model.n_el, model.n_qp))
+    held, rows = [], []
+
+    def exact_with_study(K, b, symmetric=False):
+        preconditioners = ([("previous", held[-1])] + ([("first", held[0])] if len(held) > 1 else [])) if held else []
+        for label, f in preconditioners:
+            residuals = []
+            M = spla.LinearOperator(K.shape, matvec=f.solve, dtype=float)
+            spla.cg(K, b, rtol=1e-14, maxiter=iterations, M=M,
+                    callback=lambda x: residuals.append(float(np.linalg.norm(b - K @ x) / np.linalg.norm(b))))
+            reach = {f"iterations_to_{tol:.0e}": next((j + 1 for j, r in enumerate(residuals) if r <= tol), None)
+                     for tol in (1e-3, 1e-6)}
+            rows.append({"newton_iteration": len(held), "preconditioner": f"K_{len(held) - 1 if label == 'previous' else 0}",
+                         "relative_residuals": residuals, **reach,
+                         "rate_first_10": residuals[min(9, len(residuals) - 1)] ** (1 / min(10, len(residuals)))})
+            print(f"iteration {len(held)}, {rows[-1]['preconditioner']}: {reach} (of {iterations}); rate over the first 10 "
+                  f"{rows[-1]['rate_first_10']:.3f}", flush=True)
+        f = linsolve.Factorization("symmetric").factor(K)
+        held.append(f)
+        return f.solve(b)
+
+    solver.linear_solve = exact_with_study
+    options = {**newton_options(model), "reuse_factorization": False}
+    _, _, history = solver.newton(lambda x, nt: model.evaluate(x, q, 0.0, scene.load.pressure_Pa, 0.0, nt, relaxed=True),
+                                  guess, **options, **SEQUENCED_NEWTON)
+    return {"level": level, "dofs": model.n_free, "newton_residuals": history, "cg": rows}
+
+
 ORDERINGS = {0: "minimum degree", 2: "METIS nested dissection", 3: "METIS, OpenMP"}
 
 
 def factorizations(level: str) -> list[dict]:
     """Analysis (phase 11), factorization (22) and solve (33) of LEVEL's converged tangent, per
-    ordering (iparm 2) and matrix type (11: LU of K; −2: LDLᵀ of its upper triangle), with the
-    factor's nonzeros (iparm 18) and PARDISO's peak memory (iparms 15–17) [MiB]."""
+    ordering (iparm 2) and matrix type (11: LU of K; −2: Bunch–Kaufman LDLᵀ of its upper triangle,
+    iparm 21 = 1), for LDLᵀ with METIS also two-level (iparm 24 = 1), with the factor's nonzeros
+    (iparm 18) and PARDISO's peak memory (iparms 15–17) [MiB]; first the solver's own
+    Factorization (fullfield/linsolve.py, PARDISO's defaults): its analysis with the first
+    factorization (phase 12), a refactorization (22) and a solve."""
     import numpy as np
     from pypardiso import PyPardisoSolver
     from contractile.scene import load_scene
-    from contractile.fullfield.linsolve import _upper_triangle
+    from contractile.fullfield.linsolve import Factorization, _upper_triangle
     from contractile.fullfield.steady import solve_steady
 
     scene = load_scene("circle-passive")
@@ -159,27 +227,44 @@ def factorizations(level: str) -> list[dict]:
     K.sort_indices()
     rows = []
     b = np.asfortranarray(np.ones((K.shape[0], 1)))
-    for mtype, matrix in ((-2, _upper_triangle(K)), (11, K)):
-        for ordering, name in ORDERINGS.items():
-            solver = PyPardisoSolver(mtype=mtype)
-            solver.set_iparm(1, 1)
-            solver.set_iparm(2, ordering)
-            solver.set_iparm(10, 8 if mtype == -2 else 13)  # the defaults of each type otherwise
-            solver.set_iparm(11, 0 if mtype == -2 else 1)
-            solver.set_iparm(13, 0 if mtype == -2 else 1)
-            solver.set_iparm(18, -1)
-            solver._check_A(matrix)
-            times = {}
-            for phase, key in ((11, "analysis_s"), (22, "factorization_s"), (33, "solve_s")):
-                solver.set_phase(phase)
-                start = time.perf_counter()
-                x = solver._call_pardiso(matrix, b)
-                times[key] = time.perf_counter() - start
-            residual = float(np.abs(K @ x[:, 0] - 1.0).max())
-            memory = max(int(solver.get_iparm(15)), int(solver.get_iparm(16)) + int(solver.get_iparm(17))) / 1024
-            rows.append({"mtype": mtype, "ordering": name, **times, "factor_nonzeros": int(solver.get_iparm(18)),
-                         "pardiso_peak_MiB": memory, "residual": residual})
-            solver.free_memory()
+    own = Factorization("symmetric")
+    times = {}
+    for key, step in (("analysis_and_factorization_s", lambda: own.factor(K)), ("factorization_s", lambda: own.factor(K)),
+                      ("solve_s", lambda: own.solve(b))):
+        start = time.perf_counter()
+        x = step()
+        times[key] = time.perf_counter() - start
+    pardiso = own._pardiso
+    rows.append({"mtype": -2, "ordering": f"the solver's (iparm 2 = {int(pardiso.get_iparm(2))})", **times,
+                 "analysis_s": times["analysis_and_factorization_s"] - times["factorization_s"],
+                 "factor_nonzeros": int(pardiso.get_iparm(18)), "residual": float(np.abs(K @ x[:, 0] - 1.0).max()),
+                 "pardiso_peak_MiB": max(int(pardiso.get_iparm(15)), int(pardiso.get_iparm(16)) + int(pardiso.get_iparm(17))) / 1024})
+    del own, pardiso
+    variants = [(-2, ordering, 0) for ordering in ORDERINGS] + [(-2, 2, 1)] + [(11, ordering, 0) for ordering in ORDERINGS]
+    for mtype, ordering, two_level in variants:
+        matrix = _upper_triangle(K) if mtype == -2 else K
+        solver = PyPardisoSolver(mtype=mtype)
+        solver.set_iparm(1, 1)
+        solver.set_iparm(2, ordering)
+        solver.set_iparm(10, 8 if mtype == -2 else 13)  # the defaults of each type otherwise
+        solver.set_iparm(11, 0 if mtype == -2 else 1)
+        solver.set_iparm(13, 0 if mtype == -2 else 1)
+        solver.set_iparm(18, -1)
+        solver.set_iparm(21, 1)  # Bunch–Kaufman pivoting (the default of the symmetric type)
+        solver.set_iparm(24, two_level)
+        solver._check_A(matrix)
+        times = {}
+        for phase, key in ((11, "analysis_s"), (22, "factorization_s"), (33, "solve_s")):
+            solver.set_phase(phase)
+            start = time.perf_counter()
+            x = solver._call_pardiso(matrix, b)
+            times[key] = time.perf_counter() - start
+        residual = float(np.abs(K @ x[:, 0] - 1.0).max())
+        memory = max(int(solver.get_iparm(15)), int(solver.get_iparm(16)) + int(solver.get_iparm(17))) / 1024
+        name = ORDERINGS[ordering] + (", two-level" if two_level else "")
+        rows.append({"mtype": mtype, "ordering": name, **times, "factor_nonzeros": int(solver.get_iparm(18)),
+                     "pardiso_peak_MiB": memory, "residual": residual})
+        solver.free_memory()
     return [{"level": level, "dofs": model.n_free, "tangent_nonzeros": int(K.nnz), **row} for row in rows]
 
 
@@ -201,7 +286,7 @@ def _row(label: str, r: dict) -> str:
     all_per_step = f"{r['all_newton_iterations']}/{r['all_load_steps']}"
     return (f"{label:<8}{r['level']:<8}{r['elements']:>9}{r['dofs']:>9}{r['load_steps']:>6}{r['newton_iterations']:>7}"
             f"{r['newton_iterations'] / r['load_steps']:>6.1f}{all_per_step:>10}{r['assembly_s_per_call']:>9.3f}"
-            f"{r['solve_s_per_call']:>11.3f}{r['assembly_s_per_call'] / r['solve_s_per_call']:>10.2f}"
+            f"{r['solve_s_per_call']:>11.3f}{r['assembly_s_per_call'] / (r['solve_s_per_call'] or float('nan')):>10.2f}"
             f"{r['volume_s_per_iteration']:>9.3f}{r['wall_s']:>8.1f}"
             f"{r['cpu_s']:>7.1f}{r['peak_MiB']:>9.0f}{r['peak_deflection_mm']:>12.7f}  {r['sequence']}")
 
@@ -214,7 +299,10 @@ def main(argv=None) -> None:
                         help="MKL threads; several (e.g. 1 2): each level with each, alternating, for the speed-up")
     parser.add_argument("--baseline", nargs=2, metavar=("PYTHON", "SCRIPT"),
                         help="also run an earlier checkout's benchmark script with its interpreter, alternating")
+    parser.add_argument("--stage", nargs=3, action="append", default=[], metavar=("LABEL", "PYTHON", "SCRIPT"),
+                        help="also run an intermediate checkout the same way (repeatable): what each change bought")
     parser.add_argument("--factorizations", metavar="LEVEL", help="time PARDISO's phases on LEVEL's tangent")
+    parser.add_argument("--krylov-rates", metavar="LEVEL", help="CG preconditioned with an earlier Newton iteration's factorization")
     parser.add_argument("--time-order", action="store_true", help="SDIRK2 and backward Euler against the exact relaxation")
     parser.add_argument("--transient-references", action="store_true", help="the committed transient references' time studies")
     parser.add_argument("--record", metavar="NAME", help="write the figures to docs/data/NAME.json")
@@ -234,6 +322,13 @@ def main(argv=None) -> None:
         if opts.record:
             from record import write_record
             write_record(opts.record, out)
+        return
+    if opts.krylov_rates:
+        os.environ.update(threads_env(opts.threads[0]))
+        result = krylov_rates(opts.krylov_rates)
+        if opts.record:
+            from record import write_record
+            write_record(opts.record, result)
         return
     if opts.time_order:
         result = time_order()
@@ -259,10 +354,12 @@ def main(argv=None) -> None:
               f"{'asm s/it':>9}{'solve s/it':>11}{'asm/solve':>10}{'vol s/it':>9}{'wall s':>8}{'cpu s':>7}{'peak MiB':>9}{'peak mm':>12}  sequence")
     print(header)
     labels = ["this"] + [f"threads{n}" for n in opts.threads[1:]]  # "this" runs the first count
-    runs = {label: [] for label in labels + ["baseline"]}
+    stages = [label for label, _, _ in opts.stage]
+    runs = {label: [] for label in labels + stages + ["baseline"]}
     for level in opts.levels:
         jobs = [(label, sys.executable, __file__, n) for label, n in zip(labels, opts.threads)]
-        jobs += [("baseline", *opts.baseline, opts.threads[0])] if opts.baseline else []
+        jobs += [("baseline", *opts.baseline, opts.threads[0])] if opts.baseline else []  # beside this code's run
+        jobs += [(label, python, script, opts.threads[0]) for label, python, script in opts.stage]
         for label, python, script, threads in jobs:
             load = os.getloadavg()[0]
             r = _run_one(python, script, level, opts.walk, threads)
@@ -282,6 +379,10 @@ def main(argv=None) -> None:
             print(f"{mine['level']}: {ratios[mine['level']]['speed_up']:.2f}x faster in wall time, "
                   f"{ratios[mine['level']]['cpu_speed_up']:.2f}x in CPU time, {ratios[mine['level']]['memory_ratio']:.2f}x "
                   f"less memory, peaks differ by {ratios[mine['level']]['peak_relative_difference']:.1e} (relative)")
+    for label in stages:  # each intermediate checkout's CPU-time speed-up over the baseline
+        for stage, theirs in zip(runs[label], runs["baseline"]):
+            ratios.setdefault(stage["level"], {})[f"{label}_cpu_speed_up"] = theirs["cpu_s"] / stage["cpu_s"]
+            print(f"{stage['level']}: {label}: {theirs['cpu_s'] / stage['cpu_s']:.2f}x the baseline in CPU time")
     for label in labels[1:]:
         for one, more in zip(runs["this"], runs[label]):
             ratios.setdefault(one["level"], {})[f"{label}_speed_up"] = one["wall_s"] / more["wall_s"]

@@ -9,17 +9,31 @@ forces one.
 from __future__ import annotations
 
 import ctypes
+import glob
 import importlib.util
 import os
 import sys
-
-from functools import lru_cache
+import weakref
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 SOLVERS = ("pardiso", "superlu")
+
+
+def _point_pypardiso_at_mkl() -> None:
+    """Tell pypardiso where MKL's runtime is when it sits where the mkl wheel puts it
+    (sys.prefix/lib): otherwise each PARDISO instance searches the whole environment for it
+    (a recursive glob of site-packages, 0.22 CPU s per instance, measured), and there is one per
+    Newton solve and per model (Factorization). A path the user set wins."""
+    if "PYPARDISO_MKL_RT" not in os.environ:
+        found = sorted(glob.glob(os.path.join(sys.prefix, "lib", "libmkl_rt.so*")), key=len)
+        if found:
+            os.environ["PYPARDISO_MKL_RT"] = found[0]
+
+
+_point_pypardiso_at_mkl()
 
 
 def use_threads(n: int) -> None:
@@ -44,39 +58,158 @@ def available_solver() -> str:
     return "pardiso" if has_pardiso and wanted != "superlu" else "superlu"
 
 
+KINDS = {"general": 11, "symmetric": -2, "positive": 2}  # PARDISO's matrix types: LU, Bunch–Kaufman LDLᵀ, Cholesky
+
+
+class Factorization:
+    """One sparse matrix factored once and solved with many right-hand sides.
+
+    kind: `general` (LU), `symmetric` (K = Kᵀ to round-off: PARDISO's Bunch–Kaufman LDLᵀ of
+    the upper triangle, half the memory and time of its LU, docs/fullfield.md) or `positive`
+    (symmetric positive definite: Cholesky). PARDISO, its own instance, keeps its symbolic
+    analysis while the sparsity pattern repeats (a Newton loop's tangents) and refactors only
+    (phase 22); it holds the matrix it factored, which its solves (phase 33) read for their
+    iterative refinement. SuperLU (MMD_ATA, MMD_AT_PLUS_A for the symmetric kinds) where
+    PARDISO is not installed."""
+
+    def __init__(self, kind: str = "general", solver: str | None = None):
+        if kind not in KINDS:
+            raise ValueError(f"kind must be one of {tuple(KINDS)}, got {kind!r}")
+        self.kind, self.solver = kind, solver or available_solver()
+        self._matrix = None  # what PARDISO factored (its upper triangle for the symmetric kinds)
+        self._pattern = None  # (indptr, indices) of the analysed matrix
+        self._superlu = None
+        self._pardiso = None
+        self.negative_pivots = None  # PARDISO's inertia of the last symmetric factorization (iparm 23)
+        self.perturbed_pivots = 0  # iparm 14
+
+    def factor(self, K) -> "Factorization":
+        K = sp.csr_matrix(K)
+        if self.solver != "pardiso":
+            self._superlu = spla.splu(K.tocsc(), permc_spec="MMD_ATA" if self.kind == "general" else "MMD_AT_PLUS_A")
+            return self
+        pardiso = self._instance()
+        K.sort_indices()
+        matrix = K if self.kind == "general" else _upper_triangle(K)
+        pardiso._check_A(matrix)  # CSR mode, sorted indices, no empty row
+        same = (self._pattern is not None and np.array_equal(self._pattern[0], matrix.indptr)
+                and np.array_equal(self._pattern[1], matrix.indices))
+        pardiso.set_phase(22 if same else 12)
+        if self._matrix is None:  # PARDISO's memory goes with this object (an instance never factored has none)
+            weakref.finalize(self, pardiso.free_memory)
+        pardiso._call_pardiso(matrix, np.zeros((matrix.shape[0], 1)))
+        self._matrix = matrix
+        if not same:
+            self._pattern = (matrix.indptr.copy(), matrix.indices.copy())
+        self.perturbed_pivots = int(pardiso.get_iparm(14))
+        self.negative_pivots = int(pardiso.get_iparm(23)) if self.kind == "symmetric" else None
+        return self
+
+    def solve(self, b) -> np.ndarray:
+        """x with K x = b for the factored K (b: one vector or columns)."""
+        if self.solver != "pardiso":
+            if self._superlu is None:
+                raise RuntimeError("solve before factor")
+            return self._superlu.solve(np.asarray(b, dtype=float))
+        if self._matrix is None:
+            raise RuntimeError("solve before factor")
+        pardiso = self._instance()
+        rhs = pardiso._check_b(self._matrix, np.asarray(b, dtype=float))
+        pardiso.set_phase(33)
+        return pardiso._call_pardiso(self._matrix, rhs).reshape(np.shape(b))
+
+    def _instance(self):
+        if self._pardiso is None:
+            from pypardiso import PyPardisoSolver
+
+            pardiso = PyPardisoSolver(mtype=KINDS[self.kind])
+            # PARDISO's default iparm for the type (pardisoinit), but two steps of iterative
+            # refinement after every solve tripled a solve's cost at paper without lowering its
+            # residual (1.2e-11 either way, measured): refine only where pivots were perturbed
+            # (iparm 8 = 0). The two-level factorization (iparm 24 = 1) was measured and not
+            # kept: no faster on one core, 63 MiB more at paper (docs/fullfield.md)
+            pardiso.libmkl.pardisoinit(pardiso.pt.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)),
+                                       ctypes.byref(ctypes.c_int32(pardiso.mtype)),
+                                       pardiso.iparm.ctypes.data_as(ctypes.POINTER(ctypes.c_int32)))
+            pardiso.set_iparm(8, 0)
+            self._pardiso = pardiso
+        return self._pardiso
+
+
+# Preconditioned Krylov iterations a reused factorization may take before the tangent is factored
+# anew: about a quarter of a factorization's cost at paper (one apply 0.1 s, one factorization
+# 3.8 s, docs/fullfield.md)
+KRYLOV_BUDGET = 10
+
+
+class TangentSolver:
+    """Newton's corrections K_k du = b with a factorization reused across iterations.
+
+    A new tangent is first solved by a Krylov method preconditioned with the last
+    factorization, to the relative residual `rtol` within KRYLOV_BUDGET iterations: CG when
+    the tangent is symmetric and that factorization positive definite (its inertia), GMRES
+    otherwise. Only when that fails, or when no rtol is given, is K_k factored anew and solved
+    directly. The preconditioned iteration converges fast only when K_k is near the factored
+    tangent (late Newton iterations: docs/fullfield.md has the measured rates)."""
+
+    def __init__(self, symmetric: bool, solver: str | None = None):
+        solver = solver or available_solver()
+        self.factorization = Factorization("symmetric" if symmetric and solver == "pardiso" else "general", solver)
+        self.symmetric = symmetric
+        self.factorizations = 0
+        self.krylov_iterations: list[int] = []  # per Krylov solve; negative: abandoned after that many
+
+    def solve(self, K, b, rtol: float | None = None) -> np.ndarray:
+        if rtol is not None and self.factorizations:
+            x = self._krylov(K, b, rtol)
+            if x is not None:
+                return x
+        self.factorization.factor(K)
+        self.factorizations += 1
+        return self.factorization.solve(b)
+
+    def _krylov(self, K, b, rtol: float) -> np.ndarray | None:
+        """The preconditioned Krylov solve, or None where it does not converge within the budget;
+        it stops early once its rate so far (relative residual^(1/iterations), from the third
+        iteration on) would need more than the budget."""
+        f = self.factorization
+        preconditioner = spla.LinearOperator(K.shape, matvec=f.solve, dtype=float)
+        cg = self.symmetric and f.negative_pivots == 0
+        b_norm = np.linalg.norm(b)
+        count = [0]
+
+        def watch(progress):  # CG passes the iterate, GMRES its relative preconditioned residual
+            count[0] += 1
+            residual = np.linalg.norm(b - K @ progress) / b_norm if cg else float(progress)
+            if count[0] >= 3 and residual > 0 and np.log(rtol) / np.log(min(residual, 0.999) ** (1 / count[0])) > KRYLOV_BUDGET:
+                raise _TooSlow
+
+        try:
+            if cg:
+                x, info = spla.cg(K, b, rtol=rtol, maxiter=KRYLOV_BUDGET, M=preconditioner, callback=watch)
+            else:
+                x, info = spla.gmres(K, b, rtol=rtol, restart=KRYLOV_BUDGET, maxiter=1, M=preconditioner, callback=watch,
+                                     callback_type="pr_norm")
+        except _TooSlow:
+            info = 1
+        self.krylov_iterations.append(count[0] if info == 0 else -count[0])
+        return x if info == 0 else None
+
+
+class _TooSlow(Exception):
+    """A Krylov solve whose rate would not reach its tolerance within the budget."""
+
+
+_shared: dict = {}  # (solver, kind) -> the Factorization that solve() reuses (its analysis kept)
+
+
 def solve(K, b, solver: str | None = None, symmetric: bool = False):
     """x with K x = b for a CSR matrix K. symmetric=True (K = Kᵀ, to round-off): PARDISO's
-    symmetric indefinite LDLᵀ of the upper triangle, half the memory and time of its LU
-    (docs/fullfield.md); SuperLU ignores it."""
+    symmetric indefinite LDLᵀ of the upper triangle (Factorization); SuperLU ignores it."""
     solver = solver or available_solver()
-    if solver == "pardiso":
-        return _pardiso_symmetric_solve(K, b) if symmetric else _pardiso_solve(K, b)
-    return spla.splu(K.tocsc(), permc_spec="MMD_ATA").solve(b)
-
-
-_analysed_pattern = None  # (indptr, indices) whose symbolic analysis pypardiso's shared instance holds
-
-
-def _pardiso_solve(K, b):
-    """PARDISO through pypardiso's shared instance (pypardiso keeps one: several crash on some
-    platforms). A Newton loop's tangents share one sparsity pattern, so the symbolic analysis
-    (phase 11) is redone only when the pattern changes, otherwise PARDISO refactors and solves
-    (phase 23); pypardiso.spsolve analyses every time (docs/fullfield.md has the saving).
-    Uses pypardiso's _check_A, _check_b and
-    _call_pardiso (tests/test_fullfield_linsolve.py holds the answers to SuperLU's)."""
-    global _analysed_pattern
-    from pypardiso.scipy_aliases import pypardiso_solver as pardiso
-
-    K = K.tocsr()
-    pardiso._check_A(K)  # sorts the indices, sets CSR mode
-    rhs = pardiso._check_b(K, np.asarray(b, dtype=float))
-    same = (_analysed_pattern is not None and np.array_equal(_analysed_pattern[0], K.indptr)
-            and np.array_equal(_analysed_pattern[1], K.indices))
-    pardiso.remove_stored_factorization()  # pypardiso's own record no longer describes what PARDISO holds
-    pardiso.set_phase(23 if same else 13)
-    x = pardiso._call_pardiso(K, rhs)
-    _analysed_pattern = (K.indptr.copy(), K.indices.copy())
-    return x.reshape(np.shape(b))
+    kind = "symmetric" if symmetric and solver == "pardiso" else "general"
+    factorization = _shared.setdefault((solver, kind), Factorization(kind, solver))
+    return factorization.factor(K).solve(b)
 
 
 _upper = None  # (indptr, indices, mask of the upper entries, the upper triangle's indptr and indices)
@@ -93,47 +226,11 @@ def _upper_triangle(K) -> sp.csr_matrix:
     return sp.csr_matrix((K.data[_upper[2]], _upper[4], _upper[3]), shape=K.shape)
 
 
-_symmetric_analysed = None  # the upper triangle's pattern whose analysis the symmetric instance holds
-
-
-def _pardiso_symmetric_solve(K, b):
-    """PARDISO mtype −2 (Bunch–Kaufman LDLᵀ) on K's upper triangle; the analysis kept as in
-    _pardiso_solve."""
-    global _symmetric_analysed
-    pardiso = _symmetric_pardiso()
-    K = K.tocsr()
-    K.sort_indices()
-    upper = _upper_triangle(K)
-    pardiso._check_A(upper)  # CSR mode
-    rhs = pardiso._check_b(upper, np.asarray(b, dtype=float))
-    same = _symmetric_analysed is not None and _symmetric_analysed is _upper
-    pardiso.set_phase(23 if same else 13)
-    x = pardiso._call_pardiso(upper, rhs)
-    _symmetric_analysed = _upper
-    return x.reshape(np.shape(b))
-
-
-@lru_cache(maxsize=1)
-def _symmetric_pardiso():
-    """A PARDISO instance for real symmetric indefinite matrices (mtype −2, Bunch–Kaufman)."""
-    from pypardiso import PyPardisoSolver
-
-    return PyPardisoSolver(mtype=-2)
-
-
 def pardiso_inertia(Ks) -> int:
     """Negative eigenvalues of a sparse symmetric matrix: PARDISO's LDLᵀ reports them
     (iparm 23) with the factorisation. Raises RuntimeError when pivots had to be
     perturbed (iparm 14 > 0): the count is then not certain, the matrix nearly singular."""
-    global _symmetric_analysed
-    pardiso = _symmetric_pardiso()
-    _symmetric_analysed = None  # its analysis is replaced here, then freed
-    upper = sp.triu(Ks, format="csr")
-    upper.sort_indices()
-    pardiso.set_phase(12)
-    pardiso._call_pardiso(upper, np.zeros((Ks.shape[0], 1)))
-    perturbed, negative = int(pardiso.get_iparm(14)), int(pardiso.get_iparm(23))
-    pardiso.free_memory()
-    if perturbed:
-        raise RuntimeError(f"{perturbed} perturbed pivots: nearly singular")
-    return negative
+    factorization = Factorization("symmetric", "pardiso").factor(Ks)
+    if factorization.perturbed_pivots:
+        raise RuntimeError(f"{factorization.perturbed_pivots} perturbed pivots: nearly singular")
+    return factorization.negative_pivots

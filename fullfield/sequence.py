@@ -1,4 +1,5 @@
-"""Mesh sequencing (nested iteration) of the 3D steady state.
+"""Mesh sequencing (nested iteration) of the 3D steady state, and the smoothing of an
+interpolated state.
 
 A fine level's load path costs about as many Newton iterations as a coarse
 one's, each 8–20x dearer. The steady state under the full load does not
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 from scipy.spatial import cKDTree
 
 CANDIDATES = 8  # nearest quad centres tried per point
@@ -76,3 +78,34 @@ def transfer(coarse, u_coarse: np.ndarray, fine) -> np.ndarray:
     u = np.zeros((f.layers + 1, n2f, 3))
     u[:, columns] = (1 - t) * at_levels[below] + t * at_levels[below + 1]
     return u.reshape(-1)[fine.free]
+
+
+SMOOTHING_ITERATIONS = 40  # CG iterations of `smooth` (docs/fullfield.md: what fewer gave)
+
+
+def smooth(residual_tangent, u: np.ndarray, correct=None, iterations: int = SMOOTHING_ITERATIONS) -> np.ndarray:
+    """The interpolated state u with its rough error reduced: `iterations` of CG on K(u) δ = −R(u)
+    preconditioned by K's 3 × 3 nodal diagonal blocks (the smoothing after a multigrid's
+    prolongation: CG with a local preconditioner removes the error's short wavelengths, which the
+    interpolation leaves and on which Newton's first steps from the plain state are spent), then
+    u + δ (through `correct`, the volume constraint's second-order correction, if given). Kept
+    only where it lowers |R|; the tangent must be symmetric (CG)."""
+    try:
+        R, K, _ = residual_tangent(u, True)
+    except FloatingPointError:  # an element inverted: Newton's own start reports it
+        return u
+    K = K.tobsr(blocksize=(3, 3))
+    rows = np.repeat(np.arange(K.shape[0] // 3), np.diff(K.indptr))
+    diagonal = K.data[rows == K.indices]  # (nodes, 3, 3), one diagonal block per block row
+    if diagonal.shape[0] != K.shape[0] // 3:
+        return u
+    inverse = np.linalg.inv(diagonal)
+    preconditioner = spla.LinearOperator(K.shape, dtype=float,
+                                         matvec=lambda r: np.einsum("nij,nj->ni", inverse, r.reshape(-1, 3)).ravel())
+    delta, _ = spla.cg(K, -R, maxiter=iterations, M=preconditioner)
+    smoothed = u + delta if correct is None else correct(u, delta)
+    try:
+        better = np.abs(residual_tangent(smoothed, False)[0]).max() < np.abs(R).max()
+    except FloatingPointError:  # an element inverted
+        better = False
+    return smoothed if better else u
