@@ -78,7 +78,7 @@ def test_a_rigid_chamber_fills_through_the_laminar_restriction_as_the_closed_for
     assert np.abs(result["pressure"] - exact).max() < 1e-4 * 100.0  # 1e-4 of the 100 Pa rise
 
 
-def test_misuse_of_the_supply_is_refused_and_the_host_survives(supply_fmus):
+def test_misuse_of_the_supply_is_refused_and_the_host_survives(supply_fmus, tmp_path):
     script = """
 import sys, math
 from fmpy.fmi1 import FMICallException
@@ -96,8 +96,10 @@ for vr, value in ((3, 1.5), (1, math.nan), (2, -2e5), (1, -0.5)):
         print("REFUSED", vr, value)
 print("SURVIVED")
 """
+    # run outside the clone: `python -c` puts the working directory first on sys.path, where the source
+    # folder contractile/ (without contractile.fmu) would hide the installed package
     proc = subprocess.run([sys.executable, "-c", script, str(supply_fmus[0][2])], capture_output=True, text=True,
-                          timeout=120)
+                          timeout=120, cwd=tmp_path)
     out = proc.stdout + proc.stderr
     assert proc.returncode == 0 and "SURVIVED" in proc.stdout, out
     assert "input valve_opening = 1.5 must lie in [0, 1]: closed to fully open" in out, out
