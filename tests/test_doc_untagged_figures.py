@@ -15,7 +15,8 @@ import re
 from doc_figures import FIGURE, ROOT
 
 DOCUMENTS = ("README.md", "docs/validation.md", "docs/tradeoff/README.md", "docs/reduced.md", "docs/extremes.md",
-             "docs/model.md", "docs/theory.md", "docs/fmu.md", "docs/architecture.md", "docs/control.md", "docs/system.md")
+             "docs/model.md", "docs/theory.md", "docs/fmu.md", "docs/architecture.md", "docs/control.md", "docs/system.md",
+             "docs/sweep.md")
 
 # Sections a command writes from its data, with the test that holds them to it.
 GENERATED = (
@@ -114,6 +115,9 @@ ALLOWED = {
         # the study's communication steps
         "at ≤ 10 ms", "at ≤ 2 ms",  # the recommendation's settings
         "100 → 200 Pa at 0.1 s", "opening at 0.1 s and shutting at 1.0 s",  # the protocols
+    ],
+    "docs/sweep.md": [
+        "(goal: 30x)",  # issue 21's goal for the compiled path
     ],
 }
 
