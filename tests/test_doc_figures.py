@@ -17,11 +17,13 @@ def test_a_changed_data_file_fails_the_check(tmp_path):
     tagged = [(doc, m) for doc in [tmp_path / "README.md", *sorted((tmp_path / "docs").rglob("*.md"))]
               for m in figures(doc.read_text()) if not m["format"].endswith("s")]  # a number, not a name
     assert tagged, "no tagged figure to test with"
+    outside = {m["path"] for doc in [tmp_path / "README.md", *sorted((tmp_path / "docs").rglob("*.md"))]
+               for m in figures(doc.read_text()) if not m["path"].startswith("docs/")}
+    for path in outside:  # data files outside docs/, e.g. reference/fullfield/
+        (tmp_path / path).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(ROOT / path, tmp_path / path)
     doc, match = tagged[0]
     source = tmp_path / match["path"]
-    if not source.is_relative_to(tmp_path / "docs"):
-        source.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy(ROOT / match["path"], source)
     data = json.loads(source.read_text())
     node, *parts = data, *match["key"].split("/")
     for part in parts[:-1]:

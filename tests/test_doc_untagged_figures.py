@@ -16,7 +16,7 @@ from doc_figures import FIGURE, ROOT
 
 DOCUMENTS = ("README.md", "docs/validation.md", "docs/tradeoff/README.md", "docs/reduced.md", "docs/extremes.md",
              "docs/model.md", "docs/theory.md", "docs/fmu.md", "docs/architecture.md", "docs/control.md", "docs/system.md",
-             "docs/sweep.md")
+             "docs/sweep.md", "docs/fullfield.md")
 
 # Sections a command writes from its data, with the test that holds them to it.
 GENERATED = (
@@ -118,6 +118,19 @@ ALLOWED = {
     ],
     "docs/sweep.md": [
         "(goal: 30x)",  # issue 21's goal for the compiled path
+    ],
+    "docs/fullfield.md": [
+        "graded 1.5x toward the pinned rim",  # the mesh's grading
+        "growing 10 % to η̄/5", "(it was η̄/100, 5 %, η̄/10)", "growing 5 % to η̄/10", "10 % growth to η̄/4",
+        # the time schedules, now and before
+        "with η̄ = 1e-2 s", "at η̄ = 1e-4 s", "(η̄ = 0.25 s, 12 η̄ long)",  # the protocols' inputs
+        "already passes 63 %", "the instant passes 90 %", "response passes 90 %",  # t63 and t90's definitions
+        "The first step is 5 % of the pressure (it was 25 %,",  # the load path's first step
+        "in 0.5 % steps",  # the snap-through walk's step
+        "0.6 GB per tangent at paper",  # the arrays' size, 45,360 × 8 × 27 × 8 doubles, not measured
+        "by less than 0.1 % with every step halved",  # the test's bound
+        "within 0.3 % of the axisymmetric Richardson value",  # the test's bound (reference_build.TOLERANCE)
+        "≤ 45 s on one core", "Peak memory ≤ 2 GB", "wall ≤ 180 s",  # issue 25's and issue 3's goals
     ],
 }
 
