@@ -32,6 +32,7 @@ MEASURE = re.compile(r"(?<![\w.^/−-])[−+-]?\d[\d,.]*(?:e[−+-]?\d+)?(?:\s?[
 # Not measured: each phrase, as the text writes it, with the figure inside it.
 ALLOWED = {
     "README.md": [
+        "(goals: 3 and 20 min)",  # the suite's time goals (the brief's)
         "within 0.3 % of its mesh-converged value",  # the reference's tolerance (reference_build.TOLERANCE)
         "inputs set every 1 ms step",  # the loop benchmark's protocol
         "within 1 % (peak) and 2 % (t90)",  # the default build's documented tolerance
