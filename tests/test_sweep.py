@@ -104,7 +104,8 @@ def test_a_worker_killed_mid_sweep_loses_nothing_and_duplicates_nothing(client, 
 @pytest.mark.slow
 def test_an_interrupted_sweep_reruns_only_its_missing_cases(client, tmp_path):
     spec_path = tmp_path / "spec.toml"
-    spec_path.write_text(PYTHON.replace("nodes = 20", "nodes = 30"))
+    # 36 cases: enough that the sweep cannot finish between the third result and the Ctrl-C
+    spec_path.write_text(PYTHON.replace("nodes = 20", "nodes = 30").replace("num = 4", "num = 12"))
     out = tmp_path / "sweep"
     proc = subprocess.Popen([sys.executable, "-m", "contractile.app.cli", "sweep", str(spec_path), "--workers", "1",
                              "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
