@@ -25,7 +25,7 @@ GENERATED = (
     ("<!-- extremes: begin -->", "<!-- extremes: end -->"),  # docs/data/extremes.json, test_extremes_table
 )
 
-UNIT = r"(?:\s?(?:%|ms|µs|s|min|h|MB|GB|kB)|x)"  # a speed-up's x written against its number ("37x")
+UNIT = r"(?:\s?(?:%|ms|µs|s|min|minutes|h|hours|MB|GB|kB|MiB|GiB|mm|µm|Pa|kPa|MPa|MV/m|V/m|°)|x)"  # a speed-up's x written against its number ("37x")
 MEASURE = re.compile(r"(?<![\w.^/−-])[−+-]?\d[\d,.]*(?:e[−+-]?\d+)?(?:\s?[–…-]\s?[−+-]?\d[\d,.]*)?" + UNIT
                      + r"(?![\w²³/])")
 
@@ -43,6 +43,8 @@ ALLOWED = {
     "docs/validation.md": [
         "1 %, 1° and 3 %",  # the documented tolerances the tests hold
         "(goal 3 %)",
+        "radial 12 MV/m (", "passive 30° spiral", "activated 75° spiral", "on spiral 45°)", "(radial at 12 MV/m, spiral 60° at 12 MV/m)",  # the scenes' inputs
+        "(goal: 1°)",  # the goal
     ],
     "docs/tradeoff/README.md": [
         "Co-Simulation at ≤ 10 ms",  # the recommendation's setting
@@ -50,6 +52,8 @@ ALLOWED = {
         "at most 600 s", "under 1 ms",  # the trade's settings (RERUN_LIMIT_S, the time floor)
         "t63 = 0 when the step's instantaneous part already passes 63 %",
         "sampled every 10 ms", "at 1, 10 and 100 ms steps", "every 1 ms",  # the protocols' sampling
+        "(spiral fibers at 75°)", "12 MV/m: circumferential, radial, and the spirals at 15°, 60° and 75°", "(spiral 45°, fiber field on)", "(spiral 45°)",  # the scenes' inputs
+        "a twist under 0.1°",  # the twist's floor (a setting)
     ],
     "docs/reduced.md": [
         "at 1 % of the pressure",  # the load path's start
@@ -63,13 +67,22 @@ ALLOWED = {
         "converged to 0.1 % in N", "steady < 5 ms", "transient < 50 ms", "that meets 1 %",
         "steady < 20 ms", "transient < 200 ms",  # issue 4's goals
         "300 samples (10 ms)",  # the sampling
+        "further down than up at 10 Pa",  # the suction's input
+        "far short (spiral 45°)", "(spiral 45°, N = 40)",  # the scene
+        "at 10, 100 and 500 Pa",  # the test's inputs
+        "closed-form pressure maximum, 917.67 Pa at",  # a closed form (the cap's pressure maximum)
+        "2.5760566 mm at 100 Pa", "maximum of 939.59 Pa", "height of 11.74 mm",  # the classical solution (tests/classical_membrane.py), pinned by the tests
     ],
     "docs/extremes.md": [
         "η̄ = 1e-4 and 1e4 s", "η̄ = 1e-4 s", "1 ms steps", "η̄ = 1e4 s",  # the corners' inputs
         "(goals 10x and 10 %;",  # the FMU loop's goals
+        "≥ 1e-6 Pa, with the reason",  # the input rule (contractile/inputs.py)
+        "20 MV/m gives its own answer",  # the scene's input (an unclamped field)
+        "% at 10 Pa, is of order",  # the suction's input
     ],
     "docs/model.md": [
         "less than 0.2 %",  # the test's bound
+        "(100 Pa circle, 50 Pa rectangle)",  # the shapes' default inputs
     ],
     "docs/theory.md": [
         "more than 0.2 %", "relaxation time to 1 %", "0.25 s", "(0.5 s)", "(3.5 s, 12 η̄ after the step)",
@@ -94,6 +107,8 @@ ALLOWED = {
         "≤ 20 µs for the configuration", "≤ 1 µs for the cap", "worst step ≤ 10x the median",
         "Reading the outputs ≤ 10 % of a step",  # the loop's goals (benchmarks/fmu.py)
         "over 0.5 s, in Co-Simulation at 1 ms and 10 ms", "at the same 1 ms step",  # the loop tests' inputs
+        ">= 1e-6 Pa |", "below 1e-6 Pa (no stiffness",  # the input rule (contractile/inputs.py)
+        "the margin at 5 MV/m",  # the test's input field (tests/test_fmu.py)
     ],
     "docs/control.md": [
         "a 0.25 s lag",  # the example plant's input
@@ -116,6 +131,9 @@ ALLOWED = {
         # the study's communication steps
         "at ≤ 10 ms", "at ≤ 2 ms",  # the recommendation's settings
         "100 → 200 Pa at 0.1 s", "opening at 0.1 s and shutting at 1.0 s",  # the protocols
+        "p_abs ≈ 101 kPa",  # the atmosphere (an input)
+        "a 1.5 mm × 500 mm tube",  # the tube's geometry
+        "(on a 100 Pa step)", "(source at 200 Pa)",  # the protocols' inputs
     ],
     "docs/sweep.md": [
         "(goal: 30x)",  # issue 21's goal for the compiled path
