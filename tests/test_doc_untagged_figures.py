@@ -91,6 +91,12 @@ ALLOWED = {
         "1 % of the pressure",
         "0.1–1 % above the atmosphere", "within 1 % of 1",  # the pneumatic supply's range (§9.7)
         "lost 5 % of itself",  # the FMU's margin check (MARGIN_LOSS)
+        "T0 = 2.39 kPa at 10 MV/m and 3.44 kPa at 12 MV/m", "(4.16 kPa at 10 MV/m with Table 1", "That is 10.66 MV/m with Table 1", "= 15.5 MV/m (",  # closed forms computed in the text from Table 1
+        "(939.6 Pa for the isotropic disc)",  # the classical solution's pressure maximum (tests/classical_membrane.py)
+        "pinned disc inflated by 100 Pa", "at 10 MV/m, meets it on purpose", "| 10 kPa | > 0 |", "disc of radius R = 10 mm (diameter 20 mm), H = 0.5 mm | pinned rim | 100 Pa |", "L × W = 40 mm (along x) × 30 mm (along y), H = 0.5 mm", "free | 50 Pa |", "ρ = R/10 = 1 mm",  # the scenes' inputs and geometry (§6)
+        "| 90° |", "0 ≤ α ≤ 90°; the paper uses 15°, 30°, 45°, 60°, 75°", "(α = 90°)",  # the fiber directions' definitions
+        "| 100 Pa | Fig. 2", "fiber 12 MV/m |", "| matrix 10 MV/m |", "matrix 8 MV/m", "fiber 10 MV/m", "50 Pa, fiber 10 MV/m there", "matrix 10 MV/m, nominal mode", "the 100 Pa bias", "(field 0–12 MV/m",  # the catalog's loads
+        "1e-6 Pa, where a membrane has no stiffness", "refuse p < 1e-6 Pa",  # the input rule (contractile/inputs.py)
     ],
     "docs/fmu.md": [
         "within 1 % of the full field on the peak and 2 % on t90",  # the default build's tolerance
