@@ -129,6 +129,14 @@ ALLOWED = {
         "against ≤ 1 ms", "against ≤ 5 ms",  # the goals
         "within 1 % of the move", "On a 10 ms grid over 0.6 s",  # the transition's settings
         "intervals of 0.05 s", "from 0.5 s on", "at h = 10 ms",  # recipe 2's inputs
+        "a disc of 10 mm radius, 0.5 mm thick, at 100 Pa",  # the scene's geometry and load
+        "at 100 Pa, fields 0–12 and 0–15 MV/m",  # the static map's grid (inputs)
+        "matrix 10 MV/m, fiber 15 MV/m (Tuning)", "a = (E / 10 MV/m)²", "its 10 MV/m limit",  # the controller's limits and scaling (Tuning)
+        "with the true pressure at 100 Pa", "steps by 20 Pa", "1 µm on the peak, 2 Pa per sample", "10 µm and 1 Pa)", "| 10 µm RMS noise on the peak |", "noise of 10 µm RMS", "rises from 100 to 120 Pa",  # the filter's noise settings (Tuning) and the conditions' inputs
+        "−0.4, +0.2, −0.2 mm", "a 0.1 mm sine at 0.25 Hz", "The reference steps 3 mm up", "allowed to 11 MV/m", "at the 11 MV/m limit", "allowed to 12 MV/m", "at a 12 MV/m limit", "(+3 mm above the passive peak",  # the reference's inputs
+        "state, ±0.5 mm", "| +0.5 mm |", "| −0.5 mm |",  # the transition's targets (inputs)
+        "gives 1.90 mm at 100 Pa (spiral 45°)", "the peak at 1.90 mm from", "to 0.2 % of the target",  # the recipes' target and scene (inputs), the test's bound
+        "h = 12.5 ms, to 0.2 %",  # the test's step (an input)
     ],
     "docs/system.md": [
         "tube, for 3 s", "steps of 0.5–10 ms", "on a 0.5 ms grid",  # the coupling study's inputs
