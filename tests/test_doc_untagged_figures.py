@@ -25,7 +25,8 @@ GENERATED = (
     ("<!-- extremes: begin -->", "<!-- extremes: end -->"),  # docs/data/extremes.json, test_extremes_table
 )
 
-UNIT = r"(?:\s?(?:%|ms|µs|s|min|minutes|h|hours|MB|GB|kB|MiB|GiB|mm|µm|Pa|kPa|MPa|MV/m|V/m|°)|x)"  # a speed-up's x written against its number ("37x")
+# time, memory, per cent, length, stress, field and angle; a speed-up's x written against its number ("37x")
+UNIT = r"(?:\s?(?:%|ms|µs|s|min|minutes|h|hours|MB|GB|kB|MiB|GiB|mm|µm|Pa|kPa|MPa|MV/m|V/m|°)|x)"
 MEASURE = re.compile(r"(?<![\w.^/−-])[−+-]?\d[\d,.]*(?:e[−+-]?\d+)?(?:\s?[–…-]\s?[−+-]?\d[\d,.]*)?" + UNIT
                      + r"(?![\w²³/])")
 
@@ -43,7 +44,9 @@ ALLOWED = {
     "docs/validation.md": [
         "1 %, 1° and 3 %",  # the documented tolerances the tests hold
         "(goal 3 %)",
-        "radial 12 MV/m (", "passive 30° spiral", "activated 75° spiral", "on spiral 45°)", "(radial at 12 MV/m, spiral 60° at 12 MV/m)",  # the scenes' inputs
+        "radial 12 MV/m (", "passive 30° spiral", "activated 75° spiral", "on spiral 45°)",
+        "(radial at 12 MV/m, spiral 60° at 12 MV/m)",
+        # the scenes' inputs
         "(goal: 1°)",  # the goal
     ],
     "docs/tradeoff/README.md": [
@@ -52,7 +55,9 @@ ALLOWED = {
         "at most 600 s", "under 1 ms",  # the trade's settings (RERUN_LIMIT_S, the time floor)
         "t63 = 0 when the step's instantaneous part already passes 63 %",
         "sampled every 10 ms", "at 1, 10 and 100 ms steps", "every 1 ms",  # the protocols' sampling
-        "(spiral fibers at 75°)", "12 MV/m: circumferential, radial, and the spirals at 15°, 60° and 75°", "(spiral 45°, fiber field on)", "(spiral 45°)",  # the scenes' inputs
+        "(spiral fibers at 75°)", "12 MV/m: circumferential, radial, and the spirals at 15°, 60° and 75°",
+        "(spiral 45°, fiber field on)", "(spiral 45°)",
+        # the scenes' inputs
         "a twist under 0.1°",  # the twist's floor (a setting)
     ],
     "docs/reduced.md": [
@@ -71,7 +76,8 @@ ALLOWED = {
         "far short (spiral 45°)", "(spiral 45°, N = 40)",  # the scene
         "at 10, 100 and 500 Pa",  # the test's inputs
         "closed-form pressure maximum, 917.67 Pa at",  # a closed form (the cap's pressure maximum)
-        "2.5760566 mm at 100 Pa", "maximum of 939.59 Pa", "height of 11.74 mm",  # the classical solution (tests/classical_membrane.py), pinned by the tests
+        "2.5760566 mm at 100 Pa", "maximum of 939.59 Pa", "height of 11.74 mm",
+        # the classical solution (tests/classical_membrane.py), pinned by the tests
     ],
     "docs/extremes.md": [
         "η̄ = 1e-4 and 1e4 s", "η̄ = 1e-4 s", "1 ms steps", "η̄ = 1e4 s",  # the corners' inputs
@@ -91,12 +97,22 @@ ALLOWED = {
         "1 % of the pressure",
         "0.1–1 % above the atmosphere", "within 1 % of 1",  # the pneumatic supply's range (§9.7)
         "lost 5 % of itself",  # the FMU's margin check (MARGIN_LOSS)
-        "T0 = 2.39 kPa at 10 MV/m and 3.44 kPa at 12 MV/m", "(4.16 kPa at 10 MV/m with Table 1", "That is 10.66 MV/m with Table 1", "= 15.5 MV/m (",  # closed forms computed in the text from Table 1
-        "(939.6 Pa for the isotropic disc)",  # the classical solution's pressure maximum (tests/classical_membrane.py)
-        "pinned disc inflated by 100 Pa", "at 10 MV/m, meets it on purpose", "| 10 kPa | > 0 |", "disc of radius R = 10 mm (diameter 20 mm), H = 0.5 mm | pinned rim | 100 Pa |", "L × W = 40 mm (along x) × 30 mm (along y), H = 0.5 mm", "free | 50 Pa |", "ρ = R/10 = 1 mm",  # the scenes' inputs and geometry (§6)
-        "| 90° |", "0 ≤ α ≤ 90°; the paper uses 15°, 30°, 45°, 60°, 75°", "(α = 90°)",  # the fiber directions' definitions
-        "| 100 Pa | Fig. 2", "fiber 12 MV/m |", "| matrix 10 MV/m |", "matrix 8 MV/m", "fiber 10 MV/m", "50 Pa, fiber 10 MV/m there", "matrix 10 MV/m, nominal mode", "the 100 Pa bias", "(field 0–12 MV/m",  # the catalog's loads
-        "1e-6 Pa, where a membrane has no stiffness", "refuse p < 1e-6 Pa",  # the input rule (contractile/inputs.py)
+        "T0 = 2.39 kPa at 10 MV/m and 3.44 kPa at 12 MV/m", "(4.16 kPa at 10 MV/m with Table 1",
+        "That is 10.66 MV/m with Table 1", "= 15.5 MV/m (",
+        # closed forms computed in the text from Table 1
+        "(939.6 Pa for the isotropic disc)",
+        # the classical solution's pressure maximum (tests/classical_membrane.py)
+        "pinned disc inflated by 100 Pa", "at 10 MV/m, meets it on purpose", "| 10 kPa | > 0 |",
+        "disc of radius R = 10 mm (diameter 20 mm), H = 0.5 mm | pinned rim | 100 Pa |",
+        "L × W = 40 mm (along x) × 30 mm (along y), H = 0.5 mm", "free | 50 Pa |", "ρ = R/10 = 1 mm",
+        # the scenes' inputs and geometry (§6)
+        "| 90° |", "0 ≤ α ≤ 90°; the paper uses 15°, 30°, 45°, 60°, 75°", "(α = 90°)",
+        # the fiber directions' definitions
+        "| 100 Pa | Fig. 2", "fiber 12 MV/m |", "| matrix 10 MV/m |", "matrix 8 MV/m", "fiber 10 MV/m",
+        "50 Pa, fiber 10 MV/m there", "matrix 10 MV/m, nominal mode", "the 100 Pa bias", "(field 0–12 MV/m",
+        # the catalog's loads
+        "1e-6 Pa, where a membrane has no stiffness", "refuse p < 1e-6 Pa",
+        # the input rule (contractile/inputs.py)
     ],
     "docs/fmu.md": [
         "within 1 % of the full field on the peak and 2 % on t90",  # the default build's tolerance
@@ -131,12 +147,17 @@ ALLOWED = {
         "intervals of 0.05 s", "from 0.5 s on", "at h = 10 ms",  # recipe 2's inputs
         "a disc of 10 mm radius, 0.5 mm thick, at 100 Pa",  # the scene's geometry and load
         "at 100 Pa, fields 0–12 and 0–15 MV/m",  # the static map's grid (inputs)
-        "matrix 10 MV/m, fiber 15 MV/m (Tuning)", "a = (E / 10 MV/m)²", "its 10 MV/m limit",  # the controller's limits and scaling (Tuning)
-        "with the true pressure at 100 Pa", "steps by 20 Pa", "1 µm on the peak, 2 Pa per sample", "10 µm and 1 Pa)", "| 10 µm RMS noise on the peak |", "noise of 10 µm RMS", "rises from 100 to 120 Pa",  # the filter's noise settings (Tuning) and the conditions' inputs
-        "−0.4, +0.2, −0.2 mm", "a 0.1 mm sine at 0.25 Hz", "The reference steps 3 mm up", "allowed to 11 MV/m", "at the 11 MV/m limit", "allowed to 12 MV/m", "at a 12 MV/m limit", "(+3 mm above the passive peak",  # the reference's inputs
+        "matrix 10 MV/m, fiber 15 MV/m (Tuning)", "a = (E / 10 MV/m)²", "its 10 MV/m limit",
+        # the controller's limits and scaling (Tuning)
+        "with the true pressure at 100 Pa", "steps by 20 Pa", "1 µm on the peak, 2 Pa per sample", "10 µm and 1 Pa)",
+        "| 10 µm RMS noise on the peak |", "noise of 10 µm RMS", "rises from 100 to 120 Pa",
+        # the filter's noise settings (Tuning) and the conditions' inputs
+        "−0.4, +0.2, −0.2 mm", "a 0.1 mm sine at 0.25 Hz", "The reference steps 3 mm up", "allowed to 11 MV/m",
+        "at the 11 MV/m limit", "allowed to 12 MV/m", "at a 12 MV/m limit", "(+3 mm above the passive peak",
+        # the reference's inputs
         "state, ±0.5 mm", "| +0.5 mm |", "| −0.5 mm |",  # the transition's targets (inputs)
-        "gives 1.90 mm at 100 Pa (spiral 45°)", "the peak at 1.90 mm from", "to 0.2 % of the target",  # the recipes' target and scene (inputs), the test's bound
-        "h = 12.5 ms, to 0.2 %",  # the test's step (an input)
+        "gives 1.90 mm at 100 Pa (spiral 45°)", "the peak at 1.90 mm from",  # the recipes' target and scene (inputs)
+        "h = 12.5 ms, to 0.2 % of the target",  # the test's step and bound (tests/test_reduced_opti.py)
     ],
     "docs/system.md": [
         "tube, for 3 s", "steps of 0.5–10 ms", "on a 0.5 ms grid",  # the coupling study's inputs
@@ -164,6 +185,11 @@ ALLOWED = {
         "by less than 0.1 % with every step halved",  # the test's bound
         "within 0.3 % of the axisymmetric Richardson value",  # the test's bound (reference_build.TOLERANCE)
         "≤ 45 s on one core", "Peak memory ≤ 2 GB", "wall ≤ 180 s",  # issue 25's and issue 3's goals
+        "(divergence at 5 Pa)",  # the first load step's pressure (5 % of 100 Pa)
+        "`circle-isotropic-passive` at 1200 Pa", "deflection at 100 Pa)", "reaches 10 MV/m at every 3D level",
+        "at its rim before 10 MV/m",
+        # the scenes' loads (inputs)
+        "maximum is 939.59 Pa",  # the classical solution's pressure maximum (tests/classical_membrane.py)
     ],
 }
 
@@ -200,9 +226,11 @@ def test_no_measured_figure_is_typed_by_hand():
 def test_the_scan_catches_a_typed_figure_and_spares_tags_and_allowed_phrases():
     text = ("steady 0.15–0.6 s and 4.0 GB, 37x faster, +1.4 % high; "
             "<!--fig docs/tradeoff/summary.json baseline_MB/max .0f-->89<!--/fig--> MB; `1 ms` in code; "
-            "the first communication point past 90 %")
+            "the first communication point past 90 %; a peak of 2.36 mm, a stress of −280 Pa; "
+            "5 mm² and 2 Pa/s are other units; CS 100 ms")
     found = untagged("docs/tradeoff/README.md", text)
-    assert [f.split(": ", 1)[1] for f in found] == ["'0.15–0.6 s'", "'4.0 GB'", "'37x'", "'+1.4 %'"]
+    assert [f.split(": ", 1)[1] for f in found] == ["'0.15–0.6 s'", "'4.0 GB'", "'37x'", "'+1.4 %'", "'2.36 mm'",
+                                                    "'−280 Pa'"]
 
 
 def test_every_allowed_phrase_is_still_in_its_document():
