@@ -36,6 +36,10 @@ def timed(cmd: str, cwd: Path, env: dict) -> dict:
     proc = subprocess.run(cmd, shell=True, cwd=cwd, env=env, capture_output=True, text=True)
     wall = time.perf_counter() - start
     tail = (proc.stdout + proc.stderr).strip().splitlines()[-3:]
+    if proc.returncode != 0:  # the clone is removed at the end: keep what a failure printed
+        kept = Path(tempfile.gettempdir()) / f"fresh-clone-{abs(hash(cmd)) % 10**8}.log"
+        kept.write_text(proc.stdout + proc.stderr)
+        print(f"          its whole output: {kept}", flush=True)
     print(f"{wall:8.1f} s  exit {proc.returncode}  {cmd}\n          {' | '.join(tail)[:300]}", flush=True)
     return {"command": cmd, "wall_s": wall, "exit_status": proc.returncode, "last_lines": tail}
 

@@ -102,6 +102,7 @@ def test_a_worker_killed_mid_sweep_loses_nothing_and_duplicates_nothing(client, 
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(900)  # its own bounds: 400 s to the third result, 240 s to stop, then the rerun
 def test_an_interrupted_sweep_reruns_only_its_missing_cases(client, tmp_path):
     spec_path = tmp_path / "spec.toml"
     # 36 cases: enough that the sweep cannot finish between the third result and the Ctrl-C
@@ -115,7 +116,10 @@ def test_an_interrupted_sweep_reruns_only_its_missing_cases(client, tmp_path):
         while len(list(out.glob("cases/*/result.json"))) < 3 and time.monotonic() < deadline and proc.poll() is None:
             time.sleep(0.02)
         proc.send_signal(signal.SIGINT)  # Ctrl-C
-        stdout, stderr = proc.communicate(timeout=60)
+        try:  # closing the cluster waits for its worker, which may be inside a compile on a busy machine
+            stdout, stderr = proc.communicate(timeout=240)
+        except subprocess.TimeoutExpired as timeout:
+            pytest.fail(f"the sweep did not stop within 240 s of the Ctrl-C: {timeout.stdout!r} {timeout.stderr!r}")
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
