@@ -291,6 +291,13 @@ def _row(label: str, r: dict) -> str:
             f"{r['cpu_s']:>7.1f}{r['peak_MiB']:>9.0f}{r['peak_deflection_mm']:>12.7f}  {r['sequence']}")
 
 
+def _record(opts, data) -> None:
+    """docs/data/NAME.json (benchmarks/record.py) when --record NAME is given."""
+    if opts.record:
+        from record import write_record
+        write_record(opts.record, data)
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--levels", nargs="+", default=["coarse", "medium", "fine"])
@@ -319,25 +326,19 @@ def main(argv=None) -> None:
             data = json.loads((reference_dir() / f"{scene}-transient.json").read_text())["data"]
             out[scene] = {key: data[key] for key in ("t63_s", "t90_s", "instant_fraction", "time_study")}
             print(scene, {key: out[scene][key] for key in ("t63_s", "t90_s", "instant_fraction")})
-        if opts.record:
-            from record import write_record
-            write_record(opts.record, out)
+        _record(opts, out)
         return
     if opts.krylov_rates:
         os.environ.update(threads_env(opts.threads[0]))
         result = krylov_rates(opts.krylov_rates)
-        if opts.record:
-            from record import write_record
-            write_record(opts.record, result)
+        _record(opts, result)
         return
     if opts.time_order:
         result = time_order()
         for scheme in ("sdirk2", "backward_euler"):
             print(scheme, " ".join(f"{e:.3e}" for e in result[scheme]["errors"]),
                   "orders", " ".join(f"{p:.3f}" for p in result[scheme]["observed_orders"]))
-        if opts.record:
-            from record import write_record
-            write_record(opts.record, result)
+        _record(opts, result)
         return
     if opts.factorizations:
         os.environ.update(threads_env(opts.threads[0]))
@@ -346,9 +347,7 @@ def main(argv=None) -> None:
         for r in rows:
             print(f"{'LDLt' if r['mtype'] == -2 else 'LU':<8}{r['ordering']:<26}{r['analysis_s']:>11.2f}{r['factorization_s']:>10.2f}"
                   f"{r['solve_s']:>9.3f}{r['factor_nonzeros']:>13,}{r['pardiso_peak_MiB']:>8.0f}", flush=True)
-        if opts.record:
-            from record import write_record
-            write_record(opts.record, {"factorizations": rows, "threads": opts.threads[0]})
+        _record(opts, {"factorizations": rows, "threads": opts.threads[0]})
         return
     header = (f"{'code':<8}{'level':<8}{'elements':>9}{'dofs':>9}{'steps':>6}{'Newton':>7}{'/step':>6}{'all /step':>10}"
               f"{'asm s/it':>9}{'solve s/it':>11}{'asm/solve':>10}{'vol s/it':>9}{'wall s':>8}{'cpu s':>7}{'peak MiB':>9}{'peak mm':>12}  sequence")
@@ -391,9 +390,7 @@ def main(argv=None) -> None:
                   f"{one['solve_s_per_call'] / more['solve_s_per_call']:.2f}x in the linear solve, than {opts.threads[0]}")
     if runs["this"]:
         print(f"linear solver: {runs['this'][-1]['solver']}; MKL threads: {', '.join(map(str, opts.threads))}")
-    if opts.record:
-        from record import write_record
-        write_record(opts.record, {"threads": opts.threads, "runs": runs, "ratios": ratios})
+    _record(opts, {"threads": opts.threads, "runs": runs, "ratios": ratios})
 
 
 if __name__ == "__main__":

@@ -207,10 +207,11 @@ class NativeModel:
             self._check_inputs(u)
             try:
                 self._call("cx_move", self._array(theta), self._array(u))
+            except NativeLimit:  # the state is left as it was: the load path from its start instead
+                self._initialize(theta, u)
+            else:
                 self._radius = float(theta[PARAMETERS.index(RADIUS)])
-                return self.outputs()
-            except NativeLimit:
-                pass  # the state is left as it was: the load path from its start below
+            return self.outputs()
         self._initialize(theta, u)
         self._relaxed = True
         return self.outputs()
