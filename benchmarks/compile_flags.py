@@ -28,7 +28,8 @@ import casadi as ca
 import numpy as np
 
 from record import write_record
-from contractile.kernels import _casadi_source, c_compiler
+from contractile.kernels import c_compiler
+from contractile.pointloop import casadi_source
 from contractile.reduced.ladder import rung_for
 
 FUNCTIONS = ("jacobian", "step_jacobian")
@@ -66,7 +67,7 @@ def per_call_us(library: Path, function: ca.Function, calls: int = 200) -> float
 
 def measure(function: ca.Function, level: str, tmp: Path) -> dict:
     source = tmp / f"{function.name()}.c"
-    source.write_text(_casadi_source(function))
+    source.write_text(casadi_source(function))
     library = tmp / f"{function.name()}{level}.so"
     start = time.perf_counter()
     subprocess.run([c_compiler(), level, "-fPIC", "-shared", str(source), "-o", str(library), "-lm"], check=True)

@@ -30,8 +30,7 @@ linsolve.TangentSolver relies on). `--time-order` integrates the viscous relaxat
 fixed stretch (λ = 1.2 along its fibers, to t = 2 η̄) with the full field's SDIRK2 and with
 backward Euler at four steps, against the exact solution (tests/test_fullfield_sdirk2.py
 holds the same), and gives the observed orders. `--transient-references` collects the
-committed axisymmetric transient references' values and time studies (what docs/fullfield.md
-quotes). `--record NAME` writes the figures to docs/data/NAME.json
+committed transient references' values and time studies (what docs/fullfield.md quotes). `--record NAME` writes the figures to docs/data/NAME.json
 (benchmarks/record.py). Goals (issue 25): paper <= 45 s and <= 2 GB on one
 core, >= 2.5x faster than the baseline.
 """
@@ -319,12 +318,15 @@ def main(argv=None) -> None:
         print(json.dumps(measure(opts.one, sequence=not opts.walk)))
         return
     if opts.transient_references:
+        from contractile.app.reference_build import TRANSIENT_SCENES
         from contractile.reference import reference_dir
 
         out = {}
-        for scene in ("circle-circumferential-fiber12", "circle-spiral45-fiber12"):
-            data = json.loads((reference_dir() / f"{scene}-transient.json").read_text())["data"]
-            out[scene] = {key: data[key] for key in ("t63_s", "t90_s", "instant_fraction", "time_study")}
+        for scene in TRANSIENT_SCENES:
+            reference = json.loads((reference_dir() / f"{scene}-transient.json").read_text())
+            data = reference["data"]
+            out[scene] = {"level": reference["level"], "wall_s": data["wall_s"],
+                          **{key: data[key] for key in ("t63_s", "t90_s", "instant_fraction", "time_study")}}
             print(scene, {key: out[scene][key] for key in ("t63_s", "t90_s", "instant_fraction")})
         _record(opts, out)
         return

@@ -48,12 +48,13 @@ def compare_flags(function, args: tuple, repeats: int) -> dict:
     so that all see the same host."""
     import ctypes
 
-    from contractile.kernels import _generate_source, shared_library
+    from contractile.kernels import shared_library
+    from contractile.pointloop import one_point_source
 
     kernels = {"default": Kernel(function, backend="c")}
     for key, flags in (("O3", ("-O3",)), ("native", NATIVE_FLAGS)):
         kernel = Kernel(function, backend="c")
-        library = ctypes.CDLL(str(shared_library(function.name(), {"kernel.c": _generate_source(function)}, flags)))
+        library = ctypes.CDLL(str(shared_library(function.name(), {"kernel.c": one_point_source(function)}, flags)))
         kernel._eval_many, kernel._library = library.contractile_eval_many, library
         kernel._eval_many.restype = ctypes.c_int
         kernels[key] = kernel

@@ -3,10 +3,9 @@
 The full-field solver calls the material law at every quadrature point of
 every Newton iteration, so the one-point Function is generated as C by
 CasADi, compiled once with the system C compiler (cached by the hash of the
-generated source) and driven by a small C loop over the points: on x86_64 with
-AVX2, CasADi's straight-line statements are rewritten on four points at once
-(GCC's vector types, glibc's vector pow/exp/log; 3x the one-point loop's rate,
-docs/fullfield.md), else one point per pass (`Kernel.lanes`). Without a C
+generated source) and driven by a small C loop over the points (contractile/pointloop.py):
+on x86_64 with AVX2 four points per pass (3x the one-point loop's rate,
+docs/fullfield.md), else one (`Kernel.lanes`). Without a C
 compiler the same Function runs through CasADi's own `map` (slower, same
 numbers); `Kernel.backend` says which one is in use.
 
@@ -19,7 +18,6 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
-import re
 import shutil
 import subprocess
 import tempfile
@@ -28,90 +26,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-_LOOP_C = r"""
-#include <stdlib.h>
-/* Evaluate the generated one-point function at n points. Input i of point k
-   starts at in[i] + k*in_stride[i] (stride 0: broadcast), likewise outputs. */
-int contractile_eval_many(long n, const double** in, const long* in_stride,
-                          double** out, const long* out_stride) {
-  casadi_int sz_arg, sz_res, sz_iw, sz_w;
-  if (FNAME_work(&sz_arg, &sz_res, &sz_iw, &sz_w)) return 1;
-  const casadi_real** arg = malloc(sizeof(casadi_real*) * (sz_arg > N_IN ? sz_arg : N_IN));
-  casadi_real** res = malloc(sizeof(casadi_real*) * (sz_res > N_OUT ? sz_res : N_OUT));
-  casadi_int* iw = malloc(sizeof(casadi_int) * (sz_iw > 0 ? sz_iw : 1));
-  casadi_real* w = malloc(sizeof(casadi_real) * (sz_w > 0 ? sz_w : 1));
-  int status = (arg && res && iw && w) ? 0 : 2;
-  for (long k = 0; k < n && status == 0; ++k) {
-    for (int i = 0; i < N_IN; ++i) arg[i] = in[i] + k * in_stride[i];
-    for (int i = 0; i < N_OUT; ++i) res[i] = out[i] + k * out_stride[i];
-    if (FNAME(arg, res, iw, w, 0)) status = 3;
-  }
-  free(arg); free(res); free(iw); free(w);
-  return status;
-}
-"""
-
-
-_SIMD_C = r"""
-#include <immintrin.h>
-#ifndef __AVX2__
-#error "the four-point loop needs AVX2"
-#endif
-typedef double v4 __attribute__((vector_size(32)));
-__m256d _ZGVdN4vv_pow(__m256d, __m256d); /* glibc's libmvec */
-__m256d _ZGVdN4v_exp(__m256d);
-__m256d _ZGVdN4v_log(__m256d);
-static inline v4 v4_pow(v4 x, v4 y) { return (v4)_ZGVdN4vv_pow((__m256d)x, (__m256d)y); }
-static inline v4 v4_exp(v4 x) { return (v4)_ZGVdN4v_exp((__m256d)x); }
-static inline v4 v4_log(v4 x) { return (v4)_ZGVdN4v_log((__m256d)x); }
-static inline v4 v4_sq(v4 x) { return x * x; }
-
-/* The generated one-point function's statements on four points at once, one per lane. Input i
-   of point k starts at in[i] + k*in_stride[i] (stride 0: broadcast), likewise outputs; past the
-   last point the lanes repeat it (the same values written again to the same place). */
-int contractile_eval_many(long n, const double** in, const long* in_stride,
-                          double** out, const long* out_stride) {
-  for (long k = 0; k < n; k += 4) {
-    const long p[4] = {k, k + 1 < n ? k + 1 : n - 1, k + 2 < n ? k + 2 : n - 1, k + 3 < n ? k + 3 : n - 1};
-POINTERS
-BODY
-  }
-  return 0;
-}
-"""
-_LOAD = re.compile(r"^  (a\d+)=arg\[(\d+)\]\? arg\[\2\]\[(\d+)\] : 0;$", re.M)
-_STORE = re.compile(r"^  if \(res\[(\d+)\]!=0\) res\[\1\]\[(\d+)\]=(a\d+|[-+0-9.e]+);$", re.M)
-_CONSTANT = re.compile(r"^  (a\d+)=([-+0-9.e]+);$", re.M)
-_DECLARATION = re.compile(r"^  casadi_real ", re.M)
-_VECTOR_FUNCTIONS = {"pow(": "v4_pow(", "exp(": "v4_exp(", "log(": "v4_log(", "casadi_sq(": "v4_sq("}
-# what a rewritten statement may be: a declaration, a load, a store, or arithmetic on a-variables
-_REWRITTEN = re.compile(r"    v4 a\d+[, a\d]*;|    a\d+=\(v4\)\{[^}]*\};|    (y\d+_\d\[\d+\]=[-+0-9.e\[\]a]+; ?){4}"
-                        r"|  a\d+=[-+*/(), a0-9._]*((v4_pow|v4_exp|v4_log|v4_sq)\([-+*/(), a0-9._]*)*;")
-
-
-def _four_point_source(function: ca.Function, source: str) -> str | None:
-    """CasADi's statements of the one-point function rewritten on four points at once (GCC's
-    vector types, glibc's vector pow/exp/log), or None where the function uses anything else
-    (then the one-point loop serves)."""
-    start, end = source.find("static int casadi_f0("), source.find("\n  return 0;\n}", source.find("static int casadi_f0("))
-    if start < 0 or end < 0:
-        return None
-    body = source[source.index("\n", start) + 1:end]
-    body = _DECLARATION.sub("    v4 ", body)
-    body = _LOAD.sub(lambda m: f"    {m[1]}=(v4){{{', '.join(f'x{m[2]}_{lane}[{m[3]}]' for lane in range(4))}}};", body)
-    body = _STORE.sub(lambda m: "    " + " ".join(
-        f"y{m[1]}_{lane}[{m[2]}]={m[3]}[{lane}];" if m[3].startswith("a") else f"y{m[1]}_{lane}[{m[2]}]={m[3]};"
-        for lane in range(4)), body)
-    body = _CONSTANT.sub(lambda m: f"    {m[1]}=(v4){{{m[2]}, {m[2]}, {m[2]}, {m[2]}}};", body)
-    for scalar, vector in _VECTOR_FUNCTIONS.items():
-        body = body.replace(scalar, vector)
-    if not all(_REWRITTEN.fullmatch(line) for line in body.splitlines()):
-        return None
-    pointers = [f"    const double* x{i}_{lane} = in[{i}] + p[{lane}] * in_stride[{i}];"
-                for i in range(function.n_in()) for lane in range(4)]
-    pointers += [f"    double* y{i}_{lane} = out[{i}] + p[{lane}] * out_stride[{i}];"
-                 for i in range(function.n_out()) for lane in range(4)]
-    return _SIMD_C.replace("POINTERS", "\n".join(pointers)).replace("BODY", body)
+from contractile.pointloop import casadi_source, four_point_source, one_point_source
 
 
 def cache_dir() -> Path:
@@ -135,29 +50,7 @@ def compiled(function: ca.Function) -> ca.Function:
     C compiler is found."""
     if c_compiler() is None:
         return function
-    return ca.external(function.name(), str(_shared_library(function.name(), _casadi_source(function))))
-
-
-def _casadi_source(function: ca.Function) -> str:
-    with tempfile.TemporaryDirectory() as tmp:
-        name = function.name()
-        cwd = os.getcwd()
-        os.chdir(tmp)
-        try:
-            function.generate(f"{name}.c", {"with_header": False, "casadi_real": "double", "casadi_int": "long long int"})
-        finally:
-            os.chdir(cwd)
-        return Path(tmp, f"{name}.c").read_text()
-
-
-def _generate_source(function: ca.Function) -> str:
-    """CasADi's C for the one-point function, followed by the many-point loop."""
-    loop = (
-        _LOOP_C.replace("FNAME", function.name())
-        .replace("N_IN", str(function.n_in()))
-        .replace("N_OUT", str(function.n_out()))
-    )
-    return _casadi_source(function) + loop
+    return ca.external(function.name(), str(_shared_library(function.name(), casadi_source(function))))
 
 
 # The point kernels are compiled for the machine that runs them (the cache is local, and keyed by
@@ -168,16 +61,16 @@ NATIVE_FLAGS = ("-O3", "-march=native")
 
 def _compile(function: ca.Function) -> tuple[Path, int]:
     """Compile `function` with its loop; return the cached shared library and the points it
-    evaluates at once: four (_four_point_source) where the function's statements allow it and
-    the compiler targets AVX2 with glibc's vector math, else one."""
-    source = _casadi_source(function)
-    four = _four_point_source(function, source) if " avx2" in _cpu_identity() else None
+    evaluates at once: four (four_point_source) where the function's statements allow it and the
+    compiler targets AVX2 with glibc's vector math, else one."""
+    source = casadi_source(function)
+    four = four_point_source(function, source) if " avx2" in _cpu_identity() else None
     if four is not None:
         try:
             return shared_library(function.name(), {"kernel.c": four}, NATIVE_FLAGS + ("-Wl,-z,defs",), ("-lmvec",)), 4
         except RuntimeError:
             pass
-    files = {"kernel.c": _generate_source(function)}
+    files = {"kernel.c": one_point_source(function)}
     try:
         return shared_library(function.name(), files, NATIVE_FLAGS), 1
     except RuntimeError:

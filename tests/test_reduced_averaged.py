@@ -104,13 +104,12 @@ def delayed_t63_s(data, t_on_s):
 @pytest.mark.validation
 @pytest.mark.slow
 def test_the_averaged_instant_fraction_and_relaxation_are_the_3d_solids(tmp_path):
-    """The 3D default protocol at `paper` (reference/fullfield/): 0.92433 of the relaxed change
-    at once (medium 0.92627, fine 0.92487); the averaged shell at N = 40 gives 0.92617. Its t63
-    and t90 are 0 in both (the instant part passes 90 %), so the relaxation is compared on what
-    the jump leaves: that part reaches 63 % of its change 0.2867 s after the step in the solid,
-    0.2808 s (−2.0 %) in the averaged shell. 3 % holds it there: the averaged fibers only
-    approximate uniform ones (their peak is within 1 %, above) and the solid's backward-Euler
-    steps grow to η̄/10 (first order); a wrong η̄ or viscous branch moves it by tens of %.
+    """The averaged shell at N = 40 against the 3D default protocol at `paper` (reference/fullfield/):
+    the instant fraction to 2.5e-3 and the relaxation to 3 %. t63 and t90 are 0 in both (the
+    instant part passes 90 %), so the relaxation is compared on what the jump leaves: the time
+    that part takes to reach 63 % of its change. The averaged fibers only approximate uniform
+    ones (their peak is within 1 %, above); a wrong η̄ or viscous branch moves it by tens of %
+    (docs/reduced.md gives the figures).
 
     Source: the 3D full-field solid at `paper` (another method: uniform fibers resolved in 3D, not averaged), reference/fullfield/
     """
