@@ -95,8 +95,10 @@ class Factorization:
         same = (self._pattern is not None and np.array_equal(self._pattern[0], matrix.indptr)
                 and np.array_equal(self._pattern[1], matrix.indices))
         pardiso.set_phase(22 if same else 12)
-        if self._matrix is None:  # PARDISO's memory goes with this object (an instance never factored has none)
-            weakref.finalize(self, pardiso.free_memory)
+        if self._matrix is None:  # PARDISO's memory goes with this object (an instance never factored has none):
+            # all of it (phase −1); free_memory's default, phase 0, keeps all but the factors, which
+            # grew a time protocol, one instance per stage, by gigabytes at paper (docs/fullfield.md)
+            weakref.finalize(self, pardiso.free_memory, True)
         pardiso._call_pardiso(matrix, np.zeros((matrix.shape[0], 1)))
         self._matrix = matrix
         if not same:

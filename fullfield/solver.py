@@ -31,7 +31,8 @@ class NewtonStats:
 
 
 def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, max_backtracks=6, diverged=1e4,
-           utol=1e-10, floor_rtol=1e-6, correct=None, shift=0.0, symmetric=False, reuse_factorization=False):
+           utol=1e-10, floor_rtol=1e-6, correct=None, shift=0.0, symmetric=False, reuse_factorization=False,
+           tangent: TangentSolver | None = None):
     """Solve R(u) = 0 from u0. residual_tangent(u, need_tangent) -> (R, K, extra).
 
     Full Newton steps, shortened to `max_move` (largest nodal component): from
@@ -58,12 +59,15 @@ def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, 
     reuse_factorization: after the first iteration, solve each correction by a Krylov method
     preconditioned with the last factorization, factoring anew only where that does not
     converge (linsolve.TangentSolver), to the forcing term of `forcing`.
+    tangent: the TangentSolver to do that with, kept by the caller across solves of one sparsity
+    (the stages of a time protocol): PARDISO's analysis is then done once, not per solve.
     Returns (u, extra, residual history).
     """
     u = u0.copy()
     R, K, extra = residual_tangent(u, True)
     history = [float(np.abs(R).max())]
-    tangent = TangentSolver(symmetric) if reuse_factorization else None
+    if tangent is None and reuse_factorization:
+        tangent = TangentSolver(symmetric)
     for _ in range(max_iter):
         if history[-1] <= rtol * force_scale:
             return u, extra, history

@@ -30,6 +30,7 @@ import numpy as np
 from contractile import quantities
 from contractile.fullfield.build import make_model
 from contractile.fullfield.post import peak_deflection
+from contractile.fullfield.linsolve import TangentSolver
 from contractile.fullfield.solver import NewtonFailure, newton
 from contractile.fullfield.steady import follow, newton_options, solve_steady
 from contractile.fullfield import sdirk2
@@ -103,10 +104,11 @@ def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every:
     options = newton_options(model)
     pressure, relaxed = scene.load.pressure_Pa, False
     trail = [(t, u)]  # the last converged states (t, u): the predictor's points
+    symmetric = options["symmetric"] and not model.viscous(False)  # q(F̄) breaks the symmetry
+    stage_options = {**options, "symmetric": symmetric, "tangent": TangentSolver(symmetric)}  # one analysis for all stages
     while t < protocol.end_s - 1e-12 * protocol.end_s:
         dt = min(dt_eta * eta, protocol.end_s - t)
         points, iterations = list(trail), []
-        stage_options = {**options, "symmetric": options["symmetric"] and not model.viscous(False)}  # q(F̄) breaks it
 
         def solve_stage(q_base, h_stage, fraction):
             """A stage's equilibrium at t + fraction·dt, from the secant through the last two states."""

@@ -16,6 +16,7 @@ REFERENCE_DIR = reference_dir()
 from classical_membrane import classical_pull_in_V_per_m
 
 MANIFEST = REFERENCE_DIR / "manifest.json"
+TIME_TOLERANCE = 1e-3  # the transient references' t90, t63 and instant fraction, each to 0.1 % (issue 25)
 
 
 @pytest.mark.validation
@@ -146,3 +147,18 @@ def test_reference_transients_are_step_responses():
         assert 0 < d["instant_fraction"] <= 1
         assert d["t90_s"] >= d["t63_s"] >= 0
         assert math.isclose(d["time"]["peak_deflection_m"][-1], d["final_relaxed_peak_deflection_m"], rel_tol=1e-4)
+
+
+@pytest.mark.regression
+def test_every_transient_reference_has_its_three_level_time_study_within_a_tenth_of_a_percent():
+    """Each scene with a transient reference carries the time study of the second-order scheme (the
+    steps doubled, as scheduled, halved: `steps_halved` −1, 0, 1), and the estimated time-step error of
+    t90, t63 and the instant fraction is at most 0.1 %."""
+    transients = [e["scene"] for e in entries() if e["protocol"] == "transient"]
+    assert sorted(transients) == sorted(TRANSIENT_SCENES)
+    for scene in transients:
+        study = load(scene, "transient")["data"]["time_study"]
+        assert study["steps_halved"] == [-1, 0, 1], scene
+        for key in ("t90_s", "t63_s", "instant_fraction"):
+            assert len(study[key]["values"]) == 3, (scene, key)
+            assert study[key]["estimated_error"] <= TIME_TOLERANCE, (scene, key, study[key])
