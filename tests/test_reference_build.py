@@ -90,6 +90,14 @@ def test_the_solves_of_a_3d_transient_scene_include_the_time_study_at_fine():
     assert len({s.record for s in solves}) == len(solves)
 
 
+def test_the_build_starts_the_longest_solves_first():
+    """The paper protocol first, then the time study from its halved steps down, the steady solves last."""
+    solves = sorted(reference.solves_of("circle-fiber12"), key=reference.longest_first)
+    assert [(s.protocol, s.level, s.time_refinement) for s in solves] == [
+        ("transient", "paper", 0), ("transient", "fine", 1), ("transient", "fine", 0), ("transient", "fine", -1),
+        ("steady", "paper", 0), ("steady", "fine", 0), ("steady", "medium", 0)]
+
+
 @pytest.mark.slow
 @pytest.mark.regression
 def test_the_command_solves_a_scene_on_worker_processes_as_the_committed_build_did(tmp_path, capsys):

@@ -112,6 +112,13 @@ def solves_of(name: str) -> list[Solve]:
     return solves
 
 
+def longest_first(task: Solve) -> tuple:
+    """The order the solves go to the workers in: time protocols before steady solves, finer levels and
+    steps before coarser ones, so that the longest start first and none is left to run alone at the end."""
+    rank = SOLID_STUDY.index(task.level) if task.level in SOLID_STUDY else AXI_STUDY.index(task.level)
+    return (task.protocol != "transient", -rank, -task.time_refinement)
+
+
 def solve(task: Solve, records_dir: str, commit: str) -> dict:
     """A task: run one solve and write its record (kind, data, wall time) atomically."""
     scene = load_scene(task.scene, ["protocol.steady=false"] if task.protocol == "transient" else None)
@@ -238,8 +245,8 @@ def build(names: list[str] | None, out_dir: Path, client, log=print) -> Path:
     records_dir.mkdir(parents=True, exist_ok=True)
     commit = _source_commit()
     solves = [task for name in names for task in solves_of(name)]
-    todo = tasks.pending(solves, lambda task: _record(records_dir, task, commit) is not None, log, "solves",
-                         "recorded by an earlier build (kept)")
+    todo = sorted(tasks.pending(solves, lambda task: _record(records_dir, task, commit) is not None, log, "solves",
+                                "recorded by an earlier build (kept)"), key=longest_first)
     outcomes = tasks.run_tasks(client, solve, todo, [task.record[:-5] for task in todo], "reference", "reference",
                                "solve", lines=_lines, records_dir=str(records_dir.resolve()), commit=commit)
     failed = [f"{o.item.record[:-5]}: {o.error}" for o in outcomes if o.error is not None]
