@@ -178,7 +178,7 @@ ALLOWED = {
         "growing 10 % to η̄/5", "(it was η̄/100, 5 %, η̄/10)", "growing 5 % to η̄/10", "10 % growth to η̄/4",
         # the time schedules, now and before
         "with η̄ = 1e-2 s", "at η̄ = 1e-4 s", "(η̄ = 0.25 s, 12 η̄ long)",  # the protocols' inputs
-        "already passes 63 %", "the instant passes 90 %", "response passes 90 %",  # t63 and t90's definitions
+        "already passes 63 %", "the instant passes 90 %",  # t63 and t90's definitions
         "The first step is 5 % of the pressure (it was 25 %,",  # the load path's first step
         "in 0.5 % steps",  # the snap-through walk's step
         "0.6 GB per tangent at paper",  # the arrays' size, 45,360 × 8 × 27 × 8 doubles, not measured
