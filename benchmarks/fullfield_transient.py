@@ -43,6 +43,7 @@ def measure(scene_name: str, level: str, steps_halved: int) -> dict:
 
 def run_one(python: str, opts) -> dict:
     """One protocol in a child process, with the child's CPU seconds (user + system)."""
+    load = os.getloadavg()[0]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
     proc = subprocess.run([python, __file__, "--one", "--scene", opts.scene, "--level", opts.level,
@@ -52,7 +53,7 @@ def run_one(python: str, opts) -> dict:
         raise RuntimeError(f"{python}: {proc.stderr.strip().splitlines()[-1]}")
     result = json.loads(proc.stdout.strip().splitlines()[-1])
     result["cpu_s"] = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    result["load_average_1min_at_start"] = os.getloadavg()[0]
+    result["load_average_1min_at_start"] = load
     return result
 
 
