@@ -24,6 +24,8 @@ import subprocess
 import sys
 import time
 
+from fullfield import peak_resident_MiB, threads_env  # benchmarks/fullfield.py
+
 RESULTS = ("t90_s", "t63_s", "instant_fraction", "final_relaxed_peak_deflection_m")
 
 
@@ -36,8 +38,7 @@ def measure(scene_name: str, level: str, steps_halved: int) -> dict:
     start = time.perf_counter()
     out = solve_transient(scene, level, refinement=steps_halved)
     wall = time.perf_counter() - start
-    peak = next(int(line.split()[1]) / 1024 for line in open("/proc/self/status") if line.startswith("VmHWM:"))
-    return {"wall_s": wall, "peak_MiB": peak, "time_steps": out.time_steps, "newton_iterations": out.newton_iterations,
+    return {"wall_s": wall, "peak_MiB": peak_resident_MiB(), "time_steps": out.time_steps, "newton_iterations": out.newton_iterations,
             **{key: out.metrics[key] for key in RESULTS}}
 
 
@@ -45,7 +46,7 @@ def run_one(python: str, opts) -> dict:
     """One protocol in a child process, with the child's CPU seconds (user + system)."""
     load = os.getloadavg()[0]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+    env = {**os.environ, **threads_env(1)}
     proc = subprocess.run([python, __file__, "--one", "--scene", opts.scene, "--level", opts.level,
                            "--steps-halved", str(opts.steps_halved)], capture_output=True, text=True, env=env)
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
