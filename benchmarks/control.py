@@ -2,7 +2,7 @@
 
     python benchmarks/control.py [--rungs cap:1 membrane:8 shell:4 shell:6] [--samples-ms 20] [--jit] [--no-record]
 
-The task of `contractile control demo` (contractile/control/demo.py): the shell FMU (12 elements)
+The task of `contractile control demo` (control/demo.py): the shell FMU (12 elements)
 as the plant, stepped by fmpy; the controller (contractile.control.Controller) reads its peak
 only. The controller's horizon is 0.2 s (N = 0.2 s / h samples). Per rung and sample time, over
 every sample of the run, the first included, it prints the median and the maximum of

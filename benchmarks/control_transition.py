@@ -2,7 +2,7 @@
 
     python benchmarks/control_transition.py [--models cap:1 membrane:8] [--moves 0.5 -0.5] [--no-record]
 
-On the demo's scene (contractile/control/demo.py), from the plant's relaxed passive state: the
+On the demo's scene (control/demo.py), from the plant's relaxed passive state: the
 target is the shell FMU's passive peak plus the move [mm], the model's pull-in margin shifted to
 the plant's at rest (as tests/test_control.py does). Per model and move: the fastest plan's arrival
 (within 1 % of the move from then on, on a 10 ms grid over 0.6 s), the plain step to the holding

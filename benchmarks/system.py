@@ -9,7 +9,7 @@ Gauss–Seidel, and the iterated step with get/set FMU state), the largest
 pressure error [Pa] and relative peak error against the monolithic DAE by
 IDAS (reltol 1e-10) at the communication points; a run that diverges is
 recorded with the time an FMU refused the exchanged value. Beside each dead
-volume, the stability estimate (contractile.app.system.stability) from the
+volume, the stability estimate (contractile.system.stability) from the
 membrane FMU's compliance. Then the two-finger gripper at 1 ms, weak coupling.
 """
 
@@ -26,9 +26,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from record import write_record  # noqa: E402
 
-from contractile.app.system import engine, monolithic  # noqa: E402
-from contractile.app.system.spec import load_spec, parse_spec  # noqa: E402
-from contractile.app.system.ssp import build_ssp  # noqa: E402
+from contractile.system import engine, monolithic  # noqa: E402
+from contractile.system.spec import load_spec, parse_spec  # noqa: E402
+from contractile.system.ssp import build_ssp  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 DEAD_VOLUMES_ML = (1000.0, 300.0, 100.0, 30.0, 10.0)
@@ -63,7 +63,7 @@ def one(ssp, ref, step, exchange, names) -> dict:
     start = time.perf_counter()
     try:
         run = engine.run_ecos(ssp, step, 3.0) if exchange == "ecos" else engine.run_fmpy(ssp, step, 3.0, exchange)
-        from contractile.app.system.run import check_domain
+        from contractile.system.run import check_domain
 
         check_domain(run, ssp)
     except engine.CouplingFailed as err:

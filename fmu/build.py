@@ -184,8 +184,8 @@ def build(scene, out, version: int = 2, nodes: int | None = None, rung: str = DE
     return out
 
 
-def build_supply(model, out, version: int = 2, platforms=None) -> Path:
-    """Write the FMU of a plain ODE `model` (fmu/supply.py: generate) to `out`: the same runtime
+def build_ode(model, out, version: int = 2, platforms=None) -> Path:
+    """Write the FMU of a plain ODE `model` (for example contractile.system.supply: generate) to `out`: the same runtime
     (component.c, the FMI layers) with the ODE integrator (runtime/ode.c) in place of the membrane's."""
     if version not in (2, 3):
         raise FMUBuildError(f"--fmi must be 2 or 3, got {version!r}")

@@ -1,6 +1,6 @@
 """A plain ODE component as an FMU's sources: dx/dt = f(x, u, θ), y = g(x, u, θ).
 
-The model (e.g. fmu/supply.py) gives its CasADi Functions (gen_rate,
+The model (e.g. system/supply.py) gives its CasADi Functions (gen_rate,
 gen_jacobian, gen_outputs, gen_initial and the forward products) and its
 tables (parameters, inputs, outputs, states, with units and bounds); this
 module writes what the shared runtime reads: model.c/model.h from CasADi,

@@ -17,7 +17,7 @@ from scipy.spatial import cKDTree
 from skfem import MeshHex
 
 # level -> (n: cells across the disc's core, n_r: ring cells radially, nz). medium, fine and paper
-# refine in the plane by 2 and then 3 (the mesh study's ratios, contractile/app/reference_build.py); paper is the
+# refine in the plane by 2 and then 3 (the mesh study's ratios, app/reference_build.py); paper is the
 # first multiple of fine with the seed's 40,460 elements: 45,360 (disc), 46,656 (rectangle).
 DISC_LEVELS = {"coarse": (4, 3, 2), "medium": (10, 8, 3), "fine": (20, 16, 3), "paper": (60, 48, 3)}
 # level -> (cells along 40 mm, cells along 30 mm, nz) for the rectangle; even counts put nodes on y = 0

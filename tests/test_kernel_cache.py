@@ -1,4 +1,4 @@
-"""The compiled-kernel cache under concurrent workers (a sweep's processes, contractile/app/sweep.py).
+"""The compiled-kernel cache under concurrent workers (a sweep's processes, app/sweep.py).
 
 kernels.shared_library compiles into a temporary folder inside the cache and
 os.replace-s the library into place, so two processes compiling the same

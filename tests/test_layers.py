@@ -1,4 +1,5 @@
-"""The package's imports respect the layers of docs/architecture.md, and form no circle.
+"""The package's imports respect the layers of docs/architecture.md, and form no circle; the tree,
+pyproject.toml and the README's layout table show the same layers.
 
 Every `import` and `from ... import` of every module of the installed package is
 read with ast, at module level and inside functions alike.
@@ -11,16 +12,35 @@ import importlib.util
 import re
 from pathlib import Path
 
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
+
 
 ROOT = Path(__file__).resolve().parents[1]
+LAYERS_BLOCK = re.compile(r"<!-- layers: the test reads this block -->\n```\n(.*?)```", re.S)
 
 
-def layers() -> list[list[str]]:
-    """The layers, from the bottom, as docs/architecture.md's block lists them (top first)."""
-    text = (ROOT / "docs" / "architecture.md").read_text()
-    block = re.search(r"<!-- layers: the test reads this block -->\n```\n(.*?)```", text, re.S)
+def layer_table(text: str) -> list[tuple[str, list[tuple[str, str]]]]:
+    """(layer, [(folder, package), ...]) from the bottom, as an architecture text's block lists them
+    (top first, each entry `folder/:package`)."""
+    block = LAYERS_BLOCK.search(text)
     assert block, "docs/architecture.md has no layers block"
-    return [line.split()[1:] for line in block[1].strip().splitlines()][::-1]
+    rows = []
+    for line in block[1].strip().splitlines():
+        name, *entries = line.split()
+        rows.append((name, [tuple(entry.split(":")) for entry in entries]))
+    return rows[::-1]
+
+
+def architecture() -> str:
+    return (ROOT / "docs" / "architecture.md").read_text()
+
+
+def layers(text: str | None = None) -> list[list[str]]:
+    """The packages of each layer, from the bottom."""
+    return [[package for _, package in entries] for _, entries in layer_table(text or architecture())]
 
 
 def package_of(module: str, order: list[list[str]]) -> tuple[int, str]:
@@ -129,3 +149,47 @@ def test_the_checks_catch_a_climbing_import_and_a_circle():
     assert violations(edges, order) == ["contractile.fmu.build imports contractile.app.cli",
                                         "contractile.reduced.run imports contractile.fullfield.run"]
     assert cycles(edges) == ["contractile.app.cli -> contractile.app.sweep -> contractile.app.cli"]
+
+
+def tree_differences(table, package_dir: dict[str, str], readme: str) -> list[str]:
+    """Where pyproject's package-dir or the README's layout table disagree with the layers block: each
+    package installed from the folder the block names, each folder in the README's table in its layer."""
+    out = []
+    rows = {m[1]: m[2] for m in re.finditer(r"^\| `([^`]+)/` \| `[^`]+` \| ([^|]+?) \|", readme, re.M)}
+    for layer, entries in table:
+        for folder, package in entries:
+            installed_from = package_dir.get(package, package.replace(".", "/"))
+            if installed_from.rstrip("/") != folder.rstrip("/"):
+                out.append(f"{package} is installed from {installed_from}/, the block says {folder}")
+            in_readme = rows.get(folder.rstrip("/"))
+            if in_readme is None or not in_readme.startswith(layer):
+                out.append(f"the README's layout table puts {folder} in {in_readme!r}, the block in {layer!r}")
+    return out
+
+
+def package_dir() -> dict[str, str]:
+    with open(ROOT / "pyproject.toml", "rb") as f:
+        return tomllib.load(f)["tool"]["setuptools"]["package-dir"]
+
+
+def test_the_tree_pyproject_and_readme_show_the_layers_of_the_block():
+    table = layer_table(architecture())
+    assert tree_differences(table, package_dir(), (ROOT / "README.md").read_text()) == []
+    for _, entries in table:
+        for folder, _ in entries:
+            assert (ROOT / folder).is_dir(), f"the layers block names {folder}, which the tree does not have"
+
+
+def test_a_made_up_difference_between_the_doc_and_the_order_is_caught():
+    """The control layer and the application swapped in a copy of the doc's block: pyproject and the
+    README no longer agree with it, and the check says where."""
+    text = architecture().replace("application  app/:contractile.app", "SWAP").replace(
+        "control      control/:contractile.control", "application  control/:contractile.control").replace(
+        "SWAP", "control      app/:contractile.app")
+    found = tree_differences(layer_table(text), package_dir(), (ROOT / "README.md").read_text())
+    assert found == ["the README's layout table puts control/ in 'control', the block in 'application'",
+                     "the README's layout table puts system/ in 'control', the block in 'application'",
+                     "the README's layout table puts app/ in 'application', the block in 'control'"], found
+    moved = dict(package_dir(), **{"contractile.control": "contractile/control"})
+    assert tree_differences(layer_table(architecture()), moved, (ROOT / "README.md").read_text()) == [
+        "contractile.control is installed from contractile/control/, the block says control/"]

@@ -54,8 +54,8 @@ def test_the_wheel_installs_everything_under_contractile_and_nothing_else(wheel)
                    "contractile/reference_data/fullfield/manifest.json",
                    "contractile/reference_data/fullfield-3d/circle-isotropic-passive-paper.json",
                    "contractile/fmu/runtime/fmi2.c", "contractile/fmu/runtime/component.h",
-                   "contractile/fmu/runtime/ode.c", "contractile/fmu/runtime/ode.h", "contractile/fmu/supply.py",
-                   "contractile/app/system/ssp.py",
+                   "contractile/fmu/runtime/ode.c", "contractile/fmu/runtime/ode.h", "contractile/system/supply.py",
+                   "contractile/system/ssp.py",
                    "contractile/catalog/circle-fiber12.toml"):
         assert needed in names, f"{needed} is missing from the wheel"
     assert not any("benchmarks" in name or name.startswith("tests/") for name in names)

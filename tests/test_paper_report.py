@@ -1,4 +1,4 @@
-"""The paper report's arithmetic and its pipeline (contractile/app/paper.py), on made-up cases.
+"""The paper report's arithmetic and its pipeline (app/paper.py), on made-up cases.
 
 The real report solves 50 cases in 3D (docs/paper/cases.json holds each one's
 wall time): a command, not a test. Here every case is a parabola with a known

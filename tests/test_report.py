@@ -1,4 +1,4 @@
-"""`contractile report`, the README's main job: the whole chain on the default scene (contractile/app/report.py)."""
+"""`contractile report`, the README's main job: the whole chain on the default scene (app/report.py)."""
 
 from __future__ import annotations
 

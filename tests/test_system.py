@@ -21,11 +21,11 @@ import pytest
 from fmpy.validation import validate_fmu
 
 from contractile.app.cli import main
-from contractile.app.system import engine, monolithic, stability
-from contractile.app.system.spec import SystemSpecError, load_spec, parse_spec
-from contractile.app.system.ssp import SSD, build_ssp, validate
-from contractile.fmu import supply
-from contractile.fmu.build import build_supply, fmi_headers
+from contractile.system import engine, monolithic, stability
+from contractile.system.spec import SystemSpecError, load_spec, parse_spec
+from contractile.system.ssp import SSD, build_ssp, validate
+from contractile.system import supply
+from contractile.fmu.build import build_ode, fmi_headers
 
 ROOT = Path(__file__).resolve().parents[1]
 CIRCUIT = ROOT / "examples" / "system" / "circuit.toml"
@@ -55,7 +55,7 @@ def supply_fmus(tmp_path_factory):
     root = tmp_path_factory.mktemp("supply")
     theta = supply.default_theta(1e-5, supply.Restriction(1e-3, 0.5).conductance, 100.0)
     model = supply.generate(theta, [0.0, 200.0, 1.0])
-    return {v: build_supply(model, root / f"supply{v}.fmu", v) for v in (2, 3)}, theta
+    return {v: build_ode(model, root / f"supply{v}.fmu", v) for v in (2, 3)}, theta
 
 
 @pytest.mark.parametrize("version", [2, 3])

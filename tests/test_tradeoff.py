@@ -1,4 +1,4 @@
-"""`contractile tradeoff`: error against cost per model and resolution (contractile/app/tradeoff/)."""
+"""`contractile tradeoff`: error against cost per model and resolution (app/tradeoff/)."""
 
 from __future__ import annotations
 

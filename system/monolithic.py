@@ -2,7 +2,7 @@
 
     dq_k/dt = ode_k(q_k, z_k, [p, fields_k])        each membrane k (reduced.dae)
     0       = alg_k(q_k, z_k, [p, fields_k])
-    dm/dt   = ṁ(m, Σ_k V_k(z_k), ps, s)             the chamber (fmu/supply.py)
+    dm/dt   = ṁ(m, Σ_k V_k(z_k), ps, s)             the chamber (system/supply.py)
     p       = m R T / (V0 + Σ_k V_k) − p_atm
 
 The protocol (ps, s) is piecewise constant: IDAS restarts at each break from
@@ -16,7 +16,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from contractile.fmu import supply
+from contractile.system import supply
 from contractile.reduced.dae import PEAK, build, instant_state
 from contractile.reduced.ladder import OUTPUT_NAMES
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from contractile.app.system import engine
+from contractile.system import engine
 from contractile.results import write_file_atomic
 
 UNITS = {"t_s": "s", "pressure": "Pa", "source_pressure": "Pa", "valve_opening": "1", "volume": "m3",

@@ -8,7 +8,7 @@
                                the supply's membrane_volume_2), the parameters as an inline
                                parameter set per component, the default experiment, and the
                                source protocol as an annotation (org.contractile.protocol)
-      resources/supply.fmu     the pneumatic supply (fmu/supply.py), a plain ODE FMU
+      resources/supply.fmu     the pneumatic supply (system/supply.py), a plain ODE FMU
       resources/NAME.fmu       each membrane's FMU (fmu/build.py)
 
 The schema is the standard's, as fmpy carries it (fmpy/ssp/schema): validate().
@@ -22,9 +22,9 @@ import zipfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
-from contractile.app.system.monolithic import start_volumes, supply_theta
-from contractile.fmu import supply
-from contractile.fmu.build import build, build_supply
+from contractile.system.monolithic import start_volumes, supply_theta
+from contractile.system import supply
+from contractile.fmu.build import build, build_ode
 from contractile.fmu.description import UNITS
 from contractile.reduced.ladder import OUTPUT_NAMES, OUTPUT_UNITS
 from contractile.results import write_zip_atomic
@@ -144,7 +144,7 @@ def build_ssp(spec, out) -> Path:
             sources[m.name] = built[key].relative_to(root).as_posix()
             membrane_parameters[m.name] = membrane_parameter_values(built[key])
         model = supply_model(spec, start_volumes(spec))
-        build_supply(model, root / "resources" / "supply.fmu", spec.fmi_version)
+        build_ode(model, root / "resources" / "supply.fmu", spec.fmi_version)
         sources["supply"] = "resources/supply.fmu"
         values = [(p.name, float(v), p.unit) for p, v in zip(supply.PARAMETERS, model.theta_default)]
         (root / SSD).write_text(system_description(spec, values, membrane_parameters, sources))

@@ -13,7 +13,7 @@ their limit point at each level. Files: one JSON per scene and protocol, and
 manifest.json with levels, tolerances, versions and wall times.
 
 Each solve (a scene's protocol at one level) is one dask.distributed task, as a
-sweep's case is (contractile/app/sweep.py); its record is kept until the build ends,
+sweep's case is (app/sweep.py); its record is kept until the build ends,
 so an interrupted build resumes where it stopped.
 """
 

@@ -35,7 +35,7 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
-from contractile.fmu.supply import Restriction
+from contractile.system.supply import Restriction
 from contractile.reduced.ladder import RUNGS
 from contractile.scene import load_scene
 

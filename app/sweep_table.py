@@ -1,6 +1,6 @@
 """A sweep's cases collected: table.csv (one row per case) and the standard plots.
 
-Read from the case folders (contractile/app/sweep.py), not from what the tasks
+Read from the case folders (app/sweep.py), not from what the tasks
 returned, so a table made after a rerun holds the cases of earlier runs too.
 Every column carries its unit in its name: the swept keys are scene keys,
 which do (`fibers.angle_deg`, `zones.0.fiber_field_MV_per_m`); the quantities

@@ -80,7 +80,7 @@ def _run(args) -> int:
 
 
 def _reference(args) -> int:
-    """Dispatch to the full-field reference builder (contractile/app/reference_build.py), on dask as a sweep is."""
+    """Dispatch to the full-field reference builder (app/reference_build.py), on dask as a sweep is."""
     from contractile.app import sweep
     from contractile.app.reference_build import DEFAULT_OUT, build
 
@@ -125,7 +125,7 @@ def _python_path_note(records: list[dict]) -> str:
 
 
 def _sweep(args) -> int:
-    """Cases of a spec as dask tasks (contractile/app/sweep.py), then the table and plots (sweep_table.py)."""
+    """Cases of a spec as dask tasks (app/sweep.py), then the table and plots (sweep_table.py)."""
     from contractile.app import sweep, sweep_table
 
     _check_workers(args)
@@ -153,7 +153,7 @@ def _sweep(args) -> int:
 
 
 def _tradeoff(args) -> int:
-    """Error against cost per model and resolution (contractile/app/tradeoff/)."""
+    """Error against cost per model and resolution (app/tradeoff/)."""
     from contractile.app.tradeoff import main as tradeoff
 
     for scene in args.scenes or ():
@@ -164,7 +164,7 @@ def _tradeoff(args) -> int:
 
 
 def _report(args) -> int:
-    """The main job: the whole chain on one scene, and its one-page report (contractile/app/report.py)."""
+    """The main job: the whole chain on one scene, and its one-page report (app/report.py)."""
     from contractile.app.report import ReportError, main as report
     from contractile.reduced.ladder import UnknownRung, check_rung
 
@@ -178,7 +178,7 @@ def _report(args) -> int:
 
 
 def _paper(args) -> int:
-    """The paper-figure report (contractile/app/paper.py)."""
+    """The paper-figure report (app/paper.py)."""
     from contractile.app.paper import main as paper_report
 
     print(f"wrote {paper_report(args.mesh, Path(args.out))}")
@@ -253,7 +253,7 @@ def _accuracy_line(scene_name: str, rung: str, nodes: int, families: int, overri
 
 
 def _control(args) -> int:
-    """The closed-loop tracking demo (contractile/control/demo.py): NMPC on a cheap rung, the shell FMU as the plant."""
+    """The closed-loop tracking demo (control/demo.py): NMPC on a cheap rung, the shell FMU as the plant."""
     from contractile.fmu.build import FMUBuildError
     from contractile.control.demo import main as demo
     from contractile.reduced.ladder import UnknownRung, check_rung
@@ -274,12 +274,12 @@ def _control(args) -> int:
 
 
 def _system(args) -> int:
-    """The membrane in a pneumatic circuit: an SSP (contractile/app/system/ssp.py), run in ecos (engine.py)."""
-    from contractile.app.system import engine
-    from contractile.app.system.spec import SystemSpecError, load_spec
+    """The membrane in a pneumatic circuit: an SSP (system/ssp.py), run in ecos (engine.py)."""
+    from contractile.system import engine
+    from contractile.system.spec import SystemSpecError, load_spec
 
     if args.action == "build":
-        from contractile.app.system.ssp import build_ssp, validate
+        from contractile.system.ssp import build_ssp, validate
         from contractile.fmu.build import FMUBuildError
 
         try:
@@ -297,7 +297,7 @@ def _system(args) -> int:
             return EXIT_RUN_FAILED
         print(f"wrote {path}: {len(spec.membranes)} membrane(s) and the supply, validated against the SSP 1.0 schema")
         return 0
-    from contractile.app.system.run import run
+    from contractile.system.run import run
 
     try:
         out = run(args.ssp, args.step, args.until, args.out, args.coupling,
@@ -347,7 +347,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.set_defaults(handler=_run)
 
     sweep = sub.add_parser("sweep", help="a design sweep: the cases of a spec as dask.distributed tasks, a table and plots")
-    sweep.add_argument("spec", help="the sweep spec (TOML; contractile/app/sweep.py describes it)")
+    sweep.add_argument("spec", help="the sweep spec (TOML; app/sweep.py describes it)")
     sweep.add_argument("--scheduler", metavar="ADDRESS", help="a running dask scheduler (tcp://host:8786); default: a local cluster")
     sweep.add_argument("--workers", type=int, help="local cluster: worker processes, one thread each (default: one per core)")
     sweep.add_argument("--out", help="output folder (default runs/SPEC-NAME); a rerun into it skips the finished cases")

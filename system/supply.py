@@ -14,7 +14,7 @@ back to the source when p > ps.
 
 The same expressions serve the FMU (generate(): CasADi Functions for the plain
 ODE runtime, fmu/runtime/ode.c) and the monolithic system DAE
-(contractile.app.system.monolithic).
+(contractile.system.monolithic).
 """
 
 from __future__ import annotations

@@ -327,7 +327,7 @@ def _canonical(scene_raw: dict):
 
 
 def _error_kind(err: Exception) -> str:
-    """The exit status `contractile run` would give, in words (contractile/app/cli.py)."""
+    """The exit status `contractile run` would give, in words (app/cli.py)."""
     from contractile.params import ParameterError
 
     if isinstance(err, (SceneError, ParameterError, results.SceneNotModelled, OptionError)):

@@ -22,9 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from contractile.app.system import stability
-from contractile.app.system.spec import table_value
-from contractile.app.system.ssp import SSD, read_protocol
+from contractile.system import stability
+from contractile.system.spec import table_value
+from contractile.system.ssp import SSD, read_protocol
 from contractile.fmu.host import open_fmu
 
 SSD_NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
