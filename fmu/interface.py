@@ -9,6 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from contractile import inputs
+from contractile.csource import c_double, c_string
 from contractile.reduced.codegen import GeneratedModel
 from contractile.reduced.ladder import INPUT_NAMES, OUTPUT_NAMES, OUTPUT_UNITS
 
@@ -41,21 +42,12 @@ def pressure_min(rung: str) -> float | None:
     return inputs.PRESSURE_MIN_PA if inputs.pressure_rule(rung) else None
 
 
-def _c_string(text: str) -> str:
-    assert text.isascii() and '"' not in text and "\\" not in text, text
-    return f'"{text}"'
-
-
-def _c_double(x: float) -> str:
-    return "INFINITY" if x == float("inf") else "(-INFINITY)" if x == -float("inf") else repr(float(x))
-
-
 def input_table(names, units, minima, maxima, rules) -> list[str]:
     """Each input's bounds, unit and rule as the C runtime checks them (component.c: check_input)."""
-    return [f"#define CX_INPUT_MIN {{{', '.join(_c_double(x) for x in minima)}}}",
-            f"#define CX_INPUT_MAX {{{', '.join(_c_double(x) for x in maxima)}}}",
-            "#define CX_INPUT_UNITS {" + ", ".join(_c_string("" if u == "1" else f" {u}") for u in units) + "}",
-            "#define CX_INPUT_RULES {" + ", ".join(_c_string(r) for r in rules) + "}"]
+    return [f"#define CX_INPUT_MIN {{{', '.join(c_double(x) for x in minima)}}}",
+            f"#define CX_INPUT_MAX {{{', '.join(c_double(x) for x in maxima)}}}",
+            "#define CX_INPUT_UNITS {" + ", ".join(c_string("" if u == "1" else f" {u}") for u in units) + "}",
+            "#define CX_INPUT_RULES {" + ", ".join(c_string(r) for r in rules) + "}"]
 
 
 def _input_rules(rung: str) -> list[str]:

@@ -31,7 +31,6 @@ algebraic solve of Model Exchange.
 from __future__ import annotations
 
 import hashlib
-import os
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -40,6 +39,7 @@ import casadi as ca
 import numpy as np
 
 from contractile import law
+from contractile.csource import c_array, generate_c
 from contractile.params import law_parameters
 from contractile.reduced.averaged import check_averageable
 from contractile.reduced.ladder import DEFAULT_RUNG, INPUT_NAMES, OUTPUT_NAMES, rung_for
@@ -265,23 +265,6 @@ def generate(scene, nodes: int = 40, rung: str = DEFAULT_RUNG, families: int = 1
                           start_pressure, bool(true_mode), parameters)
 
 
-def _c_array(ctype: str, name: str, values) -> str:
-    values = list(values) or [0]
-    body = ", ".join(repr(float(v)) if ctype == "double" else str(int(v)) for v in values)
-    return f"static const {ctype} {name}[{len(values)}] = {{{body}}};\n"
-
-
-def generate_c(functions, directory) -> dict:
-    """model.c / model.h: CasADi's C for the Functions, into `directory`; returns the work sizes
-    the runtime allocates (the largest of each over the Functions: sz_arg, sz_res, sz_iw, sz_w)."""
-    gen = ca.CodeGenerator("model.c", {"with_header": True, "with_export": False, "casadi_real": "double",
-                                       "casadi_int": "long long int"})
-    for f in functions:
-        gen.add(f)
-    gen.generate(f"{Path(directory)}{os.sep}")
-    return {k: max(getattr(f, k)() for f in functions) for k in ("sz_arg", "sz_res", "sz_iw", "sz_w")}
-
-
 def write_sources(model: GeneratedModel, directory) -> list[str]:
     """model.c / model.h (generate_c) and model_data.h (sizes, tables, defaults) into `directory`;
     returns the file names."""
@@ -303,14 +286,14 @@ def write_sources(model: GeneratedModel, directory) -> list[str]:
         *(f"#define CX_IN_{n.upper()} {k}" for k, n in enumerate(INPUT_NAMES)),
         *(f"#define CX_OUT_{n.upper()} {k}" for k, n in enumerate(OUTPUT_NAMES)),
         *(f"#define CX_{k.upper()} {v}" for k, v in sizes.items()),
-        _c_array("int", "CX_JAC_ROW", model.jac_row), _c_array("int", "CX_JAC_COL", model.jac_col),
-        _c_array("int", "CX_Q_INDEX", model.q_index), _c_array("double", "CX_WEIGHT", model.weights),
+        c_array("int", "CX_JAC_ROW", model.jac_row), c_array("int", "CX_JAC_COL", model.jac_col),
+        c_array("int", "CX_Q_INDEX", model.q_index), c_array("double", "CX_WEIGHT", model.weights),
         f"#define CX_NZ {len(model.z_rows)}", f"#define CX_KB {model.stiffness_band}",
-        _c_array("int", "CX_Z_OF", model.z_of), _c_array("int", "CX_Z_ROWS", model.z_rows),
-        _c_array("double", "CX_THETA_DEFAULT", model.theta_default),
-        _c_array("double", "CX_THETA_MIN", [p.minimum for p in model.parameters]),
-        _c_array("double", "CX_THETA_MAX", [p.maximum for p in model.parameters]),
-        _c_array("double", "CX_INPUT_START", model.input_start), _c_array("double", "CX_W_START", model.w_start),
+        c_array("int", "CX_Z_OF", model.z_of), c_array("int", "CX_Z_ROWS", model.z_rows),
+        c_array("double", "CX_THETA_DEFAULT", model.theta_default),
+        c_array("double", "CX_THETA_MIN", [p.minimum for p in model.parameters]),
+        c_array("double", "CX_THETA_MAX", [p.maximum for p in model.parameters]),
+        c_array("double", "CX_INPUT_START", model.input_start), c_array("double", "CX_W_START", model.w_start),
         f"#define CX_W_START_PRESSURE {model.start_pressure!r}",
         "#endif", ""]
     (directory / "model_data.h").write_text("\n".join(header))
