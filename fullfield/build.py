@@ -6,6 +6,7 @@ from __future__ import annotations
 from contractile.fullfield.axisym import AXI_LEVELS, AxisymmetricSheet, axisymmetric_mesh
 from contractile.fullfield.mesh import DISC_LEVELS, RECT_LEVELS, sheet_mesh
 from contractile.fullfield.model import SolidSheet
+from contractile.fullfield.sheet import SheetModel
 
 
 def mesh_levels(scene) -> tuple[str, ...]:
@@ -20,7 +21,7 @@ def coarser_level(scene, level: str) -> str | None:
     return family[k - 1] if k > 0 else None
 
 
-def make_model(scene, level: str, relaxed: bool):
+def make_model(scene, level: str, relaxed: bool) -> SheetModel:
     if level not in mesh_levels(scene):
         raise ValueError(f"--mesh {level!r} does not serve scene {scene.name!r}; choose one of {', '.join(mesh_levels(scene))}")
     if level in AXI_LEVELS:

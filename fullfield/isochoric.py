@@ -29,6 +29,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from contractile.fullfield.linsolve import Factorization
+from contractile.fullfield.sheet import SheetModel
 
 # B Bᵀ + ε diag: ε guards mean-dilatation's near-checkerboard modes (Q1/P0 is not inf-sup stable)
 REGULARISATION = 1e-12
@@ -37,7 +38,7 @@ REGULARISATION = 1e-12
 class MeanDilatation:
     """J̄_e and ∂J̄_e/∂u on the free dofs of a SolidSheet."""
 
-    def __init__(self, model):
+    def __init__(self, model: SheetModel):
         self.model = model
         index = np.full(3 * model.n_nodes, -1)
         index[model.free] = np.arange(model.n_free)

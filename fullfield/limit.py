@@ -22,12 +22,13 @@ from scipy.sparse import bmat, csr_matrix
 from contractile.fullfield.axisym import AxisymmetricSheet
 from contractile.fullfield.linsolve import solve as linear_solve
 from contractile.fullfield.post import DEFLECTION_COMPONENT, mid_surface_columns
+from contractile.fullfield.sheet import SheetModel
 
 RAISE = 5e-3  # the apex goes up in steps of 0.5 % of its height at the stall
 STEPS = 20  # up to 10 % higher: a stall further than that from a maximum is a failure
 
 
-def apex_row(model) -> np.ndarray:
+def apex_row(model: SheetModel) -> np.ndarray:
     """w_apex = row · u_free: the centre of the mid-surface, its out-of-plane component."""
     lo, hi, weight = mid_surface_columns(model.sheet)
     X = model.X[lo]
@@ -43,7 +44,7 @@ def apex_row(model) -> np.ndarray:
     return row
 
 
-def _at_apex(model, u, pressure, row, target, force_scale, max_iter=15):
+def _at_apex(model: SheetModel, u, pressure, row, target, force_scale, max_iter=15):
     """Newton on (u, p) with w_apex = target; converged at |R| <= 1e-9 of the force scale, or at
     the round-off floor (|R| <= 1e-6 of it and a correction below 1e-12 of the apex height),
     as fullfield.solver.newton. None if it does not converge."""
@@ -65,7 +66,7 @@ def _at_apex(model, u, pressure, row, target, force_scale, max_iter=15):
     return None
 
 
-def pressure_maximum(model, u_free: np.ndarray, pressure: float, force_scale: float) -> float | None:
+def pressure_maximum(model: SheetModel, u_free: np.ndarray, pressure: float, force_scale: float) -> float | None:
     """From the state u_free converged at `pressure` (no field, relaxed), raise the apex in
     steps of RAISE: the largest pressure on the way if it then falls (the maximum, to the
     step), None if it keeps rising over STEPS steps or a step does not converge."""

@@ -16,12 +16,13 @@ from contractile.results import write_file_atomic
 from contractile.fullfield.axisym import AxisymmetricSheet
 from contractile.fullfield.model import NORMAL
 from contractile.fullfield.post import stress_kernel
+from contractile.fullfield.sheet import SheetModel
 
 # scikit-fem's bit-coded hex order (000, 001, 010, 100, 011, 101, 110, 111) -> VTK's
 SKFEM_TO_VTK_HEX = [0, 3, 6, 2, 1, 5, 7, 4]
 
 
-def _fbar_and_loads(model, u):
+def _fbar_and_loads(model: SheetModel, u):
     """F̄ (e, q, 3, 3) and per-point a0 (e, q, 3), matrix and fiber fields (e, q)."""
     shape = (model.n_el, model.n_qp)
     if isinstance(model, AxisymmetricSheet):
@@ -31,7 +32,7 @@ def _fbar_and_loads(model, u):
     return (Jbar[:, None] / J)[..., None, None] ** (1 / 3) * F, model.a0, model.matrix_field, model.fiber_field
 
 
-def cell_fields(model, u: np.ndarray, q: np.ndarray, field_scale: float = 1.0) -> dict:
+def cell_fields(model: SheetModel, u: np.ndarray, q: np.ndarray, field_scale: float = 1.0) -> dict:
     """Element averages; for the axisymmetric model in cylindrical (r, θ, z) components."""
     Fb, a0, Em, Ef = _fbar_and_loads(model, u)
     n = model.n_el * model.n_qp
@@ -49,21 +50,21 @@ def cell_fields(model, u: np.ndarray, q: np.ndarray, field_scale: float = 1.0) -
     }
 
 
-def _cells_and_points(model):
+def _cells_and_points(model: SheetModel):
     """VTK cells and points; the axisymmetric model is drawn in its (R, Z) plane as x, y."""
     if isinstance(model, AxisymmetricSheet):
         return [("quad", model.sheet.mesh.t.T)], np.column_stack([model.X, np.zeros(model.n_nodes)])
     return [("hexahedron", model.sheet.mesh.t.T[:, SKFEM_TO_VTK_HEX])], model.X
 
 
-def _point_data(model, u: np.ndarray) -> dict:
+def _point_data(model: SheetModel, u: np.ndarray) -> dict:
     u = u.reshape(-1, 3)
     if isinstance(model, AxisymmetricSheet):
         return {"displacement_m": np.column_stack([u[:, :2], np.zeros(len(u))]), "twist_deg": np.degrees(u[:, 2])}
     return {"displacement_m": u}
 
 
-def write_vtu(path: Path, model, u: np.ndarray, q: np.ndarray, field_scale: float = 1.0) -> Path:
+def write_vtu(path: Path, model: SheetModel, u: np.ndarray, q: np.ndarray, field_scale: float = 1.0) -> Path:
     """One state (a steady run)."""
     cells, points = _cells_and_points(model)
     mesh = meshio.Mesh(points, cells, point_data=_point_data(model, u),
@@ -71,7 +72,7 @@ def write_vtu(path: Path, model, u: np.ndarray, q: np.ndarray, field_scale: floa
     return write_file_atomic(path, mesh.write)
 
 
-def write_xdmf_series(path: Path, model, snapshots) -> Path:
+def write_xdmf_series(path: Path, model: SheetModel, snapshots) -> Path:
     """A time series (a transient run): snapshots of (t [s], u nodal, q), XML data inline."""
     cells, points = _cells_and_points(model)
 

@@ -20,6 +20,7 @@ from contractile.fullfield.axisym import AxisymmetricSheet, mid_plane_kernel
 from contractile.fullfield.linsolve import available_solver, pardiso_inertia
 from contractile.fullfield.mesh import mid_surface_columns
 from contractile.fullfield.model import NORMAL, SolidSheet, point_loads
+from contractile.fullfield.sheet import SheetModel
 
 DEFLECTION_COMPONENT = {SolidSheet: 2, AxisymmetricSheet: 1}  # u_z among the nodal unknowns
 
@@ -86,18 +87,18 @@ def min_in_plane_stress(sigma: np.ndarray, normal: np.ndarray) -> float:
     return float(quantities.min_in_plane_principal(s11, s22, s12).min())
 
 
-def mid_surface(model, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def mid_surface(model: SheetModel, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Reference points and nodal unknowns interpolated on the mid-surface z = H/2."""
     lo, hi, weight = mid_surface_columns(model.sheet)
     return (1 - weight) * model.X[lo] + weight * model.X[hi], (1 - weight) * u[lo] + weight * u[hi]
 
 
-def peak_deflection(model, u: np.ndarray) -> float:
+def peak_deflection(model: SheetModel, u: np.ndarray) -> float:
     """Peak mid-surface deflection [m] of a state u (n_nodes, 3)."""
     return quantities.peak_deflection(mid_surface(model, u)[1][:, DEFLECTION_COMPONENT[type(model)]])
 
 
-def state_quantities(model, u: np.ndarray, q: np.ndarray, field_scale: float = 1.0) -> dict:
+def state_quantities(model: SheetModel, u: np.ndarray, q: np.ndarray, field_scale: float = 1.0) -> dict:
     """The result keys of one state (SI units). u: nodal unknowns (n_nodes, 3)."""
     if isinstance(model, AxisymmetricSheet):
         return axisymmetric_quantities(model, u, q, field_scale)
@@ -182,7 +183,7 @@ def negative_eigenvalue_count(Ks, solver: str | None = None) -> int:
     return int(np.sum(lu.U.diagonal() < 0))
 
 
-def stability(model, u: np.ndarray, q: np.ndarray, field_scale: float = 1.0, relaxed: bool | None = None) -> dict:
+def stability(model: SheetModel, u: np.ndarray, q: np.ndarray, field_scale: float = 1.0, relaxed: bool | None = None) -> dict:
     """Inertia of the symmetric part of the tangent at a converged state.
 
     PARDISO's symmetric-indefinite LDLᵀ reports the inertia; without PARDISO, an LU of

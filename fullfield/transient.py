@@ -31,6 +31,7 @@ from contractile import quantities
 from contractile.fullfield.build import make_model
 from contractile.fullfield.post import peak_deflection
 from contractile.fullfield.linsolve import TangentSolver
+from contractile.fullfield.sheet import SheetModel
 from contractile.fullfield.solver import NewtonFailure, newton
 from contractile.fullfield.steady import follow, newton_options, solve_steady
 from contractile.fullfield import sdirk2
@@ -48,7 +49,7 @@ class TimeStepFailure(RuntimeError):
 
 @dataclass
 class Transient:
-    model: object  # SolidSheet or AxisymmetricSheet
+    model: SheetModel
     t_s: list[float] = field(default_factory=list)
     peak_m: list[float] = field(default_factory=list)
     snapshots: list[tuple[float, np.ndarray, np.ndarray]] = field(default_factory=list)  # (t, u nodal, q)

@@ -21,13 +21,14 @@ generator take either rung.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property, lru_cache
+from functools import cached_property
 
 import casadi as ca
 import numpy as np
 
 from contractile import law
 from contractile.reduced.membrane import compiled_functions, smallest_principal
+from contractile.reduced.rung import Rung
 
 
 @dataclass(frozen=True)
@@ -71,23 +72,13 @@ def small_pressure_height(pressure: float, radius: float, thickness: float, mu: 
     return float(np.cbrt(pressure * radius**4 / (12.0 * mu * thickness)))
 
 
-class CapRung:
+class CapRung(Rung):
     """Residual and tangent of the cap rung (build it with CapRung.of(layout))."""
-
-    def __init__(self, layout: CapLayout):
-        self.layout = layout
-
-    @staticmethod
-    @lru_cache(maxsize=4)
-    def of(layout: CapLayout) -> "CapRung":
-        return CapRung(layout)
 
     @cached_property
     def expressions(self) -> dict:
-        """Symbols x = (h), R, H, pressure, a0, Em, Ef, q (1), p (7); Π, ∇Π, V, C2, S2, I4."""
-        e = {"x": ca.SX.sym("x", 1), "R": ca.SX.sym("R"), "H": ca.SX.sym("H"), "pressure": ca.SX.sym("pressure"),
-             "a0": ca.SX.sym("a0", 2), "Em": ca.SX.sym("Em"), "Ef": ca.SX.sym("Ef"), "q": ca.SX.sym("q", 1),
-             "p": ca.SX.sym("p", 7)}
+        """The shared symbols (x = (h), q of one state); Π, ∇Π, V, C2, S2, I4."""
+        e = self.symbols()
         h, R = e["x"][0], e["R"]
         stretch2 = 1 + h**2 / R**2
         C2 = stretch2 * ca.SX.eye(2)

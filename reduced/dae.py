@@ -32,6 +32,7 @@ from contractile import law
 from contractile.reduced.averaged import check_averageable
 from contractile.reduced.ladder import DEFAULT_RUNG, INPUT_NAMES, OUTPUT_KEYS, OUTPUT_NAMES, rung_for
 from contractile.reduced.membrane import MembraneScene
+from contractile.reduced.rung import Rung
 from contractile.reduced.steady import follow
 from contractile.viscous import relaxed_log_viscous_stretch
 
@@ -41,7 +42,7 @@ PEAK = OUTPUT_NAMES.index("peak_deflection")
 @dataclass
 class ReducedModel:
     rung_name: str
-    rung: object  # reduced.ladder: CapRung or MembraneRung
+    rung: Rung  # reduced.ladder: any rung
     input_names: tuple[str, ...]
     alg: ca.Function
     ode: ca.Function | None

@@ -4,17 +4,15 @@
     membrane  N linear elements along the reference radius, reduced/membrane.py
     shell     the membrane plus bending and transverse shear, finite rotations, reduced/shell.py
 
-A rung has `layout` (sizes, viscous states, initial guess, stage order, which
-unknowns are lengths, area weights, profile), `expressions` (CasADi symbols
-under shared names), `functions` (compiled energy, residual, Jacobian,
-outputs, fiber invariant) and `output_expressions()` (peak, volume, twist,
-thickness stretch, smallest principal stress: OUTPUT_NAMES, in that order).
+Each rung is a reduced.rung.Rung over a reduced.rung.Layout: the interface
+(layout, expressions, output_expressions, functions) is written there once.
 """
 
 from __future__ import annotations
 
 from contractile.reduced.cap import CapLayout, CapRung
 from contractile.reduced.membrane import MembraneLayout, MembraneRung
+from contractile.reduced.rung import Rung
 from contractile.reduced.shell import ShellLayout, ShellRung
 
 RUNGS = ("cap", "membrane", "shell")
@@ -39,7 +37,7 @@ def check_rung(name: str, families: int = 1) -> None:
         raise UnknownRung("the orientation-averaged approximation is built on the membrane and shell rungs, not the cap")
 
 
-def rung_for(name: str, nodes: int, twist: bool, grading: float = 1.0, families: int = 1):
+def rung_for(name: str, nodes: int, twist: bool, grading: float = 1.0, families: int = 1) -> Rung:
     """The rung object for `name` (cached per layout); families > 1: the membrane with
     orientation-averaged uniform fibers (reduced/averaged.py)."""
     check_rung(name, families)

@@ -17,7 +17,7 @@ Equilibrium is ∇Π = 0; its Jacobian is the Hessian, both by CasADi AD.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property, lru_cache
+from functools import cached_property
 
 import casadi as ca
 import numpy as np
@@ -26,6 +26,7 @@ from contractile import law
 from contractile.fibers import polar_angle_deg
 from contractile.kernels import compiled
 from contractile.quantities import TWIST_RADIUS_FRACTION, hencky_centre_deflection
+from contractile.reduced.rung import RadialLayout, Rung
 
 
 def smallest_principal(C, S):
@@ -88,16 +89,8 @@ def family_directions(count: int) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class MembraneLayout:
+class MembraneLayout(RadialLayout):
     """Which nodal unknowns are free: z_0…z_{N−1}, r_1…r_{N−1}, ψ_0…ψ_{N−1} (twist only)."""
-
-    nodes: int  # N elements, N + 1 nodes
-    twist: bool
-    grading: float = 1.0  # ρ_i = R (i/N)^grading; > 1 refines toward the centre
-    families: int = 1  # > 1: uniform fibers averaged over K orientations (reduced/averaged.py)
-
-    def reference_radii(self, radius: float) -> np.ndarray:
-        return radius * (np.arange(self.nodes + 1) / self.nodes) ** self.grading
 
     @property
     def size(self) -> int:
@@ -160,28 +153,17 @@ class MembraneLayout:
         return x[N:2 * N - 1], z, psi
 
 
-class MembraneRung:
+class MembraneRung(Rung):
     """Residual and tangent of the membrane rung for one scene layout
     (build it with MembraneRung.of(layout): the compiled functions are shared)."""
 
-    def __init__(self, layout: MembraneLayout):
-        self.layout = layout
-
-    @staticmethod
-    @lru_cache(maxsize=64)
-    def of(layout: MembraneLayout) -> "MembraneRung":
-        return MembraneRung(layout)
-
     @cached_property
     def expressions(self) -> dict:
-        """The rung's CasADi SX expressions: symbols x (unknowns), R, H, pressure,
-        a0, Em, Ef, q (N), p (7); Π, ∇Π, V, and per element C2 (C_ρρ, C_θθ, C_ρθ),
-        S2 and I4."""
+        """The rung's CasADi SX expressions: the shared symbols (reduced/rung.py, q of N states per
+        family); Π, ∇Π, V, and per element C2 (C_ρρ, C_θθ, C_ρθ), S2 and I4."""
         L = self.layout
         N = L.nodes
-        e = {"x": ca.SX.sym("x", L.size), "R": ca.SX.sym("R"), "H": ca.SX.sym("H"), "pressure": ca.SX.sym("pressure"),
-             "a0": ca.SX.sym("a0", 2), "Em": ca.SX.sym("Em"), "Ef": ca.SX.sym("Ef"), "q": ca.SX.sym("q", L.viscous_states),
-             "p": ca.SX.sym("p", 7)}
+        e = self.symbols()
         a0, q, p = e["a0"], e["q"], e["p"]
         rho = e["R"] * ca.DM((np.arange(N + 1) / N) ** L.grading)
         r_inner, z, psi = L.split(e["x"])

@@ -37,6 +37,7 @@ import numpy as np
 
 from contractile import law
 from contractile.reduced.membrane import MembraneLayout, compiled_functions, family_directions, nodal_area_fractions, nodal_outputs
+from contractile.reduced.rung import RadialLayout, Rung
 
 THROUGH = np.polynomial.legendre.leggauss(2)  # through the thickness, on [−1, 1]: exact for cubics;
 # 3 points changed the peaks by at most 0.03 % (N = 20, five scenes)
@@ -70,19 +71,11 @@ def _kinematics(loc, ends, H) -> dict:
 
 
 @dataclass(frozen=True)
-class ShellLayout:
+class ShellLayout(RadialLayout):
     """Reissner–Mindlin unknowns x = (z_0…z_{N−1}, r_1…r_{N−1}, β_1…β_{N−1}, ψ_0…ψ_{N−1} (twist only)):
     the mid-surface and the director angle β, linear elements. β = 0 at the centre
     (symmetry) and at the rim, where the fixed lateral face of docs/theory.md §6 keeps the
     director vertical while the mid-surface may still slope (transverse shear)."""
-
-    nodes: int
-    twist: bool
-    grading: float = 1.0
-    families: int = 1  # > 1: uniform fibers averaged over K orientations (reduced/averaged.py)
-
-    def reference_radii(self, radius: float) -> np.ndarray:
-        return radius * (np.arange(self.nodes + 1) / self.nodes) ** self.grading
 
     @property
     def size(self) -> int:
@@ -152,16 +145,8 @@ class ShellLayout:
                 "psi": psi if psi is not None else np.zeros(self.nodes + 1)}
 
 
-class ShellRung:
+class ShellRung(Rung):
     """Residual and tangent of the shell rung (build it with ShellRung.of(layout))."""
-
-    def __init__(self, layout: ShellLayout):
-        self.layout = layout
-
-    @staticmethod
-    @lru_cache(maxsize=16)
-    def of(layout: ShellLayout) -> "ShellRung":
-        return ShellRung(layout)
 
     @staticmethod
     @lru_cache(maxsize=1)
@@ -174,7 +159,7 @@ class ShellRung:
         element, not N copies."""
         loc, ends = ca.SX.sym("loc", 8), ca.SX.sym("ends", 2)
         H, a0, Em, Ef, qk, p = (ca.SX.sym("H"), ca.SX.sym("a0", 2), ca.SX.sym("Em"), ca.SX.sym("Ef"), ca.SX.sym("q", LAYERS),
-                                ca.SX.sym("p", 7))
+                                ca.SX.sym("p", len(law.PARAMETER_NAMES)))
         k = _kinematics(loc, ends, H)
         a0_3d, normal = ca.vertcat(a0, 0), ca.DM([0, 0, 1])
         layers = sum(w_t / 2 * law.isochoric_energy(F, a0_3d, normal, qk[t], Em, Ef, p)
@@ -220,13 +205,11 @@ class ShellRung:
 
     @cached_property
     def expressions(self) -> dict:
-        """The membrane rung's names (as MX): x, R, H, pressure, a0, Em, Ef, q (LAYERS per element and family,
-        layer by layer), p (7); Π, ∇Π, V, per element the mid-surface C2 and S2, per layer I4."""
+        """The shared symbols as MX (reduced/rung.py; q: LAYERS per element and family, layer by layer);
+        Π, ∇Π, V, per element the mid-surface C2 and S2, per layer I4."""
         L = self.layout
         N = L.nodes
-        e = {"x": ca.MX.sym("x", L.size), "R": ca.MX.sym("R"), "H": ca.MX.sym("H"), "pressure": ca.MX.sym("pressure"),
-             "a0": ca.MX.sym("a0", 2), "Em": ca.MX.sym("Em"), "Ef": ca.MX.sym("Ef"), "q": ca.MX.sym("q", L.viscous_states),
-             "p": ca.MX.sym("p", 7)}
+        e = self.symbols(ca.MX)
         rho = e["R"] * ca.DM(L.reference_radii(1.0))
         z, r, beta, psi = L.fields(e["x"], e["R"])
         psi = psi if L.twist else ca.MX.zeros(N + 1)

@@ -14,7 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from contractile.reduced.ladder import DEFAULT_RUNG, rung_for
-from contractile.reduced.membrane import MembraneLayout, MembraneRung, MembraneScene
+from contractile.reduced.membrane import MembraneScene
+from contractile.reduced.rung import Layout, Rung
 from contractile.results import RunFailed
 
 START_FRACTION = 0.01  # the load path starts from the rung's closed-form guess at 1 % of the pressure (see follow)
@@ -29,7 +30,7 @@ class NoConvergence(RunFailed):
 
 @dataclass
 class MembraneState:
-    layout: MembraneLayout
+    layout: Layout
     data: MembraneScene
     x: np.ndarray
     newton_iterations: int
@@ -80,7 +81,7 @@ def newton_loop(residual, jacobian, x0, tol: float, xtol: float, acceptable=None
     raise NoConvergence(f"no convergence in {max_iter} Newton iterations")
 
 
-def newton(rung: MembraneRung, data: MembraneScene, x0, pressure, field_scale, q, tol=1e-10, xtol=1e-12):
+def newton(rung: Rung, data: MembraneScene, x0, pressure, field_scale, q, tol=1e-10, xtol=1e-12):
     """Solve ∇Π = 0 from x0: |∇Π| <= tol p R H, or a step below xtol R."""
     f = rung.functions
 
@@ -92,7 +93,7 @@ def newton(rung: MembraneRung, data: MembraneScene, x0, pressure, field_scale, q
                        acceptable=lambda x: bool(np.isfinite(float(f["energy"](*args(x))))))
 
 
-def is_stable(rung: MembraneRung, data: MembraneScene, x, pressure, field_scale, q) -> bool:
+def is_stable(rung: Rung, data: MembraneScene, x, pressure, field_scale, q) -> bool:
     """∇²Π positive definite: a (locally) stable equilibrium, not a saddle."""
     try:
         lu = factorize(rung.functions["jacobian"](*_arguments(data, x, pressure, field_scale, q)).sparse())
