@@ -1,16 +1,12 @@
-"""Newton's method with the exact tangent and a step-length safeguard, inside
-an adaptive continuation in a load parameter τ ∈ [0, 1].
+"""Newton's method with the exact tangent and a step-length safeguard, and its predictor along the
+load path of contractile.continuation (the secant through the last two converged states).
 
-Each step starts from a secant predictor (the last two converged states
-extrapolated to the new τ); a step whose Newton iteration fails is halved and
-retried, a step that converged quickly lets the next one grow. A step that
-falls below `min_step` stops the run with the last converged state, so a
-limit point is never an endless loop.
+This Newton is the full field's own, not the reduced rungs': a step is shortened to a largest nodal
+move and halved where it inverts an element, and it may take inexact Krylov corrections and
+pseudo-transient continuation (contractile/continuation.py says why the two models keep their own).
 """
 
 from __future__ import annotations
-
-from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
@@ -21,13 +17,6 @@ from contractile.results import RunFailed
 
 class NewtonFailure(RunFailed):
     """Newton's method did not converge at one load step (a failed run where nothing retries it)."""
-
-
-@dataclass
-class NewtonStats:
-    iterations: list[int] = field(default_factory=list)  # per converged step
-    residuals: list[list[float]] = field(default_factory=list)
-    cuts: int = 0
 
 
 def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, max_backtracks=6, diverged=1e4,
@@ -109,40 +98,16 @@ def forcing(history: list[float], target: float) -> float:
     return float(min(0.1, max(0.9 * contraction**2, 0.5 * target / history[-1])))
 
 
-def continuation(solve_at, u0, first_step=0.25, min_step=1e-4, max_step=0.5, on_step=None, first_guess=None):
-    """Follow τ from 0 to 1. solve_at(tau, u_guess) -> (u, extra, history) or raises
-    NewtonFailure. first_guess(tau), if given, predicts the first step, and its growth
-    from τ to the target predicts the second (no secant from the start state). Returns
-    (u, extra, stats, tau_reached)."""
-    stats = NewtonStats()
-    tau, step = 0.0, first_step
-    u_prev, tau_prev = None, None
-    u, extra = u0, None
-    while tau < 1.0:
-        target = min(1.0, tau + step)
-        if u_prev is not None:
-            guess = u + (u - u_prev) * (target - tau) / (tau - tau_prev)
-        elif first_guess is not None and tau > 0:  # the guess family's growth, applied to the converged state
-            guess = u * (np.abs(first_guess(target)).max() / np.abs(first_guess(tau)).max())
-        else:
-            guess = u if first_guess is None else first_guess(target)
-        try:
-            u_new, extra_new, history = solve_at(target, guess)
-        except (NewtonFailure, FloatingPointError):
-            stats.cuts += 1
-            step /= 2
-            if step < min_step:
-                return u, extra, stats, tau
-            continue
-        # no secant from the start when first_guess stood in for it: a membrane's deflection grows
-        # like p^(1/3), and the straight line from the flat sheet overshoots (2 failed Newton solves
-        # of 15 iterations each on every mesh, half of all evaluations at `medium`)
-        u_prev, tau_prev = (None, None) if (first_guess is not None and tau == 0.0) else (u, tau)
-        u, extra, tau = u_new, extra_new, target
-        stats.iterations.append(len(history) - 1)
-        stats.residuals.append(history)
-        if on_step is not None:
-            on_step(tau, history)
-        if len(history) - 1 <= 5:
-            step = min(max_step, step * 1.5)
-    return u, extra, stats, tau
+def secant(first_guess=None):
+    """The predictor of contractile.continuation: the secant through the last two converged states;
+    first_guess(τ), if given, predicts the first step, and its growth from τ to the target the second
+    (no secant from the start state: a membrane's deflection grows like p^(1/3), and the straight
+    line from the flat sheet overshoots, docs/fullfield.md)."""
+    def predict(target, tau, u, previous):
+        if previous is not None and not (first_guess is not None and previous[1] == 0.0):
+            u_prev, tau_prev = previous
+            return u + (u - u_prev) * (target - tau) / (tau - tau_prev)
+        if first_guess is not None and tau > 0:  # the guess family's growth, applied to the converged state
+            return u * (np.abs(first_guess(target)).max() / np.abs(first_guess(tau)).max())
+        return u if first_guess is None else first_guess(target)
+    return predict

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from contractile.continuation import Converged, PathStats, continuation
 from contractile.quantities import hencky_centre_deflection
 from contractile.scene import BIAS_PRESSURE_PA
 from contractile.fullfield.axisym import AXI_LEVELS, AxisymmetricSheet
@@ -21,7 +22,7 @@ from contractile.fullfield.build import coarser_level, make_model
 from contractile.fullfield.model import SolidSheet
 from contractile.fullfield.post import peak_deflection
 from contractile.fullfield.sequence import smooth, transfer
-from contractile.fullfield.solver import NewtonFailure, NewtonStats, continuation, newton
+from contractile.fullfield.solver import NewtonFailure, newton, secant
 
 MAX_MOVE_FRACTION = 0.05  # Newton step cap, fraction of the half size (fullfield/solver.py)
 # The constants below are chosen by the measurements in docs/fullfield.md.
@@ -53,7 +54,7 @@ class LevelRun:
 class SteadyState:
     model: SolidSheet
     u: np.ndarray  # all nodal displacements (n_nodes, 3) [m]
-    stats: list[NewtonStats]  # the final level's
+    stats: list[PathStats]  # the final level's
     levels: list[LevelRun] = field(default_factory=list)  # every level solved, coarsest first
 
     @property
@@ -105,7 +106,7 @@ def membrane_guess(model, pressure: float) -> np.ndarray:
 
 
 def follow(model: SolidSheet, u0: np.ndarray, q: np.ndarray, h: float, stage: str, relaxed: bool,
-           progress=None, stats: list | None = None) -> tuple[np.ndarray, NewtonStats]:
+           progress=None, stats: list | None = None) -> tuple[np.ndarray, PathStats]:
     """Continuation from u0 (free dofs) along one stage: `pressure` (τ p, no field)
     or `field` (full p, √τ E). q and h = Δt/η̄ are held (h = 0: the instant)."""
     pressure = model.scene.load.pressure_Pa
@@ -116,16 +117,18 @@ def follow(model: SolidSheet, u0: np.ndarray, q: np.ndarray, h: float, stage: st
 
     def solve_at(tau, guess):
         p, scale = loads(tau)
-        return newton(lambda u, nt: model.evaluate(u, q, h, p, scale, nt, relaxed=relaxed), guess, **options)
+        u, extra, history = newton(lambda u, nt: model.evaluate(u, q, h, p, scale, nt, relaxed=relaxed), guess,
+                                   **options)
+        return Converged(u, extra, len(history) - 1, history)
 
-    report = None if progress is None else (lambda tau, history: progress(stage, tau, history))
+    report = None if progress is None else (lambda tau, done: progress(stage, tau, done.residuals))
     if stage == "pressure" and pressure == 0.0:  # no load to follow: one solve at it
-        u, _, history = solve_at(1.0, u0)
-        return u, NewtonStats(iterations=[len(history) - 1], residuals=[history])
+        done = solve_at(1.0, u0)
+        return done.u, PathStats(iterations=[done.iterations], residuals=[done.residuals])
     from_flat = stage == "pressure" and not np.any(u0)
     first_guess = (lambda tau: membrane_guess(model, loads(tau)[0])) if from_flat else None
-    u, _, st, tau = continuation(solve_at, u0, on_step=report, first_guess=first_guess,
-                                 first_step=FIRST_PRESSURE_STEP if from_flat else 0.25)
+    u, _, st, tau = continuation(solve_at, u0, secant(first_guess), (NewtonFailure, FloatingPointError),
+                                 first_step=FIRST_PRESSURE_STEP if from_flat else 0.25, min_step=1e-4, on_step=report)
     if tau < 1.0:
         done = (stats or []) + [st]
         raise LoadNotReached(stage, tau, SteadyState(model, model.full(u).reshape(-1, 3), done), loads(tau)[1])
@@ -206,7 +209,7 @@ def _solve_level(model, coarser: SteadyState | None, include_fields: bool, progr
                 continue
             if report is not None:
                 report("full load", 1.0, history)
-            stats = NewtonStats(iterations=[len(history) - 1], residuals=[history])
+            stats = PathStats(iterations=[len(history) - 1], residuals=[history])
             start_note = f"from {source}" + (f" by {how} ({failures[0]})" if failures else "")
             run = LevelRun(level, start_note, 1, len(history) - 1, time.perf_counter() - start)
             return SteadyState(model, model.full(u).reshape(-1, 3), [stats], previous + [run])

@@ -1,4 +1,4 @@
-"""Steady states of the membrane rung: Newton on ∇Π = 0 along a load path.
+"""Steady states of the rungs: Newton on ∇Π = 0 along a load path (contractile.continuation).
 
 A flat membrane has no stiffness against deflection (no bending, no
 prestress), so the path starts from Hencky's membrane paraboloid at a small
@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from contractile.continuation import Converged, continuation
 from contractile.reduced.ladder import DEFAULT_RUNG, rung_for
 from contractile.reduced.membrane import MembraneScene
 from contractile.reduced.rung import Layout, Rung
@@ -55,7 +56,8 @@ def factorize(K):
 
 
 def newton_loop(residual, jacobian, x0, tol: float, xtol: float, acceptable=None, max_iter: int = 50):
-    """Newton on residual(x) = 0 with sparse LU steps. Converged when |residual| <= tol,
+    """Newton on residual(x) = 0 with sparse LU steps (the rungs' own: contractile/continuation.py
+    says why the two models keep theirs). Converged when |residual| <= tol,
     or when the step is below xtol (the round-off floor, which on fine meshes lies
     above tol). acceptable(x) may veto a trial point: the step is then halved."""
     x = np.array(x0, dtype=float)
@@ -104,32 +106,32 @@ def is_stable(rung: Rung, data: MembraneScene, x, pressure, field_scale, q) -> b
 
 def follow(rung, data, x0, stage: str, q, first=START_FRACTION, smallest=1e-5):
     """Continuation in τ ∈ (0, 1] of `pressure` (τ p, from the rung's small-pressure
-    guess) or `field` (√τ E).
+    guess) or `field` (√τ E), by contractile.continuation with this module's Newton.
 
     Starts at 1 % of the pressure, where the membrane's guess (Hencky's
     paraboloid) is within 0.3 % (from a start at 10 % Newton can wander through
     indefinite Hessians to a saddle). A converged state
     that is not a stable minimum is rejected like a failed step."""
-    tau, step, x, iterations = 0.0, first, x0, 0
-    while tau < 1.0:
-        target = min(1.0, tau + step)
-        p, scale = (target * data.pressure, 0.0) if stage == "pressure" else (data.pressure, np.sqrt(target))
-        guess = rung.layout.initial_guess(data, p) if (stage == "pressure" and tau == 0.0) else x
-        try:
-            x_new, its = newton(rung, data, guess, p, scale, q)
-            if not is_stable(rung, data, x_new, p, scale, q):
-                raise NoConvergence("converged to an unstable equilibrium")
-        except (NoConvergence, RuntimeError):
-            step /= 2
-            if step < smallest:
-                stop = NoConvergence(f"the {stage} stage stopped at {tau:.4f} of its load")
-                stop.last = (x, tau) if x is not None else None
-                raise stop
-            continue
-        x, tau, iterations = x_new, target, iterations + its
-        if its <= 5:
-            step = min(2 * step, 0.5)
-    return x, iterations
+    def loads(tau):
+        return (tau * data.pressure, 0.0) if stage == "pressure" else (data.pressure, np.sqrt(tau))
+
+    def predict(target, tau, x, previous):
+        return rung.layout.initial_guess(data, loads(target)[0]) if (stage == "pressure" and tau == 0.0) else x
+
+    def solve_at(tau, guess):
+        p, scale = loads(tau)
+        x, its = newton(rung, data, guess, p, scale, q)
+        if not is_stable(rung, data, x, p, scale, q):
+            raise NoConvergence("converged to an unstable equilibrium")
+        return Converged(x, iterations=its)
+
+    x, _, stats, tau = continuation(solve_at, x0, predict, (NoConvergence, RuntimeError), first_step=first,
+                                    min_step=smallest, growth=2.0)
+    if tau < 1.0:
+        stop = NoConvergence(f"the {stage} stage stopped at {tau:.4f} of its load")
+        stop.last = (x, tau) if x is not None else None
+        raise stop
+    return x, sum(stats.iterations)
 
 
 def solve_steady(scene, nodes: int = 80, grading: float = 1.0, rung: str = DEFAULT_RUNG, families: int = 1) -> MembraneState:
