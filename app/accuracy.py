@@ -10,6 +10,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from contractile.reduced.native import NativeModel
+
 from contractile.reference import reference_dir
 from contractile.scene import load_scene
 
@@ -34,8 +36,6 @@ def reference_values(scene_name: str, folder: Path | None = None) -> dict | None
 def compiled_errors(scene_name: str, rung: str, nodes: int, folder: Path | None = None) -> dict | None:
     """Relative errors of the compiled rung (the FMU's code) on the steady peak and t90 against the
     reference; None where the scene has no committed reference."""
-    from contractile.reduced.native import NativeModel
-
     truth = reference_values(scene_name, folder)
     if truth is None:
         return None

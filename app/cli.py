@@ -14,12 +14,32 @@ import os
 import sys
 from pathlib import Path
 
-from contractile import results
+from contractile.app import reference_build, sweep, sweep_table
+from contractile.app.accuracy import compiled_errors
+from contractile.app.paper import main as paper_report
+from contractile.app.report import ReportError
+from contractile.app.report import main as report
 from contractile.app.run_case import OptionError, model_options, run_case
+from contractile.app.sweep import SpecError
+from contractile.app.tradeoff import main as tradeoff
+from contractile.control.demo import main as demo
+from contractile.fmu.build import DEFAULT_NODES, FMUBuildError, build, check_build
+from contractile.fullfield.linsolve import use_threads
+from contractile.reduced.averaged import FAMILIES
+from contractile.reduced.ladder import DEFAULT_RUNG, UnknownRung, check_rung
+from contractile.system import engine
+from contractile.system.run import run
+from contractile.system.spec import SystemSpecError, load_spec
+from contractile.system.ssp import build_ssp, validate
+
+from contractile import results
+from contractile.kernels import Kernel
+from contractile.law import solid_point_function
 from contractile.params import ParameterError
 from contractile.reference import ReferenceNotFound
-from contractile.app.sweep import SpecError
 from contractile.scene import DEFAULT_SCENE, SceneError, catalog_names, load_scene
+from contractile.tolerances import tolerance
+from contractile.verification import all_checks
 
 MODELS = ("fullfield", "reduced")
 REFERENCE_HELP = ("a full-field reference folder (holding manifest.json) instead of the dataset shipped with the "
@@ -39,10 +59,6 @@ def _scenes(args) -> int:
 
 
 def _selfcheck(args) -> int:
-    from contractile.kernels import Kernel
-    from contractile.law import solid_point_function
-    from contractile.verification import all_checks
-
     print("material law self-check (closed-form homogeneous states, docs/theory.md §2-§4)")
     failed = 0
     for check in all_checks():
@@ -56,8 +72,6 @@ def _selfcheck(args) -> int:
 
 def _run(args) -> int:
     if args.threads is not None:
-        from contractile.fullfield.linsolve import use_threads
-
         use_threads(args.threads)
     scene = load_scene(args.scene, args.set)
     out_dir = Path(args.out or Path("runs") / f"{scene.name}-{args.model}")
@@ -81,16 +95,14 @@ def _run(args) -> int:
 
 def _reference(args) -> int:
     """Dispatch to the full-field reference builder (app/reference_build.py), on dask as a sweep is."""
-    from contractile.app import sweep
-    from contractile.app.reference_build import DEFAULT_OUT, build
-
     _check_workers(args)
     for scene in args.scenes or ():
         load_scene(scene)  # an unknown scene is a clear error before any work
     client, cluster = sweep.connect(args.scheduler, args.workers)
     try:
         print(_dask_line(client))
-        path = build(args.scenes or None, Path(args.out) if args.out else DEFAULT_OUT, client)
+        path = reference_build.build(args.scenes or None, Path(args.out) if args.out else reference_build.DEFAULT_OUT,
+                                     client)
     except KeyboardInterrupt:
         print("contractile reference build: interrupted; the same command resumes it (the finished solves are kept)",
               file=sys.stderr)
@@ -126,8 +138,6 @@ def _python_path_note(records: list[dict]) -> str:
 
 def _sweep(args) -> int:
     """Cases of a spec as dask tasks (app/sweep.py), then the table and plots (sweep_table.py)."""
-    from contractile.app import sweep, sweep_table
-
     _check_workers(args)
     spec = sweep.read_spec(Path(args.spec))
     out_dir = Path(args.out or Path("runs") / Path(args.spec).stem)
@@ -154,8 +164,6 @@ def _sweep(args) -> int:
 
 def _tradeoff(args) -> int:
     """Error against cost per model and resolution (app/tradeoff/)."""
-    from contractile.app.tradeoff import main as tradeoff
-
     for scene in args.scenes or ():
         load_scene(scene)  # an unknown scene is a clear error before any work
     for path in tradeoff(args.scenes, Path(args.out), args.quick, args.reference, args.reduced_only):
@@ -165,9 +173,6 @@ def _tradeoff(args) -> int:
 
 def _report(args) -> int:
     """The main job: the whole chain on one scene, and its one-page report (app/report.py)."""
-    from contractile.app.report import ReportError, main as report
-    from contractile.reduced.ladder import UnknownRung, check_rung
-
     if args.nodes is not None and args.nodes < 4:
         raise OptionError(f"--nodes must be >= 4, got {args.nodes}")
     try:
@@ -179,40 +184,18 @@ def _report(args) -> int:
 
 def _paper(args) -> int:
     """The paper-figure report (app/paper.py)."""
-    from contractile.app.paper import main as paper_report
-
     print(f"wrote {paper_report(args.mesh, Path(args.out))}")
     return 0
 
 
 def _fmu(args) -> int:
     """Generate the FMU from the reduced model (fmu/build.py)."""
-    from contractile.fmu.build import DEFAULT_NODES, FMUBuildError, build
-
-    from contractile.reduced.ladder import DEFAULT_RUNG, UnknownRung, check_rung
-
-    from contractile.reduced.averaged import FAMILIES, check_averageable
-
     rung = args.rung or DEFAULT_RUNG
     families = FAMILIES if args.orientation_average else 1
-    try:
-        check_rung(rung, families)
-    except UnknownRung as err:
-        raise OptionError(str(err)) from None
-    nodes = DEFAULT_NODES[rung] if args.nodes is None else args.nodes
-    if rung != "cap" and nodes < 4:
-        raise OptionError(f"--nodes must be >= 4, got {nodes}")
     scene = load_scene(args.scene, args.set)
-    if args.orientation_average:
-        try:
-            check_averageable(scene)
-        except ValueError as err:
-            raise OptionError(str(err)) from None
-    elif not scene.is_axisymmetric:
-        raise OptionError(f"scene {scene.name!r} is not axisymmetric: the FMU carries the axisymmetric reduced model"
-                          + (" (uniform fibers: add --orientation-average)" if scene.fibers.architecture == "uniform" else ""))
     try:
         platforms = None if args.platforms is None else [name.strip() for name in args.platforms.split(",")]
+        nodes = check_build(scene, rung, args.nodes, families)
         path = build(scene, args.out, args.fmi, nodes, rung, families, platforms)
     except FMUBuildError as err:
         raise OptionError(str(err)) from None
@@ -225,11 +208,6 @@ def _fmu(args) -> int:
 def _accuracy_line(scene_name: str, rung: str, nodes: int, families: int, overridden: bool) -> str:
     """The FMU's errors against the committed full field on its scene, measured now on its own code
     (contractile.app.accuracy), and whether they meet the documented tolerance."""
-    from contractile.app.accuracy import compiled_errors
-    from contractile.fmu.build import DEFAULT_NODES
-    from contractile.scene import DEFAULT_SCENE
-    from contractile.tolerances import tolerance
-
     if overridden or families > 1:
         return ("its error against the full field is not measured here (" + ("--set changes the scene the reference "
                 "was made for" if overridden else "orientation-averaged: docs/reduced.md") + ")")
@@ -254,10 +232,6 @@ def _accuracy_line(scene_name: str, rung: str, nodes: int, families: int, overri
 
 def _control(args) -> int:
     """The closed-loop tracking demo (control/demo.py): NMPC on a cheap rung, the shell FMU as the plant."""
-    from contractile.fmu.build import FMUBuildError
-    from contractile.control.demo import main as demo
-    from contractile.reduced.ladder import UnknownRung, check_rung
-
     try:
         check_rung(args.rung)
     except UnknownRung as err:
@@ -275,13 +249,7 @@ def _control(args) -> int:
 
 def _system(args) -> int:
     """The membrane in a pneumatic circuit: an SSP (system/ssp.py), run in ecos (engine.py)."""
-    from contractile.system import engine
-    from contractile.system.spec import SystemSpecError, load_spec
-
     if args.action == "build":
-        from contractile.system.ssp import build_ssp, validate
-        from contractile.fmu.build import FMUBuildError
-
         try:
             spec = load_spec(args.spec)
         except SystemSpecError as err:
@@ -297,7 +265,6 @@ def _system(args) -> int:
             return EXIT_RUN_FAILED
         print(f"wrote {path}: {len(spec.membranes)} membrane(s) and the supply, validated against the SSP 1.0 schema")
         return 0
-    from contractile.system.run import run
 
     try:
         out = run(args.ssp, args.step, args.until, args.out, args.coupling,
@@ -346,12 +313,12 @@ def build_parser() -> argparse.ArgumentParser:
                      help="reduced: run uniform fibers on the disc averaged over orientations (an approximation, docs/reduced.md)")
     run.set_defaults(handler=_run)
 
-    sweep = sub.add_parser("sweep", help="a design sweep: the cases of a spec as dask.distributed tasks, a table and plots")
-    sweep.add_argument("spec", help="the sweep spec (TOML; app/sweep.py describes it)")
-    sweep.add_argument("--scheduler", metavar="ADDRESS", help="a running dask scheduler (tcp://host:8786); default: a local cluster")
-    sweep.add_argument("--workers", type=int, help="local cluster: worker processes, one thread each (default: one per core)")
-    sweep.add_argument("--out", help="output folder (default runs/SPEC-NAME); a rerun into it skips the finished cases")
-    sweep.set_defaults(handler=_sweep)
+    sweep_parser = sub.add_parser("sweep", help="a design sweep: the cases of a spec as dask.distributed tasks, a table and plots")
+    sweep_parser.add_argument("spec", help="the sweep spec (TOML; app/sweep.py describes it)")
+    sweep_parser.add_argument("--scheduler", metavar="ADDRESS", help="a running dask scheduler (tcp://host:8786); default: a local cluster")
+    sweep_parser.add_argument("--workers", type=int, help="local cluster: worker processes, one thread each (default: one per core)")
+    sweep_parser.add_argument("--out", help="output folder (default runs/SPEC-NAME); a rerun into it skips the finished cases")
+    sweep_parser.set_defaults(handler=_sweep)
 
     reference = sub.add_parser("reference", help="the full-field reference dataset")
     ref_sub = reference.add_subparsers(dest="action", required=True)

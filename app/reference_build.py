@@ -19,20 +19,29 @@ so an interrupted build resumes where it stopped.
 
 from __future__ import annotations
 
-import math
 import json
+import math
 import platform
+import subprocess
 import tempfile
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from contractile.app import tasks
+from contractile.fullfield.mesh import STUDY_RATIOS
+from contractile.fullfield.run import run_scene
+from contractile.fullfield.solver import newton
 from scipy.optimize import brentq
 
-from contractile.app import tasks
-from contractile.results import LimitPointReached, RunFailed, versions, write_json_atomic, to_json
+from contractile.results import (
+    LimitPointReached,
+    RunFailed,
+    to_json,
+    versions,
+    write_json_atomic,
+)
 from contractile.scene import catalog_names, load_scene
-from contractile.fullfield.mesh import STUDY_RATIOS
 
 DEFAULT_OUT = Path("reference") / "fullfield"  # under the working directory: the clone's committed dataset
 TRANSIENT_SCENES = ("circle-fiber12", "circle-matrix10", "circle-circumferential-fiber12", "circle-spiral45-fiber12")
@@ -65,8 +74,6 @@ def richardson(values: list[float], ratios: tuple[float, float] = (2.0, 2.0)) ->
 
 def _run(scene, level: str, time_refinement: int = 0) -> tuple[str, dict, float]:
     """('result', result) or ('limit', limit data), wall seconds."""
-    from contractile.fullfield.run import run_scene
-
     start = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         try:
@@ -207,8 +214,6 @@ def _write(out_dir: Path, name: str, protocol: str, kind: str, level: str, data:
 def _source_commit() -> str:
     """The git commit of the code that builds the data ('+dirty' if files other than
     the reference data itself had uncommitted changes)."""
-    import subprocess
-
     root = Path(__file__).resolve().parents[2]  # the source tree this code runs from (an editable install, a clone)
     try:
         head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True, check=True)
@@ -233,8 +238,6 @@ def build(names: list[str] | None, out_dir: Path, client, log=print) -> Path:
     made by other code is not reused). The scene files and the manifest are written once
     at the end, from the records, which are then removed. The manifest keeps the entries
     of scenes built earlier, or meanwhile by another build, and not rebuilt now."""
-    from contractile.fullfield.solver import newton
-
     names = names or catalog_names()
     unknown = sorted(set(names) - set(catalog_names()))
     if unknown:

@@ -27,12 +27,17 @@ import time
 from pathlib import Path
 
 import numpy as np
-
+from contractile.app.tradeoff.jobs import fmu, step_input
+from contractile.fmu.build import DEFAULT_NODES, build
+from contractile.fullfield import run as fullfield_run
+from contractile.reduced import run as reduced_run
 from contractile.reduced.ladder import DEFAULT_RUNG
+
 from contractile.reference import reference_dir
-from contractile.results import write_file_atomic, write_json_atomic, to_json
+from contractile.results import to_json, write_file_atomic, write_json_atomic
 from contractile.scene import DEFAULT_SCENE, load_scene
 from contractile.tolerances import tolerance
+from contractile.verification import all_checks
 
 FMU_STEP_S = 1e-3
 REDUCED_NODES = 80  # the reduced run's elements, as `contractile run --model reduced` takes them
@@ -55,8 +60,6 @@ def _timed(label: str, call):
 
 
 def selfcheck() -> tuple[int, int]:
-    from contractile.verification import all_checks
-
     checks = all_checks()
     for check in checks:
         if not check.passed:
@@ -65,20 +68,16 @@ def selfcheck() -> tuple[int, int]:
 
 
 def reduced_runs(scene_name: str, rung: str, nodes: int) -> dict:
-    from contractile.reduced.run import run_scene
-
     steady = load_scene(scene_name, ["protocol.steady=true"])
     step = load_scene(scene_name, ["protocol.steady=false"])
-    return {"steady": run_scene(steady, None, rung=rung, nodes=nodes), "time": run_scene(step, None, rung=rung, nodes=nodes)}
+    return {"steady": reduced_run.run_scene(steady, None, rung=rung, nodes=nodes),
+            "time": reduced_run.run_scene(step, None, rung=rung, nodes=nodes)}
 
 
 def fmu_run(scene_name: str, out_dir: Path, workdir: Path, rung: str, nodes: int | None) -> dict:
     """The FMU of `rung` (nodes None: its default build) through the scene's step in fmpy (CS,
     FMU_STEP_S): the peak against time and t63 / t90 at the first communication point past each fraction."""
     import fmpy
-
-    from contractile.app.tradeoff.jobs import fmu, step_input
-    from contractile.fmu.build import DEFAULT_NODES, build
 
     scene = load_scene(scene_name, ["protocol.steady=false"])
     path = build(scene, out_dir / "contractile_membrane.fmu", 2, nodes, rung)
@@ -93,12 +92,10 @@ def fmu_run(scene_name: str, out_dir: Path, workdir: Path, rung: str, nodes: int
 
 
 def coarse_fullfield(scene_name: str) -> dict:
-    from contractile.fullfield.run import run_scene
-
     scene = load_scene(scene_name, ["protocol.steady=true"])
     level = "axi-coarse" if scene.is_axisymmetric else "coarse"
     with tempfile.TemporaryDirectory() as out:
-        return run_scene(scene, out, mesh=level)
+        return fullfield_run.run_scene(scene, out, mesh=level)
 
 
 def _percent(error: float | None) -> str:

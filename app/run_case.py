@@ -9,6 +9,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from contractile.fullfield import run as fullfield_run
+from contractile.reduced import run as reduced_run
+from contractile.reduced.ladder import DEFAULT_RUNG
+from contractile.reduced.native import NativeLimit, NativeModel, structure_of
+from contractile.reduced.run import DEFAULT_NODES, check_run, run_native
+
 from contractile import results
 
 
@@ -17,13 +23,8 @@ class OptionError(ValueError):
 
 
 def run_model(model: str, scene, out_dir: Path, options: dict) -> dict:
-    """Run `model` on `scene` with its `run_scene`. Each model is imported when asked for, so that
-    a reduced run does not load scikit-fem, nor a full-field run CasADi's code generation."""
-    if model == "fullfield":
-        from contractile.fullfield.run import run_scene
-    else:
-        from contractile.reduced.run import run_scene
-    return run_scene(scene, out_dir, **options)
+    """Run `model` on `scene` with its `run_scene`."""
+    return (fullfield_run if model == "fullfield" else reduced_run).run_scene(scene, out_dir, **options)
 
 
 MODEL_OPTIONS = {"fullfield": ("mesh",), "reduced": ("rung", "nodes", "past_limit", "orientation_average")}
@@ -62,8 +63,6 @@ class CompiledModels:
         self._models = {}
 
     def for_scene(self, scene, rung: str, nodes: int, families: int = 1, canonical=None):
-        from contractile.reduced.native import NativeModel, structure_of
-
         key = (structure_of(scene), rung, nodes, families)
         if key not in self._models:
             source = canonical if canonical is not None and structure_of(canonical) == key[0] else scene
@@ -88,10 +87,6 @@ def run_case_compiled(scene, out_dir: Path, options: dict, models: CompiledModel
     where it serves the case; else, or where it stops (a limit point, whose location the Python
     path's continuation gives; a parameter outside the compiled model's range), on the Python
     path. Returns run_case's triple and {"path": "compiled"|"python", "why": the reason for Python}."""
-    from contractile.reduced.ladder import DEFAULT_RUNG
-    from contractile.reduced.native import NativeLimit
-    from contractile.reduced.run import DEFAULT_NODES, check_run, run_native
-
     options = model_options("reduced", options)
     rung, nodes = options.get("rung", DEFAULT_RUNG), options.get("nodes", DEFAULT_NODES)
     why = _python_only(scene, options)

@@ -50,11 +50,28 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from contractile.app import tasks
+from contractile.app.run_case import (
+    MODEL_OPTIONS,
+    CompiledModels,
+    OptionError,
+    model_options,
+    run_case,
+    run_case_compiled,
+)
+from contractile.fullfield.build import mesh_levels
+from contractile.fullfield.run import DEFAULT_MESH
+from contractile.reduced.ladder import DEFAULT_RUNG, UnknownRung, check_rung
 
 from contractile import results
-from contractile.app import tasks
-from contractile.app.run_case import MODEL_OPTIONS, CompiledModels, OptionError, model_options, run_case, run_case_compiled
-from contractile.scene import SCHEMA, SceneError, apply_overrides, read_raw, scene_from_dict
+from contractile.params import ParameterError
+from contractile.scene import (
+    SCHEMA,
+    SceneError,
+    apply_overrides,
+    read_raw,
+    scene_from_dict,
+)
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -201,15 +218,10 @@ def _options(model: object, options: object, scene) -> dict:
     except OptionError as err:
         raise SpecError(f"options: {err}".replace("--", "")) from None
     if model == "fullfield":
-        from contractile.fullfield.build import mesh_levels  # here: a reduced sweep does not load scikit-fem
-        from contractile.fullfield.run import DEFAULT_MESH
-
         if options.get("mesh", DEFAULT_MESH) not in mesh_levels(scene):
             raise SpecError(f"options.mesh = {options['mesh']!r} does not serve scene {scene.name!r}; "
                             f"choose one of {', '.join(mesh_levels(scene))}")
     else:
-        from contractile.reduced.ladder import DEFAULT_RUNG, UnknownRung, check_rung
-
         try:
             check_rung(options.get("rung", DEFAULT_RUNG), 1)
         except UnknownRung as err:
@@ -328,8 +340,6 @@ def _canonical(scene_raw: dict):
 
 def _error_kind(err: Exception) -> str:
     """The exit status `contractile run` would give, in words (app/cli.py)."""
-    from contractile.params import ParameterError
-
     if isinstance(err, (SceneError, ParameterError, results.SceneNotModelled, OptionError)):
         return "bad input"
     if isinstance(err, (results.RunFailed, results.ResultError)):

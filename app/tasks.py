@@ -16,6 +16,8 @@ import uuid
 from dataclasses import dataclass
 from typing import Callable
 
+from tqdm import tqdm
+
 
 @dataclass
 class Outcome:
@@ -37,8 +39,9 @@ def run_tasks(client, function, items: list, names: list[str], prefix: str, desc
     """function(item, **kwargs) for each item as a task on `client` (a dask Client), keyed
     PREFIX-NAME-ATTEMPT; a progress bar (on a terminal) counts size(item) units per task and
     prints lines(outcome) as each ends. Returns the outcomes in the order they ended."""
-    from dask.distributed import as_completed  # the application's optional heavy dependencies, loaded when a run starts
-    from tqdm import tqdm
+    from dask.distributed import (
+        as_completed,  # the application's optional heavy dependencies, loaded when a run starts
+    )
 
     attempt = uuid.uuid4().hex[:8]
     futures = client.map(function, items, key=[f"{prefix}-{name}-{attempt}" for name in names], **kwargs)

@@ -18,6 +18,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
+import platform
 import shutil
 import subprocess
 import tempfile
@@ -93,8 +94,6 @@ def _cpu_identity() -> str:
         lines = Path("/proc/cpuinfo").read_text().splitlines()
         return "|".join(sorted({line for line in lines if line.startswith(("model name", "flags"))}))
     except OSError:
-        import platform
-
         return platform.processor() or platform.machine()
 
 

@@ -11,6 +11,8 @@ from dataclasses import asdict, dataclass, fields, replace
 
 import numpy as np
 
+from contractile.law import field_mode_flag
+
 VACUUM_PERMITTIVITY_F_PER_M = 8.85e-12  # the paper's value of ε0 (Table 1)
 
 
@@ -120,8 +122,6 @@ class Material:
         relaxed=True describes the fully relaxed (steady) state: λv² = I4, so
         Ψ_fneq and its stress vanish identically and μ_fneq is passed as 0.
         """
-        from contractile.law import field_mode_flag
-
         fields = {**self.as_dict(), "mu_fneq_ratio": 0.0} if relaxed else self.as_dict()
         return np.array(law_parameters(fields, field_mode_flag(field_mode)))
 

@@ -19,6 +19,8 @@ import zipfile
 from importlib import metadata
 from pathlib import Path
 
+from contractile import __version__
+
 RESULT_FILE = "result.json"
 LIMIT_FILE = "limit.json"
 LIMIT_EXIT_STATUS = 3
@@ -86,8 +88,6 @@ def versions() -> dict:
 
 @functools.cache
 def _versions() -> dict:
-    from contractile import __version__
-
     out = {"contractile": __version__, "python": platform.python_version()}
     for name in ("numpy", "scipy", "casadi", "scikit-fem"):
         try:

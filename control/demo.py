@@ -19,11 +19,14 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-
 from contractile.control.controller import Controller
 from contractile.control.loop import LoopResult, run
 from contractile.control.nmpc import Tuning
 from contractile.control.plant import FMUPlant, ModelPlant
+from contractile.control.static_map import static_map
+from contractile.fmu.build import build
+
+from contractile.scene import load_scene
 
 SCENE, SETTINGS = "circle-radial-fiber12", ("load.field_mode=nominal", "protocol.steady=false")
 SAMPLE_S, DURATION_S = 0.02, 4.5
@@ -32,8 +35,6 @@ STEPS = ((0.5, 0.4), (1.5, -0.4), (2.5, 0.2), (3.5, -0.2))  # (time [s], offset 
 
 
 def demo_scene():
-    from contractile.scene import load_scene
-
     return load_scene(SCENE, list(SETTINGS))
 
 
@@ -49,8 +50,6 @@ def reference(passive_mm: float, steps=STEPS, sine_mm: float = 0.1, sine_Hz: flo
 
 
 def build_plant_fmu(scene, directory) -> Path:
-    from contractile.fmu.build import build
-
     return build(scene, Path(directory) / "plant.fmu", 2, PLANT_NODES, PLANT_RUNG)
 
 
@@ -163,8 +162,6 @@ def plot(result: LoopResult, path, title: str, margin_min: float):
 
 def main(plot_path=None, rung: str = "membrane", nodes: int = 8, duration_s: float = DURATION_S) -> dict:
     """Build the plant FMU in a temporary folder, run the task, print the figures, plot."""
-    from contractile.control.static_map import static_map
-
     scene = demo_scene()
     tuning = default_tuning(rung)
     reach = static_map(scene, rung, nodes, tuning.matrix_max_MV, tuning.fiber_max_MV, points=11).reachable(tuning.margin_min)

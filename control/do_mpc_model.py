@@ -22,9 +22,9 @@ import warnings
 
 import casadi as ca
 import numpy as np
-
 from contractile.fmu.description import acting_parameters
 from contractile.reduced.codegen import PARAMETERS, generate
+from contractile.reduced.dae import build
 from contractile.reduced.ladder import INPUT_NAMES, OUTPUT_NAMES
 
 
@@ -96,8 +96,6 @@ def shape_in_model_order(scene, rung: str, nodes: int, zeta) -> np.ndarray:
 def initial_state(scene, rung: str = "membrane", nodes: int = 8):
     """(x0, z0) for do_mpc_model: the relaxed passive state under the scene's pressure (reduced.dae),
     in the model's order (the FMU's q, the shape in its stage order, lengths / R)."""
-    from contractile.reduced.dae import build
-
     reduced = build(scene, nodes=nodes, steady=False, rung=rung)
     zeta = np.asarray(reduced.z0, dtype=float) / np.where(reduced.layout.is_position, reduced.radius, 1.0)
     return np.asarray(reduced.x0, dtype=float), shape_in_model_order(scene, rung, nodes, zeta)

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-
+import scipy.linalg
 from contractile.reduced.dae import PEAK, ReducedModel, build
 
 STRESS = 4  # the smallest principal stress in model.outputs
@@ -138,8 +138,6 @@ class SampledModel:
 
     def margin(self, x, zeta, fields_MV, pressure_Pa) -> tuple[float, np.ndarray]:
         """The pull-in margin (ReducedModel.pullin_margin) and its mode v, normalised v' M v = 1."""
-        import scipy.linalg
-
         m = self.model
         u = np.concatenate([[pressure_Pa], MV * np.asarray(fields_MV)])
         K = np.array(m.stiffness(x, zeta * self.z_scale, u).full())

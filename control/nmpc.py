@@ -52,8 +52,8 @@ import ctypes
 from dataclasses import dataclass
 
 import casadi as ca
+import daqp
 import numpy as np
-
 from contractile.control.model import Buffered, SampledModel
 
 FIELD_REF_MV = 10.0  # E_ref: a = (E / E_ref)²
@@ -128,8 +128,6 @@ class DaqpQP:
         self._success = False
 
     def __call__(self, h, g, a, lbx, ubx, lba, uba, lam_x0=None, lam_a0=None) -> dict:
-        import daqp
-
         n = len(g)
         upper = np.minimum(np.r_[ubx, uba], self.INF)
         lower = np.maximum(np.r_[lbx, lba], -self.INF)

@@ -18,9 +18,10 @@ from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
-
 from contractile.control.model import MM, MV, STRESS
 from contractile.reduced.dae import PEAK, build
+from scipy.interpolate import PchipInterpolator
+from scipy.optimize import brentq
 
 
 @dataclass
@@ -43,9 +44,6 @@ class StaticMap:
         target_mm with the margin kept: the row's peaks interpolated by a monotone cubic (PCHIP) in the
         squared field, as the law depends on E², and solved for the target (Brent). Rows that cannot
         reach it are left out."""
-        from scipy.interpolate import PchipInterpolator
-        from scipy.optimize import brentq
-
         rows = []
         for i, fiber in enumerate(self.fiber_MV):
             ok = np.isfinite(self.peak_mm[i]) & (self.margin[i] >= margin_min)

@@ -18,14 +18,22 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-from contractile.kernels import c_compiler, cache_dir
 from contractile.fmu import ode
-from contractile.fmu.description import (build_description, description_xml, model_description, model_identifier,
-                                         sources, write_parameter_header)
+from contractile.fmu.description import (
+    build_description,
+    description_xml,
+    model_description,
+    model_identifier,
+    sources,
+    write_parameter_header,
+)
 from contractile.fmu.interface import write_interface_header
+from contractile.reduced.averaged import check_averageable
 from contractile.reduced.codegen import RUNTIME as MODEL_RUNTIME
 from contractile.reduced.codegen import generate, write_sources
-from contractile.reduced.ladder import DEFAULT_RUNG
+from contractile.reduced.ladder import DEFAULT_RUNG, UnknownRung, check_rung
+
+from contractile.kernels import c_compiler, cache_dir
 from contractile.results import write_file_atomic, write_zip_atomic
 
 RUNTIME = Path(__file__).parent / "runtime"  # the FMI layers; the integrator is reduced/runtime
@@ -55,6 +63,29 @@ DEFAULT_NODES = {"cap": 1, "membrane": 40, "shell": 12}
 
 class FMUBuildError(RuntimeError):
     """The FMU could not be built (no compiler, a compile error, a bad option)."""
+
+
+def check_build(scene, rung: str = DEFAULT_RUNG, nodes: int | None = None, families: int = 1) -> int:
+    """Raise FMUBuildError, naming the problem, unless the FMU of `rung` at `nodes` elements (None: its
+    default) can represent `scene`: a rung of the ladder, at least 4 elements (the cap has one), an
+    axisymmetric scene, or one the orientation average serves (families > 1). Returns the elements."""
+    try:
+        check_rung(rung, families)
+    except UnknownRung as err:
+        raise FMUBuildError(str(err)) from None
+    nodes = DEFAULT_NODES[rung] if nodes is None else nodes
+    if isinstance(nodes, bool) or not isinstance(nodes, int) or (rung != "cap" and nodes < 4):
+        raise FMUBuildError(f"--nodes must be an integer >= 4, got {nodes!r}")
+    if families > 1:
+        try:
+            check_averageable(scene)
+        except ValueError as err:
+            raise FMUBuildError(str(err)) from None
+    elif not scene.is_axisymmetric:
+        raise FMUBuildError(f"scene {scene.name!r} is not axisymmetric: the FMU carries the axisymmetric reduced model"
+                            + (" (uniform fibers: add --orientation-average)" if scene.fibers.architecture == "uniform"
+                               else ""))
+    return nodes
 
 
 def binary_path(version: int, system: str | None = None, machine: str | None = None, *, identifier: str,
@@ -159,7 +190,7 @@ def build(scene, out, version: int = 2, nodes: int | None = None, rung: str = DE
     """Write the FMU of `rung` (contractile.reduced.ladder; default the shell, the most accurate)
     with `nodes` elements (default DEFAULT_NODES) for `scene` to `out`; return its path. The binary
     is this platform's, or one for each of `platforms` (names of PLATFORMS)."""
-    nodes = DEFAULT_NODES.get(rung, 40) if nodes is None else nodes
+    nodes = check_build(scene, rung, nodes, families)
     if version not in (2, 3):
         raise FMUBuildError(f"--fmi must be 2 or 3, got {version!r}")
     plan = _plan(version, platforms)

@@ -11,16 +11,17 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-from skfem import Basis, ElementHex1
-
-from contractile import quantities
-from contractile.kernels import Kernel
-from contractile.law import solid_stress_function
 from contractile.fullfield.axisym import AxisymmetricSheet, mid_plane_kernel
 from contractile.fullfield.linsolve import available_solver, pardiso_inertia
 from contractile.fullfield.mesh import mid_surface_columns
 from contractile.fullfield.model import NORMAL, SolidSheet, point_loads
 from contractile.fullfield.sheet import SheetModel
+from scipy.sparse.linalg import splu
+from skfem import Basis, ElementHex1
+
+from contractile import quantities
+from contractile.kernels import Kernel
+from contractile.law import solid_stress_function
 
 DEFLECTION_COMPONENT = {SolidSheet: 2, AxisymmetricSheet: 1}  # u_z among the nodal unknowns
 
@@ -175,8 +176,6 @@ def negative_eigenvalue_count(Ks, solver: str | None = None) -> int:
     """Negative eigenvalues of a sparse symmetric matrix: with PARDISO, its Bunch–Kaufman
     LDLᵀ's inertia (fullfield.linsolve.pardiso_inertia); otherwise the negative pivots of
     SuperLU's LU without pivoting, symmetric ordering, SymmetricMode (an LDLᵀ; Sylvester)."""
-    from scipy.sparse.linalg import splu
-
     if (solver or available_solver()) == "pardiso":
         return pardiso_inertia(Ks)
     lu = splu(Ks.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})

@@ -27,13 +27,20 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-
-from contractile import law
+import scipy.linalg
 from contractile.reduced.averaged import check_averageable
-from contractile.reduced.ladder import DEFAULT_RUNG, INPUT_NAMES, OUTPUT_KEYS, OUTPUT_NAMES, rung_for
+from contractile.reduced.ladder import (
+    DEFAULT_RUNG,
+    INPUT_NAMES,
+    OUTPUT_KEYS,
+    OUTPUT_NAMES,
+    rung_for,
+)
 from contractile.reduced.membrane import MembraneScene
 from contractile.reduced.rung import Rung
-from contractile.reduced.steady import follow
+from contractile.reduced.steady import follow, solve_steady
+
+from contractile import law, quantities
 from contractile.viscous import relaxed_log_viscous_stretch
 
 PEAK = OUTPUT_NAMES.index("peak_deflection")
@@ -85,8 +92,6 @@ class ReducedModel:
         area fractions. Positive on stable states, 0 at pull-in or snap-through; the
         FMU's `pullin_margin` is the same number (docs/fmu.md). Not a CasADi output:
         an eigenvalue is computed here with numpy, at a given state."""
-        import scipy.linalg
-
         K = np.array(self.stiffness(x, z, u).full())
         D = np.diag(np.where(self.layout.is_position, self.radius, 1.0))
         K = D @ K @ D / (self.mu * self.thickness * self.radius**2)
@@ -169,9 +174,6 @@ def step_response(scene, nodes: int = 40, samples: int = 1200, rung: str = DEFAU
     (alg = 0 at the new fields with x held, followed by continuation), then IDAS on
     quantities.response_times (`samples` intervals to end_s); the relaxed reference value from the steady
     relaxed solve. Same keys as reduced.transient.solve_transient."""
-    from contractile import quantities
-    from contractile.reduced.steady import solve_steady
-
     model = build(scene, nodes, steady=False, rung=rung, families=families)
     if model.ode is None:
         raise ValueError("the scene has no viscous branch: its response is instantaneous (use the steady solve)")

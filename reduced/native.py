@@ -30,14 +30,29 @@ import hashlib
 import tempfile
 from pathlib import Path
 
+import casadi
 import numpy as np
+from contractile.reduced.codegen import (
+    PARAMETERS,
+    RUNTIME,
+    check_generatable,
+    generate,
+    inputs_of,
+    parameters_of,
+    theta_of,
+    write_sources,
+)
+from contractile.reduced.ladder import (
+    DEFAULT_RUNG,
+    INPUT_NAMES,
+    OUTPUT_KEYS,
+    OUTPUT_NAMES,
+    rung_for,
+)
 
 import contractile
 from contractile import inputs, quantities
 from contractile.kernels import keyed_library
-from contractile.reduced.codegen import (PARAMETERS, RUNTIME, check_generatable, generate, inputs_of, parameters_of,
-                                         theta_of, write_sources)
-from contractile.reduced.ladder import DEFAULT_RUNG, INPUT_NAMES, OUTPUT_KEYS, OUTPUT_NAMES, rung_for
 
 FNEQ = [p.name for p in PARAMETERS].index("mu_fneq_ratio")  # μ̄_fneq in θ: 0 is the fully relaxed state
 RADIUS = next(p for p in PARAMETERS if p.name == "radius")
@@ -58,8 +73,6 @@ def structure_of(scene) -> tuple:
 def code_version() -> str:
     """A digest of what builds the generated C besides the scene: the core package's and reduced's
     modules, the C runtime, CasADi's and numpy's versions."""
-    import casadi
-
     digest = hashlib.sha256(f"casadi {casadi.__version__} numpy {np.__version__}".encode())
     here = Path(__file__).parent
     for path in sorted([*Path(contractile.__file__).parent.glob("*.py"), *here.glob("*.py"), *RUNTIME.glob("*")]):

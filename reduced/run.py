@@ -17,14 +17,22 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from contractile.reduced.averaged import FAMILIES, check_averageable
+from contractile.reduced.dae import step_response
+from contractile.reduced.ladder import (
+    DEFAULT_RUNG,
+    OUTPUT_KEYS,
+    OUTPUT_NAMES,
+    UnknownRung,
+    check_rung,
+    rung_for,
+)
+from contractile.reduced.membrane import MembraneScene
+from contractile.reduced.path import trace_past_limit
+from contractile.reduced.steady import MembraneState, NoConvergence, _arguments, follow
 
 from contractile import checked_range, inputs, quantities
 from contractile.results import LimitPointReached, RunFailed, SceneNotModelled, versions
-from contractile.reduced.averaged import FAMILIES, check_averageable
-from contractile.reduced.ladder import DEFAULT_RUNG, OUTPUT_KEYS, OUTPUT_NAMES, UnknownRung, check_rung, rung_for
-from contractile.reduced.membrane import MembraneScene
-from contractile.reduced.steady import MembraneState, NoConvergence, _arguments, follow
-from contractile.reduced.dae import step_response
 
 DEFAULT_NODES = 80  # elements along the radius of `contractile run --model reduced`
 
@@ -109,8 +117,6 @@ def run_scene(scene, out_dir, rung: str = DEFAULT_RUNG, nodes: int = DEFAULT_NOD
     except NoConvergence as stop:
         limit = _limit(scene, data, model, stage, stop)
         if past_limit and isinstance(limit, LimitPointReached):
-            from contractile.reduced.path import trace_past_limit  # here: scipy.sparse only where a path goes on
-
             x_last, tau_last = stop.last
             limit.last_state["past_limit"] = trace_past_limit(model, data, stage, q, x_last, tau_last, past_limit)
         raise limit from None

@@ -12,11 +12,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from contractile.continuation import Converged, continuation
+from contractile.reduced.averaged import check_averageable
 from contractile.reduced.ladder import DEFAULT_RUNG, rung_for
 from contractile.reduced.membrane import MembraneScene
 from contractile.reduced.rung import Layout, Rung
+from scipy.sparse.linalg import splu
+
+from contractile.continuation import Converged, continuation
 from contractile.results import RunFailed
 
 START_FRACTION = 0.01  # the load path starts from the rung's closed-form guess at 1 % of the pressure (see follow)
@@ -50,8 +52,6 @@ def factorize(K):
     """Sparse LU of a (banded) Jacobian without pivoting: for the symmetric Hessian
     the diagonal of U holds the LDLᵀ pivots, all > 0 exactly when it is positive
     definite (a stable equilibrium). Single-threaded, no fill outside the band."""
-    from scipy.sparse.linalg import splu  # here: the compiled path imports this module, and never factorizes
-
     return splu(K.tocsc(), permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
 
 
@@ -71,8 +71,6 @@ def newton_loop(residual, jacobian, x0, tol: float, xtol: float, acceptable=None
         if abs(J - J.T).max() == 0:
             dx = factorize(J).solve(-g)
         else:
-            from scipy.sparse.linalg import splu  # here, as in factorize
-
             dx = splu(J.tocsc()).solve(-g)
         if np.abs(dx).max() <= xtol:
             return x + dx, it + 1
@@ -137,8 +135,6 @@ def follow(rung, data, x0, stage: str, q, first=START_FRACTION, smallest=1e-5):
 def solve_steady(scene, nodes: int = 80, grading: float = 1.0, rung: str = DEFAULT_RUNG, families: int = 1) -> MembraneState:
     """The relaxed steady state of an axisymmetric scene on a rung (reduced.ladder); families > 1:
     uniform fibers orientation-averaged on the membrane rung (reduced/averaged.py)."""
-    from contractile.reduced.averaged import check_averageable
-
     if families > 1:
         check_averageable(scene)
     data = MembraneScene.from_scene(scene, relaxed=True)

@@ -21,11 +21,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
+from contractile.fmu.host import open_fmu
 from contractile.system import stability
 from contractile.system.spec import table_value
 from contractile.system.ssp import SSD, read_protocol
-from contractile.fmu.host import open_fmu
+from lxml import etree
 
 SSD_NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
           "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
@@ -56,8 +56,6 @@ class System:
 
 
 def read_system(ssp_path) -> System:
-    from lxml import etree
-
     with zipfile.ZipFile(ssp_path) as archive:
         doc = etree.fromstring(archive.read(SSD))
     components, parameters = {}, {}

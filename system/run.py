@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import csv
+import tempfile
+import zipfile
 from pathlib import Path
 
 import numpy as np
-
 from contractile.system import engine
+
 from contractile.results import write_file_atomic
 
 UNITS = {"t_s": "s", "pressure": "Pa", "source_pressure": "Pa", "valve_opening": "1", "volume": "m3",
@@ -24,8 +26,6 @@ def check_domain(result: dict, ssp_path) -> None:
     from fmpy import read_model_description
 
     system = engine.read_system(ssp_path)
-    import tempfile
-    import zipfile
 
     with tempfile.TemporaryDirectory() as tmp, zipfile.ZipFile(ssp_path) as archive:
         for m in system.membranes:

@@ -22,11 +22,13 @@ import zipfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
-from contractile.system.monolithic import start_volumes, supply_theta
-from contractile.system import supply
 from contractile.fmu.build import build, build_ode
 from contractile.fmu.description import UNITS
 from contractile.reduced.ladder import OUTPUT_NAMES, OUTPUT_UNITS
+from contractile.system import supply
+from contractile.system.monolithic import start_volumes, supply_theta
+from lxml import etree
+
 from contractile.results import write_zip_atomic
 
 SSD = "SystemStructure.ssd"
@@ -162,8 +164,6 @@ def schema_directory() -> Path:
 def validate(ssp_path) -> list[str]:
     """The schema errors of the SSP's SystemStructure.ssd (empty: valid), and of its structure: every
     component's FMU inside the archive, every connection between declared connectors."""
-    from lxml import etree
-
     with zipfile.ZipFile(ssp_path) as archive:
         names = set(archive.namelist())
         if SSD not in names:
@@ -187,8 +187,6 @@ def validate(ssp_path) -> list[str]:
 
 def read_protocol(ssp_path) -> dict:
     """The source protocol the SSP carries (its org.contractile.protocol annotation)."""
-    from lxml import etree
-
     with zipfile.ZipFile(ssp_path) as archive:
         doc = etree.fromstring(archive.read(SSD))
     for annotation in doc.iter("{http://ssp-standard.org/SSP1/SystemStructureCommon}Annotation"):

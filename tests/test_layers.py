@@ -193,3 +193,42 @@ def test_a_made_up_difference_between_the_doc_and_the_order_is_caught():
     moved = dict(package_dir(), **{"contractile.control": "contractile/control"})
     assert tree_differences(layer_table(architecture()), moved, (ROOT / "README.md").read_text()) == [
         "contractile.control is installed from contractile/control/, the block says control/"]
+
+
+def lazy_import_table(text: str) -> set[str]:
+    """The top-level modules docs/architecture.md allows inside a function."""
+    after = text.split("<!-- lazy imports: the test reads this table -->\n", 1)[1].splitlines()
+    rows = [row for row in after[:next(k for k, row in enumerate(after) if not row.startswith("|"))]][2:]
+    return {name for row in rows for name in re.findall(r"`([\w.]+)`", row.split("|")[1])}
+
+
+def function_level_imports(path: Path) -> list[tuple[int, str]]:
+    """(line, top-level module) of every import inside a function of `path` (relative imports as '.')."""
+    out = []
+    for fn in ast.walk(ast.parse(path.read_text())):
+        if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            for node in ast.walk(fn):
+                if isinstance(node, ast.Import):
+                    out += [(node.lineno, alias.name.split(".")[0]) for alias in node.names]
+                elif isinstance(node, ast.ImportFrom):
+                    out.append((node.lineno, "." if node.level else node.module.split(".")[0]))
+    return out
+
+
+def misplaced_imports(paths: dict[str, Path], allowed: set[str]) -> list[str]:
+    return sorted(f"{name}:{line} imports {module} inside a function" for name, path in paths.items()
+                  for line, module in function_level_imports(path) if module not in allowed)
+
+
+def test_imports_inside_functions_are_only_the_documented_optional_heavy_ones():
+    allowed = lazy_import_table(architecture())
+    assert {"matplotlib", "dask", "fmpy"} <= allowed
+    assert misplaced_imports(modules(), allowed) == []
+
+
+def test_the_import_check_catches_an_own_module_imported_inside_a_function(tmp_path):
+    made_up = tmp_path / "made_up.py"
+    made_up.write_text("import json\n\ndef f():\n    from contractile.scene import load_scene\n    import matplotlib\n"
+                       "    return load_scene\n")
+    assert misplaced_imports({"made_up": made_up}, lazy_import_table(architecture())) == [
+        "made_up:4 imports contractile inside a function"]

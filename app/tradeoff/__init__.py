@@ -33,14 +33,17 @@ import tempfile
 import time
 from pathlib import Path
 
+from contractile.app.tradeoff import jobs
+from contractile.app.tradeoff.table import Entry, judge, write
+from contractile.app.tradeoff.truth import committed_levels, truths
+from contractile.fmu.build import DEFAULT_NODES, FMUBuildError, build
+from contractile.reduced.averaged import FAMILIES
+from contractile.reduced.ladder import DEFAULT_RUNG
 from tqdm import tqdm
 
 from contractile.reference import reference_dir
 from contractile.results import versions
 from contractile.scene import load_scene
-from contractile.app.tradeoff import jobs
-from contractile.app.tradeoff.table import Entry, judge, write
-from contractile.app.tradeoff.truth import committed_levels, truths
 
 DEFAULT_SCENES = ("circle-isotropic-passive", "circle-passive", "circle-fiber12", "circle-circumferential-fiber12",
                   "circle-radial-fiber12", "circle-spiral45-fiber12", "circle-matrix10",
@@ -92,8 +95,6 @@ def fullfield_entries(scene, protocol: str, committed: list, quick: bool, notes:
 
 
 def reduced_entries(scene, protocol: str, quick: bool):
-    from contractile.reduced.averaged import FAMILIES
-
     families = FAMILIES if scene.fibers.architecture == "uniform" else 1
     for rung, counts in (QUICK_RUNGS if quick else RUNGS).items():
         name = rung if families == 1 else f"{rung} (orientation average)"
@@ -116,10 +117,6 @@ def _build_fmu(scene, workdir: Path) -> tuple[str, str, str, float]:
     """The default FMU of the scene (fmu.build's rung and N), unpacked: (folder, label, size, build wall [s])."""
     import fmpy
 
-    from contractile.fmu.build import DEFAULT_NODES, build
-    from contractile.reduced.averaged import FAMILIES
-    from contractile.reduced.ladder import DEFAULT_RUNG
-
     families = FAMILIES if scene.fibers.architecture == "uniform" else 1
     label = f"FMU ({DEFAULT_RUNG}{' averaged' if families > 1 else ''}, N = {DEFAULT_NODES[DEFAULT_RUNG]})"
     start = time.perf_counter()
@@ -131,8 +128,6 @@ def _build_fmu(scene, workdir: Path) -> tuple[str, str, str, float]:
 
 def _fmu_plan(scene, workdir: Path, notes: list[str]) -> list:
     """The FMU's entries, or one refusal saying why it could not be built (no C compiler, say)."""
-    from contractile.fmu.build import FMUBuildError
-
     try:
         unpacked, label, size, build_s = _build_fmu(scene, workdir)
     except FMUBuildError as err:

@@ -26,6 +26,14 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
+from contractile.app.tradeoff.truth import steady_values, time_values
+from contractile.fullfield import run as fullfield_run
+from contractile.reduced import run as reduced_run
+from contractile.reduced.native import NativeModel
+
+from contractile.quantities import step_response
+from contractile.results import LimitPointReached, SceneNotModelled
+from contractile.scene import load_scene
 
 REPEATS = 3
 ME_OUTPUT_INTERVAL_S = 1e-3
@@ -54,17 +62,13 @@ def peak_memory_MB() -> float | None:
 
 
 def baseline() -> dict:
-    """A process that imports what the jobs use and runs nothing."""
-    import contractile.fullfield.run  # noqa: F401
-    import contractile.reduced.native  # noqa: F401
+    """A process that imports what the jobs use (this module's imports, and fmpy) and runs nothing."""
     import fmpy  # noqa: F401
 
     return {}
 
 
 def _scene(name: str, steady: bool):
-    from contractile.scene import load_scene
-
     return load_scene(name, [f"protocol.steady={'true' if steady else 'false'}"])
 
 
@@ -77,16 +81,11 @@ def _refusal(err: Exception) -> dict:
 def fullfield(scene_name: str, level: str, protocol: str) -> dict:
     """`contractile run --model fullfield --mesh level`: the steady state, the time protocol, or
     the load path up to pull-in."""
-    from contractile.fullfield.run import run_scene
-    from contractile.results import LimitPointReached, SceneNotModelled
-
-    from contractile.app.tradeoff.truth import steady_values, time_values
-
     scene = _scene(scene_name, protocol != "time")
     start = time.perf_counter()
     with tempfile.TemporaryDirectory() as out:
         try:
-            result = run_scene(scene, out, mesh=level)
+            result = fullfield_run.run_scene(scene, out, mesh=level)
         except SceneNotModelled as err:
             return _refusal(err)
         except LimitPointReached as limit:
@@ -103,8 +102,6 @@ def fullfield(scene_name: str, level: str, protocol: str) -> dict:
 # --- the reduced rungs -------------------------------------------------------
 
 def _native(scene, rung: str, nodes: int, families: int):
-    from contractile.reduced.native import NativeModel
-
     return NativeModel(scene, nodes=nodes, rung=rung, families=families)
 
 
@@ -145,15 +142,12 @@ def reduced(scene_name: str, rung: str, nodes: int, families: int, protocol: str
 
 
 def _reduced_pullin(scene_name: str, rung: str, nodes: int, families: int) -> dict:
-    from contractile.reduced.run import run_scene
-    from contractile.results import LimitPointReached, SceneNotModelled
-
     scene = _scene(scene_name, True)
     start = time.perf_counter()
     with tempfile.TemporaryDirectory() as out:
         try:
             sizes = {} if rung == "cap" else {"nodes": nodes}  # the cap has no element count
-            run_scene(scene, out, rung=rung, orientation_average=families > 1, **sizes)
+            reduced_run.run_scene(scene, out, rung=rung, orientation_average=families > 1, **sizes)
         except SceneNotModelled as err:
             return _refusal(err)
         except LimitPointReached as limit:
@@ -179,8 +173,6 @@ def fmu(scene_name: str, unpacked: str, interface: str, step_s: float | None) ->
     point (CS) or millisecond (ME). In CS the state is seen only at communication points: t63 and
     t90 are the first such point past the fraction, and the instantaneous fraction is not seen."""
     import fmpy
-
-    from contractile.quantities import step_response
 
     scene = _scene(scene_name, False)
     t_on = scene.protocol.activation_on_s
