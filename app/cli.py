@@ -173,12 +173,9 @@ def _tradeoff(args) -> int:
 
 def _report(args) -> int:
     """The main job: the whole chain on one scene, and its one-page report (app/report.py)."""
-    if args.nodes is not None and args.nodes < 4:
-        raise OptionError(f"--nodes must be >= 4, got {args.nodes}")
     try:
-        check_rung(args.rung)
         return report(args.scene, Path(args.out), args.reference, args.rung, args.nodes)
-    except (ReportError, UnknownRung) as err:
+    except ReportError as err:
         raise OptionError(str(err)) from None
 
 

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 from contractile.app.tradeoff.jobs import fmu, step_input
-from contractile.fmu.build import DEFAULT_NODES, build
+from contractile.fmu.build import DEFAULT_NODES, FMUBuildError, build, check_build
 from contractile.fullfield import run as fullfield_run
 from contractile.reduced import run as reduced_run
 from contractile.reduced.ladder import DEFAULT_RUNG
@@ -220,11 +220,12 @@ def main(scene_name: str, out_dir: Path, reference_folder: Path | None = None, r
          nodes: int | None = None) -> int:
     """Run the chain, write the report, print each judged line; 1 when a self-check fails or a line
     misses its documented tolerance, else 0."""
-    load_scene(scene_name)  # an unknown scene fails here, before any work
+    scene = load_scene(scene_name)  # an unknown scene fails here, before any work
     reference = _reference(scene_name, reference_dir(reference_folder))
-    if not load_scene(scene_name).is_axisymmetric:
-        raise ReportError(f"scene {scene_name!r} is not axisymmetric: the reduced model and its FMU do not model it "
-                          "(the report holds them against the full field)")
+    try:
+        check_build(scene, rung, nodes)  # the report's FMU: its rung, elements and scene
+    except FMUBuildError as err:
+        raise ReportError(str(err)) from None
     out_dir = Path(out_dir)
     reduced_nodes = nodes or REDUCED_NODES
     default_build = nodes is None and rung == DEFAULT_RUNG

@@ -75,7 +75,7 @@ def check_build(scene, rung: str = DEFAULT_RUNG, nodes: int | None = None, famil
         raise FMUBuildError(str(err)) from None
     nodes = DEFAULT_NODES[rung] if nodes is None else nodes
     if isinstance(nodes, bool) or not isinstance(nodes, int) or (rung != "cap" and nodes < 4):
-        raise FMUBuildError(f"--nodes must be an integer >= 4, got {nodes!r}")
+        raise FMUBuildError(f"nodes must be an integer >= 4 (the cap has one), got {nodes!r}")
     if families > 1:
         try:
             check_averageable(scene)

@@ -35,8 +35,9 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
+from contractile.fmu.build import FMUBuildError, check_build
 from contractile.system.supply import Restriction
-from contractile.reduced.ladder import RUNGS
+
 from contractile.scene import load_scene
 
 
@@ -137,18 +138,15 @@ def parse_spec(data: dict, name: str = "circuit") -> SystemSpec:
     for k, row in enumerate(rows):
         where = f"membrane[{k}]"
         rung = row.get("rung", "membrane")
-        if rung not in RUNGS:
-            raise SystemSpecError(f"{where}.rung must be one of {', '.join(RUNGS)}, got {rung!r}")
         nodes = row.get("nodes", 10)
-        if not (isinstance(nodes, int) and not isinstance(nodes, bool) and nodes >= (1 if rung == "cap" else 4)):
-            raise SystemSpecError(f"{where}.nodes must be an integer >= 4, got {nodes!r}")
         scene_name = row.get("scene")
         if not isinstance(scene_name, str):
             raise SystemSpecError(f"{where}.scene must name a catalog scene")
         membrane = Membrane(row.get("name", f"membrane{k + 1}" if len(rows) > 1 else "membrane"), scene_name, rung, nodes)
-        scene = membrane.scene  # a bad name is the scene's own error
-        if not scene.is_axisymmetric:
-            raise SystemSpecError(f"{where}: scene {scene_name!r} is not axisymmetric (the FMU is)")
+        try:
+            check_build(membrane.scene, rung, nodes)  # a bad scene name is the scene's own error
+        except FMUBuildError as err:
+            raise SystemSpecError(f"{where}: {err}") from None
         membranes.append(membrane)
     names = [m.name for m in membranes]
     if len(set(names)) != len(names) or "supply" in names:
