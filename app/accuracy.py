@@ -11,7 +11,6 @@ import json
 from pathlib import Path
 
 from contractile.reduced.native import NativeModel
-
 from contractile.reference import reference_dir
 from contractile.scene import load_scene
 

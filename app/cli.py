@@ -14,6 +14,7 @@ import os
 import sys
 from pathlib import Path
 
+from contractile import results
 from contractile.app import reference_build, sweep, sweep_table
 from contractile.app.accuracy import compiled_errors
 from contractile.app.paper import main as paper_report
@@ -25,19 +26,17 @@ from contractile.app.tradeoff import main as tradeoff
 from contractile.control.demo import main as demo
 from contractile.fmu.build import DEFAULT_NODES, FMUBuildError, build, check_build
 from contractile.fullfield.linsolve import use_threads
+from contractile.kernels import Kernel
+from contractile.law import solid_point_function
+from contractile.params import ParameterError
 from contractile.reduced.averaged import FAMILIES
 from contractile.reduced.ladder import DEFAULT_RUNG, UnknownRung, check_rung
+from contractile.reference import ReferenceNotFound
+from contractile.scene import DEFAULT_SCENE, SceneError, catalog_names, load_scene
 from contractile.system import engine
 from contractile.system.run import run
 from contractile.system.spec import SystemSpecError, load_spec
 from contractile.system.ssp import build_ssp, validate
-
-from contractile import results
-from contractile.kernels import Kernel
-from contractile.law import solid_point_function
-from contractile.params import ParameterError
-from contractile.reference import ReferenceNotFound
-from contractile.scene import DEFAULT_SCENE, SceneError, catalog_names, load_scene
 from contractile.tolerances import tolerance
 from contractile.verification import all_checks
 

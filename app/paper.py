@@ -22,13 +22,13 @@ from pathlib import Path
 
 import numpy as np
 
-from contractile.params import Material
-from contractile.results import versions
-from contractile.scene import load_scene
 from contractile.fullfield.mesh import DISC_LEVELS, RECT_LEVELS
 from contractile.fullfield.post import mid_surface, state_quantities
-from contractile.reference import reference_dir
 from contractile.fullfield.steady import solve_steady
+from contractile.params import Material
+from contractile.reference import reference_dir
+from contractile.results import versions
+from contractile.scene import load_scene
 
 FIELDS_FIBER = (0, 2, 4, 6, 8, 10, 12)  # MV/m, Fig. 2A
 FIELDS_MATRIX = (0, 2, 4, 6, 8, 10)

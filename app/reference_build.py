@@ -28,12 +28,12 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from scipy.optimize import brentq
+
 from contractile.app import tasks
 from contractile.fullfield.mesh import STUDY_RATIOS
 from contractile.fullfield.run import run_scene
 from contractile.fullfield.solver import newton
-from scipy.optimize import brentq
-
 from contractile.results import (
     LimitPointReached,
     RunFailed,

@@ -27,12 +27,12 @@ import time
 from pathlib import Path
 
 import numpy as np
+
 from contractile.app.tradeoff.jobs import fmu, step_input
 from contractile.fmu.build import DEFAULT_NODES, FMUBuildError, build, check_build
 from contractile.fullfield import run as fullfield_run
 from contractile.reduced import run as reduced_run
 from contractile.reduced.ladder import DEFAULT_RUNG
-
 from contractile.reference import reference_dir
 from contractile.results import to_json, write_file_atomic, write_json_atomic
 from contractile.scene import DEFAULT_SCENE, load_scene

@@ -9,13 +9,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from contractile import results
 from contractile.fullfield import run as fullfield_run
 from contractile.reduced import run as reduced_run
 from contractile.reduced.ladder import DEFAULT_RUNG
 from contractile.reduced.native import NativeLimit, NativeModel, structure_of
 from contractile.reduced.run import DEFAULT_NODES, check_run, run_native
-
-from contractile import results
 
 
 class OptionError(ValueError):

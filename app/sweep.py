@@ -50,6 +50,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from contractile import results
 from contractile.app import tasks
 from contractile.app.run_case import (
     MODEL_OPTIONS,
@@ -61,10 +63,8 @@ from contractile.app.run_case import (
 )
 from contractile.fullfield.build import mesh_levels
 from contractile.fullfield.run import DEFAULT_MESH
-from contractile.reduced.ladder import DEFAULT_RUNG, UnknownRung, check_rung
-
-from contractile import results
 from contractile.params import ParameterError
+from contractile.reduced.ladder import DEFAULT_RUNG, UnknownRung, check_rung
 from contractile.scene import (
     SCHEMA,
     SceneError,

@@ -12,7 +12,7 @@
     do_mpc_model   the sampled rung as a do-mpc model (optional: contractile[control])
 """
 
-from contractile.control.controller import ControlWarning, Controller, PlantLost
+from contractile.control.controller import Controller, ControlWarning, PlantLost
 from contractile.control.nmpc import Tuning
 
 __all__ = ["Controller", "Tuning", "PlantLost", "ControlWarning"]

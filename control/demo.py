@@ -19,13 +19,13 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+
 from contractile.control.controller import Controller
 from contractile.control.loop import LoopResult, run
 from contractile.control.nmpc import Tuning
 from contractile.control.plant import FMUPlant, ModelPlant
 from contractile.control.static_map import static_map
 from contractile.fmu.build import build
-
 from contractile.scene import load_scene
 
 SCENE, SETTINGS = "circle-radial-fiber12", ("load.field_mode=nominal", "protocol.steady=false")

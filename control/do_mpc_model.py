@@ -22,6 +22,7 @@ import warnings
 
 import casadi as ca
 import numpy as np
+
 from contractile.fmu.description import acting_parameters
 from contractile.reduced.codegen import PARAMETERS, generate
 from contractile.reduced.dae import build

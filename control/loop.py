@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from contractile.control.controller import ControlWarning, Controller
+from contractile.control.controller import Controller, ControlWarning
 from contractile.control.model import MM, MM3
 
 SCORED_AFTER_S = 1.0  # the second score leaves out the first second

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 import scipy.linalg
+
 from contractile.reduced.dae import PEAK, ReducedModel, build
 
 STRESS = 4  # the smallest principal stress in model.outputs

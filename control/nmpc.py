@@ -54,6 +54,7 @@ from dataclasses import dataclass
 import casadi as ca
 import daqp
 import numpy as np
+
 from contractile.control.model import Buffered, SampledModel
 
 FIELD_REF_MV = 10.0  # E_ref: a = (E / E_ref)²

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from contractile.control.model import MV, SampledModel, sampled
 from contractile.fmu.host import open_fmu
 from contractile.fmu.interface import VR_INPUT, VR_OUTPUT
-from contractile.control.model import MV, SampledModel, sampled
 
 OUTPUTS = 6  # peak, volume, twist, thickness stretch, smallest principal stress, pull-in margin (fmu/interface.py)
 

@@ -18,10 +18,11 @@ from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
-from contractile.control.model import MM, MV, STRESS
-from contractile.reduced.dae import PEAK, build
 from scipy.interpolate import PchipInterpolator
 from scipy.optimize import brentq
+
+from contractile.control.model import MM, MV, STRESS
+from contractile.reduced.dae import PEAK, build
 
 
 @dataclass

@@ -27,7 +27,6 @@ import numpy as np
 from contractile.control.model import MM, MV, SampledModel, sampled
 from contractile.control.nmpc import FIELD_REF_MV, ROUND_OFF, Tuning, fields_of, squared
 
-
 STEP_SPAN = 5  # the plain step is followed over 5 grids: its arrival is later than the optimal one's
 
 

@@ -28,12 +28,11 @@ from contractile.fmu.description import (
     write_parameter_header,
 )
 from contractile.fmu.interface import write_interface_header
+from contractile.kernels import c_compiler, cache_dir
 from contractile.reduced.averaged import check_averageable
 from contractile.reduced.codegen import RUNTIME as MODEL_RUNTIME
 from contractile.reduced.codegen import generate, write_sources
 from contractile.reduced.ladder import DEFAULT_RUNG, UnknownRung, check_rung
-
-from contractile.kernels import c_compiler, cache_dir
 from contractile.results import write_file_atomic, write_zip_atomic
 
 RUNTIME = Path(__file__).parent / "runtime"  # the FMI layers; the integrator is reduced/runtime

@@ -14,8 +14,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from contractile.csource import c_array, c_string, generate_c
-from contractile.fmu.interface import (VR_DERIVATIVE, VR_INPUT, VR_OUTPUT, VR_PARAMETER, VR_STATE,
-                                       input_table)
+from contractile.fmu.interface import VR_DERIVATIVE, VR_INPUT, VR_OUTPUT, VR_PARAMETER, VR_STATE, input_table
 
 RUNTIME_SOURCES = ("model.c", "ode.c", "component.c")
 

@@ -12,11 +12,11 @@ from pathlib import Path
 import meshio
 import numpy as np
 
-from contractile.results import write_file_atomic
 from contractile.fullfield.axisym import AxisymmetricSheet
 from contractile.fullfield.model import NORMAL
 from contractile.fullfield.post import stress_kernel
 from contractile.fullfield.sheet import SheetModel
+from contractile.results import write_file_atomic
 
 # scikit-fem's bit-coded hex order (000, 001, 010, 100, 011, 101, 110, 111) -> VTK's
 SKFEM_TO_VTK_HEX = [0, 3, 6, 2, 1, 5, 7, 4]

@@ -11,15 +11,15 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
+from scipy.sparse.linalg import splu
+from skfem import Basis, ElementHex1
+
+from contractile import quantities
 from contractile.fullfield.axisym import AxisymmetricSheet, mid_plane_kernel
 from contractile.fullfield.linsolve import available_solver, pardiso_inertia
 from contractile.fullfield.mesh import mid_surface_columns
 from contractile.fullfield.model import NORMAL, SolidSheet, point_loads
 from contractile.fullfield.sheet import SheetModel
-from scipy.sparse.linalg import splu
-from skfem import Basis, ElementHex1
-
-from contractile import quantities
 from contractile.kernels import Kernel
 from contractile.law import solid_stress_function
 

@@ -11,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from contractile.fullfield.linsolve import TangentSolver, solve as linear_solve
+from contractile.fullfield.linsolve import TangentSolver
+from contractile.fullfield.linsolve import solve as linear_solve
 from contractile.results import RunFailed
 
 

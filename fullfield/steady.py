@@ -15,14 +15,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from contractile.continuation import Converged, PathStats, continuation
-from contractile.quantities import hencky_centre_deflection
-from contractile.scene import BIAS_PRESSURE_PA
 from contractile.fullfield.axisym import AXI_LEVELS, AxisymmetricSheet
 from contractile.fullfield.build import coarser_level, make_model
 from contractile.fullfield.model import SolidSheet
 from contractile.fullfield.post import peak_deflection
 from contractile.fullfield.sequence import smooth, transfer
 from contractile.fullfield.solver import NewtonFailure, newton, secant
+from contractile.quantities import hencky_centre_deflection
+from contractile.scene import BIAS_PRESSURE_PA
 
 MAX_MOVE_FRACTION = 0.05  # Newton step cap, fraction of the half size (fullfield/solver.py)
 # The constants below are chosen by the measurements in docs/fullfield.md.

@@ -28,13 +28,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from contractile import quantities
+from contractile.fullfield import sdirk2
 from contractile.fullfield.build import make_model
-from contractile.fullfield.post import peak_deflection
 from contractile.fullfield.linsolve import TangentSolver
+from contractile.fullfield.post import peak_deflection
 from contractile.fullfield.sheet import SheetModel
 from contractile.fullfield.solver import NewtonFailure, newton
 from contractile.fullfield.steady import follow, newton_options, solve_steady
-from contractile.fullfield import sdirk2
 
 # in units of η̄; second order, this schedule's t90 is within 0.03 % of its limit (docs/fullfield.md)
 FIRST_STEP, GROWTH, LARGEST_STEP, SMALLEST_STEP = 2e-2, 1.1, 0.2, 1e-6

@@ -28,6 +28,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 import scipy.linalg
+
+from contractile import law, quantities
 from contractile.reduced.averaged import check_averageable
 from contractile.reduced.ladder import (
     DEFAULT_RUNG,
@@ -39,8 +41,6 @@ from contractile.reduced.ladder import (
 from contractile.reduced.membrane import MembraneScene
 from contractile.reduced.rung import Rung
 from contractile.reduced.steady import follow, solve_steady
-
-from contractile import law, quantities
 from contractile.viscous import relaxed_log_viscous_stretch
 
 PEAK = OUTPUT_NAMES.index("peak_deflection")

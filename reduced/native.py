@@ -32,6 +32,10 @@ from pathlib import Path
 
 import casadi
 import numpy as np
+
+import contractile
+from contractile import inputs, quantities
+from contractile.kernels import keyed_library
 from contractile.reduced.codegen import (
     PARAMETERS,
     RUNTIME,
@@ -49,10 +53,6 @@ from contractile.reduced.ladder import (
     OUTPUT_NAMES,
     rung_for,
 )
-
-import contractile
-from contractile import inputs, quantities
-from contractile.kernels import keyed_library
 
 FNEQ = [p.name for p in PARAMETERS].index("mu_fneq_ratio")  # μ̄_fneq in θ: 0 is the fully relaxed state
 RADIUS = next(p for p in PARAMETERS if p.name == "radius")

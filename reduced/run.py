@@ -17,6 +17,8 @@ from __future__ import annotations
 import time
 
 import numpy as np
+
+from contractile import checked_range, inputs, quantities
 from contractile.reduced.averaged import FAMILIES, check_averageable
 from contractile.reduced.dae import step_response
 from contractile.reduced.ladder import (
@@ -30,8 +32,6 @@ from contractile.reduced.ladder import (
 from contractile.reduced.membrane import MembraneScene
 from contractile.reduced.path import trace_past_limit
 from contractile.reduced.steady import MembraneState, NoConvergence, _arguments, follow
-
-from contractile import checked_range, inputs, quantities
 from contractile.results import LimitPointReached, RunFailed, SceneNotModelled, versions
 
 DEFAULT_NODES = 80  # elements along the radius of `contractile run --model reduced`

@@ -12,13 +12,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse.linalg import splu
+
+from contractile.continuation import Converged, continuation
 from contractile.reduced.averaged import check_averageable
 from contractile.reduced.ladder import DEFAULT_RUNG, rung_for
 from contractile.reduced.membrane import MembraneScene
 from contractile.reduced.rung import Layout, Rung
-from scipy.sparse.linalg import splu
-
-from contractile.continuation import Converged, continuation
 from contractile.results import RunFailed
 
 START_FRACTION = 0.01  # the load path starts from the rung's closed-form guess at 1 % of the pressure (see follow)

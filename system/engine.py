@@ -21,11 +21,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from lxml import etree
+
 from contractile.fmu.host import open_fmu
 from contractile.system import stability
 from contractile.system.spec import table_value
 from contractile.system.ssp import SSD, read_protocol
-from lxml import etree
 
 SSD_NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
           "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}

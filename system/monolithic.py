@@ -16,9 +16,9 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from contractile.system import supply
 from contractile.reduced.dae import PEAK, build, instant_state
 from contractile.reduced.ladder import OUTPUT_NAMES
+from contractile.system import supply
 
 VOLUME = OUTPUT_NAMES.index("volume")
 

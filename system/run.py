@@ -8,9 +8,9 @@ import zipfile
 from pathlib import Path
 
 import numpy as np
-from contractile.system import engine
 
 from contractile.results import write_file_atomic
+from contractile.system import engine
 
 UNITS = {"t_s": "s", "pressure": "Pa", "source_pressure": "Pa", "valve_opening": "1", "volume": "m3",
          "peak_deflection": "m"}

@@ -36,9 +36,8 @@ except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
 from contractile.fmu.build import FMUBuildError, check_build
-from contractile.system.supply import Restriction
-
 from contractile.scene import load_scene
+from contractile.system.supply import Restriction
 
 
 class SystemSpecError(ValueError):

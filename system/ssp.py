@@ -22,14 +22,14 @@ import zipfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
+from lxml import etree
+
 from contractile.fmu.build import build, build_ode
 from contractile.fmu.description import UNITS
 from contractile.reduced.ladder import OUTPUT_NAMES, OUTPUT_UNITS
+from contractile.results import write_zip_atomic
 from contractile.system import supply
 from contractile.system.monolithic import start_volumes, supply_theta
-from lxml import etree
-
-from contractile.results import write_zip_atomic
 
 SSD = "SystemStructure.ssd"
 PROTOCOL_ANNOTATION = "org.contractile.protocol"

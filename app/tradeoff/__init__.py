@@ -33,14 +33,14 @@ import tempfile
 import time
 from pathlib import Path
 
+from tqdm import tqdm
+
 from contractile.app.tradeoff import jobs
 from contractile.app.tradeoff.table import Entry, judge, write
 from contractile.app.tradeoff.truth import committed_levels, truths
 from contractile.fmu.build import DEFAULT_NODES, FMUBuildError, build
 from contractile.reduced.averaged import FAMILIES
 from contractile.reduced.ladder import DEFAULT_RUNG
-from tqdm import tqdm
-
 from contractile.reference import reference_dir
 from contractile.results import versions
 from contractile.scene import load_scene

@@ -26,12 +26,12 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
+
 from contractile.app.tradeoff.truth import steady_values, time_values
 from contractile.fullfield import run as fullfield_run
+from contractile.quantities import step_response
 from contractile.reduced import run as reduced_run
 from contractile.reduced.native import NativeModel
-
-from contractile.quantities import step_response
 from contractile.results import LimitPointReached, SceneNotModelled
 from contractile.scene import load_scene
 

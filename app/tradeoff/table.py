@@ -12,10 +12,10 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from contractile.results import to_json, write_file_atomic, write_json_atomic
 from contractile.app.tradeoff.rungs import write_rungs
 from contractile.app.tradeoff.summary import scene_files, write_summary
 from contractile.app.tradeoff.truth import QUANTITIES, Truth, relative_error
+from contractile.results import to_json, write_file_atomic, write_json_atomic
 
 UNITS = {"peak_deflection_m": ("peak [mm]", 1e3), "volume_m3": ("volume [mm³]", 1e9),
          "twist_center_deg": ("twist [°]", 1.0), "t90_s": ("t90 [s]", 1.0), "t63_s": ("t63 [s]", 1.0),
