@@ -126,7 +126,10 @@ def run_ecos(ssp_path, step: float, until: float) -> dict:
             rows.append([info.time] + [sim.get_real(n) for n in names])
 
     steps = int(round(until / step))
-    with ecospy.EcosSimulation(ssp_path=str(ssp_path), step_size=step) as sim:
+    # ecos unpacks an SSP archive into an ecos_ssp_* folder of the system's temporary folder and
+    # leaves it there; given an unpacked folder it reads that in place, and ours goes when the run ends
+    with tempfile.TemporaryDirectory(prefix="contractile_ssp_") as unpacked, \
+            ecospy.EcosSimulation(ssp_path=_unpacked(ssp_path, unpacked), step_size=step) as sim:
         for _, target, value in (a for a in actions if a[0] == 0):
             sim.set_real(target, value)
         sim.add_listener("record", Record())
@@ -136,6 +139,13 @@ def run_ecos(ssp_path, step: float, until: float) -> dict:
         sim.step(steps)
         sim.terminate()
     return _as_result(np.array(rows), names)
+
+
+def _unpacked(ssp_path, folder: str) -> str:
+    """The SSP archive's files extracted into `folder`: its path."""
+    with zipfile.ZipFile(ssp_path) as archive:
+        archive.extractall(folder)
+    return folder
 
 
 def _as_result(values: np.ndarray, names: list[str]) -> dict:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import shutil
 import subprocess
 import sys
@@ -176,6 +177,21 @@ def test_the_weak_circuit_runs_without_a_warning_and_writes_units(ssps, tmp_path
     assert "warning" not in capsys.readouterr().err
     header = (tmp_path / "system.csv").read_text().splitlines()[0]
     assert header.startswith("t_s [s],supply.pressure [Pa]") and "membrane.volume [m3]" in header
+
+
+@pytest.mark.parametrize("coupling", ["ecos", "iterated"])
+def test_a_system_run_leaves_nothing_in_the_temporary_folder(ssps, tmp_path, coupling):
+    """`contractile system run` as a user runs it (the installed command, from a folder outside the
+    clone), with TMPDIR an empty folder: it is empty afterwards (ecos unpacked the SSP there and left it)."""
+    temp, work = tmp_path / "tmp", tmp_path / "work"
+    temp.mkdir()
+    work.mkdir()
+    command = [str(Path(sys.executable).parent / "contractile"), "system", "run", str(ssps["weak"]), "--step", "1e-2",
+               "--until", "0.1", "--coupling", coupling, "--out", "run"]
+    proc = subprocess.run(command, cwd=work, env={**os.environ, "TMPDIR": str(temp)}, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert (work / "run" / "system.csv").exists()
+    assert sorted(p.name for p in temp.iterdir()) == []
 
 
 def test_the_stability_estimate_is_the_growth_the_exchange_shows():
