@@ -81,7 +81,7 @@ def fmu_run(scene_name: str, out_dir: Path, workdir: Path, rung: str, nodes: int
     from contractile.fmu.build import DEFAULT_NODES, build
 
     scene = load_scene(scene_name, ["protocol.steady=false"])
-    path = build(scene, out_dir / "contractile_membrane.fmu", 2, nodes, rung)
+    path = build(scene, out_dir / f"contractile_{rung}.fmu", 2, nodes, rung)  # named after its rung
     unpacked = fmpy.extract(str(path), str(workdir / "unpacked"))
     metrics = fmu(scene_name, unpacked, "CoSimulation", FMU_STEP_S)
     run = fmpy.simulate_fmu(unpacked, fmi_type="CoSimulation", input=step_input(scene), stop_time=scene.protocol.end_s,

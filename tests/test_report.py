@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
 from contractile.app import cli
+from contractile.reduced.ladder import DEFAULT_RUNG
 from contractile.reference import reference_dir
 from contractile.scene import DEFAULT_SCENE
 from contractile.tolerances import tolerance
@@ -16,19 +20,22 @@ REFERENCE_DIR = reference_dir()
 
 
 @pytest.mark.slow
-def test_the_main_job_runs_the_chain_from_an_empty_folder_and_judges_each_line(tmp_path, capsys, monkeypatch):
-    """Run from a folder with nothing in it: the installed package finds its own reference. Each line
-    is judged against its documented tolerance (contractile.tolerances), beside the reference's own
-    uncertainty, and all meet it on the default scene: exit 0."""
-    monkeypatch.chdir(tmp_path)
+def test_the_main_job_runs_the_chain_from_an_empty_folder_and_judges_each_line(tmp_path):
+    """`contractile report` as a user runs it (the installed command), from a folder with nothing in it:
+    the installed package finds its own reference. Each line is judged against its documented tolerance
+    (contractile.tolerances), beside the reference's own uncertainty, and all meet it on the default
+    scene: exit 0. The FMU is named after its rung (the default, shell)."""
     out = tmp_path / "report"
-    assert cli.main(["report", "--out", str(out)]) == 0
-    printed = capsys.readouterr().out
+    proc = subprocess.run([str(Path(sys.executable).parent / "contractile"), "report", "--out", "report"], cwd=tmp_path,
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    printed = proc.stdout
     for step in ("1. material law self-check", "2. reduced model", "3. FMU built and simulated in fmpy",
                  "4. coarse full-field run", "5. against the committed full field"):
         assert step in printed
-    assert f"report: {out / 'report.md'}" in printed
-    assert {"report.md", "report.png", "report.json", "contractile_membrane.fmu"} <= {p.name for p in out.iterdir()}
+    assert f"report: {Path('report') / 'report.md'}" in printed
+    assert {"report.md", "report.png", "report.json", f"contractile_{DEFAULT_RUNG}.fmu"} <= {p.name for p in out.iterdir()}
+    assert DEFAULT_RUNG == "shell" and not (out / "contractile_membrane.fmu").exists()
     lines = json.loads((out / "report.json").read_text())["lines"]
     reference = json.loads((REFERENCE_DIR / f"{DEFAULT_SCENE}.json").read_text())["data"]["peak_deflection_m"]
     fmu_peak = next(line for line in lines if line["model"].startswith("FMU") and line["quantity"] == "peak_deflection_m")
