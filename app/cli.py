@@ -240,7 +240,8 @@ def _accuracy_line(scene_name: str, rung: str, nodes: int, families: int, overri
     kind = "fmu-default" if default else rung
     parts, verdicts = [], []
     for quantity, label in (("peak_deflection_m", "peak"), ("t90_s", "t90")):
-        if quantity not in errors:
+        if quantity in errors["missing"]:
+            parts.append(f"{label} not measured ({errors['missing'][quantity]})")
             continue
         error, limit = errors[quantity], tolerance(kind, quantity)
         parts.append(f"{label} " + ("never reaches 90 %" if error is None else f"{100 * error:+.2f} %")
