@@ -80,10 +80,16 @@ class Run:
 class Outcome:
     status: str
     check: str  # what the answer was held against, with the numbers
-    passed: bool
+    answered: bool  # it ended as expected, to an answer its check supports
     wall_s: float  # of the corner's own run (the runs it is compared with are timed in their own corners)
+    bound_s: float  # the corner's wall-time bound (BOUND_S)
     baseline: str = ""  # the explicit Euler update under the same viscous steps, where the corner has them
     figures: dict = field(default_factory=dict)  # numbers docs/ quotes from the check, by name
+
+    @property
+    def passed(self) -> bool:
+        """The answer held and the bound kept: a bound broken is a failure, whatever the answer."""
+        return self.answered and self.wall_s <= self.bound_s
 
 
 @dataclass
@@ -102,7 +108,7 @@ class Corner:
     def run(self) -> Outcome:
         run, check, passed, *figures = self.judge(self.model)
         h = self.steps(run) if run.status == "converged" else None
-        return Outcome(run.status, check, passed and run.status == self.expect, run.wall_s,
+        return Outcome(run.status, check, passed and run.status == self.expect, run.wall_s, BOUND_S[self.model],
                        "" if h is None else explicit_baseline(h), figures[0] if figures else {})
 
 
@@ -505,7 +511,7 @@ def record_data(rows: list[tuple[Corner, Outcome]]) -> dict:
     for corner, outcome in rows:
         figures.setdefault(corner.model, {}).update(outcome.figures)
     return {"corners": [{"model": c.model, "input": c.input, "expect": c.expect, "status": o.status, "check": o.check,
-                         "baseline": o.baseline, "passed": o.passed, "wall_s": o.wall_s, "bound_s": BOUND_S[c.model]}
+                         "baseline": o.baseline, "passed": o.passed, "wall_s": o.wall_s, "bound_s": o.bound_s}
                         for c, o in rows],
             "figures": figures}
 

@@ -21,3 +21,22 @@ def test_the_record_holds_every_corner_and_the_machine():
     assert [(c["model"], c["input"]) for c in record["data"]["corners"]] == \
         [(c.model, c.input) for c in extremes.corners()]
     assert record["machine"]["cores"] and record["machine"]["load_average_1min"] is not None
+
+
+def test_every_recorded_corner_that_broke_its_bound_or_its_expectation_is_recorded_failed():
+    """The record's flags agree with its own figures: passed only where the corner ended as expected
+    and its wall time kept its bound."""
+    record = json.loads((ROOT / "docs" / "data" / f"{extremes.RECORD}.json").read_text())
+    wrong = [(c["model"], c["input"], c["wall_s"], c["bound_s"]) for c in record["data"]["corners"]
+             if c["passed"] and (c["wall_s"] > c["bound_s"] or c["status"] != c["expect"])]
+    assert wrong == []
+
+
+def test_an_outcome_over_its_bound_fails_whatever_its_answer():
+    held = dict(status="converged", check="held", answered=True, bound_s=20.0)
+    assert extremes.Outcome(wall_s=19.9, **held).passed
+    assert not extremes.Outcome(wall_s=20.1, **held).passed
+    assert not extremes.Outcome(wall_s=1.0, **{**held, "answered": False}).passed
+    corner = extremes.Corner("cap", "slow", "converged", lambda model: (extremes.Run("converged", wall_s=25.0), "held", True))
+    outcome = corner.run()
+    assert outcome.answered and not outcome.passed and extremes.record_data([(corner, outcome)])["corners"][0]["passed"] is False
