@@ -1,11 +1,17 @@
 """The law against closed-form homogeneous solutions (docs/theory.md §2–§4)."""
 
 import math
+import re
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 from scipy.optimize import minimize_scalar
 
 from contractile import verification
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
 @pytest.mark.validation
@@ -100,15 +106,19 @@ def test_the_checks_can_fail(monkeypatch):
 
 
 @pytest.mark.validation
-def test_pull_in_example_runs_and_agrees_with_the_closed_form():
-    """The example is a test too: its law column is the closed form.
+def test_pull_in_example_runs_and_agrees_with_the_closed_form(tmp_path):
+    """The example is a test too: run as a user runs it, from a folder outside the clone, its law column
+    is its closed-form column on every row, and its pull-in is the closed form's maximum.
 
     Source: the free equibiaxial sheet's closed-form pull-in, sqrt(3/4 · 4^(−1/3)) at λ = 4^(1/6)
     """
-    from contractile.params import Material
-    from contractile.verification import equibiaxial_equilibrium_field
-
-    material = Material(mu_feq_ratio=0.0, mu_fneq_ratio=0.0)
-    field = equibiaxial_equilibrium_field(material)
-    for lam in (1.1, 1.26, 1.7):
-        assert field(lam) / material.field_scale_V_per_m() == pytest.approx(math.sqrt(lam**-2 - lam**-8), rel=1e-10)
+    proc = subprocess.run([sys.executable, str(EXAMPLES / "equibiaxial_pull_in.py")], cwd=tmp_path,
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    rows = [line.split() for line in proc.stdout.splitlines() if re.fullmatch(r"\s*\d\.\d\d(\s+[\d.]+){3}", line)]
+    assert len(rows) == 11
+    for lam, _, law, closed in ([float(v) for v in row] for row in rows):
+        assert closed == pytest.approx(math.sqrt(lam**-2 - lam**-8), abs=1e-6)
+        assert law == pytest.approx(closed, abs=1e-6)
+    pull_in = float(re.search(r"pull-in from the law: (\d\.\d+)", proc.stdout)[1])
+    assert pull_in == pytest.approx(math.sqrt(0.75 * 4 ** (-1 / 3)), abs=1e-6)
