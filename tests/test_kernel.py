@@ -43,12 +43,11 @@ def test_wrong_shapes_are_named():
 
 def test_the_four_point_loop_serves_the_law_where_the_cpu_has_avx2():
     """contractile/kernels.py rewrites the law's statements on four points at once (GCC's vector
-    types, glibc's libmvec); on x86_64 Linux with AVX2 that is the loop in use."""
+    types, glibc's libmvec); on x86_64 Linux with AVX2 that is the loop in use, elsewhere the one-point loop."""
     import platform
     from pathlib import Path
 
     cpuinfo = Path("/proc/cpuinfo")
     has_avx2 = cpuinfo.exists() and " avx2" in cpuinfo.read_text()
     lanes = Kernel(solid_point_function(), backend="c").lanes
-    assert lanes == (4 if has_avx2 and platform.machine() == "x86_64" else lanes)
-    assert lanes in (1, 4)
+    assert lanes == (4 if has_avx2 and platform.machine() == "x86_64" else 1)  # without AVX2, the one-point loop
