@@ -99,7 +99,9 @@ def solve_cases(level: str, store: Path, progress=print) -> dict:
     todo = [k for k in wanted if k not in results]
     for n, key in enumerate(todo, 1):
         scene, overrides = wanted[key]
+        load = os.getloadavg()[0]  # the machine's load as the case starts
         results[key] = _solve(scene, overrides, level)
+        data.setdefault("load_average_1min", {})[key] = load
         partial = store.with_name(store.name + ".partial")
         partial.write_text(json.dumps(data))
         os.replace(partial, store)

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import datetime
 import json
+import os
 import platform
 import sys
 import tempfile
@@ -228,6 +229,7 @@ def header(quick: bool) -> dict:
     baseline = jobs.measure(jobs.baseline)["memory_MB"]
     return {"generated": datetime.date.today().isoformat(), "quick": quick,
             "machine": f"{platform.machine()}, Python {platform.python_version()}",
+            "load_average_1min": os.getloadavg()[0],  # as the run starts
             "baseline_MB": baseline, "versions": versions()}
 
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from contractile.app.tradeoff.summary import made_by
 from contractile.results import to_json, write_json_atomic
 
 NAME = "rungs.json"
@@ -76,7 +77,7 @@ def summary(rows: list[dict]) -> dict:
 def tables_data(scenes: list[dict]) -> dict:
     """rungs.json: the rows and the summary of each rung."""
     by_rung = {rung: rows(scenes, rung) for rung in RUNGS}
-    return {"nodes": NODES, "rows": by_rung, "summary": {rung: summary(r) for rung, r in by_rung.items()}}
+    return {**made_by(scenes), "nodes": NODES, "rows": by_rung, "summary": {rung: summary(r) for rung, r in by_rung.items()}}
 
 
 def write_rungs(out_dir: Path, scenes: list[dict]) -> Path:

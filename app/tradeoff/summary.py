@@ -45,6 +45,17 @@ def scene_files(out_dir: Path) -> list[dict]:
     return [d for d in files if "entries" in d]
 
 
+def made_by(scenes: list[dict]) -> dict:
+    """The commands that wrote the scene files and the machine's load as each started (null where a
+    scene file did not record it, with a note)."""
+    loads = {d["scene"]: d.get("load_average_1min") for d in scenes}
+    out = {"command": sorted({d["command"] for d in scenes}), "load_average_1min": loads}
+    if None in loads.values():
+        out["load_note"] = ("null: the scene file was written before contractile tradeoff recorded the load "
+                            "(not recorded)")
+    return out
+
+
 def summarize(scenes: list[dict]) -> dict:
     """Per protocol/model/resolution: each error and value, the wall time, memory and size over the
     scenes; per protocol the truths' levels, values, wall times and uncertainties; the baseline memory."""
@@ -80,7 +91,7 @@ def summarize(scenes: list[dict]) -> dict:
                          "values": {q: _span(s) for q, s in t["values"].items()}}
               for protocol, t in truths.items()}
     return {"scenes": [d["scene"] for d in scenes], "generated": max((d["generated"] for d in scenes), default=None),
-            "machine": sorted({d["machine"] for d in scenes}),
+            **made_by(scenes), "machine": sorted({d["machine"] for d in scenes}),
             "baseline_MB": _span({d["scene"]: d["baseline_MB"] for d in scenes}), "truths": truths, **spans}
 
 
