@@ -56,18 +56,27 @@ class CompiledModels:
     (reduced.native.structure_of), rung, nodes and families: each is compiled, or loaded
     from the kernel cache, once, then serves every case of its structure. A model is built
     from `canonical` (the sweep's scene as read) where it has the case's structure, so that
-    every worker, and every run of the sweep, loads the same library from the cache."""
+    every worker, and every run of the sweep, loads the same library from the cache; each case
+    of that structure then continues from canonical's relaxed state (NativeModel.relaxed_start),
+    the same start for every case wherever it runs, so that its numbers do not depend on what
+    the worker solved before. Other structures start each case cold."""
 
     def __init__(self):
         self._models = {}
 
     def for_scene(self, scene, rung: str, nodes: int, families: int = 1, canonical=None):
-        from contractile.reduced.native import NativeModel, structure_of
+        """The model of the scene's structure and the start its cases continue from (None: cold)."""
+        from contractile.reduced.native import NativeLimit, NativeModel, structure_of
 
         key = (structure_of(scene), rung, nodes, families)
         if key not in self._models:
-            source = canonical if canonical is not None and structure_of(canonical) == key[0] else scene
-            self._models[key] = NativeModel(source, nodes, rung, families=families)
+            spec_scene = canonical is not None and structure_of(canonical) == key[0]
+            model = NativeModel(canonical if spec_scene else scene, nodes, rung, families=families)
+            try:
+                start = model.relaxed_start() if spec_scene else None
+            except (NativeLimit, ValueError):  # canonical's own state unreachable, or outside the model's range
+                start = None
+            self._models[key] = model, start
         return self._models[key]
 
 
@@ -98,7 +107,8 @@ def run_case_compiled(scene, out_dir: Path, options: dict, models: CompiledModel
     if why is None:
         check_run(scene, rung, nodes)  # bad input is the same error on either path
         try:
-            result = run_native(scene, models.for_scene(scene, rung, nodes, canonical=canonical))
+            model, start = models.for_scene(scene, rung, nodes, canonical=canonical)
+            result = run_native(scene, model, initial=start)
         except NativeLimit as stop:
             why = f"the compiled path stopped ({stop}); the Python path locates the limit point"
         except results.SceneNotModelled:

@@ -278,7 +278,10 @@ def read_spec(path: Path) -> Spec:
 
 # --- one task ------------------------------------------------------------------
 def finished(case_dir: Path) -> str | None:
-    """The outcome a case folder holds ("result" or "limit"), None if it must run."""
+    """The outcome a case folder holds ("result" or "limit"), None if it must run (case.json, written
+    last, missing too: the run was killed before it could say which path ran the case)."""
+    if not (case_dir / CASE_FILE).exists():
+        return None
     for outcome in ("result", "limit"):
         if (case_dir / OUTCOME_FILES[outcome]).exists():
             return outcome

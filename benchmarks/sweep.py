@@ -1,6 +1,6 @@
 """Sweep throughput: the example spec on the Python path and on the compiled path, and the full field.
 
-    python benchmarks/sweep.py [--nodes 80 12] [--workers 1] [--fullfield-cases 0] [--record]
+    python benchmarks/sweep.py [--nodes 80 12] [--workers 1] [--fullfield-cases 0] [--starts REPEATS] [--record]
 
 Each measurement is one `contractile sweep` (contractile.app.sweep.run) into a
 fresh folder, on a fresh LocalCluster of processes with one thread each; the
@@ -22,6 +22,9 @@ the rest of a case being its scene and its files); the first case's extra (its w
 time over the median: the worker's imports and model build); the dask overhead
 (the clock's time not spent inside cases, per case: scheduling, traffic, the
 workers' start); and the load average. The ratio compiled / Python is the rate's.
+--starts REPEATS also times the example's solves in this process, each from the state the case before
+reached (NativeModel.steady(warm=True): the sweep before its numbers were made independent of the
+order) and each from the runtime's cold start (the sweep now), alternating, at each --nodes.
 --record writes docs/data/sweep.json (benchmarks/record.py).
 """
 
@@ -110,11 +113,49 @@ def measure(text: str, workers: int) -> dict:
             "load_before": load, "load_after": os.getloadavg()[0]}
 
 
+def starts(nodes: int, repeats: int) -> dict:
+    """The example's cases solved in this process by one compiled model, in the spec's order: each from
+    the state the case before reached (steady(warm=True), the sweep before issue 30, whose numbers
+    depended on that order) and each from the runtime's cold start (the sweep now), alternating over
+    `repeats`; the median over repeats of the total, and of the per-case medians [s]."""
+    import copy
+
+    from contractile.reduced.native import NativeModel
+    from contractile.scene import apply_overrides, scene_from_dict
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp, "spec.toml")
+        path.write_text(spec_text(nodes, compiled=True))
+        spec = sweep.read_spec(path)
+    scenes = [scene_from_dict(apply_overrides(copy.deepcopy(spec.scene_raw), list(c.overrides))) for c in spec.cases]
+    model = NativeModel(scene_from_dict(copy.deepcopy(spec.scene_raw)), nodes, spec.options["rung"])
+    spec_start = model.relaxed_start()  # the spec's scene's relaxed state, from the cold start
+    kinds = {"warm": {"warm": True}, "cold": {}, "spec": {"start": spec_start}}
+    totals, medians = {kind: [] for kind in kinds}, {kind: [] for kind in kinds}
+    for _ in range(repeats):
+        for kind, how in kinds.items():
+            walls = []
+            model.steady(scenes[0])  # the same first state for each
+            for scene in scenes:
+                start = time.perf_counter()
+                model.steady(scene, **how)
+                walls.append(time.perf_counter() - start)
+            totals[kind].append(sum(walls))
+            medians[kind].append(statistics.median(walls))
+    out = {kind: {"cases": len(scenes), "total_s": statistics.median(totals[kind]),
+                  "case_median_s": statistics.median(medians[kind])} for kind in totals}
+    out["cold_over_warm"] = out["cold"]["total_s"] / out["warm"]["total_s"]
+    out["spec_over_warm"] = out["spec"]["total_s"] / out["warm"]["total_s"]
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--nodes", type=int, nargs="+", default=[80, 12], help="the shell's elements (the spec has 80)")
     parser.add_argument("--workers", type=int, nargs="+", default=[1])
     parser.add_argument("--fullfield-cases", type=int, default=0, help="full-field cases at 3D medium (0: none)")
+    parser.add_argument("--starts", type=int, default=0, metavar="REPEATS",
+                        help="also time the solves in one process, warm-started from the case before and cold (0: not)")
     parser.add_argument("--record", action="store_true", help="write docs/data/sweep.json")
     args = parser.parse_args()
     print(f"{os.cpu_count()} cores; load average at the start {os.getloadavg()[0]:.2f}")
@@ -138,6 +179,15 @@ def main() -> None:
             print(f"{'':<34} compiled / Python {ratio:.1f}x; the compile (once, cache empty or not): "
                   f"{compiled['compile_s']:.1f} s; {compiled['python_path_cases']} case(s) on the Python path", flush=True)
             rows[f"shell_N{nodes}_workers{workers}"] = {"python": python, "compiled": compiled, "ratio": ratio}
+    if args.starts:
+        for nodes in args.nodes:
+            m = starts(nodes, args.starts)
+            print(f"solves in one process, shell N={nodes}, {m['cold']['cases']} cases: from the case before "
+                  f"{m['warm']['total_s']:.3f} s, from the spec's start {m['spec']['total_s']:.3f} s (x{m['spec_over_warm']:.2f}), "
+                  f"cold {m['cold']['total_s']:.3f} s (x{m['cold_over_warm']:.2f}); per case median "
+                  f"{1e3 * m['warm']['case_median_s']:.2f}, {1e3 * m['spec']['case_median_s']:.2f}, "
+                  f"{1e3 * m['cold']['case_median_s']:.2f} ms", flush=True)
+            rows[f"starts_shell_N{nodes}"] = m
     if args.fullfield_cases:
         for workers in args.workers:
             m = measure(FULLFIELD.format(cases=args.fullfield_cases), workers)

@@ -13,7 +13,7 @@ C (or building the CasADi rung): those are made only when it must be compiled.
     model.steady()              # the relaxed steady outputs (SI)
     model.step_response()       # docs/theory.md §6 protocol: t63_s, t90_s, instant_fraction, the curve
     model.steady(other_scene)   # same structure, other geometry, material or loads
-    model.steady(other, warm=True)  # continued from the last steady state (a sweep's next case)
+    model.steady(other, warm=True)  # continued from the last steady state (a host's own loop of cases)
     model.follow(t, u)          # a host's loop: inputs sampled (or a function of t), held over each interval
     model.state()               # the state reached, as reduced.membrane's unknowns (x [m], q)
 
@@ -28,6 +28,7 @@ import ctypes
 import functools
 import hashlib
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -75,6 +76,15 @@ def source_key(scene, nodes: int, rung: str, families: int) -> str:
     return repr((rung, nodes, families, read, code_version()))
 
 
+@dataclass(frozen=True)
+class Start:
+    """A state of the runtime kept to continue from (NativeModel.relaxed_start): its bytes, the radius
+    its lengths are scaled by, and the counts that reached it."""
+    core: bytes
+    radius: float
+    counts: dict
+
+
 class NativeModel:
     """A rung (reduced.ladder) of an axisymmetric scene's structure, compiled."""
 
@@ -94,6 +104,7 @@ class NativeModel:
         self._core = ctypes.create_string_buffer(self._lib.cx_core_size())
         self._radius = scene.geometry.radius_m  # of the scene the state was reached for
         self._relaxed = False  # the state is a steady() one: steady(warm=True) may continue from it
+        self._base = {}  # the counts of the state a steady(start=...) continued from (counters() leaves them out)
 
     def _sources(self) -> dict[str, str]:
         """The generated C (reduced.codegen) and the runtime's, to compile."""
@@ -125,7 +136,7 @@ class NativeModel:
                                  f"[{parameter.minimum:g}, {parameter.maximum:g}]")
 
     def _initialize(self, theta, u, t: float = 0.0) -> None:
-        self._relaxed = False  # the state is no longer a steady() one
+        self._relaxed, self._base = False, {}  # the state is no longer a steady() one; the runtime counts from 0
         self._check_theta(theta)
         self._check_inputs(u)
         self._call("cx_initialize", self._array(theta), self._array(u), ctypes.c_double(t), ctypes.c_double(self.rtol))
@@ -187,21 +198,34 @@ class NativeModel:
         return x, q
 
     def counters(self) -> dict:
+        """The runtime's counts since the last solve began (a steady(start=...) counts from its start)."""
         counts = (ctypes.c_long * 6)()
         self._lib.cx_counters(self._core, counts)
-        return dict(zip(("steps", "rejected", "factorizations", "residuals", "stability_checks", "margin_iterations"),
-                        counts))
+        return {name: count - self._base.get(name, 0) for name, count in
+                zip(("steps", "rejected", "factorizations", "residuals", "stability_checks", "margin_iterations"), counts)}
 
-    def steady(self, scene=None, warm: bool = False) -> dict:
+    def relaxed_start(self, scene=None) -> Start:
+        """The relaxed steady state of `scene` (the model's own by default) from the cold start, kept:
+        steady(other, start=it) continues from it, bit for bit the same however often it is used."""
+        self.steady(scene)
+        return Start(ctypes.string_at(self._core, ctypes.sizeof(self._core)), self._radius, self.counters())
+
+    def steady(self, scene=None, warm: bool = False, start: Start | None = None) -> dict:
         """The fully relaxed steady state under the scene's loads: the viscous branch carries no
         stress (μ̄_fneq = 0), the load path from the closed-form guess, every step stable.
+        start (relaxed_start): continue from that state instead, as warm does from the last one; the
+        numbers then depend on the start alone, not on what the model solved before.
         warm: where the last call was steady() too, continue from its state instead (parameters
-        and loads moved together, every step stable: a sweep's next case); a limit point on
-        that way starts the load path afresh."""
+        and loads moved together, every step stable: a host's next case); a limit point on
+        that way starts the load path afresh. The numbers then depend on the state it starts from
+        (to the 1e-8 of tests/test_reduced_native.py), so a sweep does not use it (docs/sweep.md)."""
         scene = self.scene if scene is None else scene
         self._check(scene)
         theta, u = theta_of(scene, self.parameters), inputs_of(scene)
         theta[FNEQ] = 0.0
+        if start is not None:
+            ctypes.memmove(self._core, start.core, len(start.core))
+            self._radius, self._relaxed, self._base, warm = start.radius, True, start.counts, True
         if warm and self._relaxed:
             self._check_theta(theta)
             self._check_inputs(u)

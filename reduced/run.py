@@ -132,9 +132,10 @@ def _steady_result(scene, rung: str, state: MembraneState, y: dict, families: in
     return result
 
 
-def run_native(scene, native, past_limit: int = 0, orientation_average: bool = False) -> dict:
+def run_native(scene, native, past_limit: int = 0, orientation_average: bool = False, initial=None) -> dict:
     """The steady result of run_scene from the compiled path (reduced.native.NativeModel `native`, built
-    for the scene's structure, rung and nodes; continued from its last steady state where it has one):
+    for the scene's structure, rung and nodes), from the runtime's cold start or from `initial`
+    (NativeModel.relaxed_start), never from what the model solved before (docs/sweep.md):
     the same quantities from the state it reaches, to the agreement docs/sweep.md measures. A limit point raises NativeLimit (the runtime's last stable load;
     run_scene locates it and writes the limit point); so does a state the runtime cannot reach."""
     rung, nodes = native.rung, native.nodes
@@ -142,7 +143,7 @@ def run_native(scene, native, past_limit: int = 0, orientation_average: bool = F
     if not scene.protocol.steady:
         raise SceneNotModelled("run_native solves the steady state; the time protocol runs on run_scene")
     start = time.perf_counter()
-    outputs = native.steady(scene, warm=True)
+    outputs = native.steady(scene, start=initial)
     x, _ = native.state()
     state = MembraneState(native.layout, MembraneScene.from_scene(scene, relaxed=True), x, 0)
     y = {name: outputs[key] for name, key in zip(OUTPUT_NAMES, OUTPUT_KEYS)}  # the generated C's, no rung built here

@@ -62,7 +62,7 @@ def test_the_time_response_is_the_casadi_models(compiled):
 
 @pytest.mark.slow
 def test_a_warm_steady_state_is_the_cold_one(compiled):
-    """steady(warm=True) continues from the last steady state (a sweep's next case): the same
+    """steady(warm=True) continues from the last steady state (a host's next case): the same
     equilibrium as the load path from its start, for other parameters, loads and spiral angles."""
     rung, _, model = compiled
     others = [load_scene(SPIRAL, [f"fibers.angle_deg={angle}", f"material.mu_feq_ratio={ratio}", f"load.pressure_Pa={p}"])
@@ -72,6 +72,25 @@ def test_a_warm_steady_state_is_the_cold_one(compiled):
     warm = [model.steady(scene, warm=True)["peak_deflection_m"] for scene in others]
     assert warm == pytest.approx(cold, rel=1e-8)
     assert len(set(cold)) == len(cold)  # four different states
+
+
+@pytest.mark.slow
+def test_a_steady_state_from_a_kept_start_depends_on_the_start_alone(compiled):
+    """steady(start=relaxed_start()) (a sweep's case): bit for bit the same whatever the model solved
+    before, the cold equilibrium to 1e-8, and its counts its own (the start's left out)."""
+    rung, _, model = compiled
+    others = [load_scene(SPIRAL, [f"fibers.angle_deg={angle}", f"material.mu_feq_ratio={ratio}", f"load.pressure_Pa={p}"])
+              for angle, ratio, p in ((45, 1, 100), (20, 3, 120), (70, 0.5, 80), (0, 5, 100))]
+    start = model.relaxed_start()
+    cold = [model.steady(scene)["peak_deflection_m"] for scene in others]
+    first = [(model.steady(scene, start=start), model.counters()) for scene in others]
+    model.steady(others[2])
+    again = [(model.steady(scene, start=start), model.counters()) for scene in reversed(others)][::-1]
+    assert first == again
+    assert all(counts["residuals"] > 0 for _, counts in first)
+    model.steady(start=start)  # its own scene: no way to go, so the counts are the move's, not the start's
+    assert model.counters()["residuals"] < start.counts["residuals"]
+    assert [o["peak_deflection_m"] for o, _ in first] == pytest.approx(cold, rel=1e-8)
 
 
 @pytest.mark.slow

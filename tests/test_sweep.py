@@ -270,3 +270,97 @@ def test_the_compiled_path_writes_the_python_paths_files(tmp_path):
         scale = max(np.max(np.abs(python[key])) for _, python in numbers.values())
         for name, (compiled, python) in numbers.items():
             assert np.allclose(compiled[key], python[key], rtol=0, atol=1e-8 * scale), (name, key)
+
+
+# --- reproducible: the same numbers however the cases fall to the workers -------------------------
+REPRODUCIBLE = SPIRAL.replace("num = 4", "num = 8").replace("[0.5, 2, 5]", "[0, 0.5, 1, 2, 3.5, 5]") + "\n"
+TIMINGS = ("wall_s", "cpu_s")
+
+
+def _sweep_command(spec: Path, out: str, workers: int) -> list[str]:
+    """`contractile sweep` as a user types it: the installed command."""
+    return [str(Path(sys.executable).parent / "contractile"), "sweep", str(spec), "--workers", str(workers), "--out", out]
+
+
+def _untimed(value):
+    if isinstance(value, dict):
+        return {k: _untimed(v) for k, v in value.items() if k not in TIMINGS}
+    if isinstance(value, list):
+        return [_untimed(v) for v in value]
+    return value
+
+
+def _files(out: Path) -> dict:
+    """Every file a sweep wrote that holds numbers, as parsed, timings aside: each case's JSON files and the
+    table (its rows without the wall time)."""
+    files = {str(p.relative_to(out)): _untimed(json.loads(p.read_text())) for p in sorted(out.glob("cases/*/*.json"))}
+    files["table.csv"] = [_untimed(row) for row in sweep_table.read_csv(out / "table.csv")]
+    return files
+
+
+def _differences(a: dict, b: dict) -> list[str]:
+    """Where two sweeps' files differ, number by number (==: bit for bit once parsed)."""
+    if set(a) != set(b):
+        return [f"files: {sorted(set(a) ^ set(b))}"]
+    out = []
+
+    def walk(x, y, where):
+        if isinstance(x, dict) and isinstance(y, dict) and set(x) == set(y):
+            for k in x:
+                walk(x[k], y[k], f"{where}/{k}")
+        elif isinstance(x, list) and isinstance(y, list) and len(x) == len(y):
+            for k, (u, v) in enumerate(zip(x, y)):
+                walk(u, v, f"{where}/{k}")
+        elif not (x == y and type(x) is type(y)):
+            out.append(f"{where}: {x!r} != {y!r}")
+
+    for name in a:
+        walk(a[name], b[name], name)
+    return out
+
+
+@pytest.fixture(scope="module")
+def reproducible(tmp_path_factory):
+    """The spec, and one sweep of it run whole on one worker (every case after another in one process)."""
+    folder = tmp_path_factory.mktemp("reproducible")
+    spec = folder / "spec.toml"
+    spec.write_text(REPRODUCIBLE)
+    proc = subprocess.run(_sweep_command(spec, "one", 1), cwd=folder, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    files = _files(folder / "one")
+    assert len([f for f in files if f.endswith("result.json")]) == 48
+    assert all(f["path"] == "compiled" for name, f in files.items() if name.endswith("case.json"))
+    return spec, files
+
+
+@pytest.mark.slow
+def test_two_sweeps_give_the_same_numbers_bit_for_bit_however_the_cases_fall(reproducible, tmp_path):
+    """The spec on one worker and on two (the cases falling otherwise, each worker's compiled model
+    solving other cases before): every number of every case file and of the table equal, bit for bit."""
+    spec, one = reproducible
+    proc = subprocess.run(_sweep_command(spec, str(tmp_path / "two"), 2), cwd=tmp_path, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert _differences(one, _files(tmp_path / "two")) == []
+
+
+@pytest.mark.slow
+def test_a_killed_sweep_and_its_rerun_give_the_numbers_of_a_whole_one(reproducible, tmp_path):
+    """`contractile sweep` on two workers killed (SIGKILL, the whole process group) once a case is written,
+    then the same command: the rerun runs the rest, and every number equals the whole sweep's, bit for bit."""
+    spec, one = reproducible
+    out = tmp_path / "killed"
+    proc = subprocess.Popen(_sweep_command(spec, str(out), 2), cwd=tmp_path, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 300
+        while not list(out.glob("cases/*/case.json")) and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.005)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    done = sum(sweep.finished(case) is not None for case in out.glob("cases/*"))
+    assert 1 <= done < 48, f"{done} of 48 cases finished before the kill"
+    rerun = subprocess.run(_sweep_command(spec, str(out), 2), cwd=tmp_path, capture_output=True, text=True)
+    assert rerun.returncode == 0, rerun.stderr
+    assert f"{48 - done} to run" in rerun.stdout or f"{48 - done} to run" in rerun.stderr
+    assert _differences(one, _files(out)) == []
