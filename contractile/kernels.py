@@ -4,8 +4,8 @@ The full-field solver calls the material law at every quadrature point of
 every Newton iteration, so the one-point Function is generated as C by
 CasADi, compiled once with the system C compiler (cached by the hash of the
 generated source) and driven by a small C loop over the points (contractile/pointloop.py):
-on x86_64 with AVX2 four points per pass (3x the one-point loop's rate,
-docs/fullfield.md), else one (`Kernel.lanes`). Without a C
+on x86_64 with AVX2 four points per pass (faster than the one-point loop: docs/fullfield.md
+measures it), else one (`Kernel.lanes`). Without a C
 compiler the same Function runs through CasADi's own `map` (slower, same
 numbers); `Kernel.backend` says which one is in use.
 

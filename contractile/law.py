@@ -92,7 +92,7 @@ def solid_energy(F, a0, N, q, Em, Ef, p):
 def isochoric_invariants(F, a0, N):
     """Ī1, J, I4, K of an F built with det F = 1 for every value of its arguments (the shell's
     layers, reduced/shell.py): J ≡ 1, so Ī1 = tr C and K = |cof(F) N|², the same values and
-    derivatives as solid_invariants without J^(−2/3) and J⁻² (27 % of the shell's residual)."""
+    derivatives as solid_invariants without J^(−2/3) and J⁻² (what that saves of the shell's residual: docs/reduced.md)."""
     C = F.T @ F
     cofN = cofactor(F) @ N
     return ca.trace(C), 1, ca.dot(a0, C @ a0), ca.dot(cofN, cofN)

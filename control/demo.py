@@ -1,7 +1,7 @@
 """The tracking task of `contractile control demo`: both fields, the accurate FMU as the plant.
 
 Scene: radial fibers (circle-radial-fiber12) in `nominal` field mode, so that the matrix field
-raises the sheet towards a real pull-in (about 11.2 MV/m at 100 Pa, static_map) and the fiber
+raises the sheet towards a real pull-in (static_map locates it) and the fiber
 field lowers it; the viscous branch on. Reference: the passive peak, with steps of +0.4, −0.4,
 +0.2, −0.2 mm at 0.5, 1.5, 2.5, 3.5 s and a 0.1 mm sine at 0.25 Hz on top. The controller
 previews it: each sample it gets the reference over its horizon ahead.

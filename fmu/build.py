@@ -47,9 +47,9 @@ WINDOWS_CFLAGS = ("-O2", "-shared", "-std=c99")  # a DLL exports what FMI2_Expor
 
 
 # Each rung's elements by default. The shell's 12 are the coarsest that meet 1 % on the steady
-# peak and 2 % on t90 against the full field on the default scene (N = 10 misses t90 by 2.9 %;
+# peak and 2 % on t90 against the full field on the default scene (N = 10 misses t90;
 # tests/test_fmu_default.py measures both, docs/fmu.md quotes them); no N brings the membrane
-# within 1 % there (+15.6 %: it has no bending).
+# within 1 % there (it has no bending).
 DEFAULT_NODES = {"cap": 1, "membrane": 40, "shell": 12}
 
 

@@ -4,17 +4,16 @@ and the minimum-norm move of u onto prescribed J̄ values.
 With κ = 10³ μ a dilatation error of 1 % is a hydrostatic stress of 10 μ,
 far above the membrane stresses. Two places meet such errors:
 
-- A state interpolated from a coarser mesh (fullfield/sequence.py) has
-  J̄ = 1 ± 3.5 % in the rim's bending layer. Measured on circle-passive,
-  coarse → medium: 1001 of the tangent's 4812 pivots negative, and Newton
-  diverges. Moved onto J̄ = 1 (three Gauss–Newton iterations, 3e-2 → 1e-4 →
-  4e-9 → 2e-15), the tangent is positive definite and the residual 200x smaller.
+- A state interpolated from a coarser mesh (fullfield/sequence.py) has J̄ a
+  few per cent off 1 in the rim's bending layer: its tangent has negative
+  pivots, and Newton diverges. Moved onto J̄ = 1 (three Gauss–Newton
+  iterations), the tangent is positive definite and the residual far smaller
+  (docs/fullfield.md).
 - A full Newton step changes J̄ by B du + O(du²): a linearised rotation θ
   changes J by θ². The second-order correction of SQP methods restores
   J̄(u + du) to J̄(u) + B du, so the step keeps its first-order volume change
-  and loses only the spurious one (fullfield/solver.py). Measured from the
-  interpolated medium state: Newton diverges without it, converges in 6
-  iterations with it.
+  and loses only the spurious one (fullfield/solver.py). From an interpolated
+  state Newton diverges without it and converges with it (docs/fullfield.md).
 
 The move is δ = −Bᵀ (B Bᵀ)⁻¹ (J̄ − target), the least-squares change of the
 free dofs; B Bᵀ couples elements that share a node (n_el × n_el, sparse,

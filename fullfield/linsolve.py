@@ -129,7 +129,7 @@ class Factorization:
             # refinement after every solve tripled a solve's cost at paper without lowering its
             # residual (1.2e-11 either way, measured): refine only where pivots were perturbed
             # (iparm 8 = 0). The two-level factorization (iparm 24 = 1) was measured and not
-            # kept: no faster on one core, 63 MiB more at paper (docs/fullfield.md)
+            # kept: no faster on one core, more memory at paper (docs/fullfield.md)
             pardiso.libmkl.pardisoinit(pardiso.pt.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)),
                                        ctypes.byref(ctypes.c_int32(pardiso.mtype)),
                                        pardiso.iparm.ctypes.data_as(ctypes.POINTER(ctypes.c_int32)))
@@ -139,8 +139,8 @@ class Factorization:
 
 
 # Preconditioned Krylov iterations a reused factorization may take before the tangent is factored
-# anew: about a quarter of a factorization's cost at paper (one apply 0.1 s, one factorization
-# 3.8 s, docs/fullfield.md)
+# anew: about a quarter of a factorization's cost at paper (an apply's and a factorization's
+# costs: docs/fullfield.md)
 KRYLOV_BUDGET = 10
 
 

@@ -27,7 +27,7 @@ CHUNK = 4096  # elements per pass of the point kernel and the element loop (Soli
 
 
 def determinant(F: np.ndarray) -> np.ndarray:
-    """det F of (..., 3, 3) by its cofactor expansion (np.linalg.det factors each matrix: 7x slower)."""
+    """det F of (..., 3, 3) by its cofactor expansion (np.linalg.det factors each matrix, which is slower)."""
     return (F[..., 0, 0] * (F[..., 1, 1] * F[..., 2, 2] - F[..., 1, 2] * F[..., 2, 1])
             - F[..., 0, 1] * (F[..., 1, 0] * F[..., 2, 2] - F[..., 1, 2] * F[..., 2, 0])
             + F[..., 0, 2] * (F[..., 1, 0] * F[..., 2, 1] - F[..., 1, 1] * F[..., 2, 0]))

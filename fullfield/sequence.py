@@ -2,7 +2,7 @@
 interpolated state.
 
 A fine level's load path costs about as many Newton iterations as a coarse
-one's, each 8–20x dearer. The steady state under the full load does not
+one's, each far dearer. The steady state under the full load does not
 depend on the path (hyperelastic, viscous branch relaxed), so a level can
 instead start from the next coarser level's converged state, interpolated
 onto its nodes, and solve the full load at once (fullfield/steady.py).

@@ -33,8 +33,8 @@ PROJECTIONS = 3
 # When Newton from the interpolated state fails (an indefinite interpolated tangent, as on
 # the rectangles' free edges), pseudo-transient continuation with λ0 = 1e-3 takes over.
 PSEUDO_TRANSIENT = {"shift": 1e-3, "max_iter": 40}
-# Newton from the coarser state converges in 4–8 iterations where it converges at all:
-# past 10 the pseudo-transient takes over.
+# Newton from the coarser state converges within a handful of iterations where it converges at
+# all (docs/fullfield.md): past 10 the pseudo-transient takes over.
 SEQUENCED_NEWTON = {"max_iter": 10}
 
 

@@ -35,7 +35,7 @@ from contractile.fullfield.solver import NewtonFailure, newton
 from contractile.fullfield.steady import follow, newton_options, solve_steady
 from contractile.fullfield import sdirk2
 
-# in units of η̄; second order, this schedule's t90 is within 0.03 % of its limit (docs/fullfield.md)
+# in units of η̄; second order, this schedule's t90 is close to its limit (docs/fullfield.md measures it)
 FIRST_STEP, GROWTH, LARGEST_STEP, SMALLEST_STEP = 2e-2, 1.1, 0.2, 1e-6
 # Relaxed: no ln λv moved by more than this in a step (at a step ≥ η̄/200 the branch's elastic log
 # strain is then below 4e-7); from there the steps grow by RELAXED_GROWTH with no cap.

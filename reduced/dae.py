@@ -154,8 +154,8 @@ def instant_state(scene, model: ReducedModel) -> np.ndarray:
     """z right after the field step, q held: followed from the passive state by
     continuation in the field with the stability check (reduced.steady.follow).
     A bare Newton solve from the passive state can land on an unstable
-    equilibrium: it does for circle-circumferential-fiber12 (peak 3.0016 mm,
-    indefinite Hessian, against the stable 3.1785 mm)."""
+    equilibrium: it does for circle-circumferential-fiber12 (a lower peak with an
+    indefinite Hessian, beside the stable one)."""
     if not scene.is_active:
         return model.z0
     data = MembraneScene.from_scene(scene, relaxed=False)

@@ -11,8 +11,8 @@ or the field √τ E at full pressure) as an unknown, the path y = (x/R, τ)
 t the unit secant of the last two points, y_pred = y_k + Δs t; the first
 step away from the limit state prescribes the apex height instead (the
 secant is not known yet). Apex-height control alone fails where the path
-turns in height: past voltage pull-in it does, about 7 % above the limit
-state's height (membrane, N = 20). ∇Π is affine in τ in both stages (the
+turns in height: past voltage pull-in it does, a little above the limit
+state's height. ∇Π is affine in τ in both stages (the
 pressure's work is linear in p, the field energies in E²), so ∂∇Π/∂τ is the
 difference of two residual evaluations. Each point carries its stability
 under load control: past the limit point the Hessian is indefinite, the
