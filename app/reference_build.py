@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import json
+import os
 import platform
 import tempfile
 import time
@@ -269,7 +270,8 @@ def build(names: list[str] | None, out_dir: Path, client, log=print) -> Path:
         "tolerance_peak_deflection": TOLERANCE,
         "newton": {"rtol": defaults[0], "max_iter": defaults[1]},
         "studies": {"axisymmetric": list(AXI_STUDY), "solid": list(SOLID_STUDY), "solid_time_study": SOLID_TIME_STUDY_LEVEL},
-        "machine": {"python": platform.python_version(), "platform": platform.platform(), "processor": platform.machine()},
+        "machine": {"python": platform.python_version(), "platform": platform.platform(), "processor": platform.machine(),
+                    "load_average_1min": os.getloadavg()[0]},  # as the build ends
         "versions": versions(),
         "entries": sorted(old + entries, key=lambda e: (e["scene"], e["protocol"])),
     }

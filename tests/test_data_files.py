@@ -15,8 +15,9 @@ from doc_figures import ROOT
 
 
 def committed_data_files() -> list[str]:
+    """Every JSON file under docs/, and the reference dataset's manifest (its entries' record)."""
     listed = subprocess.run(["git", "ls-files", "docs"], cwd=ROOT, capture_output=True, text=True, check=True).stdout
-    return sorted(name for name in listed.split() if name.endswith(".json"))
+    return sorted(name for name in listed.split() if name.endswith(".json")) + ["reference/fullfield/manifest.json"]
 
 
 def problems(data: dict) -> list[str]:
