@@ -34,7 +34,7 @@ def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, 
     the Armijo test would stall Newton (docs/fullfield.md).
     Converged when |R|_inf <= rtol * force_scale; diverged when |R| exceeds
     `diverged` times the larger of its start and force_scale (from a flat
-    sheet the first step raises |R| by 1e3-1e5 over a small load step's start
+    sheet the first step raises |R| by orders of magnitude over a small load step's start
     and is still the right step). Also converged, at the round-off floor, when
     the Newton correction is below utol * max_move while |R| <= floor_rtol *
     force_scale: on fine meshes the floor set by the stiff volumetric forces

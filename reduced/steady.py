@@ -107,8 +107,8 @@ def follow(rung, data, x0, stage: str, q, first=START_FRACTION, smallest=1e-5):
     guess) or `field` (√τ E), by contractile.continuation with this module's Newton.
 
     Starts at 1 % of the pressure, where the membrane's guess (Hencky's
-    paraboloid) is within 0.3 % (from a start at 10 % Newton can wander through
-    indefinite Hessians to a saddle). A converged state
+    paraboloid) is close; from a larger start Newton can wander through
+    indefinite Hessians to a saddle (docs/reduced.md). A converged state
     that is not a stable minimum is rejected like a failed step."""
     def loads(tau):
         return (tau * data.pressure, 0.0) if stage == "pressure" else (data.pressure, np.sqrt(tau))
