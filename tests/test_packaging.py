@@ -19,7 +19,18 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-SOURCES = ("pyproject.toml", "README.md", "contractile", "fullfield", "reduced", "fmu", "reference")
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
+
+
+def sources() -> list[str]:
+    """What the build reads: pyproject.toml, the README, and every folder a package is installed from."""
+    with open(ROOT / "pyproject.toml", "rb") as f:
+        folders = tomllib.load(f)["tool"]["setuptools"]["package-dir"].values()
+    return ["pyproject.toml", "README.md", "contractile", *sorted(set(folders))]
 
 
 def _pip(python: str | Path, *args: str, cwd: Path) -> subprocess.CompletedProcess:
@@ -31,7 +42,7 @@ def _pip(python: str | Path, *args: str, cwd: Path) -> subprocess.CompletedProce
 def wheel(tmp_path_factory) -> Path:
     work = tmp_path_factory.mktemp("wheel")
     (work / "src").mkdir()
-    for name in SOURCES:
+    for name in sources():
         source = ROOT / name
         copy = shutil.copytree if source.is_dir() else shutil.copy2
         copy(source, work / "src" / name, **({"ignore": shutil.ignore_patterns("__pycache__")} if source.is_dir() else {}))
