@@ -164,12 +164,16 @@ int main(int argc, char** argv) {
         }
         qsort(read, steps * repeats, sizeof(double), compare);
         qsort(per_step, repeats, sizeof(double), compare);
-        double worst_at_s = worst_at * h;
+        double worst_at_s = worst_at * h, mean = 0.0;
+        for (long k = 0; k < steps; ++k) mean += worst[k] / steps;
         qsort(worst, steps, sizeof(double), compare);
-        printf("mean_step_s=%.6g median_step_s=%.6g worst_step_s=%.6g worst_at_s=%.6g worst_after_first_s=%.6g "
-               "median_read_s=%.6g peak_deflection_m=%.17g volume_m3=%.17g min_principal_stress_Pa=%.17g "
-               "pullin_margin=%.17g\n", per_step[repeats / 2], worst[steps / 2], worst[steps - 1], worst_at_s,
-               worst_later, read[steps * repeats / 2], y[0], y[1], y[4], y[5]);
+        /* the steps' costs (each its median over the repeats): mean, median, 99th percentile, worst;
+         * and the wall time per step of a whole run (its median over the repeats), the noise in */
+        printf("mean_step_s=%.6g median_step_s=%.6g p99_step_s=%.6g worst_step_s=%.6g worst_at_s=%.6g "
+               "worst_after_first_s=%.6g wall_step_s=%.6g median_read_s=%.6g peak_deflection_m=%.17g volume_m3=%.17g "
+               "min_principal_stress_Pa=%.17g pullin_margin=%.17g\n", mean, worst[steps / 2],
+               worst[(long)(0.99 * (steps - 1))], worst[steps - 1], worst_at_s, worst_later, per_step[repeats / 2],
+               read[steps * repeats / 2], y[0], y[1], y[4], y[5]);
         free(whole), free(read), free(per_step), free(worst);
         return 0;
     }

@@ -234,14 +234,20 @@ def generate(scene, nodes: int = 40, rung: str = DEFAULT_RUNG, families: int = 1
                     ["w", "u", "theta", "dw", "du"], ["drate"]),
     ]
     relaxed_q_function = ca.Function("gen_relaxed_q", [w, theta], [relaxed_q], ["w", "theta"], ["q"])
+    # G is linear in c: J(c) = J(c') + (c − c') ∂J/∂c, with ∂J/∂c = −∂rate/∂w in the q rows (J's
+    # sparsity, zero elsewhere), so that the runtime moves a kept Jacobian to another c without a
+    # Jacobian evaluation
+    J_c = ca.project(ca.jacobian(ca.jacobian(G, c), w), J.sparsity())
     functions = [
         ca.Function("gen_residual", args, [G], names, ["g"]),
         ca.Function("gen_jacobian", args, [J], names, ["J"]),
+        ca.Function("gen_jacobian_c", [w, u, theta], [J_c], ["w", "u", "theta"], ["J_c"]),
         ca.Function("gen_rate", [w, u, theta], [rate], ["w", "u", "theta"], ["rate"]),
         ca.Function("gen_outputs", [w, u, theta], [outputs], ["w", "u", "theta"], ["y"]),
         relaxed_q_function,
         *directional,
     ]
+    functions = [_compact(f) for f in functions]
     sp = J.sparsity()
     jac_row, jac_col = np.array(sp.get_triplet()[0]), np.array(sp.get_triplet()[1])
     lower, upper = int(max(0, (jac_row - jac_col).max())), int(max(0, (jac_col - jac_row).max()))
@@ -263,6 +269,16 @@ def generate(scene, nodes: int = 40, rung: str = DEFAULT_RUNG, families: int = 1
     return GeneratedModel(scene.name, rung_name, layout, viscous, functions, order, w.numel(), len(q_index), q_index, z_rows,
                           jac_row, jac_col, lower, upper, weights, theta_default, input_start, w_start,
                           start_pressure, bool(true_mode), parameters)
+
+
+def _compact(f: ca.Function) -> ca.Function:
+    """f in SX with its common subexpressions shared. The shell's expressions are MX, through one
+    element Function mapped over the elements: expanded, the generated C has no copies between
+    element calls and computes only the outputs each function uses; shared, a node's sin, cos and
+    exp are evaluated once, not once per element that touches it (docs/fmu.md, "Where the time goes")."""
+    f = f.expand()
+    inputs = f.sx_in()
+    return ca.Function(f.name(), inputs, ca.cse(f.call(inputs)), f.name_in(), f.name_out())
 
 
 def _c_array(ctype: str, name: str, values) -> str:

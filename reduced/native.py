@@ -187,10 +187,10 @@ class NativeModel:
         return x, q
 
     def counters(self) -> dict:
-        counts = (ctypes.c_long * 6)()
+        counts = (ctypes.c_long * 7)()
         self._lib.cx_counters(self._core, counts)
-        return dict(zip(("steps", "rejected", "factorizations", "residuals", "stability_checks", "margin_iterations"),
-                        counts))
+        return dict(zip(("steps", "rejected", "factorizations", "residuals", "stability_checks", "margin_iterations",
+                         "jacobians"), counts))
 
     def steady(self, scene=None, warm: bool = False) -> dict:
         """The fully relaxed steady state under the scene's loads: the viscous branch carries no

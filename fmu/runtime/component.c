@@ -34,7 +34,7 @@ static int parameter(cx_component* c, unsigned vr, unsigned* k) {
 
 /* A state the FMU cannot continue from: Error, and only terminate, reset, free and FMU states follow. */
 static int fail(cx_component* c, const char* what) {
-    snprintf(c->message, sizeof c->message, "%s: %s", what, c->core.message);
+    snprintf(c->message, sizeof c->message, "%s: %s", what, cx_message(&c->core));
     c->phase = CX_FAILED;
     return CX_REFUSED;
 }
@@ -47,7 +47,7 @@ static int discard(cx_component* c, const char* what) {
     for (int k = 0; k < CX_NU && n < sizeof c->message; ++k)
         n += (size_t)snprintf(c->message + n, sizeof c->message - n, "%s %s = %g%s", k ? "," : "", INPUT_NAMES[k],
                               c->core.u[k], INPUT_UNITS[k]);
-    if (n < sizeof c->message) snprintf(c->message + n, sizeof c->message - n, "): %s", c->core.message);
+    if (n < sizeof c->message) snprintf(c->message + n, sizeof c->message - n, "): %s", cx_message(&c->core));
     return CX_DISCARDED;
 }
 
@@ -96,7 +96,7 @@ static int initialize(cx_component* c) {
         memcpy(in->u, c->u_set, sizeof in->u);
         in->t_start = c->t_start, in->rtol = c->rtol, in->done = 1;
         in->result = cx_initialize(&c->core, c->theta, c->u_set, c->t_start, c->rtol);
-        snprintf(in->message, sizeof in->message, "%s", in->result ? c->core.message : "");
+        snprintf(in->message, sizeof in->message, "%s", in->result ? cx_message(&c->core) : "");
         c->q_pending = 0;
         c->y_valid = c->margin_valid = 0;
     }
@@ -172,7 +172,7 @@ int cx_get_value(cx_component* c, unsigned vr, double* value) {
     unsigned k = vr - CX_VR_OUTPUT;
     if (k == CX_NY) {
         if (!c->margin_valid) {
-            if (cx_margin(&c->core, &c->y[CX_NY])) return cx_refuse(c, "%s", c->core.message);
+            if (cx_margin(&c->core, &c->y[CX_NY])) return cx_refuse(c, "%s", cx_message(&c->core));
             c->margin_valid = 1;
         }
     } else if (!c->y_valid) {
@@ -312,7 +312,7 @@ int cx_get_directional(cx_component* c, const unsigned* unknowns, size_t n_unkno
     }
     int result = update(c);
     if (result) return result;
-    if (cx_directional(&c->core, dq, du, dy, drate)) return cx_refuse(c, "%s", c->core.message);
+    if (cx_directional(&c->core, dq, du, dy, drate)) return cx_refuse(c, "%s", cx_message(&c->core));
     for (size_t i = 0; i < n_unknowns; ++i) {
         unsigned vr = unknowns[i];
         if (vr >= CX_VR_OUTPUT && vr < CX_VR_OUTPUT + CX_NY) sensitivity[i] = dy[vr - CX_VR_OUTPUT];
@@ -381,7 +381,8 @@ cx_status cx_set_state(cx_instance* inst, const void* state) {
     if (foreign(inst, state)) return CX_ERROR;
     if (saved->model_exchange != inst->c.model_exchange)
         return cx_error(inst, "SetFMUState: the state belongs to an instance of the other interface type");
-    memcpy(&inst->c, saved, CX_STATE_BYTES); /* the instance keeps its own scratch memory */
+    memcpy(&inst->c, saved, CX_STATE_BYTES); /* the instance keeps its own scratch memory, */
+    cx_restored(&inst->c.core);              /* which no longer belongs to its state */
     return CX_OK;
 }
 

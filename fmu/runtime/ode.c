@@ -215,3 +215,7 @@ int cx_directional(cx_core* s, const double* dq, const double* du, double* dy, d
     }
     return 0;
 }
+
+const char* cx_message(const cx_core* s) { return s->message; }
+
+void cx_restored(cx_core* s) { (void)s; }

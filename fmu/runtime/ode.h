@@ -48,5 +48,7 @@ int cx_set_q(cx_core* s, const double* q);
 void cx_get_q(const cx_core* s, double* q);
 void cx_nominals(const cx_core* s, double* nominals); /* |x| at the start, per state */
 int cx_directional(cx_core* s, const double* dq, const double* du, double* dy, double* drate);
+const char* cx_message(const cx_core* s);
+void cx_restored(cx_core* s); /* the state part was copied in: nothing of the scratch depends on it */
 
 #endif

@@ -47,6 +47,9 @@
 #define A(a, i, j) (a)[(i) * CX_LDAB + ((j) - (i) + CX_KL)]
 
 static int imin(int a, int b) { return a < b ? a : b; }
+/* fmax for the loops a step runs through (libm's is a call): a NaN in b is passed over, as
+ * fmax does; the callers check what they got for finiteness. */
+static double larger(double a, double b) { return b > a ? b : a; }
 
 static double newton_tolerance(const cx_core* s) {
     double tol = 1e-3 * s->rtol;
@@ -64,57 +67,80 @@ static int eval_residual(cx_core* s, const double* w, const double* b, double c,
     const double* arg[CX_SZ_ARG + 1] = {w, b, &c, u, theta};
     double* res[CX_SZ_RES + 1] = {g};
     s->residuals++;
-    if (gen_residual(arg, res, s->iw, s->work, 0)) return -1;
+    if (gen_residual(arg, res, s->scratch.iw, s->scratch.work, 0)) return -1;
     return all_finite(g, CX_NW) ? 0 : -1;
 }
 
-/* LU with partial pivoting inside the band; row i holds columns i-KL .. i+KL+KU. */
+#define CX_KW (CX_KL + CX_KU) /* U's width above the diagonal, pivoting's fill included */
+#if defined(__GNUC__) /* GCC and Clang: unroll the band's fixed-length loops, which -O2 leaves rolled */
+#define UNROLLED _Pragma("GCC unroll 32")
+#else
+#define UNROLLED
+#endif
+
+/* LU with partial pivoting inside the band; row i holds columns i-KL .. i+KL+KU. Then the
+ * copies the solve reads (solver.h). */
 static int band_factor(cx_band_lu* lu) {
     double* a = lu->a;
     for (int k = 0; k < CX_NW; ++k) {
-        int last = imin(k + CX_KL, CX_NW - 1), jmax = imin(k + CX_KL + CX_KU, CX_NW - 1), p = k;
+        int last = imin(k + CX_KL, CX_NW - 1), p = k;
         double best = fabs(A(a, k, k));
         for (int i = k + 1; i <= last; ++i)
             if (fabs(A(a, i, k)) > best) best = fabs(A(a, i, k)), p = i;
         lu->pivot[k] = p;
         if (!(best > 0.0) || !isfinite(best)) return -1;
-        if (p != k)
-            for (int j = k; j <= jmax; ++j) {
-                double tmp = A(a, k, j);
-                A(a, k, j) = A(a, p, j);
-                A(a, p, j) = tmp;
+        /* rows k and p, and the updates below, over the band's full width KW: past the matrix's
+         * last column the band's storage holds zeros, which stay zero */
+        double* restrict row_k = &A(a, k, k);
+        if (p != k) {
+            double* restrict row_p = &A(a, p, k);
+            UNROLLED for (int j = 0; j <= CX_KW; ++j) {
+                double tmp = row_k[j];
+                row_k[j] = row_p[j];
+                row_p[j] = tmp;
             }
-        for (int i = k + 1; i <= last; ++i) {
-            double l = A(a, i, k) / A(a, k, k);
-            A(a, i, k) = l;
-            if (l != 0.0)
-                for (int j = k + 1; j <= jmax; ++j) A(a, i, j) -= l * A(a, k, j);
         }
-        while (jmax > k && A(a, k, jmax) == 0.0) --jmax;
-        lu->last[k] = jmax;
+        const double inverse = 1.0 / row_k[0];
+        double* l = lu->lower + k * CX_KL;
+        for (int i = 0; i < CX_KL; ++i) l[i] = 0.0;
+        for (int i = k + 1; i <= last; ++i) {
+            double* restrict row_i = &A(a, i, k);
+            const double m = row_i[0] * inverse;
+            l[i - k - 1] = m;
+            if (m != 0.0) {
+                row_i[0] = m;
+                UNROLLED for (int j = 1; j <= CX_KW; ++j) row_i[j] -= m * row_k[j];
+            }
+        }
+        lu->inverse[k] = inverse;
     }
+    for (int k = 0; k < CX_NW; ++k) /* U's column k, rows k-KW .. k-1 */
+        for (int m = 0; m < CX_KW; ++m) {
+            int i = k - CX_KW + m;
+            lu->upper[k * CX_KW + m] = i >= 0 ? A(a, i, k) : 0.0;
+        }
     return 0;
 }
 
-/* x := (LU)^-1 x. L's column k runs down the band with stride LDAB - 1, U's row k is contiguous. */
+/* x := (LU)^-1 x, column by column in both sweeps, in a copy padded with zeros (KW before, KL
+ * after): every column's update has the band's fixed length and no reduction, so that the
+ * compiler unrolls and vectorizes it. */
 static void band_solve(const cx_band_lu* restrict lu, double* restrict x) {
-    const double* restrict a = lu->a;
+    double y[CX_KW + CX_NW + CX_KL] = {0.0}, *restrict v = y + CX_KW;
+    memcpy(v, x, sizeof(double) * CX_NW);
     for (int k = 0; k < CX_NW; ++k) {
-        int p = lu->pivot[k], last = imin(k + CX_KL, CX_NW - 1);
-        if (p != k) {
-            double tmp = x[k];
-            x[k] = x[p];
-            x[p] = tmp;
-        }
-        const double xk = x[k], *l = a + (k + 1) * (CX_LDAB - 1) + k + CX_KL;
-        for (int i = k + 1; i <= last; ++i, l += CX_LDAB - 1) x[i] -= *l * xk;
+        const int p = lu->pivot[k];
+        const double vk = v[p], *restrict l = lu->lower + k * CX_KL;
+        v[p] = v[k];
+        v[k] = vk;
+        UNROLLED for (int i = 0; i < CX_KL; ++i) v[k + 1 + i] -= l[i] * vk;
     }
     for (int k = CX_NW - 1; k >= 0; --k) {
-        const double* u = a + k * (CX_LDAB - 1) + CX_KL;  /* u[j] = U(k, j) */
-        double sum = x[k];
-        for (int j = k + 1; j <= lu->last[k]; ++j) sum -= u[j] * x[j];
-        x[k] = sum / u[k];
+        const double vk = v[k] * lu->inverse[k], *restrict u = lu->upper + k * CX_KW;
+        v[k] = vk;
+        UNROLLED for (int m = 0; m < CX_KW; ++m) v[k - CX_KW + m] -= u[m] * vk;
     }
+    memcpy(x, v, sizeof(double) * CX_NW);
 }
 
 /* The stage Jacobian's nonzeros at w and c (b does not enter it). Its equilibrium rows do
@@ -124,7 +150,8 @@ static int jacobian(cx_core* s, const double* w, double c, const double* u, cons
     for (int i = 0; i < CX_NQ; ++i) q[i] = w[CX_Q_INDEX[i]];
     const double* arg[CX_SZ_ARG + 1] = {w, q, &c, u, theta};
     double* res[CX_SZ_RES + 1] = {nonzeros};
-    return gen_jacobian(arg, res, s->iw, s->work, 0) || !all_finite(nonzeros, CX_NNZ) ? -1 : 0;
+    s->jacobians++;
+    return gen_jacobian(arg, res, s->scratch.iw, s->scratch.work, 0) || !all_finite(nonzeros, CX_NNZ) ? -1 : 0;
 }
 
 static int lu_of(cx_core* s, cx_band_lu* lu, const double* nonzeros) {
@@ -140,14 +167,43 @@ static int factor_into(cx_core* s, cx_band_lu* lu, const double* w, double c, co
     return jacobian(s, w, c, u, theta, nonzeros) ? -1 : lu_of(s, lu, nonzeros);
 }
 
-/* The integrator's factorization, kept across Newton calls. */
-static int factor(cx_core* s, const double* w, double c, const double* u, const double* theta) {
-    s->lu_valid = s->lu_slow = 0;
+/* The kept Jacobian's LU, in the scratch memory: factored again after a restore (cx_restored),
+ * from the same nonzeros, so that a restored state continues bit for bit. */
+static int kept_lu(cx_core* s) {
+    if (s->scratch.lu_ready) return 0;
+    if (lu_of(s, &s->scratch.lu, s->jacobian)) return -1;
+    s->scratch.lu_ready = 1;
+    return 0;
+}
+
+/* The kept Jacobian becomes `nonzeros` (a Jacobian at c); its LU, the integrator's, is factored
+ * when a correction first needs it (kept_lu): after a stability check, in the next step. */
+static void keep(cx_core* s, const double* nonzeros, double c) {
+    s->lu_slow = s->scratch.lu_ready = 0;
     s->rho = LU_SLOW; /* not yet observed */
-    if (factor_into(s, &s->lu, w, c, u, theta)) return -1;
+    if (nonzeros != s->jacobian) memcpy(s->jacobian, nonzeros, sizeof s->jacobian);
     s->lu_c = c;
     s->lu_valid = 1;
-    return 0;
+}
+
+/* The integrator's factorization, kept across Newton calls: the stage Jacobian at w. */
+static int factor(cx_core* s, const double* w, double c, const double* u, const double* theta) {
+    s->lu_valid = 0;
+    if (jacobian(s, w, c, u, theta, s->jacobian)) return -1;
+    keep(s, s->jacobian, c);
+    return kept_lu(s);
+}
+
+/* The kept Jacobian moved to another c: J(c) = J(lu_c) + (c - lu_c) dJ/dc, with dJ/dc (the q
+ * rows' -d(rate)/dw) at w, a fraction of a Jacobian's cost; the equilibrium rows stay. */
+static int move_c(cx_core* s, const double* w, double c, const double* u, const double* theta) {
+    const double* arg[CX_SZ_ARG + 1] = {w, u, theta};
+    double *dj = s->scratch.nonzeros, *res[CX_SZ_RES + 1] = {dj};
+    s->lu_valid = 0;
+    if (gen_jacobian_c(arg, res, s->scratch.iw, s->scratch.work, 0) || !all_finite(dj, CX_NNZ)) return -1;
+    for (int k = 0; k < CX_NNZ; ++k) s->jacobian[k] += (c - s->lu_c) * dj[k];
+    keep(s, s->jacobian, c);
+    return kept_lu(s);
 }
 
 #define KW (CX_KB + 1)
@@ -158,8 +214,9 @@ static int factor(cx_core* s, const double* w, double c, const double* u, const 
  * Its unpivoted LDL^T goes into k; returns 1 when every pivot is positive, i.e. K is
  * positive definite (Sylvester) and the state a stable equilibrium; 0 at a saddle or a
  * limit point. */
-static int ldl_of(const double* nonzeros, double* k) {
-    memset(k, 0, sizeof(double) * CX_NZ * KW);
+static int ldl_of(const double* nonzeros, cx_ldl* ldl) {
+    double* k = ldl->rows;
+    memset(k, 0, sizeof ldl->rows);
     for (int n = 0; n < CX_NNZ; ++n) {
         int i = CX_Z_OF[CX_JAC_ROW[n]], j = CX_Z_OF[CX_JAC_COL[n]];
         if (i >= 0 && j >= 0 && i >= j) KL_(k, i, j) = nonzeros[n];
@@ -175,15 +232,18 @@ static int ldl_of(const double* nonzeros, double* k) {
         for (int p = first; p < i; ++p) d -= KL_(k, i, p) * KL_(k, i, p) * KL_(k, p, p);
         if (!(d > 0.0)) return 0;
         KL_(k, i, i) = d;
+        ldl->inverse[i] = 1.0 / d;
     }
+    for (int j = 0; j < CX_NZ; ++j)
+        for (int m = 0; m < CX_KB; ++m) ldl->columns[j * CX_KB + m] = j + 1 + m < CX_NZ ? KL_(k, j + 1 + m, j) : 0.0;
     return 1;
 }
 
-static double smallest_eigenvalue(cx_core* s, const double* k);
+static double smallest_eigenvalue(cx_core* s, const cx_ldl* k);
 
 static double drift(const cx_core* s, const double* w) {
     double d = 0.0;
-    for (int i = 0; i < CX_NW; ++i) d = fmax(d, fabs(w[i] - s->w_checked[i]));
+    for (int i = 0; i < CX_NW; ++i) d = larger(d, fabs(w[i] - s->w_checked[i]));
     return d;
 }
 
@@ -191,7 +251,8 @@ static double drift(const cx_core* s, const double* w) {
  * is measured from, its pull-in margin is computed from the same LDL^T, and the
  * integrator's factorization is refreshed from the same Jacobian (at the kept c). */
 static int verify(cx_core* s, const double* w, const double* u, const double* theta) {
-    double *k = s->scratch.ldl, *nonzeros = s->scratch.nonzeros;
+    cx_ldl* k = &s->scratch.ldl;
+    double* nonzeros = s->scratch.nonzeros;
     double c = s->lu_valid ? s->lu_c : 0.0, moved = drift(s, w), before = s->margin;
     s->verifications++;
     if (jacobian(s, w, c, u, theta, nonzeros) || !ldl_of(nonzeros, k)) return 0;
@@ -203,32 +264,38 @@ static int verify(cx_core* s, const double* w, const double* u, const double* th
     s->margin_rate = fmax(rate, 0.5 * s->margin_rate);
     s->check_drift = s->margin_rate > 0.0 ? MARGIN_LOSS * s->margin / s->margin_rate : STABILITY_DRIFT;
     s->check_drift = fmin(LARGEST_DRIFT, fmax(SMALLEST_DRIFT, s->check_drift));
-    s->lu_valid = s->lu_slow = 0;
-    s->rho = LU_SLOW;
-    if (lu_of(s, &s->lu, nonzeros) == 0) s->lu_c = c, s->lu_valid = 1;
+    keep(s, nonzeros, c);
     return 1;
 }
 
 
-/* x := K^-1 x with K = L D L^T from ldl_of. */
-static void ldl_solve(const double* k, double* x) {
-    for (int i = 0; i < CX_NZ; ++i)
-        for (int j = i - CX_KB < 0 ? 0 : i - CX_KB; j < i; ++j) x[i] -= KL_(k, i, j) * x[j];
-    for (int i = 0; i < CX_NZ; ++i) x[i] /= KL_(k, i, i);
-    for (int i = CX_NZ - 1; i >= 0; --i)
-        for (int j = i + 1; j <= (i + CX_KB < CX_NZ - 1 ? i + CX_KB : CX_NZ - 1); ++j) x[i] -= KL_(k, j, i) * x[j];
+/* x := K^-1 x with K = L D L^T from ldl_of: both sweeps column by column on a copy padded
+ * with KB zeros at each end, fixed-length updates with no reduction (as band_solve). */
+static void ldl_solve(const cx_ldl* restrict ldl, double* restrict x) {
+    double y[CX_KB + CX_NZ + CX_KB] = {0.0}, *restrict v = y + CX_KB;
+    memcpy(v, x, sizeof(double) * CX_NZ);
+    for (int j = 0; j < CX_NZ; ++j) {
+        const double vj = v[j], *restrict l = ldl->columns + j * CX_KB;
+        UNROLLED for (int m = 0; m < CX_KB; ++m) v[j + 1 + m] -= l[m] * vj;
+    }
+    for (int j = 0; j < CX_NZ; ++j) v[j] *= ldl->inverse[j];
+    for (int j = CX_NZ - 1; j >= 0; --j) { /* L^T: row j of L holds column j of L^T */
+        const double vj = v[j], *restrict l = ldl->rows + j * KW + 1;
+        UNROLLED for (int m = 0; m < CX_KB; ++m) v[j - 1 - m] -= l[m] * vj;
+    }
+    memcpy(x, v, sizeof(double) * CX_NZ);
 }
 
 /* One Newton correction with the kept factorization: w -= J^-1 G(w); *norm = its max norm. */
 static int correct(cx_core* s, double* w, const double* b, double c, const double* u, const double* theta,
                    double* norm) {
     double g[CX_NW];
-    if (eval_residual(s, w, b, c, u, theta, g)) return -1;
-    band_solve(&s->lu, g);
+    if (eval_residual(s, w, b, c, u, theta, g) || kept_lu(s)) return -1;
+    band_solve(&s->scratch.lu, g);
     *norm = 0.0;
     for (int i = 0; i < CX_NW; ++i) {
         w[i] -= g[i];
-        *norm = fmax(*norm, fabs(g[i]));
+        *norm = larger(*norm, fabs(g[i]));
     }
     return isfinite(*norm) ? 0 : -1;
 }
@@ -243,7 +310,11 @@ static int newton(cx_core* s, double* w, const double* b, double c, const double
      * rtol; an equilibrium (c = 0: steady states, the outputs after an input change) 1e-3 rtol */
     double previous = INFINITY, tol = (c > 0.0 ? 10.0 : 1.0) * newton_tolerance(s);
     int exact = 0; /* the factorization belongs to the current iterate */
-    if (!s->lu_valid || s->lu_slow || fabs(c - s->lu_c) > 0.3 * fmax(c, s->lu_c)) {
+    if (s->lu_valid && !s->lu_slow && fabs(c - s->lu_c) > 0.3 * fmax(c, s->lu_c)) {
+        if (move_c(s, w, c, u, theta)) return -1;
+    } else if (s->lu_valid && kept_lu(s))
+        s->lu_valid = 0; /* a kept Jacobian that is singular: a fresh one */
+    if (!s->lu_valid || s->lu_slow) {
         if (factor(s, w, c, u, theta)) return -1;
         exact = 1;
     }
@@ -359,8 +430,8 @@ static int move_to(cx_core* s, const double* q_new, const double* u_new, const d
                 for (int i = 0; i < CX_NP; ++i) tht[i] = th0[i] + tau * (theta_new[i] - th0[i]);
                 const double* arg[CX_SZ_ARG + 1] = {w, ut, tht};
                 double* res[CX_SZ_RES + 1] = {y};
-                if (gen_outputs(arg, res, s->iw, s->work, 0)) y[CX_OUT_MIN_PRINCIPAL_STRESS] = NAN;
-                snprintf(s->message, sizeof s->message,
+                if (gen_outputs(arg, res, s->scratch.iw, s->scratch.work, 0)) y[CX_OUT_MIN_PRINCIPAL_STRESS] = NAN;
+                snprintf(s->scratch.message, sizeof s->scratch.message,
                          "%s beyond pressure = %.6g Pa, matrix_field = %.6g V/m, fiber_field = %.6g V/m on the way "
                          "to pressure = %g Pa, matrix_field = %g V/m, fiber_field = %g V/m (smallest principal "
                          "stress there %.4g Pa): a limit point (voltage pull-in in nominal mode, the pressure "
@@ -427,7 +498,7 @@ int cx_initialize(cx_core* s, const double* theta, const double* u_start, double
     relaxed[CX_THETA_FNEQ] = 0.0; /* fully relaxed: the viscous branch carries no stress */
     q_of(s->w, q);
     if (polish(s, s->w, q, s->u, s->theta) || !verify(s, s->w, s->u, s->theta)) {
-        snprintf(s->message, sizeof s->message,
+        snprintf(s->scratch.message, sizeof s->scratch.message,
                  "the load path's start (Hencky's paraboloid at pressure = %g Pa, default parameters) did not "
                  "converge to a stable equilibrium", s->u[CX_IN_PRESSURE]);
         return -1;
@@ -436,8 +507,8 @@ int cx_initialize(cx_core* s, const double* theta, const double* u_start, double
     if (CX_NQ > 0) {
         const double* arg[CX_SZ_ARG + 1] = {s->w, s->theta};
         double* res[CX_SZ_RES + 1] = {q};
-        if (gen_relaxed_q(arg, res, s->iw, s->work, 0) || !all_finite(q, CX_NQ)) {
-            snprintf(s->message, sizeof s->message, "the relaxed viscous stretches are not finite");
+        if (gen_relaxed_q(arg, res, s->scratch.iw, s->scratch.work, 0) || !all_finite(q, CX_NQ)) {
+            snprintf(s->scratch.message, sizeof s->scratch.message, "the relaxed viscous stretches are not finite");
             return -1;
         }
         for (int i = 0; i < CX_NQ; ++i) s->w[CX_Q_INDEX[i]] = q[i];
@@ -446,7 +517,7 @@ int cx_initialize(cx_core* s, const double* theta, const double* u_start, double
     s->lu_valid = 0;
     memcpy(s->w_previous, s->w, sizeof s->w);
     if (!verify(s, s->w, s->u, s->theta)) { /* relaxed at the full parameters: the start of the field path */
-        snprintf(s->message, sizeof s->message, "the relaxed passive state is not stable at these parameters");
+        snprintf(s->scratch.message, sizeof s->scratch.message, "the relaxed passive state is not stable at these parameters");
         return -1;
     }
     return cx_equilibrate(s, u_start);
@@ -455,7 +526,7 @@ int cx_initialize(cx_core* s, const double* theta, const double* u_start, double
 static int eval_rate(cx_core* s, const double* w, double* f) {
     const double* arg[CX_SZ_ARG + 1] = {w, s->u, s->theta};
     double* res[CX_SZ_RES + 1] = {f};
-    if (gen_rate(arg, res, s->iw, s->work, 0)) return -1;
+    if (gen_rate(arg, res, s->scratch.iw, s->scratch.work, 0)) return -1;
     return all_finite(f, CX_NQ) ? 0 : -1;
 }
 
@@ -537,7 +608,7 @@ static int advance(cx_core* s, double t_end) {
             s->lu_valid = 0;
             s->h = 0.25 * h;
             if (s->h < smallest) {
-                snprintf(s->message, sizeof s->message,
+                snprintf(s->scratch.message, sizeof s->scratch.message,
                          "the time step fell below %g s at t = %.9g s: the viscous relaxation cannot be followed "
                          "at pressure = %g Pa, matrix_field = %g V/m, fiber_field = %g V/m; the state returns to "
                          "t = %.9g s, where this step began",
@@ -557,7 +628,7 @@ static int advance(cx_core* s, double t_end) {
             continue;
         }
         if (drift(s, w_new) > s->check_drift && !verify(s, w_new, s->u, s->theta)) {
-            snprintf(s->message, sizeof s->message,
+            snprintf(s->scratch.message, sizeof s->scratch.message,
                      "the equilibrium of the sheet becomes unstable between t = %.9g s and %.9g s at pressure = "
                      "%g Pa, matrix_field = %g V/m, fiber_field = %g V/m (the viscous relaxation carries it to a "
                      "limit point or into compression the sheet cannot carry); the state returns to "
@@ -633,8 +704,8 @@ int cx_step(cx_core* s, const double* u_new, double t_end) {
 int cx_outputs(cx_core* s, double* y) {
     const double* arg[CX_SZ_ARG + 1] = {s->w, s->u, s->theta};
     double* res[CX_SZ_RES + 1] = {y};
-    if (gen_outputs(arg, res, s->iw, s->work, 0) || !all_finite(y, CX_NY)) {
-        snprintf(s->message, sizeof s->message, "the outputs are not finite at t = %.9g s", s->t);
+    if (gen_outputs(arg, res, s->scratch.iw, s->scratch.work, 0) || !all_finite(y, CX_NY)) {
+        snprintf(s->scratch.message, sizeof s->scratch.message, "the outputs are not finite at t = %.9g s", s->t);
         return -1;
     }
     return 0;
@@ -644,21 +715,25 @@ int cx_outputs(cx_core* s, double* y) {
  * LDL^T in k; M: nodal area fractions) by inverse iteration with the Rayleigh quotient,
  * from the last eigenvector plus a fixed vector with a component in every mode, so that
  * a new eigenvalue diving below the old one is found, not missed. */
-static double smallest_eigenvalue(cx_core* s, const double* k) {
-    double y[CX_NZ], v[CX_NZ], lambda = 0.0, previous = INFINITY;
-    for (int i = 0; i < CX_NZ; ++i) v[i] = s->eigenvector[i] + 1.0 + 0.5 * sin(7.3 * i);
+static double smallest_eigenvalue(cx_core* s, const cx_ldl* k) {
+    double y[CX_NZ], v[CX_NZ], m[CX_NZ], lambda = 0.0, previous = INFINITY;
+    for (int i = 0; i < CX_NZ; ++i) {
+        m[i] = CX_WEIGHT[CX_Z_ROWS[i]];
+        v[i] = s->eigenvector[i] + 1.0 + 0.5 * sin(7.3 * i);
+    }
     for (int it = 0; it < 500; ++it) {
         double my = 0.0, yy = 0.0;
-        for (int i = 0; i < CX_NZ; ++i) y[i] = CX_WEIGHT[CX_Z_ROWS[i]] * v[i];
+        for (int i = 0; i < CX_NZ; ++i) y[i] = m[i] * v[i];
         ldl_solve(k, y);
         for (int i = 0; i < CX_NZ; ++i) {
-            my += y[i] * CX_WEIGHT[CX_Z_ROWS[i]] * v[i];
-            yy += y[i] * CX_WEIGHT[CX_Z_ROWS[i]] * y[i];
+            my += y[i] * m[i] * v[i];
+            yy += y[i] * m[i] * y[i];
         }
         if (!(yy > 0.0) || !isfinite(yy)) break;
         lambda = my / yy;
         s->eigen_iterations++;
-        for (int i = 0; i < CX_NZ; ++i) v[i] = y[i] / sqrt(yy);
+        const double scale = 1.0 / sqrt(yy);
+        for (int i = 0; i < CX_NZ; ++i) v[i] = y[i] * scale;
         if (fabs(lambda - previous) <= 1e-12 * fabs(lambda)) break;
         previous = lambda;
     }
@@ -680,26 +755,26 @@ int cx_margin(const cx_core* s, double* margin) {
  * its own (in the scratch memory), so the integrator's factorization, and with it the trajectory, is untouched. */
 int cx_directional(cx_core* s, const double* dq, const double* du, double* dy, double* drate) {
     static const double zero = 0.0;
-    cx_band_lu* lu = &s->scratch.lu;
+    cx_band_lu* lu = &s->scratch.directional;
     double dw[CX_NW], q[CX_NQ1];
     q_of(s->w, q);
     if (factor_into(s, lu, s->w, 0.0, s->u, s->theta)) {
-        snprintf(s->message, sizeof s->message, "the stiffness is singular at t = %.9g s: no derivative", s->t);
+        snprintf(s->scratch.message, sizeof s->scratch.message, "the stiffness is singular at t = %.9g s: no derivative", s->t);
         return -1;
     }
     {
         const double* arg[CX_SZ_ARG + 1] = {s->w, q, &zero, s->u, s->theta, dq, du};
         double* res[CX_SZ_RES + 1] = {dw};
-        if (gen_residual_fwd(arg, res, s->iw, s->work, 0)) return -1;
+        if (gen_residual_fwd(arg, res, s->scratch.iw, s->scratch.work, 0)) return -1;
     }
     for (int i = 0; i < CX_NW; ++i) dw[i] = -dw[i];
     band_solve(lu, dw);
     const double* arg[CX_SZ_ARG + 1] = {s->w, s->u, s->theta, dw, du};
     double* out_y[CX_SZ_RES + 1] = {dy};
     double* out_rate[CX_SZ_RES + 1] = {drate};
-    if (gen_outputs_fwd(arg, out_y, s->iw, s->work, 0) || gen_rate_fwd(arg, out_rate, s->iw, s->work, 0)) return -1;
+    if (gen_outputs_fwd(arg, out_y, s->scratch.iw, s->scratch.work, 0) || gen_rate_fwd(arg, out_rate, s->scratch.iw, s->scratch.work, 0)) return -1;
     if (!all_finite(dy, CX_NY) || !all_finite(drate, CX_NQ)) {
-        snprintf(s->message, sizeof s->message, "the directional derivative is not finite at t = %.9g s", s->t);
+        snprintf(s->scratch.message, sizeof s->scratch.message, "the directional derivative is not finite at t = %.9g s", s->t);
         return -1;
     }
     return 0;
@@ -729,9 +804,11 @@ int cx_follow(cx_core* s, int n, const double* times, const double* inputs, doub
 /* For hosts that allocate the core themselves (reduced/native.py). */
 size_t cx_core_size(void) { return sizeof(cx_core); }
 
-const char* cx_message(const cx_core* s) { return s->message; }
+void cx_restored(cx_core* s) { s->scratch.lu_ready = 0; }
+
+const char* cx_message(const cx_core* s) { return s->scratch.message; }
 
 void cx_counters(const cx_core* s, long* counts) {
     counts[0] = s->steps, counts[1] = s->rejected, counts[2] = s->factorizations, counts[3] = s->residuals,
-    counts[4] = s->verifications, counts[5] = s->eigen_iterations;
+    counts[4] = s->verifications, counts[5] = s->eigen_iterations, counts[6] = s->jacobians;
 }

@@ -16,13 +16,21 @@
 #define CX_LDAB (2 * CX_KL + CX_KU + 1)
 #define CX_NQ1 (CX_NQ + 1) /* arrays of q sized >= 1 */
 
-/* A banded LU with partial pivoting: row i of a holds columns i-KL .. i+KL+KU; last[k] is
- * the last nonzero column of U's row k (pivoting fills up to KL+KU, often less). */
+/* A banded LU with partial pivoting: row i of a holds columns i-KL .. i+KL+KU while it is
+ * factored. The solve reads copies laid out for it (solver.c, band_solve): L's column k
+ * (rows k+1 .. k+KL) and U's column k above the diagonal (rows k-KL-KU .. k-1), contiguous and
+ * zero outside the matrix, and U's diagonal inverted. */
 typedef struct {
     double a[CX_NW * CX_LDAB];
+    double lower[CX_NW * CX_KL + 1], upper[CX_NW * (CX_KL + CX_KU) + 1], inverse[CX_NW];
     int pivot[CX_NW];
-    int last[CX_NW];
 } cx_band_lu;
+
+/* The stiffness' LDL^T: row i of L (L(i, i-1) .. L(i, i-KB) after D(i)) as it is factored, then
+ * for the solve L's columns (rows j+1 .. j+KB, zero outside the matrix) and D inverted. */
+typedef struct {
+    double rows[CX_NZ * (CX_KB + 1)], columns[CX_NZ * CX_KB + 1], inverse[CX_NZ];
+} cx_ldl;
 
 /* What a host's step changes: saved as it begins, put back when it fails (cx_step, cx_advance),
  * so that a refused step leaves the state at the last accepted point. */
@@ -32,13 +40,19 @@ typedef struct {
     int rate_valid;
 } cx_point;
 
-/* Working memory of one call, kept here rather than on the caller's stack (hosts run FMUs on
- * threads with small stacks): its content between calls means nothing. */
+/* Working memory, kept here rather than on the caller's stack (hosts run FMUs on threads with
+ * small stacks), and left out of FMU states: the CasADi workspace, the LU of the kept Jacobian
+ * (a function of the state's `jacobian`, refactored after a restore), and one call's buffers. */
 typedef struct {
-    cx_band_lu lu;                    /* a factorization of its own: directional derivatives */
-    double nonzeros[CX_NNZ];          /* the stage Jacobian's */
-    double ldl[CX_NZ * (CX_KB + 1)];  /* the stiffness' LDL^T (stability check, margin) */
+    cx_band_lu lu;                    /* of the state's jacobian at lu_c, when lu_ready */
+    int lu_ready;
+    cx_band_lu directional;           /* a factorization of its own: directional derivatives */
+    double nonzeros[CX_NNZ];          /* a stage Jacobian's, or its c-coefficient's */
+    cx_ldl ldl;                       /* the stiffness' LDL^T (stability check, margin) */
     cx_point saved;                   /* the point a failing step returns to */
+    long long iw[CX_SZ_IW + 1];       /* CasADi workspace */
+    double work[CX_SZ_W + 1];
+    char message[512];
 } cx_scratch;
 
 typedef struct {
@@ -58,18 +72,14 @@ typedef struct {
     double h_previous;
     double h; /* next sub-step [s] */
     double rtol;
-    /* factorization of the stage Jacobian, reused while Newton converges fast */
-    cx_band_lu lu;
+    /* the stage Jacobian at c = lu_c (its nonzeros), whose LU serves Newton while it converges fast */
+    double jacobian[CX_NNZ];
     double lu_c;
     double rho; /* the last observed contraction of Newton with it */
     int lu_valid, lu_slow;
     double eigenvector[CX_NZ]; /* of the margin's last inverse iteration */
     /* counters */
-    long steps, rejected, factorizations, residuals, verifications, eigen_iterations;
-    /* CasADi workspace */
-    long long iw[CX_SZ_IW + 1];
-    double work[CX_SZ_W + 1];
-    char message[512];
+    long steps, rejected, factorizations, residuals, verifications, eigen_iterations, jacobians;
     cx_scratch scratch; /* last: FMU states leave it out (fmu/runtime/component.h) */
 } cx_core;
 #define CX_CORE_STATE_BYTES offsetof(cx_core, scratch)
@@ -93,8 +103,10 @@ int cx_directional(cx_core* s, const double* dq, const double* du, double* dy, d
 int cx_sample(cx_core* s, int n, const double* times, double* y); /* y: n rows of CX_NY */
 int cx_follow(cx_core* s, int n, const double* times, const double* inputs, double* y, double* margin);
 size_t cx_core_size(void);
+void cx_restored(cx_core* s); /* the state part was copied in (an FMU state set): the scratch memory is stale */
 const char* cx_message(const cx_core* s);
-/* steps, rejected steps, factorizations, residual evaluations, stability checks, margin iterations */
+/* steps, rejected steps, factorizations, residual evaluations, stability checks, margin iterations,
+ * stage Jacobian evaluations */
 void cx_counters(const cx_core* s, long* counts);
 
 #endif
