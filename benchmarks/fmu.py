@@ -1,10 +1,15 @@
 """The FMU in a host's loop, timed from C, per rung and element count, at communication steps of 1 ms and 10 ms.
 
     python benchmarks/fmu.py [--configs cap shell:12 shell:20 membrane:40] [--repeats 5] [--steps 1e-3 1e-2]
-                             [--record fmu_loop]
+                             [--before ed09ff5] [--record fmu_loop]
 
 Writes docs/data/RECORD.json (benchmarks/record.py; default fmu_loop): every protocol's row under
-"protocols", and per configuration ("shell:12", "cap", ...) the fiber sine at 1 ms under "summary".
+"protocols", and per configuration ("shell:12", "cap", ...) the fiber sine at 1 ms under "summary",
+and under "before" the same loop on the FMU that the code at --before builds (benchmarks/fmu_before.py;
+default ed09ff5, the filing of issue 33; "none" leaves it out), measured in the same run, build after
+build. Each step is timed in C, and a step's cost is its median over the repeats (the host's noise
+out): per build the mean, the median, the 99th percentile and the worst of the steps' costs, and the
+wall time per step of a whole run (its median over the repeats, the noise in).
 
 Every protocol is a host's loop (benchmarks/fmu_driver.c `loop`): each step sets the input,
 calls doStep and reads all six outputs, the margin among them.
@@ -22,9 +27,10 @@ contractile.reduced.native's `follow` runs the fiber sine from Python. Each conf
 error against the full field on the default scene: the steady peak (the held run at 3 s,
 12 eta_bar after the field) and t90 of the step response (reduced.native, the same N).
 
-Goals (the fiber sine at 1 ms, every output read): <= 20 µs per step for the configuration
-that meets 1 % on the peak and 2 % on t90; <= 1 µs for the cap; the worst step <= 10x the
-median; reading the outputs <= 10 % of a step.
+Goals (the fiber sine at 1 ms, every output read; issue 33): for the default build (the shell at
+12 elements, within 1 % on the peak and 2 % on t90) a mean step <= 8 µs, a median <= 6 µs, the 99th
+percentile <= 3x the median and the worst step <= 5x the median; <= 1 µs for the cap; reading the
+outputs <= 10 % of a step.
 """
 
 from __future__ import annotations
@@ -37,6 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fmu_before import build_before, install
 from fmu_driver import compile_driver, time_loop
 from record import write_record
 from contractile.scene import DEFAULT_SCENE, load_scene
@@ -74,12 +81,37 @@ def native_sine(rung: str, nodes: int, h: float, repeats: int) -> float:
     return statistics.median(walls)
 
 
+def sine_at_1ms(path, repeats: int) -> dict:
+    """The fiber sine at 1 ms on the FMU at `path`: its loop's figures [µs] (fmu_driver.c)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        driver, binary, guid = compile_driver(path, tmp)
+        r = time_loop(driver, binary, guid, 1e-3, T_END, repeats, "sine", 2, 6e6, 6e6)
+    keys = ("mean_step_s", "median_step_s", "p99_step_s", "worst_step_s", "wall_step_s", "median_read_s")
+    return {key[:-2] + "_us": r[key] * 1e6 for key in keys}
+
+
+def loop_table(before: dict, after: dict) -> None:
+    """Before and after, build by build: the fiber sine at 1 ms, every step timed in C."""
+    print("\n| rung | N | build | mean step | median | p99 | worst | p99/median | worst/median | wall per step |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for config in after:
+        rung, _, n = config.partition(":")
+        for name, figures in (("before", before.get(config)), ("after", after[config])):
+            if figures is None:
+                continue
+            f = figures
+            print(f"| {rung} | {n} | {name} | {f['mean_step_us']:.2f} µs | {f['median_step_us']:.2f} µs | "
+                  f"{f['p99_step_us']:.2f} µs | {f['worst_step_us']:.1f} µs | {f['p99_step_us'] / f['median_step_us']:.1f} | "
+                  f"{f['worst_step_us'] / f['median_step_us']:.1f} | {f['wall_step_us']:.2f} µs |", flush=True)
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--configs", nargs="+", default=["cap", "shell:12", "shell:20", "membrane:40"],
                         help="rung[:elements]")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--steps", type=float, nargs="+", default=[1e-3, 1e-2], help="communication steps [s]")
+    parser.add_argument("--before", default="ed09ff5", help="the commit whose FMU is the before ('none': no before)")
     parser.add_argument("--record", default="fmu_loop", help="the data file's name in docs/data/")
     opts = parser.parse_args(argv)
     scene = load_scene(DEFAULT_SCENE)
@@ -87,40 +119,49 @@ def main(argv=None) -> None:
     print("| rung | N | step | protocol | median step | worst step (at) | worst/median | worst after the first step | "
           "reading the outputs | read/step |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    summary, rows, records = [], [], {}
-    for config in opts.configs:
-        rung, _, n = config.partition(":")
-        nodes = int(n) if n else 1
-        with tempfile.TemporaryDirectory() as tmp:
-            start = time.perf_counter()
-            path = build(scene, Path(tmp, "m.fmu"), 2, nodes, rung)
-            build_s = time.perf_counter() - start
-            driver, binary, guid = compile_driver(path, tmp)
-            for h in opts.steps:
-                for name, shape, k, base, amplitude in PROTOCOLS:
-                    r = time_loop(driver, binary, guid, h, T_END, opts.repeats, shape, k, base, amplitude)
-                    median, worst, read = r["median_step_s"] * 1e6, r["worst_step_s"] * 1e6, r["median_read_s"] * 1e6
-                    later = r["worst_after_first_s"] * 1e6
-                    print(f"| {rung} | {n or ''} | {h * 1e3:g} ms | {name} | {median:.2f} µs | {worst:.1f} µs "
-                          f"({r['worst_at_s']:g} s) | {worst / median:.1f} | {later / median:.1f} | {read:.2f} µs | "
-                          f"{100 * read / median:.0f} % |", flush=True)
-                    rows.append({"config": config, "step_s": h, "protocol": name, "median_step_us": median,
-                                 "worst_step_us": worst, "worst_at_s": r["worst_at_s"], "worst_over_median": worst / median,
-                                 "worst_after_first_over_median": later / median, "read_us": read,
-                                 "read_fraction": read / median})
-                    if name == "held" and h == opts.steps[0]:
-                        peak = r["peak_deflection_m"]
-                    if name == "sine fiber" and h == 1e-3:
-                        summary.append((rung, n, median, worst / median, later / median, 100 * read / median))
-                        worst_us = worst
-        peak_error, t90_error = errors_against_the_full_field(rung, nodes, peak) if rung != "cap" else \
-            (errors_against_the_full_field(rung, 1, peak)[0], None)
-        native = native_sine(rung, nodes, 1e-3, opts.repeats) * 1e6
-        summary[-1] += (peak_error, t90_error, native)
-        records[config] = {"median_step_us": summary[-1][2], "worst_step_us": worst_us, "worst_over_median": summary[-1][3],
-                           "worst_after_first_over_median": summary[-1][4], "read_fraction": summary[-1][5] / 100,
-                           "peak_vs_full_field_percent": peak_error, "t90_vs_full_field_percent": t90_error,
-                           "native_follow_us": native, "build_s": build_s}
+    summary, rows, records, loops, loops_before = [], [], {}, {}, {}
+    with tempfile.TemporaryDirectory() as before_tmp:
+        site = install(opts.before, before_tmp) if opts.before != "none" else None
+        for config in opts.configs:
+            rung, _, n = config.partition(":")
+            nodes = int(n) if n else 1
+            with tempfile.TemporaryDirectory() as tmp:
+                start = time.perf_counter()
+                path = build(scene, Path(tmp, "m.fmu"), 2, nodes, rung)
+                build_s = time.perf_counter() - start
+                if site is not None:  # the same loop on the code before, right after this build's
+                    old = build_before(site, DEFAULT_SCENE, Path(tmp, "before.fmu"), 2, nodes, rung)
+                    loops_before[config] = sine_at_1ms(old, opts.repeats)
+                loops[config] = sine_at_1ms(path, opts.repeats)
+                driver, binary, guid = compile_driver(path, tmp)
+                for h in opts.steps:
+                    for name, shape, k, base, amplitude in PROTOCOLS:
+                        r = time_loop(driver, binary, guid, h, T_END, opts.repeats, shape, k, base, amplitude)
+                        median, worst, read = r["median_step_s"] * 1e6, r["worst_step_s"] * 1e6, r["median_read_s"] * 1e6
+                        later = r["worst_after_first_s"] * 1e6
+                        print(f"| {rung} | {n or ''} | {h * 1e3:g} ms | {name} | {median:.2f} µs | {worst:.1f} µs "
+                              f"({r['worst_at_s']:g} s) | {worst / median:.1f} | {later / median:.1f} | {read:.2f} µs | "
+                              f"{100 * read / median:.0f} % |", flush=True)
+                        rows.append({"config": config, "step_s": h, "protocol": name, "mean_step_us": r["mean_step_s"] * 1e6,
+                                     "median_step_us": median, "p99_step_us": r["p99_step_s"] * 1e6,
+                                     "worst_step_us": worst, "worst_at_s": r["worst_at_s"],
+                                     "worst_over_median": worst / median,
+                                     "worst_after_first_over_median": later / median, "read_us": read,
+                                     "read_fraction": read / median})
+                        if name == "held" and h == opts.steps[0]:
+                            peak = r["peak_deflection_m"]
+                        if name == "sine fiber" and h == 1e-3:
+                            summary.append((rung, n, median, worst / median, later / median, 100 * read / median))
+                            worst_us = worst
+            peak_error, t90_error = errors_against_the_full_field(rung, nodes, peak) if rung != "cap" else \
+                (errors_against_the_full_field(rung, 1, peak)[0], None)
+            native = native_sine(rung, nodes, 1e-3, opts.repeats) * 1e6
+            summary[-1] += (peak_error, t90_error, native)
+            records[config] = {"median_step_us": summary[-1][2], "worst_step_us": worst_us,
+                               "worst_over_median": summary[-1][3], "worst_after_first_over_median": summary[-1][4],
+                               "read_fraction": summary[-1][5] / 100, "peak_vs_full_field_percent": peak_error,
+                               "t90_vs_full_field_percent": t90_error, "native_follow_us": native, "build_s": build_s,
+                               "loop": loops[config]}
     print("\n| rung | N | sine at 1 ms: median step | worst/median | after the first step | read/step | "
           "reduced.native follow | peak vs full field | t90 vs full field |")
     print("|---|---|---|---|---|---|---|---|---|")
@@ -128,10 +169,12 @@ def main(argv=None) -> None:
         t90 = "—" if t90_error is None else f"{t90_error:+.2f} %"
         print(f"| {rung} | {n or ''} | {median:.2f} µs | {ratio:.1f} | {later:.1f} | {read:.0f} % | {native:.2f} µs | "
               f"{peak_error:+.2f} % | {t90} |")
-    print("\ngoals (sine at 1 ms): <= 20 µs for the configuration meeting 1 % (peak) and 2 % (t90); <= 1 µs for "
-          "the cap; worst <= 10x median; reading <= 10 % of a step")
+    loop_table(loops_before, loops)
+    print("\ngoals (sine at 1 ms, issue 33): the default build (shell:12) mean <= 8 µs, median <= 6 µs, p99 <= 3x "
+          "median, worst <= 5x median; <= 1 µs for the cap; reading <= 10 % of a step")
     path = write_record(opts.record, {"scene": DEFAULT_SCENE, "t_end_s": T_END, "repeats": opts.repeats,
-                                      "summary": records, "protocols": rows})
+                                      "before_commit": None if opts.before == "none" else opts.before,
+                                      "summary": records, "before": loops_before, "protocols": rows})
     print(f"wrote {path}")
 
 

@@ -205,6 +205,42 @@ def test_fmu_state_rolls_back_exactly_and_serializes(fmus):
     fmu.freeInstance()
 
 
+STATE_LIMIT_BYTES = 16 * 1024  # issue 33: the state, not the scratch memory
+
+
+def _fiber_sine(fmu, steps, start=0):
+    """The host's loop of benchmarks/fmu.py: the fiber field set every 1 ms step, every output read."""
+    rows = []
+    for k in range(start, start + steps):
+        fmu.setReal([3], [6e6 + 6e6 * np.sin(2 * np.pi * 2 * k * 1e-3)])
+        fmu.doStep(k * 1e-3, 1e-3)
+        rows.append(fmu.getReal([11, 12, 13, 14, 15, 16]))
+    return rows
+
+
+@pytest.mark.slow
+def test_a_serialized_state_is_compact_and_continues_bit_for_bit_in_another_instance(fmus):
+    """The default FMU's serialized state is at most 16 KB, and set into a second instance, whose own
+    scratch memory holds another trajectory's factorization, it continues as the first does, every
+    output equal to the bit at every step (the kept Jacobian is in the state, its LU refactored)."""
+    first, second = _slave(fmus[("default", 2)]), _slave(fmus[("default", 2)])
+    _start(first)
+    _start(second, pressure=120.0)
+    _fiber_sine(first, 150)
+    _fiber_sine(second, 40)
+    state = first.getFMUstate()
+    blob = first.serializeFMUstate(state)
+    assert len(blob) <= STATE_LIMIT_BYTES, f"the serialized state holds {len(blob)} bytes"
+    copy = second.deSerializeFMUstate(blob)
+    second.setFMUstate(copy)
+    assert second.getRealStatus(2) == pytest.approx(0.15)  # fmi2LastSuccessfulTime
+    assert _fiber_sine(second, 300, start=150) == _fiber_sine(first, 300, start=150)
+    for fmu, saved in ((first, state), (second, copy)):
+        fmu.freeFMUstate(saved)
+        fmu.terminate()
+        fmu.freeInstance()
+
+
 @pytest.mark.slow
 def test_instances_in_one_process_are_independent_and_reset_starts_over(fmus):
     alone = _slave(fmus[("default", 2)])
@@ -582,5 +618,6 @@ def test_the_loop_benchmark_runs_a_hosts_loop(fmus, tmp_path):
     drivers = load_script("benchmarks/fmu_driver.py")
     driver, binary, guid = drivers.compile_driver(fmus[("cap", 2)], tmp_path)
     r = drivers.time_loop(driver, binary, guid, 1e-3, 0.2, 1, "sine", 2, 6e6, 6e6)
-    assert 0 < r["median_step_s"] <= r["worst_step_s"] and r["worst_after_first_s"] <= r["worst_step_s"]
+    assert 0 < r["median_step_s"] <= r["p99_step_s"] <= r["worst_step_s"] and r["worst_after_first_s"] <= r["worst_step_s"]
+    assert r["median_step_s"] <= r["mean_step_s"] * 3 and r["wall_step_s"] > 0
     assert 0 < r["median_read_s"] and 0 <= r["worst_at_s"] < 0.2 and r["peak_deflection_m"] > 0
