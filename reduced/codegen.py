@@ -118,6 +118,14 @@ class GeneratedModel:
         return out
 
     @property
+    def stiffness_positions(self) -> np.ndarray:
+        """Where each Jacobian nonzero goes in the runtime's LDLᵀ storage of K's lower triangle (row i
+        holds K(i, i), K(i, i−1), …, K(i, i−KB) at i (KB + 1) + i − j), −1 outside it (solver.c, ldl_of)."""
+        z, kw = self.z_of, self.stiffness_band + 1
+        i, j = z[self.jac_row], z[self.jac_col]
+        return np.where((i >= 0) & (j >= 0) & (i >= j), i * kw + i - j, -1)
+
+    @property
     def stiffness_band(self) -> int:
         """Half-bandwidth of K = ∂(equilibrium)/∂(membrane unknowns) in node order."""
         z = self.z_of
@@ -239,7 +247,7 @@ def generate(scene, nodes: int = 40, rung: str = DEFAULT_RUNG, families: int = 1
     # Jacobian evaluation
     J_c = ca.project(ca.jacobian(ca.jacobian(G, c), w), J.sparsity())
     functions = [
-        ca.Function("gen_residual", args, [G], names, ["g"]),
+        ca.Function("gen_residual", args, [G, rate], names, ["g", "rate"]),  # the rate at w too: it is G's q rows
         ca.Function("gen_jacobian", args, [J], names, ["J"]),
         ca.Function("gen_jacobian_c", [w, u, theta], [J_c], ["w", "u", "theta"], ["J_c"]),
         ca.Function("gen_rate", [w, u, theta], [rate], ["w", "u", "theta"], ["rate"]),
@@ -323,6 +331,7 @@ def write_sources(model: GeneratedModel, directory) -> list[str]:
         _c_array("int", "CX_Q_INDEX", model.q_index), _c_array("double", "CX_WEIGHT", model.weights),
         f"#define CX_NZ {len(model.z_rows)}", f"#define CX_KB {model.stiffness_band}",
         _c_array("int", "CX_Z_OF", model.z_of), _c_array("int", "CX_Z_ROWS", model.z_rows),
+        _c_array("int", "CX_K_POSITION", model.stiffness_positions),
         _c_array("double", "CX_THETA_DEFAULT", model.theta_default),
         _c_array("double", "CX_THETA_MIN", [p.minimum for p in model.parameters]),
         _c_array("double", "CX_THETA_MAX", [p.maximum for p in model.parameters]),

@@ -33,6 +33,7 @@
 #define LARGEST_DRIFT 2e-2
 #define SMALLEST_DRIFT 1e-7
 #define MARGIN_LOSS 0.05
+#define SHIFT 0.9
 /* The stage Jacobian differs from one at another c only in the viscous rows, by
  * (c - c') d(rate)/dw with d(rate)/dq ~ 1/eta: a factorization at c' serves a correction
  * at c while |c - c'| <= C_REUSE eta (contraction ~ C_REUSE). cx_step corrects its guess
@@ -62,10 +63,11 @@ static int all_finite(const double* v, int n) {
     return 1;
 }
 
+/* G(w; b, c, u, theta) into g, and the viscous rate at w, which G's q rows hold, into scratch.stage_rate. */
 static int eval_residual(cx_core* s, const double* w, const double* b, double c, const double* u,
                          const double* theta, double* g) {
     const double* arg[CX_SZ_ARG + 1] = {w, b, &c, u, theta};
-    double* res[CX_SZ_RES + 1] = {g};
+    double* res[CX_SZ_RES + 1] = {g, s->scratch.stage_rate};
     s->residuals++;
     if (gen_residual(arg, res, s->scratch.iw, s->scratch.work, 0)) return -1;
     return all_finite(g, CX_NW) ? 0 : -1;
@@ -211,16 +213,15 @@ static int move_c(cx_core* s, const double* w, double c, const double* u, const 
 
 /* The stiffness K = d(equilibrium)/d(membrane unknowns) at q held, the z block of the stage
  * Jacobian's nonzeros: symmetric (a Hessian of Pi, scaled alike on both sides), banded.
- * Its unpivoted LDL^T goes into k; returns 1 when every pivot is positive, i.e. K is
- * positive definite (Sylvester) and the state a stable equilibrium; 0 at a saddle or a
- * limit point. */
-static int ldl_of(const double* nonzeros, cx_ldl* ldl) {
+ * The unpivoted LDL^T of K - sigma M goes into ldl; returns 1 when every pivot is positive,
+ * i.e. it is positive definite (Sylvester): for sigma = 0, the state is a stable equilibrium;
+ * 0 at a saddle or a limit point (or, sigma > 0, an eigenvalue below sigma). */
+static int ldl_of(const double* nonzeros, double sigma, cx_ldl* ldl) {
     double* k = ldl->rows;
     memset(k, 0, sizeof ldl->rows);
-    for (int n = 0; n < CX_NNZ; ++n) {
-        int i = CX_Z_OF[CX_JAC_ROW[n]], j = CX_Z_OF[CX_JAC_COL[n]];
-        if (i >= 0 && j >= 0 && i >= j) KL_(k, i, j) = nonzeros[n];
-    }
+    for (int n = 0; n < CX_NNZ; ++n)
+        if (CX_K_POSITION[n] >= 0) k[CX_K_POSITION[n]] = nonzeros[n];
+    for (int i = 0; i < CX_NZ && sigma != 0.0; ++i) KL_(k, i, i) -= sigma * CX_WEIGHT[CX_Z_ROWS[i]];
     for (int i = 0; i < CX_NZ; ++i) {
         int first = i - CX_KB < 0 ? 0 : i - CX_KB;
         for (int j = first; j < i; ++j) { /* L(i, j) = (K(i, j) - sum_p L(i, p) L(j, p) D(p)) / D(j) */
@@ -239,7 +240,7 @@ static int ldl_of(const double* nonzeros, cx_ldl* ldl) {
     return 1;
 }
 
-static double smallest_eigenvalue(cx_core* s, const cx_ldl* k);
+static double smallest_eigenvalue(cx_core* s, const cx_ldl* k, double sigma);
 
 static double drift(const cx_core* s, const double* w) {
     double d = 0.0;
@@ -248,23 +249,29 @@ static double drift(const cx_core* s, const double* w) {
 }
 
 /* Is w a stable equilibrium at (u, theta)? When it is, it becomes the reference the drift
- * is measured from, its pull-in margin is computed from the same LDL^T, and the
- * integrator's factorization is refreshed from the same Jacobian (at the kept c). */
+ * is measured from, and its pull-in margin is computed from the same stiffness. The
+ * integrator's factorization is not refreshed from this Jacobian: Newton with the kept one
+ * still contracts fast (LU_SLOW refreshes it when it does not), and a refresh would put an
+ * LU into the step that pays for the check (docs/fmu.md, "Where the time goes"). */
 static int verify(cx_core* s, const double* w, const double* u, const double* theta) {
     cx_ldl* k = &s->scratch.ldl;
     double* nonzeros = s->scratch.nonzeros;
-    double c = s->lu_valid ? s->lu_c : 0.0, moved = drift(s, w), before = s->margin;
+    double moved = drift(s, w), before = s->margin;
     s->verifications++;
-    if (jacobian(s, w, c, u, theta, nonzeros) || !ldl_of(nonzeros, k)) return 0;
+    if (jacobian(s, w, 0.0, u, theta, nonzeros) || !ldl_of(nonzeros, 0.0, k)) return 0;
     memcpy(s->w_checked, w, sizeof s->w_checked);
-    s->margin = smallest_eigenvalue(s, k);
+    /* inverse iteration shifted to SHIFT times the last margin, when K - sigma M is still positive
+     * definite (no eigenvalue fell below sigma): it converges at (lambda_1 - sigma)/(lambda_2 - sigma)
+     * per iteration, not lambda_1/lambda_2; otherwise unshifted, from K's own LDL^T */
+    double sigma = before > 0.0 ? SHIFT * before : 0.0;
+    if (sigma > 0.0 && !ldl_of(nonzeros, sigma, &s->scratch.shifted)) sigma = 0.0;
+    s->margin = smallest_eigenvalue(s, sigma > 0.0 ? &s->scratch.shifted : k, sigma);
     /* how fast the margin falls per unit drift: the fastest seen lately (it fades by half at
      * each check), so that the next check comes before the margin can have lost MARGIN_LOSS */
     double rate = moved > 0.0 && before > 0.0 ? fabs(s->margin - before) / moved : 0.0;
     s->margin_rate = fmax(rate, 0.5 * s->margin_rate);
     s->check_drift = s->margin_rate > 0.0 ? MARGIN_LOSS * s->margin / s->margin_rate : STABILITY_DRIFT;
     s->check_drift = fmin(LARGEST_DRIFT, fmax(SMALLEST_DRIFT, s->check_drift));
-    keep(s, nonzeros, c);
     return 1;
 }
 
@@ -310,10 +317,14 @@ static int newton(cx_core* s, double* w, const double* b, double c, const double
      * rtol; an equilibrium (c = 0: steady states, the outputs after an input change) 1e-3 rtol */
     double previous = INFINITY, tol = (c > 0.0 ? 10.0 : 1.0) * newton_tolerance(s);
     int exact = 0; /* the factorization belongs to the current iterate */
-    if (s->lu_valid && !s->lu_slow && fabs(c - s->lu_c) > 0.3 * fmax(c, s->lu_c)) {
+    /* a stage at another c moves the kept Jacobian there; an equilibrium (c = 0) solved to
+     * convergence takes a Jacobian of its own iterate, so that it converges quadratically and its
+     * outputs are as exact as its tolerance (directional derivatives by differences, tested) */
+    int moved = fabs(c - s->lu_c) > 0.3 * fmax(c, s->lu_c);
+    if (s->lu_valid && !s->lu_slow && moved && c > 0.0) {
         if (move_c(s, w, c, u, theta)) return -1;
-    } else if (s->lu_valid && kept_lu(s))
-        s->lu_valid = 0; /* a kept Jacobian that is singular: a fresh one */
+    } else if (s->lu_valid && (moved || kept_lu(s)))
+        s->lu_valid = 0; /* an equilibrium after a stage, or a kept Jacobian that is singular: a fresh one */
     if (!s->lu_valid || s->lu_slow) {
         if (factor(s, w, c, u, theta)) return -1;
         exact = 1;
@@ -533,7 +544,9 @@ static int eval_rate(cx_core* s, const double* w, double* f) {
 int cx_rate(cx_core* s, double* rate) { return eval_rate(s, s->w, rate); }
 
 /* One TR-BDF2 step of size h from the consistent state; the result in w_new,
- * the scaled local error estimate in *error. */
+ * the scaled local error estimate in *error. The rates at the stages are those that their
+ * Newton iterations' last residuals evaluated, at the last iterate before the last correction
+ * (within the stage's tolerance, 1e-2 rtol, of the stage's state): no evaluation of their own. */
 static int tr_bdf2(cx_core* s, double h, double* w_new, double* error) {
     const double c = 0.5 * GAMMA * h, k = (-3.0 * GAMMA * GAMMA + 4.0 * GAMMA - 2.0) / (12.0 * (2.0 - GAMMA));
     double f0[CX_NQ1], fg[CX_NQ1], f1[CX_NQ1], b[CX_NQ1], wg[CX_NW];
@@ -543,13 +556,14 @@ static int tr_bdf2(cx_core* s, double h, double* w_new, double* error) {
     for (int i = 0; i < CX_NW; ++i) wg[i] = s->w[i] + ratio * (s->w[i] - s->w_previous[i]);
     for (int i = 0; i < CX_NQ; ++i) b[i] = s->w[CX_Q_INDEX[i]] + c * f0[i];
     if (newton(s, wg, b, c, s->u, s->theta)) return -1;
+    memcpy(fg, s->scratch.stage_rate, sizeof fg);
     for (int i = 0; i < CX_NW; ++i) w_new[i] = s->w[i] + (wg[i] - s->w[i]) / GAMMA;
     for (int i = 0; i < CX_NQ; ++i) {
         double qn = s->w[CX_Q_INDEX[i]], qg = wg[CX_Q_INDEX[i]];
         b[i] = (qg - (1.0 - GAMMA) * (1.0 - GAMMA) * qn) / (GAMMA * (2.0 - GAMMA));
     }
     if (newton(s, w_new, b, c, s->u, s->theta)) return -1;
-    if (eval_rate(s, wg, fg) || eval_rate(s, w_new, f1)) return -1;
+    memcpy(f1, s->scratch.stage_rate, sizeof f1);
     memcpy(s->rate, f1, sizeof f1); /* f0 of the next step, if this one is accepted */
     *error = 0.0;
     for (int i = 0; i < CX_NQ; ++i) {
@@ -711,11 +725,11 @@ int cx_outputs(cx_core* s, double* y) {
     return 0;
 }
 
-/* Smallest eigenvalue of K v = lambda M v (K: the scaled stiffness at q held, from its
- * LDL^T in k; M: nodal area fractions) by inverse iteration with the Rayleigh quotient,
+/* Smallest eigenvalue of K v = lambda M v (K: the scaled stiffness at q held, from the LDL^T of
+ * K - sigma M in k, sigma below it; M: nodal area fractions) by inverse iteration with the Rayleigh quotient,
  * from the last eigenvector plus a fixed vector with a component in every mode, so that
  * a new eigenvalue diving below the old one is found, not missed. */
-static double smallest_eigenvalue(cx_core* s, const cx_ldl* k) {
+static double smallest_eigenvalue(cx_core* s, const cx_ldl* k, double sigma) {
     double y[CX_NZ], v[CX_NZ], m[CX_NZ], lambda = 0.0, previous = INFINITY;
     for (int i = 0; i < CX_NZ; ++i) {
         m[i] = CX_WEIGHT[CX_Z_ROWS[i]];
@@ -730,7 +744,7 @@ static double smallest_eigenvalue(cx_core* s, const cx_ldl* k) {
             yy += y[i] * m[i] * y[i];
         }
         if (!(yy > 0.0) || !isfinite(yy)) break;
-        lambda = my / yy;
+        lambda = sigma + my / yy;
         s->eigen_iterations++;
         const double scale = 1.0 / sqrt(yy);
         for (int i = 0; i < CX_NZ; ++i) v[i] = y[i] * scale;

@@ -48,7 +48,9 @@ typedef struct {
     int lu_ready;
     cx_band_lu directional;           /* a factorization of its own: directional derivatives */
     double nonzeros[CX_NNZ];          /* a stage Jacobian's, or its c-coefficient's */
-    cx_ldl ldl;                       /* the stiffness' LDL^T (stability check, margin) */
+    double stage_rate[CX_NQ1];        /* the rate at the last residual's w (newton: its last iterate) */
+    cx_ldl ldl;                       /* the stiffness' LDL^T (stability check) */
+    cx_ldl shifted;                   /* that of K - sigma M (the margin's inverse iteration) */
     cx_point saved;                   /* the point a failing step returns to */
     long long iw[CX_SZ_IW + 1];       /* CasADi workspace */
     double work[CX_SZ_W + 1];
