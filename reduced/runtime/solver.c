@@ -33,6 +33,7 @@
 #define LARGEST_DRIFT 2e-2
 #define SMALLEST_DRIFT 1e-7
 #define MARGIN_LOSS 0.05
+#define JACOBIAN_DRIFT 0.1
 #define SHIFT 0.9
 /* The stage Jacobian differs from one at another c only in the viscous rows, by
  * (c - c') d(rate)/dw with d(rate)/dq ~ 1/eta: a factorization at c' serves a correction
@@ -178,9 +179,10 @@ static int kept_lu(cx_core* s) {
     return 0;
 }
 
-/* The kept Jacobian becomes `nonzeros` (a Jacobian at c); its LU, the integrator's, is factored
- * when a correction first needs it (kept_lu): after a stability check, in the next step. */
-static void keep(cx_core* s, const double* nonzeros, double c) {
+/* The kept Jacobian becomes `nonzeros` (a Jacobian at c and at w); its LU, the integrator's, is
+ * factored when a correction first needs it (kept_lu). */
+static void keep(cx_core* s, const double* nonzeros, double c, const double* w) {
+    memcpy(s->jacobian_w, w, sizeof s->jacobian_w);
     s->lu_slow = s->scratch.lu_ready = 0;
     s->rho = LU_SLOW; /* not yet observed */
     if (nonzeros != s->jacobian) memcpy(s->jacobian, nonzeros, sizeof s->jacobian);
@@ -192,7 +194,7 @@ static void keep(cx_core* s, const double* nonzeros, double c) {
 static int factor(cx_core* s, const double* w, double c, const double* u, const double* theta) {
     s->lu_valid = 0;
     if (jacobian(s, w, c, u, theta, s->jacobian)) return -1;
-    keep(s, s->jacobian, c);
+    keep(s, s->jacobian, c, w);
     return kept_lu(s);
 }
 
@@ -204,7 +206,7 @@ static int move_c(cx_core* s, const double* w, double c, const double* u, const 
     s->lu_valid = 0;
     if (gen_jacobian_c(arg, res, s->scratch.iw, s->scratch.work, 0) || !all_finite(dj, CX_NNZ)) return -1;
     for (int k = 0; k < CX_NNZ; ++k) s->jacobian[k] += (c - s->lu_c) * dj[k];
-    keep(s, s->jacobian, c);
+    keep(s, s->jacobian, c, s->jacobian_w); /* still the Jacobian of the state it was evaluated at */
     return kept_lu(s);
 }
 
@@ -249,16 +251,20 @@ static double drift(const cx_core* s, const double* w) {
 }
 
 /* Is w a stable equilibrium at (u, theta)? When it is, it becomes the reference the drift
- * is measured from, and its pull-in margin is computed from the same stiffness. The
- * integrator's factorization is not refreshed from this Jacobian: Newton with the kept one
- * still contracts fast (LU_SLOW refreshes it when it does not), and a refresh would put an
- * LU into the step that pays for the check (docs/fmu.md, "Where the time goes"). */
+ * is measured from, and its pull-in margin is computed from the same LDL^T. The same Jacobian
+ * (at the kept c) becomes the integrator's where the stiffness changes fast or the kept one is
+ * far: when the margin, not LARGEST_DRIFT, set the check's drift (near a limit point, where a
+ * stale Jacobian made the first correction's contraction estimate optimistic and an accepted
+ * state missed its tolerance 100 times: tests/test_fmu_recovery.py), or when the state has
+ * moved JACOBIAN_DRIFT from the kept Jacobian's. Elsewhere the kept one still contracts fast
+ * (the fiber sine: a refresh every 4 or 5 checks instead of at each), and the check's step
+ * pays for no LU (docs/fmu.md, "Where the time goes"). */
 static int verify(cx_core* s, const double* w, const double* u, const double* theta) {
     cx_ldl* k = &s->scratch.ldl;
     double* nonzeros = s->scratch.nonzeros;
-    double moved = drift(s, w), before = s->margin;
+    double c = s->lu_valid ? s->lu_c : 0.0, moved = drift(s, w), before = s->margin;
     s->verifications++;
-    if (jacobian(s, w, 0.0, u, theta, nonzeros) || !ldl_of(nonzeros, 0.0, k)) return 0;
+    if (jacobian(s, w, c, u, theta, nonzeros) || !ldl_of(nonzeros, 0.0, k)) return 0;
     memcpy(s->w_checked, w, sizeof s->w_checked);
     /* inverse iteration shifted to SHIFT times the last margin, when K - sigma M is still positive
      * definite (no eigenvalue fell below sigma): it converges at (lambda_1 - sigma)/(lambda_2 - sigma)
@@ -271,7 +277,11 @@ static int verify(cx_core* s, const double* w, const double* u, const double* th
     double rate = moved > 0.0 && before > 0.0 ? fabs(s->margin - before) / moved : 0.0;
     s->margin_rate = fmax(rate, 0.5 * s->margin_rate);
     s->check_drift = s->margin_rate > 0.0 ? MARGIN_LOSS * s->margin / s->margin_rate : STABILITY_DRIFT;
+    int near_limit = s->check_drift < LARGEST_DRIFT;
     s->check_drift = fmin(LARGEST_DRIFT, fmax(SMALLEST_DRIFT, s->check_drift));
+    double far = 0.0;
+    for (int i = 0; i < CX_NW; ++i) far = larger(far, fabs(w[i] - s->jacobian_w[i]));
+    if (near_limit || far > JACOBIAN_DRIFT || !s->lu_valid) keep(s, nonzeros, c, w);
     return 1;
 }
 

@@ -76,6 +76,7 @@ typedef struct {
     double rtol;
     /* the stage Jacobian at c = lu_c (its nonzeros), whose LU serves Newton while it converges fast */
     double jacobian[CX_NNZ];
+    double jacobian_w[CX_NW]; /* the state it was evaluated at */
     double lu_c;
     double rho; /* the last observed contraction of Newton with it */
     int lu_valid, lu_slow;
