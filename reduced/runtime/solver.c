@@ -33,7 +33,6 @@
 #define LARGEST_DRIFT 2e-2
 #define SMALLEST_DRIFT 1e-7
 #define MARGIN_LOSS 0.05
-#define JACOBIAN_DRIFT 0.1
 #define SHIFT 0.9
 /* The stage Jacobian differs from one at another c only in the viscous rows, by
  * (c - c') d(rate)/dw with d(rate)/dq ~ 1/eta: a factorization at c' serves a correction
@@ -170,6 +169,13 @@ static int factor_into(cx_core* s, cx_band_lu* lu, const double* w, double c, co
     return jacobian(s, w, c, u, theta, nonzeros) ? -1 : lu_of(s, lu, nonzeros);
 }
 
+/* At the start of a call that may solve: a deferred refresh of the kept Jacobian (keep) takes effect. */
+static void begin(cx_core* s) {
+    if (!s->lu_deferred) return;
+    s->lu_deferred = s->scratch.lu_ready = s->lu_slow = 0;
+    s->rho = LU_SLOW; /* not yet observed */
+}
+
 /* The kept Jacobian's LU, in the scratch memory: factored again after a restore (cx_restored),
  * from the same nonzeros, so that a restored state continues bit for bit. */
 static int kept_lu(cx_core* s) {
@@ -179,12 +185,15 @@ static int kept_lu(cx_core* s) {
     return 0;
 }
 
-/* The kept Jacobian becomes `nonzeros` (a Jacobian at c and at w); its LU, the integrator's, is
- * factored when a correction first needs it (kept_lu). */
-static void keep(cx_core* s, const double* nonzeros, double c, const double* w) {
-    memcpy(s->jacobian_w, w, sizeof s->jacobian_w);
-    s->lu_slow = s->scratch.lu_ready = 0;
-    s->rho = LU_SLOW; /* not yet observed */
+/* The kept Jacobian becomes `nonzeros` (a Jacobian at c); its LU, the integrator's, is factored
+ * when a correction first needs it (kept_lu). `defer`: the LU of the one it replaces, if there
+ * is one, serves to the end of this call, and the new one's is factored in the next (begin). */
+static void keep(cx_core* s, const double* nonzeros, double c, int defer) {
+    s->lu_deferred = defer && s->scratch.lu_ready;
+    if (!s->lu_deferred) { /* the new one serves now; while deferred, the old one's contraction stays */
+        s->scratch.lu_ready = s->lu_slow = 0;
+        s->rho = LU_SLOW; /* not yet observed */
+    }
     if (nonzeros != s->jacobian) memcpy(s->jacobian, nonzeros, sizeof s->jacobian);
     s->lu_c = c;
     s->lu_valid = 1;
@@ -194,7 +203,7 @@ static void keep(cx_core* s, const double* nonzeros, double c, const double* w) 
 static int factor(cx_core* s, const double* w, double c, const double* u, const double* theta) {
     s->lu_valid = 0;
     if (jacobian(s, w, c, u, theta, s->jacobian)) return -1;
-    keep(s, s->jacobian, c, w);
+    keep(s, s->jacobian, c, 0);
     return kept_lu(s);
 }
 
@@ -206,7 +215,7 @@ static int move_c(cx_core* s, const double* w, double c, const double* u, const 
     s->lu_valid = 0;
     if (gen_jacobian_c(arg, res, s->scratch.iw, s->scratch.work, 0) || !all_finite(dj, CX_NNZ)) return -1;
     for (int k = 0; k < CX_NNZ; ++k) s->jacobian[k] += (c - s->lu_c) * dj[k];
-    keep(s, s->jacobian, c, s->jacobian_w); /* still the Jacobian of the state it was evaluated at */
+    keep(s, s->jacobian, c, 0);
     return kept_lu(s);
 }
 
@@ -251,15 +260,15 @@ static double drift(const cx_core* s, const double* w) {
 }
 
 /* Is w a stable equilibrium at (u, theta)? When it is, it becomes the reference the drift
- * is measured from, and its pull-in margin is computed from the same LDL^T. The same Jacobian
- * (at the kept c) becomes the integrator's where the stiffness changes fast or the kept one is
- * far: when the margin, not LARGEST_DRIFT, set the check's drift (near a limit point, where a
- * stale Jacobian made the first correction's contraction estimate optimistic and an accepted
- * state missed its tolerance 100 times: tests/test_fmu_recovery.py), or when the state has
- * moved JACOBIAN_DRIFT from the kept Jacobian's. Elsewhere the kept one still contracts fast
- * (the fiber sine: a refresh every 4 or 5 checks instead of at each), and the check's step
- * pays for no LU (docs/fmu.md, "Where the time goes"). */
-static int verify(cx_core* s, const double* w, const double* u, const double* theta) {
+ * is measured from, its pull-in margin is computed from the same LDL^T, and the same Jacobian
+ * (at the kept c) becomes the integrator's. Its LU is factored by the next correction that
+ * needs it; with `defer` (a host's step checking its guess), far from a limit point (the cap
+ * LARGEST_DRIFT, not the margin, sets the next check), in the next call, so that the step that
+ * pays for the check pays for no LU (docs/fmu.md, "Where the time goes"). Near a limit point a
+ * stale Jacobian makes the first correction's contraction estimate optimistic: without the
+ * refresh an accepted state near pull-in missed its tolerance 100 times, with it deferred 10
+ * times (tests/test_fmu_recovery.py). */
+static int verify(cx_core* s, const double* w, const double* u, const double* theta, int defer) {
     cx_ldl* k = &s->scratch.ldl;
     double* nonzeros = s->scratch.nonzeros;
     double c = s->lu_valid ? s->lu_c : 0.0, moved = drift(s, w), before = s->margin;
@@ -277,11 +286,9 @@ static int verify(cx_core* s, const double* w, const double* u, const double* th
     double rate = moved > 0.0 && before > 0.0 ? fabs(s->margin - before) / moved : 0.0;
     s->margin_rate = fmax(rate, 0.5 * s->margin_rate);
     s->check_drift = s->margin_rate > 0.0 ? MARGIN_LOSS * s->margin / s->margin_rate : STABILITY_DRIFT;
-    int near_limit = s->check_drift < LARGEST_DRIFT;
+    int near_limit = s->check_drift < LARGEST_DRIFT; /* the margin, not the cap, sets the next check */
     s->check_drift = fmin(LARGEST_DRIFT, fmax(SMALLEST_DRIFT, s->check_drift));
-    double far = 0.0;
-    for (int i = 0; i < CX_NW; ++i) far = larger(far, fabs(w[i] - s->jacobian_w[i]));
-    if (near_limit || far > JACOBIAN_DRIFT || !s->lu_valid) keep(s, nonzeros, c, w);
+    keep(s, nonzeros, c, defer && !near_limit);
     return 1;
 }
 
@@ -430,7 +437,7 @@ static int move_to(cx_core* s, const double* q_new, const double* u_new, const d
         int converged = newton(s, trial, qt, 0.0, ut, tht) == 0;
         int last = target == 1.0; /* its margin is the one read: checked at the margin's drift */
         double allowed = last ? fmin(STABILITY_DRIFT, s->check_drift) : STABILITY_DRIFT;
-        int stable = converged && (drift(s, trial) <= allowed || verify(s, trial, ut, tht));
+        int stable = converged && (drift(s, trial) <= allowed || verify(s, trial, ut, tht, 0));
         if (guess && !stable) { /* the guess led astray: the same move again from the state itself, */
             guess = 0;        /* with a factorization of its own (a diverged Newton's can fake convergence) */
             s->lu_valid = 0;
@@ -482,16 +489,21 @@ static int move_to(cx_core* s, const double* q_new, const double* u_new, const d
 
 int cx_equilibrate(cx_core* s, const double* u_new) {
     double q[CX_NQ1];
+    begin(s);
     q_of(s->w, q);
     return move_to(s, q, u_new, s->theta);
 }
 
-int cx_set_q(cx_core* s, const double* q) { return move_to(s, q, s->u, s->theta); }
+int cx_set_q(cx_core* s, const double* q) {
+    begin(s);
+    return move_to(s, q, s->u, s->theta);
+}
 
 /* From the consistent state to other parameters and inputs together, q held: the load path
  * continued from a solved state (every step verified stable), not started again. */
 int cx_move(cx_core* s, const double* theta, const double* u_new) {
     double q[CX_NQ1];
+    begin(s);
     q_of(s->w, q);
     return move_to(s, q, u_new, theta);
 }
@@ -518,7 +530,7 @@ int cx_initialize(cx_core* s, const double* theta, const double* u_start, double
     memcpy(relaxed, theta, sizeof relaxed);
     relaxed[CX_THETA_FNEQ] = 0.0; /* fully relaxed: the viscous branch carries no stress */
     q_of(s->w, q);
-    if (polish(s, s->w, q, s->u, s->theta) || !verify(s, s->w, s->u, s->theta)) {
+    if (polish(s, s->w, q, s->u, s->theta) || !verify(s, s->w, s->u, s->theta, 0)) {
         snprintf(s->scratch.message, sizeof s->scratch.message,
                  "the load path's start (Hencky's paraboloid at pressure = %g Pa, default parameters) did not "
                  "converge to a stable equilibrium", s->u[CX_IN_PRESSURE]);
@@ -537,7 +549,7 @@ int cx_initialize(cx_core* s, const double* theta, const double* u_start, double
     memcpy(s->theta, theta, sizeof s->theta);
     s->lu_valid = 0;
     memcpy(s->w_previous, s->w, sizeof s->w);
-    if (!verify(s, s->w, s->u, s->theta)) { /* relaxed at the full parameters: the start of the field path */
+    if (!verify(s, s->w, s->u, s->theta, 0)) { /* relaxed at the full parameters: the start of the field path */
         snprintf(s->scratch.message, sizeof s->scratch.message, "the relaxed passive state is not stable at these parameters");
         return -1;
     }
@@ -651,7 +663,7 @@ static int advance(cx_core* s, double t_end) {
             s->h = h * factor;
             continue;
         }
-        if (drift(s, w_new) > s->check_drift && !verify(s, w_new, s->u, s->theta)) {
+        if (drift(s, w_new) > s->check_drift && !verify(s, w_new, s->u, s->theta, 0)) {
             snprintf(s->scratch.message, sizeof s->scratch.message,
                      "the equilibrium of the sheet becomes unstable between t = %.9g s and %.9g s at pressure = "
                      "%g Pa, matrix_field = %g V/m, fiber_field = %g V/m (the viscous relaxation carries it to a "
@@ -673,6 +685,7 @@ static int advance(cx_core* s, double t_end) {
 }
 
 int cx_advance(cx_core* s, double t_end) {
+    begin(s);
     save_point(s);
     return advance(s, t_end) ? restore_point(s) : 0;
 }
@@ -691,6 +704,7 @@ int cx_advance(cx_core* s, double t_end) {
  * A step that fails leaves the state where it began, inputs included. */
 #define JUMP_GUESS 1e-4
 int cx_step(cx_core* s, const double* u_new, double t_end) {
+    begin(s);
     save_point(s);
     if (memcmp(u_new, s->u, sizeof s->u) != 0) {
         double along = jump_scale(s, s->u, u_new), w[CX_NW], q[CX_NQ1], norm = INFINITY;
@@ -707,7 +721,7 @@ int cx_step(cx_core* s, const double* u_new, double t_end) {
             }
             guessed = guessed && norm <= JUMP_GUESS;
             if (guessed && CX_NQ == 0) guessed = newton(s, w, q, 0.0, u_new, s->theta) == 0;
-            if (guessed && drift(s, w) > s->check_drift) guessed = verify(s, w, u_new, s->theta);
+            if (guessed && drift(s, w) > s->check_drift) guessed = verify(s, w, u_new, s->theta, 1);
         }
         if (!guessed) {
             if (cx_equilibrate(s, u_new)) return restore_point(s);

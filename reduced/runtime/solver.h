@@ -76,10 +76,10 @@ typedef struct {
     double rtol;
     /* the stage Jacobian at c = lu_c (its nonzeros), whose LU serves Newton while it converges fast */
     double jacobian[CX_NNZ];
-    double jacobian_w[CX_NW]; /* the state it was evaluated at */
     double lu_c;
     double rho; /* the last observed contraction of Newton with it */
     int lu_valid, lu_slow;
+    int lu_deferred; /* the scratch LU is that of the Jacobian it replaced, to the end of the call */
     double eigenvector[CX_NZ]; /* of the margin's last inverse iteration */
     /* counters */
     long steps, rejected, factorizations, residuals, verifications, eigen_iterations, jacobians;
