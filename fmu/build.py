@@ -173,7 +173,7 @@ def build(scene, out, version: int = 2, nodes: int | None = None, rung: str = DE
         write_sources(model, src)
         write_interface_header(model, src)
         write_parameter_header(model, src)
-        for name in ("solver.h", "solver.c"):
+        for name in ("cx_model.h", "solver.h", "solver.c"):
             shutil.copy(MODEL_RUNTIME / name, src / name)
         for name in ("component.h", "component.c", f"fmi{version}.c"):
             shutil.copy(RUNTIME / name, src / name)
@@ -197,6 +197,7 @@ def build_supply(model, out, version: int = 2, platforms=None) -> Path:
         src = root / "sources"
         src.mkdir(parents=True)
         ode.write_sources(model, src)
+        shutil.copy(MODEL_RUNTIME / "cx_model.h", src / "cx_model.h")
         for name in ("ode.h", "ode.c", "component.h", "component.c", f"fmi{version}.c"):
             shutil.copy(RUNTIME / name, src / name)
         (root / "modelDescription.xml").write_text(

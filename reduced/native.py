@@ -102,7 +102,7 @@ class NativeModel:
             raise RuntimeError(f"the generated {self.rung} is laid out otherwise than NativeModel reads it")
         with tempfile.TemporaryDirectory() as tmp:
             files = {name: Path(tmp, name).read_text() for name in write_sources(model, tmp)}
-        return files | {name: (RUNTIME / name).read_text() for name in ("solver.c", "solver.h")}
+        return files | {name: (RUNTIME / name).read_text() for name in ("solver.c", "solver.h", "cx_model.h")}
 
     def _check(self, scene):
         if structure_of(scene) != structure_of(self.scene):

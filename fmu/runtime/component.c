@@ -282,9 +282,7 @@ int cx_get_derivatives(cx_component* c, double* dq, size_t n) {
 int cx_get_nominals(cx_component* c, double* nominals, size_t n) {
     if (n != CX_NQ) return cx_refuse(c, "the model has %d continuous states, got %zu", CX_NQ, n);
     for (size_t i = 0; i < n; ++i) nominals[i] = 1.0;
-#ifdef CX_PLAIN_ODE /* a plain ODE's states have their own scales (the supply's gas mass: 1e-5 kg) */
-    if (c->phase != CX_INSTANTIATED) cx_nominals(&c->core, nominals);
-#endif
+    if (c->phase != CX_INSTANTIATED) cx_nominals(&c->core, nominals); /* the supply's gas mass: 1e-5 kg */
     return 0;
 }
 

@@ -10,7 +10,8 @@
  * A cx_component holds no pointers: an FMU state is a copy of it. A cx_instance
  * adds the host's callbacks, so that logging and the FMU states live here too.
  *
- * The model-specific part is the cx_core of reduced/runtime/solver.h and the
+ * The model-specific part is the integrator behind the model interface
+ * (reduced/runtime/cx_model.h: the rungs' solver.h, or a plain ODE's ode.h) and the
  * generated tables (fmu_data.h, fmu_parameters.h, model_data.h); the phases,
  * statuses, logging and FMU states here do not depend on it.
  */
@@ -20,11 +21,7 @@
 #include <stddef.h>
 
 #include "fmu_data.h"
-#ifdef CX_PLAIN_ODE /* a plain ODE component (ode.h), or the membrane (reduced/runtime/solver.h) */
-#include "ode.h"
-#else
-#include "solver.h"
-#endif
+#include CX_MODEL_HEADER /* the model's integrator, named by fmu_data.h: its cx_core and cx_model.h */
 
 typedef enum { CX_INSTANTIATED, CX_INITIALIZATION, CX_RUNNING, CX_TERMINATED, CX_FAILED } cx_phase;
 
@@ -55,7 +52,7 @@ typedef struct {
 
 #define CX_SNAPSHOT_MAGIC 0x43584d31u
 /* What an FMU state copies: the whole component but the core's scratch memory, which the core's
- * header puts last and measures (CX_CORE_STATE_BYTES: solver.h, ode.h). */
+ * header puts last and measures (CX_CORE_STATE_BYTES: cx_model.h). */
 #define CX_STATE_BYTES (offsetof(cx_component, core) + CX_CORE_STATE_BYTES)
 
 /* Numbered as fmi2Status and fmi3Status are (the standards fix the numbers): the layers cast. */

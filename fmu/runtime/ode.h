@@ -1,8 +1,8 @@
 /* A plain ODE component's integrator: dx/dt = f(x, u, theta), y = g(x, u, theta).
  *
- * The same interface as the membrane's integrator (reduced/runtime/solver.h), so
- * that component.c and the FMI layers serve both: component.h includes this
- * header instead of solver.h when fmu_data.h defines CX_PLAIN_ODE. The model's
+ * It implements the model interface (reduced/runtime/cx_model.h) as the rungs'
+ * integrator (reduced/runtime/solver.h) does, so that component.c and the FMI layers
+ * serve both: fmu_data.h names this header as CX_MODEL_HEADER. The model's
  * sizes and defaults come from the generated model_data.h, f, df/dx, g, x0 and
  * the forward products from CasADi's generated model.c (fmu/ode.py). No
  * algebraic unknowns: w is the state x, and every input acts at once through g.
@@ -36,19 +36,7 @@ typedef struct {
 } cx_core;
 #define CX_CORE_STATE_BYTES offsetof(cx_core, saved)
 
-/* All return 0 on success; otherwise message holds the reason, and the state (t, x, u) is the one
- * before the call. */
-int cx_initialize(cx_core* s, const double* theta, const double* u_start, double t_start, double rtol);
-int cx_equilibrate(cx_core* s, const double* u_new); /* no algebraic state: takes the inputs */
-int cx_step(cx_core* s, const double* u_new, double t_end);
-int cx_outputs(cx_core* s, double* y);
-int cx_margin(const cx_core* s, double* margin); /* refused: a plain ODE has no pull-in margin */
-int cx_rate(cx_core* s, double* rate);
-int cx_set_q(cx_core* s, const double* q);
-void cx_get_q(const cx_core* s, double* q);
-void cx_nominals(const cx_core* s, double* nominals); /* |x| at the start, per state */
-int cx_directional(cx_core* s, const double* dq, const double* du, double* dy, double* drate);
-const char* cx_message(const cx_core* s);
-void cx_restored(cx_core* s); /* the state part was copied in: nothing of the scratch depends on it */
+#include "cx_model.h" /* the model interface (reduced/runtime/cx_model.h); cx_margin refuses: no pull-in
+                        * margin; cx_nominals: |x| at the start, per state */
 
 #endif

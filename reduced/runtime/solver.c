@@ -510,6 +510,12 @@ int cx_move(cx_core* s, const double* theta, const double* u_new) {
 
 void cx_get_q(const cx_core* s, double* q) { q_of(s->w, q); }
 
+/* The viscous log stretches are of order one: their nominal is 1. */
+void cx_nominals(const cx_core* s, double* nominals) {
+    (void)s;
+    for (int i = 0; i < CX_NQ; ++i) nominals[i] = 1.0;
+}
+
 void cx_get_w(const cx_core* s, double* w) { memcpy(w, s->w, sizeof s->w); }
 
 /* The load path from its start (the rung's closed-form guess, Hencky's paraboloid, at

@@ -1,5 +1,6 @@
 /* The reduced model's integrator: the implicit integration of the generated model
- * (the FMU's component and reduced/native.py call it).
+ * (the FMU's component and reduced/native.py call it), one of the two implementations of the
+ * model interface cx_model.h.
  *
  * Generic over the model: sizes and tables come from the generated
  * model_data.h, the residual, Jacobian, rate and outputs from CasADi's
@@ -87,27 +88,15 @@ typedef struct {
 } cx_core;
 #define CX_CORE_STATE_BYTES offsetof(cx_core, scratch)
 
-/* All return 0 on success; otherwise message holds the reason, and the state (t, w, u and the
- * stability check's) is the one before the call. */
-int cx_initialize(cx_core* s, const double* theta, const double* u_start, double t_start, double rtol);
-int cx_equilibrate(cx_core* s, const double* u_new);
+#include "cx_model.h" /* cx_initialize, cx_step, cx_outputs, ... : the model interface the FMU calls */
+
+/* Beyond it, for reduced.native; all return 0 on success, as cx_model.h's do. */
 int cx_advance(cx_core* s, double t_end);
-/* The inputs change to u_new now and hold until t_end: a host's step (solver.c). */
-int cx_step(cx_core* s, const double* u_new, double t_end);
-int cx_outputs(cx_core* s, double* y); /* CX_NY values, y[CX_OUT_...] (reduced.ladder.OUTPUT_NAMES) */
-/* The pull-in margin at the last verified state, within STABILITY_DRIFT (solver.c) of the current one. */
-int cx_margin(const cx_core* s, double* margin);
-int cx_rate(cx_core* s, double* rate); /* dq/dt [1/s] at the consistent state */
-int cx_set_q(cx_core* s, const double* q); /* Model Exchange: states from the integrator, then re-equilibrate */
 int cx_move(cx_core* s, const double* theta, const double* u_new); /* to other parameters and inputs, q held */
-void cx_get_q(const cx_core* s, double* q);
 void cx_get_w(const cx_core* s, double* w); /* the consistent state's CX_NW unknowns, in stage order */
-int cx_directional(cx_core* s, const double* dq, const double* du, double* dy, double* drate); /* dy: CX_NY */
 int cx_sample(cx_core* s, int n, const double* times, double* y); /* y: n rows of CX_NY */
 int cx_follow(cx_core* s, int n, const double* times, const double* inputs, double* y, double* margin);
 size_t cx_core_size(void);
-void cx_restored(cx_core* s); /* the state part was copied in (an FMU state set): the scratch memory is stale */
-const char* cx_message(const cx_core* s);
 /* steps, rejected steps, factorizations, residual evaluations, stability checks, margin iterations,
  * stage Jacobian evaluations */
 void cx_counters(const cx_core* s, long* counts);
