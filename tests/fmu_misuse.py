@@ -81,6 +81,10 @@ def run(case: str, s: Session) -> None:
         "pullin_at_start": lambda: s.init(),
         "pullin_while_running": lambda: _pullin_while_running(s),
         "garbage_state": lambda: _garbage_state(s),
+        # out of phase: refused by component.c's table of the calls each phase allows
+        "enter_twice": lambda: (s.init(), s.enter()),
+        "exit_before_enter": lambda: s.fmu.exitInitializationMode(),
+        "input_after_terminate": lambda: (s.init(), s.fmu.terminate(), s.set([VR["pressure"]], [100.0])),
     }
     try:
         cases[case]()

@@ -341,6 +341,11 @@ MISUSE_CASES = {
     "bad_tolerance": "tolerance must lie in",
     "set_output": "cannot be set",
     "garbage_state": "not an FMU state of this model",
+    # the phase table (fmu/runtime/component.c, CALLS): the call, the phases that allow it, the phase it came in
+    "enter_twice": "is allowed after instantiation only, not after initialization",
+    "exit_before_enter": "exitInitializationMode is allowed in initialization mode only, not after instantiation",
+    "input_after_terminate": "setting input pressure is allowed after instantiation or in initialization mode or after "
+                             "initialization only, not after termination",
 }
 
 

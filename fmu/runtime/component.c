@@ -16,6 +16,51 @@ static const double INPUT_MIN[CX_NU] = CX_INPUT_MIN, INPUT_MAX[CX_NU] = CX_INPUT
 static const char* const INPUT_UNITS[CX_NU] = CX_INPUT_UNITS; /* " Pa", or "" for a number */
 static const char* const INPUT_RULES[CX_NU] = CX_INPUT_RULES;
 
+/* --- which calls each phase allows: one table, checked in one place (allowed) ----------- */
+#define IN(phase) (1u << (phase))
+#define ANY_PHASE (IN(CX_INSTANTIATED) | IN(CX_INITIALIZATION) | IN(CX_RUNNING) | IN(CX_TERMINATED) | IN(CX_FAILED))
+#define WITH_STATE (IN(CX_INITIALIZATION) | IN(CX_RUNNING) | IN(CX_TERMINATED)) /* a state to read */
+#define CS 1u /* the interfaces a call needs */
+#define ME 2u
+
+/* How each phase reads in a refusal ("doStep is allowed after initialization only, not after
+ * instantiation"), and what to do about it there. */
+static const char* const PHASE_WORDS[] = {"after instantiation", "in initialization mode", "after initialization",
+                                          "after termination", "after an error"};
+static const char* const PHASE_HINTS[] = {"", "", "", "", " (terminate, reset or set an FMU state)"};
+
+static const struct {
+    const char* name; /* a format with one %s: the call's subject (a parameter's name), or none */
+    unsigned phases, interfaces;
+} CALLS[CX_CALLS] = {
+    [CX_CALL_SETUP] = {"setting up the experiment (tolerance, start and stop time)", IN(CX_INSTANTIATED), CS | ME},
+    [CX_CALL_ENTER_INITIALIZATION] = {"enterInitializationMode", IN(CX_INSTANTIATED), CS | ME},
+    [CX_CALL_EXIT_INITIALIZATION] = {"exitInitializationMode", IN(CX_INITIALIZATION), CS | ME},
+    [CX_CALL_READ_STATE] = {"reading outputs, states or derivatives", WITH_STATE, CS | ME},
+    [CX_CALL_SET_INPUT] = {"setting input %s", IN(CX_INSTANTIATED) | IN(CX_INITIALIZATION) | IN(CX_RUNNING), CS | ME},
+    [CX_CALL_SET_PARAMETER] = {"parameter %s is fixed: setting it", IN(CX_INSTANTIATED) | IN(CX_INITIALIZATION), CS | ME},
+    [CX_CALL_DO_STEP] = {"doStep", IN(CX_RUNNING), CS},
+    [CX_CALL_SET_TIME] = {"setTime", IN(CX_RUNNING), ME},
+    [CX_CALL_SET_STATES] = {"setting the continuous states", IN(CX_RUNNING), ME},
+    [CX_CALL_MODEL_EXCHANGE] = {"%s", IN(CX_RUNNING), ME},
+    [CX_CALL_TERMINATE] = {"terminate", ANY_PHASE, CS | ME}, /* a host must always be able to end a run */
+};
+
+/* 0 when the table allows `call` in the current phase and interface; otherwise refused, naming the
+ * phases that allow it. */
+static int allowed(cx_component* c, cx_call call, const char* subject) {
+    char name[160];
+    snprintf(name, sizeof name, CALLS[call].name, subject ? subject : "");
+    if (!(CALLS[call].interfaces & (c->model_exchange ? ME : CS)))
+        return cx_refuse(c, "%s needs a %s instance", name, c->model_exchange ? "Co-Simulation" : "Model Exchange");
+    if (CALLS[call].phases & IN(c->phase)) return 0;
+    char where[160] = "";
+    size_t n = 0;
+    for (int p = CX_INSTANTIATED; p <= CX_FAILED && n < sizeof where; ++p)
+        if (CALLS[call].phases & IN(p)) n += (size_t)snprintf(where + n, sizeof where - n, "%s%s", n ? " or " : "", PHASE_WORDS[p]);
+    return cx_refuse(c, "%s is allowed %s only, not %s%s", name, where, PHASE_WORDS[c->phase], PHASE_HINTS[c->phase]);
+}
+
 int cx_refuse(cx_component* c, const char* format, ...) {
     va_list args;
     va_start(args, format);
@@ -64,7 +109,7 @@ void cx_component_reset(cx_component* c, int model_exchange) {
 
 int cx_setup(cx_component* c, int tolerance_defined, double tolerance, double t_start, int stop_defined,
              double t_stop) {
-    if (c->phase != CX_INSTANTIATED) return cx_refuse(c, "setup of the experiment is only allowed after instantiation");
+    if (allowed(c, CX_CALL_SETUP, NULL)) return CX_REFUSED;
     if (!isfinite(t_start)) return cx_refuse(c, "startTime must be finite, got %g", t_start);
     if (stop_defined && !(isfinite(t_stop) && t_stop >= t_start))
         return cx_refuse(c, "stopTime must be finite and >= startTime = %g, got %g", t_start, t_stop);
@@ -80,7 +125,7 @@ int cx_setup(cx_component* c, int tolerance_defined, double tolerance, double t_
 }
 
 int cx_enter_initialization(cx_component* c) {
-    if (c->phase != CX_INSTANTIATED) return cx_refuse(c, "initialization mode can only be entered after instantiation");
+    if (allowed(c, CX_CALL_ENTER_INITIALIZATION, NULL)) return CX_REFUSED;
     c->phase = CX_INITIALIZATION;
     return 0;
 }
@@ -106,7 +151,7 @@ static int initialize(cx_component* c) {
 }
 
 int cx_exit_initialization(cx_component* c) {
-    if (c->phase != CX_INITIALIZATION) return cx_refuse(c, "initialization mode was not entered");
+    if (allowed(c, CX_CALL_EXIT_INITIALIZATION, NULL)) return CX_REFUSED;
     if (initialize(c)) {
         c->phase = CX_FAILED;
         return CX_REFUSED;
@@ -115,12 +160,7 @@ int cx_exit_initialization(cx_component* c) {
     return 0;
 }
 
-static int has_state(cx_component* c) {
-    if (c->phase == CX_INSTANTIATED) return cx_refuse(c, "no state yet: values are available from initialization mode on");
-    if (c->phase == CX_FAILED)
-        return cx_refuse(c, "no state: an earlier call failed with an error; terminate, reset or set an FMU state");
-    return 0;
-}
+static int has_state(cx_component* c) { return allowed(c, CX_CALL_READ_STATE, NULL); }
 
 /* The consistent state for the inputs and states as set. An equilibrium that does not exist
  * (ME: a trial state of the integrator, or inputs past a limit point) is a Discard from the call
@@ -194,8 +234,7 @@ static int check_input(cx_component* c, unsigned k, double value) {
 int cx_set_value(cx_component* c, unsigned vr, double value) {
     if (vr >= CX_VR_INPUT && vr < CX_VR_INPUT + CX_NU) {
         unsigned k = vr - CX_VR_INPUT;
-        if (c->phase == CX_TERMINATED || c->phase == CX_FAILED)
-            return cx_refuse(c, "input %s cannot be set after termination or an error", INPUT_NAMES[k]);
+        if (allowed(c, CX_CALL_SET_INPUT, INPUT_NAMES[k])) return CX_REFUSED;
         if (check_input(c, k, value)) return -1;
         c->u_set[k] = value;
         return 0;
@@ -203,9 +242,7 @@ int cx_set_value(cx_component* c, unsigned vr, double value) {
     if (vr >= CX_VR_PARAMETER && vr < CX_VR_PARAMETER + CX_NP) {
         unsigned k;
         if (parameter(c, vr, &k)) return -1;
-        if (c->phase != CX_INSTANTIATED && c->phase != CX_INITIALIZATION)
-            return cx_refuse(c, "parameter %s is fixed: it can be set before the end of initialization only",
-                             PARAMETER_NAMES[k]);
+        if (allowed(c, CX_CALL_SET_PARAMETER, PARAMETER_NAMES[k])) return CX_REFUSED;
         if (!(isfinite(value) && value >= CX_THETA_MIN[k] && value <= CX_THETA_MAX[k]))
             return cx_refuse(c, "parameter %s must lie in [%g, %g], got %g", PARAMETER_NAMES[k], CX_THETA_MIN[k],
                              CX_THETA_MAX[k], value);
@@ -221,8 +258,7 @@ int cx_set_value(cx_component* c, unsigned vr, double value) {
 }
 
 int cx_do_step(cx_component* c, double t, double h) {
-    if (c->phase != CX_RUNNING) return cx_refuse(c, "doStep is allowed after initialization only (and not after an error)");
-    if (c->model_exchange) return cx_refuse(c, "doStep needs a Co-Simulation instance");
+    if (allowed(c, CX_CALL_DO_STEP, NULL)) return CX_REFUSED;
     if (!(isfinite(h) && h > 0.0)) return cx_refuse(c, "communicationStepSize must be > 0 and finite, got %g", h);
     if (!isfinite(t) || fabs(t - c->core.t) > 1e-9 * fmax(1.0, fabs(t)))
         return cx_refuse(c, "currentCommunicationPoint = %.17g differs from the FMU's time %.17g", t, c->core.t);
@@ -242,16 +278,14 @@ int cx_do_step(cx_component* c, double t, double h) {
 }
 
 int cx_set_time(cx_component* c, double t) {
-    if (!c->model_exchange) return cx_refuse(c, "setTime needs a Model Exchange instance");
+    if (allowed(c, CX_CALL_SET_TIME, NULL)) return CX_REFUSED;
     if (!isfinite(t)) return cx_refuse(c, "time must be finite, got %g", t);
-    if (c->phase != CX_RUNNING) return cx_refuse(c, "setTime is allowed after initialization only");
     c->core.t = t;
     return 0;
 }
 
 int cx_set_states(cx_component* c, const double* q, size_t n) {
-    if (!c->model_exchange) return cx_refuse(c, "continuous states can be set in a Model Exchange instance only");
-    if (c->phase != CX_RUNNING) return cx_refuse(c, "continuous states can be set after initialization only");
+    if (allowed(c, CX_CALL_SET_STATES, NULL)) return CX_REFUSED;
     if (n != CX_NQ) return cx_refuse(c, "the model has %d continuous states, got %zu", CX_NQ, n);
     for (size_t i = 0; i < n; ++i)
         if (!isfinite(q[i])) return cx_refuse(c, "continuous state %zu is not finite (%g)", i, q[i]);
@@ -287,13 +321,12 @@ int cx_get_nominals(cx_component* c, double* nominals, size_t n) {
 }
 
 int cx_model_exchange_only(cx_component* c, const char* function) {
-    if (!c->model_exchange) return cx_refuse(c, "%s needs a Model Exchange instance", function);
-    if (c->phase != CX_RUNNING) return cx_refuse(c, "%s is allowed after initialization only", function);
-    return 0;
+    return allowed(c, CX_CALL_MODEL_EXCHANGE, function);
 }
 
-/* From every phase, after a refusal of either kind too: a host must always be able to end a run. */
+/* From every phase, after a refusal of either kind too (CALLS). */
 int cx_terminate(cx_component* c) {
+    if (allowed(c, CX_CALL_TERMINATE, NULL)) return CX_REFUSED;
     c->phase = CX_TERMINATED;
     return 0;
 }

@@ -23,7 +23,18 @@
 #include "fmu_data.h"
 #include CX_MODEL_HEADER /* the model's integrator, named by fmu_data.h: its cx_core and cx_model.h */
 
+/* The phases of an instance; CX_RUNNING is Co-Simulation's step mode and Model Exchange's event and
+ * continuous-time modes, CX_FAILED the state after an Error that the FMU cannot continue from. */
 typedef enum { CX_INSTANTIATED, CX_INITIALIZATION, CX_RUNNING, CX_TERMINATED, CX_FAILED } cx_phase;
+
+/* The calls whose phase and interface component.c checks, all in one table (CALLS) and one place
+ * (allowed), as the Modelica Reference-FMUs do; reset, free and the FMU-state calls are allowed
+ * in every phase. */
+typedef enum {
+    CX_CALL_SETUP, CX_CALL_ENTER_INITIALIZATION, CX_CALL_EXIT_INITIALIZATION, CX_CALL_READ_STATE, CX_CALL_SET_INPUT,
+    CX_CALL_SET_PARAMETER, CX_CALL_DO_STEP, CX_CALL_SET_TIME, CX_CALL_SET_STATES, CX_CALL_MODEL_EXCHANGE,
+    CX_CALL_TERMINATE, CX_CALLS
+} cx_call;
 
 /* What the initial state was computed from: it is computed again only when one of these changed. */
 typedef struct {
