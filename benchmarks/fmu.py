@@ -87,13 +87,14 @@ def sine_at_1ms(path, repeats: int) -> dict:
         driver, binary, guid = compile_driver(path, tmp)
         r = time_loop(driver, binary, guid, 1e-3, T_END, repeats, "sine", 2, 6e6, 6e6)
     keys = ("mean_step_s", "median_step_s", "p99_step_s", "worst_step_s", "wall_step_s", "median_read_s")
-    return {key[:-2] + "_us": r[key] * 1e6 for key in keys}
+    return {**{key[:-2] + "_us": r[key] * 1e6 for key in keys}, "state_bytes": int(r["state_bytes"])}
 
 
 def loop_table(before: dict, after: dict) -> None:
     """Before and after, build by build: the fiber sine at 1 ms, every step timed in C."""
-    print("\n| rung | N | build | mean step | median | p99 | worst | p99/median | worst/median | wall per step |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("\n| rung | N | build | mean step | median | p99 | worst | p99/median | worst/median | wall per step | "
+          "FMU state |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for config in after:
         rung, _, n = config.partition(":")
         for name, figures in (("before", before.get(config)), ("after", after[config])):
@@ -102,7 +103,8 @@ def loop_table(before: dict, after: dict) -> None:
             f = figures
             print(f"| {rung} | {n} | {name} | {f['mean_step_us']:.2f} µs | {f['median_step_us']:.2f} µs | "
                   f"{f['p99_step_us']:.2f} µs | {f['worst_step_us']:.1f} µs | {f['p99_step_us'] / f['median_step_us']:.1f} | "
-                  f"{f['worst_step_us'] / f['median_step_us']:.1f} | {f['wall_step_us']:.2f} µs |", flush=True)
+                  f"{f['worst_step_us'] / f['median_step_us']:.1f} | {f['wall_step_us']:.2f} µs | "
+                  f"{f['state_bytes']:,} bytes |", flush=True)
 
 
 def main(argv=None) -> None:

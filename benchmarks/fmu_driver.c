@@ -130,6 +130,7 @@ int main(int argc, char** argv) {
         /* per step and repeat: the whole step (set, doStep, read) and the read alone */
         double *whole = malloc(sizeof(double) * steps * repeats), *read = malloc(sizeof(double) * steps * repeats);
         double *per_step = malloc(sizeof(double) * repeats), *worst = malloc(sizeof(double) * steps);
+        size_t state_bytes = 0;
         for (long r = 0; r < repeats; ++r) {
             fmi2Component c = fmi2Instantiate("loop", fmi2CoSimulation, argv[2], "", &callbacks, fmi2False, fmi2False);
             if (c == NULL) return 2;
@@ -152,6 +153,12 @@ int main(int argc, char** argv) {
                 read[k * repeats + r] = t2 - t1;
             }
             per_step[r] = (now() - start) / steps;
+            if (r == repeats - 1) { /* the size of an FMU state at the end, serialized */
+                fmi2FMUstate state = NULL;
+                if (fmi2GetFMUstate(c, &state) != fmi2OK || fmi2SerializedFMUstateSize(c, state, &state_bytes) != fmi2OK)
+                    return 3;
+                fmi2FreeFMUstate(c, &state);
+            }
             fmi2FreeInstance(c);
         }
         long worst_at = 0; /* the worst step's index, before sorting */
@@ -171,9 +178,9 @@ int main(int argc, char** argv) {
          * and the wall time per step of a whole run (its median over the repeats), the noise in */
         printf("mean_step_s=%.6g median_step_s=%.6g p99_step_s=%.6g worst_step_s=%.6g worst_at_s=%.6g "
                "worst_after_first_s=%.6g wall_step_s=%.6g median_read_s=%.6g peak_deflection_m=%.17g volume_m3=%.17g "
-               "min_principal_stress_Pa=%.17g pullin_margin=%.17g\n", mean, worst[steps / 2],
+               "min_principal_stress_Pa=%.17g pullin_margin=%.17g state_bytes=%zu\n", mean, worst[steps / 2],
                worst[(long)(0.99 * (steps - 1))], worst[steps - 1], worst_at_s, worst_later, per_step[repeats / 2],
-               read[steps * repeats / 2], y[0], y[1], y[4], y[5]);
+               read[steps * repeats / 2], y[0], y[1], y[4], y[5], state_bytes);
         free(whole), free(read), free(per_step), free(worst);
         return 0;
     }

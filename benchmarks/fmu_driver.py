@@ -33,9 +33,10 @@ def compile_driver(fmu_path, workdir, debug: bool = False) -> tuple[Path, Path, 
 def time_loop(driver, binary, guid, h: float, t_end: float, repeats: int, shape: str, input_index: int, base: float,
               amplitude: float) -> dict:
     """The loop as importers run it (fmu_driver.c `loop`): per step set the input, doStep, read all outputs.
-    Returns the mean and median step, the worst step (each step's median over the repeats), when it
-    came and the worst after the first step, the median cost of reading the outputs alone, in seconds,
-    and the last peak deflection [m]."""
+    Returns the mean, median, 99th percentile and worst of the steps' costs (each step's median over the
+    repeats), when the worst came and the worst after the first step, the wall time per step of a whole
+    run (its median over the repeats), the median cost of reading the outputs alone, in seconds,
+    the last peak deflection [m] and the size of the serialized FMU state at the end [bytes]."""
     proc = subprocess.run([str(driver), str(binary), guid, "loop", repr(h), repr(t_end), str(repeats), shape,
                            str(input_index), repr(base), repr(amplitude)], capture_output=True, text=True, check=True)
     return {k: float(v) for k, v in (item.split("=") for item in proc.stdout.split())}

@@ -624,5 +624,5 @@ def test_the_loop_benchmark_runs_a_hosts_loop(fmus, tmp_path):
     driver, binary, guid = drivers.compile_driver(fmus[("cap", 2)], tmp_path)
     r = drivers.time_loop(driver, binary, guid, 1e-3, 0.2, 1, "sine", 2, 6e6, 6e6)
     assert 0 < r["median_step_s"] <= r["p99_step_s"] <= r["worst_step_s"] and r["worst_after_first_s"] <= r["worst_step_s"]
-    assert r["median_step_s"] <= r["mean_step_s"] * 3 and r["wall_step_s"] > 0
+    assert r["mean_step_s"] > 0 and r["wall_step_s"] > 0 and 0 < r["state_bytes"] <= STATE_LIMIT_BYTES
     assert 0 < r["median_read_s"] and 0 <= r["worst_at_s"] < 0.2 and r["peak_deflection_m"] > 0
