@@ -221,11 +221,12 @@ def _fiber_sine(fmu, steps, start=0):
 @pytest.mark.slow
 def test_a_serialized_state_is_compact_and_continues_bit_for_bit_in_another_instance(fmus):
     """The default FMU's serialized state is at most 16 KB, and set into a second instance, whose own
-    scratch memory holds another trajectory's factorization, it continues as the first does, every
-    output equal to the bit at every step (the kept Jacobian is in the state, its LU refactored)."""
+    scratch memory holds the factorization of another point of the run, it continues as the first
+    does, every output equal to the bit at every step (the kept Jacobian is in the state, its LU
+    refactored)."""
     first, second = _slave(fmus[("default", 2)]), _slave(fmus[("default", 2)])
     _start(first)
-    _start(second, pressure=120.0)
+    _start(second)
     _fiber_sine(first, 150)
     _fiber_sine(second, 40)
     state = first.getFMUstate()

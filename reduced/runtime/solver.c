@@ -264,10 +264,9 @@ static double drift(const cx_core* s, const double* w) {
  * (at the kept c) becomes the integrator's. Its LU is factored by the next correction that
  * needs it; with `defer` (a host's step checking its guess), far from a limit point (the cap
  * LARGEST_DRIFT, not the margin, sets the next check), in the next call, so that the step that
- * pays for the check pays for no LU (docs/fmu.md, "Where the time goes"). Near a limit point a
- * stale Jacobian makes the first correction's contraction estimate optimistic: without the
- * refresh an accepted state near pull-in missed its tolerance 100 times, with it deferred 10
- * times (tests/test_fmu_recovery.py). */
+ * pays for the check pays for no LU. Near a limit point a stale Jacobian makes the first
+ * correction's contraction estimate optimistic, and the accepted states miss their tolerance
+ * (tests/test_fmu_recovery.py; docs/fmu.md, "Where the time goes"). */
 static int verify(cx_core* s, const double* w, const double* u, const double* theta, int defer) {
     cx_ldl* k = &s->scratch.ldl;
     double* nonzeros = s->scratch.nonzeros;
