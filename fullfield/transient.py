@@ -28,14 +28,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from contractile import quantities
+from contractile.fullfield import sdirk2
 from contractile.fullfield.build import make_model
-from contractile.fullfield.post import peak_deflection
 from contractile.fullfield.linsolve import TangentSolver
+from contractile.fullfield.post import peak_deflection
+from contractile.fullfield.sheet import SheetModel
 from contractile.fullfield.solver import NewtonFailure, newton
 from contractile.fullfield.steady import follow, newton_options, solve_steady
-from contractile.fullfield import sdirk2
 
-# in units of η̄; second order, this schedule's t90 is within 0.03 % of its limit (docs/fullfield.md)
+# in units of η̄; second order, this schedule's t90 is close to its limit (docs/fullfield.md measures it)
 FIRST_STEP, GROWTH, LARGEST_STEP, SMALLEST_STEP = 2e-2, 1.1, 0.2, 1e-6
 # Relaxed: no ln λv moved by more than this in a step (at a step ≥ η̄/200 the branch's elastic log
 # strain is then below 4e-7); from there the steps grow by RELAXED_GROWTH with no cap.
@@ -48,7 +49,7 @@ class TimeStepFailure(RuntimeError):
 
 @dataclass
 class Transient:
-    model: object  # SolidSheet or AxisymmetricSheet
+    model: SheetModel
     t_s: list[float] = field(default_factory=list)
     peak_m: list[float] = field(default_factory=list)
     snapshots: list[tuple[float, np.ndarray, np.ndarray]] = field(default_factory=list)  # (t, u nodal, q)

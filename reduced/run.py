@@ -19,12 +19,20 @@ import time
 import numpy as np
 
 from contractile import checked_range, inputs, quantities
-from contractile.results import LimitPointReached, RunFailed, SceneNotModelled, versions
 from contractile.reduced.averaged import FAMILIES, check_averageable
-from contractile.reduced.ladder import DEFAULT_RUNG, OUTPUT_KEYS, OUTPUT_NAMES, UnknownRung, check_rung, rung_for
-from contractile.reduced.membrane import MembraneScene
-from contractile.reduced.steady import MembraneState, NoConvergence, _arguments, follow
 from contractile.reduced.dae import step_response
+from contractile.reduced.ladder import (
+    DEFAULT_RUNG,
+    OUTPUT_KEYS,
+    OUTPUT_NAMES,
+    UnknownRung,
+    check_rung,
+    rung_for,
+)
+from contractile.reduced.membrane import MembraneScene
+from contractile.reduced.path import trace_past_limit
+from contractile.reduced.steady import MembraneState, NoConvergence, _arguments, follow
+from contractile.results import LimitPointReached, RunFailed, SceneNotModelled, versions
 
 DEFAULT_NODES = 80  # elements along the radius of `contractile run --model reduced`
 
@@ -109,8 +117,6 @@ def run_scene(scene, out_dir, rung: str = DEFAULT_RUNG, nodes: int = DEFAULT_NOD
     except NoConvergence as stop:
         limit = _limit(scene, data, model, stage, stop)
         if past_limit and isinstance(limit, LimitPointReached):
-            from contractile.reduced.path import trace_past_limit  # here: scipy.sparse only where a path goes on
-
             x_last, tau_last = stop.last
             limit.last_state["past_limit"] = trace_past_limit(model, data, stage, q, x_last, tau_last, past_limit)
         raise limit from None
@@ -132,9 +138,10 @@ def _steady_result(scene, rung: str, state: MembraneState, y: dict, families: in
     return result
 
 
-def run_native(scene, native, past_limit: int = 0, orientation_average: bool = False) -> dict:
+def run_native(scene, native, past_limit: int = 0, orientation_average: bool = False, initial=None) -> dict:
     """The steady result of run_scene from the compiled path (reduced.native.NativeModel `native`, built
-    for the scene's structure, rung and nodes; continued from its last steady state where it has one):
+    for the scene's structure, rung and nodes), from the runtime's cold start or from `initial`
+    (NativeModel.relaxed_start), never from what the model solved before (docs/sweep.md):
     the same quantities from the state it reaches, to the agreement docs/sweep.md measures. A limit point raises NativeLimit (the runtime's last stable load;
     run_scene locates it and writes the limit point); so does a state the runtime cannot reach."""
     rung, nodes = native.rung, native.nodes
@@ -142,7 +149,7 @@ def run_native(scene, native, past_limit: int = 0, orientation_average: bool = F
     if not scene.protocol.steady:
         raise SceneNotModelled("run_native solves the steady state; the time protocol runs on run_scene")
     start = time.perf_counter()
-    outputs = native.steady(scene, warm=True)
+    outputs = native.steady(scene, start=initial)
     x, _ = native.state()
     state = MembraneState(native.layout, MembraneScene.from_scene(scene, relaxed=True), x, 0)
     y = {name: outputs[key] for name, key in zip(OUTPUT_NAMES, OUTPUT_KEYS)}  # the generated C's, no rung built here

@@ -1,0 +1,257 @@
+"""`contractile report`: the main job, the whole chain on one scene, and a one-page report of it.
+
+    contractile report [SCENE] [--rung R] [--nodes N] [--reference DIR] [--out runs/report]
+
+1. the material law's self-check (closed-form homogeneous states);
+2. the reduced model (the default rung, `contractile run --model reduced`): steady state and
+   step response;
+3. the FMU generated from it (`contractile fmu build`), simulated in fmpy through the same step
+   (Co-Simulation at 1 ms, every output read);
+4. both judged against the committed full-field reference, steady and transient: each line
+   against its documented tolerance (contractile.tolerances), beside the reference's own
+   uncertainty; the command exits 1 when a line misses;
+5. a coarse full-field run, to show that the solver works on this machine;
+6. report.md and report.png in --out: the deflection profile (full field against reduced), the
+   step response (FMU and reduced against the reference) and the judged lines.
+
+The scene must have a time protocol in the reference (one with a viscous fiber branch and a
+field step: the default scene has); every step prints what it did and how long it took.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from contractile.app.tradeoff.jobs import fmu, step_input
+from contractile.fmu.build import DEFAULT_NODES, FMUBuildError, build, check_build
+from contractile.fullfield import run as fullfield_run
+from contractile.reduced import run as reduced_run
+from contractile.reduced.ladder import DEFAULT_RUNG
+from contractile.reference import reference_dir
+from contractile.results import to_json, write_file_atomic, write_json_atomic
+from contractile.scene import DEFAULT_SCENE, load_scene
+from contractile.tolerances import tolerance
+from contractile.verification import all_checks
+
+FMU_STEP_S = 1e-3
+REDUCED_NODES = 80  # the reduced run's elements, as `contractile run --model reduced` takes them
+
+
+class ReportError(ValueError):
+    """The scene cannot be reported on (no committed reference for it, or no time protocol)."""
+
+
+def _say(text: str) -> None:
+    print(text, flush=True)
+
+
+def _timed(label: str, call):
+    start = time.perf_counter()
+    out = call()
+    wall = time.perf_counter() - start
+    _say(f"  {label}: {wall:.1f} s")
+    return out, wall
+
+
+def selfcheck() -> tuple[int, int]:
+    checks = all_checks()
+    for check in checks:
+        if not check.passed:
+            _say(f"  FAIL {check.name}: {check.value:.6g} (expected {check.expected:.6g})")
+    return sum(c.passed for c in checks), len(checks)
+
+
+def reduced_runs(scene_name: str, rung: str, nodes: int) -> dict:
+    steady = load_scene(scene_name, ["protocol.steady=true"])
+    step = load_scene(scene_name, ["protocol.steady=false"])
+    return {"steady": reduced_run.run_scene(steady, None, rung=rung, nodes=nodes),
+            "time": reduced_run.run_scene(step, None, rung=rung, nodes=nodes)}
+
+
+def fmu_run(scene_name: str, out_dir: Path, workdir: Path, rung: str, nodes: int | None) -> dict:
+    """The FMU of `rung` (nodes None: its default build) through the scene's step in fmpy (CS,
+    FMU_STEP_S): the peak against time and t63 / t90 at the first communication point past each fraction."""
+    import fmpy
+
+    scene = load_scene(scene_name, ["protocol.steady=false"])
+    path = build(scene, out_dir / f"contractile_{rung}.fmu", 2, nodes, rung)  # named after its rung
+    unpacked = fmpy.extract(str(path), str(workdir / "unpacked"))
+    metrics = fmu(scene_name, unpacked, "CoSimulation", FMU_STEP_S)
+    run = fmpy.simulate_fmu(unpacked, fmi_type="CoSimulation", input=step_input(scene), stop_time=scene.protocol.end_s,
+                            step_size=FMU_STEP_S, output_interval=FMU_STEP_S, output=["peak_deflection"],
+                            start_values={"fiber_field": 0.0, "matrix_field": 0.0})
+    shape = "cap" if rung == "cap" else f"{rung}, {DEFAULT_NODES[rung] if nodes is None else nodes} elements"
+    return {"path": str(path), "build": shape, "t_s": run["time"].tolist(), "series_peak_m": run["peak_deflection"].tolist(),
+            **metrics["values"], "wall_s": metrics["wall_s"]}
+
+
+def coarse_fullfield(scene_name: str) -> dict:
+    scene = load_scene(scene_name, ["protocol.steady=true"])
+    level = "axi-coarse" if scene.is_axisymmetric else "coarse"
+    with tempfile.TemporaryDirectory() as out:
+        return fullfield_run.run_scene(scene, out, mesh=level)
+
+
+def _percent(error: float | None) -> str:
+    return "—" if error is None else f"{100 * error:+.2f} %"
+
+
+def _line(model: str, resolution: str, quantity: str, value, truth, uncertainty, tolerance_of: str | None) -> dict:
+    """One judged line: the value, its error against the reference, the documented tolerance
+    (contractile.tolerances) and the reference's own uncertainty, and whether it meets it."""
+    error = None if value is None or truth in (None, 0) else value / truth - 1
+    limit = tolerance(tolerance_of, quantity) if tolerance_of else None
+    verdict = None if limit is None or error is None else abs(error) <= limit
+    if limit is not None and value is None:
+        verdict = False  # a quantity the model was to give and did not (a response that never reached 90 %)
+    return {"model": model, "resolution": resolution, "quantity": quantity, "value": value, "truth": truth,
+            "error": error, "tolerance": limit, "reference_uncertainty": uncertainty, "meets": verdict}
+
+
+def judged_lines(reference: dict, runs: dict, rung: str, fmu_tolerance: str | None) -> list[dict]:
+    """The report's lines: each model's steady peak and t90 against the committed reference."""
+    ref, ref_t = reference["steady"], reference["time"]["data"]
+    u_peak = (ref.get("study") or {}).get("estimated_error")
+    u_t90 = ((ref_t.get("time_study") or {}).get("t90_s") or {}).get("estimated_error")
+    reduced, step, fmu, coarse = runs["reduced"]["steady"], runs["reduced"]["time"], runs["fmu"], runs["coarse"]
+    name = f"reduced ({reduced['solver']['rung']}, N = {reduced['solver']['nodes']})"
+    peak, t90 = ref["data"]["peak_deflection_m"], ref_t["t90_s"]
+    return [
+        _line("full field, coarse", coarse["solver"]["mesh"], "peak_deflection_m", coarse["peak_deflection_m"], peak, u_peak, None),
+        _line(name, "steady", "peak_deflection_m", reduced["peak_deflection_m"], peak, u_peak, rung),
+        _line(name, "IDAS", "t90_s", step["t90_s"], t90, u_t90, rung),
+        _line(f"FMU ({fmu['build']})", f"fmpy CS {1e3 * FMU_STEP_S:g} ms", "peak_deflection_m", fmu["peak_deflection_m"],
+              peak, u_peak, fmu_tolerance),
+        _line(f"FMU ({fmu['build']})", f"fmpy CS {1e3 * FMU_STEP_S:g} ms", "t90_s", fmu["t90_s"], t90, u_t90, fmu_tolerance),
+    ]
+
+
+UNITS = {"peak_deflection_m": ("peak", 1e3, "mm", ".4f"), "t90_s": ("t90", 1.0, "s", ".4f")}
+
+
+def describe(line: dict) -> str:
+    """A line as the report prints it: value, error, tolerance, the reference's uncertainty, verdict."""
+    label, scale, unit, fmt = UNITS[line["quantity"]]
+    value = "—" if line["value"] is None else f"{scale * line['value']:{fmt}} {unit}"
+    tol = "no documented tolerance" if line["tolerance"] is None else f"tolerance {100 * line['tolerance']:g} %"
+    unc = "" if line["reference_uncertainty"] is None else f", reference ±{100 * line['reference_uncertainty']:.2g} %"
+    verdict = {True: "meets", False: "MISSES", None: "not judged"}[line["meets"]]
+    return f"{line['model']} [{line['resolution']}] {label} {value} {_percent(line['error'])} ({tol}{unc}): {verdict}"
+
+
+def markdown(scene_name: str, reference: dict, runs: dict, walls: dict, lines: list[dict]) -> str:
+    passed, total = runs["selfcheck"]
+    ref, ref_t = reference["steady"], reference["time"]
+    out = [f"# contractile report: {scene_name}", "",
+           f"Generated by `contractile report {scene_name}` on {time.strftime('%Y-%m-%d %H:%M')}; the whole chain in "
+           f"{sum(walls.values()):.0f} s: " + ", ".join(f"{k} {v:.1f} s" for k, v in walls.items()) + ".", "",
+           f"- Material law self-check: {passed} of {total} closed-form checks passed.",
+           f"- FMU: `{runs['fmu']['path']}`, simulated in fmpy (Co-Simulation, {1e3 * FMU_STEP_S:g} ms steps).",
+           f"- Reference: the committed full field at `{ref['level']}` (steady) and `{ref_t['level']}` (step response), "
+           f"peak {1e3 * ref['data']['peak_deflection_m']:.4f} mm, t90 {ref_t['data']['t90_s']:.4f} s.",
+           "", "![the deflection profile and the step response](report.png)", "",
+           "## Against the reference, and the documented tolerances", "",
+           "Each line's tolerance is the documented one (docs/validation.md); the reference's own uncertainty is its "
+           "mesh study's estimate (peak) or its time-step study's (t90). A line that misses makes the command exit 1.", "",
+           "| model | resolution | quantity | value | error | tolerance | reference uncertainty | verdict |",
+           "|---|---|---|---|---|---|---|---|"]
+    for line in lines:
+        label, scale, unit, fmt = UNITS[line["quantity"]]
+        value = "—" if line["value"] is None else f"{scale * line['value']:{fmt}} {unit}"
+        tol = "—" if line["tolerance"] is None else f"{100 * line['tolerance']:g} %"
+        unc = "—" if line["reference_uncertainty"] is None else f"{100 * line['reference_uncertainty']:.2g} %"
+        verdict = {True: "meets", False: "**misses**", None: "not judged"}[line["meets"]]
+        out.append(f"| {line['model']} | {line['resolution']} | {label} | {value} | {_percent(line['error'])} | {tol} "
+                   f"| {unc} | {verdict} |")
+    out += ["", f"Every model and resolution on this scene: `docs/tradeoff/{scene_name}.md` (`contractile tradeoff`).", ""]
+    return "\n".join(out)
+
+
+def figure(scene_name: str, reference: dict, runs: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ref, ref_t = reference["steady"]["data"], reference["time"]["data"]
+    fig, (left, right) = plt.subplots(1, 2, figsize=(12, 4.4))
+    for label, data, style in (("full field (reference)", ref, "k-"), ("full field, coarse", runs["coarse"], "C2:"),
+                               ("reduced", runs["reduced"]["steady"], "C0--")):
+        line = data["centerline"]
+        left.plot(1e3 * np.asarray(line["x_m"]), 1e3 * np.asarray(line["w_m"]), style,
+                  label=label)
+    left.set_xlabel("x along the centreline [mm]")
+    left.set_ylabel("deflection w [mm]")
+    left.set_title(f"{scene_name}: relaxed steady state")
+    right.plot(ref_t["time"]["t_s"], 1e3 * np.asarray(ref_t["time"]["peak_deflection_m"]), "k-",
+               label="full field (reference)")
+    step = runs["reduced"]["time"]["time"]
+    right.plot(step["t_s"], 1e3 * np.asarray(step["peak_deflection_m"]), "C0--", label="reduced (IDAS)")
+    right.plot(runs["fmu"]["t_s"], 1e3 * np.asarray(runs["fmu"]["series_peak_m"]), "C1:",
+               label=f"FMU in fmpy (CS {1e3 * FMU_STEP_S:g} ms)")
+    right.set_xlabel("time [s]")
+    right.set_ylabel("peak deflection [mm]")
+    right.set_title("the field step and the viscous response")
+    for ax in (left, right):
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    write_file_atomic(path, lambda p: fig.savefig(p, dpi=110))
+    plt.close(fig)
+
+
+def _reference(scene_name: str, folder: Path) -> dict:
+    files = {"steady": folder / f"{scene_name}.json", "time": folder / f"{scene_name}-transient.json"}
+    missing = [str(p) for p in files.values() if not p.is_file()]
+    if missing:
+        raise ReportError(f"scene {scene_name!r} has no committed full-field reference with a time protocol "
+                          f"(missing {', '.join(missing)}); the scenes that have one: circle-circumferential-fiber12, "
+                          "circle-spiral45-fiber12")
+    return {k: json.loads(p.read_text()) for k, p in files.items()}
+
+
+def main(scene_name: str, out_dir: Path, reference_folder: Path | None = None, rung: str = DEFAULT_RUNG,
+         nodes: int | None = None) -> int:
+    """Run the chain, write the report, print each judged line; 1 when a self-check fails or a line
+    misses its documented tolerance, else 0."""
+    scene = load_scene(scene_name)  # an unknown scene fails here, before any work
+    reference = _reference(scene_name, reference_dir(reference_folder))
+    try:
+        check_build(scene, rung, nodes)  # the report's FMU: its rung, elements and scene
+    except FMUBuildError as err:
+        raise ReportError(str(err)) from None
+    out_dir = Path(out_dir)
+    reduced_nodes = nodes or REDUCED_NODES
+    default_build = nodes is None and rung == DEFAULT_RUNG
+    fmu_tolerance = ("fmu-default" if default_build and scene_name == DEFAULT_SCENE else rung)
+    runs, walls = {}, {}
+    _say(f"contractile report: {scene_name}")
+    runs["selfcheck"], walls["self-check"] = _timed("1. material law self-check", selfcheck)
+    runs["reduced"], walls["reduced"] = _timed("2. reduced model, steady state and step response",
+                                               lambda: reduced_runs(scene_name, rung, reduced_nodes))
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        runs["fmu"], walls["FMU"] = _timed("3. FMU built and simulated in fmpy",
+                                           lambda: fmu_run(scene_name, out_dir, Path(tmp), rung, nodes))
+    runs["coarse"], walls["coarse full field"] = _timed("4. coarse full-field run", lambda: coarse_fullfield(scene_name))
+    lines = judged_lines(reference, runs, rung, fmu_tolerance)
+    _say("5. against the committed full field:")
+    for line in lines:
+        _say(f"  {describe(line)}")
+    figure(scene_name, reference, runs, out_dir / "report.png")
+    write_file_atomic(out_dir / "report.md", lambda p: Path(p).write_text(markdown(scene_name, reference, runs, walls, lines)))
+    write_json_atomic(out_dir / "report.json", to_json({"scene": scene_name, "walls_s": walls, "lines": lines}))
+    passed, total = runs["selfcheck"]
+    _say(f"report: {out_dir / 'report.md'} (and report.png, report.json)")
+    missed = [line for line in lines if line["meets"] is False]
+    if passed < total:
+        print(f"{total - passed} self-check(s) FAILED", file=sys.stderr)
+    for line in missed:
+        print(f"contractile report: misses its documented tolerance: {describe(line)}", file=sys.stderr)
+    return 1 if passed < total or missed else 0
