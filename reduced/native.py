@@ -126,7 +126,7 @@ class NativeModel:
             raise RuntimeError(f"the generated {self.rung} is laid out otherwise than NativeModel reads it")
         with tempfile.TemporaryDirectory() as tmp:
             files = {name: Path(tmp, name).read_text() for name in write_sources(model, tmp)}
-        return files | {name: (RUNTIME / name).read_text() for name in ("solver.c", "solver.h")}
+        return files | {name: (RUNTIME / name).read_text() for name in ("solver.c", "solver.h", "cx_model.h")}
 
     def _check(self, scene):
         if structure_of(scene) != structure_of(self.scene):
@@ -212,10 +212,11 @@ class NativeModel:
 
     def counters(self) -> dict:
         """The runtime's counts since the last solve began (a steady(start=...) counts from its start)."""
-        counts = (ctypes.c_long * 6)()
+        counts = (ctypes.c_long * 7)()
         self._lib.cx_counters(self._core, counts)
         return {name: count - self._base.get(name, 0) for name, count in
-                zip(("steps", "rejected", "factorizations", "residuals", "stability_checks", "margin_iterations"), counts)}
+                zip(("steps", "rejected", "factorizations", "residuals", "stability_checks", "margin_iterations",
+                     "jacobians"), counts)}
 
     def relaxed_start(self, scene=None) -> Start:
         """The relaxed steady state of `scene` (the model's own by default) from the cold start, kept:
