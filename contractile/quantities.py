@@ -95,32 +95,93 @@ def response_times(t_on_s: float, end_s: float, eta_bar_s: float, samples: int) 
     return t_on_s + grid
 
 
+VISCOUS_LEVEL = 1 - np.exp(-1.0)  # 63.2 %: the viscous remainder's time constant, exact for an exponential remainder
+POOR_CONDITION = 5.0  # a crossing time with κ above this is reported, not judged (docs/validation.md)
+
+
+def normalized_response(w, w_before: float, w_final: float) -> np.ndarray:
+    """f = (w − w_before)/(w_final − w_before): 0 before the step, 1 fully relaxed."""
+    change = w_final - w_before
+    if change == 0:
+        raise ValueError("the step changes nothing (w_final == w_before): no time response to measure")
+    return (np.asarray(w, dtype=float) - w_before) / change
+
+
+def crossing_condition(instant_fraction: float, level: float) -> float:
+    """κ = |∂ ln t / ∂ f0| of the time t at which the response reaches `level`, for an exponential
+    viscous remainder f = f0 + (1 − f0)(1 − e^(−t/τ)): t = τ ln((1 − f0)/(1 − level)), so
+    κ = 1/((1 − f0) ln((1 − f0)/(1 − level))). An error δ in the instantaneous fraction f0
+    moves t by κ δ (relative); inf where the instant already reaches the level (t = 0)."""
+    remainder = 1.0 - instant_fraction
+    if remainder <= 1.0 - level:
+        return float("inf")
+    return float(1.0 / (remainder * np.log(remainder / (1.0 - level))))
+
+
+def poorly_conditioned(instant_fraction: float | None, level: float = 0.90) -> bool | None:
+    """Whether the time to `level` (0.90: t90) measures little of the response: κ > POOR_CONDITION,
+    i.e. an error of 0.01 in the instantaneous fraction alone would move it by more than 5 %
+    (t90: an instantaneous fraction above 0.765). None where there is no instantaneous fraction."""
+    if instant_fraction is None:
+        return None
+    return crossing_condition(instant_fraction, level) > POOR_CONDITION
+
+
+def first_crossing(t, fraction, level: float) -> float | None:
+    """The first time `fraction` reaches `level` (linear interpolation between samples; t[0] when
+    the first sample already does); None when it never does."""
+    t, fraction = np.asarray(t, dtype=float), np.asarray(fraction, dtype=float)
+    reached = np.nonzero(fraction >= level)[0]
+    if reached.size == 0:
+        return None
+    i = reached[0]
+    if i == 0:
+        return float(t[0])
+    f0, f1 = fraction[i - 1], fraction[i]
+    return float(t[i - 1] + (level - f0) / (f1 - f0) * (t[i] - t[i - 1]))
+
+
+def viscous_remainder(fraction) -> np.ndarray | None:
+    """r = (f − f0)/(1 − f0): the part of the change that follows the step's instant, 0 at the
+    instant and 1 fully relaxed; None where the instant is (to rounding) the whole change."""
+    fraction = np.asarray(fraction, dtype=float)
+    rest = 1.0 - fraction[0]
+    return None if abs(rest) < 1e-9 else (fraction - fraction[0]) / rest
+
+
 def step_response(t_s, w, t_on_s: float, w_before: float, w_final: float) -> dict:
-    """t63_s, t90_s and instant_fraction of a response to a step at t_on_s.
+    """t63_s, t90_s, instant_fraction and viscous_tau_s of a response to a step at t_on_s.
 
     t_s, w: the response from the step on; the first sample is the value just
     after the step (t = t_on_s). w_before: the value just before the step;
     w_final: the fully relaxed value under the new loads. A fraction f is
-    reached when (w − w_before)/(w_final − w_before) first reaches f (linear
-    interpolation between samples); never reaching it gives None.
+    reached when normalized_response first reaches f (linear interpolation between
+    samples); never reaching it gives None. viscous_tau_s: the time at which the
+    viscous remainder (viscous_remainder) first reaches VISCOUS_LEVEL.
     """
     t = np.asarray(t_s, dtype=float)
-    w = np.asarray(w, dtype=float)
     if t.size < 2 or t[0] != t_on_s:
         raise ValueError("the response must start with the sample just after the step, at t = t_on_s")
-    change = w_final - w_before
-    if change == 0:
-        raise ValueError("the step changes nothing (w_final == w_before): no time response to measure")
-    fraction = (w - w_before) / change
+    fraction = normalized_response(w, w_before, w_final)
     out = {"instant_fraction": float(fraction[0])}
     for name, level in (("t63_s", 0.63), ("t90_s", 0.90)):
-        reached = np.nonzero(fraction >= level)[0]
-        if reached.size == 0:
-            out[name] = None
-        elif reached[0] == 0:
-            out[name] = 0.0
-        else:
-            i = reached[0]
-            f0, f1 = fraction[i - 1], fraction[i]
-            out[name] = float(t[i - 1] + (level - f0) / (f1 - f0) * (t[i] - t[i - 1]) - t_on_s)
+        reached = first_crossing(t, fraction, level)
+        out[name] = None if reached is None else reached - t_on_s
+    remainder = viscous_remainder(fraction)
+    tau = None if remainder is None else first_crossing(t, remainder, VISCOUS_LEVEL)
+    out["viscous_tau_s"] = None if tau is None else tau - t_on_s
     return out
+
+
+def response_at(t_after_s, t_s, fraction) -> list[float | None]:
+    """A normalized response (t_s after the step, fraction) read at the times t_after_s after the
+    step, by linear interpolation; None outside the times it covers."""
+    t, f = np.asarray(t_s, dtype=float), np.asarray(fraction, dtype=float)
+    return [float(np.interp(x, t, f)) if t[0] <= x <= t[-1] else None for x in np.asarray(t_after_s, dtype=float)]
+
+
+def response_distance(reference, ours) -> float | None:
+    """max |f − f_ref| over the reference's samples of the protocol that both cover: two normalized
+    responses read at the same times (response_at); None where they share no sample."""
+    gaps = [abs(a - b) for a, b in zip(reference, ours) if a is not None and b is not None]
+    return max(gaps) if gaps else None

@@ -40,6 +40,9 @@ RESULT_SCHEMA = {
     "size": ("dict", False),  # {"count": int, "unit": "dofs" | "states"}
     "versions": ("dict", False),
 }
+# Keys a result of this version writes and an earlier one did not (the committed references
+# built before it): checked where present.
+OPTIONAL_SCHEMA = {"viscous_tau_s": ("number", True)}
 LIMIT_KINDS = {"snap-through": ("Pa", 1.0), "pull-in": ("MV/m", 1e-6)}  # display unit, factor from SI
 
 
@@ -110,7 +113,8 @@ def _check_finite(value: object, where: str) -> None:
 
 def validate_result(result: dict) -> None:
     """Raise ResultError naming the first key that breaks RESULT_SCHEMA."""
-    for key, (kind, nullable) in RESULT_SCHEMA.items():
+    schema = RESULT_SCHEMA | {k: v for k, v in OPTIONAL_SCHEMA.items() if k in result}
+    for key, (kind, nullable) in schema.items():
         if key not in result:
             raise ResultError(f"result key {key} is missing")
         value = result[key]

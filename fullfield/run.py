@@ -63,7 +63,7 @@ def run_scene(scene, out_dir: Path, mesh: str = DEFAULT_MESH, time_refinement: i
     out_dir.mkdir(parents=True, exist_ok=True)
     write_vtu(out_dir / "fields.vtu", model, state.u, q)
     iterations = [n for stats in state.stats for n in stats.iterations]
-    result.update({"time": None, "t63_s": None, "t90_s": None, "instant_fraction": None})
+    result.update({"time": None, "t63_s": None, "t90_s": None, "instant_fraction": None, "viscous_tau_s": None})
     result.update(_run_metadata(model, mesh, start, load_steps=len(iterations), newton_iterations=int(sum(iterations)),
                                 step_cuts=int(sum(stats.cuts for stats in state.stats)),
                                 levels=[asdict(level) for level in state.levels]))

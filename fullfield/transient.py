@@ -81,6 +81,20 @@ def step_crossing(t: np.ndarray, fraction: np.ndarray, level: float) -> float:
     return float(t[i - 1] + min(inside))
 
 
+def time_measures(t_s, peak_m, t_on_s: float, w_before: float, w_final: float) -> dict:
+    """quantities.step_response of the samples from the step on (the first at t_on_s, just after
+    it), its crossing times (t63, t90, the viscous remainder's τ) from step_crossing."""
+    out = quantities.step_response(t_s, peak_m, t_on_s, w_before, w_final)
+    t_after = np.asarray(t_s, dtype=float)
+    fraction = quantities.normalized_response(peak_m, w_before, w_final)
+    remainder = quantities.viscous_remainder(fraction)
+    for name, curve, level in (("t63_s", fraction, 0.63), ("t90_s", fraction, 0.90),
+                               ("viscous_tau_s", remainder, quantities.VISCOUS_LEVEL)):
+        if out[name]:  # reached after the step: from the step's own quadratic
+            out[name] = step_crossing(t_after, curve, level) - t_on_s
+    return out
+
+
 def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every: int = 10, first_step: float = FIRST_STEP,
                     largest_step: float = LARGEST_STEP, growth: float = GROWTH, refinement: int = 0) -> Transient:
     """progress(t) is called after every time step; steps in units of η̄. refinement=k halves
@@ -148,13 +162,8 @@ def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every:
         out.u_relaxed = solve_steady(scene, level, model=model).u
     w_final = peak_deflection(model, out.u_relaxed)
     if scene.is_active and w_final != w_before:
-        i_on = 2  # the sample just after the step
-        out.metrics = quantities.step_response(out.t_s[i_on:], out.peak_m[i_on:], protocol.activation_on_s, w_before, w_final)
-        fraction = (np.asarray(out.peak_m[i_on:]) - w_before) / (w_final - w_before)
-        for name, level in (("t63_s", 0.63), ("t90_s", 0.90)):
-            if out.metrics[name]:  # reached after the step: from the step's own quadratic
-                out.metrics[name] = step_crossing(np.asarray(out.t_s[i_on:]), fraction, level) - protocol.activation_on_s
+        out.metrics = time_measures(out.t_s[2:], out.peak_m[2:], protocol.activation_on_s, w_before, w_final)
     else:
-        out.metrics = {"t63_s": None, "t90_s": None, "instant_fraction": None}
+        out.metrics = {"t63_s": None, "t90_s": None, "instant_fraction": None, "viscous_tau_s": None}
     out.metrics["final_relaxed_peak_deflection_m"] = w_final
     return out

@@ -123,7 +123,7 @@ def _steady_result(scene, rung: str, state: MembraneState, y: dict, families: in
     result = {"scene": scene.name, "model": "reduced", **state_quantities(state, y)}
     result["warnings"] = _warnings(scene, rung, result, families)
     result.update({
-        "time": None, "t63_s": None, "t90_s": None, "instant_fraction": None,
+        "time": None, "t63_s": None, "t90_s": None, "instant_fraction": None, "viscous_tau_s": None,
         "wall_s": time.perf_counter() - start,
         "size": {"count": state.layout.size, "unit": "states"},
         "versions": versions(),

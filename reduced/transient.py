@@ -64,7 +64,7 @@ def solve_transient(scene, nodes: int = 80, first_step: float = FIRST_STEP, larg
     x_final = w[:-nodes]
     x_relaxed, _ = newton(rung, relaxed, x_final, relaxed.pressure, 1.0, np.zeros(nodes))
     w_final = x_relaxed[0]
-    metrics = {"t63_s": None, "t90_s": None, "instant_fraction": None}
+    metrics = {"t63_s": None, "t90_s": None, "instant_fraction": None, "viscous_tau_s": None}
     if scene.is_active and w_final != w_before:
         metrics = quantities.step_response(t_s[2:], peak[2:], protocol.activation_on_s, w_before, w_final)
     return {"t_s": t_s, "peak_m": peak, "metrics": {**metrics, "final_relaxed_peak_deflection_m": w_final},

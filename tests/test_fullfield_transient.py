@@ -7,7 +7,7 @@ from contractile.app import cli
 from contractile.results import read_result
 from contractile.scene import load_scene
 from contractile.fullfield.steady import solve_steady
-from contractile.fullfield.transient import solve_transient
+from contractile.fullfield.transient import solve_transient, time_measures
 
 
 @pytest.fixture(scope="module")
@@ -29,6 +29,35 @@ def test_matrix_step_is_partly_instantaneous_then_viscous(matrix_step):
     assert m["t90_s"] > 0 and m["t90_s"] >= m["t63_s"]
     w = np.array(matrix_step.peak_m[2:])
     assert np.all(np.diff(w) > -1e-12)  # a monotone approach: no overshoot
+
+
+@pytest.mark.validation
+def test_time_measures_on_the_protocols_schedule_recover_a_standard_linear_solid():
+    """The full field's crossings (the quadratic through the samples) on its own step schedule
+    (η̄/50 growing by 10 % to η̄/5) recover a standard linear solid's creep: its instantaneous
+    fraction E1/(E1 + E2) and its time constant η (E1 + E2)/(E1 E2), to 0.1 %.
+
+    Source: the standard linear (Zener) solid's creep compliance
+    J(t) = 1/E1 − E2/(E1 (E1 + E2)) exp(−t E1 E2/(η (E1 + E2))), R. Lakes, Viscoelastic Materials
+    (Cambridge University Press, 2009), ch. 2
+    """
+    e1, e2, eta, t_on = 30e3, 10e3, 1.5e3, 0.5
+    tau = eta * (e1 + e2) / (e1 * e2)
+    steps, dt = [0.0], tau / 50
+    while steps[-1] < 6 * tau:
+        steps.append(steps[-1] + dt)
+        dt = min(1.1 * dt, tau / 5)
+    t = np.asarray(steps)
+    strain = 1 / e1 - e2 / (e1 * (e1 + e2)) * np.exp(-t / tau)
+    out = time_measures(t_on + t, strain, t_on, 0.0, 1 / e1)
+    assert out["instant_fraction"] == pytest.approx(e1 / (e1 + e2), rel=1e-12)
+    assert out["viscous_tau_s"] == pytest.approx(tau, rel=1e-3)
+    assert out["t90_s"] == pytest.approx(tau * np.log(10 * (1 - e1 / (e1 + e2))), rel=1e-3)
+
+
+def test_matrix_step_reports_its_viscous_time_constant(matrix_step):
+    m = matrix_step.metrics
+    assert m["viscous_tau_s"] > m["t90_s"] > 0  # 87 % instantaneous: t90 falls early in the viscous change
 
 
 @pytest.mark.slow

@@ -182,8 +182,8 @@ def transient_entry(name: str, records: dict, out_dir: Path, log=print) -> dict:
     log(f"  {name} transient: [{time_level}] " + " + ".join(f"{w:.1f} s" for w in walls[:len(TIME_STUDY)])
         + f" (steps halved {', '.join(map(str, TIME_STUDY))} times)" + (f", [{level}] {walls[-1]:.1f} s" if time_level != level else ""))
     study = {"level": time_level, "steps_halved": list(TIME_STUDY)}
-    for key in ("t63_s", "t90_s", "instant_fraction"):
-        values = [r["data"][key] for r in runs]
+    for key in ("t63_s", "t90_s", "instant_fraction", "viscous_tau_s"):
+        values = [r["data"].get(key) for r in runs]
         study[key] = {"values": values, **time_study(values)}
         if time_level != level:
             study[key]["reference_level_default_steps"] = data[key]
