@@ -173,6 +173,37 @@ def step_response(t_s, w, t_on_s: float, w_before: float, w_final: float) -> dic
     return out
 
 
+def step_crossing(t: np.ndarray, fraction: np.ndarray, level: float) -> float:
+    """The first time the response reaches `level`, from the quadratic through the samples
+    i − 2, i − 1, i (i: the first sample at or past the level; 0, 1, 2 when i = 1). Linear
+    interpolation would add an error of O(Δt²) whose constant jumps with where the crossing
+    falls between samples, which hides the integrator's order in a time study; the quadratic's
+    is O(Δt³)."""
+    i = int(np.argmax(fraction >= level))
+    n = max(i - 2, 0)
+    ts, fs = t[n:n + 3] - t[i - 1], fraction[n:n + 3] - level
+    hi = t[i] - t[i - 1]
+    roots = np.roots(np.polyfit(ts, fs, 2)).astype(complex)
+    inside = [r.real for r in roots if abs(r.imag) <= 1e-12 * hi and -1e-12 * hi <= r.real <= hi * (1 + 1e-12)]
+    if not inside:  # rounding at a sample: the linear interpolation's answer
+        return float(t[i - 1] + (level - fraction[i - 1]) / (fraction[i] - fraction[i - 1]) * hi)
+    return float(t[i - 1] + min(inside))
+
+
+def step_response_quadratic(t_s, w, t_on_s: float, w_before: float, w_final: float) -> dict:
+    """step_response with its crossing times (t63, t90, the viscous remainder's τ) from step_crossing:
+    for a response sampled only at the steps of a time integrator (the full field's)."""
+    out = step_response(t_s, w, t_on_s, w_before, w_final)
+    t_after = np.asarray(t_s, dtype=float)
+    fraction = normalized_response(w, w_before, w_final)
+    remainder = viscous_remainder(fraction)
+    for name, curve, level in (("t63_s", fraction, 0.63), ("t90_s", fraction, 0.90),
+                               ("viscous_tau_s", remainder, VISCOUS_LEVEL)):
+        if out[name]:  # reached after the step: from the step's own quadratic
+            out[name] = step_crossing(t_after, curve, level) - t_on_s
+    return out
+
+
 def response_at(t_after_s, t_s, fraction) -> list[float | None]:
     """A normalized response (t_s after the step, fraction) read at the times t_after_s after the
     step, by linear interpolation; None outside the times it covers."""
@@ -184,4 +215,4 @@ def response_distance(reference, ours) -> float | None:
     """max |f − f_ref| over the reference's samples of the protocol that both cover: two normalized
     responses read at the same times (response_at); None where they share no sample."""
     gaps = [abs(a - b) for a, b in zip(reference, ours) if a is not None and b is not None]
-    return max(gaps) if gaps else None
+    return float(max(gaps)) if gaps else None

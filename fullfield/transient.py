@@ -64,37 +64,6 @@ def _peak(model, u_free: np.ndarray) -> float:
     return peak_deflection(model, model.full(u_free).reshape(-1, 3))
 
 
-def step_crossing(t: np.ndarray, fraction: np.ndarray, level: float) -> float:
-    """The first time the response reaches `level`, from the quadratic through the samples
-    i − 2, i − 1, i (i: the first sample at or past the level; 0, 1, 2 when i = 1). Linear
-    interpolation would add an error of O(Δt²) whose constant jumps with where the crossing
-    falls between samples, which hides the integrator's order in a time study; the quadratic's
-    is O(Δt³)."""
-    i = int(np.argmax(fraction >= level))
-    n = max(i - 2, 0)
-    ts, fs = t[n:n + 3] - t[i - 1], fraction[n:n + 3] - level
-    hi = t[i] - t[i - 1]
-    roots = np.roots(np.polyfit(ts, fs, 2)).astype(complex)
-    inside = [r.real for r in roots if abs(r.imag) <= 1e-12 * hi and -1e-12 * hi <= r.real <= hi * (1 + 1e-12)]
-    if not inside:  # rounding at a sample: the linear interpolation's answer
-        return float(t[i - 1] + (level - fraction[i - 1]) / (fraction[i] - fraction[i - 1]) * hi)
-    return float(t[i - 1] + min(inside))
-
-
-def time_measures(t_s, peak_m, t_on_s: float, w_before: float, w_final: float) -> dict:
-    """quantities.step_response of the samples from the step on (the first at t_on_s, just after
-    it), its crossing times (t63, t90, the viscous remainder's τ) from step_crossing."""
-    out = quantities.step_response(t_s, peak_m, t_on_s, w_before, w_final)
-    t_after = np.asarray(t_s, dtype=float)
-    fraction = quantities.normalized_response(peak_m, w_before, w_final)
-    remainder = quantities.viscous_remainder(fraction)
-    for name, curve, level in (("t63_s", fraction, 0.63), ("t90_s", fraction, 0.90),
-                               ("viscous_tau_s", remainder, quantities.VISCOUS_LEVEL)):
-        if out[name]:  # reached after the step: from the step's own quadratic
-            out[name] = step_crossing(t_after, curve, level) - t_on_s
-    return out
-
-
 def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every: int = 10, first_step: float = FIRST_STEP,
                     largest_step: float = LARGEST_STEP, growth: float = GROWTH, refinement: int = 0) -> Transient:
     """progress(t) is called after every time step; steps in units of η̄. refinement=k halves
@@ -162,7 +131,7 @@ def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every:
         out.u_relaxed = solve_steady(scene, level, model=model).u
     w_final = peak_deflection(model, out.u_relaxed)
     if scene.is_active and w_final != w_before:
-        out.metrics = time_measures(out.t_s[2:], out.peak_m[2:], protocol.activation_on_s, w_before, w_final)
+        out.metrics = quantities.step_response_quadratic(out.t_s[2:], out.peak_m[2:], protocol.activation_on_s, w_before, w_final)
     else:
         out.metrics = {"t63_s": None, "t90_s": None, "instant_fraction": None, "viscous_tau_s": None}
     out.metrics["final_relaxed_peak_deflection_m"] = w_final

@@ -39,9 +39,21 @@ def test_the_build_line_gives_the_errors_measured_now(tmp_path, capsys):
     """The line's figures are this build's code against the reference (contractile.app.accuracy), not text."""
     assert cli.main(["fmu", "build", "--out", str(tmp_path / "default.fmu")]) == 0
     line = capsys.readouterr().out
-    peak, t90 = _errors(DEFAULT_NODES["shell"])
+    errors = compiled_errors(DEFAULT_SCENE, DEFAULT_RUNG, DEFAULT_NODES["shell"])
     assert f"shell rung, {DEFAULT_NODES['shell']} elements" in line and "the accurate default" in line
-    assert f"peak {100 * peak:+.2f} % (tolerance 1 %), t90 {100 * t90:+.2f} % (tolerance 2 %); meets" in line
+    assert (f"peak {100 * errors['peak_deflection_m']:+.2f} % (tolerance 1 %), response within "
+            f"{errors['response_distance']:.4f} of the reference's (tolerance 0.005), instantaneous fraction "
+            f"{errors['instant_fraction']:+.4f} (tolerance 0.005), viscous τ {100 * errors['viscous_tau_s']:+.2f} % "
+            f"(tolerance 2 %), t90 {100 * errors['t90_s']:+.2f} % (tolerance 2 %); meets") in line
     assert cli.main(["fmu", "build", "--nodes", "8", "--out", str(tmp_path / "coarse.fmu")]) == 0
     line = capsys.readouterr().out
     assert "the accurate default" not in line and "tolerance 3 %" in line  # the shell rung's own tolerance on t90
+
+
+def test_the_build_line_of_an_averaged_fmu_reports_t90_where_it_cannot_judge_it(tmp_path, capsys):
+    """circle-matrix10 is 87 % instantaneous: the line judges the viscous τ and the response, and gives t90 unjudged."""
+    assert cli.main(["fmu", "build", "--scene", "circle-matrix10", "--orientation-average",
+                     "--out", str(tmp_path / "m.fmu")]) == 0
+    line = capsys.readouterr().out
+    assert "viscous τ" in line and "(tolerance 3 %)" in line and "response within" in line
+    assert "t90" in line and "(poorly conditioned: reported, not judged)" in line

@@ -7,7 +7,8 @@ from contractile.app import cli
 from contractile.results import read_result
 from contractile.scene import load_scene
 from contractile.fullfield.steady import solve_steady
-from contractile.fullfield.transient import solve_transient, time_measures
+from contractile.fullfield.transient import solve_transient
+from contractile.quantities import step_response_quadratic
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +33,7 @@ def test_matrix_step_is_partly_instantaneous_then_viscous(matrix_step):
 
 
 @pytest.mark.validation
-def test_time_measures_on_the_protocols_schedule_recover_a_standard_linear_solid():
+def test_quadratic_crossings_on_the_protocols_schedule_recover_a_standard_linear_solid():
     """The full field's crossings (the quadratic through the samples) on its own step schedule
     (η̄/50 growing by 10 % to η̄/5) recover a standard linear solid's creep: its instantaneous
     fraction E1/(E1 + E2) and its time constant η (E1 + E2)/(E1 E2), to 0.1 %.
@@ -49,7 +50,7 @@ def test_time_measures_on_the_protocols_schedule_recover_a_standard_linear_solid
         dt = min(1.1 * dt, tau / 5)
     t = np.asarray(steps)
     strain = 1 / e1 - e2 / (e1 * (e1 + e2)) * np.exp(-t / tau)
-    out = time_measures(t_on + t, strain, t_on, 0.0, 1 / e1)
+    out = step_response_quadratic(t_on + t, strain, t_on, 0.0, 1 / e1)
     assert out["instant_fraction"] == pytest.approx(e1 / (e1 + e2), rel=1e-12)
     assert out["viscous_tau_s"] == pytest.approx(tau, rel=1e-3)
     assert out["t90_s"] == pytest.approx(tau * np.log(10 * (1 - e1 / (e1 + e2))), rel=1e-3)

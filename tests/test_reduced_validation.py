@@ -12,7 +12,8 @@ import pytest
 from contractile.scene import load_scene
 from contractile.reference import reference_dir
 from contractile.reduced.run import run_scene
-from contractile.tolerances import tolerance
+from contractile.app.accuracy import reference_time, result_time_errors
+from contractile.tolerances import tolerance, within
 
 pytestmark = pytest.mark.slow  # every rung at the validated N = 80: each structure is compiled first (minutes from a cold cache)
 
@@ -53,6 +54,9 @@ def test_membrane_spiral_time_response_is_within_3_percent():
     ref = reference(name, "transient")
     assert ours["t90_s"] == pytest.approx(ref["t90_s"], rel=tolerance("membrane", "t90_s"))
     assert ours["instant_fraction"] == pytest.approx(ref["instant_fraction"], abs=0.01)
+    errors = result_time_errors(ours, reference_time(ref))
+    for quantity in ("viscous_tau_s", "instant_fraction", "response_distance"):
+        assert within("membrane", quantity, errors[quantity]), (quantity, errors)
 
 
 @pytest.mark.validation
@@ -94,3 +98,23 @@ def test_shell_time_responses_meet_the_full_field(name):
     assert ours["t63_s"] == pytest.approx(ref["t63_s"], rel=0.03, abs=1e-3)  # 0 in both: over 63 % at the instant
     assert ours["instant_fraction"] == pytest.approx(ref["instant_fraction"], abs=0.01)
     assert ours["peak_deflection_m"] == pytest.approx(ref["peak_deflection_m"], rel=tolerance("shell", "peak_deflection_m"))
+    errors = result_time_errors(ours, reference_time(ref))
+    assert errors["t90_poorly_conditioned"] is False  # 66 and 76 % instantaneous: t90 is judged here
+    for quantity in ("viscous_tau_s", "instant_fraction", "response_distance"):
+        assert within("shell", quantity, errors[quantity]), (quantity, errors)
+
+
+@pytest.mark.validation
+@pytest.mark.parametrize("name", ["circle-matrix10", "circle-fiber12"])
+def test_the_averaged_shell_time_response_meets_the_3d_solid_where_t90_cannot_say(name):
+    """On the 3D scenes (uniform fibers) the orientation-averaged shell's viscous time constant is within
+    its documented 3 %, its instantaneous fraction and its normalized response within 0.01 of the 3D
+    solid's, where t90 (87 and 92 % instantaneous) is poorly conditioned and only reported.
+
+    Source: the full-field solid (another method: 3D finite elements of the solid, not a membrane or shell), committed in reference/fullfield/ with its mesh study
+    """
+    ours = run_scene(load_scene(name, ["protocol.steady=false"]), None, rung="shell", nodes=80, orientation_average=True)
+    errors = result_time_errors(ours, reference_time(reference(name, "transient")))
+    assert errors["t90_poorly_conditioned"] is True
+    for quantity in ("viscous_tau_s", "instant_fraction", "response_distance"):
+        assert within("shell", quantity, errors[quantity]), (quantity, errors)

@@ -224,29 +224,29 @@ def _fmu(args) -> int:
 
 def _accuracy_line(scene_name: str, rung: str, nodes: int, families: int, overridden: bool) -> str:
     """The FMU's errors against the committed full field on its scene, measured now on its own code
-    (contractile.app.accuracy), and whether they meet the documented tolerance."""
-    from contractile.app.accuracy import compiled_errors
+    (contractile.app.accuracy): the peak and the time measures, each against its documented
+    tolerance; t90 judged only where the reference's is well conditioned."""
+    from contractile.app.accuracy import compiled_errors, describe_error
     from contractile.fmu.build import DEFAULT_NODES
     from contractile.scene import DEFAULT_SCENE
-    from contractile.tolerances import tolerance
+    from contractile.tolerances import tolerance, within
 
-    if overridden or families > 1:
-        return ("its error against the full field is not measured here (" + ("--set changes the scene the reference "
-                "was made for" if overridden else "orientation-averaged: docs/reduced.md") + ")")
-    errors = compiled_errors(scene_name, rung, nodes)
+    if overridden:
+        return "its error against the full field is not measured here (--set changes the scene the reference was made for)"
+    errors = compiled_errors(scene_name, rung, nodes, families=families)
     if errors is None:
         return "its error against the full field is not measured here (no committed reference for this scene)"
-    default = (scene_name, rung, nodes) == (DEFAULT_SCENE, "shell", DEFAULT_NODES["shell"])
+    default = (scene_name, rung, nodes, families) == (DEFAULT_SCENE, "shell", DEFAULT_NODES["shell"], 1)
     kind = "fmu-default" if default else rung
     parts, verdicts = [], []
-    for quantity, label in (("peak_deflection_m", "peak"), ("t90_s", "t90")):
+    for quantity in ("peak_deflection_m", "response_distance", "instant_fraction", "viscous_tau_s", "t90_s"):
         if quantity not in errors:
             continue
         error, limit = errors[quantity], tolerance(kind, quantity)
-        parts.append(f"{label} " + ("never reaches 90 %" if error is None else f"{100 * error:+.2f} %")
-                     + ("" if limit is None else f" (tolerance {100 * limit:g} %)"))
-        if limit is not None:
-            verdicts.append(error is not None and abs(error) <= limit)
+        poor = quantity == "t90_s" and errors.get("t90_poorly_conditioned")
+        parts.append(describe_error(quantity, error, None if poor else limit, poor))
+        if limit is not None and not poor:
+            verdicts.append(within(kind, quantity, error))
     verdict = ("" if not verdicts else "; meets its documented tolerance" if all(verdicts)
                else "; MISSES its documented tolerance (docs/validation.md)")
     return ("the accurate default; " if default else "") + "against the full field on this scene: " + ", ".join(parts) + verdict
