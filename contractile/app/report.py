@@ -28,11 +28,13 @@ from pathlib import Path
 
 import numpy as np
 
+from contractile.app.accuracy import DIFFERENCES, reference_time, response_curve, result_time_errors, time_errors
+from contractile.reduced.averaged import FAMILIES
 from contractile.reduced.ladder import DEFAULT_RUNG
 from contractile.reference import reference_dir
 from contractile.results import write_file_atomic, write_json_atomic, to_json
 from contractile.scene import DEFAULT_SCENE, load_scene
-from contractile.tolerances import tolerance
+from contractile.tolerances import tolerance, within
 
 FMU_STEP_S = 1e-3
 REDUCED_NODES = 80  # the reduced run's elements, as `contractile run --model reduced` takes them
@@ -64,12 +66,20 @@ def selfcheck() -> tuple[int, int]:
     return sum(c.passed for c in checks), len(checks)
 
 
+def families_of(scene_name: str) -> int:
+    """Uniform fibers on the disc are not axisymmetric: the reduced model and its FMU average them over
+    FAMILIES orientations (docs/reduced.md), as the trade does."""
+    return FAMILIES if load_scene(scene_name).fibers.architecture == "uniform" else 1
+
+
 def reduced_runs(scene_name: str, rung: str, nodes: int) -> dict:
     from contractile.reduced.run import run_scene
 
     steady = load_scene(scene_name, ["protocol.steady=true"])
     step = load_scene(scene_name, ["protocol.steady=false"])
-    return {"steady": run_scene(steady, None, rung=rung, nodes=nodes), "time": run_scene(step, None, rung=rung, nodes=nodes)}
+    average = families_of(scene_name) > 1
+    return {"steady": run_scene(steady, None, rung=rung, nodes=nodes, orientation_average=average),
+            "time": run_scene(step, None, rung=rung, nodes=nodes, orientation_average=average)}
 
 
 def fmu_run(scene_name: str, out_dir: Path, workdir: Path, rung: str, nodes: int | None) -> dict:
@@ -81,15 +91,16 @@ def fmu_run(scene_name: str, out_dir: Path, workdir: Path, rung: str, nodes: int
     from contractile.fmu.build import DEFAULT_NODES, build
 
     scene = load_scene(scene_name, ["protocol.steady=false"])
-    path = build(scene, out_dir / "contractile_membrane.fmu", 2, nodes, rung)
+    path = build(scene, out_dir / "contractile_membrane.fmu", 2, nodes, rung, families_of(scene_name))
     unpacked = fmpy.extract(str(path), str(workdir / "unpacked"))
     metrics = fmu(scene_name, unpacked, "CoSimulation", FMU_STEP_S)
     run = fmpy.simulate_fmu(unpacked, fmi_type="CoSimulation", input=step_input(scene), stop_time=scene.protocol.end_s,
                             step_size=FMU_STEP_S, output_interval=FMU_STEP_S, output=["peak_deflection"],
                             start_values={"fiber_field": 0.0, "matrix_field": 0.0})
     shape = "cap" if rung == "cap" else f"{rung}, {DEFAULT_NODES[rung] if nodes is None else nodes} elements"
+    shape += ", orientation-averaged" if families_of(scene_name) > 1 else ""
     return {"path": str(path), "build": shape, "t_s": run["time"].tolist(), "series_peak_m": run["peak_deflection"].tolist(),
-            **metrics["values"], "wall_s": metrics["wall_s"]}
+            **metrics["values"], "curve": metrics["curve"], "wall_s": metrics["wall_s"]}
 
 
 def coarse_fullfield(scene_name: str) -> dict:
@@ -105,47 +116,96 @@ def _percent(error: float | None) -> str:
     return "—" if error is None else f"{100 * error:+.2f} %"
 
 
-def _line(model: str, resolution: str, quantity: str, value, truth, uncertainty, tolerance_of: str | None) -> dict:
-    """One judged line: the value, its error against the reference, the documented tolerance
-    (contractile.tolerances) and the reference's own uncertainty, and whether it meets it."""
-    error = None if value is None or truth in (None, 0) else value / truth - 1
-    limit = tolerance(tolerance_of, quantity) if tolerance_of else None
-    verdict = None if limit is None or error is None else abs(error) <= limit
-    if limit is not None and value is None:
-        verdict = False  # a quantity the model was to give and did not (a response that never reached 90 %)
+def _line(model: str, resolution: str, quantity: str, value, error, truth, uncertainty, tolerance_of: str | None,
+          poor: bool = False) -> dict:
+    """One judged line: the value, its error against the reference (relative, or a difference of
+    fractions: accuracy.DIFFERENCES), the documented tolerance (contractile.tolerances) and the
+    reference's own uncertainty, and whether it meets it. poor: a t90 the reference's instantaneous
+    fraction leaves poorly conditioned (quantities.poorly_conditioned), reported and not judged."""
+    limit = None if poor or not tolerance_of else tolerance(tolerance_of, quantity)
+    verdict = None if limit is None else within(tolerance_of, quantity, error)  # no value where one was due: misses
     return {"model": model, "resolution": resolution, "quantity": quantity, "value": value, "truth": truth,
-            "error": error, "tolerance": limit, "reference_uncertainty": uncertainty, "meets": verdict}
+            "error": error, "tolerance": limit, "reference_uncertainty": uncertainty, "meets": verdict,
+            "poorly_conditioned": poor}
+
+
+def _relative(value, truth):
+    return None if value is None or truth in (None, 0) else value / truth - 1
 
 
 def judged_lines(reference: dict, runs: dict, rung: str, fmu_tolerance: str | None) -> list[dict]:
-    """The report's lines: each model's steady peak and t90 against the committed reference."""
+    """The report's lines: each model's steady peak and its time response against the committed
+    reference: the normalized response's largest distance, the instantaneous fraction, the viscous
+    remainder's time constant (the reduced run) and t90 (judged only where well conditioned)."""
     ref, ref_t = reference["steady"], reference["time"]["data"]
+    truth = reference_time(ref_t)
+    study = ref_t.get("time_study") or {}
     u_peak = (ref.get("study") or {}).get("estimated_error")
-    u_t90 = ((ref_t.get("time_study") or {}).get("t90_s") or {}).get("estimated_error")
+    u = {q: (study.get(q) or {}).get("estimated_error") for q in ("t90_s", "instant_fraction", "viscous_tau_s")}
     reduced, step, fmu, coarse = runs["reduced"]["steady"], runs["reduced"]["time"], runs["fmu"], runs["coarse"]
     name = f"reduced ({reduced['solver']['rung']}, N = {reduced['solver']['nodes']})"
-    peak, t90 = ref["data"]["peak_deflection_m"], ref_t["t90_s"]
+    peak = ref["data"]["peak_deflection_m"]
+    step_errors = result_time_errors(step, truth) if step.get("time") else time_errors(truth, step, None)
+    fmu_errors = time_errors(truth, fmu, fmu.get("curve"))
+    poor = bool(step_errors["t90_poorly_conditioned"])
+    fmu_name, fmu_res = f"FMU ({fmu['build']})", f"fmpy CS {1e3 * FMU_STEP_S:g} ms"
     return [
-        _line("full field, coarse", coarse["solver"]["mesh"], "peak_deflection_m", coarse["peak_deflection_m"], peak, u_peak, None),
-        _line(name, "steady", "peak_deflection_m", reduced["peak_deflection_m"], peak, u_peak, rung),
-        _line(name, "IDAS", "t90_s", step["t90_s"], t90, u_t90, rung),
-        _line(f"FMU ({fmu['build']})", f"fmpy CS {1e3 * FMU_STEP_S:g} ms", "peak_deflection_m", fmu["peak_deflection_m"],
+        _line("full field, coarse", coarse["solver"]["mesh"], "peak_deflection_m", coarse["peak_deflection_m"],
+              _relative(coarse["peak_deflection_m"], peak), peak, u_peak, None),
+        _line(name, "steady", "peak_deflection_m", reduced["peak_deflection_m"],
+              _relative(reduced["peak_deflection_m"], peak), peak, u_peak, rung),
+        _line(name, "IDAS", "response_distance", step_errors["response_distance"], step_errors["response_distance"],
+              0.0, None, rung),
+        _line(name, "IDAS", "instant_fraction", step.get("instant_fraction"), step_errors["instant_fraction"],
+              truth["instant_fraction"], u["instant_fraction"], rung),
+        _line(name, "IDAS", "viscous_tau_s", step.get("viscous_tau_s"), step_errors["viscous_tau_s"],
+              truth["viscous_tau_s"], u["viscous_tau_s"], rung),
+        _line(name, "IDAS", "t90_s", step["t90_s"], step_errors["t90_s"], truth["t90_s"], u["t90_s"], rung, poor),
+        _line(fmu_name, fmu_res, "peak_deflection_m", fmu["peak_deflection_m"], _relative(fmu["peak_deflection_m"], peak),
               peak, u_peak, fmu_tolerance),
-        _line(f"FMU ({fmu['build']})", f"fmpy CS {1e3 * FMU_STEP_S:g} ms", "t90_s", fmu["t90_s"], t90, u_t90, fmu_tolerance),
+        _line(fmu_name, fmu_res, "response_distance", fmu_errors["response_distance"], fmu_errors["response_distance"],
+              0.0, None, fmu_tolerance),
+        _line(fmu_name, fmu_res, "t90_s", fmu["t90_s"], fmu_errors["t90_s"], truth["t90_s"], u["t90_s"], fmu_tolerance,
+              poor),
     ]
 
 
-UNITS = {"peak_deflection_m": ("peak", 1e3, "mm", ".4f"), "t90_s": ("t90", 1.0, "s", ".4f")}
+UNITS = {"peak_deflection_m": ("peak", 1e3, "mm", ".4f"), "t90_s": ("t90", 1.0, "s", ".4f"),
+         "viscous_tau_s": ("viscous τ", 1.0, "s", ".4f"), "instant_fraction": ("instantaneous fraction", 1.0, "", ".4f"),
+         "response_distance": ("response distance", 1.0, "", ".4f")}
+
+
+def _error_text(line: dict) -> str:
+    if line["error"] is None:
+        return "—"
+    return f"{line['error']:+.4f}" if line["quantity"] in DIFFERENCES else _percent(line["error"])
+
+
+def _tolerance_text(line: dict, missing: str) -> str:
+    if line["tolerance"] is None:
+        return missing
+    return f"{line['tolerance']:g}" if line["quantity"] in DIFFERENCES else f"{100 * line['tolerance']:g} %"
+
+
+def _value_text(line: dict) -> str:
+    label, scale, unit, fmt = UNITS[line["quantity"]]
+    return "—" if line["value"] is None else f"{scale * line['value']:{fmt}}" + (f" {unit}" if unit else "")
+
+
+def _verdict(line: dict, missed: str) -> str:
+    if line.get("poorly_conditioned"):
+        return "poorly conditioned: reported, not judged"
+    return {True: "meets", False: missed, None: "not judged"}[line["meets"]]
 
 
 def describe(line: dict) -> str:
     """A line as the report prints it: value, error, tolerance, the reference's uncertainty, verdict."""
-    label, scale, unit, fmt = UNITS[line["quantity"]]
-    value = "—" if line["value"] is None else f"{scale * line['value']:{fmt}} {unit}"
-    tol = "no documented tolerance" if line["tolerance"] is None else f"tolerance {100 * line['tolerance']:g} %"
+    label = UNITS[line["quantity"]][0]
+    tol = _tolerance_text(line, "no documented tolerance")
+    tol = tol if line["tolerance"] is None else f"tolerance {tol}"
     unc = "" if line["reference_uncertainty"] is None else f", reference ±{100 * line['reference_uncertainty']:.2g} %"
-    verdict = {True: "meets", False: "MISSES", None: "not judged"}[line["meets"]]
-    return f"{line['model']} [{line['resolution']}] {label} {value} {_percent(line['error'])} ({tol}{unc}): {verdict}"
+    return (f"{line['model']} [{line['resolution']}] {label} {_value_text(line)} {_error_text(line)} ({tol}{unc}): "
+            f"{_verdict(line, 'MISSES')}")
 
 
 def markdown(scene_name: str, reference: dict, runs: dict, walls: dict, lines: list[dict]) -> str:
@@ -157,21 +217,23 @@ def markdown(scene_name: str, reference: dict, runs: dict, walls: dict, lines: l
            f"- Material law self-check: {passed} of {total} closed-form checks passed.",
            f"- FMU: `{runs['fmu']['path']}`, simulated in fmpy (Co-Simulation, {1e3 * FMU_STEP_S:g} ms steps).",
            f"- Reference: the committed full field at `{ref['level']}` (steady) and `{ref_t['level']}` (step response), "
-           f"peak {1e3 * ref['data']['peak_deflection_m']:.4f} mm, t90 {ref_t['data']['t90_s']:.4f} s.",
+           f"peak {1e3 * ref['data']['peak_deflection_m']:.4f} mm, t90 {ref_t['data']['t90_s']:.4f} s, "
+           f"instantaneous fraction {ref_t['data']['instant_fraction']:.4f}, "
+           f"viscous τ {reference_time(ref_t['data'])['viscous_tau_s']:.4f} s.",
            "", "![the deflection profile and the step response](report.png)", "",
            "## Against the reference, and the documented tolerances", "",
            "Each line's tolerance is the documented one (docs/validation.md); the reference's own uncertainty is its "
-           "mesh study's estimate (peak) or its time-step study's (t90). A line that misses makes the command exit 1.", "",
+           "mesh study's estimate (peak) or its time-step study's (the time measures). The time response is judged by "
+           "the normalized response's largest distance from the reference's, the instantaneous fraction (both "
+           "differences of fractions of the step's change) and the viscous remainder's time constant; t90 is judged "
+           "only where the reference's instantaneous fraction leaves it well conditioned (docs/theory.md §7). A line "
+           "that misses makes the command exit 1.", "",
            "| model | resolution | quantity | value | error | tolerance | reference uncertainty | verdict |",
            "|---|---|---|---|---|---|---|---|"]
     for line in lines:
-        label, scale, unit, fmt = UNITS[line["quantity"]]
-        value = "—" if line["value"] is None else f"{scale * line['value']:{fmt}} {unit}"
-        tol = "—" if line["tolerance"] is None else f"{100 * line['tolerance']:g} %"
         unc = "—" if line["reference_uncertainty"] is None else f"{100 * line['reference_uncertainty']:.2g} %"
-        verdict = {True: "meets", False: "**misses**", None: "not judged"}[line["meets"]]
-        out.append(f"| {line['model']} | {line['resolution']} | {label} | {value} | {_percent(line['error'])} | {tol} "
-                   f"| {unc} | {verdict} |")
+        out.append(f"| {line['model']} | {line['resolution']} | {UNITS[line['quantity']][0]} | {_value_text(line)} | "
+                   f"{_error_text(line)} | {_tolerance_text(line, '—')} | {unc} | {_verdict(line, '**misses**')} |")
     out += ["", f"Every model and resolution on this scene: `docs/tradeoff/{scene_name}.md` (`contractile tradeoff`).", ""]
     return "\n".join(out)
 
@@ -225,8 +287,8 @@ def main(scene_name: str, out_dir: Path, reference_folder: Path | None = None, r
     misses its documented tolerance, else 0."""
     load_scene(scene_name)  # an unknown scene fails here, before any work
     reference = _reference(scene_name, reference_dir(reference_folder))
-    if not load_scene(scene_name).is_axisymmetric:
-        raise ReportError(f"scene {scene_name!r} is not axisymmetric: the reduced model and its FMU do not model it "
+    if not load_scene(scene_name).is_axisymmetric and families_of(scene_name) == 1:
+        raise ReportError(f"scene {scene_name!r} is not axisymmetric and has no uniform fibers to average: the reduced model and its FMU do not model it "
                           "(the report holds them against the full field)")
     out_dir = Path(out_dir)
     reduced_nodes = nodes or REDUCED_NODES

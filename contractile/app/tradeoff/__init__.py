@@ -35,6 +35,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from contractile.quantities import response_at
 from contractile.reference import reference_dir
 from contractile.results import versions
 from contractile.scene import load_scene
@@ -219,6 +220,9 @@ def tradeoff(scene_name: str, reference_dir: Path, quick: bool = False, reduced_
                 continue
             entry.values, entry.wall_s, entry.size = out["values"], out["wall_s"], out["size"] or entry.size
             entry.memory_MB = out["memory_MB"]
+            if "curve" in out:  # its normalized response, read at the truth's samples (truth.errors compares them)
+                entry.values = {k: v for k, v in entry.values.items() if k not in ("response", "response_t_s")}
+                entry.values["response"] = response_at(truth["time"].values["response_t_s"], *out["curve"])
     entries = [e for e, _ in planned]
     judge(entries, truth)
     return entries, truth, notes

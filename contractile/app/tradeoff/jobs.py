@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from contractile.app.accuracy import record_curve, response_curve
+
 REPEATS = 3
 ME_OUTPUT_INTERVAL_S = 1e-3
 
@@ -97,7 +99,10 @@ def fullfield(scene_name: str, level: str, protocol: str) -> dict:
     if protocol == "pull-in":
         return _refusal(RuntimeError("no pull-in before the scene's field"))
     values = time_values(result) if protocol == "time" else steady_values(result)
-    return {"values": values, "wall_s": result["wall_s"], "size": f"{result['size']['count']} {result['size']['unit']}"}
+    out = {"values": values, "wall_s": result["wall_s"], "size": f"{result['size']['count']} {result['size']['unit']}"}
+    if protocol == "time" and result.get("time"):
+        out["curve"] = record_curve(result["time"], result["final_relaxed_peak_deflection_m"])[1]
+    return out
 
 
 # --- the reduced rungs -------------------------------------------------------
@@ -140,8 +145,9 @@ def reduced(scene_name: str, rung: str, nodes: int, families: int, protocol: str
     wall, run = median_wall(model.step_response)
     metrics = run["metrics"]
     values = {"t90_s": metrics["t90_s"], "t63_s": metrics["t63_s"], "instant_fraction": metrics["instant_fraction"],
-              "peak_deflection_m": metrics["final_relaxed_peak_deflection_m"]}
-    return {"values": values, "wall_s": wall, "size": size}
+              "viscous_tau_s": metrics["viscous_tau_s"], "peak_deflection_m": metrics["final_relaxed_peak_deflection_m"]}
+    curve = record_curve({"t_s": run["t_s"], "peak_deflection_m": run["peak_m"]}, metrics["final_relaxed_peak_deflection_m"])[1]
+    return {"values": values, "wall_s": wall, "size": size, "curve": curve}
 
 
 def _reduced_pullin(scene_name: str, rung: str, nodes: int, families: int) -> dict:
@@ -198,11 +204,14 @@ def fmu(scene_name: str, unpacked: str, interface: str, step_s: float | None) ->
         fraction = (w[after] - before) / (final - before)
         reached = {name: float(t[after][np.argmax(fraction >= level)] - t_on) if np.any(fraction >= level) else None
                    for name, level in (("t63_s", 0.63), ("t90_s", 0.90))}
-        metrics = {**reached, "instant_fraction": None}
+        metrics = {**reached, "instant_fraction": None, "viscous_tau_s": None}
+        curve = response_curve(t[after], w[after], t_on, before, final)  # from t_on + h: the instant is not seen
     else:  # ME records the state just after the input's event at t_on
         first = np.nonzero(t >= t_on)[0]
         first = first[1] if t[first[0] + 1] == t_on else first[0]  # the record after the event
-        metrics = step_response(np.concatenate([[t_on], t[first + 1:]]), w[first:], t_on, before, final)
+        times = np.concatenate([[t_on], t[first + 1:]])
+        metrics = step_response(times, w[first:], t_on, before, final)
+        curve = response_curve(times, w[first:], t_on, before, final)
     values = {"t90_s": metrics["t90_s"], "t63_s": metrics["t63_s"], "instant_fraction": metrics["instant_fraction"],
-              "peak_deflection_m": float(final)}
-    return {"values": values, "wall_s": wall, "size": ""}
+              "viscous_tau_s": metrics["viscous_tau_s"], "peak_deflection_m": float(final)}
+    return {"values": values, "wall_s": wall, "size": "", "curve": curve}

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from contractile.app.tradeoff.truth import t90_poorly_conditioned
 from contractile.results import to_json, write_json_atomic
 
 NAME = "rungs.json"
@@ -36,10 +37,13 @@ def _row(scene: str, protocol: str, entry: dict, truth: dict) -> dict:
         row |= {"twist_diff_deg": ours["twist_center_deg"] - ref["twist_center_deg"],
                 "min_stress_Pa": ours.get("min_principal_stress_Pa")}  # None in a file older than the column
     else:
-        t90 = entry["errors"]["t90_s"]
+        t90, tau = entry["errors"]["t90_s"], entry["errors"].get("viscous_tau_s")
         row |= {"t90_error_pct": None if t90 is None else 100 * t90, "t90_s": ours["t90_s"], "reference_t90_s": ref["t90_s"],
+                "t90_poorly_conditioned": t90_poorly_conditioned(ref),
                 "instant_fraction": ours["instant_fraction"],
-                "instant_diff": ours["instant_fraction"] - ref["instant_fraction"]}
+                "instant_diff": ours["instant_fraction"] - ref["instant_fraction"],
+                "viscous_tau_error_pct": None if tau is None else 100 * tau,
+                "response_distance": entry["errors"].get("response_distance")}
     return row
 
 
@@ -93,17 +97,20 @@ def _table(rung: str, rows: list[dict]) -> str:
     levels = sorted({r["reference_level"] for r in rows})
     lines = [f"{TITLES[rung]}, compiled (`contractile.reduced.native`), against `reference/fullfield` "
              f"(axisymmetric solid, {', '.join(levels)}):", "",
-             "| scene | protocol | peak error [%] | twist diff [deg] | t90 error [%] | min principal stress [Pa] | wall [ms] |",
-             "|---|---|---|---|---|---|---|"]
+             "| scene | protocol | peak error [%] | twist diff [deg] | response distance | viscous τ error [%] "
+             "| t90 error [%] | min principal stress [Pa] | wall [ms] |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if "failed" in r:
-            lines.append(f"| {r['scene']} | {r['protocol']} | failed: {r['failed']} | | | | |")
+            lines.append(f"| {r['scene']} | {r['protocol']} | failed: {r['failed']} | | | | | | |")
             continue
         twist = f"{r['twist_diff_deg']:+.2f}" if "twist_diff_deg" in r else ""
         stress = "" if r.get("min_stress_Pa") is None else f"{r['min_stress_Pa']:.3g}"
         t90 = "" if "t90_error_pct" not in r else ("not reached" if r["t90_error_pct"] is None else f"{r['t90_error_pct']:+.1f}")
-        lines.append(f"| {r['scene']} | {r['protocol']} | {r['peak_error_pct']:+.2f} | {twist} | {t90} | {stress} | "
-                     f"{1e3 * r['wall_s']:.3g} |")
+        distance = "" if r.get("response_distance") is None else f"{r['response_distance']:.4f}"
+        tau = "" if r.get("viscous_tau_error_pct") is None else f"{r['viscous_tau_error_pct']:+.1f}"
+        lines.append(f"| {r['scene']} | {r['protocol']} | {r['peak_error_pct']:+.2f} | {twist} | {distance} | {tau} | {t90} "
+                     f"| {stress} | {1e3 * r['wall_s']:.3g} |")
     return "\n".join(lines) + "\n"
 
 

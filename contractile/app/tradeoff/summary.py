@@ -57,7 +57,8 @@ def summarize(scenes: list[dict]) -> dict:
             for key in ("level", "wall_s", "uncertainty"):
                 held[key][scene] = truth[key]
             for quantity, value in truth["values"].items():
-                held["values"].setdefault(quantity, {})[scene] = value
+                if not isinstance(value, list):  # the normalized response's samples are the scene file's
+                    held["values"].setdefault(quantity, {})[scene] = value
         for entry in data["entries"]:
             if entry["refused"]:
                 continue
@@ -66,7 +67,8 @@ def summarize(scenes: list[dict]) -> dict:
                             {"errors": {}, "values": {}, "wall_s": {}, "memory_MB": {}, "size": {}})
             for key in ("errors", "values"):
                 for quantity, number in entry[key].items():
-                    cell[key].setdefault(quantity, {})[scene] = number
+                    if not isinstance(number, list):
+                        cell[key].setdefault(quantity, {})[scene] = number
             for key in ("wall_s", "memory_MB", "size"):
                 cell[key][scene] = entry[key]
     spans = {protocol: {model: {res: {"errors": {q: _span(s) for q, s in cell["errors"].items()},

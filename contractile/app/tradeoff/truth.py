@@ -12,11 +12,17 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from contractile import quantities
+from contractile.app.accuracy import DIFFERENCES, reference_time
+
 # The quantities each protocol is judged on (docs/theory.md §7); the first one the truth gives above its
-# floor heads the frontier (the headline).
+# floor heads the frontier (the headline). The time protocol's: the normalized response's largest distance
+# from the truth's, the instantaneous fraction (both differences of fractions: accuracy.DIFFERENCES), the
+# viscous remainder's time constant, then t90 and t63 (reported; t90 poorly conditioned on most of the 3D
+# scenes: quantities.poorly_conditioned).
 QUANTITIES = {
     "steady": ("peak_deflection_m", "volume_m3", "twist_center_deg"),
-    "time": ("t90_s", "t63_s", "instant_fraction", "peak_deflection_m"),
+    "time": ("response_distance", "instant_fraction", "viscous_tau_s", "t90_s", "t63_s", "peak_deflection_m"),
     "pull-in": ("critical_field_V_per_m",),
 }
 # Below these magnitudes a relative error says nothing: a twist of a non-spiral sheet is
@@ -28,7 +34,7 @@ RELATIVE_FLOOR = {"twist_center_deg": 0.1, "t63_s": 1e-3, "t90_s": 1e-3}
 class Truth:
     protocol: str
     values: dict
-    uncertainty: float  # relative, of the headline: the mesh study's estimate (time: the time-step study's)
+    uncertainty: float | None  # of the headline: the mesh study's estimate (time: the time-step study's; None: not estimated)
     level: str
     wall_s: float
     source: str
@@ -39,9 +45,11 @@ class Truth:
 
 
 def headline(protocol: str, values: dict) -> str:
-    """The first of the protocol's quantities whose truth is above its floor: t90 on a time protocol,
-    unless the step's instantaneous part already passes 90 % (t90 = 0), then the instantaneous fraction."""
-    return next(q for q in QUANTITIES[protocol]
+    """The first of the protocol's quantities whose truth is above its floor; on a time protocol the
+    normalized response's distance (the truth's own curve is its reference: `response`)."""
+    if protocol == "time" and values.get("response"):
+        return "response_distance"
+    return next(q for q in QUANTITIES[protocol] if q != "response_distance"
                 if values.get(q) is not None and abs(values[q]) >= RELATIVE_FLOOR.get(q, 0.0) and values[q] != 0)
 
 
@@ -59,10 +67,26 @@ class Committed:
 
 
 def relative_error(value, truth, quantity: str):
-    """value/truth − 1, or None where the truth is below the quantity's floor or either is missing."""
+    """value/truth − 1 (a difference for accuracy.DIFFERENCES), or None where the truth is below the
+    quantity's floor or either is missing."""
     if value is None or truth is None or abs(truth) < RELATIVE_FLOOR.get(quantity, 0.0):
         return None
-    return value / truth - 1.0
+    return value - truth if quantity in DIFFERENCES else value / truth - 1.0
+
+
+def errors(protocol: str, values: dict, truth: dict) -> dict:
+    """An entry's error on each of the protocol's quantities; response_distance from the two normalized
+    responses read at the truth's samples (values["response"], truth["response"]: quantities.response_at)."""
+    out = {q: relative_error(values.get(q), truth.get(q), q) for q in QUANTITIES[protocol] if q != "response_distance"}
+    if protocol == "time":
+        ours, ref = values.get("response"), truth.get("response")
+        out["response_distance"] = quantities.response_distance(ref, ours) if ours and ref else None
+    return out
+
+
+def t90_poorly_conditioned(truth: dict) -> bool:
+    """The truth's t90 times a sliver of the viscous change (quantities.poorly_conditioned): reported, not judged."""
+    return bool(quantities.poorly_conditioned(truth.get("instant_fraction")))
 
 
 def _read(path: Path) -> dict | None:
@@ -78,10 +102,17 @@ def steady_values(data: dict) -> dict:
     return {q: data.get(q) for q in QUANTITIES["steady"]}
 
 
-def time_values(data: dict) -> dict:
+def time_values(data: dict, times: list | None = None) -> dict:
+    """A time protocol's values; `response`: its normalized response at `times` after the step (the
+    truth's samples; None: its own, with `response_t_s`, as the truth keeps them)."""
     final = data.get("final_relaxed_peak_deflection_m", data.get("peak_deflection_m"))
-    return {"t90_s": data.get("t90_s"), "t63_s": data.get("t63_s"), "instant_fraction": data.get("instant_fraction"),
-            "peak_deflection_m": final}
+    measures = reference_time(data)
+    out = {"t90_s": data.get("t90_s"), "t63_s": data.get("t63_s"), "instant_fraction": data.get("instant_fraction"),
+           "viscous_tau_s": measures["viscous_tau_s"], "peak_deflection_m": final}
+    t_after, fraction = measures["response"]
+    if times is None:
+        return out | {"response_t_s": list(t_after), "response": [float(f) for f in fraction]}
+    return out | {"response": quantities.response_at(times, t_after, fraction)}
 
 
 def truths(scene: str, reference_dir: Path) -> dict[str, Truth]:
@@ -104,7 +135,8 @@ def truths(scene: str, reference_dir: Path) -> dict[str, Truth]:
         data = transient["data"]
         values = time_values(data)
         study = (data.get("time_study") or {}).get(headline("time", values)) or {}
-        out["time"] = Truth("time", values, abs(study.get("estimated_error") or 0.0), transient["level"],
+        estimate = study.get("estimated_error")
+        out["time"] = Truth("time", values, None if estimate is None else abs(estimate), transient["level"],
                             data["wall_s"], f"reference/fullfield/{scene}-transient.json")
     return out
 
@@ -128,7 +160,8 @@ def committed_levels(scene: str, reference_dir: Path) -> list[Committed]:
     transient = _read(reference_dir / f"{scene}-transient.json")
     if transient is not None:
         data = transient["data"]
-        out.append(Committed("time", transient["level"], time_values(data), data["wall_s"], _size(data),
+        truth_times = reference_time(data)["response"][0]
+        out.append(Committed("time", transient["level"], time_values(data, truth_times), data["wall_s"], _size(data),
                              f"reference/fullfield/{scene}-transient.json"))
     bridge = reference_dir.parent / "fullfield-3d" / f"{scene}-paper.json"
     if bridge.is_file():
