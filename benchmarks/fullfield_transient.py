@@ -1,7 +1,7 @@
 """The full field's time protocol: its cost, this code against an earlier checkout in one run.
 
     python benchmarks/fullfield_transient.py [--scene S] [--level L] [--steps-halved K]
-        [--baseline PYTHON] [--repeats N] [--record NAME]
+        [--baseline PYTHON] [--variants V ...] [--repeats N] [--record NAME]
 
 Runs the default time protocol of S (default circle-matrix10) at mesh level L (default fine) with
 every time step halved K times (default −1: doubled, the reference build's cheapest time-study
@@ -9,8 +9,12 @@ run), each run in its own process with one MKL thread, and prints its wall and C
 peak resident size (VmHWM), its steps and Newton iterations, and its t90 and instant fraction.
 `--baseline PYTHON` also runs this script with PYTHON, an interpreter whose `contractile` is an
 earlier checkout, alternating with this code, and gives the ratios and the largest relative
-difference of the results. `--record NAME` writes the figures to docs/data/NAME.json
-(benchmarks/record.py).
+difference of the results. `--variants` runs this code's levers, each alone or together:
+`fixed` (the default schedule), `adaptive:TOL` (steps sized by SDIRK2's embedded estimate,
+solve_transient's tolerance), `keep` (the factorization kept across stages), `adaptive:TOL+keep`.
+Every run prints its time measures (quantities: t90, the viscous τ, the instantaneous fraction)
+and its normalized response's largest distance from the first run's. `--record NAME` writes the
+figures to docs/data/NAME.json (benchmarks/record.py).
 """
 
 from __future__ import annotations
@@ -27,28 +31,58 @@ import time
 from fullfield import peak_resident_MiB, threads_env  # benchmarks/fullfield.py
 
 RESULTS = ("t90_s", "t63_s", "instant_fraction", "final_relaxed_peak_deflection_m")
+MEASURES = ("viscous_tau_s",)  # this code's only (the baseline's predates them)
 
 
-def measure(scene_name: str, level: str, steps_halved: int) -> dict:
+def variant_options(variant: str) -> dict:
+    """solve_transient's options of a variant: `fixed`, `adaptive:TOL`, `keep`, `adaptive:TOL+keep`."""
+    options = {}
+    for part in variant.split("+"):
+        if part.startswith("adaptive:"):
+            options["tolerance"] = float(part.split(":", 1)[1])
+        elif part == "keep":
+            options["keep_factorization"] = True
+        elif part != "fixed":
+            raise SystemExit(f"unknown variant part {part!r}: fixed, adaptive:TOL, keep")
+    return options
+
+
+def measure(scene_name: str, level: str, steps_halved: int, variant: str) -> dict:
     """One protocol, in this process."""
     from contractile.fullfield.transient import solve_transient
     from contractile.scene import load_scene
 
     scene = load_scene(scene_name, ["protocol.steady=false"])
     start = time.perf_counter()
-    out = solve_transient(scene, level, refinement=steps_halved)
+    out = solve_transient(scene, level, refinement=steps_halved, **variant_options(variant))
     wall = time.perf_counter() - start
+    extra = {key: out.metrics[key] for key in MEASURES if key in out.metrics}
+    extra |= {key: getattr(out, key) for key in ("rejected_steps", "factorizations") if hasattr(out, key)}
     return {"wall_s": wall, "peak_MiB": peak_resident_MiB(), "time_steps": out.time_steps, "newton_iterations": out.newton_iterations,
-            **{key: out.metrics[key] for key in RESULTS}}
+            **{key: out.metrics[key] for key in RESULTS}, **extra, "t_s": out.t_s, "peak_m": out.peak_m}
 
 
-def run_one(python: str, opts) -> dict:
+def distance(a: dict, b: dict) -> float:
+    """The largest distance between two runs' normalized responses, at b's samples after the step."""
+    from contractile.quantities import normalized_response, response_at, response_distance
+
+    def curve(r):
+        t_on = r["t_s"][1]
+        f = normalized_response(r["peak_m"][2:], r["peak_m"][0], r["final_relaxed_peak_deflection_m"])
+        return [x - t_on for x in r["t_s"][2:]], list(f)
+
+    (ta, fa), (tb, fb) = curve(a), curve(b)
+    return response_distance(fb, response_at(tb, ta, fa))
+
+
+def run_one(python: str, opts, variant: str = "fixed") -> dict:
     """One protocol in a child process, with the child's CPU seconds (user + system)."""
     load = os.getloadavg()[0]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     env = {**os.environ, **threads_env(1)}
     proc = subprocess.run([python, __file__, "--one", "--scene", opts.scene, "--level", opts.level,
-                           "--steps-halved", str(opts.steps_halved)], capture_output=True, text=True, env=env)
+                           "--steps-halved", str(opts.steps_halved), "--variant", variant],
+                          capture_output=True, text=True, env=env)
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if proc.returncode != 0:
         raise RuntimeError(f"{python}: {proc.stderr.strip().splitlines()[-1]}")
@@ -66,26 +100,36 @@ def main(argv=None) -> None:
     parser.add_argument("--baseline", metavar="PYTHON", help="an interpreter whose contractile is an earlier checkout")
     parser.add_argument("--repeats", type=int, default=1)
     parser.add_argument("--record", metavar="NAME", help="write the figures to docs/data/NAME.json")
+    parser.add_argument("--variants", nargs="+", default=["fixed"], help="this code's levers (see above)")
+    parser.add_argument("--variant", default="fixed", help=argparse.SUPPRESS)  # internal: the one run's
     parser.add_argument("--one", action="store_true", help=argparse.SUPPRESS)  # internal: one protocol, print JSON
     opts = parser.parse_args(argv)
     if opts.one:
-        print(json.dumps(measure(opts.scene, opts.level, opts.steps_halved)))
+        print(json.dumps(measure(opts.scene, opts.level, opts.steps_halved, opts.variant)))
         return
-    codes = {"this": sys.executable, **({"baseline": opts.baseline} if opts.baseline else {})}
+    codes = {**({"baseline": (opts.baseline, "fixed")} if opts.baseline else {}),
+             **{("this" if v == "fixed" else f"this {v}"): (sys.executable, v) for v in opts.variants}}
     runs = {label: [] for label in codes}
     print(f"{opts.scene} at {opts.level}, steps halved {opts.steps_halved} times, one thread")
-    print(f"{'code':<10}{'wall s':>8}{'cpu s':>8}{'peak MiB':>10}{'steps':>7}{'Newton':>8}{'t90 s':>12}{'instant':>10}")
+    print(f"{'code':<30}{'wall s':>8}{'cpu s':>8}{'peak MiB':>10}{'steps':>7}{'rej':>5}{'Newton':>8}{'LU':>5}"
+          f"{'t90 s':>12}{'τ s':>10}{'instant':>10}{'distance':>10}")
     for _ in range(opts.repeats):
-        for label, python in codes.items():
-            r = run_one(python, opts)
+        for label, (python, variant) in codes.items():
+            r = run_one(python, opts, variant)
             runs[label].append(r)
-            print(f"{label:<10}{r['wall_s']:>8.1f}{r['cpu_s']:>8.1f}{r['peak_MiB']:>10.0f}{r['time_steps']:>7}"
-                  f"{r['newton_iterations']:>8}{r['t90_s'] or 0:>12.7f}{r['instant_fraction'] or 0:>10.6f}", flush=True)
+            first = runs[next(iter(runs))][0]
+            r["distance_from_first"] = distance(r, first)
+            print(f"{label:<30}{r['wall_s']:>8.1f}{r['cpu_s']:>8.1f}{r['peak_MiB']:>10.0f}{r['time_steps']:>7}"
+                  f"{r.get('rejected_steps', 0):>5}{r['newton_iterations']:>8}{r.get('factorizations', 0):>5}"
+                  f"{r['t90_s'] or 0:>12.7f}{r.get('viscous_tau_s') or 0:>10.6f}{r['instant_fraction'] or 0:>10.6f}"
+                  f"{r['distance_from_first']:>10.2e}", flush=True)
     data = {"scene": opts.scene, "level": opts.level, "steps_halved": opts.steps_halved, "runs": runs}
     if opts.baseline:
         median = {label: {key: statistics.median(r[key] for r in rs) for key in ("wall_s", "cpu_s", "peak_MiB")}
                   for label, rs in runs.items()}
-        differences = [abs(a[key] / b[key] - 1) for a, b in zip(runs["this"], runs["baseline"]) for key in RESULTS if b[key]]
+        median["this"] = median[next(label for label in runs if label != "baseline")]
+        this = runs[next(label for label in runs if label != "baseline")]
+        differences = [abs(a[key] / b[key] - 1) for a, b in zip(this, runs["baseline"]) for key in RESULTS if b[key]]
         data["ratios"] = {"cpu_speed_up": median["baseline"]["cpu_s"] / median["this"]["cpu_s"],
                           "wall_speed_up": median["baseline"]["wall_s"] / median["this"]["wall_s"],
                           "memory_ratio": median["baseline"]["peak_MiB"] / median["this"]["peak_MiB"],

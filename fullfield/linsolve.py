@@ -154,8 +154,11 @@ class TangentSolver:
     directly. The preconditioned iteration converges fast only when K_k is near the factored
     tangent (late Newton iterations: docs/fullfield.md has the measured rates)."""
 
-    def __init__(self, symmetric: bool, solver: str | None = None):
+    def __init__(self, symmetric: bool, solver: str | None = None, across_solves: bool = False):
+        """across_solves: a new Newton solve (the next stage of a time protocol) starts from the last
+        factorization too, not from a new one (solver.first_forcing)."""
         solver = solver or available_solver()
+        self.across_solves = across_solves
         self.factorization = Factorization("symmetric" if symmetric and solver == "pardiso" else "general", solver)
         self.symmetric = symmetric
         self.factorizations = 0
@@ -180,7 +183,7 @@ class TangentSolver:
         b_norm = np.linalg.norm(b)
         count = [0]
 
-        def watch(progress):  # CG passes the iterate, GMRES its relative preconditioned residual
+        def watch(progress):  # CG passes the iterate, GMRES its relative residual
             count[0] += 1
             residual = np.linalg.norm(b - K @ progress) / b_norm if cg else float(progress)
             if count[0] >= 3 and residual > 0 and np.log(rtol) / np.log(min(residual, 0.999) ** (1 / count[0])) > KRYLOV_BUDGET:
@@ -189,9 +192,14 @@ class TangentSolver:
         try:
             if cg:
                 x, info = spla.cg(K, b, rtol=rtol, maxiter=KRYLOV_BUDGET, M=preconditioner, callback=watch)
-            else:
-                x, info = spla.gmres(K, b, rtol=rtol, restart=KRYLOV_BUDGET, maxiter=1, M=preconditioner, callback=watch,
+            else:  # right-preconditioned, K M⁻¹ y = b, x = M⁻¹ y: its residual is K x − b's (scipy's M= returned
+                # iterates whose true residual was of the order of b's while it reported convergence: docs/fullfield.md)
+                right = spla.LinearOperator(K.shape, matvec=lambda v: K @ f.solve(v), dtype=float)
+                y, info = spla.gmres(right, b, rtol=rtol, restart=KRYLOV_BUDGET, maxiter=1, callback=watch,
                                      callback_type="pr_norm")
+                x = f.solve(y)
+            if info == 0 and np.linalg.norm(b - K @ x) > 2 * rtol * b_norm:  # held to the true residual
+                info = 1
         except _TooSlow:
             info = 1
         self.krylov_iterations.append(count[0] if info == 0 else -count[0])

@@ -34,3 +34,14 @@ def step(q_n, h, solve):
     update q = q_base + h_stage r(F̄, q) inside it. Returns (the end state, q_{n+1})."""
     _, q_stage = solve(q_n, GAMMA * h, GAMMA)
     return solve(second_base(q_n, q_stage), GAMMA * h, 1.0)
+
+
+def step_estimated(q_n, h, solve):
+    """step(), with the local error estimate of its embedded first-order solution
+    q̂ = q_n + h r(Q1): q_{n+1} − q̂ = γh (r(q_{n+1}) − r(Q1)), which needs no evaluation of r
+    (γh r(Q1) = Q1 − q_n, γh r(q_{n+1}) = q_{n+1} − base). Returns (end state, q_{n+1}, the
+    estimate's largest component)."""
+    _, q_stage = solve(q_n, GAMMA * h, GAMMA)
+    base = second_base(q_n, q_stage)
+    state, q_new = solve(base, GAMMA * h, 1.0)
+    return state, q_new, float(abs((q_new - base) - (q_stage - q_n)).max(initial=0.0))

@@ -75,8 +75,10 @@ def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, 
             K = K + (shift * history[-1] / history[0]) * sp.diags(np.abs(K.diagonal()), format="csr")
         if tangent is None:
             du = -linear_solve(K, R, symmetric=symmetric)
+        elif len(history) == 1:  # a new solve: the last one's factorization only where the tangent keeps it across solves
+            du = -tangent.solve(K, R, first_forcing(history, rtol * force_scale) if tangent.across_solves else None)
         else:
-            du = -tangent.solve(K, R, None if len(history) == 1 else forcing(history, rtol * force_scale))
+            du = -tangent.solve(K, R, forcing(history, rtol * force_scale))
         if not np.all(np.isfinite(du)):
             raise NewtonFailure("the tangent is singular")
         if np.abs(du).max() <= utol * max_move and history[-1] <= floor_rtol * force_scale:
@@ -107,6 +109,12 @@ def forcing(history: list[float], target: float) -> float:
     most 0.1."""
     contraction = history[-1] / history[-2]
     return float(min(0.1, max(0.9 * contraction**2, 0.5 * target / history[-1])))
+
+
+def first_forcing(history: list[float], target: float) -> float:
+    """The relative accuracy of a solve's first correction when it is preconditioned with an
+    earlier solve's factorization (TangentSolver.across_solves): 0.1, or what reaches the target."""
+    return float(min(0.1, max(1e-6, 0.5 * target / history[0])))
 
 
 def continuation(solve_at, u0, first_step=0.25, min_step=1e-4, max_step=0.5, on_step=None, first_guess=None):

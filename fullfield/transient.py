@@ -40,6 +40,8 @@ FIRST_STEP, GROWTH, LARGEST_STEP, SMALLEST_STEP = 2e-2, 1.1, 0.2, 1e-6
 # Relaxed: no ln λv moved by more than this in a step (at a step ≥ η̄/200 the branch's elastic log
 # strain is then below 4e-7); from there the steps grow by RELAXED_GROWTH with no cap.
 RELAXED_DQ, RELAXED_GROWTH = 1e-9, 2.0
+# The error-sized steps (solve_transient's tolerance): the controller's safety factor and bounds
+SAFETY, STEP_SHRINK, STEP_GROWTH = 0.9, 0.2, 2.0
 
 
 class TimeStepFailure(RuntimeError):
@@ -56,18 +58,35 @@ class Transient:
     q_final: np.ndarray | None = None
     u_relaxed: np.ndarray | None = None  # the fully relaxed state under the new loads
     metrics: dict = field(default_factory=dict)
-    newton_iterations: int = 0
+    newton_iterations: int = 0  # the rejected steps' included
     time_steps: int = 0
+    rejected_steps: int = 0  # by the embedded error estimate (tolerance)
+    factorizations: int = 0  # of the stages' tangents
 
 
 def _peak(model, u_free: np.ndarray) -> float:
     return peak_deflection(model, model.full(u_free).reshape(-1, 3))
 
 
+def next_step(dt_eta: float, error: float, tolerance: float) -> float:
+    """The step after one whose embedded estimate was `error` (sdirk2.step_estimated): the estimate
+    is O(h²), so h (tolerance/error)^(1/2), with a safety factor, between STEP_SHRINK and STEP_GROWTH
+    times the last step."""
+    if error == 0.0:
+        return dt_eta * STEP_GROWTH
+    return dt_eta * min(STEP_GROWTH, max(STEP_SHRINK, SAFETY * (tolerance / error) ** 0.5))
+
+
 def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every: int = 10, first_step: float = FIRST_STEP,
-                    largest_step: float = LARGEST_STEP, growth: float = GROWTH, refinement: int = 0) -> Transient:
+                    largest_step: float = LARGEST_STEP, growth: float = GROWTH, refinement: int = 0,
+                    tolerance: float | None = None, keep_factorization: bool = False) -> Transient:
     """progress(t) is called after every time step; steps in units of η̄. refinement=k halves
-    every step of the schedule k times (k < 0 doubles them): the time study's levels."""
+    every step of the schedule k times (k < 0 doubles them): the time study's levels.
+    tolerance: size the steps instead by SDIRK2's embedded estimate (largest |Δ ln λv| of the
+    first-order solution's local error), from first_step, rejecting a step above it
+    (next_step); the fixed schedule's growth and cap are then not used. keep_factorization: each
+    stage's Newton solve starts from the last stage's factorization as a Krylov preconditioner
+    (linsolve.TangentSolver across_solves), factoring anew only where that does not converge."""
     first_step, largest_step, growth = first_step / 2**refinement, largest_step / 2**refinement, growth ** (0.5**refinement)
     protocol = scene.protocol
     model = make_model(scene, level, relaxed=False)
@@ -88,7 +107,8 @@ def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every:
     pressure, relaxed = scene.load.pressure_Pa, False
     trail = [(t, u)]  # the last converged states (t, u): the predictor's points
     symmetric = options["symmetric"] and not model.viscous(False)  # q(F̄) breaks the symmetry
-    stage_options = {**options, "symmetric": symmetric, "tangent": TangentSolver(symmetric)}  # one analysis for all stages
+    stage_options = {**options, "symmetric": symmetric,  # one analysis for all stages
+                     "tangent": TangentSolver(symmetric, across_solves=keep_factorization)}
     while t < protocol.end_s - 1e-12 * protocol.end_s:
         dt = min(dt_eta * eta, protocol.end_s - t)
         points, iterations = list(trail), []
@@ -105,11 +125,16 @@ def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every:
             return u_stage, q_stage
 
         try:
-            u_new, q_new = sdirk2.step(q, dt / eta, solve_stage)
+            u_new, q_new, error = sdirk2.step_estimated(q, dt / eta, solve_stage)
         except (NewtonFailure, FloatingPointError):
             dt_eta /= 2
             if dt_eta < SMALLEST_STEP:
                 raise TimeStepFailure(f"time step below {SMALLEST_STEP} η̄ at t = {t:.6g} s") from None
+            continue
+        if tolerance is not None and error > tolerance and not relaxed:
+            out.rejected_steps += 1
+            out.newton_iterations += sum(iterations)
+            dt_eta = next_step(dt_eta, error, tolerance)
             continue
         relaxed = relaxed or np.abs(q_new - q).max(initial=0.0) < RELAXED_DQ
         trail, u, q, t = points[-2:], u_new, q_new, t + dt
@@ -121,7 +146,13 @@ def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every:
             out.snapshots.append((t, model.full(u).reshape(-1, 3), q))
         if progress is not None:
             progress(t)
-        dt_eta = dt_eta * RELAXED_GROWTH if relaxed else min(dt_eta * growth, largest_step)
+        if relaxed:
+            dt_eta *= RELAXED_GROWTH
+        elif tolerance is not None:
+            dt_eta = next_step(dt_eta, error, tolerance)
+        else:
+            dt_eta = min(dt_eta * growth, largest_step)
+    out.factorizations = stage_options["tangent"].factorizations
     out.u_final, out.q_final = model.full(u).reshape(-1, 3), q
     out.snapshots.append((t, out.u_final, q))
     try:

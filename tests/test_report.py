@@ -34,9 +34,13 @@ def test_the_main_job_runs_the_chain_from_an_empty_folder_and_judges_each_line(t
     fmu_peak = next(line for line in lines if line["model"].startswith("FMU") and line["quantity"] == "peak_deflection_m")
     assert fmu_peak["value"] / reference - 1 == pytest.approx(fmu_peak["error"], rel=1e-12)  # this run's error
     assert fmu_peak["tolerance"] == tolerance("fmu-default", "peak_deflection_m")
-    assert [line["meets"] for line in lines if line["tolerance"] is not None] == [True] * 4
-    assert all(line["reference_uncertainty"] > 0 for line in lines)
-    assert printed.count(": meets") == 4 and "not judged" in printed  # the coarse full field has no tolerance
+    judged = [line for line in lines if line["tolerance"] is not None]
+    assert [line["meets"] for line in judged] == [True] * 8  # peak, response, instant, τ, t90; the FMU's peak, response, t90
+    assert {line["quantity"] for line in judged} == {"peak_deflection_m", "response_distance", "instant_fraction",
+                                                     "viscous_tau_s", "t90_s"}
+    assert all(line["reference_uncertainty"] > 0 for line in lines if line["quantity"] in ("peak_deflection_m", "t90_s"))
+    assert printed.count(": meets") == 8 and "not judged" in printed  # the coarse full field has no tolerance
+    assert "poorly conditioned" not in printed  # 66 % instantaneous: t90 is well conditioned on the default scene
     checks = len(all_checks())
     assert f"{checks} of {checks} closed-form checks passed" in (out / "report.md").read_text()
 
@@ -50,14 +54,20 @@ def test_a_missed_tolerance_is_named_and_exits_1(tmp_path, capsys, monkeypatch):
     steady = json.loads((REFERENCE_DIR / f"{DEFAULT_SCENE}.json").read_text())
     transient = json.loads((REFERENCE_DIR / f"{DEFAULT_SCENE}-transient.json").read_text())
     peak, t90 = steady["data"]["peak_deflection_m"], transient["data"]["t90_s"]
-    membrane = {"peak_deflection_m": 1.156 * peak, "t90_s": 0.536 * t90, "solver": {"rung": "membrane", "nodes": 80}}
+    instant, tau = transient["data"]["instant_fraction"], 0.4044  # the reference's τ from its curve (accuracy.reference_time)
+    membrane = {"peak_deflection_m": 1.156 * peak, "t90_s": 0.536 * t90, "instant_fraction": instant + 0.134,
+                "viscous_tau_s": 0.897 * tau, "solver": {"rung": "membrane", "nodes": 80}}
     runs = {"selfcheck": (len(all_checks()), len(all_checks())),
             "reduced": {"steady": membrane, "time": membrane},
             "fmu": {"build": "membrane, 40 elements", "peak_deflection_m": 1.156 * peak, "t90_s": 0.536 * t90},
             "coarse": {"solver": {"mesh": "axi-coarse"}, "peak_deflection_m": peak}}
     lines = report.judged_lines({"steady": steady, "time": transient}, runs, "membrane", "membrane")
-    missed = [report.describe(line) for line in lines if line["meets"] is False]
-    assert len(missed) == 2 and all("t90" in line and "-46.40 %" in line and "MISSES" in line for line in missed)
+    missed = [line for line in lines if line["meets"] is False]
+    t90_missed = [report.describe(line) for line in missed if line["quantity"] == "t90_s"]
+    assert len(t90_missed) == 2 and all("-46.40 %" in line and "MISSES" in line for line in t90_missed)
+    # the stand-ins carry no curve: a response that was due and not given misses too
+    assert sorted(line["quantity"] for line in missed) == sorted(["response_distance", "instant_fraction", "viscous_tau_s",
+                                                                  "t90_s", "response_distance", "t90_s"])
     assert all(line["meets"] is None for line in lines if line["quantity"] == "peak_deflection_m")  # no tolerance
 
     monkeypatch.setattr(report, "reduced_runs", lambda *a: runs["reduced"])
@@ -66,11 +76,10 @@ def test_a_missed_tolerance_is_named_and_exits_1(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(report, "figure", lambda *a: None)
     assert cli.main(["report", "--rung", "membrane", "--out", str(tmp_path)]) == 1
     err = capsys.readouterr().err
-    assert err.count("misses its documented tolerance") == 2 and "reduced (membrane, N = 80) [IDAS] t90" in err
+    assert err.count("misses its documented tolerance") == 6 and "reduced (membrane, N = 80) [IDAS] t90" in err
 
 
-@pytest.mark.parametrize("scene, words", [("circle-isotropic-passive", "no committed full-field reference with a time protocol"),
-                                          ("circle-fiber12", "is not axisymmetric")])
+@pytest.mark.parametrize("scene, words", [("circle-isotropic-passive", "no committed full-field reference with a time protocol")])
 def test_a_scene_the_report_cannot_cover_is_refused_before_any_work(scene, words, tmp_path, capsys):
     assert cli.main(["report", scene, "--out", str(tmp_path / "r")]) == 2
     assert words in capsys.readouterr().err

@@ -176,6 +176,8 @@ UNITS = {"peak_deflection_m": ("peak", 1e3, "mm", ".4f"), "t90_s": ("t90", 1.0, 
 
 
 def _error_text(line: dict) -> str:
+    if line["quantity"] == "response_distance":
+        return "—" if line["error"] is None else "(itself a difference)"
     if line["error"] is None:
         return "—"
     return f"{line['error']:+.4f}" if line["quantity"] in DIFFERENCES else _percent(line["error"])
