@@ -192,8 +192,8 @@ class TangentSolver:
         try:
             if cg:
                 x, info = spla.cg(K, b, rtol=rtol, maxiter=KRYLOV_BUDGET, M=preconditioner, callback=watch)
-            else:  # right-preconditioned, K M⁻¹ y = b, x = M⁻¹ y: its residual is K x − b's (scipy's M= returned
-                # iterates whose true residual was of the order of b's while it reported convergence: docs/fullfield.md)
+            else:  # right-preconditioned, K M⁻¹ y = b, x = M⁻¹ y: its residual is K x − b's (scipy's M= gave up on the
+                # badly scaled tangents of the solid, its iterates' residual of the order of b's: docs/fullfield.md)
                 right = spla.LinearOperator(K.shape, matvec=lambda v: K @ f.solve(v), dtype=float)
                 y, info = spla.gmres(right, b, rtol=rtol, restart=KRYLOV_BUDGET, maxiter=1, callback=watch,
                                      callback_type="pr_norm")

@@ -118,3 +118,32 @@ def test_the_tangent_solver_reuses_its_factorization_only_while_the_krylov_solve
     assert np.allclose(x, exact(far), atol=1e-9)
     tangent.solve(near, b)  # no tolerance: a factorization
     assert tangent.factorizations == 3
+
+
+def test_the_krylov_solve_meets_its_tolerance_on_the_true_residual_of_a_badly_scaled_tangent():
+    """Rows scaled over eight decades (the near-incompressible solid's tangent): preconditioned with
+    the factorization of a nearby tangent, the GMRES path reaches its tolerance on K x − b itself in a
+    few iterations, without a new factorization. (scipy's left-preconditioned gmres, `M=`, gives up
+    here with a residual larger than b: the time protocol factored a tangent at nearly every Newton
+    iteration for it, docs/fullfield.md.)"""
+    rng = np.random.default_rng(3)
+    n = 600
+    scale = sp.diags(np.geomspace(1.0, 1e8, n))
+    base = (scale @ (sp.random(n, n, density=0.02, random_state=8) + 3 * sp.eye(n))).tocsr()
+    near = (base + scale @ (1e-3 * sp.random(n, n, density=0.02, random_state=9))).tocsr()
+    b = rng.standard_normal(n)
+    tangent = linsolve.TangentSolver(False)
+    tangent.solve(base, b, 1e-6)
+    x = tangent.solve(near, b, 1e-6)
+    assert tangent.factorizations == 1 and 0 < tangent.krylov_iterations[-1] <= linsolve.KRYLOV_BUDGET
+    assert np.linalg.norm(near @ x - b) <= 2e-6 * np.linalg.norm(b)
+
+
+def test_a_tangent_kept_across_solves_preconditions_the_next_solves_first_correction():
+    """across_solves (the time protocol's keep_factorization): Newton's first correction of a new solve
+    is the Krylov solve on the last factorization, to solver.first_forcing's tolerance."""
+    from contractile.fullfield.solver import first_forcing
+
+    assert first_forcing([1.0], 1e-9) == 1e-6  # what reaches the target, never below 1e-6
+    assert first_forcing([1e-9], 1e-9) == 0.1
+    assert linsolve.TangentSolver(False, across_solves=True).across_solves
