@@ -108,7 +108,7 @@ def main(argv=None) -> None:
         print(json.dumps(measure(opts.scene, opts.level, opts.steps_halved, opts.variant)))
         return
     codes = {**({"baseline": (opts.baseline, "fixed")} if opts.baseline else {}),
-             **{("this" if v == "fixed" else f"this {v}"): (sys.executable, v) for v in opts.variants}}
+             **{("this" if v == "fixed" else f"this+{v}"): (sys.executable, v) for v in opts.variants}}
     runs = {label: [] for label in codes}
     print(f"{opts.scene} at {opts.level}, steps halved {opts.steps_halved} times, one thread")
     print(f"{'code':<30}{'wall s':>8}{'cpu s':>8}{'peak MiB':>10}{'steps':>7}{'rej':>5}{'Newton':>8}{'LU':>5}"

@@ -21,8 +21,9 @@ def frontier_of(entries: list[dict], truth: dict) -> list[bool]:
         if e["refused"] or error is None or not e["wall_s"]:
             out.append(False)
             continue
-        mine = max(abs(error), truth["uncertainty"])
-        cheaper = [max(abs(o["errors"][key]), truth["uncertainty"]) for o in entries
+        floor = truth["uncertainty"] or 0.0  # None: not estimated
+        mine = max(abs(error), floor)
+        cheaper = [max(abs(o["errors"][key]), floor) for o in entries
                    if o is not e and not o["refused"] and o["errors"].get(key) is not None and o["wall_s"]
                    and (o["wall_s"], entries.index(o)) < (e["wall_s"], entries.index(e))]
         out.append(all(mine < c for c in cheaper))
@@ -77,8 +78,18 @@ def test_the_errors_are_recomputed_from_the_values_and_the_truth(quick):
         truth = data["truths"][e["protocol"]]["values"]
         for quantity, error in e["errors"].items():
             value, reference = e["values"].get(quantity), truth.get(quantity)
-            if error is not None:
+            if error is None:
+                continue
+            if quantity == "response_distance":  # the two normalized responses at the truth's samples
+                gaps = [abs(a - b) for a, b in zip(e["values"]["response"], truth["response"]) if a is not None]
+                assert error == pytest.approx(max(gaps), rel=1e-12, abs=1e-15), e["model"]
+            elif quantity == "instant_fraction":  # a difference of fractions
+                assert error == pytest.approx(value - reference, rel=1e-12, abs=1e-15), e["model"]
+            else:
                 assert error == pytest.approx(value / reference - 1, rel=1e-12, abs=1e-15), (e["model"], quantity)
+    times = [e for e in data["entries"] if e["protocol"] == "time" and not e["refused"]]
+    assert all(e["errors"]["response_distance"] is not None for e in times)  # every model's step response is compared
+    assert data["truths"]["time"]["headline"] == "response_distance"
     shells = [e for e in data["entries"] if e["model"] == "shell" and e["protocol"] == "steady"]
     assert abs(shells[-1]["errors"]["peak_deflection_m"]) < abs(shells[0]["errors"]["peak_deflection_m"]) < 0.03
 
