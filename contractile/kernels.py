@@ -4,8 +4,8 @@ The full-field solver calls the material law at every quadrature point of
 every Newton iteration, so the one-point Function is generated as C by
 CasADi, compiled once with the system C compiler (cached by the hash of the
 generated source) and driven by a small C loop over the points (contractile/pointloop.py):
-on x86_64 with AVX2 four points per pass (3x the one-point loop's rate,
-docs/fullfield.md), else one (`Kernel.lanes`). Without a C
+on x86_64 with AVX2 four points per pass (faster than the one-point loop: docs/fullfield.md
+measures it), else one (`Kernel.lanes`). Without a C
 compiler the same Function runs through CasADi's own `map` (slower, same
 numbers); `Kernel.backend` says which one is in use.
 
@@ -18,6 +18,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
+import platform
 import shutil
 import subprocess
 import tempfile
@@ -93,8 +94,6 @@ def _cpu_identity() -> str:
         lines = Path("/proc/cpuinfo").read_text().splitlines()
         return "|".join(sorted({line for line in lines if line.startswith(("model name", "flags"))}))
     except OSError:
-        import platform
-
         return platform.processor() or platform.machine()
 
 

@@ -7,6 +7,7 @@ import pytest
 import scipy.sparse as sp
 
 from contractile.fullfield import linsolve
+from contractile.fullfield.solver import first_forcing
 
 
 def test_solvers_agree_on_a_nonsymmetric_system():
@@ -142,8 +143,6 @@ def test_the_krylov_solve_meets_its_tolerance_on_the_true_residual_of_a_badly_sc
 def test_a_tangent_kept_across_solves_preconditions_the_next_solves_first_correction():
     """across_solves (the time protocol's keep_factorization): Newton's first correction of a new solve
     is the Krylov solve on the last factorization, to solver.first_forcing's tolerance."""
-    from contractile.fullfield.solver import first_forcing
-
     assert first_forcing([1.0], 1e-9) == 1e-6  # what reaches the target, never below 1e-6
     assert first_forcing([1e-9], 1e-9) == 0.1
     assert linsolve.TangentSolver(False, across_solves=True).across_solves

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import shutil
 import subprocess
 import sys
@@ -21,11 +22,11 @@ import pytest
 from fmpy.validation import validate_fmu
 
 from contractile.app.cli import main
-from contractile.app.system import engine, monolithic, stability
-from contractile.app.system.spec import SystemSpecError, load_spec, parse_spec
-from contractile.app.system.ssp import SSD, build_ssp, validate
-from contractile.fmu import supply
-from contractile.fmu.build import build_supply, fmi_headers
+from contractile.system import engine, monolithic, stability
+from contractile.system.spec import SystemSpecError, load_spec, parse_spec
+from contractile.system.ssp import SSD, build_ssp, validate
+from contractile.system import supply
+from contractile.fmu.build import build_ode, fmi_headers
 
 ROOT = Path(__file__).resolve().parents[1]
 CIRCUIT = ROOT / "examples" / "system" / "circuit.toml"
@@ -55,7 +56,7 @@ def supply_fmus(tmp_path_factory):
     root = tmp_path_factory.mktemp("supply")
     theta = supply.default_theta(1e-5, supply.Restriction(1e-3, 0.5).conductance, 100.0)
     model = supply.generate(theta, [0.0, 200.0, 1.0])
-    return {v: build_supply(model, root / f"supply{v}.fmu", v) for v in (2, 3)}, theta
+    return {v: build_ode(model, root / f"supply{v}.fmu", v) for v in (2, 3)}, theta
 
 
 @pytest.mark.parametrize("version", [2, 3])
@@ -176,6 +177,21 @@ def test_the_weak_circuit_runs_without_a_warning_and_writes_units(ssps, tmp_path
     assert "warning" not in capsys.readouterr().err
     header = (tmp_path / "system.csv").read_text().splitlines()[0]
     assert header.startswith("t_s [s],supply.pressure [Pa]") and "membrane.volume [m3]" in header
+
+
+@pytest.mark.parametrize("coupling", ["ecos", "iterated"])
+def test_a_system_run_leaves_nothing_in_the_temporary_folder(ssps, tmp_path, coupling):
+    """`contractile system run` as a user runs it (the installed command, from a folder outside the
+    clone), with TMPDIR an empty folder: it is empty afterwards (ecos unpacked the SSP there and left it)."""
+    temp, work = tmp_path / "tmp", tmp_path / "work"
+    temp.mkdir()
+    work.mkdir()
+    command = [str(Path(sys.executable).parent / "contractile"), "system", "run", str(ssps["weak"]), "--step", "1e-2",
+               "--until", "0.1", "--coupling", coupling, "--out", "run"]
+    proc = subprocess.run(command, cwd=work, env={**os.environ, "TMPDIR": str(temp)}, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert (work / "run" / "system.csv").exists()
+    assert sorted(p.name for p in temp.iterdir()) == []
 
 
 def test_the_stability_estimate_is_the_growth_the_exchange_shows():
