@@ -45,8 +45,9 @@ def test_the_defaults_pass_and_give_the_default_elements():
 def test_the_cli_the_report_and_the_system_spec_say_the_builds_words(tmp_path, capsys):
     assert cli.main(["fmu", "build", "--scene", "circle-radial-fiber12", "--nodes", "2", "--out", str(tmp_path / "m.fmu")]) == 2
     assert "nodes must be an integer >= 4 (the cap has one), got 2" in capsys.readouterr().err
-    assert cli.main(["report", "circle-fiber12", "--out", str(tmp_path / "r")]) == 2
-    assert "scene 'circle-fiber12' is not axisymmetric" in capsys.readouterr().err
+    # the report averages uniform fibers (circle-fiber12), which the cap cannot
+    assert cli.main(["report", "circle-fiber12", "--rung", "cap", "--out", str(tmp_path / "r")]) == 2
+    assert "built on the membrane and shell rungs, not the cap" in capsys.readouterr().err
     spec = tomllib.loads(CIRCUIT.read_text())
     spec["membrane"][0]["nodes"] = 2
     with pytest.raises(SystemSpecError, match=r"membrane\[0\]: nodes must be an integer >= 4 \(the cap has one\), got 2"):
