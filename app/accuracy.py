@@ -85,8 +85,8 @@ LABELS = {"peak_deflection_m": "peak", "response_distance": "response", "instant
 
 
 def describe_error(quantity: str, error: float | None, limit: float | None, poor: bool = False) -> str:
-    """`viscous τ -1.02 % (tolerance 2 %)`, `response within 0.0024 (tolerance 0.005)`, `instantaneous
-    fraction +0.0024 (tolerance 0.005)`, `t90 -31.77 % (poorly conditioned: reported, not judged)`."""
+    """The words of one error: a relative one in per cent, a difference of fractions as it is, the
+    response distance as "within", with its tolerance, or "poorly conditioned: reported, not judged"."""
     label = LABELS[quantity]
     if error is None:
         text = f"{label} " + ("never reaches 90 %" if quantity == "t90_s" else "not measured")

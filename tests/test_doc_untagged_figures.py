@@ -53,6 +53,8 @@ ALLOWED = {
     ],
     "docs/validation.md": [
         "1 %, 1° and 3 %",  # the documented tolerances the tests hold
+        "(tolerances 0.01 and 3 %)", "are 0.01, 0.01 and 3 %", "0.005, 0.005 and\n2 %", "its τ is within 3 %",
+        # the time measures' documented tolerances (contractile/tolerances.py)
         "(goal 3 %)",
         "radial 12 MV/m (", "passive 30° spiral", "activated 75° spiral", "on spiral 45°)",
         "(radial at 12 MV/m, spiral 60° at 12 MV/m)",
@@ -61,6 +63,8 @@ ALLOWED = {
     ],
     "docs/tradeoff/README.md": [
         "Co-Simulation at ≤ 10 ms",  # the recommendation's setting
+        "(CS 10 ms;", "from 100 ms after the step",  # the FMU's communication steps (settings)
+        "(over 76.5 % of the", "(contractile/tolerances.py: 0.01, 0.01, 3 %)",  # t90's condition threshold, the tolerances
         "at CS 10 ms", "(CS 10 ms)", "CS 100 ms", "the first communication point past 90 %",
         "at most 600 s", "under 1 ms",  # the trade's settings (RERUN_LIMIT_S, the time floor)
         "t63 = 0 when the step's instantaneous part already passes 63 %",
@@ -101,6 +105,7 @@ ALLOWED = {
         "(100 Pa circle, 50 Pa rectangle)",  # the shapes' default inputs
     ],
     "docs/theory.md": [
+        "by more than 5 %",  # the definition of a poorly conditioned crossing time (quantities.POOR_CONDITION)
         "more than 0.2 %", "relaxation time to 1 %", "0.25 s", "(0.5 s)", "(3.5 s, 12 η̄ after the step)",
         "63 % and 90 %", "capped at 5 % of", "at 5 % of the load", "in 0.5 % steps", "grow by 10 % per", "1/√2, h = Δt/η̄",
         "≤ 0.3 % on the peak", "within 1 % of the full field",  # settings, inputs and goals of the method
@@ -127,6 +132,7 @@ ALLOWED = {
     ],
     "docs/fmu.md": [
         "within 1 % of the full field on the peak and 2 % on t90",  # the default build's tolerance
+        "0.005, 0.005 and 2 %",  # the default build's tolerances on the time measures
         "the fiber sine at 1 ms", "The fiber sine at 1 ms", "host's loop at 1 ms",  # the loop's protocols
         "from a table at 0.5 s", "a 0.2 s step across",  # the example's and the recovery test's inputs
         "whose internal step is 1 ms",  # the container's setting
@@ -243,10 +249,11 @@ CODE_ALLOWED: dict[str, list[str]] = {
     "control/transition.py": ["a = (E / 10 MV/m)²", "default 1 % of the move"],  # the scaling and the tolerance
     "app/paper.py": ["0.6–1 mm apart", "at 10 MV/m [Pa]", "at 12 MV/m [Pa]"],  # the mesh's spacing, the paper's inputs
     "app/reference_build.py": ["≤ 0.3 % on peak deflection", "passes 63 %"],  # the tolerance, t63's definition
-    "app/report.py": ["Co-Simulation at 1 ms", "never reached 90 %"],  # the step's setting, t90's definition
+    "app/report.py": ["Co-Simulation at 1 ms"],  # the step's setting
     "app/tradeoff/__init__.py": ["at 1, 10 and 100 ms"],  # the trade's steps (settings)
     "app/tradeoff/summary.py": ["`CS 100 ms`"], "app/tradeoff/table.py": ["CS 10 ms"],  # a resolution's name
-    "app/tradeoff/truth.py": ["passes 63 %", "passes 90 %"],  # t63's and t90's definitions
+    "app/tradeoff/truth.py": ["passes 63 %"],  # t63's definition
+    "contractile/quantities.py": ["63.2 %: the viscous", "by more than 5 %"],  # 1 − 1/e; POOR_CONDITION's meaning
 }
 
 
