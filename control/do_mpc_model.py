@@ -72,7 +72,7 @@ def do_mpc_model(scene, rung: str = "membrane", nodes: int = 8, setup: bool = Tr
     rate = functions["gen_rate"](w, u, theta)
     for i in range(generated.n_q):
         model.set_rhs(f"q[{i + 1}]", rate[i])
-    equilibrium = functions["gen_residual"](w, b, c, u, theta)[[int(r) for r in generated.z_rows]]
+    equilibrium = functions["gen_residual"](w, b, c, u, theta)[0][[int(r) for r in generated.z_rows]]  # (g, rate)
     model.set_alg("equilibrium", equilibrium)
     outputs = functions["gen_outputs"](w, u, theta)
     for i, name in enumerate(OUTPUT_NAMES):
