@@ -1,0 +1,229 @@
+"""The sheet rung: the 1D shell's Reissner–Mindlin kinematics on a triangle mesh of the mid-plane.
+
+Each node carries its displacement u (3) and a director d = (a, b, 1)/√(1 + a² + b²)
+(two unknowns a, b; a = b = 0 is the reference normal). Linear triangles (P1),
+one point per element (the centroid), as the 1D shell has one point per
+element along ρ. At the centroid, with G = ∂x/∂X (3×2) and D = ∂d/∂X (3×2)
+constant over the element, the layer at reference height ζ ∈ [−H/2, H/2] sits
+at x + ζ λ3 d and has
+
+    F = [G + ζ λ3 D,  d / det(G + ζ λ3 D, d)],   det F = 1,   λ3 = 1/det(G, d),
+
+the law's solid energy of such a point (contractile.law.isochoric_energy) is
+stretching, bending (D) and transverse shear (Gᵀd ≠ 0) in one formula, two
+Gauss points through the thickness: the 1D shell's element, written in
+Cartesian reference coordinates (docs/theory.md §9.3 says why this element).
+
+The follower pressure acts on the bottom face, the triangle through the nodes
+x_i − λ3 H/2 d_i: its force p n a / 3 on each corner (exact for a flat
+triangle), carried to the element's unknowns by the Jacobian of those corners.
+The load has no potential where the sheet has a free edge (the rectangle's
+long sides), so the residual is written as forces and its Jacobian, by CasADi
+AD, is the exact (slightly unsymmetric) tangent.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+from scipy.sparse import coo_matrix
+
+from contractile import law
+from contractile.fibers import scene_fiber_directions
+from contractile.kernels import Kernel
+from contractile.reduced.membrane import smallest_principal
+from contractile.regions import region_mask
+from contractile.reduced.sheet_mesh import SheetMesh, circle_mesh, rectangle_mesh
+
+THROUGH = np.polynomial.legendre.leggauss(2)  # the 1D shell's two layers through the thickness
+LAYERS = len(THROUGH[0])
+NODE_DOFS = 5  # u_x, u_y, u_z, a, b
+SYMMETRY_DOFS = {"x_axis": (1, 4), "y_axis": (0, 3)}  # held on y = 0: u_y and b; on x = 0: u_x and a
+
+
+def _director(a, b):
+    return ca.vertcat(a, b, 1) / ca.sqrt(1 + a**2 + b**2)
+
+
+def _element_kinematics(loc, X, H):
+    """Current corners x_i, nodal directors d_i, centroid G, d, D, the mid-surface λ3 and each layer's F."""
+    u = [loc[5 * i:5 * i + 3] for i in range(3)]
+    ab = [loc[5 * i + 3:5 * i + 5] for i in range(3)]
+    ref = [ca.vertcat(X[2 * i], X[2 * i + 1], 0) for i in range(3)]
+    x = [ref[i] + u[i] for i in range(3)]
+    Dm = ca.horzcat(ref[1][:2] - ref[0][:2], ref[2][:2] - ref[0][:2])
+    inverse = ca.inv(Dm)
+    G = ca.horzcat(x[1] - x[0], x[2] - x[0]) @ inverse
+    a_mean, b_mean = sum(v[0] for v in ab) / 3, sum(v[1] for v in ab) / 3
+    d = _director(a_mean, b_mean)
+    grad_ab = ca.vertcat(ca.horzcat(ab[1][0] - ab[0][0], ab[2][0] - ab[0][0]),
+                         ca.horzcat(ab[1][1] - ab[0][1], ab[2][1] - ab[0][1])) @ inverse  # rows ∇a, ∇b
+    s = ca.SX.sym("s", 2)
+    d_of = ca.Function("d_of", [s], [ca.jacobian(_director(s[0], s[1]), s)])
+    D = d_of(ca.vertcat(a_mean, b_mean)) @ grad_ab
+    stretch3 = 1 / ca.det(ca.horzcat(G, d))
+    F = []
+    for t_hat in THROUGH[0]:
+        Gt = G + stretch3 * H * t_hat / 2 * D
+        F.append(ca.horzcat(Gt, d / ca.det(ca.horzcat(Gt, d))))
+    area = ca.det(Dm) / 2
+    return {"x": x, "d_nodes": [_director(v[0], v[1]) for v in ab], "G": G, "d": d, "stretch3": stretch3, "F": F,
+            "area": area}
+
+
+@lru_cache(maxsize=1)
+def element_function() -> ca.Function:
+    """One element from its local unknowns loc (15: u, a, b per corner), reference corners X (6), H,
+    a0 (2), Em, Ef, q (one per layer), p (7) and the pressure: energy, residual r = ∂E/∂loc − f_p,
+    its Jacobian ∂r/∂loc (225, column-major), the volume under its mid-surface, the mid-surface
+    C2 and S2 (3 each), the layers' I4 and the centroid's λ3."""
+    loc, X, H, a0, Em, Ef, q, p, pressure = (ca.SX.sym("loc", 15), ca.SX.sym("X", 6), ca.SX.sym("H"), ca.SX.sym("a0", 2),
+                                             ca.SX.sym("Em"), ca.SX.sym("Ef"), ca.SX.sym("q", LAYERS),
+                                             ca.SX.sym("p", len(law.PARAMETER_NAMES)), ca.SX.sym("pressure"))
+    k = _element_kinematics(loc, X, H)
+    a0_3d, normal = ca.vertcat(a0, 0), ca.DM([0, 0, 1])
+    energy = k["area"] * H * sum(w / 2 * law.isochoric_energy(F, a0_3d, normal, q[t], Em, Ef, p)
+                                 for t, (F, w) in enumerate(zip(k["F"], THROUGH[1])))
+    half = k["stretch3"] * H / 2
+    bottom = [k["x"][i] - half * k["d_nodes"][i] for i in range(3)]
+    force = pressure * ca.cross(bottom[1] - bottom[0], bottom[2] - bottom[0]) / 6  # p n a / 3 per corner
+    load = ca.jacobian(ca.vertcat(*bottom), loc).T @ ca.vertcat(force, force, force)
+    residual = ca.gradient(energy, loc) - load
+    x = k["x"]
+    projected = ((x[1][0] - x[0][0]) * (x[2][1] - x[0][1]) - (x[1][1] - x[0][1]) * (x[2][0] - x[0][0])) / 2
+    volume = (x[0][2] + x[1][2] + x[2][2]) / 3 * projected
+    g1, g2 = k["G"][:, 0], k["G"][:, 1]
+    C = ca.vertcat(ca.dot(g1, g1), ca.dot(g2, g2), ca.dot(g1, g2))
+    S = law.membrane_point_function()(C, a0, ca.sum1(q) / LAYERS, Em, Ef, p)[1]
+    I4 = ca.vertcat(*[ca.dot(a0_3d, F.T @ F @ a0_3d) for F in k["F"]])
+    jacobian = ca.reshape(ca.densify(ca.jacobian(residual, loc)), 225, 1)
+    return ca.Function("sheet_element", [loc, X, H, a0, Em, Ef, q, p, pressure],
+                       [energy, residual, jacobian, volume, C, S, I4, k["stretch3"]],
+                       ["loc", "X", "H", "a0", "Em", "Ef", "q", "p", "pressure"],
+                       ["energy", "residual", "jacobian", "volume", "C2", "S2", "I4", "stretch3"])
+
+
+@lru_cache(maxsize=1)
+def element_kernel() -> Kernel:
+    """element_function compiled and looped over the elements (contractile.kernels)."""
+    return Kernel(element_function())
+
+
+def _part(scene) -> str:
+    """The smallest cut of the mesh the scene's symmetry allows (mirror about y = 0 and/or x = 0)."""
+    geometry = scene.geometry
+    X, Y = np.random.default_rng(0).uniform(-1, 1, (2, 400))
+    X, Y = X * geometry.half_length_m, Y * geometry.half_width_m
+
+    def invariant(sx, sy):
+        a = scene_fiber_directions(scene, X, Y)
+        b = scene_fiber_directions(scene, sx * X, sy * Y) * (sx, sy, 1)
+        same_fibers = np.allclose(np.abs(np.sum(a * b, axis=1)), np.sum(a * a, axis=1)) and np.allclose(
+            np.linalg.norm(a, axis=1), np.linalg.norm(b, axis=1))
+        same_zones = all(np.array_equal(region_mask(z.region, X, Y, geometry.half_length_m, geometry.half_width_m),
+                                        region_mask(z.region, sx * X, sy * Y, geometry.half_length_m, geometry.half_width_m))
+                         for z in scene.zones)
+        return same_fibers and same_zones
+
+    about_x, about_y = invariant(1, -1), invariant(-1, 1)
+    return "quarter" if about_x and about_y else ("half" if about_x else "full")
+
+
+@dataclass
+class SheetProblem:
+    """A scene on a mesh: per element a0, Em, Ef; the law's parameters; the free unknowns."""
+
+    mesh: SheetMesh
+    thickness: float
+    pressure: float
+    a0: np.ndarray  # (m, 2)
+    matrix_field: np.ndarray  # (m,) [V/m]
+    fiber_field: np.ndarray  # (m,)
+    params: np.ndarray
+    free: np.ndarray  # indices of the free unknowns among NODE_DOFS per node
+
+    @classmethod
+    def from_scene(cls, scene, resolution: int, relaxed: bool = True, symmetry: bool = True) -> "SheetProblem":
+        """resolution: rings of the disc, or cells along the rectangle's half-length (3/4 of it across)."""
+        g = scene.geometry
+        part = _part(scene) if symmetry else "full"
+        if g.shape == "circle":
+            mesh = circle_mesh(g.radius_m, resolution, part)
+        else:
+            cells_y = 2 * max(1, round(resolution * g.width_mm / g.length_mm / 2))
+            mesh = rectangle_mesh(2 * g.half_length_m, 2 * g.half_width_m, 3 * max(1, round(resolution / 3)), cells_y, part)
+        c = mesh.centroids
+        a0 = scene_fiber_directions(scene, c[:, 0], c[:, 1])[:, :2]
+        Em, Ef = np.zeros(len(c)), np.zeros(len(c))
+        for zone in scene.zones:
+            inside = region_mask(zone.region, c[:, 0], c[:, 1], g.half_length_m, g.half_width_m)
+            Em[inside], Ef[inside] = zone.matrix_field_V_per_m, zone.fiber_field_V_per_m
+        held = np.zeros((len(mesh.nodes), NODE_DOFS), dtype=bool)
+        held[mesh.pinned] = True
+        held[mesh.on_x_axis, SYMMETRY_DOFS["x_axis"][0]] = held[mesh.on_x_axis, SYMMETRY_DOFS["x_axis"][1]] = True
+        held[mesh.on_y_axis, SYMMETRY_DOFS["y_axis"][0]] = held[mesh.on_y_axis, SYMMETRY_DOFS["y_axis"][1]] = True
+        return cls(mesh, g.thickness_m, scene.load.pressure_Pa, a0, Em, Ef,
+                   scene.material.law_vector(scene.load.field_mode, relaxed=relaxed), np.nonzero(~held.ravel())[0])
+
+    @property
+    def size(self) -> int:
+        return len(self.free)
+
+    @property
+    def viscous_states(self) -> int:
+        return LAYERS * len(self.mesh.triangles)
+
+
+class SheetRung:
+    """Residual, tangent and outputs of a SheetProblem, assembled from the compiled element kernel."""
+
+    def __init__(self, problem: SheetProblem):
+        self.problem = problem
+        m = problem.mesh
+        self._dofs = (NODE_DOFS * m.triangles[:, :, None] + np.arange(NODE_DOFS)).reshape(len(m.triangles), 15)
+        self._X = m.nodes[m.triangles].reshape(len(m.triangles), 6)
+        self._rows = np.tile(self._dofs, (1, 15)).ravel()  # entry k of the column-major 15×15: row k % 15,
+        self._cols = np.repeat(self._dofs, 15, axis=1).ravel()  # column k // 15
+        n = NODE_DOFS * len(m.nodes)
+        self._n = n
+        self._select = np.full(n, -1)
+        self._select[problem.free] = np.arange(problem.size)
+
+    def full(self, x) -> np.ndarray:
+        """All nodal unknowns (n, 5) from the free ones."""
+        v = np.zeros(self._n)
+        v[self.problem.free] = x
+        return v.reshape(-1, NODE_DOFS)
+
+    def _evaluate(self, x, pressure_scale, field_scale, q):
+        P = self.problem
+        loc = self.full(x).ravel()[self._dofs]
+        q = np.zeros((len(self._X), LAYERS)) if q is None else np.asarray(q).reshape(-1, LAYERS)
+        return element_kernel()(loc, self._X, P.thickness, P.a0, field_scale * P.matrix_field, field_scale * P.fiber_field,
+                                q, P.params, pressure_scale * P.pressure)
+
+    def residual(self, x, pressure_scale=1.0, field_scale=1.0, q=None) -> np.ndarray:
+        out = self._evaluate(x, pressure_scale, field_scale, q)
+        r = np.zeros(self._n)
+        np.add.at(r, self._dofs.ravel(), out[1].ravel())
+        return r[self.problem.free]
+
+    def residual_and_jacobian(self, x, pressure_scale=1.0, field_scale=1.0, q=None):
+        out = self._evaluate(x, pressure_scale, field_scale, q)
+        r = np.zeros(self._n)
+        np.add.at(r, self._dofs.ravel(), out[1].ravel())
+        keep = (self._select[self._rows] >= 0) & (self._select[self._cols] >= 0)
+        K = coo_matrix((out[2].ravel()[keep], (self._select[self._rows[keep]], self._select[self._cols[keep]])),
+                       shape=(self.problem.size,) * 2).tocsc()
+        return r[self.problem.free], K
+
+    def outputs(self, x, pressure_scale=1.0, field_scale=1.0, q=None) -> dict:
+        """Per node the displacement; per element the volume under the mid-surface, C2, S2, I4, λ3."""
+        out = self._evaluate(x, pressure_scale, field_scale, q)
+        C, S = out[4], out[5]
+        smallest = np.array(smallest_principal(ca.DM(C), ca.DM(S))).ravel()
+        return {"u": self.full(x)[:, :3], "energy": float(out[0].sum()), "volume": float(out[3].sum()),
+                "min_principal_stress": smallest, "I4": out[6], "stretch3": out[7].ravel()}
