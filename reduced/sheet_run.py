@@ -1,0 +1,145 @@
+"""`contractile run SCENE --model reduced` on the sheet rung: result.json and limit points.
+
+The quantities of docs/theory.md §7 from the sheet's nodes and elements: the
+peak is the nodal out-of-plane displacement of largest magnitude, its position
+(reference x, y) the stationary point of the least-squares quadratic through
+the nodes within three element sizes of it (the nodal maximum alone moves by
+a node where the dome is flat); the centerline is the nodes on y = 0 (a
+quarter mesh mirrored); the twist the material rotation of its points x > 0
+read at x = L/10; the smallest principal Cauchy stress over the element
+centroids of the mid-surface; the volume under the mid-surface. A stalled
+pressure path is the snap-through, a stalled nominal-mode field path the
+pull-in (reduced/sheet_steady.py), reported as the 1D rungs report them.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from contractile import checked_range, quantities
+from contractile.results import LimitPointReached, RunFailed, SceneNotModelled, versions
+from contractile.reduced.sheet import SheetProblem, SheetRung
+from contractile.reduced.sheet_steady import NoConvergence, SheetState, follow
+
+DEFAULT_RESOLUTION = {"circle": 40, "rectangle": 24}  # rings of the disc; cells along the rectangle's half-length
+
+
+def peak_position(mesh, w) -> np.ndarray:
+    """Reference (x, y) of the peak: the stationary point of the quadratic fitted to w at the nodes
+    within 3 element sizes of the nodal peak (a cut mesh mirrored back), kept within that disc
+    (else the nodal peak)."""
+    nodes, values = mesh.nodes, np.asarray(w)
+    for axis, present in ((1, mesh.on_x_axis.any()), (0, mesh.on_y_axis.any())):  # mirror about y = 0, x = 0
+        if present:
+            mirrored = nodes.copy()
+            mirrored[:, axis] *= -1
+            nodes, values = np.concatenate([nodes, mirrored]), np.concatenate([values, values])
+    i = int(np.argmax(np.abs(values)))
+    size = np.sqrt(np.abs(mesh.reference_areas).mean() * 2)
+    X = nodes - nodes[i]
+    near = np.hypot(X[:, 0], X[:, 1]) <= 3 * size
+    x, y = X[near].T
+    basis = np.column_stack([np.ones_like(x), x, y, x * x, x * y, y * y])
+    c = np.linalg.lstsq(basis, values[near], rcond=None)[0]
+    hessian = np.array([[2 * c[3], c[4]], [c[4], 2 * c[5]]])
+    try:
+        shift = np.linalg.solve(hessian, -c[1:3])
+    except np.linalg.LinAlgError:
+        shift = np.zeros(2)
+    return nodes[i] + (shift if np.hypot(*shift) <= 3 * size else 0.0)
+
+
+def sheet_quantities(state: SheetState, pressure_scale: float = 1.0, field_scale: float = 1.0) -> dict:
+    rung, mesh = state.rung, state.problem.mesh
+    out = rung.outputs(state.x, pressure_scale, field_scale)
+    u = out["u"]
+    w = u[:, 2]
+    line = mesh.centerline()
+    x_line, w_line, ux_line, uy_line = mesh.nodes[line, 0], w[line], u[line, 0], u[line, 1]
+    if mesh.part == "quarter":  # mirror x > 0 onto x < 0
+        keep = x_line > 0
+        x_line = np.concatenate([-x_line[keep][::-1], x_line])
+        w_line = np.concatenate([w_line[keep][::-1], w_line])
+    slope, curvature = quantities.slope_and_curvature(x_line, w_line)
+    positive = mesh.nodes[line, 0] > 0
+    ref = np.column_stack([mesh.nodes[line, 0][positive], np.zeros(positive.sum())])
+    cur = ref + np.column_stack([ux_line[positive], uy_line[positive]])
+    twist = np.degrees(np.arctan2(ref[:, 0] * cur[:, 1] - ref[:, 1] * cur[:, 0], np.sum(ref * cur, axis=1)))
+    rho, twist = np.concatenate([[0.0], ref[:, 0]]), np.concatenate([[0.0], twist])
+    position = peak_position(mesh, w)
+    return {
+        "peak_deflection_m": quantities.peak_deflection(w),
+        "peak_position_m": {"x": float(position[0]), "y": float(position[1])},
+        "volume_m3": out["volume"] * mesh.copies,
+        "twist_center_deg": quantities.twist_at(rho, twist, mesh.half_length),
+        "min_principal_stress_Pa": float(out["min_principal_stress"].min()),
+        "slope_center": float(np.interp(0.0, x_line, slope)),
+        "centerline": {"x_m": x_line, "w_m": w_line, "slope": slope, "curvature_per_m": curvature},
+        "twist_profile": {"rho_m": rho, "twist_deg": twist},
+    }
+
+
+def check_sheet(scene, resolution: int) -> None:
+    if not scene.protocol.steady:
+        raise SceneNotModelled("the sheet rung solves steady states only so far (its time protocol is the next slice "
+                               "of issue 31); use --set protocol.steady=true, or --orientation-average for a "
+                               "uniform-fiber disc's time response")
+    if not isinstance(resolution, int) or resolution < 4:
+        raise SceneNotModelled(f"--nodes (the sheet rung's rings, or cells along the half-length) must be an integer "
+                               f">= 4, got {resolution!r}")
+
+
+def run_sheet(scene, resolution: int | None = None) -> dict:
+    """The steady result of `scene` on the sheet rung; LimitPointReached where its load path stalls."""
+    resolution = DEFAULT_RESOLUTION[scene.geometry.shape] if resolution is None else resolution
+    check_sheet(scene, resolution)
+    start = time.perf_counter()
+    rung = SheetRung(SheetProblem.from_scene(scene, resolution, relaxed=True))
+    stage, x, iterations = "pressure", None, 0
+    try:
+        x, iterations = follow(rung, None, "pressure")
+        if scene.is_active:
+            stage = "field"
+            x, more = follow(rung, x, "field")
+            iterations += more
+    except NoConvergence as stop:
+        raise _limit(scene, rung, stage, stop) from None
+    state = SheetState(rung, x, iterations)
+    result = {"scene": scene.name, "model": "reduced", **sheet_quantities(state)}
+    mesh = rung.problem.mesh
+    result.update({
+        "warnings": _warnings(scene, result),
+        "time": None, "t63_s": None, "t90_s": None, "instant_fraction": None,
+        "wall_s": time.perf_counter() - start,
+        "size": {"count": rung.problem.size, "unit": "states"},
+        "versions": versions(),
+        "solver": {"rung": "sheet", "nodes": resolution, "mesh": {"part": mesh.part, "nodes": len(mesh.nodes),
+                                                                  "triangles": len(mesh.triangles)},
+                   "newton_iterations": iterations},
+    })
+    return result
+
+
+def _warnings(scene, result: dict) -> list[str]:
+    stress = result["min_principal_stress_Pa"]
+    out = []
+    if stress < 0:
+        out.append(f"min in-plane principal stress {stress:.4g} Pa < 0 on the mid-surface: the sheet is in compression "
+                   "somewhere and carries it by bending; a wrinkle shorter than the mesh's elements is not resolved")
+    return out + checked_range.warnings(scene)
+
+
+def _limit(scene, rung: SheetRung, stage: str, stop: NoConvergence) -> Exception:
+    if stop.last is None or (stage == "field" and scene.load.field_mode != "nominal"):
+        return RunFailed(f"reduced (sheet rung): {stop}")
+    x, tau = stop.last
+    fields = [max(z.matrix_field_V_per_m, z.fiber_field_V_per_m) for z in scene.zones]
+    if stage == "pressure":
+        state = sheet_quantities(SheetState(rung, x, 0), tau, 0.0)
+        return LimitPointReached("snap-through", tau * scene.load.pressure_Pa, state,
+                                 "the pressure path has no stable state beyond this load (pressure maximum)")
+    state = sheet_quantities(SheetState(rung, x, 0), 1.0, np.sqrt(tau))
+    return LimitPointReached("pull-in", np.sqrt(tau) * max(fields), state,
+                             "the field path has no stable state beyond this field (voltage pull-in)")
