@@ -1,6 +1,8 @@
-"""`contractile run SCENE --model reduced [--rung cap|membrane|shell] [--nodes N] [--past-limit K]`.
+"""`contractile run SCENE --model reduced [--rung cap|membrane|shell|sheet] [--nodes N] [--past-limit K]`.
 
-A rung of reduced.ladder (default: shell, the most accurate one):
+A scene that is not axisymmetric runs on the sheet rung (reduced/sheet_run.py, a 2D mesh of the
+mid-surface) unless --orientation-average asks for the averaged axisymmetric shell; an axisymmetric
+scene on a rung of reduced.ladder (default: shell, the most accurate one):
 steady state, or the time protocol (the DAE through IDAS, reduced/dae.py). The quantities follow docs/theory.md §7:
 the centerline is the meridian mirrored about the axis, the smallest
 in-plane principal Cauchy stress is the smaller eigenvalue of S2·C2 (similar
@@ -25,6 +27,9 @@ from contractile.reduced.ladder import DEFAULT_RUNG, OUTPUT_KEYS, OUTPUT_NAMES, 
 from contractile.reduced.membrane import MembraneScene
 from contractile.reduced.steady import MembraneState, NoConvergence, _arguments, follow
 from contractile.reduced.dae import step_response
+from contractile.reduced.sheet_run import run_sheet
+
+SHEET_RUNG = "sheet"  # the 2D rung: not on the 1D ladder's interface (reduced/sheet.py)
 
 DEFAULT_NODES = 80  # elements along the radius of `contractile run --model reduced`
 
@@ -85,10 +90,24 @@ def check_run(scene, rung: str = DEFAULT_RUNG, nodes: int = DEFAULT_NODES, past_
                                "(use --set protocol.steady=true)")
 
 
-def run_scene(scene, out_dir, rung: str = DEFAULT_RUNG, nodes: int = DEFAULT_NODES, past_limit: int = 0,
+def resolve_rung(scene, rung: str | None, orientation_average: bool = False) -> str:
+    """The rung a run uses: the one asked for; else the sheet for a scene that is not axisymmetric
+    (unless orientation-averaged), the default 1D rung for one that is."""
+    if rung is not None:
+        return rung
+    return SHEET_RUNG if not (scene.is_axisymmetric or orientation_average) else DEFAULT_RUNG
+
+
+def run_scene(scene, out_dir, rung: str | None = None, nodes: int | None = None, past_limit: int = 0,
               orientation_average: bool = False) -> dict:
     """orientation_average runs uniform fibers averaged over FAMILIES orientations (reduced/averaged.py,
-    membrane or shell)."""
+    membrane or shell); the sheet rung takes nodes as its rings (disc) or cells along the half-length."""
+    rung = resolve_rung(scene, rung, orientation_average)
+    if rung == SHEET_RUNG:
+        if past_limit or orientation_average:
+            raise SceneNotModelled("--past-limit and --orientation-average are options of the 1D rungs, not of the sheet rung")
+        return run_sheet(scene, nodes)
+    nodes = DEFAULT_NODES if nodes is None else nodes
     check_run(scene, rung, nodes, past_limit, orientation_average)
     families = FAMILIES if orientation_average else 1
     start = time.perf_counter()

@@ -336,7 +336,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a dotted key, e.g. load.pressure_Pa=50")
     run.add_argument("--out", help="output folder (default runs/SCENE-MODEL)")
     run.add_argument("--mesh", help="full field: mesh level (coarse, medium, fine, paper)")
-    run.add_argument("--rung", help="reduced: shell (default, the most accurate), membrane or cap")
+    run.add_argument("--rung", help="reduced: shell (default, the most accurate), membrane or cap; sheet "
+                     "(the 2D mesh, default for scenes that are not axisymmetric)")
     run.add_argument("--nodes", type=int, help="reduced: number of nodes")
     run.add_argument("--threads", type=int, help="full field: threads of the sparse direct solver (default: MKL's, "
                                                  "or OMP_NUM_THREADS / MKL_NUM_THREADS)")

@@ -79,6 +79,8 @@ def _python_only(scene, options: dict) -> str | None:
         return "--past-limit (continuation beyond a limit point)"
     if options.get("orientation_average"):
         return "--orientation-average"
+    if options.get("rung") == "sheet" or (options.get("rung") is None and not scene.is_axisymmetric):
+        return "the sheet rung (its compiled path is not built yet)"
     return None
 
 
