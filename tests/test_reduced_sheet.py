@@ -1,0 +1,167 @@
+"""The sheet rung (reduced/sheet.py) against closed forms, and against the 1D shell.
+
+- The small-deflection circular plate, Reissner–Mindlin: with the director held
+  at the rim (the scene's fixed lateral face) w0 = pR⁴/(64D)(1 + (16/3)(H/R)²);
+  with it free (simply supported) w0 = pR⁴/(64D)(5 + ν)/(1 + ν) + pR²/(4μH), ν = 1/2,
+  D = μH³/3, the shear stiffness μH (the 1D shell's test has the clamped one).
+- The free equibiaxial sheet's pull-in from the element's own energy.
+- The free sheet with uniform fibers under fiber activation: its stretch along the
+  fibers from the law in closed form (transversely isotropic, λ_x = λ_z = λ^(−1/2)).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import casadi as ca
+import numpy as np
+import pytest
+from scipy.optimize import brentq, minimize_scalar
+
+from contractile.params import Material
+from contractile.scene import load_scene
+from contractile.reduced.sheet import NODE_DOFS, SheetProblem, SheetRung, element_function
+from contractile.reduced.sheet_mesh import circle_mesh, rectangle_mesh
+from contractile.reduced.sheet_run import peak_position, run_sheet
+from contractile.reduced.sheet_steady import newton
+from contractile.reduced.steady import solve_steady
+
+MU, H, R = 1e4, 0.5e-3, 0.01
+
+
+def _free_except(problem: SheetProblem, held) -> SheetProblem:
+    """The problem with exactly the (node, dof) pairs where `held` (n, 5) is True held."""
+    return dataclasses.replace(problem, free=np.nonzero(~held.ravel())[0])
+
+
+def _plate_centre(rings: int, director_held: bool, pressure: float) -> float:
+    problem = SheetProblem.from_scene(load_scene("circle-isotropic-passive", [f"load.pressure_Pa={pressure}"]), rings)
+    if not director_held:
+        held = np.ones((len(problem.mesh.nodes), NODE_DOFS), dtype=bool)
+        held.ravel()[problem.free] = False
+        held[problem.mesh.pinned, 3:] = False  # the rim's director free: simply supported
+        problem = _free_except(problem, held)
+    rung = SheetRung(problem)
+    x, _, _ = newton(rung, np.zeros(problem.size), 1.0, 0.0)
+    centre = int(np.argmin(np.hypot(*problem.mesh.nodes.T)))
+    return rung.outputs(x)["u"][centre, 2]
+
+
+def test_meshes_cover_the_outlines_and_cut_along_the_symmetry_lines():
+    for part, copies in (("full", 1), ("half", 2), ("quarter", 4)):
+        disc = circle_mesh(R, 16, part)
+        assert disc.reference_areas.min() > 0
+        # the rim is the regular 64-gon (4 × 16 segments): area (n/2) sin(2π/n) R²
+        assert disc.reference_areas.sum() * copies == pytest.approx(32 * np.sin(2 * np.pi / 64) * R**2, rel=1e-12)
+        assert disc.pinned.sum() == 64 // copies + (copies > 1) * (1 if copies == 2 else 1)
+        plate = rectangle_mesh(0.04, 0.03, 6, 4, part)
+        assert plate.reference_areas.sum() * copies == pytest.approx(0.04 * 0.03, rel=1e-12)
+        assert plate.pinned.sum() == {"full": 18, "half": 10, "quarter": 5}[part]
+    with pytest.raises(ValueError, match="multiple of 3"):
+        rectangle_mesh(0.04, 0.03, 5, 4)
+
+
+@pytest.mark.validation
+@pytest.mark.parametrize("director_held", [True, False], ids=["director-held", "simply-supported"])
+def test_small_deflection_is_mindlins_circular_plate(director_held):
+    """At w/H ~ 1e-4 the sheet rung converges to the Reissner–Mindlin circular plate at second
+    order in the element size. The linear triangle locks in shear: the plate is stiff by 13.6 %
+    (director held) at 20 rings and 3.7 % at 40 (h/H = 1 and 1/2), so the test holds the
+    order and the Richardson value from 20 and 40 rings (measured 0.34 % and 0.11 % off;
+    docs/reduced.md).
+
+    Source: the circular plate under uniform pressure, clamped w0 = pR⁴/(64D) and simply supported w0 = pR⁴/(64D)(5+ν)/(1+ν), with Reissner–Mindlin's shear deflection pR²/(4κGH) (Timoshenko & Woinowsky-Krieger, Theory of Plates and Shells, 1959, §15–16; Wang, Reddy & Lee, Shear Deformable Beams and Plates, 2000, ch. 5)
+    """
+    p, nu, D = 1e-4, 0.5, MU * H**3 / 3
+    if director_held:
+        exact = p * R**4 / (64 * D) * (1 + 16 / 3 * (H / R) ** 2)
+    else:
+        exact = p * R**4 / (64 * D) * (5 + nu) / (1 + nu) + p * R**2 / (4 * MU * H)
+    coarse, fine = (_plate_centre(n, director_held, p) for n in (20, 40))
+    assert (coarse / exact - 1) / (fine / exact - 1) > 3.5  # second order
+    assert fine + (fine - coarse) / 3 == pytest.approx(exact, rel=5e-3)
+
+
+@pytest.mark.validation
+def test_a_homogeneous_free_sheet_of_sheet_elements_pulls_in_where_the_law_says():
+    """One element fed a free equibiaxial stretch u = (λ − 1) X, director normal, in nominal mode:
+    its energy is A(λ) + Ẽ² B(λ), free equilibrium Ẽ² = −A'(λ)/B'(λ), the pull-in its maximum.
+
+    Source: the free equibiaxial sheet's closed-form pull-in, Ẽ sqrt(ε0 ε_mr/μ) = sqrt(3/4 · 4^(−1/3)) at λ = 4^(1/6) (Zhao & Suo 2007)
+    """
+    material = Material(mu_feq_ratio=0.0, mu_fneq_ratio=0.0)
+    params = material.law_vector("nominal")
+    stretch, field = ca.SX.sym("stretch"), ca.SX.sym("field")
+    corners = np.array([0.001, 0.002, 0.004, 0.0025, 0.0015, 0.005])
+    loc = ca.vertcat(*[v for i in range(3) for v in ((stretch - 1) * corners[2 * i], (stretch - 1) * corners[2 * i + 1], 0, 0, 0)])
+    energy = element_function()(loc, corners, H, ca.DM.zeros(2), field, 0, ca.DM.zeros(2), params, 0)[0]
+    slope = ca.Function("slope", [stretch, field], [ca.gradient(energy, stretch)])
+    scale = material.field_scale_V_per_m()
+
+    def field_of(lam):
+        a_prime = float(slope(lam, 0.0))
+        b_prime = (float(slope(lam, scale)) - a_prime) / scale**2
+        return np.sqrt(-a_prime / b_prime)
+
+    best = minimize_scalar(lambda lam: -field_of(lam), bounds=(1.01, 2.0), method="bounded", options={"xatol": 1e-10})
+    assert best.x == pytest.approx(4 ** (1 / 6), rel=1e-5)
+    assert field_of(best.x) / scale == pytest.approx(np.sqrt(0.75 * 4 ** (-1 / 3)), rel=1e-6)
+
+
+@pytest.mark.validation
+def test_a_free_fiber_sheet_contracts_along_its_fibers_as_the_law_says():
+    """A free rectangle (a quarter, on its symmetry lines; flat: u_z, a, b held) with y-fibers
+    everywhere under a fiber field of 10 MV/m, relaxed: the mesh's stretch along y, across x and
+    through the thickness are those of the homogeneous closed form
+    μ(λ − λ⁻²) + μ_feq (λ² − 1) λ + ε0 ε_fr Ẽf² λ = 0, λ_x = λ_z = λ^(−1/2).
+
+    Source: the incompressible transversely isotropic sheet in uniaxial free contraction (closed form of docs/theory.md §2's energy; Holzapfel, Nonlinear Solid Mechanics, 2000, §6.7)
+    """
+    scene = load_scene("rect-a")
+    problem = SheetProblem.from_scene(scene, 6)
+    m = len(problem.mesh.triangles)
+    problem = dataclasses.replace(problem, a0=np.tile([0.0, 1.0], (m, 1)), fiber_field=np.full(m, 10e6),
+                                  matrix_field=np.zeros(m), pressure=0.0)
+    mesh = problem.mesh
+    held = np.zeros((len(mesh.nodes), NODE_DOFS), dtype=bool)
+    held[:, 2:] = True  # flat
+    held[mesh.on_x_axis, 1] = True
+    held[mesh.on_y_axis, 0] = True
+    problem = _free_except(problem, held)
+    rung = SheetRung(problem)
+    x, _, _ = newton(rung, np.zeros(problem.size), 0.0, 1.0)
+    out = rung.outputs(x, 0.0, 1.0)
+    corner = int(np.argmax(mesh.nodes[:, 0] + mesh.nodes[:, 1]))
+    stretch_y = 1 + out["u"][corner, 1] / mesh.nodes[corner, 1]
+    stretch_x = 1 + out["u"][corner, 0] / mesh.nodes[corner, 0]
+    mu, mu_f, tension = 1e4, 1e4, 8.85e-12 * 2.7 * 10e6**2
+    exact = brentq(lambda s: mu * (s - s**-2) + mu_f * (s**2 - 1) * s + tension * s, 0.5, 1.0)
+    assert exact < 0.97  # the fibers pull: a few per cent of contraction
+    assert stretch_y == pytest.approx(exact, rel=1e-9)
+    assert stretch_x == pytest.approx(exact**-0.5, rel=1e-9)
+    assert out["stretch3"] == pytest.approx(np.full(m, exact**-0.5), rel=1e-9)
+
+
+def test_the_peak_position_of_a_quadratic_dome_is_its_top():
+    mesh = circle_mesh(R, 12, "half")
+    x, y = mesh.nodes.T
+    w = 1e-3 - ((x + 0.0021) ** 2 + 2 * y**2)  # the top at (−2.1 mm, 0), between nodes
+    assert peak_position(mesh, w) == pytest.approx([-0.0021, 0.0], abs=1e-9)
+
+
+@pytest.mark.consistency
+def test_the_sheet_is_the_1d_shell_on_an_axisymmetric_scene():
+    """The isotropic disc on 20 rings against the 1D shell at N = 80 (the goal: 0.5 %)."""
+    scene = load_scene("circle-isotropic-passive")
+    shell = solve_steady(scene, 80).x[0]
+    assert run_sheet(scene, 20)["peak_deflection_m"] == pytest.approx(shell, rel=5e-3)
+
+
+@pytest.mark.consistency
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["circle-isotropic-passive", "circle-radial-fiber12", "circle-circumferential-fiber12",
+                                  "circle-radial-passive", "circle-spiral45-fiber12"])
+def test_the_sheet_at_its_default_resolution_is_the_1d_shell(name):
+    """Every axisymmetric kind of catalog scene (isotropic, radial, circumferential, spiral) on the sheet's default 40 rings within 0.5 % of the 1D shell at N = 80."""
+    scene = load_scene(name)
+    assert run_sheet(scene)["peak_deflection_m"] == pytest.approx(solve_steady(scene, 80).x[0], rel=5e-3)
