@@ -1,0 +1,108 @@
+"""The sheet rung (reduced/sheet.py) against the committed 3D references at `paper`, one run.
+
+    python benchmarks/sheet.py [--scenes ...] [--resolutions 20 40] [--rect-resolutions 12 24]
+
+For each of the ten scenes the reduced model could not reach before issue 31,
+at each resolution (disc rings; rectangle cells along the half-length; the
+defaults last): the steady peak's error, the largest centerline deviation
+over |peak| (the sheet's centerline interpolated at the reference's points),
+the centerline peak's position (a parabola through the three samples around
+the largest |w|, both models alike) against the reference's, over the radius
+or half-width, the sheet's own peak position (x, y), and the wall and CPU
+time of the Python path (the element kernel compiled and cached before the
+timing). Beside them, for the uniform-fiber discs, the orientation-averaged
+shell at N = 80 (`--orientation-average`). Goals (issue 31): peak within 1 %,
+centerline within 2 % of the peak, peak position within 2 %.
+Writes docs/data/sheet.json (benchmarks/record.py).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+
+import numpy as np
+
+from contractile.reference import reference_dir
+from contractile.reduced.run import run_scene
+from contractile.reduced.sheet_run import run_sheet
+from contractile.scene import load_scene
+
+SCENES = ("circle-passive", "circle-fiber12", "circle-matrix10", "circle-matrix10-voltage", "circle-zones-a",
+          "circle-zones-b", "circle-zones-c", "rect-a", "rect-b", "rect-c")
+
+
+def line_peak_x(x, w) -> float:
+    """x of the vertex of the parabola through the three samples around the largest |w|."""
+    x, w = np.asarray(x), np.abs(np.asarray(w))
+    i = int(np.clip(np.argmax(w), 1, len(w) - 2))
+    a, b, c = w[i - 1:i + 2]
+    xs = x[i - 1:i + 2]
+    coefficients = np.polyfit(xs - xs[1], [a, b, c], 2)
+    return float(xs[1] - coefficients[1] / (2 * coefficients[0])) if coefficients[0] != 0 else float(xs[1])
+
+
+def compare(result: dict, reference: dict, half_size: float) -> dict:
+    peak, ref_peak = result["peak_deflection_m"], reference["peak_deflection_m"]
+    ref_line = reference["centerline"]
+    x_ref, w_ref = np.asarray(ref_line["x_m"]), np.asarray(ref_line["w_m"])
+    w_here = np.interp(x_ref, result["centerline"]["x_m"], result["centerline"]["w_m"])
+    return {"peak_m": peak, "peak_error": peak / ref_peak - 1,
+            "centerline_max_deviation_of_peak": float(np.max(np.abs(w_here - w_ref)) / abs(ref_peak)),
+            "line_peak_x_m": line_peak_x(result["centerline"]["x_m"], result["centerline"]["w_m"]),
+            "reference_line_peak_x_m": line_peak_x(x_ref, w_ref),
+            "line_peak_position_error_of_half_size": (line_peak_x(result["centerline"]["x_m"], result["centerline"]["w_m"])
+                                                      - line_peak_x(x_ref, w_ref)) / half_size,
+            "volume_error": result["volume_m3"] / reference["volume_m3"] - 1,
+            "slope_center": result.get("slope_center"),
+            "reference_slope_center": float(np.interp(0.0, x_ref, ref_line["slope"]))}
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenes", nargs="+", default=list(SCENES))
+    parser.add_argument("--resolutions", type=int, nargs="+", default=[20, 40], help="disc rings (the default last)")
+    parser.add_argument("--rect-resolutions", type=int, nargs="+", default=[12, 24],
+                        help="rectangle cells along the half-length (the default last)")
+    opts = parser.parse_args(argv)
+    load_before = os.getloadavg()[0]
+    run_sheet(load_scene("circle-passive"), 4)  # the element kernel compiled (or loaded) outside the timing
+    rows = {}
+    for name in opts.scenes:
+        scene = load_scene(name)
+        reference = json.loads((reference_dir() / f"{name}.json").read_text())["data"]
+        half = scene.geometry.half_width_m if scene.geometry.shape == "rectangle" else scene.geometry.radius_m
+        row = {"reference_peak_m": reference["peak_deflection_m"], "reference_wall_s": reference["wall_s"], "sheet": {}}
+        levels = opts.resolutions if scene.geometry.shape == "circle" else opts.rect_resolutions
+        for n in levels:
+            wall, cpu = time.perf_counter(), time.process_time()
+            result = run_sheet(scene, n)
+            entry = {**compare(result, reference, half), "wall_s": time.perf_counter() - wall,
+                     "cpu_s": time.process_time() - cpu, "size": result["size"]["count"],
+                     "mesh": result["solver"]["mesh"], "peak_position_m": result["peak_position_m"],
+                     "min_principal_stress_Pa": result["min_principal_stress_Pa"]}
+            row["sheet"][str(n)] = entry
+            print(f"{name:<26}{n:>4}{100 * entry['peak_error']:>+8.3f} %{100 * entry['centerline_max_deviation_of_peak']:>8.3f} %"
+                  f"{100 * entry['line_peak_position_error_of_half_size']:>+8.3f} %{entry['cpu_s']:>8.1f} s", flush=True)
+        row["default_resolution"] = str(levels[-1])
+        if scene.fibers.architecture == "uniform" and all(z.region == "all" for z in scene.zones):
+            averaged = run_scene(scene, None, rung="shell", nodes=80, orientation_average=True)
+            row["shell_averaged_N80"] = compare(averaged, reference, half)
+        rows[name] = row
+    defaults = [row["sheet"][row["default_resolution"]] for row in rows.values()]
+    summary = {key: max(abs(d[key]) for d in defaults) for key in
+               ("peak_error", "centerline_max_deviation_of_peak", "line_peak_position_error_of_half_size")}
+    summary["max_cpu_s"] = max(d["cpu_s"] for d in defaults)
+    from record import write_record
+
+    path = write_record("sheet", {"scenes": rows, "summary_at_default": summary, "load_average_before": load_before,
+                                  "goals": {"peak_error": 0.01, "centerline_max_deviation_of_peak": 0.02,
+                                            "line_peak_position_error_of_half_size": 0.02}})
+    print("max at the default resolution:", {k: f"{v:.4g}" for k, v in summary.items()})
+    print("wrote", path)
+
+
+if __name__ == "__main__":
+    main()
