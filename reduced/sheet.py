@@ -12,7 +12,10 @@ at x + ζ λ3 d and has
 the law's solid energy of such a point (contractile.law.isochoric_energy) is
 stretching, bending (D) and transverse shear (Gᵀd ≠ 0) in one formula, two
 Gauss points through the thickness: the 1D shell's element, written in
-Cartesian reference coordinates (docs/theory.md §9.3 says why this element).
+Cartesian reference coordinates. The linear triangle locks in shear (its
+centroid's Gᵀd cannot vanish under a quadratic deflection), so G's component
+along d is replaced by MITC3's tied shear (_tied_shear), which leaves λ3 and
+the in-plane part of G as they are (docs/theory.md §9.3 says why this element).
 
 The follower pressure acts on the bottom face, the triangle through the nodes
 x_i − λ3 H/2 d_i: its force p n a / 3 on each corner (exact for a flat
@@ -48,6 +51,20 @@ def _director(a, b):
     return ca.vertcat(a, b, 1) / ca.sqrt(1 + a**2 + b**2)
 
 
+def _tied_shear(x, ab):
+    """The covariant transverse shears (e_ξ, e_η) at the centroid from MITC3's tying: each edge's
+    e = (x_j − x_i)·d at its midpoint, the field e_ξ = e_12 + c η, e_η = e_13 − c ξ with
+    c = e_13 − e_12 − e_23 (Lee & Bathe 2004). Exact for the chord of a quadratic deflection,
+    which the centroid's own G·d is not: the linear triangle's shear locking."""
+    def edge(i, j):
+        d = _director((ab[i][0] + ab[j][0]) / 2, (ab[i][1] + ab[j][1]) / 2)
+        return ca.dot(x[j] - x[i], d)
+
+    e12, e13, e23 = edge(0, 1), edge(0, 2), edge(1, 2)
+    c = e13 - e12 - e23
+    return ca.vertcat(e12 + c / 3, e13 - c / 3)
+
+
 def _element_kinematics(loc, X, H):
     """Current corners x_i, nodal directors d_i, centroid G, d, D, the mid-surface λ3 and each layer's F."""
     u = [loc[5 * i:5 * i + 3] for i in range(3)]
@@ -64,6 +81,7 @@ def _element_kinematics(loc, X, H):
     s = ca.SX.sym("s", 2)
     d_of = ca.Function("d_of", [s], [ca.jacobian(_director(s[0], s[1]), s)])
     D = d_of(ca.vertcat(a_mean, b_mean)) @ grad_ab
+    G = G + d @ (ca.solve(Dm.T, _tied_shear(x, ab)) - G.T @ d).T  # the transverse shear of MITC3's tying
     stretch3 = 1 / ca.det(ca.horzcat(G, d))
     F = []
     for t_hat in THROUGH[0]:

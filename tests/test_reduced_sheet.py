@@ -65,10 +65,8 @@ def test_meshes_cover_the_outlines_and_cut_along_the_symmetry_lines():
 @pytest.mark.parametrize("director_held", [True, False], ids=["director-held", "simply-supported"])
 def test_small_deflection_is_mindlins_circular_plate(director_held):
     """At w/H ~ 1e-4 the sheet rung converges to the Reissner–Mindlin circular plate at second
-    order in the element size. The linear triangle locks in shear: the plate is stiff by 13.6 %
-    (director held) at 20 rings and 3.7 % at 40 (h/H = 1 and 1/2), so the test holds the
-    order and the Richardson value from 20 and 40 rings (measured 0.34 % and 0.11 % off;
-    docs/reduced.md).
+    order in the element size: −0.65 % at 20 rings, −0.16 % at 40 (director held). Without
+    MITC3's tied shear the linear triangle locked: −13.6 % and −3.7 % (docs/reduced.md).
 
     Source: the circular plate under uniform pressure, clamped w0 = pR⁴/(64D) and simply supported w0 = pR⁴/(64D)(5+ν)/(1+ν), with Reissner–Mindlin's shear deflection pR²/(4κGH) (Timoshenko & Woinowsky-Krieger, Theory of Plates and Shells, 1959, §15–16; Wang, Reddy & Lee, Shear Deformable Beams and Plates, 2000, ch. 5)
     """
@@ -78,8 +76,9 @@ def test_small_deflection_is_mindlins_circular_plate(director_held):
     else:
         exact = p * R**4 / (64 * D) * (5 + nu) / (1 + nu) + p * R**2 / (4 * MU * H)
     coarse, fine = (_plate_centre(n, director_held, p) for n in (20, 40))
+    assert abs(fine / exact - 1) < 2e-3
     assert (coarse / exact - 1) / (fine / exact - 1) > 3.5  # second order
-    assert fine + (fine - coarse) / 3 == pytest.approx(exact, rel=5e-3)
+    assert fine + (fine - coarse) / 3 == pytest.approx(exact, rel=3e-4)
 
 
 @pytest.mark.validation
