@@ -12,7 +12,10 @@ or half-width, the sheet's own peak position (x, y), and the wall and CPU
 time of the Python path (the element kernel compiled and cached before the
 timing). Beside them, for the uniform-fiber discs, the orientation-averaged
 shell at N = 80 (`--orientation-average`). Goals (issue 31): peak within 1 %,
-centerline within 2 % of the peak, peak position within 2 %.
+centerline within 2 % of the peak, peak position within 2 %. Then the
+consistency with the 1D shell at N = 80 on axisymmetric scenes (the sheet at
+20 and 40 rings and their Richardson value, second order) and Mindlin's
+circular plate (tests/test_reduced_sheet.py's closed form, director held).
 Writes docs/data/sheet.json (benchmarks/record.py).
 """
 
@@ -27,9 +30,14 @@ import numpy as np
 
 from contractile.reference import reference_dir
 from contractile.reduced.run import run_scene
+from contractile.reduced.sheet import SheetProblem, SheetRung
 from contractile.reduced.sheet_run import run_sheet
+from contractile.reduced.sheet_steady import newton
+from contractile.reduced.steady import solve_steady
 from contractile.scene import load_scene
 
+AXISYMMETRIC = ("circle-isotropic-passive", "circle-radial-fiber12", "circle-circumferential-fiber12",
+                "circle-spiral45-fiber12")
 SCENES = ("circle-passive", "circle-fiber12", "circle-matrix10", "circle-matrix10-voltage", "circle-zones-a",
           "circle-zones-b", "circle-zones-c", "rect-a", "rect-b", "rect-c")
 
@@ -58,6 +66,32 @@ def compare(result: dict, reference: dict, half_size: float) -> dict:
             "volume_error": result["volume_m3"] / reference["volume_m3"] - 1,
             "slope_center": result.get("slope_center"),
             "reference_slope_center": float(np.interp(0.0, x_ref, ref_line["slope"]))}
+
+
+def consistency(names) -> dict:
+    rows = {}
+    for name in names:
+        scene = load_scene(name)
+        shell = solve_steady(scene, 80).x[0]
+        coarse, fine = (run_sheet(scene, n)["peak_deflection_m"] for n in (20, 40))
+        rows[name] = {"shell_N80_m": shell, "sheet_20_error": coarse / shell - 1, "sheet_40_error": fine / shell - 1,
+                      "richardson_error": (fine + (fine - coarse) / 3) / shell - 1}
+        print(f"{name:<34}{100 * rows[name]['sheet_40_error']:>+8.3f} %{100 * rows[name]['richardson_error']:>+8.3f} %",
+              flush=True)
+    return rows
+
+
+def plate(rings=(10, 20, 40)) -> dict:
+    """Mindlin's clamped circular plate at w/H ~ 1e-4: w0 = pR⁴/(64D)(1 + (16/3)(H/R)²), D = μH³/3."""
+    pressure, mu, H, R = 1e-4, 1e4, 0.5e-3, 0.01
+    exact = pressure * R**4 / (64 * mu * H**3 / 3) * (1 + 16 / 3 * (H / R) ** 2)
+    errors = {}
+    for n in rings:
+        rung = SheetRung(SheetProblem.from_scene(load_scene("circle-isotropic-passive", [f"load.pressure_Pa={pressure}"]), n))
+        x, _, _ = newton(rung, np.zeros(rung.problem.size), 1.0, 0.0)
+        centre = int(np.argmin(np.hypot(*rung.problem.mesh.nodes.T)))
+        errors[str(n)] = rung.outputs(x)["u"][centre, 2] / exact - 1
+    return errors
 
 
 def main(argv=None) -> None:
@@ -98,6 +132,7 @@ def main(argv=None) -> None:
     from record import write_record
 
     path = write_record("sheet", {"scenes": rows, "summary_at_default": summary, "load_average_before": load_before,
+                                  "consistency": consistency(AXISYMMETRIC), "plate_errors": plate(),
                                   "goals": {"peak_error": 0.01, "centerline_max_deviation_of_peak": 0.02,
                                             "line_peak_position_error_of_half_size": 0.02}})
     print("max at the default resolution:", {k: f"{v:.4g}" for k, v in summary.items()})

@@ -55,10 +55,10 @@ def test_the_steady_state_does_not_depend_on_the_number_of_families(rung):
 
 
 @pytest.mark.slow
-def test_uniform_fibers_are_refused_unless_the_average_is_asked_for_and_it_runs_on_the_shell(tmp_path):
+def test_uniform_fibers_are_refused_on_the_1d_shell_unless_the_average_is_asked_for(tmp_path):
     scene = load_scene("circle-fiber12")
     with pytest.raises(SceneNotModelled, match="--orientation-average"):
-        run_scene(scene, tmp_path, nodes=12)
+        run_scene(scene, tmp_path, rung="shell", nodes=12)
     with pytest.raises(SceneNotModelled, match="membrane and shell rungs, not the cap"):
         run_scene(scene, tmp_path, rung="cap", orientation_average=True)
     with pytest.raises(SceneNotModelled, match="needs one zone"):

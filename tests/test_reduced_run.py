@@ -61,8 +61,11 @@ def test_voltage_scene_pulls_in_at_the_classical_membranes_field(tmp_path, capsy
 
 
 @pytest.mark.parametrize("scene, override, message", [
-    ("circle-fiber12", [], "the reduced model is axisymmetric"),
-    ("rect-a", [], "the reduced model is axisymmetric"),
+    ("circle-fiber12", ["--rung", "shell"], "the reduced model is axisymmetric"),
+    ("rect-a", ["--rung", "membrane"], "the reduced model is axisymmetric"),
+    ("circle-zones-a", ["--set", "protocol.steady=false"], "the sheet rung solves steady states only"),
+    ("rect-a", ["--nodes", "3"], "must be an integer >= 4"),
+    ("circle-zones-a", ["--past-limit", "3"], "options of the 1D rungs, not of the sheet rung"),
     ("circle-spiral45-fiber12", ["--rung", "plate"], "--rung must be one of cap, membrane, shell"),
     ("circle-isotropic-passive", ["--rung", "membrane", "--set", "load.pressure_Pa=0"],
      "load.pressure_Pa = 0 Pa must be >= 1e-06 Pa for the membrane rung: without bending stiffness"),
@@ -75,6 +78,15 @@ def test_what_the_reduced_model_cannot_do_is_refused(scene, override, message, t
     assert cli.main(["run", scene, "--model", "reduced", *override, "--out", str(tmp_path)]) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "result.json").exists()
+
+
+@pytest.mark.parametrize("scene, nodes, part", [("circle-zones-a", "8", "half"), ("rect-c", "12", "full")])
+def test_a_scene_that_is_not_axisymmetric_runs_on_the_sheet_rung(scene, nodes, part, tmp_path):
+    assert cli.main(["run", scene, "--model", "reduced", "--nodes", nodes, "--out", str(tmp_path)]) == 0
+    result = read_result(tmp_path)
+    assert result["solver"]["rung"] == "sheet" and result["solver"]["mesh"]["part"] == part
+    assert result["peak_deflection_m"] > 0 and result["volume_m3"] > 0
+    assert result["centerline"]["x_m"][0] == pytest.approx(-result["centerline"]["x_m"][-1])
 
 
 @pytest.mark.slow
