@@ -15,7 +15,8 @@ shell at N = 80 (`--orientation-average`). Goals (issue 31): peak within 1 %,
 centerline within 2 % of the peak, peak position within 2 %. Then the
 consistency with the 1D shell at N = 80 on axisymmetric scenes (the sheet at
 20 and 40 rings and their Richardson value, second order) and Mindlin's
-circular plate (tests/test_reduced_sheet.py's closed form, director held).
+circular plate (tests/test_reduced_sheet.py's closed form, director held), and the
+pull-in field of circle-isotropic-matrix10-voltage on both.
 Writes docs/data/sheet.json (benchmarks/record.py).
 """
 
@@ -29,6 +30,7 @@ import time
 import numpy as np
 
 from contractile.reference import reference_dir
+from contractile.results import LimitPointReached
 from contractile.reduced.run import run_scene
 from contractile.reduced.sheet import SheetProblem, SheetRung
 from contractile.reduced.sheet_run import run_sheet
@@ -79,6 +81,21 @@ def consistency(names) -> dict:
         print(f"{name:<34}{100 * rows[name]['sheet_40_error']:>+8.3f} %{100 * rows[name]['richardson_error']:>+8.3f} %",
               flush=True)
     return rows
+
+
+def pull_in(name="circle-isotropic-matrix10-voltage", rings=(20, 40)) -> dict:
+    """The critical field [V/m] where the field path stops: the 1D shell at N = 80, the sheet per rings."""
+    scene = load_scene(name)
+    out = {}
+    for label, call in [("shell_N80", lambda: run_scene(scene, None, rung="shell", nodes=80))] + [
+            (f"sheet_{n}", lambda n=n: run_sheet(scene, n)) for n in rings]:
+        try:
+            call()
+            out[label] = None
+        except LimitPointReached as limit:
+            out[label] = limit.critical_load
+    print("pull-in", {k: v and f"{v / 1e6:.4f} MV/m" for k, v in out.items()}, flush=True)
+    return {"scene": name, "critical_field_V_per_m": out}
 
 
 def plate(rings=(10, 20, 40)) -> dict:
@@ -132,7 +149,7 @@ def main(argv=None) -> None:
     from record import write_record
 
     path = write_record("sheet", {"scenes": rows, "summary_at_default": summary, "load_average_before": load_before,
-                                  "consistency": consistency(AXISYMMETRIC), "plate_errors": plate(),
+                                  "consistency": consistency(AXISYMMETRIC), "plate_errors": plate(), "pull_in": pull_in(),
                                   "goals": {"peak_error": 0.01, "centerline_max_deviation_of_peak": 0.02,
                                             "line_peak_position_error_of_half_size": 0.02}})
     print("max at the default resolution:", {k: f"{v:.4g}" for k, v in summary.items()})

@@ -19,6 +19,8 @@ import pytest
 from scipy.optimize import brentq, minimize_scalar
 
 from contractile.params import Material
+from contractile.results import LimitPointReached
+from contractile.reduced.run import run_scene
 from contractile.scene import load_scene
 from contractile.reduced.sheet import NODE_DOFS, SheetProblem, SheetRung, element_function
 from contractile.reduced.sheet_mesh import circle_mesh, rectangle_mesh
@@ -164,3 +166,18 @@ def test_the_sheet_at_its_default_resolution_is_the_1d_shell(name):
     """Every axisymmetric kind of catalog scene (isotropic, radial, circumferential, spiral) on the sheet's default 40 rings within 0.5 % of the 1D shell at N = 80."""
     scene = load_scene(name)
     assert run_sheet(scene)["peak_deflection_m"] == pytest.approx(solve_steady(scene, 80).x[0], rel=5e-3)
+
+
+@pytest.mark.consistency
+@pytest.mark.slow
+def test_the_sheet_pulls_in_where_the_1d_shell_does():
+    """circle-isotropic-matrix10-voltage (nominal field): the sheet at its default 40 rings meets the
+    pull-in within 0.5 % of the 1D shell at N = 80, and reports it as the 1D rungs do (at 20 rings
+    its field path meets a singular tangent earlier: docs/reduced.md)."""
+    scene = load_scene("circle-isotropic-matrix10-voltage")
+    with pytest.raises(LimitPointReached) as shell:
+        run_scene(scene, None, rung="shell", nodes=80)
+    with pytest.raises(LimitPointReached) as sheet:
+        run_sheet(scene)
+    assert sheet.value.kind == shell.value.kind == "pull-in"
+    assert sheet.value.critical_load == pytest.approx(shell.value.critical_load, rel=5e-3)
