@@ -38,8 +38,8 @@ from contractile import law
 from contractile.fibers import scene_fiber_directions
 from contractile.kernels import Kernel
 from contractile.reduced.membrane import smallest_principal
-from contractile.regions import region_mask
 from contractile.reduced.sheet_mesh import SheetMesh, circle_mesh, rectangle_mesh
+from contractile.regions import region_mask
 
 THROUGH = np.polynomial.legendre.leggauss(2)  # the 1D shell's two layers through the thickness
 LAYERS = len(THROUGH[0])

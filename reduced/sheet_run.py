@@ -19,9 +19,9 @@ import time
 import numpy as np
 
 from contractile import checked_range, quantities
-from contractile.results import LimitPointReached, RunFailed, SceneNotModelled, versions
 from contractile.reduced.sheet import SheetProblem, SheetRung
 from contractile.reduced.sheet_steady import NoConvergence, SheetState, follow
+from contractile.results import LimitPointReached, RunFailed, SceneNotModelled, versions
 
 DEFAULT_RESOLUTION = {"circle": 40, "rectangle": 24}  # rings of the disc; cells along the rectangle's half-length
 
