@@ -1,10 +1,10 @@
 """The sheet rung (reduced/sheet.py) against the committed 3D references at `paper`, one run.
 
-    python benchmarks/sheet.py [--scenes ...] [--resolutions 20 40] [--rect-resolutions 12 24]
+    python benchmarks/sheet.py [--scenes ...] [--resolutions 20 40 60] [--rect-resolutions 12 24 36]
 
 For each of the ten scenes the reduced model could not reach before issue 31,
 at each resolution (disc rings; rectangle cells along the half-length; the
-defaults last): the steady peak's error, the largest centerline deviation
+default, reduced/sheet_run.py's, among them): the steady peak's error, the largest centerline deviation
 over |peak| (the sheet's centerline interpolated at the reference's points),
 the centerline peak's position (a parabola through the three samples around
 the largest |w|, both models alike) against the reference's, over the radius
@@ -14,7 +14,7 @@ timing). Beside them, for the uniform-fiber discs, the orientation-averaged
 shell at N = 80 (`--orientation-average`). Goals (issue 31): peak within 1 %,
 centerline within 2 % of the peak, peak position within 2 %. Then the
 consistency with the 1D shell at N = 80 on axisymmetric scenes (the sheet at
-20 and 40 rings and their Richardson value, second order) and Mindlin's
+20 and 40 rings and their Richardson value, second order; the twist at R/10) and Mindlin's
 circular plate (tests/test_reduced_sheet.py's closed form, director held), and the
 pull-in field of circle-isotropic-matrix10-voltage on both.
 Writes docs/data/sheet.json (benchmarks/record.py).
@@ -33,9 +33,8 @@ from contractile.reference import reference_dir
 from contractile.results import LimitPointReached
 from contractile.reduced.run import run_scene
 from contractile.reduced.sheet import SheetProblem, SheetRung
-from contractile.reduced.sheet_run import run_sheet
+from contractile.reduced.sheet_run import DEFAULT_RESOLUTION, run_sheet
 from contractile.reduced.sheet_steady import newton
-from contractile.reduced.steady import solve_steady
 from contractile.scene import load_scene
 
 AXISYMMETRIC = ("circle-isotropic-passive", "circle-radial-fiber12", "circle-circumferential-fiber12",
@@ -74,10 +73,12 @@ def consistency(names) -> dict:
     rows = {}
     for name in names:
         scene = load_scene(name)
-        shell = solve_steady(scene, 80).x[0]
-        coarse, fine = (run_sheet(scene, n)["peak_deflection_m"] for n in (20, 40))
-        rows[name] = {"shell_N80_m": shell, "sheet_20_error": coarse / shell - 1, "sheet_40_error": fine / shell - 1,
-                      "richardson_error": (fine + (fine - coarse) / 3) / shell - 1}
+        shell = run_scene(scene, None, rung="shell", nodes=80)
+        coarse, fine = (run_sheet(scene, n) for n in (20, 40))
+        peak, w20, w40 = (r["peak_deflection_m"] for r in (shell, coarse, fine))
+        rows[name] = {"shell_N80_m": peak, "sheet_20_error": w20 / peak - 1, "sheet_40_error": w40 / peak - 1,
+                      "richardson_error": (w40 + (w40 - w20) / 3) / peak - 1,
+                      "shell_N80_twist_deg": shell["twist_center_deg"], "sheet_40_twist_deg": fine["twist_center_deg"]}
         print(f"{name:<34}{100 * rows[name]['sheet_40_error']:>+8.3f} %{100 * rows[name]['richardson_error']:>+8.3f} %",
               flush=True)
     return rows
@@ -114,9 +115,9 @@ def plate(rings=(10, 20, 40)) -> dict:
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenes", nargs="+", default=list(SCENES))
-    parser.add_argument("--resolutions", type=int, nargs="+", default=[20, 40], help="disc rings (the default last)")
-    parser.add_argument("--rect-resolutions", type=int, nargs="+", default=[12, 24],
-                        help="rectangle cells along the half-length (the default last)")
+    parser.add_argument("--resolutions", type=int, nargs="+", default=[20, 40, 60], help="disc rings")
+    parser.add_argument("--rect-resolutions", type=int, nargs="+", default=[12, 24, 36],
+                        help="rectangle cells along the half-length")
     opts = parser.parse_args(argv)
     load_before = os.getloadavg()[0]
     run_sheet(load_scene("circle-passive"), 4)  # the element kernel compiled (or loaded) outside the timing
@@ -126,7 +127,8 @@ def main(argv=None) -> None:
         reference = json.loads((reference_dir() / f"{name}.json").read_text())["data"]
         half = scene.geometry.half_width_m if scene.geometry.shape == "rectangle" else scene.geometry.radius_m
         row = {"reference_peak_m": reference["peak_deflection_m"], "reference_wall_s": reference["wall_s"], "sheet": {}}
-        levels = opts.resolutions if scene.geometry.shape == "circle" else opts.rect_resolutions
+        default = DEFAULT_RESOLUTION[scene.geometry.shape]
+        levels = sorted({*(opts.resolutions if scene.geometry.shape == "circle" else opts.rect_resolutions), default})
         for n in levels:
             wall, cpu = time.perf_counter(), time.process_time()
             result = run_sheet(scene, n)
@@ -137,7 +139,7 @@ def main(argv=None) -> None:
             row["sheet"][str(n)] = entry
             print(f"{name:<26}{n:>4}{100 * entry['peak_error']:>+8.3f} %{100 * entry['centerline_max_deviation_of_peak']:>8.3f} %"
                   f"{100 * entry['line_peak_position_error_of_half_size']:>+8.3f} %{entry['cpu_s']:>8.1f} s", flush=True)
-        row["default_resolution"] = str(levels[-1])
+        row["default_resolution"] = str(default)
         if scene.fibers.architecture == "uniform" and all(z.region == "all" for z in scene.zones):
             averaged = run_scene(scene, None, rung="shell", nodes=80, orientation_average=True)
             row["shell_averaged_N80"] = compare(averaged, reference, half)

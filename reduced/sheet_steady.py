@@ -22,6 +22,7 @@ from contractile.reduced.sheet import SheetProblem, SheetRung
 from contractile.reduced.steady import NoConvergence
 
 FIRST_STEP = 1e-3  # of the load: the plate regime (w ≪ H at 1e-3 of the catalog's pressures)
+FIRST_FIELD_STEP = 0.125  # of the field stage (τ; the field √τ E) from the inflated sheet
 SMALLEST_STEP = 1e-5
 
 
@@ -60,9 +61,10 @@ def newton(rung: SheetRung, x0, pressure_scale, field_scale, q=None, max_iter: i
     raise NoConvergence(f"no convergence in {max_iter} Newton iterations")
 
 
-def follow(rung: SheetRung, x0, stage: str, q=None, first: float = FIRST_STEP, smallest: float = SMALLEST_STEP):
+def follow(rung: SheetRung, x0, stage: str, q=None, first: float | None = None, smallest: float = SMALLEST_STEP):
     """Continuation in τ ∈ (0, 1] of `pressure` (τ p) or `field` (√τ E, at full pressure), with a
     secant predictor. Raises NoConvergence with `last` = (x, τ) when the step falls below `smallest`."""
+    first = (FIRST_STEP if stage == "pressure" else FIRST_FIELD_STEP) if first is None else first
     tau, step, x, iterations = 0.0, first, np.zeros(rung.problem.size) if x0 is None else x0, 0
     previous = None  # (x, τ) of the state before, for the secant predictor
     while tau < 1.0:
