@@ -130,6 +130,37 @@ def element_kernel() -> Kernel:
     return Kernel(element_function())
 
 
+VISCOUS_ITERATIONS = 8  # Newton on each layer's backward-Euler update, unrolled: converged to round-off for h ≤ 1
+
+
+@lru_cache(maxsize=1)
+def step_function() -> ca.Function:
+    """One backward-Euler step of the viscous branch, condensed per element: each layer's q solves
+    q − q_n − h·rate(I4(loc), q) = 0 (contractile.law.viscous_rate, h = Δt/η̄; Newton unrolled
+    from q_n), and the element's residual ∂E/∂loc − f_p is taken at that q, so that its Jacobian
+    in loc is the consistent tangent (docs/theory.md §3). Inputs as element_function's with q_n for
+    q, and h; outputs the residual (15), its Jacobian (225, column-major) and the updated q."""
+    f = element_function()
+    loc, X, H, a0, Em, Ef, q_n, p, pressure, h = (ca.SX.sym("loc", 15), ca.SX.sym("X", 6), ca.SX.sym("H"),
+                                                  ca.SX.sym("a0", 2), ca.SX.sym("Em"), ca.SX.sym("Ef"),
+                                                  ca.SX.sym("q_n", LAYERS), ca.SX.sym("p", len(law.PARAMETER_NAMES)),
+                                                  ca.SX.sym("pressure"), ca.SX.sym("h"))
+    I4 = f(loc, X, H, a0, Em, Ef, q_n, p, pressure)[6]  # kinematic: q does not enter it
+    q = q_n
+    for _ in range(VISCOUS_ITERATIONS):  # d(update)/dq = 1 + h x (2x − 1), x = I4 e^(−2q)
+        elastic = I4 * ca.exp(-2 * q)
+        q = q - (q - q_n - h * law.viscous_rate(I4, q)) / (1 + h * elastic * (2 * elastic - 1))
+    residual = f(loc, X, H, a0, Em, Ef, q, p, pressure)[1]
+    jacobian = ca.reshape(ca.densify(ca.jacobian(residual, loc)), 225, 1)
+    return ca.Function("sheet_step", [loc, X, H, a0, Em, Ef, q_n, p, pressure, h], [residual, jacobian, q],
+                       ["loc", "X", "H", "a0", "Em", "Ef", "q_n", "p", "pressure", "h"], ["residual", "jacobian", "q"])
+
+
+@lru_cache(maxsize=1)
+def step_kernel() -> Kernel:
+    return Kernel(step_function())
+
+
 def _part(scene) -> str:
     """The smallest cut of the mesh the scene's symmetry allows (mirror about y = 0 and/or x = 0)."""
     geometry = scene.geometry
@@ -223,20 +254,27 @@ class SheetRung:
         return element_kernel()(loc, self._X, P.thickness, P.a0, field_scale * P.matrix_field, field_scale * P.fiber_field,
                                 q, P.params, pressure_scale * P.pressure)
 
-    def residual(self, x, pressure_scale=1.0, field_scale=1.0, q=None) -> np.ndarray:
-        out = self._evaluate(x, pressure_scale, field_scale, q)
-        r = np.zeros(self._n)
-        np.add.at(r, self._dofs.ravel(), out[1].ravel())
-        return r[self.problem.free]
-
     def residual_and_jacobian(self, x, pressure_scale=1.0, field_scale=1.0, q=None):
         out = self._evaluate(x, pressure_scale, field_scale, q)
+        return self._assemble(out[1], out[2])
+
+    def _assemble(self, residuals, jacobians):
         r = np.zeros(self._n)
-        np.add.at(r, self._dofs.ravel(), out[1].ravel())
+        np.add.at(r, self._dofs.ravel(), residuals.ravel())
         keep = (self._select[self._rows] >= 0) & (self._select[self._cols] >= 0)
-        K = coo_matrix((out[2].ravel()[keep], (self._select[self._rows[keep]], self._select[self._cols[keep]])),
+        K = coo_matrix((jacobians.ravel()[keep], (self._select[self._rows[keep]], self._select[self._cols[keep]])),
                        shape=(self.problem.size,) * 2).tocsc()
         return r[self.problem.free], K
+
+    def step_residual_and_jacobian(self, x, q_n, h, pressure_scale=1.0, field_scale=1.0):
+        """The backward-Euler step's condensed residual and consistent Jacobian (step_function), and the
+        updated viscous states (elements × LAYERS)."""
+        P = self.problem
+        loc = self.full(x).ravel()[self._dofs]
+        out = step_kernel()(loc, self._X, P.thickness, P.a0, field_scale * P.matrix_field, field_scale * P.fiber_field,
+                            np.asarray(q_n).reshape(-1, LAYERS), P.params, pressure_scale * P.pressure, h)
+        r, K = self._assemble(out[0], out[1])
+        return r, K, out[2]
 
     def outputs(self, x, pressure_scale=1.0, field_scale=1.0, q=None) -> dict:
         """Per node the displacement; per element the volume under the mid-surface, C2, S2, I4, λ3."""

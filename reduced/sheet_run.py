@@ -9,7 +9,8 @@ quarter mesh mirrored); the twist the material rotation of its points x > 0
 read at x = L/10; the smallest principal Cauchy stress over the element
 centroids of the mid-surface; the volume under the mid-surface. A stalled
 pressure path is the snap-through, a stalled nominal-mode field path the
-pull-in (reduced/sheet_steady.py), reported as the 1D rungs report them.
+pull-in (reduced/sheet_steady.py), reported as the 1D rungs report them. The
+time protocol runs by backward Euler (reduced/sheet_transient.py).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import numpy as np
 from contractile import checked_range, quantities
 from contractile.reduced.sheet import SheetProblem, SheetRung
 from contractile.reduced.sheet_steady import NoConvergence, SheetState, follow
+from contractile.reduced.sheet_transient import step_response
 from contractile.results import LimitPointReached, RunFailed, SceneNotModelled, versions
 
 DEFAULT_RESOLUTION = {"circle": 40, "rectangle": 24}  # rings of the disc; cells along the rectangle's half-length
@@ -51,9 +53,9 @@ def peak_position(mesh, w) -> np.ndarray:
     return nodes[i] + (shift if np.hypot(*shift) <= 3 * size else 0.0)
 
 
-def sheet_quantities(state: SheetState, pressure_scale: float = 1.0, field_scale: float = 1.0) -> dict:
+def sheet_quantities(state: SheetState, pressure_scale: float = 1.0, field_scale: float = 1.0, q=None) -> dict:
     rung, mesh = state.rung, state.problem.mesh
-    out = rung.outputs(state.x, pressure_scale, field_scale)
+    out = rung.outputs(state.x, pressure_scale, field_scale, q)
     u = out["u"]
     w = u[:, 2]
     line = mesh.centerline()
@@ -82,10 +84,6 @@ def sheet_quantities(state: SheetState, pressure_scale: float = 1.0, field_scale
 
 
 def check_sheet(scene, resolution: int) -> None:
-    if not scene.protocol.steady:
-        raise SceneNotModelled("the sheet rung solves steady states only so far (its time protocol is the next slice "
-                               "of issue 31); use --set protocol.steady=true, or --orientation-average for a "
-                               "uniform-fiber disc's time response")
     if not isinstance(resolution, int) or resolution < 4:
         raise SceneNotModelled(f"--nodes (the sheet rung's rings, or cells along the half-length) must be an integer "
                                f">= 4, got {resolution!r}")
@@ -96,6 +94,8 @@ def run_sheet(scene, resolution: int | None = None) -> dict:
     resolution = DEFAULT_RESOLUTION[scene.geometry.shape] if resolution is None else resolution
     check_sheet(scene, resolution)
     start = time.perf_counter()
+    if not scene.protocol.steady:
+        return _run_transient(scene, resolution, start)
     rung = SheetRung(SheetProblem.from_scene(scene, resolution, relaxed=True))
     stage, x, iterations = "pressure", None, 0
     try:
@@ -118,6 +118,29 @@ def run_sheet(scene, resolution: int | None = None) -> dict:
         "solver": {"rung": "sheet", "nodes": resolution, "mesh": {"part": mesh.part, "nodes": len(mesh.nodes),
                                                                   "triangles": len(mesh.triangles)},
                    "newton_iterations": iterations},
+    })
+    return result
+
+
+def _run_transient(scene, resolution: int, start: float) -> dict:
+    """The time protocol (reduced/sheet_transient.py); the quantities of the state at its end."""
+    try:
+        run = step_response(scene, resolution)
+    except NoConvergence as stop:
+        raise RunFailed(f"reduced (sheet rung), time protocol: {stop}") from None
+    rung = run["rung"]
+    result = {"scene": scene.name, "model": "reduced", **sheet_quantities(SheetState(rung, run["x"], 0), q=run["q"])}
+    mesh = rung.problem.mesh
+    result.update({
+        "time": {"t_s": run["t_s"], "peak_deflection_m": run["peak_m"]},
+        "t63_s": run["t63_s"], "t90_s": run["t90_s"], "instant_fraction": run["instant_fraction"],
+        "final_relaxed_peak_deflection_m": run["w_final_m"],
+        "warnings": _warnings(scene, result),
+        "wall_s": time.perf_counter() - start,
+        "size": {"count": rung.problem.size + rung.problem.viscous_states, "unit": "states"},
+        "versions": versions(),
+        "solver": {"rung": "sheet", "nodes": resolution, "integrator": "backward Euler", "steps": run["steps"],
+                   "mesh": {"part": mesh.part, "nodes": len(mesh.nodes), "triangles": len(mesh.triangles)}},
     })
     return result
 

@@ -63,7 +63,6 @@ def test_voltage_scene_pulls_in_at_the_classical_membranes_field(tmp_path, capsy
 @pytest.mark.parametrize("scene, override, message", [
     ("circle-fiber12", ["--rung", "shell"], "the reduced model is axisymmetric"),
     ("rect-a", ["--rung", "membrane"], "the reduced model is axisymmetric"),
-    ("circle-zones-a", ["--set", "protocol.steady=false"], "the sheet rung solves steady states only"),
     ("rect-a", ["--nodes", "3"], "must be an integer >= 4"),
     ("circle-zones-a", ["--past-limit", "3"], "options of the 1D rungs, not of the sheet rung"),
     ("circle-spiral45-fiber12", ["--rung", "plate"], "--rung must be one of cap, membrane, shell"),

@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import casadi as ca
 import numpy as np
@@ -22,10 +23,12 @@ from contractile.params import Material
 from contractile.results import LimitPointReached
 from contractile.reduced.run import run_scene
 from contractile.scene import load_scene
-from contractile.reduced.sheet import NODE_DOFS, SheetProblem, SheetRung, element_function
+from contractile.reduced.sheet import NODE_DOFS, SheetProblem, SheetRung, element_function, step_function
 from contractile.reduced.sheet_mesh import circle_mesh, rectangle_mesh
 from contractile.reduced.sheet_run import peak_position, run_sheet
 from contractile.reduced.sheet_steady import newton
+from contractile.reduced.sheet_transient import step_response
+from contractile.reference import reference_dir
 from contractile.reduced.steady import solve_steady
 
 MU, H, R = 1e4, 0.5e-3, 0.01
@@ -181,3 +184,35 @@ def test_the_sheet_pulls_in_where_the_1d_shell_does():
         run_sheet(scene)
     assert sheet.value.kind == shell.value.kind == "pull-in"
     assert sheet.value.critical_load == pytest.approx(shell.value.critical_load, rel=5e-3)
+
+
+def test_the_backward_euler_step_with_h_zero_is_the_element_at_fixed_q():
+    """step_function at h = 0 holds q = q_n, so its residual and Jacobian are element_function's."""
+    rng = np.random.default_rng(4)
+    loc = rng.normal(scale=2e-4, size=15)
+    corners = np.array([0.001, 0.002, 0.004, 0.0025, 0.0015, 0.005])
+    q_n = np.array([0.02, -0.01])
+    params = Material().law_vector("true")
+    args = (loc, corners, H, [0.6, 0.8], 5e6, 8e6)
+    fixed = element_function()(*args, q_n, params, 50.0)
+    stepped = step_function()(*args, q_n, params, 50.0, 0.0)
+    assert np.array(stepped[2]).ravel() == pytest.approx(q_n, abs=1e-15)
+    assert np.array(stepped[0]).ravel() == pytest.approx(np.array(fixed[1]).ravel(), rel=1e-12, abs=1e-18)
+    assert np.array(stepped[1]).ravel() == pytest.approx(np.array(fixed[2]).ravel(), rel=1e-10, abs=1e-12)
+
+
+@pytest.mark.consistency
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["circle-fiber12", "circle-matrix10"])
+def test_the_sheets_time_response_is_the_3d_solids(name):
+    """The time protocol on 20 rings against the committed 3D transient reference (the same law, another
+    model): the instantaneous fraction within 0.5 %, the normalized response within 0.02 at every
+    time of the reference (the issue's goals; measured 0.03-0.08 % and 1e-3, docs/reduced.md)."""
+    scene = load_scene(name, ["protocol.steady=false"])
+    run = step_response(scene, 20)
+    ref = json.loads((reference_dir() / f"{name}-transient.json").read_text())["data"]
+    t, w = np.array(ref["time"]["t_s"]), np.array(ref["time"]["peak_deflection_m"])
+    before, final = w[1], ref["final_relaxed_peak_deflection_m"]
+    mine = (np.interp(t[2:], run["t_s"][2:], run["peak_m"][2:]) - run["w_before_m"]) / (run["w_final_m"] - run["w_before_m"])
+    assert run["instant_fraction"] == pytest.approx(ref["instant_fraction"], rel=5e-3)
+    assert np.abs(mine - (w[2:] - before) / (final - before)).max() < 0.02
