@@ -15,8 +15,11 @@ shell at N = 80 (`--orientation-average`). Goals (issue 31): peak within 1 %,
 centerline within 2 % of the peak, peak position within 2 %. Then the
 consistency with the 1D shell at N = 80 on axisymmetric scenes (the sheet at
 20 and 40 rings and their Richardson value, second order; the twist at R/10) and Mindlin's
-circular plate (tests/test_reduced_sheet.py's closed form, director held), and the
-pull-in field of circle-isotropic-matrix10-voltage on both.
+circular plate (tests/test_reduced_sheet.py's closed form, director held), the
+pull-in field of circle-isotropic-matrix10-voltage on both, and the time
+protocol of circle-fiber12 and circle-matrix10 at the default resolution
+against the 3D transients (instantaneous fraction, t63, t90, the largest
+difference of the normalized response at the reference's times).
 Writes docs/data/sheet.json (benchmarks/record.py).
 """
 
@@ -35,6 +38,7 @@ from contractile.reduced.run import run_scene
 from contractile.reduced.sheet import SheetProblem, SheetRung
 from contractile.reduced.sheet_run import DEFAULT_RESOLUTION, run_sheet
 from contractile.reduced.sheet_steady import newton
+from contractile.reduced.sheet_transient import step_response
 from contractile.scene import load_scene
 
 AXISYMMETRIC = ("circle-isotropic-passive", "circle-radial-fiber12", "circle-circumferential-fiber12",
@@ -99,6 +103,26 @@ def pull_in(name="circle-isotropic-matrix10-voltage", rings=(20, 40)) -> dict:
     return {"scene": name, "critical_field_V_per_m": out}
 
 
+def transient(names=("circle-fiber12", "circle-matrix10")) -> dict:
+    rows = {}
+    for name in names:
+        scene = load_scene(name, ["protocol.steady=false"])
+        cpu = time.process_time()
+        run = step_response(scene, DEFAULT_RESOLUTION["circle"])
+        cpu = time.process_time() - cpu
+        ref = json.loads((reference_dir() / f"{name}-transient.json").read_text())["data"]
+        t, w = np.array(ref["time"]["t_s"]), np.array(ref["time"]["peak_deflection_m"])
+        before, final = w[1], ref["final_relaxed_peak_deflection_m"]
+        mine = (np.interp(t[2:], run["t_s"][2:], run["peak_m"][2:]) - run["w_before_m"]) / (run["w_final_m"] - run["w_before_m"])
+        rows[name] = {key: run[key] for key in ("instant_fraction", "t63_s", "t90_s")}
+        rows[name].update({f"reference_{key}": ref[key] for key in ("instant_fraction", "t63_s", "t90_s")})
+        rows[name].update({"instant_fraction_error": run["instant_fraction"] / ref["instant_fraction"] - 1,
+                           "normalized_max_difference": float(np.abs(mine - (w[2:] - before) / (final - before)).max()),
+                           "steps": run["steps"], "cpu_s": cpu})
+        print(name, {k: f"{v:.5g}" for k, v in rows[name].items() if isinstance(v, float)}, flush=True)
+    return rows
+
+
 def plate(rings=(10, 20, 40)) -> dict:
     """Mindlin's clamped circular plate at w/H ~ 1e-4: w0 = pR⁴/(64D)(1 + (16/3)(H/R)²), D = μH³/3."""
     pressure, mu, H, R = 1e-4, 1e4, 0.5e-3, 0.01
@@ -151,7 +175,7 @@ def main(argv=None) -> None:
     from record import write_record
 
     path = write_record("sheet", {"scenes": rows, "summary_at_default": summary, "load_average_before": load_before,
-                                  "consistency": consistency(AXISYMMETRIC), "plate_errors": plate(), "pull_in": pull_in(),
+                                  "consistency": consistency(AXISYMMETRIC), "plate_errors": plate(), "pull_in": pull_in(), "transient": transient(),
                                   "goals": {"peak_error": 0.01, "centerline_max_deviation_of_peak": 0.02,
                                             "line_peak_position_error_of_half_size": 0.02}})
     print("max at the default resolution:", {k: f"{v:.4g}" for k, v in summary.items()})
