@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import platform
 import subprocess
 import tempfile
@@ -189,8 +190,8 @@ def transient_entry(name: str, records: dict, out_dir: Path, log=print) -> dict:
     log(f"  {name} transient: [{time_level}] " + " + ".join(f"{w:.1f} s" for w in walls[:len(TIME_STUDY)])
         + f" (steps halved {', '.join(map(str, TIME_STUDY))} times)" + (f", [{level}] {walls[-1]:.1f} s" if time_level != level else ""))
     study = {"level": time_level, "steps_halved": list(TIME_STUDY)}
-    for key in ("t63_s", "t90_s", "instant_fraction"):
-        values = [r["data"][key] for r in runs]
+    for key in ("t63_s", "t90_s", "instant_fraction", "viscous_tau_s"):
+        values = [r["data"].get(key) for r in runs]
         study[key] = {"values": values, **time_study(values)}
         if time_level != level:
             study[key]["reference_level_default_steps"] = data[key]
@@ -272,7 +273,8 @@ def build(names: list[str] | None, out_dir: Path, client, log=print) -> Path:
         "tolerance_peak_deflection": TOLERANCE,
         "newton": {"rtol": defaults[0], "max_iter": defaults[1]},
         "studies": {"axisymmetric": list(AXI_STUDY), "solid": list(SOLID_STUDY), "solid_time_study": SOLID_TIME_STUDY_LEVEL},
-        "machine": {"python": platform.python_version(), "platform": platform.platform(), "processor": platform.machine()},
+        "machine": {"python": platform.python_version(), "platform": platform.platform(), "processor": platform.machine(),
+                    "load_average_1min": os.getloadavg()[0]},  # as the build ends
         "versions": versions(),
         "entries": sorted(old + entries, key=lambda e: (e["scene"], e["protocol"])),
     }

@@ -54,9 +54,9 @@ WINDOWS_CFLAGS = ("-O2", "-shared", "-std=c99")  # a DLL exports what FMI2_Expor
 
 
 # Each rung's elements by default. The shell's 12 are the coarsest that meet 1 % on the steady
-# peak and 2 % on t90 against the full field on the default scene (N = 10 misses t90 by 2.9 %;
+# peak and 2 % on t90 against the full field on the default scene (N = 10 misses t90;
 # tests/test_fmu_default.py measures both, docs/fmu.md quotes them); no N brings the membrane
-# within 1 % there (+15.6 %: it has no bending).
+# within 1 % there (it has no bending).
 DEFAULT_NODES = {"cap": 1, "membrane": 40, "shell": 12}
 
 
@@ -203,7 +203,7 @@ def build(scene, out, version: int = 2, nodes: int | None = None, rung: str = DE
         write_sources(model, src)
         write_interface_header(model, src)
         write_parameter_header(model, src)
-        for name in ("solver.h", "solver.c"):
+        for name in ("cx_model.h", "solver.h", "solver.c"):
             shutil.copy(MODEL_RUNTIME / name, src / name)
         for name in ("component.h", "component.c", f"fmi{version}.c"):
             shutil.copy(RUNTIME / name, src / name)
@@ -227,6 +227,7 @@ def build_ode(model, out, version: int = 2, platforms=None) -> Path:
         src = root / "sources"
         src.mkdir(parents=True)
         ode.write_sources(model, src)
+        shutil.copy(MODEL_RUNTIME / "cx_model.h", src / "cx_model.h")
         for name in ("ode.h", "ode.c", "component.h", "component.c", f"fmi{version}.c"):
             shutil.copy(RUNTIME / name, src / name)
         (root / "modelDescription.xml").write_text(

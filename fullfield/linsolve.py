@@ -129,7 +129,7 @@ class Factorization:
             # refinement after every solve tripled a solve's cost at paper without lowering its
             # residual (1.2e-11 either way, measured): refine only where pivots were perturbed
             # (iparm 8 = 0). The two-level factorization (iparm 24 = 1) was measured and not
-            # kept: no faster on one core, 63 MiB more at paper (docs/fullfield.md)
+            # kept: no faster on one core, more memory at paper (docs/fullfield.md)
             pardiso.libmkl.pardisoinit(pardiso.pt.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)),
                                        ctypes.byref(ctypes.c_int32(pardiso.mtype)),
                                        pardiso.iparm.ctypes.data_as(ctypes.POINTER(ctypes.c_int32)))
@@ -139,8 +139,8 @@ class Factorization:
 
 
 # Preconditioned Krylov iterations a reused factorization may take before the tangent is factored
-# anew: about a quarter of a factorization's cost at paper (one apply 0.1 s, one factorization
-# 3.8 s, docs/fullfield.md)
+# anew: about a quarter of a factorization's cost at paper (an apply's and a factorization's
+# costs: docs/fullfield.md)
 KRYLOV_BUDGET = 10
 
 
@@ -154,8 +154,11 @@ class TangentSolver:
     directly. The preconditioned iteration converges fast only when K_k is near the factored
     tangent (late Newton iterations: docs/fullfield.md has the measured rates)."""
 
-    def __init__(self, symmetric: bool, solver: str | None = None):
+    def __init__(self, symmetric: bool, solver: str | None = None, across_solves: bool = False):
+        """across_solves: a new Newton solve (the next stage of a time protocol) starts from the last
+        factorization too, not from a new one (solver.first_forcing)."""
         solver = solver or available_solver()
+        self.across_solves = across_solves
         self.factorization = Factorization("symmetric" if symmetric and solver == "pardiso" else "general", solver)
         self.symmetric = symmetric
         self.factorizations = 0
@@ -180,7 +183,7 @@ class TangentSolver:
         b_norm = np.linalg.norm(b)
         count = [0]
 
-        def watch(progress):  # CG passes the iterate, GMRES its relative preconditioned residual
+        def watch(progress):  # CG passes the iterate, GMRES its relative residual
             count[0] += 1
             residual = np.linalg.norm(b - K @ progress) / b_norm if cg else float(progress)
             if count[0] >= 3 and residual > 0 and np.log(rtol) / np.log(min(residual, 0.999) ** (1 / count[0])) > KRYLOV_BUDGET:
@@ -189,9 +192,14 @@ class TangentSolver:
         try:
             if cg:
                 x, info = spla.cg(K, b, rtol=rtol, maxiter=KRYLOV_BUDGET, M=preconditioner, callback=watch)
-            else:
-                x, info = spla.gmres(K, b, rtol=rtol, restart=KRYLOV_BUDGET, maxiter=1, M=preconditioner, callback=watch,
+            else:  # right-preconditioned, K M⁻¹ y = b, x = M⁻¹ y: its residual is K x − b's (scipy's M= gave up on the
+                # badly scaled tangents of the solid, its iterates' residual of the order of b's: docs/fullfield.md)
+                right = spla.LinearOperator(K.shape, matvec=lambda v: K @ f.solve(v), dtype=float)
+                y, info = spla.gmres(right, b, rtol=rtol, restart=KRYLOV_BUDGET, maxiter=1, callback=watch,
                                      callback_type="pr_norm")
+                x = f.solve(y)
+            if info == 0 and np.linalg.norm(b - K @ x) > 2 * rtol * b_norm:  # held to the true residual
+                info = 1
         except _TooSlow:
             info = 1
         self.krylov_iterations.append(count[0] if info == 0 else -count[0])

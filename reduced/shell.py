@@ -18,8 +18,8 @@ lock in shear). The pressure does work on the volume under the bottom face
 Supports: r = 0 and β = 0 at the centre; at the rim r = R, z = 0 and β = 0.
 docs/theory.md §6 fixes the whole lateral face, which keeps the director vertical,
 but the mid-surface may still slope there through transverse shear. A
-Kirchhoff shell (normal = director) brackets the solid instead: −1.3 %
-clamped, +1.2 % pinned, at `circle-isotropic-passive` (docs/reduced.md).
+Kirchhoff shell (normal = director) brackets the solid instead, below it
+clamped and above it pinned (docs/reduced.md).
 
 One viscous state q per layer (2 per element) through the thickness,
 each driven by its own layer's I4, so that the bending part of the fiber
@@ -39,8 +39,8 @@ from contractile import law
 from contractile.reduced.membrane import MembraneLayout, compiled_functions, family_directions, nodal_area_fractions, nodal_outputs
 from contractile.reduced.rung import RadialLayout, Rung
 
-THROUGH = np.polynomial.legendre.leggauss(2)  # through the thickness, on [−1, 1]: exact for cubics;
-# 3 points changed the peaks by at most 0.03 % (N = 20, five scenes)
+THROUGH = np.polynomial.legendre.leggauss(2)  # through the thickness, on [−1, 1]: exact for cubics
+# (docs/reduced.md: why not three)
 LAYERS = len(THROUGH[0])  # one viscous state per layer
 
 
