@@ -147,7 +147,7 @@ def step_function() -> ca.Function:
                                                   ca.SX.sym("pressure"), ca.SX.sym("h"))
     I4 = f(loc, X, H, a0, Em, Ef, q_n, p, pressure)[6]  # kinematic: q does not enter it
     q = q_n
-    for _ in range(VISCOUS_ITERATIONS):  # d(update)/dq = 1 + h x (2x − 1), x = I4 e^(−2q)
+    for _ in range(VISCOUS_ITERATIONS):  # d(update)/dq = 1 + h x (2 x − 1), x = I4 e^(−2q)
         elastic = I4 * ca.exp(-2 * q)
         q = q - (q - q_n - h * law.viscous_rate(I4, q)) / (1 + h * elastic * (2 * elastic - 1))
     residual = f(loc, X, H, a0, Em, Ef, q, p, pressure)[1]

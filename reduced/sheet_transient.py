@@ -24,7 +24,7 @@ FIRST, LARGEST, GROWTH = 0.01, 0.1, 1.05  # the step schedule in units of η̄
 
 
 def schedule(span_s: float, eta_bar_s: float) -> np.ndarray:
-    """Times after the step: η̄/100 growing by 5 % a step up to η̄/10, ending at span_s."""
+    """Times after the step: FIRST η̄ growing by GROWTH a step up to LARGEST η̄, ending at span_s."""
     times, t, h = [0.0], 0.0, FIRST * eta_bar_s
     while t < span_s * (1 - 1e-12):
         t = min(span_s, t + h)
