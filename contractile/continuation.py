@@ -9,14 +9,18 @@ says what that means for its model (a limit point, a failed run).
 The Newton iterations themselves stay with each model, because what globalises
 them differs: the full field shortens a step to a largest nodal move and halves
 it where it inverts an element, with inexact Krylov corrections and
-pseudo-transient continuation (fullfield/solver.py); the reduced rungs veto a
-trial point of infinite energy and accept only stable equilibria, checked by the
-LDLᵀ of the Hessian (reduced/steady.py).
+pseudo-transient continuation (fullfield/solver.py); the 1D rungs veto a trial
+point of infinite energy and accept only stable equilibria, checked by the LDLᵀ
+of the Hessian (reduced/steady.py); the sheet rung's tangent is not symmetric
+(its follower pressure has no potential at a free edge), so it solves with LU and
+checks the symmetric part's pivots (reduced/sheet_steady.py).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+
+import numpy as np
 
 
 @dataclass
@@ -68,3 +72,18 @@ def continuation(solve_at, u0, predict, failures: tuple, first_step: float, min_
         if done.iterations <= fast:
             step = min(max_step, step * growth)
     return u, extra, stats, tau
+
+
+def secant(first_guess=None):
+    """The predictor of contractile.continuation: the secant through the last two converged states;
+    first_guess(τ), if given, predicts the first step, and its growth from τ to the target the second
+    (no secant from the start state: a membrane's deflection grows like p^(1/3), and the straight
+    line from the flat sheet overshoots, docs/fullfield.md)."""
+    def predict(target, tau, u, previous):
+        if previous is not None and not (first_guess is not None and previous[1] == 0.0):
+            u_prev, tau_prev = previous
+            return u + (u - u_prev) * (target - tau) / (tau - tau_prev)
+        if first_guess is not None and tau > 0:  # the guess family's growth, applied to the converged state
+            return u * (np.abs(first_guess(target)).max() / np.abs(first_guess(tau)).max())
+        return u if first_guess is None else first_guess(target)
+    return predict

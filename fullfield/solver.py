@@ -1,5 +1,5 @@
-"""Newton's method with the exact tangent and a step-length safeguard, and its predictor along the
-load path of contractile.continuation (the secant through the last two converged states).
+"""Newton's method with the exact tangent and a step-length safeguard, for the load path of
+contractile.continuation.
 
 This Newton is the full field's own, not the reduced rungs': a step is shortened to a largest nodal
 move and halved where it inverts an element, and it may take inexact Krylov corrections and
@@ -106,17 +106,3 @@ def first_forcing(history: list[float], target: float) -> float:
     earlier solve's factorization (TangentSolver.across_solves): 0.1, or what reaches the target."""
     return float(min(0.1, max(1e-6, 0.5 * target / history[0])))
 
-
-def secant(first_guess=None):
-    """The predictor of contractile.continuation: the secant through the last two converged states;
-    first_guess(τ), if given, predicts the first step, and its growth from τ to the target the second
-    (no secant from the start state: a membrane's deflection grows like p^(1/3), and the straight
-    line from the flat sheet overshoots, docs/fullfield.md)."""
-    def predict(target, tau, u, previous):
-        if previous is not None and not (first_guess is not None and previous[1] == 0.0):
-            u_prev, tau_prev = previous
-            return u + (u - u_prev) * (target - tau) / (tau - tau_prev)
-        if first_guess is not None and tau > 0:  # the guess family's growth, applied to the converged state
-            return u * (np.abs(first_guess(target)).max() / np.abs(first_guess(tau)).max())
-        return u if first_guess is None else first_guess(target)
-    return predict

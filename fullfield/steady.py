@@ -14,13 +14,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from contractile.continuation import Converged, PathStats, continuation
+from contractile.continuation import Converged, PathStats, continuation, secant
 from contractile.fullfield.axisym import AXI_LEVELS, AxisymmetricSheet
 from contractile.fullfield.build import coarser_level, make_model
 from contractile.fullfield.model import SolidSheet
 from contractile.fullfield.post import peak_deflection
 from contractile.fullfield.sequence import smooth, transfer
-from contractile.fullfield.solver import NewtonFailure, newton, secant
+from contractile.fullfield.solver import NewtonFailure, newton
 from contractile.quantities import hencky_centre_deflection
 from contractile.scene import BIAS_PRESSURE_PA
 

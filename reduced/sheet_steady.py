@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse.linalg import splu
 
+from contractile.continuation import Converged, continuation, secant
 from contractile.reduced.sheet import SheetProblem, SheetRung
 from contractile.reduced.steady import NoConvergence
 
@@ -62,30 +63,26 @@ def newton(rung: SheetRung, x0, pressure_scale, field_scale, q=None, max_iter: i
 
 
 def follow(rung: SheetRung, x0, stage: str, q=None, first: float | None = None, smallest: float = SMALLEST_STEP):
-    """Continuation in τ ∈ (0, 1] of `pressure` (τ p) or `field` (√τ E, at full pressure), with a
-    secant predictor. Raises NoConvergence with `last` = (x, τ) when the step falls below `smallest`."""
+    """Continuation in τ ∈ (0, 1] of `pressure` (τ p) or `field` (√τ E, at full pressure), by
+    contractile.continuation with a secant predictor; a converged state that is not stable is
+    rejected like a failed step. Raises NoConvergence with `last` = (x, τ) when the step falls
+    below `smallest`."""
     first = (FIRST_STEP if stage == "pressure" else FIRST_FIELD_STEP) if first is None else first
-    tau, step, x, iterations = 0.0, first, np.zeros(rung.problem.size) if x0 is None else x0, 0
-    previous = None  # (x, τ) of the state before, for the secant predictor
-    while tau < 1.0:
-        target = min(1.0, tau + step)
-        loads = (target, 0.0) if stage == "pressure" else (1.0, np.sqrt(target))
-        guess = x if previous is None else x + (x - previous[0]) * (target - tau) / (tau - previous[1])
-        try:
-            x_new, its, K = newton(rung, guess, *loads, q)
-            if not is_stable(K):
-                raise NoConvergence("converged to an unstable equilibrium")
-        except NoConvergence:
-            step /= 2
-            if step < smallest:
-                stop = NoConvergence(f"the {stage} stage stopped at {tau:.4f} of its load")
-                stop.last = (x, tau)
-                raise stop from None
-            continue
-        previous, x, tau, iterations = (x, tau), x_new, target, iterations + its
-        if its <= 5:
-            step = min(2 * step, 0.5)
-    return x, iterations
+
+    def solve_at(tau, guess):
+        x, its, K = newton(rung, guess, *((tau, 0.0) if stage == "pressure" else (1.0, np.sqrt(tau))), q)
+        if not is_stable(K):
+            raise NoConvergence("converged to an unstable equilibrium")
+        return Converged(x, iterations=its)
+
+    x0 = np.zeros(rung.problem.size) if x0 is None else x0
+    x, _, stats, tau = continuation(solve_at, x0, secant(), (NoConvergence,), first_step=first, min_step=smallest,
+                                    growth=2.0)
+    if tau < 1.0:
+        stop = NoConvergence(f"the {stage} stage stopped at {tau:.4f} of its load")
+        stop.last = (x, tau)
+        raise stop
+    return x, sum(stats.iterations)
 
 
 @dataclass
