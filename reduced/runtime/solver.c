@@ -80,6 +80,7 @@ static int eval_residual(cx_core* s, const double* w, const double* b, double c,
 #define UNROLLED
 #endif
 
+#if !CX_SPARSE
 /* LU with partial pivoting inside the band; row i holds columns i-KL .. i+KL+KU. Then the
  * copies the solve reads (solver.h). */
 static int band_factor(cx_band_lu* lu) {
@@ -145,6 +146,8 @@ static void band_solve(const cx_band_lu* restrict lu, double* restrict x) {
     memcpy(x, v, sizeof(double) * CX_NW);
 }
 
+#endif
+
 /* The stage Jacobian's nonzeros at w and c (b does not enter it). Its equilibrium rows do
  * not depend on c: their z columns are the stiffness K at q held, whatever c. */
 static int jacobian(cx_core* s, const double* w, double c, const double* u, const double* theta, double* nonzeros) {
@@ -156,12 +159,21 @@ static int jacobian(cx_core* s, const double* w, double c, const double* u, cons
     return gen_jacobian(arg, res, s->scratch.iw, s->scratch.work, 0) || !all_finite(nonzeros, CX_NNZ) ? -1 : 0;
 }
 
+#if CX_SPARSE
+static void band_solve(const cx_band_lu* lu, double* x) { cx_sparse_solve(lu, x); }
+
+static int lu_of(cx_core* s, cx_band_lu* lu, const double* nonzeros) {
+    s->factorizations++;
+    return cx_sparse_factor(lu, nonzeros, 0, 0.0, CX_WEIGHT, NULL);
+}
+#else
 static int lu_of(cx_core* s, cx_band_lu* lu, const double* nonzeros) {
     s->factorizations++;
     memset(lu->a, 0, sizeof lu->a);
     for (int k = 0; k < CX_NNZ; ++k) A(lu->a, CX_JAC_ROW[k], CX_JAC_COL[k]) = nonzeros[k];
     return band_factor(lu);
 }
+#endif
 
 /* The stage Jacobian at w, LU-factored into lu. */
 static int factor_into(cx_core* s, cx_band_lu* lu, const double* w, double c, const double* u, const double* theta) {
@@ -219,6 +231,16 @@ static int move_c(cx_core* s, const double* w, double c, const double* u, const 
     return kept_lu(s);
 }
 
+#if CX_SPARSE
+/* The unpivoted LU of the symmetric part of K - sigma M (the Jacobian's nonzeros: w holds no q);
+ * 1 when every pivot is positive, as the banded ldl_of below. */
+static int ldl_of(const double* nonzeros, double sigma, cx_ldl* ldl) {
+    int positive = 0;
+    return cx_sparse_factor(ldl, nonzeros, 1, sigma, CX_WEIGHT, &positive) == 0 && positive;
+}
+
+static void ldl_solve(const cx_ldl* ldl, double* x) { cx_sparse_solve(ldl, x); }
+#else
 #define KW (CX_KB + 1)
 #define KL_(k, i, j) (k)[(i) * KW + (i) - (j)] /* L(i, j), j < i; D(i) at KL_(k, i, i) */
 
@@ -250,6 +272,7 @@ static int ldl_of(const double* nonzeros, double sigma, cx_ldl* ldl) {
         for (int m = 0; m < CX_KB; ++m) ldl->columns[j * CX_KB + m] = j + 1 + m < CX_NZ ? KL_(k, j + 1 + m, j) : 0.0;
     return 1;
 }
+#endif
 
 static double smallest_eigenvalue(cx_core* s, const cx_ldl* k, double sigma);
 
@@ -292,6 +315,7 @@ static int verify(cx_core* s, const double* w, const double* u, const double* th
 }
 
 
+#if !CX_SPARSE
 /* x := K^-1 x with K = L D L^T from ldl_of: both sweeps column by column on a copy padded
  * with KB zeros at each end, fixed-length updates with no reduction (as band_solve). */
 static void ldl_solve(const cx_ldl* restrict ldl, double* restrict x) {
@@ -308,6 +332,7 @@ static void ldl_solve(const cx_ldl* restrict ldl, double* restrict x) {
     }
     memcpy(x, v, sizeof(double) * CX_NZ);
 }
+#endif
 
 /* One Newton correction with the kept factorization: w -= J^-1 G(w); *norm = its max norm. */
 static int correct(cx_core* s, double* w, const double* b, double c, const double* u, const double* theta,

@@ -17,6 +17,11 @@
 #define CX_LDAB (2 * CX_KL + CX_KU + 1)
 #define CX_NQ1 (CX_NQ + 1) /* arrays of q sized >= 1 */
 
+#if CX_SPARSE /* the Jacobian is not narrow-banded: the fixed-pattern sparse LU (sparse.h) serves both */
+#include "sparse.h"
+typedef cx_sparse_lu cx_band_lu;
+typedef cx_sparse_lu cx_ldl; /* of the symmetric part: its pivots are D of an LDL^T */
+#else
 /* A banded LU with partial pivoting: row i of a holds columns i-KL .. i+KL+KU while it is
  * factored. The solve reads copies laid out for it (solver.c, band_solve): L's column k
  * (rows k+1 .. k+KL) and U's column k above the diagonal (rows k-KL-KU .. k-1), contiguous and
@@ -32,6 +37,7 @@ typedef struct {
 typedef struct {
     double rows[CX_NZ * (CX_KB + 1)], columns[CX_NZ * CX_KB + 1], inverse[CX_NZ];
 } cx_ldl;
+#endif
 
 /* What a host's step changes: saved as it begins, put back when it fails (cx_step, cx_advance),
  * so that a refused step leaves the state at the last accepted point. */

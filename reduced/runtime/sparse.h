@@ -1,0 +1,29 @@
+/* A fixed-pattern sparse LU without pivoting, for models whose Jacobian is not narrow-banded
+ * (the sheet rung, reduced/sheet_codegen.py). The ordering and the fill are computed once in
+ * Python and emitted into model_data.h (CX_SPARSE):
+ *   CX_SP_ORDER[k]      the original index of permuted row/column k;
+ *   CX_SP_ROW_PTR, CX_SP_COLUMN, CX_SP_DIAG: the filled pattern of the permuted matrix in CSR
+ *                       (columns ascending in each row; row i's diagonal at CX_SP_DIAG[i]);
+ *   CX_SP_POSITION[n], CX_SP_POSITION_T[n]: where Jacobian nonzero n (CX_JAC_ROW[n], CX_JAC_COL[n])
+ *                       and its transpose's entry sit in it.
+ * L (unit diagonal) and U share that storage. No allocation: the caller owns the struct. */
+#ifndef CONTRACTILE_SPARSE_H
+#define CONTRACTILE_SPARSE_H
+
+#include "model_data.h"
+
+typedef struct {
+    double value[CX_SP_NNZ];
+    double inverse[CX_NW]; /* U's diagonal inverted */
+} cx_sparse_lu;
+
+/* lu := the LU of the matrix whose nonzeros (CX_JAC_ROW/COL order) are `nonzeros`; symmetric != 0:
+ * of its symmetric part (A + A^T)/2, minus sigma weight[i] on the diagonal. Returns 0, or -1 at a
+ * zero or non-finite pivot; *positive is set to whether every pivot is > 0 (for the symmetric part:
+ * positive definite, Sylvester), when positive is not NULL. */
+int cx_sparse_factor(cx_sparse_lu* lu, const double* nonzeros, int symmetric, double sigma, const double* weight,
+                     int* positive);
+/* x := (LU)^-1 x */
+void cx_sparse_solve(const cx_sparse_lu* lu, double* x);
+
+#endif
