@@ -12,9 +12,10 @@ from pathlib import Path
 from contractile import results
 from contractile.fullfield import run as fullfield_run
 from contractile.reduced import run as reduced_run
-from contractile.reduced.ladder import DEFAULT_RUNG
 from contractile.reduced.native import NativeLimit, NativeModel, structure_of
-from contractile.reduced.run import DEFAULT_NODES, check_run, run_native
+from contractile.reduced.native_sheet import NativeSheet, sheet_structure_of
+from contractile.reduced.run import DEFAULT_NODES, SHEET_RUNG, check_run, resolve_rung, run_native
+from contractile.reduced.sheet_run import DEFAULT_RESOLUTION, check_sheet, run_sheet_native
 
 
 class OptionError(ValueError):
@@ -77,6 +78,16 @@ class CompiledModels:
             self._models[key] = model, start
         return self._models[key]
 
+    def sheet_for(self, scene, resolution: int, canonical=None) -> NativeSheet:
+        """The compiled sheet of the scene's structure (reduced.native_sheet.sheet_structure_of) at `resolution`,
+        built from `canonical` where it has that structure (one library for the sweep); every case starts
+        cold (the runtime's load path from the flat sheet), so that its numbers depend on it alone."""
+        key = ("sheet", sheet_structure_of(scene), resolution)
+        if key not in self._models:
+            same = canonical is not None and sheet_structure_of(canonical) == key[1]
+            self._models[key] = NativeSheet(canonical if same else scene, resolution)
+        return self._models[key]
+
 
 def _python_only(scene, options: dict) -> str | None:
     """Why a reduced case needs the Python path, None when the compiled path serves it."""
@@ -86,8 +97,6 @@ def _python_only(scene, options: dict) -> str | None:
         return "--past-limit (continuation beyond a limit point)"
     if options.get("orientation_average"):
         return "--orientation-average"
-    if options.get("rung") == "sheet" or (options.get("rung") is None and not scene.is_axisymmetric):
-        return "the sheet rung (its compiled path is not built yet)"
     return None
 
 
@@ -98,13 +107,19 @@ def run_case_compiled(scene, out_dir: Path, options: dict, models: CompiledModel
     path's continuation gives; a parameter outside the compiled model's range), on the Python
     path. Returns run_case's triple and {"path": "compiled"|"python", "why": the reason for Python}."""
     options = model_options("reduced", options)
-    rung, nodes = options.get("rung", DEFAULT_RUNG), options.get("nodes", DEFAULT_NODES)
+    rung = resolve_rung(scene, options.get("rung"))
     why = _python_only(scene, options)
     if why is None:
-        check_run(scene, rung, nodes)  # bad input is the same error on either path
         try:
-            model, start = models.for_scene(scene, rung, nodes, canonical=canonical)
-            result = run_native(scene, model, initial=start)
+            if rung == SHEET_RUNG:
+                resolution = options.get("nodes", DEFAULT_RESOLUTION[scene.geometry.shape])
+                check_sheet(scene, resolution)  # bad input is the same error on either path
+                result = run_sheet_native(scene, models.sheet_for(scene, resolution, canonical=canonical))
+            else:
+                nodes = options.get("nodes", DEFAULT_NODES)
+                check_run(scene, rung, nodes)
+                model, start = models.for_scene(scene, rung, nodes, canonical=canonical)
+                result = run_native(scene, model, initial=start)
         except NativeLimit as stop:
             why = f"the compiled path stopped ({stop}); the Python path locates the limit point"
         except results.SceneNotModelled:

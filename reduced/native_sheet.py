@@ -39,8 +39,19 @@ FNEQ = [p.name for p in SHEET_PARAMETERS].index("mu_fneq_ratio")
 RUNTIME_FILES = ("solver.c", "solver.h", "cx_model.h", "sparse.c", "sparse.h")
 
 
+def sheet_structure_of(scene) -> tuple:
+    """What the generated C bakes in besides the resolution: the outline's shape and aspect (the mesh, in
+    units of L), the fibers, the zones' regions, the field mode, ε0 and κ̄ (law_vector_of). Material,
+    L, H, the pressure and the zones' fields are θ and u."""
+    g, m = scene.geometry, scene.material
+    return (g.shape, g.half_width_m / g.half_length_m, scene.fibers, tuple(z.region for z in scene.zones),
+            scene.load.field_mode, m.eps0_F_per_m, m.as_dict().get("kappa_ratio"))
+
+
 def sheet_source_key(scene, resolution: int) -> str:
-    """What decides the generated C: the resolution, what generate_sheet reads of the scene and code_version."""
+    """What decides the generated C, without generating it: the resolution, what generate_sheet reads of
+    the scene (its name, geometry, material, fibers, load and zones; the defaults of θ and u among
+    them) and code_version."""
     read = (scene.name, scene.geometry, sorted(scene.material_spec.items()), scene.fibers, scene.load, scene.zones)
     return repr(("sheet", resolution, read, code_version()))
 
@@ -77,13 +88,21 @@ class NativeSheet:
         values = np.ascontiguousarray(values, dtype=float)
         return (ctypes.c_double * len(values))(*values)
 
+    def problem_for(self, scene) -> SheetProblem:
+        """The SheetProblem of a scene of this model's structure (its own geometry, material and loads)."""
+        self._check(scene)
+        return SheetProblem.from_scene(scene, self.resolution, relaxed=True)
+
+    def _check(self, scene) -> None:
+        if sheet_structure_of(scene) != sheet_structure_of(self.scene):
+            raise ValueError(f"scene {scene.name!r} has another structure (outline, fibers, zones, field mode, ε0) "
+                             f"than {self.scene.name!r}, for which this sheet was compiled: build a NativeSheet for it")
+
     def steady(self, scene=None) -> np.ndarray:
         """The relaxed steady state under the scene's loads (μ̄_fneq = 0): SheetRung's free unknowns."""
         scene = self.scene if scene is None else scene
+        self._check(scene)
         theta, u = sheet_theta_of(scene), sheet_inputs_of(scene)
-        if len(u) != len(sheet_inputs_of(self.scene)):
-            raise ValueError(f"scene {scene.name!r} has other zones than {self.scene.name!r}, for which this sheet "
-                             "was compiled")
         for value, parameter in zip(theta, SHEET_PARAMETERS):
             if not parameter.minimum <= value <= parameter.maximum:
                 raise ValueError(f"{parameter.name} = {value:g} {parameter.unit} is outside the compiled model's range")

@@ -92,15 +92,15 @@ def _element_kinematics(loc, X, H):
             "area": area}
 
 
-@lru_cache(maxsize=1)
-def element_function() -> ca.Function:
-    """One element from its local unknowns loc (15: u, a, b per corner), reference corners X (6), H,
-    a0 (2), Em, Ef, q (one per layer), p (7) and the pressure: energy, residual r = ∂E/∂loc − f_p,
-    its Jacobian ∂r/∂loc (225, column-major), the volume under its mid-surface, the mid-surface
-    C2 and S2 (3 each), the layers' I4 and the centroid's λ3."""
-    loc, X, H, a0, Em, Ef, q, p, pressure = (ca.SX.sym("loc", 15), ca.SX.sym("X", 6), ca.SX.sym("H"), ca.SX.sym("a0", 2),
-                                             ca.SX.sym("Em"), ca.SX.sym("Ef"), ca.SX.sym("q", LAYERS),
-                                             ca.SX.sym("p", len(law.PARAMETER_NAMES)), ca.SX.sym("pressure"))
+def element_symbols() -> list:
+    """element_function's inputs: loc (15), X (6), H, a0 (2), Em, Ef, q (one per layer), p (7), pressure."""
+    return [ca.SX.sym("loc", 15), ca.SX.sym("X", 6), ca.SX.sym("H"), ca.SX.sym("a0", 2), ca.SX.sym("Em"),
+            ca.SX.sym("Ef"), ca.SX.sym("q", LAYERS), ca.SX.sym("p", len(law.PARAMETER_NAMES)), ca.SX.sym("pressure")]
+
+
+def energy_and_load(loc, X, H, a0, Em, Ef, q, p, pressure):
+    """The element's energy E (the layers' law energy) and the follower pressure's generalized force
+    on loc (its residual is ∂E/∂loc − load), and its kinematics."""
     k = _element_kinematics(loc, X, H)
     a0_3d, normal = ca.vertcat(a0, 0), ca.DM([0, 0, 1])
     energy = k["area"] * H * sum(w / 2 * law.isochoric_energy(F, a0_3d, normal, q[t], Em, Ef, p)
@@ -109,6 +109,18 @@ def element_function() -> ca.Function:
     bottom = [k["x"][i] - half * k["d_nodes"][i] for i in range(3)]
     force = pressure * ca.cross(bottom[1] - bottom[0], bottom[2] - bottom[0]) / 6  # p n a / 3 per corner
     load = ca.jacobian(ca.vertcat(*bottom), loc).T @ ca.vertcat(force, force, force)
+    return energy, load, k
+
+
+@lru_cache(maxsize=1)
+def element_function() -> ca.Function:
+    """One element from its local unknowns loc (15: u, a, b per corner), reference corners X (6), H,
+    a0 (2), Em, Ef, q (one per layer), p (7) and the pressure: energy, residual r = ∂E/∂loc − f_p,
+    its Jacobian ∂r/∂loc (225, column-major), the volume under its mid-surface, the mid-surface
+    C2 and S2 (3 each), the layers' I4 and the centroid's λ3."""
+    loc, X, H, a0, Em, Ef, q, p, pressure = element_symbols()
+    energy, load, k = energy_and_load(loc, X, H, a0, Em, Ef, q, p, pressure)
+    a0_3d = ca.vertcat(a0, 0)
     residual = ca.gradient(energy, loc) - load
     x = k["x"]
     projected = ((x[1][0] - x[0][0]) * (x[2][1] - x[0][1]) - (x[1][1] - x[0][1]) * (x[2][0] - x[0][0])) / 2

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import heapq
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, lru_cache
 from pathlib import Path
 
 import casadi as ca
@@ -34,7 +34,15 @@ from contractile import law
 from contractile.csource import c_array, generate_c
 from contractile.reduced.codegen import PARAMETERS, Parameter, law_vector_of
 from contractile.reduced.membrane import smallest_principal
-from contractile.reduced.sheet import LAYERS, NODE_DOFS, SheetProblem, SheetRung, element_function
+from contractile.reduced.sheet import (
+    LAYERS,
+    NODE_DOFS,
+    SheetProblem,
+    SheetRung,
+    element_function,
+    element_symbols,
+    energy_and_load,
+)
 from contractile.regions import region_mask
 
 HALF_LENGTH = Parameter("half_length", "m", "mm", "the disc's radius or the rectangle's half-length (the mesh scales "
@@ -182,6 +190,29 @@ class SheetModel:
 START_FRACTION = 1e-3  # the load path's start: the flat sheet at 1e-3 of the pressure (the plate regime)
 
 
+@lru_cache(maxsize=1)
+def element_parts() -> dict[str, ca.Function]:
+    """reduced/sheet.py's element as the three Functions the C calls, each with only what it needs and
+    its common subexpressions shared: the residual ∂E/∂loc − f_p; its Jacobian as E's Hessian (CasADi's
+    symmetric forward-over-reverse, 21k instructions where the residual's Jacobian takes 53k) minus
+    the load's Jacobian, column-major; and the outputs (volume, C2, S2)."""
+    symbols = element_symbols()
+    energy, load, _ = energy_and_load(*symbols)
+    loc = symbols[0]
+    jacobian = ca.reshape(ca.densify(ca.hessian(energy, loc)[0] - ca.jacobian(load, loc)), 225, 1)
+    element = element_function()
+    outputs = element.call(symbols)
+    names, inputs = element.name_out(), element.name_in()
+
+    def function(name, expressions, out_names):
+        return ca.Function(name, symbols, ca.cse(expressions), inputs, out_names)
+
+    return {"residual": function("sheet_element_residual", [ca.gradient(energy, loc) - load], ["residual"]),
+            "jacobian": function("sheet_element_jacobian", [jacobian], ["jacobian"]),
+            "outputs": function("sheet_element_outputs", [outputs[names.index(k)] for k in ("volume", "C2", "S2")],
+                                ["volume", "C2", "S2"])}
+
+
 def _scatter(index_rows, index_cols, shape) -> ca.DM:
     return ca.DM(ca.Sparsity.triplet(shape[0], shape[1], [int(v) for v in index_rows], [int(v) for v in index_cols]),
                  1.0)
@@ -219,18 +250,11 @@ def generate_sheet(scene, resolution: int) -> SheetModel:
     Em, Ef = ca.mtimes(Em_sel, u).T, ca.mtimes(Ef_sel, u).T
     q = ca.DM.zeros(LAYERS)
 
-    element = element_function()
-    symbols = element.sx_in()
-    parts = element.call(symbols)
-    names_out = element.name_out()
-
-    def element_part(name, *outputs):
-        return ca.Function(name, symbols, [parts[names_out.index(o)] for o in outputs], element.name_in(), list(outputs))
-
+    parts = element_parts()
     args = [loc, X, H, a0, Em, Ef, q, p_law, u[0]]
-    residual_all = element_part("sheet_element_residual", "residual").map(m)(*args)
-    jacobian_all = element_part("sheet_element_jacobian", "jacobian").map(m)(*args)
-    volume_all, C_all, S_all = element_part("sheet_element_outputs", "volume", "C2", "S2").map(m)(*args)
+    residual_all = parts["residual"].map(m)(*args)
+    jacobian_all = parts["jacobian"].map(m)(*args)
+    volume_all, C_all, S_all = parts["outputs"].map(m)(*args)
 
     # residual: sum over element entries into the free unknowns
     sum_r = _scatter(flat[kept], kept, (n, 15 * m))

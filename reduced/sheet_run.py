@@ -20,6 +20,7 @@ import time
 import numpy as np
 
 from contractile import checked_range, quantities
+from contractile.reduced.native_sheet import NativeSheet
 from contractile.reduced.sheet import SheetProblem, SheetRung
 from contractile.reduced.sheet_steady import NoConvergence, SheetState, follow
 from contractile.reduced.sheet_transient import step_response
@@ -106,8 +107,26 @@ def run_sheet(scene, resolution: int | None = None) -> dict:
             iterations += more
     except NoConvergence as stop:
         raise _limit(scene, rung, stage, stop) from None
-    state = SheetState(rung, x, iterations)
-    result = {"scene": scene.name, "model": "reduced", **sheet_quantities(state)}
+    return _steady_result(scene, rung, resolution, x, start, {"newton_iterations": iterations})
+
+
+def run_sheet_native(scene, native: NativeSheet) -> dict:
+    """The steady result of run_sheet from the compiled path (reduced/native_sheet.py, built for the
+    scene's structure and resolution): the same quantities from the state the runtime reaches. A
+    limit point on its load path raises NativeLimit (run_sheet locates it)."""
+    check_sheet(scene, native.resolution)
+    if not scene.protocol.steady:
+        raise SceneNotModelled("run_sheet_native solves the steady state; the time protocol runs on run_sheet")
+    start = time.perf_counter()
+    x = native.steady(scene)
+    counts = native.counters()
+    return _steady_result(scene, SheetRung(native.problem_for(scene)), native.resolution, x, start,
+                          {"path": "compiled", "factorizations": counts["factorizations"],
+                           "residuals": counts["residuals"], "jacobians": counts["jacobians"]})
+
+
+def _steady_result(scene, rung: SheetRung, resolution: int, x, start: float, solver: dict) -> dict:
+    result = {"scene": scene.name, "model": "reduced", **sheet_quantities(SheetState(rung, x, 0))}
     mesh = rung.problem.mesh
     result.update({
         "warnings": _warnings(scene, result),
@@ -116,8 +135,7 @@ def run_sheet(scene, resolution: int | None = None) -> dict:
         "size": {"count": rung.problem.size, "unit": "states"},
         "versions": versions(),
         "solver": {"rung": "sheet", "nodes": resolution, "mesh": {"part": mesh.part, "nodes": len(mesh.nodes),
-                                                                  "triangles": len(mesh.triangles)},
-                   "newton_iterations": iterations},
+                                                                  "triangles": len(mesh.triangles)}, **solver},
     })
     return result
 
