@@ -194,8 +194,8 @@ START_FRACTION = 1e-3  # the load path's start: the flat sheet at 1e-3 of the pr
 def element_parts() -> dict[str, ca.Function]:
     """reduced/sheet.py's element as the three Functions the C calls, each with only what it needs and
     its common subexpressions shared: the residual ∂E/∂loc − f_p; its Jacobian as E's Hessian (CasADi's
-    symmetric forward-over-reverse, 21k instructions where the residual's Jacobian takes 53k) minus
-    the load's Jacobian, column-major; and the outputs (volume, C2, S2)."""
+    symmetric forward-over-reverse, fewer instructions than the residual's Jacobian: docs/reduced.md)
+    minus the load's Jacobian, column-major; and the outputs (volume, C2, S2)."""
     symbols = element_symbols()
     energy, load, _ = energy_and_load(*symbols)
     loc = symbols[0]
