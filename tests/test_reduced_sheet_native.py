@@ -9,6 +9,7 @@ from scipy.sparse import csc_matrix
 from scipy.sparse import random as sparse_random
 from scipy.sparse.linalg import splu
 
+from contractile.app.run_case import CompiledModels, run_case, run_case_compiled
 from contractile.reduced.native_sheet import NativeSheet
 from contractile.reduced.sheet import NODE_DOFS, SheetRung
 from contractile.reduced.sheet_codegen import generate_sheet, sparse_pattern
@@ -76,3 +77,18 @@ def test_the_compiled_steady_state_is_the_python_paths(name, resolution):
     outputs = compiled.outputs()
     assert outputs["peak_deflection"] == pytest.approx(python[w][i], rel=1e-12)
     assert outputs["pullin_margin"] > 0
+
+
+@pytest.mark.consistency
+@pytest.mark.slow
+def test_a_sweeps_sheet_case_runs_compiled_with_the_python_paths_quantities(tmp_path):
+    """app/run_case.py: a non-axisymmetric scene's case takes the compiled sheet; its result.json has the
+    Python path's peak, peak position, volume and slope at the centre to 1e-8."""
+    scene = load_scene("circle-zones-a")
+    kind, _, compiled, path = run_case_compiled(scene, tmp_path / "c", {"nodes": 10}, CompiledModels())
+    assert kind == "result" and path == {"path": "compiled"} and compiled["solver"]["path"] == "compiled"
+    _, _, python = run_case("reduced", scene, tmp_path / "p", {"nodes": 10})
+    for key in ("peak_deflection_m", "volume_m3", "slope_center"):
+        assert compiled[key] == pytest.approx(python[key], rel=1e-8, abs=1e-14)
+    for axis in ("x", "y"):
+        assert compiled["peak_position_m"][axis] == pytest.approx(python["peak_position_m"][axis], abs=1e-10)
