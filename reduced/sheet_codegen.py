@@ -82,6 +82,9 @@ def element_zones(scene, problem: SheetProblem) -> np.ndarray:
     return zone
 
 
+GROUP_MAX = NODE_DOFS  # rows factored together (reduced/runtime/sparse.c)
+
+
 @dataclass
 class SparsePattern:
     """The fixed-pattern LU of an n × n matrix whose sparsity is structurally symmetric: order[k] is
@@ -95,6 +98,18 @@ class SparsePattern:
     diag: np.ndarray
     position: np.ndarray
     position_t: np.ndarray
+
+    @property
+    def groups(self) -> np.ndarray:
+        """The first row of each run of consecutive rows with the same pattern (at most GROUP_MAX rows; a
+        node's unknowns, which the minimum degree numbers together), and n at the end."""
+        starts = [0]
+        for i in range(1, len(self.diag)):
+            same = np.array_equal(self.columns[self.row_ptr[i - 1]:self.row_ptr[i]],
+                                  self.columns[self.row_ptr[i]:self.row_ptr[i + 1]])
+            if not same or i - starts[-1] >= GROUP_MAX:
+                starts.append(i)
+        return np.array(starts + [len(self.diag)])
 
     @property
     def fill(self) -> int:
@@ -341,6 +356,8 @@ def write_sheet_sources(model: SheetModel, directory) -> list[str]:
         c_array("int", "CX_SP_ORDER", sp.order), c_array("int", "CX_SP_ROW_PTR", sp.row_ptr),
         c_array("int", "CX_SP_COLUMN", sp.columns), c_array("int", "CX_SP_DIAG", sp.diag),
         c_array("int", "CX_SP_POSITION", sp.position), c_array("int", "CX_SP_POSITION_T", sp.position_t),
+        f"#define CX_SP_GROUPS {len(sp.groups) - 1}", f"#define CX_SP_GROUP_MAX {GROUP_MAX}",
+        c_array("int", "CX_SP_GROUP", sp.groups),
         c_array("double", "CX_THETA_DEFAULT", model.theta_default),
         c_array("double", "CX_THETA_MIN", [p.minimum for p in model.parameters]),
         c_array("double", "CX_THETA_MAX", [p.maximum for p in model.parameters]),

@@ -5,7 +5,9 @@
  *   CX_SP_ROW_PTR, CX_SP_COLUMN, CX_SP_DIAG: the filled pattern of the permuted matrix in CSR
  *                       (columns ascending in each row; row i's diagonal at CX_SP_DIAG[i]);
  *   CX_SP_POSITION[n], CX_SP_POSITION_T[n]: where Jacobian nonzero n (CX_JAC_ROW[n], CX_JAC_COL[n])
- *                       and its transpose's entry sit in it.
+ *                       and its transpose's entry sit in it;
+ *   CX_SP_GROUP[g]      the first row of group g of consecutive rows with the same pattern (CX_SP_GROUPS
+ *                       of them, at most CX_SP_GROUP_MAX rows each; CX_SP_GROUP[CX_SP_GROUPS] = CX_NW).
  * L (unit diagonal) and U share that storage. No allocation: the caller owns the struct. */
 #ifndef CONTRACTILE_SPARSE_H
 #define CONTRACTILE_SPARSE_H
@@ -15,6 +17,7 @@
 typedef struct {
     double value[CX_SP_NNZ];
     double inverse[CX_NW]; /* U's diagonal inverted */
+    double dense[CX_NW * CX_SP_GROUP_MAX]; /* a group of rows while it is factored, zero between */
 } cx_sparse_lu;
 
 /* lu := the LU of the matrix whose nonzeros (CX_JAC_ROW/COL order) are `nonzeros`; symmetric != 0:
