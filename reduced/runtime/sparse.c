@@ -41,13 +41,13 @@ int cx_sparse_factor(cx_sparse_lu* lu, const double* nonzeros, int symmetric, do
         }
         for (int p = 0; p < diag - begin; ++p) { /* the columns k before the group: U's row k, done */
             const int k = columns[p];
-            double l[S];
+            double l[S] = {0.0}; /* the rows past the group's size stay zero: the update's length is fixed */
             for (int r = 0; r < size; ++r) l[r] = dense[k * S + r] *= lu->inverse[k];
             const int last = CX_SP_ROW_PTR[k + 1];
             for (int q = CX_SP_DIAG[k] + 1; q < last; ++q) {
                 double* restrict d = dense + CX_SP_COLUMN[q] * S;
                 const double u = v[q];
-                for (int r = 0; r < size; ++r) d[r] -= l[r] * u;
+                for (int r = 0; r < S; ++r) d[r] -= l[r] * u;
             }
         }
         for (int j = 0; j < size; ++j) { /* inside the group: row j is U's row first + j */
