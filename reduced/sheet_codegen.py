@@ -21,7 +21,7 @@ whose ordering and fill are computed here (sparse_pattern).
 from __future__ import annotations
 
 import heapq
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property, lru_cache
 from pathlib import Path
 
@@ -191,8 +191,7 @@ class SheetModel:
     start_pressure: float
     true_mode: bool
     parameters: tuple = SHEET_PARAMETERS
-    n_w: int = 0
-    sparse: SparsePattern | None = field(default=None, repr=False)
+    n_w: int = 0  # the free unknowns
 
     def function(self, name: str) -> ca.Function:
         return next(f for f in self.functions if f.name() == name)
@@ -229,6 +228,7 @@ def element_parts() -> dict[str, ca.Function]:
 
 
 def _scatter(index_rows, index_cols, shape) -> ca.DM:
+    """The 0/1 matrix of `shape` with ones at (index_rows[k], index_cols[k]): a gather or a summing scatter."""
     return ca.DM(ca.Sparsity.triplet(shape[0], shape[1], [int(v) for v in index_rows], [int(v) for v in index_cols]),
                  1.0)
 
@@ -250,8 +250,8 @@ def generate_sheet(scene, resolution: int) -> SheetModel:
     is_position = (problem.free % NODE_DOFS) < 3
     scale = ca.DM(is_position.astype(float)) * L + ca.DM((~is_position).astype(float))
     x = w * scale
-    # the element unknowns: free unknown k of node dof f is x[k]; held ones are 0
-    dofs = rung._dofs  # (m, 15) global unknowns of each element
+    # the element unknowns: their free unknown's x, 0 where held
+    dofs = rung._dofs  # (m, 15) global unknowns of each element (SheetRung's own tables)
     select = rung._select  # global -> free index, −1 held
     flat = select[dofs.ravel()]
     kept = np.nonzero(flat >= 0)[0]
