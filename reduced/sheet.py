@@ -100,7 +100,7 @@ def element_symbols() -> list:
 
 def energy_and_load(loc, X, H, a0, Em, Ef, q, p, pressure):
     """The element's energy E (the layers' law energy) and the follower pressure's generalized force
-    on loc (its residual is ∂E/∂loc − load), and its kinematics."""
+    on loc (its residual is ∂E/∂loc − load), and its kinematics with the bottom face's corners (9)."""
     k = _element_kinematics(loc, X, H)
     a0_3d, normal = ca.vertcat(a0, 0), ca.DM([0, 0, 1])
     energy = k["area"] * H * sum(w / 2 * law.isochoric_energy(F, a0_3d, normal, q[t], Em, Ef, p)
@@ -109,7 +109,7 @@ def energy_and_load(loc, X, H, a0, Em, Ef, q, p, pressure):
     bottom = [k["x"][i] - half * k["d_nodes"][i] for i in range(3)]
     force = pressure * ca.cross(bottom[1] - bottom[0], bottom[2] - bottom[0]) / 6  # p n a / 3 per corner
     load = ca.jacobian(ca.vertcat(*bottom), loc).T @ ca.vertcat(force, force, force)
-    return energy, load, k
+    return energy, load, {**k, "bottom": ca.vertcat(*bottom)}
 
 
 @lru_cache(maxsize=1)

@@ -204,6 +204,18 @@ class SheetModel:
 START_FRACTION = 1e-3  # the load path's start: the flat sheet at 1e-3 of the pressure (the plate regime)
 
 
+def _load_jacobian(bottom, loc, pressure):
+    """∂f/∂loc of the pressure's force f = Bᵀ F(b), b = bottom(loc) the bottom face's corners, B = ∂b/∂loc,
+    F(b) = p n a / 3 per corner: the Hessian of b·F̄ with F̄ held, then F̄ = F(b), plus Bᵀ (∂F/∂b) B
+    (the same as CasADi's Jacobian of f to round-off, in fewer instructions)."""
+    b, held = ca.SX.sym("b", 9), ca.SX.sym("F", 9)
+    corner = pressure * ca.cross(b[3:6] - b[0:3], b[6:9] - b[0:3]) / 6
+    F = ca.vertcat(corner, corner, corner)
+    B = ca.jacobian(bottom, loc)
+    curvature = ca.substitute(ca.hessian(ca.dot(bottom, held), loc)[0], held, ca.substitute(F, b, bottom))
+    return curvature + B.T @ ca.substitute(ca.jacobian(F, b), b, bottom) @ B
+
+
 @lru_cache(maxsize=1)
 def element_parts() -> dict[str, ca.Function]:
     """reduced/sheet.py's element as the three Functions the C calls, each with only what it needs and
@@ -211,9 +223,10 @@ def element_parts() -> dict[str, ca.Function]:
     symmetric forward-over-reverse, fewer instructions than the residual's Jacobian: docs/reduced.md)
     minus the load's Jacobian, column-major; and the outputs (volume, C2, S2)."""
     symbols = element_symbols()
-    energy, load, _ = energy_and_load(*symbols)
+    energy, load, kinematics = energy_and_load(*symbols)
     loc = symbols[0]
-    jacobian = ca.reshape(ca.densify(ca.hessian(energy, loc)[0] - ca.jacobian(load, loc)), 225, 1)
+    jacobian = ca.reshape(ca.densify(ca.hessian(energy, loc)[0] - _load_jacobian(kinematics["bottom"], loc,
+                                                                                 symbols[8])), 225, 1)
     element = element_function()
     outputs = element.call(symbols)
     names, inputs = element.name_out(), element.name_in()
