@@ -89,7 +89,8 @@ def sine_at_1ms(path, repeats: int) -> dict:
     keys = ("mean_step_s", "median_step_s", "p99_step_s", "worst_step_s", "wall_step_s", "median_read_s")
     figures = {key[:-2] + "_us": r[key] * 1e6 for key in keys}
     return {**figures, "p99_over_median": r["p99_step_s"] / r["median_step_s"],
-            "worst_over_median": r["worst_step_s"] / r["median_step_s"], "state_bytes": int(r["state_bytes"])}
+            "worst_over_median": r["worst_step_s"] / r["median_step_s"], "worst_at_s": r["worst_at_s"],
+            "state_bytes": int(r["state_bytes"])}
 
 
 def loop_table(before: dict, after: dict) -> None:
