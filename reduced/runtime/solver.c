@@ -124,32 +124,9 @@ static int band_factor(cx_band_lu* lu) {
     return 0;
 }
 
-/* v[0 .. n) -= a[0 .. n) * x, n fixed: in pairs where the compiler has vector types (GCC, Clang),
- * each lane the same multiply and subtract as the scalar loop, so the same numbers. */
-#if defined(__GNUC__)
-typedef double cx_pair __attribute__((vector_size(16)));
-#define AXPY(v, a, x, n)                                                        \
-    do {                                                                        \
-        const cx_pair x2_ = {(x), (x)};                                         \
-        UNROLLED for (int m_ = 0; m_ + 1 < (n); m_ += 2) {                      \
-            cx_pair a2_, v2_;                                                   \
-            memcpy(&a2_, (a) + m_, sizeof a2_);                                 \
-            memcpy(&v2_, (v) + m_, sizeof v2_);                                 \
-            v2_ -= a2_ * x2_;                                                   \
-            memcpy((v) + m_, &v2_, sizeof v2_);                                 \
-        }                                                                       \
-        if ((n) % 2) (v)[(n) - 1] -= (a)[(n) - 1] * (x);                        \
-    } while (0)
-#else
-#define AXPY(v, a, x, n)                                          \
-    do {                                                          \
-        for (int m_ = 0; m_ < (n); ++m_) (v)[m_] -= (a)[m_] * (x); \
-    } while (0)
-#endif
-
 /* x := (LU)^-1 x, column by column in both sweeps, in a copy padded with zeros (KW before, KL
  * after): every column's update has the band's fixed length and no reduction, so that the
- * compiler unrolls it. */
+ * compiler unrolls and vectorizes it. */
 static void band_solve(const cx_band_lu* restrict lu, double* restrict x) {
     double y[CX_KW + CX_NW + CX_KL] = {0.0}, *restrict v = y + CX_KW;
     memcpy(v, x, sizeof(double) * CX_NW);
@@ -158,12 +135,12 @@ static void band_solve(const cx_band_lu* restrict lu, double* restrict x) {
         const double vk = v[p], *restrict l = lu->lower + k * CX_KL;
         v[p] = v[k];
         v[k] = vk;
-        AXPY(v + k + 1, l, vk, CX_KL);
+        UNROLLED for (int i = 0; i < CX_KL; ++i) v[k + 1 + i] -= l[i] * vk;
     }
     for (int k = CX_NW - 1; k >= 0; --k) {
         const double vk = v[k] * lu->inverse[k], *restrict u = lu->upper + k * CX_KW;
         v[k] = vk;
-        AXPY(v + k - CX_KW, u, vk, CX_KW);
+        UNROLLED for (int m = 0; m < CX_KW; ++m) v[k - CX_KW + m] -= u[m] * vk;
     }
     memcpy(x, v, sizeof(double) * CX_NW);
 }
