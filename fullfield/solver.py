@@ -1,5 +1,5 @@
-"""Newton's method with the exact tangent and a step-length safeguard, and its predictor along the
-load path of contractile.continuation (the secant through the last two converged states).
+"""Newton's method with the exact tangent and a step-length safeguard, for the load path of
+contractile.continuation.
 
 This Newton is the full field's own, not the reduced rungs': a step is shortened to a largest nodal
 move and halved where it inverts an element, and it may take inexact Krylov corrections and
@@ -65,8 +65,10 @@ def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, 
             K = K + (shift * history[-1] / history[0]) * sp.diags(np.abs(K.diagonal()), format="csr")
         if tangent is None:
             du = -linear_solve(K, R, symmetric=symmetric)
+        elif len(history) == 1:  # a new solve: the last one's factorization only where the tangent keeps it across solves
+            du = -tangent.solve(K, R, first_forcing(history, rtol * force_scale) if tangent.across_solves else None)
         else:
-            du = -tangent.solve(K, R, None if len(history) == 1 else forcing(history, rtol * force_scale))
+            du = -tangent.solve(K, R, forcing(history, rtol * force_scale))
         if not np.all(np.isfinite(du)):
             raise NewtonFailure("the tangent is singular")
         if np.abs(du).max() <= utol * max_move and history[-1] <= floor_rtol * force_scale:
@@ -99,16 +101,8 @@ def forcing(history: list[float], target: float) -> float:
     return float(min(0.1, max(0.9 * contraction**2, 0.5 * target / history[-1])))
 
 
-def secant(first_guess=None):
-    """The predictor of contractile.continuation: the secant through the last two converged states;
-    first_guess(τ), if given, predicts the first step, and its growth from τ to the target the second
-    (no secant from the start state: a membrane's deflection grows like p^(1/3), and the straight
-    line from the flat sheet overshoots, docs/fullfield.md)."""
-    def predict(target, tau, u, previous):
-        if previous is not None and not (first_guess is not None and previous[1] == 0.0):
-            u_prev, tau_prev = previous
-            return u + (u - u_prev) * (target - tau) / (tau - tau_prev)
-        if first_guess is not None and tau > 0:  # the guess family's growth, applied to the converged state
-            return u * (np.abs(first_guess(target)).max() / np.abs(first_guess(tau)).max())
-        return u if first_guess is None else first_guess(target)
-    return predict
+def first_forcing(history: list[float], target: float) -> float:
+    """The relative accuracy of a solve's first correction when it is preconditioned with an
+    earlier solve's factorization (TangentSolver.across_solves): 0.1, or what reaches the target."""
+    return float(min(0.1, max(1e-6, 0.5 * target / history[0])))
+

@@ -41,6 +41,8 @@ FIRST_STEP, GROWTH, LARGEST_STEP, SMALLEST_STEP = 2e-2, 1.1, 0.2, 1e-6
 # Relaxed: no ln λv moved by more than this in a step (at a step ≥ η̄/200 the branch's elastic log
 # strain is then below 4e-7); from there the steps grow by RELAXED_GROWTH with no cap.
 RELAXED_DQ, RELAXED_GROWTH = 1e-9, 2.0
+# The error-sized steps (solve_transient's tolerance): the controller's safety factor and bounds
+SAFETY, STEP_SHRINK, STEP_GROWTH = 0.9, 0.2, 2.0
 
 
 class TimeStepFailure(RuntimeError):
@@ -57,35 +59,35 @@ class Transient:
     q_final: np.ndarray | None = None
     u_relaxed: np.ndarray | None = None  # the fully relaxed state under the new loads
     metrics: dict = field(default_factory=dict)
-    newton_iterations: int = 0
+    newton_iterations: int = 0  # the rejected steps' included
     time_steps: int = 0
+    rejected_steps: int = 0  # by the embedded error estimate (tolerance)
+    factorizations: int = 0  # of the stages' tangents
 
 
 def _peak(model, u_free: np.ndarray) -> float:
     return peak_deflection(model, model.full(u_free).reshape(-1, 3))
 
 
-def step_crossing(t: np.ndarray, fraction: np.ndarray, level: float) -> float:
-    """The first time the response reaches `level`, from the quadratic through the samples
-    i − 2, i − 1, i (i: the first sample at or past the level; 0, 1, 2 when i = 1). Linear
-    interpolation would add an error of O(Δt²) whose constant jumps with where the crossing
-    falls between samples, which hides the integrator's order in a time study; the quadratic's
-    is O(Δt³)."""
-    i = int(np.argmax(fraction >= level))
-    n = max(i - 2, 0)
-    ts, fs = t[n:n + 3] - t[i - 1], fraction[n:n + 3] - level
-    hi = t[i] - t[i - 1]
-    roots = np.roots(np.polyfit(ts, fs, 2)).astype(complex)
-    inside = [r.real for r in roots if abs(r.imag) <= 1e-12 * hi and -1e-12 * hi <= r.real <= hi * (1 + 1e-12)]
-    if not inside:  # rounding at a sample: the linear interpolation's answer
-        return float(t[i - 1] + (level - fraction[i - 1]) / (fraction[i] - fraction[i - 1]) * hi)
-    return float(t[i - 1] + min(inside))
+def next_step(dt_eta: float, error: float, tolerance: float) -> float:
+    """The step after one whose embedded estimate was `error` (sdirk2.step_estimated): the estimate
+    is O(h²), so h (tolerance/error)^(1/2), with a safety factor, between STEP_SHRINK and STEP_GROWTH
+    times the last step."""
+    if error == 0.0:
+        return dt_eta * STEP_GROWTH
+    return dt_eta * min(STEP_GROWTH, max(STEP_SHRINK, SAFETY * (tolerance / error) ** 0.5))
 
 
 def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every: int = 10, first_step: float = FIRST_STEP,
-                    largest_step: float = LARGEST_STEP, growth: float = GROWTH, refinement: int = 0) -> Transient:
+                    largest_step: float = LARGEST_STEP, growth: float = GROWTH, refinement: int = 0,
+                    tolerance: float | None = None, keep_factorization: bool = False) -> Transient:
     """progress(t) is called after every time step; steps in units of η̄. refinement=k halves
-    every step of the schedule k times (k < 0 doubles them): the time study's levels."""
+    every step of the schedule k times (k < 0 doubles them): the time study's levels.
+    tolerance: size the steps instead by SDIRK2's embedded estimate (largest |Δ ln λv| of the
+    first-order solution's local error), from first_step, rejecting a step above it
+    (next_step); the fixed schedule's growth and cap are then not used. keep_factorization: each
+    stage's Newton solve starts from the last stage's factorization as a Krylov preconditioner
+    (linsolve.TangentSolver across_solves), factoring anew only where that does not converge."""
     first_step, largest_step, growth = first_step / 2**refinement, largest_step / 2**refinement, growth ** (0.5**refinement)
     protocol = scene.protocol
     model = make_model(scene, level, relaxed=False)
@@ -106,7 +108,8 @@ def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every:
     pressure, relaxed = scene.load.pressure_Pa, False
     trail = [(t, u)]  # the last converged states (t, u): the predictor's points
     symmetric = options["symmetric"] and not model.viscous(False)  # q(F̄) breaks the symmetry
-    stage_options = {**options, "symmetric": symmetric, "tangent": TangentSolver(symmetric)}  # one analysis for all stages
+    stage_options = {**options, "symmetric": symmetric,  # one analysis for all stages
+                     "tangent": TangentSolver(symmetric, across_solves=keep_factorization)}
     while t < protocol.end_s - 1e-12 * protocol.end_s:
         dt = min(dt_eta * eta, protocol.end_s - t)
         points, iterations = list(trail), []
@@ -123,11 +126,16 @@ def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every:
             return u_stage, q_stage
 
         try:
-            u_new, q_new = sdirk2.step(q, dt / eta, solve_stage)
+            u_new, q_new, error = sdirk2.step_estimated(q, dt / eta, solve_stage)
         except (NewtonFailure, FloatingPointError):
             dt_eta /= 2
             if dt_eta < SMALLEST_STEP:
                 raise TimeStepFailure(f"time step below {SMALLEST_STEP} η̄ at t = {t:.6g} s") from None
+            continue
+        if tolerance is not None and error > tolerance and not relaxed:
+            out.rejected_steps += 1
+            out.newton_iterations += sum(iterations)
+            dt_eta = next_step(dt_eta, error, tolerance)
             continue
         relaxed = relaxed or np.abs(q_new - q).max(initial=0.0) < RELAXED_DQ
         trail, u, q, t = points[-2:], u_new, q_new, t + dt
@@ -139,7 +147,13 @@ def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every:
             out.snapshots.append((t, model.full(u).reshape(-1, 3), q))
         if progress is not None:
             progress(t)
-        dt_eta = dt_eta * RELAXED_GROWTH if relaxed else min(dt_eta * growth, largest_step)
+        if relaxed:
+            dt_eta *= RELAXED_GROWTH
+        elif tolerance is not None:
+            dt_eta = next_step(dt_eta, error, tolerance)
+        else:
+            dt_eta = min(dt_eta * growth, largest_step)
+    out.factorizations = stage_options["tangent"].factorizations
     out.u_final, out.q_final = model.full(u).reshape(-1, 3), q
     out.snapshots.append((t, out.u_final, q))
     try:
@@ -149,13 +163,8 @@ def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every:
         out.u_relaxed = solve_steady(scene, level, model=model).u
     w_final = peak_deflection(model, out.u_relaxed)
     if scene.is_active and w_final != w_before:
-        i_on = 2  # the sample just after the step
-        out.metrics = quantities.step_response(out.t_s[i_on:], out.peak_m[i_on:], protocol.activation_on_s, w_before, w_final)
-        fraction = (np.asarray(out.peak_m[i_on:]) - w_before) / (w_final - w_before)
-        for name, level in (("t63_s", 0.63), ("t90_s", 0.90)):
-            if out.metrics[name]:  # reached after the step: from the step's own quadratic
-                out.metrics[name] = step_crossing(np.asarray(out.t_s[i_on:]), fraction, level) - protocol.activation_on_s
+        out.metrics = quantities.step_response_quadratic(out.t_s[2:], out.peak_m[2:], protocol.activation_on_s, w_before, w_final)
     else:
-        out.metrics = {"t63_s": None, "t90_s": None, "instant_fraction": None}
+        out.metrics = {"t63_s": None, "t90_s": None, "instant_fraction": None, "viscous_tau_s": None}
     out.metrics["final_relaxed_peak_deflection_m"] = w_final
     return out
