@@ -1,5 +1,6 @@
-"""`contractile fmu build --scene S` for every catalog scene the FMU's rung can represent (the
-axisymmetric ones), run as a user runs it: the installed command, from a folder outside the clone.
+"""`contractile fmu build --scene S` for the catalog scenes the FMU's rung can represent (the
+axisymmetric ones, one of each structure the FMU's C bakes in: the others differ only in its
+parameters), run as a user runs it: the installed command, from a folder outside the clone.
 Where the committed reference holds no value of a quantity (a limit point instead of a peak, no
 transient reference), the build's line says so in words instead of failing."""
 
@@ -12,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+from contractile.reduced.native import structure_of
 from contractile.scene import catalog_names, load_scene
 
 AXISYMMETRIC = [name for name in catalog_names() if load_scene(name).is_axisymmetric]
@@ -36,10 +38,20 @@ def test_the_fmu_of_the_voltage_scene_builds_and_says_it_has_no_reference_peak(t
     _each_quantity_is_measured_or_said_missing(proc.stdout)
 
 
+def _one_per_structure() -> list[str]:
+    """The first axisymmetric scene of each structure the FMU's C bakes in (reduced.native.structure_of):
+    the others differ from it only in the FMU's parameters (geometry, material, loads, a spiral's angle)."""
+    first = {}
+    for name in AXISYMMETRIC:
+        first.setdefault(structure_of(load_scene(name)), name)
+    return [name for name in first.values() if name != VOLTAGE]
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("scene", [name for name in AXISYMMETRIC if name != VOLTAGE])
-def test_the_fmu_builds_for_every_axisymmetric_catalog_scene(scene, tmp_path):
+@pytest.mark.parametrize("scene", _one_per_structure())
+def test_the_fmu_builds_for_every_structure_of_the_axisymmetric_catalog(scene, tmp_path):
     proc = build(scene, tmp_path)
     assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stderr
     assert (tmp_path / "qs.fmu").is_file()
     _each_quantity_is_measured_or_said_missing(proc.stdout)
+
