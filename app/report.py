@@ -28,11 +28,16 @@ from pathlib import Path
 
 import numpy as np
 
+from contractile.app.tradeoff.jobs import fmu, step_input
+from contractile.fmu.build import DEFAULT_NODES, FMUBuildError, build, check_build
+from contractile.fullfield import run as fullfield_run
+from contractile.reduced import run as reduced_run
 from contractile.reduced.ladder import DEFAULT_RUNG
 from contractile.reference import reference_dir
-from contractile.results import write_file_atomic, write_json_atomic, to_json
+from contractile.results import to_json, write_file_atomic, write_json_atomic
 from contractile.scene import DEFAULT_SCENE, load_scene
 from contractile.tolerances import tolerance
+from contractile.verification import all_checks
 
 FMU_STEP_S = 1e-3
 REDUCED_NODES = 80  # the reduced run's elements, as `contractile run --model reduced` takes them
@@ -55,8 +60,6 @@ def _timed(label: str, call):
 
 
 def selfcheck() -> tuple[int, int]:
-    from contractile.verification import all_checks
-
     checks = all_checks()
     for check in checks:
         if not check.passed:
@@ -65,20 +68,16 @@ def selfcheck() -> tuple[int, int]:
 
 
 def reduced_runs(scene_name: str, rung: str, nodes: int) -> dict:
-    from contractile.reduced.run import run_scene
-
     steady = load_scene(scene_name, ["protocol.steady=true"])
     step = load_scene(scene_name, ["protocol.steady=false"])
-    return {"steady": run_scene(steady, None, rung=rung, nodes=nodes), "time": run_scene(step, None, rung=rung, nodes=nodes)}
+    return {"steady": reduced_run.run_scene(steady, None, rung=rung, nodes=nodes),
+            "time": reduced_run.run_scene(step, None, rung=rung, nodes=nodes)}
 
 
 def fmu_run(scene_name: str, out_dir: Path, workdir: Path, rung: str, nodes: int | None) -> dict:
     """The FMU of `rung` (nodes None: its default build) through the scene's step in fmpy (CS,
     FMU_STEP_S): the peak against time and t63 / t90 at the first communication point past each fraction."""
     import fmpy
-
-    from contractile.app.tradeoff.jobs import fmu, step_input
-    from contractile.fmu.build import DEFAULT_NODES, build
 
     scene = load_scene(scene_name, ["protocol.steady=false"])
     path = build(scene, out_dir / f"contractile_{rung}.fmu", 2, nodes, rung)  # named after its rung
@@ -93,12 +92,10 @@ def fmu_run(scene_name: str, out_dir: Path, workdir: Path, rung: str, nodes: int
 
 
 def coarse_fullfield(scene_name: str) -> dict:
-    from contractile.fullfield.run import run_scene
-
     scene = load_scene(scene_name, ["protocol.steady=true"])
     level = "axi-coarse" if scene.is_axisymmetric else "coarse"
     with tempfile.TemporaryDirectory() as out:
-        return run_scene(scene, out, mesh=level)
+        return fullfield_run.run_scene(scene, out, mesh=level)
 
 
 def _percent(error: float | None) -> str:
@@ -223,11 +220,12 @@ def main(scene_name: str, out_dir: Path, reference_folder: Path | None = None, r
          nodes: int | None = None) -> int:
     """Run the chain, write the report, print each judged line; 1 when a self-check fails or a line
     misses its documented tolerance, else 0."""
-    load_scene(scene_name)  # an unknown scene fails here, before any work
+    scene = load_scene(scene_name)  # an unknown scene fails here, before any work
     reference = _reference(scene_name, reference_dir(reference_folder))
-    if not load_scene(scene_name).is_axisymmetric:
-        raise ReportError(f"scene {scene_name!r} is not axisymmetric: the reduced model and its FMU do not model it "
-                          "(the report holds them against the full field)")
+    try:
+        check_build(scene, rung, nodes)  # the report's FMU: its rung, elements and scene
+    except FMUBuildError as err:
+        raise ReportError(str(err)) from None
     out_dir = Path(out_dir)
     reduced_nodes = nodes or REDUCED_NODES
     default_build = nodes is None and rung == DEFAULT_RUNG

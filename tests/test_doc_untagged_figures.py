@@ -228,17 +228,12 @@ CODE_ALLOWED: dict[str, list[str]] = {
     # the snap-through walk's settings (RAISE, the stall's window)
     "fullfield/mesh.py": ["cells along 40 mm, cells along 30 mm"],  # the rectangle's size (an input)
     "fullfield/sdirk2.py": ["within 1.42 times"],  # SDIRK2's second base: a closed form of its γ
-    "fullfield/solver.py": ["of 15 iterations each on every mesh"],
-    # MEASURED, left for the lead: fullfield/solver.py is being rewritten in issue 30 (move it to docs/fullfield.md)
     "fullfield/steady.py": ["5 % of the load"],  # FIRST_PRESSURE_STEP
     "fullfield/transient.py": ["grow by 10 % up to"],  # the time schedule
     "reduced/cap.py": ["5.9 % above Hencky's", "/(2h)"],  # two closed forms' ratio; a formula's 2h
     "reduced/ladder.py": ["within 1 % of the full field"],  # the documented tolerance (docs/validation.md)
     "reduced/native.py": ["300 samples (10 ms)"],  # the sampling
-    "reduced/shell.py": ["−1.3 % clamped, +1.2 % pinned", "by at most 0.03 %"],
-    # MEASURED, left for the lead: the rung modules are the lead's in issue 30 (move them to docs/reduced.md)
-    "reduced/steady.py": ["at 1 % of the pressure", "Starts at 1 % of the pressure", "within 0.3 % (from a start at 10 %"],
-    # the load path's start (settings); "within 0.3 %" is MEASURED, left for the lead (reduced/steady.py is the lead's)
+    "reduced/steady.py": ["at 1 % of the pressure", "Starts at 1 % of the pressure"],  # the load path's start (a setting)
     "reduced/transient.py": ["grow 5 % per step"],  # the time schedule
     "fmu/build.py": ["meet 1 % on the steady", "peak and 2 % on t90", "within 1 % there"],  # the documented tolerances
     "control/demo.py": ["+0.4, −0.4, +0.2, −0.2 mm at 0.5, 1.5, 2.5, 3.5 s and a 0.1 mm sine", "+20 % of the scene's pressure at 2 s",
