@@ -22,7 +22,6 @@ import multiprocessing
 import statistics
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -40,15 +39,40 @@ ME_OUTPUT_INTERVAL_S = 1e-3
 
 
 def measure(job, *args) -> dict:
-    """job(*args) in a fresh process; its result with the process's peak resident memory [MB]."""
-    with ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn")) as pool:
-        return pool.submit(_with_memory, job, *args).result()
+    """job(*args) in a fresh (spawned) process; its result with the process's peak resident memory [MB].
+    A process and a pipe, not a ProcessPoolExecutor: an executor's queues hold five named semaphores,
+    which the resource tracker reports as leaked at exit ("There appear to be 5 leaked semaphore
+    objects") whenever their finalizers do not run; a pipe holds none. The job's exception is raised
+    here; a process that dies without an answer is a RuntimeError naming its exit code."""
+    context = multiprocessing.get_context("spawn")
+    receiver, sender = context.Pipe(duplex=False)
+    process = context.Process(target=_with_memory, args=(sender, job, *args))
+    process.start()
+    sender.close()  # ours: the child holds its own end, so recv() sees EOF if the child dies
+    try:
+        kind, value = receiver.recv()
+    except EOFError:
+        kind, value = None, None
+    finally:
+        receiver.close()
+        process.join()
+    if kind is None:
+        raise RuntimeError(f"the job {job.__name__}{args} ended without an answer (exit code {process.exitcode})")
+    if kind == "error":
+        raise value
+    return value
 
 
-def _with_memory(job, *args) -> dict:
-    out = job(*args)
-    out["memory_MB"] = peak_memory_MB()
-    return out
+def _with_memory(sender, job, *args) -> None:
+    """In the child: job(*args) with the peak memory, or the exception it raised, sent back."""
+    try:
+        out = job(*args)
+        out["memory_MB"] = peak_memory_MB()
+        sender.send(("result", out))
+    except Exception as err:  # raised in the parent by measure
+        sender.send(("error", err))
+    finally:
+        sender.close()
 
 
 def peak_memory_MB() -> float | None:
