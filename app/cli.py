@@ -16,7 +16,7 @@ from pathlib import Path
 
 from contractile import results
 from contractile.app import reference_build, sweep, sweep_table
-from contractile.app.accuracy import compiled_errors
+from contractile.app.accuracy import LABELS, compiled_errors, describe_error
 from contractile.app.paper import main as paper_report
 from contractile.app.report import ReportError
 from contractile.app.report import main as report
@@ -37,7 +37,7 @@ from contractile.system import engine
 from contractile.system.run import run
 from contractile.system.spec import SystemSpecError, load_spec
 from contractile.system.ssp import build_ssp, validate
-from contractile.tolerances import tolerance
+from contractile.tolerances import tolerance, within
 from contractile.verification import all_checks
 
 MODELS = ("fullfield", "reduced")
@@ -203,25 +203,27 @@ def _fmu(args) -> int:
 
 def _accuracy_line(scene_name: str, rung: str, nodes: int, families: int, overridden: bool) -> str:
     """The FMU's errors against the committed full field on its scene, measured now on its own code
-    (contractile.app.accuracy), and whether they meet the documented tolerance."""
-    if overridden or families > 1:
-        return ("its error against the full field is not measured here (" + ("--set changes the scene the reference "
-                "was made for" if overridden else "orientation-averaged: docs/reduced.md") + ")")
-    errors = compiled_errors(scene_name, rung, nodes)
+    (contractile.app.accuracy): the peak and the time measures, each against its documented
+    tolerance; t90 judged only where the reference's is well conditioned."""
+    if overridden:
+        return "its error against the full field is not measured here (--set changes the scene the reference was made for)"
+    errors = compiled_errors(scene_name, rung, nodes, families=families)
     if errors is None:
         return "its error against the full field is not measured here (no committed reference for this scene)"
-    default = (scene_name, rung, nodes) == (DEFAULT_SCENE, "shell", DEFAULT_NODES["shell"])
+    default = (scene_name, rung, nodes, families) == (DEFAULT_SCENE, "shell", DEFAULT_NODES["shell"], 1)
     kind = "fmu-default" if default else rung
     parts, verdicts = [], []
-    for quantity, label in (("peak_deflection_m", "peak"), ("t90_s", "t90")):
+    for quantity in ("peak_deflection_m", "response_distance", "instant_fraction", "viscous_tau_s", "t90_s"):
         if quantity in errors["missing"]:
-            parts.append(f"{label} not measured ({errors['missing'][quantity]})")
+            parts.append(f"{LABELS[quantity]} not measured ({errors['missing'][quantity]})")
+            continue
+        if quantity not in errors:
             continue
         error, limit = errors[quantity], tolerance(kind, quantity)
-        parts.append(f"{label} " + ("never reaches 90 %" if error is None else f"{100 * error:+.2f} %")
-                     + ("" if limit is None else f" (tolerance {100 * limit:g} %)"))
-        if limit is not None:
-            verdicts.append(error is not None and abs(error) <= limit)
+        poor = quantity == "t90_s" and errors.get("t90_poorly_conditioned")
+        parts.append(describe_error(quantity, error, None if poor else limit, poor))
+        if limit is not None and not poor:
+            verdicts.append(within(kind, quantity, error))
     verdict = ("" if not verdicts else "; meets its documented tolerance" if all(verdicts)
                else "; MISSES its documented tolerance (docs/validation.md)")
     return ("the accurate default; " if default else "") + "against the full field on this scene: " + ", ".join(parts) + verdict
@@ -300,7 +302,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a dotted key, e.g. load.pressure_Pa=50")
     run.add_argument("--out", help="output folder (default runs/SCENE-MODEL)")
     run.add_argument("--mesh", help="full field: mesh level (coarse, medium, fine, paper)")
-    run.add_argument("--rung", help="reduced: shell (default, the most accurate), membrane or cap")
+    run.add_argument("--rung", help="reduced: shell (default, the most accurate), membrane or cap; sheet "
+                     "(the 2D mesh, default for scenes that are not axisymmetric)")
     run.add_argument("--nodes", type=int, help="reduced: number of nodes")
     run.add_argument("--threads", type=int, help="full field: threads of the sparse direct solver (default: MKL's, "
                                                  "or OMP_NUM_THREADS / MKL_NUM_THREADS)")
