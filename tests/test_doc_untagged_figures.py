@@ -97,7 +97,7 @@ ALLOWED = {
     ],
     "docs/extremes.md": [
         "η̄ = 1e-4 and 1e4 s", "η̄ = 1e-4 s", "1 ms steps", "η̄ = 1e4 s",  # the corners' inputs
-        "(goals 10x and 10 %;",  # the FMU loop's goals
+        "(goals 5x and 10 %;",  # the FMU loop's goals (issue 33)
         "≥ 1e-6 Pa, with the reason",  # the input rule (contractile/inputs.py)
         "20 MV/m gives its own answer",  # the scene's input (an unclamped field)
         "% at 10 Pa, is of order",  # the suction's input
@@ -133,19 +133,21 @@ ALLOWED = {
         # the input rule (contractile/inputs.py)
     ],
     "docs/fmu.md": [
+        "3,000 steps",  # the loop benchmark's default run (3 s at 1 ms)
+        "holds them to 1 % and 2 %",  # the default build's tolerances
+        "mean ≤ 8 µs", "median ≤ 6 µs", "≤ 3x the median", "≤ 5x the median",  # issue 33's goals
         "within 1 % of the full field on the peak and 2 % on t90",  # the default build's tolerance
         "0.005, 0.005 and 2 %",  # the default build's tolerances on the time measures
         "the fiber sine at 1 ms", "The fiber sine at 1 ms", "host's loop at 1 ms",  # the loop's protocols
         "from a table at 0.5 s", "a 0.2 s step across",  # the example's and the recovery test's inputs
         "whose internal step is 1 ms",  # the container's setting
         "Pa, 1, 1, s, 1, 1, m, m",  # the parameters' units
-        "runs 0–3 s at a step of 1 ms", "3 s, 5 repeats by default",  # the default experiment, the benchmark's
+        "runs 0–3 s at a step of 1 ms",  # the default experiment, the benchmark's
         "about 1e-3 at 1 ms",  # the bound at a 1 ms step
         "lost 5 % of itself", "lose 5 % of itself", "within 5 % of the current state's",  # MARGIN_LOSS
-        "(5 % of the margin instead of a quarter)",
         "at 1 % of the scene's pressure",  # the load path's start
         "hold it to 10 % after every", "within 10 % at every",  # the margin tests' bound
-        "≤ 20 µs for the configuration", "≤ 1 µs for the cap", "worst step ≤ 10x the median",
+        "≤ 1 µs for the cap",
         "Reading the outputs ≤ 10 % of a step",  # the loop's goals (benchmarks/fmu.py)
         "over 0.5 s, in Co-Simulation at 1 ms and 10 ms", "at the same 1 ms step",  # the loop tests' inputs
         ">= 1e-6 Pa |", "below 1e-6 Pa (no stiffness",  # the input rule (contractile/inputs.py)
