@@ -244,14 +244,14 @@ class SheetRung:
     def __init__(self, problem: SheetProblem):
         self.problem = problem
         m = problem.mesh
-        self._dofs = (NODE_DOFS * m.triangles[:, :, None] + np.arange(NODE_DOFS)).reshape(len(m.triangles), 15)
+        self.element_dofs = (NODE_DOFS * m.triangles[:, :, None] + np.arange(NODE_DOFS)).reshape(len(m.triangles), 15)
         self._X = m.nodes[m.triangles].reshape(len(m.triangles), 6)
-        self._rows = np.tile(self._dofs, (1, 15)).ravel()  # entry k of the column-major 15×15: row k % 15,
-        self._cols = np.repeat(self._dofs, 15, axis=1).ravel()  # column k // 15
+        self._rows = np.tile(self.element_dofs, (1, 15)).ravel()  # entry k of the column-major 15×15: row k % 15,
+        self._cols = np.repeat(self.element_dofs, 15, axis=1).ravel()  # column k // 15
         n = NODE_DOFS * len(m.nodes)
         self._n = n
-        self._select = np.full(n, -1)
-        self._select[problem.free] = np.arange(problem.size)
+        self.free_index = np.full(n, -1)
+        self.free_index[problem.free] = np.arange(problem.size)
 
     def full(self, x) -> np.ndarray:
         """All nodal unknowns (n, 5) from the free ones."""
@@ -261,7 +261,7 @@ class SheetRung:
 
     def _evaluate(self, x, pressure_scale, field_scale, q):
         P = self.problem
-        loc = self.full(x).ravel()[self._dofs]
+        loc = self.full(x).ravel()[self.element_dofs]
         q = np.zeros((len(self._X), LAYERS)) if q is None else np.asarray(q).reshape(-1, LAYERS)
         return element_kernel()(loc, self._X, P.thickness, P.a0, field_scale * P.matrix_field, field_scale * P.fiber_field,
                                 q, P.params, pressure_scale * P.pressure)
@@ -272,9 +272,9 @@ class SheetRung:
 
     def _assemble(self, residuals, jacobians):
         r = np.zeros(self._n)
-        np.add.at(r, self._dofs.ravel(), residuals.ravel())
-        keep = (self._select[self._rows] >= 0) & (self._select[self._cols] >= 0)
-        K = coo_matrix((jacobians.ravel()[keep], (self._select[self._rows[keep]], self._select[self._cols[keep]])),
+        np.add.at(r, self.element_dofs.ravel(), residuals.ravel())
+        keep = (self.free_index[self._rows] >= 0) & (self.free_index[self._cols] >= 0)
+        K = coo_matrix((jacobians.ravel()[keep], (self.free_index[self._rows[keep]], self.free_index[self._cols[keep]])),
                        shape=(self.problem.size,) * 2).tocsc()
         return r[self.problem.free], K
 
@@ -282,7 +282,7 @@ class SheetRung:
         """The backward-Euler step's condensed residual and consistent Jacobian (step_function), and the
         updated viscous states (elements × LAYERS)."""
         P = self.problem
-        loc = self.full(x).ravel()[self._dofs]
+        loc = self.full(x).ravel()[self.element_dofs]
         out = step_kernel()(loc, self._X, P.thickness, P.a0, field_scale * P.matrix_field, field_scale * P.fiber_field,
                             np.asarray(q_n).reshape(-1, LAYERS), P.params, pressure_scale * P.pressure, h)
         r, K = self._assemble(out[0], out[1])

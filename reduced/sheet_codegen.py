@@ -264,8 +264,8 @@ def generate_sheet(scene, resolution: int) -> SheetModel:
     scale = ca.DM(is_position.astype(float)) * L + ca.DM((~is_position).astype(float))
     x = w * scale
     # the element unknowns: their free unknown's x, 0 where held
-    dofs = rung._dofs  # (m, 15) global unknowns of each element (SheetRung's own tables)
-    select = rung._select  # global -> free index, −1 held
+X
+    select = rung.free_index  # global -> free index, −1 held
     flat = select[dofs.ravel()]
     kept = np.nonzero(flat >= 0)[0]
     gather = _scatter(kept, flat[kept], (15 * m, n))
