@@ -18,8 +18,6 @@ from contractile.reduced.native import NativeModel
 from contractile.reference import reference_dir
 from contractile.scene import load_scene
 
-# the time measures each model's step response is judged on, and how its error is taken
-TIME_MEASURES = ("response_distance", "instant_fraction", "viscous_tau_s", "t90_s")
 DIFFERENCES = {"instant_fraction", "response_distance"}  # an absolute difference of fractions; the others relative
 
 

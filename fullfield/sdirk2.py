@@ -32,8 +32,7 @@ def step(q_n, h, solve):
     """One step of h = Δt/η̄. solve(q_base, h_stage, fraction) -> (state, q) solves the
     equilibrium of the stage that ends at t_n + fraction·Δt (fraction γ, then 1), with the
     update q = q_base + h_stage r(F̄, q) inside it. Returns (the end state, q_{n+1})."""
-    _, q_stage = solve(q_n, GAMMA * h, GAMMA)
-    return solve(second_base(q_n, q_stage), GAMMA * h, 1.0)
+    return step_estimated(q_n, h, solve)[:2]
 
 
 def step_estimated(q_n, h, solve):
