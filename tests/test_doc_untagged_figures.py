@@ -199,6 +199,7 @@ ALLOWED = {
         "the peak's error under 0.3 %",  # the test's bound
     ],
     "docs/fullfield.md": [
+        "goal of 0.2 % at", "the goal of 10 minutes",  # issue 32's goals
         "≥ 2.5× faster is met", "≤ 6 Newton iterations per load step",  # issue 25's and issue 3's goals
         "at 3D `fine` (50 cases)",  # the paper report's cases (an input)
         "graded 1.5x toward the pinned rim",  # the mesh's grading
