@@ -264,7 +264,7 @@ def generate_sheet(scene, resolution: int) -> SheetModel:
     scale = ca.DM(is_position.astype(float)) * L + ca.DM((~is_position).astype(float))
     x = w * scale
     # the element unknowns: their free unknown's x, 0 where held
-X
+    dofs = rung.element_dofs  # (m, 15) global unknowns of each element
     select = rung.free_index  # global -> free index, −1 held
     flat = select[dofs.ravel()]
     kept = np.nonzero(flat >= 0)[0]
