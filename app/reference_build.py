@@ -192,6 +192,8 @@ def transient_entry(name: str, records: dict, out_dir: Path, log=print) -> dict:
     study = {"level": time_level, "steps_halved": list(TIME_STUDY)}
     for key in ("t63_s", "t90_s", "instant_fraction", "viscous_tau_s"):
         values = [r["data"].get(key) for r in runs]
+        if key not in data and all(v is None for v in values):  # runs that predate the quantity: no study of it
+            continue
         study[key] = {"values": values, **time_study(values)}
         if time_level != level:
             study[key]["reference_level_default_steps"] = data[key]

@@ -133,8 +133,6 @@ ALLOWED = {
         # the input rule (contractile/inputs.py)
     ],
     "docs/fmu.md": [
-        "3,000 steps",  # the loop benchmark's default run (3 s at 1 ms)
-        "holds them to 1 % and 2 %",  # the default build's tolerances
         "mean ≤ 8 µs", "median ≤ 6 µs", "≤ 3x the median", "≤ 5x the median",  # issue 33's goals
         "within 1 % of the full field on the peak and 2 % on t90",  # the default build's tolerance
         "0.005, 0.005 and 2 %",  # the default build's tolerances on the time measures
