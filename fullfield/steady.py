@@ -81,7 +81,9 @@ def newton_options(model: SolidSheet) -> dict:
     scale_pressure = scene.load.pressure_Pa or BIAS_PRESSURE_PA[scene.geometry.shape]
     options = {"force_scale": model.pressure_load_norm(scale_pressure),
                "max_move": MAX_MOVE_FRACTION * scene.geometry.half_width_m, "symmetric": model.symmetric_tangent,
-               "reuse_factorization": True}
+               # the axisymmetric solid's systems are small: a factorization costs less than the Krylov
+               # solves that would reuse one, and inexact corrections lose the thinnest sheets' load path
+               "reuse_factorization": not isinstance(model, AxisymmetricSheet)}
     if isinstance(model, SolidSheet):
         options["correct"] = model.dilatation.second_order_correction
     return options
