@@ -165,7 +165,8 @@ def _tradeoff(args) -> int:
     """Error against cost per model and resolution (app/tradeoff/)."""
     for scene in args.scenes or ():
         load_scene(scene)  # an unknown scene is a clear error before any work
-    for path in tradeoff(args.scenes, Path(args.out), args.quick, args.reference, args.reduced_only):
+    for path in tradeoff(args.scenes, Path(args.out), args.quick, args.reference, args.reduced_only,
+                          args.sheet_only):
         print(f"wrote {path}")
     return 0
 
@@ -353,6 +354,9 @@ def build_parser() -> argparse.ArgumentParser:
     how.add_argument("--reduced-only", action="store_true",
                      help="measure only the reduced rungs; keep the scene's other entries from its file in --out, "
                           "or read the full field from the committed data")
+    how.add_argument("--sheet-only", action="store_true",
+                     help="measure only the sheet rung (non-axisymmetric scenes); keep the scene's other entries from "
+                          "its file in --out (a scene without one: as --reduced-only)")
     trade.add_argument("--out", default="docs/tradeoff", help="output folder (default docs/tradeoff)")
     trade.add_argument("--reference", metavar="DIR", help=REFERENCE_HELP)
     trade.set_defaults(handler=_tradeoff)

@@ -15,7 +15,12 @@
    step response (FMU and reduced against the reference) and the judged lines.
 
 The scene must have a time protocol in the reference (one with a viscous fiber branch and a
-field step: the default scene has); every step prints what it did and how long it took.
+field step: the default scene has), unless the axisymmetric rungs cannot model it (zones, the
+rectangles): then the reduced model is the sheet rung (reduced/sheet_run.py) at its default
+resolution, which has no FMU yet (the report says so and why, fmu.build.check_build); its steady
+peak, its centerline and the centerline peak's position are judged against the committed 3D
+reference (and its step response where the reference has a time protocol). Every step prints
+what it did and how long it took.
 """
 
 from __future__ import annotations
@@ -32,9 +37,11 @@ from contractile.app.accuracy import DIFFERENCES, reference_time, result_time_er
 from contractile.app.tradeoff.jobs import fmu, step_input
 from contractile.fmu.build import DEFAULT_NODES, FMUBuildError, build, check_build
 from contractile.fullfield import run as fullfield_run
+from contractile.quantities import centerline_deviation, line_peak_x
 from contractile.reduced import run as reduced_run
 from contractile.reduced.averaged import FAMILIES
 from contractile.reduced.ladder import DEFAULT_RUNG
+from contractile.reduced.run import SHEET_RUNG
 from contractile.reference import reference_dir
 from contractile.results import to_json, write_file_atomic, write_json_atomic
 from contractile.scene import DEFAULT_SCENE, load_scene
@@ -75,12 +82,23 @@ def families_of(scene_name: str) -> int:
     return FAMILIES if load_scene(scene_name).fibers.architecture == "uniform" else 1
 
 
-def reduced_runs(scene_name: str, rung: str, nodes: int) -> dict:
+def needs_sheet(scene) -> bool:
+    """The axisymmetric rungs cannot model the scene, even averaged (zones, a rectangle): the sheet rung does."""
+    averageable = scene.geometry.shape == "circle" and scene.fibers.architecture == "uniform" and \
+        all(z.region == "all" for z in scene.zones)
+    return not scene.is_axisymmetric and not averageable
+
+
+def reduced_runs(scene_name: str, rung: str, nodes: int | None, with_time: bool = True) -> dict:
+    """The steady state and (with_time) the step response; on the sheet rung (rung SHEET_RUNG) nodes is
+    its resolution (None: its default) and there is no orientation average."""
     steady = load_scene(scene_name, ["protocol.steady=true"])
     step = load_scene(scene_name, ["protocol.steady=false"])
-    average = families_of(scene_name) > 1
-    return {"steady": reduced_run.run_scene(steady, None, rung=rung, nodes=nodes, orientation_average=average),
-            "time": reduced_run.run_scene(step, None, rung=rung, nodes=nodes, orientation_average=average)}
+    average = rung != SHEET_RUNG and families_of(scene_name) > 1
+    out = {"steady": reduced_run.run_scene(steady, None, rung=rung, nodes=nodes, orientation_average=average)}
+    if with_time:
+        out["time"] = reduced_run.run_scene(step, None, rung=rung, nodes=nodes, orientation_average=average)
+    return out
 
 
 def fmu_run(scene_name: str, out_dir: Path, workdir: Path, rung: str, nodes: int | None) -> dict:
@@ -129,50 +147,91 @@ def _relative(value, truth):
     return None if value is None or truth in (None, 0) else value / truth - 1
 
 
+def half_size(scene) -> float:
+    """The radius, or the rectangle's half-width (what the peak's position is measured against)."""
+    return scene.geometry.half_width_m if scene.geometry.shape == "rectangle" else scene.geometry.radius_m
+
+
+def sheet_lines(reference: dict, runs: dict, scene) -> list[dict]:
+    """The sheet rung's lines: its steady peak, its centerline's largest deviation from the reference's
+    over |peak|, and its centerline peak's position (the parabola's vertex, both models alike) against
+    the reference's over half_size; its step response where the reference has a time protocol."""
+    ref = reference["steady"]
+    u_peak = (ref.get("study") or {}).get("estimated_error")
+    reduced, coarse = runs["reduced"]["steady"], runs["coarse"]
+    name = f"reduced (sheet, {reduced['solver']['nodes']} {'rings' if scene.geometry.shape == 'circle' else 'cells'})"
+    peak, line, mine = ref["data"]["peak_deflection_m"], ref["data"]["centerline"], reduced["centerline"]
+    x_ref, x_mine = line_peak_x(line["x_m"], line["w_m"]), line_peak_x(mine["x_m"], mine["w_m"])
+    deviation = centerline_deviation(mine["x_m"], mine["w_m"], line["x_m"], line["w_m"])
+    lines = [
+        _line("full field, coarse", coarse["solver"]["mesh"], "peak_deflection_m", coarse["peak_deflection_m"],
+              _relative(coarse["peak_deflection_m"], peak), peak, u_peak, None),
+        _line(name, "steady", "peak_deflection_m", reduced["peak_deflection_m"], _relative(reduced["peak_deflection_m"], peak),
+              peak, u_peak, SHEET_RUNG),
+        _line(name, "steady", "centerline_deviation", deviation, deviation, 0.0, None, SHEET_RUNG),
+        _line(name, "steady", "peak_position_x", x_mine, (x_mine - x_ref) / half_size(scene), x_ref, None, SHEET_RUNG),
+    ]
+    if reference.get("time") is not None:
+        lines += _time_lines(reference, runs["reduced"]["time"], name, "backward Euler", SHEET_RUNG)
+    return lines
+
+
+def _time_lines(reference: dict, step: dict, name: str, integrator: str, tolerance_of: str) -> list[dict]:
+    """A reduced step response's lines: response distance, instantaneous fraction, viscous τ, t90."""
+    truth = reference_time(reference["time"]["data"])
+    study = reference["time"]["data"].get("time_study") or {}
+    u = {q: (study.get(q) or {}).get("estimated_error") for q in ("t90_s", "instant_fraction", "viscous_tau_s")}
+    errors = result_time_errors(step, truth) if step.get("time") else time_errors(truth, step, None)
+    poor = bool(errors["t90_poorly_conditioned"])
+    return [
+        _line(name, integrator, "response_distance", errors["response_distance"], errors["response_distance"], 0.0, None,
+              tolerance_of),
+        _line(name, integrator, "instant_fraction", step.get("instant_fraction"), errors["instant_fraction"],
+              truth["instant_fraction"], u["instant_fraction"], tolerance_of),
+        _line(name, integrator, "viscous_tau_s", step.get("viscous_tau_s"), errors["viscous_tau_s"],
+              truth["viscous_tau_s"], u["viscous_tau_s"], tolerance_of),
+        _line(name, integrator, "t90_s", step["t90_s"], errors["t90_s"], truth["t90_s"], u["t90_s"], tolerance_of, poor),
+    ]
+
+
 def judged_lines(reference: dict, runs: dict, rung: str, fmu_tolerance: str | None) -> list[dict]:
     """The report's lines: each model's steady peak and its time response against the committed
     reference: the normalized response's largest distance, the instantaneous fraction, the viscous
     remainder's time constant (the reduced run) and t90 (judged only where well conditioned)."""
-    ref, ref_t = reference["steady"], reference["time"]["data"]
-    truth = reference_time(ref_t)
-    study = ref_t.get("time_study") or {}
+    ref = reference["steady"]
     u_peak = (ref.get("study") or {}).get("estimated_error")
-    u = {q: (study.get(q) or {}).get("estimated_error") for q in ("t90_s", "instant_fraction", "viscous_tau_s")}
     reduced, step, fmu, coarse = runs["reduced"]["steady"], runs["reduced"]["time"], runs["fmu"], runs["coarse"]
     name = f"reduced ({reduced['solver']['rung']}, N = {reduced['solver']['nodes']})"
     peak = ref["data"]["peak_deflection_m"]
-    step_errors = result_time_errors(step, truth) if step.get("time") else time_errors(truth, step, None)
+    truth = reference_time(reference["time"]["data"])
+    u_t90 = ((reference["time"]["data"].get("time_study") or {}).get("t90_s") or {}).get("estimated_error")
     fmu_errors = time_errors(truth, fmu, fmu.get("curve"))
-    poor = bool(step_errors["t90_poorly_conditioned"])
+    poor = bool(fmu_errors["t90_poorly_conditioned"])
     fmu_name, fmu_res = f"FMU ({fmu['build']})", f"fmpy CS {1e3 * FMU_STEP_S:g} ms"
     return [
         _line("full field, coarse", coarse["solver"]["mesh"], "peak_deflection_m", coarse["peak_deflection_m"],
               _relative(coarse["peak_deflection_m"], peak), peak, u_peak, None),
         _line(name, "steady", "peak_deflection_m", reduced["peak_deflection_m"],
               _relative(reduced["peak_deflection_m"], peak), peak, u_peak, rung),
-        _line(name, "IDAS", "response_distance", step_errors["response_distance"], step_errors["response_distance"],
-              0.0, None, rung),
-        _line(name, "IDAS", "instant_fraction", step.get("instant_fraction"), step_errors["instant_fraction"],
-              truth["instant_fraction"], u["instant_fraction"], rung),
-        _line(name, "IDAS", "viscous_tau_s", step.get("viscous_tau_s"), step_errors["viscous_tau_s"],
-              truth["viscous_tau_s"], u["viscous_tau_s"], rung),
-        _line(name, "IDAS", "t90_s", step["t90_s"], step_errors["t90_s"], truth["t90_s"], u["t90_s"], rung, poor),
+        *_time_lines(reference, step, name, "IDAS", rung),
         _line(fmu_name, fmu_res, "peak_deflection_m", fmu["peak_deflection_m"], _relative(fmu["peak_deflection_m"], peak),
               peak, u_peak, fmu_tolerance),
         _line(fmu_name, fmu_res, "response_distance", fmu_errors["response_distance"], fmu_errors["response_distance"],
               0.0, None, fmu_tolerance),
-        _line(fmu_name, fmu_res, "t90_s", fmu["t90_s"], fmu_errors["t90_s"], truth["t90_s"], u["t90_s"], fmu_tolerance,
+        _line(fmu_name, fmu_res, "t90_s", fmu["t90_s"], fmu_errors["t90_s"], truth["t90_s"], u_t90, fmu_tolerance,
               poor),
     ]
 
 
 UNITS = {"peak_deflection_m": ("peak", 1e3, "mm", ".4f"), "t90_s": ("t90", 1.0, "s", ".4f"),
+         "centerline_deviation": ("centerline's largest deviation over the peak", 1.0, "", ".4f"),
+         "peak_position_x": ("centerline peak's x (error: of the half-size)", 1e3, "mm", ".3f"),
          "viscous_tau_s": ("viscous τ", 1.0, "s", ".4f"), "instant_fraction": ("instantaneous fraction", 1.0, "", ".4f"),
          "response_distance": ("response distance", 1.0, "", ".4f")}
 
 
 def _error_text(line: dict) -> str:
-    if line["quantity"] == "response_distance":
+    if line["quantity"] in ("response_distance", "centerline_deviation"):
         return "—" if line["error"] is None else "(itself a difference)"
     if line["error"] is None:
         return "—"
@@ -208,16 +267,23 @@ def describe(line: dict) -> str:
 
 def markdown(scene_name: str, reference: dict, runs: dict, walls: dict, lines: list[dict]) -> str:
     passed, total = runs["selfcheck"]
-    ref, ref_t = reference["steady"], reference["time"]
+    ref, ref_t = reference["steady"], reference.get("time")
+    if runs["fmu"] is None:
+        fmu = f"- FMU: not built. {runs['fmu_refused']}; the sheet rung has no FMU yet, so the report judges the reduced model alone."
+    else:
+        fmu = f"- FMU: `{runs['fmu']['path']}`, simulated in fmpy (Co-Simulation, {1e3 * FMU_STEP_S:g} ms steps)."
+    if ref_t is None:
+        ref_text = (f"- Reference: the committed full field at `{ref['level']}` (steady; the reference has no time protocol "
+                    f"for this scene), peak {1e3 * ref['data']['peak_deflection_m']:.4f} mm.")
+    else:
+        ref_text = (f"- Reference: the committed full field at `{ref['level']}` (steady) and `{ref_t['level']}` (step response), "
+                    f"peak {1e3 * ref['data']['peak_deflection_m']:.4f} mm, t90 {ref_t['data']['t90_s']:.4f} s, "
+                    f"instantaneous fraction {ref_t['data']['instant_fraction']:.4f}, "
+                    f"viscous τ {reference_time(ref_t['data'])['viscous_tau_s']:.4f} s.")
     out = [f"# contractile report: {scene_name}", "",
            f"Generated by `contractile report {scene_name}` on {time.strftime('%Y-%m-%d %H:%M')}; the whole chain in "
            f"{sum(walls.values()):.0f} s: " + ", ".join(f"{k} {v:.1f} s" for k, v in walls.items()) + ".", "",
-           f"- Material law self-check: {passed} of {total} closed-form checks passed.",
-           f"- FMU: `{runs['fmu']['path']}`, simulated in fmpy (Co-Simulation, {1e3 * FMU_STEP_S:g} ms steps).",
-           f"- Reference: the committed full field at `{ref['level']}` (steady) and `{ref_t['level']}` (step response), "
-           f"peak {1e3 * ref['data']['peak_deflection_m']:.4f} mm, t90 {ref_t['data']['t90_s']:.4f} s, "
-           f"instantaneous fraction {ref_t['data']['instant_fraction']:.4f}, "
-           f"viscous τ {reference_time(ref_t['data'])['viscous_tau_s']:.4f} s.",
+           f"- Material law self-check: {passed} of {total} closed-form checks passed.", fmu, ref_text,
            "", "![the deflection profile and the step response](report.png)", "",
            "## Against the reference, and the documented tolerances", "",
            "Each line's tolerance is the documented one (docs/validation.md); the reference's own uncertainty is its "
@@ -242,8 +308,10 @@ def figure(scene_name: str, reference: dict, runs: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    ref, ref_t = reference["steady"]["data"], reference["time"]["data"]
-    fig, (left, right) = plt.subplots(1, 2, figsize=(12, 4.4))
+    ref = reference["steady"]["data"]
+    timed = reference.get("time") is not None
+    fig, axes = plt.subplots(1, 2 if timed else 1, figsize=(12 if timed else 6.4, 4.4), squeeze=False)
+    left = axes[0, 0]
     for label, data, style in (("full field (reference)", ref, "k-"), ("full field, coarse", runs["coarse"], "C2:"),
                                ("reduced", runs["reduced"]["steady"], "C0--")):
         line = data["centerline"]
@@ -252,16 +320,9 @@ def figure(scene_name: str, reference: dict, runs: dict, path: Path) -> None:
     left.set_xlabel("x along the centreline [mm]")
     left.set_ylabel("deflection w [mm]")
     left.set_title(f"{scene_name}: relaxed steady state")
-    right.plot(ref_t["time"]["t_s"], 1e3 * np.asarray(ref_t["time"]["peak_deflection_m"]), "k-",
-               label="full field (reference)")
-    step = runs["reduced"]["time"]["time"]
-    right.plot(step["t_s"], 1e3 * np.asarray(step["peak_deflection_m"]), "C0--", label="reduced (IDAS)")
-    right.plot(runs["fmu"]["t_s"], 1e3 * np.asarray(runs["fmu"]["series_peak_m"]), "C1:",
-               label=f"FMU in fmpy (CS {1e3 * FMU_STEP_S:g} ms)")
-    right.set_xlabel("time [s]")
-    right.set_ylabel("peak deflection [mm]")
-    right.set_title("the field step and the viscous response")
-    for ax in (left, right):
+    if timed:
+        _step_panel(axes[0, 1], reference, runs)
+    for ax in axes[0]:
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
     fig.tight_layout()
@@ -269,8 +330,27 @@ def figure(scene_name: str, reference: dict, runs: dict, path: Path) -> None:
     plt.close(fig)
 
 
-def _reference(scene_name: str, folder: Path) -> dict:
+def _step_panel(right, reference: dict, runs: dict) -> None:
+    """The step response: the reference, the reduced run and the FMU (where built)."""
+    ref_t = reference["time"]["data"]
+    right.plot(ref_t["time"]["t_s"], 1e3 * np.asarray(ref_t["time"]["peak_deflection_m"]), "k-",
+               label="full field (reference)")
+    step = runs["reduced"]["time"]["time"]
+    right.plot(step["t_s"], 1e3 * np.asarray(step["peak_deflection_m"]), "C0--", label="reduced")
+    if runs["fmu"] is not None:
+        right.plot(runs["fmu"]["t_s"], 1e3 * np.asarray(runs["fmu"]["series_peak_m"]), "C1:",
+                   label=f"FMU in fmpy (CS {1e3 * FMU_STEP_S:g} ms)")
+    right.set_xlabel("time [s]")
+    right.set_ylabel("peak deflection [mm]")
+    right.set_title("the field step and the viscous response")
+
+
+def _reference(scene_name: str, folder: Path, time_required: bool = True) -> dict:
+    """The committed steady and time references; without time_required (the sheet rung) the time one
+    where there is one (None otherwise)."""
     files = {"steady": folder / f"{scene_name}.json", "time": folder / f"{scene_name}-transient.json"}
+    if not time_required and files["steady"].is_file() and not files["time"].is_file():
+        return {"steady": json.loads(files["steady"].read_text()), "time": None}
     missing = [str(p) for p in files.values() if not p.is_file()]
     if missing:
         raise ReportError(f"scene {scene_name!r} has no committed full-field reference with a time protocol "
@@ -284,11 +364,17 @@ def main(scene_name: str, out_dir: Path, reference_folder: Path | None = None, r
     """Run the chain, write the report, print each judged line; 1 when a self-check fails or a line
     misses its documented tolerance, else 0."""
     scene = load_scene(scene_name)  # an unknown scene fails here, before any work
-    reference = _reference(scene_name, reference_dir(reference_folder))
+    sheet = rung == SHEET_RUNG or needs_sheet(scene)
+    reference = _reference(scene_name, reference_dir(reference_folder), time_required=not sheet)
+    fmu_refused = None
     try:
         check_build(scene, rung, nodes, families_of(scene_name))  # the report's FMU: its rung, elements and scene
     except FMUBuildError as err:
-        raise ReportError(str(err)) from None
+        if not sheet:
+            raise ReportError(str(err)) from None
+        fmu_refused = f"fmu.build refuses it: {err}"
+    if sheet:
+        return _sheet_report(scene, reference, Path(out_dir), nodes, fmu_refused)
     out_dir = Path(out_dir)
     reduced_nodes = nodes or REDUCED_NODES
     default_build = nodes is None and rung == DEFAULT_RUNG
@@ -307,6 +393,31 @@ def main(scene_name: str, out_dir: Path, reference_folder: Path | None = None, r
     _say("5. against the committed full field:")
     for line in lines:
         _say(f"  {describe(line)}")
+    return _finish(scene_name, reference, runs, walls, lines, out_dir)
+
+
+def _sheet_report(scene, reference: dict, out_dir: Path, nodes: int | None, fmu_refused: str) -> int:
+    """The chain on a scene only the sheet rung models: self-check, the sheet's steady state (and step
+    response where the reference has one), no FMU (said in words), a coarse full field; judged."""
+    runs, walls = {"fmu": None, "fmu_refused": fmu_refused}, {}
+    _say(f"contractile report: {scene.name}")
+    runs["selfcheck"], walls["self-check"] = _timed("1. material law self-check", selfcheck)
+    timed = reference["time"] is not None
+    runs["reduced"], walls["reduced"] = _timed(
+        "2. reduced model (the sheet rung), steady state" + (" and step response" if timed else ""),
+        lambda: reduced_runs(scene.name, SHEET_RUNG, nodes, with_time=timed))
+    _say(f"3. FMU: not built. {fmu_refused}")
+    runs["coarse"], walls["coarse full field"] = _timed("4. coarse full-field run", lambda: coarse_fullfield(scene.name))
+    lines = sheet_lines(reference, runs, scene)
+    _say("5. against the committed full field:")
+    for line in lines:
+        _say(f"  {describe(line)}")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    return _finish(scene.name, reference, runs, walls, lines, out_dir)
+
+
+def _finish(scene_name: str, reference: dict, runs: dict, walls: dict, lines: list[dict], out_dir: Path) -> int:
+    """report.png, report.md and report.json; 1 when a self-check failed or a line missed."""
     figure(scene_name, reference, runs, out_dir / "report.png")
     write_file_atomic(out_dir / "report.md", lambda p: Path(p).write_text(markdown(scene_name, reference, runs, walls, lines)))
     write_json_atomic(out_dir / "report.json", to_json({"scene": scene_name, "walls_s": walls, "lines": lines}))

@@ -39,6 +39,7 @@ from contractile.reduced.sheet import SheetProblem, SheetRung
 from contractile.reduced.sheet_run import DEFAULT_RESOLUTION, run_sheet
 from contractile.reduced.sheet_steady import newton
 from contractile.reduced.sheet_transient import step_response
+from contractile.quantities import centerline_deviation, line_peak_x
 from contractile.scene import load_scene
 
 AXISYMMETRIC = ("circle-isotropic-passive", "circle-radial-fiber12", "circle-circumferential-fiber12",
@@ -47,23 +48,13 @@ SCENES = ("circle-passive", "circle-fiber12", "circle-matrix10", "circle-matrix1
           "circle-zones-b", "circle-zones-c", "rect-a", "rect-b", "rect-c")
 
 
-def line_peak_x(x, w) -> float:
-    """x of the vertex of the parabola through the three samples around the largest |w|."""
-    x, w = np.asarray(x), np.abs(np.asarray(w))
-    i = int(np.clip(np.argmax(w), 1, len(w) - 2))
-    a, b, c = w[i - 1:i + 2]
-    xs = x[i - 1:i + 2]
-    coefficients = np.polyfit(xs - xs[1], [a, b, c], 2)
-    return float(xs[1] - coefficients[1] / (2 * coefficients[0])) if coefficients[0] != 0 else float(xs[1])
-
-
 def compare(result: dict, reference: dict, half_size: float) -> dict:
     peak, ref_peak = result["peak_deflection_m"], reference["peak_deflection_m"]
     ref_line = reference["centerline"]
     x_ref, w_ref = np.asarray(ref_line["x_m"]), np.asarray(ref_line["w_m"])
-    w_here = np.interp(x_ref, result["centerline"]["x_m"], result["centerline"]["w_m"])
     return {"peak_m": peak, "peak_error": peak / ref_peak - 1,
-            "centerline_max_deviation_of_peak": float(np.max(np.abs(w_here - w_ref)) / abs(ref_peak)),
+            "centerline_max_deviation_of_peak": centerline_deviation(result["centerline"]["x_m"],
+                                                                     result["centerline"]["w_m"], x_ref, w_ref),
             "line_peak_x_m": line_peak_x(result["centerline"]["x_m"], result["centerline"]["w_m"]),
             "reference_line_peak_x_m": line_peak_x(x_ref, w_ref),
             "line_peak_position_error_of_half_size": (line_peak_x(result["centerline"]["x_m"], result["centerline"]["w_m"])

@@ -216,3 +216,20 @@ def response_distance(reference, ours) -> float | None:
     responses read at the same times (response_at); None where they share no sample."""
     gaps = [abs(a - b) for a, b in zip(reference, ours) if a is not None and b is not None]
     return float(max(gaps)) if gaps else None
+
+
+def line_peak_x(x, w) -> float:
+    """x of the vertex of the parabola through the three centerline samples around the largest |w|
+    (a sampled peak alone moves by a sample spacing where the dome is flat)."""
+    x, w = np.asarray(x, dtype=float), np.abs(np.asarray(w, dtype=float))
+    i = int(np.clip(np.argmax(w), 1, len(w) - 2))
+    xs = x[i - 1:i + 2]
+    a = np.polyfit(xs - xs[1], w[i - 1:i + 2], 2)
+    return float(xs[1] - a[1] / (2 * a[0])) if a[0] != 0 else float(xs[1])
+
+
+def centerline_deviation(x, w, x_ref, w_ref) -> float:
+    """max |w − w_ref| over |peak of w_ref| at the reference's centerline points (w interpolated there)."""
+    w_ref = np.asarray(w_ref, dtype=float)
+    here = np.interp(np.asarray(x_ref, dtype=float), np.asarray(x, dtype=float), np.asarray(w, dtype=float))
+    return float(np.max(np.abs(here - w_ref)) / abs(peak_deflection(w_ref)))

@@ -8,7 +8,12 @@ is well conditioned (quantities.poorly_conditioned: an instantaneous fraction ab
 makes it time a sliver of the viscous change), and reported otherwise. The validation tests
 hold the models to these, and `contractile report` judges its lines by them
 (docs/validation.md). A quantity a model has no tolerance for is reported, not judged: the
-membrane's peak, which it overestimates by design (no bending stiffness).
+membrane's peak, which it overestimates by design (no bending stiffness). The sheet rung's
+(reduced/sheet.py, at its default resolution) are the goals of issue 31 that its measured data
+(docs/data/sheet.json, docs/validation.md) meets on the ten scenes it was built for: the peak, the
+centerline's largest deviation over |peak| (centerline_deviation) and the centerline peak's position
+over the radius or half-width (peak_position_x), each a fraction taken by the caller; the time
+response on the two 3D time protocols.
 """
 
 from __future__ import annotations
@@ -17,11 +22,14 @@ TIME = {"viscous_tau_s": 0.03, "instant_fraction": 0.01, "response_distance": 0.
 TOLERANCES = {
     "shell": {"peak_deflection_m": 0.01, "t90_s": 0.03, "twist_center_deg": 1.0, **TIME},
     "membrane": {"t90_s": 0.03, "twist_center_deg": 1.0, **TIME},
+    "sheet": {"peak_deflection_m": 0.01, "centerline_deviation": 0.02, "peak_position_x": 0.02,
+              "instant_fraction": 0.005, "response_distance": 0.02},
     # the default build on the default scene
     "fmu-default": {"peak_deflection_m": 0.01, "t90_s": 0.02, "viscous_tau_s": 0.02, "instant_fraction": 0.005,
                     "response_distance": 0.005},
 }
-ABSOLUTE = {"twist_center_deg", "instant_fraction", "response_distance"}  # the others are relative
+ABSOLUTE = {"twist_center_deg", "instant_fraction", "response_distance", "centerline_deviation",
+            "peak_position_x"}  # the others are relative
 
 
 def tolerance(model: str, quantity: str) -> float | None:

@@ -91,3 +91,47 @@ def test_a_scene_the_report_cannot_cover_is_refused_before_any_work(scene, words
     assert cli.main(["report", scene, "--out", str(tmp_path / "r")]) == 2
     assert words in capsys.readouterr().err
     assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.slow
+def test_a_scene_only_the_sheet_models_is_reported_without_an_fmu_from_an_empty_folder(tmp_path):
+    """circle-zones-a (two zones: no axisymmetric rung, no FMU yet): the installed command says in words
+    that the FMU is not built and why, and judges the sheet rung's steady peak, centerline and peak
+    position against the committed 3D reference by the sheet's documented tolerances: all meet, exit 0."""
+    proc = subprocess.run([str(Path(sys.executable).parent / "contractile"), "report", "circle-zones-a", "--out", "r"],
+                          cwd=tmp_path, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert "3. FMU: not built. fmu.build refuses it:" in proc.stdout and "circle-zones-a" in proc.stdout
+    out = tmp_path / "r"
+    assert {p.name for p in out.iterdir()} == {"report.md", "report.png", "report.json"}  # no FMU
+    assert "- FMU: not built." in (out / "report.md").read_text()
+    lines = json.loads((out / "report.json").read_text())["lines"]
+    judged = [line for line in lines if line["tolerance"] is not None]
+    assert [(line["quantity"], line["tolerance"], line["meets"]) for line in judged] == [
+        (q, tolerance("sheet", q), True) for q in ("peak_deflection_m", "centerline_deviation", "peak_position_x")]
+    reference = json.loads((REFERENCE_DIR / "circle-zones-a.json").read_text())["data"]["peak_deflection_m"]
+    assert judged[0]["value"] / reference - 1 == pytest.approx(judged[0]["error"], rel=1e-12)
+    assert judged[0]["model"] == "reduced (sheet, 40 rings)"
+
+
+def test_the_sheet_lines_miss_where_the_sheet_is_off(tmp_path, capsys, monkeypatch):
+    """The sheet's judging on stand-in runs (the chain itself is the slow test above): a centerline 3 % of
+    the peak above the reference's misses the 2 % and its peak 1 %, the peak's position does not move,
+    and the command exits 1 naming both lines."""
+    from contractile.app import report
+
+    steady = json.loads((REFERENCE_DIR / "circle-zones-a.json").read_text())
+    line = steady["data"]["centerline"]
+    peak = steady["data"]["peak_deflection_m"]
+    raised = {"x_m": line["x_m"], "w_m": [w + 0.03 * peak for w in line["w_m"]]}
+    sheet = {"peak_deflection_m": 1.03 * peak, "centerline": raised, "solver": {"rung": "sheet", "nodes": 40}}
+    monkeypatch.setattr(report, "reduced_runs", lambda *a, **k: {"steady": sheet})
+    monkeypatch.setattr(report, "coarse_fullfield", lambda *a: {"solver": {"mesh": "coarse"}, "peak_deflection_m": peak,
+                                                                 "centerline": line})
+    monkeypatch.setattr(report, "figure", lambda *a: None)
+    assert cli.main(["report", "circle-zones-a", "--out", str(tmp_path)]) == 1
+    err = capsys.readouterr().err
+    assert err.count("misses its documented tolerance") == 2
+    assert "[steady] peak 2.9112 mm +3.00 %" in err and "centerline's largest deviation over the peak 0.0300" in err
+    lines = json.loads((tmp_path / "report.json").read_text())["lines"]
+    assert next(x for x in lines if x["quantity"] == "peak_position_x")["meets"] is True

@@ -11,6 +11,8 @@ What each job times is what its user runs:
 - the full field: `contractile run --model fullfield` (mesh sequence and load path included);
 - the reduced rungs: the compiled path (contractile.reduced.native, compilation left out), the
   median of REPEATS; the pull-in field: the Python path, which locates the limit point;
+- the sheet rung: its Python path (`contractile run --model reduced --nodes n`, reduced/sheet_run.py;
+  the time protocol reduced/sheet_transient.py), one solve, its element kernels compiled first;
 - the FMU: fmpy's `simulate_fmu` through the scene's step, from the unpacked FMU, at a
   Co-Simulation step h or in Model Exchange (fmpy's CVODE, output every millisecond).
 """
@@ -33,6 +35,8 @@ from contractile.fullfield import run as fullfield_run
 from contractile.quantities import step_response
 from contractile.reduced import run as reduced_run
 from contractile.reduced.native import NativeModel
+from contractile.reduced.sheet_run import run_sheet
+from contractile.reduced.sheet_transient import step_response as sheet_step_response
 from contractile.results import LimitPointReached, SceneNotModelled
 from contractile.scene import load_scene
 
@@ -159,6 +163,37 @@ def _reduced_pullin(scene_name: str, rung: str, nodes: int, families: int) -> di
             return {"values": {"critical_field_V_per_m": limit.critical_load}, "wall_s": time.perf_counter() - start,
                     "size": ""}
     return _refusal(RuntimeError("no pull-in before the scene's field"))
+
+
+# --- the sheet rung ------------------------------------------------------------
+
+def sheet(scene_name: str, resolution: int, protocol: str) -> dict:
+    """The sheet rung's Python path at `resolution` (rings of the disc, cells along the rectangle's
+    half-length): one steady solve or one time protocol, timed after a 4-cell solve of the same scene
+    and protocol has compiled (or loaded) the element kernels it uses."""
+    scene = _scene(scene_name, protocol == "steady")
+    try:
+        if protocol == "steady":
+            run_sheet(scene, 4)
+        else:
+            sheet_step_response(scene, 4)
+    except LimitPointReached:
+        pass  # the coarse warm-up may stall where the measured resolution does not: it only compiles
+    start = time.perf_counter()
+    if protocol == "steady":
+        try:
+            result = run_sheet(scene, resolution)
+        except (SceneNotModelled, LimitPointReached) as err:
+            return _refusal(err)
+        values = steady_values(result) | {"min_principal_stress_Pa": result["min_principal_stress_Pa"]}
+        return {"values": values, "wall_s": time.perf_counter() - start,
+                "size": f"{result['size']['count']} {result['size']['unit']}"}
+    run = sheet_step_response(scene, resolution)
+    wall = time.perf_counter() - start
+    values = {"t90_s": run["t90_s"], "t63_s": run["t63_s"], "instant_fraction": run["instant_fraction"],
+              "viscous_tau_s": run["viscous_tau_s"], "peak_deflection_m": run["w_final_m"]}
+    curve = record_curve({"t_s": run["t_s"], "peak_deflection_m": run["peak_m"]}, run["w_final_m"])[1]
+    return {"values": values, "wall_s": wall, "size": f"{run['rung'].problem.size} states", "curve": curve}
 
 
 # --- the FMU -----------------------------------------------------------------

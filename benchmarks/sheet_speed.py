@@ -1,0 +1,100 @@
+"""The sheet rung's steady solve (Python path) against the 3D solid at `paper`, side by side in one run.
+
+    python benchmarks/sheet_speed.py [--scene circle-zones-a] [--repeats 5]
+
+Both are what `contractile run SCENE` runs: `--model reduced` (the sheet rung at its default
+resolution, reduced/sheet_run.py, its element kernels compiled before the timing) and
+`--model fullfield --mesh paper` (its mesh sequence and load path included). Each runs in its
+own fresh process, so its peak resident memory (VmHWM) is its own; the sheet's wall time is the
+median and the max of `--repeats` solves, the 3D solid's one solve (about 2 min and 2 GB).
+Printed side by side with their peaks against the committed 3D reference and the ratio of
+the wall times. Issue 31's speed goal (a steady solve in <= 0.1 s, >= 300x the 3D solid) is
+for the compiled path; this is the Python path's figure. Writes docs/data/sheet_speed.json
+(benchmarks/record.py).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing
+import os
+import statistics
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+from contractile.fullfield import run as fullfield_run
+from contractile.reduced.sheet_run import DEFAULT_RESOLUTION, run_sheet
+from contractile.reference import reference_dir
+from contractile.scene import load_scene
+
+
+def peak_memory_MB() -> float | None:
+    status = Path("/proc/self/status")
+    if not status.is_file():
+        return None
+    line = next(line for line in status.read_text().splitlines() if line.startswith("VmHWM:"))
+    return int(line.split()[1]) / 1024
+
+
+def sheet(name: str, repeats: int) -> dict:
+    scene = load_scene(name)
+    run_sheet(scene, 4)  # the element kernel compiled (or loaded) outside the timing
+    walls, cpus, result = [], [], None
+    for _ in range(repeats):
+        wall, cpu = time.perf_counter(), time.process_time()
+        result = run_sheet(scene)
+        walls.append(time.perf_counter() - wall)
+        cpus.append(time.process_time() - cpu)
+    unit = "rings" if scene.geometry.shape == "circle" else "cells"
+    return {"model": f"sheet rung, Python path, {DEFAULT_RESOLUTION[scene.geometry.shape]} {unit}", "wall_s": statistics.median(walls), "wall_max_s": max(walls), "walls_s": walls,
+            "cpu_s": statistics.median(cpus), "size": result["size"]["count"],
+            "peak_deflection_m": result["peak_deflection_m"], "memory_MB": peak_memory_MB()}
+
+
+def solid(name: str) -> dict:
+    scene = load_scene(name)
+    wall, cpu = time.perf_counter(), time.process_time()
+    with tempfile.TemporaryDirectory() as out:
+        result = fullfield_run.run_scene(scene, out, mesh="paper")
+    return {"model": "3D solid, paper", "wall_s": time.perf_counter() - wall, "cpu_s": time.process_time() - cpu,
+            "reported_wall_s": result["wall_s"], "size": result["size"]["count"],
+            "peak_deflection_m": result["peak_deflection_m"], "memory_MB": peak_memory_MB()}
+
+
+def fresh(job, *args) -> dict:
+    with ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        return pool.submit(job, *args).result()
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scene", default="circle-zones-a")
+    parser.add_argument("--repeats", type=int, default=5)
+    opts = parser.parse_args(argv)
+    reference = json.loads((reference_dir() / f"{opts.scene}.json").read_text())["data"]
+    load_before = os.getloadavg()[0]
+    rows = {"sheet": fresh(sheet, opts.scene, opts.repeats), "solid": fresh(solid, opts.scene)}
+    load_after = os.getloadavg()[0]
+    print(f"{opts.scene}: {'model':<44}{'wall [s]':>10}{'cpu [s]':>10}{'memory [MB]':>13}{'size':>9}{'peak err':>10}")
+    for row in rows.values():
+        row["peak_error"] = row["peak_deflection_m"] / reference["peak_deflection_m"] - 1
+        print(f"{'':<{len(opts.scene) + 2}}{row['model']:<44}{row['wall_s']:>10.3f}{row['cpu_s']:>10.3f}"
+              f"{row['memory_MB'] or 0:>13.0f}{row['size']:>9}{100 * row['peak_error']:>+9.3f}%")
+    ratio = rows["solid"]["wall_s"] / rows["sheet"]["wall_s"]
+    print(f"3D paper / sheet (Python path, median): {ratio:.0f}x in wall time; the sheet's max "
+          f"{rows['sheet']['wall_max_s']:.3f} s; load {load_before:.2f} before, {load_after:.2f} after")
+    from record import write_record
+
+    path = write_record("sheet_speed", {"scene": opts.scene, "repeats": opts.repeats, "rows": rows,
+                                        "speedup_wall": ratio, "reference_wall_s": reference["wall_s"],
+                                        "load_average_before": load_before, "load_average_after": load_after,
+                                        "path": "Python (the compiled path's goal, <= 0.1 s and >= 300x, is not "
+                                                "measured here)"})
+    print("wrote", path)
+
+
+if __name__ == "__main__":
+    main()
