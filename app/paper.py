@@ -3,7 +3,9 @@
     contractile paper [--mesh fine] [--out docs/paper]
 
 The non-axisymmetric cases (uniform y-fibers, the x < 0 / x > 0 zones, the
-rectangles) are solved here in 3D at `--mesh`. Every solved case is saved
+rectangles) are solved here in 3D at `--mesh`, and on the sheet rung at its
+default resolution (reduced/sheet_run.py, `contractile run --model reduced`),
+which Figs. 2, 3 and 7 and the numbers table show beside the 3D solid. Every solved case is saved
 to `cases.json` in the output folder as soon as it is done, with the
 command, level, wall time and versions, so a rerun solves only what is
 missing. The axisymmetric cases (radial, circumferential, spiral) come from
@@ -26,6 +28,7 @@ from contractile.fullfield.mesh import DISC_LEVELS, RECT_LEVELS
 from contractile.fullfield.post import mid_surface, state_quantities
 from contractile.fullfield.steady import solve_steady
 from contractile.params import Material
+from contractile.reduced.sheet_run import DEFAULT_RESOLUTION, run_sheet
 from contractile.reference import reference_dir
 from contractile.results import versions
 from contractile.scene import load_scene
@@ -88,8 +91,24 @@ def _solve(scene_name: str, overrides: list[str], level: str) -> dict:
     return keep
 
 
+def _solve_sheet(scene_name: str, overrides: list[str]) -> dict:
+    """The case on the sheet rung at its default resolution: what Figs. 2, 3 and 7 and the table use."""
+    scene = load_scene(scene_name, overrides)
+    result = run_sheet(scene)
+    return {"peak_deflection_m": result["peak_deflection_m"], "twist_center_deg": result["twist_center_deg"],
+            "centerline": {k: np.asarray(result["centerline"][k]).tolist() for k in ("x_m", "w_m", "slope")},
+            "wall_s": result["wall_s"], "states": result["size"]["count"], "resolution": result["solver"]["nodes"]}
+
+
+def _save(data: dict, store: Path) -> None:
+    partial = store.with_name(store.name + ".partial")
+    partial.write_text(json.dumps(data))
+    os.replace(partial, store)
+
+
 def solve_cases(level: str, store: Path, progress=print) -> dict:
-    """Every case of cases(), from `store` where present; each new one saved at once (atomically)."""
+    """Every case of cases(), in 3D at `level` and on the sheet rung (`sheet`), from `store` where
+    present; each new one saved at once (atomically)."""
     data = json.loads(store.read_text()) if store.exists() else {}
     if data and data.get("level") != level:
         raise ValueError(f"{store} holds cases at mesh {data.get('level')!r}, not {level!r}: use another --out")
@@ -102,11 +121,18 @@ def solve_cases(level: str, store: Path, progress=print) -> dict:
         load = os.getloadavg()[0]  # the machine's load as the case starts
         results[key] = _solve(scene, overrides, level)
         data.setdefault("load_average_1min", {})[key] = load
-        partial = store.with_name(store.name + ".partial")
-        partial.write_text(json.dumps(data))
-        os.replace(partial, store)
+        _save(data, store)
         progress(f"[{n}/{len(todo)}] {key}: peak {results[key]['peak_deflection_m'] * 1e3:.4f} mm "
                  f"({results[key]['wall_s']:.0f} s)")
+    sheet = data.setdefault("sheet", {"resolution": DEFAULT_RESOLUTION, "cases": {}, "load_average_1min": {}})
+    todo = [k for k in wanted if k not in sheet["cases"]]
+    for n, key in enumerate(todo, 1):
+        scene, overrides = wanted[key]
+        sheet["load_average_1min"][key] = os.getloadavg()[0]
+        sheet["cases"][key] = _solve_sheet(scene, overrides)
+        _save(data, store)
+        progress(f"[sheet {n}/{len(todo)}] {key}: peak {sheet['cases'][key]['peak_deflection_m'] * 1e3:.4f} mm "
+                 f"({sheet['cases'][key]['wall_s']:.1f} s)")
     return data
 
 
@@ -128,35 +154,47 @@ def _at(line: dict, key: str, x: float = 0.0) -> float:
     return float(np.interp(x, line["x_m"], line[key]))
 
 
-def paper_numbers(results: dict) -> list[tuple[str, str, str]]:
-    """(what, the paper's number, ours) for every number the paper's text states."""
-    c = results["cases"]
+def _offsets(c: dict, m) -> str:
     peak = {k: v["peak_deflection_m"] for k, v in c.items()}
+    return ", ".join(f"{mode} {100 * (peak[fiber_modulus(mode, m)] / peak[fiber_modulus('passive', m)] - 1):+.1f} %"
+                     for mode in ("matrix", "fiber"))
+
+
+def _zone_numbers(c: dict, zone: str) -> tuple[str, str, str]:
+    """The deflection change at x = 0 against the passive sheet, |slope| at the centre, and the peak's
+    position along the centerline, of zone pattern `zone` in the cases `c`."""
+    passive, line = c[case("circle-passive")]["centerline"], c[case(f"circle-zones-{zone}")]["centerline"]
+    x = np.asarray(line["x_m"])
+    where = (_peak_position(x, np.asarray(line["w_m"])) - x[0]) / (x[-1] - x[0])
+    return (f"{(_at(line, 'w_m') - _at(passive, 'w_m')) * 1e3:+.3f} mm", f"{abs(_at(line, 'slope')):.3f}",
+            f"{100 * where:.1f} %")
+
+
+def paper_numbers(results: dict) -> list[tuple[str, str, str, str]]:
+    """(what, the paper's number, ours in 3D, ours on the sheet rung) for every number the paper's text
+    states; the sheet's "—" where the case is axisymmetric (the committed axi-fine reference)."""
+    c, sheet = results["cases"], results["sheet"]["cases"]
     rows = []
     for m, paper in ((0, "20 %"), (5, "10 %")):
-        ours = ", ".join(f"{mode} {100 * (peak[fiber_modulus(mode, m)] / peak[fiber_modulus('passive', m)] - 1):+.1f} %"
-                         for mode in ("matrix", "fiber"))
-        rows.append((f"deflection offset against passive at μ̄_feq = {m} (Fig. 2C/D)", paper, ours))
-    passive = c[case("circle-passive")]["centerline"]
+        rows.append((f"deflection offset against passive at μ̄_feq = {m} (Fig. 2C/D)", paper, _offsets(c, m),
+                     _offsets(sheet, m)))
     for zone, label, paper_dw, paper_slope in (("c", "zone 1 matrix only", "+0.47 mm", "0.1"),
                                                ("b", "zone 2 fiber only", "−0.29 mm", "0.13"),
                                                ("a", "matrix + fiber", "+0.16 mm", "0.27")):
-        line = c[case(f"circle-zones-{zone}")]["centerline"]
-        dw = _at(line, "w_m") - _at(passive, "w_m")
-        rows.append((f"Fig. 3, {label} (circle-zones-{zone}): deflection change at x = 0", paper_dw, f"{dw * 1e3:+.3f} mm"))
-        rows.append((f"Fig. 3, {label}: slope magnitude at the centre", paper_slope, f"{abs(_at(line, 'slope')):.3f}"))
-        x = np.asarray(line["x_m"])
-        where = (_peak_position(x, np.asarray(line["w_m"])) - x[0]) / (x[-1] - x[0])
-        rows.append((f"Fig. 3, {label}: peak position along the centerline", "40–45 %", f"{100 * where:.1f} %"))
+        solid, on_sheet = _zone_numbers(c, zone), _zone_numbers(sheet, zone)
+        rows.append((f"Fig. 3, {label} (circle-zones-{zone}): deflection change at x = 0", paper_dw, solid[0], on_sheet[0]))
+        rows.append((f"Fig. 3, {label}: slope magnitude at the centre", paper_slope, solid[1], on_sheet[1]))
+        rows.append((f"Fig. 3, {label}: peak position along the centerline", "40–45 %", solid[2], on_sheet[2]))
     for state, label, paper_range in (("fiber12", "active", "14°–24°"), ("passive", "passive", "5°–13°")):
         at_tenth = [reference(f"circle-spiral{a}-{state}")["twist_center_deg"] for a in ANGLES]
         at_centre = [reference(f"circle-spiral{a}-{state}")["twist_profile"]["twist_deg"][0] for a in ANGLES]
         rows.append((f"Fig. 6, twist at the centre, {label}, 15°–75°", paper_range,
-                     f"{min(at_tenth):.1f}°–{max(at_tenth):.1f}° at ρ = R/10; {min(at_centre):.1f}°–{max(at_centre):.1f}° at ρ = 0"))
+                     f"{min(at_tenth):.1f}°–{max(at_tenth):.1f}° at ρ = R/10; {min(at_centre):.1f}°–{max(at_centre):.1f}° at ρ = 0",
+                     "—"))
     lower = [a for a in ANGLES if reference(f"circle-spiral{a}-fiber12")["peak_deflection_m"]
              < reference(f"circle-spiral{a}-passive")["peak_deflection_m"]]
     rows.append(("Fig. 6d, angles where activation lowers the peak", "15°–60° (75° raises it)",
-                 ", ".join(f"{a}°" for a in lower) or "none"))
+                 ", ".join(f"{a}°" for a in lower) or "none", "—"))
     return rows
 
 
@@ -167,7 +205,7 @@ def figures(results: dict, out: Path) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    c = results["cases"]
+    c, sheet = results["cases"], results["sheet"]["cases"]
     mm = 1e3
     written = []
 
@@ -178,36 +216,45 @@ def figures(results: dict, out: Path) -> list[str]:
         written.append(name)
 
     fig, ax = plt.subplots(2, 2, figsize=(9, 7))
-    ax[0, 0].plot(FIELDS_FIBER, [mm * c[fiber_field(e)]["peak_deflection_m"] for e in FIELDS_FIBER], "o-", label="fiber")
-    ax[0, 0].plot(FIELDS_MATRIX, [mm * c[matrix_field(e)]["peak_deflection_m"] for e in FIELDS_MATRIX], "s-", label="matrix")
+    for cases_, style, tag in ((c, "-", ""), (sheet, "--", ", sheet")):
+        ax[0, 0].plot(FIELDS_FIBER, [mm * cases_[fiber_field(e)]["peak_deflection_m"] for e in FIELDS_FIBER], "o" + style,
+                      color="C0", label="fiber" + tag, mfc="none" if tag else None)
+        ax[0, 0].plot(FIELDS_MATRIX, [mm * cases_[matrix_field(e)]["peak_deflection_m"] for e in FIELDS_MATRIX],
+                      "s" + style, color="C1", label="matrix" + tag, mfc="none" if tag else None)
     ax[0, 0].set(xlabel="field [MV/m]", ylabel="peak deflection [mm]", title="A: against the field (100 Pa)")
-    for mode in MODES:
-        ax[0, 1].plot(PRESSURES, [mm * c[pressure(mode, p)]["peak_deflection_m"] for p in PRESSURES], "o-", label=mode)
-        ax[1, 0].plot(FIBER_MODULI, [mm * c[fiber_modulus(mode, m)]["peak_deflection_m"] for m in FIBER_MODULI], "o-", label=mode)
-        ax[1, 1].plot(FIBER_MODULI, [c[fiber_modulus(mode, m)]["peak_deflection_m"] / c[fiber_modulus("passive", m)]["peak_deflection_m"]
-                                     for m in FIBER_MODULI], "o-", label=mode)
+    for k, mode in enumerate(MODES):
+        for cases_, style, tag in ((c, "o-", ""), (sheet, "o--", ", sheet")):
+            kw = dict(color=f"C{k}", label=mode + tag, mfc="none" if tag else None)
+            ax[0, 1].plot(PRESSURES, [mm * cases_[pressure(mode, p)]["peak_deflection_m"] for p in PRESSURES], style, **kw)
+            ax[1, 0].plot(FIBER_MODULI, [mm * cases_[fiber_modulus(mode, m)]["peak_deflection_m"] for m in FIBER_MODULI],
+                          style, **kw)
+            ax[1, 1].plot(FIBER_MODULI, [cases_[fiber_modulus(mode, m)]["peak_deflection_m"]
+                                         / cases_[fiber_modulus("passive", m)]["peak_deflection_m"] for m in FIBER_MODULI],
+                          style, **kw)
     ax[0, 1].set(xlabel="pressure [Pa]", ylabel="peak deflection [mm]", title="B: against the pressure")
     ax[1, 0].set(xlabel="μ_feq / μ", ylabel="peak deflection [mm]", title="C: against the fiber modulus")
     ax[1, 1].set(xlabel="μ_feq / μ", ylabel="peak / passive peak", title="D: normalised by the passive peak")
     for a in ax.flat:
-        a.legend()
+        a.legend(fontsize=6)
     save(fig, "fig2.png")
 
     fig, ax = plt.subplots(1, 3, figsize=(12, 3.6))
     passive = c[case("circle-passive")]["centerline"]
     x0 = mm * np.asarray(passive["x_m"])
     ax[0].plot(x0, mm * np.asarray(passive["w_m"]), "k-", label="passive")
-    for zone, label in (("a", "zone 1 matrix + zone 2 fiber"), ("b", "zone 2 fiber"), ("c", "zone 1 matrix")):
-        line = c[case(f"circle-zones-{zone}")]["centerline"]
-        x = mm * np.asarray(line["x_m"])
-        ax[0].plot(x, mm * np.asarray(line["w_m"]), label=label)
-        ax[1].plot(x, mm * (np.asarray(line["w_m"]) - np.interp(line["x_m"], passive["x_m"], passive["w_m"])), label=label)
-        ax[2].plot(x, line["slope"], label=label)
+    for k, (zone, label) in enumerate((("a", "zone 1 matrix + zone 2 fiber"), ("b", "zone 2 fiber"), ("c", "zone 1 matrix"))):
+        for cases_, style, tag in ((c, "-", ""), (sheet, "--", " (sheet)")):
+            line, base = cases_[case(f"circle-zones-{zone}")]["centerline"], cases_[case("circle-passive")]["centerline"]
+            x = mm * np.asarray(line["x_m"])
+            kw = dict(color=f"C{k}", label=label + tag)
+            ax[0].plot(x, mm * np.asarray(line["w_m"]), style, **kw)
+            ax[1].plot(x, mm * (np.asarray(line["w_m"]) - np.interp(line["x_m"], base["x_m"], base["w_m"])), style, **kw)
+            ax[2].plot(x, line["slope"], style, **kw)
     ax[2].plot(x0, passive["slope"], "k-", label="passive")
     ax[0].set(xlabel="x [mm]", ylabel="w [mm]", title="d: centerline deflection")
     ax[1].set(xlabel="x [mm]", ylabel="w − w_passive [mm]", title="e: offset from passive")
     ax[2].set(xlabel="x [mm]", ylabel="dw/dx", title="f: slope")
-    ax[0].legend(fontsize=7)
+    ax[0].legend(fontsize=6)
     save(fig, "fig3.png")
 
     fig, ax = plt.subplots(2, 2, figsize=(9, 6.5))
@@ -238,7 +285,7 @@ def figures(results: dict, out: Path) -> list[str]:
     ax[1, 0].legend()
     save(fig, "fig6.png")
 
-    fig, ax = plt.subplots(3, 2, figsize=(9, 9))
+    fig, ax = plt.subplots(3, 3, figsize=(13, 9))
     for row, r in enumerate("abc"):
         top = max(max(c[rectangle(r, a)]["mid_surface"]["w_m"]) for a in (False, True))
         levels = mm * np.linspace(0.0, top, 13)  # one scale per pattern: passive and active compare
@@ -248,6 +295,13 @@ def figures(results: dict, out: Path) -> list[str]:
                                               mm * np.asarray(mid["w_m"]), levels=levels)
             ax[row, col].set(title=f"rect-{r}, {state}", xlabel="x [mm]", ylabel="y [mm]", aspect="equal")
             fig.colorbar(shown, ax=ax[row, col], label="w [mm]")
+        for active, color in ((False, "k"), (True, "r")):
+            for cases_, style, tag in ((c, "-", "3D"), (sheet, "--", "sheet")):
+                line = cases_[rectangle(r, active)]["centerline"]
+                ax[row, 2].plot(mm * np.asarray(line["x_m"]), mm * np.asarray(line["w_m"]), style, color=color,
+                                label=f"{'active' if active else 'passive'}, {tag}")
+        ax[row, 2].set(title=f"rect-{r}: along y = 0", xlabel="x [mm]", ylabel="w [mm]")
+        ax[row, 2].legend(fontsize=6)
     save(fig, "fig7.png")
     return written
 
@@ -266,19 +320,33 @@ def _against_the_3d_reference(c: dict) -> str:
     return ", ".join(found) or "no 3D reference found"
 
 
+def _sheet_against_3d(results: dict) -> str:
+    """The sheet's peaks relative to this report's 3D ones, smallest and largest over the cases."""
+    c, sheet = results["cases"], results["sheet"]["cases"]
+    errors = [sheet[k]["peak_deflection_m"] / c[k]["peak_deflection_m"] - 1 for k in c if k in sheet]
+    return f"{100 * min(errors):+.2f} … {100 * max(errors):+.2f} % over the {len(errors)} cases"
+
+
 def write_report(results: dict, out: Path) -> Path:
     """README.md: the figures, the numbers table and what each difference means."""
     c = results["cases"]
     level = results["level"]
     dofs = sorted({v["dofs"] for k, v in c.items() if k.startswith("circle-")})
     wall = sum(v["wall_s"] for v in c.values())
-    rows = "\n".join(f"| {what} | {paper} | {ours} |" for what, paper, ours in paper_numbers(results))
+    sheet = results["sheet"]
+    rows = "\n".join(f"| {what} | {paper} | {ours} | {on_sheet} |" for what, paper, ours, on_sheet in paper_numbers(results))
     rect = "\n".join(f"| rect-{r} | {1e3 * c[rectangle(r, False)]['peak_deflection_m']:.3f} | "
-                     f"{1e3 * c[rectangle(r, True)]['peak_deflection_m']:.3f} |" for r in "abc")
+                     f"{1e3 * sheet['cases'][rectangle(r, False)]['peak_deflection_m']:.3f} | "
+                     f"{1e3 * c[rectangle(r, True)]['peak_deflection_m']:.3f} | "
+                     f"{1e3 * sheet['cases'][rectangle(r, True)]['peak_deflection_m']:.3f} |" for r in "abc")
+    sheet_wall = sum(v["wall_s"] for v in sheet["cases"].values())
+    sheet_text = (f"{sheet['resolution']['circle']} rings on the disc, {sheet['resolution']['rectangle']} cells along "
+                  f"the rectangle's half-length, {sheet_wall:.0f} s in all, the Python path")
     material = Material()
     matrix_stress = material.eps0_F_per_m * material.eps_mr * 10e6**2  # Maxwell stress at 10 MV/m [Pa]
     fiber_stress = material.eps0_F_per_m * material.eps_fr * 12e6**2  # active fiber stress at 12 MV/m [Pa]
-    text = TEMPLATE.format(level=level, dofs=", ".join(map(str, dofs)), wall=wall, command=results["command"],
+    text = TEMPLATE.format(level=level, dofs=", ".join(map(str, dofs)), wall=wall, command=results["command"], sheet=sheet_text,
+                           sheet_trust=_sheet_against_3d(results),
                            rows=rows, rect=rect, trust=_against_the_3d_reference(c),
                            matrix_stress=matrix_stress / 1e3, matrix_ratio=matrix_stress / material.mu_Pa,
                            fiber_stress=fiber_stress / 1e3, fiber_ratio=fiber_stress / material.mu_Pa)
@@ -303,7 +371,10 @@ Generated by `{command}` (app/paper.py). The 3D cases were solved at
 mesh `{level}` ({dofs} free dofs for the disc), {wall:.0f} s in all (the cases' own wall times in
 cases.json, summed; the file does not record the machine, which was shared); the
 axisymmetric ones (Figs. 4–6) come from the committed reference dataset
-(axi-fine, discretisation error ≤ 0.3 %). Every number below is computed;
+(axi-fine, discretisation error ≤ 0.3 %). The same non-axisymmetric cases on
+the sheet rung (reduced/sheet_run.py at its default resolution: {sheet}) are
+drawn dashed in Figs. 2 and 3 and listed beside the 3D numbers below; its peaks
+are {sheet_trust} of the 3D `{level}` ones. Every number below is computed;
 nothing is fitted to the paper.
 
 **How far to trust the 3D curves.** Against the Richardson values of the
@@ -323,8 +394,8 @@ with activation) and report the magnitudes as they come out.
 
 ## Numbers the paper states, and ours
 
-| what | paper | ours |
-|---|---|---|
+| what | paper | ours (3D, `{level}`) | ours (sheet rung) |
+|---|---|---|---|
 {rows}
 
 Reading the table:
@@ -370,8 +441,8 @@ spikes at x = ±10 mm are the pinned rim, as in the paper.
 
 ![Figure 7](fig7.png)
 
-| pattern | passive peak [mm] | active peak [mm] |
-|---|---|---|
+| pattern | passive peak [mm] | passive, sheet rung | active peak [mm] | active, sheet rung |
+|---|---|---|---|---|
 {rect}
 
 The patterns are our reading of the paper's Fig. 7 (the catalog scenes
