@@ -122,3 +122,36 @@ def test_an_unknown_scene_is_refused_before_any_work(capsys):
     assert cli.main(["tradeoff", "--scenes", "circle-nope"]) == 2
     assert "unknown scene 'circle-nope'" in capsys.readouterr().err
     assert tradeoff.DEFAULT_SCENES
+
+
+def test_the_sheet_rung_is_traded_on_the_scenes_the_1d_rungs_cannot_model_exactly():
+    """Three resolutions of the sheet on a non-axisymmetric scene (its default among them), none on an
+    axisymmetric one; the 1D rungs refused by name on zones and rectangles, averaged on uniform fibers."""
+    from contractile.reduced.sheet_run import DEFAULT_RESOLUTION
+    from contractile.scene import load_scene
+
+    for name, shape, unit in (("circle-zones-a", "circle", "rings"), ("rect-a", "rectangle", "cells")):
+        planned = list(tradeoff.sheet_entries(load_scene(name), "steady", False))
+        assert [e.resolution for e, _ in planned] == [f"{n} {unit}" for n in tradeoff.SHEET_RESOLUTIONS[shape]]
+        assert DEFAULT_RESOLUTION[shape] in tradeoff.SHEET_RESOLUTIONS[shape]
+        assert all(e.model == "sheet" and job == (tradeoff.jobs.sheet, name, int(e.resolution.split()[0]), "steady")
+                   for e, job in planned)
+        refused = list(tradeoff.reduced_entries(load_scene(name), "steady", False))
+        assert refused and all(job is None and "the sheet rung models it" in e.refused for e, job in refused)
+    assert not list(tradeoff.sheet_entries(load_scene("circle-spiral45-fiber12"), "steady", False))
+    uniform = list(tradeoff.reduced_entries(load_scene("circle-fiber12"), "steady", False))
+    assert {e.model for e, job in uniform if job} == {"membrane (orientation average)", "shell (orientation average)"}
+    assert len(list(tradeoff.sheet_entries(load_scene("circle-fiber12"), "time", False))) == 3
+
+
+def test_sheet_only_replaces_only_the_sheet_entries_and_places_new_ones_after_their_protocol():
+    earlier = {"generated": "2026-01-02", "command": "contractile tradeoff", "entries": [
+        {**vars(Entry("fullfield", "paper", "steady", {"peak_deflection_m": 1.0}, 9.0)), "errors": {}},
+        {**vars(Entry("shell (orientation average)", "N = 12", "steady", {"peak_deflection_m": 1.1}, 0.1)), "errors": {}},
+        {**vars(Entry("sheet", "20 rings", "steady", {"peak_deflection_m": 1.1}, 0.2)), "errors": {}},
+        {**vars(Entry("fullfield", "paper", "time", {"t90_s": 1.0}, 9.0)), "errors": {}}]}
+    fresh = {"steady": [(Entry("sheet", "20 rings", "steady"), "job")], "time": [(Entry("sheet", "20 rings", "time"), "job")]}
+    planned = merged_plan(kept_entries(earlier), fresh, tradeoff.is_sheet)
+    assert [(e.model, e.protocol, job) for e, job in planned] == [
+        ("fullfield", "steady", None), ("shell (orientation average)", "steady", None), ("sheet", "steady", "job"),
+        ("fullfield", "time", None), ("sheet", "time", "job")]
