@@ -215,8 +215,10 @@ def _plan(scene, truth: dict, committed: list, quick: bool, workdir: Path, notes
         if protocol == "time":
             planned += _fmu_plan(scene, workdir, notes)
     if "time" not in truth and "steady" in truth:
-        planned.append((Entry("FMU", "CS and ME", "steady", refused="no time protocol on this scene; the FMU's steady "
-                              "state is its rung's (shell, N = 12, above)"), None))
+        why = ("no time protocol on this scene; the FMU's steady state is its rung's (shell, N = 12, above)"
+               if scene.is_axisymmetric or averageable(scene) else
+               "the FMU carries the axisymmetric rungs, and the sheet rung has no FMU yet")
+        planned.append((Entry("FMU", "CS and ME", "steady", refused=why), None))
     return planned
 
 
