@@ -52,6 +52,8 @@ ALLOWED = {
         "steps of 10 ms or less", "at CS 10 ms",  # the recommendation's setting
     ],
     "docs/validation.md": [
+        # the sheet rung's documented tolerances (contractile/tolerances.py), issue 31's goals
+        "the steady peak within 1 %", "within 2 % of the peak at every point", "within 2 % of the radius",
         "1 %, 1° and 3 %",  # the documented tolerances the tests hold
         "(tolerances 0.01 and 3 %)", "are 0.01, 0.01 and 3 %", "0.005, 0.005 and\n2 %", "its τ is within 3 %",
         # the time measures' documented tolerances (contractile/tolerances.py)
