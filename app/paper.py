@@ -373,8 +373,9 @@ cases.json, summed; the file does not record the machine, which was shared); the
 axisymmetric ones (Figs. 4–6) come from the committed reference dataset
 (axi-fine, discretisation error ≤ 0.3 %). The same non-axisymmetric cases on
 the sheet rung (reduced/sheet_run.py at its default resolution: {sheet}) are
-drawn dashed in Figs. 2 and 3 and listed beside the 3D numbers below; its peaks
-are {sheet_trust} of the 3D `{level}` ones. Every number below is computed;
+drawn dashed in Figs. 2 and 3 (Fig. 7: the centerlines) and listed beside the 3D numbers below;
+its peaks differ from the 3D `{level}` ones by {sheet_trust}, where the `{level}` peaks
+are themselves below the 3D reference's (next paragraph). Every number below is computed;
 nothing is fitted to the paper.
 
 **How far to trust the 3D curves.** Against the Richardson values of the
