@@ -83,11 +83,12 @@ def _levels(scene, protocol: str) -> tuple[str, ...]:
     return axi + solid
 
 
-def fullfield_entries(scene, protocol: str, committed: list, quick: bool, notes: list[str], solve: bool = True):
+def fullfield_entries(scene, protocol: str, committed: list, quick: bool, notes: list[str], solve: bool = True,
+                      flag: str = "--reduced-only"):
     """(entry, job) pairs: a job to run, or an entry read from the committed data (job None);
-    solve=False (--reduced-only) reads every level from the committed data."""
+    solve=False (--reduced-only, --sheet-only: `flag`) reads every level from the committed data."""
     held = {c.level: c for c in committed if c.protocol == protocol}
-    flag = "--quick" if quick else "--reduced-only"
+    flag = "--quick" if quick else flag
     for level in _levels(scene, protocol):
         entry = Entry("fullfield", level, protocol)
         record = held.get(level)
@@ -239,7 +240,7 @@ def _reduced_only_plan(scene, truth: dict, committed: list, earlier: dict | None
         return merged_plan(kept_entries(earlier), fresh, is_sheet if only == "sheet" else is_reduced)
     planned = []
     for protocol in truth:
-        planned += fullfield_entries(scene, protocol, committed, False, notes, solve=False)
+        planned += fullfield_entries(scene, protocol, committed, False, notes, solve=False, flag=flag)
         planned += fresh_entries(protocol, False)
     notes.append(f"{flag}: the reduced rungs measured; the full field read from the committed data; no FMU")
     return planned
