@@ -21,7 +21,8 @@ from the committed data where it has them and skips the rest, and runs fewer ele
 `--reduced-only` measures only the reduced rungs: the scene's other entries are kept from its file
 in the output folder where there is one (their source gives the run that measured them), else the
 full-field levels are read from the committed data and the FMU is left out. `--sheet-only` measures
-only the sheet rung's entries the same way (where the scene has no file yet, the reduced rungs too).
+only the sheet rung's entries the same way (where the scene has no file yet, the 1D rungs' refusals are
+written and the 1D rungs that would run are listed in a note, not measured).
 Without `--scenes`,
 DEFAULT_SCENES are traded whole and REDUCED_ONLY_SCENES (the other axisymmetric scenes of the
 reference, which docs/validation.md's rung tables need: contractile.app.tradeoff.rungs) reduced-only.
@@ -238,11 +239,17 @@ def _reduced_only_plan(scene, truth: dict, committed: list, earlier: dict | None
         what = "the sheet rung" if only == "sheet" else "the reduced rungs"
         notes.append(f"{flag}: {what} measured now; the other entries kept from the earlier run their source names")
         return merged_plan(kept_entries(earlier), fresh, is_sheet if only == "sheet" else is_reduced)
-    planned = []
+    planned, skipped = [], []
     for protocol in truth:
         planned += fullfield_entries(scene, protocol, committed, False, notes, solve=False, flag=flag)
-        planned += fresh_entries(protocol, False)
-    notes.append(f"{flag}: the reduced rungs measured; the full field read from the committed data; no FMU")
+        for entry, job in fresh_entries(protocol, False):
+            if only == "sheet" and job is not None and not is_sheet(entry):
+                skipped.append(f"{entry.model} {entry.resolution}")  # a 1D rung that would run: not the sheet's
+            else:
+                planned.append((entry, job))
+    notes.append(f"{flag}: the reduced rungs measured; the full field read from the committed data; no FMU"
+                 if not skipped else f"{flag}: the sheet rung measured; the full field read from the committed data; "
+                 f"no FMU; the 1D rungs not measured ({', '.join(dict.fromkeys(skipped))}: `--reduced-only` measures them)")
     return planned
 
 
