@@ -92,15 +92,15 @@ def _element_kinematics(loc, X, H):
             "area": area}
 
 
-@lru_cache(maxsize=1)
-def element_function() -> ca.Function:
-    """One element from its local unknowns loc (15: u, a, b per corner), reference corners X (6), H,
-    a0 (2), Em, Ef, q (one per layer), p (7) and the pressure: energy, residual r = ∂E/∂loc − f_p,
-    its Jacobian ∂r/∂loc (225, column-major), the volume under its mid-surface, the mid-surface
-    C2 and S2 (3 each), the layers' I4 and the centroid's λ3."""
-    loc, X, H, a0, Em, Ef, q, p, pressure = (ca.SX.sym("loc", 15), ca.SX.sym("X", 6), ca.SX.sym("H"), ca.SX.sym("a0", 2),
-                                             ca.SX.sym("Em"), ca.SX.sym("Ef"), ca.SX.sym("q", LAYERS),
-                                             ca.SX.sym("p", len(law.PARAMETER_NAMES)), ca.SX.sym("pressure"))
+def element_symbols() -> list:
+    """element_function's inputs: loc (15), X (6), H, a0 (2), Em, Ef, q (one per layer), p (7), pressure."""
+    return [ca.SX.sym("loc", 15), ca.SX.sym("X", 6), ca.SX.sym("H"), ca.SX.sym("a0", 2), ca.SX.sym("Em"),
+            ca.SX.sym("Ef"), ca.SX.sym("q", LAYERS), ca.SX.sym("p", len(law.PARAMETER_NAMES)), ca.SX.sym("pressure")]
+
+
+def energy_and_load(loc, X, H, a0, Em, Ef, q, p, pressure):
+    """The element's energy E (the layers' law energy) and the follower pressure's generalized force
+    on loc (its residual is ∂E/∂loc − load), and its kinematics with the bottom face's corners (9)."""
     k = _element_kinematics(loc, X, H)
     a0_3d, normal = ca.vertcat(a0, 0), ca.DM([0, 0, 1])
     energy = k["area"] * H * sum(w / 2 * law.isochoric_energy(F, a0_3d, normal, q[t], Em, Ef, p)
@@ -109,6 +109,18 @@ def element_function() -> ca.Function:
     bottom = [k["x"][i] - half * k["d_nodes"][i] for i in range(3)]
     force = pressure * ca.cross(bottom[1] - bottom[0], bottom[2] - bottom[0]) / 6  # p n a / 3 per corner
     load = ca.jacobian(ca.vertcat(*bottom), loc).T @ ca.vertcat(force, force, force)
+    return energy, load, {**k, "bottom": ca.vertcat(*bottom)}
+
+
+@lru_cache(maxsize=1)
+def element_function() -> ca.Function:
+    """One element from its local unknowns loc (15: u, a, b per corner), reference corners X (6), H,
+    a0 (2), Em, Ef, q (one per layer), p (7) and the pressure: energy, residual r = ∂E/∂loc − f_p,
+    its Jacobian ∂r/∂loc (225, column-major), the volume under its mid-surface, the mid-surface
+    C2 and S2 (3 each), the layers' I4 and the centroid's λ3."""
+    loc, X, H, a0, Em, Ef, q, p, pressure = element_symbols()
+    energy, load, k = energy_and_load(loc, X, H, a0, Em, Ef, q, p, pressure)
+    a0_3d = ca.vertcat(a0, 0)
     residual = ca.gradient(energy, loc) - load
     x = k["x"]
     projected = ((x[1][0] - x[0][0]) * (x[2][1] - x[0][1]) - (x[1][1] - x[0][1]) * (x[2][0] - x[0][0])) / 2
@@ -232,14 +244,14 @@ class SheetRung:
     def __init__(self, problem: SheetProblem):
         self.problem = problem
         m = problem.mesh
-        self._dofs = (NODE_DOFS * m.triangles[:, :, None] + np.arange(NODE_DOFS)).reshape(len(m.triangles), 15)
+        self.element_dofs = (NODE_DOFS * m.triangles[:, :, None] + np.arange(NODE_DOFS)).reshape(len(m.triangles), 15)
         self._X = m.nodes[m.triangles].reshape(len(m.triangles), 6)
-        self._rows = np.tile(self._dofs, (1, 15)).ravel()  # entry k of the column-major 15×15: row k % 15,
-        self._cols = np.repeat(self._dofs, 15, axis=1).ravel()  # column k // 15
+        self._rows = np.tile(self.element_dofs, (1, 15)).ravel()  # entry k of the column-major 15×15: row k % 15,
+        self._cols = np.repeat(self.element_dofs, 15, axis=1).ravel()  # column k // 15
         n = NODE_DOFS * len(m.nodes)
         self._n = n
-        self._select = np.full(n, -1)
-        self._select[problem.free] = np.arange(problem.size)
+        self.free_index = np.full(n, -1)
+        self.free_index[problem.free] = np.arange(problem.size)
 
     def full(self, x) -> np.ndarray:
         """All nodal unknowns (n, 5) from the free ones."""
@@ -249,7 +261,7 @@ class SheetRung:
 
     def _evaluate(self, x, pressure_scale, field_scale, q):
         P = self.problem
-        loc = self.full(x).ravel()[self._dofs]
+        loc = self.full(x).ravel()[self.element_dofs]
         q = np.zeros((len(self._X), LAYERS)) if q is None else np.asarray(q).reshape(-1, LAYERS)
         return element_kernel()(loc, self._X, P.thickness, P.a0, field_scale * P.matrix_field, field_scale * P.fiber_field,
                                 q, P.params, pressure_scale * P.pressure)
@@ -260,9 +272,9 @@ class SheetRung:
 
     def _assemble(self, residuals, jacobians):
         r = np.zeros(self._n)
-        np.add.at(r, self._dofs.ravel(), residuals.ravel())
-        keep = (self._select[self._rows] >= 0) & (self._select[self._cols] >= 0)
-        K = coo_matrix((jacobians.ravel()[keep], (self._select[self._rows[keep]], self._select[self._cols[keep]])),
+        np.add.at(r, self.element_dofs.ravel(), residuals.ravel())
+        keep = (self.free_index[self._rows] >= 0) & (self.free_index[self._cols] >= 0)
+        K = coo_matrix((jacobians.ravel()[keep], (self.free_index[self._rows[keep]], self.free_index[self._cols[keep]])),
                        shape=(self.problem.size,) * 2).tocsc()
         return r[self.problem.free], K
 
@@ -270,7 +282,7 @@ class SheetRung:
         """The backward-Euler step's condensed residual and consistent Jacobian (step_function), and the
         updated viscous states (elements × LAYERS)."""
         P = self.problem
-        loc = self.full(x).ravel()[self._dofs]
+        loc = self.full(x).ravel()[self.element_dofs]
         out = step_kernel()(loc, self._X, P.thickness, P.a0, field_scale * P.matrix_field, field_scale * P.fiber_field,
                             np.asarray(q_n).reshape(-1, LAYERS), P.params, pressure_scale * P.pressure, h)
         r, K = self._assemble(out[0], out[1])
