@@ -55,7 +55,9 @@ def rows(scenes: list[dict], rung: str) -> list[dict]:
         for protocol, truth in data["truths"].items():
             entry = next((e for e in data["entries"] if (e["model"], e["resolution"], e["protocol"])
                           == (rung, resolution(rung), protocol)), None)
-            if entry is not None and protocol in PROTOCOLS:  # the plain rung: an axisymmetric scene
+            # the plain rung against the axisymmetric solid: an axisymmetric scene (on zones and rectangles the
+            # plain rungs' entries are refusals, and the reference is 3D)
+            if entry is not None and protocol in PROTOCOLS and truth["level"].startswith("axi-"):
                 out.append(_row(data["scene"], protocol, entry, truth))
     return out
 
