@@ -21,10 +21,13 @@ def test_the_committed_summary_is_the_scene_files_summary():
 def test_a_range_is_the_smallest_and_largest_over_the_scenes():
     summary = summarize(scene_files(TRADEOFF))
     errors = [e["errors"]["peak_deflection_m"] for d in scene_files(TRADEOFF) for e in d["entries"]
-              if e["model"] == "shell" and e["resolution"] == "N = 12" and e["protocol"] == "steady"]
+              if e["model"] == "shell" and e["resolution"] == "N = 12" and e["protocol"] == "steady"
+              and not e["refused"]]  # refused (zones, rectangles: the sheet's scenes) is not in the summary
     span = summary["steady"]["shell"]["N12"]["errors"]["peak_deflection_m"]
     assert len(errors) == len(span["scenes"]) >= 2
     assert (span["min"], span["max"]) == (min(errors), max(errors))
+    sheet = summary["steady"]["sheet"]["24cells"]["errors"]["peak_deflection_m"]["scenes"]
+    assert set(sheet) == {"rect-a", "rect-b", "rect-c"}  # the sheet's default on the rectangles
 
 
 def test_slugs_have_no_spaces_and_keep_the_averaged_rungs_apart():
