@@ -98,7 +98,21 @@ class Start:
     counts: dict
 
 
-class NativeModel:
+class CompiledRuntime:
+    """A loaded runtime library (`_lib`) and its cx_core (`_core`): the calls that return a status,
+    which raise NativeLimit with the runtime's message, and C arrays of doubles."""
+
+    def _call(self, name: str, *args) -> None:
+        if getattr(self._lib, name)(self._core, *args) != 0:
+            raise NativeLimit(self._lib.cx_message(self._core).decode())
+
+    @staticmethod
+    def _array(values) -> ctypes.Array:
+        values = np.ascontiguousarray(values, dtype=float)
+        return (ctypes.c_double * len(values))(*values)
+
+
+class NativeModel(CompiledRuntime):
     """A rung (reduced.ladder) of an axisymmetric scene's structure, compiled."""
 
     def __init__(self, scene, nodes: int = 40, rung: str = DEFAULT_RUNG, rtol: float = 1e-6, families: int = 1):
@@ -132,15 +146,6 @@ class NativeModel:
         if structure_of(scene) != structure_of(self.scene):
             raise ValueError(f"scene {scene.name!r} has another structure (fibers, field mode, viscous branch, ε0) than "
                              f"{self.scene.name!r}, for which this model was compiled: build a NativeModel for it")
-
-    def _call(self, name: str, *args) -> None:
-        if getattr(self._lib, name)(self._core, *args) != 0:
-            raise NativeLimit(self._lib.cx_message(self._core).decode())
-
-    @staticmethod
-    def _array(values) -> ctypes.Array:
-        values = np.ascontiguousarray(values, dtype=float)
-        return (ctypes.c_double * len(values))(*values)
 
     def _check_theta(self, theta) -> None:
         for value, parameter in zip(theta, self.parameters):

@@ -23,7 +23,7 @@ import numpy as np
 
 from contractile.kernels import keyed_library
 from contractile.reduced.codegen import RUNTIME
-from contractile.reduced.native import NativeLimit, code_version
+from contractile.reduced.native import CompiledRuntime, code_version
 from contractile.reduced.sheet import NODE_DOFS, SheetProblem
 from contractile.reduced.sheet_codegen import (
     HALF_LENGTH,
@@ -56,7 +56,7 @@ def sheet_source_key(scene, resolution: int) -> str:
     return repr(("sheet", resolution, read, code_version()))
 
 
-class NativeSheet:
+class NativeSheet(CompiledRuntime):
     """The sheet rung of a scene at a resolution, compiled (sparse LU)."""
 
     def __init__(self, scene, resolution: int, rtol: float = 1e-8):
@@ -78,15 +78,6 @@ class NativeSheet:
         with tempfile.TemporaryDirectory() as tmp:
             files = {name: Path(tmp, name).read_text() for name in write_sheet_sources(model, tmp)}
         return files | {name: (RUNTIME / name).read_text() for name in RUNTIME_FILES}
-
-    def _call(self, name: str, *args) -> None:
-        if getattr(self._lib, name)(self._core, *args) != 0:
-            raise NativeLimit(self._lib.cx_message(self._core).decode())
-
-    @staticmethod
-    def _array(values) -> ctypes.Array:
-        values = np.ascontiguousarray(values, dtype=float)
-        return (ctypes.c_double * len(values))(*values)
 
     def problem_for(self, scene) -> SheetProblem:
         """The SheetProblem of a scene of this model's structure (its own geometry, material and loads)."""
