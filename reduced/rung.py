@@ -12,8 +12,9 @@ DAE, the generated C and the FMU are written against this interface.
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from functools import cached_property, lru_cache
+from functools import lru_cache
 from typing import Protocol
 
 import casadi as ca
@@ -59,7 +60,7 @@ class RadialLayout:
         return radius * (np.arange(self.nodes + 1) / self.nodes) ** self.grading
 
 
-class Rung:
+class Rung(ABC):
     """A rung's shared set-up: the layout, one instance per layout (`of`), the symbol table."""
 
     prefix = "rung"  # the compiled Functions' name prefix
@@ -80,16 +81,19 @@ class Rung:
                 "a0": kind.sym("a0", 2), "Em": kind.sym("Em"), "Ef": kind.sym("Ef"),
                 "q": kind.sym("q", L.viscous_states), "p": kind.sym("p", len(PARAMETER_NAMES))}
 
-    @cached_property
+    @property
+    @abstractmethod
     def expressions(self) -> dict:
-        raise NotImplementedError(f"{type(self).__name__} gives no expressions")
+        """The shared symbols and the rung's expressions under the shared names (a cached_property)."""
 
+    @abstractmethod
     def output_expressions(self, e: dict | None = None):
-        raise NotImplementedError(f"{type(self).__name__} gives no outputs")
+        """The outputs in reduced.ladder.OUTPUT_NAMES' order, from `e` (default: expressions)."""
 
-    @cached_property
+    @property
+    @abstractmethod
     def functions(self) -> dict:
-        raise NotImplementedError(f"{type(self).__name__} gives no functions")
+        """The compiled Functions (a cached_property)."""
 
 
 @lru_cache(maxsize=64)

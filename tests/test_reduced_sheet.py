@@ -17,7 +17,9 @@ import json
 import casadi as ca
 import numpy as np
 import pytest
-from scipy.optimize import brentq, minimize_scalar
+from scipy.optimize import brentq
+
+from free_pull_in import free_pull_in
 
 from contractile.params import Material
 from contractile.results import LimitPointReached
@@ -101,15 +103,9 @@ def test_a_homogeneous_free_sheet_of_sheet_elements_pulls_in_where_the_law_says(
     energy = element_function()(loc, corners, H, ca.DM.zeros(2), field, 0, ca.DM.zeros(2), params, 0)[0]
     slope = ca.Function("slope", [stretch, field], [ca.gradient(energy, stretch)])
     scale = material.field_scale_V_per_m()
-
-    def field_of(lam):
-        a_prime = float(slope(lam, 0.0))
-        b_prime = (float(slope(lam, scale)) - a_prime) / scale**2
-        return np.sqrt(-a_prime / b_prime)
-
-    best = minimize_scalar(lambda lam: -field_of(lam), bounds=(1.01, 2.0), method="bounded", options={"xatol": 1e-10})
-    assert best.x == pytest.approx(4 ** (1 / 6), rel=1e-5)
-    assert field_of(best.x) / scale == pytest.approx(np.sqrt(0.75 * 4 ** (-1 / 3)), rel=1e-6)
+    stretch_at, field_at = free_pull_in(slope, scale)
+    assert stretch_at == pytest.approx(4 ** (1 / 6), rel=1e-5)
+    assert field_at == pytest.approx(np.sqrt(0.75 * 4 ** (-1 / 3)), rel=1e-6)
 
 
 @pytest.mark.validation

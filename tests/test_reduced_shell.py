@@ -13,6 +13,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from free_pull_in import free_pull_in
+
 from contractile.scene import load_scene
 from contractile.reduced.membrane import MembraneScene
 from contractile.reduced.shell import ShellLayout, ShellRung
@@ -75,7 +77,6 @@ def test_a_homogeneous_free_sheet_of_shell_elements_pulls_in_where_the_law_says(
     Source: the free equibiaxial sheet's closed-form pull-in, sqrt(3/4 · 4^(−1/3)) at λ = 4^(1/6) (Zhao & Suo 2007)
     """
     import casadi as ca
-    from scipy.optimize import minimize_scalar
 
     from contractile.params import Material
 
@@ -86,16 +87,10 @@ def test_a_homogeneous_free_sheet_of_shell_elements_pulls_in_where_the_law_says(
     local = ca.vertcat(0, stretch * ends[0], 0, 0, 0, stretch * ends[1], 0, 0)
     energy = ShellRung.element()(local, ends, H, ca.DM.zeros(2), field, 0, ca.DM.zeros(2), params)[0]
     slope = ca.Function("slope", [stretch, field], [ca.gradient(energy, stretch)])
-    scale = material.field_scale_V_per_m()  # a seed field of the problem's size: B' by difference
-
-    def field_of(lam):
-        a_prime = float(slope(lam, 0.0))
-        b_prime = (float(slope(lam, scale)) - a_prime) / scale**2
-        return np.sqrt(-a_prime / b_prime)
-
-    best = minimize_scalar(lambda lam: -field_of(lam), bounds=(1.01, 2.0), method="bounded", options={"xatol": 1e-10})
-    assert best.x == pytest.approx(4 ** (1 / 6), rel=1e-5)
-    assert field_of(best.x) / scale == pytest.approx(np.sqrt(0.75 * 4 ** (-1 / 3)), rel=1e-6)
+    scale = material.field_scale_V_per_m()
+    stretch_at, field_at = free_pull_in(slope, scale)
+    assert stretch_at == pytest.approx(4 ** (1 / 6), rel=1e-5)
+    assert field_at == pytest.approx(np.sqrt(0.75 * 4 ** (-1 / 3)), rel=1e-6)
 
 
 @pytest.mark.validation

@@ -41,7 +41,7 @@ def test_no_six_lines_repeat_among_the_rungs_set_up():
 
 def test_the_repetition_check_catches_a_copied_block():
     text = Path(rung.__file__).read_text().splitlines()
-    block = text[text.index("class Rung:"):text.index("class Rung:") + 12]
+    block = text[text.index("class Rung(ABC):"):text.index("class Rung(ABC):") + 12]
     assert shared_runs(block, ["x = 1", *block, "y = 2"])
 
 
@@ -53,3 +53,14 @@ def test_every_rung_is_a_rung_with_the_laws_parameter_count(name):
     assert built.expressions["p"].numel() == len(PARAMETER_NAMES)
     assert built.expressions["x"].numel() == built.layout.size
     assert built.expressions["q"].numel() == built.layout.viscous_states
+
+
+def test_a_rung_without_its_functions_cannot_be_built():
+    class Partial(rung.Rung):
+        expressions = {}
+
+        def output_expressions(self, e=None):
+            return None
+
+    with pytest.raises(TypeError, match="functions"):
+        Partial.of(rung.RadialLayout(4, False))

@@ -34,6 +34,7 @@ from contractile.fullfield import run as fullfield_run
 from contractile.quantities import step_response
 from contractile.reduced import run as reduced_run
 from contractile.reduced.native import NativeModel
+from contractile.reduced.sheet import element_kernel, step_kernel
 from contractile.reduced.sheet_run import run_sheet
 from contractile.reduced.sheet_transient import step_response as sheet_step_response
 from contractile.results import LimitPointReached, SceneNotModelled
@@ -193,16 +194,12 @@ def _reduced_pullin(scene_name: str, rung: str, nodes: int, families: int) -> di
 
 def sheet(scene_name: str, resolution: int, protocol: str) -> dict:
     """The sheet rung's Python path at `resolution` (rings of the disc, cells along the rectangle's
-    half-length): one steady solve or one time protocol, timed after a 4-cell solve of the same scene
-    and protocol has compiled (or loaded) the element kernels it uses."""
+    half-length): one steady solve or one time protocol, timed after the element kernels it uses
+    are compiled or loaded (each built once per process)."""
     scene = _scene(scene_name, protocol == "steady")
-    try:
-        if protocol == "steady":
-            run_sheet(scene, 4)
-        else:
-            sheet_step_response(scene, 4)
-    except LimitPointReached:
-        pass  # the coarse warm-up may stall where the measured resolution does not: it only compiles
+    element_kernel()
+    if protocol != "steady":
+        step_kernel()
     start = time.perf_counter()
     if protocol == "steady":
         try:
