@@ -81,17 +81,48 @@ static int eval_residual(cx_core* s, const double* w, const double* b, double c,
 #endif
 
 #if !CX_SPARSE
-/* LU with partial pivoting inside the band; row i holds columns i-KL .. i+KL+KU. Then the
- * copies the solve reads (solver.h). */
+/* The diagonal a_kk serves as the pivot while, for every row i it eliminates, the 2x2 principal
+ * minor of k and i is dominated by its diagonal, |a_kk a_ii| >= |a_ik a_ki|: the update of a_ii,
+ * a_ik a_ki / a_kk, is then at most a_ii itself. That holds for every pair of a positive definite
+ * matrix, whatever the unknowns' scales, so that the stage Jacobian (its stiffness block positive
+ * definite at a stable state, its viscous rows near the identity) needs no row exchange; otherwise
+ * the column's largest entry is the pivot (partial pivoting). Without an exchange U keeps the
+ * band's KU diagonals, and the factorization and the solves run over them alone, not over KL + KU
+ * (docs/fmu.md, "Where the time goes"). */
+static int diagonal_serves(const double* a, int k, int last) {
+    const double akk = fabs(A(a, k, k));
+    for (int i = k + 1; i <= last; ++i)
+        if (!(akk * fabs(A(a, i, i)) >= fabs(A(a, i, k) * A(a, k, i)))) return 0;
+    return akk > 0.0;
+}
+
+/* Row i's update by row k over the band's fixed width W (W = KU before any exchange, KW after). */
+#define ELIMINATE(W)                                                    \
+    for (int i = k + 1; i <= last; ++i) {                               \
+        double* restrict row_i = &A(a, i, k);                           \
+        const double m = row_i[0] * inverse;                            \
+        l[i - k - 1] = m;                                               \
+        if (m != 0.0) {                                                 \
+            row_i[0] = m;                                               \
+            UNROLLED for (int j = 1; j <= (W); ++j) row_i[j] -= m * row_k[j]; \
+        }                                                               \
+    }
+
+/* LU with threshold partial pivoting inside the band; row i holds columns i-KL .. i+KL+KU. Then
+ * the copies the solve reads (solver.h). */
 static int band_factor(cx_band_lu* lu) {
     double* a = lu->a;
+    lu->narrow = 1;
     for (int k = 0; k < CX_NW; ++k) {
         int last = imin(k + CX_KL, CX_NW - 1), p = k;
-        double best = fabs(A(a, k, k));
-        for (int i = k + 1; i <= last; ++i)
-            if (fabs(A(a, i, k)) > best) best = fabs(A(a, i, k)), p = i;
+        if (!diagonal_serves(a, k, last)) {
+            double largest = fabs(A(a, k, k));
+            for (int i = k + 1; i <= last; ++i)
+                if (fabs(A(a, i, k)) > largest) largest = fabs(A(a, i, k)), p = i;
+            if (!(largest > 0.0)) return -1;
+        }
         lu->pivot[k] = p;
-        if (!(best > 0.0) || !isfinite(best)) return -1;
+        if (!isfinite(A(a, p, k))) return -1;
         /* rows k and p, and the updates below, over the band's full width KW: past the matrix's
          * last column the band's storage holds zeros, which stay zero */
         double* restrict row_k = &A(a, k, k);
@@ -102,23 +133,20 @@ static int band_factor(cx_band_lu* lu) {
                 row_k[j] = row_p[j];
                 row_p[j] = tmp;
             }
+            lu->narrow = 0;
         }
         const double inverse = 1.0 / row_k[0];
         double* l = lu->lower + k * CX_KL;
         for (int i = 0; i < CX_KL; ++i) l[i] = 0.0;
-        for (int i = k + 1; i <= last; ++i) {
-            double* restrict row_i = &A(a, i, k);
-            const double m = row_i[0] * inverse;
-            l[i - k - 1] = m;
-            if (m != 0.0) {
-                row_i[0] = m;
-                UNROLLED for (int j = 1; j <= CX_KW; ++j) row_i[j] -= m * row_k[j];
-            }
+        if (lu->narrow) { /* rows k .. k+KL hold nothing right of column k+KU */
+            ELIMINATE(CX_KU)
+        } else {
+            ELIMINATE(CX_KW)
         }
         lu->inverse[k] = inverse;
     }
-    for (int k = 0; k < CX_NW; ++k) /* U's column k, rows k-KW .. k-1 */
-        for (int m = 0; m < CX_KW; ++m) {
+    for (int k = 0; k < CX_NW; ++k) /* U's column k, rows k-KW .. k-1 (without an exchange: k-KU .. k-1) */
+        for (int m = lu->narrow ? CX_KW - CX_KU : 0; m < CX_KW; ++m) {
             int i = k - CX_KW + m;
             lu->upper[k * CX_KW + m] = i >= 0 ? A(a, i, k) : 0.0;
         }
@@ -127,21 +155,36 @@ static int band_factor(cx_band_lu* lu) {
 
 /* x := (LU)^-1 x, column by column in both sweeps, in a copy padded with zeros (KW before, KL
  * after): every column's update has the band's fixed length and no reduction, so that the
- * compiler unrolls and vectorizes it. */
+ * compiler unrolls and vectorizes it. Without a row exchange, U's columns have KU entries above
+ * the diagonal (the last KU of their KW) and no row is swapped. */
 static void band_solve(const cx_band_lu* restrict lu, double* restrict x) {
-    double y[CX_KW + CX_NW + CX_KL] = {0.0}, *restrict v = y + CX_KW;
+    double y[CX_KW + CX_NW + CX_KL], *restrict v = y + CX_KW;
+    for (int i = 0; i < CX_KW; ++i) y[i] = 0.0;
+    for (int i = 0; i < CX_KL; ++i) v[CX_NW + i] = 0.0;
     memcpy(v, x, sizeof(double) * CX_NW);
-    for (int k = 0; k < CX_NW; ++k) {
-        const int p = lu->pivot[k];
-        const double vk = v[p], *restrict l = lu->lower + k * CX_KL;
-        v[p] = v[k];
-        v[k] = vk;
-        UNROLLED for (int i = 0; i < CX_KL; ++i) v[k + 1 + i] -= l[i] * vk;
-    }
-    for (int k = CX_NW - 1; k >= 0; --k) {
-        const double vk = v[k] * lu->inverse[k], *restrict u = lu->upper + k * CX_KW;
-        v[k] = vk;
-        UNROLLED for (int m = 0; m < CX_KW; ++m) v[k - CX_KW + m] -= u[m] * vk;
+    if (lu->narrow) {
+        for (int k = 0; k < CX_NW; ++k) {
+            const double vk = v[k], *restrict l = lu->lower + k * CX_KL;
+            UNROLLED for (int i = 0; i < CX_KL; ++i) v[k + 1 + i] -= l[i] * vk;
+        }
+        for (int k = CX_NW - 1; k >= 0; --k) {
+            const double vk = v[k] * lu->inverse[k], *restrict u = lu->upper + k * CX_KW + (CX_KW - CX_KU);
+            v[k] = vk;
+            UNROLLED for (int m = 0; m < CX_KU; ++m) v[k - CX_KU + m] -= u[m] * vk;
+        }
+    } else {
+        for (int k = 0; k < CX_NW; ++k) {
+            const int p = lu->pivot[k];
+            const double vk = v[p], *restrict l = lu->lower + k * CX_KL;
+            v[p] = v[k];
+            v[k] = vk;
+            UNROLLED for (int i = 0; i < CX_KL; ++i) v[k + 1 + i] -= l[i] * vk;
+        }
+        for (int k = CX_NW - 1; k >= 0; --k) {
+            const double vk = v[k] * lu->inverse[k], *restrict u = lu->upper + k * CX_KW;
+            v[k] = vk;
+            UNROLLED for (int m = 0; m < CX_KW; ++m) v[k - CX_KW + m] -= u[m] * vk;
+        }
     }
     memcpy(x, v, sizeof(double) * CX_NW);
 }
@@ -257,13 +300,15 @@ static int ldl_of(const double* nonzeros, double sigma, cx_ldl* ldl) {
     for (int i = 0; i < CX_NZ && sigma != 0.0; ++i) KL_(k, i, i) -= sigma * CX_WEIGHT[CX_Z_ROWS[i]];
     for (int i = 0; i < CX_NZ; ++i) {
         int first = i - CX_KB < 0 ? 0 : i - CX_KB;
-        for (int j = first; j < i; ++j) { /* L(i, j) = (K(i, j) - sum_p L(i, p) L(j, p) D(p)) / D(j) */
+        double d = KL_(k, i, i), ld[CX_KB + 1]; /* ld[j - first] = L(i, j) D(j) */
+        for (int j = first; j < i; ++j) { /* L(i, j) D(j) = K(i, j) - sum_p L(i, p) D(p) L(j, p) */
             double sum = KL_(k, i, j);
-            for (int p = first; p < j; ++p) sum -= KL_(k, i, p) * KL_(k, j, p) * KL_(k, p, p);
-            KL_(k, i, j) = sum / KL_(k, j, j);
+            for (int p = first; p < j; ++p) sum -= ld[p - first] * KL_(k, j, p);
+            const double l = sum * ldl->inverse[j];
+            ld[j - first] = sum;
+            KL_(k, i, j) = l;
+            d -= l * sum; /* D(i) = K(i, i) - sum_j L(i, j)^2 D(j) */
         }
-        double d = KL_(k, i, i);
-        for (int p = first; p < i; ++p) d -= KL_(k, i, p) * KL_(k, i, p) * KL_(k, p, p);
         if (!(d > 0.0)) return 0;
         KL_(k, i, i) = d;
         ldl->inverse[i] = 1.0 / d;
@@ -295,13 +340,16 @@ static int verify(cx_core* s, const double* w, const double* u, const double* th
     double* nonzeros = s->scratch.nonzeros;
     double c = s->lu_valid ? s->lu_c : 0.0, moved = drift(s, w), before = s->margin;
     s->verifications++;
-    if (jacobian(s, w, c, u, theta, nonzeros) || !ldl_of(nonzeros, 0.0, k)) return 0;
-    memcpy(s->w_checked, w, sizeof s->w_checked);
+    if (jacobian(s, w, c, u, theta, nonzeros)) return 0;
     /* inverse iteration shifted to SHIFT times the last margin, when K - sigma M is still positive
      * definite (no eigenvalue fell below sigma): it converges at (lambda_1 - sigma)/(lambda_2 - sigma)
-     * per iteration, not lambda_1/lambda_2; otherwise unshifted, from K's own LDL^T */
+     * per iteration, not lambda_1/lambda_2. Then K = (K - sigma M) + sigma M is positive definite too
+     * (M, the nodal area fractions, is nonnegative): the state is stable without K's own LDL^T,
+     * which otherwise decides, and the iteration runs unshifted from it */
     double sigma = before > 0.0 ? SHIFT * before : 0.0;
     if (sigma > 0.0 && !ldl_of(nonzeros, sigma, &s->scratch.shifted)) sigma = 0.0;
+    if (sigma == 0.0 && !ldl_of(nonzeros, 0.0, k)) return 0;
+    memcpy(s->w_checked, w, sizeof s->w_checked);
     s->margin = smallest_eigenvalue(s, sigma > 0.0 ? &s->scratch.shifted : k, sigma);
     /* how fast the margin falls per unit drift: the fastest seen lately (it fades by half at
      * each check), so that the next check comes before the margin can have lost MARGIN_LOSS */
@@ -435,6 +483,21 @@ static double jump_scale(const cx_core* s, const double* u0, const double* u_new
 /* A change like the last one, in the direction and size (jump_scale): its state change is a guess. */
 static int like_the_last(double along) { return fabs(along) >= 0.25 && fabs(along) <= 4.0; }
 
+/* A change smaller than the last one and along it (what crosses its direction within a tenth of
+ * the change, inputs scaled as in jump_scale), as a sampled smooth signal makes at its turning
+ * points and after a jump: a fraction of the last state change is a guess too. */
+static int a_fraction_of_the_last(const cx_core* s, const double* u0, const double* u_new, double along) {
+    double across = 0.0, change = 0.0;
+    if (!(along != 0.0 && fabs(along) < 0.25)) return 0;
+    for (int i = 0; i < CX_NU; ++i) {
+        double scale = fabs(u0[i]) + fabs(u_new[i]) + fabs(s->jump_u[i]), d = u_new[i] - u0[i];
+        if (scale == 0.0) continue;
+        across += (d - along * s->jump_u[i]) * (d - along * s->jump_u[i]) / (scale * scale);
+        change += d * d / (scale * scale);
+    }
+    return across <= 1e-2 * change;
+}
+
 static int move_to(cx_core* s, const double* q_new, const double* u_new, const double* theta_new) {
     double q0[CX_NQ1], u0[CX_NU], th0[CX_NP], w[CX_NW], trial[CX_NW];
     double qt[CX_NQ1], ut[CX_NU], tht[CX_NP], tau = 0.0, step = 1.0, checked[CX_NW], margin = s->margin;
@@ -542,6 +605,23 @@ void cx_nominals(const cx_core* s, double* nominals) {
 
 void cx_get_w(const cx_core* s, double* w) { memcpy(w, s->w, sizeof s->w); }
 
+static int eval_rate(cx_core* s, const double* w, double* f);
+
+/* What the first time step needs, made with the state, so that a host's loop does not pay for it in
+ * its first step (a real-time host cannot): the rate at the state (TR-BDF2's f0), and the kept
+ * Jacobian moved to the first stage's c (from its state: the first stage's start, whose predictor
+ * has no history) and factored. The first step then runs as it would have, bit for bit. */
+static int prepare_first_step(cx_core* s) {
+    if (CX_NQ == 0) return 0;
+    if (eval_rate(s, s->w, s->rate)) {
+        snprintf(s->scratch.message, sizeof s->scratch.message, "the viscous rates are not finite at the start");
+        return -1;
+    }
+    s->rate_valid = 1;
+    if (s->lu_valid && !s->lu_slow && move_c(s, s->w, 0.5 * GAMMA * s->h, s->u, s->theta)) s->lu_valid = 0;
+    return 0;
+}
+
 /* The load path from its start (the rung's closed-form guess, Hencky's paraboloid, at
  * CX_W_START_PRESSURE and the default parameters, reduced/codegen.py) to the relaxed
  * passive state under u_start's pressure at these parameters, every step verified stable;
@@ -583,7 +663,7 @@ int cx_initialize(cx_core* s, const double* theta, const double* u_start, double
         snprintf(s->scratch.message, sizeof s->scratch.message, "the relaxed passive state is not stable at these parameters");
         return -1;
     }
-    return cx_equilibrate(s, u_start);
+    return cx_equilibrate(s, u_start) ? -1 : prepare_first_step(s);
 }
 
 static int eval_rate(cx_core* s, const double* w, double* f) {
@@ -738,7 +818,8 @@ int cx_step(cx_core* s, const double* u_new, double t_end) {
     save_point(s);
     if (memcmp(u_new, s->u, sizeof s->u) != 0) {
         double along = jump_scale(s, s->u, u_new), w[CX_NW], q[CX_NQ1], norm = INFINITY;
-        int guessed = s->lu_valid && like_the_last(along) && s->lu_c <= C_REUSE * s->theta[CX_THETA_ETA];
+        int guessed = s->lu_valid && (like_the_last(along) || a_fraction_of_the_last(s, s->u, u_new, along)) &&
+                      s->lu_c <= C_REUSE * s->theta[CX_THETA_ETA];
         if (guessed) {
             q_of(s->w, q);
             for (int i = 0; i < CX_NW; ++i) w[i] = s->w[i] + along * s->jump_w[i];

@@ -22,14 +22,16 @@
 typedef cx_sparse_lu cx_band_lu;
 typedef cx_sparse_lu cx_ldl; /* of the symmetric part: its pivots are D of an LDL^T */
 #else
-/* A banded LU with partial pivoting: row i of a holds columns i-KL .. i+KL+KU while it is
- * factored. The solve reads copies laid out for it (solver.c, band_solve): L's column k
+/* A banded LU with threshold partial pivoting: row i of a holds columns i-KL .. i+KL+KU while it
+ * is factored. The solve reads copies laid out for it (solver.c, band_solve): L's column k
  * (rows k+1 .. k+KL) and U's column k above the diagonal (rows k-KL-KU .. k-1), contiguous and
- * zero outside the matrix, and U's diagonal inverted. */
+ * zero outside the matrix, and U's diagonal inverted. `narrow`: no row was exchanged, so that U
+ * has KU diagonals above its own, not KL + KU, and the solve runs over those alone. */
 typedef struct {
     double a[CX_NW * CX_LDAB];
     double lower[CX_NW * CX_KL + 1], upper[CX_NW * (CX_KL + CX_KU) + 1], inverse[CX_NW];
     int pivot[CX_NW];
+    int narrow;
 } cx_band_lu;
 
 /* The stiffness' LDL^T: row i of L (L(i, i-1) .. L(i, i-KB) after D(i)) as it is factored, then
