@@ -1,15 +1,18 @@
 """The FMU in a host's loop, timed from C, per rung and element count, at communication steps of 1 ms and 10 ms.
 
     python benchmarks/fmu.py [--configs cap shell:12 shell:20 membrane:40] [--repeats 5] [--steps 1e-3 1e-2]
-                             [--before ed09ff5] [--record fmu_loop]
+                             [--before ed09ff5] [--record fmu_loop] [--rounds 3] [--core N]
 
 Writes docs/data/RECORD.json (benchmarks/record.py; default fmu_loop): every protocol's row under
 "protocols", and per configuration ("shell:12", "cap", ...) the fiber sine at 1 ms under "summary",
 and under "before" the same loop on the FMU that the code at --before builds (benchmarks/fmu_before.py;
-default ed09ff5, the filing of issue 33; "none" leaves it out), measured in the same run, build after
-build. Each step is timed in C, and a step's cost is its median over the repeats (the host's noise
-out): per build the mean, the median, the 99th percentile and the worst of the steps' costs, and the
-wall time per step of a whole run (its median over the repeats, the noise in).
+default ed09ff5, the filing of issue 33; "none" leaves it out), measured in the same run: --rounds
+rounds, before and after one after the other in each, so that a change of the machine's load falls on
+both alike, each figure the median over the rounds (every round's figures and load average kept).
+Each step is timed in C, and a step's cost is its median over the repeats (the host's noise out): per
+build the mean, the median, the 99th percentile and the worst of the steps' costs, and the wall time
+per step of a whole run (its median over the repeats, the noise in). --core N runs the benchmark, and
+the drivers it starts, on core N alone.
 
 Every protocol is a host's loop (benchmarks/fmu_driver.c `loop`): each step sets the input,
 calls doStep and reads all six outputs, the margin among them.
@@ -36,6 +39,7 @@ outputs <= 10 % of a step.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import tempfile
 import time
@@ -81,16 +85,34 @@ def native_sine(rung: str, nodes: int, h: float, repeats: int) -> float:
     return statistics.median(walls)
 
 
-def sine_at_1ms(path, repeats: int) -> dict:
-    """The fiber sine at 1 ms on the FMU at `path`: its loop's figures [µs] (fmu_driver.c)."""
-    with tempfile.TemporaryDirectory() as tmp:
-        driver, binary, guid = compile_driver(path, tmp)
-        r = time_loop(driver, binary, guid, 1e-3, T_END, repeats, "sine", 2, 6e6, 6e6)
+def sine_at_1ms(driver, binary, guid, repeats: int) -> dict:
+    """The fiber sine at 1 ms on a compiled driver and FMU binary: its loop's figures [µs] (fmu_driver.c),
+    and the load average when it ran."""
+    load = os.getloadavg()[0]
+    r = time_loop(driver, binary, guid, 1e-3, T_END, repeats, "sine", 2, 6e6, 6e6)
     keys = ("mean_step_s", "median_step_s", "p99_step_s", "worst_step_s", "wall_step_s", "median_read_s")
     figures = {key[:-2] + "_us": r[key] * 1e6 for key in keys}
     return {**figures, "p99_over_median": r["p99_step_s"] / r["median_step_s"],
             "worst_over_median": r["worst_step_s"] / r["median_step_s"], "worst_at_s": r["worst_at_s"],
-            "state_bytes": int(r["state_bytes"])}
+            "state_bytes": int(r["state_bytes"]), "load_average_1min": load}
+
+
+def sine_rounds(builds: dict, workdir, repeats: int, rounds: int) -> dict:
+    """The fiber sine at 1 ms on each build ({name: FMU path}), in `rounds` rounds, the builds one after
+    the other in each, so that a change of the machine's load falls on all of them alike. Per build: each
+    figure the median over the rounds, and every round's figures under "rounds"."""
+    drivers = {name: compile_driver(path, Path(workdir, name)) for name, path in builds.items()}
+    runs = {name: [] for name in builds}
+    for _ in range(rounds):
+        for name, (driver, binary, guid) in drivers.items():
+            runs[name].append(sine_at_1ms(driver, binary, guid, repeats))
+    result = {}
+    for name, figures in runs.items():
+        median = {key: statistics.median(f[key] for f in figures) for key in figures[0] if key != "worst_at_s"}
+        median["state_bytes"] = figures[-1]["state_bytes"]
+        middle = min(figures, key=lambda f: abs(f["worst_step_us"] - median["worst_step_us"]))  # when it came
+        result[name] = {**median, "worst_at_s": middle["worst_at_s"], "rounds": figures}
+    return result
 
 
 def loop_table(before: dict, after: dict) -> None:
@@ -118,9 +140,16 @@ def main(argv=None) -> None:
     parser.add_argument("--steps", type=float, nargs="+", default=[1e-3, 1e-2], help="communication steps [s]")
     parser.add_argument("--before", default="ed09ff5", help="the commit whose FMU is the before ('none': no before)")
     parser.add_argument("--record", default="fmu_loop", help="the data file's name in docs/data/")
+    parser.add_argument("--rounds", type=int, default=3,
+                        help="rounds of the fiber sine at 1 ms, before and after one after the other in each")
+    parser.add_argument("--core", type=int, default=None, help="run on this CPU core alone (sched_setaffinity)")
     opts = parser.parse_args(argv)
+    if opts.core is not None:  # the drivers, started from here, run on it too
+        os.sched_setaffinity(0, {opts.core})
     scene = load_scene(DEFAULT_SCENE)
-    print(f"scene {DEFAULT_SCENE}; {T_END:g} s per run, {opts.repeats} repeats; times from C (fmu_driver.c)\n")
+    load_at_start = os.getloadavg()[0]
+    print(f"scene {DEFAULT_SCENE}; {T_END:g} s per run, {opts.repeats} repeats, the fiber sine at 1 ms in {opts.rounds} "
+          f"rounds; times from C (fmu_driver.c); load average {load_at_start:.1f}\n")
     print("| rung | N | step | protocol | median step | worst step (at) | worst/median | worst after the first step | "
           "reading the outputs | read/step |")
     print("|---|---|---|---|---|---|---|---|---|---|")
@@ -134,10 +163,13 @@ def main(argv=None) -> None:
                 start = time.perf_counter()
                 path = build(scene, Path(tmp, "m.fmu"), 2, nodes, rung)
                 build_s = time.perf_counter() - start
-                if site is not None:  # the same loop on the code before, right after this build's
-                    old = build_before(site, DEFAULT_SCENE, Path(tmp, "before.fmu"), 2, nodes, rung)
-                    loops_before[config] = sine_at_1ms(old, opts.repeats)
-                loops[config] = sine_at_1ms(path, opts.repeats)
+                builds = {"after": path}
+                if site is not None:  # the same loop on the code before, in the same rounds as this build's
+                    builds["before"] = build_before(site, DEFAULT_SCENE, Path(tmp, "before.fmu"), 2, nodes, rung)
+                measured = sine_rounds(builds, tmp, opts.repeats, opts.rounds)
+                loops[config] = measured["after"]
+                if site is not None:
+                    loops_before[config] = measured["before"]
                 driver, binary, guid = compile_driver(path, tmp)
                 for h in opts.steps:
                     for name, shape, k, base, amplitude in PROTOCOLS:
@@ -178,6 +210,8 @@ def main(argv=None) -> None:
     print("\ngoals (sine at 1 ms, issue 33): the default build (shell:12) mean <= 8 µs, median <= 6 µs, p99 <= 3x "
           "median, worst <= 5x median; <= 1 µs for the cap; reading <= 10 % of a step")
     path = write_record(opts.record, {"scene": DEFAULT_SCENE, "t_end_s": T_END, "repeats": opts.repeats,
+                                      "rounds": opts.rounds, "core": opts.core,
+                                      "load_average_1min_at_start": load_at_start,
                                       "before_commit": None if opts.before == "none" else opts.before,
                                       "summary": records, "before": loops_before, "protocols": rows})
     print(f"wrote {path}")

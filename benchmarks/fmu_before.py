@@ -53,6 +53,7 @@ def build_before(site, scene: str, out, version: int, nodes: int, rung: str) -> 
     """The FMU that the package installed at `site` (install) builds, written to `out`."""
     paths = [str(site), sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(dict.fromkeys(paths))}
-    subprocess.run([sys.executable, "-S", "-c", BUILD, scene, str(out), str(version), str(nodes), rung], check=True,
-                   env=env)
+    # started in `site`: a command's first path is its working folder, which must not be a checkout's root
+    subprocess.run([sys.executable, "-S", "-c", BUILD, scene, str(Path(out).resolve()), str(version), str(nodes), rung],
+                   check=True, env=env, cwd=site)
     return Path(out)

@@ -436,8 +436,10 @@ static int newton(cx_core* s, double* w, const double* b, double c, const double
         }
         int used_exact = exact;
         exact = 0;
-        if (norm > 0.5 * previous) {
-            if (used_exact && norm > previous) return -1; /* diverges even with its own Jacobian */
+        if (used_exact && norm > previous) return -1; /* diverges even with its own Jacobian */
+        /* a slow contraction takes a Jacobian of the iterate; not the first correction with one,
+         * whose size is the distance left, not a contraction of the last (stale) correction */
+        if (norm > 0.5 * previous && !used_exact) {
             if (factor(s, w, c, u, theta)) return -1;
             exact = 1;
         }
@@ -806,13 +808,16 @@ int cx_advance(cx_core* s, double t_end) {
  * correction give the state the step starts from, and the step's stage solves bring it to
  * the equilibrium. What that costs in accuracy is the start rate's error: c d(rate)/dw
  * times the guess's error, with c d(rate)/dw ~ c/eta <= C_REUSE and the guess within
- * JUMP_GUESS after its corrections (at most three, each a quarter of the last at most).
- * Anything else (the first change, a jump, a guess that misses) is followed by
+ * JUMP_GUESS after its corrections (at most three, each a quarter of the last at most, and
+ * once three more with the Jacobian evaluated again). A change smaller than the last one and
+ * along it is guessed alike (a_fraction_of_the_last). Anything else (the first change, a
+ * change across the last one, a jump, a guess that misses) is followed by
  * continuation first (cx_equilibrate). Without viscous states no stage solve follows, so the
  * guess is solved to convergence. A guess that drifted past the stability check's drift is
  * verified (and its margin computed), and one found unstable is followed by continuation too.
  * A step that fails leaves the state where it began, inputs included. */
 #define JUMP_GUESS 1e-4
+#define REFRESH_GUESS 1e-2
 int cx_step(cx_core* s, const double* u_new, double t_end) {
     begin(s);
     save_point(s);
@@ -824,10 +829,18 @@ int cx_step(cx_core* s, const double* u_new, double t_end) {
             q_of(s->w, q);
             for (int i = 0; i < CX_NW; ++i) w[i] = s->w[i] + along * s->jump_w[i];
             for (int i = 0; i < CX_NQ; ++i) w[CX_Q_INDEX[i]] = q[i];
-            /* up to three corrections, each shrinking the last by 4 at least, to within JUMP_GUESS */
+            /* up to three corrections, each shrinking the last by 4 at least, to within JUMP_GUESS; when
+             * one does not while the iterate is within REFRESH_GUESS, the kept Jacobian has grown stale:
+             * it is evaluated again there (at its c, the step's stages'), and the three start again, once */
             double last = INFINITY;
-            for (int k = 0; k < 3 && guessed && !(norm <= JUMP_GUESS); ++k) {
-                guessed = correct(s, w, q, 0.0, u_new, s->theta, &norm) == 0 && norm <= 0.25 * last;
+            for (int k = 0, refreshed = 0; k < 3 && guessed && !(norm <= JUMP_GUESS); ++k) {
+                guessed = correct(s, w, q, 0.0, u_new, s->theta, &norm) == 0;
+                if (guessed && norm > 0.25 * last && !refreshed && norm <= REFRESH_GUESS) {
+                    guessed = factor(s, w, s->lu_c, u_new, s->theta) == 0;
+                    refreshed = 1, k = -1, norm = last = INFINITY;
+                    continue;
+                }
+                guessed = guessed && norm <= 0.25 * last;
                 last = norm;
             }
             guessed = guessed && norm <= JUMP_GUESS;
