@@ -1,7 +1,7 @@
 """The cheap models' errors against the full-field reference: the FMU's numbers, and the time measures.
 
-`contractile.reduced.native` runs the C code and the integrator that the FMU carries, so its
-steady peak and step response are the FMU's. One function for the default FMU's accuracy,
+`contractile.reduced.native` (and `native_sheet`, the sheet rung's) runs the C code and the
+integrator that the FMU carries, so its steady peak and step response are the FMU's. One function for the default FMU's accuracy,
 used by `contractile fmu build`, `contractile report`, the tests and benchmarks/fmu.py; and the
 errors of any model's step response against the reference's (`time_errors`): t90 (judged only where
 well conditioned: quantities.poorly_conditioned), the viscous remainder's time constant, the
@@ -15,6 +15,9 @@ from pathlib import Path
 
 from contractile import quantities
 from contractile.reduced.native import NativeModel
+from contractile.reduced.native_sheet import NativeSheet
+from contractile.reduced.run import SHEET_RUNG
+from contractile.reduced.sheet_codegen import is_viscous
 from contractile.reference import reference_dir
 from contractile.scene import load_scene
 
@@ -138,9 +141,16 @@ def compiled_errors(scene_name: str, rung: str, nodes: int, folder: Path | None 
     errors = {"missing": truth["missing"]}
     if "peak_deflection_m" not in truth and "time" not in truth:
         return errors
-    model = NativeModel(load_scene(scene_name, ["protocol.steady=false"]), nodes=nodes, rung=rung, families=families)
+    scene = load_scene(scene_name, ["protocol.steady=false"])
+    if rung == SHEET_RUNG:
+        model = NativeSheet(scene, nodes, viscous=is_viscous(scene))
+        model.steady()
+        steady_peak = model.outputs()["peak_deflection"]
+    else:
+        model = NativeModel(scene, nodes=nodes, rung=rung, families=families)
+        steady_peak = model.steady()["peak_deflection_m"]
     if "peak_deflection_m" in truth:
-        errors["peak_deflection_m"] = model.steady()["peak_deflection_m"] / truth["peak_deflection_m"] - 1
+        errors["peak_deflection_m"] = steady_peak / truth["peak_deflection_m"] - 1
     if "time" in truth:
         run = model.step_response()
         _, curve = record_curve({"t_s": run["t_s"], "peak_deflection_m": run["peak_m"]},

@@ -24,13 +24,13 @@ from contractile.app.run_case import OptionError, model_options, run_case
 from contractile.app.sweep import SpecError
 from contractile.app.tradeoff import main as tradeoff
 from contractile.control.demo import main as demo
-from contractile.fmu.build import DEFAULT_NODES, FMUBuildError, build, check_build
+from contractile.fmu.build import DEFAULT_NODES, SHEET_RUNG, FMUBuildError, build, check_build, default_nodes, default_rung
 from contractile.fullfield.linsolve import use_threads
 from contractile.kernels import Kernel
 from contractile.law import solid_point_function
 from contractile.params import ParameterError
 from contractile.reduced.averaged import FAMILIES
-from contractile.reduced.ladder import DEFAULT_RUNG, UnknownRung, check_rung
+from contractile.reduced.ladder import UnknownRung, check_rung
 from contractile.reference import ReferenceNotFound
 from contractile.scene import DEFAULT_SCENE, SceneError, catalog_names, load_scene
 from contractile.system import engine
@@ -187,16 +187,17 @@ def _paper(args) -> int:
 
 def _fmu(args) -> int:
     """Generate the FMU from the reduced model (fmu/build.py)."""
-    rung = args.rung or DEFAULT_RUNG
     families = FAMILIES if args.orientation_average else 1
     scene = load_scene(args.scene, args.set)
+    rung = args.rung or default_rung(scene, families)
     try:
         platforms = None if args.platforms is None else [name.strip() for name in args.platforms.split(",")]
         nodes = check_build(scene, rung, args.nodes, families)
         path = build(scene, args.out, args.fmi, nodes, rung, families, platforms)
     except FMUBuildError as err:
         raise OptionError(str(err)) from None
-    shape = "cap rung" if rung == "cap" else f"{rung} rung, {nodes} elements"
+    shape = ("cap rung" if rung == "cap" else f"sheet rung, resolution {nodes}" if rung == SHEET_RUNG
+             else f"{rung} rung, {nodes} elements")
     print(f"wrote {path} (FMI {args.fmi}.0, ME + CS, {shape}, scene {scene.name}): "
           f"{_accuracy_line(scene.name, rung, nodes, families, bool(args.set))}")
     return 0
@@ -212,7 +213,8 @@ def _accuracy_line(scene_name: str, rung: str, nodes: int, families: int, overri
     if errors is None:
         return "its error against the full field is not measured here (no committed reference for this scene)"
     default = (scene_name, rung, nodes, families) == (DEFAULT_SCENE, "shell", DEFAULT_NODES["shell"], 1)
-    kind = "fmu-default" if default else rung
+    sheet_default = rung == SHEET_RUNG and nodes == default_nodes(load_scene(scene_name), rung)
+    kind = "fmu-default" if default else "fmu-sheet" if sheet_default else rung
     parts, verdicts = [], []
     for quantity in ("peak_deflection_m", "response_distance", "instant_fraction", "viscous_tau_s", "t90_s"):
         if quantity in errors["missing"]:
@@ -367,7 +369,8 @@ def build_parser() -> argparse.ArgumentParser:
     fmu_build.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version (default 2)")
     fmu_build.add_argument("--scene", default=DEFAULT_SCENE, help=f"scene whose loads are the inputs' start values (default {DEFAULT_SCENE})")
     fmu_build.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a dotted key of the scene")
-    fmu_build.add_argument("--rung", help="reduced-model rung: shell (default, the most accurate), membrane or cap")
+    fmu_build.add_argument("--rung", help="reduced-model rung: shell (default on an axisymmetric scene, the most "
+                                          "accurate), membrane or cap; sheet (the 2D rung: the default otherwise)")
     fmu_build.add_argument("--nodes", type=int, help="elements (default: shell 12, the coarsest within 1 %% of the full "
                                                       "field on the default scene; membrane 40)")
     fmu_build.add_argument("--orientation-average", action="store_true",

@@ -33,6 +33,8 @@ from contractile.reduced.averaged import check_averageable
 from contractile.reduced.codegen import RUNTIME as MODEL_RUNTIME
 from contractile.reduced.codegen import generate, write_sources
 from contractile.reduced.ladder import DEFAULT_RUNG, UnknownRung, check_rung
+from contractile.reduced.run import SHEET_RUNG
+from contractile.reduced.sheet_codegen import generate_sheet, is_viscous, write_sheet_sources
 from contractile.results import write_file_atomic, write_zip_atomic
 
 RUNTIME = Path(__file__).parent / "runtime"  # the FMI layers; the integrator is reduced/runtime
@@ -58,6 +60,20 @@ WINDOWS_CFLAGS = ("-O2", "-shared", "-std=c99")  # a DLL exports what FMI2_Expor
 # tests/test_fmu_default.py measures both, docs/fmu.md quotes them); no N brings the membrane
 # within 1 % there (it has no bending).
 DEFAULT_NODES = {"cap": 1, "membrane": 40, "shell": 12}
+# The sheet's resolution by default (rings of the disc, cells along the rectangle's half-length): the
+# coarsest whose steady peak meets the fmu-sheet tolerance (contractile/tolerances.py) against the full
+# field on every catalog scene of its outline (docs/fmu.md quotes the measurement).
+DEFAULT_SHEET_RESOLUTION = {"circle": 8, "rectangle": 12}
+
+
+def default_rung(scene, families: int = 1) -> str:
+    """The rung a scene's FMU carries unless asked: the shell where the scene is axisymmetric (or
+    averaged), the sheet rung where it is not."""
+    return DEFAULT_RUNG if scene.is_axisymmetric or families > 1 else SHEET_RUNG
+
+
+def default_nodes(scene, rung: str) -> int:
+    return DEFAULT_SHEET_RESOLUTION[scene.geometry.shape] if rung == SHEET_RUNG else DEFAULT_NODES[rung]
 
 
 class FMUBuildError(RuntimeError):
@@ -66,24 +82,33 @@ class FMUBuildError(RuntimeError):
 
 def check_build(scene, rung: str = DEFAULT_RUNG, nodes: int | None = None, families: int = 1) -> int:
     """Raise FMUBuildError, naming the problem, unless the FMU of `rung` at `nodes` elements (None: its
-    default) can represent `scene`: a rung of the ladder, at least 4 elements (the cap has one), an
-    axisymmetric scene, or one the orientation average serves (families > 1). Returns the elements."""
-    try:
-        check_rung(rung, families)
-    except UnknownRung as err:
-        raise FMUBuildError(str(err)) from None
-    nodes = DEFAULT_NODES[rung] if nodes is None else nodes
+    default) can represent `scene`: the sheet rung (any scene), or a rung of the ladder at least 4
+    elements (the cap has one) on an axisymmetric scene or one the orientation average serves
+    (families > 1). Returns the elements (the sheet's resolution)."""
+    if rung == SHEET_RUNG:
+        if families > 1:
+            raise FMUBuildError("--orientation-average is an option of the 1D rungs; the sheet rung carries the "
+                                "scene's own fibers")
+    else:
+        try:
+            check_rung(rung, families)
+        except UnknownRung as err:
+            raise FMUBuildError(f"{err}; or {SHEET_RUNG}, the 2D rung") from None
+    nodes = default_nodes(scene, rung) if nodes is None else nodes
     if isinstance(nodes, bool) or not isinstance(nodes, int) or (rung != "cap" and nodes < 4):
-        raise FMUBuildError(f"nodes must be an integer >= 4 (the cap has one), got {nodes!r}")
+        raise FMUBuildError(f"nodes must be an integer >= 4 (the cap has one; the sheet's rings or cells along the "
+                            f"half-length), got {nodes!r}")
+    if rung == SHEET_RUNG:
+        return nodes
     if families > 1:
         try:
             check_averageable(scene)
         except ValueError as err:
             raise FMUBuildError(str(err)) from None
     elif not scene.is_axisymmetric:
-        raise FMUBuildError(f"scene {scene.name!r} is not axisymmetric: the FMU carries the axisymmetric reduced model"
-                            + (" (uniform fibers: add --orientation-average)" if scene.fibers.architecture == "uniform"
-                               else ""))
+        raise FMUBuildError(f"scene {scene.name!r} is not axisymmetric: the {rung} rung is axisymmetric; its FMU is "
+                            f"the {SHEET_RUNG} rung's (the default for it)"
+                            + (", or add --orientation-average" if scene.fibers.architecture == "uniform" else ""))
     return nodes
 
 
@@ -186,31 +211,32 @@ def fmi_headers() -> Path:
 
 def build(scene, out, version: int = 2, nodes: int | None = None, rung: str = DEFAULT_RUNG, families: int = 1,
           platforms=None) -> Path:
-    """Write the FMU of `rung` (contractile.reduced.ladder; default the shell, the most accurate)
-    with `nodes` elements (default DEFAULT_NODES) for `scene` to `out`; return its path. The binary
-    is this platform's, or one for each of `platforms` (names of PLATFORMS)."""
+    """Write the FMU of `rung` (contractile.reduced.ladder, default the shell, the most accurate; or
+    SHEET_RUNG) with `nodes` elements (default: default_nodes) for `scene` to `out`; return its path.
+    The binary is this platform's, or one for each of `platforms` (names of PLATFORMS)."""
     nodes = check_build(scene, rung, nodes, families)
     if version not in (2, 3):
         raise FMUBuildError(f"--fmi must be 2 or 3, got {version!r}")
     plan = _plan(version, platforms)
-    model = generate(scene, nodes, rung, families)
+    sheet = rung == SHEET_RUNG
+    model = generate_sheet(scene, nodes, viscous=is_viscous(scene)) if sheet else generate(scene, nodes, rung, families)
     identifier = model_identifier(model)
     out = Path(out)
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp, "fmu")
         src = root / "sources"
         src.mkdir(parents=True)
-        write_sources(model, src)
+        (write_sheet_sources if sheet else write_sources)(model, src)
         write_interface_header(model, src)
         write_parameter_header(model, src)
-        for name in ("cx_model.h", "solver.h", "solver.c"):
+        for name in ("cx_model.h", "solver.h", "solver.c") + (("sparse.h", "sparse.c") if sheet else ()):
             shutil.copy(MODEL_RUNTIME / name, src / name)
         for name in ("component.h", "component.c", f"fmi{version}.c"):
             shutil.copy(RUNTIME / name, src / name)
         (root / "modelDescription.xml").write_text(model_description(model, version))
         if version == 3:
-            (src / "buildDescription.xml").write_text(build_description(version, sources(version), identifier))
-        _compile_and_zip(root, version, identifier, sources(version), plan, out)
+            (src / "buildDescription.xml").write_text(build_description(version, sources(version, model), identifier))
+        _compile_and_zip(root, version, identifier, sources(version, model), plan, out)
     return out
 
 

@@ -12,15 +12,17 @@ from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 from contractile import inputs
-from contractile.fmu.interface import (INPUTS, OUTPUTS, VR_DERIVATIVE, VR_INPUT, VR_OUTPUT, VR_PARAMETER, VR_STATE,
-                                       VR_TIME, pressure_min)
-from contractile.reduced.codegen import PARAMETERS, GeneratedModel
+from contractile.fmu.interface import (VR_DERIVATIVE, VR_INPUT, VR_OUTPUT, VR_PARAMETER, VR_STATE, VR_TIME, inputs_of,
+                                       outputs_of, pressure_min)
+from contractile.reduced.codegen import GeneratedModel
+from contractile.reduced.sheet_codegen import SheetModel
 
 LOG_CATEGORIES = ('  <LogCategories>\n    <Category name="logStatusError" description="errors: misuse, or no state to go on from"/>\n'
                   '    <Category name="logStatusDiscard" description="refusals the host can recover from: no stable '
                   'equilibrium at these inputs or states, the state kept"/>\n'
                   '    <Category name="logAll" description="every message"/>\n  </LogCategories>')
 COMMON_SOURCES = ("model.c", "solver.c", "component.c")
+SHEET_SOURCES = ("model.c", "solver.c", "sparse.c", "component.c")  # the sheet's runtime has its sparse LU
 
 # unit name: (SI exponents, display units as (name, factor, offset))
 UNITS = {
@@ -70,38 +72,39 @@ def _unit_definitions(version: int, used: set[str] | None = None) -> str:
     return "\n".join(lines)
 
 
-def variables(model: GeneratedModel) -> list[dict]:
+def variables(model: GeneratedModel | SheetModel) -> list[dict]:
     """Every variable: name, vr, causality, variability, unit, display unit, start, min, max, description."""
     out = []
-    for k, (name, unit, display, text) in enumerate(INPUTS):
+    for k, (name, unit, display, text) in enumerate(inputs_of(model)):
         out.append(dict(name=name, vr=VR_INPUT + k, causality="input", variability="continuous", unit=unit,
                         display=display, start=model.input_start[k],
                         min=pressure_min(model.rung) if k == 0 else 0.0,
                         max=None if k == 0 else inputs.FIELD_MAX_V_PER_M, description=text))
-    for k, (name, unit, display, text) in enumerate(OUTPUTS):
+    for k, (name, unit, display, text) in enumerate(outputs_of(model)):
         out.append(dict(name=name, vr=VR_OUTPUT + k, causality="output", variability="continuous",
                         unit=None if unit == "1" else unit,
                         display=display, description=text))
     for k in acting_parameters(model):
-        p = PARAMETERS[k]
+        p = model.parameters[k]
         out.append(dict(name=p.name, vr=VR_PARAMETER + k, causality="parameter", variability="fixed",
                         unit=None if p.unit == "1" else p.unit, display=p.display_unit, start=model.theta_default[k],
                         min=p.minimum, max=p.maximum, description=p.description))
     for i in range(model.n_q):
+        order = "element, layer: reduced/sheet_codegen.py" if model.rung == "sheet" else "family, element, layer: reduced/codegen.py"
         out.append(dict(name=f"q[{i + 1}]", vr=VR_STATE + i, causality="local", variability="continuous", unit=None,
-                        display=None, description=f"viscous log stretch ln(lambda_v), state {i + 1} (by family, element, layer: "
-                                                "reduced/codegen.py); a continuous state",
+                        display=None, description=f"viscous log stretch ln(lambda_v), state {i + 1} (by {order}); a "
+                                                "continuous state",
                         state=True))
         out.append(dict(name=f"der(q[{i + 1}])", vr=VR_DERIVATIVE + i, causality="local", variability="continuous",
                         unit="1/s", display=None, description=f"d q[{i + 1}]/dt", derivative_of=VR_STATE + i))
     return out
 
 
-def acting_parameters(model: GeneratedModel) -> list[int]:
+def acting_parameters(model: GeneratedModel | SheetModel) -> list[int]:
     """The indices k of the parameters θ_k that some generated Function depends on. The FMU
     exposes these only: one that changes nothing (the fiber moduli of an isotropic sheet)
     would mislead. The others keep their default values; their value references stay unused."""
-    acting = [False] * len(PARAMETERS)
+    acting = [False] * len(model.parameters)
     for f in (f for f in model.functions if "theta" in f.name_in()):
         f = f.expand() if f.is_a("MXFunction") else f  # SX folds the products with a zero fiber direction; MX keeps them
         for out in (out for out in f.name_out() if f.nnz_out(out) > 0):
@@ -109,14 +112,14 @@ def acting_parameters(model: GeneratedModel) -> list[int]:
     return [k for k, a in enumerate(acting) if a]
 
 
-def write_parameter_header(model: GeneratedModel, directory) -> str:
+def write_parameter_header(model: GeneratedModel | SheetModel, directory) -> str:
     """fmu_parameters.h: which parameters the runtime accepts (those modelDescription.xml lists)."""
     acting = set(acting_parameters(model))
-    flags = ", ".join("1" if k in acting else "0" for k in range(len(PARAMETERS)))
+    flags = ", ".join("1" if k in acting else "0" for k in range(len(model.parameters)))
     lines = ["/* Generated by contractile (fmu/description.py); do not edit. */",
              "#ifndef CONTRACTILE_FMU_PARAMETERS_H", "#define CONTRACTILE_FMU_PARAMETERS_H",
              "/* 1: parameter k can act in this model and is exposed; 0: no generated Function depends on it */",
-             f"static const int CX_PARAMETER_EXPOSED[{len(PARAMETERS)}] = {{{flags}}};", "#endif", ""]
+             f"static const int CX_PARAMETER_EXPOSED[{len(model.parameters)}] = {{{flags}}};", "#endif", ""]
     (Path(directory) / "fmu_parameters.h").write_text("\n".join(lines))
     return "fmu_parameters.h"
 
@@ -125,14 +128,21 @@ def _float(x) -> str:
     return repr(float(x))
 
 
-def model_description(model: GeneratedModel, version: int) -> str:
+def model_description(model: GeneratedModel | SheetModel, version: int) -> str:
     """The modelDescription.xml text for FMI `version` (2 or 3)."""
-    shape = "cap rung" if model.rung == "cap" else f"{model.rung} rung, {model.layout.nodes} elements"
-    if getattr(model.layout, "families", 1) > 1:
+    if isinstance(model, SheetModel):
+        mesh = model.problem.mesh
+        shape = (f"sheet rung, a {mesh.part} mesh of {len(mesh.triangles)} triangles "
+                 f"(resolution {model.resolution}), zones {', '.join(model.regions)}")
+    elif model.rung == "cap":
+        shape = "cap rung"
+    else:
+        shape = f"{model.rung} rung, {model.layout.nodes} elements"
+    if getattr(getattr(model, "layout", None), "families", 1) > 1:
         shape += f", uniform fibers averaged over {model.layout.families} orientations"
     description = f"contractile reduced model ({shape}) of scene {model.scene_name}"
     return description_xml(variables(model), model.guid, description, model.n_q, version, model_identifier(model),
-                           sources(version))
+                           sources(version, model))
 
 
 def description_xml(table: list[dict], guid: str, description: str, n_states: int, version: int,
@@ -239,9 +249,9 @@ def build_description(version: int, files: tuple[str, ...] | None, identifier: s
             '  </BuildConfiguration>\n</fmiBuildDescription>\n')
 
 
-def sources(version: int) -> tuple[str, ...]:
-    """The C files compiled into the binary of an FMI `version` FMU."""
-    return (*COMMON_SOURCES, f"fmi{version}.c")
+def sources(version: int, model=None) -> tuple[str, ...]:
+    """The C files compiled into the binary of an FMI `version` FMU (of `model`: the sheet's adds its LU)."""
+    return (*(SHEET_SOURCES if isinstance(model, SheetModel) else COMMON_SOURCES), f"fmi{version}.c")
 
 
 def _source_files(names) -> str:

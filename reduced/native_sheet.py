@@ -21,10 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
+from contractile import quantities
 from contractile.kernels import keyed_library
 from contractile.reduced.codegen import RUNTIME
 from contractile.reduced.native import CompiledRuntime, code_version
-from contractile.reduced.sheet import NODE_DOFS, SheetProblem
+from contractile.reduced.sheet import LAYERS, NODE_DOFS, SheetProblem
 from contractile.reduced.sheet_codegen import (
     HALF_LENGTH,
     SHEET_OUTPUT_NAMES,
@@ -48,22 +49,23 @@ def sheet_structure_of(scene) -> tuple:
             scene.load.field_mode, m.eps0_F_per_m, m.as_dict().get("kappa_ratio"))
 
 
-def sheet_source_key(scene, resolution: int) -> str:
-    """What decides the generated C, without generating it: the resolution, what generate_sheet reads of
-    the scene (its name, geometry, material, fibers, load and zones; the defaults of θ and u among
-    them) and code_version."""
+def sheet_source_key(scene, resolution: int, viscous: bool = False) -> str:
+    """What decides the generated C, without generating it: the resolution, the viscous states, what
+    generate_sheet reads of the scene (its name, geometry, material, fibers, load and zones; the
+    defaults of θ and u among them) and code_version."""
     read = (scene.name, scene.geometry, sorted(scene.material_spec.items()), scene.fibers, scene.load, scene.zones)
-    return repr(("sheet", resolution, read, code_version()))
+    return repr(("sheet", resolution, read, code_version()) + (("viscous",) if viscous else ()))
 
 
 class NativeSheet(CompiledRuntime):
-    """The sheet rung of a scene at a resolution, compiled (sparse LU)."""
+    """The sheet rung of a scene at a resolution, compiled (sparse LU); `viscous`: with the elements'
+    viscous states, as the FMU carries them (is_viscous), for the time response (follow)."""
 
-    def __init__(self, scene, resolution: int, rtol: float = 1e-8):
-        self.scene, self.resolution, self.rtol = scene, resolution, rtol
+    def __init__(self, scene, resolution: int, rtol: float = 1e-8, viscous: bool = False):
+        self.scene, self.resolution, self.rtol, self.viscous = scene, resolution, rtol, viscous
         self.problem = SheetProblem.from_scene(scene, resolution, relaxed=True)
         self.is_position = (self.problem.free % NODE_DOFS) < 3
-        library = keyed_library("reduced_sheet", sheet_source_key(scene, resolution), self._sources,
+        library = keyed_library("reduced_sheet", sheet_source_key(scene, resolution, viscous), self._sources,
                                 flags=("-O2", "-std=c99"))
         self._lib = ctypes.CDLL(str(library))
         self._lib.cx_core_size.restype = ctypes.c_size_t
@@ -72,7 +74,7 @@ class NativeSheet(CompiledRuntime):
         self._length = self.problem.mesh.half_length
 
     def _sources(self) -> dict[str, str]:
-        model = generate_sheet(self.scene, self.resolution)
+        model = generate_sheet(self.scene, self.resolution, viscous=self.viscous)
         if not np.array_equal(model.problem.free, self.problem.free):
             raise RuntimeError("the generated sheet is laid out otherwise than NativeSheet reads it")
         with tempfile.TemporaryDirectory() as tmp:
@@ -103,10 +105,62 @@ class NativeSheet(CompiledRuntime):
         self._length = float(theta[SHEET_PARAMETERS.index(HALF_LENGTH)])
         return self.state()
 
+    def initialize(self, scene=None, rtol: float = 1e-6) -> None:
+        """The FMU's start (cx_initialize): the relaxed passive state, then the instant response to the
+        scene's fields, at the full parameters (the viscous branch acting)."""
+        scene = self.scene if scene is None else scene
+        self._check(scene)
+        self._call("cx_initialize", self._array(sheet_theta_of(scene)), self._array(sheet_inputs_of(scene)),
+                   ctypes.c_double(0.0), ctypes.c_double(rtol))
+        self._length = scene.geometry.half_length_m
+
+    def step_response(self, scene=None, samples: int = 300) -> dict:
+        """docs/theory.md §6 on the compiled sheet, as NativeModel.step_response: the relaxed passive
+        state under the pressure, every zone's fields stepped on at activation_on_s, TR-BDF2 to end_s
+        sampled on quantities.response_times; t63/t90 against the relaxed steady state."""
+        scene = self.scene if scene is None else scene
+        if not self.viscous:
+            raise ValueError("this NativeSheet has no viscous states: build it with viscous=True")
+        self.steady(scene)
+        w_final = self.outputs()["peak_deflection"]
+        protocol, u = scene.protocol, sheet_inputs_of(scene)
+        passive = np.concatenate([u[:1], np.zeros(len(u) - 1)])
+        self._call("cx_initialize", self._array(sheet_theta_of(scene)), self._array(passive),
+                   ctypes.c_double(protocol.activation_on_s), ctypes.c_double(1e-6))
+        w_before = self.outputs()["peak_deflection"]
+        self._call("cx_equilibrate", self._array(u))
+        times = quantities.response_times(protocol.activation_on_s, protocol.end_s, scene.material.eta_bar_s, samples)
+        y = np.empty((len(times), len(SHEET_OUTPUT_NAMES)))
+        self._call("cx_sample", ctypes.c_int(len(times)), times.ctypes.data_as(ctypes.POINTER(ctypes.c_double)),
+                   y.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
+        peaks = y[:, SHEET_OUTPUT_NAMES.index("peak_deflection")]
+        metrics = quantities.step_response(times, peaks, protocol.activation_on_s, w_before, w_final)
+        return {"t_s": [0.0, protocol.activation_on_s, *times], "peak_m": [w_before, w_before, *peaks],
+                "metrics": {**metrics, "final_relaxed_peak_deflection_m": w_final}}
+
+    def follow(self, times, inputs) -> tuple[np.ndarray, np.ndarray]:
+        """A host's loop from the state there is (cx_follow): inputs row k applied at times[k] and held
+        to times[k + 1]; the outputs (SHEET_OUTPUT_NAMES, SI) after each interval, and the margin."""
+        times, inputs = np.ascontiguousarray(times, dtype=float), np.ascontiguousarray(inputs, dtype=float)
+        y = np.empty((len(times) - 1, len(SHEET_OUTPUT_NAMES)))
+        margin = np.empty(len(times) - 1)
+        pointer = ctypes.POINTER(ctypes.c_double)
+        self._call("cx_follow", ctypes.c_int(len(times)), times.ctypes.data_as(pointer), inputs.ctypes.data_as(pointer),
+                   y.ctypes.data_as(pointer), margin.ctypes.data_as(pointer))
+        return y, margin
+
     def state(self) -> np.ndarray:
-        w = np.empty(self.problem.size)
+        """SheetRung's free unknowns [m, 1] of the state there is (its viscous states left out: q())."""
+        w = np.empty(self.problem.size + (self.problem.viscous_states if self.viscous else 0))
         self._lib.cx_get_w(self._core, w.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
+        w = w[:self.problem.size]
         return np.where(self.is_position, w * self._length, w)
+
+    def q(self) -> np.ndarray:
+        """The viscous states (elements × LAYERS)."""
+        q = np.empty(max(1, self.problem.viscous_states if self.viscous else 0))
+        self._lib.cx_get_q(self._core, q.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
+        return q[:self.problem.viscous_states if self.viscous else 0].reshape(-1, LAYERS)
 
     def outputs(self) -> dict:
         y, margin = (ctypes.c_double * len(SHEET_OUTPUT_NAMES))(), ctypes.c_double()

@@ -20,6 +20,8 @@ whose ordering and fill are computed here (sparse_pattern).
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import heapq
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
@@ -34,6 +36,7 @@ from contractile import law
 from contractile.csource import c_array, generate_c
 from contractile.reduced.codegen import PARAMETERS, Parameter, law_vector_of
 from contractile.reduced.membrane import smallest_principal
+from contractile.reduced.sheet_outputs import FIT_RADIUS, element_size, fit_neighbours, slope_center_weights
 from contractile.reduced.sheet import (
     LAYERS,
     NODE_DOFS,
@@ -44,11 +47,13 @@ from contractile.reduced.sheet import (
     energy_and_load,
 )
 from contractile.regions import region_mask
+from contractile.viscous import relaxed_log_viscous_stretch
 
 HALF_LENGTH = Parameter("half_length", "m", "mm", "the disc's radius or the rectangle's half-length (the mesh scales "
                         "with it)", 1e-6, 10.0)
 SHEET_PARAMETERS = tuple(HALF_LENGTH if p.name == "radius" else p for p in PARAMETERS)  # same positions as PARAMETERS
-SHEET_OUTPUT_NAMES = ("peak_deflection", "volume", "min_principal_stress")
+SHEET_OUTPUT_NAMES = ("peak_deflection", "peak_x", "peak_y", "volume", "slope_center", "min_principal_stress")
+SHEET_OUTPUT_UNITS = ("m", "m", "m", "m3", "1", "Pa")
 
 
 def zone_name(region: str) -> str:
@@ -191,7 +196,35 @@ class SheetModel:
     start_pressure: float
     true_mode: bool
     parameters: tuple = SHEET_PARAMETERS
-    n_w: int = 0  # the free unknowns
+    n_w: int = 0  # the free unknowns, then the viscous states
+    n_q: int = 0  # the viscous states (LAYERS per element, element by element), or none
+    regions: tuple = ()  # the zones' regions, in u's order
+    resolution: int = 0
+    rung: str = "sheet"
+
+    @property
+    def n_z(self) -> int:
+        return self.n_w - self.n_q
+
+    @property
+    def q_index(self) -> np.ndarray:
+        return np.arange(self.n_z, self.n_w)
+
+    @property
+    def viscous(self) -> bool:
+        return self.n_q > 0
+
+    @cached_property
+    def guid(self) -> str:
+        """A digest of everything that defines the model: the FMU's GUID / instantiation token."""
+        digest = hashlib.sha256()
+        for f in self.functions:
+            digest.update(f.serialize().encode())
+        for a in (self.theta_default, self.input_start, self.jac_row, self.jac_col, self.pattern.order):
+            digest.update(np.ascontiguousarray(a).tobytes())
+        digest.update(repr(self.input_names).encode())
+        h = digest.hexdigest()
+        return f"{{{h[:8]}-{h[8:12]}-{h[12:16]}-{h[16:20]}-{h[20:32]}}}"
 
     def function(self, name: str) -> ca.Function:
         return next(f for f in self.functions if f.name() == name)
@@ -218,15 +251,22 @@ def _load_jacobian(bottom, loc, pressure):
 
 @lru_cache(maxsize=1)
 def element_parts() -> dict[str, ca.Function]:
-    """reduced/sheet.py's element as the three Functions the C calls, each with only what it needs and
-    its common subexpressions shared: the residual ∂E/∂loc − f_p; its Jacobian as E's Hessian (CasADi's
-    symmetric forward-over-reverse, fewer instructions than the residual's Jacobian: docs/reduced.md)
-    minus the load's Jacobian, column-major; and the outputs (volume, C2, S2)."""
+    """reduced/sheet.py's element as the Functions the C calls, each with only what it needs and its
+    common subexpressions shared: the residual ∂E/∂loc − f_p with the layers' viscous rate (per η̄,
+    contractile.law.viscous_rate); its Jacobian in loc as E's Hessian (CasADi's symmetric
+    forward-over-reverse, fewer instructions than the residual's Jacobian: docs/reduced.md) minus
+    the load's Jacobian, column-major, with the residual's in q and the rate's in loc (both
+    column-major) and in q (its diagonal: a layer's rate depends on its own q); the rate alone; the
+    layers' I4; the outputs (volume, C2, S2)."""
     symbols = element_symbols()
     energy, load, kinematics = energy_and_load(*symbols)
-    loc = symbols[0]
-    jacobian = ca.reshape(ca.densify(ca.hessian(energy, loc)[0] - _load_jacobian(kinematics["bottom"], loc,
-                                                                                 symbols[8])), 225, 1)
+    loc, a0, q = symbols[0], symbols[3], symbols[6]
+    residual = ca.gradient(energy, loc) - load
+    stiffness = ca.reshape(ca.densify(ca.hessian(energy, loc)[0] - _load_jacobian(kinematics["bottom"], loc,
+                                                                                  symbols[8])), 225, 1)
+    a0_3d = ca.vertcat(a0, 0)
+    I4 = ca.vertcat(*[ca.dot(a0_3d, F.T @ F @ a0_3d) for F in kinematics["F"]])
+    rate = law.viscous_rate(I4, q)
     element = element_function()
     outputs = element.call(symbols)
     names, inputs = element.name_out(), element.name_in()
@@ -234,8 +274,14 @@ def element_parts() -> dict[str, ca.Function]:
     def function(name, expressions, out_names):
         return ca.Function(name, symbols, ca.cse(expressions), inputs, out_names)
 
-    return {"residual": function("sheet_element_residual", [ca.gradient(energy, loc) - load], ["residual"]),
-            "jacobian": function("sheet_element_jacobian", [jacobian], ["jacobian"]),
+    def flat(expression):
+        return ca.reshape(ca.densify(expression), expression.numel(), 1)
+
+    return {"residual": function("sheet_element_residual", [residual, rate], ["residual", "rate"]),
+            "jacobian": function("sheet_element_jacobian", [stiffness, flat(ca.jacobian(residual, q)),
+                                                            flat(ca.jacobian(rate, loc)), ca.diag(ca.jacobian(rate, q))],
+                                 ["jacobian", "coupling", "rate_loc", "rate_q"]),
+            "rate": function("sheet_element_rate", [rate, I4], ["rate", "I4"]),
             "outputs": function("sheet_element_outputs", [outputs[names.index(k)] for k in ("volume", "C2", "S2")],
                                 ["volume", "C2", "S2"])}
 
@@ -246,98 +292,187 @@ def _scatter(index_rows, index_cols, shape) -> ca.DM:
                  1.0)
 
 
-def generate_sheet(scene, resolution: int) -> SheetModel:
-    """The sheet rung of `scene` at `resolution` (SheetProblem.from_scene) as the runtime's Functions."""
+def is_viscous(scene) -> bool:
+    """The scene's sheet has viscous states: a viscous fiber branch and fibers (as reduced/codegen.py)."""
+    return scene.material.has_viscous_branch and scene.fibers.architecture != "isotropic"
+
+
+class _Blocks:
+    """The stage Jacobian's nonzeros gathered from element blocks: each block's entries k of element e
+    at global (row, col), summed where they meet, in the CSC order of their union."""
+
+    def __init__(self, n: int):
+        self.n, self.parts = n, []
+
+    def add(self, rows, cols, values):
+        """rows, cols: (entries, m) global indices, −1 where held; values: an MX of the same shape."""
+        self.parts.append((np.asarray(rows), np.asarray(cols), values))
+
+    def sparsity(self):
+        rows = np.concatenate([r.T.ravel() for r, _, _ in self.parts])
+        cols = np.concatenate([c.T.ravel() for _, c, _ in self.parts])
+        keep = (rows >= 0) & (cols >= 0)
+        K = coo_matrix((np.ones(keep.sum()), (rows[keep], cols[keep])), shape=(self.n, self.n)).tocsc()
+        K.sum_duplicates()
+        K.sort_indices()
+        return K
+
+    def assemble(self, scaled=None):
+        """The nonzeros (K.nnz) and the sparsity; `scaled`: per block, the values to use instead."""
+        K = self.sparsity()
+        lookup = K.copy()
+        lookup.data = np.arange(K.nnz, dtype=float) + 1
+        total = 0
+        for k, (rows, cols, values) in enumerate(self.parts):
+            values = values if scaled is None else scaled[k]
+            if values is None:
+                continue
+            r, c = rows.T.ravel(), cols.T.ravel()  # element-major, as ca.vec of (entries, m)
+            keep = np.nonzero((r >= 0) & (c >= 0))[0]
+            position = np.asarray(lookup[r[keep], c[keep]]).ravel().astype(int) - 1
+            total = total + ca.mtimes(_scatter(position, keep, (K.nnz, r.size)), ca.vec(values))
+        sp = ca.Sparsity(self.n, self.n, K.indptr.tolist(), K.indices.tolist())
+        return total, sp
+
+
+def generate_sheet(scene, resolution: int, viscous: bool = False) -> SheetModel:
+    """The sheet rung of `scene` at `resolution` (SheetProblem.from_scene) as the runtime's Functions;
+    `viscous`: with each element's viscous states (q per layer, after the free unknowns in w: the
+    FMU's model), else the relaxed steady state alone (CX_NQ = 0: reduced/native_sheet.py)."""
     problem = SheetProblem.from_scene(scene, resolution, relaxed=True)
     rung = SheetRung(problem)
     mesh, m, n = problem.mesh, len(problem.mesh.triangles), problem.size
+    n_q = LAYERS * m if viscous else 0
     zones = element_zones(scene, problem)
     names = sheet_input_names(scene)
     true_mode = law.field_mode_flag(scene.load.field_mode)
 
-    w, u, theta = ca.MX.sym("w", n), ca.MX.sym("u", len(names)), ca.MX.sym("theta", len(SHEET_PARAMETERS))
-    b, c = ca.MX.sym("b", 0), ca.MX.sym("c")
+    w, u, theta = ca.MX.sym("w", n + n_q), ca.MX.sym("u", len(names)), ca.MX.sym("theta", len(SHEET_PARAMETERS))
+    b, c = ca.MX.sym("b", n_q), ca.MX.sym("c")
     named = {p.name: theta[i] for i, p in enumerate(SHEET_PARAMETERS)}
-    mu, L, H = named["mu"], named["half_length"], named["thickness"]
+    mu, eta, L, H = named["mu"], named["eta_bar"], named["half_length"], named["thickness"]
     p_law = law_vector_of({**named, "radius": L}, scene.material, true_mode)
     is_position = (problem.free % NODE_DOFS) < 3
     scale = ca.DM(is_position.astype(float)) * L + ca.DM((~is_position).astype(float))
-    x = w * scale
+    x = w[:n] * scale
+    q_all = ca.reshape(w[n:], LAYERS, m) if viscous else ca.DM.zeros(LAYERS, m)
     # the element unknowns: their free unknown's x, 0 where held
-    dofs = rung.element_dofs  # (m, 15) global unknowns of each element
     select = rung.free_index  # global -> free index, −1 held
-    flat = select[dofs.ravel()]
+    dofs = select[rung.element_dofs]  # (m, 15) free index of each element unknown, −1 held
+    flat = dofs.ravel()
     kept = np.nonzero(flat >= 0)[0]
-    gather = _scatter(kept, flat[kept], (15 * m, n))
-    loc = ca.reshape(ca.mtimes(gather, x), 15, m)
+    loc = ca.reshape(ca.mtimes(_scatter(kept, flat[kept], (15 * m, n)), x), 15, m)
     X = ca.DM((mesh.nodes[mesh.triangles].reshape(m, 6) / mesh.half_length).T) * L
-    a0 = ca.DM(problem.a0.T)
     inside = zones >= 0
-    Em_sel = _scatter(np.nonzero(inside)[0], 1 + 2 * zones[inside], (m, len(names)))
-    Ef_sel = _scatter(np.nonzero(inside)[0], 2 + 2 * zones[inside], (m, len(names)))
-    Em, Ef = ca.mtimes(Em_sel, u).T, ca.mtimes(Ef_sel, u).T
-    q = ca.DM.zeros(LAYERS)
+    Em = ca.mtimes(_scatter(np.nonzero(inside)[0], 1 + 2 * zones[inside], (m, len(names))), u).T
+    Ef = ca.mtimes(_scatter(np.nonzero(inside)[0], 2 + 2 * zones[inside], (m, len(names))), u).T
 
     parts = element_parts()
-    args = [loc, X, H, a0, Em, Ef, q, p_law, u[0]]
-    residual_all = parts["residual"].map(m)(*args)
-    jacobian_all = parts["jacobian"].map(m)(*args)
+    args = [loc, X, H, ca.DM(problem.a0.T), Em, Ef, q_all, p_law, u[0]]
+    residual_all, rate_all = parts["residual"].map(m)(*args)
+    stiffness_all, coupling_all, rate_loc_all, rate_q_all = parts["jacobian"].map(m)(*args)
     volume_all, C_all, S_all = parts["outputs"].map(m)(*args)
 
-    # residual: sum over element entries into the free unknowns
-    sum_r = _scatter(flat[kept], kept, (n, 15 * m))
-    G = ca.mtimes(sum_r, ca.vec(residual_all)) * scale / (mu * H * L * L)
-    # Jacobian: element entry k of the column-major 15×15 is (k % 15, k // 15)
-    e_idx = np.repeat(np.arange(m), 225)
-    k_idx = np.tile(np.arange(225), m)
-    r_free, c_free = select[dofs[e_idx, k_idx % 15]], select[dofs[e_idx, k_idx // 15]]
-    keep = np.nonzero((r_free >= 0) & (c_free >= 0))[0]
-    K = coo_matrix((np.ones(len(keep)), (r_free[keep], c_free[keep])), shape=(n, n)).tocsc()
-    K.sum_duplicates()
-    K.sort_indices()
-    sp = ca.Sparsity(n, n, K.indptr.tolist(), K.indices.tolist())
-    K.data = np.arange(K.nnz, dtype=float) + 1
-    position = np.asarray(K[r_free[keep], c_free[keep]]).ravel().astype(int) - 1
-    sum_j = _scatter(position, keep, (K.nnz, 225 * m))
+    # G: the equilibrium rows, summed over the element entries into the free unknowns, scaled; then
+    # each q's row q − b − c·rate/η̄
+    G = ca.mtimes(_scatter(flat[kept], kept, (n, 15 * m)), ca.vec(residual_all)) * scale / (mu * H * L * L)
+    rate = ca.vec(rate_all) / eta if viscous else ca.MX(0, 1)
+    if viscous:
+        G = ca.vertcat(G, w[n:] - b - c * rate)
+
+    # J: element blocks at their global (row, col); the q of element e, layer t is unknown n + LAYERS e + t
+    entry = np.arange(225)
+    blocks = _Blocks(n + n_q)
+    blocks.add(dofs[:, entry % 15].T, dofs[:, entry // 15].T, stiffness_all)
+    if viscous:
+        q_of = n + LAYERS * np.arange(m)[:, None] + np.arange(LAYERS)  # (m, LAYERS)
+        entry = np.arange(15 * LAYERS)
+        blocks.add(dofs[:, entry % 15].T, q_of[:, entry // 15].T, coupling_all)  # ∂residual/∂q, column-major
+        blocks.add(q_of[:, entry % LAYERS].T, dofs[:, entry // LAYERS].T, -c / eta * rate_loc_all)  # −c ∂rate/∂loc
+        blocks.add(q_of.T, q_of.T, 1 - c / eta * rate_q_all)
+    nonzeros, sp = blocks.assemble()
     jac_row, jac_col = (np.array(v) for v in sp.get_triplet())
-    pos_row, pos_col = is_position[jac_row].astype(float), is_position[jac_col].astype(float)
-    factor = (ca.DM(1 - pos_row) + ca.DM(pos_row) * L) * (ca.DM(1 - pos_col) + ca.DM(pos_col) * L) / (mu * H * L * L)
-    J = ca.MX(sp, ca.mtimes(sum_j, ca.vec(jacobian_all)) * factor)
+    # per nonzero, the scales of its row and column (L for a length, 1 otherwise), and the equilibrium
+    # rows' 1/(μ H L²)
+    length_of = np.concatenate([is_position, np.zeros(n_q, dtype=bool)])
+    row_length, col_length = length_of[jac_row].astype(float), length_of[jac_col].astype(float)
+    equilibrium_row = (jac_row < n).astype(float)
+    factor = ((ca.DM(1 - row_length) + ca.DM(row_length) * L) * (ca.DM(1 - col_length) + ca.DM(col_length) * L)
+              * (ca.DM(equilibrium_row) / (mu * H * L * L) + ca.DM(1 - equilibrium_row)))
+    J = ca.MX(sp, nonzeros * factor)
+    if viscous:  # ∂J/∂c: the q rows' −∂rate/∂w (solver.c moves a kept Jacobian to another c with it)
+        J_c = ca.MX(sp, blocks.assemble([None, None, -rate_loc_all / eta, -rate_q_all / eta])[0] * factor)
+    else:
+        J_c = ca.MX(sp, 0)
 
-    # outputs: the signed nodal peak of w, the volume (the whole sheet), the smallest principal stress
-    w_nodes = x[np.nonzero(problem.free % NODE_DOFS == 2)[0].tolist()]
-    top, bottom = ca.mmax(w_nodes), ca.mmin(w_nodes)
-    peak = ca.if_else(top >= -bottom, top, bottom)
-    volume = ca.sum2(volume_all) * mesh.copies
-    stress = ca.mmin(smallest_principal(C_all.T, S_all.T))
-    y = ca.vertcat(peak, volume, stress)
-
-    rate = ca.MX(0, 1)
-    dw, db, du = ca.MX.sym("dw", n), ca.MX.sym("db", 0), ca.MX.sym("du", len(names))
+    y = _outputs(problem, x, L, volume_all, C_all, S_all)
+    dw, db, du = ca.MX.sym("dw", n + n_q), ca.MX.sym("db", n_q), ca.MX.sym("du", len(names))
+    kinematic = [loc, X, H, args[3], ca.DM.zeros(1, m), ca.DM.zeros(1, m), ca.DM.zeros(LAYERS, m), p_law, 0]  # I4's
+    q_relaxed = relaxed_log_viscous_stretch(ca.vec(parts["rate"].map(m)(*kinematic)[1])) if viscous else ca.MX(0, 1)
     sig, sig_names = [w, b, c, u, theta], ["w", "b", "c", "u", theta.name()]
     functions = [
         ca.Function("gen_residual", sig, [G, rate], sig_names, ["g", "rate"]),
         ca.Function("gen_jacobian", sig, [J], sig_names, ["J"]),
-        ca.Function("gen_jacobian_c", [w, u, theta], [ca.MX(sp, 0)], ["w", "u", "theta"], ["J_c"]),
+        ca.Function("gen_jacobian_c", [w, u, theta], [J_c], ["w", "u", "theta"], ["J_c"]),
         ca.Function("gen_rate", [w, u, theta], [rate], ["w", "u", "theta"], ["rate"]),
         ca.Function("gen_outputs", [w, u, theta], [y], ["w", "u", "theta"], ["y"]),
-        ca.Function("gen_relaxed_q", [w, theta], [rate], ["w", "theta"], ["q"]),
-        ca.Function("gen_residual_fwd", sig + [db, du], [ca.jtimes(G, u, du)], sig_names + ["db", "du"], ["dg"]),
+        ca.Function("gen_relaxed_q", [w, theta], [q_relaxed], ["w", "theta"], ["q"]),
+        ca.Function("gen_residual_fwd", sig + [db, du], [ca.jtimes(G, ca.vertcat(b, u), ca.vertcat(db, du))],
+                    sig_names + ["db", "du"], ["dg"]),
         ca.Function("gen_outputs_fwd", [w, u, theta, dw, du],
                     [ca.jtimes(y, ca.vertcat(w, u), ca.vertcat(dw, du))], ["w", "u", "theta", "dw", "du"], ["dy"]),
-        ca.Function("gen_rate_fwd", [w, u, theta, dw, du], [rate], ["w", "u", "theta", "dw", "du"], ["drate"]),
+        ca.Function("gen_rate_fwd", [w, u, theta, dw, du], [ca.jtimes(rate, ca.vertcat(w, u), ca.vertcat(dw, du))],
+                    ["w", "u", "theta", "dw", "du"], ["drate"]),
     ]
     area = np.zeros(len(mesh.nodes))
     np.add.at(area, mesh.triangles.ravel(), np.repeat(np.abs(mesh.reference_areas) / 3, 3))
     node_of = problem.free // NODE_DOFS
-    weights = np.where(is_position, area[node_of] / area.sum(), 0.0)
+    weights = np.concatenate([np.where(is_position, area[node_of] / area.sum(), 0.0), np.zeros(n_q)])
     return SheetModel(scene.name, problem, functions, names, jac_row, jac_col, weights,
                       sheet_theta_of(scene), sheet_inputs_of(scene), START_FRACTION * scene.load.pressure_Pa,
-                      bool(true_mode), n_w=n)
+                      bool(true_mode), n_w=n + n_q, n_q=n_q, regions=tuple(z.region for z in scene.zones),
+                      resolution=resolution)
+
+
+def _outputs(problem: SheetProblem, x, L, volume_all, C_all, S_all):
+    """SHEET_OUTPUT_NAMES from the free unknowns x [m, 1] (reduced/sheet_outputs.py's definitions, on
+    the mesh in units of L): the signed nodal peak of w; the peak's position, the fit's stationary
+    point at the node of the largest |w| (ties averaged); the volume (the whole sheet); the centre's
+    slope; the smallest principal stress over the elements."""
+    mesh, free = problem.mesh, problem.free
+    unit = dataclasses.replace(mesh, nodes=mesh.nodes / mesh.half_length, half_length=1.0,
+                               half_width=mesh.half_width / mesh.half_length)
+    on_w = np.nonzero(free % NODE_DOFS == 2)[0]
+    nodes = len(mesh.nodes)
+    w_nodes = ca.mtimes(_scatter(free[on_w] // NODE_DOFS, on_w, (nodes, problem.size)), x)  # held nodes: 0
+    top, bottom = ca.mmax(w_nodes), ca.mmin(w_nodes)
+    peak = ca.if_else(top >= -bottom, top, bottom)
+    rows, cols, values = [], [], []
+    for i in range(nodes):
+        neighbours, inverse = fit_neighbours(unit, i)
+        for k in range(6):
+            rows += [6 * i + k] * len(neighbours)
+            cols += neighbours.tolist()
+            values += inverse[k].tolist()
+    fit = coo_matrix((values, (rows, cols)), shape=(6 * nodes, nodes)).tocsc()  # repeated neighbours summed
+    coefficients = ca.reshape(ca.mtimes(ca.DM(fit), w_nodes), 6, nodes)
+    c = [coefficients[k, :].T for k in range(6)]
+    det = 4 * c[3] * c[5] - c[4] ** 2
+    safe = ca.if_else(det == 0, 1, det)
+    shift_x, shift_y = -(2 * c[5] * c[1] - c[4] * c[2]) / safe, -(2 * c[3] * c[2] - c[4] * c[1]) / safe
+    kept = (det != 0) * (ca.sqrt(shift_x**2 + shift_y**2) <= FIT_RADIUS * element_size(unit))
+    at_peak = ca.fabs(w_nodes) == ca.mmax(ca.fabs(w_nodes))
+    position = [L * ca.sum1(at_peak * (ca.DM(unit.nodes[:, k]) + kept * shift)) / ca.sum1(at_peak)
+                for k, shift in enumerate((shift_x, shift_y))]
+    slope = ca.dot(ca.DM(slope_center_weights(unit)), w_nodes) / L
+    volume = ca.sum2(volume_all) * mesh.copies
+    stress = ca.mmin(smallest_principal(C_all.T, S_all.T))
+    return ca.vertcat(peak, position[0], position[1], volume, slope, stress)
 
 
 def write_sheet_sources(model: SheetModel, directory) -> list[str]:
-    """model.c / model.h and model_data.h for the runtime built with CX_SPARSE (reduced/runtime/sparse.h)."""
+    """model.c / model.h and model_data.h for the runtime built with CX_SPARSE (reduced/runtime/sparse.h);
+    returns the file names."""
     directory = Path(directory)
     sizes = generate_c(model.functions, directory)
     names = [p.name for p in model.parameters]
@@ -349,7 +484,7 @@ def write_sheet_sources(model: SheetModel, directory) -> list[str]:
         "#define CX_SPARSE 1",
         f"#define CX_SCENE \"{model.scene_name}\"",
         f"#define CX_NODES {len(model.problem.mesh.nodes)}",
-        f"#define CX_NW {n}", "#define CX_NQ 0", f"#define CX_NU {len(model.input_names)}",
+        f"#define CX_NW {n}", f"#define CX_NQ {model.n_q}", f"#define CX_NU {len(model.input_names)}",
         f"#define CX_NP {len(model.parameters)}", f"#define CX_NY {len(SHEET_OUTPUT_NAMES)}",
         "#define CX_KL 0", "#define CX_KU 0", f"#define CX_NNZ {len(model.jac_row)}",
         f"#define CX_THETA_FNEQ {names.index('mu_fneq_ratio')}", f"#define CX_THETA_ETA {names.index('eta_bar')}",
@@ -362,13 +497,18 @@ def write_sheet_sources(model: SheetModel, directory) -> list[str]:
         *(f"#define CX_OUT_{v.upper()} {k}" for k, v in enumerate(SHEET_OUTPUT_NAMES)),
         *(f"#define CX_{k.upper()} {v}" for k, v in sizes.items()),
         c_array("int", "CX_JAC_ROW", model.jac_row), c_array("int", "CX_JAC_COL", model.jac_col),
-        c_array("int", "CX_Q_INDEX", []), c_array("double", "CX_WEIGHT", model.weights),
-        f"#define CX_NZ {n}", "#define CX_KB 0",
-        c_array("int", "CX_Z_OF", np.arange(n)), c_array("int", "CX_Z_ROWS", np.arange(n)),
+        c_array("int", "CX_Q_INDEX", model.q_index), c_array("double", "CX_WEIGHT", model.weights),
+        f"#define CX_NZ {model.n_z}", "#define CX_KB 0",
+        c_array("int", "CX_Z_OF", np.where(np.arange(n) < model.n_z, np.arange(n), -1)),
+        c_array("int", "CX_Z_ROWS", np.arange(model.n_z)),
         f"#define CX_SP_NNZ {sp.fill}",
         c_array("int", "CX_SP_ORDER", sp.order), c_array("int", "CX_SP_ROW_PTR", sp.row_ptr),
         c_array("int", "CX_SP_COLUMN", sp.columns), c_array("int", "CX_SP_DIAG", sp.diag),
         c_array("int", "CX_SP_POSITION", sp.position), c_array("int", "CX_SP_POSITION_T", sp.position_t),
+        # the stability check factors the stiffness alone: the nonzeros of K (an equilibrium row and an
+        # unknown other than q), and 1 on the q diagonals (reduced/runtime/sparse.c)
+        c_array("int", "CX_SP_STIFFNESS", ((model.jac_row < model.n_z) & (model.jac_col < model.n_z)).astype(int)),
+        c_array("int", "CX_SP_Q_DIAG", sp.diag[np.argsort(sp.order)[model.q_index]]),
         f"#define CX_SP_GROUPS {len(sp.groups) - 1}", f"#define CX_SP_GROUP_MAX {GROUP_MAX}",
         c_array("int", "CX_SP_GROUP", sp.groups),
         c_array("double", "CX_THETA_DEFAULT", model.theta_default),

@@ -22,36 +22,12 @@ import numpy as np
 from contractile import checked_range, quantities
 from contractile.reduced.native_sheet import NativeSheet
 from contractile.reduced.sheet import SheetProblem, SheetRung
+from contractile.reduced.sheet_outputs import centerline, peak_position, slope_center
 from contractile.reduced.sheet_steady import NoConvergence, SheetState, follow
 from contractile.reduced.sheet_transient import step_response
 from contractile.results import LimitPointReached, RunFailed, SceneNotModelled, versions
 
 DEFAULT_RESOLUTION = {"circle": 40, "rectangle": 24}  # rings of the disc; cells along the rectangle's half-length
-
-
-def peak_position(mesh, w) -> np.ndarray:
-    """Reference (x, y) of the peak: the stationary point of the quadratic fitted to w at the nodes
-    within 3 element sizes of the nodal peak (a cut mesh mirrored back), kept within that disc
-    (else the nodal peak)."""
-    nodes, values = mesh.nodes, np.asarray(w)
-    for axis, present in ((1, mesh.on_x_axis.any()), (0, mesh.on_y_axis.any())):  # mirror about y = 0, x = 0
-        if present:
-            mirrored = nodes.copy()
-            mirrored[:, axis] *= -1
-            nodes, values = np.concatenate([nodes, mirrored]), np.concatenate([values, values])
-    i = int(np.argmax(np.abs(values)))
-    size = np.sqrt(np.abs(mesh.reference_areas).mean() * 2)
-    X = nodes - nodes[i]
-    near = np.hypot(X[:, 0], X[:, 1]) <= 3 * size
-    x, y = X[near].T
-    basis = np.column_stack([np.ones_like(x), x, y, x * x, x * y, y * y])
-    c = np.linalg.lstsq(basis, values[near], rcond=None)[0]
-    hessian = np.array([[2 * c[3], c[4]], [c[4], 2 * c[5]]])
-    try:
-        shift = np.linalg.solve(hessian, -c[1:3])
-    except np.linalg.LinAlgError:
-        shift = np.zeros(2)
-    return nodes[i] + (shift if np.hypot(*shift) <= 3 * size else 0.0)
 
 
 def sheet_quantities(state: SheetState, pressure_scale: float = 1.0, field_scale: float = 1.0, q=None) -> dict:
@@ -60,11 +36,8 @@ def sheet_quantities(state: SheetState, pressure_scale: float = 1.0, field_scale
     u = out["u"]
     w = u[:, 2]
     line = mesh.centerline()
-    x_line, w_line, ux_line, uy_line = mesh.nodes[line, 0], w[line], u[line, 0], u[line, 1]
-    if mesh.part == "quarter":  # mirror x > 0 onto x < 0
-        keep = x_line > 0
-        x_line = np.concatenate([-x_line[keep][::-1], x_line])
-        w_line = np.concatenate([w_line[keep][::-1], w_line])
+    ux_line, uy_line = u[line, 0], u[line, 1]
+    x_line, w_line = centerline(mesh, w)
     slope, curvature = quantities.slope_and_curvature(x_line, w_line)
     positive = mesh.nodes[line, 0] > 0
     ref = np.column_stack([mesh.nodes[line, 0][positive], np.zeros(positive.sum())])
@@ -78,7 +51,7 @@ def sheet_quantities(state: SheetState, pressure_scale: float = 1.0, field_scale
         "volume_m3": out["volume"] * mesh.copies,
         "twist_center_deg": quantities.twist_at(rho, twist, mesh.half_length),
         "min_principal_stress_Pa": float(out["min_principal_stress"].min()),
-        "slope_center": float(np.interp(0.0, x_line, slope)),
+        "slope_center": slope_center(mesh, w),
         "centerline": {"x_m": x_line, "w_m": w_line, "slope": slope, "curvature_per_m": curvature},
         "twist_profile": {"rho_m": rho, "twist_deg": twist},
     }

@@ -94,6 +94,9 @@ def run(ssp_path, step: float, until: float, out_dir, coupling: str = "ecos", wa
     """Run the SSP (coupling: ecos, or our fmpy master's jacobi, gauss-seidel or iterated), check the domain,
     write out_dir/system.csv and system.png; returns the result, the estimate and the warning (or None),
     which goes to `warn` before the run starts."""
+    if not zipfile.is_zipfile(ssp_path):
+        raise ValueError(f"{ssp_path} is not an SSP: no such file, or not the zip archive `contractile system build` "
+                         "writes (build one from a SPEC.toml first)")
     if not (step > 0 and until > 0 and until >= step):
         raise ValueError(f"--step and --until must be > 0 with until >= step, got {step}, {until}")
     estimated = engine.estimate(ssp_path)

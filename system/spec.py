@@ -36,6 +36,7 @@ except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
 from contractile.fmu.build import FMUBuildError, check_build
+from contractile.reduced.run import SHEET_RUNG
 from contractile.scene import load_scene
 from contractile.system.supply import Restriction
 
@@ -141,6 +142,10 @@ def parse_spec(data: dict, name: str = "circuit") -> SystemSpec:
         scene_name = row.get("scene")
         if not isinstance(scene_name, str):
             raise SystemSpecError(f"{where}.scene must name a catalog scene")
+        if rung == SHEET_RUNG:  # the monolithic reference (system/monolithic.py) is the 1D rungs' DAE
+            raise SystemSpecError(f"{where}: the system carries the 1D rungs (cap, membrane, shell), whose DAE is its "
+                                  "monolithic reference; the sheet rung's FMU runs in a host on its own "
+                                  "(contractile fmu build)")
         membrane = Membrane(row.get("name", f"membrane{k + 1}" if len(rows) > 1 else "membrane"), scene_name, rung, nodes)
         try:
             check_build(membrane.scene, rung, nodes)  # a bad scene name is the scene's own error

@@ -27,7 +27,8 @@ from contractile.reduced.run import run_scene
 from contractile.scene import load_scene
 from contractile.reduced.sheet import NODE_DOFS, SheetProblem, SheetRung, element_function, step_function
 from contractile.reduced.sheet_mesh import circle_mesh, rectangle_mesh
-from contractile.reduced.sheet_run import peak_position, run_sheet
+from contractile.reduced.sheet_outputs import peak_position
+from contractile.reduced.sheet_run import run_sheet
 from contractile.reduced.sheet_steady import newton
 from contractile.reduced.sheet_transient import step_response
 from contractile.reference import reference_dir

@@ -232,3 +232,18 @@ def test_two_fingers_on_one_supply_meet_the_monolithic_solve(tmp_path):
     for m in ("finger1", "finger2"):
         error = np.abs(run[f"{m}.peak_deflection"] - ref[f"{m}.peak_m"]).max() / ref[f"{m}.peak_m"].max()
         assert error <= 2 * table["peak_relative"]
+
+
+def test_a_sheet_membrane_and_a_file_that_is_no_ssp_are_refused_by_name(tmp_path, capsys):
+    """The spec names why a sheet-rung membrane cannot be in the circuit (the monolithic reference is
+    the 1D rungs' DAE), and `system run` names a file that is not an SSP, before any work."""
+    spec = {"membrane": [{"scene": "circle-zones-a", "rung": "sheet", "nodes": 8}],
+            "supply": {"dead_volume_mL": 1000.0, "restriction": {"diameter_mm": 1.5, "length_mm": 500.0}},
+            "protocol": {"source_pressure_Pa": [[0.0, 100.0]], "valve_opening": [[0.0, 1.0]], "stop_s": 1.0}}
+    with pytest.raises(SystemSpecError, match=r"membrane\[0\]: the system carries the 1D rungs"):
+        parse_spec(spec)
+    not_ssp = tmp_path / "circuit.toml"
+    not_ssp.write_text("[supply]\n")
+    assert main(["system", "run", str(not_ssp), "--out", str(tmp_path / "out")]) == 2
+    assert "circuit.toml is not an SSP" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()

@@ -232,14 +232,21 @@ static int move_c(cx_core* s, const double* w, double c, const double* u, const 
 }
 
 #if CX_SPARSE
-/* The unpivoted LU of the symmetric part of K - sigma M (the Jacobian's nonzeros: w holds no q);
- * 1 when every pivot is positive, as the banded ldl_of below. */
+/* The unpivoted LU of the symmetric part of K - sigma M (the stiffness block of the Jacobian's
+ * nonzeros, the identity in the q rows and columns: sparse.h); 1 when every pivot is positive,
+ * as the banded ldl_of below. */
 static int ldl_of(const double* nonzeros, double sigma, cx_ldl* ldl) {
     int positive = 0;
     return cx_sparse_factor(ldl, nonzeros, 1, sigma, CX_WEIGHT, &positive) == 0 && positive;
 }
 
-static void ldl_solve(const cx_ldl* ldl, double* x) { cx_sparse_solve(ldl, x); }
+/* x := K^-1 x (CX_NZ values): solved in the whole w with q's parts 0, which K's block stays apart from. */
+static void ldl_solve(const cx_ldl* ldl, double* x) {
+    double whole[CX_NW] = {0.0};
+    for (int i = 0; i < CX_NZ; ++i) whole[CX_Z_ROWS[i]] = x[i];
+    cx_sparse_solve(ldl, whole);
+    for (int i = 0; i < CX_NZ; ++i) x[i] = whole[CX_Z_ROWS[i]];
+}
 #else
 #define KW (CX_KB + 1)
 #define KL_(k, i, j) (k)[(i) * KW + (i) - (j)] /* L(i, j), j < i; D(i) at KL_(k, i, i) */

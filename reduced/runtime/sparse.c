@@ -19,11 +19,13 @@ int cx_sparse_factor(cx_sparse_lu* lu, const double* nonzeros, int symmetric, do
     double* restrict dense = lu->dense;
     int all_positive = 1;
     memset(v, 0, sizeof lu->value);
-    if (symmetric) {
-        for (int n = 0; n < CX_NNZ; ++n) {
-            v[CX_SP_POSITION[n]] += 0.5 * nonzeros[n];
-            v[CX_SP_POSITION_T[n]] += 0.5 * nonzeros[n];
-        }
+    if (symmetric) { /* the stiffness K alone, and 1 on the viscous states' diagonal: K's definiteness */
+        for (int n = 0; n < CX_NNZ; ++n)
+            if (CX_SP_STIFFNESS[n]) {
+                v[CX_SP_POSITION[n]] += 0.5 * nonzeros[n];
+                v[CX_SP_POSITION_T[n]] += 0.5 * nonzeros[n];
+            }
+        for (int i = 0; i < CX_NQ; ++i) v[CX_SP_Q_DIAG[i]] = 1.0;
         if (sigma != 0.0)
             for (int i = 0; i < CX_NW; ++i) v[CX_SP_DIAG[i]] -= sigma * weight[CX_SP_ORDER[i]];
     } else {

@@ -6,6 +6,8 @@
  *                       (columns ascending in each row; row i's diagonal at CX_SP_DIAG[i]);
  *   CX_SP_POSITION[n], CX_SP_POSITION_T[n]: where Jacobian nonzero n (CX_JAC_ROW[n], CX_JAC_COL[n])
  *                       and its transpose's entry sit in it;
+ *   CX_SP_STIFFNESS[n]  1 where nonzero n belongs to the stiffness K (an equilibrium row, a column other
+ *                       than a viscous state q); CX_SP_Q_DIAG[i]: where q_i's diagonal sits;
  *   CX_SP_GROUP[g]      the first row of group g of consecutive rows with the same pattern (CX_SP_GROUPS
  *                       of them, at most CX_SP_GROUP_MAX rows each; CX_SP_GROUP[CX_SP_GROUPS] = CX_NW).
  * L (unit diagonal) and U share that storage. No allocation: the caller owns the struct. */
@@ -21,7 +23,8 @@ typedef struct {
 } cx_sparse_lu;
 
 /* lu := the LU of the matrix whose nonzeros (CX_JAC_ROW/COL order) are `nonzeros`; symmetric != 0:
- * of its symmetric part (A + A^T)/2, minus sigma weight[i] on the diagonal. Returns 0, or -1 at a
+ * of its stiffness block's symmetric part (K + K^T)/2, minus sigma weight[i] on the diagonal, with
+ * the identity in the viscous states' rows and columns. Returns 0, or -1 at a
  * zero or non-finite pivot; *positive is set to whether every pivot is > 0 (for the symmetric part:
  * positive definite, Sylvester), when positive is not NULL. */
 int cx_sparse_factor(cx_sparse_lu* lu, const double* nonzeros, int symmetric, double sigma, const double* weight,
