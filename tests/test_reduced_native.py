@@ -5,11 +5,12 @@ closed-form guess, the stability check, TR-BDF2. Each check compares it
 with the CasADi objects (reduced.steady, reduced.dae) on the same rung.
 """
 
+import numpy as np
 import pytest
 
 from contractile import inputs
 
-from contractile.scene import load_scene
+from contractile.scene import DEFAULT_SCENE, load_scene
 from contractile.reduced.dae import step_response
 from contractile.reduced import native as native_module
 from contractile.reduced.codegen import generate
@@ -148,3 +149,20 @@ def test_the_averaged_uniform_sheet_is_the_casadi_models_in_time():
     idas = step_response(scene, 6, rung="shell", families=6)["metrics"]
     assert native["instant_fraction"] == pytest.approx(idas["instant_fraction"], abs=1e-6)
     assert native["final_relaxed_peak_deflection_m"] == pytest.approx(idas["final_relaxed_peak_deflection_m"], rel=1e-8)
+
+
+def test_a_hosts_first_input_change_is_a_guess_not_a_continuation():
+    """The fiber sine sampled at 1 ms from its start: the loop's first input change, a small
+    fraction of the initialization's jump to the start inputs and along it, starts from that
+    fraction of its state change (a guess, corrected with the kept factorization), with no stage
+    Jacobian and no factorization of its own, as the changes after it (docs/fmu.md, "Where the time
+    goes", item 9). The counts of the loop with that step less those of the loop without it."""
+    model = NativeModel(load_scene(DEFAULT_SCENE), 12, "shell")
+    t = np.arange(3) * 1e-3
+    u = np.column_stack([np.full(3, 100.0), np.zeros(3), 6e6 + 6e6 * np.sin(2 * np.pi * 2 * t)])
+    model.follow(t[:2], u[:2])
+    without = model.counters()
+    model.follow(t, u)
+    step = {key: count - without[key] for key, count in model.counters().items()}
+    assert step["steps"] == 1 and step["stability_checks"] == 0
+    assert step["jacobians"] == 0 and step["factorizations"] == 0
