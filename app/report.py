@@ -17,9 +17,10 @@
 The scene must have a time protocol in the reference (one with a viscous fiber branch and a
 field step: the default scene has), unless the axisymmetric rungs cannot model it (zones, the
 rectangles): then the reduced model is the sheet rung (reduced/sheet_run.py) at its default
-resolution, which has no FMU yet (the report says so and why, fmu.build.check_build); its steady
-peak, its centerline and the centerline peak's position are judged against the committed 3D
-reference (and its step response where the reference has a time protocol). Every step prints
+resolution, and the FMU the sheet rung's at the FMU's (coarser) resolution; the sheet's steady
+peak, its centerline and the centerline peak's position, and the FMU's relaxed peak, are judged
+against the committed 3D reference (and the sheet's step response where the reference has a time
+protocol). Every step prints
 what it did and how long it took.
 """
 
@@ -35,7 +36,7 @@ import numpy as np
 
 from contractile.app.accuracy import DIFFERENCES, reference_time, result_time_errors, time_errors
 from contractile.app.tradeoff.jobs import fmu, step_input
-from contractile.fmu.build import DEFAULT_NODES, FMUBuildError, build, check_build
+from contractile.fmu.build import DEFAULT_NODES, FMUBuildError, build, check_build, default_nodes
 from contractile.fullfield import run as fullfield_run
 from contractile.quantities import centerline_deviation, line_peak_x
 from contractile.reduced import run as reduced_run
@@ -119,6 +120,23 @@ def fmu_run(scene_name: str, out_dir: Path, workdir: Path, rung: str, nodes: int
             **metrics["values"], "curve": metrics["curve"], "wall_s": metrics["wall_s"]}
 
 
+def sheet_fmu_run(scene, out_dir: Path, workdir: Path) -> dict:
+    """The sheet rung's FMU at its default resolution in fmpy (CS, FMU_STEP_S), the scene's inputs held
+    from the start to the protocol's end: the viscous branch relaxes, and the last peak is the FMU's
+    relaxed steady state."""
+    import fmpy
+
+    path = build(scene, out_dir / f"contractile_{SHEET_RUNG}.fmu", 2, None, SHEET_RUNG)  # named after its rung
+    unpacked = fmpy.extract(str(path), str(workdir / "unpacked"))
+    start = time.perf_counter()
+    run = fmpy.simulate_fmu(unpacked, fmi_type="CoSimulation", stop_time=scene.protocol.end_s, step_size=FMU_STEP_S,
+                            output_interval=FMU_STEP_S, output=["peak_deflection", "peak_x"])
+    unit = "rings" if scene.geometry.shape == "circle" else "cells"
+    return {"path": str(path), "build": f"sheet, {default_nodes(scene, SHEET_RUNG)} {unit}", "held": True,
+            "t_s": run["time"].tolist(), "series_peak_m": run["peak_deflection"].tolist(),
+            "peak_deflection_m": float(run["peak_deflection"][-1]), "wall_s": time.perf_counter() - start}
+
+
 def coarse_fullfield(scene_name: str) -> dict:
     scene = load_scene(scene_name, ["protocol.steady=true"])
     level = "axi-coarse" if scene.is_axisymmetric else "coarse"
@@ -171,6 +189,10 @@ def sheet_lines(reference: dict, runs: dict, scene) -> list[dict]:
         _line(name, "steady", "centerline_deviation", deviation, deviation, 0.0, None, SHEET_RUNG),
         _line(name, "steady", "peak_position_x", x_mine, (x_mine - x_ref) / half_size(scene), x_ref, None, SHEET_RUNG),
     ]
+    if runs["fmu"] is not None:
+        lines.append(_line(f"FMU ({runs['fmu']['build']})", "steady, inputs held", "peak_deflection_m",
+                           runs["fmu"]["peak_deflection_m"], _relative(runs["fmu"]["peak_deflection_m"], peak), peak,
+                           u_peak, "fmu-sheet"))
     if reference.get("time") is not None:
         lines += _time_lines(reference, runs["reduced"]["time"], name, "backward Euler", SHEET_RUNG)
     return lines
@@ -268,8 +290,9 @@ def describe(line: dict) -> str:
 def markdown(scene_name: str, reference: dict, runs: dict, walls: dict, lines: list[dict]) -> str:
     passed, total = runs["selfcheck"]
     ref, ref_t = reference["steady"], reference.get("time")
-    if runs["fmu"] is None:
-        fmu = f"- FMU: not built. {runs['fmu_refused']}; the sheet rung has no FMU yet, so the report judges the reduced model alone."
+    if runs["fmu"].get("held"):
+        fmu = (f"- FMU: `{runs['fmu']['path']}` ({runs['fmu']['build']}), simulated in fmpy (Co-Simulation, "
+               f"{1e3 * FMU_STEP_S:g} ms steps), the scene's inputs held to the protocol's end: its relaxed steady state.")
     else:
         fmu = f"- FMU: `{runs['fmu']['path']}`, simulated in fmpy (Co-Simulation, {1e3 * FMU_STEP_S:g} ms steps)."
     if ref_t is None:
@@ -337,7 +360,7 @@ def _step_panel(right, reference: dict, runs: dict) -> None:
                label="full field (reference)")
     step = runs["reduced"]["time"]["time"]
     right.plot(step["t_s"], 1e3 * np.asarray(step["peak_deflection_m"]), "C0--", label="reduced")
-    if runs["fmu"] is not None:
+    if not runs["fmu"].get("held"):
         right.plot(runs["fmu"]["t_s"], 1e3 * np.asarray(runs["fmu"]["series_peak_m"]), "C1:",
                    label=f"FMU in fmpy (CS {1e3 * FMU_STEP_S:g} ms)")
     right.set_xlabel("time [s]")
@@ -366,15 +389,12 @@ def main(scene_name: str, out_dir: Path, reference_folder: Path | None = None, r
     scene = load_scene(scene_name)  # an unknown scene fails here, before any work
     sheet = rung == SHEET_RUNG or needs_sheet(scene)
     reference = _reference(scene_name, reference_dir(reference_folder), time_required=not sheet)
-    fmu_refused = None
+    if sheet:
+        return _sheet_report(scene, reference, Path(out_dir), nodes)
     try:
         check_build(scene, rung, nodes, families_of(scene_name))  # the report's FMU: its rung, elements and scene
     except FMUBuildError as err:
-        if not sheet:
-            raise ReportError(str(err)) from None
-        fmu_refused = f"fmu.build refuses it: {err}"
-    if sheet:
-        return _sheet_report(scene, reference, Path(out_dir), nodes, fmu_refused)
+        raise ReportError(str(err)) from None
     out_dir = Path(out_dir)
     reduced_nodes = nodes or REDUCED_NODES
     default_build = nodes is None and rung == DEFAULT_RUNG
@@ -396,17 +416,21 @@ def main(scene_name: str, out_dir: Path, reference_folder: Path | None = None, r
     return _finish(scene_name, reference, runs, walls, lines, out_dir)
 
 
-def _sheet_report(scene, reference: dict, out_dir: Path, nodes: int | None, fmu_refused: str) -> int:
+def _sheet_report(scene, reference: dict, out_dir: Path, nodes: int | None) -> int:
     """The chain on a scene only the sheet rung models: self-check, the sheet's steady state (and step
-    response where the reference has one), no FMU (said in words), a coarse full field; judged."""
-    runs, walls = {"fmu": None, "fmu_refused": fmu_refused}, {}
+    response where the reference has one), its FMU at the FMU's resolution (inputs held: its relaxed
+    steady state), a coarse full field; judged."""
+    runs, walls = {}, {}
     _say(f"contractile report: {scene.name}")
     runs["selfcheck"], walls["self-check"] = _timed("1. material law self-check", selfcheck)
     timed = reference["time"] is not None
     runs["reduced"], walls["reduced"] = _timed(
         "2. reduced model (the sheet rung), steady state" + (" and step response" if timed else ""),
         lambda: reduced_runs(scene.name, SHEET_RUNG, nodes, with_time=timed))
-    _say(f"3. FMU: not built. {fmu_refused}")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        runs["fmu"], walls["FMU"] = _timed("3. FMU (the sheet rung) built and simulated in fmpy, inputs held",
+                                           lambda: sheet_fmu_run(scene, out_dir, Path(tmp)))
     runs["coarse"], walls["coarse full field"] = _timed("4. coarse full-field run", lambda: coarse_fullfield(scene.name))
     lines = sheet_lines(reference, runs, scene)
     _say("5. against the committed full field:")

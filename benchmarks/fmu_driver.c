@@ -2,12 +2,16 @@
  * it loads the binary with dlopen, or LoadLibrary where compiled for Windows (tests/test_fmu_platforms.py
  * runs it under wine against the win64 binary).
  *
- *   fmu_driver BINARY GUID loop H T_END REPEATS SHAPE INPUT BASE AMPLITUDE
+ *   fmu_driver BINARY GUID loop H T_END REPEATS SHAPE INPUT BASE AMPLITUDE [INPUTS OUTPUTS]
  *                                                 the loop as importers run it: every step sets
  *                                                 input INPUT (0 pressure, 1 matrix, 2 fiber field)
  *                                                 to BASE + AMPLITUDE shape(t) (SHAPE: held, step at
  *                                                 t = 0.5 s, sine at 2 Hz, ramp from 0 to 1 at T_END),
- *                                                 calls doStep and reads all six outputs
+ *                                                 calls doStep and reads all six outputs; with
+ *                                                 INPUTS and OUTPUTS (the sheet rung's FMU: one
+ *                                                 field input per zone and field) the model's counts,
+ *                                                 and INPUT -1 sets every input after the pressure to
+ *                                                 its start value times BASE + AMPLITUDE shape(t)
  *   fmu_driver BINARY GUID random CALLS SEED      a long random call sequence (valid and
  *                                                 invalid calls), for valgrind
  *
@@ -36,6 +40,7 @@ static double now(void) {
     QueryPerformanceCounter(&count);
     return (double)count.QuadPart / (double)frequency.QuadPart;
 }
+static double cpu_now(void) { return now(); } /* no thread CPU clock used here: the wall clock */
 #else
 #include <dlfcn.h>
 typedef void* library;
@@ -46,6 +51,13 @@ static const char* library_error(void) { return dlerror(); }
 static double now(void) {
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
+    return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+/* The thread's CPU time: what a step costs without the time other processes took the core from it
+ * (a shared machine's preemption inflates the wall clock only). */
+static double cpu_now(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
     return ts.tv_sec + 1e-9 * ts.tv_nsec;
 }
 #endif
@@ -104,7 +116,8 @@ static double uniform(void) { /* xorshift64 */
 
 int main(int argc, char** argv) {
     if (argc < 5) {
-        fprintf(stderr, "usage: %s BINARY GUID loop H T_END REPEATS SHAPE INPUT BASE AMPLITUDE | random CALLS SEED\n", argv[0]);
+        fprintf(stderr, "usage: %s BINARY GUID loop H T_END REPEATS SHAPE INPUT BASE AMPLITUDE [INPUTS OUTPUTS] | random "
+                "CALLS SEED\n", argv[0]);
         return 2;
     }
     library lib = open_library(argv[1]);
@@ -118,18 +131,28 @@ int main(int argc, char** argv) {
     LOAD(fmi2SerializedFMUstateSize) LOAD(fmi2SerializeFMUstate) LOAD(fmi2DeSerializeFMUstate)
     LOAD(fmi2GetRealStatus) LOAD(fmi2GetDirectionalDerivative)
     fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
-    const fmi2ValueReference outputs[6] = {11, 12, 13, 14, 15, 16}, inputs[3] = {1, 2, 3};
-    double y[6];
+    enum { MAX_IO = 10 }; /* value references: inputs from 1, outputs from 11 (fmu/interface.py) */
+    const fmi2ValueReference outputs[MAX_IO] = {11, 12, 13, 14, 15, 16, 17, 18, 19, 20},
+                             inputs[MAX_IO] = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10};
+    double y[MAX_IO];
+    int n_outputs = 6;
 
-    if (strcmp(argv[3], "loop") == 0 && argc == 11) {
+    if (strcmp(argv[3], "loop") == 0 && (argc == 11 || argc == 13)) {
         double h = atof(argv[4]), t_end = atof(argv[5]), base = atof(argv[9]), amplitude = atof(argv[10]);
         long repeats = atol(argv[6]), steps = lround(t_end / h);
         const char* kind = argv[7];
-        const fmi2ValueReference input[1] = {inputs[atoi(argv[8])]};
+        int n_inputs = argc == 13 ? atoi(argv[11]) : 3, scaled = atoi(argv[8]) < 0;
+        if (argc == 13) n_outputs = atoi(argv[12]);
+        if (n_inputs < 2 || n_inputs > MAX_IO || n_outputs < 1 || n_outputs > MAX_IO) return 2;
+        /* the inputs set every step: INPUT, or (scaled) every one after the pressure */
+        const fmi2ValueReference* input = scaled ? inputs + 1 : inputs + atoi(argv[8]);
+        int n_set = scaled ? n_inputs - 1 : 1;
+        double start_values[MAX_IO], u[MAX_IO];
         int held = strcmp(kind, "held") == 0;
         /* per step and repeat: the whole step (set, doStep, read) and the read alone */
         double *whole = malloc(sizeof(double) * steps * repeats), *read = malloc(sizeof(double) * steps * repeats);
         double *per_step = malloc(sizeof(double) * repeats), *worst = malloc(sizeof(double) * steps);
+        double *cpu = malloc(sizeof(double) * steps * repeats), *cpu_worst = malloc(sizeof(double) * steps);
         size_t state_bytes = 0;
         for (long r = 0; r < repeats; ++r) {
             fmi2Component c = fmi2Instantiate("loop", fmi2CoSimulation, argv[2], "", &callbacks, fmi2False, fmi2False);
@@ -137,18 +160,20 @@ int main(int argc, char** argv) {
             fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0);
             fmi2EnterInitializationMode(c);
             if (fmi2ExitInitializationMode(c) != fmi2OK) return 3;
-            double u = base;
-            if (!held && fmi2SetReal(c, input, 1, &u) != fmi2OK) return 3;
-            fmi2GetReal(c, outputs, 6, y); /* the initial equilibrium is lazy: solve it before the clock starts */
+            if (fmi2GetReal(c, input, n_set, start_values) != fmi2OK) return 3;
+            for (int i = 0; i < n_set; ++i) u[i] = scaled ? start_values[i] * base : base;
+            if (!held && fmi2SetReal(c, input, n_set, u) != fmi2OK) return 3;
+            fmi2GetReal(c, outputs, n_outputs, y); /* the initial equilibrium is lazy: solve it before the clock starts */
             double start = now();
             for (long k = 0; k < steps; ++k) {
-                double t = k * h, t0 = now();
-                u = base + amplitude * shape(kind, t, t_end);
-                if (!held && fmi2SetReal(c, input, 1, &u) != fmi2OK) return 3;
+                double t = k * h, c0 = cpu_now(), t0 = now(), level = base + amplitude * shape(kind, t, t_end);
+                for (int i = 0; i < n_set; ++i) u[i] = scaled ? start_values[i] * level : level;
+                if (!held && fmi2SetReal(c, input, n_set, u) != fmi2OK) return 3;
                 if (fmi2DoStep(c, t, h, fmi2True) != fmi2OK) return 3;
                 double t1 = now();
-                if (fmi2GetReal(c, outputs, 6, y) != fmi2OK) return 3;
+                if (fmi2GetReal(c, outputs, n_outputs, y) != fmi2OK) return 3;
                 double t2 = now();
+                cpu[k * repeats + r] = cpu_now() - c0;
                 whole[k * repeats + r] = t2 - t0;
                 read[k * repeats + r] = t2 - t1;
             }
@@ -168,7 +193,12 @@ int main(int argc, char** argv) {
             worst[k] = whole[k * repeats + repeats / 2];
             if (worst[k] > worst[worst_at]) worst_at = k;
             if (k > 0 && worst[k] > worst_later) worst_later = worst[k];
+            qsort(cpu + k * repeats, repeats, sizeof(double), compare);
+            cpu_worst[k] = cpu[k * repeats + repeats / 2];
         }
+        double cpu_mean = 0.0;
+        for (long k = 0; k < steps; ++k) cpu_mean += cpu_worst[k] / steps;
+        qsort(cpu_worst, steps, sizeof(double), compare);
         qsort(read, steps * repeats, sizeof(double), compare);
         qsort(per_step, repeats, sizeof(double), compare);
         double worst_at_s = worst_at * h, mean = 0.0;
@@ -177,11 +207,18 @@ int main(int argc, char** argv) {
         /* the steps' costs (each its median over the repeats): mean, median, 99th percentile, worst;
          * and the wall time per step of a whole run (its median over the repeats), the noise in */
         printf("mean_step_s=%.6g median_step_s=%.6g p99_step_s=%.6g worst_step_s=%.6g worst_at_s=%.6g "
-               "worst_after_first_s=%.6g wall_step_s=%.6g median_read_s=%.6g peak_deflection_m=%.17g volume_m3=%.17g "
-               "min_principal_stress_Pa=%.17g pullin_margin=%.17g state_bytes=%zu\n", mean, worst[steps / 2],
+               "worst_after_first_s=%.6g wall_step_s=%.6g median_read_s=%.6g state_bytes=%zu", mean, worst[steps / 2],
                worst[(long)(0.99 * (steps - 1))], worst[steps - 1], worst_at_s, worst_later, per_step[repeats / 2],
-               read[steps * repeats / 2], y[0], y[1], y[4], y[5], state_bytes);
-        free(whole), free(read), free(per_step), free(worst);
+               read[steps * repeats / 2], state_bytes);
+        /* the same of the thread's CPU time per step */
+        printf(" cpu_mean_step_s=%.6g cpu_median_step_s=%.6g cpu_p99_step_s=%.6g cpu_worst_step_s=%.6g", cpu_mean,
+               cpu_worst[steps / 2], cpu_worst[(long)(0.99 * (steps - 1))], cpu_worst[steps - 1]);
+        if (argc == 11) /* the 1D rungs' outputs (fmu/interface.py) */
+            printf(" peak_deflection_m=%.17g volume_m3=%.17g min_principal_stress_Pa=%.17g pullin_margin=%.17g", y[0],
+                   y[1], y[4], y[5]);
+        for (int i = 0; i < n_outputs; ++i) printf(" y%d=%.17g", i, y[i]);
+        printf("\n");
+        free(whole), free(read), free(per_step), free(worst), free(cpu), free(cpu_worst);
         return 0;
     }
     if (strcmp(argv[3], "random") == 0 && argc == 6) {

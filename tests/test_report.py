@@ -94,21 +94,24 @@ def test_a_scene_the_report_cannot_cover_is_refused_before_any_work(scene, words
 
 
 @pytest.mark.slow
-def test_a_scene_only_the_sheet_models_is_reported_without_an_fmu_from_an_empty_folder(tmp_path):
-    """circle-zones-a (two zones: no axisymmetric rung, no FMU yet): the installed command says in words
-    that the FMU is not built and why, and judges the sheet rung's steady peak, centerline and peak
-    position against the committed 3D reference by the sheet's documented tolerances: all meet, exit 0."""
+def test_a_scene_only_the_sheet_models_is_reported_with_the_sheets_fmu_from_an_empty_folder(tmp_path):
+    """circle-zones-a (two zones: no axisymmetric rung): the installed command judges the sheet rung's
+    steady peak, centerline and peak position by the sheet's documented tolerances, and the sheet's
+    FMU (built, named after its rung, its inputs held in fmpy) by the fmu-sheet tolerance, against the
+    committed 3D reference: all meet, exit 0."""
     proc = subprocess.run([str(Path(sys.executable).parent / "contractile"), "report", "circle-zones-a", "--out", "r"],
                           cwd=tmp_path, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
-    assert "3. FMU: not built. fmu.build refuses it:" in proc.stdout and "circle-zones-a" in proc.stdout
+    assert "3. FMU (the sheet rung) built and simulated in fmpy" in proc.stdout and "circle-zones-a" in proc.stdout
     out = tmp_path / "r"
-    assert {p.name for p in out.iterdir()} == {"report.md", "report.png", "report.json"}  # no FMU
-    assert "- FMU: not built." in (out / "report.md").read_text()
+    assert {p.name for p in out.iterdir()} == {"report.md", "report.png", "report.json", "contractile_sheet.fmu"}
+    assert "contractile_sheet.fmu` (sheet, 8 rings)" in (out / "report.md").read_text()
     lines = json.loads((out / "report.json").read_text())["lines"]
     judged = [line for line in lines if line["tolerance"] is not None]
     assert [(line["quantity"], line["tolerance"], line["meets"]) for line in judged] == [
-        (q, tolerance("sheet", q), True) for q in ("peak_deflection_m", "centerline_deviation", "peak_position_x")]
+        (q, tolerance("sheet", q), True) for q in ("peak_deflection_m", "centerline_deviation", "peak_position_x")] + [
+        ("peak_deflection_m", tolerance("fmu-sheet", "peak_deflection_m"), True)]
+    assert judged[-1]["model"] == "FMU (sheet, 8 rings)"
     reference = json.loads((REFERENCE_DIR / "circle-zones-a.json").read_text())["data"]["peak_deflection_m"]
     assert judged[0]["value"] / reference - 1 == pytest.approx(judged[0]["error"], rel=1e-12)
     assert judged[0]["model"] == "reduced (sheet, 40 rings)"
@@ -128,6 +131,8 @@ def test_the_sheet_lines_miss_where_the_sheet_is_off(tmp_path, capsys, monkeypat
     monkeypatch.setattr(report, "reduced_runs", lambda *a, **k: {"steady": sheet})
     monkeypatch.setattr(report, "coarse_fullfield", lambda *a: {"solver": {"mesh": "coarse"}, "peak_deflection_m": peak,
                                                                  "centerline": line})
+    monkeypatch.setattr(report, "sheet_fmu_run", lambda *a: {"path": "stand-in.fmu", "build": "sheet, 8 rings",
+                                                               "held": True, "peak_deflection_m": peak})
     monkeypatch.setattr(report, "figure", lambda *a: None)
     assert cli.main(["report", "circle-zones-a", "--out", str(tmp_path)]) == 1
     err = capsys.readouterr().err
