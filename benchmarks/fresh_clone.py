@@ -5,7 +5,8 @@
 What a new user meets: `git clone` of this repository's HEAD, a new venv, an empty
 CONTRACTILE_CACHE. Timed, each from the shell as the README gives it:
 1. `python -m pip install .` then `contractile report`, run from an empty folder outside the
-   clone (an installed package has no source tree beside it), cold and then warm;
+   clone (an installed package has no source tree beside it), cold and then warm; then
+   `contractile run` and `contractile fmu build` on two scenes only the sheet rung models;
 2. `python -m pip install ".[test]"` then `python -m pytest -q -m "not slow"` and the whole
    suite `python -m pytest -q`, each from a cold cache.
 Writes docs/data/fresh-clone.json after each step (benchmarks/record.py: the machine and its load),
@@ -28,6 +29,7 @@ from record import DATA_DIR, write_record
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = DATA_DIR / "fresh-clone.json"
+SHEET_SCENES = ("circle-zones-a", "rect-a")  # not axisymmetric: `contractile run` and `fmu build` take the sheet rung
 
 
 def timed(cmd: str, cwd: Path, env: dict) -> dict:
@@ -81,6 +83,9 @@ def main(argv=None) -> None:
     record("install", "python -m pip install -q .", clone, env)
     record("report_cold", f"contractile report --out {work / 'report'}", empty, env)
     record("report_warm", f"contractile report --out {work / 'report2'}", empty, env)
+    for scene in SHEET_SCENES:  # the sheet rung and its FMU, as a user meets them
+        record(f"run_{scene}", f"contractile run {scene} --model reduced --out {work / scene}", empty, env)
+        record(f"fmu_{scene}", f"contractile fmu build --scene {scene} --out {work / scene}.fmu", empty, env)
     if not opts.skip_suite:
         env = fresh_env("test")
         record("install_test", 'python -m pip install -q ".[test]"', clone, env)

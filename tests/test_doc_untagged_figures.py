@@ -46,6 +46,7 @@ ALLOWED = {
         "(goals: 3 and 20 min)",  # the suite's time goals (the brief's)
         "within 0.3 % of its mesh-converged value",  # the reference's tolerance (reference_build.TOLERANCE)
         "inputs set every 1 ms step",  # the loop benchmark's protocol
+        "a 1 ms step in a median",  # the sheet FMU's loop protocol (benchmarks/fmu_sheet.py)
         "within 1 % (peak) and 2 % (t90)",  # the default build's documented tolerance
         "one 3 s run at 1 ms steps",  # the system run's inputs
         "per 20 ms sample",  # the controller's sample time
@@ -135,6 +136,8 @@ ALLOWED = {
         # the input rule (contractile/inputs.py)
     ],
     "docs/fmu.md": [
+        # the sheet FMU's loop protocol and the real time a step has (benchmarks/fmu_sheet.py), the rung's goal
+        "set every 1 ms\nstep", "within the 1 ms of real time", "for its 1 % goal",
         "mean ≤ 8 µs", "median ≤ 6 µs", "≤ 3x the median", "≤ 5x the median",  # issue 33's goals
         "within 1 % of the full field on the peak and 2 % on t90",  # the default build's tolerance
         "0.005, 0.005 and 2 %",  # the default build's tolerances on the time measures
