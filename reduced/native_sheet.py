@@ -2,7 +2,11 @@
 
     model = NativeSheet(load_scene("circle-zones-a"), resolution=20)
     model.steady()          # the relaxed steady state: the sheet's free unknowns x [m, rad-like], as SheetRung's
-    model.outputs()         # peak deflection, volume, smallest principal stress (SI) and the pull-in margin
+    model.outputs()         # SHEET_OUTPUT_NAMES (SI) and the pull-in margin
+
+    model = NativeSheet(scene, 8, viscous=True)   # the FMU's model: each element's viscous states
+    model.step_response()   # the time protocol (TR-BDF2, as the FMU steps it)
+    model.initialize(); model.follow(times, inputs)  # a host's loop, inputs held over each interval
 
 The load path is the runtime's (reduced/runtime/solver.c, cx_initialize): from the
 flat sheet at 1e-3 of the pressure (full Newton), the pressure, then the zones'

@@ -255,9 +255,9 @@ def element_parts() -> dict[str, ca.Function]:
     common subexpressions shared: the residual ∂E/∂loc − f_p with the layers' viscous rate (per η̄,
     contractile.law.viscous_rate); its Jacobian in loc as E's Hessian (CasADi's symmetric
     forward-over-reverse, fewer instructions than the residual's Jacobian: docs/reduced.md) minus
-    the load's Jacobian, column-major, with the residual's in q and the rate's in loc (both
-    column-major) and in q (its diagonal: a layer's rate depends on its own q); the rate alone; the
-    layers' I4; the outputs (volume, C2, S2)."""
+    the load's Jacobian, column-major (alone: the steady sheet's), and with the residual's in q and
+    the rate's in loc (both column-major) and in q (its diagonal: a layer's rate depends on its own
+    q); the rate alone; the layers' I4; the outputs (volume, C2, S2)."""
     symbols = element_symbols()
     energy, load, kinematics = energy_and_load(*symbols)
     loc, a0, q = symbols[0], symbols[3], symbols[6]
@@ -278,6 +278,7 @@ def element_parts() -> dict[str, ca.Function]:
         return ca.reshape(ca.densify(expression), expression.numel(), 1)
 
     return {"residual": function("sheet_element_residual", [residual, rate], ["residual", "rate"]),
+            "stiffness": function("sheet_element_stiffness", [stiffness], ["jacobian"]),
             "jacobian": function("sheet_element_jacobian", [stiffness, flat(ca.jacobian(residual, q)),
                                                             flat(ca.jacobian(rate, loc)), ca.diag(ca.jacobian(rate, q))],
                                  ["jacobian", "coupling", "rate_loc", "rate_q"]),
@@ -370,7 +371,10 @@ def generate_sheet(scene, resolution: int, viscous: bool = False) -> SheetModel:
     parts = element_parts()
     args = [loc, X, H, ca.DM(problem.a0.T), Em, Ef, q_all, p_law, u[0]]
     residual_all, rate_all = parts["residual"].map(m)(*args)
-    stiffness_all, coupling_all, rate_loc_all, rate_q_all = parts["jacobian"].map(m)(*args)
+    if viscous:
+        stiffness_all, coupling_all, rate_loc_all, rate_q_all = parts["jacobian"].map(m)(*args)
+    else:
+        stiffness_all = parts["stiffness"].map(m)(*args)
     volume_all, C_all, S_all = parts["outputs"].map(m)(*args)
 
     # G: the equilibrium rows, summed over the element entries into the free unknowns, scaled; then
