@@ -97,7 +97,7 @@ def _reference(args) -> int:
     _check_workers(args)
     for scene in args.scenes or ():
         load_scene(scene)  # an unknown scene is a clear error before any work
-    client, cluster = sweep.connect(args.scheduler, args.workers)
+    client, close = sweep.connect(args.scheduler, args.workers)
     try:
         print(_dask_line(client))
         path = reference_build.build(args.scenes or None, Path(args.out) if args.out else reference_build.DEFAULT_OUT,
@@ -107,7 +107,7 @@ def _reference(args) -> int:
               file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
-        _close(client, cluster)
+        close()
     print(f"wrote {path}")
     return 0
 
@@ -123,12 +123,6 @@ def _dask_line(client) -> str:
             f"dashboard {client.dashboard_link}")
 
 
-def _close(client, cluster) -> None:
-    client.close()
-    if cluster is not None:
-        cluster.close()
-
-
 def _python_path_note(records: list[dict]) -> str:
     """How many reduced cases the compiled path left to the Python path (case.json says why)."""
     python = sum(r.get("path") == "python" for r in records)
@@ -140,7 +134,7 @@ def _sweep(args) -> int:
     _check_workers(args)
     spec = sweep.read_spec(Path(args.spec))
     out_dir = Path(args.out or Path("runs") / Path(args.spec).stem)
-    client, cluster = sweep.connect(args.scheduler, args.workers)
+    client, close = sweep.connect(args.scheduler, args.workers)
     try:
         print(_dask_line(client))
         records = sweep.run(spec, out_dir, client)
@@ -150,7 +144,7 @@ def _sweep(args) -> int:
               "the same command runs the rest", file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
-        _close(client, cluster)
+        close()
     for path in sweep_table.write_all(spec, out_dir):
         print(f"wrote {path}")
     rows = sweep_table.collect(spec, out_dir)

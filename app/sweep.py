@@ -38,12 +38,14 @@ into the table and the plots.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import hashlib
 import itertools
 import json
 import re
 import sys
+import tempfile
 import time
 import traceback
 from dataclasses import dataclass, field
@@ -353,16 +355,26 @@ def _error_kind(err: Exception) -> str:
 # --- the sweep -----------------------------------------------------------------
 def connect(scheduler: str | None, workers: int | None):
     """A dask Client: on the scheduler at `scheduler`, else on a LocalCluster of `workers`
-    processes with one thread each (default: one per core). Returns (client, cluster or None)."""
+    processes with one thread each (default: one per core), whose scheduler's and workers' scratch
+    folders (dask's temporary-directory, else a dask-scratch-space left in the system's temporary
+    folder) are in a temporary folder of ours. Returns (client, close): close() shuts the client
+    and the local cluster and removes that folder; a failed start undoes what it had started."""
+    import dask
     from dask.distributed import Client, LocalCluster
 
-    if scheduler:
-        return Client(scheduler), None
-    # No memory limit: the tasks hold no dask data to spill, and a large solve (a full field at
-    # paper takes GBs) must not be killed by the nanny for the share of the machine it was given.
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
-                           memory_limit=0)
-    return Client(cluster), cluster
+    with contextlib.ExitStack() as opened:
+        if scheduler:
+            client = opened.enter_context(Client(scheduler))
+        else:
+            scratch = opened.enter_context(tempfile.TemporaryDirectory(prefix="contractile_dask_",
+                                                                       ignore_cleanup_errors=True))
+            # No memory limit: the tasks hold no dask data to spill, and a large solve (a full field at
+            # paper takes GBs) must not be killed by the nanny for the share of the machine it was given.
+            with dask.config.set({"temporary-directory": scratch}):
+                cluster = opened.enter_context(LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                                            dashboard_address=":0", memory_limit=0))
+            client = opened.enter_context(Client(cluster))
+        return client, opened.pop_all().close
 
 
 def run(spec: Spec, out_dir: Path, client, log=print) -> list[dict]:

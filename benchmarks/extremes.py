@@ -136,15 +136,17 @@ def cli_run(model: str, scene: str, overrides: tuple[str, ...] = (), options: tu
 
 @functools.cache
 def fmu_unpacked(rung: str, scene: str):
-    """`contractile fmu build` of the rung (default options otherwise) for the scene: the FMU's path
-    and the folder it is unpacked in."""
+    """`contractile fmu build` of the rung (default options otherwise) for the scene: the FMU's path,
+    the folder it is unpacked in, and the temporary folder holding both (the cache keeps it; it is
+    removed when the process ends)."""
     from fmpy import extract
 
     from contractile.fmu.build import build
     from contractile.scene import load_scene
 
-    path = build(load_scene(scene), Path(tempfile.mkdtemp()) / f"{rung}.fmu", 2, rung=rung)
-    return path, extract(str(path))
+    work = tempfile.TemporaryDirectory(prefix="contractile_extremes_")
+    path = build(load_scene(scene), Path(work.name) / f"{rung}.fmu", 2, rung=rung)
+    return path, extract(str(path), str(Path(work.name) / "unpacked")), work
 
 
 def fmu_run(model: str, parameters: dict | None = None, inputs: dict | None = None, steps=((1e-3, {}),) * 10,
@@ -156,7 +158,7 @@ def fmu_run(model: str, parameters: dict | None = None, inputs: dict | None = No
 
     from contractile.fmu.host import open_fmu
 
-    path, unpacked = fmu_unpacked(FMU_MODELS[model], scene)
+    path, unpacked, _ = fmu_unpacked(FMU_MODELS[model], scene)
     opened = open_fmu(path, instance="extremes", unpacked=unpacked, instantiate=False)
     md, fmu = opened.description, opened.slave
     vr = {v.name: v.valueReference for v in md.modelVariables}
@@ -183,7 +185,7 @@ def fmu_run(model: str, parameters: dict | None = None, inputs: dict | None = No
         message = next((line for line in reversed(log) if "[ERROR]" in line), log[-1] if log else "")
         status = "limit point" if "limit point" in message else "refused"
     finally:
-        opened.close(remove=False)  # the unpacked folder serves the next run
+        opened.close()  # the instance: the unpacked folder (ours, not open_fmu's) serves the next run
     wall = time.perf_counter() - start
     table = np.array(history)
     result = {"names": ["t", *outputs], "history": table.tolist()}

@@ -35,10 +35,14 @@ class FMUPlant:
         self.fmu, self.description = self._opened.slave, self._opened.description  # fmpy's slave, the FMU's variables
         self.h, self.time = h, 0.0
         self.pressure = pressure_Pa
-        self.fmu.setupExperiment(startTime=0.0)
-        self.fmu.setReal([VR_INPUT, VR_INPUT + 1, VR_INPUT + 2], [pressure_Pa, 0.0, 0.0])
-        self.fmu.enterInitializationMode()
-        self.fmu.exitInitializationMode()
+        try:
+            self.fmu.setupExperiment(startTime=0.0)
+            self.fmu.setReal([VR_INPUT, VR_INPUT + 1, VR_INPUT + 2], [pressure_Pa, 0.0, 0.0])
+            self.fmu.enterInitializationMode()
+            self.fmu.exitInitializationMode()
+        except BaseException:  # a refused start: the instance freed and its unpacked folder removed
+            self._opened.close()
+            raise
 
     def read(self) -> Measurement:
         y = self.fmu.getReal(list(range(VR_OUTPUT, VR_OUTPUT + OUTPUTS)))
@@ -59,6 +63,12 @@ class FMUPlant:
         except Exception:  # fmpy raises on the error status of a failed instance
             pass
         self._opened.close()
+
+    def __enter__(self) -> FMUPlant:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
 
 class ModelPlant:

@@ -42,59 +42,58 @@ def main(argv=None):
 
     with tempfile.TemporaryDirectory() as tmp:
         path = build(scene, Path(tmp) / "membrane.fmu", 2, NODES, "membrane")
-        plant = FMUPlant(path, pressure, H)  # fmpy's slave at the relaxed passive state, one doStep a sample
-        vr = {v.name: v.valueReference for v in plant.description.modelVariables}
-        reference = demo.reference(1e3 * plant.read().peak_m)
+        with FMUPlant(path, pressure, H) as plant:  # fmpy's slave at the relaxed passive state, one doStep a sample
+            vr = {v.name: v.valueReference for v in plant.description.modelVariables}
+            reference = demo.reference(1e3 * plant.read().peak_m)
 
-        model = do_mpc_model(scene, "membrane", NODES, setup=False)
-        model.set_variable("_tvp", "peak_reference")  # [m]
-        model.setup()
-        mpc = do_mpc.controller.MPC(model)
-        mpc.settings.n_horizon, mpc.settings.t_step = HORIZON, H
-        mpc.settings.state_discretization, mpc.settings.collocation_deg = "collocation", 2
-        mpc.settings.store_full_solution = False
-        mpc.settings.nlpsol_opts = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": 0}
-        error_mm = 1e3 * (model.aux["peak_deflection"] - model.tvp["peak_reference"])
-        # the RTI's cost (nmpc.Tuning): tracking per 0.01 mm, the squared fields a = (E / 10 MV/m)² priced
-        # linearly (which of the two fields moves), their moves squared (do-mpc's rterm is on E: about the same)
-        effort = 0.1 * ((model.u["matrix_field"] / 10e6) ** 2 + (model.u["fiber_field"] / 10e6) ** 2)
-        mpc.set_objective(lterm=(error_mm / 0.01) ** 2 + effort, mterm=0 * model.x["q[1]"])  # mterm: x only
-        mpc.set_rterm(matrix_field=0.1 / 10e6**2, fiber_field=0.1 / 10e6**2)
-        mpc.bounds["lower", "_u", "pressure"] = mpc.bounds["upper", "_u", "pressure"] = pressure
-        mpc.bounds["lower", "_u", "matrix_field"] = mpc.bounds["lower", "_u", "fiber_field"] = 0.0
-        mpc.bounds["upper", "_u", "matrix_field"], mpc.bounds["upper", "_u", "fiber_field"] = 10e6, 15e6
-        mpc.scaling["_u", "matrix_field"] = mpc.scaling["_u", "fiber_field"] = 1e6
-        parameters = default_parameters(scene, "membrane", NODES)
-        mpc.set_uncertainty_values(**{name: [value] for name, value in parameters.items()})
-        template = mpc.get_tvp_template()
+            model = do_mpc_model(scene, "membrane", NODES, setup=False)
+            model.set_variable("_tvp", "peak_reference")  # [m]
+            model.setup()
+            mpc = do_mpc.controller.MPC(model)
+            mpc.settings.n_horizon, mpc.settings.t_step = HORIZON, H
+            mpc.settings.state_discretization, mpc.settings.collocation_deg = "collocation", 2
+            mpc.settings.store_full_solution = False
+            mpc.settings.nlpsol_opts = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": 0}
+            error_mm = 1e3 * (model.aux["peak_deflection"] - model.tvp["peak_reference"])
+            # the RTI's cost (nmpc.Tuning): tracking per 0.01 mm, the squared fields a = (E / 10 MV/m)² priced
+            # linearly (which of the two fields moves), their moves squared (do-mpc's rterm is on E: about the same)
+            effort = 0.1 * ((model.u["matrix_field"] / 10e6) ** 2 + (model.u["fiber_field"] / 10e6) ** 2)
+            mpc.set_objective(lterm=(error_mm / 0.01) ** 2 + effort, mterm=0 * model.x["q[1]"])  # mterm: x only
+            mpc.set_rterm(matrix_field=0.1 / 10e6**2, fiber_field=0.1 / 10e6**2)
+            mpc.bounds["lower", "_u", "pressure"] = mpc.bounds["upper", "_u", "pressure"] = pressure
+            mpc.bounds["lower", "_u", "matrix_field"] = mpc.bounds["lower", "_u", "fiber_field"] = 0.0
+            mpc.bounds["upper", "_u", "matrix_field"], mpc.bounds["upper", "_u", "fiber_field"] = 10e6, 15e6
+            mpc.scaling["_u", "matrix_field"] = mpc.scaling["_u", "fiber_field"] = 1e6
+            parameters = default_parameters(scene, "membrane", NODES)
+            mpc.set_uncertainty_values(**{name: [value] for name, value in parameters.items()})
+            template = mpc.get_tvp_template()
 
-        def tvp(t_now):
-            # do-mpc's stage k costs the state at the start of sample k under its new input: the peak there
-            # is nearly the one at the sample's end, where the reference r(t + (k + 1) h) is scored
-            for k in range(HORIZON + 1):
-                template["_tvp", k, "peak_reference"] = 1e-3 * reference(t_now + (k + 1) * H)
-            return template
-        mpc.set_tvp_fun(tvp)
-        mpc.setup()
+            def tvp(t_now):
+                # do-mpc's stage k costs the state at the start of sample k under its new input: the peak there
+                # is nearly the one at the sample's end, where the reference r(t + (k + 1) h) is scored
+                for k in range(HORIZON + 1):
+                    template["_tvp", k, "peak_reference"] = 1e-3 * reference(t_now + (k + 1) * H)
+                return template
+            mpc.set_tvp_fun(tvp)
+            mpc.setup()
 
-        states = [vr[f"q[{i + 1}]"] for i in range(model.n_x)]  # the FMU's states, by do-mpc's names
-        _, z0 = initial_state(scene, "membrane", NODES)
-        mpc.x0, mpc.z0 = np.array(plant.fmu.getReal(states)), z0
-        mpc.set_initial_guess()
-        peaks, refs, fields, solve_s = [], [], [], []
-        for k in range(int(round(args.duration / H))):
-            t = k * H
-            peaks.append(1e3 * plant.read().peak_m)
-            refs.append(reference(t))
-            x = np.array(plant.fmu.getReal(states)).reshape(-1, 1)
-            start = time.perf_counter()
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                u = np.array(mpc.make_step(x)).ravel()
-            solve_s.append(time.perf_counter() - start)
-            fields.append(u[1:] / 1e6)
-            plant.advance(fields[-1])  # MV/m, the pressure the plant's own
-        plant.close()
+            states = [vr[f"q[{i + 1}]"] for i in range(model.n_x)]  # the FMU's states, by do-mpc's names
+            _, z0 = initial_state(scene, "membrane", NODES)
+            mpc.x0, mpc.z0 = np.array(plant.fmu.getReal(states)), z0
+            mpc.set_initial_guess()
+            peaks, refs, fields, solve_s = [], [], [], []
+            for k in range(int(round(args.duration / H))):
+                t = k * H
+                peaks.append(1e3 * plant.read().peak_m)
+                refs.append(reference(t))
+                x = np.array(plant.fmu.getReal(states)).reshape(-1, 1)
+                start = time.perf_counter()
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    u = np.array(mpc.make_step(x)).ravel()
+                solve_s.append(time.perf_counter() - start)
+                fields.append(u[1:] / 1e6)
+                plant.advance(fields[-1])  # MV/m, the pressure the plant's own
     error = np.array(peaks) - np.array(refs)
     t = np.arange(len(error)) * H
     figures = {"rms_error_mm": float(np.sqrt(np.mean(error**2))),

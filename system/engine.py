@@ -12,6 +12,7 @@ small master of our own on fmpy, reading the same SSP.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import math
 import sys
@@ -161,10 +162,14 @@ class _Slave:
         self._opened = open_fmu(path, instance=name)
         self.md, self.fmu = self._opened.description, self._opened.slave
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.fmu.setupExperiment(startTime=0.0)
-        self.fmu.enterInitializationMode()
-        for k, v in parameters.items():
-            self.fmu.setReal([self.vr[k]], [v])
+        try:
+            self.fmu.setupExperiment(startTime=0.0)
+            self.fmu.enterInitializationMode()
+            for k, v in parameters.items():
+                self.fmu.setReal([self.vr[k]], [v])
+        except BaseException:
+            self._opened.close()
+            raise
 
     def get(self, name: str) -> float:
         return self.fmu.getReal([self.vr[name]])[0]
@@ -176,14 +181,32 @@ class _Slave:
         return self.fmu.getDirectionalDerivative([self.vr[unknown]], [self.vr[known]], [1.0])[0]
 
     def free(self):
-        self.fmu.terminate()
-        self._opened.close()
+        """Terminate and free; the unpacked folder goes even when a failed instance refuses terminate."""
+        try:
+            self.fmu.terminate()
+        finally:
+            self._opened.close()
 
 
 def _open(system: System, ssp_path, workdir: Path) -> dict:
+    """A slave per component; if one fails to open, those opened before it are freed."""
     with zipfile.ZipFile(ssp_path) as archive:
         archive.extractall(workdir)
-    return {name: _Slave(workdir / src, name, system.parameters.get(name, {})) for name, src in system.components.items()}
+    slaves = {}
+    try:
+        for name, src in system.components.items():
+            slaves[name] = _Slave(workdir / src, name, system.parameters.get(name, {}))
+    except BaseException:
+        _free(slaves)
+        raise
+    return slaves
+
+
+def _free(slaves: dict) -> None:
+    """Free every slave, each one even if an earlier one raised (the first error is raised after)."""
+    with contextlib.ExitStack() as stack:
+        for s in slaves.values():
+            stack.callback(s.free)
 
 
 def _start(slaves: dict, system: System, protocol_inputs) -> None:
@@ -268,8 +291,7 @@ def run_fmpy(ssp_path, step: float, until: float, scheme: str = "jacobi", tolera
                                      f"{err}{why}") from None
             raise
         finally:
-            for s in slaves.values():
-                s.free()
+            _free(slaves)
     result = _as_result(np.array(rows), names)
     if iterations:
         result["iterations"] = np.array(iterations)
@@ -320,8 +342,7 @@ def estimate(ssp_path) -> dict:
             volume_m = sum(slaves[m].get("volume") for m in system.membranes)
             pressure = slaves["supply"].get("pressure")
         finally:
-            for s in slaves.values():
-                s.free()
+            _free(slaves)
     theta = system.parameters["supply"]
     p_abs = theta["atmospheric_pressure"] + pressure
     volume = theta["dead_volume"] + volume_m

@@ -27,11 +27,11 @@ class Session:
     """The same few calls for FMI 2 and FMI 3 slaves."""
 
     def __init__(self, path: str, version: int, guid_override: str | None = None):
-        opened = open_fmu(path, instance="misuse", instantiate=False)
-        self.md, self.version, self.fmu = opened.description, version, opened.slave
+        self.opened = open_fmu(path, instance="misuse", instantiate=False)  # its folder removed when main ends
+        self.md, self.version, self.fmu = self.opened.description, version, self.opened.slave
         if guid_override:  # the raw API on purpose: another model's token, which the FMU must refuse
             cls = FMU2Slave if version == 2 else FMU3Slave
-            self.fmu = cls(guid=guid_override, unzipDirectory=opened.unpacked,
+            self.fmu = cls(guid=guid_override, unzipDirectory=self.opened.unpacked,
                            modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="misuse")
 
     def instantiate(self):
@@ -128,6 +128,7 @@ def main() -> int:
         print(f"REFUSED {refused}")
     sys.stdout.flush()
     print("SURVIVED")
+    session.opened.close(free=False)  # the folder only: a misused instance is not freed here
     return 0
 
 

@@ -127,12 +127,12 @@ def test_the_other_rungs_fmus_match_their_casadi_models(fmus, kind, interface):
 
 @pytest.mark.consistency
 @pytest.mark.slow
-def test_random_input_sequence_matches_the_casadi_model(fmus, reduced_model):
+def test_random_input_sequence_matches_the_casadi_model(fmus, reduced_model, slave):
     """Piecewise-constant random inputs and random communication steps: FMU (FMI 2 CS)
     against the CasADi model (each input jump followed by continuation, then IDAS)."""
     rng = np.random.default_rng(7)
     segments = [(rng.uniform(70, 130), rng.uniform(0, 4e6), rng.uniform(6e6, 12e6)) for _ in range(8)]
-    fmu = open_fmu(fmus[("default", 2)], instance="random").slave
+    fmu = slave(fmus[("default", 2)], instance="random", instantiate=True)
     fmu.setupExperiment(tolerance=1e-10, startTime=0.0)
     fmu.enterInitializationMode()
     fmu.exitInitializationMode()
@@ -165,8 +165,19 @@ def test_random_input_sequence_matches_the_casadi_model(fmus, reduced_model):
     assert worst < 1e-6, worst
 
 
-def _slave(path):
-    return open_fmu(path, instance="x", instantiate=False).slave
+@pytest.fixture
+def slave():
+    """open_fmu's slave (by default not instantiated); each test frees its own instances, and the
+    folders the FMUs were unpacked to are removed after it."""
+    opened = []
+
+    def open_slave(path, interface="CoSimulation", instance="x", instantiate=False):
+        opened.append(open_fmu(path, interface, instance, instantiate=instantiate))
+        return opened[-1].slave
+
+    yield open_slave
+    for fmu in opened:
+        fmu.close(free=False)
 
 
 def _start(fmu, pressure=None):
@@ -179,8 +190,8 @@ def _start(fmu, pressure=None):
 
 
 @pytest.mark.slow
-def test_fmu_state_rolls_back_exactly_and_serializes(fmus):
-    fmu = _slave(fmus[("default", 2)])
+def test_fmu_state_rolls_back_exactly_and_serializes(fmus, slave):
+    fmu = slave(fmus[("default", 2)])
     _start(fmu)
     for k in range(100):
         fmu.doStep(k * 1e-3, 1e-3)
@@ -219,12 +230,12 @@ def _fiber_sine(fmu, steps, start=0):
 
 
 @pytest.mark.slow
-def test_a_serialized_state_is_compact_and_continues_bit_for_bit_in_another_instance(fmus):
+def test_a_serialized_state_is_compact_and_continues_bit_for_bit_in_another_instance(fmus, slave):
     """The default FMU's serialized state is at most 16 KB, and set into a second instance, whose own
     scratch memory holds the factorization of another point of the run, it continues as the first
     does, every output equal to the bit at every step (the kept Jacobian is in the state, its LU
     refactored)."""
-    first, second = _slave(fmus[("default", 2)]), _slave(fmus[("default", 2)])
+    first, second = slave(fmus[("default", 2)]), slave(fmus[("default", 2)])
     _start(first)
     _start(second)
     _fiber_sine(first, 150)
@@ -243,8 +254,8 @@ def test_a_serialized_state_is_compact_and_continues_bit_for_bit_in_another_inst
 
 
 @pytest.mark.slow
-def test_instances_in_one_process_are_independent_and_reset_starts_over(fmus):
-    alone = _slave(fmus[("default", 2)])
+def test_instances_in_one_process_are_independent_and_reset_starts_over(fmus, slave):
+    alone = slave(fmus[("default", 2)])
     _start(alone, pressure=80.0)
     for k in range(50):
         alone.doStep(k * 1e-2, 1e-2)
@@ -252,7 +263,7 @@ def test_instances_in_one_process_are_independent_and_reset_starts_over(fmus):
     alone.terminate()
     alone.freeInstance()
 
-    a, b = _slave(fmus[("default", 2)]), _slave(fmus[("default", 2)])
+    a, b = slave(fmus[("default", 2)]), slave(fmus[("default", 2)])
     _start(a, pressure=80.0)
     _start(b, pressure=120.0)
     for k in range(50):
@@ -275,14 +286,14 @@ def test_instances_in_one_process_are_independent_and_reset_starts_over(fmus):
 
 @pytest.mark.consistency
 @pytest.mark.slow
-def test_pullin_margin_is_the_smallest_stiffness_eigenvalue_and_vanishes_at_pullin(fmus):
+def test_pullin_margin_is_the_smallest_stiffness_eigenvalue_and_vanishes_at_pullin(fmus, slave):
     """The FMU's inverse iteration against a dense generalized eigensolve of the same
     stiffness (generated Jacobian at c = 0), and its collapse at pull-in in nominal mode."""
     import scipy.linalg
 
     from contractile.reduced.codegen import generate
 
-    fmu = _slave(fmus[("voltage", 2)])
+    fmu = slave(fmus[("voltage", 2)])
     fmu.instantiate()
     margins = []
     fields = (0.0, 5e6, 8e6, 9e6, 9.5e6, 9.7e6, 9.716e6)
@@ -417,10 +428,10 @@ def test_the_fmpy_example_runs_and_its_interfaces_agree(tmp_path):
     assert cs["peak_final_mm"] > cs["peak_before_mm"]  # circumferential fibers: activation raises the peak
 
 
-def _side_by_side(fmus, steps: int, query):
+def _side_by_side(slave, fmus, steps: int, query):
     """Two instances stepped alike, `query` called on the first after every step: their
     outputs must stay bitwise equal (a read has no side effect). Returns both."""
-    reader, plain = _slave(fmus[("default", 2)]), _slave(fmus[("default", 2)])
+    reader, plain = slave(fmus[("default", 2)]), slave(fmus[("default", 2)])
     _start(reader)
     _start(plain)
     for k in range(steps):
@@ -432,10 +443,10 @@ def _side_by_side(fmus, steps: int, query):
 
 
 @pytest.mark.slow
-def test_reading_the_margin_does_not_change_the_trajectory(fmus):
+def test_reading_the_margin_does_not_change_the_trajectory(fmus, slave):
     """An output read must be free of side effects (found by the container check:
     the margin used to refactorize the integrator's Jacobian)."""
-    for fmu in _side_by_side(fmus, 200, lambda fmu: fmu.getReal([16])):
+    for fmu in _side_by_side(slave, fmus, 200, lambda fmu: fmu.getReal([16])):
         fmu.terminate()
         fmu.freeInstance()
 
@@ -477,10 +488,10 @@ def test_an_independent_importer_gives_the_same_numbers(fmus, tmp_path):
 
 
 @pytest.mark.slow
-def test_directional_derivatives_are_the_finite_differences_of_the_equilibrium(fmus):
+def test_directional_derivatives_are_the_finite_differences_of_the_equilibrium(fmus, slave):
     """CS: d(outputs)/d(inputs) at a state (the quasi-static equilibrium, q held) against
     central differences of set-input-then-read; reading them leaves the trajectory alone."""
-    fmu, plain = _side_by_side(fmus, 100, lambda fmu: fmu.getDirectionalDerivative([11], [1], [1.0]))
+    fmu, plain = _side_by_side(slave, fmus, 100, lambda fmu: fmu.getDirectionalDerivative([11], [1], [1.0]))
     outputs = [11, 12, 14, 15]
     for vr, delta in [(1, 1e-3), (3, 10.0)]:  # pressure [Pa], fiber field [V/m]
         derivative = np.array(fmu.getDirectionalDerivative(outputs, [vr], [1.0]))
@@ -501,7 +512,7 @@ def test_directional_derivatives_are_the_finite_differences_of_the_equilibrium(f
 
 
 @pytest.mark.slow
-def test_model_exchange_jacobian_of_the_rates_is_the_finite_difference():
+def test_model_exchange_jacobian_of_the_rates_is_the_finite_difference(slave):
     """ME: d(der q)/dq along a seed, against central differences of SetContinuousStates
     (tolerance 1e-10: each difference solves the equilibrium to 1e-13, so the quotient over
     a 1e-5 step is good to 1e-8)."""
@@ -509,7 +520,7 @@ def test_model_exchange_jacobian_of_the_rates_is_the_finite_difference():
 
     with tempfile.TemporaryDirectory() as tmp:
         path = build(load_scene(DEFAULT_SCENE), Path(tmp, "me.fmu"), 2, nodes=20, rung="membrane")
-        fmu = open_fmu(path, "ModelExchange", "me").slave
+        fmu = slave(path, "ModelExchange", "me", instantiate=True)
         fmu.setupExperiment(tolerance=1e-10, startTime=0.0)
         fmu.enterInitializationMode()
         fmu.exitInitializationMode()
@@ -538,12 +549,12 @@ def test_model_exchange_jacobian_of_the_rates_is_the_finite_difference():
 
 
 @pytest.mark.slow
-def test_fmi3_directional_derivatives_equal_fmi2s(fmus):
+def test_fmi3_directional_derivatives_equal_fmi2s(fmus, slave):
     """The same model behind both layers: the FMI 3 call gives the FMI 2 numbers."""
-    fmu3 = open_fmu(fmus[("default", 3)], instance="three").slave
+    fmu3 = slave(fmus[("default", 3)], instance="three", instantiate=True)
     fmu3.enterInitializationMode(startTime=0.0)
     fmu3.exitInitializationMode()
-    fmu2 = _slave(fmus[("default", 2)])
+    fmu2 = slave(fmus[("default", 2)])
     _start(fmu2)
     for k in range(50):
         fmu3.doStep(k * 1e-3, 1e-3)
@@ -591,7 +602,7 @@ FIBER_PARAMETERS = {"mu_feq_ratio", "mu_fneq_ratio", "eta_bar", "eps_fr"}
 
 
 @pytest.mark.slow
-def test_an_fmu_exposes_only_the_parameters_that_can_act_in_its_scene(fmus, capsys):
+def test_an_fmu_exposes_only_the_parameters_that_can_act_in_its_scene(fmus, capsys, slave):
     """The isotropic sheet has no fibers (and so no viscous states): no generated Function depends
     on the fiber moduli, the relaxation time or the fiber coupling, so its FMU leaves them out of
     modelDescription.xml and the C code (shared by both layers) refuses their value references.
@@ -606,7 +617,7 @@ def test_an_fmu_exposes_only_the_parameters_that_can_act_in_its_scene(fmus, caps
         voltage, default = parameters("voltage", version), parameters("default", version)
         assert set(voltage) == {"mu", "eps_mr", "radius", "thickness"} and FIBER_PARAMETERS <= set(default)
         assert voltage == {name: default[name] for name in voltage}
-    fmu = _slave(fmus[("voltage", 2)])
+    fmu = slave(fmus[("voltage", 2)])
     fmu.instantiate()
     assert fmu.getReal([default["mu"]]) == [load_scene("circle-isotropic-matrix10-voltage").material.mu_Pa]
     for call in (lambda: fmu.getReal([default["mu_feq_ratio"]]), lambda: fmu.setReal([default["eta_bar"]], [1.0])):

@@ -61,18 +61,18 @@ def held_reference(model, t, u) -> np.ndarray:
 
 
 def co_simulation(path, t, u) -> np.ndarray:
-    fmu = open_fmu(path, instance="loop").slave
-    fmu.setupExperiment(startTime=0.0)  # the FMU's default tolerance, as hosts run it
-    fmu.setReal([1, 2, 3], list(u[0]))
-    fmu.enterInitializationMode()
-    fmu.exitInitializationMode()
-    peaks = []
-    for k in range(len(t) - 1):
-        fmu.setReal([1, 2, 3], list(u[k]))
-        fmu.doStep(t[k], t[k + 1] - t[k])
-        peaks.append(fmu.getReal([11, 12, 13, 14, 15, 16])[0])
-    fmu.terminate()
-    fmu.freeInstance()
+    with open_fmu(path, instance="loop") as opened:
+        fmu = opened.slave
+        fmu.setupExperiment(startTime=0.0)  # the FMU's default tolerance, as hosts run it
+        fmu.setReal([1, 2, 3], list(u[0]))
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        peaks = []
+        for k in range(len(t) - 1):
+            fmu.setReal([1, 2, 3], list(u[k]))
+            fmu.doStep(t[k], t[k + 1] - t[k])
+            peaks.append(fmu.getReal([11, 12, 13, 14, 15, 16])[0])
+        fmu.terminate()
     return np.array(peaks)
 
 

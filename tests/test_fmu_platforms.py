@@ -130,9 +130,14 @@ def test_the_windows_binary_runs_under_wine_with_the_linux_binarys_numbers(every
     subprocess.run([*zig(), "-target", "x86_64-windows-gnu", "-O2", f"-I{tmp_path / 'linux' / 'fmu' / 'sources'}",
                     str(drivers.SOURCE), "-o", str(exe)], check=True, capture_output=True, cwd=windows)
     protocol = ["loop", "1e-3", "3.0", "1", "held", "2", "0", "0"]  # the default experiment at 1 ms, every output read
-    env = {**os.environ, "WINEPREFIX": str(tmp_path / "prefix"), "WINEDEBUG": "-all", "WINEDLLOVERRIDES": "mscoree,mshtml="}
+    # wine's prefix and its server's wine-XXXXXX folder (made in TMPDIR and left there) in this test's folder
+    (tmp_path / "tmp").mkdir()
+    env = {**os.environ, "WINEPREFIX": str(tmp_path / "prefix"), "TMPDIR": str(tmp_path / "tmp"), "WINEDEBUG": "-all",
+           "WINEDLLOVERRIDES": "mscoree,mshtml="}
     ran = subprocess.run([_wine(), str(exe), dll.name, guid, *protocol], capture_output=True, text=True, cwd=windows,
                          env=env, timeout=600)
+    if shutil.which("wineserver"):
+        subprocess.run(["wineserver", "-w"], env=env, timeout=60)  # wait for the prefix's server to end
     assert ran.returncode == 0, ran.stdout + ran.stderr[-3000:]
     here = subprocess.run([str(driver), str(linux_binary), guid, *protocol], capture_output=True, text=True, check=True)
 
@@ -201,15 +206,15 @@ def test_the_sources_of_two_fmus_link_into_one_program(built_fmu, tmp_path):
             objects.append(str(obj))
         declarations.append(f"DECLARE({identifier}_)")
         runs.append(f'RUN({identifier}_, "{md.guid}");')
-        fmu = open_fmu(path, instance="x").slave
-        fmu.setupExperiment(startTime=0.0)
-        fmu.enterInitializationMode()
-        fmu.exitInitializationMode()
-        for step in range(100):
-            fmu.doStep(step * 1e-3, 1e-3)
-        expected[f"{identifier}_"] = fmu.getReal([11])[0]
-        fmu.terminate()
-        fmu.freeInstance()
+        with open_fmu(path, instance="x") as opened:
+            fmu = opened.slave
+            fmu.setupExperiment(startTime=0.0)
+            fmu.enterInitializationMode()
+            fmu.exitInitializationMode()
+            for step in range(100):
+                fmu.doStep(step * 1e-3, 1e-3)
+            expected[f"{identifier}_"] = fmu.getReal([11])[0]
+            fmu.terminate()
     assert len(expected) == 2  # two identifiers
     main = tmp_path / "main.c"
     main.write_text(HOST_C + "\n".join(declarations) + "\nint main(void) {\n" + "\n".join(runs) + "\nreturn 0;\n}\n")

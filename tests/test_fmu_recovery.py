@@ -37,8 +37,8 @@ class Host:
     """One instance behind the few calls these tests make, in FMI 2 or 3, CS or ME."""
 
     def __init__(self, path, version: int, model_exchange: bool = False):
-        opened = open_fmu(path, "ModelExchange" if model_exchange else "CoSimulation", "host", instantiate=False)
-        self.version, self.n, self.fmu = version, opened.description.numberOfContinuousStates, opened.slave
+        self.opened = open_fmu(path, "ModelExchange" if model_exchange else "CoSimulation", "host", instantiate=False)
+        self.version, self.n, self.fmu = version, self.opened.description.numberOfContinuousStates, self.opened.slave
         self.fmu.instantiate(loggingOn=True)  # fmpy's logger prints "[DISCARD] message" to stdout
 
     def start(self, field: float = 0.0):
@@ -75,8 +75,11 @@ class Host:
         return np.array(self.get([STATE + i for i in range(self.n)]))
 
     def end(self):
-        self.fmu.terminate()
-        self.fmu.freeInstance()
+        """Terminate, free, and remove the unpacked folder (that even if terminate is refused)."""
+        try:
+            self.fmu.terminate()
+        finally:
+            self.opened.close()
 
 
 def _ramp_to_the_limit(host: Host, h: float = 1e-3, shortest: float = 1e-7):
@@ -160,7 +163,8 @@ def _me_ramp(path, version, stop_time):
     t = np.linspace(0.0, 1.5, 15001)
     signal = np.array(list(zip(t, RAMP_V_PER_M_S * t)), dtype=[("time", float), ("matrix_field", float)])
     try:
-        result = fmpy.simulate_fmu(str(path), fmi_type="ModelExchange", input=signal, stop_time=stop_time,
+        # the unpacked folder, not the .fmu: fmpy would unpack it again and, when the run raises, leave that
+        result = fmpy.simulate_fmu(host.opened.unpacked, fmi_type="ModelExchange", input=signal, stop_time=stop_time,
                                    output_interval=1e-4, output=["peak_deflection", "pullin_margin"],
                                    fmu_instance=host.fmu, terminate=False)
     except (FMICallException, RuntimeError) as refused:  # the FMU's Discard, or CVode stopping on it
@@ -214,8 +218,7 @@ def test_terminate_and_free_work_from_every_phase(built_fmu, version):
     for name, reach in phases.items():
         host = Host(path, version)
         reach(host)
-        host.fmu.terminate()
-        host.fmu.freeInstance()
+        host.end()
 
 
 def _fail_initialization(host):
@@ -250,7 +253,9 @@ def test_the_margin_after_every_step_is_within_ten_percent_of_the_exact_equilibr
     from contractile.scene import load_scene
 
     path = _fmu(built_fmu, scene, 2)
-    limit = _ramp_to_the_limit(Host(path, 2).start())[1]
+    ramped = Host(path, 2).start()
+    limit = _ramp_to_the_limit(ramped)[1]
+    ramped.end()
     active = [*scene[1], "zones.0.matrix_field_MV_per_m=1"]  # reduced.dae takes field inputs for an active scene
     model = build_reduced(load_scene(scene[0], active), nodes=NODES[scene], steady=False, rung="membrane")
     solve = _equilibrium_solver(model)

@@ -84,7 +84,8 @@ def test_misuse_of_the_supply_is_refused_and_the_host_survives(supply_fmus, tmp_
 import sys, math
 from fmpy.fmi1 import FMICallException
 from contractile.fmu.host import open_fmu
-fmu = open_fmu(sys.argv[1], instance="x", logging=True).slave
+opened = open_fmu(sys.argv[1], instance="x", logging=True)
+fmu = opened.slave
 fmu.setupExperiment(startTime=0.0); fmu.enterInitializationMode(); fmu.exitInitializationMode()
 try:
     fmu.getReal([13])  # after the outputs: where the membrane has its pull-in margin
@@ -95,6 +96,7 @@ for vr, value in ((3, 1.5), (1, math.nan), (2, -2e5), (1, -0.5)):
         fmu.setReal([vr], [value]); fmu.doStep(0.0, 1e-3); print("ACCEPTED", vr, value)
     except FMICallException as e:
         print("REFUSED", vr, value)
+opened.close()
 print("SURVIVED")
 """
     # run outside the clone: `python -c` puts the working directory first on sys.path, where the source
