@@ -23,12 +23,14 @@ SCENE = "circle-spiral45-fiber12"  # axisymmetric, with a time protocol: six sol
 
 
 @pytest.fixture(scope="module")
-def client():
+def client(tmp_path_factory):
+    import dask
     from dask.distributed import Client, LocalCluster
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
-        with Client(cluster) as client:
-            yield client
+    with dask.config.set({"temporary-directory": str(tmp_path_factory.mktemp("dask"))}):  # not dask-scratch-space in TMPDIR
+        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None)
+    with cluster, Client(cluster) as client:
+        yield client
 
 
 def _committed(file: str) -> dict:

@@ -39,12 +39,14 @@ QUANTITIES = ("peak_deflection_m", "volume_m3", "twist_center_deg", "min_princip
 
 
 @pytest.fixture(scope="module")
-def client():
+def client(tmp_path_factory):
+    import dask
     from dask.distributed import Client, LocalCluster
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-        with Client(cluster) as client:
-            yield client
+    with dask.config.set({"temporary-directory": str(tmp_path_factory.mktemp("dask"))}):  # not dask-scratch-space in TMPDIR
+        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+    with cluster, Client(cluster) as client:
+        yield client
 
 
 def _spec(tmp_path: Path, text: str = SPIRAL) -> sweep.Spec:
@@ -349,8 +351,10 @@ def test_a_killed_sweep_and_its_rerun_give_the_numbers_of_a_whole_one(reproducib
     then the same command: the rerun runs the rest, and every number equals the whole sweep's, bit for bit."""
     spec, one = reproducible
     out = tmp_path / "killed"
+    (tmp_path / "tmp").mkdir()  # a killed sweep cannot remove its dask scratch folder: this test's, not TMPDIR's
     proc = subprocess.Popen(_sweep_command(spec, str(out), 2), cwd=tmp_path, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
+                            stderr=subprocess.DEVNULL, start_new_session=True,
+                            env={**os.environ, "TMPDIR": str(tmp_path / "tmp")})
     try:
         deadline = time.monotonic() + 300
         while not list(out.glob("cases/*/case.json")) and time.monotonic() < deadline and proc.poll() is None:

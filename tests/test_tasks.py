@@ -8,10 +8,13 @@ from contractile.app import tasks
 
 
 @pytest.fixture(scope="module")
-def client():
+def client(tmp_path_factory):
+    import dask
     from dask.distributed import Client
 
-    with Client(processes=False, n_workers=1, threads_per_worker=2, dashboard_address=None) as client:
+    with dask.config.set({"temporary-directory": str(tmp_path_factory.mktemp("dask"))}):  # not dask-scratch-space in TMPDIR
+        client = Client(processes=False, n_workers=1, threads_per_worker=2, dashboard_address=None)
+    with client:
         yield client
 
 
