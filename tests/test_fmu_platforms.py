@@ -14,9 +14,7 @@ macOS binaries cannot be run here: their format and exports are what is checked.
 
 from __future__ import annotations
 
-import os
 import re
-import shutil
 import subprocess
 import zipfile
 from pathlib import Path
@@ -26,6 +24,7 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 from sources import load_script
+from under_wine import run_under_wine, wine
 
 from contractile.fmu.build import fmi_headers, zig
 from contractile.scene import DEFAULT_SCENE, load_scene
@@ -110,12 +109,8 @@ def test_fmpy_builds_the_sources_to_the_shipped_binarys_numbers(everywhere, vers
         assert np.allclose(rebuilt[name], shipped[name], rtol=1e-12, atol=0), name
 
 
-def _wine() -> str | None:
-    return shutil.which("wine64") or shutil.which("wine")
-
-
 @pytest.mark.slow
-@pytest.mark.skipif(_wine() is None, reason="wine is not installed (.ci/run installs Debian's wine64 where apt-get "
+@pytest.mark.skipif(wine() is None, reason="wine is not installed (.ci/run installs Debian's wine64 where apt-get "
                                             "can): the win64 binary cannot be run here")
 def test_the_windows_binary_runs_under_wine_with_the_linux_binarys_numbers(everywhere, tmp_path):
     drivers = load_script("benchmarks/fmu_driver.py")
@@ -130,14 +125,7 @@ def test_the_windows_binary_runs_under_wine_with_the_linux_binarys_numbers(every
     subprocess.run([*zig(), "-target", "x86_64-windows-gnu", "-O2", f"-I{tmp_path / 'linux' / 'fmu' / 'sources'}",
                     str(drivers.SOURCE), "-o", str(exe)], check=True, capture_output=True, cwd=windows)
     protocol = ["loop", "1e-3", "3.0", "1", "held", "2", "0", "0"]  # the default experiment at 1 ms, every output read
-    # wine's prefix and its server's wine-XXXXXX folder (made in TMPDIR and left there) in this test's folder
-    (tmp_path / "tmp").mkdir()
-    env = {**os.environ, "WINEPREFIX": str(tmp_path / "prefix"), "TMPDIR": str(tmp_path / "tmp"), "WINEDEBUG": "-all",
-           "WINEDLLOVERRIDES": "mscoree,mshtml="}
-    ran = subprocess.run([_wine(), str(exe), dll.name, guid, *protocol], capture_output=True, text=True, cwd=windows,
-                         env=env, timeout=600)
-    if shutil.which("wineserver"):
-        subprocess.run(["wineserver", "-w"], env=env, timeout=60)  # wait for the prefix's server to end
+    ran = run_under_wine([str(exe), dll.name, guid, *protocol], tmp_path, windows, timeout=600)
     assert ran.returncode == 0, ran.stdout + ran.stderr[-3000:]
     here = subprocess.run([str(driver), str(linux_binary), guid, *protocol], capture_output=True, text=True, check=True)
 

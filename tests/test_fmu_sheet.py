@@ -10,7 +10,6 @@ integration of it.
 from __future__ import annotations
 
 import json
-import os
 import re
 import shutil
 import subprocess
@@ -24,6 +23,7 @@ import pytest
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 from sources import load_script
+from under_wine import run_under_wine, wine
 
 from contractile.fmu.build import DEFAULT_SHEET_RESOLUTION, zig
 from contractile.fmu.host import open_fmu
@@ -275,12 +275,8 @@ def test_ecos_and_fmus_container_give_fmpys_numbers(sheet_fmus, tmp_path):
         assert np.median(relative) < 1e-10 and relative.max() < 1e-6, (name, np.median(relative), relative.max())
 
 
-def _wine() -> str | None:
-    return shutil.which("wine64") or shutil.which("wine")
-
-
 @pytest.mark.slow
-@pytest.mark.skipif(_wine() is None, reason="wine is not installed (.ci/run installs Debian's wine64 where apt-get "
+@pytest.mark.skipif(wine() is None, reason="wine is not installed (.ci/run installs Debian's wine64 where apt-get "
                                             "can): the win64 binary cannot be run here")
 def test_the_windows_binary_runs_under_wine_with_the_linux_binarys_numbers(built_fmu, tmp_path):
     """The sheet's FMU with its win64 binary (zig): the driver's loop under wine, the fields' sine set
@@ -297,9 +293,7 @@ def test_the_windows_binary_runs_under_wine_with_the_linux_binarys_numbers(built
     subprocess.run([*zig(), "-target", "x86_64-windows-gnu", "-O2", f"-I{tmp_path / 'linux' / 'fmu' / 'sources'}",
                     str(drivers.SOURCE), "-o", str(exe)], check=True, capture_output=True, cwd=windows)
     protocol = ["loop", "1e-3", "0.5", "1", "sine", "-1", "0.5", "0.5", str(len(INPUTS)), str(len(OUTPUTS))]
-    env = {**os.environ, "WINEPREFIX": str(tmp_path / "prefix"), "WINEDEBUG": "-all", "WINEDLLOVERRIDES": "mscoree,mshtml="}
-    ran = subprocess.run([_wine(), str(exe), dll.name, guid, *protocol], capture_output=True, text=True, cwd=windows,
-                         env=env, timeout=900)
+    ran = run_under_wine([str(exe), dll.name, guid, *protocol], tmp_path, windows, timeout=900)
     assert ran.returncode == 0, ran.stdout + ran.stderr[-3000:]
     here = subprocess.run([str(driver), str(linux_binary), guid, *protocol], capture_output=True, text=True, check=True)
 
