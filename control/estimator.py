@@ -60,6 +60,11 @@ class PressureEKF:
     def predicted_peak_mm(self) -> float:
         return float(self.predicted[0])
 
+    @property
+    def predicted_output(self) -> np.ndarray:
+        """What the NMPC tracks, predicted: the peak [mm]."""
+        return self.predicted[:1]
+
     def predict(self, fields_MV, fields_before_MV, guess=None):
         """θ⁻ and P⁻ one sample on under `fields_MV` (held), from θ⁺; the margin and its mode there.
         `guess`: (x+, ζ+) to start the model's step from (model.stable_step)."""

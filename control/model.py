@@ -69,6 +69,9 @@ class SampledModel:
             raise ValueError("the controller needs an active scene with a viscous fiber branch (three inputs, "
                              "viscous states): set protocol.steady = false and give the scene fibers")
         self.n_x, self.n_z = m.n_x, m.n_z
+        # the NMPC's view (nmpc.py): two fields, one disturbance parameter (the pressure), one tracked output
+        self.n_fields, self.n_d, self.n_y, self.output_scale = 2, 1, 1, np.ones(1)
+        self.expandable = True  # its Functions have an SX form
         self.z_scale = np.where(m.layout.is_position, m.radius, 1.0)
         x, xn, zeta = ca.MX.sym("x", self.n_x), ca.MX.sym("xn", self.n_x), ca.MX.sym("zeta", self.n_z)
         fields, pressure = ca.MX.sym("fields", 2), ca.MX.sym("pressure")
@@ -78,6 +81,7 @@ class SampledModel:
         y = m.outputs(xn, z, u)
         self.step_residual = ca.Function("step_residual", [x, xn, zeta, fields, pressure], [residual])
         self.peak_mm = ca.Function("peak_mm", [xn, zeta, fields, pressure], [MM * y[PEAK]])
+        self.tracked = self.peak_mm
         self.stress_kPa = ca.Function("stress_kPa", [xn, zeta, fields, pressure], [y[STRESS] / 1e3])
         # the margin's Rayleigh quotient at a fixed mode v (normalised v' M v = 1): vᵀ K(x, z, u) v, K scaled as
         # ReducedModel.pullin_margin. It bounds the smallest eigenvalue from above and has its gradient

@@ -84,6 +84,14 @@ class Tuning:
     volume_noise_mm3: float | None = None  # of the volume measurement [mm³]; None: the volume is not measured
     volume_walk_mm3: float = 1.0  # of the change per sample of the model's volume offset
     volume_prior_mm3: float = 20.0  # of that offset at the start
+    # the shape controller's estimator (shape_estimator.py): the position [mm] and slope sensors' noise,
+    # the walks and priors of their offsets
+    position_noise_mm: float = 0.005
+    slope_noise: float = 0.0005
+    position_walk_mm: float = 0.005
+    slope_walk: float = 0.0005
+    position_prior_mm: float = 0.2
+    slope_prior: float = 0.02
     delay_samples: int = 0  # 1: the fields computed at t_k are applied from t_k+1 (one sample of computation delay)
     max_fallbacks: int = 5  # consecutive failed QPs after which the controller reports the plant lost
     converged: bool = False  # iterate the SQP to convergence at every sample (the yardstick; not real time)
@@ -97,7 +105,8 @@ class Tuning:
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0 MV/m, got {getattr(self, name)!r}")
         for name in ("peak_noise_mm", "pressure_walk_Pa", "pressure_prior_Pa", "state_walk", "volume_walk_mm3",
-                     "volume_prior_mm3"):
+                     "volume_prior_mm3", "position_noise_mm", "slope_noise", "position_walk_mm", "slope_walk",
+                     "position_prior_mm", "slope_prior"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
         if self.volume_noise_mm3 is not None and not self.volume_noise_mm3 > 0:
@@ -170,28 +179,30 @@ class RTIController:
     # -- the problem ------------------------------------------------------------------------------------
     def _build(self):
         s, t = self.sampled, self.tuning
-        N, nx, nz = t.horizon, s.n_x, s.n_z
+        N, nx, nz, nu, ny = t.horizon, s.n_x, s.n_z, s.n_fields, s.n_y
         soft = 2 if t.no_wrinkling else 1
-        self.stage = 2 + nx + nz + soft
+        self.stage = nu + nx + nz + soft
         w = ca.MX.sym("w", N * self.stage)
-        theta, ref, a_prev, v = ca.MX.sym("theta", nx + 1), ca.MX.sym("r", N), ca.MX.sym("a_prev", 2), ca.MX.sym("v", nz)
-        x0, pressure = theta[:nx], theta[nx]
+        theta, ref = ca.MX.sym("theta", nx + s.n_d), ca.MX.sym("r", N * ny)
+        a_prev, v = ca.MX.sym("a_prev", nu), ca.MX.sym("v", nz)
+        x0, pressure = theta[:nx], theta[nx:]
+        weight = np.sqrt(t.tracking) / np.asarray(s.output_scale, dtype=float)
         residuals, linear, dynamics, inequalities = [], [], [], []
         x, last = x0, a_prev
         for k in range(N):
             block = w[k * self.stage:(k + 1) * self.stage]
-            a, xn, zeta, slacks = block[:2], block[2:2 + nx], block[2 + nx:2 + nx + nz], block[2 + nx + nz:]
+            a, xn, zeta, slacks = block[:nu], block[nu:nu + nx], block[nu + nx:nu + nx + nz], block[nu + nx + nz:]
             E = FIELD_REF_MV * ca.sqrt(a + ROUND_OFF)
             dynamics.append(s.step_residual(x, xn, zeta, E, pressure))
             inequalities.append(s.rayleigh(xn, zeta, E, pressure, v) + slacks[0])
             if t.no_wrinkling:
                 inequalities.append(s.stress_kPa(xn, zeta, E, pressure) + slacks[1])
-            residuals += [np.sqrt(t.tracking) * (s.peak_mm(xn, zeta, E, pressure) - ref[k]),
+            residuals += [weight * (s.tracked(xn, zeta, E, pressure) - ref[k * ny:(k + 1) * ny]),
                           np.sqrt(t.move) * (a - last), np.sqrt(t.slack) * slacks]
-            linear.append(np.concatenate([t.effort * np.ones(2), t.slack * np.ones(soft)]))
+            linear.append(np.concatenate([t.effort * np.ones(nu), t.slack * np.ones(soft)]))
             x, last = xn, a
         F, g, c = ca.vertcat(*residuals), ca.vertcat(*dynamics), ca.vertcat(*inequalities)
-        is_state = np.tile(np.r_[np.zeros(2, bool), np.ones(nx + nz, bool), np.zeros(soft, bool)], N)
+        is_state = np.tile(np.r_[np.zeros(nu, bool), np.ones(nx + nz, bool), np.zeros(soft, bool)], N)
         self._states, self._inputs = np.flatnonzero(is_state), np.flatnonzero(~is_state)
         states, inputs = [int(i) for i in self._states], [int(i) for i in self._inputs]
         n_u = len(inputs)
@@ -199,8 +210,10 @@ class RTIController:
         args = [w, theta, ref, a_prev, v]
         linearised = ca.Function("rti_linearised", args, [
             F, ca.jacobian(F, w), g, ca.jacobian(g, w), c, ca.jacobian(c, w),
-            ca.jacobian(F, theta), ca.jacobian(g, theta), ca.jacobian(c, theta), ca.jacobian(F, ref)]).expand()
-        if t.jit:  # compiled to C with the system compiler (CasADi's jit): measured in benchmarks/control.py
+            ca.jacobian(F, theta), ca.jacobian(g, theta), ca.jacobian(c, theta), ca.jacobian(F, ref)])
+        if s.expandable:  # a B-spline (shape_model.py) has no SX form: its model stays MX
+            linearised = linearised.expand()
+        if t.jit and s.expandable:  # compiled to C with the system compiler (CasADi's jit): measured in benchmarks/control.py
             linearised = ca.Function("rti_linearised_c", linearised.sx_in(), linearised.call(linearised.sx_in()),
                                      {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"]}})
         F, JF, g, Jg, c, Jc, JF_t, Jg_t, Jc_t, JF_r = linearised(*args)
@@ -218,13 +231,18 @@ class RTIController:
         self._condense = Buffered(ca.Function("rti_condensed", args, [ca.densify(e) for e in outputs.values()],
                                               ["w", "theta", "ref", "a_prev", "v"], list(outputs)))
         self._lb_in = np.tile(np.r_[[t.margin_min], [0.0] * (soft - 1)], N)
-        self._lbu = np.tile(np.r_[0.0, 0.0, np.zeros(soft)], N)
-        self._ubu = np.tile(np.r_[squared(t.field_max), np.full(soft, np.inf)], N)
+        self._lbu = np.tile(np.zeros(nu + soft), N)
+        self._ubu = np.tile(np.r_[squared(self.field_max), np.full(soft, np.inf)], N)
         if t.qp_solver == "daqp":
             self.qp = DaqpQP()
         else:
             self.qp = ca.conic("rti_qp", t.qp_solver, {"h": ca.Sparsity.dense(n_u, n_u),
                                                        "a": ca.Sparsity.dense(N * soft, n_u)}, self._qp_options())
+
+    @property
+    def field_max(self) -> np.ndarray:
+        """Each input's bound [MV/m]: Tuning's (matrix, fiber) for every pair of inputs (per zone)."""
+        return np.tile(self.tuning.field_max, self.sampled.n_fields // 2)
 
     def _qp_options(self) -> dict:
         if self.tuning.qp_solver == "qpoases":
@@ -234,7 +252,8 @@ class RTIController:
     # -- the plan ---------------------------------------------------------------------------------------
     def start(self, x, zeta, fields_MV):
         """The first plan: the estimate and the fields held over the horizon."""
-        stage = np.concatenate([squared(fields_MV), x, zeta, np.zeros(self.stage - 2 - len(x) - len(zeta))])
+        a = squared(fields_MV)
+        stage = np.concatenate([a, x, zeta, np.zeros(self.stage - len(a) - len(x) - len(zeta))])
         self.plan = Plan(np.tile(stage, self.tuning.horizon))
 
     def shifted(self, plan: Plan) -> Plan:
@@ -244,12 +263,12 @@ class RTIController:
 
     def first_state(self, plan: Plan) -> tuple[np.ndarray, np.ndarray]:
         """The plan's state (x, ζ) at the end of its first sample."""
-        nx = self.sampled.n_x
-        return plan.w[2:2 + nx], plan.w[2 + nx:2 + nx + self.sampled.n_z]
+        nu, nx = self.sampled.n_fields, self.sampled.n_x
+        return plan.w[nu:nu + nx], plan.w[nu + nx:nu + nx + self.sampled.n_z]
 
     def fields(self, plan: Plan, stage: int = 0) -> np.ndarray:
         """The plan's fields [MV/m] over its sample `stage`."""
-        return fields_of(plan.w[stage * self.stage:stage * self.stage + 2])
+        return fields_of(plan.w[stage * self.stage:stage * self.stage + self.sampled.n_fields])
 
     # -- one sample --------------------------------------------------------------------------------------
     def _linearise(self, guess: Plan, theta, ref, a_prev, mode) -> Prepared:
@@ -278,7 +297,8 @@ class RTIController:
         wu = guess.w[self._inputs]
         lbx, ubx = self._lbu - wu, self._ubu - wu
         if committed_MV is not None:  # the first sample's fields are already on their way to the plant
-            lbx[:2] = ubx[:2] = squared(committed_MV) - wu[:2]
+            nu = self.sampled.n_fields
+            lbx[:nu] = ubx[:nu] = squared(committed_MV) - wu[:nu]
         warm = {} if guess.lam_x is None else {"lam_x0": guess.lam_x, "lam_a0": guess.lam_a}
         sol = self.qp(h=q["h"], g=grad, a=q["a"], lbx=lbx, ubx=ubx, lba=self._lb_in - c, uba=np.full(len(c), np.inf), **warm)
         du = np.array(sol["x"]).ravel()
