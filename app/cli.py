@@ -24,6 +24,8 @@ from contractile.app.run_case import OptionError, model_options, run_case
 from contractile.app.sweep import SpecError
 from contractile.app.tradeoff import main as tradeoff
 from contractile.control.demo import main as demo
+from contractile.control.shape_demo import SCENE as SHAPE_SCENE
+from contractile.control.shape_demo import main as shape_demo
 from contractile.fmu.build import DEFAULT_NODES, FMUBuildError, build, check_build
 from contractile.fullfield.linsolve import use_threads
 from contractile.kernels import Kernel
@@ -231,7 +233,14 @@ def _accuracy_line(scene_name: str, rung: str, nodes: int, families: int, overri
 
 
 def _control(args) -> int:
-    """The closed-loop tracking demo (control/demo.py): NMPC on a cheap rung, the shell FMU as the plant."""
+    """The closed-loop tracking demo (control/demo.py): NMPC on a cheap rung, the shell FMU as the plant;
+    with --scene circle-zones-a the shape demo (control/shape_demo.py) on the sheet."""
+    if args.scene is not None:
+        if args.scene != SHAPE_SCENE:
+            raise OptionError(f"--scene: the shape demo runs on {SHAPE_SCENE!r} (its zones and reference); without "
+                              f"--scene the peak demo runs on circle-radial-fiber12, got {args.scene!r}")
+        shape_demo(args.plot, args.fmu)
+        return 0
     try:
         check_rung(args.rung)
     except UnknownRung as err:
@@ -385,6 +394,10 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--rung", default="membrane", help="the controller's model: cap, membrane (default) or shell")
     demo.add_argument("--nodes", type=int, default=8, help="the controller model's elements (default 8; the cap has 1)")
     demo.add_argument("--duration", type=float, default=4.5, help="simulated time [s] (default 4.5)")
+    demo.add_argument("--scene", default=None, help=f"{SHAPE_SCENE}: the shape demo (peak height, position and "
+                      "centre slope with every zone's fields, docs/control.md)")
+    demo.add_argument("--fmu", default=None, help="with --scene: the sheet FMU as the plant (default: the sheet rung "
+                      "stepped in Python)")
     control.set_defaults(handler=_control)
 
     system = sub.add_parser("system", help="the membrane in a pneumatic circuit: an SSP, co-simulated (docs/system.md)")

@@ -66,7 +66,8 @@ def conditions(scene) -> dict:
         "noise": ({"peak_noise_mm": NOISE[0], "position_noise_mm": NOISE[1], "slope_noise": NOISE[2]},
                   {"noise": NOISE}),
         "delay": ({"delay_samples": 1}, {"delay_samples": 1}),
-        "margin_floor": ({"margin_min": 4.5}, {}),
+        # the floor raised to just below the first target's recipe margin (4.42): that target held at the floor
+        "margin_floor": ({"margin_min": 4.4}, {}),
     }
 
 

@@ -13,9 +13,9 @@ the margin's does) and τ_j the time of the rest; at rest x = a and y is the rel
 d = (p, d_x, d_s): the unknown pressure and offsets on the position and the slope, random walks
 in the estimator (estimator_shape.py), three for three outputs, so that the tracking is offset-free.
 
-`identify` finds α_j, τ_j from the sheet rung stepped in Python (control/sheet_plant.py), one
+`fit_lag` finds α_kj, τ_j from the sheet rung stepped in Python (control/sheet_plant.py), one
 input stepped at a time from the relaxed passive state, by least squares on the responses
-normalised by their own end values (the map's error left out of the lag's fit).
+normalised by their own amplitudes (the map's error left out of the lag's fit).
 """
 
 from __future__ import annotations
@@ -64,33 +64,37 @@ def step_responses(scene, resolution: int, h: float, field_max_MV, duration_s: f
 
 
 def fit_lag(responses, h: float) -> Lag:
-    """Per input j, τ_j and each output's α_kj from the responses normalised by their own end values;
-    an output that moves by less than 1e-3 of its largest move over the inputs keeps α = 1 (no lag)."""
+    """Per input j, τ_j and each output's α_kj by least squares on its step response, the relaxed end
+    value a free amplitude A_k (the response at its last sample has not quite settled):
+    y_k − y_k(0) = A_k (α_kj + (1 − α_kj)(1 − (1 + c_j)^−k)), residuals normalised by each output's
+    change. An output that moves by less than 1e-3 of its largest move over the inputs keeps α = 1."""
     outputs = responses[0].shape[1]
     largest = np.max([np.abs(y[-1] - y[0]) for y in responses], axis=0)
     instant, tau, errors = np.ones((outputs, len(responses))), [], []
     for j, y in enumerate(responses):
         change = y[-1] - y[0]
-        moved = np.abs(change) > 1e-3 * largest
+        moved = np.flatnonzero(np.abs(change) > 1e-3 * largest)
         r = (y[1:, moved] - y[0, moved]) / change[moved]
         k = np.arange(1, len(r) + 1)[:, None]
+        m = len(moved)
 
         def residual(v):
-            alpha, c = v[1:], h / v[0]
-            return (alpha + (1 - alpha) * (1 - (1 + c) ** -k) - r).ravel()
+            alpha, amplitude, c = v[1:1 + m], v[1 + m:], h / v[0]
+            return (amplitude * (alpha + (1 - alpha) * (1 - (1 + c) ** -k)) - r).ravel()
 
-        start = np.r_[0.25, np.full(moved.sum(), 0.9)]
-        sol = least_squares(residual, start, bounds=(np.r_[1e-3, np.full(moved.sum(), -1.0)],
-                                                     np.r_[10.0, np.full(moved.sum(), 3.0)]))
+        start = np.r_[0.25, np.full(m, 0.9), np.ones(m)]
+        sol = least_squares(residual, start, bounds=(np.r_[1e-3, np.full(m, -1.0), np.full(m, 0.5)],
+                                                     np.r_[10.0, np.full(m, 3.0), np.full(m, 2.0)]),
+                            xtol=1e-14, ftol=1e-14, gtol=1e-14)
         tau.append(sol.x[0])
-        instant[moved, j] = sol.x[1:]
+        instant[moved, j] = sol.x[1:1 + m]
         errors.append(sol.fun)
     return Lag(instant, np.array(tau), float(np.sqrt(np.mean(np.concatenate(errors) ** 2))))
 
 
 def lag_of(scene, resolution: int, h: float, field_max_MV) -> Lag:
     """fit_lag of step_responses, cached on disk by the sheet's source key, h and the bounds."""
-    key = repr(("lag", 2, sheet_source_key(scene, resolution), h, np.asarray(field_max_MV).tolist(), IDENTIFY_S))
+    key = repr(("lag", 3, sheet_source_key(scene, resolution), h, np.asarray(field_max_MV).tolist(), IDENTIFY_S))
     path = cache_dir() / f"shape_lag_{hashlib.sha256(key.encode()).hexdigest()[:16]}.json"
     if path.exists():
         found = json.loads(path.read_text())
