@@ -36,8 +36,10 @@ class ShapeLoopResult:
     model_margin: np.ndarray
     pressure_Pa: np.ndarray
     estimated_pressure_Pa: np.ndarray
-    feedback_s: np.ndarray
-    sample_s: np.ndarray
+    feedback_s: np.ndarray  # per sample, wall time: Controller.step
+    sample_s: np.ndarray  # per sample, wall time: step and the preparation before it
+    sample_cpu_s: np.ndarray  # the same in the process's CPU time (which a busy machine's preemption does not inflate)
+    feedback_cpu_s: np.ndarray
     accepted: np.ndarray
     messages: list = field(default_factory=list)
 
@@ -57,6 +59,7 @@ class ShapeLoopResult:
 
     def summary(self) -> dict:
         fb, sample = 1e3 * self.feedback_s, 1e3 * self.sample_s
+        fb_cpu, sample_cpu = 1e3 * self.feedback_cpu_s, 1e3 * self.sample_cpu_s
         rms = self.rms_of_span()
         return {**{f"rms_{n}_of_span": float(r) for n, r in zip(NAMES, rms)},
                 **{f"reference_span_{n}": float(s) for n, s in zip(NAMES, np.ptp(self.reference, axis=0))},
@@ -65,6 +68,8 @@ class ShapeLoopResult:
                 "min_stress_kPa": float(self.stress_kPa.min()),
                 "feedback_median_ms": float(np.median(fb)), "feedback_max_ms": float(fb.max()),
                 "sample_median_ms": float(np.median(sample)), "sample_max_ms": float(sample.max()),
+                "feedback_cpu_median_ms": float(np.median(fb_cpu)), "feedback_cpu_max_ms": float(fb_cpu.max()),
+                "sample_cpu_median_ms": float(np.median(sample_cpu)), "sample_cpu_max_ms": float(sample_cpu.max()),
                 "fallbacks": int((~self.accepted).sum()), "samples": len(self.t_s)}
 
 
@@ -83,25 +88,29 @@ def run(controller: Controller, plant, reference, duration_s: float, pressure=No
     rng = np.random.default_rng(seed)
     noise = np.asarray(noise, dtype=float)
     log = {k: [] for k in ("shape", "fields", "margin", "stress", "model_margin", "pressure", "estimate", "sample",
-                           "accepted")}
-    measured, late, prepare_s = plant.read(), np.zeros(controller.model.n_fields), controller.prepare_s[-1]
+                           "sample_cpu", "feedback_cpu", "accepted")}
+    measured, late = plant.read(), np.zeros(controller.model.n_fields)
+    prepare_s, prepare_cpu_s = controller.prepare_s[-1], controller.prepare_cpu_s[-1]
     for k in range(samples):
-        start = time.perf_counter()
+        noisy = measured.shape + noise * rng.standard_normal(3)
+        start, start_cpu = time.perf_counter(), time.process_time()
         fallbacks = controller.fallbacks_in_row
-        fields = controller.step(measured.shape + noise * rng.standard_normal(3), reference_all[k + 1:k + 1 + N])
-        step_s = time.perf_counter() - start
+        fields = controller.step(noisy, reference_all[k + 1:k + 1 + N])
+        step_s, step_cpu_s = time.perf_counter() - start, time.process_time() - start_cpu
         applied, late = (late, fields) if delay_samples else (fields, None)
         for name, value in (("shape", measured.shape), ("fields", applied), ("margin", measured.pullin_margin),
                             ("stress", measured.min_principal_stress_Pa), ("model_margin", controller.model_margin),
                             ("pressure", pressure(times[k])), ("estimate", controller.estimated_pressure_Pa),
-                            ("sample", step_s + prepare_s), ("accepted", controller.fallbacks_in_row <= fallbacks)):
+                            ("sample", step_s + prepare_s), ("sample_cpu", step_cpu_s + prepare_cpu_s),
+                            ("feedback_cpu", step_cpu_s), ("accepted", controller.fallbacks_in_row <= fallbacks)):
             log[name].append(value)
         measured = plant.advance(applied, pressure(times[k]))
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         controller.prepare()
-        prepare_s = time.perf_counter() - start
+        prepare_s, prepare_cpu_s = time.perf_counter() - start, time.process_time() - start_cpu
     return ShapeLoopResult(times, reference_all[:samples], np.array(log["shape"]), np.array(log["fields"]),
                            np.array(log["margin"]), np.array(log["stress"]) / 1e3, np.array(log["model_margin"]),
                            np.array(log["pressure"]), np.array(log["estimate"]),
                            np.array(controller.feedback_s[-samples:]), np.array(log["sample"]),
-                           np.array(log["accepted"]), list(controller.messages))
+                           np.array(log["sample_cpu"]), np.array(log["feedback_cpu"]), np.array(log["accepted"]),
+                           list(controller.messages))
