@@ -241,7 +241,10 @@ def _control(args) -> int:
         if args.scene != SHAPE_SCENE:
             raise OptionError(f"--scene: the shape demo runs on {SHAPE_SCENE!r} (its zones and reference); without "
                               f"--scene the peak demo runs on circle-radial-fiber12, got {args.scene!r}")
-        shape_demo(args.plot, args.fmu)
+        try:
+            shape_demo(args.plot, args.fmu, args.python_plant)
+        except FMUBuildError as err:
+            raise OptionError(str(err)) from None
         return 0
     try:
         check_rung(args.rung)
@@ -399,8 +402,10 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--duration", type=float, default=4.5, help="simulated time [s] (default 4.5)")
     demo.add_argument("--scene", default=None, help=f"{SHAPE_SCENE}: the shape demo (peak height, position and "
                       "centre slope with every zone's fields, docs/control.md)")
-    demo.add_argument("--fmu", default=None, help="with --scene: the sheet FMU as the plant (default: the sheet rung "
-                      "stepped in Python)")
+    demo.add_argument("--fmu", default=None, help="with --scene: this sheet FMU as the plant (default: the scene's, "
+                      "built at 12 rings)")
+    demo.add_argument("--python-plant", action="store_true", help="with --scene: the sheet rung stepped in Python "
+                      "as the plant instead of its FMU")
     control.set_defaults(handler=_control)
 
     system = sub.add_parser("system", help="the membrane in a pneumatic circuit: an SSP, co-simulated (docs/system.md)")

@@ -20,6 +20,9 @@ the run and after the first second as fractions of the reference span. Goals: fe
 <= 1 ms and max <= 5 ms on the membrane controller; the sample time within the 20 ms sample on
 shell 6. Beside them, one QP timed through DAQP's own interface (the controller's) and through
 casadi.conic. --jit compiles the residuals and Jacobians with CasADi's jit (the system C compiler).
+sheet:8 is the shape controller (control/shape_demo.py's task on circle-zones-a, every zone's fields,
+the sheet rung at 12 rings in Python as the plant, or --sheet-fmu), its RMS error per output after
+each step's first 0.3 s.
 The figures go to docs/data/control.json (benchmarks/record.py) unless --no-record.
 """
 
@@ -35,11 +38,13 @@ from dataclasses import replace
 import numpy as np
 
 from record import write_record
-from contractile.control import Controller
+from contractile.control import Controller, shape_demo
 from contractile.control.demo import build_plant_fmu, default_tuning, demo_scene, reference
 from contractile.control.loop import run
 from contractile.control.nmpc import DaqpQP
 from contractile.control.plant import FMUPlant
+from contractile.control.shape_loop import run as run_shape
+from contractile.control.sheet_plant import SheetFMUPlant, SheetPlant
 
 HORIZON_S = 0.2
 
@@ -105,6 +110,35 @@ def measure(scene, fmu, rung: str, nodes: int, h: float, jit: bool) -> dict:
             "warnings": len(caught)}
 
 
+def measure_shape(nodes: int, h: float, sheet_fmu=None) -> dict:
+    """The shape task (control/shape_demo.py) on circle-zones-a: the shape controller with every zone's
+    fields, the sheet as the plant (the sheet FMU if given, else the sheet rung in Python)."""
+    scene = shape_demo.demo_scene()
+    tuning = replace(shape_demo.default_tuning(), horizon=max(1, round(HORIZON_S / h)))
+    started = time.perf_counter()
+    inner = Controller(scene, "sheet", nodes, h, tuning)
+    controller = TimedController(inner)
+    build_s = time.perf_counter() - started
+    plant = SheetFMUPlant(sheet_fmu, scene, h) if sheet_fmu else SheetPlant(scene, shape_demo.PLANT_RESOLUTION, h)
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            result = run_shape(controller, plant, shape_demo.reference(plant.read().shape), shape_demo.DURATION_S)
+    finally:
+        plant.close()
+    feedback, sample = per_sample(controller.wall, inner.prepare_s[0])
+    feedback_cpu, sample_cpu = per_sample(controller.cpu, inner.prepare_cpu_s[0])
+    s = result.summary()
+    return {"rung": "sheet", "nodes": nodes, "sample_ms": 1e3 * h, "horizon": tuning.horizon, "jit": False,
+            "scene": scene.name, "plant": f"sheet FMU {os.path.basename(sheet_fmu)}" if sheet_fmu else
+            f"sheet rung, {shape_demo.PLANT_RESOLUTION} rings, Python",
+            "samples": len(feedback), **stats("feedback", feedback), **stats("sample", sample),
+            **stats("feedback_cpu", feedback_cpu), **stats("sample_cpu", sample_cpu), "build_s": build_s,
+            **{k: s[k] for k in ("rms_height_of_span", "rms_position_of_span", "rms_slope_of_span",
+                                 "worst_rms_of_span", "min_margin")},
+            "fallbacks": s["fallbacks"], "warnings": len(caught)}
+
+
 def qp_interfaces(scene, repeats: int = 200) -> dict:
     """One prepared QP of the membrane controller (the demo's first sample), solved by DAQP through its
     own interface (nmpc.DaqpQP, the controller's) and through casadi.conic's 'daqp' plugin: the median
@@ -133,7 +167,9 @@ def qp_interfaces(scene, repeats: int = 200) -> dict:
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--samples-ms", type=float, nargs="+", default=[20.0])
-    parser.add_argument("--rungs", nargs="+", default=["cap:1", "membrane:8", "shell:4", "shell:6"])
+    parser.add_argument("--rungs", nargs="+", default=["cap:1", "membrane:8", "shell:4", "shell:6", "sheet:8"],
+                        help="rung:nodes; sheet:N is the shape controller on circle-zones-a (its map at N rings)")
+    parser.add_argument("--sheet-fmu", default=None, help="the sheet FMU as the shape controller's plant")
     parser.add_argument("--jit", action="store_true")
     parser.add_argument("--no-record", action="store_true", help="print only, write no docs/data file")
     args = parser.parse_args(argv)
@@ -145,6 +181,18 @@ def main(argv=None):
         for spec in args.rungs:
             rung, nodes = spec.split(":")
             for h_ms in args.samples_ms:
+                if rung == "sheet":
+                    row = measure_shape(int(nodes), h_ms / 1e3, args.sheet_fmu)
+                    rows.append(row)
+                    print(f"{rung:8s} {nodes:>3s}  h = {h_ms:4.0f} ms  N = {row['horizon']:2d}  feedback median "
+                          f"{row['feedback_median_ms']:6.2f} ms  max {row['feedback_max_ms']:6.2f} ms  sample median "
+                          f"{row['sample_median_ms']:6.2f} ms  max {row['sample_max_ms']:6.2f} ms | CPU: feedback "
+                          f"{row['feedback_cpu_median_ms']:6.2f} / {row['feedback_cpu_max_ms']:6.2f} ms, sample "
+                          f"{row['sample_cpu_median_ms']:6.2f} / {row['sample_cpu_max_ms']:6.2f} ms | shape on "
+                          f"{row['scene']}: RMS after each step's first 0.3 s {100 * row['rms_height_of_span']:.2f} / "
+                          f"{100 * row['rms_position_of_span']:.2f} / {100 * row['rms_slope_of_span']:.2f} % of span "
+                          f"(height / position / slope)  fallbacks {row['fallbacks']}", flush=True)
+                    continue
                 row = measure(scene, fmu, rung, int(nodes), h_ms / 1e3, args.jit)
                 rows.append(row)
                 print(f"{rung:8s} {nodes:>3s}  h = {h_ms:4.0f} ms  N = {row['horizon']:2d}  feedback median "

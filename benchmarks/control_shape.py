@@ -10,8 +10,8 @@
    docs/control/shape_reachable.png.
 3. The model's error against the plant: the nominal run's fields played open loop on the model
    and on the plant, the RMS difference of each output as a fraction of its span.
-4. The closed loop under each condition of control/shape_demo.py on the sheet plant (the Python
-   sheet at 12 rings, or the sheet FMU with --fmu): RMS error per output after each step's first
+4. The closed loop under each condition of control/shape_demo.py on the sheet FMU at 12 rings
+   (built here; --fmu PATH another, --python-plant the sheet rung stepped in Python): RMS error per output after each step's first
    0.3 s as a fraction of its span, feedback and sample times (median, max, every sample counted),
    the plant's smallest margin. Plots: docs/control/shape_<condition>.png.
 The figures go to docs/data/control_shape.json (benchmarks/record.py) unless --no-record.
@@ -21,9 +21,9 @@ from __future__ import annotations
 
 import argparse
 import os
+import tempfile
 import time
 import warnings
-from pathlib import Path
 
 import numpy as np
 
@@ -67,7 +67,8 @@ def model_error(scene, result, controller) -> dict:
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--fmu", default=None, help="the sheet FMU as the plant (default: the Python sheet rung)")
+    parser.add_argument("--fmu", default=None, help="the sheet FMU as the plant (default: built at 12 rings)")
+    parser.add_argument("--python-plant", action="store_true", help="the sheet rung stepped in Python as the plant")
     parser.add_argument("--conditions", nargs="+", default=list(shape_demo.conditions(shape_demo.demo_scene())))
     parser.add_argument("--no-record", action="store_true")
     args = parser.parse_args(argv)
@@ -107,6 +108,9 @@ def main(argv=None):
          f"circle-zones-a, sheet at {found.resolution} rings, 100 Pa: the relaxed steady shapes over the four zone "
          f"fields (fields <= {tuning.matrix_max_MV:g}/{tuning.fiber_max_MV:g} MV/m)")
     data["conditions"] = {}
+    tmp = tempfile.TemporaryDirectory()
+    if args.fmu is None and not args.python_plant:
+        args.fmu = str(shape_demo.build_plant_fmu(scene, tmp.name))
     for name in args.conditions:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -125,8 +129,9 @@ def main(argv=None):
             data["model_error"] = model_error(scene, result, controller)
             print(f"model against plant, open loop: RMS {np.round(100 * np.array(data['model_error']['rms_of_span']), 2)} "
                   f"% of span")
-    data["plant"] = f"the sheet FMU {Path(args.fmu).name}" if args.fmu else \
+    data["plant"] = f"the sheet FMU at {shape_demo.PLANT_RESOLUTION} rings, stepped by fmpy" if args.fmu else \
         f"the sheet rung at {shape_demo.PLANT_RESOLUTION} rings, stepped in Python (control/sheet_plant.py)"
+    tmp.cleanup()
     data["load_average_before"], data["load_average_after"] = load_before, os.getloadavg()[0]
     print(f"load average (1 min) before {load_before:.2f}, after {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     if not args.no_record:

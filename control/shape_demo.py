@@ -1,11 +1,12 @@
 """The shape task of `contractile control demo --scene circle-zones-a`: every zone's fields, the sheet as the plant.
 
 Scene: circle-zones-a (zone x<0 and zone x>0, fibers along x), its viscous branch on. The
-controller's model is the sheet's map at a coarse resolution behind its identified lag
-(shape_model.py); the plant is the sheet rung at a finer one, stepped in Python (sheet_plant.py),
-or the sheet FMU. Reference: from the passive shape, steps that move the peak's height and its
-position together (and the centre's slope with them): to the paper's Fig. 3a shape (the peak at
-about 40 % of the centerline, tilted), back through the centre, to the other side.
+controller's model is the sheet's map at a coarse resolution (8 rings) behind its identified
+lag (shape_model.py); the plant is the sheet FMU at a finer one (12 rings), stepped by fmpy, or
+the sheet rung at 12 rings stepped in Python (sheet_plant.py).
+Reference: from the passive shape, steps that move the peak's height and its position together
+(and the centre's slope with them): to near the paper's Fig. 3a shape (the peak shifted towards
+the matrix zone, tilted), back through the centre, to the other side.
 
 CONDITIONS, as docs/control.md measures them for the peak controller: an unknown pressure step,
 measurement noise, one sample of delay, and the margin floor approached.
@@ -15,6 +16,9 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import tempfile
+from pathlib import Path
+
 import numpy as np
 
 from contractile.control.controller import Controller
@@ -22,6 +26,7 @@ from contractile.control.demo import pressure_step
 from contractile.control.nmpc import Tuning
 from contractile.control.shape_loop import ShapeLoopResult, run
 from contractile.control.sheet_plant import SheetFMUPlant, SheetPlant
+from contractile.fmu.build import SHEET_RUNG, build
 from contractile.scene import load_scene
 
 SCENE, SETTINGS = "circle-zones-a", ("protocol.steady=false",)
@@ -33,11 +38,16 @@ STEPS = ((0.5, (2.8, -2.0, -0.17)), (1.5, (2.55, -0.8, -0.05)), (2.5, (2.5, 1.2,
 NOISE = (0.005, 0.02, 0.002)  # RMS on the measured height [mm], position [mm], slope
 
 
+def build_plant_fmu(scene, directory) -> Path:
+    """The sheet FMU (FMI 2) of the scene at PLANT_RESOLUTION rings: the demo's plant."""
+    return build(scene, Path(directory) / "sheet.fmu", 2, PLANT_RESOLUTION, SHEET_RUNG)
+
+
 def demo_scene():
     return load_scene(SCENE, list(SETTINGS))
 
 
-# the prices of a move and of a in the cost: 100 and 10 times the peak controller's. Four inputs for three
+# the prices of a move and of a in the cost, above the peak controller's (Tuning's defaults). Four inputs for three
 # outputs leave a direction the tracking does not price; cheaper, a move along it jumps across the map in one
 # Gauss-Newton step (measured: into the two-hump states, where the plant has no nearby state)
 MOVE, EFFORT = 10.0, 1.0
@@ -120,13 +130,18 @@ def plot(result: ShapeLoopResult, path, title: str, margin_min: float):
     return path
 
 
-def main(plot_path=None, fmu_path=None) -> dict:
-    """Run the task on the sheet plant (or the FMU), print the figures, plot."""
+def main(plot_path=None, fmu_path=None, python_plant: bool = False) -> dict:
+    """Run the task on the sheet FMU (`fmu_path`, or built at PLANT_RESOLUTION rings in a temporary
+    folder; with `python_plant` the sheet rung stepped in Python instead), print the figures, plot."""
     scene = demo_scene()
     tuning = default_tuning()
-    result = track(scene, tuning=tuning, fmu_path=fmu_path)
+    with tempfile.TemporaryDirectory() as tmp:
+        if fmu_path is None and not python_plant:
+            fmu_path = build_plant_fmu(scene, tmp)
+        result = track(scene, tuning=tuning, fmu_path=fmu_path)
     s = result.summary()
-    plant = f"the sheet FMU {fmu_path}" if fmu_path is not None else f"the sheet rung at {PLANT_RESOLUTION} rings (Python)"
+    plant = f"the sheet FMU ({PLANT_RESOLUTION} rings unless given), stepped by fmpy" if fmu_path is not None else \
+        f"the sheet rung at {PLANT_RESOLUTION} rings (Python)"
     print(f"plant: {plant}, scene {SCENE}; controller: the sheet's map at {MODEL_RESOLUTION} rings behind its "
           f"identified lag, RTI NMPC at {1e3 * SAMPLE_S:g} ms, horizon {tuning.horizon}, every zone's fields")
     for name in ("height", "position", "slope"):
@@ -135,7 +150,9 @@ def main(plot_path=None, fmu_path=None) -> dict:
     print(f"smallest pull-in margin: the controller model's {s['min_model_margin']:.2f} (kept above {tuning.margin_min:g}), "
           f"the plant's {s['min_margin']:.2f}; smallest principal stress {s['min_stress_kPa']:.2f} kPa")
     print(f"feedback: median {s['feedback_median_ms']:.2f} ms, max {s['feedback_max_ms']:.2f} ms; whole sample: median "
-          f"{s['sample_median_ms']:.2f} ms, max {s['sample_max_ms']:.2f} ms; fallbacks {s['fallbacks']}")
+          f"{s['sample_median_ms']:.2f} ms, max {s['sample_max_ms']:.2f} ms (wall time, every sample; CPU time: "
+          f"feedback {s['feedback_cpu_median_ms']:.2f} / {s['feedback_cpu_max_ms']:.2f} ms, sample "
+          f"{s['sample_cpu_median_ms']:.2f} / {s['sample_cpu_max_ms']:.2f} ms); fallbacks {s['fallbacks']}")
     if plot_path is not None:
         plot(result, plot_path, f"shape NMPC on circle-zones-a: worst RMS {100 * s['worst_rms_of_span']:.2f} % of span",
              tuning.margin_min)

@@ -1,6 +1,6 @@
 """The shape map: the relaxed steady (height, peak position, centre slope) over every zone's fields.
 
-On a grid in the squared fields a_j = (E_j / E_ref)², E_ref = 10 MV/m (the law depends on E²),
+On a grid in the squared fields a_j = (E_j / E_ref)², E_ref = nmpc.FIELD_REF_MV (the law depends on E²),
 each point's relaxed steady state is solved on the compiled sheet (reduced/native_sheet.py,
 its load path from the flat sheet, every state's stability verified); a point whose path
 stalls (a limit point) is NaN. Each point records the peak height [mm], the peak's position

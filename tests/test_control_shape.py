@@ -4,7 +4,7 @@ the sheet against the goals.
 
 The slow tests build the controller of circle-zones-a: its map (787 steady solves of the compiled
 sheet at 8 rings, a few minutes cold, cached in the kernel cache) and its lag (four step responses of
-the sheet rung).
+the sheet rung), and the plant: the sheet FMU at 12 rings.
 """
 
 from __future__ import annotations
@@ -86,6 +86,12 @@ def controller_args():
     return ("sheet", shape_demo.MODEL_RESOLUTION, shape_demo.SAMPLE_S)
 
 
+@pytest.fixture(scope="module")
+def sheet_fmu(scene, tmp_path_factory):
+    """The demo's plant: the sheet FMU of circle-zones-a at 12 rings (contractile.fmu.build)."""
+    return shape_demo.build_plant_fmu(scene, tmp_path_factory.mktemp("sheet_fmu"))
+
+
 @pytest.mark.slow
 def test_a_target_outside_the_reachable_set_is_refused_with_a_clear_message(scene, controller_args):
     """A reference beyond the fields' reach at the margin floor: step() refuses it before any QP, naming
@@ -132,11 +138,11 @@ def test_consecutive_failed_solves_lose_the_plant(scene, controller_args):
 
 
 @pytest.mark.slow
-def test_the_shape_example_runs_and_tracks():
-    """examples/control_shape.py as a user runs it, on the sheet rung in Python: the last target held
-    within 10 um on the height and position and 0.002 on the slope (RMS over its last 0.6 s)."""
-    proc = subprocess.run([sys.executable, str(ROOT / "examples" / "control_shape.py")], capture_output=True,
-                          text=True, cwd=tempfile.gettempdir())
+def test_the_shape_example_runs_and_tracks(sheet_fmu):
+    """examples/control_shape.py as a user runs it, on the sheet FMU stepped by fmpy: the last target
+    held within 10 um on the height and position and 0.002 on the slope (RMS over its last 0.6 s)."""
+    proc = subprocess.run([sys.executable, str(ROOT / "examples" / "control_shape.py"), str(sheet_fmu)],
+                          capture_output=True, text=True, cwd=tempfile.gettempdir())
     assert proc.returncode == 0, proc.stdout + proc.stderr
     line = proc.stdout.split("RMS error over the last 0.6 s:")[1].splitlines()[0]
     height, position = (float(line.split(name)[1].split("um")[0]) for name in ("height", "position"))
@@ -145,12 +151,12 @@ def test_the_shape_example_runs_and_tracks():
 
 
 @pytest.mark.slow
-def test_the_closed_loop_on_the_sheet_meets_the_tracking_goal_and_keeps_the_floor(scene):
-    """The demo's task on the sheet rung at 12 rings (the controller's model at 8): RMS error after each
-    step's first 0.3 s within 2 % of each output's span, no fallback, the plant's margin above the floor."""
+def test_the_closed_loop_on_the_sheet_fmu_meets_the_tracking_goal_and_keeps_the_floor(scene, sheet_fmu):
+    """The demo's task on the sheet FMU at 12 rings (the controller's model at 8): RMS error after each
+    step's first 0.3 s within 2 % of each output's span, no fallback, the FMU's margin above the floor."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ControlWarning)
-        result = shape_demo.track(scene)
+        result = shape_demo.track(scene, fmu_path=sheet_fmu)
     s = result.summary()
     assert s["worst_rms_of_span"] <= 0.02, s
     assert s["fallbacks"] == 0 and s["min_margin"] >= shape_demo.MARGIN_MIN
@@ -164,11 +170,12 @@ def test_control_demo_refuses_a_scene_it_has_no_shape_task_for():
 
 
 @pytest.mark.slow
-def test_control_demo_on_circle_zones_a_prints_the_figures_and_plots(tmp_path):
-    """`contractile control demo --scene circle-zones-a --plot P`, as a user runs it."""
+def test_control_demo_on_circle_zones_a_prints_the_figures_and_plots(tmp_path, sheet_fmu):
+    """`contractile control demo --scene circle-zones-a --plot P --fmu F`, as a user runs it (without
+    --fmu it builds the same FMU itself)."""
     proc = subprocess.run([sys.executable, "-m", "contractile.app.cli", "control", "demo", "--scene", "circle-zones-a",
-                           "--plot", str(tmp_path / "shape.png")], capture_output=True, text=True,
-                          cwd=tempfile.gettempdir())
+                           "--plot", str(tmp_path / "shape.png"), "--fmu", str(sheet_fmu)], capture_output=True,
+                          text=True, cwd=tempfile.gettempdir())
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "RMS error after each step's first 0.3 s, position" in proc.stdout
     assert (tmp_path / "shape.png").stat().st_size > 10_000
