@@ -39,7 +39,7 @@ def reference(t):
     return shape
 
 
-errors = []
+errors, references = [], []
 measured = plant.read()
 for k in range(int(2.3 / h)):
     t = k * h
@@ -47,11 +47,15 @@ for k in range(int(2.3 / h)):
     fields = controller.step(measured.shape, ahead)        # the zones' (matrix, fiber) fields [MV/m]
     measured = plant.advance(fields)                       # the plant moves over the sample
     controller.prepare()                                   # while it moves
+    references.append(reference(t + h))
     if t >= 1.7:
         errors.append(measured.shape - reference(t + h))
 plant.close()
 rms = np.sqrt(np.mean(np.square(errors), axis=0))
+span = np.ptp(references, axis=0)
 print(f"last fields: {np.round(fields, 2).tolist()} MV/m; plant margin {measured.pullin_margin:.2f}")
 print(f"RMS error over the last 0.6 s: height {1e3 * rms[0]:.1f} um, position {1e3 * rms[1]:.1f} um, "
       f"slope {rms[2]:.4f}")
+print(f"as fractions of the reference's span: {100 * rms[0] / span[0]:.2f} %, {100 * rms[1] / span[1]:.2f} %, "
+      f"{100 * rms[2] / span[2]:.2f} %")
 print(f"feedback median {1e3 * np.median(controller.feedback_s):.2f} ms, max {1e3 * np.max(controller.feedback_s):.2f} ms")

@@ -140,14 +140,13 @@ def test_consecutive_failed_solves_lose_the_plant(scene, controller_args):
 @pytest.mark.slow
 def test_the_shape_example_runs_and_tracks(sheet_fmu):
     """examples/control_shape.py as a user runs it, on the sheet FMU stepped by fmpy: the last target
-    held within 10 um on the height and position and 0.002 on the slope (RMS over its last 0.6 s)."""
+    held within 2 % of each output's span in the reference (RMS over its last 0.6 s, the goal's bound)."""
     proc = subprocess.run([sys.executable, str(ROOT / "examples" / "control_shape.py"), str(sheet_fmu)],
                           capture_output=True, text=True, cwd=tempfile.gettempdir())
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    line = proc.stdout.split("RMS error over the last 0.6 s:")[1].splitlines()[0]
-    height, position = (float(line.split(name)[1].split("um")[0]) for name in ("height", "position"))
-    slope = float(line.split("slope")[1])
-    assert height < 10 and position < 10 and slope < 0.002
+    line = proc.stdout.split("as fractions of the reference's span:")[1].splitlines()[0]
+    fractions = [float(part.strip().rstrip("%")) for part in line.split(",")]
+    assert len(fractions) == 3 and max(fractions) < 2.0, line
 
 
 @pytest.mark.slow
