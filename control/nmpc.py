@@ -40,6 +40,11 @@ Each sample makes one Gauss-Newton SQP step from the shifted previous plan
   the dual active-set solver DAQP, called through its own interface
   (CasADi's conic plugins, qpOASES say, through Tuning.qp_solver).
 
+The same problem serves the shape controller (shape_model.py): its model has every zone's fields
+as inputs (n_fields), the shape as its tracked outputs (n_y, each scaled by output_scale in the
+cost), three disturbance parameters in θ (n_d) and no algebraic states; the peak controller's
+model has 2, 1 and 1.
+
 A QP that fails, or a step that is not finite, keeps the last accepted
 plan, shifted by a sample (the controller says so). `converge` iterates
 the full SQP to convergence instead: the fully converged NMPC, the yardstick

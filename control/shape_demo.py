@@ -72,7 +72,7 @@ def conditions(scene) -> dict:
     """name: (Tuning changes, loop conditions) of each condition docs/control.md shows."""
     return {
         "nominal": ({}, {}),
-        "pressure_step": ({}, {"pressure": pressure_step(scene.load.pressure_Pa, at_s=2.0)}),
+        "pressure_step": ({}, {"pressure": pressure_step(scene.load.pressure_Pa, at_s=2.0), "disturbance_s": (2.0,)}),
         "noise": ({"peak_noise_mm": NOISE[0], "position_noise_mm": NOISE[1], "slope_noise": NOISE[2]},
                   {"noise": NOISE}),
         "delay": ({"delay_samples": 1}, {"delay_samples": 1}),

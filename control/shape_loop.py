@@ -6,9 +6,9 @@ with the reference ahead, apply its fields (one sample late with a delay), advan
 prepare the controller. The plant's pull-in margin and smallest stress are logged, never given
 to the controller; its pressure may follow a schedule the controller is not told.
 
-The score: per output, the RMS error over the samples after each reference step's first
-SETTLE_S (the step itself and its transient left out), as a fraction of that output's span in
-the reference.
+The score: per output, the RMS error over the samples after each step's first SETTLE_S (the
+reference's steps and, where a condition has one, the disturbance's: the step itself and its
+transient left out), as a fraction of that output's span in the reference.
 """
 
 from __future__ import annotations
@@ -42,17 +42,20 @@ class ShapeLoopResult:
     feedback_cpu_s: np.ndarray
     accepted: np.ndarray
     messages: list = field(default_factory=list)
+    disturbance_s: tuple = ()  # times of the disturbance's steps (the pressure's)
 
-    def scored(self, settle_s: float = SETTLE_S) -> np.ndarray:
-        """The samples outside the first settle_s after each change of the reference."""
+    def scored(self, settle_s: float = SETTLE_S, disturbance: bool = True) -> np.ndarray:
+        """The samples outside the first settle_s after each change of the reference (and after each
+        disturbance step, unless `disturbance` is False)."""
         changed = np.flatnonzero(np.any(np.abs(np.diff(self.reference, axis=0)) > 1e-12, axis=1)) + 1
+        starts = list(self.t_s[changed]) + (list(self.disturbance_s) if disturbance else [])
         keep = np.ones(len(self.t_s), dtype=bool)
-        for k in changed:
-            keep &= ~((self.t_s >= self.t_s[k]) & (self.t_s < self.t_s[k] + settle_s))
+        for start in starts:
+            keep &= ~((self.t_s >= start - 1e-9) & (self.t_s < start + settle_s))
         return keep
 
-    def rms_of_span(self, settle_s: float = SETTLE_S) -> np.ndarray:
-        keep = self.scored(settle_s)
+    def rms_of_span(self, settle_s: float = SETTLE_S, disturbance: bool = True) -> np.ndarray:
+        keep = self.scored(settle_s, disturbance)
         span = np.ptp(self.reference, axis=0)
         rms = np.sqrt(np.mean((self.shape[keep] - self.reference[keep]) ** 2, axis=0))
         return rms / np.where(span > 0, span, np.nan)
@@ -64,6 +67,7 @@ class ShapeLoopResult:
         return {**{f"rms_{n}_of_span": float(r) for n, r in zip(NAMES, rms)},
                 **{f"reference_span_{n}": float(s) for n, s in zip(NAMES, np.ptp(self.reference, axis=0))},
                 "worst_rms_of_span": float(np.nanmax(rms)),
+                "worst_rms_of_span_disturbance_scored": float(np.nanmax(self.rms_of_span(disturbance=False))),
                 "min_margin": float(self.margin.min()), "min_model_margin": float(self.model_margin.min()),
                 "min_stress_kPa": float(self.stress_kPa.min()),
                 "feedback_median_ms": float(np.median(fb)), "feedback_max_ms": float(fb.max()),
@@ -74,10 +78,11 @@ class ShapeLoopResult:
 
 
 def run(controller: Controller, plant, reference, duration_s: float, pressure=None, noise=(0.0, 0.0, 0.0),
-        delay_samples: int = 0, seed: int = 0) -> ShapeLoopResult:
+        delay_samples: int = 0, seed: int = 0, disturbance_s: tuple = ()) -> ShapeLoopResult:
     """Track `reference(t) -> (height mm, position mm, slope)` for `duration_s` on a sheet plant
     (sheet_plant.py). `pressure(t) -> Pa` the plant's (unknown to the controller); `noise` the RMS of the
-    noise on each measured output; `delay_samples` = 1: the plant gets each sample's fields one sample late.
+    noise on each measured output; `delay_samples` = 1: the plant gets each sample's fields one sample late; `disturbance_s`
+    the times of the pressure's steps, scored as the reference's are.
     Every target of the reference is checked against the reachable set first (Controller.check)."""
     h, N = controller.sample_s, controller.horizon
     samples = int(round(duration_s / h))
@@ -113,4 +118,4 @@ def run(controller: Controller, plant, reference, duration_s: float, pressure=No
                            np.array(log["pressure"]), np.array(log["estimate"]),
                            np.array(controller.feedback_s[-samples:]), np.array(log["sample"]),
                            np.array(log["sample_cpu"]), np.array(log["feedback_cpu"]), np.array(log["accepted"]),
-                           list(controller.messages))
+                           list(controller.messages), tuple(disturbance_s))
