@@ -9,6 +9,7 @@ integration of it.
 
 from __future__ import annotations
 
+import json
 import re
 import subprocess
 import sys
@@ -19,19 +20,18 @@ import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
+from sheet_fmu import INPUTS, OUTPUTS, SCENE
 
 from contractile.fmu.build import DEFAULT_SHEET_RESOLUTION
 from contractile.fmu.host import open_fmu
 from contractile.reduced.native_sheet import NativeSheet
-from contractile.reduced.sheet_codegen import SHEET_OUTPUT_NAMES, sheet_inputs_of
+from contractile.reduced.sheet_codegen import sheet_inputs_of
 from contractile.reduced.sheet_run import run_sheet
 from contractile.reduced.sheet_transient import step_response
 from contractile.scene import load_scene
+from contractile.tolerances import tolerance
 
-SCENE = "circle-zones-a"
 RESOLUTION = DEFAULT_SHEET_RESOLUTION["circle"]
-INPUTS = ["pressure", "x_lt_0_matrix_field", "x_lt_0_fiber_field", "x_gt_0_matrix_field", "x_gt_0_fiber_field"]
-OUTPUTS = [*SHEET_OUTPUT_NAMES, "pullin_margin"]
 VR_INPUT, VR_OUTPUT, VR_STATE = 1, 11, 1000
 
 
@@ -203,3 +203,16 @@ def test_past_pull_in_a_step_is_discarded_and_the_state_kept(built_fmu):
     assert 5e6 < field < 1.2e7
     fmu.terminate()
     opened.close()
+
+
+@pytest.mark.regression
+def test_the_default_resolution_is_the_coarsest_the_measurement_found_within_the_tolerance():
+    """fmu/build.py's DEFAULT_SHEET_RESOLUTION against docs/data/fmu_sheet.json (benchmarks/fmu_sheet.py),
+    which measured the sheet's peak on every catalog scene at each candidate resolution."""
+    record = json.loads((Path(__file__).resolve().parents[1] / "docs" / "data" / "fmu_sheet.json").read_text())
+    table = record["data"]["resolution"]
+    assert table["coarsest_within"] == DEFAULT_SHEET_RESOLUTION
+    assert table["tolerance"] == tolerance("fmu-sheet", "peak_deflection_m")
+    for shape, n in DEFAULT_SHEET_RESOLUTION.items():
+        errors = [row["peak_error"][str(n)] for row in table["scenes"].values() if row["shape"] == shape]
+        assert errors and all(abs(e) <= table["tolerance"] for e in errors)
