@@ -21,7 +21,7 @@ the run and after the first second as fractions of the reference span. Goals: fe
 shell 6. Beside them, one QP timed through DAQP's own interface (the controller's) and through
 casadi.conic. --jit compiles the residuals and Jacobians with CasADi's jit (the system C compiler).
 sheet:8 is the shape controller (control/shape_demo.py's task on circle-zones-a, every zone's fields,
-the sheet rung at 12 rings in Python as the plant, or --sheet-fmu), its RMS error per output after
+the sheet FMU at 12 rings as the plant, or --sheet-fmu, or --sheet-python), its RMS error per output after
 each step's first 0.3 s.
 The figures go to docs/data/control.json (benchmarks/record.py) unless --no-record.
 """
@@ -112,7 +112,7 @@ def measure(scene, fmu, rung: str, nodes: int, h: float, jit: bool) -> dict:
 
 def measure_shape(nodes: int, h: float, sheet_fmu=None) -> dict:
     """The shape task (control/shape_demo.py) on circle-zones-a: the shape controller with every zone's
-    fields, the sheet as the plant (the sheet FMU if given, else the sheet rung in Python)."""
+    fields, the sheet FMU at `sheet_fmu` as the plant (None: the sheet rung stepped in Python)."""
     scene = shape_demo.demo_scene()
     tuning = replace(shape_demo.default_tuning(), horizon=max(1, round(HORIZON_S / h)))
     started = time.perf_counter()
@@ -169,7 +169,9 @@ def main(argv=None):
     parser.add_argument("--samples-ms", type=float, nargs="+", default=[20.0])
     parser.add_argument("--rungs", nargs="+", default=["cap:1", "membrane:8", "shell:4", "shell:6", "sheet:8"],
                         help="rung:nodes; sheet:N is the shape controller on circle-zones-a (its map at N rings)")
-    parser.add_argument("--sheet-fmu", default=None, help="the sheet FMU as the shape controller's plant")
+    parser.add_argument("--sheet-fmu", default=None, help="the sheet FMU as the shape controller's plant (default: "
+                        "built at 12 rings)")
+    parser.add_argument("--sheet-python", action="store_true", help="the sheet rung stepped in Python as its plant")
     parser.add_argument("--jit", action="store_true")
     parser.add_argument("--no-record", action="store_true", help="print only, write no docs/data file")
     args = parser.parse_args(argv)
@@ -182,6 +184,8 @@ def main(argv=None):
             rung, nodes = spec.split(":")
             for h_ms in args.samples_ms:
                 if rung == "sheet":
+                    if args.sheet_fmu is None and not args.sheet_python:
+                        args.sheet_fmu = str(shape_demo.build_plant_fmu(shape_demo.demo_scene(), tmp))
                     row = measure_shape(int(nodes), h_ms / 1e3, args.sheet_fmu)
                     rows.append(row)
                     print(f"{rung:8s} {nodes:>3s}  h = {h_ms:4.0f} ms  N = {row['horizon']:2d}  feedback median "
