@@ -156,18 +156,22 @@ class SheetFMUPlant:
     def __init__(self, path, scene, h: float):
         self._opened = open_fmu(path, "CoSimulation", instance="plant")
         self.fmu, self.description = self._opened.slave, self._opened.description
-        refs = {v.name: v.valueReference for v in self.description.modelVariables}
-        names = sheet_input_names(scene)
-        missing = [n for n in (*names, *OUTPUT_NAMES) if n not in refs]
-        if missing:
-            raise ValueError(f"the FMU at {path} lacks the sheet's variables {missing}")
-        self._inputs, self._outputs = [refs[n] for n in names], [refs[n] for n in OUTPUT_NAMES]
-        self.h, self.time, self.pressure = h, 0.0, scene.load.pressure_Pa
-        self.fields = np.zeros(len(names) - 1)
-        self.fmu.setupExperiment(startTime=0.0)
-        self.fmu.setReal(self._inputs, [self.pressure, *self.fields])
-        self.fmu.enterInitializationMode()
-        self.fmu.exitInitializationMode()
+        try:
+            refs = {v.name: v.valueReference for v in self.description.modelVariables}
+            names = sheet_input_names(scene)
+            missing = [n for n in (*names, *OUTPUT_NAMES) if n not in refs]
+            if missing:
+                raise ValueError(f"the FMU at {path} lacks the sheet's variables {missing}")
+            self._inputs, self._outputs = [refs[n] for n in names], [refs[n] for n in OUTPUT_NAMES]
+            self.h, self.time, self.pressure = h, 0.0, scene.load.pressure_Pa
+            self.fields = np.zeros(len(names) - 1)
+            self.fmu.setupExperiment(startTime=0.0)
+            self.fmu.setReal(self._inputs, [self.pressure, *self.fields])
+            self.fmu.enterInitializationMode()
+            self.fmu.exitInitializationMode()
+        except BaseException:  # a wrong FMU or a refused start: the instance freed, its unpacked folder removed
+            self._opened.close()
+            raise
 
     def read(self) -> ShapeMeasurement:
         return ShapeMeasurement(*self.fmu.getReal(self._outputs))
