@@ -52,7 +52,7 @@ def profile(path: Path, work: Path) -> dict:
         pattern = rf"^\s*([\d,]+) \(\s*[\d.]+%\)\s+\S*:(?:\w+_)?{name}(?:\.\w+)*\s"
         costs = [int(m.group(1).replace(",", "")) for m in re.finditer(pattern, inclusive, re.M)]
         count = sum(int(m.group(1).replace(",", "")) for m in
-                    re.finditer(rf"^\s*[\d,]+ \(\s*[\d.]+%\)\s+<\s+\S+ \(([\d,]+)x\)", _callers(calls, name), re.M))
+                    re.finditer(r"^\s*[\d,]+ \(\s*[\d.]+%\)\s+<\s+\S+ \(([\d,]+)x\)", _callers(calls, name), re.M))
         if costs:
             per_function[name] = {"instructions_per_step": max(costs) / STEPS, "calls_per_step": count / STEPS}
     return {"instructions_per_step": total / STEPS, "functions": per_function}
