@@ -99,17 +99,30 @@ class SparsePattern:
     position: np.ndarray
     position_t: np.ndarray
 
-    @property
+    @cached_property
     def groups(self) -> np.ndarray:
         """The first row of each run of consecutive rows with the same pattern (at most GROUP_MAX rows; a
-        node's unknowns, which the minimum degree numbers together), and n at the end."""
+        node's unknowns, which the minimum degree numbers together), and n at the end. Each row's columns
+        before its diagonal are whole groups (the pattern is symmetric: reduced/runtime/sparse.c updates a
+        group by each earlier one as a block)."""
         starts = [0]
         for i in range(1, len(self.diag)):
             same = np.array_equal(self.columns[self.row_ptr[i - 1]:self.row_ptr[i]],
                                   self.columns[self.row_ptr[i]:self.row_ptr[i + 1]])
             if not same or i - starts[-1] >= GROUP_MAX:
                 starts.append(i)
-        return np.array(starts + [len(self.diag)])
+        groups = np.array(starts + [len(self.diag)])
+        sizes, group_of = np.diff(groups), np.repeat(np.arange(len(groups) - 1), np.diff(groups))
+        for first in groups[:-1]:
+            lower = self.columns[self.row_ptr[first]:self.diag[first]]
+            if sizes[np.unique(group_of[lower])].sum() != len(lower):
+                raise RuntimeError(f"row {first}'s columns before its diagonal are not whole groups")
+        return groups
+
+    @property
+    def group_of(self) -> np.ndarray:
+        """Each row's group (an index into groups)."""
+        return np.repeat(np.arange(len(self.groups) - 1), np.diff(self.groups))
 
     @property
     def fill(self) -> int:
@@ -370,12 +383,12 @@ def write_sheet_sources(model: SheetModel, directory) -> list[str]:
         c_array("int", "CX_SP_COLUMN", sp.columns), c_array("int", "CX_SP_DIAG", sp.diag),
         c_array("int", "CX_SP_POSITION", sp.position), c_array("int", "CX_SP_POSITION_T", sp.position_t),
         f"#define CX_SP_GROUPS {len(sp.groups) - 1}", f"#define CX_SP_GROUP_MAX {GROUP_MAX}",
-        c_array("int", "CX_SP_GROUP", sp.groups),
+        c_array("int", "CX_SP_GROUP", sp.groups), c_array("int", "CX_SP_GROUP_OF", sp.group_of),
         c_array("double", "CX_THETA_DEFAULT", model.theta_default),
         c_array("double", "CX_THETA_MIN", [p.minimum for p in model.parameters]),
         c_array("double", "CX_THETA_MAX", [p.maximum for p in model.parameters]),
         c_array("double", "CX_INPUT_START", model.input_start), c_array("double", "CX_W_START", np.zeros(n)),
-        f"#define CX_W_START_PRESSURE {model.start_pressure!r}",
+        f"#define CX_W_START_PRESSURE {model.start_pressure!r}", f"#define CX_START_FRACTION {START_FRACTION!r}",
         "#endif", ""]
     (directory / "model_data.h").write_text("\n".join(header))
     return ["model.c", "model.h", "model_data.h"]

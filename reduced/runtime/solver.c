@@ -546,7 +546,7 @@ void cx_get_w(const cx_core* s, double* w) { memcpy(w, s->w, sizeof s->w); }
  * CX_W_START_PRESSURE and the default parameters, reduced/codegen.py) to the relaxed
  * passive state under u_start's pressure at these parameters, every step verified stable;
  * then the instant response to u_start's fields. */
-int cx_initialize(cx_core* s, const double* theta, const double* u_start, double t_start, double rtol) {
+static int verified_load_path(cx_core* s, const double* theta, const double* u_start, double t_start, double rtol) {
     double relaxed[CX_NP], passive[CX_NU] = {0.0}, q[CX_NQ1];
     passive[CX_IN_PRESSURE] = u_start[CX_IN_PRESSURE];
     memset(s, 0, sizeof *s);
@@ -584,6 +584,147 @@ int cx_initialize(cx_core* s, const double* theta, const double* u_start, double
         return -1;
     }
     return cx_equilibrate(s, u_start);
+}
+
+#if CX_SPARSE
+/* The sheet's load path (reduced/sheet_codegen.py), verified at its end only: the flat sheet at
+ * CX_START_FRACTION of the pressure, the pressure grown as p tau^3 (the membrane's deflection grows
+ * as p^(1/3): nearly linear in tau), then the fields as sqrt(tau) E (their stresses grow as E^2:
+ * linear in tau), each step from the secant through the last two states, its states solved to
+ * PATH_TOLERANCE by simplified Newton, the step doubled when that took at most PATH_FAST
+ * corrections and quartered when it failed; the end solved to newton's tolerance and verified
+ * stable (its margin computed). A path that stalls (a step below PATH_SMALLEST_STEP) or ends
+ * unstable gives way to verified_load_path, which locates the limit point as the 1D rungs do. */
+#ifndef PATH_TOLERANCE
+#define PATH_TOLERANCE 1e-6
+#endif
+#ifndef PATH_FIRST_STEP
+#define PATH_FIRST_STEP 0.25
+#endif
+#ifndef PATH_AIM
+#define PATH_AIM 0.02
+#endif
+#ifndef PATH_GROWTH
+#define PATH_GROWTH 3.0
+#endif
+#ifndef PATH_FRESH
+#define PATH_FRESH 1
+#endif
+#ifndef PATH_QUADRATIC
+#define PATH_QUADRATIC 1
+#endif
+#define PATH_SMALLEST_STEP 1e-3
+
+static void path_inputs(int fields, double tau, const double* u_end, double* u) {
+    for (int i = 0; i < CX_NU; ++i) u[i] = fields ? u_end[i] * sqrt(tau) : 0.0;
+    u[CX_IN_PRESSURE] = u_end[CX_IN_PRESSURE] * (fields ? 1.0 : tau * tau * tau);
+}
+
+/* Simplified Newton to PATH_TOLERANCE with the kept factorization, refreshed at the iterate when a
+ * correction is more than half the last; -1 when it grows even so, or after MAX_NEWTON. */
+static int path_newton(cx_core* s, double* w, const double* q, const double* u, const double* theta, int* count,
+                       double* first) {
+    double previous = INFINITY, norm;
+    int exact = 0;
+    if (!s->lu_valid) {
+        if (factor(s, w, 0.0, u, theta)) return -1;
+        exact = 1;
+    }
+    for (*count = 1; *count <= MAX_NEWTON; ++*count) {
+        if (correct(s, w, q, 0.0, u, theta, &norm)) return -1;
+        if (*count == 1) *first = norm;
+        if (norm <= PATH_TOLERANCE) return 0;
+        int used_exact = exact;
+        exact = 0;
+        if (norm > 0.5 * previous) {
+            if (used_exact && norm > previous) return -1;
+            if (factor(s, w, 0.0, u, theta)) return -1;
+            exact = 1;
+        }
+        previous = norm;
+    }
+    return -1;
+}
+
+/* From the equilibrium s->w at tau of a stage (the pressure's, or the fields') to its end. */
+static int path_stage(cx_core* s, int fields, double tau, const double* u_end, const double* theta) {
+    double q[CX_NQ1], u[CX_NU], last[CX_NW], before[CX_NW], trial[CX_NW], step = PATH_FIRST_STEP;
+    double t1 = tau, t2 = tau; /* the taus of last and before, when known (< tau) */
+    q_of(s->w, q);
+    path_inputs(fields, tau, u_end, u);
+    while (tau < 1.0) {
+        double t = fmin(1.0, tau + step);
+        int count, known = t1 < tau ? (PATH_QUADRATIC && t2 < t1 ? 3 : 2) : 1;
+        double first;
+        /* the Lagrange extrapolation through the known states (up to three) */
+        for (int i = 0; i < CX_NW; ++i) trial[i] = s->w[i];
+        if (t1 < tau && !(PATH_QUADRATIC && t2 < t1))
+            for (int i = 0; i < CX_NW; ++i) trial[i] += (t - tau) / (tau - t1) * (s->w[i] - last[i]);
+        else if (t1 < tau) {
+            double a = (t - t1) * (t - t2) / ((tau - t1) * (tau - t2)), b = (t - tau) * (t - t2) / ((t1 - tau) * (t1 - t2));
+            double c = (t - tau) * (t - t1) / ((t2 - tau) * (t2 - t1));
+            for (int i = 0; i < CX_NW; ++i) trial[i] = a * s->w[i] + b * last[i] + c * before[i];
+        }
+        path_inputs(fields, t, u_end, u);
+        if (PATH_FRESH) s->lu_valid = 0;
+        if (path_newton(s, trial, q, u, theta, &count, &first)) {
+            s->lu_valid = 0;
+            if ((step *= 0.25) < PATH_SMALLEST_STEP) return -1;
+            continue;
+        }
+        memcpy(before, last, sizeof last);
+        memcpy(last, s->w, sizeof last);
+        memcpy(s->w, trial, sizeof trial);
+        t2 = t1, t1 = tau, tau = t;
+        /* the predictor's error, about the first correction, grows as step^known: aim it at PATH_AIM */
+        step *= fmin(PATH_GROWTH, fmax(0.25, pow(PATH_AIM / fmax(first, 1e-300), 1.0 / known)));
+    }
+    memcpy(s->u, u, sizeof s->u);
+    return 0;
+}
+
+static int sheet_load_path(cx_core* s, const double* theta, const double* u_start, double t_start, double rtol) {
+    double q[CX_NQ1], u[CX_NU], tau = cbrt(CX_START_FRACTION);
+    int count, fields = 0;
+    memset(s, 0, sizeof *s);
+    s->t = t_start;
+    s->rtol = rtol;
+    s->h = 1e-3 * theta[CX_THETA_ETA];
+    memcpy(s->w, CX_W_START, sizeof s->w);
+    memcpy(s->theta, theta, sizeof s->theta);
+    s->theta[CX_THETA_FNEQ] = 0.0; /* fully relaxed: the viscous branch carries no stress */
+    q_of(s->w, q);
+    path_inputs(0, tau, u_start, u);
+    double first;
+    if (path_newton(s, s->w, q, u, s->theta, &count, &first) || path_stage(s, 0, tau, u_start, s->theta)) return -1;
+    if (CX_NQ > 0) {
+        const double* arg[CX_SZ_ARG + 1] = {s->w, s->theta};
+        double* res[CX_SZ_RES + 1] = {q};
+        if (gen_relaxed_q(arg, res, s->scratch.iw, s->scratch.work, 0) || !all_finite(q, CX_NQ)) return -1;
+        for (int i = 0; i < CX_NQ; ++i) s->w[CX_Q_INDEX[i]] = q[i];
+        s->lu_valid = 0;
+    }
+    memcpy(s->theta, theta, sizeof s->theta);
+    for (int i = 0; i < CX_NU; ++i) fields = fields || (i != CX_IN_PRESSURE && u_start[i] != 0.0);
+    if (fields && path_stage(s, 1, 0.0, u_start, s->theta)) return -1;
+    q_of(s->w, q);
+    if (newton(s, s->w, q, 0.0, s->u, s->theta)) return -1;
+    memcpy(s->w_previous, s->w, sizeof s->w);
+    return verify(s, s->w, s->u, s->theta, 0) ? 0 : -1;
+}
+#endif
+
+int cx_initialize(cx_core* s, const double* theta, const double* u_start, double t_start, double rtol) {
+#if CX_SPARSE
+    if (sheet_load_path(s, theta, u_start, t_start, rtol) == 0) return 0;
+    const long spent[] = {s->factorizations, s->residuals, s->verifications, s->eigen_iterations, s->jacobians};
+    int status = verified_load_path(s, theta, u_start, t_start, rtol);
+    s->factorizations += spent[0], s->residuals += spent[1], s->verifications += spent[2];
+    s->eigen_iterations += spent[3], s->jacobians += spent[4];
+    return status;
+#else
+    return verified_load_path(s, theta, u_start, t_start, rtol);
+#endif
 }
 
 static int eval_rate(cx_core* s, const double* w, double* f) {

@@ -7,7 +7,8 @@
  *   CX_SP_POSITION[n], CX_SP_POSITION_T[n]: where Jacobian nonzero n (CX_JAC_ROW[n], CX_JAC_COL[n])
  *                       and its transpose's entry sit in it;
  *   CX_SP_GROUP[g]      the first row of group g of consecutive rows with the same pattern (CX_SP_GROUPS
- *                       of them, at most CX_SP_GROUP_MAX rows each; CX_SP_GROUP[CX_SP_GROUPS] = CX_NW).
+ *                       of them, at most CX_SP_GROUP_MAX rows each; CX_SP_GROUP[CX_SP_GROUPS] = CX_NW);
+ *   CX_SP_GROUP_OF[i]   the group of row i.
  * L (unit diagonal) and U share that storage. No allocation: the caller owns the struct. */
 #ifndef CONTRACTILE_SPARSE_H
 #define CONTRACTILE_SPARSE_H
