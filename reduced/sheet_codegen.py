@@ -388,7 +388,7 @@ def write_sheet_sources(model: SheetModel, directory) -> list[str]:
         c_array("double", "CX_THETA_MIN", [p.minimum for p in model.parameters]),
         c_array("double", "CX_THETA_MAX", [p.maximum for p in model.parameters]),
         c_array("double", "CX_INPUT_START", model.input_start), c_array("double", "CX_W_START", np.zeros(n)),
-        f"#define CX_W_START_PRESSURE {model.start_pressure!r}", f"#define CX_START_FRACTION {START_FRACTION!r}",
+        f"#define CX_W_START_PRESSURE {model.start_pressure!r}",
         "#endif", ""]
     (directory / "model_data.h").write_text("\n".join(header))
     return ["model.c", "model.h", "model_data.h"]

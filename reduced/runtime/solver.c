@@ -587,32 +587,23 @@ static int verified_load_path(cx_core* s, const double* theta, const double* u_s
 }
 
 #if CX_SPARSE
-/* The sheet's load path (reduced/sheet_codegen.py), verified at its end only: the flat sheet at
- * CX_START_FRACTION of the pressure, the pressure grown as p tau^3 (the membrane's deflection grows
- * as p^(1/3): nearly linear in tau), then the fields as sqrt(tau) E (their stresses grow as E^2:
- * linear in tau), each step from the secant through the last two states, its states solved to
- * PATH_TOLERANCE by simplified Newton, the step doubled when that took at most PATH_FAST
- * corrections and quartered when it failed; the end solved to newton's tolerance and verified
- * stable (its margin computed). A path that stalls (a step below PATH_SMALLEST_STEP) or ends
- * unstable gives way to verified_load_path, which locates the limit point as the 1D rungs do. */
-#ifndef PATH_TOLERANCE
-#define PATH_TOLERANCE 1e-6
-#endif
-#ifndef PATH_FIRST_STEP
-#define PATH_FIRST_STEP 0.25
-#endif
-#ifndef PATH_AIM
-#define PATH_AIM 0.02
-#endif
-#ifndef PATH_GROWTH
+/* The sheet's load path (reduced/sheet_codegen.py), verified at its end only: from the flat sheet
+ * (the equilibrium without loads), the pressure grown as p tau^3 (the membrane's deflection grows as
+ * p^(1/3): nearly linear in tau), then the fields as sqrt(tau) E (their stresses grow as E^2: linear
+ * in tau). Each step starts from the Lagrange extrapolation through the last (up to three) states
+ * and a Jacobian of its own there, and is solved to PATH_TOLERANCE by simplified Newton; its first
+ * correction, the predictor's error, which grows as the step to the power of the points used, sets
+ * the next step to aim at PATH_AIM (at most PATH_GROWTH times longer); a first correction past
+ * PATH_REJECT or a Newton that fails shortens the step. The end is solved to newton's tolerance and
+ * verified stable, its margin computed. A path that stalls (a step below PATH_SMALLEST_STEP) or ends
+ * unstable gives way to verified_load_path, which verifies every state and locates the limit point
+ * as the 1D rungs do. The intermediate states only guide the path (docs/reduced.md). */
+#define PATH_TOLERANCE 1e-5
+#define PATH_FIRST_PRESSURE 0.05
+#define PATH_FIRST_FIELD 0.25
+#define PATH_AIM 0.06
+#define PATH_REJECT 0.15
 #define PATH_GROWTH 3.0
-#endif
-#ifndef PATH_FRESH
-#define PATH_FRESH 1
-#endif
-#ifndef PATH_QUADRATIC
-#define PATH_QUADRATIC 1
-#endif
 #define PATH_SMALLEST_STEP 1e-3
 
 static void path_inputs(int fields, double tau, const double* u_end, double* u) {
@@ -620,19 +611,16 @@ static void path_inputs(int fields, double tau, const double* u_end, double* u) 
     u[CX_IN_PRESSURE] = u_end[CX_IN_PRESSURE] * (fields ? 1.0 : tau * tau * tau);
 }
 
-/* Simplified Newton to PATH_TOLERANCE with the kept factorization, refreshed at the iterate when a
- * correction is more than half the last; -1 when it grows even so, or after MAX_NEWTON. */
-static int path_newton(cx_core* s, double* w, const double* q, const double* u, const double* theta, int* count,
-                       double* first) {
+/* Simplified Newton to PATH_TOLERANCE from a Jacobian at w, refreshed at the iterate when a correction
+ * is more than half the last; -1 when it grows even so, after MAX_NEWTON corrections, or when the first
+ * correction (in *first) is past PATH_REJECT. */
+static int path_newton(cx_core* s, double* w, const double* q, const double* u, const double* theta, double* first) {
     double previous = INFINITY, norm;
-    int exact = 0;
-    if (!s->lu_valid) {
-        if (factor(s, w, 0.0, u, theta)) return -1;
-        exact = 1;
-    }
-    for (*count = 1; *count <= MAX_NEWTON; ++*count) {
+    int exact = 1;
+    if (factor(s, w, 0.0, u, theta)) return -1;
+    for (int it = 0; it < MAX_NEWTON; ++it) {
         if (correct(s, w, q, 0.0, u, theta, &norm)) return -1;
-        if (*count == 1) *first = norm;
+        if (it == 0 && (*first = norm) > PATH_REJECT) return -1;
         if (norm <= PATH_TOLERANCE) return 0;
         int used_exact = exact;
         exact = 0;
@@ -646,57 +634,52 @@ static int path_newton(cx_core* s, double* w, const double* q, const double* u, 
     return -1;
 }
 
-/* From the equilibrium s->w at tau of a stage (the pressure's, or the fields') to its end. */
-static int path_stage(cx_core* s, int fields, double tau, const double* u_end, const double* theta) {
-    double q[CX_NQ1], u[CX_NU], last[CX_NW], before[CX_NW], trial[CX_NW], step = PATH_FIRST_STEP;
-    double t1 = tau, t2 = tau; /* the taus of last and before, when known (< tau) */
+/* From the equilibrium s->w at tau = 0 of a stage (the pressure's, or the fields') to its end. */
+static int path_stage(cx_core* s, int fields, const double* u_end, const double* theta) {
+    double q[CX_NQ1], u[CX_NU], last[CX_NW], before[CX_NW], trial[CX_NW];
+    double tau = 0.0, t1 = 0.0, t2 = 0.0, step = fields ? PATH_FIRST_FIELD : PATH_FIRST_PRESSURE; /* t1, t2: of last, before */
     q_of(s->w, q);
-    path_inputs(fields, tau, u_end, u);
     while (tau < 1.0) {
-        double t = fmin(1.0, tau + step);
-        int count, known = t1 < tau ? (PATH_QUADRATIC && t2 < t1 ? 3 : 2) : 1;
-        double first;
-        /* the Lagrange extrapolation through the known states (up to three) */
+        const double t = fmin(1.0, tau + step);
+        const int known = t1 < tau ? (t2 < t1 ? 3 : 2) : 1;
+        double first = INFINITY;
         for (int i = 0; i < CX_NW; ++i) trial[i] = s->w[i];
-        if (t1 < tau && !(PATH_QUADRATIC && t2 < t1))
+        if (known == 2)
             for (int i = 0; i < CX_NW; ++i) trial[i] += (t - tau) / (tau - t1) * (s->w[i] - last[i]);
-        else if (t1 < tau) {
-            double a = (t - t1) * (t - t2) / ((tau - t1) * (tau - t2)), b = (t - tau) * (t - t2) / ((t1 - tau) * (t1 - t2));
-            double c = (t - tau) * (t - t1) / ((t2 - tau) * (t2 - t1));
+        if (known == 3) {
+            const double a = (t - t1) * (t - t2) / ((tau - t1) * (tau - t2)), b = (t - tau) * (t - t2) / ((t1 - tau) * (t1 - t2));
+            const double c = (t - tau) * (t - t1) / ((t2 - tau) * (t2 - t1));
             for (int i = 0; i < CX_NW; ++i) trial[i] = a * s->w[i] + b * last[i] + c * before[i];
         }
         path_inputs(fields, t, u_end, u);
-        if (PATH_FRESH) s->lu_valid = 0;
-        if (path_newton(s, trial, q, u, theta, &count, &first)) {
+        const int failed = path_newton(s, trial, q, u, theta, &first);
+        const double aimed = pow(PATH_AIM / fmax(first, 1e-300), 1.0 / known);
+        if (failed) {
             s->lu_valid = 0;
-            if ((step *= 0.25) < PATH_SMALLEST_STEP) return -1;
+            if ((step *= fmin(0.5, fmax(0.1, aimed))) < PATH_SMALLEST_STEP) return -1;
             continue;
         }
         memcpy(before, last, sizeof last);
         memcpy(last, s->w, sizeof last);
         memcpy(s->w, trial, sizeof trial);
         t2 = t1, t1 = tau, tau = t;
-        /* the predictor's error, about the first correction, grows as step^known: aim it at PATH_AIM */
-        step *= fmin(PATH_GROWTH, fmax(0.25, pow(PATH_AIM / fmax(first, 1e-300), 1.0 / known)));
+        step *= fmin(PATH_GROWTH, fmax(0.25, aimed));
     }
     memcpy(s->u, u, sizeof s->u);
     return 0;
 }
 
 static int sheet_load_path(cx_core* s, const double* theta, const double* u_start, double t_start, double rtol) {
-    double q[CX_NQ1], u[CX_NU], tau = cbrt(CX_START_FRACTION);
-    int count, fields = 0;
+    double q[CX_NQ1];
+    int fields = 0;
     memset(s, 0, sizeof *s);
     s->t = t_start;
     s->rtol = rtol;
     s->h = 1e-3 * theta[CX_THETA_ETA];
-    memcpy(s->w, CX_W_START, sizeof s->w);
+    memcpy(s->w, CX_W_START, sizeof s->w); /* the flat sheet */
     memcpy(s->theta, theta, sizeof s->theta);
     s->theta[CX_THETA_FNEQ] = 0.0; /* fully relaxed: the viscous branch carries no stress */
-    q_of(s->w, q);
-    path_inputs(0, tau, u_start, u);
-    double first;
-    if (path_newton(s, s->w, q, u, s->theta, &count, &first) || path_stage(s, 0, tau, u_start, s->theta)) return -1;
+    if (path_stage(s, 0, u_start, s->theta)) return -1;
     if (CX_NQ > 0) {
         const double* arg[CX_SZ_ARG + 1] = {s->w, s->theta};
         double* res[CX_SZ_RES + 1] = {q};
@@ -706,7 +689,8 @@ static int sheet_load_path(cx_core* s, const double* theta, const double* u_star
     }
     memcpy(s->theta, theta, sizeof s->theta);
     for (int i = 0; i < CX_NU; ++i) fields = fields || (i != CX_IN_PRESSURE && u_start[i] != 0.0);
-    if (fields && path_stage(s, 1, 0.0, u_start, s->theta)) return -1;
+    if (fields && path_stage(s, 1, u_start, s->theta)) return -1;
+    memcpy(s->u, u_start, sizeof s->u);
     q_of(s->w, q);
     if (newton(s, s->w, q, 0.0, s->u, s->theta)) return -1;
     memcpy(s->w_previous, s->w, sizeof s->w);
