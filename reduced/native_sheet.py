@@ -5,10 +5,12 @@
     model.outputs()         # peak deflection, volume, smallest principal stress (SI) and the pull-in margin
 
 The load path is the runtime's (reduced/runtime/solver.c, cx_initialize): from the
-flat sheet at 1e-3 of the pressure (full Newton), the pressure, then the zones'
-fields, each linear in the load with steps halved on failure and every state's
-stability verified (the symmetric part of the tangent positive definite, as
-reduced/sheet_steady.py checks it). The library is cached by source_key like
+flat sheet, the pressure (as p τ³), then the zones' fields (as √τ E), each step
+from the extrapolation of the last states and its length aimed at that
+predictor's error; the end state verified stable (the symmetric part of the
+tangent positive definite, as reduced/sheet_steady.py checks it) and its pull-in
+margin computed. A path that stalls or ends unstable is followed again with
+every state verified, which locates the limit point. The library is cached by source_key like
 NativeModel's; the parameters (material, L, H) and the inputs (pressure, each
 zone's fields) stay inputs of it.
 """
@@ -38,6 +40,9 @@ from contractile.reduced.sheet_codegen import (
 
 FNEQ = [p.name for p in SHEET_PARAMETERS].index("mu_fneq_ratio")
 RUNTIME_FILES = ("solver.c", "solver.h", "cx_model.h", "sparse.c", "sparse.h")
+# built for the CPU that runs it (the cache is keyed by it): the LU's group blocks and the element kernels
+# vectorized and fused (multiply-add), a third of the steady solve's time (docs/reduced.md)
+NATIVE_FLAGS = ("-O3", "-march=native", "-std=c99")
 
 
 def sheet_structure_of(scene) -> tuple:
@@ -65,8 +70,11 @@ class NativeSheet(CompiledRuntime):
         self.scene, self.resolution, self.rtol, self.viscous = scene, resolution, rtol, viscous
         self.problem = SheetProblem.from_scene(scene, resolution, relaxed=True)
         self.is_position = (self.problem.free % NODE_DOFS) < 3
-        library = keyed_library("reduced_sheet", sheet_source_key(scene, resolution, viscous), self._sources,
-                                flags=("-O2", "-std=c99"))
+        key = sheet_source_key(scene, resolution, viscous)
+        try:
+            library = keyed_library("reduced_sheet", key, self._sources, flags=NATIVE_FLAGS)
+        except RuntimeError:  # a compiler that refuses -march=native: the portable build
+            library = keyed_library("reduced_sheet", key, self._sources, flags=("-O2", "-std=c99"))
         self._lib = ctypes.CDLL(str(library))
         self._lib.cx_core_size.restype = ctypes.c_size_t
         self._lib.cx_message.restype = ctypes.c_char_p
