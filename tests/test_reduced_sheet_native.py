@@ -10,10 +10,12 @@ from scipy.sparse import random as sparse_random
 from scipy.sparse.linalg import splu
 
 from contractile.app.run_case import CompiledModels, run_case, run_case_compiled
+from contractile.reduced.native import NativeLimit
 from contractile.reduced.native_sheet import NativeSheet
 from contractile.reduced.sheet import NODE_DOFS, SheetRung
 from contractile.reduced.sheet_codegen import generate_sheet, sparse_pattern
 from contractile.reduced.sheet_steady import solve_steady
+from contractile.reduced.steady import NoConvergence
 from contractile.scene import load_scene
 
 
@@ -77,6 +79,21 @@ def test_the_compiled_steady_state_is_the_python_paths(name, resolution):
     outputs = compiled.outputs()
     assert outputs["peak_deflection"] == pytest.approx(python[w][i], rel=1e-12)
     assert outputs["pullin_margin"] > 0
+
+
+@pytest.mark.consistency
+@pytest.mark.slow
+def test_the_compiled_path_stops_at_the_voltage_pull_in_as_the_python_path_does():
+    """circle-isotropic-matrix10-voltage (nominal field) has no stable state at its field: the compiled
+    path's end is not verified stable, the verified path that follows it meets the limit point and says
+    so, as the Python path's load path stalls on it (reduced/sheet_run.py reports it)."""
+    scene = load_scene("circle-isotropic-matrix10-voltage")
+    compiled = NativeSheet(scene, 10)
+    with pytest.raises(NativeLimit, match="limit point"):
+        compiled.steady()
+    assert compiled.counters()["stability_checks"] > 1  # the verified path ran after the unverified one
+    with pytest.raises(NoConvergence):
+        solve_steady(scene, 10)
 
 
 @pytest.mark.consistency
