@@ -79,7 +79,7 @@ ALLOWED = {
     ],
     "docs/reduced.md": [
         "peak within 1 % (largest", "centerline within 2 % of the peak (largest", "peak position within 2 % (largest",
-        "not the goal's 0.1 s", "at the resolutions that meet 1 %", "(the goal: 0.5 %)", "(the goal: 0.02)",  # issue 31's goals
+        "at the resolutions that meet 1 %", "(the goal: 0.5 %)", "(the goal: 0.02)",  # issue 31's goals
         "at 1 % of the pressure",  # the load path's start
         "5.9 % above Hencky's",  # two closed forms' ratio
         "holds the ratio at 2 to 10 %",  # the test's bound
