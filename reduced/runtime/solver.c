@@ -783,7 +783,7 @@ static int sheet_load_path(cx_core* s, const double* theta, const double* u_star
     q_of(s->w, q);
     if (newton(s, s->w, q, 0.0, s->u, s->theta)) return -1;
     memcpy(s->w_previous, s->w, sizeof s->w);
-    return verify(s, s->w, s->u, s->theta, 0) ? 0 : -1;
+    return verify(s, s->w, s->u, s->theta, 0) ? prepare_first_step(s) : -1;
 }
 #endif
 
