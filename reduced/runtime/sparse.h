@@ -9,7 +9,8 @@
  *   CX_SP_STIFFNESS[n]  1 where nonzero n belongs to the stiffness K (an equilibrium row, a column other
  *                       than a viscous state q); CX_SP_Q_DIAG[i]: where q_i's diagonal sits;
  *   CX_SP_GROUP[g]      the first row of group g of consecutive rows with the same pattern (CX_SP_GROUPS
- *                       of them, at most CX_SP_GROUP_MAX rows each; CX_SP_GROUP[CX_SP_GROUPS] = CX_NW).
+ *                       of them, at most CX_SP_GROUP_MAX rows each; CX_SP_GROUP[CX_SP_GROUPS] = CX_NW);
+ *   CX_SP_GROUP_OF[i]   the group of row i.
  * L (unit diagonal) and U share that storage. No allocation: the caller owns the struct. */
 #ifndef CONTRACTILE_SPARSE_H
 #define CONTRACTILE_SPARSE_H
