@@ -183,6 +183,22 @@ def test_the_sheet_pulls_in_where_the_1d_shell_does():
     assert sheet.value.critical_load == pytest.approx(shell.value.critical_load, rel=5e-3)
 
 
+@pytest.mark.validation
+@pytest.mark.slow
+def test_the_sheet_at_its_default_resolution_pulls_in_where_the_solid_does():
+    """circle-isotropic-matrix10-voltage: the sheet's pull-in field at its default 40 rings within 1 %
+    of the committed full-field reference's (issue 31's goal). Coarser meshes stop earlier on a
+    local mode of the directors next to the clamped rim (docs/reduced.md, docs/data/sheet_pull_in.json).
+
+    Source: reference/fullfield/circle-isotropic-matrix10-voltage.json, the pull-in of the axisymmetric finite-strain solid (fullfield/, scikit-fem; another method: a solid through the thickness, no shell kinematics)
+    """
+    reference = json.loads((reference_dir() / "circle-isotropic-matrix10-voltage.json").read_text())["data"]
+    with pytest.raises(LimitPointReached) as sheet:
+        run_sheet(load_scene("circle-isotropic-matrix10-voltage"))
+    assert sheet.value.kind == reference["kind"] == "pull-in"
+    assert sheet.value.critical_load == pytest.approx(reference["critical_load"], rel=1e-2)
+
+
 def test_the_backward_euler_step_with_h_zero_is_the_element_at_fixed_q():
     """step_function at h = 0 holds q = q_n, so its residual and Jacobian are element_function's."""
     rng = np.random.default_rng(4)
