@@ -115,8 +115,8 @@ def solves_of(name: str) -> list[Solve]:
     solves = [Solve(name, "steady", level) for level in levels]
     if time_level is not None:
         solves += [Solve(name, "transient", time_level, k) for k in TIME_STUDY]
-        if time_level != levels[-1]:
-            solves.append(Solve(name, "transient", levels[-1]))
+        if time_level != levels[-1]:  # 3D: the default schedule at every other level of the mesh study
+            solves += [Solve(name, "transient", level) for level in levels if level != time_level]
     return solves
 
 
@@ -201,7 +201,27 @@ def transient_entry(name: str, records: dict, out_dir: Path, log=print) -> dict:
             if None not in values and data[key] is not None:
                 data[key] = data[key] + (values[-1] - default)
     data["time_study"] = study
+    if time_level != level:
+        default_runs = {lvl: runs[TIME_STUDY.index(0)] if lvl == time_level else records[Solve(name, "transient", lvl)]
+                        for lvl in levels}
+        walls += [default_runs[lvl]["wall_s"] for lvl in levels[:-1] if lvl != time_level]
+        data["mesh_study"] = transient_mesh_study(levels, {lvl: r["data"] for lvl, r in default_runs.items()})
     return _write(out_dir, name, "transient", kind, level, data, None, sum(walls))
+
+
+def transient_mesh_study(levels, runs: dict) -> dict:
+    """Each time measure of the default schedule at the mesh study's levels (3D: medium, fine, paper,
+    in-plane ratios 2 and 3), its observed order, Richardson value and estimated error at the
+    reference level, as the steady study's (the time-step study's correction is not in these values)."""
+    ratios = tuple(float(STUDY_RATIOS[pair]) for pair in zip(levels, levels[1:]))
+    study = {"levels": list(levels), "refinement_ratios": list(ratios)}
+    for key in ("instant_fraction", "viscous_tau_s", "t90_s", "t63_s"):
+        values = [runs[level].get(key) for level in levels]
+        if any(v is None for v in values) or not all(values):  # t63 = 0 where the instant passes 63 %: nothing to study
+            study[key] = {"values": values, "observed_order": None, "extrapolated": None, "estimated_error": None}
+        else:
+            study[key] = {"values": values, **richardson(values, ratios)}
+    return study
 
 
 def _write(out_dir: Path, name: str, protocol: str, kind: str, level: str, data: dict, study, wall: float) -> dict:

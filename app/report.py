@@ -131,16 +131,18 @@ def _percent(error: float | None) -> str:
 
 
 def _line(model: str, resolution: str, quantity: str, value, error, truth, uncertainty, tolerance_of: str | None,
-          poor: bool = False) -> dict:
+          poor: bool = False, mesh_uncertainty=None) -> dict:
     """One judged line: the value, its error against the reference (relative, or a difference of
     fractions: accuracy.DIFFERENCES), the documented tolerance (contractile.tolerances) and the
     reference's own uncertainty, and whether it meets it. poor: a t90 the reference's instantaneous
-    fraction leaves poorly conditioned (quantities.poorly_conditioned), reported and not judged."""
+    fraction leaves poorly conditioned (quantities.poorly_conditioned), reported and not judged.
+    mesh_uncertainty: a time measure's mesh-study estimate (the 3D references), beside `uncertainty`
+    (its time-step study's)."""
     limit = None if poor or not tolerance_of else tolerance(tolerance_of, quantity)
     verdict = None if limit is None else within(tolerance_of, quantity, error)  # no value where one was due: misses
     return {"model": model, "resolution": resolution, "quantity": quantity, "value": value, "truth": truth,
-            "error": error, "tolerance": limit, "reference_uncertainty": uncertainty, "meets": verdict,
-            "poorly_conditioned": poor}
+            "error": error, "tolerance": limit, "reference_uncertainty": uncertainty,
+            "reference_mesh_uncertainty": mesh_uncertainty, "meets": verdict, "poorly_conditioned": poor}
 
 
 def _relative(value, truth):
@@ -179,19 +181,30 @@ def sheet_lines(reference: dict, runs: dict, scene) -> list[dict]:
 def _time_lines(reference: dict, step: dict, name: str, integrator: str, tolerance_of: str) -> list[dict]:
     """A reduced step response's lines: response distance, instantaneous fraction, viscous τ, t90."""
     truth = reference_time(reference["time"]["data"])
-    study = reference["time"]["data"].get("time_study") or {}
-    u = {q: (study.get(q) or {}).get("estimated_error") for q in ("t90_s", "instant_fraction", "viscous_tau_s")}
+    u, u_mesh = time_uncertainties(reference["time"]["data"])
     errors = result_time_errors(step, truth) if step.get("time") else time_errors(truth, step, None)
     poor = bool(errors["t90_poorly_conditioned"])
     return [
         _line(name, integrator, "response_distance", errors["response_distance"], errors["response_distance"], 0.0, None,
               tolerance_of),
         _line(name, integrator, "instant_fraction", step.get("instant_fraction"), errors["instant_fraction"],
-              truth["instant_fraction"], u["instant_fraction"], tolerance_of),
+              truth["instant_fraction"], u["instant_fraction"], tolerance_of,
+              mesh_uncertainty=u_mesh["instant_fraction"]),
         _line(name, integrator, "viscous_tau_s", step.get("viscous_tau_s"), errors["viscous_tau_s"],
-              truth["viscous_tau_s"], u["viscous_tau_s"], tolerance_of),
-        _line(name, integrator, "t90_s", step["t90_s"], errors["t90_s"], truth["t90_s"], u["t90_s"], tolerance_of, poor),
+              truth["viscous_tau_s"], u["viscous_tau_s"], tolerance_of,
+              mesh_uncertainty=u_mesh["viscous_tau_s"]),
+        _line(name, integrator, "t90_s", step["t90_s"], errors["t90_s"], truth["t90_s"], u["t90_s"], tolerance_of, poor,
+              u_mesh["t90_s"]),
     ]
+
+
+def time_uncertainties(data: dict) -> tuple[dict, dict]:
+    """A transient reference's estimated errors of its time measures: the time-step study's and,
+    where it has one (3D), the mesh study's."""
+    time_study, mesh_study = data.get("time_study") or {}, data.get("mesh_study") or {}
+    keys = ("t90_s", "instant_fraction", "viscous_tau_s")
+    return ({q: (time_study.get(q) or {}).get("estimated_error") for q in keys},
+            {q: (mesh_study.get(q) or {}).get("estimated_error") for q in keys})
 
 
 def judged_lines(reference: dict, runs: dict, rung: str, fmu_tolerance: str | None) -> list[dict]:
@@ -204,7 +217,7 @@ def judged_lines(reference: dict, runs: dict, rung: str, fmu_tolerance: str | No
     name = f"reduced ({reduced['solver']['rung']}, N = {reduced['solver']['nodes']})"
     peak = ref["data"]["peak_deflection_m"]
     truth = reference_time(reference["time"]["data"])
-    u_t90 = ((reference["time"]["data"].get("time_study") or {}).get("t90_s") or {}).get("estimated_error")
+    u, u_mesh = time_uncertainties(reference["time"]["data"])
     fmu_errors = time_errors(truth, fmu, fmu.get("curve"))
     poor = bool(fmu_errors["t90_poorly_conditioned"])
     fmu_name, fmu_res = f"FMU ({fmu['build']})", f"fmpy CS {1e3 * FMU_STEP_S:g} ms"
@@ -218,8 +231,8 @@ def judged_lines(reference: dict, runs: dict, rung: str, fmu_tolerance: str | No
               peak, u_peak, fmu_tolerance),
         _line(fmu_name, fmu_res, "response_distance", fmu_errors["response_distance"], fmu_errors["response_distance"],
               0.0, None, fmu_tolerance),
-        _line(fmu_name, fmu_res, "t90_s", fmu["t90_s"], fmu_errors["t90_s"], truth["t90_s"], u_t90, fmu_tolerance,
-              poor),
+        _line(fmu_name, fmu_res, "t90_s", fmu["t90_s"], fmu_errors["t90_s"], truth["t90_s"], u["t90_s"], fmu_tolerance,
+              poor, u_mesh["t90_s"]),
     ]
 
 
@@ -255,12 +268,21 @@ def _verdict(line: dict, missed: str) -> str:
     return {True: "meets", False: missed, None: "not judged"}[line["meets"]]
 
 
+def _uncertainty_text(line: dict) -> str:
+    """The reference's estimated error of a line's quantity: a time measure's time-step study's and,
+    where the reference has one, its mesh study's beside it."""
+    text = f"{100 * line['reference_uncertainty']:.2g} %"
+    if line.get("reference_mesh_uncertainty") is None:
+        return text
+    return f"{text} (time steps), {100 * line['reference_mesh_uncertainty']:.2g} % (mesh)"
+
+
 def describe(line: dict) -> str:
     """A line as the report prints it: value, error, tolerance, the reference's uncertainty, verdict."""
     label = UNITS[line["quantity"]][0]
     tol = _tolerance_text(line, "no documented tolerance")
     tol = tol if line["tolerance"] is None else f"tolerance {tol}"
-    unc = "" if line["reference_uncertainty"] is None else f", reference ±{100 * line['reference_uncertainty']:.2g} %"
+    unc = "" if line["reference_uncertainty"] is None else f", reference ±{_uncertainty_text(line)}"
     return (f"{line['model']} [{line['resolution']}] {label} {_value_text(line)} {_error_text(line)} ({tol}{unc}): "
             f"{_verdict(line, 'MISSES')}")
 
@@ -287,7 +309,7 @@ def markdown(scene_name: str, reference: dict, runs: dict, walls: dict, lines: l
            "", "![the deflection profile and the step response](report.png)", "",
            "## Against the reference, and the documented tolerances", "",
            "Each line's tolerance is the documented one (docs/validation.md); the reference's own uncertainty is its "
-           "mesh study's estimate (peak) or its time-step study's (the time measures). The time response is judged by "
+           "mesh study's estimate (peak) or its time-step study's (the time measures; beside it the 3D references' mesh study's). The time response is judged by "
            "the normalized response's largest distance from the reference's, the instantaneous fraction (both "
            "differences of fractions of the step's change) and the viscous remainder's time constant; t90 is judged "
            "only where the reference's instantaneous fraction leaves it well conditioned (docs/theory.md §7). A line "
@@ -295,7 +317,7 @@ def markdown(scene_name: str, reference: dict, runs: dict, walls: dict, lines: l
            "| model | resolution | quantity | value | error | tolerance | reference uncertainty | verdict |",
            "|---|---|---|---|---|---|---|---|"]
     for line in lines:
-        unc = "—" if line["reference_uncertainty"] is None else f"{100 * line['reference_uncertainty']:.2g} %"
+        unc = "—" if line["reference_uncertainty"] is None else _uncertainty_text(line)
         out.append(f"| {line['model']} | {line['resolution']} | {UNITS[line['quantity']][0]} | {_value_text(line)} | "
                    f"{_error_text(line)} | {_tolerance_text(line, '—')} | {unc} | {_verdict(line, '**misses**')} |")
     out += ["", f"Every model and resolution on this scene: `docs/tradeoff/{scene_name}.md` (`contractile tradeoff`).", ""]

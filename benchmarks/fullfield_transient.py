@@ -34,16 +34,24 @@ RESULTS = ("t90_s", "t63_s", "instant_fraction", "final_relaxed_peak_deflection_
 MEASURES = ("viscous_tau_s",)  # this code's only (the baseline's predates them)
 
 
+LEVERS = {"keep": "keep_factorization", "residual": "residual_first", "symmetric": "symmetric_part"}
+
+
 def variant_options(variant: str) -> dict:
-    """solve_transient's options of a variant: `fixed`, `adaptive:TOL`, `keep`, `adaptive:TOL+keep`."""
-    options = {}
-    for part in variant.split("+"):
+    """solve_transient's options of a variant: `default` (the code's own: no options passed), or the
+    levers it names joined by `+`, each other lever off: `keep` (the factorization kept across
+    stages), `residual` (a converged iterate's tangent not assembled), `symmetric` (the stages' tangents
+    preconditioned with the LDLᵀ of their symmetric part), `adaptive:TOL` (steps sized by
+    SDIRK2's embedded estimate); `none`: every lever off."""
+    if variant == "default":
+        return {}
+    parts = [] if variant == "none" else variant.split("+")
+    options = {option: part in parts for part, option in LEVERS.items()}
+    for part in parts:
         if part.startswith("adaptive:"):
             options["tolerance"] = float(part.split(":", 1)[1])
-        elif part == "keep":
-            options["keep_factorization"] = True
-        elif part != "fixed":
-            raise SystemExit(f"unknown variant part {part!r}: fixed, adaptive:TOL, keep")
+        elif part not in LEVERS:
+            raise SystemExit(f"unknown variant part {part!r}: default, none, keep, residual, symmetric, adaptive:TOL")
     return options
 
 
@@ -75,7 +83,16 @@ def distance(a: dict, b: dict) -> float:
     return response_distance(fb, response_at(tb, ta, fa))
 
 
-def run_one(python: str, opts, variant: str = "fixed") -> dict:
+def curve_measures(r: dict) -> dict:
+    """The time measures of a run from its own curve, by this code's quantities (an earlier checkout's
+    protocol may predate some of them): t63, t90, the viscous τ, the instantaneous fraction."""
+    from contractile.quantities import step_response_quadratic
+
+    out = step_response_quadratic(r["t_s"][2:], r["peak_m"][2:], r["t_s"][1], r["peak_m"][0], r["final_relaxed_peak_deflection_m"])
+    return {key: out[key] for key in ("t63_s", "t90_s", "viscous_tau_s", "instant_fraction")}
+
+
+def run_one(python: str, opts, variant: str = "default") -> dict:
     """One protocol in a child process, with the child's CPU seconds (user + system)."""
     load = os.getloadavg()[0]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -98,33 +115,49 @@ def main(argv=None) -> None:
     parser.add_argument("--level", default="fine")
     parser.add_argument("--steps-halved", type=int, default=-1)
     parser.add_argument("--baseline", metavar="PYTHON", help="an interpreter whose contractile is an earlier checkout")
+    parser.add_argument("--baseline-runs", nargs="+", metavar="FILE",
+                        help="the baseline's runs measured earlier by this script's own child run (run_one's JSON, one a "
+                             "file), in place of running --baseline now: the data file says so")
     parser.add_argument("--repeats", type=int, default=1)
     parser.add_argument("--record", metavar="NAME", help="write the figures to docs/data/NAME.json")
-    parser.add_argument("--variants", nargs="+", default=["fixed"], help="this code's levers (see above)")
-    parser.add_argument("--variant", default="fixed", help=argparse.SUPPRESS)  # internal: the one run's
+    parser.add_argument("--variants", nargs="+", default=["default"], help="this code's levers (see above)")
+    parser.add_argument("--variant", default="default", help=argparse.SUPPRESS)  # internal: the one run's
     parser.add_argument("--one", action="store_true", help=argparse.SUPPRESS)  # internal: one protocol, print JSON
     opts = parser.parse_args(argv)
     if opts.one:
         print(json.dumps(measure(opts.scene, opts.level, opts.steps_halved, opts.variant)))
         return
-    codes = {**({"baseline": (opts.baseline, "fixed")} if opts.baseline else {}),
-             **{("this" if v == "fixed" else f"this+{v}"): (sys.executable, v) for v in opts.variants}}
+    codes = {**({"baseline": (opts.baseline, "default")} if opts.baseline else {}),
+             **{("this" if v == "default" else f"this:{v}"): (sys.executable, v) for v in opts.variants}}
     runs = {label: [] for label in codes}
+    earlier = [json.loads(open(path).read()) for path in opts.baseline_runs or []]
+    if earlier:
+        runs = {"baseline": earlier, **runs}
     print(f"{opts.scene} at {opts.level}, steps halved {opts.steps_halved} times, one thread")
     print(f"{'code':<30}{'wall s':>8}{'cpu s':>8}{'peak MiB':>10}{'steps':>7}{'rej':>5}{'Newton':>8}{'LU':>5}"
           f"{'t90 s':>12}{'τ s':>10}{'instant':>10}{'distance':>10}")
+
+    def show(label, r):
+        first = runs[next(iter(runs))][0]
+        r["distance_from_first"] = distance(r, first)
+        r["measures"] = m = curve_measures(r)
+        print(f"{label:<30}{r['wall_s']:>8.1f}{r['cpu_s']:>8.1f}{r['peak_MiB']:>10.0f}{r['time_steps']:>7}"
+              f"{r.get('rejected_steps', 0):>5}{r['newton_iterations']:>8}{r.get('factorizations', 0):>5}"
+              f"{m['t90_s'] or 0:>12.7f}{m['viscous_tau_s'] or 0:>10.6f}{m['instant_fraction'] or 0:>10.6f}"
+              f"{r['distance_from_first']:>10.2e}", flush=True)
+
+    for r in earlier:
+        show("baseline (earlier)", r)
     for _ in range(opts.repeats):
         for label, (python, variant) in codes.items():
             r = run_one(python, opts, variant)
             runs[label].append(r)
-            first = runs[next(iter(runs))][0]
-            r["distance_from_first"] = distance(r, first)
-            print(f"{label:<30}{r['wall_s']:>8.1f}{r['cpu_s']:>8.1f}{r['peak_MiB']:>10.0f}{r['time_steps']:>7}"
-                  f"{r.get('rejected_steps', 0):>5}{r['newton_iterations']:>8}{r.get('factorizations', 0):>5}"
-                  f"{r['t90_s'] or 0:>12.7f}{r.get('viscous_tau_s') or 0:>10.6f}{r['instant_fraction'] or 0:>10.6f}"
-                  f"{r['distance_from_first']:>10.2e}", flush=True)
+            show(label, r)
     data = {"scene": opts.scene, "level": opts.level, "steps_halved": opts.steps_halved, "runs": runs}
-    if opts.baseline:
+    if earlier:
+        data["baseline_source"] = ("measured before this run by this script's child run (run_one) with the baseline's "
+                                   "interpreter, from " + ", ".join(opts.baseline_runs))
+    if opts.baseline or earlier:
         median = {label: {key: statistics.median(r[key] for r in rs) for key in ("wall_s", "cpu_s", "peak_MiB")}
                   for label, rs in runs.items()}
         median["this"] = median[next(label for label in runs if label != "baseline")]

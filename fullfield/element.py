@@ -28,6 +28,7 @@ from contractile import law
 from contractile.kernels import Kernel, shared_library
 
 POINT_OUTPUTS = ("P", "pJ", "A", "mJ", "mF", "c", "dJ", "d2J", "psi")
+RESIDUAL_OUTPUTS = ("P", "pJ", "dJ")  # what the residual alone needs (fbar_residual_kernel)
 
 
 @lru_cache(maxsize=None)
@@ -65,6 +66,17 @@ def fbar_point_function() -> ca.Function:
 @lru_cache(maxsize=None)
 def fbar_kernel() -> Kernel:
     return Kernel(fbar_point_function())
+
+
+@lru_cache(maxsize=None)
+def fbar_residual_kernel() -> Kernel:
+    """The point kernel's RESIDUAL_OUTPUTS only, without the AD of the tangent: a residual with no
+    tangent (the check of a converged Newton iterate) costs a fraction of one with it."""
+    full = fbar_point_function()
+    inputs = full.sx_in()
+    outputs = dict(zip(POINT_OUTPUTS, full.call(inputs)))
+    return Kernel(ca.Function("contractile_fbar_point_residual", inputs, [outputs[name] for name in RESIDUAL_OUTPUTS],
+                              full.name_in(), list(RESIDUAL_OUTPUTS)))
 
 
 def deformation_gradients(G: np.ndarray, u_e: np.ndarray) -> np.ndarray:
@@ -162,8 +174,11 @@ def element_residual_and_stiffness(G, w, out, need_stiffness=True, layouts=None,
     if native is not None:
         R = np.empty((n_el, 24))
         K = np.empty((n_el, 24, 24)) if need_stiffness else None
+        # without K the C reads only P, pJ and dJ (and sums c unused): the residual kernel's outputs serve
+        stand_in = {name: out.get(name, out["P"] if name != "c" else out["pJ"]) for name in ("A", "mJ", "mF", "c", "d2J")}
         arrays = [np.ascontiguousarray(a, dtype=float) for a in
-                  (G, w, out["P"], out["pJ"], out["A"], out["mJ"], out["mF"], out["c"], out["dJ"], out["d2J"])]
+                  (G, w, out["P"], out["pJ"], stand_in["A"], stand_in["mJ"], stand_in["mF"], stand_in["c"], out["dJ"],
+                   stand_in["d2J"])]
         native(n_el, n_qp, *arrays, R, None if K is None else K.ctypes.data)
         return R, K
     if backend not in ("auto", "numpy"):

@@ -142,6 +142,9 @@ class Factorization:
 # anew: about a quarter of a factorization's cost at paper (an apply's and a factorization's
 # costs: docs/fullfield.md)
 KRYLOV_BUDGET = 10
+# The relative residual of a correction asked for as exact (rtol None) where the preconditioner is
+# not K's own factorization (TangentSolver symmetric_part): a direct solve's, about
+KRYLOV_EXACT = 1e-10
 
 
 class TangentSolver:
@@ -154,12 +157,20 @@ class TangentSolver:
     directly. The preconditioned iteration converges fast only when K_k is near the factored
     tangent (late Newton iterations: docs/fullfield.md has the measured rates)."""
 
-    def __init__(self, symmetric: bool, solver: str | None = None, across_solves: bool = False):
+    def __init__(self, symmetric: bool, solver: str | None = None, across_solves: bool = False,
+                 symmetric_part: bool = False):
         """across_solves: a new Newton solve (the next stage of a time protocol) starts from the last
-        factorization too, not from a new one (solver.first_forcing)."""
+        factorization too, not from a new one (solver.first_forcing).
+        symmetric_part: a nonsymmetric tangent's preconditioner is the LDLᵀ of its symmetric part
+        (K + Kᵀ)/2, not its LU (PARDISO only): half the factor's size, so each Krylov iteration's
+        solve and each factorization cost about half (docs/fullfield.md); K itself is factored only
+        where GMRES with that preconditioner does not converge."""
         solver = solver or available_solver()
         self.across_solves = across_solves
-        self.factorization = Factorization("symmetric" if symmetric and solver == "pardiso" else "general", solver)
+        self.symmetric_part = symmetric_part and not symmetric and solver == "pardiso"
+        self.factorization = Factorization("symmetric" if (symmetric or self.symmetric_part) and solver == "pardiso"
+                                           else "general", solver)
+        self._lu = Factorization("general", solver) if self.symmetric_part else None  # the fallback, factored rarely
         self.symmetric = symmetric
         self.factorizations = 0
         self.krylov_iterations: list[int] = []  # per Krylov solve; negative: abandoned after that many
@@ -169,6 +180,14 @@ class TangentSolver:
             x = self._krylov(K, b, rtol)
             if x is not None:
                 return x
+        if self.symmetric_part:
+            self.factorization.factor((K + K.T) * 0.5)
+            self.factorizations += 1
+            x = self._krylov(K, b, rtol if rtol is not None else KRYLOV_EXACT)
+            if x is not None:
+                return x
+            self.factorizations += 1
+            return self._lu.factor(K).solve(b)
         self.factorization.factor(K)
         self.factorizations += 1
         return self.factorization.solve(b)

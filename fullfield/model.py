@@ -16,8 +16,8 @@ from skfem import Basis, ElementHex1
 from contractile.fibers import scene_fiber_directions
 from contractile.regions import region_mask
 from contractile.viscous import relaxed_log_viscous_stretch, update_log_viscous_stretch
-from contractile.fullfield.element import (POINT_OUTPUTS, deformation_gradients, element_residual_and_stiffness, fbar_kernel,
-                                           scatter_add)
+from contractile.fullfield.element import (POINT_OUTPUTS, RESIDUAL_OUTPUTS, deformation_gradients, element_residual_and_stiffness,
+                                           fbar_kernel, fbar_residual_kernel, scatter_add)
 from contractile.fullfield.isochoric import MeanDilatation
 from contractile.fullfield.mesh import SheetMesh
 from contractile.fullfield.pressure import face_loads
@@ -256,13 +256,13 @@ class SolidSheet:
         R = np.zeros(self.n_free)
         data = np.zeros(self.assembler.nnz) if need_tangent else None
         n_qp, slots = self.n_qp, self.assembler.vector_slots[0].reshape(self.n_el, 24)
-        kernel = fbar_kernel()
+        kernel, names = (fbar_kernel(), POINT_OUTPUTS) if need_tangent else (fbar_residual_kernel(), RESIDUAL_OUTPUTS)
         for start in range(0, self.n_el, CHUNK):
             e = slice(start, min(start + CHUNK, self.n_el))
             n = (e.stop - e.start) * n_qp
             raw = kernel(F[e].reshape(n, 9), np.repeat(Jbar[e], n_qp), self.a0[e].reshape(n, 3), NORMAL, q[e].reshape(n), h,
                          (field_scale * self.matrix_field[e]).reshape(n), (field_scale * self.fiber_field[e]).reshape(n), params)
-            out = {name: value.reshape(e.stop - e.start, n_qp, -1) for name, value in zip(POINT_OUTPUTS, raw)}
+            out = {name: value.reshape(e.stop - e.start, n_qp, -1) for name, value in zip(names, raw)}
             R_e, K_e = element_residual_and_stiffness(self.G[e], self.w[e], out, need_tangent)
             keep = slots[e] >= 0
             R += np.bincount(slots[e][keep], weights=R_e[keep], minlength=self.n_free)

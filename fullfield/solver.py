@@ -22,7 +22,7 @@ class NewtonFailure(RunFailed):
 
 def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, max_backtracks=6, diverged=1e4,
            utol=1e-10, floor_rtol=1e-6, correct=None, shift=0.0, symmetric=False, reuse_factorization=False,
-           tangent: TangentSolver | None = None):
+           tangent: TangentSolver | None = None, residual_first=False):
     """Solve R(u) = 0 from u0. residual_tangent(u, need_tangent) -> (R, K, extra).
 
     Full Newton steps, shortened to `max_move` (largest nodal component): from
@@ -51,6 +51,10 @@ def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, 
     converge (linsolve.TangentSolver), to the forcing term of `forcing`.
     tangent: the TangentSolver to do that with, kept by the caller across solves of one sparsity
     (the stages of a time protocol): PARDISO's analysis is then done once, not per solve.
+    residual_first: each new iterate's residual is evaluated alone (residual_tangent(u, False)),
+    its tangent only where the iterate has not converged: where the residual costs a fraction of
+    the tangent (the 3D solid) and most solves converge in one or two iterations (a time protocol's
+    stages), the converged iterate's tangent is never assembled.
     Returns (u, extra, residual history).
     """
     u = u0.copy()
@@ -77,7 +81,7 @@ def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, 
         for _ in range(max_backtracks):
             trial = u + du if correct is None else correct(u, du)
             try:
-                R, K, extra = residual_tangent(trial, True)
+                R, K, extra = residual_tangent(trial, not residual_first)
                 break
             except FloatingPointError:
                 du *= 0.5
@@ -87,6 +91,8 @@ def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, 
         history.append(float(np.abs(R).max()))
         if not np.isfinite(history[-1]) or history[-1] > diverged * max(history[0], force_scale):
             raise NewtonFailure(f"diverged (|R| = {history[-1]:.3e})")
+        if K is None and history[-1] > rtol * force_scale:
+            R, K, extra = residual_tangent(u, True)
     if history[-1] <= rtol * force_scale:
         return u, extra, history
     raise NewtonFailure(f"no convergence in {max_iter} iterations (|R| = {history[-1]:.3e})")

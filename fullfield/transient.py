@@ -31,6 +31,7 @@ from contractile import quantities
 from contractile.fullfield import sdirk2
 from contractile.fullfield.build import make_model
 from contractile.fullfield.linsolve import TangentSolver
+from contractile.fullfield.model import SolidSheet
 from contractile.fullfield.post import peak_deflection
 from contractile.fullfield.sheet import SheetModel
 from contractile.fullfield.solver import NewtonFailure, newton
@@ -80,17 +81,26 @@ def next_step(dt_eta: float, error: float, tolerance: float) -> float:
 
 def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every: int = 10, first_step: float = FIRST_STEP,
                     largest_step: float = LARGEST_STEP, growth: float = GROWTH, refinement: int = 0,
-                    tolerance: float | None = None, keep_factorization: bool = False) -> Transient:
+                    tolerance: float | None = None, keep_factorization: bool | None = None,
+                    residual_first: bool | None = None, symmetric_part: bool | None = None) -> Transient:
     """progress(t) is called after every time step; steps in units of η̄. refinement=k halves
     every step of the schedule k times (k < 0 doubles them): the time study's levels.
     tolerance: size the steps instead by SDIRK2's embedded estimate (largest |Δ ln λv| of the
     first-order solution's local error), from first_step, rejecting a step above it
     (next_step); the fixed schedule's growth and cap are then not used. keep_factorization: each
     stage's Newton solve starts from the last stage's factorization as a Krylov preconditioner
-    (linsolve.TangentSolver across_solves), factoring anew only where that does not converge."""
+    (linsolve.TangentSolver across_solves), factoring anew only where that does not converge.
+    residual_first: a stage's Newton iterate's tangent is assembled only where it has not converged
+    (solver.newton). symmetric_part: the stages' tangents preconditioned with the LDLᵀ of their
+    symmetric part (linsolve.TangentSolver). All three default to on for the 3D solid, off for the axisymmetric one (whose
+    residual costs its tangent, and whose systems are small: steady.newton_options)."""
     first_step, largest_step, growth = first_step / 2**refinement, largest_step / 2**refinement, growth ** (0.5**refinement)
     protocol = scene.protocol
     model = make_model(scene, level, relaxed=False)
+    solid = isinstance(model, SolidSheet)
+    keep_factorization = solid if keep_factorization is None else keep_factorization
+    residual_first = solid if residual_first is None else residual_first
+    symmetric_part = solid if symmetric_part is None else symmetric_part
     eta = scene.material.eta_bar_s
     u = solve_steady(scene, level, include_fields=False, model=model).u.reshape(-1)[model.free]  # sequenced in 3D
     q = model.relaxed_log_stretch(model.full(u))
@@ -109,7 +119,7 @@ def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every:
     trail = [(t, u)]  # the last converged states (t, u): the predictor's points
     symmetric = options["symmetric"] and not model.viscous(False)  # q(F̄) breaks the symmetry
     stage_options = {**options, "symmetric": symmetric,  # one analysis for all stages
-                     "tangent": TangentSolver(symmetric, across_solves=keep_factorization)}
+                     "tangent": TangentSolver(symmetric, across_solves=keep_factorization, symmetric_part=symmetric_part), "residual_first": residual_first}
     while t < protocol.end_s - 1e-12 * protocol.end_s:
         dt = min(dt_eta * eta, protocol.end_s - t)
         points, iterations = list(trail), []

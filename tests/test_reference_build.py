@@ -82,11 +82,12 @@ def test_a_failed_solve_writes_nothing_and_the_rerun_solves_only_it_then_the_fil
     assert manifest["command"] == f"contractile reference build --scenes {SCENE}"
 
 
-def test_the_solves_of_a_3d_transient_scene_include_the_time_study_at_fine():
+def test_the_solves_of_a_3d_transient_scene_include_the_time_study_at_fine_and_the_mesh_study():
     solves = reference.solves_of("circle-fiber12")
     assert [(s.protocol, s.level, s.time_refinement) for s in solves] == [
         ("steady", "medium", 0), ("steady", "fine", 0), ("steady", "paper", 0),
-        ("transient", "fine", -1), ("transient", "fine", 0), ("transient", "fine", 1), ("transient", "paper", 0)]
+        ("transient", "fine", -1), ("transient", "fine", 0), ("transient", "fine", 1),
+        ("transient", "medium", 0), ("transient", "paper", 0)]
     assert len({s.record for s in solves}) == len(solves)
 
 
@@ -95,7 +96,20 @@ def test_the_build_starts_the_longest_solves_first():
     solves = sorted(reference.solves_of("circle-fiber12"), key=reference.longest_first)
     assert [(s.protocol, s.level, s.time_refinement) for s in solves] == [
         ("transient", "paper", 0), ("transient", "fine", 1), ("transient", "fine", 0), ("transient", "fine", -1),
-        ("steady", "paper", 0), ("steady", "fine", 0), ("steady", "medium", 0)]
+        ("transient", "medium", 0), ("steady", "paper", 0), ("steady", "fine", 0), ("steady", "medium", 0)]
+
+
+def test_the_3d_transient_mesh_study_is_richardsons_over_the_default_schedule():
+    """The mesh study of a 3D transient reference: each measure's three levels at the default schedule
+    and Richardson's estimate with the in-plane ratios (2, 3); a measure that is 0 somewhere gets none."""
+    runs = {"medium": {"instant_fraction": 0.9, "t63_s": 0.0}, "fine": {"instant_fraction": 0.89, "t63_s": 0.0},
+            "paper": {"instant_fraction": 0.889, "t63_s": 0.0}}
+    study = reference.transient_mesh_study(("medium", "fine", "paper"), runs)
+    assert study["refinement_ratios"] == [2.0, 3.0]
+    assert study["instant_fraction"] == {"values": [0.9, 0.89, 0.889],
+                                         **reference.richardson([0.9, 0.89, 0.889], (2.0, 3.0))}
+    assert study["instant_fraction"]["estimated_error"] > 0
+    assert study["t63_s"]["estimated_error"] is None and study["viscous_tau_s"]["estimated_error"] is None
 
 
 @pytest.mark.slow
