@@ -234,7 +234,7 @@ def _write(out_dir: Path, name: str, protocol: str, kind: str, level: str, data:
     return entry
 
 
-def _source_commit() -> str:
+def source_commit() -> str:
     """The git commit of the code that builds the data ('+dirty' if files other than
     the reference data itself had uncommitted changes)."""
     root = Path(__file__).resolve().parents[2]  # the source tree this code runs from (an editable install, a clone)
@@ -269,7 +269,7 @@ def build(names: list[str] | None, out_dir: Path, client, log=print) -> Path:
     manifest_path = out_dir / "manifest.json"
     records_dir = out_dir / RECORDS
     records_dir.mkdir(parents=True, exist_ok=True)
-    commit = _source_commit()
+    commit = source_commit()
     solves = [task for name in names for task in solves_of(name)]
     todo = sorted(tasks.pending(solves, lambda task: _record(records_dir, task, commit) is not None, log, "solves",
                                 "recorded by an earlier build (kept)"), key=longest_first)

@@ -14,7 +14,11 @@ difference of the results. `--variants` runs this code's levers, each alone or t
 solve_transient's tolerance), `keep` (the factorization kept across stages), `adaptive:TOL+keep`.
 Every run prints its time measures (quantities: t90, the viscous τ, the instantaneous fraction)
 and its normalized response's largest distance from the first run's. `--record NAME` writes the
-figures to docs/data/NAME.json (benchmarks/record.py).
+figures to docs/data/NAME.json (benchmarks/record.py). `--reference-records DIR` runs this code's
+default as the reference build's own solve (app/reference_build.solve) and keeps its record in DIR
+(reference/fullfield/.build), which `contractile reference build` of the same commit then takes;
+`--earlier baseline=FILE this=FILE` takes runs from earlier child runs' JSON instead of running
+them now (the data file says so).
 """
 
 from __future__ import annotations
@@ -53,6 +57,21 @@ def variant_options(variant: str) -> dict:
         elif part not in LEVERS:
             raise SystemExit(f"unknown variant part {part!r}: default, none, keep, residual, symmetric, adaptive:TOL")
     return options
+
+
+def measure_as_reference(scene_name: str, level: str, steps_halved: int, records_dir: str) -> dict:
+    """One protocol as the reference build solves it (app/reference_build.solve: run_scene, its files
+    in a temporary folder), in this process; its record is kept in records_dir, where a later
+    `contractile reference build` of this commit takes it instead of solving again."""
+    from contractile.app import reference_build
+
+    task = reference_build.Solve(scene_name, "transient", level, steps_halved)
+    reference_build.solve(task, records_dir, reference_build.source_commit())
+    record = json.loads(open(os.path.join(records_dir, task.record)).read())
+    data = record["data"]
+    return {"wall_s": record["wall_s"], "peak_MiB": peak_resident_MiB(), "time_steps": data["solver"]["time_steps"],
+            "newton_iterations": data["solver"]["newton_iterations"], **{key: data[key] for key in RESULTS},
+            "t_s": data["time"]["t_s"], "peak_m": data["time"]["peak_deflection_m"], "reference_record": task.record}
 
 
 def measure(scene_name: str, level: str, steps_halved: int, variant: str) -> dict:
@@ -97,8 +116,9 @@ def run_one(python: str, opts, variant: str = "default") -> dict:
     load = os.getloadavg()[0]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     env = {**os.environ, **threads_env(1)}
+    as_reference = ["--as-reference", opts.reference_records] if opts.reference_records and python == sys.executable else []
     proc = subprocess.run([python, __file__, "--one", "--scene", opts.scene, "--level", opts.level,
-                           "--steps-halved", str(opts.steps_halved), "--variant", variant],
+                           "--steps-halved", str(opts.steps_halved), "--variant", variant, *as_reference],
                           capture_output=True, text=True, env=env)
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if proc.returncode != 0:
@@ -115,24 +135,33 @@ def main(argv=None) -> None:
     parser.add_argument("--level", default="fine")
     parser.add_argument("--steps-halved", type=int, default=-1)
     parser.add_argument("--baseline", metavar="PYTHON", help="an interpreter whose contractile is an earlier checkout")
-    parser.add_argument("--baseline-runs", nargs="+", metavar="FILE",
-                        help="the baseline's runs measured earlier by this script's own child run (run_one's JSON, one a "
-                             "file), in place of running --baseline now: the data file says so")
+    parser.add_argument("--earlier", nargs="+", metavar="LABEL=FILE", default=[],
+                        help="runs measured earlier by this script's own child run (run_one's JSON, one a file), "
+                             "`baseline=FILE` or `this=FILE`, in place of running them now: the data file says so")
+    parser.add_argument("--reference-records", metavar="DIR",
+                        help="this code's default run as the reference build's own solve, its record kept in DIR "
+                             "(reference/fullfield/.build: the build then takes it)")
+    parser.add_argument("--as-reference", metavar="DIR", help=argparse.SUPPRESS)  # internal: the one run, as the build's
     parser.add_argument("--repeats", type=int, default=1)
     parser.add_argument("--record", metavar="NAME", help="write the figures to docs/data/NAME.json")
-    parser.add_argument("--variants", nargs="+", default=["default"], help="this code's levers (see above)")
+    parser.add_argument("--variants", nargs="*", help="this code's levers (see above; default: `default`, none "
+                                                      "with --earlier)")
     parser.add_argument("--variant", default="default", help=argparse.SUPPRESS)  # internal: the one run's
     parser.add_argument("--one", action="store_true", help=argparse.SUPPRESS)  # internal: one protocol, print JSON
     opts = parser.parse_args(argv)
     if opts.one:
-        print(json.dumps(measure(opts.scene, opts.level, opts.steps_halved, opts.variant)))
+        if opts.as_reference:
+            if opts.variant != "default":
+                raise SystemExit("--reference-records: the default variant only (the reference build's)")
+            print(json.dumps(measure_as_reference(opts.scene, opts.level, opts.steps_halved, opts.as_reference)))
+        else:
+            print(json.dumps(measure(opts.scene, opts.level, opts.steps_halved, opts.variant)))
         return
+    variants = opts.variants if opts.variants is not None else ([] if opts.earlier else ["default"])
     codes = {**({"baseline": (opts.baseline, "default")} if opts.baseline else {}),
-             **{("this" if v == "default" else f"this:{v}"): (sys.executable, v) for v in opts.variants}}
-    runs = {label: [] for label in codes}
-    earlier = [json.loads(open(path).read()) for path in opts.baseline_runs or []]
-    if earlier:
-        runs = {"baseline": earlier, **runs}
+             **{("this" if v == "default" else f"this:{v}"): (sys.executable, v) for v in variants}}
+    earlier = [(label, json.loads(open(path).read())) for label, path in (item.split("=", 1) for item in opts.earlier)]
+    runs = {label: [] for label in [label for label, _ in earlier] + list(codes)}
     print(f"{opts.scene} at {opts.level}, steps halved {opts.steps_halved} times, one thread")
     print(f"{'code':<30}{'wall s':>8}{'cpu s':>8}{'peak MiB':>10}{'steps':>7}{'rej':>5}{'Newton':>8}{'LU':>5}"
           f"{'t90 s':>12}{'τ s':>10}{'instant':>10}{'distance':>10}")
@@ -146,8 +175,9 @@ def main(argv=None) -> None:
               f"{m['t90_s'] or 0:>12.7f}{m['viscous_tau_s'] or 0:>10.6f}{m['instant_fraction'] or 0:>10.6f}"
               f"{r['distance_from_first']:>10.2e}", flush=True)
 
-    for r in earlier:
-        show("baseline (earlier)", r)
+    for label, r in earlier:
+        runs[label].append(r)
+        show(f"{label} (earlier)", r)
     for _ in range(opts.repeats):
         for label, (python, variant) in codes.items():
             r = run_one(python, opts, variant)
@@ -155,9 +185,9 @@ def main(argv=None) -> None:
             show(label, r)
     data = {"scene": opts.scene, "level": opts.level, "steps_halved": opts.steps_halved, "runs": runs}
     if earlier:
-        data["baseline_source"] = ("measured before this run by this script's child run (run_one) with the baseline's "
-                                   "interpreter, from " + ", ".join(opts.baseline_runs))
-    if opts.baseline or earlier:
+        data["earlier_runs"] = ("measured before this command by this script's own child run (run_one), one process "
+                                "each on one thread, not alternating: " + ", ".join(opts.earlier))
+    if "baseline" in runs and len(runs) > 1:
         median = {label: {key: statistics.median(r[key] for r in rs) for key in ("wall_s", "cpu_s", "peak_MiB")}
                   for label, rs in runs.items()}
         median["this"] = median[next(label for label in runs if label != "baseline")]
