@@ -326,7 +326,8 @@ def main(argv=None) -> None:
             reference = json.loads((reference_dir() / f"{scene}-transient.json").read_text())
             data = reference["data"]
             out[scene] = {"level": reference["level"], "wall_s": data["wall_s"],
-                          **{key: data[key] for key in ("t63_s", "t90_s", "instant_fraction", "time_study")}}
+                          **{key: data[key] for key in ("t63_s", "t90_s", "instant_fraction", "time_study", "mesh_study")
+                             if key in data}}
             print(scene, {key: out[scene][key] for key in ("t63_s", "t90_s", "instant_fraction")})
         _record(opts, out)
         return

@@ -75,6 +75,21 @@ def test_tangent_is_the_exact_derivative_of_the_residual(scene_name, relaxed, h)
     assert np.abs(K @ v - fd).max() < 1e-6 * np.abs(fd).max()
 
 
+@pytest.mark.consistency
+def test_the_residual_alone_is_the_residual_of_the_evaluation_with_its_tangent():
+    """need_tangent=False (the residual-only point kernel, fullfield/element.py) gives the residual and
+    the viscous update of the full evaluation, on a viscous stage (h > 0) away from equilibrium."""
+    scene = load_scene("circle-fiber12")
+    model = SolidSheet(scene, sheet_mesh(scene, "coarse"), relaxed=False)
+    rng = np.random.default_rng(3)
+    u = 1e-4 * rng.standard_normal(model.n_free)
+    q_n = 0.01 * rng.standard_normal((model.n_el, model.n_qp))
+    R, K, q = model.evaluate(u, q_n, 0.3, 100.0, 1.0)
+    R_alone, none, q_alone = model.evaluate(u, q_n, 0.3, 100.0, 1.0, need_tangent=False)
+    assert none is None and K is not None
+    assert np.abs(R_alone - R).max() <= 1e-14 * np.abs(R).max() and np.array_equal(q_alone, q)
+
+
 @pytest.mark.parametrize("corrected", [False, True], ids=["plain", "second-order-correction"])
 def test_newton_converges_quadratically(passive, corrected):
     """From a nearby state (the converged 90 Pa state) the residual at 100 Pa falls quadratically,

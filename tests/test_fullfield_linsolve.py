@@ -146,3 +146,29 @@ def test_a_tangent_kept_across_solves_preconditions_the_next_solves_first_correc
     assert first_forcing([1.0], 1e-9) == 1e-6  # what reaches the target, never below 1e-6
     assert first_forcing([1e-9], 1e-9) == 0.1
     assert linsolve.TangentSolver(False, across_solves=True).across_solves
+
+
+def test_a_nonsymmetric_tangent_preconditioned_by_its_symmetric_parts_ldlt_is_solved_to_the_asked_residual():
+    """symmetric_part (the 3D time protocol's stages): the LDLᵀ of (K + Kᵀ)/2 preconditions GMRES on
+    K, to the asked relative residual, or to KRYLOV_EXACT where a direct solve was asked (rtol None);
+    a K far from symmetric falls back to its own LU (one more factorization)."""
+    if linsolve.available_solver() != "pardiso":
+        assert not linsolve.TangentSolver(False, symmetric_part=True).symmetric_part  # PARDISO only
+        return
+    rng = np.random.default_rng(4)
+    n = 400
+    S = sp.random(n, n, density=0.02, random_state=5)
+    spd = (S @ S.T + 4 * sp.eye(n)).tocsr()
+    skew = sp.random(n, n, density=0.02, random_state=6)
+    near = (spd + 0.05 * (skew - skew.T)).tocsr()  # a small antisymmetric part: the viscous coupling's
+    b = rng.standard_normal(n)
+    tangent = linsolve.TangentSolver(False, symmetric_part=True)
+    assert tangent.factorization.kind == "symmetric"
+    x = tangent.solve(near, b)
+    assert tangent.factorizations == 1 and tangent.krylov_iterations[-1] > 0
+    assert np.linalg.norm(near @ x - b) <= 2 * linsolve.KRYLOV_EXACT * np.linalg.norm(b)
+    x = tangent.solve(near, b, 1e-6)  # the kept LDLᵀ serves the next solve
+    assert tangent.factorizations == 1 and np.linalg.norm(near @ x - b) <= 2e-6 * np.linalg.norm(b)
+    far = (spd + 30 * (skew - skew.T)).tocsr()
+    x = linsolve.TangentSolver(False, symmetric_part=True).solve(far, b)
+    assert np.allclose(far @ x, b, atol=1e-8 * np.abs(b).max())

@@ -61,6 +61,20 @@ def test_matrix_step_reports_its_viscous_time_constant(matrix_step):
     assert m["viscous_tau_s"] > m["t90_s"] > 0  # 87 % instantaneous: t90 falls early in the viscous change
 
 
+@pytest.mark.consistency
+def test_the_3d_protocols_levers_change_its_cost_not_its_answer(matrix_step):
+    """The factorization kept across stages, the converged iterate's residual alone and the symmetric
+    part's LDLᵀ as preconditioner (solve_transient's defaults in 3D) against the protocol with every
+    lever off: the same steps, the same curve to the Newton tolerance, fewer factorizations."""
+    plain = solve_transient(load_scene("circle-matrix10", ["protocol.steady=false"]), "coarse", keep_factorization=False,
+                            residual_first=False, symmetric_part=False)
+    assert plain.time_steps == matrix_step.time_steps and plain.t_s == matrix_step.t_s
+    assert np.abs(np.array(plain.peak_m) - matrix_step.peak_m).max() < 1e-8 * max(np.abs(plain.peak_m))
+    for key in ("t90_s", "instant_fraction", "viscous_tau_s"):
+        assert matrix_step.metrics[key] == pytest.approx(plain.metrics[key], rel=1e-7)
+    assert matrix_step.factorizations < plain.factorizations / 4
+
+
 @pytest.mark.slow
 def test_time_protocol_converges_in_the_step_size(matrix_step):
     """Second order: with every step halved t90 moves by less than 0.1 % (backward Euler's
