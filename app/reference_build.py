@@ -237,7 +237,7 @@ def _write(out_dir: Path, name: str, protocol: str, kind: str, level: str, data:
 def source_commit() -> str:
     """The git commit of the code that builds the data ('+dirty' if files other than
     the reference data itself had uncommitted changes)."""
-    root = Path(__file__).resolve().parents[2]  # the source tree this code runs from (an editable install, a clone)
+    root = Path(__file__).resolve().parents[1]  # the source tree this code runs from (app/ in an editable install, a clone)
     try:
         head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True, check=True)
         dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)reference"],
