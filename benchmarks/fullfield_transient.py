@@ -18,7 +18,9 @@ figures to docs/data/NAME.json (benchmarks/record.py). `--reference-records DIR`
 default as the reference build's own solve (app/reference_build.solve) and keeps its record in DIR
 (reference/fullfield/.build), which `contractile reference build` of the same commit then takes;
 `--earlier baseline=FILE this=FILE` takes runs from earlier child runs' JSON instead of running
-them now (the data file says so).
+them now (the data file says so). `--committed COMMIT` sets this code's run beside the committed
+paper reference of COMMIT: each measure's difference against its time study's estimate;
+`--unfinished PID` records a baseline child still running (its CPU and wall seconds so far).
 """
 
 from __future__ import annotations
@@ -34,6 +36,9 @@ import time
 
 from fullfield import peak_resident_MiB, threads_env  # benchmarks/fullfield.py
 
+# A measure whose time study's estimate is 0 (the instantaneous fraction: no step enters it) is the same
+# answer to within the solves' own accuracy (Newton's 1e-9 of the load), taken as this relative difference
+SOLVE_FLOOR = 1e-8
 RESULTS = ("t90_s", "t63_s", "instant_fraction", "final_relaxed_peak_deflection_m")
 MEASURES = ("viscous_tau_s",)  # this code's only (the baseline's predates them)
 
@@ -111,6 +116,43 @@ def curve_measures(r: dict) -> dict:
     return {key: out[key] for key in ("t63_s", "t90_s", "viscous_tau_s", "instant_fraction")}
 
 
+def against_committed(scene: str, commit: str, this: dict) -> dict:
+    """This run's time measures against the committed reference of `commit` (its paper protocol at the
+    default schedule: the raw values before the time study's correction, τ from its stored curve), each
+    with the time-step study's estimate (the committed file's, or the working tree's rebuilt file's
+    where the committed one predates the measure), and the committed build's own wall time."""
+    from contractile.reference import reference_dir
+
+    committed = json.loads(subprocess.run(["git", "show", f"{commit}:reference/fullfield/{scene}-transient.json"],
+                                          capture_output=True, text=True, check=True, cwd=os.path.dirname(__file__)).stdout)
+    data = committed["data"]
+    old = curve_measures({"t_s": data["time"]["t_s"], "peak_m": data["time"]["peak_deflection_m"],
+                          "final_relaxed_peak_deflection_m": data["final_relaxed_peak_deflection_m"]})
+    rebuilt = json.loads((reference_dir() / f"{scene}-transient.json").read_text())["data"]["time_study"]
+    out = {"commit": commit, "wall_s": data["wall_s"], "time_steps": data["solver"]["time_steps"],
+           "newton_iterations": data["solver"]["newton_iterations"]}
+    for key in ("instant_fraction", "viscous_tau_s", "t90_s"):
+        study = data["time_study"].get(key) or rebuilt.get(key) or {}
+        estimate = study.get("estimated_error")
+        a, b = this["measures"][key], old[key]
+        difference = None if not b else abs(a / b - 1)
+        out[key] = {"committed": b, "this": a, "relative_difference": difference, "time_study_estimate": estimate,
+                    "estimate_from": "committed" if key in data["time_study"] else "rebuilt",
+                    "within": None if difference is None or estimate is None else difference <= max(estimate, SOLVE_FLOOR)}
+    return out
+
+
+def unfinished(pid: int) -> dict:
+    """A run still under way (a baseline child that has not finished): its CPU seconds so far (user +
+    system, /proc/PID/stat) and wall seconds since it started, each a lower bound of the whole run's."""
+    fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+    tick = os.sysconf("SC_CLK_TCK")
+    uptime = float(open("/proc/uptime").read().split()[0])
+    return {"pid": pid, "command": open(f"/proc/{pid}/cmdline").read().replace("\0", " ").strip(),
+            "cpu_s_so_far": (int(fields[11]) + int(fields[12])) / tick, "wall_s_so_far": uptime - int(fields[19]) / tick,
+            "finished": False}
+
+
 def run_one(python: str, opts, variant: str = "default") -> dict:
     """One protocol in a child process, with the child's CPU seconds (user + system)."""
     load = os.getloadavg()[0]
@@ -142,6 +184,10 @@ def main(argv=None) -> None:
                         help="this code's default run as the reference build's own solve, its record kept in DIR "
                              "(reference/fullfield/.build: the build then takes it)")
     parser.add_argument("--as-reference", metavar="DIR", help=argparse.SUPPRESS)  # internal: the one run, as the build's
+    parser.add_argument("--committed", metavar="COMMIT", help="compare this code's run with the committed paper "
+                                                           "reference of COMMIT (its measures, its build's wall time)")
+    parser.add_argument("--unfinished", type=int, metavar="PID", help="a baseline run still under way (its child "
+                                                                     "process): its CPU and wall seconds so far")
     parser.add_argument("--repeats", type=int, default=1)
     parser.add_argument("--record", metavar="NAME", help="write the figures to docs/data/NAME.json")
     parser.add_argument("--variants", nargs="*", help="this code's levers (see above; default: `default`, none "
@@ -187,6 +233,12 @@ def main(argv=None) -> None:
     if earlier:
         data["earlier_runs"] = ("measured before this command by this script's own child run (run_one), one process "
                                 "each on one thread, not alternating: " + ", ".join(opts.earlier))
+    if opts.unfinished:
+        data["baseline_unfinished"] = unfinished(opts.unfinished)
+        print("baseline still running:", data["baseline_unfinished"])
+    if opts.committed:
+        data["against_committed"] = against_committed(opts.scene, opts.committed, runs["this"][0])
+        print(json.dumps(data["against_committed"], indent=1))
     if "baseline" in runs and len(runs) > 1:
         median = {label: {key: statistics.median(r[key] for r in rs) for key in ("wall_s", "cpu_s", "peak_MiB")}
                   for label, rs in runs.items()}
