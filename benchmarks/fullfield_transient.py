@@ -20,7 +20,8 @@ default as the reference build's own solve (app/reference_build.solve) and keeps
 `--earlier baseline=FILE this=FILE` takes runs from earlier child runs' JSON instead of running
 them now (the data file says so). `--committed COMMIT` sets this code's run beside the committed
 paper reference of COMMIT: each measure's difference against its time study's estimate;
-`--unfinished PID` records a baseline child still running (its CPU and wall seconds so far).
+`--snapshot PID` prints a child run's CPU and wall seconds so far, `--unfinished FILE` records such a
+snapshot of a baseline stopped before it finished (each a lower bound of its whole run).
 """
 
 from __future__ import annotations
@@ -186,8 +187,10 @@ def main(argv=None) -> None:
     parser.add_argument("--as-reference", metavar="DIR", help=argparse.SUPPRESS)  # internal: the one run, as the build's
     parser.add_argument("--committed", metavar="COMMIT", help="compare this code's run with the committed paper "
                                                            "reference of COMMIT (its measures, its build's wall time)")
-    parser.add_argument("--unfinished", type=int, metavar="PID", help="a baseline run still under way (its child "
-                                                                     "process): its CPU and wall seconds so far")
+    parser.add_argument("--snapshot", type=int, metavar="PID", help="print a run under way's CPU and wall seconds so far "
+                                                                   "(its child process PID) as JSON, and exit")
+    parser.add_argument("--unfinished", metavar="FILE", help="a baseline run stopped unfinished: its --snapshot, "
+                                                            "taken before it was stopped")
     parser.add_argument("--repeats", type=int, default=1)
     parser.add_argument("--record", metavar="NAME", help="write the figures to docs/data/NAME.json")
     parser.add_argument("--variants", nargs="*", help="this code's levers (see above; default: `default`, none "
@@ -195,6 +198,9 @@ def main(argv=None) -> None:
     parser.add_argument("--variant", default="default", help=argparse.SUPPRESS)  # internal: the one run's
     parser.add_argument("--one", action="store_true", help=argparse.SUPPRESS)  # internal: one protocol, print JSON
     opts = parser.parse_args(argv)
+    if opts.snapshot:
+        print(json.dumps(unfinished(opts.snapshot)))
+        return
     if opts.one:
         if opts.as_reference:
             if opts.variant != "default":
@@ -234,7 +240,7 @@ def main(argv=None) -> None:
         data["earlier_runs"] = ("measured before this command by this script's own child run (run_one), one process "
                                 "each on one thread, not alternating: " + ", ".join(opts.earlier))
     if opts.unfinished:
-        data["baseline_unfinished"] = unfinished(opts.unfinished)
+        data["baseline_unfinished"] = json.loads(open(opts.unfinished).read())
         print("baseline still running:", data["baseline_unfinished"])
     if opts.committed:
         data["against_committed"] = against_committed(opts.scene, opts.committed, runs["this"][0])
