@@ -187,8 +187,9 @@ def main(argv=None) -> None:
     parser.add_argument("--as-reference", metavar="DIR", help=argparse.SUPPRESS)  # internal: the one run, as the build's
     parser.add_argument("--committed", metavar="COMMIT", help="compare this code's run with the committed paper "
                                                            "reference of COMMIT (its measures, its build's wall time)")
-    parser.add_argument("--snapshot", type=int, metavar="PID", help="print a run under way's CPU and wall seconds so far "
-                                                                   "(its child process PID) as JSON, and exit")
+    parser.add_argument("--snapshot", type=int, nargs="+", metavar="PID",
+                        help="runs under way (their child processes): their CPU and wall seconds so far, printed (and "
+                             "with --record written, beside --unfinished's), and exit")
     parser.add_argument("--unfinished", metavar="FILE", help="a baseline run stopped unfinished: its --snapshot, "
                                                             "taken before it was stopped")
     parser.add_argument("--repeats", type=int, default=1)
@@ -199,7 +200,14 @@ def main(argv=None) -> None:
     parser.add_argument("--one", action="store_true", help=argparse.SUPPRESS)  # internal: one protocol, print JSON
     opts = parser.parse_args(argv)
     if opts.snapshot:
-        print(json.dumps(unfinished(opts.snapshot)))
+        data = {"under_way": [unfinished(pid) for pid in opts.snapshot]}
+        if opts.unfinished:
+            data["baseline_unfinished"] = json.loads(open(opts.unfinished).read())
+        print(json.dumps(data, indent=1))
+        if opts.record:
+            from record import write_record
+
+            write_record(opts.record, data)
         return
     if opts.one:
         if opts.as_reference:
