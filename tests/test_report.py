@@ -135,3 +135,21 @@ def test_the_sheet_lines_miss_where_the_sheet_is_off(tmp_path, capsys, monkeypat
     assert "[steady] peak 2.9112 mm +3.00 %" in err and "centerline's largest deviation over the peak 0.0300" in err
     lines = json.loads((tmp_path / "report.json").read_text())["lines"]
     assert next(x for x in lines if x["quantity"] == "peak_position_x")["meets"] is True
+
+
+def test_a_time_measures_reference_uncertainty_shows_its_mesh_study_beside_its_time_step_study():
+    """A 3D transient reference's mesh study (reference_build.transient_mesh_study) is read beside its
+    time-step study's estimate, and the report's line prints both; a reference without one prints the
+    time-step study's alone."""
+    from contractile.app import report
+
+    data = {"time_study": {"t90_s": {"estimated_error": 1.3e-5}, "instant_fraction": {"estimated_error": 0.0}},
+            "mesh_study": {"t90_s": {"estimated_error": 8e-3}, "viscous_tau_s": {"estimated_error": 2e-4}}}
+    time_steps, mesh = report.time_uncertainties(data)
+    assert time_steps == {"t90_s": 1.3e-5, "instant_fraction": 0.0, "viscous_tau_s": None}
+    assert mesh == {"t90_s": 8e-3, "instant_fraction": None, "viscous_tau_s": 2e-4}
+    line = report._line("reduced (shell, N = 40)", "IDAS", "t90_s", 0.057, 0.01, 0.0569, time_steps["t90_s"], None,
+                        mesh_uncertainty=mesh["t90_s"])
+    assert "reference ±0.0013 % (time steps), 0.8 % (mesh)" in report.describe(line)
+    alone = report._line("reduced (shell, N = 40)", "IDAS", "t90_s", 0.057, 0.01, 0.0569, 1.3e-5, None)
+    assert "reference ±0.0013 %)" in report.describe(alone)
