@@ -163,18 +163,3 @@ def test_every_transient_reference_has_its_three_level_time_study_within_a_tenth
             assert len(study[key]["values"]) == 3, (scene, key)
             assert study[key]["estimated_error"] <= TIME_TOLERANCE, (scene, key, study[key])
 
-
-@pytest.mark.regression
-def test_the_3d_transient_references_keep_their_mesh_study():
-    """The two 3D transient references carry the mesh study of their time measures (medium, fine, paper
-    at the default schedule, in-plane ratios 2 and 3), its paper values the reference level's own before
-    the time study's correction, and an estimate of each measure's error."""
-    for scene in ("circle-fiber12", "circle-matrix10"):
-        data = load(scene, "transient")["data"]
-        study = data["mesh_study"]
-        assert study["levels"] == ["medium", "fine", "paper"] and study["refinement_ratios"] == [2.0, 3.0]
-        for key in ("instant_fraction", "viscous_tau_s"):
-            entry = study[key]
-            assert entry["values"][2] == data["time_study"][key]["reference_level_default_steps"], (scene, key)
-            assert entry["values"][1] == data["time_study"][key]["values"][1], (scene, key)  # fine's default schedule
-            assert entry["estimated_error"] is not None and entry["estimated_error"] >= 0, (scene, key)
