@@ -162,4 +162,3 @@ def test_every_transient_reference_has_its_three_level_time_study_within_a_tenth
         for key in ("t90_s", "t63_s", "instant_fraction"):
             assert len(study[key]["values"]) == 3, (scene, key)
             assert study[key]["estimated_error"] <= TIME_TOLERANCE, (scene, key, study[key])
-
