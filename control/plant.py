@@ -27,6 +27,16 @@ class Measurement:
     pullin_margin: float
 
 
+def close_fmu(fmu, opened) -> None:
+    """Terminate and free an FMU plant's instance and remove its unpacked folder; after a failed doStep
+    the FMU refuses terminate, which must not hide that failure."""
+    try:
+        fmu.terminate()
+    except Exception:  # fmpy raises on the error status of a failed instance
+        pass
+    opened.close()
+
+
 class FMUPlant:
     """An FMU (FMI 2, Co-Simulation) at the scene's relaxed passive state, stepped every h [s]."""
 
@@ -57,12 +67,7 @@ class FMUPlant:
         return self.read()
 
     def close(self):
-        """Free the instance; after a failed doStep the FMU refuses terminate, which must not hide that failure."""
-        try:
-            self.fmu.terminate()
-        except Exception:  # fmpy raises on the error status of a failed instance
-            pass
-        self._opened.close()
+        close_fmu(self.fmu, self._opened)
 
     def __enter__(self) -> FMUPlant:
         return self

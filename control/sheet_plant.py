@@ -23,6 +23,7 @@ import scipy.linalg
 from scipy.sparse.linalg import splu
 
 from contractile.control.model import MV
+from contractile.control.plant import close_fmu
 from contractile.fmu.host import open_fmu
 from contractile.reduced.sheet import LAYERS, NODE_DOFS, SheetProblem, SheetRung
 from contractile.reduced.sheet_codegen import element_zones, sheet_input_names
@@ -185,8 +186,4 @@ class SheetFMUPlant:
         return self.read()
 
     def close(self):
-        try:
-            self.fmu.terminate()
-        except Exception:  # fmpy raises on the error status of a failed instance
-            pass
-        self._opened.close()
+        close_fmu(self.fmu, self._opened)

@@ -111,6 +111,22 @@ class CompiledRuntime:
         values = np.ascontiguousarray(values, dtype=float)
         return (ctypes.c_double * len(values))(*values)
 
+    def _step_from_passive(self, scene, u, samples: int, outputs: int, peak: int, w_before: float,
+                           w_final: float) -> dict:
+        """From the relaxed passive state the core holds: the inputs u stepped on (cx_equilibrate), then
+        the outputs (`outputs` per row, the peak at `peak`) sampled on quantities.response_times; the
+        record of docs/theory.md §6 and its step-response measures against w_final."""
+        protocol = scene.protocol
+        self._call("cx_equilibrate", self._array(u))
+        times = quantities.response_times(protocol.activation_on_s, protocol.end_s, scene.material.eta_bar_s, samples)
+        y = np.empty((len(times), outputs))
+        self._call("cx_sample", ctypes.c_int(len(times)), times.ctypes.data_as(ctypes.POINTER(ctypes.c_double)),
+                   y.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
+        peaks = y[:, peak]
+        metrics = quantities.step_response(times, peaks, protocol.activation_on_s, w_before, w_final)
+        return {"t_s": [0.0, protocol.activation_on_s, *times], "peak_m": [w_before, w_before, *peaks],
+                "metrics": {**metrics, "final_relaxed_peak_deflection_m": w_final}}
+
 
 class NativeModel(CompiledRuntime):
     """A rung (reduced.ladder) of an axisymmetric scene's structure, compiled."""
@@ -272,12 +288,5 @@ class NativeModel(CompiledRuntime):
         w_final = self.steady(scene)["peak_deflection_m"]
         self._initialize(theta, [u[0], 0.0, 0.0], protocol.activation_on_s)
         w_before = self.outputs()["peak_deflection_m"]
-        self._call("cx_equilibrate", self._array(u))
-        times = quantities.response_times(protocol.activation_on_s, protocol.end_s, scene.material.eta_bar_s, samples)
-        y = np.empty((len(times), len(OUTPUT_KEYS)))
-        self._call("cx_sample", ctypes.c_int(len(times)), times.ctypes.data_as(ctypes.POINTER(ctypes.c_double)),
-                   y.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
-        peaks = y[:, OUTPUT_NAMES.index("peak_deflection")]
-        metrics = quantities.step_response(times, peaks, protocol.activation_on_s, w_before, w_final)
-        return {"t_s": [0.0, protocol.activation_on_s, *times], "peak_m": [w_before, w_before, *peaks],
-                "metrics": {**metrics, "final_relaxed_peak_deflection_m": w_final}}
+        return self._step_from_passive(scene, u, samples, len(OUTPUT_KEYS), OUTPUT_NAMES.index("peak_deflection"),
+                                       w_before, w_final)

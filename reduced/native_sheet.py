@@ -27,7 +27,6 @@ from pathlib import Path
 
 import numpy as np
 
-from contractile import quantities
 from contractile.kernels import keyed_library
 from contractile.reduced.codegen import RUNTIME
 from contractile.reduced.native import CompiledRuntime, code_version
@@ -140,15 +139,8 @@ class NativeSheet(CompiledRuntime):
         self._call("cx_initialize", self._array(sheet_theta_of(scene)), self._array(passive),
                    ctypes.c_double(protocol.activation_on_s), ctypes.c_double(1e-6))
         w_before = self.outputs()["peak_deflection"]
-        self._call("cx_equilibrate", self._array(u))
-        times = quantities.response_times(protocol.activation_on_s, protocol.end_s, scene.material.eta_bar_s, samples)
-        y = np.empty((len(times), len(SHEET_OUTPUT_NAMES)))
-        self._call("cx_sample", ctypes.c_int(len(times)), times.ctypes.data_as(ctypes.POINTER(ctypes.c_double)),
-                   y.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
-        peaks = y[:, SHEET_OUTPUT_NAMES.index("peak_deflection")]
-        metrics = quantities.step_response(times, peaks, protocol.activation_on_s, w_before, w_final)
-        return {"t_s": [0.0, protocol.activation_on_s, *times], "peak_m": [w_before, w_before, *peaks],
-                "metrics": {**metrics, "final_relaxed_peak_deflection_m": w_final}}
+        return self._step_from_passive(scene, u, samples, len(SHEET_OUTPUT_NAMES),
+                                       SHEET_OUTPUT_NAMES.index("peak_deflection"), w_before, w_final)
 
     def follow(self, times, inputs) -> tuple[np.ndarray, np.ndarray]:
         """A host's loop from the state there is (cx_follow): inputs row k applied at times[k] and held
