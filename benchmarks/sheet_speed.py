@@ -1,17 +1,19 @@
 """The sheet rung's steady solve, compiled and on its Python path, against the 3D solid at `paper`, side by side in one run.
 
-    python benchmarks/sheet_speed.py [--scene circle-zones-a] [--resolutions 20 40] [--repeats 5]
+    python benchmarks/sheet_speed.py [--scenes circle-zones-a rect-a] [--resolutions 20 40] [--repeats 5]
 
-The rows are what `contractile run SCENE` and the sweeps run: the compiled sheet (reduced/native_sheet.py,
-NativeSheet.steady, its library built or loaded before the timing) at each of `--resolutions` (disc rings or
-rectangle cells; the coarsest within 1 % of the 3D peak, docs/data/sheet.json, and the rung's default),
-`--model reduced` on its Python path (reduced/sheet_run.py at its default resolution, its element kernels
-compiled before the timing) and `--model fullfield --mesh paper` (its mesh sequence and load path
-included). Each runs in its own fresh process, so its peak resident memory (VmHWM) is its own; the sheet's
-wall time is the median and the max of `--repeats` solves, the 3D solid's one solve (about 2 min and 2 GB).
-Printed side by side with their peaks against the committed 3D reference and the ratio of the 3D solid's
-wall time to each sheet row's. Issue 31's speed goal: a steady solve in <= 0.1 s compiled at the resolution
-that meets 1 %, >= 300x the 3D solid. Writes docs/data/sheet_speed.json (benchmarks/record.py).
+For each scene, the rows are what `contractile run SCENE` and the sweeps run: the compiled sheet
+(reduced/native_sheet.py, NativeSheet.steady, its library built or loaded before the timing) at each of
+`--resolutions` (disc rings or rectangle cells; default: the coarsest within 1 % of the 3D peak,
+docs/data/sheet.json, and the rung's default: 20 and 40 rings, 24 cells), `--model reduced` on its Python
+path (reduced/sheet_run.py at its default resolution, its element kernels compiled before the timing) and
+`--model fullfield --mesh paper` (its mesh sequence and load path included). Each runs in its own fresh
+process, so its peak resident memory (VmHWM) is its own; the sheet's wall time is the median and the max
+of `--repeats` solves, the 3D solid's one solve (about 2 min and 2 GB on the disc, longer on the
+rectangle). Printed side by side with their peaks against the committed 3D reference and the ratio of
+the 3D solid's wall time to each sheet row's. Issue 31's speed goal: a steady solve in <= 0.1 s compiled
+at the resolution that meets 1 %, >= 300x the 3D solid. Writes docs/data/sheet_speed.json
+(benchmarks/record.py).
 """
 
 from __future__ import annotations
@@ -88,39 +90,43 @@ def fresh(job, *args) -> dict:
         return pool.submit(job, *args).result()
 
 
-def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scene", default="circle-zones-a")
-    parser.add_argument("--resolutions", type=int, nargs="+", default=None,
-                        help="the compiled rows' resolutions (default: 20 rings and 40 on a disc, 24 cells on a rectangle)")
-    parser.add_argument("--repeats", type=int, default=5)
-    opts = parser.parse_args(argv)
-    reference = json.loads((reference_dir() / f"{opts.scene}.json").read_text())["data"]
-    shape = load_scene(opts.scene).geometry.shape
-    resolutions = opts.resolutions or ([20, DEFAULT_RESOLUTION[shape]] if shape == "circle" else [DEFAULT_RESOLUTION[shape]])
-    load_before = os.getloadavg()[0]
-    rows = {f"compiled_{n}": fresh(compiled, opts.scene, n, opts.repeats) for n in resolutions}
-    rows |= {"sheet": fresh(sheet, opts.scene, opts.repeats), "solid": fresh(solid, opts.scene)}
-    load_after = os.getloadavg()[0]
-    print(f"{opts.scene}: {'model':<44}{'wall [s]':>10}{'max [s]':>9}{'cpu [s]':>10}{'memory [MB]':>13}{'size':>9}"
+def scene_rows(name: str, resolutions, repeats: int) -> dict:
+    """One scene's rows, side by side: the compiled sheet at each resolution, its Python path, the 3D solid."""
+    reference = json.loads((reference_dir() / f"{name}.json").read_text())["data"]
+    shape = load_scene(name).geometry.shape
+    resolutions = resolutions or ([20, DEFAULT_RESOLUTION[shape]] if shape == "circle" else [DEFAULT_RESOLUTION[shape]])
+    rows = {f"compiled_{n}": fresh(compiled, name, n, repeats) for n in resolutions}
+    rows |= {"sheet": fresh(sheet, name, repeats), "solid": fresh(solid, name)}
+    print(f"{name}: {'model':<44}{'wall [s]':>10}{'max [s]':>9}{'cpu [s]':>10}{'memory [MB]':>13}{'size':>9}"
           f"{'peak err':>10}{'3D / it':>9}")
     for row in rows.values():
         row["peak_error"] = row["peak_deflection_m"] / reference["peak_deflection_m"] - 1
         row["solid_over_this_wall"] = rows["solid"]["wall_s"] / row["wall_s"]
-        print(f"{'':<{len(opts.scene) + 2}}{row['model']:<44}{row['wall_s']:>10.3f}{row.get('wall_max_s', row['wall_s']):>9.3f}"
+        print(f"{'':<{len(name) + 2}}{row['model']:<44}{row['wall_s']:>10.3f}{row.get('wall_max_s', row['wall_s']):>9.3f}"
               f"{row['cpu_s']:>10.3f}{row['memory_MB'] or 0:>13.0f}{row['size']:>9}{100 * row['peak_error']:>+9.3f}%"
               f"{row['solid_over_this_wall']:>8.0f}x")
     first = rows[f"compiled_{resolutions[0]}"]
-    print(f"3D paper / compiled sheet at {resolutions[0]} (median): {first['solid_over_this_wall']:.0f}x in wall time "
-          f"(goal >= 300x, and <= 0.1 s: {first['wall_s']:.3f} s, max {first['wall_max_s']:.3f} s); "
-          f"load {load_before:.2f} before, {load_after:.2f} after")
+    print(f"{name}: 3D paper / compiled sheet at {resolutions[0]} (median): {first['solid_over_this_wall']:.0f}x in wall "
+          f"time (goal >= 300x, and <= 0.1 s: {first['wall_s']:.3f} s, max {first['wall_max_s']:.3f} s)", flush=True)
+    return {"rows": rows, "speedup_wall": first["solid_over_this_wall"],
+            "speedup_wall_python": rows["sheet"]["solid_over_this_wall"], "compiled_resolution": resolutions[0],
+            "reference_wall_s": reference["wall_s"]}
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenes", nargs="+", default=["circle-zones-a", "rect-a"])
+    parser.add_argument("--resolutions", type=int, nargs="+", default=None,
+                        help="the compiled rows' resolutions (default: 20 rings and 40 on a disc, 24 cells on a rectangle)")
+    parser.add_argument("--repeats", type=int, default=5)
+    opts = parser.parse_args(argv)
+    load_before = os.getloadavg()[0]
+    scenes = {name: scene_rows(name, opts.resolutions, opts.repeats) for name in opts.scenes}
+    load_after = os.getloadavg()[0]
+    print(f"load {load_before:.2f} before, {load_after:.2f} after")
     from record import write_record
 
-    path = write_record("sheet_speed", {"scene": opts.scene, "repeats": opts.repeats, "rows": rows,
-                                        "speedup_wall": first["solid_over_this_wall"],
-                                        "speedup_wall_python": rows["sheet"]["solid_over_this_wall"],
-                                        "compiled_resolution": resolutions[0], "goal_s": 0.1, "goal_ratio": 300,
-                                        "reference_wall_s": reference["wall_s"],
+    path = write_record("sheet_speed", {"scenes": scenes, "repeats": opts.repeats, "goal_s": 0.1, "goal_ratio": 300,
                                         "load_average_before": load_before, "load_average_after": load_after})
     print("wrote", path)
 

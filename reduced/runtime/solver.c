@@ -680,40 +680,43 @@ static int verified_load_path(cx_core* s, const double* theta, const double* u_s
  * (the equilibrium without loads), the pressure grown as p tau^3 (the membrane's deflection grows as
  * p^(1/3): nearly linear in tau), then the fields as sqrt(tau) E (their stresses grow as E^2: linear
  * in tau). Each step starts from the Lagrange extrapolation through the last (up to three) states
- * and a Jacobian of its own there, and is solved to PATH_TOLERANCE by simplified Newton; its first
- * correction, the predictor's error, which grows as the step to the power of the points used, sets
- * the next step to aim at PATH_AIM (at most PATH_GROWTH times longer); a first correction past
- * PATH_REJECT or a Newton that fails shortens the step. The end is solved to newton's tolerance and
+ * and is solved to PATH_TOLERANCE by simplified Newton with the last step's factorization, refreshed at
+ * an iterate whose correction is more than PATH_SLOW of the last (modified Newton with a guard on its
+ * contraction: a residual and a solve cost a tenth of a Jacobian and its LU); its first correction, the
+ * predictor's error, which grows as the step to the power of the points used, sets the next step to
+ * aim at PATH_AIM (at most PATH_GROWTH times longer); a first correction past PATH_REJECT or a Newton
+ * that fails shortens the step, and the retry takes a Jacobian of its own predictor. The end is solved to newton's tolerance and
  * verified stable, its margin computed. A path that stalls (a step below PATH_SMALLEST_STEP) or ends
  * unstable gives way to verified_load_path, which verifies every state and locates the limit point
  * as the 1D rungs do. The intermediate states only guide the path (docs/reduced.md). */
-#define PATH_TOLERANCE 1e-5
+#define PATH_TOLERANCE 1e-3
 #define PATH_FIRST_PRESSURE 0.05
 #define PATH_FIRST_FIELD 0.25
-#define PATH_AIM 0.06
+#define PATH_AIM 0.03
 #define PATH_REJECT 0.15
 #define PATH_GROWTH 3.0
 #define PATH_SMALLEST_STEP 1e-3
+#define PATH_SLOW 0.8
 
 static void path_inputs(int fields, double tau, const double* u_end, double* u) {
     for (int i = 0; i < CX_NU; ++i) u[i] = fields ? u_end[i] * sqrt(tau) : 0.0;
     u[CX_IN_PRESSURE] = u_end[CX_IN_PRESSURE] * (fields ? 1.0 : tau * tau * tau);
 }
 
-/* Simplified Newton to PATH_TOLERANCE from a Jacobian at w, refreshed at the iterate when a correction
- * is more than half the last; -1 when it grows even so, after MAX_NEWTON corrections, or when the first
- * correction (in *first) is past PATH_REJECT. */
+/* Simplified Newton to PATH_TOLERANCE from the kept factorization (a Jacobian at w when there is none),
+ * refreshed at the iterate when a correction is more than PATH_SLOW of the last; -1 when it grows even
+ * so, after MAX_NEWTON corrections, or when the first correction (in *first) is past PATH_REJECT. */
 static int path_newton(cx_core* s, double* w, const double* q, const double* u, const double* theta, double* first) {
     double previous = INFINITY, norm;
-    int exact = 1;
-    if (factor(s, w, 0.0, u, theta)) return -1;
+    int exact = !(s->lu_valid && s->scratch.lu_ready);
+    if (exact && factor(s, w, 0.0, u, theta)) return -1;
     for (int it = 0; it < MAX_NEWTON; ++it) {
         if (correct(s, w, q, 0.0, u, theta, &norm)) return -1;
         if (it == 0 && (*first = norm) > PATH_REJECT) return -1;
         if (norm <= PATH_TOLERANCE) return 0;
         int used_exact = exact;
         exact = 0;
-        if (norm > 0.5 * previous) {
+        if (norm > PATH_SLOW * previous) {
             if (used_exact && norm > previous) return -1;
             if (factor(s, w, 0.0, u, theta)) return -1;
             exact = 1;
