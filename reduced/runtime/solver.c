@@ -680,46 +680,82 @@ static int verified_load_path(cx_core* s, const double* theta, const double* u_s
  * (the equilibrium without loads), the pressure grown as p tau^3 (the membrane's deflection grows as
  * p^(1/3): nearly linear in tau), then the fields as sqrt(tau) E (their stresses grow as E^2: linear
  * in tau). Each step starts from the Lagrange extrapolation through the last (up to three) states
- * and is solved to PATH_TOLERANCE by simplified Newton with the last step's factorization, refreshed at
- * an iterate whose correction is more than PATH_SLOW of the last (modified Newton with a guard on its
- * contraction: a residual and a solve cost a tenth of a Jacobian and its LU); its first correction, the
- * predictor's error, which grows as the step to the power of the points used, sets the next step to
- * aim at PATH_AIM (at most PATH_GROWTH times longer); a first correction past PATH_REJECT or a Newton
- * that fails shortens the step, and the retry takes a Jacobian of its own predictor. The end is solved to newton's tolerance and
- * verified stable, its margin computed. A path that stalls (a step below PATH_SMALLEST_STEP) or ends
+ * and is solved to PATH_TOLERANCE by Broyden's method on the last step's factorization (path_newton),
+ * refreshed at an iterate whose correction is more than PATH_SLOW of the last (a residual and a solve
+ * cost a tenth of a Jacobian and its LU); its first correction, the predictor's error, which grows as
+ * the step to the power of the points used, sets the next step to aim at PATH_AIM (at most PATH_GROWTH
+ * times longer); a first correction past PATH_REJECT or a solve that fails shortens the step, and the
+ * retry takes a Jacobian of its own predictor. The end is solved the same way to newton's tolerance
+ * (newton's own test would take a stale factorization's short correction for the distance left, and
+ * the first correction with a fresh one for divergence) and verified stable, its margin computed. A path that stalls (a step below PATH_SMALLEST_STEP) or ends
  * unstable gives way to verified_load_path, which verifies every state and locates the limit point
  * as the 1D rungs do. The intermediate states only guide the path (docs/reduced.md). */
-#define PATH_TOLERANCE 1e-3
+#define PATH_TOLERANCE 1e-2
 #define PATH_FIRST_PRESSURE 0.05
 #define PATH_FIRST_FIELD 0.25
 #define PATH_AIM 0.03
 #define PATH_REJECT 0.15
 #define PATH_GROWTH 3.0
 #define PATH_SMALLEST_STEP 1e-3
-#define PATH_SLOW 0.8
+#define PATH_SLOW 0.9
 
 static void path_inputs(int fields, double tau, const double* u_end, double* u) {
     for (int i = 0; i < CX_NU; ++i) u[i] = fields ? u_end[i] * sqrt(tau) : 0.0;
     u[CX_IN_PRESSURE] = u_end[CX_IN_PRESSURE] * (fields ? 1.0 : tau * tau * tau);
 }
 
-/* Simplified Newton to PATH_TOLERANCE from the kept factorization (a Jacobian at w when there is none),
- * refreshed at the iterate when a correction is more than PATH_SLOW of the last; -1 when it grows even
- * so, after MAX_NEWTON corrections, or when the first correction (in *first) is past PATH_REJECT. */
-static int path_newton(cx_core* s, double* w, const double* q, const double* u, const double* theta, double* first) {
-    double previous = INFINITY, norm;
-    int exact = !(s->lu_valid && s->scratch.lu_ready);
+/* Broyden's method (Kelley 1995, §7.3: the inverse's rank-one updates kept as the steps taken) from the
+ * kept factorization (a Jacobian at w when there is none) to `tolerance` in the correction's max norm.
+ * A correction more than PATH_SLOW of the last, or a full memory, takes a Jacobian of the iterate and
+ * starts the memory again; an update that would blow the step up (its denominator below 0.1) is
+ * dropped with the memory. -1 when a correction grows even with a fresh Jacobian, after MAX_NEWTON
+ * corrections, or when the first correction (in *first, when first is given) is past PATH_REJECT. */
+static int path_newton(cx_core* s, double* w, const double* q, const double* u, const double* theta, double tolerance,
+                       double* first) {
+    double previous = INFINITY, norm, z[CX_NW], plain[CX_NW];
+    double (*step)[CX_NW] = s->scratch.secant, *length = s->scratch.secant_length; /* steps taken, |step|^2 */
+    int exact = !(s->lu_valid && s->scratch.lu_ready), last = -1; /* last: the newest step kept */
     if (exact && factor(s, w, 0.0, u, theta)) return -1;
     for (int it = 0; it < MAX_NEWTON; ++it) {
-        if (correct(s, w, q, 0.0, u, theta, &norm)) return -1;
-        if (it == 0 && (*first = norm) > PATH_REJECT) return -1;
-        if (norm <= PATH_TOLERANCE) return 0;
+        if (eval_residual(s, w, q, 0.0, u, theta, z) || kept_lu(s)) return -1;
+        band_solve(&s->scratch.lu, z);
+        for (int i = 0; i < CX_NW; ++i) plain[i] = z[i] = -z[i];
+        if (last >= 0) { /* z = -H F with H = prod_j (I + s_j+1 s_j^T / |s_j|^2) H0, the next step s_last+1 in it */
+            for (int j = 0; j < last; ++j) {
+                double along = 0.0;
+                for (int i = 0; i < CX_NW; ++i) along += step[j][i] * z[i];
+                along /= length[j];
+                for (int i = 0; i < CX_NW; ++i) z[i] += step[j + 1][i] * along;
+            }
+            double along = 0.0;
+            for (int i = 0; i < CX_NW; ++i) along += step[last][i] * z[i];
+            const double denominator = 1.0 - along / length[last];
+            if (fabs(denominator) < 0.1) {
+                memcpy(z, plain, sizeof z);
+                last = -1;
+            } else
+                for (int i = 0; i < CX_NW; ++i) z[i] /= denominator;
+        }
+        norm = 0.0;
+        for (int i = 0; i < CX_NW; ++i) {
+            w[i] += z[i];
+            norm = larger(norm, fabs(z[i]));
+        }
+        if (!isfinite(norm)) return -1;
+        if (it == 0 && first && (*first = norm) > PATH_REJECT) return -1;
+        if (norm <= tolerance) return 0;
         int used_exact = exact;
         exact = 0;
-        if (norm > PATH_SLOW * previous) {
+        if (norm > PATH_SLOW * previous || last + 1 >= CX_PATH_SECANTS) {
             if (used_exact && norm > previous) return -1;
             if (factor(s, w, 0.0, u, theta)) return -1;
             exact = 1;
+            last = -1;
+        } else {
+            double squared = 0.0;
+            for (int i = 0; i < CX_NW; ++i) squared += z[i] * z[i];
+            memcpy(step[++last], z, sizeof z);
+            length[last] = squared;
         }
         previous = norm;
     }
@@ -744,7 +780,7 @@ static int path_stage(cx_core* s, int fields, const double* u_end, const double*
             for (int i = 0; i < CX_NW; ++i) trial[i] = a * s->w[i] + b * last[i] + c * before[i];
         }
         path_inputs(fields, t, u_end, u);
-        const int failed = path_newton(s, trial, q, u, theta, &first);
+        const int failed = path_newton(s, trial, q, u, theta, PATH_TOLERANCE, &first);
         const double aimed = pow(PATH_AIM / fmax(first, 1e-300), 1.0 / known);
         if (failed) {
             s->lu_valid = 0;
@@ -784,7 +820,7 @@ static int sheet_load_path(cx_core* s, const double* theta, const double* u_star
     if (fields && path_stage(s, 1, u_start, s->theta)) return -1;
     memcpy(s->u, u_start, sizeof s->u);
     q_of(s->w, q);
-    if (newton(s, s->w, q, 0.0, s->u, s->theta)) return -1;
+    if (path_newton(s, s->w, q, s->u, s->theta, newton_tolerance(s), NULL)) return -1;
     memcpy(s->w_previous, s->w, sizeof s->w);
     return verify(s, s->w, s->u, s->theta, 0) ? prepare_first_step(s) : -1;
 }

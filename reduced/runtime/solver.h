@@ -19,6 +19,7 @@
 
 #if CX_SPARSE /* the Jacobian is not narrow-banded: the fixed-pattern sparse LU (sparse.h) serves both */
 #include "sparse.h"
+#define CX_PATH_SECANTS 12 /* the steps Broyden's method keeps on the sheet's load path (solver.c) */
 typedef cx_sparse_lu cx_band_lu;
 typedef cx_sparse_lu cx_ldl; /* of the symmetric part: its pivots are D of an LDL^T */
 #else
@@ -64,6 +65,10 @@ typedef struct {
     long long iw[CX_SZ_IW + 1];       /* CasADi workspace */
     double work[CX_SZ_W + 1];
     char message[512];
+#if CX_SPARSE
+    double secant[CX_PATH_SECANTS][CX_NW]; /* the sheet's load path: Broyden's steps (solver.c, path_newton) */
+    double secant_length[CX_PATH_SECANTS];
+#endif
 } cx_scratch;
 
 typedef struct {
