@@ -706,16 +706,17 @@ static void path_inputs(int fields, double tau, const double* u_end, double* u) 
 
 /* Broyden's method (Kelley 1995, §7.3: the inverse's rank-one updates kept as the steps taken) from the
  * kept factorization (a Jacobian at w when there is none) to `tolerance` in the correction's max norm.
- * A correction more than PATH_SLOW of the last, or a full memory, takes a Jacobian of the iterate and
- * starts the memory again; an update that would blow the step up (its denominator below 0.1) is
- * dropped with the memory. -1 when a correction grows even with a fresh Jacobian, after MAX_NEWTON
+ * A correction (not the first with a fresh Jacobian) more than PATH_SLOW of the last, or a full memory,
+ * takes a Jacobian of the iterate and starts the memory again; an update that would blow the step up (its denominator below 0.1) is
+ * dropped with the memory. -1 when the correction after a fresh Jacobian's grows, after MAX_NEWTON
  * corrections, or when the first correction (in *first, when first is given) is past PATH_REJECT. */
 static int path_newton(cx_core* s, double* w, const double* q, const double* u, const double* theta, double tolerance,
                        double* first) {
     double previous = INFINITY, norm, z[CX_NW], plain[CX_NW];
     double (*step)[CX_NW] = s->scratch.secant, *length = s->scratch.secant_length; /* steps taken, |step|^2 */
-    int exact = !(s->lu_valid && s->scratch.lu_ready), last = -1; /* last: the newest step kept */
-    if (exact && factor(s, w, 0.0, u, theta)) return -1;
+    /* fresh: the factorization is of the current iterate; last: the newest step kept */
+    int fresh = !(s->lu_valid && s->scratch.lu_ready), previous_fresh = 0, last = -1;
+    if (fresh && factor(s, w, 0.0, u, theta)) return -1;
     for (int it = 0; it < MAX_NEWTON; ++it) {
         if (eval_residual(s, w, q, 0.0, u, theta, z) || kept_lu(s)) return -1;
         band_solve(&s->scratch.lu, z);
@@ -744,12 +745,14 @@ static int path_newton(cx_core* s, double* w, const double* q, const double* u, 
         if (!isfinite(norm)) return -1;
         if (it == 0 && first && (*first = norm) > PATH_REJECT) return -1;
         if (norm <= tolerance) return 0;
-        int used_exact = exact;
-        exact = 0;
-        if (norm > PATH_SLOW * previous || last + 1 >= CX_PATH_SECANTS) {
-            if (used_exact && norm > previous) return -1;
+        const int was_fresh = fresh;
+        fresh = 0;
+        /* a correction with a fresh factorization is the distance left, not a contraction of the stale
+         * one before it: it is kept, and divergence is the correction after it growing */
+        if (!was_fresh && (norm > PATH_SLOW * previous || last + 1 >= CX_PATH_SECANTS)) {
+            if (previous_fresh && norm > previous) return -1;
             if (factor(s, w, 0.0, u, theta)) return -1;
-            exact = 1;
+            fresh = 1;
             last = -1;
         } else {
             double squared = 0.0;
@@ -758,6 +761,7 @@ static int path_newton(cx_core* s, double* w, const double* q, const double* u, 
             length[last] = squared;
         }
         previous = norm;
+        previous_fresh = was_fresh;
     }
     return -1;
 }
