@@ -12,10 +12,14 @@ at x + ζ λ3 d and has
 the law's solid energy of such a point (contractile.law.isochoric_energy) is
 stretching, bending (D) and transverse shear (Gᵀd ≠ 0) in one formula, two
 Gauss points through the thickness: the 1D shell's element, written in
-Cartesian reference coordinates. The linear triangle locks in shear (its
-centroid's Gᵀd cannot vanish under a quadratic deflection), so G's component
-along d is replaced by MITC3's tied shear (_tied_shear), which leaves λ3 and
-the in-plane part of G as they are (docs/theory.md §9.3 says why this element).
+Cartesian reference coordinates. The director field is the nodal d_i
+interpolated linearly and normalized: at the centroid d = v/|v| with v the mean
+of the d_i, and D = (I − d dᵀ) ∂v/∂X / |v|. The linear triangle locks in shear (its centroid's Gᵀd
+cannot vanish under a quadratic deflection), so G's component along d is
+replaced by MITC3's tied shear (_tied_shear), which leaves λ3 and the in-plane
+part of G as they are. The centroid does not see the tied field's rotational
+part c, so the energy the three-point rule gives it at small strain is added
+(_rotational_shear_energy); docs/theory.md §9.3 says why this element.
 
 The follower pressure acts on the bottom face, the triangle through the nodes
 x_i − λ3 H/2 d_i: its force p n a / 3 on each corner (exact for a flat
@@ -43,6 +47,7 @@ from contractile.regions import region_mask
 
 THROUGH = np.polynomial.legendre.leggauss(2)  # the 1D shell's two layers through the thickness
 LAYERS = len(THROUGH[0])
+PLANE_POINTS = ((1 / 6, 1 / 6), (2 / 3, 1 / 6), (1 / 6, 2 / 3))  # (ξ, η) of the three-point rule
 NODE_DOFS = 5  # u_x, u_y, u_z, a, b
 SYMMETRY_DOFS = {"x_axis": (1, 4), "y_axis": (0, 3)}  # held on y = 0: u_y and b; on x = 0: u_x and a
 
@@ -52,21 +57,23 @@ def _director(a, b):
 
 
 def _tied_shear(x, ab):
-    """The covariant transverse shears (e_ξ, e_η) at the centroid from MITC3's tying: each edge's
+    """The covariant transverse shears (e_ξ, e_η) at the centroid, and the field's rotational part c,
+    from MITC3's tying: each edge's
     e = (x_j − x_i)·d at its midpoint, the field e_ξ = e_12 + c η, e_η = e_13 − c ξ with
     c = e_13 − e_12 − e_23 (Lee & Bathe 2004). Exact for the chord of a quadratic deflection,
     which the centroid's own G·d is not: the linear triangle's shear locking."""
-    def edge(i, j):
-        d = _director((ab[i][0] + ab[j][0]) / 2, (ab[i][1] + ab[j][1]) / 2)
-        return ca.dot(x[j] - x[i], d)
+    def edge(i, j):  # the director field at the edge's midpoint
+        v = _director(ab[i][0], ab[i][1]) + _director(ab[j][0], ab[j][1])
+        return ca.dot(x[j] - x[i], v / ca.norm_2(v))
 
     e12, e13, e23 = edge(0, 1), edge(0, 2), edge(1, 2)
     c = e13 - e12 - e23
-    return ca.vertcat(e12 + c / 3, e13 - c / 3)
+    return ca.vertcat(e12 + c / 3, e13 - c / 3), c
 
 
 def _element_kinematics(loc, X, H):
-    """Current corners x_i, nodal directors d_i, centroid G, d, D, the mid-surface λ3 and each layer's F."""
+    """Current corners x_i, nodal directors d_i, centroid G, d, D, the mid-surface λ3, each layer's F
+    and the tied shear's rotational part c."""
     u = [loc[5 * i:5 * i + 3] for i in range(3)]
     ab = [loc[5 * i + 3:5 * i + 5] for i in range(3)]
     ref = [ca.vertcat(X[2 * i], X[2 * i + 1], 0) for i in range(3)]
@@ -74,22 +81,30 @@ def _element_kinematics(loc, X, H):
     Dm = ca.horzcat(ref[1][:2] - ref[0][:2], ref[2][:2] - ref[0][:2])
     inverse = ca.inv(Dm)
     G = ca.horzcat(x[1] - x[0], x[2] - x[0]) @ inverse
-    a_mean, b_mean = sum(v[0] for v in ab) / 3, sum(v[1] for v in ab) / 3
-    d = _director(a_mean, b_mean)
-    grad_ab = ca.vertcat(ca.horzcat(ab[1][0] - ab[0][0], ab[2][0] - ab[0][0]),
-                         ca.horzcat(ab[1][1] - ab[0][1], ab[2][1] - ab[0][1])) @ inverse  # rows ∇a, ∇b
-    s = ca.SX.sym("s", 2)
-    d_of = ca.Function("d_of", [s], [ca.jacobian(_director(s[0], s[1]), s)])
-    D = d_of(ca.vertcat(a_mean, b_mean)) @ grad_ab
-    G = G + d @ (ca.solve(Dm.T, _tied_shear(x, ab)) - G.T @ d).T  # the transverse shear of MITC3's tying
+    d_nodes = [_director(v[0], v[1]) for v in ab]
+    mean = (d_nodes[0] + d_nodes[1] + d_nodes[2]) / 3
+    length = ca.norm_2(mean)
+    d = mean / length  # the director field: the nodal d_i interpolated linearly, normalized
+    D = (ca.SX.eye(3) - d @ d.T) @ ca.horzcat(d_nodes[1] - d_nodes[0], d_nodes[2] - d_nodes[0]) @ inverse / length
+    covariant, rotational = _tied_shear(x, ab)
+    G = G + d @ (ca.solve(Dm.T, covariant) - G.T @ d).T  # the transverse shear of MITC3's tying
     stretch3 = 1 / ca.det(ca.horzcat(G, d))
     F = []
     for t_hat in THROUGH[0]:
         Gt = G + stretch3 * H * t_hat / 2 * D
         F.append(ca.horzcat(Gt, d / ca.det(ca.horzcat(Gt, d))))
     area = ca.det(Dm) / 2
-    return {"x": x, "d_nodes": [_director(v[0], v[1]) for v in ab], "G": G, "d": d, "stretch3": stretch3, "F": F,
-            "area": area}
+    return {"x": x, "d_nodes": d_nodes, "G": G, "d": d, "stretch3": stretch3, "F": F, "area": area,
+            "Dm": Dm, "rotational": rotational}
+
+
+def _rotational_shear_energy(k, H, mu):
+    """What the three-point rule adds to the centroid's energy through MITC3's rotational part c at
+    small strain: (A H μ / 2) · ⅓ Σ_k |Dm⁻ᵀ c (η_k − ⅓, ⅓ − ξ_k)|² over PLANE_POINTS. The centroid
+    sees the tied field's mean only, so without it one motion of the three directors is free."""
+    offsets = [ca.solve(k["Dm"].T, ca.vertcat(eta - 1 / 3, 1 / 3 - xi)) for xi, eta in PLANE_POINTS]
+    spread = sum(ca.dot(o, o) for o in offsets) / len(PLANE_POINTS)
+    return k["area"] * H * mu / 2 * spread * k["rotational"] ** 2
 
 
 def element_symbols() -> list:
@@ -105,6 +120,7 @@ def energy_and_load(loc, X, H, a0, Em, Ef, q, p, pressure):
     a0_3d, normal = ca.vertcat(a0, 0), ca.DM([0, 0, 1])
     energy = k["area"] * H * sum(w / 2 * law.isochoric_energy(F, a0_3d, normal, q[t], Em, Ef, p)
                                  for t, (F, w) in enumerate(zip(k["F"], THROUGH[1])))
+    energy = energy + _rotational_shear_energy(k, H, p[0])
     half = k["stretch3"] * H / 2
     bottom = [k["x"][i] - half * k["d_nodes"][i] for i in range(3)]
     force = pressure * ca.cross(bottom[1] - bottom[0], bottom[2] - bottom[0]) / 6  # p n a / 3 per corner

@@ -172,8 +172,7 @@ def test_the_sheet_at_its_default_resolution_is_the_1d_shell(name):
 @pytest.mark.slow
 def test_the_sheet_pulls_in_where_the_1d_shell_does():
     """circle-isotropic-matrix10-voltage (nominal field): the sheet at its default 40 rings meets the
-    pull-in within 0.5 % of the 1D shell at N = 80, and reports it as the 1D rungs do (at 20 rings
-    its field path meets a singular tangent earlier: docs/reduced.md)."""
+    pull-in within 0.5 % of the 1D shell at N = 80, and reports it as the 1D rungs do."""
     scene = load_scene("circle-isotropic-matrix10-voltage")
     with pytest.raises(LimitPointReached) as shell:
         run_scene(scene, None, rung="shell", nodes=80)
@@ -185,18 +184,37 @@ def test_the_sheet_pulls_in_where_the_1d_shell_does():
 
 @pytest.mark.validation
 @pytest.mark.slow
-def test_the_sheet_at_its_default_resolution_pulls_in_where_the_solid_does():
-    """circle-isotropic-matrix10-voltage: the sheet's pull-in field at its default 40 rings within 1 %
-    of the committed full-field reference's (issue 31's goal). Coarser meshes stop earlier on a
-    local mode of the directors next to the clamped rim (docs/reduced.md, docs/data/sheet_pull_in.json).
+@pytest.mark.parametrize("rings", [8, 20, None], ids=["8-rings-the-fmus", "20-rings", "default"])
+def test_the_sheet_pulls_in_where_the_solid_does(rings):
+    """circle-isotropic-matrix10-voltage: the sheet's pull-in field within 1 % of the committed
+    full-field reference's (issue 31's goal) at the FMU's 8 rings, at 20 and at the default 40.
+    With the director's gradient taken at the mean director, 16 and 20 rings stopped several per
+    cent earlier (docs/reduced.md, docs/data/sheet_pull_in.json).
 
     Source: reference/fullfield/circle-isotropic-matrix10-voltage.json, the pull-in of the axisymmetric finite-strain solid (fullfield/, scikit-fem; another method: a solid through the thickness, no shell kinematics)
     """
     reference = json.loads((reference_dir() / "circle-isotropic-matrix10-voltage.json").read_text())["data"]
     with pytest.raises(LimitPointReached) as sheet:
-        run_sheet(load_scene("circle-isotropic-matrix10-voltage"))
+        run_sheet(load_scene("circle-isotropic-matrix10-voltage"), rings)
     assert sheet.value.kind == reference["kind"] == "pull-in"
     assert sheet.value.critical_load == pytest.approx(reference["critical_load"], rel=1e-2)
+
+
+def test_an_element_resists_every_motion_of_its_directors():
+    """The flat element, its displacements held: the 6×6 tangent in its three directors (a, b) is
+    positive definite, its smallest eigenvalue of the bending's order, above 0.1 (H/h)² of the
+    largest (the shear's; h the element's size). Without the rotational part of MITC3's tied
+    shear (reduced/sheet.py _rotational_shear_energy) the smallest is at round-off: one motion of
+    the directors is free."""
+    corners = np.array([0.001, 0.002, 0.004, 0.0025, 0.0015, 0.005])
+    (ux, uy), (vx, vy) = corners[2:4] - corners[:2], corners[4:] - corners[:2]
+    size = np.sqrt(abs(ux * vy - uy * vx))  # √(2 × area)
+    params = Material().law_vector("nominal")
+    jacobian = element_function()(np.zeros(15), corners, H, [1.0, 0.0], 0.0, 0.0, np.zeros(2), params, 0.0)[2]
+    rotations = [5 * i + k for i in range(3) for k in (3, 4)]
+    block = np.array(jacobian).reshape(15, 15, order="F")[np.ix_(rotations, rotations)]
+    eigenvalues = np.linalg.eigvalsh((block + block.T) / 2)
+    assert eigenvalues[0] > 0.1 * (H / size) ** 2 * eigenvalues[-1]
 
 
 def test_the_backward_euler_step_with_h_zero_is_the_element_at_fixed_q():
