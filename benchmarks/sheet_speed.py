@@ -32,6 +32,7 @@ from contractile.fullfield import run as fullfield_run
 from contractile.reduced.native_sheet import NativeSheet
 from contractile.reduced.sheet_run import DEFAULT_RESOLUTION, run_sheet
 from contractile.reference import reference_dir
+from contractile.results import LimitPointReached
 from contractile.scene import load_scene
 
 
@@ -45,7 +46,10 @@ def peak_memory_MB() -> float | None:
 
 def sheet(name: str, repeats: int) -> dict:
     scene = load_scene(name)
-    run_sheet(scene, 4)  # the element kernel compiled (or loaded) outside the timing
+    try:  # the element kernel compiled (or loaded) outside the timing, whether or not so coarse a mesh solves
+        run_sheet(scene, 4)
+    except LimitPointReached:
+        pass
     walls, cpus, result = [], [], None
     for _ in range(repeats):
         wall, cpu = time.perf_counter(), time.process_time()
@@ -96,10 +100,14 @@ def scene_rows(name: str, resolutions, repeats: int) -> dict:
     shape = load_scene(name).geometry.shape
     resolutions = resolutions or ([20, DEFAULT_RESOLUTION[shape]] if shape == "circle" else [DEFAULT_RESOLUTION[shape]])
     rows = {f"compiled_{n}": fresh(compiled, name, n, repeats) for n in resolutions}
-    rows |= {"sheet": fresh(sheet, name, repeats), "solid": fresh(solid, name)}
+    try:
+        rows["sheet"] = fresh(sheet, name, repeats)
+    except Exception as error:  # the Python path's own stop (a limit point it meets), recorded in its place
+        rows["sheet"] = {"model": "sheet rung, Python path", "error": f"{type(error).__name__}: {error}"}
+    rows["solid"] = fresh(solid, name)
     print(f"{name}: {'model':<44}{'wall [s]':>10}{'max [s]':>9}{'cpu [s]':>10}{'memory [MB]':>13}{'size':>9}"
           f"{'peak err':>10}{'3D / it':>9}")
-    for row in rows.values():
+    for row in (row for row in rows.values() if "error" not in row):
         row["peak_error"] = row["peak_deflection_m"] / reference["peak_deflection_m"] - 1
         row["solid_over_this_wall"] = rows["solid"]["wall_s"] / row["wall_s"]
         print(f"{'':<{len(name) + 2}}{row['model']:<44}{row['wall_s']:>10.3f}{row.get('wall_max_s', row['wall_s']):>9.3f}"
@@ -109,7 +117,7 @@ def scene_rows(name: str, resolutions, repeats: int) -> dict:
     print(f"{name}: 3D paper / compiled sheet at {resolutions[0]} (median): {first['solid_over_this_wall']:.0f}x in wall "
           f"time (goal >= 300x, and <= 0.1 s: {first['wall_s']:.3f} s, max {first['wall_max_s']:.3f} s)", flush=True)
     return {"rows": rows, "speedup_wall": first["solid_over_this_wall"],
-            "speedup_wall_python": rows["sheet"]["solid_over_this_wall"], "compiled_resolution": resolutions[0],
+            "speedup_wall_python": rows["sheet"].get("solid_over_this_wall"), "compiled_resolution": resolutions[0],
             "reference_wall_s": reference["wall_s"]}
 
 
