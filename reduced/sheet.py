@@ -19,7 +19,8 @@ the in-plane part of G as they are (docs/theory.md §9.3 says why this element).
 
 The follower pressure acts on the bottom face, the triangle through the nodes
 x_i − λ3 H/2 d_i: its force p n a / 3 on each corner (exact for a flat
-triangle), carried to the element's unknowns by the Jacobian of those corners.
+triangle), carried to the element's unknowns by the Jacobian of those corners,
+with its tangent in closed form (_follower_load).
 The load has no potential where the sheet has a free edge (the rectangle's
 long sides), so the residual is written as forces and its Jacobian, by CasADi
 AD, is the exact (slightly unsymmetric) tangent.
@@ -98,18 +99,45 @@ def element_symbols() -> list:
             ca.SX.sym("Ef"), ca.SX.sym("q", LAYERS), ca.SX.sym("p", len(law.PARAMETER_NAMES)), ca.SX.sym("pressure")]
 
 
+def _skew(v):
+    """[v]ₓ: [v]ₓ w = v × w."""
+    return ca.vertcat(ca.horzcat(0, -v[2], v[1]), ca.horzcat(v[2], 0, -v[0]), ca.horzcat(-v[1], v[0], 0))
+
+
+def _follower_load(k, loc, H, pressure):
+    """The follower pressure on the bottom face b_i = x_i − h d_i (h = λ3 H/2): the corner force
+    f = p n a / 3 = (p/6)(b1 − b0) × (b2 − b0), the generalized force Σ_i B_iᵀ f = Sᵀ f with
+    B_i = ∂b_i/∂loc, S = Σ_i B_i, and its tangent ∂(Sᵀ f)/∂loc = (p/6) Sᵀ Σ_j [b_(j+2) − b_(j+1)]ₓ B_j
+    + ∇²(f̄·Σ_i b_i) at f̄ = f, where ∇²(f̄·Σ_i b_i) = −∇²(h s̄), s̄ = f̄·Σ_i d_i (the x_i are linear).
+    λ3 = 2 a₀ / ((x1 − x0) × (x2 − x0))·d: the kinematics' 1/det(G, d), since the tied shear adds
+    multiples of d to G's columns, which leave the determinant; unlike the kinematics' λ3 its
+    derivatives do not run through the tied shear. Returns (Sᵀ f, its tangent (15×15), the corners (9))."""
+    x, d_nodes = k["x"], k["d_nodes"]
+    h = H * k["area"] / ca.dot(ca.cross(x[1] - x[0], x[2] - x[0]), k["d"])
+    bottom = [x[i] - h * d_nodes[i] for i in range(3)]
+    force = pressure * ca.cross(bottom[1] - bottom[0], bottom[2] - bottom[0]) / 6
+    grad_h = ca.gradient(h, loc)
+    B = [ca.jacobian(x[i], loc) - d_nodes[i] @ grad_h.T - h * ca.jacobian(d_nodes[i], loc) for i in range(3)]
+    S = B[0] + B[1] + B[2]
+    held = ca.SX.sym("held", 3)
+    s_held = ca.dot(held, d_nodes[0] + d_nodes[1] + d_nodes[2])
+    grad_s, hessian_s = (ca.substitute(e, held, force) for e in (ca.gradient(s_held, loc), ca.hessian(s_held, loc)[0]))
+    s = ca.dot(force, d_nodes[0] + d_nodes[1] + d_nodes[2])
+    curvature = -(s * ca.hessian(h, loc)[0] + grad_h @ grad_s.T + grad_s @ grad_h.T + h * hessian_s)
+    turn = sum(_skew(bottom[(j + 2) % 3] - bottom[(j + 1) % 3]) @ B[j] for j in range(3))
+    return S.T @ force, pressure / 6 * S.T @ turn + curvature, ca.vertcat(*bottom)
+
+
 def energy_and_load(loc, X, H, a0, Em, Ef, q, p, pressure):
     """The element's energy E (the layers' law energy) and the follower pressure's generalized force
-    on loc (its residual is ∂E/∂loc − load), and its kinematics with the bottom face's corners (9)."""
+    on loc (its residual is ∂E/∂loc − load), and its kinematics with the bottom face's corners (9)
+    and the load's tangent ∂load/∂loc (15×15, "load_tangent": _follower_load)."""
     k = _element_kinematics(loc, X, H)
     a0_3d, normal = ca.vertcat(a0, 0), ca.DM([0, 0, 1])
     energy = k["area"] * H * sum(w / 2 * law.isochoric_energy(F, a0_3d, normal, q[t], Em, Ef, p)
                                  for t, (F, w) in enumerate(zip(k["F"], THROUGH[1])))
-    half = k["stretch3"] * H / 2
-    bottom = [k["x"][i] - half * k["d_nodes"][i] for i in range(3)]
-    force = pressure * ca.cross(bottom[1] - bottom[0], bottom[2] - bottom[0]) / 6  # p n a / 3 per corner
-    load = ca.jacobian(ca.vertcat(*bottom), loc).T @ ca.vertcat(force, force, force)
-    return energy, load, {**k, "bottom": ca.vertcat(*bottom)}
+    load, tangent, bottom = _follower_load(k, loc, H, pressure)
+    return energy, load, {**k, "bottom": bottom, "load_tangent": tangent}
 
 
 @lru_cache(maxsize=1)

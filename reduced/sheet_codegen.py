@@ -250,33 +250,21 @@ class SheetModel:
 START_FRACTION = 1e-3  # the load path's start: the flat sheet at 1e-3 of the pressure (the plate regime)
 
 
-def _load_jacobian(bottom, loc, pressure):
-    """∂f/∂loc of the pressure's force f = Bᵀ F(b), b = bottom(loc) the bottom face's corners, B = ∂b/∂loc,
-    F(b) = p n a / 3 per corner: the Hessian of b·F̄ with F̄ held, then F̄ = F(b), plus Bᵀ (∂F/∂b) B
-    (the same as CasADi's Jacobian of f to round-off, in fewer instructions)."""
-    b, held = ca.SX.sym("b", 9), ca.SX.sym("F", 9)
-    corner = pressure * ca.cross(b[3:6] - b[0:3], b[6:9] - b[0:3]) / 6
-    F = ca.vertcat(corner, corner, corner)
-    B = ca.jacobian(bottom, loc)
-    curvature = ca.substitute(ca.hessian(ca.dot(bottom, held), loc)[0], held, ca.substitute(F, b, bottom))
-    return curvature + B.T @ ca.substitute(ca.jacobian(F, b), b, bottom) @ B
-
-
 @lru_cache(maxsize=1)
 def element_parts() -> dict[str, ca.Function]:
     """reduced/sheet.py's element as the Functions the C calls, each with only what it needs and its
     common subexpressions shared: the residual ∂E/∂loc − f_p with the layers' viscous rate (per η̄,
     contractile.law.viscous_rate); its Jacobian in loc as E's Hessian (CasADi's symmetric
     forward-over-reverse, fewer instructions than the residual's Jacobian: docs/reduced.md) minus
-    the load's Jacobian, column-major (alone: the steady sheet's), and with the residual's in q and
-    the rate's in loc (both column-major) and in q (its diagonal: a layer's rate depends on its own
-    q); the rate alone; the layers' I4; the outputs (volume, C2, S2)."""
+    the load's closed-form tangent (reduced/sheet.py: _follower_load), column-major (alone: the
+    steady sheet's), and with the residual's in q and the rate's in loc (both column-major) and in
+    q (its diagonal: a layer's rate depends on its own q); the rate alone; the layers' I4; the
+    outputs (volume, C2, S2)."""
     symbols = element_symbols()
     energy, load, kinematics = energy_and_load(*symbols)
     loc, a0, q = symbols[0], symbols[3], symbols[6]
     residual = ca.gradient(energy, loc) - load
-    stiffness = ca.reshape(ca.densify(ca.hessian(energy, loc)[0] - _load_jacobian(kinematics["bottom"], loc,
-                                                                                  symbols[8])), 225, 1)
+    stiffness = ca.reshape(ca.densify(ca.hessian(energy, loc)[0] - kinematics["load_tangent"]), 225, 1)
     a0_3d = ca.vertcat(a0, 0)
     I4 = ca.vertcat(*[ca.dot(a0_3d, F.T @ F @ a0_3d) for F in kinematics["F"]])
     rate = law.viscous_rate(I4, q)

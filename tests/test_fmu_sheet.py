@@ -15,6 +15,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import casadi as ca
 import fmpy
 import numpy as np
 import pytest
@@ -25,6 +26,7 @@ from sheet_fmu import INPUTS, OUTPUTS, SCENE
 from contractile.fmu.build import DEFAULT_SHEET_RESOLUTION
 from contractile.fmu.host import open_fmu
 from contractile.reduced.native_sheet import NativeSheet
+from contractile.reduced.sheet import element_symbols, energy_and_load
 from contractile.reduced.sheet_codegen import sheet_inputs_of
 from contractile.reduced.sheet_run import run_sheet
 from contractile.reduced.sheet_transient import step_response
@@ -216,3 +218,25 @@ def test_the_default_resolution_is_the_coarsest_the_measurement_found_within_the
     for shape, n in DEFAULT_SHEET_RESOLUTION.items():
         errors = [row["peak_error"][str(n)] for row in table["scenes"].values() if row["shape"] == shape]
         assert errors and all(abs(e) <= table["tolerance"] for e in errors)
+
+
+@pytest.mark.consistency
+def test_the_closed_form_follower_load_is_the_ad_of_the_bottom_faces_force():
+    """reduced/sheet.py's _follower_load (the FMU's element residual and Jacobian) against CasADi's AD
+    of its definition: the corner force p n a / 3 on the bottom face x_i − λ3 H/2 d_i, with the
+    kinematics' own λ3, carried by the corners' Jacobian, and that load's Jacobian, at random states
+    of a skewed element, to round-off."""
+    symbols = element_symbols()
+    loc, pressure = symbols[0], symbols[8]
+    _, load, k = energy_and_load(*symbols)
+    bottom = ca.vertcat(*[k["x"][i] - k["stretch3"] * symbols[2] / 2 * k["d_nodes"][i] for i in range(3)])
+    corner = pressure * ca.cross(bottom[3:6] - bottom[0:3], bottom[6:9] - bottom[0:3]) / 6
+    reference = ca.jacobian(bottom, loc).T @ ca.vertcat(corner, corner, corner)
+    f = ca.Function("f", symbols, [load, k["load_tangent"], reference, ca.jacobian(reference, loc)])
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        state = [rng.normal(0, 0.2, 15), [0.0, 0.0, 1.0, 0.2, 0.3, 0.9], 0.05, [0.6, 0.8], 0.0, 0.0, [0.0, 0.0],
+                 np.ones(7), rng.uniform(0.5, 2.0)]
+        closed_load, closed_tangent, ad_load, ad_tangent = (np.array(v) for v in f(*state))
+        assert np.abs(closed_load - ad_load).max() <= 1e-12 * np.abs(ad_load).max()
+        assert np.abs(closed_tangent - ad_tangent).max() <= 1e-12 * np.abs(ad_tangent).max()
