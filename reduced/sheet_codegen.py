@@ -494,6 +494,11 @@ def write_sheet_sources(model: SheetModel, directory) -> list[str]:
         "#define CX_KL 0", "#define CX_KU 0", f"#define CX_NNZ {len(model.jac_row)}",
         f"#define CX_THETA_FNEQ {names.index('mu_fneq_ratio')}", f"#define CX_THETA_ETA {names.index('eta_bar')}",
         f"#define CX_TRUE_MODE {int(model.true_mode)}",
+        # the stability check's drift weighs a director's a, b by H / (2 L) (reduced/runtime/solver.c: drift)
+        "#define CX_DIRECTORS 1", f"#define CX_THETA_HALF_LENGTH {names.index('half_length')}",
+        f"#define CX_THETA_THICKNESS {names.index('thickness')}",
+        c_array("int", "CX_DIRECTOR", np.concatenate([model.problem.free % NODE_DOFS >= 3, np.zeros(model.n_q, dtype=bool)])
+                .astype(int)),
         "#define CX_PARAMETER_NAMES {" + ", ".join(f'"{v}"' for v in names) + "}",
         "#define CX_INPUT_NAMES {" + ", ".join(f'"{v}"' for v in model.input_names) + "}",
         # the runtime's messages name the pressure and the first zone's fields (u[1], u[2])

@@ -328,11 +328,25 @@ static int ldl_of(const double* nonzeros, double sigma, cx_ldl* ldl) {
 
 static double smallest_eigenvalue(cx_core* s, const cx_ldl* k, double sigma);
 
-static double drift(const cx_core* s, const double* w) {
+#if CX_DIRECTORS
+/* How far w is from the last verified state: the max norm of the scaled unknowns, a director's
+ * components (a, b) weighted by H / (2 L), the move they give the faces through the half thickness
+ * in units of L, as the positions' are (reduced/sheet_codegen.py; docs/fmu.md, "The stability
+ * check's drift"). */
+static double drift(const cx_core* s, const double* w, const double* theta) {
+    const double director = theta[CX_THETA_THICKNESS] / (2.0 * theta[CX_THETA_HALF_LENGTH]);
     double d = 0.0;
+    for (int i = 0; i < CX_NW; ++i) d = larger(d, fabs(w[i] - s->w_checked[i]) * (CX_DIRECTOR[i] ? director : 1.0));
+    return d;
+}
+#else
+static double drift(const cx_core* s, const double* w, const double* theta) {
+    double d = 0.0;
+    (void)theta;
     for (int i = 0; i < CX_NW; ++i) d = larger(d, fabs(w[i] - s->w_checked[i]));
     return d;
 }
+#endif
 
 /* Is w a stable equilibrium at (u, theta)? When it is, it becomes the reference the drift
  * is measured from, its pull-in margin is computed from the same LDL^T, and the same Jacobian
@@ -345,7 +359,7 @@ static double drift(const cx_core* s, const double* w) {
 static int verify(cx_core* s, const double* w, const double* u, const double* theta, int defer) {
     cx_ldl* k = &s->scratch.ldl;
     double* nonzeros = s->scratch.nonzeros;
-    double c = s->lu_valid ? s->lu_c : 0.0, moved = drift(s, w), before = s->margin;
+    double c = s->lu_valid ? s->lu_c : 0.0, moved = drift(s, w, theta), before = s->margin;
     s->verifications++;
     if (jacobian(s, w, c, u, theta, nonzeros)) return 0;
     /* inverse iteration shifted to SHIFT times the last margin, when K - sigma M is still positive
@@ -533,7 +547,7 @@ static int move_to(cx_core* s, const double* q_new, const double* u_new, const d
         int converged = newton(s, trial, qt, 0.0, ut, tht) == 0;
         int last = target == 1.0; /* its margin is the one read: checked at the margin's drift */
         double allowed = last ? fmin(STABILITY_DRIFT, s->check_drift) : STABILITY_DRIFT;
-        int stable = converged && (drift(s, trial) <= allowed || verify(s, trial, ut, tht, 0));
+        int stable = converged && (drift(s, trial, tht) <= allowed || verify(s, trial, ut, tht, 0));
         if (guess && !stable) { /* the guess led astray: the same move again from the state itself, */
             guess = 0;        /* with a factorization of its own (a diverged Newton's can fake convergence) */
             s->lu_valid = 0;
@@ -907,7 +921,7 @@ static int advance(cx_core* s, double t_end) {
             s->h = h * factor;
             continue;
         }
-        if (drift(s, w_new) > s->check_drift && !verify(s, w_new, s->u, s->theta, 0)) {
+        if (drift(s, w_new, s->theta) > s->check_drift && !verify(s, w_new, s->u, s->theta, 0)) {
             snprintf(s->scratch.message, sizeof s->scratch.message,
                      "the equilibrium of the sheet becomes unstable between t = %.9g s and %.9g s at pressure = "
                      "%g Pa, matrix_field = %g V/m, fiber_field = %g V/m (the viscous relaxation carries it to a "
@@ -977,7 +991,7 @@ int cx_step(cx_core* s, const double* u_new, double t_end) {
             }
             guessed = guessed && norm <= JUMP_GUESS;
             if (guessed && CX_NQ == 0) guessed = newton(s, w, q, 0.0, u_new, s->theta) == 0;
-            if (guessed && drift(s, w) > s->check_drift) guessed = verify(s, w, u_new, s->theta, 1);
+            if (guessed && drift(s, w, s->theta) > s->check_drift) guessed = verify(s, w, u_new, s->theta, 1);
         }
         if (!guessed) {
             if (cx_equilibrate(s, u_new)) return restore_point(s);
