@@ -36,6 +36,7 @@ from contractile import law
 from contractile.csource import c_array, generate_c
 from contractile.reduced.codegen import PARAMETERS, Parameter, law_vector_of
 from contractile.reduced.membrane import smallest_principal
+from contractile.reduced.sheet_pairs import pair_maps
 from contractile.reduced.sheet_outputs import FIT_RADIUS, element_size, fit_neighbours, slope_center_weights
 from contractile.reduced.sheet import (
     LAYERS,
@@ -214,6 +215,7 @@ class SheetModel:
     regions: tuple = ()  # the zones' regions, in u's order
     resolution: int = 0
     rung: str = "sheet"
+    entry_target: np.ndarray = None  # gen_jacobian_entries' nonzero each (its values summed there)
 
     @property
     def n_z(self) -> int:
@@ -319,6 +321,20 @@ class _Blocks:
         K.sort_indices()
         return K
 
+    def entries(self):
+        """The blocks' entries that land in the matrix, element-major within each block, blocks in turn,
+        and for each the index of its nonzero (in assemble's order): the nonzeros are their sums."""
+        K = self.sparsity()
+        lookup = K.copy()
+        lookup.data = np.arange(K.nnz, dtype=float) + 1
+        values, targets = [], []
+        for rows, cols, block in self.parts:
+            r, c = rows.T.ravel(), cols.T.ravel()
+            keep = np.nonzero((r >= 0) & (c >= 0))[0]
+            values.append(ca.vec(block)[[int(k) for k in keep]])
+            targets.append(np.asarray(lookup[r[keep], c[keep]]).ravel().astype(int) - 1)
+        return ca.vertcat(*values), np.concatenate(targets)
+
     def assemble(self, scaled=None):
         """The nonzeros (K.nnz) and the sparsity; `scaled`: per block, the values to use instead."""
         K = self.sparsity()
@@ -397,16 +413,24 @@ def generate_sheet(scene, resolution: int, viscous: bool = False) -> SheetModel:
         blocks.add(q_of.T, q_of.T, 1 - c / eta * rate_q_all)
     nonzeros, sp = blocks.assemble()
     jac_row, jac_col = (np.array(v) for v in sp.get_triplet())
-    # per nonzero, the scales of its row and column (L for a length, 1 otherwise), and the equilibrium
-    # rows' 1/(μ H L²)
     length_of = np.concatenate([is_position, np.zeros(n_q, dtype=bool)])
-    row_length, col_length = length_of[jac_row].astype(float), length_of[jac_col].astype(float)
-    equilibrium_row = (jac_row < n).astype(float)
-    factor = ((ca.DM(1 - row_length) + ca.DM(row_length) * L) * (ca.DM(1 - col_length) + ca.DM(col_length) * L)
-              * (ca.DM(equilibrium_row) / (mu * H * L * L) + ca.DM(1 - equilibrium_row)))
-    J = ca.MX(sp, nonzeros * factor)
+
+    def factor(rows, cols):
+        """Per nonzero at (rows, cols): the scales of its row and column (L for a length, 1 otherwise), and
+        the equilibrium rows' 1/(μ H L²)."""
+        row_length, col_length = length_of[rows].astype(float), length_of[cols].astype(float)
+        equilibrium_row = (rows < n).astype(float)
+        return ((ca.DM(1 - row_length) + ca.DM(row_length) * L) * (ca.DM(1 - col_length) + ca.DM(col_length) * L)
+                * (ca.DM(equilibrium_row) / (mu * H * L * L) + ca.DM(1 - equilibrium_row)))
+
+    J = ca.MX(sp, nonzeros * factor(jac_row, jac_col))
+    # the same nonzeros as the scaled entries the C sums into them (solver.c: jacobian), without
+    # CasADi's sparse products
+    entries, entry_target = blocks.entries()
+    entries = entries * factor(jac_row[entry_target], jac_col[entry_target])
     if viscous:  # ∂J/∂c: the q rows' −∂rate/∂w (solver.c moves a kept Jacobian to another c with it)
-        J_c = ca.MX(sp, blocks.assemble([None, None, -rate_loc_all / eta, -rate_q_all / eta])[0] * factor)
+        J_c = ca.MX(sp, blocks.assemble([None, None, -rate_loc_all / eta, -rate_q_all / eta])[0]
+                    * factor(jac_row, jac_col))
     else:
         J_c = ca.MX(sp, 0)
 
@@ -418,6 +442,7 @@ def generate_sheet(scene, resolution: int, viscous: bool = False) -> SheetModel:
     functions = [
         ca.Function("gen_residual", sig, [G, rate], sig_names, ["g", "rate"]),
         ca.Function("gen_jacobian", sig, [J], sig_names, ["J"]),
+        ca.Function("gen_jacobian_entries", sig, [entries], sig_names, ["entries"]),
         ca.Function("gen_jacobian_c", [w, u, theta], [J_c], ["w", "u", "theta"], ["J_c"]),
         ca.Function("gen_rate", [w, u, theta], [rate], ["w", "u", "theta"], ["rate"]),
         ca.Function("gen_outputs", [w, u, theta], [y], ["w", "u", "theta"], ["y"]),
@@ -436,7 +461,7 @@ def generate_sheet(scene, resolution: int, viscous: bool = False) -> SheetModel:
     return SheetModel(scene.name, problem, functions, names, jac_row, jac_col, weights,
                       sheet_theta_of(scene), sheet_inputs_of(scene), START_FRACTION * scene.load.pressure_Pa,
                       bool(true_mode), n_w=n + n_q, n_q=n_q, regions=tuple(z.region for z in scene.zones),
-                      resolution=resolution)
+                      resolution=resolution, entry_target=entry_target)
 
 
 def _outputs(problem: SheetProblem, x, L, volume_all, C_all, S_all):
@@ -479,7 +504,10 @@ def write_sheet_sources(model: SheetModel, directory) -> list[str]:
     """model.c / model.h and model_data.h for the runtime built with CX_SPARSE (reduced/runtime/sparse.h);
     returns the file names."""
     directory = Path(directory)
-    sizes = generate_c(model.functions, directory)
+    # the runtime sums gen_jacobian_entries into the nonzeros itself; gen_jacobian serves Python
+    sizes = generate_c([f for f in model.functions if f.name() != "gen_jacobian"], directory)
+    source = directory / "model.c"
+    source.write_text(pair_maps(source.read_text()))
     names = [p.name for p in model.parameters]
     sp = model.pattern
     n = model.n_w
@@ -507,6 +535,7 @@ def write_sheet_sources(model: SheetModel, directory) -> list[str]:
         *(f"#define CX_OUT_{v.upper()} {k}" for k, v in enumerate(SHEET_OUTPUT_NAMES)),
         *(f"#define CX_{k.upper()} {v}" for k, v in sizes.items()),
         c_array("int", "CX_JAC_ROW", model.jac_row), c_array("int", "CX_JAC_COL", model.jac_col),
+        f"#define CX_JAC_ENTRIES {len(model.entry_target)}", c_array("int", "CX_JAC_TARGET", model.entry_target),
         c_array("int", "CX_Q_INDEX", model.q_index), c_array("double", "CX_WEIGHT", model.weights),
         f"#define CX_NZ {model.n_z}", "#define CX_KB 0",
         c_array("int", "CX_Z_OF", np.where(np.arange(n) < model.n_z, np.arange(n), -1)),

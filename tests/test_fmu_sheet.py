@@ -23,11 +23,14 @@ from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 from sheet_fmu import INPUTS, OUTPUTS, SCENE
 
+from contractile.csource import generate_c
 from contractile.fmu.build import DEFAULT_SHEET_RESOLUTION
 from contractile.fmu.host import open_fmu
 from contractile.reduced.native_sheet import NativeSheet
+from contractile.kernels import c_compiler
 from contractile.reduced.sheet import element_symbols, energy_and_load
-from contractile.reduced.sheet_codegen import sheet_inputs_of
+from contractile.reduced.sheet_pairs import pair_maps
+from contractile.reduced.sheet_codegen import generate_sheet, sheet_inputs_of
 from contractile.reduced.sheet_run import run_sheet
 from contractile.reduced.sheet_transient import step_response
 from contractile.scene import load_scene
@@ -240,3 +243,50 @@ def test_the_closed_form_follower_load_is_the_ad_of_the_bottom_faces_force():
         closed_load, closed_tangent, ad_load, ad_tangent = (np.array(v) for v in f(*state))
         assert np.abs(closed_load - ad_load).max() <= 1e-12 * np.abs(ad_load).max()
         assert np.abs(closed_tangent - ad_tangent).max() <= 1e-12 * np.abs(ad_tangent).max()
+
+
+@pytest.mark.consistency
+@pytest.mark.skipif(c_compiler() is None, reason="needs a C compiler")
+def test_the_maps_on_pairs_of_elements_are_casadis_bit_for_bit(tmp_path):
+    """reduced/sheet_pairs.py on a map like the sheet's (an element Function of numbers, its
+    arithmetic, sqrt and exp, a gradient and a Hessian, over an odd count of elements): the paired C
+    and CasADi's own, each compiled and called through casadi.external, give the same bits."""
+    x, y = ca.SX.sym("x", 3), ca.SX.sym("y", 2)
+    energy = ca.exp(-x[0] * y[0]) * ca.sqrt(1 + ca.sumsqr(x)) / (2 + y[1] ** 2) + 3.5 * x[1] * x[2]
+    element = ca.Function("element", [x, y], [ca.gradient(energy, x), ca.hessian(energy, x)[0]])
+    xs, ys = ca.MX.sym("xs", 3, 7), ca.MX.sym("ys", 2, 7)
+    whole = ca.Function("whole", [xs, ys], element.map(7)(xs, ys))
+    rng = np.random.default_rng(5)
+    args = [rng.normal(size=(3, 7)), rng.normal(size=(2, 7))]
+    results = []
+    for paired in (False, True):
+        folder = tmp_path / ("paired" if paired else "casadi")
+        folder.mkdir()
+        generate_c([whole], folder)
+        source = folder / "model.c"
+        if paired:
+            text = pair_maps(source.read_text())
+            assert "_pair(arg1, res1, arg2, res2)" in text
+            source.write_text(text)
+        library = folder / "model.so"
+        subprocess.run([c_compiler(), "-O2", "-std=c99", "-fPIC", "-shared", str(source), "-o", str(library), "-lm"],
+                       check=True)
+        results.append([np.array(v) for v in ca.external("whole", str(library))(*args)])
+    for casadi_out, paired_out in zip(*results):
+        assert np.array_equal(casadi_out, paired_out)
+
+
+@pytest.mark.consistency
+def test_the_jacobians_entries_sum_to_its_nonzeros():
+    """generate_sheet's gen_jacobian_entries, which the runtime sums into the stage Jacobian's nonzeros
+    at entry_target (reduced/runtime/solver.c: jacobian), against gen_jacobian (CasADi's assembly) at a
+    state with viscous states and a stage coefficient c > 0, to round-off."""
+    model = generate_sheet(load_scene(SCENE), RESOLUTION, viscous=True)
+    rng = np.random.default_rng(2)
+    w, b = rng.normal(0, 1e-3, model.n_w), rng.normal(0, 1e-3, model.n_q)
+    args = (w, b, 0.01, model.input_start, model.theta_default)
+    nonzeros = np.array(model.function("gen_jacobian")(*args).nonzeros())
+    entries = np.array(model.function("gen_jacobian_entries")(*args)).ravel()
+    summed = np.zeros(len(model.jac_row))
+    np.add.at(summed, model.entry_target, entries)
+    assert np.abs(summed - nonzeros).max() <= 1e-14 * np.abs(nonzeros).max()

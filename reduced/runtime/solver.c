@@ -197,9 +197,18 @@ static int jacobian(cx_core* s, const double* w, double c, const double* u, cons
     double q[CX_NQ1];
     for (int i = 0; i < CX_NQ; ++i) q[i] = w[CX_Q_INDEX[i]];
     const double* arg[CX_SZ_ARG + 1] = {w, q, &c, u, theta};
-    double* res[CX_SZ_RES + 1] = {nonzeros};
     s->jacobians++;
+#if CX_SPARSE /* the element blocks' scaled entries, each summed into its nonzero (reduced/sheet_codegen.py) */
+    double* entries = s->scratch.entries;
+    double* res[CX_SZ_RES + 1] = {entries};
+    if (gen_jacobian_entries(arg, res, s->scratch.iw, s->scratch.work, 0)) return -1;
+    memset(nonzeros, 0, sizeof(double) * CX_NNZ);
+    for (int k = 0; k < CX_JAC_ENTRIES; ++k) nonzeros[CX_JAC_TARGET[k]] += entries[k];
+    return all_finite(nonzeros, CX_NNZ) ? 0 : -1;
+#else
+    double* res[CX_SZ_RES + 1] = {nonzeros};
     return gen_jacobian(arg, res, s->scratch.iw, s->scratch.work, 0) || !all_finite(nonzeros, CX_NNZ) ? -1 : 0;
+#endif
 }
 
 #if CX_SPARSE

@@ -57,6 +57,9 @@ typedef struct {
     int lu_ready;
     cx_band_lu directional;           /* a factorization of its own: directional derivatives */
     double nonzeros[CX_NNZ];          /* a stage Jacobian's, or its c-coefficient's */
+#if CX_SPARSE
+    double entries[CX_JAC_ENTRIES];   /* the element blocks' entries, summed into a stage Jacobian's nonzeros */
+#endif
     double stage_rate[CX_NQ1];        /* the rate at the last residual's w (newton: its last iterate) */
     cx_ldl ldl;                       /* the stiffness' LDL^T (stability check) */
     cx_ldl shifted;                   /* that of K - sigma M (the margin's inverse iteration) */
