@@ -1,6 +1,6 @@
 """The sheet rung's FMU: its default resolution, and its step in a host's C loop.
 
-    python benchmarks/fmu_sheet.py [--repeats 5] [--seconds 3]
+    python benchmarks/fmu_sheet.py [--repeats 5] [--seconds 3] [--before a468a77]
 
 1. The resolution: the sheet rung's steady peak (reduced/sheet_run.py, the same equations as the
    FMU's C) against the committed 3D references at `paper`, on every catalog scene with a steady
@@ -11,7 +11,11 @@
    fields at their scene's values times 0.5 + 0.5 sin(2π·2t), doStep, all seven outputs read;
    each step timed in C (the wall clock, and the thread's CPU time, which a shared machine's
    preemption does not inflate), its median over the repeats; mean, median, 99th percentile and
-   worst, against the 1 ms of real time a step has.
+   worst, against the 1 ms of real time a step has; the same loop on the FMU that the code at --before
+   builds (benchmarks/fmu_before.py; default a468a77, before the element's closed-form load, its
+   paired maps and the check's director-weighted drift; "none" leaves it out), measured in the same
+   run, right after.
+3. The element's CasADi instruction counts (reduced/sheet_codegen.py element_parts).
 
 Writes docs/data/fmu_sheet.json (benchmarks/record.py).
 """
@@ -25,11 +29,12 @@ import tempfile
 import time
 from pathlib import Path
 
+from fmu_before import build_before, install
 from fmu_driver import compile_driver, time_loop
 from record import write_record
 
 from contractile.fmu.build import DEFAULT_SHEET_RESOLUTION, build
-from contractile.reduced.sheet_codegen import SHEET_OUTPUT_NAMES, sheet_input_names
+from contractile.reduced.sheet_codegen import SHEET_OUTPUT_NAMES, element_parts, sheet_input_names
 from contractile.reduced.sheet_run import run_sheet
 from contractile.reference import reference_dir
 from contractile.results import LimitPointReached
@@ -74,12 +79,15 @@ def resolution_table() -> dict:
                                   for shape, n in choice.items() if n is not None}}
 
 
-def loop(name: str, repeats: int, seconds: float, workdir: Path) -> dict:
+def loop(name: str, repeats: int, seconds: float, workdir: Path, site=None) -> dict:
+    """The loop on the FMU this checkout builds, or (site) the one the package installed there builds."""
     scene = load_scene(name)
     start = time.perf_counter()
-    path = build(scene, workdir / f"{name}.fmu", 2, rung="sheet")
+    out = workdir / f"{name}{'-before' if site else ''}.fmu"
+    path = (build_before(site, name, out, 2, DEFAULT_SHEET_RESOLUTION[scene.geometry.shape], "sheet") if site
+            else build(scene, out, 2, rung="sheet"))
     built = time.perf_counter() - start
-    driver, binary, guid = compile_driver(path, workdir / name)
+    driver, binary, guid = compile_driver(path, workdir / out.stem)
     counts = (len(sheet_input_names(scene)), len(SHEET_OUTPUT_NAMES) + 1)
     timed = time_loop(driver, binary, guid, 1e-3, seconds, repeats, "sine", -1, 0.5, 0.5, counts)
     row = {"resolution": DEFAULT_SHEET_RESOLUTION[scene.geometry.shape], "build_s": built,
@@ -89,7 +97,7 @@ def loop(name: str, repeats: int, seconds: float, workdir: Path) -> dict:
            "last_outputs": {n: timed[f"y{i}"] for i, n in enumerate((*SHEET_OUTPUT_NAMES, "pullin_margin"))}}
     row = {k.replace("_step_s", "_step_us"): v for k, v in row.items()}
     for clock in ("", "cpu_"):
-        print(f"{name} ({'thread CPU' if clock else 'wall'}): mean {row[clock + 'mean_step_us']:.0f} µs, median "
+        print(f"{name}{' before' if site else ''} ({'thread CPU' if clock else 'wall'}): mean {row[clock + 'mean_step_us']:.0f} µs, median "
               f"{row[clock + 'median_step_us']:.0f} µs, p99 {row[clock + 'p99_step_us']:.0f} µs, worst "
               f"{row[clock + 'worst_step_us']:.0f} µs a 1 ms step", flush=True)
     return row
@@ -99,15 +107,22 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--seconds", type=float, default=3.0)
+    parser.add_argument("--before", default="a468a77", help="the commit whose FMU is the before ('none': no before)")
     args = parser.parse_args(argv)
     load_before = os.getloadavg()[0]
     table = resolution_table()
     print("coarsest within the tolerance:", table["coarsest_within"], flush=True)
     with tempfile.TemporaryDirectory() as tmp:
-        loops = {name: loop(name, args.repeats, args.seconds, Path(tmp)) for name in LOOP_SCENES}
+        site = install(args.before, Path(tmp, "before")) if args.before != "none" else None
+        loops = {}
+        for name in LOOP_SCENES:
+            loops[name] = loop(name, args.repeats, args.seconds, Path(tmp))
+            if site:
+                loops[name]["before"] = {"commit": args.before, **loop(name, args.repeats, args.seconds, Path(tmp), site)}
+    instructions = {name: f.n_instructions() for name, f in element_parts().items()}
     path = write_record("fmu_sheet", {"resolution": table, "loop": loops, "repeats": args.repeats,
                                       "seconds": args.seconds, "load_average_before": load_before,
-                                      "goal_us": 1000.0})
+                                      "goal_us": 1000.0, "element_instructions": instructions})
     print(f"wrote {path}")
 
 

@@ -1,14 +1,14 @@
 """The sheet's element maps in the generated C, two elements a call.
 
 CasADi's C for a map over the mesh's elements calls the element's Function once per element. The
-element Jacobian's code is straight-line (about 24,000 operations, some 300 KB of machine code), so
-that each call fetches its instructions anew from beyond the first-level cache: the fetch, not the
-arithmetic, sets its cost. pair_maps rewrites each such element Function with a two-lane vector
+element Jacobian's code is straight-line and larger than the first-level instruction cache, so
+that each call fetches its instructions anew from beyond it: the fetch, not the arithmetic, sets
+its cost. pair_maps rewrites each such element Function with a two-lane vector
 type (the GCC/Clang vector extension that every compiler fmu/build.py uses supports: SSE2 on x86-64,
 NEON on aarch64), every statement the same operation on two elements, and the map's loop to call it
 on pairs (an odd count's last element in both lanes). The same operations in the same order: the
 same results, bit for bit, at half the instructions fetched per element (docs/fmu.md, "Where the
-time goes"). A Function with a statement it does not know stays as CasADi wrote it.
+sheet's step goes"). A Function with a statement it does not know stays as CasADi wrote it.
 """
 
 from __future__ import annotations
@@ -121,6 +121,8 @@ def pair_maps(source: str) -> str:
         out = out[:start] + new_map + out[start + len(match.group(0)):]
         span = _function(out, element)
         calls = len(re.findall(rf"\b{element}\(", out)) - 1  # besides its definition
+        if f"static int {element}_pair(" in out:  # paired for another map already
+            paired = ""
         out = out[:span[0]] + paired + out[span[1]:] if calls == 0 else out[:span[1]] + paired + out[span[1]:]
     if out is not source:
         first = out.index("static int casadi_f")
