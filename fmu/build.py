@@ -63,7 +63,7 @@ DEFAULT_NODES = {"cap": 1, "membrane": 40, "shell": 12}
 # The sheet's resolution by default (rings of the disc, cells along the rectangle's half-length): the
 # coarsest whose steady peak meets the fmu-sheet tolerance (contractile/tolerances.py) against the full
 # field on every catalog scene of its outline (docs/fmu.md quotes the measurement).
-DEFAULT_SHEET_RESOLUTION = {"circle": 8, "rectangle": 12}
+DEFAULT_SHEET_RESOLUTION = {"circle": 10, "rectangle": 12}
 
 
 def default_rung(scene, families: int = 1) -> str:
