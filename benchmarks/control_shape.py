@@ -14,6 +14,7 @@
    (built here; --fmu PATH another, --python-plant the sheet rung stepped in Python): RMS error per output after each step's first
    0.3 s as a fraction of its span, feedback and sample times (median, max, every sample counted),
    the plant's smallest margin. Plots: docs/control/shape_<condition>.png.
+5. The task with the controller model's lag times off by round-off and more (shape_demo.LAG_ERRORS).
 The figures go to docs/data/control_shape.json (benchmarks/record.py) unless --no-record.
 """
 
@@ -63,6 +64,24 @@ def model_error(scene, result, controller) -> dict:
     span = np.ptp(result.shape, axis=0)
     return {"rms_of_span": (np.sqrt(np.mean(diff**2, axis=0)) / span).tolist(),
             "max_of_span": (np.abs(diff).max(axis=0) / span).tolist(), "span": span.tolist()}
+
+
+def lag_errors(scene, fmu_path) -> dict:
+    """The task with the controller model's lag times off by each of shape_demo.LAG_ERRORS: RMS per output
+    as fractions of its span, the worst, fallbacks and the plant's smallest margin over the runs."""
+    rows = []
+    for error in shape_demo.LAG_ERRORS:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            s = shape_demo.track(scene, fmu_path=fmu_path, lag_error=error).summary()
+        rows.append([s[f"rms_{name}_of_span"] for name in ("height", "position", "slope")])
+        print(f"lag off by {error:+.0e}: RMS of span {np.round(100 * np.array(rows[-1]), 2).tolist()} %, fallbacks "
+              f"{s['fallbacks']}, plant margin >= {s['min_margin']:.2f}", flush=True)
+        rows[-1] += [s["fallbacks"], s["min_margin"]]
+    rows = np.array(rows)
+    return {"errors": list(shape_demo.LAG_ERRORS), "runs": len(rows), "rms_of_span": rows[:, :3].tolist(),
+            "worst_rms_of_span": float(rows[:, :3].max()), "best_worst_rms_of_span": float(rows[:, :3].max(axis=1).min()),
+            "fallbacks": int(rows[:, 3].sum()), "min_margin": float(rows[:, 4].min())}
 
 
 def main(argv=None):
@@ -129,6 +148,7 @@ def main(argv=None):
             data["model_error"] = model_error(scene, result, controller)
             print(f"model against plant, open loop: RMS {np.round(100 * np.array(data['model_error']['rms_of_span']), 2)} "
                   f"% of span")
+    data["lag_errors"] = lag_errors(scene, args.fmu)
     data["plant"] = f"the sheet FMU at {shape_demo.PLANT_RESOLUTION} rings, stepped by fmpy" if args.fmu else \
         f"the sheet rung at {shape_demo.PLANT_RESOLUTION} rings, stepped in Python (control/sheet_plant.py)"
     tmp.cleanup()

@@ -49,16 +49,20 @@ class UnreachableTarget(ValueError):
 
 class Controller:
     def __init__(self, scene, rung: str | None = None, nodes: int = 8, sample_s: float = 0.02,
-                 tuning: Tuning | None = None):
+                 tuning: Tuning | None = None, model=None):
+        """`model`: the shape controller's model if not the scene's own identified one (sampled_shape
+        at `nodes` and `sample_s`): one whose lag is off, say (shape_model.SampledShapeModel)."""
         self.tuning = tuning or Tuning()
         self.shape = not scene.is_axisymmetric
         rung = ("sheet" if self.shape else "membrane") if rung is None else rung
         if self.shape != (rung == "sheet"):
             raise ValueError(f"scene {scene.name!r} is {'not ' if self.shape else ''}axisymmetric: its controller's "
                              f"rung is {'sheet' if self.shape else 'cap, membrane or shell'}, got {rung!r}")
+        if model is not None and not (self.shape and model.h == sample_s):
+            raise ValueError(f"a model of one's own is the shape controller's, at the sample time {sample_s!r} s")
         if self.shape:
-            self.model = sampled_shape(scene, sample_s, nodes, matrix_max_MV=self.tuning.matrix_max_MV,
-                                       fiber_max_MV=self.tuning.fiber_max_MV)
+            self.model = model or sampled_shape(scene, sample_s, nodes, matrix_max_MV=self.tuning.matrix_max_MV,
+                                                fiber_max_MV=self.tuning.fiber_max_MV)
             self.estimator = ShapeEKF(self.model, scene.load.pressure_Pa, self.tuning)
         else:
             self.model = sampled(scene, rung, nodes, sample_s)

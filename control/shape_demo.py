@@ -25,6 +25,7 @@ from contractile.control.controller import Controller
 from contractile.control.demo import pressure_step
 from contractile.control.nmpc import Tuning
 from contractile.control.shape_loop import ShapeLoopResult, run
+from contractile.control.shape_model import sampled_shape
 from contractile.control.sheet_plant import SheetFMUPlant, SheetPlant
 from contractile.fmu.build import SHEET_RUNG, build
 from contractile.scene import load_scene
@@ -36,6 +37,9 @@ MARGIN_MIN = 3.5  # the floor in the controller model's terms (its relaxed margi
 # (time [s], target (height mm, position mm, slope)): the reference's steps from the passive shape
 STEPS = ((0.5, (2.8, -2.0, -0.17)), (1.5, (2.55, -0.8, -0.05)), (2.5, (2.5, 1.2, 0.08)), (3.25, (2.7, 1.0, 0.07)))
 NOISE = (0.005, 0.02, 0.002)  # RMS on the measured height [mm], position [mm], slope
+# relative errors put on the identified lag times (track's lag_error): round-off (a cold and a warm cache's
+# identifications differ by about 1e-10) and more
+LAG_ERRORS = (-5e-10, -1e-10, 1e-10, 5e-10, -1e-6, 1e-6, -1e-3, 1e-3, -0.1, 0.1)
 
 
 def build_plant_fmu(scene, directory) -> Path:
@@ -82,9 +86,13 @@ def conditions(scene) -> dict:
 
 
 def track(scene, plant=None, tuning: Tuning | None = None, duration_s: float = DURATION_S, steps=STEPS,
-          fmu_path=None, **loop_conditions) -> ShapeLoopResult:
-    """The task on `plant` (default: the sheet rung at PLANT_RESOLUTION, or the FMU at `fmu_path`)."""
-    controller = Controller(scene, "sheet", MODEL_RESOLUTION, SAMPLE_S, tuning or default_tuning())
+          fmu_path=None, lag_error: float = 0.0, **loop_conditions) -> ShapeLoopResult:
+    """The task on `plant` (default: the sheet rung at PLANT_RESOLUTION, or the FMU at `fmu_path`), the
+    controller's identified lag times off by the relative `lag_error` if given."""
+    tuning = tuning or default_tuning()
+    model = sampled_shape(scene, SAMPLE_S, MODEL_RESOLUTION, matrix_max_MV=tuning.matrix_max_MV,
+                          fiber_max_MV=tuning.fiber_max_MV).lag_off_by(lag_error) if lag_error else None
+    controller = Controller(scene, "sheet", MODEL_RESOLUTION, SAMPLE_S, tuning, model=model)
     if plant is None:
         plant = SheetFMUPlant(fmu_path, scene, SAMPLE_S) if fmu_path is not None else \
             SheetPlant(scene, PLANT_RESOLUTION, SAMPLE_S)

@@ -190,6 +190,7 @@ class ShapeFit:
 
     def __post_init__(self):
         a, p = ca.MX.sym("a", self.inputs), ca.MX.sym("p")
+        self._spline_slope = ca.Function("shape_map_slope", [a], [ca.jacobian(self.spline(a), a)])
         y = self.symbolic(a, p)
         self._function = ca.Function("fitted_map", [a, p], [y, ca.jacobian(y, a)])
 
@@ -214,11 +215,15 @@ class ShapeFit:
 
     def symbolic(self, a, pressure_Pa):
         """OUTPUTS as a CasADi column at squared fields a and a pressure (both symbolic): the spline
-        in a, clipped to its grid (a B-spline extrapolates wildly), plus the pressure terms."""
+        S in a within its grid, continued beyond it along its tangent at the grid's edge (a B-spline
+        extrapolates wildly), y = S(c) + S'(c) (a − c), c = a clipped to the grid, plus the pressure
+        terms. dy/da = S'(c) whichever side of a bound round-off puts a: a clipped spline alone has no
+        gain outside, half of it on the bound (docs/control.md, "The first move")."""
         inside = ca.fmin(ca.fmax(a, 0), ca.DM(self.a_max))
         dp = pressure_Pa / self.pressure0_Pa - 1.0
         terms = ca.vertcat(*[_monomial(a, e) for e in exponents(self.inputs, PRESSURE_DEGREE)])
-        return self.spline(inside) + dp * (ca.DM(self.pressure_coefficients).T @ terms)
+        tangent = self._spline_slope(inside) @ (a - inside)
+        return self.spline(inside) + tangent + dp * (ca.DM(self.pressure_coefficients).T @ terms)
 
     def recipe(self, target, margin_min: float, start=None, tolerance: float = TOLERANCE) -> Recipe:
         """The least-energy fields that give `target` (height mm, position mm, slope) at the scene's

@@ -131,6 +131,11 @@ class SampledShapeModel:
                                                                y[MARGIN]])
         self.expandable = False  # the map's B-spline has no SX form
 
+    def lag_off_by(self, relative: float) -> "SampledShapeModel":
+        """The same model with every identified τ times (1 + relative): a model error on purpose."""
+        lag = Lag(self.lag.instant, self.lag.tau_s * (1.0 + relative), self.lag.fit_rms)
+        return SampledShapeModel(self.fit, lag, self.h, self.scene, self.resolution)
+
     def step(self, x, fields_MV):
         """x+ under the fields held over a sample."""
         a = (np.asarray(fields_MV, dtype=float) / FIELD_REF_MV) ** 2

@@ -64,6 +64,31 @@ def test_the_map_fit_passes_through_its_grid_and_holds_a_linear_pressure_effect(
 
 
 @pytest.mark.consistency
+def test_the_map_fit_has_its_gain_on_either_side_of_a_field_bound():
+    """At a field bound (a = 0 or its maximum), where the controller's plan sits, the fit's Jacobian is
+    the known function's one-sided derivative whichever side round-off puts a (±1e-15): a spline clipped
+    to its grid alone has no gain just outside and half of it on the bound, so that round-off in the
+    plan decided what gain the QP saw (docs/control.md, "The first move")."""
+    shape, known = synthetic_map(points=5)
+    fit = shape.fit()
+
+    def derivative(a, step=1e-6):  # one-sided, into the grid: the known function is quadratic in a
+        inward = np.where(a > 0, -1.0, 1.0)
+        columns = []
+        for j in range(len(a)):
+            e = np.zeros(len(a))
+            e[j] = inward[j] * step
+            columns.append(inward[j] * (-3 * known(a, 100.0) + 4 * known(a + e, 100.0) - known(a + 2 * e, 100.0))
+                           / (2 * step))
+        return np.array(columns).T[:-1]
+
+    for corner in (np.zeros(2), fit.a_max, np.array([0.0, fit.a_max[1]])):
+        expected = derivative(corner)
+        for offset in (0.0, 1e-15, -1e-15):
+            assert np.abs(fit.jacobian(corner + offset) - expected).max() < 1e-6, (corner, offset)
+
+
+@pytest.mark.consistency
 def test_the_lag_fit_recovers_a_known_instant_fraction_and_time():
     """fit_lag on responses the lag model itself makes (backward Euler at h, α 0.9 and 1.05, τ 0.3 s)
     gives α and τ back to 1e-6."""
@@ -151,17 +176,32 @@ def test_the_shape_example_runs_and_tracks(sheet_fmu):
 
 @pytest.mark.slow
 def test_the_closed_loop_on_the_sheet_fmu_meets_the_tracking_goal_and_keeps_the_floor(scene, sheet_fmu):
-    """The demo's task on the sheet FMU at 12 rings (the controller's model at 8): the position's and the
-    slope's RMS error after each step's first 0.3 s within 2 % of their spans, no fallback, the FMU's
-    margin above the floor. The height's is not held here: it is within 2 % or not by round-off (a
-    zone's matrix field meets its lower bound at the first step or not, with the identified lag moved
-    by 1e-10 between a cold and a warm cache: docs/control.md, "Not done, or not met")."""
+    """The demo's task on the sheet FMU at 12 rings (the controller's model at 8): each output's RMS
+    error after each step's first 0.3 s within 2 % of its span, no fallback, the FMU's margin above
+    the floor."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ControlWarning)
         result = shape_demo.track(scene, fmu_path=sheet_fmu)
     s = result.summary()
-    assert s["rms_position_of_span"] <= 0.02 and s["rms_slope_of_span"] <= 0.02, s
+    assert s["worst_rms_of_span"] <= 0.02, s
     assert s["fallbacks"] == 0 and s["min_margin"] >= shape_demo.MARGIN_MIN
+
+
+@pytest.mark.slow
+def test_the_closed_loop_meets_the_tracking_goal_with_the_lag_off_by_round_off_and_more(scene, sheet_fmu):
+    """The task of the test above with the controller model's lag times off by each of
+    shape_demo.LAG_ERRORS (round-off, 1e-6, 1e-3, 10 %): every output within 2 % of its span, no
+    fallback, the FMU's margin above the floor, in every run. Before the fit's tangent continuation
+    (shape_map.ShapeFit.symbolic) the height missed the goal at -5e-10 and at +10 % (docs/control.md,
+    "The first move")."""
+    worst = {}
+    for error in shape_demo.LAG_ERRORS:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ControlWarning)
+            s = shape_demo.track(scene, fmu_path=sheet_fmu, lag_error=error).summary()
+        worst[error] = (s["worst_rms_of_span"], s["fallbacks"], s["min_margin"])
+    assert all(rms <= 0.02 and fallbacks == 0 and margin >= shape_demo.MARGIN_MIN
+               for rms, fallbacks, margin in worst.values()), worst
 
 
 def test_control_demo_refuses_a_scene_it_has_no_shape_task_for():
