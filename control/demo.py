@@ -125,14 +125,38 @@ def disturbance_figures(result: LoopResult, at_s: float = PRESSURE_STEP_S, settl
             "estimated_pressure_before_Pa": float(result.estimated_pressure_Pa[result.t_s < at_s][-1])}
 
 
-def plot(result: LoopResult, path, title: str, margin_min: float):
-    """Reference and peak, fields, margins (the plant's, logged only, and the controller model's), pressures."""
-    import matplotlib
+def figure(rows: int, height_in: float):
+    """A column of `rows` plots over time, for a loop's plot (matplotlib, headless)."""
+    import matplotlib  # optional: only the plots need it
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
+    return plt.subplots(rows, 1, figsize=(8, height_in), sharex=True)
+
+
+def plot_margins(ax, result, margin_min: float, plant: str, model: str):
+    """The plant's margin (logged, not read), the controller model's at its estimate, the floor."""
+    ax.plot(result.t_s, result.margin, label=f"pull-in margin, {plant} (logged, not read)")
+    ax.plot(result.t_s, result.model_margin, label=model)
+    if np.isfinite(margin_min):
+        ax.axhline(margin_min, color="r", lw=0.8, label=f"floor {margin_min:g}")
+    ax.set_ylabel("pull-in margin [-]")
+    ax.legend(fontsize=8)
+
+
+def save(fig, path):
+    import matplotlib.pyplot as plt  # optional: only the plots need it
+
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def plot(result: LoopResult, path, title: str, margin_min: float):
+    """Reference and peak, fields, margins (the plant's, logged only, and the controller model's), pressures."""
+    fig, axes = figure(4, 10)
     t = result.t_s
     axes[0].plot(t, result.reference_mm, "k--", label="reference")
     axes[0].plot(t, result.peak_mm, label="FMU peak")
@@ -143,21 +167,13 @@ def plot(result: LoopResult, path, title: str, margin_min: float):
     axes[1].step(t, result.fields_MV[:, 1], where="post", label="fiber field (lowers)")
     axes[1].set_ylabel("field [MV/m]")
     axes[1].legend()
-    axes[2].plot(t, result.margin, label="pull-in margin, FMU (logged, not read)")
-    axes[2].plot(t, result.model_margin, label="pull-in margin, controller's model at its estimate")
-    if np.isfinite(margin_min):
-        axes[2].axhline(margin_min, color="r", lw=0.8, label=f"floor {margin_min:g}")
-    axes[2].set_ylabel("pull-in margin [-]")
-    axes[2].legend(fontsize=8)
+    plot_margins(axes[2], result, margin_min, "FMU", "pull-in margin, controller's model at its estimate")
     axes[3].plot(t, result.pressure_Pa, "k--", label="FMU pressure (unknown to the controller)")
     axes[3].plot(t, result.estimated_pressure_Pa, label="controller's estimate (EKF)")
     axes[3].set_ylabel("pressure [Pa]")
     axes[3].set_xlabel("time [s]")
     axes[3].legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save(fig, path)
 
 
 def main(plot_path=None, rung: str = "membrane", nodes: int = 8, duration_s: float = DURATION_S) -> dict:

@@ -26,7 +26,33 @@ import numpy as np
 from contractile.control.model import SampledModel
 
 
-class PressureEKF:
+class PressureState:
+    """What both filters share: θ starts with the model's states x, then the pressure p; the gain K
+    and the Joseph-form P⁺ of a linearised measurement H, and the update θ⁺ = θ⁻ + K (y − ŷ⁻)."""
+
+    @property
+    def x(self) -> np.ndarray:
+        return self.theta[: self.model.n_x]
+
+    @property
+    def pressure_Pa(self) -> float:
+        return float(self.theta[self.model.n_x])
+
+    def _gain(self, H):
+        """K = P⁻ Hᵀ (H P⁻ Hᵀ + R)⁻¹ and P⁺ = (I − K H) P⁻ (I − K H)ᵀ + K R Kᵀ."""
+        PH = self.P @ H.T
+        self.K = np.linalg.solve(H @ PH + self.R, PH.T).T
+        IKH = np.eye(len(self.theta)) - self.K @ H
+        self.P = IKH @ self.P @ IKH.T + self.K @ self.R @ self.K.T
+
+    def _innovate(self, measured) -> np.ndarray:
+        """θ⁺ = θ⁻ + K (y − ŷ⁻); the correction K (y − ŷ⁻)."""
+        dtheta = self.K @ (np.asarray(measured, dtype=float) - self.predicted)
+        self.theta = self.theta + dtheta
+        return dtheta
+
+
+class PressureEKF(PressureState):
     def __init__(self, model: SampledModel, pressure_Pa: float, tuning):
         self.model, self.tuning = model, tuning
         self.measures_volume = tuning.volume_noise_mm3 is not None
@@ -42,14 +68,6 @@ class PressureEKF:
         self.predicted = np.full(len(self.R), np.nan)
         self.margin, self.mode = model.margin(x, self.zeta, np.zeros(2), pressure_Pa)
         self._dzeta = np.zeros((model.n_z, nx + 1))
-
-    @property
-    def x(self) -> np.ndarray:
-        return self.theta[: self.model.n_x]
-
-    @property
-    def pressure_Pa(self) -> float:
-        return float(self.theta[self.model.n_x])
 
     @property
     def model_theta(self) -> np.ndarray:
@@ -88,15 +106,11 @@ class PressureEKF:
             self.predicted = y + np.r_[0.0, self.theta[-1]]
         else:
             H, self.predicted = H[:1], y[:1]
-        PH = self.P @ H.T
-        self.K = np.linalg.solve(H @ PH + self.R, PH.T).T
-        IKH = np.eye(len(self.theta)) - self.K @ H
-        self.P = IKH @ self.P @ IKH.T + self.K @ self.R @ self.K.T
+        self._gain(H)
 
     def update(self, measured) -> np.ndarray:
         """θ⁺ from the measurement, (peak [mm]) or (peak [mm], volume [mm³]): the correction of (x, p)."""
-        dtheta = self.K @ (np.asarray(measured, dtype=float) - self.predicted)
-        self.theta = self.theta + dtheta
+        dtheta = self._innovate(measured)
         n = self.model.n_x + 1
         self.zeta = self.zeta + self._dzeta @ dtheta[:n]  # first order; the next predict's Newton starts from it
         return dtheta[:n]

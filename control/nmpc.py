@@ -25,7 +25,9 @@ The soft constraints keep every QP feasible, so an unreachable reference
 saturates the fields instead of failing.
 
 Each sample makes one Gauss-Newton SQP step from the shifted previous plan
-(Diehl's real-time iteration), in two phases:
+(Diehl's real-time iteration), in two phases, its QP's Hessian JᵀJ + ρ I
+(Tuning.damping = ρ, Levenberg-Marquardt: the step's size priced, the
+fixed point unchanged; 0 for the peak controller):
 
 - prepare (before the measurement): the residuals, constraints and their
   sparse Jacobians at the shifted plan and the predicted estimate θ⁻, and
@@ -79,6 +81,7 @@ class Tuning:
     move: float = 1e-1  # per unit of a = (E / 10 MV/m)², squared
     effort: float = 1e-1  # per unit of a, linear
     slack: float = 1e4
+    damping: float = 0.0  # Levenberg-Marquardt: the price of a Gauss-Newton step's size, per unit of a (or slack), squared
     qp_solver: str = "daqp"  # DAQP called directly; another name: that casadi.conic plugin
     jit: bool = False  # compile the residuals and Jacobians to C (CasADi jit, the system C compiler)
     # the estimator (estimator.py): standard deviations
@@ -229,7 +232,7 @@ class RTIController:
         Ju = JF[:, inputs] + ca.mtimes(JF_s, S)
         linear = ca.DM(np.concatenate(linear))
         outputs = {
-            "h": ca.mtimes(Ju.T, Ju) + 1e-9 * ca.DM.eye(n_u), "g": ca.mtimes(Ju.T, F + ca.mtimes(JF_s, S0)) + linear,
+            "h": ca.mtimes(Ju.T, Ju) + (1e-9 + t.damping) * ca.DM.eye(n_u), "g": ca.mtimes(Ju.T, F + ca.mtimes(JF_s, S0)) + linear,
             "a": Jc[:, inputs] + ca.mtimes(Jc_s, S), "c": c + ca.mtimes(Jc_s, S0), "S0": S0, "S": S, "T": T,
             "G_theta": ca.mtimes(Ju.T, JF_t + ca.mtimes(JF_s, T)), "C_theta": Jc_t + ca.mtimes(Jc_s, T),
             "G_ref": ca.mtimes(Ju.T, JF_r)}

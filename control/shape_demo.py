@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from contractile.control.controller import Controller
-from contractile.control.demo import pressure_step
+from contractile.control.demo import figure, plot_margins, pressure_step, save
 from contractile.control.nmpc import Tuning
 from contractile.control.shape_loop import ShapeLoopResult, run
 from contractile.control.shape_model import sampled_shape
@@ -55,10 +55,14 @@ def demo_scene():
 # outputs leave a direction the tracking does not price; cheaper, a move along it jumps across the map in one
 # Gauss-Newton step (measured: into the two-hump states, where the plant has no nearby state)
 MOVE, EFFORT = 10.0, 1.0
+# the price of a Gauss-Newton step's size (Tuning.damping): along that unpriced direction a full step from a plan
+# at rest overshot and the next swung back (measured: a zone's fiber field between 0 and 2.8 MV/m every other
+# sample, and the first moves decided by round-off); the tracked directions cost 1e3-1e4 and hardly feel it
+DAMPING = 10.0
 
 
 def default_tuning() -> Tuning:
-    return Tuning(margin_min=MARGIN_MIN, move=MOVE, effort=EFFORT)
+    return Tuning(margin_min=MARGIN_MIN, move=MOVE, effort=EFFORT, damping=DAMPING)
 
 
 def reference(passive, steps=STEPS):
@@ -109,12 +113,8 @@ def run_condition(scene, name: str, fmu_path=None, **tuning_changes) -> ShapeLoo
 
 
 def plot(result: ShapeLoopResult, path, title: str, margin_min: float):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(5, 1, figsize=(8, 12), sharex=True)
+    """Reference and shape per output, every zone's fields, the margins (demo.py's plot, for the shape)."""
+    fig, axes = figure(5, 12)
     t = result.t_s
     for ax, k, label in zip(axes, range(3), ("peak height [mm]", "peak position x [mm]", "centre slope dw/dx [-]")):
         ax.plot(t, result.reference[:, k], "k--", label="reference")
@@ -126,16 +126,9 @@ def plot(result: ShapeLoopResult, path, title: str, margin_min: float):
         axes[3].step(t, result.fields_MV[:, j], where="post", label=f"zone {j // 2 + 1} {('matrix', 'fiber')[j % 2]}")
     axes[3].set_ylabel("field [MV/m]")
     axes[3].legend(fontsize=7, ncol=2)
-    axes[4].plot(t, result.margin, label="pull-in margin, plant (logged, not read)")
-    axes[4].plot(t, result.model_margin, label="controller model's margin at its estimate")
-    axes[4].axhline(margin_min, color="r", lw=0.8, label=f"floor {margin_min:g}")
-    axes[4].set_ylabel("pull-in margin [-]")
+    plot_margins(axes[4], result, margin_min, "plant", "controller model's margin at its estimate")
     axes[4].set_xlabel("time [s]")
-    axes[4].legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save(fig, path)
 
 
 def main(plot_path=None, fmu_path=None, python_plant: bool = False) -> dict:

@@ -7,7 +7,7 @@ on all three outputs, the innovation settling at zero). Over a sample under the 
     x+ = (x + c ∘ a) / (1 + c)   (linear: Φ = diag(1 / (1 + c)) on x, the identity on the rest)
     y  = (height, position, slope)(x+, a, θ) + v
 
-and the gain and covariance as PressureEKF's (estimator.py): everything but the update θ⁺ =
+with the gain, covariance and update PressureEKF's (estimator.py, PressureState): all but the update θ⁺ =
 θ⁻ + K (y − ŷ⁻) runs before the measurement (Controller.prepare).
 """
 
@@ -15,10 +15,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from contractile.control.estimator import PressureState
 from contractile.control.shape_model import SampledShapeModel
 
 
-class ShapeEKF:
+class ShapeEKF(PressureState):
     measures_volume = False
 
     def __init__(self, model: SampledShapeModel, pressure_Pa: float, tuning):
@@ -34,14 +35,6 @@ class ShapeEKF:
         self.predicted = np.full(3, np.nan)
         self._fields = np.zeros(model.n_fields)
         self.margin = float(model.outputs(self.x, self._fields, self.theta[nx:])[2])
-
-    @property
-    def x(self) -> np.ndarray:
-        return self.theta[: self.model.n_x]
-
-    @property
-    def pressure_Pa(self) -> float:
-        return float(self.theta[self.model.n_x])
 
     @property
     def model_theta(self) -> np.ndarray:
@@ -68,12 +61,7 @@ class ShapeEKF:
         y, H, self.margin = self.model.outputs(self.x, fields_MV, self.theta[self.model.n_x:])
         self.predicted, H = np.array(y).ravel(), np.array(H)
         self.margin = float(self.margin)
-        PH = self.P @ H.T
-        self.K = np.linalg.solve(H @ PH + self.R, PH.T).T
-        IKH = np.eye(len(self.theta)) - self.K @ H
-        self.P = IKH @ self.P @ IKH.T + self.K @ self.R @ self.K.T
+        self._gain(H)
 
     def update(self, measured) -> np.ndarray:
-        dtheta = self.K @ (np.asarray(measured, dtype=float) - self.predicted)
-        self.theta = self.theta + dtheta
-        return dtheta
+        return self._innovate(measured)

@@ -23,7 +23,7 @@ from contractile.scene import load_scene
 
 scene = load_scene("circle-zones-a", ["protocol.steady=false"])
 h = 0.02
-controller = Controller(scene, sample_s=h, tuning=Tuning(margin_min=3.5, move=10.0, effort=1.0))
+controller = Controller(scene, sample_s=h, tuning=Tuning(margin_min=3.5, move=10.0, effort=1.0, damping=10.0))
 plant = SheetFMUPlant(sys.argv[1], scene, h) if len(sys.argv) > 1 else SheetPlant(scene, 8, h)
 passive = plant.read().shape
 targets = [(0.3, (2.8, -2.0, -0.17)), (1.3, (2.5, 1.2, 0.08))]  # (from time [s], (height mm, position mm, slope))

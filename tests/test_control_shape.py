@@ -192,8 +192,8 @@ def test_the_closed_loop_meets_the_tracking_goal_with_the_lag_off_by_round_off_a
     """The task of the test above with the controller model's lag times off by each of
     shape_demo.LAG_ERRORS (round-off, 1e-6, 1e-3, 10 %): every output within 2 % of its span, no
     fallback, the FMU's margin above the floor, in every run. Before the fit's tangent continuation
-    (shape_map.ShapeFit.symbolic) the height missed the goal at -5e-10 and at +10 % (docs/control.md,
-    "The first move")."""
+    (shape_map.ShapeFit.symbolic) and the damped step (shape_demo.DAMPING) the height missed the goal
+    at -5e-10 and at +10 % (docs/control.md, "The first move")."""
     worst = {}
     for error in shape_demo.LAG_ERRORS:
         with warnings.catch_warnings():
