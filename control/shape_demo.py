@@ -55,9 +55,8 @@ def demo_scene():
 # outputs leave a direction the tracking does not price; cheaper, a move along it jumps across the map in one
 # Gauss-Newton step (measured: into the two-hump states, where the plant has no nearby state)
 MOVE, EFFORT = 10.0, 1.0
-# the price of a Gauss-Newton step's size (Tuning.damping): along that unpriced direction a full step from a plan
-# at rest overshot and the next swung back (measured: a zone's fiber field between 0 and 2.8 MV/m every other
-# sample, and the first moves decided by round-off); the tracked directions cost 1e3-1e4 and hardly feel it
+# the price of a Gauss-Newton step's size (Tuning.damping): along that unpriced direction a full step overshot and
+# the next swung back, a zone's field switching every other sample (docs/control.md, "The first move")
 DAMPING = 10.0
 
 
