@@ -119,6 +119,8 @@ class Tuning:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
         if self.volume_noise_mm3 is not None and not self.volume_noise_mm3 > 0:
             raise ValueError(f"volume_noise_mm3 must be > 0 (or None: no volume measured), got {self.volume_noise_mm3!r}")
+        if not self.damping >= 0:
+            raise ValueError(f"damping must be >= 0 (0: a full Gauss-Newton step), got {self.damping!r}")
         if self.max_fallbacks < 1:
             raise ValueError(f"max_fallbacks must be >= 1, got {self.max_fallbacks}")
 
@@ -232,7 +234,8 @@ class RTIController:
         Ju = JF[:, inputs] + ca.mtimes(JF_s, S)
         linear = ca.DM(np.concatenate(linear))
         outputs = {
-            "h": ca.mtimes(Ju.T, Ju) + (1e-9 + t.damping) * ca.DM.eye(n_u), "g": ca.mtimes(Ju.T, F + ca.mtimes(JF_s, S0)) + linear,
+            "h": ca.mtimes(Ju.T, Ju) + (1e-9 + t.damping) * ca.DM.eye(n_u),
+            "g": ca.mtimes(Ju.T, F + ca.mtimes(JF_s, S0)) + linear,
             "a": Jc[:, inputs] + ca.mtimes(Jc_s, S), "c": c + ca.mtimes(Jc_s, S0), "S0": S0, "S": S, "T": T,
             "G_theta": ca.mtimes(Ju.T, JF_t + ca.mtimes(JF_s, T)), "C_theta": Jc_t + ca.mtimes(Jc_s, T),
             "G_ref": ca.mtimes(Ju.T, JF_r)}

@@ -150,7 +150,8 @@ def test_consecutive_failed_solves_lose_the_plant(scene, plant_fmu):
 
 def test_the_controller_refuses_misuse_with_a_clear_error(scene):
     """A step without prepare() in between, a reference of the wrong length or not finite, a NaN
-    measurement, a delay the controller does not know: each a clear error."""
+    measurement, a delay the controller does not know, a negative damping, a model of one's own for
+    a peak controller: each a clear error."""
     controller = Controller(scene, "cap", 1, demo.SAMPLE_S)
     ahead = np.full(controller.horizon, 2.3)
     with pytest.raises(ValueError, match="must hold 10 finite peaks"):
@@ -169,6 +170,10 @@ def test_the_controller_refuses_misuse_with_a_clear_error(scene):
         controller.step(2.3, ahead, volume_mm3=300.0)
     with pytest.raises(ValueError, match="delay_samples must be 0 or 1"):
         Tuning(delay_samples=2)
+    with pytest.raises(ValueError, match="damping must be >= 0"):
+        Tuning(damping=-1.0)
+    with pytest.raises(ValueError, match="a model of one's own is the shape controller's"):
+        Controller(scene, "cap", 1, demo.SAMPLE_S, model=controller.model)
 
 
 @pytest.mark.slow
