@@ -83,8 +83,9 @@ def conditions(scene) -> dict:
         "noise": ({"peak_noise_mm": NOISE[0], "position_noise_mm": NOISE[1], "slope_noise": NOISE[2]},
                   {"noise": NOISE}),
         "delay": ({"delay_samples": 1}, {"delay_samples": 1}),
-        # the floor raised to just below the first target's recipe margin (4.42): that target held at the floor
-        "margin_floor": ({"margin_min": 4.4}, {}),
+        # the floor raised above the model margin the task keeps at MARGIN_MIN, and below the highest floor at which
+        # the first target is reachable (docs/control.md): that target held at the floor
+        "margin_floor": ({"margin_min": 4.6}, {}),
     }
 
 
