@@ -33,7 +33,7 @@ from contractile.scene import load_scene
 SCENE, SETTINGS = "circle-zones-a", ("protocol.steady=false",)
 SAMPLE_S, DURATION_S = 0.02, 4.0
 MODEL_RESOLUTION, PLANT_RESOLUTION = 8, 12
-MARGIN_MIN = 3.5  # the floor in the controller model's terms (its relaxed margin at rest 4.6): above the two-hump states
+MARGIN_MIN = 3.5  # the floor in the controller model's terms (below its relaxed margin at rest): above the two-hump states
 # (time [s], target (height mm, position mm, slope)): the reference's steps from the passive shape
 STEPS = ((0.5, (2.8, -2.0, -0.17)), (1.5, (2.55, -0.8, -0.05)), (2.5, (2.5, 1.2, 0.08)), (3.25, (2.7, 1.0, 0.07)))
 NOISE = (0.005, 0.02, 0.002)  # RMS on the measured height [mm], position [mm], slope
