@@ -6,8 +6,14 @@ equilibrium holds λ at Ẽ² = −A'(λ)/B'(λ), whose maximum over λ is the p
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 from scipy.optimize import minimize_scalar
+
+from contractile.params import Material
+
+MATERIAL = Material(mu_feq_ratio=0.0, mu_fneq_ratio=0.0)  # the matrix alone: the closed form's sheet
+ZHAO_SUO = (4 ** (1 / 6), np.sqrt(0.75 * 4 ** (-1 / 3)))  # (λ, Ẽ sqrt(ε0 ε_mr/μ)) at the pull-in
 
 
 def free_pull_in(slope, scale: float) -> tuple[float, float]:
@@ -20,3 +26,12 @@ def free_pull_in(slope, scale: float) -> tuple[float, float]:
 
     best = minimize_scalar(lambda lam: -field_of(lam), bounds=(1.01, 2.0), method="bounded", options={"xatol": 1e-10})
     return best.x, field_of(best.x) / scale
+
+
+def element_pull_in(element_energy) -> tuple[float, float]:
+    """(λ, Ẽ / scale) at the pull-in of an element whose energy element_energy(λ, Ẽ, params) is
+    that of the free equibiaxial stretch λ in MATERIAL's nominal mode (CasADi symbols in, SX out)."""
+    stretch, field = ca.SX.sym("stretch"), ca.SX.sym("field")
+    energy = element_energy(stretch, field, MATERIAL.law_vector("nominal"))
+    slope = ca.Function("slope", [stretch, field], [ca.gradient(energy, stretch)])
+    return free_pull_in(slope, MATERIAL.field_scale_V_per_m())

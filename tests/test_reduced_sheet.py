@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from free_pull_in import free_pull_in
+from free_pull_in import ZHAO_SUO, element_pull_in
 
 from contractile.params import Material
 from contractile.results import LimitPointReached
@@ -96,17 +96,15 @@ def test_a_homogeneous_free_sheet_of_sheet_elements_pulls_in_where_the_law_says(
 
     Source: the free equibiaxial sheet's closed-form pull-in, Ẽ sqrt(ε0 ε_mr/μ) = sqrt(3/4 · 4^(−1/3)) at λ = 4^(1/6) (Zhao & Suo 2007)
     """
-    material = Material(mu_feq_ratio=0.0, mu_fneq_ratio=0.0)
-    params = material.law_vector("nominal")
-    stretch, field = ca.SX.sym("stretch"), ca.SX.sym("field")
     corners = np.array([0.001, 0.002, 0.004, 0.0025, 0.0015, 0.005])
-    loc = ca.vertcat(*[v for i in range(3) for v in ((stretch - 1) * corners[2 * i], (stretch - 1) * corners[2 * i + 1], 0, 0, 0)])
-    energy = element_function()(loc, corners, H, ca.DM.zeros(2), field, 0, ca.DM.zeros(2), params, 0)[0]
-    slope = ca.Function("slope", [stretch, field], [ca.gradient(energy, stretch)])
-    scale = material.field_scale_V_per_m()
-    stretch_at, field_at = free_pull_in(slope, scale)
-    assert stretch_at == pytest.approx(4 ** (1 / 6), rel=1e-5)
-    assert field_at == pytest.approx(np.sqrt(0.75 * 4 ** (-1 / 3)), rel=1e-6)
+
+    def energy(stretch, field, params):
+        loc = ca.vertcat(*[v for i in range(3) for v in ((stretch - 1) * corners[2 * i], (stretch - 1) * corners[2 * i + 1], 0, 0, 0)])
+        return element_function()(loc, corners, H, ca.DM.zeros(2), field, 0, ca.DM.zeros(2), params, 0)[0]
+
+    stretch_at, field_at = element_pull_in(energy)
+    assert stretch_at == pytest.approx(ZHAO_SUO[0], rel=1e-5)
+    assert field_at == pytest.approx(ZHAO_SUO[1], rel=1e-6)
 
 
 @pytest.mark.validation

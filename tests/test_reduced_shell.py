@@ -10,10 +10,11 @@
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 import pytest
 
-from free_pull_in import free_pull_in
+from free_pull_in import ZHAO_SUO, element_pull_in
 
 from contractile.scene import load_scene
 from contractile.reduced.membrane import MembraneScene
@@ -76,21 +77,15 @@ def test_a_homogeneous_free_sheet_of_shell_elements_pulls_in_where_the_law_says(
 
     Source: the free equibiaxial sheet's closed-form pull-in, sqrt(3/4 · 4^(−1/3)) at λ = 4^(1/6) (Zhao & Suo 2007)
     """
-    import casadi as ca
-
-    from contractile.params import Material
-
-    material = Material(mu_feq_ratio=0.0, mu_fneq_ratio=0.0)
-    params = material.law_vector("nominal")
-    stretch, field = ca.SX.sym("stretch"), ca.SX.sym("field")
     ends = ca.DM([0.004, 0.005])
-    local = ca.vertcat(0, stretch * ends[0], 0, 0, 0, stretch * ends[1], 0, 0)
-    energy = ShellRung.element()(local, ends, H, ca.DM.zeros(2), field, 0, ca.DM.zeros(2), params)[0]
-    slope = ca.Function("slope", [stretch, field], [ca.gradient(energy, stretch)])
-    scale = material.field_scale_V_per_m()
-    stretch_at, field_at = free_pull_in(slope, scale)
-    assert stretch_at == pytest.approx(4 ** (1 / 6), rel=1e-5)
-    assert field_at == pytest.approx(np.sqrt(0.75 * 4 ** (-1 / 3)), rel=1e-6)
+
+    def energy(stretch, field, params):
+        local = ca.vertcat(0, stretch * ends[0], 0, 0, 0, stretch * ends[1], 0, 0)
+        return ShellRung.element()(local, ends, H, ca.DM.zeros(2), field, 0, ca.DM.zeros(2), params)[0]
+
+    stretch_at, field_at = element_pull_in(energy)
+    assert stretch_at == pytest.approx(ZHAO_SUO[0], rel=1e-5)
+    assert field_at == pytest.approx(ZHAO_SUO[1], rel=1e-6)
 
 
 @pytest.mark.validation
