@@ -5,7 +5,9 @@
 1. The resolution: the sheet rung's steady peak (reduced/sheet_run.py, the same equations as the
    FMU's C) against the committed 3D references at `paper`, on every catalog scene with a steady
    peak, at a few resolutions per outline; the coarsest within the fmu-sheet tolerance on every
-   scene of its outline is the FMU's default (fmu/build.py: DEFAULT_SHEET_RESOLUTION, which
+   scene of its outline that the sheet's FMU serves (fmu/build.py default_rung: the scenes that
+   are not axisymmetric; the axisymmetric ones get the shell's FMU, and their sheet errors are
+   listed beside, not judged) is the FMU's default (fmu/build.py: DEFAULT_SHEET_RESOLUTION, which
    tests/test_fmu_sheet.py holds equal to this file's choice).
 2. The loop (benchmarks/fmu_driver.c, one C process): inputs set every 1 ms step, every zone's
    fields at their scene's values times 0.5 + 0.5 sin(2π·2t), doStep, all seven outputs read;
@@ -33,8 +35,9 @@ from fmu_before import build_before, install
 from fmu_driver import compile_driver, time_loop
 from record import write_record
 
-from contractile.fmu.build import DEFAULT_SHEET_RESOLUTION, build
+from contractile.fmu.build import DEFAULT_SHEET_RESOLUTION, build, default_rung
 from contractile.reduced.sheet_codegen import SHEET_OUTPUT_NAMES, element_parts, sheet_input_names
+from contractile.reduced.run import SHEET_RUNG
 from contractile.reduced.sheet_run import run_sheet
 from contractile.reference import reference_dir
 from contractile.results import LimitPointReached
@@ -67,16 +70,18 @@ def resolution_table() -> dict:
                 row[str(n)] = run_sheet(scene, n)["peak_deflection_m"] / reference - 1
             except LimitPointReached as limit_point:  # a coarse mesh's spurious limit point: it does not serve
                 row[str(n)] = f"{limit_point.kind} at {limit_point.critical_load:.4g}"
-        rows[name] = {"shape": scene.geometry.shape, "peak_error": row}
+        rows[name] = {"shape": scene.geometry.shape, "peak_error": row, "served": default_rung(scene) == SHEET_RUNG}
         print(name, {k: (f"{100 * v:+.2f} %" if isinstance(v, float) else v) for k, v in row.items()}, flush=True)
+    def worst(shape, n, served):
+        errors = [r["peak_error"][str(n)] for r in rows.values() if r["shape"] == shape and r["served"] == served]
+        return max((abs(e) if isinstance(e, float) else float("inf") for e in errors), default=None)
+
     for shape, candidates in CANDIDATES.items():
-        def serves(n):
-            return all(isinstance(r["peak_error"][str(n)], float) and abs(r["peak_error"][str(n)]) <= limit
-                       for r in rows.values() if r["shape"] == shape)
-        choice[shape] = next((n for n in candidates if serves(n)), None)
+        choice[shape] = next((n for n in candidates if worst(shape, n, True) <= limit), None)
     return {"tolerance": limit, "scenes": rows, "coarsest_within": choice,
-            "worst_at_coarsest": {shape: max(abs(r["peak_error"][str(n)]) for r in rows.values() if r["shape"] == shape)
-                                  for shape, n in choice.items() if n is not None}}
+            "worst_at_coarsest": {shape: worst(shape, n, True) for shape, n in choice.items() if n is not None},
+            "worst_at_coarsest_not_served": {shape: worst(shape, n, False) for shape, n in choice.items()
+                                             if n is not None and worst(shape, n, False) is not None}}
 
 
 def loop(name: str, repeats: int, seconds: float, workdir: Path, site=None) -> dict:

@@ -62,8 +62,9 @@ WINDOWS_CFLAGS = ("-O2", "-shared", "-std=c99")  # a DLL exports what FMI2_Expor
 DEFAULT_NODES = {"cap": 1, "membrane": 40, "shell": 12}
 # The sheet's resolution by default (rings of the disc, cells along the rectangle's half-length): the
 # coarsest whose steady peak meets the fmu-sheet tolerance (contractile/tolerances.py) against the full
-# field on every catalog scene of its outline (docs/fmu.md quotes the measurement).
-DEFAULT_SHEET_RESOLUTION = {"circle": 10, "rectangle": 12}
+# field on every catalog scene of its outline that the sheet's FMU serves, the ones not axisymmetric
+# (benchmarks/fmu_sheet.py; docs/fmu.md quotes the measurement).
+DEFAULT_SHEET_RESOLUTION = {"circle": 8, "rectangle": 12}
 
 
 def default_rung(scene, families: int = 1) -> str:
