@@ -22,9 +22,10 @@ from pathlib import Path
 import numpy as np
 
 from contractile.control.controller import Controller
-from contractile.control.demo import pressure_step
+from contractile.control.demo import figure, plot_margins, pressure_step, save
 from contractile.control.nmpc import Tuning
 from contractile.control.shape_loop import ShapeLoopResult, run
+from contractile.control.shape_model import sampled_shape
 from contractile.control.sheet_plant import SheetFMUPlant, SheetPlant
 from contractile.fmu.build import SHEET_RUNG, build
 from contractile.scene import load_scene
@@ -32,10 +33,13 @@ from contractile.scene import load_scene
 SCENE, SETTINGS = "circle-zones-a", ("protocol.steady=false",)
 SAMPLE_S, DURATION_S = 0.02, 4.0
 MODEL_RESOLUTION, PLANT_RESOLUTION = 8, 12
-MARGIN_MIN = 3.5  # the floor in the controller model's terms (its relaxed margin at rest 4.6): above the two-hump states
+MARGIN_MIN = 3.5  # the floor in the controller model's terms (below its relaxed margin at rest): above the two-hump states
 # (time [s], target (height mm, position mm, slope)): the reference's steps from the passive shape
 STEPS = ((0.5, (2.8, -2.0, -0.17)), (1.5, (2.55, -0.8, -0.05)), (2.5, (2.5, 1.2, 0.08)), (3.25, (2.7, 1.0, 0.07)))
 NOISE = (0.005, 0.02, 0.002)  # RMS on the measured height [mm], position [mm], slope
+# relative errors put on the identified lag times (track's lag_error): round-off (a cold and a warm cache's
+# identifications differ by about 1e-10) and more
+LAG_ERRORS = (-5e-10, -1e-10, 1e-10, 5e-10, -1e-6, 1e-6, -1e-3, 1e-3, -0.1, 0.1)
 
 
 def build_plant_fmu(scene, directory) -> Path:
@@ -51,10 +55,13 @@ def demo_scene():
 # outputs leave a direction the tracking does not price; cheaper, a move along it jumps across the map in one
 # Gauss-Newton step (measured: into the two-hump states, where the plant has no nearby state)
 MOVE, EFFORT = 10.0, 1.0
+# the price of a Gauss-Newton step's size (Tuning.damping): along that unpriced direction a full step overshot and
+# the next swung back, a zone's field switching every other sample (docs/control.md, "The first move")
+DAMPING = 10.0
 
 
 def default_tuning() -> Tuning:
-    return Tuning(margin_min=MARGIN_MIN, move=MOVE, effort=EFFORT)
+    return Tuning(margin_min=MARGIN_MIN, move=MOVE, effort=EFFORT, damping=DAMPING)
 
 
 def reference(passive, steps=STEPS):
@@ -76,15 +83,20 @@ def conditions(scene) -> dict:
         "noise": ({"peak_noise_mm": NOISE[0], "position_noise_mm": NOISE[1], "slope_noise": NOISE[2]},
                   {"noise": NOISE}),
         "delay": ({"delay_samples": 1}, {"delay_samples": 1}),
-        # the floor raised to just below the first target's recipe margin (4.42): that target held at the floor
-        "margin_floor": ({"margin_min": 4.4}, {}),
+        # the floor raised above the model margin the task keeps at MARGIN_MIN, and below the highest floor at which
+        # the first target is reachable (docs/control.md): that target held at the floor
+        "margin_floor": ({"margin_min": 4.6}, {}),
     }
 
 
 def track(scene, plant=None, tuning: Tuning | None = None, duration_s: float = DURATION_S, steps=STEPS,
-          fmu_path=None, **loop_conditions) -> ShapeLoopResult:
-    """The task on `plant` (default: the sheet rung at PLANT_RESOLUTION, or the FMU at `fmu_path`)."""
-    controller = Controller(scene, "sheet", MODEL_RESOLUTION, SAMPLE_S, tuning or default_tuning())
+          fmu_path=None, lag_error: float = 0.0, **loop_conditions) -> ShapeLoopResult:
+    """The task on `plant` (default: the sheet rung at PLANT_RESOLUTION, or the FMU at `fmu_path`), the
+    controller's identified lag times off by the relative `lag_error` if given."""
+    tuning = tuning or default_tuning()
+    model = sampled_shape(scene, SAMPLE_S, MODEL_RESOLUTION, matrix_max_MV=tuning.matrix_max_MV,
+                          fiber_max_MV=tuning.fiber_max_MV).lag_off_by(lag_error) if lag_error else None
+    controller = Controller(scene, "sheet", MODEL_RESOLUTION, SAMPLE_S, tuning, model=model)
     if plant is None:
         plant = SheetFMUPlant(fmu_path, scene, SAMPLE_S) if fmu_path is not None else \
             SheetPlant(scene, PLANT_RESOLUTION, SAMPLE_S)
@@ -101,12 +113,8 @@ def run_condition(scene, name: str, fmu_path=None, **tuning_changes) -> ShapeLoo
 
 
 def plot(result: ShapeLoopResult, path, title: str, margin_min: float):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(5, 1, figsize=(8, 12), sharex=True)
+    """Reference and shape per output, every zone's fields, the margins (demo.py's plot, for the shape)."""
+    fig, axes = figure(5, 12)
     t = result.t_s
     for ax, k, label in zip(axes, range(3), ("peak height [mm]", "peak position x [mm]", "centre slope dw/dx [-]")):
         ax.plot(t, result.reference[:, k], "k--", label="reference")
@@ -118,16 +126,9 @@ def plot(result: ShapeLoopResult, path, title: str, margin_min: float):
         axes[3].step(t, result.fields_MV[:, j], where="post", label=f"zone {j // 2 + 1} {('matrix', 'fiber')[j % 2]}")
     axes[3].set_ylabel("field [MV/m]")
     axes[3].legend(fontsize=7, ncol=2)
-    axes[4].plot(t, result.margin, label="pull-in margin, plant (logged, not read)")
-    axes[4].plot(t, result.model_margin, label="controller model's margin at its estimate")
-    axes[4].axhline(margin_min, color="r", lw=0.8, label=f"floor {margin_min:g}")
-    axes[4].set_ylabel("pull-in margin [-]")
+    plot_margins(axes[4], result, margin_min, "plant", "controller model's margin at its estimate")
     axes[4].set_xlabel("time [s]")
-    axes[4].legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save(fig, path)
 
 
 def main(plot_path=None, fmu_path=None, python_plant: bool = False) -> dict:

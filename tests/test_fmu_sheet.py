@@ -15,6 +15,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import casadi as ca
 import fmpy
 import numpy as np
 import pytest
@@ -22,10 +23,14 @@ from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 from sheet_fmu import INPUTS, OUTPUTS, SCENE
 
+from contractile.csource import generate_c
 from contractile.fmu.build import DEFAULT_SHEET_RESOLUTION
 from contractile.fmu.host import open_fmu
 from contractile.reduced.native_sheet import NativeSheet
-from contractile.reduced.sheet_codegen import sheet_inputs_of
+from contractile.kernels import c_compiler
+from contractile.reduced.sheet import element_symbols, energy_and_load
+from contractile.reduced.sheet_pairs import pair_maps
+from contractile.reduced.sheet_codegen import generate_sheet, sheet_inputs_of
 from contractile.reduced.sheet_run import run_sheet
 from contractile.reduced.sheet_transient import step_response
 from contractile.scene import load_scene
@@ -208,11 +213,81 @@ def test_past_pull_in_a_step_is_discarded_and_the_state_kept(built_fmu):
 @pytest.mark.regression
 def test_the_default_resolution_is_the_coarsest_the_measurement_found_within_the_tolerance():
     """fmu/build.py's DEFAULT_SHEET_RESOLUTION against docs/data/fmu_sheet.json (benchmarks/fmu_sheet.py),
-    which measured the sheet's peak on every catalog scene at each candidate resolution."""
+    which measured the sheet's peak on every catalog scene at each candidate resolution; the scenes the
+    sheet's FMU serves (those that are not axisymmetric) within the tolerance."""
     record = json.loads((Path(__file__).resolve().parents[1] / "docs" / "data" / "fmu_sheet.json").read_text())
     table = record["data"]["resolution"]
     assert table["coarsest_within"] == DEFAULT_SHEET_RESOLUTION
     assert table["tolerance"] == tolerance("fmu-sheet", "peak_deflection_m")
     for shape, n in DEFAULT_SHEET_RESOLUTION.items():
-        errors = [row["peak_error"][str(n)] for row in table["scenes"].values() if row["shape"] == shape]
+        errors = [row["peak_error"][str(n)] for row in table["scenes"].values() if row["shape"] == shape and row["served"]]
         assert errors and all(abs(e) <= table["tolerance"] for e in errors)
+
+
+@pytest.mark.consistency
+def test_the_closed_form_follower_load_is_the_ad_of_the_bottom_faces_force():
+    """reduced/sheet.py's _follower_load (the FMU's element residual and Jacobian) against CasADi's AD
+    of its definition: the corner force p n a / 3 on the bottom face x_i − λ3 H/2 d_i, with the
+    kinematics' own λ3, carried by the corners' Jacobian, and that load's Jacobian, at random states
+    of a skewed element, to round-off."""
+    symbols = element_symbols()
+    loc, pressure = symbols[0], symbols[8]
+    _, load, k = energy_and_load(*symbols)
+    bottom = ca.vertcat(*[k["x"][i] - k["stretch3"] * symbols[2] / 2 * k["d_nodes"][i] for i in range(3)])
+    corner = pressure * ca.cross(bottom[3:6] - bottom[0:3], bottom[6:9] - bottom[0:3]) / 6
+    reference = ca.jacobian(bottom, loc).T @ ca.vertcat(corner, corner, corner)
+    f = ca.Function("f", symbols, [load, k["load_tangent"], reference, ca.jacobian(reference, loc)])
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        state = [rng.normal(0, 0.2, 15), [0.0, 0.0, 1.0, 0.2, 0.3, 0.9], 0.05, [0.6, 0.8], 0.0, 0.0, [0.0, 0.0],
+                 np.ones(7), rng.uniform(0.5, 2.0)]
+        closed_load, closed_tangent, ad_load, ad_tangent = (np.array(v) for v in f(*state))
+        assert np.abs(closed_load - ad_load).max() <= 1e-12 * np.abs(ad_load).max()
+        assert np.abs(closed_tangent - ad_tangent).max() <= 1e-12 * np.abs(ad_tangent).max()
+
+
+@pytest.mark.consistency
+@pytest.mark.skipif(c_compiler() is None, reason="needs a C compiler")
+def test_the_maps_on_pairs_of_elements_are_casadis_bit_for_bit(tmp_path):
+    """reduced/sheet_pairs.py on a map like the sheet's (an element Function of numbers, its
+    arithmetic, sqrt and exp, a gradient and a Hessian, over an odd count of elements): the paired C
+    and CasADi's own, each compiled and called through casadi.external, give the same bits."""
+    x, y = ca.SX.sym("x", 3), ca.SX.sym("y", 2)
+    energy = ca.exp(-x[0] * y[0]) * ca.sqrt(1 + ca.sumsqr(x)) / (2 + y[1] ** 2) + 3.5 * x[1] * x[2]
+    element = ca.Function("element", [x, y], [ca.gradient(energy, x), ca.hessian(energy, x)[0]])
+    xs, ys = ca.MX.sym("xs", 3, 7), ca.MX.sym("ys", 2, 7)
+    whole = ca.Function("whole", [xs, ys], element.map(7)(xs, ys))
+    rng = np.random.default_rng(5)
+    args = [rng.normal(size=(3, 7)), rng.normal(size=(2, 7))]
+    results = []
+    for paired in (False, True):
+        folder = tmp_path / ("paired" if paired else "casadi")
+        folder.mkdir()
+        generate_c([whole], folder)
+        source = folder / "model.c"
+        if paired:
+            text = pair_maps(source.read_text())
+            assert "_pair(arg1, res1, arg2, res2)" in text
+            source.write_text(text)
+        library = folder / "model.so"
+        subprocess.run([c_compiler(), "-O2", "-std=c99", "-fPIC", "-shared", str(source), "-o", str(library), "-lm"],
+                       check=True)
+        results.append([np.array(v) for v in ca.external("whole", str(library))(*args)])
+    for casadi_out, paired_out in zip(*results):
+        assert np.array_equal(casadi_out, paired_out)
+
+
+@pytest.mark.consistency
+def test_the_jacobians_entries_sum_to_its_nonzeros():
+    """generate_sheet's gen_jacobian_entries, which the runtime sums into the stage Jacobian's nonzeros
+    at entry_target (reduced/runtime/solver.c: jacobian), against gen_jacobian (CasADi's assembly) at a
+    state with viscous states and a stage coefficient c > 0, to round-off."""
+    model = generate_sheet(load_scene(SCENE), RESOLUTION, viscous=True)
+    rng = np.random.default_rng(2)
+    w, b = rng.normal(0, 1e-3, model.n_w), rng.normal(0, 1e-3, model.n_q)
+    args = (w, b, 0.01, model.input_start, model.theta_default)
+    nonzeros = np.array(model.function("gen_jacobian")(*args).nonzeros())
+    entries = np.array(model.function("gen_jacobian_entries")(*args)).ravel()
+    summed = np.zeros(len(model.jac_row))
+    np.add.at(summed, model.entry_target, entries)
+    assert np.abs(summed - nonzeros).max() <= 1e-14 * np.abs(nonzeros).max()
