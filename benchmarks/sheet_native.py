@@ -2,7 +2,7 @@
 beside its Python path (reduced/sheet_steady.py: the compiled element kernel, scipy's SuperLU), one run.
 
     python benchmarks/sheet_native.py [--cases circle-zones-a:20 circle-zones-a:40 rect-a:24] [--repeats 5]
-                                      [--before e4502b1]
+                                      [--before d4a0986]
 
 For each case, a scene and a resolution (disc rings; rectangle cells along the half-length):
 the compiled steady solve's wall time (NativeSheet.steady, the library built and
@@ -110,7 +110,7 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", nargs="+", default=["circle-zones-a:20", "rect-a:24", "circle-zones-a:40"])
     parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--before", default="e4502b1", help="the commit whose compiled sheet is the before ('none')")
+    parser.add_argument("--before", default="d4a0986", help="the commit whose compiled sheet is the before ('none')")
     args = parser.parse_args(argv)
     load_before = os.getloadavg()[0]
     rows = {}
