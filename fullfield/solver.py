@@ -22,7 +22,7 @@ class NewtonFailure(RunFailed):
 
 def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, max_backtracks=6, diverged=1e4,
            utol=1e-10, floor_rtol=1e-6, correct=None, shift=0.0, symmetric=False, reuse_factorization=False,
-           tangent: TangentSolver | None = None, residual_first=False):
+           tangent: TangentSolver | None = None, residual_first=False, stall: int | None = None):
     """Solve R(u) = 0 from u0. residual_tangent(u, need_tangent) -> (R, K, extra).
 
     Full Newton steps, shortened to `max_move` (largest nodal component): from
@@ -55,6 +55,9 @@ def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, 
     its tangent only where the iterate has not converged: where the residual costs a fraction of
     the tangent (the 3D solid) and most solves converge in one or two iterations (a time protocol's
     stages), the converged iterate's tangent is never assembled.
+    stall: give up (NewtonFailure) once that many iterations have not brought |R| below a tenth of
+    its start: a continuation step whose iterates creep at the step cap fails in `stall` iterations,
+    not max_iter, and is cut (fullfield/steady.py follow).
     Returns (u, extra, residual history).
     """
     u = u0.copy()
@@ -91,6 +94,8 @@ def newton(residual_tangent, u0, force_scale, max_move, rtol=1e-9, max_iter=15, 
         history.append(float(np.abs(R).max()))
         if not np.isfinite(history[-1]) or history[-1] > diverged * max(history[0], force_scale):
             raise NewtonFailure(f"diverged (|R| = {history[-1]:.3e})")
+        if stall is not None and len(history) > stall and history[-1] > 0.1 * history[0]:
+            raise NewtonFailure(f"stalled (|R| = {history[-1]:.3e} after {stall} iterations)")
         if K is None and history[-1] > rtol * force_scale:
             R, K, extra = residual_tangent(u, True)
     if history[-1] <= rtol * force_scale:

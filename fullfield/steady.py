@@ -108,11 +108,12 @@ def membrane_guess(model, pressure: float) -> np.ndarray:
 
 
 def follow(model: SolidSheet, u0: np.ndarray, q: np.ndarray, h: float, stage: str, relaxed: bool,
-           progress=None, stats: list | None = None) -> tuple[np.ndarray, PathStats]:
+           progress=None, stats: list | None = None, stall: int | None = None) -> tuple[np.ndarray, PathStats]:
     """Continuation from u0 (free dofs) along one stage: `pressure` (τ p, no field)
-    or `field` (full p, √τ E). q and h = Δt/η̄ are held (h = 0: the instant)."""
+    or `field` (full p, √τ E). q and h = Δt/η̄ are held (h = 0: the instant). stall: each step's
+    Newton gives up after that many iterations without a tenfold fall of |R| (solver.newton)."""
     pressure = model.scene.load.pressure_Pa
-    options = newton_options(model)
+    options = newton_options(model) | {"stall": stall}
 
     def loads(tau):
         return (tau * pressure, 0.0) if stage == "pressure" else (pressure, np.sqrt(tau))

@@ -7,7 +7,8 @@
    continuation.
 3. Two-stage SDIRK time steps to `end_s` (second order, L-stable: fullfield/sdirk2.py), the
    viscous update inside every residual of each stage (consistent tangent). Steps start
-   at η̄/50 and grow by 10 % up to η̄/5 while the branch relaxes; once a step changes
+   at η̄/50 and grow by 10 % up to η̄/5 while the branch relaxes; from there SDIRK2's embedded
+   error estimate may lengthen them (solve_transient's tolerance); once a step changes
    no viscous variable by more than RELAXED_DQ the branch has relaxed, the state no
    longer moves, and the steps double up to the end (the scheme is stable for any step),
    so the cost does not grow with the protocol's length in units of η̄. A step whose
@@ -44,6 +45,12 @@ FIRST_STEP, GROWTH, LARGEST_STEP, SMALLEST_STEP = 2e-2, 1.1, 0.2, 1e-6
 RELAXED_DQ, RELAXED_GROWTH = 1e-9, 2.0
 # The error-sized steps (solve_transient's tolerance): the controller's safety factor and bounds
 SAFETY, STEP_SHRINK, STEP_GROWTH = 0.9, 0.2, 2.0
+# The instant's continuation cuts a step whose Newton has not reduced |R| tenfold in this many iterations
+# (its converging steps have by their third: docs/fullfield.md)
+INSTANT_STALL = 4
+# The 3D solid's default tolerance: the tail it lengthens moves the normalized response by less than
+# the schedule's own error (docs/fullfield.md)
+TAIL_TOLERANCE = 1e-4
 
 
 class TimeStepFailure(RuntimeError):
@@ -82,25 +89,35 @@ def next_step(dt_eta: float, error: float, tolerance: float) -> float:
 def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every: int = 10, first_step: float = FIRST_STEP,
                     largest_step: float = LARGEST_STEP, growth: float = GROWTH, refinement: int = 0,
                     tolerance: float | None = None, keep_factorization: bool | None = None,
-                    residual_first: bool | None = None, symmetric_part: bool | None = None) -> Transient:
+                    residual_first: bool | None = None, symmetric_part: bool | None = None,
+                    instant_stall: int | None = INSTANT_STALL) -> Transient:
     """progress(t) is called after every time step; steps in units of η̄. refinement=k halves
     every step of the schedule k times (k < 0 doubles them): the time study's levels.
-    tolerance: size the steps instead by SDIRK2's embedded estimate (largest |Δ ln λv| of the
-    first-order solution's local error), from first_step, rejecting a step above it
-    (next_step); the fixed schedule's growth and cap are then not used. keep_factorization: each
+    tolerance: once the schedule has reached its cap, lengthen the steps beyond it where SDIRK2's
+    embedded estimate (largest |Δ ln λv| of the first-order solution's local error) allows: the
+    next step is the longer of the cap and next_step's, and a step longer than the cap whose
+    estimate is above the tolerance is rejected and retried shorter (never shorter than the cap).
+    The steps up to the cap, where t90 and τ are decided, stay the schedule's, the time study's;
+    the relaxing tail is no longer held at the cap. refinement=k divides the tolerance by 4^k (the
+    estimate is O(h²)); 0: the fixed schedule throughout. keep_factorization: each
     stage's Newton solve starts from the last stage's factorization as a Krylov preconditioner
     (linsolve.TangentSolver across_solves), factoring anew only where that does not converge.
     residual_first: a stage's Newton iterate's tangent is assembled only where it has not converged
     (solver.newton). symmetric_part: the stages' tangents preconditioned with the LDLᵀ of their
-    symmetric part (linsolve.TangentSolver). All three default to on for the 3D solid, off for the axisymmetric one (whose
-    residual costs its tangent, and whose systems are small: steady.newton_options)."""
+    symmetric part (linsolve.TangentSolver). The tolerance defaults to TAIL_TOLERANCE and all three
+    levers to on for the 3D solid, off for the axisymmetric one (whose
+    residual costs its tangent, and whose systems are small: steady.newton_options).
+    instant_stall: the instant's continuation cuts a step whose Newton has not reduced |R| tenfold
+    in that many iterations (steady.follow; None: only after Newton's max_iter)."""
     first_step, largest_step, growth = first_step / 2**refinement, largest_step / 2**refinement, growth ** (0.5**refinement)
     protocol = scene.protocol
     model = make_model(scene, level, relaxed=False)
     solid = isinstance(model, SolidSheet)
+    tolerance = (TAIL_TOLERANCE if solid else 0.0) if tolerance is None else tolerance
     keep_factorization = solid if keep_factorization is None else keep_factorization
     residual_first = solid if residual_first is None else residual_first
     symmetric_part = solid if symmetric_part is None else symmetric_part
+    tolerance /= 4**refinement  # the estimate is O(h²)
     eta = scene.material.eta_bar_s
     u = solve_steady(scene, level, include_fields=False, model=model).u.reshape(-1)[model.free]  # sequenced in 3D
     q = model.relaxed_log_stretch(model.full(u))
@@ -110,8 +127,9 @@ def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every:
     out.peak_m += [w_before, w_before]
     out.snapshots.append((protocol.activation_on_s, model.full(u).reshape(-1, 3), q))
     if scene.is_active:
-        u, _ = follow(model, u, q, 0.0, "field", False)  # the instant: viscous variables held
+        u, _ = follow(model, u, q, 0.0, "field", False, stall=instant_stall)  # the instant: viscous variables held
     t, dt_eta = protocol.activation_on_s, first_step
+    scheduled = first_step  # the fixed schedule's step here: the tolerance's steps are never shorter
     out.t_s.append(t)
     out.peak_m.append(_peak(model, u))
     options = newton_options(model)
@@ -139,13 +157,14 @@ def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every:
             u_new, q_new, error = sdirk2.step_estimated(q, dt / eta, solve_stage)
         except (NewtonFailure, FloatingPointError):
             dt_eta /= 2
+            scheduled = min(scheduled, dt_eta)
             if dt_eta < SMALLEST_STEP:
                 raise TimeStepFailure(f"time step below {SMALLEST_STEP} η̄ at t = {t:.6g} s") from None
             continue
-        if tolerance is not None and error > tolerance and not relaxed:
+        if error > tolerance and dt_eta > scheduled and not relaxed:
             out.rejected_steps += 1
             out.newton_iterations += sum(iterations)
-            dt_eta = next_step(dt_eta, error, tolerance)
+            dt_eta = max(scheduled, next_step(dt_eta, error, tolerance))
             continue
         relaxed = relaxed or np.abs(q_new - q).max(initial=0.0) < RELAXED_DQ
         trail, u, q, t = points[-2:], u_new, q_new, t + dt
@@ -157,12 +176,13 @@ def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every:
             out.snapshots.append((t, model.full(u).reshape(-1, 3), q))
         if progress is not None:
             progress(t)
+        scheduled = min(scheduled * growth, largest_step)
         if relaxed:
             dt_eta *= RELAXED_GROWTH
-        elif tolerance is not None:
-            dt_eta = next_step(dt_eta, error, tolerance)
+        elif tolerance and scheduled == largest_step:
+            dt_eta = max(scheduled, next_step(dt_eta, error, tolerance))
         else:
-            dt_eta = min(dt_eta * growth, largest_step)
+            dt_eta = scheduled
     out.factorizations = stage_options["tangent"].factorizations
     out.u_final, out.q_final = model.full(u).reshape(-1, 3), q
     out.snapshots.append((t, out.u_final, q))

@@ -7,8 +7,8 @@ from contractile.app import cli
 from contractile.results import read_result
 from contractile.scene import load_scene
 from contractile.fullfield.steady import solve_steady
-from contractile.fullfield.transient import solve_transient
-from contractile.quantities import step_response_quadratic
+from contractile.fullfield.transient import LARGEST_STEP, solve_transient
+from contractile.quantities import normalized_response, response_at, response_distance, step_response_quadratic
 
 
 @pytest.fixture(scope="module")
@@ -61,18 +61,52 @@ def test_matrix_step_reports_its_viscous_time_constant(matrix_step):
     assert m["viscous_tau_s"] > m["t90_s"] > 0  # 87 % instantaneous: t90 falls early in the viscous change
 
 
+@pytest.fixture(scope="module")
+def fixed_schedule():
+    """The protocol on its fixed schedule throughout (no tail tolerance), its solver levers on."""
+    return solve_transient(load_scene("circle-matrix10", ["protocol.steady=false"]), "coarse", tolerance=0.0)
+
+
 @pytest.mark.consistency
-def test_the_3d_protocols_levers_change_its_cost_not_its_answer(matrix_step):
-    """The factorization kept across stages, the converged iterate's residual alone and the symmetric
-    part's LDLᵀ as preconditioner (solve_transient's defaults in 3D) against the protocol with every
-    lever off: the same steps, the same curve to the Newton tolerance, fewer factorizations."""
+def test_the_3d_protocols_levers_change_its_cost_not_its_answer(fixed_schedule):
+    """The factorization kept across stages, the converged iterate's residual alone, the symmetric
+    part's LDLᵀ as preconditioner and the instant's stalled steps cut early (solve_transient's
+    defaults in 3D) against the protocol with every lever off, both on the fixed schedule: the same
+    steps, the same curve to the Newton tolerance, fewer factorizations."""
     plain = solve_transient(load_scene("circle-matrix10", ["protocol.steady=false"]), "coarse", keep_factorization=False,
-                            residual_first=False, symmetric_part=False)
-    assert plain.time_steps == matrix_step.time_steps and plain.t_s == matrix_step.t_s
-    assert np.abs(np.array(plain.peak_m) - matrix_step.peak_m).max() < 1e-8 * max(np.abs(plain.peak_m))
+                            residual_first=False, symmetric_part=False, tolerance=0.0, instant_stall=None)
+    assert plain.time_steps == fixed_schedule.time_steps and plain.t_s == fixed_schedule.t_s
+    assert np.abs(np.array(plain.peak_m) - fixed_schedule.peak_m).max() < 1e-8 * max(np.abs(plain.peak_m))
     for key in ("t90_s", "instant_fraction", "viscous_tau_s"):
-        assert matrix_step.metrics[key] == pytest.approx(plain.metrics[key], rel=1e-7)
-    assert matrix_step.factorizations < plain.factorizations / 4
+        assert fixed_schedule.metrics[key] == pytest.approx(plain.metrics[key], rel=1e-7)
+    assert fixed_schedule.factorizations < plain.factorizations / 4
+
+
+def _response_distance(a, b) -> float:
+    """The largest distance between two protocols' normalized responses, at b's samples."""
+    def curve(run):
+        f = normalized_response(run.peak_m[2:], run.peak_m[0], run.metrics["final_relaxed_peak_deflection_m"])
+        return run.t_s[2:], f
+
+    (ta, fa), (tb, fb) = curve(a), curve(b)
+    return response_distance(fb, response_at(tb, ta, fa))
+
+
+@pytest.mark.consistency
+def test_the_tail_tolerance_keeps_the_measures_and_the_schedules_accuracy(matrix_step, fixed_schedule):
+    """The 3D default lengthens the steps past the schedule's cap by SDIRK2's embedded estimate: the
+    steps up to the cap are the schedule's, so t90, τ and the instant fraction are the fixed
+    schedule's to the Newton tolerance; it takes far fewer steps, and its normalized response is
+    nearer the fixed schedule's than the fixed schedule's is to itself with every step halved."""
+    cap = LARGEST_STEP * load_scene("circle-matrix10").material.eta_bar_s
+    capped = int(np.argmax(np.diff(fixed_schedule.t_s) >= cap * (1 - 1e-9))) + 2  # up to the first step at the cap
+    assert matrix_step.t_s[:capped] == fixed_schedule.t_s[:capped]
+    for key in ("t90_s", "instant_fraction", "viscous_tau_s"):
+        assert matrix_step.metrics[key] == pytest.approx(fixed_schedule.metrics[key], rel=1e-9)
+    assert matrix_step.time_steps < 0.6 * fixed_schedule.time_steps
+    halved = solve_transient(load_scene("circle-matrix10", ["protocol.steady=false"]), "coarse", refinement=1,
+                             tolerance=0.0)
+    assert _response_distance(matrix_step, fixed_schedule) < _response_distance(fixed_schedule, halved)
 
 
 @pytest.mark.slow
