@@ -21,11 +21,12 @@ import collections
 import functools
 import json
 import os
+import resource
 import sys
 import time
 
 from fullfield import peak_resident_MiB, threads_env  # benchmarks/fullfield.py
-from fullfield_transient import variant_options
+from fullfield_transient import MEASURES, RESULTS, variant_options
 
 for key, value in threads_env(1).items():
     os.environ.setdefault(key, value)
@@ -38,6 +39,8 @@ def main(argv=None) -> None:
     parser.add_argument("--steps-halved", type=int, default=0)
     parser.add_argument("--variant", default="default")
     parser.add_argument("--record", metavar="NAME")
+    parser.add_argument("--run-json", metavar="FILE", help="also write the run as benchmarks/fullfield_transient.py's "
+                                                          "child run does (its --earlier takes it), CPU s of the whole process")
     opts = parser.parse_args(argv)
 
     from contractile.fullfield import isochoric, linsolve, model, transient
@@ -147,6 +150,14 @@ def main(argv=None) -> None:
                        "iterations_per_solve": sum(abs(n) for n in krylov) / max(len(krylov), 1)},
             "metrics": {k: v for k, v in out.metrics.items()}, "per_step": steps}
     print(json.dumps({k: v for k, v in data.items() if k != "per_step"}, indent=1))
+    if opts.run_json:
+        usage = resource.getrusage(resource.RUSAGE_SELF)
+        run = {"wall_s": wall, "peak_MiB": data["peak_MiB"], "time_steps": out.time_steps,
+               "newton_iterations": out.newton_iterations, **{key: out.metrics[key] for key in RESULTS + MEASURES},
+               "rejected_steps": out.rejected_steps, "factorizations": out.factorizations, "t_s": out.t_s,
+               "peak_m": out.peak_m, "cpu_s": usage.ru_utime + usage.ru_stime, "load_average_1min_at_start": load_before}
+        with open(opts.run_json, "w") as f:
+            f.write(json.dumps(run))
     if opts.record:
         from record import write_record
 
