@@ -20,7 +20,8 @@ default as the reference build's own solve (app/reference_build.solve) and keeps
 (reference/fullfield/.build), which `contractile reference build` of the same commit then takes;
 `--earlier baseline=FILE this=FILE` takes runs from earlier child runs' JSON instead of running
 them now (the data file says so). `--committed COMMIT` sets this code's run beside the committed
-paper reference of COMMIT: each measure's difference against its time study's estimate;
+paper reference of COMMIT: each measure's difference against its time study's estimate, and the largest
+distance of the normalized responses;
 `--snapshot PID` prints a child run's CPU and wall seconds so far, `--unfinished FILE` records such a
 snapshot of a baseline stopped before it finished (each a lower bound of its whole run).
 """
@@ -131,11 +132,13 @@ def against_committed(scene: str, commit: str, this: dict) -> dict:
     committed = json.loads(subprocess.run(["git", "show", f"{commit}:reference/fullfield/{scene}-transient.json"],
                                           capture_output=True, text=True, check=True, cwd=os.path.dirname(__file__)).stdout)
     data = committed["data"]
-    old = curve_measures({"t_s": data["time"]["t_s"], "peak_m": data["time"]["peak_deflection_m"],
-                          "final_relaxed_peak_deflection_m": data["final_relaxed_peak_deflection_m"]})
     rebuilt = json.loads((reference_dir() / f"{scene}-transient.json").read_text())["data"]["time_study"]
+    committed_run = {"t_s": data["time"]["t_s"], "peak_m": data["time"]["peak_deflection_m"],
+                     "final_relaxed_peak_deflection_m": data["final_relaxed_peak_deflection_m"]}
     out = {"commit": commit, "wall_s": data["wall_s"], "time_steps": data["solver"]["time_steps"],
-           "newton_iterations": data["solver"]["newton_iterations"]}
+           "newton_iterations": data["solver"]["newton_iterations"],
+           "response_distance": distance(this, committed_run)}  # at the committed curve's samples
+    old = curve_measures(committed_run)
     for key in ("instant_fraction", "viscous_tau_s", "t90_s"):
         study = data["time_study"].get(key) or rebuilt.get(key) or {}
         estimate = study.get("estimated_error")
