@@ -73,12 +73,12 @@ def main(argv=None) -> None:
         setattr(owner, name, wrapper)
 
     def evaluate_label(self, u, q, h, p, s, need_tangent=True, *args, **kwargs):
-        return "residual and tangent" if need_tangent else "residual alone"
+        return "tangent_assembly" if need_tangent else "residual_alone"
 
     timed(model.SolidSheet, "evaluate", evaluate_label)
-    timed(linsolve.Factorization, "factor", lambda self, K: f"factorization ({self.kind})")
-    timed(linsolve.TangentSolver, "_krylov", lambda self, K, b, rtol: "Krylov solve")
-    timed(isochoric.MeanDilatation, "second_order_correction", lambda self, u, du: "volume correction")
+    timed(linsolve.Factorization, "factor", lambda self, K: f"factorization_{self.kind}")
+    timed(linsolve.TangentSolver, "_krylov", lambda self, K, b, rtol: "krylov_solve")
+    timed(isochoric.MeanDilatation, "second_order_correction", lambda self, u, du: "volume_correction")
     krylov_iterations = []
     original_init = linsolve.TangentSolver.__init__
 
@@ -132,19 +132,23 @@ def main(argv=None) -> None:
     cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
     steps_cpu = sum(s["cpu_s"] for s in steps)
     phase_cpu["steps"] = steps_cpu
-    phase_cpu["relaxed end"] = cpu - sum(phase_cpu.values())
+    phase_cpu["relaxed_end"] = cpu - sum(phase_cpu.values())
     begin = last["start_parts"]
     in_steps = {k: {"cpu_s": v["cpu_s"] - begin.get(k, {}).get("cpu_s", 0.0), "calls": v["calls"] - begin.get(k, {}).get("calls", 0)}
                 for k, v in last["parts"].items()}
-    in_steps["the rest (Newton's own, the predictor, the peak's post-processing)"] = {
+    in_steps["rest"] = {  # Newton's own, the predictor, the peak's post-processing
         "cpu_s": steps_cpu - sum(v["cpu_s"] for v in in_steps.values()), "calls": None}
     krylov = [n for solver in krylov_iterations for n in solver]
+    by_phase: dict[str, dict] = {}
+    for key, value in parts.items():
+        where, label = key.split("/", 1)
+        by_phase.setdefault(where, {})[label] = value
     data = {"scene": opts.scene, "level": opts.level, "steps_halved": opts.steps_halved, "variant": opts.variant,
             "cpu_s": cpu, "wall_s": wall, "peak_MiB": peak_resident_MiB(),
             "load_average_1min_at_start": load_before, "load_average_1min_at_end": os.getloadavg()[0],
             "time_steps": out.time_steps, "rejected_steps": out.rejected_steps, "newton_iterations": out.newton_iterations,
             "factorizations": out.factorizations, "phases_cpu_s": phase_cpu,
-            "in_steps": dict(in_steps), "all_parts": dict(parts),
+            "in_steps": in_steps, "all_parts": by_phase,
             "krylov": {"solves": len(krylov), "converged": sum(n > 0 for n in krylov),
                        "iterations": sum(abs(n) for n in krylov),
                        "iterations_per_solve": sum(abs(n) for n in krylov) / max(len(krylov), 1)},
