@@ -10,8 +10,9 @@ peak resident size (VmHWM), its steps and Newton iterations, and its t90 and ins
 `--baseline PYTHON` also runs this script with PYTHON, an interpreter whose `contractile` is an
 earlier checkout, alternating with this code, and gives the ratios and the largest relative
 difference of the results. `--variants` runs this code's levers, each alone or together:
-`fixed` (the default schedule), `adaptive:TOL` (steps sized by SDIRK2's embedded estimate,
-solve_transient's tolerance), `keep` (the factorization kept across stages), `adaptive:TOL+keep`.
+`none` (every lever off, the fixed schedule), `adaptive:TOL` (the schedule's capped tail lengthened by
+SDIRK2's embedded estimate, solve_transient's tolerance), `keep`, `residual`, `symmetric`, `stall` (variant_options),
+joined by `+`.
 Every run prints its time measures (quantities: t90, the viscous τ, the instantaneous fraction)
 and its normalized response's largest distance from the first run's. `--record NAME` writes the
 figures to docs/data/NAME.json (benchmarks/record.py). `--reference-records DIR` runs this code's
@@ -19,7 +20,8 @@ default as the reference build's own solve (app/reference_build.solve) and keeps
 (reference/fullfield/.build), which `contractile reference build` of the same commit then takes;
 `--earlier baseline=FILE this=FILE` takes runs from earlier child runs' JSON instead of running
 them now (the data file says so). `--committed COMMIT` sets this code's run beside the committed
-paper reference of COMMIT: each measure's difference against its time study's estimate;
+paper reference of COMMIT: each measure's difference against its time study's estimate, and the largest
+distance of the normalized responses;
 `--snapshot PID` prints a child run's CPU and wall seconds so far, `--unfinished FILE` records such a
 snapshot of a baseline stopped before it finished (each a lower bound of its whole run).
 """
@@ -52,16 +54,19 @@ def variant_options(variant: str) -> dict:
     levers it names joined by `+`, each other lever off: `keep` (the factorization kept across
     stages), `residual` (a converged iterate's tangent not assembled), `symmetric` (the stages' tangents
     preconditioned with the LDLᵀ of their symmetric part), `adaptive:TOL` (steps sized by
-    SDIRK2's embedded estimate); `none`: every lever off."""
+    SDIRK2's embedded estimate once the schedule is at its cap; without it, the fixed schedule), `stall`
+    (the instant's continuation cuts a stalled Newton early: INSTANT_STALL); `none`: every lever off."""
     if variant == "default":
         return {}
     parts = [] if variant == "none" else variant.split("+")
-    options = {option: part in parts for part, option in LEVERS.items()}
+    options = {option: part in parts for part, option in LEVERS.items()} | {"tolerance": 0.0}
+    if "stall" not in parts:
+        options["instant_stall"] = None
     for part in parts:
         if part.startswith("adaptive:"):
             options["tolerance"] = float(part.split(":", 1)[1])
-        elif part not in LEVERS:
-            raise SystemExit(f"unknown variant part {part!r}: default, none, keep, residual, symmetric, adaptive:TOL")
+        elif part not in LEVERS and part != "stall":
+            raise SystemExit(f"unknown variant part {part!r}: default, none, keep, residual, symmetric, stall, adaptive:TOL")
     return options
 
 
@@ -127,11 +132,13 @@ def against_committed(scene: str, commit: str, this: dict) -> dict:
     committed = json.loads(subprocess.run(["git", "show", f"{commit}:reference/fullfield/{scene}-transient.json"],
                                           capture_output=True, text=True, check=True, cwd=os.path.dirname(__file__)).stdout)
     data = committed["data"]
-    old = curve_measures({"t_s": data["time"]["t_s"], "peak_m": data["time"]["peak_deflection_m"],
-                          "final_relaxed_peak_deflection_m": data["final_relaxed_peak_deflection_m"]})
     rebuilt = json.loads((reference_dir() / f"{scene}-transient.json").read_text())["data"]["time_study"]
+    committed_run = {"t_s": data["time"]["t_s"], "peak_m": data["time"]["peak_deflection_m"],
+                     "final_relaxed_peak_deflection_m": data["final_relaxed_peak_deflection_m"]}
     out = {"commit": commit, "wall_s": data["wall_s"], "time_steps": data["solver"]["time_steps"],
-           "newton_iterations": data["solver"]["newton_iterations"]}
+           "newton_iterations": data["solver"]["newton_iterations"],
+           "response_distance": distance(this, committed_run)}  # at the committed curve's samples
+    old = curve_measures(committed_run)
     for key in ("instant_fraction", "viscous_tau_s", "t90_s"):
         study = data["time_study"].get(key) or rebuilt.get(key) or {}
         estimate = study.get("estimated_error")
