@@ -26,7 +26,7 @@ from contractile.app.tradeoff import main as tradeoff
 from contractile.control.demo import main as demo
 from contractile.control.shape_demo import SCENE as SHAPE_SCENE
 from contractile.control.shape_demo import main as shape_demo
-from contractile.fmu.build import DEFAULT_NODES, SHEET_RUNG, FMUBuildError, build, check_build, default_nodes, default_rung
+from contractile.fmu.build import DEFAULT_NODES, DEFAULT_SHEET_RESOLUTION, SHEET_RUNG, FMUBuildError, build, check_build, default_nodes, default_rung
 from contractile.fullfield.linsolve import use_threads
 from contractile.kernels import Kernel
 from contractile.law import solid_point_function
@@ -377,8 +377,12 @@ def build_parser() -> argparse.ArgumentParser:
     fmu_build.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a dotted key of the scene")
     fmu_build.add_argument("--rung", help="reduced-model rung: shell (default on an axisymmetric scene, the most "
                                           "accurate), membrane or cap; sheet (the 2D rung: the default otherwise)")
-    fmu_build.add_argument("--nodes", type=int, help="elements (default: shell 12, the coarsest within 1 %% of the full "
-                                                      "field on the default scene; membrane 40)")
+    fmu_build.add_argument("--nodes", type=int, help=f"elements (default: shell {DEFAULT_NODES['shell']}, the coarsest within "
+                                                      f"1 %% of the full field on the default scene; membrane "
+                                                      f"{DEFAULT_NODES['membrane']}); the sheet's rings or cells along the "
+                                                      f"half-length ({DEFAULT_SHEET_RESOLUTION['circle']} and "
+                                                      f"{DEFAULT_SHEET_RESOLUTION['rectangle']}: the coarsest within 2 %% on "
+                                                      f"the scenes it serves, docs/fmu.md)")
     fmu_build.add_argument("--orientation-average", action="store_true",
                            help="uniform fibers on the disc, averaged over orientations (an approximation, docs/reduced.md)")
     fmu_build.add_argument("--platforms", metavar="LIST",

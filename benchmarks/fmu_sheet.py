@@ -7,7 +7,9 @@
    peak, at a few resolutions per outline; the coarsest within the fmu-sheet tolerance on every
    scene of its outline that the sheet's FMU serves (fmu/build.py default_rung: the scenes that
    are not axisymmetric; the axisymmetric ones get the shell's FMU, and their sheet errors are
-   listed beside, not judged) is the FMU's default (fmu/build.py: DEFAULT_SHEET_RESOLUTION, which
+   listed beside, not judged), and whose pull-in field is within the tolerance's critical_load on
+   every catalog scene of the outline with a committed limit point (its margin and its Discard rest
+   on it), is the FMU's default (fmu/build.py: DEFAULT_SHEET_RESOLUTION, which
    tests/test_fmu_sheet.py holds equal to this file's choice).
 2. The loop (benchmarks/fmu_driver.c, one C process): inputs set every 1 ms step, every zone's
    fields at their scene's values times 0.5 + 0.5 sin(2π·2t), doStep, all seven outputs read;
@@ -58,9 +60,38 @@ def steady_scenes() -> list[str]:
     return names
 
 
+def limit_scenes() -> list[str]:
+    """The catalog scenes whose committed reference is a limit point (its critical load)."""
+    return [path.stem for path in sorted(reference_dir().glob("*.json"))
+            if "critical_load" in json.loads(path.read_text()).get("data", {})]
+
+
+def pull_in_errors(shape: str) -> dict:
+    """Per scene of `shape` with a committed limit point, per candidate: the sheet's critical load's
+    relative error, or None where the sheet reached the scene's load."""
+    rows = {}
+    for name in limit_scenes():
+        scene = load_scene(name)
+        if scene.geometry.shape != shape:
+            continue
+        truth = json.loads((reference_dir() / f"{name}.json").read_text())["data"]["critical_load"]
+        rows[name] = {}
+        for n in CANDIDATES[shape]:
+            try:
+                run_sheet(scene, n)
+                rows[name][str(n)] = None
+            except LimitPointReached as limit_point:
+                rows[name][str(n)] = limit_point.critical_load / truth - 1
+        print(name, "pull-in", {k: (f"{100 * v:+.2f} %" if v is not None else v) for k, v in rows[name].items()},
+              flush=True)
+    return rows
+
+
 def resolution_table() -> dict:
     limit = tolerance("fmu-sheet", "peak_deflection_m")
+    pull_in_limit = tolerance("fmu-sheet", "critical_load")
     rows, choice = {}, {}
+    pull_in = {shape: pull_in_errors(shape) for shape in CANDIDATES}
     for name in steady_scenes():
         scene = load_scene(name)
         reference = json.loads((reference_dir() / f"{name}.json").read_text())["data"]["peak_deflection_m"]
@@ -76,9 +107,16 @@ def resolution_table() -> dict:
         errors = [r["peak_error"][str(n)] for r in rows.values() if r["shape"] == shape and r["served"] == served]
         return max((abs(e) if isinstance(e, float) else float("inf") for e in errors), default=None)
 
+    def pulls_in_where_the_solid_does(shape, n):
+        return all(errors[str(n)] is not None and abs(errors[str(n)]) <= pull_in_limit
+                   for errors in pull_in[shape].values())
+
     for shape, candidates in CANDIDATES.items():
-        choice[shape] = next((n for n in candidates if worst(shape, n, True) <= limit), None)
-    return {"tolerance": limit, "scenes": rows, "coarsest_within": choice,
+        choice[shape] = next((n for n in candidates
+                              if worst(shape, n, True) <= limit and pulls_in_where_the_solid_does(shape, n)), None)
+    return {"tolerance": limit, "pull_in_tolerance": pull_in_limit, "scenes": rows,
+            "pull_in": {name: errors for by_shape in pull_in.values() for name, errors in by_shape.items()},
+            "coarsest_within": choice,
             "worst_at_coarsest": {shape: worst(shape, n, True) for shape, n in choice.items() if n is not None},
             "worst_at_coarsest_not_served": {shape: worst(shape, n, False) for shape, n in choice.items()
                                              if n is not None and worst(shape, n, False) is not None}}

@@ -14,7 +14,8 @@ membrane's peak, which it overestimates by design (no bending stiffness). The sh
 centerline's largest deviation over |peak| (centerline_deviation) and the centerline peak's position
 over the radius or half-width (peak_position_x), each a fraction taken by the caller; the time
 response on the two 3D time protocols. Its FMU at the FMU's default resolution (fmu-sheet), coarser so
-that a step runs in real time, has a peak tolerance of its own (docs/fmu.md).
+that a step runs in real time, has a peak tolerance of its own, and holds the pull-in field
+(critical_load, relative) to issue 31's goal, since its margin and its Discard depend on it (docs/fmu.md).
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ TOLERANCES = {
     "sheet": {"peak_deflection_m": 0.01, "centerline_deviation": 0.02, "peak_position_x": 0.02,
               "instant_fraction": 0.005, "response_distance": 0.02},
     # the sheet rung's FMU at its default resolution (coarser than the rung's: a step in real time)
-    "fmu-sheet": {"peak_deflection_m": 0.02, "instant_fraction": 0.005, "response_distance": 0.02},
+    "fmu-sheet": {"peak_deflection_m": 0.02, "critical_load": 0.01, "instant_fraction": 0.005, "response_distance": 0.02},
     # the default build on the default scene
     "fmu-default": {"peak_deflection_m": 0.01, "t90_s": 0.02, "viscous_tau_s": 0.02, "instant_fraction": 0.005,
                     "response_distance": 0.005},

@@ -214,7 +214,8 @@ def test_past_pull_in_a_step_is_discarded_and_the_state_kept(built_fmu):
 def test_the_default_resolution_is_the_coarsest_the_measurement_found_within_the_tolerance():
     """fmu/build.py's DEFAULT_SHEET_RESOLUTION against docs/data/fmu_sheet.json (benchmarks/fmu_sheet.py),
     which measured the sheet's peak on every catalog scene at each candidate resolution; the scenes the
-    sheet's FMU serves (those that are not axisymmetric) within the tolerance."""
+    sheet's FMU serves (those that are not axisymmetric) within the tolerance, and the pull-in field
+    within its own."""
     record = json.loads((Path(__file__).resolve().parents[1] / "docs" / "data" / "fmu_sheet.json").read_text())
     table = record["data"]["resolution"]
     assert table["coarsest_within"] == DEFAULT_SHEET_RESOLUTION
@@ -222,6 +223,9 @@ def test_the_default_resolution_is_the_coarsest_the_measurement_found_within_the
     for shape, n in DEFAULT_SHEET_RESOLUTION.items():
         errors = [row["peak_error"][str(n)] for row in table["scenes"].values() if row["shape"] == shape and row["served"]]
         assert errors and all(abs(e) <= table["tolerance"] for e in errors)
+    assert table["pull_in_tolerance"] == tolerance("fmu-sheet", "critical_load")
+    assert table["pull_in"] and all(abs(errors[str(DEFAULT_SHEET_RESOLUTION["circle"])]) <= table["pull_in_tolerance"]
+                                    for errors in table["pull_in"].values())
 
 
 @pytest.mark.consistency
