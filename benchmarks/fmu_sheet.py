@@ -103,6 +103,7 @@ def resolution_table() -> dict:
                 row[str(n)] = f"{limit_point.kind} at {limit_point.critical_load:.4g}"
         rows[name] = {"shape": scene.geometry.shape, "peak_error": row, "served": default_rung(scene) == SHEET_RUNG}
         print(name, {k: (f"{100 * v:+.2f} %" if isinstance(v, float) else v) for k, v in row.items()}, flush=True)
+
     def worst(shape, n, served):
         errors = [r["peak_error"][str(n)] for r in rows.values() if r["shape"] == shape and r["served"] == served]
         return max((abs(e) if isinstance(e, float) else float("inf") for e in errors), default=None)
