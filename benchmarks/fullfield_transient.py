@@ -11,8 +11,8 @@ peak resident size (VmHWM), its steps and Newton iterations, and its t90 and ins
 earlier checkout, alternating with this code, and gives the ratios and the largest relative
 difference of the results. `--variants` runs this code's levers, each alone or together:
 `none` (every lever off, the fixed schedule), `adaptive:TOL` (the schedule's capped tail lengthened by
-SDIRK2's embedded estimate, solve_transient's tolerance), `keep`, `residual`, `symmetric`, `stall` (variant_options),
-joined by `+`.
+SDIRK2's embedded estimate, solve_transient's tolerance), `keep`, `residual`, `symmetric`, `stall`, `sequenced`
+(variant_options), joined by `+`.
 Every run prints its time measures (quantities: t90, the viscous τ, the instantaneous fraction)
 and its normalized response's largest distance from the first run's. `--record NAME` writes the
 figures to docs/data/NAME.json (benchmarks/record.py). `--reference-records DIR` runs this code's
@@ -55,18 +55,21 @@ def variant_options(variant: str) -> dict:
     stages), `residual` (a converged iterate's tangent not assembled), `symmetric` (the stages' tangents
     preconditioned with the LDLᵀ of their symmetric part), `adaptive:TOL` (steps sized by
     SDIRK2's embedded estimate once the schedule is at its cap; without it, the fixed schedule), `stall`
-    (the instant's continuation cuts a stalled Newton early: INSTANT_STALL); `none`: every lever off."""
+    (the instant's continuation cuts a stalled Newton early: INSTANT_STALL), `sequenced` (the instant from
+    the coarser levels' instants: fullfield/instant.py); `none`: every lever off."""
     if variant == "default":
         return {}
     parts = [] if variant == "none" else variant.split("+")
     options = {option: part in parts for part, option in LEVERS.items()} | {"tolerance": 0.0}
     if "stall" not in parts:
         options["instant_stall"] = None
+    options["sequenced_instant"] = "sequenced" in parts
     for part in parts:
         if part.startswith("adaptive:"):
             options["tolerance"] = float(part.split(":", 1)[1])
-        elif part not in LEVERS and part != "stall":
-            raise SystemExit(f"unknown variant part {part!r}: default, none, keep, residual, symmetric, stall, adaptive:TOL")
+        elif part not in LEVERS and part not in ("stall", "sequenced"):
+            raise SystemExit(f"unknown variant part {part!r}: default, none, keep, residual, symmetric, stall, sequenced, "
+                             "adaptive:TOL")
     return options
 
 

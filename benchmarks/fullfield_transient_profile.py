@@ -102,7 +102,7 @@ def main(argv=None) -> None:
 
     phase_cpu: dict[str, float] = {}
     transient.solve_steady = in_phase("start", transient.solve_steady)
-    transient.follow = in_phase("instant", transient.follow)
+    transient.instantaneous = in_phase("instant", transient.instantaneous)
     steps = []
     last = {"cpu": None, "t": None, "parts": None, "newton": 0}
 
@@ -119,14 +119,14 @@ def main(argv=None) -> None:
     scene = load_scene(opts.scene, ["protocol.steady=false"])
     load_before = os.getloadavg()[0]
     wall0, cpu0 = time.perf_counter(), time.process_time()
-    original_follow = transient.follow
+    original_instant = transient.instantaneous
 
-    def follow_then_mark(*args, **kwargs):
-        result = original_follow(*args, **kwargs)
+    def instant_then_mark(*args, **kwargs):
+        result = original_instant(*args, **kwargs)
         last.update(cpu=time.process_time(), t=scene.protocol.activation_on_s, start_parts=snapshot())
         return result
 
-    transient.follow = follow_then_mark
+    transient.instantaneous = instant_then_mark
     out = transient.solve_transient(scene, opts.level, progress=progress, refinement=opts.steps_halved,
                                     **variant_options(opts.variant))
     cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0

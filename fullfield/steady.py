@@ -56,6 +56,7 @@ class SteadyState:
     u: np.ndarray  # all nodal displacements (n_nodes, 3) [m]
     stats: list[PathStats]  # the final level's
     levels: list[LevelRun] = field(default_factory=list)  # every level solved, coarsest first
+    coarser: SteadyState | None = None  # the coarser level's state of the sequence (fullfield/instant.py starts from it)
 
     @property
     def peak_deflection_m(self) -> float:
@@ -215,7 +216,7 @@ def _solve_level(model, coarser: SteadyState | None, include_fields: bool, progr
             stats = PathStats(iterations=[len(history) - 1], residuals=[history])
             start_note = f"from {source}" + (f" by {how} ({failures[0]})" if failures else "")
             run = LevelRun(level, start_note, 1, len(history) - 1, time.perf_counter() - start)
-            return SteadyState(model, model.full(u).reshape(-1, 3), [stats], previous + [run])
+            return SteadyState(model, model.full(u).reshape(-1, 3), [stats], previous + [run], coarser)
         walked = f"load path ({'; '.join(failures)})"  # outside both methods' reach: walk this level's path
     q = np.zeros((model.n_el, model.n_qp))
     u, st = follow(model, np.zeros(model.n_free), q, 0.0, "pressure", True, report)
@@ -225,4 +226,4 @@ def _solve_level(model, coarser: SteadyState | None, include_fields: bool, progr
         stats.append(st)
     iterations = [n for s in stats for n in s.iterations]
     run = LevelRun(level, walked, len(iterations), sum(iterations), time.perf_counter() - start)
-    return SteadyState(model, model.full(u).reshape(-1, 3), stats, previous + [run])
+    return SteadyState(model, model.full(u).reshape(-1, 3), stats, previous + [run], coarser)

@@ -3,8 +3,8 @@
 1. The relaxed passive state under the bias pressure (λv² = I4 everywhere),
    the steady solve's (mesh-sequenced in 3D).
 2. At `activation_on_s` the fields step on: the instantaneous response is the
-   equilibrium with the viscous variables held (h = 0), reached by a field
-   continuation.
+   equilibrium with the viscous variables held (h = 0), reached from the coarser
+   levels' instants in 3D, by a field continuation otherwise (fullfield/instant.py).
 3. Two-stage SDIRK time steps to `end_s` (second order, L-stable: fullfield/sdirk2.py), the
    viscous update inside every residual of each stage (consistent tangent). Steps start
    at η̄/50 and grow by 10 % up to η̄/5 while the branch relaxes; from there SDIRK2's embedded
@@ -31,12 +31,13 @@ import numpy as np
 from contractile import quantities
 from contractile.fullfield import sdirk2
 from contractile.fullfield.build import make_model
+from contractile.fullfield.instant import instantaneous
 from contractile.fullfield.linsolve import TangentSolver
 from contractile.fullfield.model import SolidSheet
 from contractile.fullfield.post import peak_deflection
 from contractile.fullfield.sheet import SheetModel
 from contractile.fullfield.solver import NewtonFailure, newton
-from contractile.fullfield.steady import follow, newton_options, solve_steady
+from contractile.fullfield.steady import newton_options, solve_steady
 
 # in units of η̄; second order, this schedule's t90 is close to its limit (docs/fullfield.md measures it)
 FIRST_STEP, GROWTH, LARGEST_STEP, SMALLEST_STEP = 2e-2, 1.1, 0.2, 1e-6
@@ -90,7 +91,7 @@ def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every:
                     largest_step: float = LARGEST_STEP, growth: float = GROWTH, refinement: int = 0,
                     tolerance: float | None = None, keep_factorization: bool | None = None,
                     residual_first: bool | None = None, symmetric_part: bool | None = None,
-                    instant_stall: int | None = INSTANT_STALL) -> Transient:
+                    instant_stall: int | None = INSTANT_STALL, sequenced_instant: bool = True) -> Transient:
     """progress(t) is called after every time step; steps in units of η̄. refinement=k halves
     every step of the schedule k times (k < 0 doubles them): the time study's levels.
     tolerance: once the schedule has reached its cap, lengthen the steps beyond it where SDIRK2's
@@ -108,7 +109,9 @@ def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every:
     levers to on for the 3D solid, off for the axisymmetric one (whose
     residual costs its tangent, and whose systems are small: steady.newton_options).
     instant_stall: the instant's continuation cuts a step whose Newton has not reduced |R| tenfold
-    in that many iterations (steady.follow; None: only after Newton's max_iter)."""
+    in that many iterations (steady.follow; None: only after Newton's max_iter).
+    sequenced_instant: the instant from the coarser levels' instants where the start was mesh-sequenced
+    (the 3D solid: instant.instantaneous); False: the continuation on this level alone."""
     first_step, largest_step, growth = first_step / 2**refinement, largest_step / 2**refinement, growth ** (0.5**refinement)
     protocol = scene.protocol
     model = make_model(scene, level, relaxed=False)
@@ -119,7 +122,8 @@ def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every:
     symmetric_part = solid if symmetric_part is None else symmetric_part
     tolerance /= 4**refinement  # the estimate is O(h²)
     eta = scene.material.eta_bar_s
-    u = solve_steady(scene, level, include_fields=False, model=model).u.reshape(-1)[model.free]  # sequenced in 3D
+    start = solve_steady(scene, level, include_fields=False, model=model)  # sequenced in 3D
+    u = start.u.reshape(-1)[model.free]
     q = model.relaxed_log_stretch(model.full(u))
     out = Transient(model)
     w_before = _peak(model, u)
@@ -127,7 +131,8 @@ def solve_transient(scene, level: str = "coarse", progress=None, snapshot_every:
     out.peak_m += [w_before, w_before]
     out.snapshots.append((protocol.activation_on_s, model.full(u).reshape(-1, 3), q))
     if scene.is_active:
-        u, _ = follow(model, u, q, 0.0, "field", False, stall=instant_stall)  # the instant: viscous variables held
+        u = instantaneous(start, instant_stall, sequenced_instant)  # the instant: viscous variables held
+    del start  # and with it the coarser levels' states
     t, dt_eta = protocol.activation_on_s, first_step
     scheduled = first_step  # the fixed schedule's step here: the tolerance's steps are never shorter
     out.t_s.append(t)

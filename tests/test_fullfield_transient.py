@@ -6,6 +6,10 @@ import pytest
 from contractile.app import cli
 from contractile.results import read_result
 from contractile.scene import load_scene
+from contractile.fullfield import instant
+from contractile.fullfield.build import make_model
+from contractile.fullfield.post import peak_deflection
+from contractile.fullfield.solver import NewtonFailure
 from contractile.fullfield.steady import solve_steady
 from contractile.fullfield.transient import LARGEST_STEP, solve_transient
 from contractile.quantities import normalized_response, response_at, response_distance, step_response_quadratic
@@ -71,7 +75,8 @@ def fixed_schedule():
 def test_the_3d_protocols_levers_change_its_cost_not_its_answer(fixed_schedule):
     """The factorization kept across stages, the converged iterate's residual alone, the symmetric
     part's LDLᵀ as preconditioner and the instant's stalled steps cut early (solve_transient's
-    defaults in 3D) against the protocol with every lever off, both on the fixed schedule: the same
+    defaults in 3D; coarse has no coarser level to sequence the instant from) against the protocol
+    with every lever off, both on the fixed schedule: the same
     steps, the same curve to the Newton tolerance, fewer factorizations."""
     plain = solve_transient(load_scene("circle-matrix10", ["protocol.steady=false"]), "coarse", keep_factorization=False,
                             residual_first=False, symmetric_part=False, tolerance=0.0, instant_stall=None)
@@ -80,6 +85,37 @@ def test_the_3d_protocols_levers_change_its_cost_not_its_answer(fixed_schedule):
     for key in ("t90_s", "instant_fraction", "viscous_tau_s"):
         assert fixed_schedule.metrics[key] == pytest.approx(plain.metrics[key], rel=1e-7)
     assert fixed_schedule.factorizations < plain.factorizations / 4
+
+
+@pytest.mark.consistency
+def test_the_sequenced_instant_is_the_continuations_equilibrium(monkeypatch):
+    """The instant from the coarser level's instant (fullfield/instant.py) against the field
+    continuation on medium itself: the same equilibrium to the Newton tolerance, with the continuation
+    walked on the coarsest level only; where the Newton solve from the coarser instant fails, the
+    level's own continuation."""
+    scene = load_scene("circle-matrix10", ["protocol.steady=false"])
+    model = make_model(scene, "medium", relaxed=False)
+    start = solve_steady(scene, "medium", include_fields=False, model=model)
+    walked = []
+    follow = instant.follow
+    monkeypatch.setattr(instant, "follow", lambda m, *args, **kwargs: walked.append(m.sheet.level) or follow(m, *args, **kwargs))
+
+    def peak(u):
+        return peak_deflection(model, model.full(u).reshape(-1, 3))
+
+    continued = peak(instant.instantaneous(start, sequenced=False))
+    assert walked == ["medium"]
+    sequenced = peak(instant.instantaneous(start))
+    assert walked == ["medium", "coarse"]
+    assert sequenced == pytest.approx(continued, rel=1e-9)
+    assert abs(sequenced - peak(start.u.reshape(-1)[model.free])) > 0.1 * continued  # the fields moved it
+
+    def fails(*args, **kwargs):
+        raise NewtonFailure("diverged")
+
+    monkeypatch.setattr(instant, "newton", fails)
+    assert peak(instant.instantaneous(start)) == pytest.approx(continued, rel=1e-9)
+    assert walked[-2:] == ["coarse", "medium"]
 
 
 def _response_distance(a, b) -> float:
