@@ -1,4 +1,4 @@
-"""The time protocol's instantaneous response (docs/theory.md §6, step 2), mesh-sequenced.
+"""The time protocol's instantaneous response (docs/theory.md §6, its second step), mesh-sequenced.
 
 When the fields step on, the viscous variables hold their relaxed values (h = 0): the solid is
 hyperelastic for that instant, and its equilibrium under the full fields does not depend on the
