@@ -76,8 +76,8 @@ def test_the_3d_protocols_levers_change_its_cost_not_its_answer(fixed_schedule):
     """The factorization kept across stages, the converged iterate's residual alone, the symmetric
     part's LDLᵀ as preconditioner and the instant's stalled steps cut early (solve_transient's
     defaults in 3D; coarse has no coarser level to sequence the instant from) against the protocol
-    with every lever off, both on the fixed schedule: the same
-    steps, the same curve to the Newton tolerance, fewer factorizations."""
+    with every lever off, both on the fixed schedule: the same steps, the same curve to the Newton
+    tolerance, fewer factorizations."""
     plain = solve_transient(load_scene("circle-matrix10", ["protocol.steady=false"]), "coarse", keep_factorization=False,
                             residual_first=False, symmetric_part=False, tolerance=0.0, instant_stall=None)
     assert plain.time_steps == fixed_schedule.time_steps and plain.t_s == fixed_schedule.t_s
