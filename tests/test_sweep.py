@@ -103,6 +103,12 @@ def test_a_worker_killed_mid_sweep_loses_nothing_and_duplicates_nothing(client, 
         assert {q: swept[q] for q in QUANTITIES} == {q: serial[case.name][q] for q in QUANTITIES}, case.name
 
 
+# `contractile` as a terminal starts it, Ctrl-C at its default (KeyboardInterrupt). A child inherits an ignored
+# SIGINT, and Python then keeps it ignored; pytest-xdist's workers ignore SIGINT, so the sweep restores it.
+AT_A_TERMINAL = ("import runpy, signal; signal.signal(signal.SIGINT, signal.default_int_handler); "
+                 "runpy.run_module('contractile.app.cli', run_name='__main__')")
+
+
 @pytest.mark.slow
 @pytest.mark.timeout(900)  # its own bounds: 400 s to the third result, 240 s to stop, then the rerun
 def test_an_interrupted_sweep_reruns_only_its_missing_cases(client, tmp_path):
@@ -110,7 +116,7 @@ def test_an_interrupted_sweep_reruns_only_its_missing_cases(client, tmp_path):
     # 36 cases: enough that the sweep cannot finish between the third result and the Ctrl-C
     spec_path.write_text(PYTHON.replace("nodes = 20", "nodes = 30").replace("num = 4", "num = 12"))
     out = tmp_path / "sweep"
-    proc = subprocess.Popen([sys.executable, "-m", "contractile.app.cli", "sweep", str(spec_path), "--workers", "1",
+    proc = subprocess.Popen([sys.executable, "-c", AT_A_TERMINAL, "sweep", str(spec_path), "--workers", "1",
                              "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True, cwd=tmp_path)  # not the clone's root: the installed package
     try:
