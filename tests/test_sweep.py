@@ -103,8 +103,9 @@ def test_a_worker_killed_mid_sweep_loses_nothing_and_duplicates_nothing(client, 
         assert {q: swept[q] for q in QUANTITIES} == {q: serial[case.name][q] for q in QUANTITIES}, case.name
 
 
-# `contractile` as a terminal starts it, Ctrl-C at its default (KeyboardInterrupt). A child inherits an ignored
-# SIGINT, and Python then keeps it ignored; pytest-xdist's workers ignore SIGINT, so the sweep restores it.
+# `contractile` as a terminal starts it, Ctrl-C at its default (KeyboardInterrupt). A command a non-interactive shell
+# starts in the background has SIGINT ignored (POSIX), its children inherit that, and Python then keeps it ignored:
+# the tests run that way (a CI script's `... &`) would lose the Ctrl-C, so the sweep restores the default.
 AT_A_TERMINAL = ("import runpy, signal; signal.signal(signal.SIGINT, signal.default_int_handler); "
                  "runpy.run_module('contractile.app.cli', run_name='__main__')")
 
