@@ -47,6 +47,11 @@ class UnreachableTarget(ValueError):
     """A reference target outside the controller model's reachable set (its map, bounds and margin floor)."""
 
 
+
+def shape_model(scene, sample_s: float, nodes: int, tuning: Tuning):
+    """The shape controller's own model of a scene: its identified map and lag at the tuning's field bounds."""
+    return sampled_shape(scene, sample_s, nodes, matrix_max_MV=tuning.matrix_max_MV, fiber_max_MV=tuning.fiber_max_MV)
+
 class Controller:
     def __init__(self, scene, rung: str | None = None, nodes: int = 8, sample_s: float = 0.02,
                  tuning: Tuning | None = None, model=None):
@@ -61,8 +66,7 @@ class Controller:
         if model is not None and not (self.shape and model.h == sample_s):
             raise ValueError(f"a model of one's own is the shape controller's, at the sample time {sample_s!r} s")
         if self.shape:
-            self.model = model or sampled_shape(scene, sample_s, nodes, matrix_max_MV=self.tuning.matrix_max_MV,
-                                                fiber_max_MV=self.tuning.fiber_max_MV)
+            self.model = model or shape_model(scene, sample_s, nodes, self.tuning)
             self.estimator = ShapeEKF(self.model, scene.load.pressure_Pa, self.tuning)
         else:
             self.model = sampled(scene, rung, nodes, sample_s)

@@ -21,11 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-from contractile.control.controller import Controller
+from contractile.control.controller import Controller, shape_model
 from contractile.control.demo import figure, plot_margins, pressure_step, save
 from contractile.control.nmpc import Tuning
 from contractile.control.shape_loop import ShapeLoopResult, run
-from contractile.control.shape_model import sampled_shape
 from contractile.control.sheet_plant import SheetFMUPlant, SheetPlant
 from contractile.fmu.build import SHEET_RUNG, build
 from contractile.scene import load_scene
@@ -94,8 +93,7 @@ def track(scene, plant=None, tuning: Tuning | None = None, duration_s: float = D
     """The task on `plant` (default: the sheet rung at PLANT_RESOLUTION, or the FMU at `fmu_path`), the
     controller's identified lag times off by the relative `lag_error` if given."""
     tuning = tuning or default_tuning()
-    model = sampled_shape(scene, SAMPLE_S, MODEL_RESOLUTION, matrix_max_MV=tuning.matrix_max_MV,
-                          fiber_max_MV=tuning.fiber_max_MV).lag_off_by(lag_error) if lag_error else None
+    model = shape_model(scene, SAMPLE_S, MODEL_RESOLUTION, tuning).lag_off_by(lag_error) if lag_error else None
     controller = Controller(scene, "sheet", MODEL_RESOLUTION, SAMPLE_S, tuning, model=model)
     if plant is None:
         plant = SheetFMUPlant(fmu_path, scene, SAMPLE_S) if fmu_path is not None else \

@@ -222,7 +222,8 @@ class ShapeFit:
         inside = ca.fmin(ca.fmax(a, 0), ca.DM(self.a_max))
         dp = pressure_Pa / self.pressure0_Pa - 1.0
         terms = ca.vertcat(*[_monomial(a, e) for e in exponents(self.inputs, PRESSURE_DEGREE)])
-        tangent = self._spline_slope(inside) @ (a - inside)
+        # its slope's own derivative is multiplied by a − c = 0 inside and dc/da = 0 outside: left out of the AD
+        tangent = ca.no_grad(self._spline_slope(inside)) @ (a - inside)
         return self.spline(inside) + tangent + dp * (ca.DM(self.pressure_coefficients).T @ terms)
 
     def recipe(self, target, margin_min: float, start=None, tolerance: float = TOLERANCE) -> Recipe:

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
@@ -133,7 +133,7 @@ class SampledShapeModel:
 
     def lag_off_by(self, relative: float) -> "SampledShapeModel":
         """The same model with every identified τ times (1 + relative): a model error on purpose."""
-        lag = Lag(self.lag.instant, self.lag.tau_s * (1.0 + relative), self.lag.fit_rms)
+        lag = replace(self.lag, tau_s=self.lag.tau_s * (1.0 + relative))
         return SampledShapeModel(self.fit, lag, self.h, self.scene, self.resolution)
 
     def step(self, x, fields_MV):
