@@ -113,7 +113,10 @@ def pair_maps(source: str) -> str:
     for match in list(_MAP.finditer(source)):
         element = match.group(6)
         span = _function(out, element)
-        paired = _paired(out, span, element) if span else None
+        if f"static int {element}_pair(" in out:  # paired for another map already
+            paired = ""
+        else:
+            paired = _paired(out, span, element) if span else None
         if paired is None:
             continue
         new_map = _paired_map(match, element)
@@ -121,8 +124,6 @@ def pair_maps(source: str) -> str:
         out = out[:start] + new_map + out[start + len(match.group(0)):]
         span = _function(out, element)
         calls = len(re.findall(rf"\b{element}\(", out)) - 1  # besides its definition
-        if f"static int {element}_pair(" in out:  # paired for another map already
-            paired = ""
         out = out[:span[0]] + paired + out[span[1]:] if calls == 0 else out[:span[1]] + paired + out[span[1]:]
     if out is not source:
         first = out.index("static int casadi_f")
